@@ -1,0 +1,37 @@
+"""Reading and replacing one named scalar parameter in a user's parameter pytree.
+
+Parameters may be an ``equinox.Module`` (or any dataclass-like pytree with attributes), a
+``NamedTuple`` or a ``dict``; the continuation parameter is named by a string.
+"""
+
+import equinox as eqx
+
+
+def get_param(params, name: str):
+    """The leaf called ``name`` of ``params``."""
+    if isinstance(params, dict):
+        return params[name]
+    return getattr(params, name)
+
+
+def set_param(params, name: str, value):
+    """A copy of ``params`` with the leaf ``name`` replaced by ``value`` (traceable)."""
+    if isinstance(params, dict):
+        return {**params, name: value}
+    if hasattr(params, "_replace"):  # NamedTuple
+        return params._replace(**{name: value})
+    return eqx.tree_at(lambda p: getattr(p, name), params, value)
+
+
+def check_param_name(params, name: str) -> None:
+    """``ValueError`` naming the valid choices if ``params`` has no scalar leaf ``name``."""
+    try:
+        get_param(params, name)
+    except (KeyError, AttributeError):
+        if isinstance(params, dict):
+            names = list(params)
+        elif hasattr(params, "_fields"):
+            names = list(params._fields)
+        else:
+            names = [f for f in getattr(params, "__dataclass_fields__", {})]
+        raise ValueError(f"parameter must be one of {', '.join(names)}, got {name!r}") from None

@@ -1,0 +1,159 @@
+"""Branch results: points, stability, special points; saved as .npz + JSON, exported to CSV."""
+
+import csv
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclasses.dataclass
+class SpecialPoint:
+    """A bifurcation on a branch.
+
+    ``kind``: "fold", "period_doubling", "torus" or "hopf"; ``index``: the branch point just
+    before it; ``lam``: parameter value (branch units); ``period``; ``x0``: phase point (n,);
+    ``peaks``: peak |x_i| over the orbit (n,); ``status``: "converged" (located by Newton on the
+    extended system) or "guess" (bracket only); ``residual``: max-norm residual of the located
+    point; ``z``: the located unknowns (n + 2,).
+    """
+
+    kind: str
+    index: int
+    lam: float
+    period: float
+    x0: np.ndarray
+    peaks: np.ndarray
+    status: str
+    residual: float = float("nan")
+    z: np.ndarray | None = None
+    extra: dict = dataclasses.field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {
+            "kind": self.kind,
+            "index": int(self.index),
+            "lam": float(self.lam),
+            "period": float(self.period),
+            "x0": [float(v) for v in self.x0],
+            "peaks": [float(v) for v in self.peaks],
+            "status": self.status,
+            "residual": float(self.residual),
+            "z": None if self.z is None else [float(v) for v in self.z],
+            "extra": self.extra,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SpecialPoint":
+        return cls(
+            kind=d["kind"],
+            index=d["index"],
+            lam=d["lam"],
+            period=d["period"],
+            x0=np.asarray(d["x0"]),
+            peaks=np.asarray(d["peaks"]),
+            status=d["status"],
+            residual=d.get("residual", float("nan")),
+            z=None if d.get("z") is None else np.asarray(d["z"]),
+            extra=d.get("extra", {}),
+        )
+
+
+@dataclasses.dataclass
+class Branch:
+    """A branch of periodic orbits (N accepted points, n states).
+
+    ``lam`` (N,) parameter values in branch units (α in degrees for the wing-rock models);
+    ``period`` (N,) [s]; ``x0`` (N, n) phase points; ``peaks`` (N, n) peak |x_i|;
+    ``multipliers`` (N, n) complex Floquet multipliers, trivial first; ``stable`` (N,) bool;
+    ``special_points``; ``termination`` (why the branch ended); ``metadata`` (model, params, ...).
+    """
+
+    lam: np.ndarray
+    period: np.ndarray
+    x0: np.ndarray
+    peaks: np.ndarray
+    multipliers: np.ndarray
+    stable: np.ndarray
+    tangent_lam: np.ndarray
+    special_points: list[SpecialPoint]
+    termination: str
+    state_names: tuple[str, ...]
+    metadata: dict = dataclasses.field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.lam.shape[0])
+
+    @property
+    def frequency(self) -> np.ndarray:
+        """Cycle frequency 2π/T [rad/s], (N,)."""
+        return 2.0 * np.pi / self.period
+
+    @property
+    def trivial_multiplier_error(self) -> np.ndarray:
+        """|μ_trivial − 1| per point: an accuracy diagnostic (exactly 0 for an exact orbit)."""
+        return np.abs(self.multipliers[:, 0] - 1.0)
+
+    def points_of(self, kind: str) -> list[SpecialPoint]:
+        return [sp for sp in self.special_points if sp.kind == kind]
+
+    @property
+    def folds(self) -> list[SpecialPoint]:
+        return self.points_of("fold")
+
+    def save(self, path) -> None:
+        """Write ``path`` (.npz arrays) and ``path`` with suffix .json (metadata, special points)."""
+        path = Path(path)
+        np.savez(
+            path.with_suffix(".npz"),
+            lam=self.lam,
+            period=self.period,
+            x0=self.x0,
+            peaks=self.peaks,
+            multipliers=self.multipliers,
+            stable=self.stable,
+            tangent_lam=self.tangent_lam,
+        )
+        meta = {
+            "termination": self.termination,
+            "state_names": list(self.state_names),
+            "metadata": self.metadata,
+            "special_points": [sp.to_dict() for sp in self.special_points],
+        }
+        path.with_suffix(".json").write_text(json.dumps(meta, indent=2))
+
+    @classmethod
+    def load(cls, path) -> "Branch":
+        path = Path(path)
+        arrays = np.load(path.with_suffix(".npz"))
+        meta = json.loads(path.with_suffix(".json").read_text())
+        return cls(
+            **{k: arrays[k] for k in arrays.files},
+            special_points=[SpecialPoint.from_dict(d) for d in meta["special_points"]],
+            termination=meta["termination"],
+            state_names=tuple(meta["state_names"]),
+            metadata=meta["metadata"],
+        )
+
+    def to_csv(self, path, lam_name: str = "lam") -> None:
+        """One row per point: parameter, period, phase point, peaks, |multipliers|, stability."""
+        n = self.x0.shape[1]
+        header = (
+            [lam_name, "period"]
+            + [f"{s}_0" for s in self.state_names]
+            + [f"peak_{s}" for s in self.state_names]
+            + [f"floquet_abs_{i}" for i in range(n)]
+            + ["stable"]
+        )
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for i in range(len(self)):
+                w.writerow(
+                    [repr(float(self.lam[i])), repr(float(self.period[i]))]
+                    + [repr(float(v)) for v in self.x0[i]]
+                    + [repr(float(v)) for v in self.peaks[i]]
+                    + [repr(float(v)) for v in np.abs(self.multipliers[i])]
+                    + [int(self.stable[i])]
+                )

@@ -1,0 +1,1 @@
+"""Sub-commands of the ``wingrock`` CLI; shared argument helpers in :mod:`.common`."""

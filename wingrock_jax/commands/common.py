@@ -1,0 +1,40 @@
+"""Argument helpers shared by the sub-commands: model and oscillator options, JSON output."""
+
+import argparse
+import json
+import sys
+
+from ..models import MODELS, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
+from ..validation import check_nonnegative, check_positive
+
+
+def add_model_args(parser: argparse.ArgumentParser, default_model: str = "augmented") -> None:
+    parser.add_argument("--model", default=default_model, help=f"one of {', '.join(MODELS)} (default {default_model})")
+    parser.add_argument("--omega", default=NOMINAL_OMEGA, help=f"oscillator frequency ω > 0 [rad/s] (default {NOMINAL_OMEGA})")
+    parser.add_argument("--delta", default=NOMINAL_DELTA, help=f"oscillator damping δ >= 0 (default {NOMINAL_DELTA})")
+    parser.add_argument("--eps", default=NOMINAL_EPS, help=f"coupling ε >= 0 (default {NOMINAL_EPS})")
+
+
+def oscillator_values(args) -> tuple[float, float, float]:
+    """(ω, δ, ε) from parsed arguments, validated (one-line ValueError on bad input)."""
+    return (
+        check_positive("omega", args.omega),
+        check_nonnegative("delta", args.delta),
+        check_nonnegative("eps", args.eps),
+    )
+
+
+def add_json_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE ('-' for standard output)")
+
+
+def write_json(record: dict, target: str | None) -> None:
+    """Write ``record`` to ``target`` ('-' is standard output); nothing if target is None."""
+    if target is None:
+        return
+    text = json.dumps(record, indent=2)
+    if target == "-":
+        sys.stdout.write(text + "\n")
+    else:
+        with open(target, "w") as fh:
+            fh.write(text + "\n")

@@ -1,0 +1,307 @@
+"""Pseudo-arclength continuation of ``G(z) = 0``, ``G: R^(m+1) -> R^m``, jitted end to end.
+
+Generic: equilibria, periodic orbits and fold curves all use it; the last component of z is the
+continuation parameter λ. One ``lax.while_loop`` fills a fixed-capacity, NaN-padded buffer, so a
+whole branch is a pure function of its inputs and can be ``vmap``ped over parameter sets.
+
+Per step: tangent predictor ``z + ds·t``; Newton corrector on ``[G(w); c·w − v] = 0`` with the
+pseudo-arclength constraint (c = t, v = t·(z + ds·t)), or with λ pinned to the bound when the
+predictor crosses one, so that a branch ends exactly on its parameter bound. A step is rejected
+(and ds halved) when Newton fails, stops contracting, lands far from the predictor, or the tangent
+turns by more than ``max_turn_deg``: all guards against jumping to another branch. ds grows after
+easy convergence and is clamped to [ds_min, ds_max].
+
+The Newton corrector is written out here rather than taken from optimistix: the step control
+needs the iteration count, a contraction test on every iteration, and the Jacobian at the
+converged point for the next tangent.
+"""
+
+import enum
+import math
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from .validation import as_number
+
+
+class Status(enum.IntEnum):
+    """Why a branch ended."""
+
+    RUNNING = 0
+    MAX_POINTS = 1
+    PARAMETER_BOUND = 2
+    STEP_COLLAPSE_NEWTON = 3
+    STEP_COLLAPSE_TURN = 4
+    USER_STOP = 5
+    NON_FINITE = 6
+    MAX_ATTEMPTS = 7
+
+    @property
+    def message(self) -> str:
+        return _MESSAGES[self]
+
+
+_MESSAGES = {
+    Status.RUNNING: "running",
+    Status.MAX_POINTS: "maximum number of points reached",
+    Status.PARAMETER_BOUND: "parameter bound reached",
+    Status.STEP_COLLAPSE_NEWTON: "step size collapsed: Newton corrector failed to converge",
+    Status.STEP_COLLAPSE_TURN: "step size collapsed: tangent kept turning too sharply",
+    Status.USER_STOP: "stop condition met",
+    Status.NON_FINITE: "step size collapsed: non-finite residual",
+    Status.MAX_ATTEMPTS: "maximum number of step attempts reached",
+}
+
+
+class ContinuationOptions(eqx.Module):
+    """Step-size and termination settings (validated; all static, so changes recompile).
+
+    **Fields:** ``ds`` initial step, ``ds_min``/``ds_max`` clamps (units of the norm of z);
+    ``max_points`` buffer capacity; ``max_attempts`` cap on all step attempts (default
+    4·max_points); ``lam_min``/``lam_max`` parameter bounds (z units); ``newton_tol`` on the
+    max-norm of the Newton update and the residual; ``newton_max_iter``; ``easy_iter``: at or
+    below this many iterations ds grows by ``grow``, above ``hard_iter`` it shrinks by ``shrink``;
+    ``max_turn_deg``: largest angle between consecutive tangents; ``max_corrector_ratio``: the
+    corrected point must lie within this fraction of ds from the predictor.
+    """
+
+    ds: float = eqx.field(static=True, default=0.02)
+    ds_min: float = eqx.field(static=True, default=1e-7)
+    ds_max: float = eqx.field(static=True, default=0.1)
+    max_points: int = eqx.field(static=True, default=400)
+    max_attempts: int = eqx.field(static=True, default=0)
+    lam_min: float = eqx.field(static=True, default=-jnp.inf)
+    lam_max: float = eqx.field(static=True, default=jnp.inf)
+    newton_tol: float = eqx.field(static=True, default=1e-10)
+    newton_max_iter: int = eqx.field(static=True, default=8)
+    easy_iter: int = eqx.field(static=True, default=3)
+    hard_iter: int = eqx.field(static=True, default=5)
+    grow: float = eqx.field(static=True, default=1.5)
+    shrink: float = eqx.field(static=True, default=0.5)
+    max_turn_deg: float = eqx.field(static=True, default=20.0)
+    max_corrector_ratio: float = eqx.field(static=True, default=0.5)
+
+    def __check_init__(self):
+        for name in ("ds", "ds_min", "ds_max", "newton_tol"):
+            if not as_number(name, getattr(self, name)) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not self.ds_min <= self.ds <= self.ds_max:
+            raise ValueError(
+                f"ds must lie in [ds_min, ds_max] = [{self.ds_min:g}, {self.ds_max:g}], got {self.ds:g}"
+            )
+        if int(self.max_points) < 2:
+            raise ValueError(f"max_points must be >= 2, got {self.max_points}")
+        if not float(self.lam_min) < float(self.lam_max):
+            raise ValueError(f"lam_min must be < lam_max, got {self.lam_min} >= {self.lam_max}")
+        if not 0.0 < float(self.max_turn_deg) < 90.0:
+            raise ValueError(f"max_turn_deg must be in (0, 90), got {self.max_turn_deg}")
+        if not 0.0 < float(self.shrink) < 1.0 <= float(self.grow):
+            raise ValueError("shrink must be in (0, 1) and grow >= 1")
+
+    @property
+    def attempts(self) -> int:
+        return int(self.max_attempts) or 4 * int(self.max_points)
+
+
+class RawBranch(eqx.Module):
+    """Fixed-capacity result of :func:`continuation` (arrays padded with NaN past ``count``).
+
+    ``z``: (cap, m+1) points; ``tangent``: (cap, m+1) unit tangents; ``newton_iters``: (cap,);
+    ``monitor``: pytree of (cap, ...) arrays from the user's monitor; ``count``: number of
+    accepted points (the start included); ``status``: a :class:`Status` code; ``ds``: last step.
+    """
+
+    z: jax.Array
+    tangent: jax.Array
+    newton_iters: jax.Array
+    monitor: object
+    count: jax.Array
+    status: jax.Array
+    ds: jax.Array
+
+
+def bordered_tangent(jac, direction):
+    """Unit null vector t of ``jac`` (m, m+1) with t·direction > 0."""
+    a = jnp.concatenate([jac, direction[None, :]], axis=0)
+    rhs = jnp.zeros(a.shape[0]).at[-1].set(1.0)
+    t = jnp.linalg.solve(a, rhs)
+    return t / jnp.linalg.norm(t)
+
+
+def newton_corrector(residual, w0, row, value, args, tol, max_iter):
+    """Newton on ``[G(w); row·w − value] = 0`` from w0.
+
+    Returns ``(w, converged, iterations, finite)``. Stops as failed as soon as an update is not
+    smaller than the previous one (no contraction: the iterate is leaving the basin).
+    """
+
+    def full(w):
+        return jnp.concatenate([residual(w, args), (row @ w - value)[None]])
+
+    def cond(state):
+        _, _, k, done, failed = state
+        return (~done) & (~failed) & (k < max_iter)
+
+    def body(state):
+        w, last_step, k, _, _ = state
+        jac = jax.jacfwd(full)(w)
+        f = full(w)
+        dw = jnp.linalg.solve(jac, f)
+        step = jnp.max(jnp.abs(dw))
+        w_new = w - dw
+        finite = jnp.all(jnp.isfinite(w_new))
+        failed = (~finite) | ((k > 0) & (step > last_step))
+        done = (step < tol) & (jnp.max(jnp.abs(f)) < 10.0 * tol + 1e3 * step)
+        return w_new, step, k + 1, done & finite, failed
+
+    init = (w0, jnp.inf, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False))
+    w, _, k, done, failed = jax.lax.while_loop(cond, body, init)
+    finite = jnp.all(jnp.isfinite(w))
+    return w, done & ~failed, k, finite
+
+
+class _LoopState(eqx.Module):
+    z_buf: jax.Array
+    t_buf: jax.Array
+    it_buf: jax.Array
+    mon_buf: object
+    count: jax.Array
+    z: jax.Array
+    t: jax.Array
+    ds: jax.Array
+    status: jax.Array
+    attempts: jax.Array
+
+
+def _no_monitor(z, jac, args):
+    return ()
+
+
+def _never_stop(z, monitor, args, start):
+    return jnp.asarray(False)
+
+
+@eqx.filter_jit
+def continuation(
+    residual: Callable,
+    z0,
+    direction,
+    args,
+    options: ContinuationOptions = ContinuationOptions(),
+    monitor: Callable = _no_monitor,
+    stop: Callable = _never_stop,
+) -> RawBranch:
+    """Trace the solution curve of ``residual(z, args) = 0`` from ``z0``.
+
+    **Arguments:**
+    - ``residual``: ``G(z, args) -> (m,)``, z of shape (m+1,), λ = z[-1].
+    - ``z0``: a point on the curve (already corrected), shape (m+1,).
+    - ``direction``: (m+1,) vector giving the sense of travel (the first tangent t satisfies
+      t·direction > 0).
+    - ``args``: pytree passed to ``residual`` (traced: vary it without recompiling, vmap over it).
+    - ``options``: :class:`ContinuationOptions`.
+    - ``monitor``: ``(z, jac, args) -> pytree`` stored at every accepted point (jac = ∂G/∂z).
+    - ``stop``: ``(z, monitor, args, z_start) -> bool``; ends the branch with ``USER_STOP``.
+
+    **Returns:** a :class:`RawBranch`.
+    """
+    o = options
+    z0 = jnp.asarray(z0, dtype=jnp.float64)
+    cap = int(o.max_points)
+    cos_turn = math.cos(math.radians(o.max_turn_deg))
+    jac_fn = jax.jacfwd(residual)
+
+    jac0 = jac_fn(z0, args)
+    t0 = bordered_tangent(jac0, jnp.asarray(direction, dtype=jnp.float64))
+    mon0 = monitor(z0, jac0, args)
+    mon_buf = jax.tree.map(
+        lambda leaf: jnp.full((cap,) + jnp.shape(leaf), jnp.nan, dtype=jnp.result_type(leaf))
+        .at[0]
+        .set(leaf),
+        mon0,
+    )
+    nan_buf = jnp.full((cap, z0.shape[0]), jnp.nan)
+    state = _LoopState(
+        z_buf=nan_buf.at[0].set(z0),
+        t_buf=nan_buf.at[0].set(t0),
+        it_buf=jnp.zeros(cap, dtype=jnp.int32),
+        mon_buf=mon_buf,
+        count=jnp.asarray(1),
+        z=z0,
+        t=t0,
+        ds=jnp.asarray(o.ds, dtype=jnp.float64),
+        status=jnp.asarray(Status.RUNNING, dtype=jnp.int32),
+        attempts=jnp.asarray(0),
+    )
+    e_lam = jnp.zeros_like(z0).at[-1].set(1.0)
+
+    def cond(s: _LoopState):
+        return s.status == Status.RUNNING
+
+    def body(s: _LoopState):
+        z_pred = s.z + s.ds * s.t
+        lam_pred = z_pred[-1]
+        past_max = lam_pred > o.lam_max
+        past_min = lam_pred < o.lam_min
+        at_bound = past_max | past_min
+        bound = jnp.where(past_max, o.lam_max, o.lam_min)
+        row = jnp.where(at_bound, e_lam, s.t)
+        value = jnp.where(at_bound, bound, s.t @ z_pred)
+        w, converged, iters, finite = newton_corrector(
+            residual, z_pred, row, value, args, o.newton_tol, o.newton_max_iter
+        )
+        jac = jac_fn(w, args)
+        t_new = bordered_tangent(jac, s.t)
+        turn_ok = (t_new @ s.t) > cos_turn
+        near_ok = jnp.linalg.norm(w - z_pred) <= o.max_corrector_ratio * s.ds
+        accept = converged & turn_ok & near_ok & jnp.all(jnp.isfinite(t_new))
+
+        # Accepted step: store the point and adapt ds from the Newton effort.
+        i = s.count
+        mon = monitor(w, jac, args)
+        factor = jnp.where(iters <= o.easy_iter, o.grow, jnp.where(iters > o.hard_iter, o.shrink, 1.0))
+        ds_ok = jnp.clip(s.ds * factor, o.ds_min, o.ds_max)
+        count_ok = i + 1
+        status_ok = jnp.where(at_bound, Status.PARAMETER_BOUND, Status.RUNNING)
+        status_ok = jnp.where(stop(w, mon, args, z0), Status.USER_STOP, status_ok)
+        status_ok = jnp.where(count_ok >= cap, Status.MAX_POINTS, status_ok)
+
+        # Rejected step: halve ds; give up below ds_min, saying why the last attempt failed.
+        ds_bad = s.ds * o.shrink
+        reason = jnp.where(
+            ~finite,
+            Status.NON_FINITE,
+            jnp.where(converged & ~turn_ok, Status.STEP_COLLAPSE_TURN, Status.STEP_COLLAPSE_NEWTON),
+        )
+        status_bad = jnp.where(ds_bad < o.ds_min, reason, Status.RUNNING)
+
+        attempts = s.attempts + 1
+        status = jnp.where(accept, status_ok, status_bad)
+        status = jnp.where((status == Status.RUNNING) & (attempts >= o.attempts), Status.MAX_ATTEMPTS, status)
+        idx = jnp.where(accept, i, cap)  # out-of-range index: the write is dropped
+        return _LoopState(
+            z_buf=s.z_buf.at[idx].set(w, mode="drop"),
+            t_buf=s.t_buf.at[idx].set(t_new, mode="drop"),
+            it_buf=s.it_buf.at[idx].set(iters.astype(jnp.int32), mode="drop"),
+            mon_buf=jax.tree.map(lambda b, m: b.at[idx].set(m, mode="drop"), s.mon_buf, mon),
+            count=jnp.where(accept, count_ok, s.count),
+            z=jnp.where(accept, w, s.z),
+            t=jnp.where(accept, t_new, s.t),
+            ds=jnp.where(accept, ds_ok, ds_bad),
+            status=status.astype(jnp.int32),
+            attempts=attempts,
+        )
+
+    s = jax.lax.while_loop(cond, body, state)
+    return RawBranch(
+        z=s.z_buf,
+        tangent=s.t_buf,
+        newton_iters=s.it_buf,
+        monitor=s.mon_buf,
+        count=s.count,
+        status=s.status,
+        ds=s.ds,
+    )

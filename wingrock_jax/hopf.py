@@ -1,0 +1,238 @@
+"""Hopf points of equilibria: location, frequency, first Lyapunov coefficient, starting cycle.
+
+The Hopf point is located as the root of the smooth extended system (unknowns x, λ, ω, q_r, q_i)
+
+    f(x, λ) = 0,   A q_r + ω q_i = 0,   A q_i − ω q_r = 0,   c·q_r = 1,   c·q_i = 0,
+
+(A = ∂f/∂x, q = q_r + i q_i the critical eigenvector for iω) solved by optimistix Newton with its
+implicit adjoint, so the located point is differentiable in every parameter. The first Lyapunov
+coefficient uses Kuznetsov's formula (Elements of Applied Bifurcation Theory, Eq. 3.20) with the
+second and third derivatives B, C of f from nested forward-mode autodiff.
+"""
+
+import itertools
+import math
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from ._params_access import set_param
+from .equilibria import jacobian, root_locus
+
+
+class HopfPoint(eqx.Module):
+    """A located Hopf point.
+
+    ``x`` (n,) equilibrium; ``lam`` parameter value (units of ``params``); ``omega`` frequency
+    [rad/time]; ``q`` (n,) complex critical eigenvector, ⟨q, q⟩ = 1; ``p`` (n,) adjoint
+    eigenvector, ⟨p, q⟩ = 1; ``lyapunov`` first Lyapunov coefficient l1 (< 0 supercritical);
+    ``crossing_speed`` d Re λ/dλ; ``converged`` whether Newton converged.
+    """
+
+    x: jax.Array
+    lam: jax.Array
+    omega: jax.Array
+    q: jax.Array
+    p: jax.Array
+    lyapunov: jax.Array
+    crossing_speed: jax.Array
+    converged: jax.Array
+
+    @property
+    def period(self):
+        return 2.0 * jnp.pi / self.omega
+
+    @property
+    def criticality(self) -> str:
+        return "supercritical" if float(self.lyapunov) < 0 else "subcritical"
+
+
+def _hopf_system(y, args):
+    vector_field, n, parameter, params, c = args
+    x, lam, omega = y[:n], y[n], y[n + 1]
+    qr, qi = y[n + 2 : 2 * n + 2], y[2 * n + 2 :]
+    p = set_param(params, parameter, lam)
+    a = jax.jacfwd(vector_field)(x, p)
+    return jnp.concatenate(
+        [vector_field(x, p), a @ qr + omega * qi, a @ qi - omega * qr, jnp.stack([c @ qr - 1.0, c @ qi])]
+    )
+
+
+def _complex_form(form, *vectors):
+    """A real symmetric multilinear form evaluated at complex vectors, by expanding in Re/Im."""
+    total = 0.0
+    for picks in itertools.product((0, 1), repeat=len(vectors)):
+        parts = [jnp.imag(v) if k else jnp.real(v) for v, k in zip(vectors, picks)]
+        total = total + (1j ** sum(picks)) * form(*parts)
+    return total
+
+
+def multilinear_forms(vector_field: Callable, x, params):
+    """(B, C): second and third derivatives of f at x as functions of real vectors."""
+
+    def b_at(y, u, v):
+        return jax.jvp(lambda yy: jax.jvp(lambda s: vector_field(s, params), (yy,), (u,))[1], (y,), (v,))[1]
+
+    def b_form(u, v):
+        return b_at(x, u, v)
+
+    def c_form(u, v, w):
+        return jax.jvp(lambda y: b_at(y, u, v), (x,), (w,))[1]
+
+    return b_form, c_form
+
+
+def _null_vector(m, guess):
+    """Null vector of a (nearly) singular complex matrix by a bordered solve."""
+    n = m.shape[0]
+    a = jnp.zeros((n + 1, n + 1), dtype=jnp.complex128)
+    a = a.at[:n, :n].set(m).at[:n, n].set(guess).at[n, :n].set(jnp.conj(guess))
+    rhs = jnp.zeros(n + 1, dtype=jnp.complex128).at[n].set(1.0)
+    return jnp.linalg.solve(a, rhs)[:n]
+
+
+def lyapunov_coefficient(vector_field: Callable, x, params, omega, q):
+    """First Lyapunov coefficient l1 at a Hopf point (Kuznetsov's normalisation).
+
+    ``q``: (n,) complex with A q = iω q. Returns ``(l1, q, p)`` with q rescaled to ⟨q, q⟩ = 1 and
+    p the adjoint eigenvector (Aᵀ p = −iω p) with ⟨p, q⟩ = 1, where ⟨u, v⟩ = Σ conj(u_i) v_i.
+    l1 < 0: supercritical (stable cycles born); l1 > 0: subcritical.
+    """
+    a = jacobian(vector_field, x, params)
+    n = a.shape[0]
+    q = q / jnp.sqrt(jnp.vdot(q, q))
+    p = _null_vector(a.T + 1j * omega * jnp.eye(n), jnp.conj(q))
+    p = p / jnp.conj(jnp.vdot(p, q))
+    b_form, c_form = multilinear_forms(vector_field, x, params)
+    qbar = jnp.conj(q)
+    b_qqbar = jnp.real(_complex_form(b_form, q, qbar))
+    b_qq = _complex_form(b_form, q, q)
+    h11 = jnp.linalg.solve(a, b_qqbar)
+    h20 = jnp.linalg.solve(2j * omega * jnp.eye(n) - a, b_qq)
+    term = (
+        jnp.vdot(p, _complex_form(c_form, q, q, qbar))
+        - 2.0 * jnp.vdot(p, _complex_form(b_form, q, h11))
+        + jnp.vdot(p, _complex_form(b_form, qbar, h20))
+    )
+    return jnp.real(term) / (2.0 * omega), q, p
+
+
+def _crossing_speed(vector_field, x, params, parameter, lam, q, p):
+    """d Re λ/d(parameter) at the Hopf point: Re⟨p, (dA/dλ) q⟩ with the equilibrium moving."""
+    a = jacobian(vector_field, x, params)
+    f_lam = jax.jacfwd(lambda s: vector_field(x, set_param(params, parameter, s)))(lam)
+    x_lam = -jnp.linalg.solve(a, f_lam)
+
+    def a_of(s):
+        return jax.jacfwd(vector_field)(x + (s - lam) * x_lam, set_param(params, parameter, s))
+
+    da = jax.jacfwd(a_of)(lam)
+    return jnp.real(jnp.vdot(p, da @ q))
+
+
+def locate_hopf(
+    vector_field: Callable,
+    params,
+    parameter: str,
+    x_guess,
+    lam_guess,
+    omega_guess,
+    q_guess,
+    *,
+    tol: float = 1e-13,
+    max_steps: int = 40,
+) -> HopfPoint:
+    """Newton on the extended Hopf system from a guess; differentiable in ``params`` (IFT).
+
+    ``q_guess``: (n,) complex approximate eigenvector for i·omega_guess. Traceable: may be called
+    under ``jit``/``vmap``/``grad`` with ``params`` traced.
+    """
+    x_guess = jnp.asarray(x_guess, dtype=jnp.float64)
+    n = x_guess.shape[0]
+    c = jax.lax.stop_gradient(jnp.real(q_guess) / jnp.linalg.norm(jnp.real(q_guess)))
+    q0 = q_guess / (c @ q_guess)
+    y0 = jnp.concatenate(
+        [x_guess, jnp.stack([jnp.asarray(lam_guess, float), jnp.asarray(omega_guess, float)]), jnp.real(q0), jnp.imag(q0)]
+    )
+    y0 = jax.lax.stop_gradient(y0)
+    sol = optx.root_find(
+        _hopf_system,
+        optx.Newton(rtol=tol, atol=tol),
+        y0,
+        args=(vector_field, n, parameter, params, c),
+        max_steps=max_steps,
+        throw=False,
+    )
+    y = sol.value
+    x, lam, omega = y[:n], y[n], y[n + 1]
+    q = y[n + 2 : 2 * n + 2] + 1j * y[2 * n + 2 :]
+    p_at = set_param(params, parameter, lam)
+    l1, q, p = lyapunov_coefficient(vector_field, x, p_at, omega, q)
+    speed = _crossing_speed(vector_field, x, p_at, parameter, lam, q, p)
+    return HopfPoint(x, lam, omega, q, p, l1, speed, sol.result == optx.RESULTS.successful)
+
+
+def find_hopf(
+    vector_field: Callable,
+    x_eq,
+    params,
+    parameter: str,
+    lam_min: float,
+    lam_max: float,
+    *,
+    n_scan: int = 64,
+) -> HopfPoint:
+    """The first Hopf point of the equilibrium ``x_eq`` with λ increasing in [lam_min, lam_max].
+
+    Scans the eigenvalues on ``n_scan`` points, brackets the first complex pair whose real part
+    changes sign, and refines by :func:`locate_hopf`. ``ValueError`` if there is none.
+    """
+    values = np.linspace(lam_min, lam_max, n_scan)
+    eigs = root_locus(vector_field, x_eq, params, parameter, values)
+    complex_mask = np.abs(eigs.imag) > 1e-9
+    growth = np.where(complex_mask, eigs.real, -np.inf).max(axis=1)
+    signs = np.sign(growth)
+    crossings = np.nonzero(signs[:-1] * signs[1:] < 0)[0]
+    if crossings.size == 0:
+        raise ValueError(
+            f"no Hopf point: no complex eigenvalue pair crosses the imaginary axis for "
+            f"{parameter} in [{lam_min:g}, {lam_max:g}]"
+        )
+    k = int(crossings[0])
+    lam0 = values[k] - growth[k] * (values[k + 1] - values[k]) / (growth[k + 1] - growth[k])
+    params0 = set_param(params, parameter, lam0)
+    a = np.asarray(jacobian(vector_field, x_eq, params0))
+    w, v = np.linalg.eig(a)
+    pick = np.argmin(np.where(w.imag > 1e-9, np.abs(w.real), np.inf))
+    return _locate_hopf_jit(
+        vector_field, params, parameter, jnp.asarray(x_eq, dtype=jnp.float64), lam0, w[pick].imag, jnp.asarray(v[:, pick])
+    )
+
+
+_locate_hopf_jit = eqx.filter_jit(locate_hopf)
+
+
+def hopf_cycle_guess(hopf: HopfPoint, amplitude: float, phase_index: int):
+    """An approximate small cycle near the Hopf point, for starting the periodic branch.
+
+    The cycle x(t) ≈ x_H + 2r·Re(q e^{iωt}) with r chosen so that the largest state amplitude
+    is ``amplitude``; the phase is set so that x_k(0) = x_H,k at k = ``phase_index``. The
+    parameter offset comes from the normal form, r² = −(dRe λ/dλ)·Δλ/(l1·ω). Returns
+    ``(x0, period, lam)`` as NumPy values.
+    """
+    q = np.asarray(hopf.q)
+    theta = math.pi / 2 - np.angle(q[phase_index])
+    shape = 2.0 * np.real(q * np.exp(1j * theta))
+    j = int(np.argmax(np.abs(shape)))
+    if shape[j] < 0:
+        shape = -shape
+    r = amplitude / np.abs(shape[j])
+    scale_free = float(hopf.lyapunov) * float(hopf.omega)
+    speed = float(hopf.crossing_speed)
+    dlam = -(r**2) * scale_free / speed if speed != 0 else 0.0
+    x0 = np.asarray(hopf.x) + r * shape
+    return x0, 2.0 * math.pi / float(hopf.omega), float(hopf.lam) + dlam

@@ -1,0 +1,159 @@
+"""Flows of ``dx/ds = T·f(x, params)`` over the rescaled period s ∈ [0, 1].
+
+Two interchangeable integrators, both differentiable in forward mode (the monodromy matrix and
+all shooting Jacobians come from ``jax.jacfwd`` through them, never finite differences):
+
+- :class:`FixedStepRK`: a fixed number of explicit Runge–Kutta steps with diffrax's Dopri8
+  tableau, stages unrolled at trace time inside ``lax.fori_loop``. Hand-written because a fixed
+  step count makes the shooting map smooth (Newton converges quadratically to 1e-12), and on this
+  machine it is ~6x faster than ``diffeqsolve`` for the 6-state model (jax-notes.md: Jacobian
+  0.1 ms versus 0.6 ms). The default hot path.
+- :class:`DiffraxIntegrator`: any diffrax solver and step-size controller through
+  ``diffrax.diffeqsolve`` with ``adjoint=ForwardMode()``: the general path for stiff or strongly
+  varying problems, and the independent check of the fixed-step path.
+"""
+
+from collections.abc import Callable
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+def _tableau_arrays(tableau):
+    """Stage coefficients (a, b) as nested Python float tuples, without stages of no weight.
+
+    Accepts a ``diffrax.ButcherTableau`` or an (a, b) pair already in this form.
+    """
+    if isinstance(tableau, tuple):
+        return tableau
+    b = np.asarray(tableau.b_sol, dtype=float)
+    a_rows = [np.zeros(0)] + [np.asarray(row, dtype=float) for row in tableau.a_lower]
+    n_stages = len(b)
+    # Drop trailing stages (FSAL / interpolation stages) that neither the solution nor any
+    # later stage uses.
+    while n_stages > 1 and b[n_stages - 1] == 0.0:
+        n_stages -= 1
+    a = tuple(tuple(float(v) for v in a_rows[i][:i]) for i in range(n_stages))
+    return a, tuple(float(v) for v in b[:n_stages])
+
+
+class FixedStepRK(eqx.Module):
+    """``n_steps`` explicit RK steps of equal size over s ∈ [0, 1] (Dopri8 tableau by default).
+
+    **Arguments:**
+    - ``n_steps``: number of steps per period; choose it with :func:`choose_n_steps`.
+    - ``tableau``: any explicit ``diffrax.ButcherTableau``.
+    """
+
+    n_steps: int = eqx.field(static=True, default=32)
+    # Stored as nested tuples of floats (hashable, so the integrator can be a jit-static field).
+    tableau: tuple = eqx.field(
+        static=True, default=diffrax.Dopri8.tableau, converter=lambda t: _tableau_arrays(t)
+    )
+
+    def __check_init__(self):
+        if int(self.n_steps) < 1:
+            raise ValueError(f"n_steps must be >= 1, got {self.n_steps}")
+
+    def _step(self, rate, x, h):
+        a, b = self.tableau
+        stages = []
+        for row in a:
+            xi = x
+            for coeff, k in zip(row, stages):
+                if coeff != 0.0:
+                    xi = xi + (h * coeff) * k
+            stages.append(rate(xi))
+        increment = sum(coeff * k for coeff, k in zip(b, stages) if coeff != 0.0)
+        return x + h * increment
+
+    def flow(self, vector_field: Callable, x0, period, params):
+        """x(1) for ``dx/ds = period·f(x, params)``, ``x(0) = x0``; shapes (n,) -> (n,)."""
+        h = 1.0 / self.n_steps
+
+        def rate(x):
+            return period * vector_field(x, params)
+
+        return jax.lax.fori_loop(0, self.n_steps, lambda _, x: self._step(rate, x, h), x0)
+
+    def trajectory(self, vector_field: Callable, x0, period, params, n_samples: int):
+        """States at ``n_samples`` equally spaced s ∈ [0, 1) (extra steps if needed), (n_samples, n)."""
+        sub = max(1, -(-self.n_steps // n_samples))  # RK steps between samples, rounded up
+        h = 1.0 / (n_samples * sub)
+
+        def rate(x):
+            return period * vector_field(x, params)
+
+        def sample(x, _):
+            x_next = jax.lax.fori_loop(0, sub, lambda _, y: self._step(rate, y, h), x)
+            return x_next, x
+
+        _, xs = jax.lax.scan(sample, x0, None, length=n_samples)
+        return xs
+
+
+class DiffraxIntegrator(eqx.Module):
+    """Integration through ``diffrax.diffeqsolve`` with any solver and controller.
+
+    Forward-mode autodiff through it needs ``adjoint=diffrax.ForwardMode()`` (the default
+    ``RecursiveCheckpointAdjoint`` is reverse-only). With an adaptive controller the shooting map
+    is only piecewise smooth, so do not ask Newton for much more than the tolerances.
+    """
+
+    solver: diffrax.AbstractSolver = eqx.field(static=True, default=diffrax.Dopri8())
+    rtol: float = eqx.field(static=True, default=1e-11)
+    atol: float = eqx.field(static=True, default=1e-12)
+    max_steps: int = eqx.field(static=True, default=4096)
+    dt0: float = eqx.field(static=True, default=1.0 / 64)
+
+    def _solve(self, vector_field, x0, period, params, saveat):
+        term = diffrax.ODETerm(lambda s, x, args: args[0] * vector_field(x, args[1]))
+        return diffrax.diffeqsolve(
+            term,
+            self.solver,
+            0.0,
+            1.0,
+            self.dt0,
+            x0,
+            args=(period, params),
+            saveat=saveat,
+            stepsize_controller=diffrax.PIDController(rtol=self.rtol, atol=self.atol),
+            adjoint=diffrax.ForwardMode(),
+            max_steps=self.max_steps,
+        )
+
+    def flow(self, vector_field: Callable, x0, period, params):
+        sol = self._solve(vector_field, x0, period, params, diffrax.SaveAt(t1=True))
+        return sol.ys[-1]
+
+    def trajectory(self, vector_field: Callable, x0, period, params, n_samples: int):
+        ts = jnp.arange(n_samples) / n_samples
+        return self._solve(vector_field, x0, period, params, diffrax.SaveAt(ts=ts)).ys
+
+
+def choose_n_steps(
+    vector_field: Callable,
+    x0,
+    period,
+    params,
+    tol: float = 1e-11,
+    ladder: tuple[int, ...] = (8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256),
+    tableau: diffrax.ButcherTableau = diffrax.Dopri8.tableau,
+) -> int:
+    """The smallest step count in ``ladder`` whose end state differs from twice the steps by < tol.
+
+    Runs outside jit (an accuracy check, once per branch). ``tol`` is an absolute bound on the
+    max-norm error of x(1); the result is the step count whose error estimate meets it.
+    """
+    x0 = jnp.asarray(x0, dtype=jnp.float64)
+    for n in ladder:
+        coarse = FixedStepRK(n, tableau).flow(vector_field, x0, period, params)
+        fine = FixedStepRK(2 * n, tableau).flow(vector_field, x0, period, params)
+        if float(jnp.max(jnp.abs(coarse - fine))) < tol:
+            return n
+    raise ValueError(
+        f"no step count up to {ladder[-1]} reaches tol={tol:g}; use DiffraxIntegrator for this problem"
+    )

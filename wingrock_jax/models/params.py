@@ -1,0 +1,84 @@
+"""Parameters of the wing-rock models: Table 2 of Ananthkrishnan & Sudhakar (1996).
+
+Every field is a float64 leaf of an ``equinox.Module`` pytree, so any of them (α, the oscillator's
+ω, δ, ε, and the aircraft data) can be vmapped over and differentiated. Angles are radians here;
+users speak degrees at the surface (see :func:`wing_rock_params`).
+"""
+
+import math
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ..validation import check_alpha_deg, check_nonnegative, check_positive
+
+
+def _f64(value):
+    return jnp.asarray(value, dtype=jnp.float64)
+
+
+def _field(default):
+    return eqx.field(default=default, converter=_f64)
+
+
+class WingRockParams(eqx.Module):
+    """All parameters of the basic (``lateral``) and ``augmented`` models.
+
+    Units: SI, angles in radians. ``alpha`` is the angle of attack measured from zero lift;
+    ``omega`` [rad/s], ``delta`` [1/s] and ``eps`` [1/(rad·s)] belong to the oscillator of
+    Eqs. (6)-(7) and are ignored by the basic model. The inertias are the paper's values at
+    α = 14.3 deg, held fixed. The aerodynamic polynomials in α are stored as coefficient triples
+    (c0, c1, c2) meaning c0 + c1·α + c2·α².
+    """
+
+    alpha: Float[Array, ""] = _field(math.radians(14.3))
+    omega: Float[Array, ""] = _field(4.8)
+    delta: Float[Array, ""] = _field(0.2)
+    eps: Float[Array, ""] = _field(1.0)
+    mass: Float[Array, ""] = _field(2154.0)
+    span: Float[Array, ""] = _field(6.10)
+    area: Float[Array, ""] = _field(40.18)
+    speed: Float[Array, ""] = _field(71.25)
+    rho: Float[Array, ""] = _field(1.2256)
+    gravity: Float[Array, ""] = _field(9.81)
+    ix: Float[Array, ""] = _field(2182.0)
+    iz: Float[Array, ""] = _field(25430.0)
+    ixz: Float[Array, ""] = _field(1615.0)
+    y1: Float[Array, "3"] = _field((-0.382, 0.0, 0.0))
+    yp: Float[Array, "3"] = _field((0.014, 0.505, -0.47))
+    yr: Float[Array, "3"] = _field((0.0, 0.0, 0.0))
+    l1: Float[Array, "3"] = _field((0.0371, -0.7367, 0.0))
+    lp: Float[Array, "3"] = _field((-0.132, 0.08, 0.0))
+    lr: Float[Array, "3"] = _field((0.006, 0.54, 0.0))
+    n1: Float[Array, "3"] = _field((0.0657, 0.3274, 0.0))
+    np_: Float[Array, "3"] = _field((0.0, 0.0125, -0.938))
+    nr: Float[Array, "3"] = _field((-0.351, -0.089, 0.0))
+    y3: Float[Array, ""] = _field(-1.958)
+    l3: Float[Array, ""] = _field(0.0)
+    n3: Float[Array, ""] = _field(2.492)
+
+
+NOMINAL_OMEGA = 4.8
+NOMINAL_DELTA = 0.2
+NOMINAL_EPS = 1.0
+
+
+def wing_rock_params(
+    alpha_deg: float = 14.3,
+    omega: float = NOMINAL_OMEGA,
+    delta: float = NOMINAL_DELTA,
+    eps: float = NOMINAL_EPS,
+) -> WingRockParams:
+    """Validated parameters from user units (α in degrees).
+
+    Raises ``ValueError`` with a one-line message naming the parameter and its valid range for a
+    non-numeric or non-finite value, α at or beyond 20 deg (the data's validity limit), or a
+    negative ω, δ, ε (ω must be positive).
+    """
+    return WingRockParams(
+        alpha=math.radians(check_alpha_deg(alpha_deg)),
+        omega=check_positive("omega", omega),
+        delta=check_nonnegative("delta", delta),
+        eps=check_nonnegative("eps", eps),
+    )

@@ -1,0 +1,127 @@
+"""Periodic orbits by single shooting on the rescaled period.
+
+Unknowns ``z = (x0, T, λ)`` of shape (n + 2,): the phase point x0 (n states), the period T and
+the continuation parameter λ (stored as ``param / parameter_scale``, e.g. α in degrees while the
+vector field sees radians). The residual (shape (n + 1,)) is
+
+    G(z) = ( x(1; x0, T, λ) − x0 ,  x0[phase_index] )
+
+where x(s) solves dx/ds = T·f(x, params(λ)) on s ∈ [0, 1]; the second block is the phase
+condition x_k(0) = 0 (p(0) = 0 in the paper). The monodromy matrix ∂x(1)/∂x0 and every Jacobian
+come from forward-mode autodiff through the integrator.
+"""
+
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from ._params_access import set_param
+from .integrators import DiffraxIntegrator, FixedStepRK
+
+
+class PeriodicOrbitProblem(eqx.Module):
+    """Shooting formulation of periodic orbits of ``dx/dt = vector_field(x, params)``.
+
+    **Arguments:**
+    - ``vector_field``: pure function ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``n``: state dimension.
+    - ``parameter``: name of the scalar leaf of ``params`` to continue in.
+    - ``phase_index``: component k with the phase condition x_k(0) = 0.
+    - ``integrator``: :class:`FixedStepRK` (default) or :class:`DiffraxIntegrator`.
+    - ``parameter_scale``: λ in z is ``params.parameter / parameter_scale`` (π/180 shows α in deg).
+    """
+
+    vector_field: Callable = eqx.field(static=True)
+    n: int = eqx.field(static=True)
+    parameter: str = eqx.field(static=True)
+    phase_index: int = eqx.field(static=True, default=0)
+    integrator: FixedStepRK | DiffraxIntegrator = eqx.field(static=True, default=FixedStepRK())
+    parameter_scale: float = eqx.field(static=True, default=1.0)
+
+    def __check_init__(self):
+        if not 0 <= self.phase_index < self.n:
+            raise ValueError(
+                f"phase_index must be in [0, {self.n - 1}] for a {self.n}-state system, "
+                f"got {self.phase_index}"
+            )
+
+    def params_at(self, params, lam):
+        """``params`` with the continuation parameter set to λ (in z units)."""
+        return set_param(params, self.parameter, lam * self.parameter_scale)
+
+    def split(self, z):
+        """(x0, T, λ) from z of shape (n + 2,)."""
+        return z[: self.n], z[self.n], z[self.n + 1]
+
+    def flow(self, z, params):
+        """x(1; x0, T, λ), shape (n,)."""
+        x0, period, lam = self.split(z)
+        return self.integrator.flow(self.vector_field, x0, period, self.params_at(params, lam))
+
+    def residual(self, z, params):
+        """G(z), shape (n + 1,): closing error and phase condition."""
+        x0 = z[: self.n]
+        return jnp.concatenate([self.flow(z, params) - x0, x0[self.phase_index, None]])
+
+    def monodromy_from_jacobian(self, jac):
+        """Monodromy matrix (n, n) from the residual Jacobian ∂G/∂z (n + 1, n + 2)."""
+        return jac[: self.n, : self.n] + jnp.eye(self.n)
+
+    def monodromy(self, z, params):
+        """∂x(1)/∂x0 at z, shape (n, n), by forward-mode autodiff through the integrator."""
+        return self.monodromy_from_jacobian(jax.jacfwd(self.residual)(z, params))
+
+    def trajectory(self, z, params, n_samples: int = 128):
+        """The orbit at ``n_samples`` equally spaced times over one period, shape (n_samples, n)."""
+        x0, period, lam = self.split(z)
+        return self.integrator.trajectory(
+            self.vector_field, x0, period, self.params_at(params, lam), n_samples
+        )
+
+
+def floquet_multipliers(monodromy):
+    """Eigenvalues of the monodromy matrix, the trivial one (closest to 1) first.
+
+    The others follow in decreasing modulus. Shape (n,), complex.
+    """
+    mu = jnp.linalg.eigvals(monodromy)
+    trivial = jnp.argmin(jnp.abs(mu - 1.0))
+    rest = jnp.where(jnp.arange(mu.shape[0]) == trivial, jnp.inf, -jnp.abs(mu))
+    order = jnp.concatenate([trivial[None], jnp.argsort(rest)[:-1]])
+    return mu[order]
+
+
+def torus_test(multipliers):
+    """Π over pairs of nontrivial multipliers of (μ_i μ_j − 1), real part.
+
+    Changes sign where a complex pair crosses the unit circle (Neimark–Sacker / torus); it also
+    vanishes for a real pair with μ_i μ_j = 1 (a neutral saddle), which the locator filters out.
+    """
+    mu = multipliers[1:]
+    k = mu.shape[0]
+    i, j = jnp.triu_indices(k, 1)
+    return jnp.real(jnp.prod(mu[i] * mu[j] - 1.0))
+
+
+def period_doubling_test(monodromy):
+    """det(M + I): changes sign where a real multiplier crosses −1."""
+    return jnp.linalg.det(monodromy + jnp.eye(monodromy.shape[0]))
+
+
+def peak_abs(samples):
+    """Peak |x_i| over a sampled periodic orbit, refined by a parabola through the top sample.
+
+    ``samples``: (n_samples, n) equally spaced over one period. Returns (n,).
+    """
+    mag = jnp.abs(samples)
+    k = jnp.argmax(mag, axis=0)
+    cols = jnp.arange(samples.shape[1])
+    n_s = samples.shape[0]
+    y0 = mag[k, cols]
+    ym = mag[(k - 1) % n_s, cols]
+    yp = mag[(k + 1) % n_s, cols]
+    curv = yp - 2.0 * y0 + ym
+    correction = jnp.where(curv < 0.0, -((yp - ym) ** 2) / (8.0 * curv), 0.0)
+    return y0 + correction

@@ -1,0 +1,133 @@
+"""Wing-rock conveniences: the paper's models wired to the generic machinery, in user units.
+
+Angles are degrees here (α on branches, peaks in outputs are radians inside :class:`Branch`;
+the ``*_deg`` helpers convert). Every function validates its input and raises a one-line
+``ValueError`` naming the parameter and its valid range.
+"""
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from .branch import Branch
+from .continuation import ContinuationOptions
+from .hopf import HopfPoint, find_hopf
+from .integrators import FixedStepRK
+from .models import get_model, wing_rock_params
+from .periodic import continue_periodic, raw_to_branch, start_from_hopf
+from .shooting import PeriodicOrbitProblem
+from .validation import check_alpha_window
+
+DEG = math.pi / 180.0
+N_STEPS = 32  # Dopri8 steps per period: the README's convergence study
+HOPF_SCAN_DEG = (5.0, 19.9)
+PHASES = {"p": 2, "tau2": 5}
+
+
+def wing_rock_problem(model: str = "augmented", phase: str = "p", n_steps: int = N_STEPS) -> PeriodicOrbitProblem:
+    """Shooting problem in α (branch units: degrees) with phase condition ``phase``(0) = 0.
+
+    ``phase``: "p" (roll rate, the paper's default) or "tau2" (augmented model only, Fig. 5).
+    """
+    info = get_model(model)
+    if phase not in info.state_names:
+        raise ValueError(f"phase must be one of {', '.join(info.state_names)}, got {phase!r}")
+    return PeriodicOrbitProblem(
+        vector_field=info.vector_field,
+        n=info.dim,
+        parameter="alpha",
+        phase_index=info.index(phase),
+        integrator=FixedStepRK(n_steps),
+        parameter_scale=DEG,
+    )
+
+
+def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 0.2, eps: float = 1.0) -> HopfPoint:
+    """The Hopf point of the trivial state (``lam`` in radians, ``omega`` the Hopf frequency)."""
+    info = get_model(model)
+    params = wing_rock_params(14.3, omega, delta, eps)
+    lo, hi = (v * DEG for v in HOPF_SCAN_DEG)
+    return find_hopf(info.vector_field, jnp.zeros(info.dim), params, "alpha", lo, hi)
+
+
+def hopf_record(hopf: HopfPoint) -> dict:
+    """The design.md JSON record of a Hopf point."""
+    return {
+        "alpha_deg": math.degrees(float(hopf.lam)),
+        "frequency_rad_s": float(hopf.omega),
+        "period_s": float(hopf.period),
+        "lyapunov_coefficient": float(hopf.lyapunov),
+        "criticality": hopf.criticality,
+    }
+
+
+def default_options(alpha_min_deg: float = 12.0, alpha_max_deg: float = 16.5, **overrides) -> ContinuationOptions:
+    """Continuation settings used for the wing-rock branches (ds in the norm of z)."""
+    settings = dict(ds=0.01, ds_min=1e-7, ds_max=0.1, max_points=400, lam_min=alpha_min_deg, lam_max=alpha_max_deg)
+    settings.update(overrides)
+    return ContinuationOptions(**settings)
+
+
+def wing_rock_branch(
+    model: str = "augmented",
+    omega: float = 4.8,
+    delta: float = 0.2,
+    eps: float = 1.0,
+    alpha_min_deg: float = 12.0,
+    alpha_max_deg: float = 16.5,
+    *,
+    phase: str = "p",
+    n_steps: int = N_STEPS,
+    options: ContinuationOptions | None = None,
+) -> Branch:
+    """The periodic branch born at the Hopf point, continued in α within the window.
+
+    Returns a :class:`Branch` with ``lam`` = α [deg], periods [s], peaks [rad], Floquet
+    multipliers, stability and located folds / period doublings / torus points.
+    """
+    alpha_min_deg, alpha_max_deg = check_alpha_window(alpha_min_deg, alpha_max_deg)
+    info = get_model(model)
+    params = wing_rock_params(14.3, omega, delta, eps)
+    hopf = wing_rock_hopf(model, omega, delta, eps)
+    if not alpha_min_deg < math.degrees(float(hopf.lam)) < alpha_max_deg:
+        raise ValueError(
+            f"alpha window [{alpha_min_deg:g}, {alpha_max_deg:g}] deg must contain the Hopf point "
+            f"at {math.degrees(float(hopf.lam)):.4f} deg"
+        )
+    problem = wing_rock_problem(model, phase, n_steps)
+    options = options or default_options(alpha_min_deg, alpha_max_deg)
+    z0, direction, j = start_from_hopf(problem, params, hopf)
+    raw = continue_periodic(problem, params, z0, direction, options, j)
+    meta = {
+        "model": model,
+        "params": {"omega": float(omega), "delta": float(delta), "eps": float(eps)},
+        "hopf": hopf_record(hopf),
+        "phase": phase,
+        "n_steps": n_steps,
+        "lam_name": "alpha_deg",
+    }
+    return raw_to_branch(problem, params, raw, state_names=info.state_names, metadata=meta)
+
+
+def point_record(branch: Branch, i: int) -> dict:
+    """design.md's per-point JSON record (degrees and seconds)."""
+    return {
+        "alpha_deg": float(branch.lam[i]),
+        "period_s": float(branch.period[i]),
+        "peak_roll_deg": math.degrees(float(branch.peaks[i, 1])),
+        "peak_beta_deg": math.degrees(float(branch.peaks[i, 0])),
+        "stable": bool(branch.stable[i]),
+        "floquet_abs": [float(v) for v in np.abs(branch.multipliers[i])],
+    }
+
+
+def special_record(sp) -> dict:
+    """design.md's fold-like JSON record of a special point."""
+    return {
+        "alpha_deg": float(sp.lam),
+        "period_s": float(sp.period),
+        "peak_roll_deg": math.degrees(float(sp.peaks[1])),
+        "peak_beta_deg": math.degrees(float(sp.peaks[0])),
+        "status": sp.status,
+    }
