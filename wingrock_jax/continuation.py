@@ -132,35 +132,45 @@ def bordered_tangent(jac, direction):
 
 
 def newton_corrector(residual, w0, row, value, args, tol, max_iter):
-    """Newton on ``[G(w); row·w − value] = 0`` from w0.
+    """Newton on ``[G(w); row·w − value] = 0`` from w0 (traceable).
 
     Returns ``(w, converged, iterations, finite)``. Stops as failed as soon as an update is not
-    smaller than the previous one (no contraction: the iterate is leaving the basin).
+    smaller than the previous one (the iterate is leaving the basin).
     """
+    return _newton(residual, w0, row, value, args, tol, max_iter)[:4]
+
+
+def _newton(residual, w0, row, value, args, tol, max_iter):
+    """:func:`newton_corrector`, also returning ``jac`` = ∂G/∂z (m, m+1) at the last iterate
+    before the final update (within the tolerance of the solution): the continuation uses it
+    for the next tangent and the monitor, which saves one Jacobian per step."""
 
     def full(w):
-        return jnp.concatenate([residual(w, args), (row @ w - value)[None]])
+        g = residual(w, args)
+        return g, g
 
     def cond(state):
-        _, _, k, done, failed = state
+        _, _, _, k, done, failed = state
         return (~done) & (~failed) & (k < max_iter)
 
     def body(state):
-        w, last_step, k, _, _ = state
-        jac = jax.jacfwd(full)(w)
-        f = full(w)
-        dw = jnp.linalg.solve(jac, f)
+        w, _, last_step, k, _, _ = state
+        jac, g = jax.jacfwd(full, has_aux=True)(w)
+        f = jnp.concatenate([g, (row @ w - value)[None]])
+        dw = jnp.linalg.solve(jnp.concatenate([jac, row[None, :]], axis=0), f)
         step = jnp.max(jnp.abs(dw))
         w_new = w - dw
         finite = jnp.all(jnp.isfinite(w_new))
         failed = (~finite) | ((k > 0) & (step > last_step))
         done = (step < tol) & (jnp.max(jnp.abs(f)) < 10.0 * tol + 1e3 * step)
-        return w_new, step, k + 1, done & finite, failed
+        return w_new, jac, step, k + 1, done & finite, failed
 
-    init = (w0, jnp.inf, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False))
-    w, _, k, done, failed = jax.lax.while_loop(cond, body, init)
+    m = jax.eval_shape(residual, w0, args).shape[0]
+    jac0 = jnp.full((m, w0.shape[0]), jnp.nan)
+    init = (w0, jac0, jnp.inf, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False))
+    w, jac, _, k, done, failed = jax.lax.while_loop(cond, body, init)
     finite = jnp.all(jnp.isfinite(w))
-    return w, done & ~failed, k, finite
+    return w, done & ~failed, k, finite, jac
 
 
 class _LoopState(eqx.Module):
@@ -212,27 +222,22 @@ def continuation(
     z0 = jnp.asarray(z0, dtype=jnp.float64)
     cap = int(o.max_points)
     cos_turn = math.cos(math.radians(o.max_turn_deg))
-    jac_fn = jax.jacfwd(residual)
-
-    jac0 = jac_fn(z0, args)
-    t0 = bordered_tangent(jac0, jnp.asarray(direction, dtype=jnp.float64))
-    mon0 = monitor(z0, jac0, args)
-    mon_buf = jax.tree.map(
-        lambda leaf: jnp.full((cap,) + jnp.shape(leaf), jnp.nan, dtype=jnp.result_type(leaf))
-        .at[0]
-        .set(leaf),
-        mon0,
-    )
+    d0 = jnp.asarray(direction, dtype=jnp.float64)
+    mon_shape = jax.eval_shape(monitor, z0, jax.eval_shape(jax.jacfwd(residual), z0, args), args)
+    mon_buf = jax.tree.map(lambda leaf: jnp.full((cap,) + leaf.shape, jnp.nan, dtype=leaf.dtype), mon_shape)
     nan_buf = jnp.full((cap, z0.shape[0]), jnp.nan)
+    # The first pass of the loop "steps" by ds = 0 from z0 along ``direction``: it corrects the
+    # start, computes its tangent and monitor, and stores it as point 0, with the same code as
+    # every later step (one copy of the corrector in the compiled program).
     state = _LoopState(
-        z_buf=nan_buf.at[0].set(z0),
-        t_buf=nan_buf.at[0].set(t0),
+        z_buf=nan_buf,
+        t_buf=nan_buf,
         it_buf=jnp.zeros(cap, dtype=jnp.int32),
         mon_buf=mon_buf,
-        count=jnp.asarray(1),
+        count=jnp.asarray(0),
         z=z0,
-        t=t0,
-        ds=jnp.asarray(o.ds, dtype=jnp.float64),
+        t=d0 / jnp.linalg.norm(d0),
+        ds=jnp.asarray(0.0),
         status=jnp.asarray(Status.RUNNING, dtype=jnp.int32),
         attempts=jnp.asarray(0),
     )
@@ -250,26 +255,27 @@ def continuation(
         bound = jnp.where(past_max, o.lam_max, o.lam_min)
         row = jnp.where(at_bound, e_lam, s.t)
         value = jnp.where(at_bound, bound, s.t @ z_pred)
-        w, converged, iters, finite = newton_corrector(
+        w, converged, iters, finite, jac = _newton(
             residual, z_pred, row, value, args, o.newton_tol, o.newton_max_iter
         )
-        jac = jac_fn(w, args)
+        first = s.count == 0
         t_new = bordered_tangent(jac, s.t)
-        turn_ok = (t_new @ s.t) > cos_turn
-        near_ok = jnp.linalg.norm(w - z_pred) <= o.max_corrector_ratio * s.ds
+        turn_ok = ((t_new @ s.t) > cos_turn) | first
+        near_ok = (jnp.linalg.norm(w - z_pred) <= o.max_corrector_ratio * s.ds) | first
         accept = converged & turn_ok & near_ok & jnp.all(jnp.isfinite(t_new))
 
         # Accepted step: store the point and adapt ds from the Newton effort.
         i = s.count
         mon = monitor(w, jac, args)
         factor = jnp.where(iters <= o.easy_iter, o.grow, jnp.where(iters > o.hard_iter, o.shrink, 1.0))
-        ds_ok = jnp.clip(s.ds * factor, o.ds_min, o.ds_max)
+        ds_ok = jnp.where(first, o.ds, jnp.clip(s.ds * factor, o.ds_min, o.ds_max))
         count_ok = i + 1
         status_ok = jnp.where(at_bound, Status.PARAMETER_BOUND, Status.RUNNING)
-        status_ok = jnp.where(stop(w, mon, args, z0), Status.USER_STOP, status_ok)
+        status_ok = jnp.where(stop(w, mon, args, z0) & ~first, Status.USER_STOP, status_ok)
         status_ok = jnp.where(count_ok >= cap, Status.MAX_POINTS, status_ok)
 
         # Rejected step: halve ds; give up below ds_min, saying why the last attempt failed.
+        # (A start point that does not converge ends the branch at once: ds is 0 there.)
         ds_bad = s.ds * o.shrink
         reason = jnp.where(
             ~finite,

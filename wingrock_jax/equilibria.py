@@ -2,6 +2,7 @@
 
 from collections.abc import Callable
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -35,10 +36,17 @@ def root_locus(vector_field: Callable, x_eq, params, parameter: str, values):
     moving equilibrium locate it per value with :func:`equilibrium` first. Returns (k, n) complex,
     each row sorted by increasing imaginary part.
     """
-    x_eq = jnp.asarray(x_eq, dtype=jnp.float64)
+    values = jnp.asarray(values, dtype=jnp.float64)
+    eigs = np.asarray(_eigenvalues_along(vector_field, jnp.asarray(x_eq, dtype=jnp.float64), params, parameter, values))
+    return np.take_along_axis(eigs, np.argsort(eigs.imag, axis=1), axis=1)
 
+
+@eqx.filter_jit
+def _eigenvalues_along(vector_field, x_eq, params, parameter, values):
     def eig_at(value):
         return jnp.linalg.eigvals(jacobian(vector_field, x_eq, set_param(params, parameter, value)))
 
-    eigs = np.asarray(jax.jit(jax.vmap(eig_at))(jnp.asarray(values, dtype=jnp.float64)))
-    return np.take_along_axis(eigs, np.argsort(eigs.imag, axis=1), axis=1)
+    return jax.vmap(eig_at)(values)
+
+
+jacobian_jit = eqx.filter_jit(jacobian)

@@ -21,7 +21,7 @@ import numpy as np
 import optimistix as optx
 
 from ._params_access import set_param
-from .equilibria import jacobian, root_locus
+from .equilibria import jacobian, jacobian_jit, root_locus
 
 
 class HopfPoint(eqx.Module):
@@ -205,7 +205,7 @@ def find_hopf(
     k = int(crossings[0])
     lam0 = values[k] - growth[k] * (values[k + 1] - values[k]) / (growth[k + 1] - growth[k])
     params0 = set_param(params, parameter, lam0)
-    a = np.asarray(jacobian(vector_field, x_eq, params0))
+    a = np.asarray(jacobian_jit(vector_field, jnp.asarray(x_eq, dtype=jnp.float64), params0))
     w, v = np.linalg.eig(a)
     pick = np.argmin(np.where(w.imag > 1e-9, np.abs(w.real), np.inf))
     return _locate_hopf_jit(

@@ -1,0 +1,72 @@
+"""``wingrock branch``: the periodic branch from the Hopf point, with its special points."""
+
+import math
+
+from rich.console import Console
+from rich.table import Table
+
+from ..models import get_model
+from ..validation import as_number
+from ..wing_rock import point_record, special_record, wing_rock_branch
+from .common import add_json_arg, add_model_args, oscillator_values, write_json
+
+KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("branch", help="periodic branch from the Hopf point, folds located")
+    add_model_args(parser)
+    parser.add_argument("--alpha-min", default=12.0, help="lower α bound [deg] (default 12)")
+    parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")
+    parser.add_argument("--phase", default="p", help="phase-condition state, zero at t=0 (default p; tau2 for Fig. 5)")
+    add_json_arg(parser)
+    parser.add_argument("--csv", metavar="FILE", help="write every branch point as CSV")
+    parser.add_argument("--plot", metavar="FILE", help="draw peak roll against α (stable solid, unstable dashed)")
+    parser.set_defaults(handler=run)
+
+
+def branch_record(branch) -> dict:
+    """design.md's branch JSON record."""
+    record = {
+        "model": branch.metadata["model"],
+        "params": branch.metadata["params"],
+        "hopf": branch.metadata["hopf"],
+    }
+    for kind, key in KINDS.items():
+        record[key] = [special_record(sp) for sp in branch.points_of(kind)]
+    record["points"] = [point_record(branch, i) for i in range(len(branch))]
+    record["termination"] = branch.termination
+    return record
+
+
+def run(args) -> int:
+    get_model(args.model)
+    omega, delta, eps = oscillator_values(args)
+    lo = as_number("alpha-min", args.alpha_min)
+    hi = as_number("alpha-max", args.alpha_max)
+    branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase)
+    record = branch_record(branch)
+    write_json(record, args.json)
+    if args.csv:
+        branch.to_csv(args.csv, lam_name="alpha_deg")
+    if args.plot:
+        from ..plotting import plot_branch_file
+
+        plot_branch_file(branch, args.plot)
+    if args.json != "-":
+        console = Console()
+        hopf = record["hopf"]
+        console.print(
+            f"Hopf point: α = {hopf['alpha_deg']:.9f} deg, ω_H = {hopf['frequency_rad_s']:.9f} rad/s, "
+            f"l1 = {hopf['lyapunov_coefficient']:.6g} ({hopf['criticality']})"
+        )
+        table = Table(title=f"Special points ({len(branch)} branch points; {branch.termination})")
+        for col in ("type", "α [deg]", "period [s]", "peak roll [deg]", "peak β [deg]", "status"):
+            table.add_column(col)
+        for sp in branch.special_points:
+            table.add_row(
+                sp.kind, f"{sp.lam:.9f}", f"{sp.period:.9f}",
+                f"{math.degrees(sp.peaks[1]):.6f}", f"{math.degrees(sp.peaks[0]):.6f}", sp.status,
+            )
+        console.print(table)
+    return 0
