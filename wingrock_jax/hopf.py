@@ -86,13 +86,15 @@ def multilinear_forms(vector_field: Callable, x, params):
     return b_form, c_form
 
 
-def _null_vector(m, guess):
-    """Null vector of a (nearly) singular complex matrix by a bordered solve."""
-    n = m.shape[0]
-    a = jnp.zeros((n + 1, n + 1), dtype=jnp.complex128)
-    a = a.at[:n, :n].set(m).at[:n, n].set(guess).at[n, :n].set(jnp.conj(guess))
+def _adjoint_eigenvector(a, omega, q):
+    """p with Aᵀp = −iωp by a bordered solve; q (A q = iωq) borders it, which is never
+    degenerate: q spans the left null space of Aᵀ + iωI and ⟨q, p⟩ ≠ 0 at a simple Hopf point."""
+    n = a.shape[0]
+    m = a.T + 1j * omega * jnp.eye(n)
+    big = jnp.zeros((n + 1, n + 1), dtype=jnp.complex128)
+    big = big.at[:n, :n].set(m).at[:n, n].set(q).at[n, :n].set(jnp.conj(q))
     rhs = jnp.zeros(n + 1, dtype=jnp.complex128).at[n].set(1.0)
-    return jnp.linalg.solve(a, rhs)[:n]
+    return jnp.linalg.solve(big, rhs)[:n]
 
 
 def lyapunov_coefficient(vector_field: Callable, x, params, omega, q):
@@ -105,7 +107,7 @@ def lyapunov_coefficient(vector_field: Callable, x, params, omega, q):
     a = jacobian(vector_field, x, params)
     n = a.shape[0]
     q = q / jnp.sqrt(jnp.vdot(q, q))
-    p = _null_vector(a.T + 1j * omega * jnp.eye(n), jnp.conj(q))
+    p = _adjoint_eigenvector(a, omega, q)
     p = p / jnp.conj(jnp.vdot(p, q))
     b_form, c_form = multilinear_forms(vector_field, x, params)
     qbar = jnp.conj(q)

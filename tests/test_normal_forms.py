@@ -1,0 +1,111 @@
+"""The generic machinery on problems with closed-form answers (nothing aircraft-specific)."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import wingrock_jax as wr
+from wingrock_jax.orbit import attracting_orbit
+from wingrock_jax.periodic import PeriodicMonitor, continue_periodic, raw_to_branch, start_from_hopf
+
+from . import helpers as h
+
+PROBLEM = wr.PeriodicOrbitProblem(h.zoo, 4, "mu", phase_index=1, integrator=wr.FixedStepRK(48))
+
+
+def zoo_branch(case: dict, lam_min: float, lam_max: float, max_points: int = 300):
+    params = h.zoo_params(**case)
+    hopf = wr.find_hopf(h.zoo, jnp.zeros(4), params, "mu", -0.5, 0.5)
+    z0, direction, j = start_from_hopf(PROBLEM, params, hopf)
+    options = wr.ContinuationOptions(ds=0.01, ds_max=0.05, max_points=max_points, lam_min=lam_min, lam_max=lam_max)
+    raw = continue_periodic(PROBLEM, params, z0, direction, options, j)
+    return hopf, raw_to_branch(PROBLEM, params, raw)
+
+
+@pytest.fixture(scope="module")
+def hopf_nf():
+    return zoo_branch(h.HOPF, -1.0, 1.0)
+
+
+def test_hopf_normal_form_radius_period_and_lyapunov(hopf_nf):
+    hopf, br = hopf_nf
+    assert abs(float(hopf.lam)) < 1e-12
+    assert float(hopf.omega) == pytest.approx(1.0, abs=1e-12)
+    # Kuznetsov: l1 = Re(c1)/ω, and x + iy = √2·z for ⟨q, q⟩ = 1 gives c1 = 2·a1
+    assert float(hopf.lyapunov) == pytest.approx(-2.0, rel=1e-9)
+    assert hopf.criticality == "supercritical"
+    assert br.termination == "parameter bound reached"
+    assert br.lam[-1] == pytest.approx(1.0, abs=1e-12)  # ends exactly on the bound
+    radius = np.hypot(br.x0[:, 0], br.x0[:, 1])
+    np.testing.assert_allclose(radius, np.sqrt(br.lam), rtol=1e-9)
+    np.testing.assert_allclose(br.period, h.TWO_PI, rtol=1e-10)
+    assert np.all(br.stable)
+    assert br.special_points == []
+    assert np.max(br.trivial_multiplier_error) < 1e-9
+
+
+def test_bautin_fold_of_cycles():
+    hopf, br = zoo_branch(h.BAUTIN, -0.5, 0.5)
+    assert hopf.criticality == "subcritical"
+    assert float(hopf.lyapunov) == pytest.approx(2.0, rel=1e-9)
+    folds = br.folds
+    assert len(folds) == 1 and folds[0].status == "converged"
+    assert folds[0].lam == pytest.approx(-0.25, abs=1e-10)
+    assert folds[0].x0[0] ** 2 + folds[0].x0[1] ** 2 == pytest.approx(0.5, abs=1e-8)
+    # unstable small cycles below the fold, stable large ones above it
+    assert not br.stable[1 : folds[0].index].any()
+    assert br.stable[folds[0].index + 2 :].all()
+
+
+def test_two_folds_only_002_apart_are_both_found():
+    mu1, mu2 = h.h_two_folds(h.RHO1), h.h_two_folds(h.RHO2)
+    assert mu1 - mu2 == pytest.approx(0.02, rel=1e-12)
+    _, br = zoo_branch(h.TWO_FOLDS, -0.5, 0.5)
+    folds = sorted(sp.lam for sp in br.folds)
+    assert [sp.status for sp in br.folds] == ["converged", "converged"]
+    np.testing.assert_allclose(folds, [mu2, mu1], atol=1e-10)
+
+
+def test_period_doubling_located_at_closed_form():
+    _, br = zoo_branch(h.PERIOD_DOUBLING, 0.0, 0.8)
+    pds = br.points_of("period_doubling")
+    assert len(pds) == 1 and pds[0].status == "converged"
+    assert pds[0].lam == pytest.approx(0.5, abs=1e-9)
+    assert br.points_of("torus") == [] and br.folds == []
+    k = pds[0].index
+    assert br.stable[k] and not br.stable[k + 1]
+    # the multiplier leaving the unit circle is real and negative
+    mu_after = br.multipliers[k + 1, 1:]
+    leaving = mu_after[np.argmax(np.abs(mu_after))]
+    assert leaving.real < -1 and abs(leaving.imag) < 1e-9
+
+
+def test_torus_located_at_closed_form():
+    _, br = zoo_branch(h.TORUS, 0.0, 0.8)
+    tr = br.points_of("torus")
+    assert len(tr) == 1 and tr[0].status == "converged"
+    assert tr[0].lam == pytest.approx(0.5, abs=1e-9)
+    k = tr[0].index
+    mu_after = br.multipliers[k + 1, 1:]
+    leaving = mu_after[np.argmax(np.abs(mu_after))]
+    assert abs(leaving) > 1 and abs(leaving.imag) > 1e-3
+
+
+def test_van_der_pol_from_simulation_period_and_amplitude():
+    """vdP's Hopf point is degenerate (a linear centre at μ = 0), so its branch is started from
+    the simulated attracting cycle at μ = 1 and continued down towards μ = 0."""
+    problem = wr.PeriodicOrbitProblem(h.van_der_pol, 2, "mu", phase_index=1, integrator=wr.FixedStepRK(64))
+    params = h.VdpParams(mu=jnp.asarray(1.0))
+    z0 = attracting_orbit(problem, params, 1.0, jnp.array([0.1, 0.0]), t_settle=200.0, t_window=30.0)
+    assert z0[2] == pytest.approx(h.VDP_PERIOD_MU1, rel=1e-10)
+    direction = jnp.zeros(4).at[-1].set(-1.0)
+    options = wr.ContinuationOptions(ds=0.01, ds_max=0.1, max_points=300, lam_min=0.02, lam_max=1.5)
+    raw = wr.continuation(problem.residual, jnp.asarray(z0), direction, params, options, monitor=PeriodicMonitor(problem))
+    br = raw_to_branch(problem, params, raw)
+    assert br.termination == "parameter bound reached"
+    assert br.lam[-1] == pytest.approx(0.02, abs=1e-12)
+    # averaging: amplitude 2 + O(μ²) and period 2π(1 + μ²/16) as μ -> 0
+    assert br.peaks[-1, 0] == pytest.approx(2.0, abs=1e-3)
+    assert br.period[-1] == pytest.approx(h.TWO_PI * (1 + 0.02**2 / 16), rel=1e-6)
+    assert np.all(br.stable)
+    assert float(np.max(br.trivial_multiplier_error)) < 1e-8
