@@ -45,19 +45,19 @@ def simulate_cycle(
 ):
     """Settle by long-time integration, then measure the cycle from the dense output.
 
-    Returns ``(x0, period, amplitude)``: the state at the last upward zero crossing of
-    component ``phase_index`` (so x0[phase_index] = 0, as the shooting phase condition), the
-    time between the last two upward crossings, and the max |x| seen in the window. Returns
-    ``(None, None, amplitude)`` when no two crossings occur (the motion settled on an
+    Returns ``(x0, period, peaks)``: the state at the last upward zero crossing of component
+    ``phase_index`` (so x0[phase_index] = 0, as the shooting phase condition), the time between
+    the last two upward crossings, and the max |x_i| per state seen in the window, (n,).
+    Returns ``(None, None, peaks)`` when no two crossings occur (the motion settled on an
     equilibrium). Units: the vector field's time unit.
     """
     sol = _simulate(vector_field, jnp.asarray(x_init, jnp.float64), params, t_settle, t_window, n_save, rtol)
     ts, ys = np.asarray(sol.ts), np.asarray(sol.ys)
-    amplitude = float(np.max(np.abs(ys)))
+    peaks = np.max(np.abs(ys), axis=0)
     c = ys[:, phase_index]
     up = np.nonzero((c[:-1] < 0) & (c[1:] >= 0))[0]
-    if up.size < 2 or amplitude < 1e-8:
-        return None, None, amplitude
+    if up.size < 2 or np.max(peaks) < 1e-8:
+        return None, None, peaks
 
     def crossing(i):
         t = ts[i] - c[i] * (ts[i + 1] - ts[i]) / (c[i + 1] - c[i])
@@ -67,7 +67,7 @@ def simulate_cycle(
         return t
 
     t1, t2 = crossing(up[-2]), crossing(up[-1])
-    return np.asarray(sol.evaluate(t2)), t2 - t1, amplitude
+    return np.asarray(sol.evaluate(t2)), t2 - t1, peaks
 
 
 def attracting_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init, **simulate_kw):
