@@ -1,0 +1,77 @@
+"""The generic continuation: folds of equilibria, bounds, clean failure with points kept."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import wingrock_jax as wr
+from wingrock_jax.bifurcations import brackets
+
+
+def parabola(z, args):
+    """x² + λ − 1 = 0: a fold at λ = 1 (x = 0); λ = z[1]."""
+    x, lam = z
+    return jnp.stack([x**2 + lam - args])
+
+
+def broken(z, args):
+    """A fold of x² + λ − 1 whose residual is NaN for x > 0.5 (a model leaving its domain)."""
+    x, lam = z
+    return jnp.stack([x**2 + lam - 1.0 + jnp.where(x > 0.5, jnp.nan, 0.0)])
+
+
+OPTIONS = wr.ContinuationOptions(ds=0.05, ds_max=0.1, max_points=200, lam_min=-2.0, lam_max=2.0)
+
+
+def test_fold_of_equilibria_detected_and_bound_hit_exactly():
+    z0 = jnp.array([-1.5, 1.0 - 1.5**2])
+    raw = wr.continuation(parabola, z0, jnp.array([1.0, 0.0]), jnp.asarray(1.0), OPTIONS)
+    count = int(raw.count)
+    z = np.asarray(raw.z[:count])
+    assert wr.Status(int(raw.status)) is wr.Status.PARAMETER_BOUND
+    assert z[-1, 1] == pytest.approx(-2.0, abs=1e-12)
+    np.testing.assert_allclose(z[:, 0] ** 2 + z[:, 1] - 1.0, 0.0, atol=1e-10)
+    k = brackets(np.asarray(raw.tangent[:count, 1]))
+    assert len(k) == 1 and z[k[0], 0] < 0 < z[k[0] + 1, 0]
+    assert np.all(np.isnan(np.asarray(raw.z[count:])))  # NaN padding past the count
+
+
+def test_newton_failure_keeps_points_and_says_why():
+    z0 = jnp.array([-1.5, 1.0 - 1.5**2])
+    raw = wr.continuation(broken, z0, jnp.array([1.0, 0.0]), None, OPTIONS)
+    status = wr.Status(int(raw.status))
+    assert status in (wr.Status.NON_FINITE, wr.Status.STEP_COLLAPSE_NEWTON)
+    assert "step size collapsed" in status.message
+    count = int(raw.count)
+    z = np.asarray(raw.z[:count])
+    assert count > 10 and np.all(np.isfinite(z))
+    assert z[-1, 0] <= 0.5 and z[-1, 0] > 0.5 - 0.2  # went as far as the model allows
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(ds=-1.0), "ds must be > 0"),
+        (dict(ds=1.0, ds_max=0.1), "ds must lie in"),
+        (dict(lam_min=2.0, lam_max=1.0), "lam_min must be < lam_max"),
+        (dict(max_points=1), "max_points"),
+        (dict(max_turn_deg=120.0), "max_turn_deg"),
+    ],
+)
+def test_options_validated(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        wr.ContinuationOptions(**kwargs)
+
+
+def test_branch_save_load_and_csv(tmp_path, nominal_branch):
+    path = tmp_path / "nominal"
+    nominal_branch.save(path)
+    loaded = wr.Branch.load(path)
+    np.testing.assert_array_equal(loaded.lam, nominal_branch.lam)
+    np.testing.assert_array_equal(loaded.multipliers, nominal_branch.multipliers)
+    assert [sp.lam for sp in loaded.folds] == [sp.lam for sp in nominal_branch.folds]
+    assert loaded.termination == nominal_branch.termination
+    nominal_branch.to_csv(tmp_path / "b.csv", lam_name="alpha_deg")
+    rows = (tmp_path / "b.csv").read_text().splitlines()
+    assert rows[0].startswith("alpha_deg,period,beta_0") and len(rows) == len(nominal_branch) + 1
+    assert float(rows[1].split(",")[0]) == nominal_branch.lam[0]

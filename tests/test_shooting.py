@@ -1,0 +1,79 @@
+"""Shooting residual: jit, vmap, autodiff Jacobians against finite differences, integrators."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import wingrock_jax as wr
+
+
+@pytest.fixture(scope="module")
+def setup(nominal_branch):
+    problem = wr.wing_rock_problem("augmented")
+    params = wr.wing_rock_params(14.3)
+    k = len(nominal_branch) - 10
+    z = jnp.concatenate([jnp.asarray(nominal_branch.x0[k]), jnp.asarray([nominal_branch.period[k], nominal_branch.lam[k]])])
+    return problem, params, z
+
+
+def test_orbit_closes_and_jit_matches_eager(setup):
+    problem, params, z = setup
+    r_jit = jax.jit(problem.residual)(z, params)
+    assert float(jnp.max(jnp.abs(r_jit))) < 1e-10
+    np.testing.assert_allclose(problem.residual(z, params), r_jit, atol=1e-14)
+
+
+def test_vmap_of_residual_equals_loop(setup):
+    problem, params, z = setup
+    zs = z + 1e-3 * jnp.arange(5)[:, None] * jnp.ones_like(z)
+    omegas = jnp.linspace(4.2, 5.2, 5)
+    batch = jax.vmap(lambda zz, om: problem.residual(zz, eqx.tree_at(lambda p: p.omega, params, om)))(zs, omegas)
+    for i in range(5):
+        p_i = wr.wing_rock_params(14.3, float(omegas[i]))
+        np.testing.assert_allclose(batch[i], problem.residual(zs[i], p_i), atol=1e-13)
+
+
+def test_jacfwd_matches_central_differences(setup):
+    problem, params, z = setup
+    jac = np.asarray(jax.jacfwd(problem.residual)(z, params))
+    h = 1e-6
+    fd = np.stack(
+        [(np.asarray(problem.residual(z.at[i].add(h), params)) - np.asarray(problem.residual(z.at[i].add(-h), params))) / (2 * h) for i in range(z.shape[0])],
+        axis=1,
+    )
+    np.testing.assert_allclose(jac, fd, atol=1e-7 * np.max(np.abs(jac)))
+
+
+def test_trivial_multiplier_at_one(setup):
+    problem, params, z = setup
+    mu = wr.floquet_multipliers(problem.monodromy(z, params))
+    assert abs(complex(mu[0]) - 1.0) < 1e-9
+
+
+def test_diffrax_integrator_agrees_with_fixed_step(setup):
+    problem, params, z = setup
+    fixed = problem.integrator.flow(problem.vector_field, z[:6], z[6], problem.params_at(params, z[7]))
+    general = wr.DiffraxIntegrator(rtol=1e-12, atol=1e-13).flow(problem.vector_field, z[:6], z[6], problem.params_at(params, z[7]))
+    np.testing.assert_allclose(fixed, general, atol=1e-9)
+    # and through forward-mode autodiff (the monodromy matrix)
+    p = problem.params_at(params, z[7])
+    m_fixed = jax.jacfwd(lambda x: problem.integrator.flow(problem.vector_field, x, z[6], p))(z[:6])
+    m_diffrax = jax.jacfwd(lambda x: wr.DiffraxIntegrator(rtol=1e-12, atol=1e-13).flow(problem.vector_field, x, z[6], p))(z[:6])
+    np.testing.assert_allclose(m_fixed, m_diffrax, atol=1e-8)
+
+
+def test_choose_n_steps_meets_tolerance(setup):
+    problem, params, z = setup
+    p = problem.params_at(params, z[7])
+    n = wr.choose_n_steps(problem.vector_field, z[:6], z[6], p, tol=1e-10)
+    coarse = wr.FixedStepRK(n).flow(problem.vector_field, z[:6], z[6], p)
+    exact = wr.DiffraxIntegrator(rtol=1e-13, atol=1e-14).flow(problem.vector_field, z[:6], z[6], p)
+    assert float(jnp.max(jnp.abs(coarse - exact))) < 1e-9
+    assert n <= wr.wing_rock.N_STEPS
+
+
+def test_float32_inputs_are_converted():
+    params = wr.WingRockParams(alpha=np.float32(0.25), omega=np.float32(4.8))
+    assert params.alpha.dtype == jnp.float64 and params.omega.dtype == jnp.float64
