@@ -48,15 +48,17 @@ def simulate_cycle(
     Returns ``(x0, period, peaks)``: the state at the last upward zero crossing of component
     ``phase_index`` (so x0[phase_index] = 0, as the shooting phase condition), the time between
     the last two upward crossings, and the max |x_i| per state seen in the window, (n,).
-    Returns ``(None, None, peaks)`` when no two crossings occur (the motion settled on an
-    equilibrium). Units: the vector field's time unit.
+    Returns ``(None, None, peaks)`` when the motion settles on an equilibrium: no two
+    crossings, or an amplitude still decaying over the window. Units: the vector field's time unit.
     """
     sol = _simulate(vector_field, jnp.asarray(x_init, jnp.float64), params, t_settle, t_window, n_save, rtol)
     ts, ys = np.asarray(sol.ts), np.asarray(sol.ys)
     peaks = np.max(np.abs(ys), axis=0)
     c = ys[:, phase_index]
     up = np.nonzero((c[:-1] < 0) & (c[1:] >= 0))[0]
-    if up.size < 2 or np.max(peaks) < 1e-8:
+    quarter = len(ts) // 4
+    decaying = np.max(np.abs(ys[-quarter:])) < 0.999 * np.max(np.abs(ys[:quarter]))
+    if up.size < 2 or np.max(peaks) < 1e-8 or decaying:
         return None, None, peaks
 
     def crossing(i):
