@@ -1,0 +1,303 @@
+"""Matplotlib figures in the paper's conventions, drawn from computed results (never recomputing).
+
+Conventions (AUTO / MatCont / the paper): stable cycles solid, unstable dashed; the Hopf point
+and every fold (saddle-node of cycles) marked and labelled with its α; the trivial equilibrium
+drawn at zero amplitude (solid where stable, dashed where not); axes in degrees, rad/s and
+seconds. The Agg backend is used, so figures render without a display.
+
+What a curve shows is a :class:`Quantity`: a function of (period, peaks) that works on a whole
+branch (arrays (N,), (N, n)) and on one special point ((), (n,)) alike, so that markers sit
+exactly on the curve. A :class:`~wingrock_jax.branch.Branch` is drawn as many times as needed.
+"""
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .branch import Branch  # noqa: E402
+
+FIGSIZE = (6.4, 4.6)
+SPECIAL_STYLE = {
+    "fold": dict(marker="o", facecolor="white", label="fold"),
+    "period_doubling": dict(marker="D", facecolor="white", label="PD"),
+    "torus": dict(marker="^", facecolor="white", label="torus"),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Quantity:
+    """What to plot against λ.
+
+    ``label``: axis label with units; ``value(period, peaks)``: period [s] of shape S and peaks
+    [rad] of shape S + (n,) -> values of shape S; ``at_equilibrium``: the value on the trivial
+    equilibrium (0 for an amplitude), or None when the quantity has no meaning there (a
+    frequency), in which case the equilibrium is not drawn.
+    """
+
+    label: str
+    value: Callable
+    at_equilibrium: float | None = None
+
+    def of_branch(self, branch: Branch) -> np.ndarray:
+        return np.asarray(self.value(np.asarray(branch.period), np.asarray(branch.peaks)))
+
+    def of_point(self, period: float, peaks) -> float:
+        return float(self.value(np.asarray(period), np.asarray(peaks)))
+
+
+def peak_deg(index: int, symbol: str) -> Quantity:
+    """Peak |x_index| over the cycle in degrees (of an angle; deg/s for a rate)."""
+    unit = "deg/s" if symbol in ("p", "r") else "deg"
+    return Quantity(f"peak {symbol} [{unit}]", lambda period, peaks: np.degrees(peaks[..., index]), 0.0)
+
+
+FREQUENCY = Quantity(r"cycle frequency $\omega_{LC}$ [rad/s]", lambda period, peaks: 2.0 * np.pi / period)
+TWICE_FREQUENCY = Quantity(r"$2\,\omega_{LC}$ [rad/s]", lambda period, peaks: 4.0 * np.pi / period)
+PERIOD = Quantity("period T [s]", lambda period, peaks: period)
+
+
+def hopf_of(branch: Branch) -> dict | None:
+    """The branch's Hopf record (``metadata["hopf"]``: alpha_deg, frequency_rad_s, period_s,
+    lyapunov_coefficient, criticality) or None."""
+    return branch.metadata.get("hopf")
+
+
+def _stability_runs(stable: np.ndarray) -> list[tuple[int, int, bool]]:
+    """Maximal runs [start, stop) of equal stability; consecutive runs share their end point."""
+    runs, start = [], 0
+    for i in range(1, len(stable) + 1):
+        if i == len(stable) or stable[i] != stable[start]:
+            runs.append((start, min(i + 1, len(stable)), bool(stable[start])))
+            start = i
+    return runs
+
+
+def draw_branch(
+    ax,
+    branch: Branch,
+    quantity: Quantity,
+    *,
+    color: str = "black",
+    equilibrium: bool = True,
+    annotate: bool = True,
+    annotate_hopf: bool = True,
+    jumps: bool = False,
+) -> None:
+    """Draw one branch on ``ax``: stable solid, unstable dashed, Hopf point and folds marked.
+
+    ``equilibrium``: also draw the trivial state from the left axis limit to the Hopf point
+    (solid) and on to the right limit (dashed), when the quantity has a value there (set the
+    x limits first). ``annotate`` / ``annotate_hopf``: write α beside each fold / the Hopf
+    marker. ``jumps``: draw the jumps (dotted arrows) that a slow sweep of α makes at the folds
+    and at a subcritical Hopf point, i.e. the hysteresis loop.
+    """
+    lam = np.asarray(branch.lam)
+    y = quantity.of_branch(branch)
+    for start, stop, stable in _stability_runs(np.asarray(branch.stable)):
+        ax.plot(lam[start:stop], y[start:stop], color=color, lw=1.8, ls="-" if stable else "--")
+    hopf = hopf_of(branch)
+    if hopf is not None:
+        y_h = quantity.of_point(hopf["period_s"], np.zeros(branch.peaks.shape[1]))
+        if equilibrium and quantity.at_equilibrium is not None:
+            lo, hi = ax.get_xlim()
+            ax.plot([lo, hopf["alpha_deg"]], [quantity.at_equilibrium] * 2, color=color, lw=1.8)
+            ax.plot([hopf["alpha_deg"], hi], [quantity.at_equilibrium] * 2, color=color, lw=1.8, ls="--")
+        ax.plot(hopf["alpha_deg"], y_h, marker="s", ms=7, color=color, mfc=color, ls="none", zorder=5)
+        if annotate_hopf:
+            ax.annotate(f"Hopf {hopf['alpha_deg']:.2f}°", (hopf["alpha_deg"], y_h), xytext=(7, -5),
+                        textcoords="offset points", fontsize=8, ha="left", va="top")
+    for sp in branch.special_points:
+        if sp.kind not in SPECIAL_STYLE:
+            continue
+        style = SPECIAL_STYLE[sp.kind]
+        y_sp = quantity.of_point(sp.period, sp.peaks)
+        ax.plot(sp.lam, y_sp, marker=style["marker"], ms=7, mec=color, mfc=style["facecolor"], mew=1.6,
+                ls="none", zorder=6)
+        if annotate:
+            # outside the turn: left of a fold where the branch turns back to larger α
+            near = lam[max(sp.index - 2, 0) : sp.index + 3]
+            left = bool(np.mean(near) > sp.lam)
+            ax.annotate(f"{style['label']} {sp.lam:.2f}°", (sp.lam, y_sp), xytext=(-8 if left else 8, -3),
+                        textcoords="offset points", fontsize=8, color=color, ha="right" if left else "left",
+                        va="center")
+    if jumps:
+        _draw_jumps(ax, branch, quantity, y, color)
+
+
+def _stable_values_at(lam: np.ndarray, y: np.ndarray, stable: np.ndarray, at: float, exclude: int) -> list[float]:
+    """Values of the stable parts of the curve at λ = ``at``, skipping the segment ``exclude``."""
+    found = []
+    for i in range(len(lam) - 1):
+        if abs(i - exclude) <= 1 or not (stable[i] and stable[i + 1]):
+            continue
+        a, b = lam[i], lam[i + 1]
+        if min(a, b) <= at <= max(a, b) and a != b:
+            found.append(float(y[i] + (y[i + 1] - y[i]) * (at - a) / (b - a)))
+    return found
+
+
+def _draw_jumps(ax, branch: Branch, quantity: Quantity, y: np.ndarray, color: str) -> None:
+    """Arrows for the jumps of a slow α sweep: off each fold that ends a stable part, and off the
+    equilibrium at a subcritical Hopf point, onto the nearest other stable state at that α."""
+    lam, stable = np.asarray(branch.lam), np.asarray(branch.stable)
+    hopf = hopf_of(branch)
+    starts = []  # (α, value where the attractor disappears, index to exclude)
+    for sp in branch.folds:
+        k = sp.index
+        if stable[k] == stable[min(k + 1, len(stable) - 1)]:
+            continue
+        starts.append((sp.lam, quantity.of_point(sp.period, sp.peaks), k))
+    if hopf is not None and hopf["criticality"] == "subcritical" and quantity.at_equilibrium is not None:
+        starts.append((hopf["alpha_deg"], quantity.at_equilibrium, -10))
+    for at, y0, k in starts:
+        targets = _stable_values_at(lam, y, stable, at, k)
+        if hopf is not None and quantity.at_equilibrium is not None and at < hopf["alpha_deg"] and k >= 0:
+            targets.append(quantity.at_equilibrium)
+        if not targets:
+            continue
+        y1 = min(targets, key=lambda v: abs(v - y0))
+        ax.annotate("", xy=(at, y1), xytext=(at, y0),
+                    arrowprops=dict(arrowstyle="-|>", color=color, lw=1.0, ls=":", shrinkA=4, shrinkB=2))
+
+
+def style_legend(ax, curves=(), *, folds: bool = True, jumps: bool = False, extra_handles=(),
+                 loc: str = "lower right") -> None:
+    """A legend: the labelled curves ((label, colour) pairs, drawn as solid lines), then the
+    line styles and markers used (the fold marker only if ``folds``, the jump arrow if ``jumps``)."""
+    handles = [Line2D([], [], color=color, lw=1.8, label=label) for label, color in curves]
+    handles += [
+        Line2D([], [], color="gray", ls="-", label="stable"),
+        Line2D([], [], color="gray", ls="--", label="unstable"),
+        Line2D([], [], color="gray", marker="s", ls="none", label="Hopf point"),
+    ]
+    if folds:
+        handles.append(Line2D([], [], color="gray", marker="o", mfc="white", ls="none", label="fold (saddle-node)"))
+    if jumps:
+        handles.append(Line2D([], [], color="gray", ls=":", marker=">", markevery=[1], label="jump, slow α sweep"))
+    handles += list(extra_handles)
+    ax.legend(handles=handles, fontsize=8, loc=loc, framealpha=0.9)
+
+
+def bifurcation_figure(
+    branches: list[Branch],
+    quantity: Quantity,
+    *,
+    title: str,
+    labels: list[str] | None = None,
+    colors: list[str] | None = None,
+    hlines: list[tuple[float, str, str]] = (),
+    jumps: bool = False,
+    xlim: tuple[float, float] | None = None,
+    xlabel: str = r"angle of attack $\alpha$ [deg]",
+    legend_loc: str = "lower right",
+):
+    """One figure of ``quantity`` against α for one or more branches.
+
+    ``labels``/``colors``: per branch; ``hlines``: (value, colour, legend label) reference lines
+    (e.g. ω against 2·ω_LC); ``jumps``: draw the hysteresis jumps; ``xlim``: α range [deg]
+    (default: the branches' range). A Hopf point shared by several branches is labelled once.
+    Returns the matplotlib Figure.
+    """
+    fig, ax = plt.subplots(figsize=FIGSIZE, layout="constrained")
+    colors = colors or ["black", "tab:blue", "tab:red", "tab:green"][: len(branches)]
+    if xlim is None:
+        lo = min(float(np.min(b.lam)) for b in branches)
+        hi = max(float(np.max(b.lam)) for b in branches)
+        xlim = (lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo))
+    ax.set_xlim(*xlim)
+    labelled_hopf = []
+    for branch, color in zip(branches, colors):
+        hopf = hopf_of(branch)
+        fresh = hopf is not None and all(abs(hopf["alpha_deg"] - a) > 1e-6 for a in labelled_hopf)
+        draw_branch(ax, branch, quantity, color=color, jumps=jumps, annotate_hopf=fresh)
+        if fresh:
+            labelled_hopf.append(hopf["alpha_deg"])
+    extra = []
+    for value, color, text in hlines:
+        ax.axhline(value, color=color, lw=0.9, ls=":")
+        extra.append(Line2D([], [], color=color, ls=":", label=text))
+    ax.set_xlim(*xlim)
+    ax.margins(y=0.1)  # room for the labels under the Hopf marker
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(quantity.label)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    curves = list(zip(labels, colors)) if labels else []
+    style_legend(ax, curves, folds=any(b.folds for b in branches), jumps=jumps, extra_handles=extra, loc=legend_loc)
+    return fig
+
+
+def root_locus_figure(alpha_deg: np.ndarray, eigenvalues: np.ndarray, hopf_alpha_deg: float, hopf_omega: float,
+                      *, marked_deg=(0.0, 5.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0), title: str = ""):
+    """Root locus of a complex pair: Re against Im of ``eigenvalues`` (k,) along ``alpha_deg`` (k,).
+
+    Both members of the pair are drawn (the lower one mirrored); the α values ``marked_deg`` are
+    marked and written along the upper branch, the imaginary-axis crossing (the Hopf point at
+    ``hopf_alpha_deg``, frequency ``hopf_omega`` rad/s) is marked and labelled.
+    """
+    fig, ax = plt.subplots(figsize=FIGSIZE, layout="constrained")
+    ev = np.asarray(eigenvalues)
+    ax.plot(ev.real, ev.imag, color="black", lw=1.6, label="Dutch-roll pair")
+    ax.plot(ev.real, -ev.imag, color="black", lw=1.6)
+    ax.axvline(0.0, color="gray", lw=0.8)
+    ax.axhline(0.0, color="gray", lw=0.8)
+    for a in marked_deg:
+        if not alpha_deg.min() <= a <= alpha_deg.max():
+            continue
+        e = complex(np.interp(a, alpha_deg, ev.real), np.interp(a, alpha_deg, ev.imag))
+        for s in (1, -1):
+            ax.plot(e.real, s * e.imag, marker="o", ms=4, color="black")
+        ax.annotate(f"{a:g}°", (e.real, e.imag), xytext=(-6, 6), textcoords="offset points", fontsize=8,
+                    ha="right")
+    for s in (1, -1):
+        ax.plot(0.0, s * hopf_omega, marker="s", ms=8, mfc="white", mec="tab:red", mew=1.8, ls="none",
+                label="Hopf crossing" if s == 1 else None)
+    ax.annotate(f"crossing: α = {hopf_alpha_deg:.2f}°\nω = {hopf_omega:.3f} rad/s", (0.0, hopf_omega),
+                xytext=(12, -30), textcoords="offset points", fontsize=8, color="tab:red",
+                arrowprops=dict(arrowstyle="-", color="tab:red", lw=0.8))
+    ax.set_xlabel("real part [1/s]")
+    ax.set_ylabel("imaginary part [rad/s]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="center left")
+    return fig
+
+
+def orbit_figure(trajectory: np.ndarray, x_index: int, y_index: int, *, x_label: str, y_label: str, title: str,
+                 x_scale: float = 180.0 / math.pi, y_scale: float = 180.0 / math.pi, arrow: bool = True):
+    """Phase-plane projection of a sampled closed orbit ``trajectory`` (n_samples, n).
+
+    Coordinates are multiplied by ``x_scale`` / ``y_scale`` (default rad -> deg). The start (the
+    phase point, t = 0) is marked and the direction of motion shown by an arrow.
+    """
+    fig, ax = plt.subplots(figsize=FIGSIZE, layout="constrained")
+    xs = np.append(trajectory[:, x_index], trajectory[0, x_index]) * x_scale
+    ys = np.append(trajectory[:, y_index], trajectory[0, y_index]) * y_scale
+    ax.plot(xs, ys, color="black", lw=1.4)
+    ax.plot(xs[0], ys[0], marker="o", ms=6, color="tab:red", ls="none", label="t = 0 (phase point)")
+    if arrow:
+        k = len(xs) // 8
+        ax.annotate("", xy=(xs[k + 1], ys[k + 1]), xytext=(xs[k], ys[k]),
+                    arrowprops=dict(arrowstyle="-|>", color="black", lw=1.2, mutation_scale=14))
+    ax.axhline(0.0, color="gray", lw=0.6)
+    ax.axvline(0.0, color="gray", lw=0.6)
+    ax.set_xlabel(x_label)
+    ax.set_ylabel(y_label)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    return fig
+
+
+def save(fig, path) -> None:
+    """Write ``fig`` to ``path`` (format from the suffix) and close it."""
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

@@ -1,0 +1,398 @@
+"""Reproduce the paper (Ananthkrishnan & Sudhakar 1996): every figure, a summary and a table.
+
+:func:`compute` runs every computation once (stage by stage, with progress), :func:`write_figures`
+draws Figs. 1–10 from those results, :func:`summary` condenses them into a JSON-ready dict and
+:func:`reproduce` does all three and writes ``summary.json``. Each branch is computed once and
+drawn as often as needed; the compiled programs are shared between branches (the oscillator
+parameters are array leaves, so ω = 4.2, 4.5, 4.8, 5.04 reuse one compiled continuation) and kept
+in JAX's persistent compilation cache between runs (see :mod:`wingrock_jax._jax_setup`).
+
+Branches (α window 12 to 16.5 deg, δ = 0.2, ε = 1.0):
+- basic (lateral) model, phase p(0) = 0: Figs. 2, 3; its cycle at 14.3 deg for the summary;
+- augmented model, phase p(0) = 0, ω = 4.8, 4.5, 4.2 (Figs. 4, 6, 9, 10) and ω = 5.04 (the
+  paper's "a 5 % increase of ω does not remove the fold", summary only);
+- augmented model, phase τ2(0) = 0, ω = 4.8 (Fig. 5, as the paper does). Its folds are the same
+  cycles as on the p(0) = 0 branch, so they are not located a second time: the bracketed guesses
+  are drawn and the summary records their distance from the located folds.
+"""
+
+import dataclasses
+import json
+import math
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from rich.console import Console
+from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from . import periodic, plotting
+from .branch import Branch
+from .equilibria import root_locus
+from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
+from .periodic import continue_periodic, raw_to_branch, start_from_hopf
+from .shooting import PeriodicOrbitProblem, peak_abs
+from .wing_rock import (
+    DEG,
+    default_options,
+    hopf_record,
+    special_record,
+    wing_rock_branch,
+    wing_rock_hopf,
+    wing_rock_problem,
+)
+
+FORMATS = ("png", "pdf", "svg")
+DETUNING_OMEGAS = (4.2, 4.5, 4.8)  # Figs. 9 and 10
+SUMMARY_OMEGAS = (4.2, 4.5, 4.8, 5.04)  # 5.04 = 4.8 + 5 %
+ORBIT_ALPHA_DEG = 14.3  # the paper's reference angle of attack
+ROOT_LOCUS_DEG = (0.0, 20.0, 201)  # α from, to [deg], number of values (Fig. 1)
+
+# AUTO-07p (NTST=100, self-converged, benchmarks/auto07p/reference_output.txt) and the paper, for
+# the printed table. Folds in branch order (the first one met from the Hopf point first).
+REFERENCE = {
+    "hopf_alpha_deg": 13.461465877,
+    "hopf_frequency_rad_s": 2.313004027,
+    "basic_cycle": {"period_s": 2.585232381, "peak_beta_deg": 4.908588, "peak_roll_deg": 34.258529},
+    "folds_alpha_deg": {4.2: [], 4.5: [13.380265043], 4.8: [13.890320011, 13.075179883],
+                        5.04: [14.773172629, 12.961074564]},
+}
+
+
+@dataclasses.dataclass
+class Cycle:
+    """One periodic orbit: ``z`` = (x0 (n), T [s], α [deg]); ``trajectory`` (n_samples, n) over one
+    period from x0; ``peaks`` (n,) peak |x_i| [rad]; ``stable``: all branch points next to it
+    (the nearest one and its two neighbours) are stable; ``residual``: max-norm shooting residual."""
+
+    z: np.ndarray
+    trajectory: np.ndarray
+    peaks: np.ndarray
+    stable: bool
+    converged: bool
+    residual: float
+
+
+@dataclasses.dataclass
+class PaperResults:
+    """Everything the figures and the summary are drawn from (computed once by :func:`compute`).
+
+    ``root_locus_alpha_deg`` (k,), ``root_locus_pair`` (k,) complex upper Dutch-roll eigenvalue;
+    ``lateral_hopf`` the basic model's Hopf record; ``lateral`` its branch; ``augmented`` ω ->
+    branch (phase p(0) = 0); ``augmented_tau2`` the ω = 4.8 branch with τ2(0) = 0;
+    ``basic_cycle`` / ``augmented_cycle``: the cycles at 14.3 deg (augmented: the stable, large
+    one of ω = 4.8); ``timings`` stage -> seconds.
+    """
+
+    root_locus_alpha_deg: np.ndarray
+    root_locus_pair: np.ndarray
+    lateral_hopf: dict
+    lateral: Branch
+    augmented: dict[float, Branch]
+    augmented_tau2: Branch
+    basic_cycle: Cycle
+    augmented_cycle: Cycle
+    timings: dict[str, float]
+
+
+@eqx.filter_jit
+def _trajectory(problem: PeriodicOrbitProblem, z, params, n_samples: int):
+    return problem.trajectory(z, params, n_samples), problem.residual(z, params)
+
+
+def cycle_on_branch(problem: PeriodicOrbitProblem, params, branch: Branch, alpha_deg: float,
+                    n_samples: int = 512) -> Cycle:
+    """The stable cycle of ``branch`` at ``alpha_deg``: Newton at fixed α from the nearest stable
+    branch point, then the orbit sampled at ``n_samples`` times. ``ValueError`` when the branch
+    has no stable point within 0.5 deg of ``alpha_deg`` or Newton fails."""
+    candidates = np.nonzero(branch.stable & (np.abs(branch.lam - alpha_deg) < 0.5))[0]
+    if candidates.size == 0:
+        raise ValueError(f"alpha_deg must lie within 0.5 deg of a stable part of the branch, got {alpha_deg:g}")
+    k = int(candidates[np.argmin(np.abs(branch.lam[candidates] - alpha_deg))])
+    z_guess = jnp.asarray(np.concatenate([branch.x0[k], [branch.period[k], alpha_deg]]))
+    row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
+    # The corrector start_from_hopf compiled for this problem (row and value are array
+    # arguments): Newton on the shooting system with α pinned, at no extra compilation.
+    z, ok, _, _ = periodic._start_newton(problem.residual, z_guess, row, z_guess[-1], params)
+    if not bool(ok):
+        raise ValueError(f"shooting Newton did not converge at alpha_deg = {alpha_deg:g}")
+    traj, residual = _trajectory(problem, z, params, n_samples)
+    stable = bool(np.all(branch.stable[max(k - 1, 0) : k + 2]))
+    return Cycle(np.asarray(z), np.asarray(traj), np.asarray(peak_abs(traj)), stable, bool(ok),
+                 float(jnp.max(jnp.abs(residual))))
+
+
+def _branch_without_locating(model: str, omega: float, delta: float, eps: float, phase: str) -> Branch:
+    """As :func:`wing_rock_branch` (default window and options), with special points bracketed
+    but not located (they are located on the p(0) = 0 branch of the same cycles)."""
+    info = get_model(model)
+    params = wing_rock_params(ORBIT_ALPHA_DEG, omega, delta, eps)
+    hopf = wing_rock_hopf(model, omega, delta, eps)
+    problem = wing_rock_problem(model, phase)
+    z0, direction, j = start_from_hopf(problem, params, hopf)
+    raw = continue_periodic(problem, params, z0, direction, default_options(), j)
+    meta = {"model": model, "params": {"omega": omega, "delta": delta, "eps": eps}, "hopf": hopf_record(hopf),
+            "phase": phase, "lam_name": "alpha_deg"}
+    return raw_to_branch(problem, params, raw, state_names=info.state_names, locate_special=False, metadata=meta)
+
+
+STAGES = {  # key: description; a stage uses only results of earlier stages in its chain
+    "root_locus": "root locus of the Dutch-roll pair (Fig. 1)",
+    "lateral": "basic model: Hopf point and periodic branch (Figs. 2-3)",
+    "basic_cycle": "basic model: cycle at 14.3 deg",
+    "aug_tau2": "augmented model, ω = 4.8, phase τ2(0) = 0 (Fig. 5)",
+    "aug_4.8": "augmented model, ω = 4.8: branch and folds (Figs. 4, 6)",
+    "aug_cycle": "augmented model, ω = 4.8: cycle at 14.3 deg (Figs. 7-8)",
+    "detuning": "augmented model, ω = 4.5, 4.2, 5.04: detuning (Figs. 9-10)",
+}
+# Two chains of stages of about equal cost. Run side by side, the XLA compilations of one
+# overlap the other (compilation releases the GIL; it dominates a cold run).
+CHAINS = (("root_locus", "lateral", "basic_cycle", "aug_tau2"), ("aug_4.8", "aug_cycle", "detuning"))
+
+
+def compute(console: Console | None = None, *, threads: bool = True) -> PaperResults:
+    """Every computation of the paper, once, with a progress line per stage.
+
+    ``threads``: run the two chains of stages (basic model and τ2 branch; augmented model) in two
+    threads, so that one compiles while the other traces or runs (about 1.5x faster cold on two
+    cores); False runs them one after the other.
+    """
+    console = console or Console()
+    timings, results = {}, {}
+    columns = (SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn())
+    with Progress(*columns, console=console, transient=False) as progress:
+        tasks = {key: progress.add_task(text, total=1, start=False) for key, text in STAGES.items()}
+
+        def run_chain(chain):
+            for key in chain:
+                progress.start_task(tasks[key])
+                start = time.perf_counter()
+                results[key] = _stage(key, results)
+                timings[key] = time.perf_counter() - start
+                progress.update(tasks[key], completed=1)
+                progress.stop_task(tasks[key])
+
+        if threads:
+            with ThreadPoolExecutor(max_workers=len(CHAINS)) as pool:
+                for future in [pool.submit(run_chain, chain) for chain in CHAINS]:
+                    future.result()
+        else:
+            for chain in CHAINS:
+                run_chain(chain)
+    augmented = {NOMINAL_OMEGA: results["aug_4.8"], **results["detuning"]}
+    alpha_deg, pair, hopf = results["root_locus"]
+    return PaperResults(
+        root_locus_alpha_deg=alpha_deg,
+        root_locus_pair=pair,
+        lateral_hopf=hopf,
+        lateral=results["lateral"],
+        augmented={w: augmented[w] for w in SUMMARY_OMEGAS},
+        augmented_tau2=results["aug_tau2"],
+        basic_cycle=results["basic_cycle"],
+        augmented_cycle=results["aug_cycle"],
+        timings=timings,
+    )
+
+
+def _stage(key: str, done: dict):
+    delta, eps = NOMINAL_DELTA, NOMINAL_EPS
+    if key == "root_locus":
+        info = get_model("lateral")
+        alpha_deg = np.linspace(*ROOT_LOCUS_DEG)
+        eigs = root_locus(info.vector_field, jnp.zeros(info.dim), wing_rock_params(ORBIT_ALPHA_DEG),
+                          "alpha", alpha_deg * DEG)
+        return alpha_deg, eigs[:, -1], hopf_record(wing_rock_hopf("lateral"))
+    if key == "lateral":
+        return wing_rock_branch("lateral")
+    if key == "basic_cycle":
+        return cycle_on_branch(wing_rock_problem("lateral"), wing_rock_params(ORBIT_ALPHA_DEG), done["lateral"],
+                               ORBIT_ALPHA_DEG)
+    if key == "aug_4.8":
+        return wing_rock_branch("augmented", NOMINAL_OMEGA, delta, eps)
+    if key == "aug_cycle":
+        params = wing_rock_params(ORBIT_ALPHA_DEG, NOMINAL_OMEGA, delta, eps)
+        return cycle_on_branch(wing_rock_problem("augmented"), params, done["aug_4.8"], ORBIT_ALPHA_DEG)
+    if key == "aug_tau2":
+        return _branch_without_locating("augmented", NOMINAL_OMEGA, delta, eps, "tau2")
+    if key == "detuning":
+        return {w: wing_rock_branch("augmented", w, delta, eps) for w in SUMMARY_OMEGAS if w != NOMINAL_OMEGA}
+    raise ValueError(f"unknown stage {key!r}")
+
+
+# --------------------------------------------------------------------------- figures
+
+ROLL = plotting.peak_deg(1, r"roll $\varphi$")
+TAU1 = plotting.peak_deg(4, r"$\tau_1$")
+OMEGA_COLORS = {4.2: "tab:blue", 4.5: "tab:green", 4.8: "black"}
+ALPHA_WINDOW_DEG = (12.0, 16.5)  # the continuation window, also the figures' α range
+
+
+def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
+    """Draw Figs. 1–10 into ``out`` as ``fig01_*.<fmt>`` … ``fig10_*.<fmt>``; returns the paths."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    nominal = res.augmented[NOMINAL_OMEGA]
+    w = NOMINAL_OMEGA
+    win = dict(xlim=ALPHA_WINDOW_DEG)
+    detuned = [res.augmented[v] for v in DETUNING_OMEGAS]
+    detuned_labels = [_omega_label(v, res.augmented[v]) for v in DETUNING_OMEGAS]
+    detuned_colors = [OMEGA_COLORS[v] for v in DETUNING_OMEGAS]
+    figures = {
+        "fig01_root_locus": plotting.root_locus_figure(
+            res.root_locus_alpha_deg, res.root_locus_pair, res.lateral_hopf["alpha_deg"],
+            res.lateral_hopf["frequency_rad_s"],
+            title=r"Fig. 1  Root locus of the Dutch-roll poles (basic model), $\alpha$ = 0 to 20 deg"),
+        "fig02_basic_peak_roll": plotting.bifurcation_figure(
+            [res.lateral], ROLL, **win, title="Fig. 2  Basic model: peak roll amplitude (normal wing rock)"),
+        "fig03_basic_frequency": plotting.bifurcation_figure(
+            [res.lateral], plotting.FREQUENCY, **win, title="Fig. 3  Basic model: limit-cycle frequency"),
+        "fig04_augmented_peak_roll": plotting.bifurcation_figure(
+            [nominal], ROLL, jumps=True, **win,
+            title=f"Fig. 4  Augmented model (ω = {w}, δ = 0.2, ε = 1): peak roll amplitude"),
+        "fig05_augmented_peak_tau1": plotting.bifurcation_figure(
+            [res.augmented_tau2], TAU1, **win,
+            title=rf"Fig. 5  Augmented model (ω = {w}): peak $\tau_1$, phase condition $\tau_2(0) = 0$"),
+        "fig06_augmented_frequency": plotting.bifurcation_figure(
+            [nominal], plotting.FREQUENCY, **win, hlines=[(w / 2, "tab:red", f"ω/2 = {w / 2:g} rad/s")],
+            title=f"Fig. 6  Augmented model (ω = {w}): limit-cycle frequency"),
+        "fig07_orbit_p_beta": _orbit(res.augmented_cycle, 0, r"sideslip $\beta$ [deg]", r"Fig. 7  $p$–$\beta$"),
+        "fig08_orbit_p_tau1": _orbit(res.augmented_cycle, 4, r"oscillator $\tau_1$ [deg]", r"Fig. 8  $p$–$\tau_1$"),
+        "fig09_detuning_peak_roll": plotting.bifurcation_figure(
+            detuned, ROLL, jumps=True, labels=detuned_labels, colors=detuned_colors, **win,
+            title="Fig. 9  Detuning the oscillator (δ = 0.2, ε = 1): peak roll amplitude"),
+        "fig10_detuning_twice_frequency": plotting.bifurcation_figure(
+            detuned, plotting.TWICE_FREQUENCY, labels=detuned_labels, colors=detuned_colors, **win,
+            hlines=[(v, OMEGA_COLORS[v], f"ω = {v} rad/s") for v in DETUNING_OMEGAS], legend_loc="upper left",
+            title=r"Fig. 10  Detuning: twice the limit-cycle frequency against $\omega$ (dotted)"),
+    }
+    paths = []
+    for name, fig in figures.items():
+        path = out / f"{name}.{fmt}"
+        plotting.save(fig, path)
+        paths.append(path)
+    return paths
+
+
+def _omega_label(omega: float, branch: Branch) -> str:
+    n = len(branch.folds)
+    return f"ω = {omega}: {branch.metadata['hopf']['criticality']} Hopf, {n} fold{'s' if n != 1 else ''}"
+
+
+def _orbit(cycle: Cycle, x_index: int, x_label: str, number: str):
+    alpha, period = cycle.z[-1], cycle.z[-2]
+    return plotting.orbit_figure(
+        cycle.trajectory, x_index, 2, x_label=x_label, y_label="roll rate $p$ [deg/s]",
+        title=f"{number} projection of the stable large cycle, augmented model\n"
+              f"(ω = {NOMINAL_OMEGA}, δ = 0.2, ε = 1) at α = {alpha:g} deg, period T = {period:.3f} s")
+
+
+# --------------------------------------------------------------------------- summary
+
+def _cycle_record(cycle: Cycle) -> dict:
+    info = get_model("lateral")
+    n = cycle.trajectory.shape[1]
+    return {
+        "alpha_deg": float(cycle.z[n + 1]),
+        "period_s": float(cycle.z[n]),
+        "frequency_rad_s": 2.0 * math.pi / float(cycle.z[n]),
+        "peak_roll_deg": math.degrees(float(cycle.peaks[info.roll_index])),
+        "peak_beta_deg": math.degrees(float(cycle.peaks[info.beta_index])),
+        "stable": cycle.stable,
+        "converged": cycle.converged,
+        "shooting_residual": cycle.residual,
+    }
+
+
+def summary(res: PaperResults) -> dict:
+    """The numbers the paper's argument rests on, in degrees, seconds and rad/s."""
+    per_omega = []
+    for w, branch in res.augmented.items():
+        folds = [special_record(sp) | {"two_omega_lc_rad_s": 4.0 * math.pi / sp.period} for sp in branch.folds]
+        per_omega.append({
+            "omega": w, "delta": NOMINAL_DELTA, "eps": NOMINAL_EPS,
+            "hopf": branch.metadata["hopf"],
+            "folds": folds,
+            "n_folds": len(folds),
+            "branch": {"n_points": len(branch), "alpha_min_deg": float(branch.lam.min()),
+                       "alpha_max_deg": float(branch.lam.max()), "termination": branch.termination},
+        })
+    nominal_folds = res.augmented[NOMINAL_OMEGA].folds
+    tau2_folds = res.augmented_tau2.folds
+    first = nominal_folds[0] if nominal_folds else None
+    return {
+        "paper": "Ananthkrishnan & Sudhakar, J. Guidance 19(3), 1996",
+        "units": {"alpha": "deg", "period": "s", "frequency": "rad/s", "peaks": "deg"},
+        "hopf": res.lateral_hopf,
+        "basic_cycle": _cycle_record(res.basic_cycle),
+        "augmented_cycle": _cycle_record(res.augmented_cycle),
+        "augmented": per_omega,
+        "first_fold_resonance": None if first is None else {
+            "omega": NOMINAL_OMEGA, "alpha_deg": first.lam, "two_omega_lc_rad_s": 4.0 * math.pi / first.period,
+            "ratio_to_omega": 4.0 * math.pi / first.period / NOMINAL_OMEGA},
+        "tau2_phase_branch": {
+            "fold_guesses_alpha_deg": [sp.lam for sp in tau2_folds],
+            "max_distance_from_located_deg": (
+                max(abs(a.lam - b.lam) for a, b in zip(tau2_folds, nominal_folds))
+                if len(tau2_folds) == len(nominal_folds) and nominal_folds else None),
+        },
+        "timings_s": res.timings,
+    }
+
+
+def print_table(record: dict, console: Console) -> None:
+    """The summary as a readable table, with the AUTO-07p / paper reference where there is one."""
+    table = Table(title="wing rock: key numbers (δ = 0.2, ε = 1.0)", show_lines=False)
+    for col, style in (("quantity", "bold"), ("computed", "cyan"), ("AUTO-07p / paper", "green")):
+        table.add_column(col, style=style)
+    h = record["hopf"]
+    table.add_row("Hopf point α [deg]", f"{h['alpha_deg']:.6f}", f"{REFERENCE['hopf_alpha_deg']:.6f}")
+    table.add_row("Hopf frequency [rad/s]", f"{h['frequency_rad_s']:.6f}", f"{REFERENCE['hopf_frequency_rad_s']:.6f}")
+    table.add_row("basic model, l1 / criticality", f"{h['lyapunov_coefficient']:.4g}  {h['criticality']}", "normal wing rock")
+    c, ref = record["basic_cycle"], REFERENCE["basic_cycle"]
+    table.add_row("basic cycle at 14.3°: T [s]", f"{c['period_s']:.6f}", f"{ref['period_s']:.6f} (paper 2.6)")
+    table.add_row("   peak β / peak φ [deg]", f"{c['peak_beta_deg']:.4f} / {c['peak_roll_deg']:.4f}",
+                  f"{ref['peak_beta_deg']:.4f} / {ref['peak_roll_deg']:.4f} (paper ~5 / ~35)")
+    for entry in record["augmented"]:
+        w = entry["omega"]
+        hh = entry["hopf"]
+        folds = ", ".join(f"{f['alpha_deg']:.6f}" for f in entry["folds"]) or "none"
+        refs = ", ".join(f"{a:.6f}" for a in REFERENCE["folds_alpha_deg"].get(w, [])) or "none"
+        table.add_row(f"ω = {w}: l1 / criticality", f"{hh['lyapunov_coefficient']:.4g}  {hh['criticality']}", "")
+        table.add_row(f"ω = {w}: folds α [deg]", folds, refs)
+    ff = record["first_fold_resonance"]
+    if ff:
+        table.add_row("first fold (ω = 4.8): 2ω_LC [rad/s]", f"{ff['two_omega_lc_rad_s']:.4f}", "≈ ω = 4.8 (paper)")
+    console.print(table)
+
+
+def reproduce(out, fmt: str = "png", console: Console | None = None) -> dict:
+    """Compute everything, write the ten figures and ``summary.json`` into ``out``, print the
+    table and where the files are. Returns the summary dict."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    console = console or Console()
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ValueError(f"out must be a writable directory, got {str(out)!r} ({err.strerror})") from None
+    start = time.perf_counter()
+    res = compute(console)
+    with console.status("drawing figures"):
+        t = time.perf_counter()
+        paths = write_figures(res, out, fmt)
+        res.timings["figures"] = time.perf_counter() - t
+    record = summary(res)
+    record["figures"] = [p.name for p in paths]
+    record["timings_s"]["total"] = time.perf_counter() - start
+    (out / "summary.json").write_text(json.dumps(record, indent=2) + "\n")
+    print_table(record, console)
+    console.print(f"[bold]{len(paths)} figures and summary.json written to[/bold] {out.resolve()} "
+                  f"({record['timings_s']['total']:.1f} s)")
+    return record
