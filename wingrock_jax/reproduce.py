@@ -294,7 +294,22 @@ def _orbit(cycle: Cycle, x_index: int, x_label: str, number: str):
 
 # --------------------------------------------------------------------------- summary
 
-def _cycle_record(cycle: Cycle) -> dict:
+def _maxima_per_period(signal: np.ndarray) -> int:
+    """Number of local maxima of a periodic sampled signal over one period."""
+    return int(np.sum((signal > np.roll(signal, 1)) & (signal >= np.roll(signal, -1))))
+
+
+def _hysteresis(branch: Branch) -> list[float] | None:
+    """[α_lo, α_hi] [deg] between the α values where a stable state ends (folds that end a stable
+    part, a subcritical Hopf point): where two attractors coexist; None without a jump."""
+    ends = [sp.lam for sp in branch.folds if branch.stable[sp.index] != branch.stable[min(sp.index + 1, len(branch) - 1)]]
+    hopf = branch.metadata["hopf"]
+    if hopf["criticality"] == "subcritical":
+        ends.append(hopf["alpha_deg"])
+    return [min(ends), max(ends)] if len(ends) >= 2 else None
+
+
+def _cycle_record(cycle: Cycle, state_names) -> dict:
     info = get_model("lateral")
     n = cycle.trajectory.shape[1]
     return {
@@ -306,6 +321,7 @@ def _cycle_record(cycle: Cycle) -> dict:
         "stable": cycle.stable,
         "converged": cycle.converged,
         "shooting_residual": cycle.residual,
+        "maxima_per_period": {name: _maxima_per_period(cycle.trajectory[:, i]) for i, name in enumerate(state_names)},
     }
 
 
@@ -319,6 +335,7 @@ def summary(res: PaperResults) -> dict:
             "hopf": branch.metadata["hopf"],
             "folds": folds,
             "n_folds": len(folds),
+            "hysteresis_deg": _hysteresis(branch),
             "branch": {"n_points": len(branch), "alpha_min_deg": float(branch.lam.min()),
                        "alpha_max_deg": float(branch.lam.max()), "termination": branch.termination},
         })
@@ -329,8 +346,8 @@ def summary(res: PaperResults) -> dict:
         "paper": "Ananthkrishnan & Sudhakar, J. Guidance 19(3), 1996",
         "units": {"alpha": "deg", "period": "s", "frequency": "rad/s", "peaks": "deg"},
         "hopf": res.lateral_hopf,
-        "basic_cycle": _cycle_record(res.basic_cycle),
-        "augmented_cycle": _cycle_record(res.augmented_cycle),
+        "basic_cycle": _cycle_record(res.basic_cycle, res.lateral.state_names),
+        "augmented_cycle": _cycle_record(res.augmented_cycle, res.augmented[NOMINAL_OMEGA].state_names),
         "augmented": per_omega,
         "first_fold_resonance": None if first is None else {
             "omega": NOMINAL_OMEGA, "alpha_deg": first.lam, "two_omega_lc_rad_s": 4.0 * math.pi / first.period,

@@ -1,0 +1,134 @@
+"""`wingrock reproduce`: the ten figures and summary.json, checked against AUTO-07p and the paper.
+
+One run of the command (through ``wingrock_jax.cli.main``) serves every test. The session
+branches are requested first, so that in the suite the command reuses their compiled programs.
+Reference numbers: AUTO-07p, NTST=100 (benchmarks/auto07p/reference_output.txt).
+"""
+
+import json
+import struct
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+from wingrock_jax import cli
+
+HOPF_ALPHA = 13.461465877
+HOPF_FREQUENCY = 2.313004027
+AUTO_FOLDS = {  # omega: [(alpha [deg], period [s], peak roll [deg]), ...] in branch order
+    4.2: [],
+    4.5: [(13.380265043, 2.675324931, 20.269403)],
+    4.8: [(13.890320011, 2.638071013, 13.882924), (13.075179883, 2.546532012, 35.101648)],
+    5.04: [(14.773172629, 2.535480097, 22.065265), (12.961074564, 2.433819477, 41.502963)],
+}
+# Bautin points on the Hopf line at omega = 4.3426 and 4.5719: subcritical only between them.
+CRITICALITY = {4.2: "supercritical", 4.5: "subcritical", 4.8: "supercritical", 5.04: "supercritical"}
+FIGURES = [
+    "fig01_root_locus", "fig02_basic_peak_roll", "fig03_basic_frequency", "fig04_augmented_peak_roll",
+    "fig05_augmented_peak_tau1", "fig06_augmented_frequency", "fig07_orbit_p_beta", "fig08_orbit_p_tau1",
+    "fig09_detuning_peak_roll", "fig10_detuning_twice_frequency",
+]
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory, nominal_branch, branch_omega_45, branch_omega_42, lateral_branch):
+    out = tmp_path_factory.mktemp("reproduce")
+    assert cli.main(["reproduce", "--out", str(out)]) == 0
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_writes_ten_nonblank_png_figures(reproduced):
+    out, summary = reproduced
+    assert summary["figures"] == [f"{name}.png" for name in FIGURES]
+    for name in FIGURES:
+        data = (out / f"{name}.png").read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n"
+        width, height = struct.unpack(">II", data[16:24])
+        assert width >= 600 and height >= 400
+        pixels = matplotlib.image.imread(out / f"{name}.png")[..., :3]
+        ink = np.mean(np.any(pixels < 0.6, axis=-1))  # dark pixels: curves, text, axes
+        assert 0.01 < ink < 0.5, (name, ink)
+
+
+def test_hopf_point_matches_auto(reproduced):
+    _, summary = reproduced
+    assert summary["hopf"]["alpha_deg"] == pytest.approx(HOPF_ALPHA, abs=1e-7)
+    assert summary["hopf"]["frequency_rad_s"] == pytest.approx(HOPF_FREQUENCY, abs=1e-7)
+    assert summary["hopf"]["criticality"] == "supercritical"  # normal wing rock
+    for entry in summary["augmented"]:  # the oscillator is damped: same Hopf point for every omega
+        assert entry["hopf"]["alpha_deg"] == pytest.approx(HOPF_ALPHA, abs=1e-7)
+
+
+def test_criticality_and_folds_per_omega_match_auto(reproduced):
+    _, summary = reproduced
+    by_omega = {entry["omega"]: entry for entry in summary["augmented"]}
+    assert sorted(by_omega) == sorted(AUTO_FOLDS)
+    for omega, ref in AUTO_FOLDS.items():
+        entry = by_omega[omega]
+        assert entry["hopf"]["criticality"] == CRITICALITY[omega]
+        assert (entry["hopf"]["lyapunov_coefficient"] > 0) == (CRITICALITY[omega] == "subcritical")
+        assert entry["n_folds"] == len(ref), omega
+        for fold, (alpha, period, roll) in zip(entry["folds"], ref):
+            assert fold["status"] == "converged"
+            assert fold["alpha_deg"] == pytest.approx(alpha, abs=1e-6)
+            assert fold["period_s"] == pytest.approx(period, abs=1e-6)
+            assert fold["peak_roll_deg"] == pytest.approx(roll, abs=1e-3)
+
+
+def test_jump_and_hysteresis(reproduced):
+    """Fig. 4: two folds and hysteresis at 4.8; Fig. 9: subcritical at 4.5, normal at 4.2."""
+    _, summary = reproduced
+    by_omega = {entry["omega"]: entry for entry in summary["augmented"]}
+    assert by_omega[4.2]["hysteresis_deg"] is None
+    lo, hi = by_omega[4.5]["hysteresis_deg"]  # from the fold up to the subcritical Hopf point
+    assert (lo, hi) == (pytest.approx(13.380265043, abs=1e-6), pytest.approx(HOPF_ALPHA, abs=1e-6))
+    lo, hi = by_omega[4.8]["hysteresis_deg"]
+    assert hi - lo == pytest.approx(13.890320011 - 13.075179883, abs=1e-6)
+    # a 5 % increase of omega above 4.8 does not remove the folds (the paper)
+    assert by_omega[5.04]["n_folds"] == 2
+
+
+def test_first_fold_is_at_resonance(reproduced):
+    """Fig. 6/10: the first fold with increasing α has 2·ω_LC close to ω = 4.8."""
+    _, summary = reproduced
+    first = summary["first_fold_resonance"]
+    assert first["alpha_deg"] == pytest.approx(13.890320011, abs=1e-6)
+    assert first["two_omega_lc_rad_s"] == pytest.approx(4.8, rel=0.01)
+
+
+def test_basic_cycle_at_14_3_deg_matches_auto_and_paper(reproduced):
+    _, summary = reproduced
+    cycle = summary["basic_cycle"]
+    assert cycle["converged"] and cycle["stable"]
+    assert cycle["alpha_deg"] == 14.3
+    assert cycle["period_s"] == pytest.approx(2.585232381, abs=1e-7)
+    assert cycle["peak_beta_deg"] == pytest.approx(4.908588, abs=1e-5)
+    assert cycle["peak_roll_deg"] == pytest.approx(34.258529, abs=1e-5)
+    assert cycle["shooting_residual"] < 1e-10
+
+
+def test_augmented_orbit_of_figs_7_8(reproduced):
+    """Fig. 7 one loop in p–β, Fig. 8 two loops in p–τ1: τ1 runs at twice the cycle frequency."""
+    _, summary = reproduced
+    cycle = summary["augmented_cycle"]
+    assert cycle["converged"] and cycle["stable"]
+    assert cycle["peak_roll_deg"] > 35.101648  # the large cycle, above the upper fold
+    assert cycle["maxima_per_period"]["beta"] == 1 and cycle["maxima_per_period"]["p"] == 1
+    assert cycle["maxima_per_period"]["tau1"] == 2
+
+
+def test_tau2_phase_branch_has_the_same_folds(reproduced):
+    """Fig. 5's branch (τ2(0) = 0) is the same family of cycles: its bracketed fold guesses (linear
+    interpolation within one continuation step) lie next to the folds located with p(0) = 0."""
+    _, summary = reproduced
+    assert len(summary["tau2_phase_branch"]["fold_guesses_alpha_deg"]) == 2
+    assert summary["tau2_phase_branch"]["max_distance_from_located_deg"] < 5e-3
+
+
+def test_unwritable_out_is_a_one_line_error(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    assert cli.main(["reproduce", "--out", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "out must be a writable directory" in err
