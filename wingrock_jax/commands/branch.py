@@ -6,6 +6,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ..models import get_model
+from ..sensitivity import branch_sensitivities
 from ..validation import as_number
 from ..wing_rock import point_record, special_record, wing_rock_branch
 from .common import add_json_arg, add_model_args, oscillator_values, write_json
@@ -22,18 +23,26 @@ def register(subparsers) -> None:
     add_json_arg(parser)
     parser.add_argument("--csv", metavar="FILE", help="write every branch point as CSV")
     parser.add_argument("--plot", metavar="FILE", help="draw peak roll against α (stable solid, unstable dashed)")
+    parser.add_argument("--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json")
     parser.set_defaults(handler=run)
 
 
-def branch_record(branch) -> dict:
-    """design.md's branch JSON record."""
+def branch_record(branch, sensitivity: bool = True) -> dict:
+    """design.md's branch JSON record; with ``sensitivity``, each fold and the Hopf record carry
+    ``"sensitivity": {"omega", "delta", "eps"}`` in degrees of α per unit parameter (exact, by
+    the implicit function theorem: :mod:`wingrock_jax.sensitivity`)."""
     record = {
         "model": branch.metadata["model"],
         "params": branch.metadata["params"],
-        "hopf": branch.metadata["hopf"],
+        "hopf": dict(branch.metadata["hopf"]),
     }
     for kind, key in KINDS.items():
         record[key] = [special_record(sp) for sp in branch.points_of(kind)]
+    if sensitivity and branch.metadata["model"] == "augmented":
+        sens = branch_sensitivities(branch)
+        record["hopf"]["sensitivity"] = sens["hopf"]
+        for fold, fold_sens in zip(record["folds"], sens["folds"]):
+            fold["sensitivity"] = fold_sens
     record["points"] = [point_record(branch, i) for i in range(len(branch))]
     record["termination"] = branch.termination
     return record
@@ -45,14 +54,15 @@ def run(args) -> int:
     lo = as_number("alpha-min", args.alpha_min)
     hi = as_number("alpha-max", args.alpha_max)
     branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase)
-    record = branch_record(branch)
+    record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
     write_json(record, args.json)
     if args.csv:
         branch.to_csv(args.csv, lam_name="alpha_deg")
     if args.plot:
-        from ..plotting import plot_branch_file
+        from ..plotting import bifurcation_figure, peak_deg, save
 
-        plot_branch_file(branch, args.plot)
+        title = f"{args.model} model, ω = {omega:g}, δ = {delta:g}, ε = {eps:g}"
+        save(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True), args.plot)
     if args.json != "-":
         console = Console()
         hopf = record["hopf"]
