@@ -1,0 +1,358 @@
+"""Two-parameter continuation of a fold of cycles, and Bautin points on the Hopf line.
+
+The fold curve in (α, p2) (p2 any scalar leaf of the parameters: ω, δ, ε, ...) is the solution
+curve of the minimally augmented fold system
+
+    F(z) = [ G(x0, T, α; p2) ; g(x0, T, α; p2) ] = 0,    z = (x0 (n), T, α [deg], p2),
+
+G the shooting residual (closing error and phase condition) and g the bordered fold test of
+:mod:`wingrock_jax.bifurcations` (g = 0 exactly where ∂G/∂(x0, T) is singular). It is traced by
+the core's generic jitted :func:`~wingrock_jax.continuation.continuation` with p2 as its
+parameter, in segments: the bordering vectors (b, c) are refreshed from the singular vectors at
+the start of each segment, so that the bordered matrix stays well conditioned along the curve
+(what AUTO and MatCont do between steps).
+
+Ends of a fold curve:
+- **Bautin (generalised Hopf) point**: the fold cycle shrinks to the Hopf point (l1 = 0). The
+  shooting problem degenerates at zero amplitude (every period solves it at x0 = 0), so the
+  continuation stops cleanly when the cycle's peak roll falls below ``amplitude_stop_deg``; the
+  end is then located directly on the Hopf line by Newton on l1(p2) = 0, with the exact
+  derivative dl1/dp2 from autodiff of the located Hopf point (:func:`locate_bautin`), started from
+  the curve extrapolated to zero amplitude (p2 is linear in amplitude² near a Bautin point).
+- **Cusp**: two folds meet and p2 turns along the curve (dp2/ds changes sign); located by a
+  secant iteration in arclength on the p2-component of the tangent, each iterate corrected onto
+  the curve.
+- the α window (the aerodynamic data hold for α < 20 deg) or the p2 bounds.
+"""
+
+import dataclasses
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._params_access import check_param_name, set_param
+from .bifurcations import _Extended, bordering_vectors
+from .branch import SpecialPoint
+from .continuation import ContinuationOptions, Status, bordered_tangent, continuation, newton_corrector
+from .hopf import HopfPoint
+from .models import get_model
+from .sensitivity import hopf_point
+from .shooting import PeriodicOrbitProblem
+from .wing_rock import wing_rock_hopf, wing_rock_problem
+
+DEFAULT_BOUNDS = {"omega": (1.0, 6.5), "delta": (0.0, 2.0), "eps": (0.0, 3.0)}
+
+
+class FoldCurveSystem(eqx.Module):
+    """The fold system F(z, args) of shape (n + 2,) for z = (x0, T, α, p2) of shape (n + 3,).
+
+    ``args = (params, b, c, limits)``: b, c the bordering vectors (n + 1,); ``limits`` is read
+    by the stop rule only.
+    """
+
+    problem: PeriodicOrbitProblem
+    second: str = eqx.field(static=True)
+
+    def __call__(self, z, args):
+        params, b, c, _ = args
+        p = set_param(params, self.second, z[-1])
+        return _Extended("fold", self.problem)(z[:-1], (p, b, c))
+
+
+class _CurveMonitor(eqx.Module):
+    roll_index: int = eqx.field(static=True)
+
+    def __call__(self, z, jac, args):
+        return {"roll_deg": jnp.degrees(jnp.abs(z[self.roll_index]))}
+
+
+class _CurveStop(eqx.Module):
+    """Stop when the cycle has shrunk (roll below limits[0] deg) or α leaves [limits[1], limits[2]]."""
+
+    n: int = eqx.field(static=True)
+
+    def __call__(self, z, monitor, args, z_start):
+        limits = args[3]
+        alpha = z[self.n + 1]
+        return (monitor["roll_deg"] < limits[0]) | (alpha < limits[1]) | (alpha > limits[2])
+
+
+@dataclasses.dataclass
+class FoldCurve:
+    """A traced fold curve (N points) in (α, p2).
+
+    ``second``: the name of p2; ``alpha_deg``, ``p2``, ``period_s``, ``peak_roll_deg``: (N,);
+    ``x0``: (N, n) phase points; ``tangent_p2``: (N,) dp2/ds; ``end``: how and where the curve
+    ends (``{"kind": "bautin" | "cusp" | "alpha_bound" | "parameter_bound" | "failed", ...}``,
+    for a Bautin point also its located ``p2`` and ``alpha_deg`` and the curve's extrapolated
+    ``p2_extrapolated``); ``cusps``: located cusp points; ``termination``: continuation message;
+    ``segments``: continuation calls made.
+    """
+
+    second: str
+    alpha_deg: np.ndarray
+    p2: np.ndarray
+    period_s: np.ndarray
+    peak_roll_deg: np.ndarray
+    x0: np.ndarray
+    tangent_p2: np.ndarray
+    end: dict
+    cusps: list
+    termination: str
+    segments: int
+
+    def __len__(self) -> int:
+        return int(self.p2.shape[0])
+
+
+@eqx.filter_jit
+def _bordering(problem, z, params, second):
+    p = set_param(params, second, z[-1])
+    return bordering_vectors("fold", problem, z[:-1], p)
+
+
+@eqx.filter_jit
+def _correct_on_curve(system, w0, row, value, args):
+    w, ok, _, _ = newton_corrector(system, w0, row, value, args, 1e-11, 12)
+    tangent = bordered_tangent(jax.jacfwd(system)(w, args), row)
+    return w, ok, tangent
+
+
+def _locate_cusp(system, args, z_a, t_a, z_b, t_b, tol=1e-10, max_iter=20):
+    """The point between two curve points where the p2-component of the tangent vanishes.
+
+    Secant on h(s) = t_p2(w(s)), w(s) the curve point on the hyperplane t_a·(w − z_a) = s.
+    Returns (z, tangent, converged).
+    """
+    t_a = jnp.asarray(t_a)
+    s0, h0 = 0.0, float(t_a[-1])
+    s1 = float(t_a @ (jnp.asarray(z_b) - jnp.asarray(z_a)))
+    h1 = float(t_b[-1])
+    w, t = jnp.asarray(z_b), jnp.asarray(t_b)
+    for _ in range(max_iter):
+        if h1 == h0:
+            break
+        s2 = s1 - h1 * (s1 - s0) / (h1 - h0)
+        w_guess = jnp.asarray(z_a) + s2 * t_a
+        w, ok, t = _correct_on_curve(system, w_guess, t_a, t_a @ jnp.asarray(z_a) + s2, args)
+        if not bool(ok):
+            return w, t, False
+        s0, h0, s1, h1 = s1, h1, s2, float(t[-1])
+        if abs(s1 - s0) < tol:
+            return w, t, True
+    return w, t, abs(h1) < 1e-8
+
+
+def _extrapolate_to_zero_amplitude(p2, roll, k: int = 4):
+    """p2 at zero amplitude from the last ``k`` points, fitting p2 linearly in amplitude²."""
+    a2 = np.asarray(roll[-k:]) ** 2
+    coeffs = np.polyfit(a2, np.asarray(p2[-k:]), 1)
+    return float(coeffs[1])
+
+
+def locate_bautin(
+    model: str,
+    params,
+    second: str = "omega",
+    p2_guess: float = 4.5,
+    *,
+    guess: HopfPoint | None = None,
+    tol: float = 1e-12,
+    max_iter: int = 30,
+) -> dict:
+    """A Bautin (generalised Hopf) point: the root of l1(p2) = 0 on the Hopf line.
+
+    Newton on the first Lyapunov coefficient of the Hopf point re-located at every p2, with the
+    exact derivative dl1/dp2 (autodiff through the implicit-function-theorem Hopf point).
+
+    **Returns:** ``{second: p2, "alpha_deg", "frequency_rad_s", "dl1_dp2", "iterations",
+    "converged"}``; ``ValueError`` if Newton does not converge.
+    """
+    info = get_model(model)
+    check_param_name(params, second)
+    value = float(p2_guess)
+    if guess is None:
+        p = set_param(params, second, value)
+        guess = wing_rock_hopf(model, float(p.omega), float(p.delta), float(p.eps))
+    converged = False
+    for k in range(1, max_iter + 1):
+        l1, slope, guess = _l1_value_and_slope(info.vector_field, params, guess, second, jnp.asarray(value))
+        step = float(l1) / float(slope)
+        value -= step
+        if not math.isfinite(value):
+            break
+        if abs(step) < tol * max(1.0, abs(value)):
+            converged = True
+            break
+    if not converged:
+        raise ValueError(f"no Bautin point found near {second} = {p2_guess:g}: Newton on l1 = 0 did not converge")
+    l1, slope, h = _l1_value_and_slope(info.vector_field, params, guess, second, jnp.asarray(value))
+    return {
+        second: value,
+        "alpha_deg": math.degrees(float(h.lam)),
+        "frequency_rad_s": float(h.omega),
+        "dl1_dp2": float(slope),
+        "iterations": k,
+        "converged": True,
+    }
+
+
+@eqx.filter_jit
+def _l1_value_and_slope(vector_field, params, guess, second, value):
+    """(l1, dl1/dp2, Hopf point) at p2 = ``value``; ``guess`` a nearby located Hopf point."""
+
+    def l1_of(v):
+        h = hopf_point(vector_field, set_param(params, second, v), guess)
+        return h.lyapunov, h
+
+    (l1, h), slope = jax.value_and_grad(l1_of, has_aux=True)(value)
+    return l1, slope, h
+
+
+def curve_options(second: str = "omega", bounds=None, **overrides) -> ContinuationOptions:
+    """Continuation settings for a fold curve: p2 window ``bounds`` (default per parameter),
+    segments of 40 points (each call of the jitted continuation)."""
+    lo, hi = bounds if bounds is not None else DEFAULT_BOUNDS.get(second, (-math.inf, math.inf))
+    settings = dict(ds=0.01, ds_min=1e-6, ds_max=0.05, max_points=40, lam_min=lo, lam_max=hi)
+    settings.update(overrides)
+    return ContinuationOptions(**settings)
+
+
+def fold_curve(
+    fold: SpecialPoint,
+    params,
+    second: str = "omega",
+    direction: int = -1,
+    *,
+    model: str = "augmented",
+    problem: PeriodicOrbitProblem | None = None,
+    options: ContinuationOptions | None = None,
+    alpha_window_deg: tuple[float, float] = (5.0, 20.0),
+    amplitude_stop_deg: float = 1.0,
+    max_points: int = 600,
+) -> FoldCurve:
+    """Continue a located fold of cycles in (α, ``second``) from ``fold``.
+
+    **Arguments:**
+    - ``fold``: a converged fold :class:`SpecialPoint` (``fold.z`` = (x0, T, α [deg])).
+    - ``params``: the parameters of the branch the fold was found on.
+    - ``second``: the second parameter (a scalar leaf name: "omega", "delta", "eps", ...).
+    - ``direction``: +1 to start with p2 increasing, −1 decreasing.
+    - ``problem``: the shooting problem of the fold (default: the model's, phase p(0) = 0).
+    - ``options``: :func:`curve_options` (its ``max_points`` is the segment length; its λ
+      bounds are the p2 window).
+    - ``alpha_window_deg``: the curve stops when α leaves it.
+    - ``amplitude_stop_deg``: stop when the peak roll of the fold cycle falls below this (the
+      curve approaches a Bautin point); the end is then located by :func:`locate_bautin`.
+    - ``max_points``: cap on the curve's points.
+
+    **Returns:** a :class:`FoldCurve`.
+    """
+    if direction not in (1, -1):
+        raise ValueError(f"direction must be +1 or -1, got {direction!r}")
+    if fold.z is None or fold.status != "converged":
+        raise ValueError(f"fold must be a converged SpecialPoint, got status {fold.status!r}")
+    check_param_name(params, second)
+    if not amplitude_stop_deg > 0:
+        raise ValueError(f"amplitude_stop_deg must be > 0, got {amplitude_stop_deg}")
+    info = get_model(model)
+    problem = problem or wing_rock_problem(model)
+    options = options or curve_options(second)
+    n = problem.n
+    system = FoldCurveSystem(problem, second)
+    limits = jnp.asarray([amplitude_stop_deg, alpha_window_deg[0], alpha_window_deg[1]], dtype=jnp.float64)
+    z = jnp.concatenate([jnp.asarray(fold.z, dtype=jnp.float64), jnp.asarray([float(getattr(params, second))])])
+    d = jnp.zeros(n + 3).at[-1].set(float(direction))
+    monitor, stop = _CurveMonitor(info.roll_index), _CurveStop(n)
+    zs, ts, rolls = [np.asarray(z)], [], []
+    segments, status = 0, Status.MAX_POINTS
+    cusps = []
+    while len(zs) < max_points:
+        b, c = _bordering(problem, z, params, second)
+        args = (params, b, c, limits)
+        raw = continuation(system, z, d, args, options, monitor, stop)
+        segments += 1
+        count = int(raw.count)
+        seg_z, seg_t = np.asarray(raw.z[:count]), np.asarray(raw.tangent[:count])
+        seg_roll = np.asarray(raw.monitor["roll_deg"][:count])
+        status = Status(int(raw.status))
+        if not ts:
+            ts.append(seg_t[0])
+            rolls.append(seg_roll[0])
+        turn = np.nonzero(np.sign(seg_t[:-1, -1]) * np.sign(seg_t[1:, -1]) < 0)[0]
+        if turn.size:
+            k = int(turn[0])
+            zc, tc, ok = _locate_cusp(system, args, seg_z[k], seg_t[k], seg_z[k + 1], seg_t[k + 1])
+            zs.extend(seg_z[1 : k + 1])
+            ts.extend(seg_t[1 : k + 1])
+            rolls.extend(seg_roll[1 : k + 1])
+            zc = np.asarray(zc)
+            cusps.append(
+                {second: float(zc[-1]), "alpha_deg": float(zc[n + 1]), "period_s": float(zc[n]),
+                 "peak_roll_deg": math.degrees(abs(float(zc[info.roll_index]))), "converged": bool(ok)}
+            )
+            zs.append(zc)
+            ts.append(np.asarray(tc))
+            rolls.append(math.degrees(abs(float(zc[info.roll_index]))))
+            status = Status.USER_STOP
+            break
+        zs.extend(seg_z[1:])
+        ts.extend(seg_t[1:])
+        rolls.extend(seg_roll[1:])
+        if status != Status.MAX_POINTS or count < 2:
+            break
+        z, d = jnp.asarray(seg_z[-1]), jnp.asarray(seg_t[-1])
+    zs, ts, rolls = np.asarray(zs), np.asarray(ts), np.asarray(rolls)
+    end = _classify_end(model, params, second, zs, rolls, status, cusps, amplitude_stop_deg, alpha_window_deg, n)
+    return FoldCurve(
+        second=second,
+        alpha_deg=zs[:, n + 1],
+        p2=zs[:, -1],
+        period_s=zs[:, n],
+        peak_roll_deg=rolls,
+        x0=zs[:, :n],
+        tangent_p2=ts[:, -1],
+        end=end,
+        cusps=cusps,
+        termination=status.message,
+        segments=segments,
+    )
+
+
+def _classify_end(model, params, second, zs, rolls, status, cusps, amp_stop, window, n):
+    last = {second: float(zs[-1, -1]), "alpha_deg": float(zs[-1, n + 1]), "peak_roll_deg": float(rolls[-1])}
+    if cusps:
+        return {"kind": "cusp", **cusps[0]}
+    if status == Status.USER_STOP and rolls[-1] < amp_stop:
+        p2_ext = _extrapolate_to_zero_amplitude(zs[:, -1], rolls)
+        bautin = locate_bautin(model, params, second, p2_ext)
+        return {"kind": "bautin", **bautin, "p2_extrapolated": p2_ext, "last_point": last}
+    if status == Status.USER_STOP:
+        return {"kind": "alpha_bound", **last}
+    if status == Status.PARAMETER_BOUND:
+        return {"kind": "parameter_bound", **last}
+    return {"kind": "failed", "reason": status.message, **last}
+
+
+def fold_curves_from_branch(branch, params, second: str = "omega", **kwargs) -> list[FoldCurve]:
+    """Both directions from every converged fold of ``branch``: [(fold 0, −1), (fold 0, +1), ...]."""
+    return [
+        fold_curve(sp, params, second, direction, **kwargs)
+        for sp in branch.folds
+        if sp.status == "converged"
+        for direction in (-1, 1)
+    ]
+
+
+__all__ = [
+    "DEFAULT_BOUNDS",
+    "FoldCurve",
+    "FoldCurveSystem",
+    "curve_options",
+    "fold_curve",
+    "fold_curves_from_branch",
+    "locate_bautin",
+]

@@ -1,0 +1,362 @@
+"""Exact parameter sensitivities of located bifurcation points (implicit function theorem).
+
+A fold of cycles is the root z* = (x0, T, λ) of the square minimally augmented system
+F(z, p) = [G(z, p); g(z, p)] = 0 (:mod:`wingrock_jax.bifurcations`); a Hopf point is the root
+of the extended Hopf system (:mod:`wingrock_jax.hopf`). Their derivatives with respect to any
+parameter leaf follow from the implicit function theorem at the converged root,
+
+    dz*/dp = −(∂F/∂z)⁻¹ ∂F/∂p,
+
+never from differentiating Newton's iterations or a continuation history.
+
+Why a ``custom_jvp`` here rather than optimistix's ``ImplicitAdjoint`` alone: differentiating
+the core's :func:`~wingrock_jax.bifurcations.locate` directly is correct (``jax.grad`` agrees
+with central differences to 2e-8), but on this machine it compiles for 66 s (``jacfwd``) to
+150 s (``grad``, ``vmap(grad)``), because the adjoint transposes forward-mode derivatives
+through the integrator. :func:`fold_point` instead assembles the dense ∂F/∂p over all
+parameter leaves once (forward mode, a matrix of shape (n + 2, P)), so its tangent is a plain
+matrix product that JAX transposes for free: ``jax.grad``, ``jax.jacfwd``, ``jax.jacrev`` and
+``jax.vmap`` of user functions built on it all work and compile in seconds.
+
+Units: α in degrees (the wing-rock problems' λ), periods in seconds, peaks in degrees;
+sensitivities are "per unit parameter" in the parameter's own units (ω in rad/s, δ in 1/s,
+ε in 1/(rad·s)).
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from jax.custom_derivatives import SymbolicZero
+
+from .bifurcations import _Extended, bordering_vectors
+from .branch import Branch, SpecialPoint
+from .hopf import HopfPoint, locate_hopf
+from .models import get_model, wing_rock_params
+from .shooting import PeriodicOrbitProblem
+from .wing_rock import N_STEPS, wing_rock_hopf, wing_rock_problem
+
+OSCILLATOR = ("omega", "delta", "eps")
+
+
+def _fold_system(problem, z, params, b, c):
+    return _Extended("fold", problem)(z, (params, b, c))
+
+
+def _is_zero(t):
+    return isinstance(t, SymbolicZero)
+
+
+def _newton_with_jacobian(problem, params, z_guess, active, tol=1e-12, max_steps=30):
+    """Newton on the fold system F(z) = 0 that also returns ∂F/∂z and ∂F/∂p_active at the root.
+
+    ``active``: tuple of bools, one per leaf of ``params`` (flattened): the leaves whose
+    columns ∂F/∂p are wanted. Each iteration forms one forward-mode Jacobian over
+    (z, active leaves) together, so the Newton matrix and the IFT's right-hand side share
+    one compiled derivative (compiling them apart tripled the compile time). The Jacobians
+    returned are those of the last iterate before the converged point, which differ from the
+    Jacobians at the root by O(|last Newton step|) ≤ ``tol``.
+
+    **Returns:** ``(z (m,), converged, jac_z (m, m), jac_p (m, P_active))``.
+    """
+    b, c = jax.lax.stop_gradient(bordering_vectors("fold", problem, z_guess, params))
+    leaves, treedef = jax.tree.flatten(params)
+    picked = [jnp.ravel(leaf) for leaf, on in zip(leaves, active) if on]
+    sizes = [p.shape[0] for p in picked]
+    flat_active = jnp.concatenate(picked) if picked else jnp.zeros(0)
+    m = z_guess.shape[0]
+
+    def full(v):
+        chunks = jnp.split(v[m:], np.cumsum(sizes)[:-1]) if sizes else []
+        it = iter(chunks)
+        new_leaves = [jnp.reshape(next(it), jnp.shape(leaf)) if on else leaf for leaf, on in zip(leaves, active)]
+        return _fold_system(problem, v[:m], jax.tree.unflatten(treedef, new_leaves), b, c)
+
+    def linearise(w):
+        v = jnp.concatenate([w, flat_active])
+        return full(v), jax.jacfwd(full)(v)
+
+    def cond(state):
+        w, _, step, k = state
+        return (step > tol) & (k < max_steps) & jnp.all(jnp.isfinite(w))
+
+    def body(state):
+        w, _, _, k = state
+        f, jac = linearise(w)
+        dw = jnp.linalg.solve(jac[:, :m], f)
+        return w - dw, jac, jnp.max(jnp.abs(dw)), k + 1
+
+    jac0 = jnp.zeros((m, m + flat_active.shape[0]))
+    state = (z_guess, jac0, jnp.asarray(jnp.inf), jnp.asarray(0))
+    z, jac, step, _ = jax.lax.while_loop(cond, body, state)
+    residual = jnp.max(jnp.abs(full(jnp.concatenate([z, flat_active]))))
+    converged = (step <= tol) & (residual < 1e-8)
+    return z, converged, jac[:, :m], jac[:, m:]
+
+
+@jax.custom_jvp
+def _fold_point(problem, params, z_guess):
+    n_leaves = len(jax.tree.leaves(params))
+    z, ok, _, _ = _newton_with_jacobian(problem, params, z_guess, (False,) * n_leaves)
+    return jnp.where(ok, z, jnp.nan)
+
+
+def _fold_point_jvp(primals, tangents):
+    problem, params, z_guess = primals
+    d_leaves = jax.tree.leaves(tangents[1], is_leaf=_is_zero)
+    active = tuple(not _is_zero(t) for t in d_leaves)
+    z, ok, jac_z, jac_p = _newton_with_jacobian(problem, params, z_guess, active)
+    z = jnp.where(ok, z, jnp.nan)
+    d_flat = [jnp.ravel(t) for t in d_leaves if not _is_zero(t)]
+    if not d_flat:
+        return z, jnp.zeros_like(z)
+    return z, -jnp.linalg.solve(jac_z, jac_p @ jnp.concatenate(d_flat))
+
+
+_fold_point.defjvp(_fold_point_jvp, symbolic_zeros=True)
+
+
+def fold_point(problem: PeriodicOrbitProblem, params, z_guess):
+    """The fold of cycles near ``z_guess``, differentiable in ``params`` by the IFT.
+
+    **Arguments:**
+    - ``problem``: the shooting problem (its λ is the fold's parameter).
+    - ``params``: parameter pytree; every float leaf may be traced and differentiated.
+    - ``z_guess``: (n + 2,) guess (x0, T, λ), e.g. ``SpecialPoint.z`` of a located fold; held
+      constant (no derivative flows into it).
+
+    **Returns:** z* of shape (n + 2,), all NaN where Newton did not converge. Traceable under
+    ``jit``/``vmap``/``grad``/``jacfwd``/``jacrev``.
+    """
+    z_guess = jax.lax.stop_gradient(jnp.asarray(z_guess, dtype=jnp.float64))
+    return _fold_point(problem, params, z_guess)
+
+
+def orbit_peak(problem: PeriodicOrbitProblem, z, params, index: int, n_samples: int = 64):
+    """Exact peak |x_index| over the periodic orbit z (units of the state), differentiable.
+
+    The sampled maximum is refined by Newton on dx_index/dt = 0 (an extremum of x_index); the
+    refined time s* is held constant under differentiation, which is exact because
+    dx_index/ds vanishes at s* (envelope theorem). With the phase condition p(0) = 0 of the
+    wing-rock problems, s* = 0 for the roll angle.
+    """
+    x0, period, lam = problem.split(z)
+    p_at = problem.params_at(params, lam)
+    samples = problem.trajectory(z, params, n_samples)
+    s0 = jnp.argmax(jnp.abs(samples[:, index])) / n_samples
+
+    def state_at(s, x0, period):
+        return problem.integrator.flow(problem.vector_field, x0, s * period, p_at)
+
+    def slope(s, args):
+        x0, period = args
+        return problem.vector_field(state_at(s, x0, period), p_at)[index]
+
+    sol = optx.root_find(
+        slope,
+        optx.Newton(rtol=1e-13, atol=1e-13),
+        jnp.asarray(s0, dtype=jnp.float64),
+        args=jax.lax.stop_gradient((x0, period)),
+        max_steps=20,
+        throw=False,
+    )
+    s_star = jax.lax.stop_gradient(sol.value)
+    return jnp.abs(state_at(s_star, x0, period)[index])
+
+
+def fold_quantities(problem: PeriodicOrbitProblem, params, z_guess, roll_index: int = 1) -> dict:
+    """α [deg], period [s] and peak roll [deg] of the fold near ``z_guess`` (wing-rock units).
+
+    Differentiable in ``params`` (any leaf). ``roll_index``: the roll-angle component (its
+    rate must be the next component, as in the wing-rock models, for the phase-point shortcut).
+    """
+    z = fold_point(problem, params, z_guess)
+    n = problem.n
+    if problem.phase_index == roll_index + 1:
+        # wing-rock state order (β, φ, p, ...): p = dφ/dt, so p(0) = 0 makes φ(0) the roll
+        # extremum of the (symmetric) cycle; exact and cheaper than a refined peak search.
+        peak = jnp.abs(z[roll_index])
+    else:
+        peak = orbit_peak(problem, z, params, roll_index)
+    return {"alpha_deg": z[n + 1], "period_s": z[n], "peak_roll_deg": jnp.degrees(peak)}
+
+
+def _with_leaves(params, values: dict):
+    names = tuple(values)
+    return eqx.tree_at(lambda p: [getattr(p, k) for k in names], params, [values[k] for k in names])
+
+
+def _selected(params, leaves):
+    for k in leaves:
+        if not hasattr(params, k):
+            raise ValueError(f"leaves must name fields of {type(params).__name__}, got {k!r}")
+    return {k: getattr(params, k) for k in leaves}
+
+
+@eqx.filter_jit
+def _fold_jacobian(problem, params, z_guess, leaves, roll_index):
+    def quantities(values):
+        return fold_quantities(problem, _with_leaves(params, values), z_guess, roll_index)
+
+    values = _selected(params, leaves)
+    return quantities(values), jax.jacfwd(quantities)(values)
+
+
+def _to_python(tree):
+    return jax.tree.map(lambda a: float(a) if np.ndim(a) == 0 else np.asarray(a).tolist(), tree)
+
+
+def _problem_for(branch: Branch, model: str | None):
+    meta = branch.metadata
+    model = model or meta.get("model", "augmented")
+    return model, wing_rock_problem(model, meta.get("phase", "p"), int(meta.get("n_steps", N_STEPS)))
+
+
+def _params_for(branch: Branch | None, params):
+    if params is not None:
+        return params
+    if branch is not None and "params" in branch.metadata:
+        p = branch.metadata["params"]
+        return wing_rock_params(14.3, p["omega"], p["delta"], p["eps"])
+    raise ValueError("params must be given (a WingRockParams) when a SpecialPoint is passed")
+
+
+def fold_jacobian(
+    fold: SpecialPoint,
+    problem: PeriodicOrbitProblem,
+    params,
+    leaves: tuple[str, ...] = OSCILLATOR,
+    roll_index: int = 1,
+) -> dict:
+    """Values and exact derivatives of a located fold's α, period and peak roll.
+
+    **Returns:** ``{"value": {"alpha_deg", "period_s", "peak_roll_deg"}, "jacobian":
+    {quantity: {leaf: d quantity / d leaf}}}``, floats for scalar leaves and lists for vector
+    leaves (e.g. the aircraft polynomial triples), in degrees / seconds per unit parameter.
+    """
+    if fold.z is None or fold.status != "converged":
+        raise ValueError(f"fold must be a converged SpecialPoint, got status {fold.status!r}")
+    value, jac = _fold_jacobian(problem, params, jnp.asarray(fold.z), tuple(leaves), roll_index)
+    return {"value": _to_python(value), "jacobian": _to_python(jac)}
+
+
+def fold_sensitivities(
+    branch_or_fold: Branch | SpecialPoint,
+    model: str | None = None,
+    params=None,
+    leaves: tuple[str, ...] = OSCILLATOR,
+    quantity: str = "alpha_deg",
+):
+    """d(quantity)/d(leaf) at located folds: degrees of α per unit parameter by default.
+
+    **Arguments:**
+    - ``branch_or_fold``: a :class:`Branch` (model, params, phase read from its metadata) or a
+      converged fold :class:`SpecialPoint` (then ``params`` is required).
+    - ``model``: "augmented" or "lateral" (default: the branch's model, else "augmented").
+    - ``params``: :class:`WingRockParams` (default: the branch's ω, δ, ε).
+    - ``leaves``: parameter names to differentiate by.
+    - ``quantity``: "alpha_deg", "period_s" or "peak_roll_deg".
+
+    **Returns:** for a fold, ``{leaf: derivative}``; for a branch, a list with one such dict per
+    fold (``None`` for a fold that is only a bracket guess), in the branch's fold order.
+    """
+    if quantity not in ("alpha_deg", "period_s", "peak_roll_deg"):
+        raise ValueError(f"quantity must be one of alpha_deg, period_s, peak_roll_deg, got {quantity!r}")
+    if isinstance(branch_or_fold, Branch):
+        model, problem = _problem_for(branch_or_fold, model)
+        params = _params_for(branch_or_fold, params)
+        roll = get_model(model).roll_index
+        return [
+            fold_jacobian(sp, problem, params, leaves, roll)["jacobian"][quantity] if sp.status == "converged" else None
+            for sp in branch_or_fold.folds
+        ]
+    model = model or "augmented"
+    problem = wing_rock_problem(model)
+    params = _params_for(None, params)
+    return fold_jacobian(branch_or_fold, problem, params, leaves, get_model(model).roll_index)["jacobian"][quantity]
+
+
+def hopf_point(vector_field, params, guess: HopfPoint, parameter: str = "alpha") -> HopfPoint:
+    """The Hopf point near ``guess``, re-located with ``params`` traced (differentiable, IFT)."""
+    return locate_hopf(
+        vector_field,
+        params,
+        parameter,
+        jax.lax.stop_gradient(guess.x),
+        jax.lax.stop_gradient(guess.lam),
+        jax.lax.stop_gradient(guess.omega),
+        jax.lax.stop_gradient(guess.q),
+    )
+
+
+def hopf_quantities(vector_field, params, guess: HopfPoint) -> dict:
+    """α [deg], frequency [rad/s] and first Lyapunov coefficient l1 of the Hopf point."""
+    h = hopf_point(vector_field, params, guess)
+    return {"alpha_deg": jnp.degrees(h.lam), "frequency_rad_s": h.omega, "lyapunov": h.lyapunov}
+
+
+@eqx.filter_jit
+def _hopf_jacobian(vector_field, params, guess, leaves):
+    def quantities(values):
+        return hopf_quantities(vector_field, _with_leaves(params, values), guess)
+
+    values = _selected(params, leaves)
+    return quantities(values), jax.jacfwd(quantities)(values)
+
+
+def hopf_jacobian(model: str = "augmented", params=None, leaves: tuple[str, ...] = OSCILLATOR, guess=None) -> dict:
+    """Values and exact derivatives of the Hopf point's α [deg], frequency and l1.
+
+    ``params`` default: the nominal ω = 4.8, δ = 0.2, ε = 1. ``guess``: a located
+    :class:`HopfPoint` for these params (computed if omitted).
+    **Returns:** ``{"value": {...}, "jacobian": {quantity: {leaf: derivative}}}``.
+    """
+    info = get_model(model)
+    params = params if params is not None else wing_rock_params()
+    if guess is None:
+        guess = wing_rock_hopf(model, float(params.omega), float(params.delta), float(params.eps))
+    value, jac = _hopf_jacobian(info.vector_field, params, guess, tuple(leaves))
+    return {"value": _to_python(value), "jacobian": _to_python(jac)}
+
+
+def hopf_sensitivities(model: str = "augmented", params=None, leaves: tuple[str, ...] = OSCILLATOR, quantity="alpha_deg"):
+    """d(quantity)/d(leaf) of the Hopf point: degrees of α per unit parameter by default.
+
+    For the wing-rock models the trivial state's Jacobian does not involve the oscillator's
+    ω, δ, ε (the coupling is quadratic), so the Hopf α and frequency have zero derivative
+    with respect to them; l1 ("lyapunov") does not.
+    """
+    if quantity not in ("alpha_deg", "frequency_rad_s", "lyapunov"):
+        raise ValueError(f"quantity must be one of alpha_deg, frequency_rad_s, lyapunov, got {quantity!r}")
+    return hopf_jacobian(model, params, leaves)["jacobian"][quantity]
+
+
+def branch_sensitivities(branch: Branch, model: str | None = None, params=None) -> dict:
+    """The ``"sensitivity"`` entries for ``wingrock branch --json``.
+
+    **Returns:** ``{"hopf": {"omega", "delta", "eps"}, "folds": [{"omega", "delta", "eps"} or
+    None, ...]}`` in degrees of α per unit parameter, folds in ``branch.folds`` order.
+    """
+    model, _ = _problem_for(branch, model)
+    params = _params_for(branch, params)
+    return {
+        "hopf": hopf_sensitivities(model, params),
+        "folds": fold_sensitivities(branch, model, params),
+    }
+
+
+__all__ = [
+    "OSCILLATOR",
+    "branch_sensitivities",
+    "fold_jacobian",
+    "fold_point",
+    "fold_quantities",
+    "fold_sensitivities",
+    "hopf_jacobian",
+    "hopf_point",
+    "hopf_quantities",
+    "hopf_sensitivities",
+    "orbit_peak",
+]
