@@ -8,21 +8,21 @@ seconds. The Agg backend is used, so figures render without a display.
 What a curve shows is a :class:`Quantity`: a function of (period, peaks) that works on a whole
 branch (arrays (N,), (N, n)) and on one special point ((), (n,)) alike, so that markers sit
 exactly on the curve. A :class:`~wingrock_jax.branch.Branch` is drawn as many times as needed.
+
+Figures are plain :class:`matplotlib.figure.Figure` objects, rendered by Agg when saved: no
+pyplot state, no display, no global backend switch (safe in threads; in a notebook they display
+as the value of a cell once ``%matplotlib inline`` is on).
 """
 
 import dataclasses
 import math
 from collections.abc import Callable
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .branch import Branch  # noqa: E402
+from .branch import Branch
 
 FIGSIZE = (6.4, 4.6)
 SPECIAL_STYLE = {
@@ -65,9 +65,28 @@ PERIOD = Quantity("period T [s]", lambda period, peaks: period)
 
 
 def hopf_of(branch: Branch) -> dict | None:
-    """The branch's Hopf record (``metadata["hopf"]``: alpha_deg, frequency_rad_s, period_s,
-    lyapunov_coefficient, criticality) or None."""
-    return branch.metadata.get("hopf")
+    """The branch's Hopf record, ``metadata["hopf"]``, or None.
+
+    Keys used: ``lam`` (branch units; the wing-rock records call it ``alpha_deg``), ``period_s``
+    (the Hopf period) and ``criticality``. :func:`hopf_metadata` builds one for any system.
+    """
+    record = branch.metadata.get("hopf")
+    if record is None:
+        return None
+    return {**record, "lam": record.get("lam", record.get("alpha_deg"))}
+
+
+def hopf_metadata(hopf, parameter_scale: float = 1.0) -> dict:
+    """A Hopf record for ``Branch.metadata["hopf"]`` from a :class:`~wingrock_jax.hopf.HopfPoint`:
+    ``lam`` = hopf.lam / parameter_scale (branch units), ``period_s``, ``frequency``,
+    ``lyapunov_coefficient`` and ``criticality``."""
+    return {
+        "lam": float(hopf.lam) / parameter_scale,
+        "period_s": float(hopf.period),
+        "frequency": float(hopf.omega),
+        "lyapunov_coefficient": float(hopf.lyapunov),
+        "criticality": hopf.criticality,
+    }
 
 
 def _stability_runs(stable: np.ndarray) -> list[tuple[int, int, bool]]:
@@ -90,6 +109,7 @@ def draw_branch(
     annotate: bool = True,
     annotate_hopf: bool = True,
     jumps: bool = False,
+    lam_unit: str = "°",
 ) -> None:
     """Draw one branch on ``ax``: stable solid, unstable dashed, Hopf point and folds marked.
 
@@ -97,7 +117,7 @@ def draw_branch(
     (solid) and on to the right limit (dashed), when the quantity has a value there (set the
     x limits first). ``annotate`` / ``annotate_hopf``: write α beside each fold / the Hopf
     marker. ``jumps``: draw the jumps (dotted arrows) that a slow sweep of α makes at the folds
-    and at a subcritical Hopf point, i.e. the hysteresis loop.
+    and at a subcritical Hopf point, i.e. the hysteresis loop. ``lam_unit``: written after λ.
     """
     lam = np.asarray(branch.lam)
     y = quantity.of_branch(branch)
@@ -108,11 +128,11 @@ def draw_branch(
         y_h = quantity.of_point(hopf["period_s"], np.zeros(branch.peaks.shape[1]))
         if equilibrium and quantity.at_equilibrium is not None:
             lo, hi = ax.get_xlim()
-            ax.plot([lo, hopf["alpha_deg"]], [quantity.at_equilibrium] * 2, color=color, lw=1.8)
-            ax.plot([hopf["alpha_deg"], hi], [quantity.at_equilibrium] * 2, color=color, lw=1.8, ls="--")
-        ax.plot(hopf["alpha_deg"], y_h, marker="s", ms=7, color=color, mfc=color, ls="none", zorder=5)
+            ax.plot([lo, hopf["lam"]], [quantity.at_equilibrium] * 2, color=color, lw=1.8)
+            ax.plot([hopf["lam"], hi], [quantity.at_equilibrium] * 2, color=color, lw=1.8, ls="--")
+        ax.plot(hopf["lam"], y_h, marker="s", ms=7, color=color, mfc=color, ls="none", zorder=5)
         if annotate_hopf:
-            ax.annotate(f"Hopf {hopf['alpha_deg']:.2f}°", (hopf["alpha_deg"], y_h), xytext=(7, -5),
+            ax.annotate(f"Hopf {hopf['lam']:.2f}{lam_unit}", (hopf["lam"], y_h), xytext=(7, -5),
                         textcoords="offset points", fontsize=8, ha="left", va="top")
     for sp in branch.special_points:
         if sp.kind not in SPECIAL_STYLE:
@@ -125,7 +145,7 @@ def draw_branch(
             # outside the turn: left of a fold where the branch turns back to larger α
             near = lam[max(sp.index - 2, 0) : sp.index + 3]
             left = bool(np.mean(near) > sp.lam)
-            ax.annotate(f"{style['label']} {sp.lam:.2f}°", (sp.lam, y_sp), xytext=(-8 if left else 8, -3),
+            ax.annotate(f"{style['label']} {sp.lam:.2f}{lam_unit}", (sp.lam, y_sp), xytext=(-8 if left else 8, -3),
                         textcoords="offset points", fontsize=8, color=color, ha="right" if left else "left",
                         va="center")
     if jumps:
@@ -156,10 +176,10 @@ def _draw_jumps(ax, branch: Branch, quantity: Quantity, y: np.ndarray, color: st
             continue
         starts.append((sp.lam, quantity.of_point(sp.period, sp.peaks), k))
     if hopf is not None and hopf["criticality"] == "subcritical" and quantity.at_equilibrium is not None:
-        starts.append((hopf["alpha_deg"], quantity.at_equilibrium, -10))
+        starts.append((hopf["lam"], quantity.at_equilibrium, -10))
     for at, y0, k in starts:
         targets = _stable_values_at(lam, y, stable, at, k)
-        if hopf is not None and quantity.at_equilibrium is not None and at < hopf["alpha_deg"] and k >= 0:
+        if hopf is not None and quantity.at_equilibrium is not None and at < hopf["lam"] and k >= 0:
             targets.append(quantity.at_equilibrium)
         if not targets:
             continue
@@ -181,7 +201,7 @@ def style_legend(ax, curves=(), *, folds: bool = True, jumps: bool = False, extr
     if folds:
         handles.append(Line2D([], [], color="gray", marker="o", mfc="white", ls="none", label="fold (saddle-node)"))
     if jumps:
-        handles.append(Line2D([], [], color="gray", ls=":", marker=">", markevery=[1], label="jump, slow α sweep"))
+        handles.append(Line2D([], [], color="gray", ls=":", marker=">", markevery=[1], label="jump, slow parameter sweep"))
     handles += list(extra_handles)
     ax.legend(handles=handles, fontsize=8, loc=loc, framealpha=0.9)
 
@@ -197,16 +217,19 @@ def bifurcation_figure(
     jumps: bool = False,
     xlim: tuple[float, float] | None = None,
     xlabel: str = r"angle of attack $\alpha$ [deg]",
+    lam_unit: str = "°",
     legend_loc: str = "lower right",
 ):
     """One figure of ``quantity`` against α for one or more branches.
 
     ``labels``/``colors``: per branch; ``hlines``: (value, colour, legend label) reference lines
     (e.g. ω against 2·ω_LC); ``jumps``: draw the hysteresis jumps; ``xlim``: α range [deg]
-    (default: the branches' range). A Hopf point shared by several branches is labelled once.
+    (default: the branches' range); ``lam_unit`` written after λ values (default degrees). A Hopf
+    point shared by several branches is labelled once.
     Returns the matplotlib Figure.
     """
-    fig, ax = plt.subplots(figsize=FIGSIZE, layout="constrained")
+    fig = Figure(figsize=FIGSIZE, layout="constrained")
+    ax = fig.subplots()
     colors = colors or ["black", "tab:blue", "tab:red", "tab:green"][: len(branches)]
     if xlim is None:
         lo = min(float(np.min(b.lam)) for b in branches)
@@ -216,10 +239,10 @@ def bifurcation_figure(
     labelled_hopf = []
     for branch, color in zip(branches, colors):
         hopf = hopf_of(branch)
-        fresh = hopf is not None and all(abs(hopf["alpha_deg"] - a) > 1e-6 for a in labelled_hopf)
-        draw_branch(ax, branch, quantity, color=color, jumps=jumps, annotate_hopf=fresh)
+        fresh = hopf is not None and all(abs(hopf["lam"] - a) > 1e-6 for a in labelled_hopf)
+        draw_branch(ax, branch, quantity, color=color, jumps=jumps, annotate_hopf=fresh, lam_unit=lam_unit)
         if fresh:
-            labelled_hopf.append(hopf["alpha_deg"])
+            labelled_hopf.append(hopf["lam"])
     extra = []
     for value, color, text in hlines:
         ax.axhline(value, color=color, lw=0.9, ls=":")
@@ -243,7 +266,8 @@ def root_locus_figure(alpha_deg: np.ndarray, eigenvalues: np.ndarray, hopf_alpha
     marked and written along the upper branch, the imaginary-axis crossing (the Hopf point at
     ``hopf_alpha_deg``, frequency ``hopf_omega`` rad/s) is marked and labelled.
     """
-    fig, ax = plt.subplots(figsize=FIGSIZE, layout="constrained")
+    fig = Figure(figsize=FIGSIZE, layout="constrained")
+    ax = fig.subplots()
     ev = np.asarray(eigenvalues)
     ax.plot(ev.real, ev.imag, color="black", lw=1.6, label="Dutch-roll pair")
     ax.plot(ev.real, -ev.imag, color="black", lw=1.6)
@@ -278,7 +302,8 @@ def orbit_figure(trajectory: np.ndarray, x_index: int, y_index: int, *, x_label:
     Coordinates are multiplied by ``x_scale`` / ``y_scale`` (default rad -> deg). The start (the
     phase point, t = 0) is marked and the direction of motion shown by an arrow.
     """
-    fig, ax = plt.subplots(figsize=FIGSIZE, layout="constrained")
+    fig = Figure(figsize=FIGSIZE, layout="constrained")
+    ax = fig.subplots()
     xs = np.append(trajectory[:, x_index], trajectory[0, x_index]) * x_scale
     ys = np.append(trajectory[:, y_index], trajectory[0, y_index]) * y_scale
     ax.plot(xs, ys, color="black", lw=1.4)
@@ -298,6 +323,5 @@ def orbit_figure(trajectory: np.ndarray, x_index: int, y_index: int, *, x_label:
 
 
 def save(fig, path) -> None:
-    """Write ``fig`` to ``path`` (format from the suffix) and close it."""
+    """Write ``fig`` to ``path``; the format (png, pdf, svg) follows the suffix."""
     fig.savefig(path, dpi=130)
-    plt.close(fig)
