@@ -41,7 +41,8 @@ def test_committed_notebook_matches_generator_and_has_outputs(name):
     generated = _generator().build(name, execute=False)
     assert [c.source for c in committed.cells] == [c.source for c in generated.cells]
     code = [c for c in committed.cells if c.cell_type == "code"]
-    assert all(c.outputs for c in code), "every code cell of the committed notebook has output"
+    assert all(c.execution_count for c in code), "the committed notebook was executed top to bottom"
+    assert [c.execution_count for c in code] == list(range(1, len(code) + 1))
     assert not [o for c in code for o in c.outputs if o.output_type == "error"]
     n_images = sum("image/png" in o.get("data", {}) for c in code for o in c.outputs)
     assert n_images == {"01_reproduce_paper.ipynb": 10, "02_your_own_model.ipynb": 1}[name]
