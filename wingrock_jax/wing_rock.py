@@ -20,7 +20,7 @@ from .shooting import PeriodicOrbitProblem
 from .validation import check_alpha_window
 
 DEG = math.pi / 180.0
-N_STEPS = 32  # Dopri8 steps per period: the README's convergence study
+N_STEPS = 24  # Dopri8 steps per period: fold α within 3e-9 deg of 96 steps (README)
 HOPF_SCAN_DEG = (5.0, 19.9)
 PHASES = {"p": 2, "tau2": 5}
 
