@@ -75,3 +75,12 @@ def test_branch_save_load_and_csv(tmp_path, nominal_branch):
     rows = (tmp_path / "b.csv").read_text().splitlines()
     assert rows[0].startswith("alpha_deg,period,beta_0") and len(rows) == len(nominal_branch) + 1
     assert float(rows[1].split(",")[0]) == nominal_branch.lam[0]
+
+
+def test_large_relative_change_is_refused_by_step_control():
+    """With a huge ds_max the relative-change guard still keeps steps short on the parabola."""
+    z0 = jnp.array([-1.5, 1.0 - 1.5**2])
+    options = wr.ContinuationOptions(ds=0.5, ds_max=5.0, max_points=200, lam_min=-2.0, lam_max=2.0, max_rel_change=0.05)
+    raw = wr.continuation(parabola, z0, jnp.array([1.0, 0.0]), jnp.asarray(1.0), options)
+    z = np.asarray(raw.z[: int(raw.count)])
+    assert np.max(np.abs(np.diff(z, axis=0)) / (np.abs(z[:-1]) + 1.0)) <= 0.05 + 1e-12

@@ -7,8 +7,9 @@ whole branch is a pure function of its inputs and can be ``vmap``ped over parame
 Per step: tangent predictor ``z + ds·t``; Newton corrector on ``[G(w); c·w − v] = 0`` with the
 pseudo-arclength constraint (c = t, v = t·(z + ds·t)), or with λ pinned to the bound when the
 predictor crosses one, so that a branch ends exactly on its parameter bound. A step is rejected
-(and ds halved) when Newton fails, stops contracting, lands far from the predictor, or the tangent
-turns by more than ``max_turn_deg``: all guards against jumping to another branch. ds grows after
+(and ds halved) when Newton fails, stops contracting, lands far from the predictor, changes a
+component (period, amplitude) by too much, or the tangent turns by more than ``max_turn_deg``:
+all guards against jumping to another branch. ds grows after
 easy convergence and is clamped to [ds_min, ds_max].
 
 The Newton corrector is written out here rather than taken from optimistix: the step control
@@ -65,7 +66,8 @@ class ContinuationOptions(eqx.Module):
     max-norm of the Newton update and the residual; ``newton_max_iter``; ``easy_iter``: at or
     below this many iterations ds grows by ``grow``, above ``hard_iter`` it shrinks by ``shrink``;
     ``max_turn_deg``: largest angle between consecutive tangents; ``max_corrector_ratio``: the
-    corrected point must lie within this fraction of ds from the predictor.
+    corrected point must lie within this fraction of ds from the predictor; ``max_rel_change``:
+    largest change of any component per step, relative to (|z_i| + 1) (periods, amplitudes).
     """
 
     ds: float = eqx.field(static=True, default=0.02)
@@ -83,6 +85,7 @@ class ContinuationOptions(eqx.Module):
     shrink: float = eqx.field(static=True, default=0.5)
     max_turn_deg: float = eqx.field(static=True, default=20.0)
     max_corrector_ratio: float = eqx.field(static=True, default=0.5)
+    max_rel_change: float = eqx.field(static=True, default=0.25)
 
     def __check_init__(self):
         for name in ("ds", "ds_min", "ds_max", "newton_tol"):
@@ -262,7 +265,8 @@ def continuation(
         t_new = bordered_tangent(jac, s.t)
         turn_ok = ((t_new @ s.t) > cos_turn) | first
         near_ok = (jnp.linalg.norm(w - z_pred) <= o.max_corrector_ratio * s.ds) | first
-        accept = converged & turn_ok & near_ok & jnp.all(jnp.isfinite(t_new))
+        change_ok = jnp.max(jnp.abs(w - s.z) / (jnp.abs(s.z) + 1.0)) <= o.max_rel_change
+        accept = converged & turn_ok & near_ok & change_ok & jnp.all(jnp.isfinite(t_new))
 
         # Accepted step: store the point and adapt ds from the Newton effort.
         i = s.count
