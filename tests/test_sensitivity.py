@@ -1,0 +1,115 @@
+"""Exact sensitivities of folds of cycles and of the Hopf point against central differences of
+separately located points, and the JAX transformations (grad, vmap of grad) through them."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import wingrock_jax as wr
+from wingrock_jax import sensitivity as S
+from wingrock_jax.tuning import _l1_value_and_slope
+
+H = 1e-4  # central-difference step for the folds (their Newton tolerance is 1e-12)
+H_HOPF = 1e-5  # the Hopf system is algebraic: a smaller step, FD error ~ h²
+REL = 1e-5
+AUTO_FOLDS_DEG = (13.890320011, 13.075179883)
+
+
+def _shifted(params, leaf, h):
+    return S._with_leaves(params, {leaf: getattr(params, leaf) + h})
+
+
+@pytest.fixture(scope="module")
+def setting(nominal_branch):
+    return wr.wing_rock_problem("augmented"), wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+
+
+@pytest.mark.parametrize("k", [0, 1])
+def test_fold_sensitivities_match_central_differences(nominal_branch, setting, k):
+    problem, params = setting
+    fold = nominal_branch.folds[k]
+    exact = S.fold_jacobian(fold, problem, params)
+    value = exact["value"]
+    assert value["alpha_deg"] == pytest.approx(AUTO_FOLDS_DEG[k], abs=1e-8)
+    # the phase-point peak roll equals the branch's refined sampled peak
+    assert value["peak_roll_deg"] == pytest.approx(np.degrees(fold.peaks[1]), rel=1e-8)
+    for leaf in S.OSCILLATOR:
+        up = S.fold_jacobian(fold, problem, _shifted(params, leaf, H))["value"]
+        down = S.fold_jacobian(fold, problem, _shifted(params, leaf, -H))["value"]
+        for quantity in ("alpha_deg", "period_s", "peak_roll_deg"):
+            fd = (up[quantity] - down[quantity]) / (2 * H)
+            d = exact["jacobian"][quantity][leaf]
+            assert abs(d - fd) <= REL * abs(fd), (k, leaf, quantity, d, fd)
+
+
+def test_branch_sensitivities_record(nominal_branch):
+    sens = S.branch_sensitivities(nominal_branch)
+    assert set(sens["hopf"]) == {"omega", "delta", "eps"}
+    # the trivial state's Jacobian does not contain ω, δ, ε: the Hopf α cannot move with them
+    assert all(v == 0.0 for v in sens["hopf"].values())
+    assert len(sens["folds"]) == 2
+    # raising ω moves the lower-amplitude fold up (3.14 deg per rad/s) and the other one down
+    assert sens["folds"][0]["omega"] == pytest.approx(3.1423011817, rel=1e-8)
+    assert sens["folds"][1]["omega"] < 0
+
+
+def test_hopf_sensitivities_match_central_differences():
+    params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    leaves = ("omega", "delta", "eps", "lp")
+    guess = wr.wing_rock_hopf("augmented", 4.8, 0.2, 1.0)
+    exact = S.hopf_jacobian("augmented", params, leaves, guess)
+    for leaf in leaves:
+        size = np.size(getattr(params, leaf))
+        for i in range(size):
+            e = jnp.zeros(size).at[i].set(H_HOPF).reshape(np.shape(getattr(params, leaf)))
+            up = S.hopf_jacobian("augmented", _shifted(params, leaf, e), leaves, guess)["value"]
+            down = S.hopf_jacobian("augmented", _shifted(params, leaf, -e), leaves, guess)["value"]
+            for quantity in ("alpha_deg", "frequency_rad_s", "lyapunov"):
+                fd = (up[quantity] - down[quantity]) / (2 * H_HOPF)
+                d = np.ravel(exact["jacobian"][quantity][leaf])[i]
+                assert abs(d - fd) <= REL * abs(fd) + 1e-11, (leaf, i, quantity, d, fd)
+    # the aircraft data move the Hopf point; the oscillator moves only its criticality
+    assert abs(exact["jacobian"]["alpha_deg"]["lp"][0]) > 1.0
+    assert exact["jacobian"]["lyapunov"]["omega"] > 0
+
+
+def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
+    """dl1/dω by vmap(grad) over a batch of ω equals a Python loop of grads."""
+    info = wr.get_model("augmented")
+    params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    guess = wr.wing_rock_hopf("augmented", 4.8, 0.2, 1.0)
+    omegas = jnp.array([4.3, 4.6, 4.9, 5.2])
+
+    def l1(w):
+        return S.hopf_point(info.vector_field, S._with_leaves(params, {"omega": w}), guess).lyapunov
+
+    batched = jax.jit(jax.vmap(jax.grad(l1)))(omegas)
+    looped = [float(_l1_value_and_slope(info.vector_field, params, guess, "omega", w)[1]) for w in omegas]
+    np.testing.assert_allclose(np.asarray(batched), looped, rtol=1e-10)
+
+
+def test_vmap_of_grad_of_fold_alpha(nominal_branch, setting):
+    """jax.grad through the custom-JVP fold locator, vmapped over ω, equals per-ω jacobians."""
+    problem, params = setting
+    fold = nominal_branch.folds[0]
+    omegas = jnp.array([4.75, 4.8, 4.85])
+
+    def alpha(w):
+        return S.fold_point(problem, S._with_leaves(params, {"omega": w}), fold.z)[problem.n + 1]
+
+    batched = np.asarray(jax.jit(jax.vmap(jax.grad(alpha)))(omegas))
+    looped = [
+        S.fold_jacobian(fold, problem, S._with_leaves(params, {"omega": w}))["jacobian"]["alpha_deg"]["omega"]
+        for w in omegas
+    ]
+    np.testing.assert_allclose(batched, looped, rtol=1e-9)
+    # the derivative changes with ω (the fold curve is curved): a batch, not a broadcast
+    assert batched[2] - batched[0] > 0.05
+
+
+def test_bad_input_is_one_line_value_error(nominal_branch):
+    with pytest.raises(ValueError, match="quantity must be one of"):
+        S.fold_sensitivities(nominal_branch, quantity="speed")
+    with pytest.raises(ValueError, match="params must be given"):
+        S.fold_sensitivities(nominal_branch.folds[0])

@@ -1,0 +1,64 @@
+"""``wingrock tune``: the detuning of ω nearest to the start that suppresses the wing-rock jump."""
+
+from rich.console import Console
+from rich.table import Table
+
+from ..models import NOMINAL_DELTA, NOMINAL_EPS
+from ..tuning import tune
+from ..validation import check_nonnegative, check_positive
+from .common import add_json_arg, write_json
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "tune", help="gradient-based detuning of ω that suppresses the jump (Bautin point, verified)"
+    )
+    parser.add_argument("--omega-start", required=True, help="starting oscillator frequency ω > 0 [rad/s]")
+    parser.add_argument("--delta", default=NOMINAL_DELTA, help=f"oscillator damping δ >= 0 (default {NOMINAL_DELTA})")
+    parser.add_argument("--eps", default=NOMINAL_EPS, help=f"coupling ε >= 0 (default {NOMINAL_EPS})")
+    parser.add_argument("--omega-min", default=None, help="lowest ω searched (default start − 1.5, at least 0.5)")
+    parser.add_argument("--omega-max", default=None, help="highest ω searched (default start + 1.5)")
+    add_json_arg(parser)
+    parser.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    omega_start = check_positive("omega-start", args.omega_start)
+    delta = check_nonnegative("delta", args.delta)
+    eps = check_nonnegative("eps", args.eps)
+    lo = None if args.omega_min is None else check_positive("omega-min", args.omega_min)
+    hi = None if args.omega_max is None else check_positive("omega-max", args.omega_max)
+    result = tune(omega_start, delta, eps, omega_min=lo, omega_max=hi)
+    record = {
+        "omega_critical": result["omega_critical"],
+        "direction": result["direction"],
+        "bautin_points": [{"omega": p["omega"], "alpha_deg": p["alpha_deg"]} for p in result["bautin_points"]],
+        "verified": result["verified"],
+        "iterations": result["iterations"],
+        "omega_start": omega_start,
+        "delta": delta,
+        "eps": eps,
+        "alpha_deg": result["alpha_deg"],
+        "verification": result["verification"],
+    }
+    write_json(record, args.json)
+    if args.json != "-":
+        console = Console()
+        table = Table(title=f"Bautin points on the Hopf line (δ = {delta:g}, ε = {eps:g})")
+        for col in ("ω (rad/s)", "α (deg)", "dl1/dω", "suppresses jump"):
+            table.add_column(col)
+        for p in result["bautin_points"]:
+            mark = "yes" if p["omega"] == result["omega_critical"] else ""
+            table.add_row(f"{p['omega']:.9f}", f"{p['alpha_deg']:.9f}", f"{p['dl1_domega']:.6g}", mark)
+        console.print(table)
+        ver = result["verification"]
+        console.print(
+            f"From ω = {omega_start:g}: detune {result['direction']} to ω_critical = "
+            f"{result['omega_critical']:.9f} rad/s ({result['iterations']} Newton steps on l1 = 0)."
+        )
+        for side in ("before", "beyond"):
+            v = ver[side]
+            folds = ", ".join(f"{a:.6f}" for a in v["folds_alpha_deg"]) or "none"
+            console.print(f"  {side:6s} ω = {v['omega']:.6f}: folds at α (deg) {folds}; Hopf {v['criticality']}")
+        console.print(f"verified: {result['verified']}")
+    return 0
