@@ -100,8 +100,10 @@ class PaperResults:
 
 
 @eqx.filter_jit
-def _trajectory(problem: PeriodicOrbitProblem, z, params, n_samples: int):
-    return problem.trajectory(z, params, n_samples), problem.residual(z, params)
+def _orbit_samples(problem: PeriodicOrbitProblem, z, params, n_samples: int):
+    """(trajectory (n_samples, n), peaks (n,), max-norm residual) of the orbit z."""
+    trajectory = problem.trajectory(z, params, n_samples)
+    return trajectory, peak_abs(trajectory), jnp.max(jnp.abs(problem.residual(z, params)))
 
 
 def cycle_on_branch(problem: PeriodicOrbitProblem, params, branch: Branch, alpha_deg: float,
@@ -120,10 +122,9 @@ def cycle_on_branch(problem: PeriodicOrbitProblem, params, branch: Branch, alpha
     z, ok, _, _ = periodic._start_newton(problem.residual, z_guess, row, z_guess[-1], params)
     if not bool(ok):
         raise ValueError(f"shooting Newton did not converge at alpha_deg = {alpha_deg:g}")
-    traj, residual = _trajectory(problem, z, params, n_samples)
+    traj, peaks, residual = _orbit_samples(problem, z, params, n_samples)
     stable = bool(np.all(branch.stable[max(k - 1, 0) : k + 2]))
-    return Cycle(np.asarray(z), np.asarray(traj), np.asarray(peak_abs(traj)), stable, bool(ok),
-                 float(jnp.max(jnp.abs(residual))))
+    return Cycle(np.asarray(z), np.asarray(traj), np.asarray(peaks), stable, bool(ok), float(residual))
 
 
 def _branch_without_locating(model: str, omega: float, delta: float, eps: float, phase: str) -> Branch:
