@@ -201,7 +201,7 @@ plotting.bifurcation_figure(list(branches.values()), ROLL, jumps=True, labels=la
     code("""
 plotting.bifurcation_figure(list(branches.values()), plotting.TWICE_FREQUENCY, labels=labels, colors=colors,
                             xlim=WINDOW, hlines=[(w, c, f"ω = {w} rad/s") for w, c in zip(branches, colors)],
-                            legend_loc="upper left", title="Fig. 10  Detuning: twice the limit-cycle frequency")
+                            title="Fig. 10  Detuning: twice the limit-cycle frequency")
 """),
     md("""
 As the paper describes: at ω = 4.5 one fold has merged into the Hopf point, which has turned

@@ -188,8 +188,7 @@ def _draw_jumps(ax, branch: Branch, quantity: Quantity, y: np.ndarray, color: st
                     arrowprops=dict(arrowstyle="-|>", color=color, lw=1.0, ls=":", shrinkA=4, shrinkB=2))
 
 
-def style_legend(ax, curves=(), *, folds: bool = True, jumps: bool = False, extra_handles=(),
-                 loc: str = "lower right") -> None:
+def style_legend(ax, curves=(), *, folds: bool = True, jumps: bool = False, loc: str = "lower right") -> None:
     """A legend: the labelled curves ((label, colour) pairs, drawn as solid lines), then the
     line styles and markers used (the fold marker only if ``folds``, the jump arrow if ``jumps``)."""
     handles = [Line2D([], [], color=color, lw=1.8, label=label) for label, color in curves]
@@ -202,7 +201,6 @@ def style_legend(ax, curves=(), *, folds: bool = True, jumps: bool = False, extr
         handles.append(Line2D([], [], color="gray", marker="o", mfc="white", ls="none", label="fold (saddle-node)"))
     if jumps:
         handles.append(Line2D([], [], color="gray", ls=":", marker=">", markevery=[1], label="jump, slow parameter sweep"))
-    handles += list(extra_handles)
     ax.legend(handles=handles, fontsize=8, loc=loc, framealpha=0.9)
 
 
@@ -222,8 +220,8 @@ def bifurcation_figure(
 ):
     """One figure of ``quantity`` against α for one or more branches.
 
-    ``labels``/``colors``: per branch; ``hlines``: (value, colour, legend label) reference lines
-    (e.g. ω against 2·ω_LC); ``jumps``: draw the hysteresis jumps; ``xlim``: α range [deg]
+    ``labels``/``colors``: per branch; ``hlines``: (value, colour, text) dotted reference lines,
+    the text written above each at the left edge (e.g. ω against 2·ω_LC); ``jumps``: draw the hysteresis jumps; ``xlim``: α range [deg]
     (default: the branches' range); ``lam_unit`` written after λ values (default degrees). A Hopf
     point shared by several branches is labelled once.
     Returns the matplotlib Figure.
@@ -243,10 +241,10 @@ def bifurcation_figure(
         draw_branch(ax, branch, quantity, color=color, jumps=jumps, annotate_hopf=fresh, lam_unit=lam_unit)
         if fresh:
             labelled_hopf.append(hopf["lam"])
-    extra = []
     for value, color, text in hlines:
         ax.axhline(value, color=color, lw=0.9, ls=":")
-        extra.append(Line2D([], [], color=color, ls=":", label=text))
+        ax.annotate(text, (xlim[0], value), xytext=(4, 2), textcoords="offset points", fontsize=8, color=color,
+                    va="bottom")
     ax.set_xlim(*xlim)
     ax.margins(y=0.1)  # room for the labels under the Hopf marker
     ax.set_xlabel(xlabel)
@@ -254,7 +252,7 @@ def bifurcation_figure(
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
     curves = list(zip(labels, colors)) if labels else []
-    style_legend(ax, curves, folds=any(b.folds for b in branches), jumps=jumps, extra_handles=extra, loc=legend_loc)
+    style_legend(ax, curves, folds=any(b.folds for b in branches), jumps=jumps, loc=legend_loc)
     return fig
 
 

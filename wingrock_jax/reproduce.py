@@ -269,7 +269,7 @@ def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
             title="Fig. 9  Detuning the oscillator (δ = 0.2, ε = 1): peak roll amplitude"),
         "fig10_detuning_twice_frequency": plotting.bifurcation_figure(
             detuned, plotting.TWICE_FREQUENCY, labels=detuned_labels, colors=detuned_colors, **win,
-            hlines=[(v, OMEGA_COLORS[v], f"ω = {v} rad/s") for v in DETUNING_OMEGAS], legend_loc="upper left",
+            hlines=[(v, OMEGA_COLORS[v], f"ω = {v} rad/s") for v in DETUNING_OMEGAS],
             title=r"Fig. 10  Detuning: twice the limit-cycle frequency against $\omega$ (dotted)"),
     }
     paths = []
