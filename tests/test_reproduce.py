@@ -132,3 +132,29 @@ def test_unwritable_out_is_a_one_line_error(tmp_path, capsys):
     assert cli.main(["reproduce", "--out", str(blocker / "sub")]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "out must be a writable directory" in err
+
+
+def _jump_arrows(branch):
+    """(α, from, to) of the jump arrows drawn for peak roll [deg]."""
+    from matplotlib.figure import Figure
+
+    from wingrock_jax import plotting
+
+    ax = Figure().subplots()
+    ax.set_xlim(12.0, 16.5)
+    plotting.draw_branch(ax, branch, plotting.peak_deg(1, "roll"), jumps=True)
+    arrows = [t for t in ax.texts if getattr(t, "arrow_patch", None) is not None]
+    return sorted((t.xy[0], t.xyann[1], t.xy[1]) for t in arrows)
+
+
+def test_hysteresis_jumps_drawn(nominal_branch, branch_omega_45, branch_omega_42):
+    """ω = 4.8: down to rest at the lower fold, up to the large cycle at the upper fold;
+    ω = 4.5: down at the fold, up at the subcritical Hopf point; ω = 4.2: no jump."""
+    (a1, f1, t1), (a2, f2, t2) = _jump_arrows(nominal_branch)
+    assert (a1, f1, t1) == (pytest.approx(13.075179883, abs=1e-6), pytest.approx(35.101648, abs=1e-3), 0.0)
+    assert a2 == pytest.approx(13.890320011, abs=1e-6) and f2 == pytest.approx(13.882924, abs=1e-3)
+    assert 45.0 < t2 < 55.0  # the stable large cycle at 13.89 deg
+    (a1, f1, t1), (a2, f2, t2) = _jump_arrows(branch_omega_45)
+    assert (a1, f1, t1) == (pytest.approx(13.380265043, abs=1e-6), pytest.approx(20.269403, abs=1e-3), 0.0)
+    assert (a2, f2) == (pytest.approx(HOPF_ALPHA, abs=1e-6), 0.0) and t2 > 20.269403
+    assert _jump_arrows(branch_omega_42) == []

@@ -152,11 +152,12 @@ def draw_branch(
         _draw_jumps(ax, branch, quantity, y, color)
 
 
-def _stable_values_at(lam: np.ndarray, y: np.ndarray, stable: np.ndarray, at: float, exclude: int) -> list[float]:
-    """Values of the stable parts of the curve at λ = ``at``, skipping the segment ``exclude``."""
+def _stable_values_at(lam: np.ndarray, y: np.ndarray, stable: np.ndarray, at: float, exclude: int | None) -> list[float]:
+    """Values of the stable parts of the curve at λ = ``at``, skipping the segments next to the
+    point ``exclude`` (the fold the jump starts from; None: skip nothing)."""
     found = []
     for i in range(len(lam) - 1):
-        if abs(i - exclude) <= 1 or not (stable[i] and stable[i + 1]):
+        if (exclude is not None and abs(i - exclude) <= 1) or not (stable[i] and stable[i + 1]):
             continue
         a, b = lam[i], lam[i + 1]
         if min(a, b) <= at <= max(a, b) and a != b:
@@ -169,17 +170,17 @@ def _draw_jumps(ax, branch: Branch, quantity: Quantity, y: np.ndarray, color: st
     equilibrium at a subcritical Hopf point, onto the nearest other stable state at that α."""
     lam, stable = np.asarray(branch.lam), np.asarray(branch.stable)
     hopf = hopf_of(branch)
-    starts = []  # (α, value where the attractor disappears, index to exclude)
+    starts = []  # (α, value where the attractor disappears, branch index of the fold or None)
     for sp in branch.folds:
         k = sp.index
         if stable[k] == stable[min(k + 1, len(stable) - 1)]:
             continue
         starts.append((sp.lam, quantity.of_point(sp.period, sp.peaks), k))
     if hopf is not None and hopf["criticality"] == "subcritical" and quantity.at_equilibrium is not None:
-        starts.append((hopf["lam"], quantity.at_equilibrium, -10))
+        starts.append((hopf["lam"], quantity.at_equilibrium, None))
     for at, y0, k in starts:
         targets = _stable_values_at(lam, y, stable, at, k)
-        if hopf is not None and quantity.at_equilibrium is not None and at < hopf["lam"] and k >= 0:
+        if hopf is not None and quantity.at_equilibrium is not None and at < hopf["lam"] and k is not None:
             targets.append(quantity.at_equilibrium)
         if not targets:
             continue
