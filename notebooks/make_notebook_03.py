@@ -167,10 +167,11 @@ for side, v in result["verification"].items():
 roll = plotting.peak_deg(1, r"roll $\\varphi$")
 before, beyond = result["branches"]["before"], result["branches"]["beyond"]
 fig = plotting.bifurcation_figure(
-    [before, beyond], roll, xlim=(13.2, 14.2), jumps=True, colors=["tab:red", "tab:blue"],
-    labels=[f"ω = {result['verification']['before']['omega']:.4f} (before: fold, jump)",
-            f"ω = {result['verification']['beyond']['omega']:.4f} (beyond: no fold)"],
-    title=f"Branches either side of ω_critical = {result['omega_critical']:.6f}", legend_loc="upper left",
+    [branch, before, beyond], roll, xlim=(12.9, 14.4), jumps=True, colors=["black", "tab:red", "tab:blue"],
+    labels=["ω = 4.8 (nominal: two folds, jump and hysteresis)",
+            f"ω = {result['verification']['before']['omega']:.4f} (just before ω_critical: one fold)",
+            f"ω = {result['verification']['beyond']['omega']:.4f} (just beyond: no fold, no jump)"],
+    title=f"Before and after tuning: ω_critical = {result['omega_critical']:.6f} rad/s", legend_loc="upper left",
 )
 fig
 """),
