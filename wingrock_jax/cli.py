@@ -9,7 +9,7 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ("hopf", "branch", "orbit")  # reproduce, sweep, tune: being added
+COMMANDS = ("hopf", "branch", "orbit", "reproduce", "sweep", "tune")
 
 
 def build_parser() -> argparse.ArgumentParser:
