@@ -19,15 +19,18 @@ Branches (α window 12 to 16.5 deg, δ = 0.2, ε = 1.0):
 import dataclasses
 import json
 import math
+import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from jax.experimental.compilation_cache import compilation_cache
 from rich.table import Table
 
 from . import periodic, plotting
@@ -150,17 +153,33 @@ STAGES = {  # key: description; a stage uses only results of earlier stages in i
     "aug_cycle": "augmented model, ω = 4.8: cycle at 14.3 deg (Figs. 7-8)",
     "detuning": "augmented model, ω = 4.5, 4.2, 5.04: detuning (Figs. 9-10)",
 }
-# Two chains of stages of about equal cost. Run side by side, the XLA compilations of one
-# overlap the other (compilation releases the GIL; it dominates a cold run).
+# Two chains of stages of about equal cost, independent of each other: run side by side in two
+# threads, the XLA compilations (which release the GIL; most of a cold run) of one overlap the
+# other. Measured: two worker processes, which would also overlap the Python tracing, were no
+# faster on the 2-core machine (cold 92 s against 83 s, warm 40 s against 33 s).
 CHAINS = (("root_locus", "lateral", "basic_cycle", "aug_tau2"), ("aug_4.8", "aug_cycle", "detuning"))
+
+
+def use_cache_dir(path) -> None:
+    """Point JAX's persistent compilation cache at ``path`` (created if missing), for the
+    programs compiled from now on. ``ValueError`` if the directory cannot be created."""
+    path = str(Path(path).expanduser().resolve())
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as err:
+        raise ValueError(f"cache-dir must be a writable directory, got {path!r} ({err.strerror})") from None
+    os.environ["WINGROCK_JAX_CACHE"] = path
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    compilation_cache.reset_cache()
 
 
 def compute(console: Console | None = None, *, threads: bool = True) -> PaperResults:
     """Every computation of the paper, once, with a progress line per stage.
 
     ``threads``: run the two chains of stages (basic model and τ2 branch; augmented model) in two
-    threads, so that one compiles while the other traces or runs (about 1.5x faster cold on two
-    cores); False runs them one after the other.
+    threads (default), else one after the other.
     """
     console = console or Console()
     timings, results = {}, {}
@@ -168,22 +187,21 @@ def compute(console: Console | None = None, *, threads: bool = True) -> PaperRes
     with Progress(*columns, console=console, transient=False) as progress:
         tasks = {key: progress.add_task(text, total=1, start=False) for key, text in STAGES.items()}
 
-        def run_chain(chain):
-            for key in chain:
+        def report(event: str, key: str) -> None:
+            if event == "start":
                 progress.start_task(tasks[key])
-                start = time.perf_counter()
-                results[key] = _stage(key, results)
-                timings[key] = time.perf_counter() - start
+            else:
                 progress.update(tasks[key], completed=1)
                 progress.stop_task(tasks[key])
 
         if threads:
             with ThreadPoolExecutor(max_workers=len(CHAINS)) as pool:
-                for future in [pool.submit(run_chain, chain) for chain in CHAINS]:
-                    future.result()
+                chain_outputs = list(pool.map(lambda chain: _run_chain(chain, report), CHAINS))
         else:
-            for chain in CHAINS:
-                run_chain(chain)
+            chain_outputs = [_run_chain(chain, report) for chain in CHAINS]
+    for chain_results, chain_timings in chain_outputs:
+        results.update(chain_results)
+        timings.update(chain_timings)
     augmented = {NOMINAL_OMEGA: results["aug_4.8"], **results["detuning"]}
     alpha_deg, pair, hopf = results["root_locus"]
     return PaperResults(
@@ -197,6 +215,19 @@ def compute(console: Console | None = None, *, threads: bool = True) -> PaperRes
         augmented_cycle=results["aug_cycle"],
         timings=timings,
     )
+
+
+def _run_chain(chain, report) -> tuple[dict, dict]:
+    """Run the stages of ``chain`` in order; ``report(event, key)`` with event "start" / "done".
+    Returns (results, timings [s]) by stage."""
+    results, timings = {}, {}
+    for key in chain:
+        report("start", key)
+        start = time.perf_counter()
+        results[key] = _stage(key, results)
+        timings[key] = time.perf_counter() - start
+        report("done", key)
+    return results, timings
 
 
 def _stage(key: str, done: dict):

@@ -1,7 +1,6 @@
 """``wingrock reproduce``: every figure of the paper, ``summary.json`` and a table, in one run."""
 
 import argparse
-import os
 from pathlib import Path
 
 DEFAULT_OUT = "wingrock-output"
@@ -23,30 +22,10 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-def use_cache_dir(path: str) -> None:
-    """Point JAX's persistent compilation cache at ``path`` (created if missing).
-
-    Takes effect for programs compiled afterwards in this process (the cache is re-initialised
-    on its next use). ``ValueError`` if the directory cannot be created.
-    """
-    import jax
-    from jax.experimental.compilation_cache import compilation_cache
-
-    try:
-        os.makedirs(path, exist_ok=True)
-    except OSError as err:
-        raise ValueError(f"cache-dir must be a writable directory, got {path!r} ({err.strerror})") from None
-    os.environ["WINGROCK_JAX_CACHE"] = path
-    jax.config.update("jax_compilation_cache_dir", str(Path(path).resolve()))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    compilation_cache.reset_cache()
-
-
 def run(args: argparse.Namespace) -> int:
+    from ..reproduce import reproduce, use_cache_dir
+
     if args.cache_dir is not None:
         use_cache_dir(args.cache_dir)
-    from ..reproduce import reproduce
-
     reproduce(Path(args.out), args.format)
     return 0
