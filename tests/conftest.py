@@ -33,3 +33,20 @@ def branch_omega_42():
 def lateral_branch():
     """Basic (4-state) model, α window 12 to 16.5 deg."""
     return wr.wing_rock_branch("lateral")
+
+
+# Modules in dependency order of their compiled programs: the notebooks and `wingrock reproduce`
+# repeat computations of the unit tests, so they run last and reuse what those compiled.
+MODULE_ORDER = (
+    "test_normal_forms", "test_shooting", "test_continuation", "test_wing_rock", "test_cli",
+    "test_sensitivity", "test_fold_curve", "test_tuning", "test_sweep", "test_reproduce",
+    "test_notebooks", "test_notebook_03",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    def rank(item):
+        name = item.module.__name__.rsplit(".", 1)[-1]
+        return MODULE_ORDER.index(name) if name in MODULE_ORDER else -1
+
+    items.sort(key=rank)  # stable: the order inside a module is kept

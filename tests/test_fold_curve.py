@@ -60,7 +60,7 @@ def test_curve_points_are_one_parameter_folds(curves_down, params):
 
 def test_large_fold_curve_up_to_omega_6_5_matches_auto(nominal_branch, params):
     curve = fold_curve(nominal_branch.folds[1], params, "omega", +1)
-    assert curve.end["kind"] == "parameter_bound"
+    assert curve.end["kind"] == "parameter_bound"  # the default ω window is [1, 6.5]
     assert curve.p2[-1] == pytest.approx(6.5, abs=1e-12)
     # AUTO-07p: alpha = 13.708816288 deg at omega = 6.5000031382; slope d alpha/d omega there
     slope = (curve.alpha_deg[-1] - curve.alpha_deg[-2]) / (curve.p2[-1] - curve.p2[-2])
@@ -69,6 +69,13 @@ def test_large_fold_curve_up_to_omega_6_5_matches_auto(nominal_branch, params):
     assert curve.alpha_deg[i] == pytest.approx(12.943024768, abs=2e-4)  # AUTO's LP on the curve
     assert curve.p2[i] == pytest.approx(5.1945255913, abs=0.03)
     assert not curve.cusps
+
+
+def test_small_fold_curve_leaves_the_data_range_where_auto_does(nominal_branch, params):
+    curve = fold_curve(nominal_branch.folds[0], params, "omega", +1)
+    assert curve.end["kind"] == "alpha_bound"
+    assert curve.alpha_deg[-1] == pytest.approx(20.0, abs=1e-12)
+    assert curve.p2[-1] == pytest.approx(6.1471259793, abs=1e-8)  # AUTO-07p's UZ at α = 20 deg
 
 
 def test_bad_input_is_one_line_value_error(nominal_branch, params):

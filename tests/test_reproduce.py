@@ -27,18 +27,19 @@ CRITICALITY = {4.2: "supercritical", 4.5: "subcritical", 4.8: "supercritical", 5
 FIGURES = [
     "fig01_root_locus", "fig02_basic_peak_roll", "fig03_basic_frequency", "fig04_augmented_peak_roll",
     "fig05_augmented_peak_tau1", "fig06_augmented_frequency", "fig07_orbit_p_beta", "fig08_orbit_p_tau1",
-    "fig09_detuning_peak_roll", "fig10_detuning_twice_frequency",
+    "fig09_detuning_peak_roll", "fig10_detuning_twice_frequency", "fig11_design_chart",
 ]
 
 
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory, nominal_branch, branch_omega_45, branch_omega_42, lateral_branch):
     out = tmp_path_factory.mktemp("reproduce")
-    assert cli.main(["reproduce", "--out", str(out)]) == 0
+    # --chunk-size 4: the design-chart sweep runs in chunks of test_sweep's bucket (one compilation)
+    assert cli.main(["reproduce", "--out", str(out), "--chunk-size", "4"]) == 0
     return out, json.loads((out / "summary.json").read_text())
 
 
-def test_writes_ten_nonblank_png_figures(reproduced):
+def test_writes_eleven_nonblank_png_figures(reproduced):
     out, summary = reproduced
     assert summary["figures"] == [f"{name}.png" for name in FIGURES]
     for name in FIGURES:
@@ -158,3 +159,19 @@ def test_hysteresis_jumps_drawn(nominal_branch, branch_omega_45, branch_omega_42
     assert (a1, f1, t1) == (pytest.approx(13.380265043, abs=1e-6), pytest.approx(20.269403, abs=1e-3), 0.0)
     assert (a2, f2) == (pytest.approx(HOPF_ALPHA, abs=1e-6), 0.0) and t2 > 20.269403
     assert _jump_arrows(branch_omega_42) == []
+
+
+def test_design_chart_sweep_matches_branches_and_bautin_point(reproduced):
+    """Fig. 11's sweep at δ = 0.2: ω = 4.8 has AUTO-07p's folds and hysteresis width; the jump
+    appears between ω = 4.333 and 4.400, where the Bautin point ω = 4.3426 (AUTO-07p's GH)
+    makes the Hopf point subcritical."""
+    _, summary = reproduced
+    entries = summary["design_sweep"]["records"]
+    assert len(entries) == 64 and summary["figures"][-1] == "fig11_design_chart.png"
+    row = sorted((e for e in entries if e["delta"] == 0.2), key=lambda e: e["omega"])
+    nominal = next(e for e in row if abs(e["omega"] - 4.8) < 1e-9)
+    assert nominal["folds_alpha_deg"] == [pytest.approx(a, abs=1e-6) for a, _, _ in AUTO_FOLDS[4.8]]
+    assert nominal["hysteresis_width_deg"] == pytest.approx(13.890320011 - 13.075179883, abs=1e-6)
+    jumps = [e["omega"] for e in row if e["jump"]]
+    quiet = [e["omega"] for e in row if not e["jump"]]
+    assert max(quiet) < 4.342632998 < min(jumps)

@@ -17,7 +17,7 @@ AUTO_FOLDS_DEG = (13.890320011, 13.075179883)
 
 
 def _shifted(params, leaf, h):
-    return S._with_leaves(params, {leaf: getattr(params, leaf) + h})
+    return S.with_values(params, **{leaf: getattr(params, leaf) + h})
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +82,7 @@ def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
     omegas = jnp.array([4.3, 4.6, 4.9, 5.2])
 
     def l1(w):
-        return S.hopf_point(info.vector_field, S._with_leaves(params, {"omega": w}), guess).lyapunov
+        return S.hopf_point(info.vector_field, S.with_values(params, omega=w), guess).lyapunov
 
     batched = jax.jit(jax.vmap(jax.grad(l1)))(omegas)
     looped = [float(_l1_value_and_slope(info.vector_field, params, guess, "omega", w)[1]) for w in omegas]
@@ -96,11 +96,11 @@ def test_vmap_of_grad_of_fold_alpha(nominal_branch, setting):
     omegas = jnp.array([4.75, 4.8, 4.85])
 
     def alpha(w):
-        return S.fold_point(problem, S._with_leaves(params, {"omega": w}), fold.z)[problem.n + 1]
+        return S.fold_point(problem, S.with_values(params, omega=w), fold.z)[problem.n + 1]
 
     batched = np.asarray(jax.jit(jax.vmap(jax.grad(alpha)))(omegas))
     looped = [
-        S.fold_jacobian(fold, problem, S._with_leaves(params, {"omega": w}))["jacobian"]["alpha_deg"]["omega"]
+        S.fold_jacobian(fold, problem, S.with_values(params, omega=w))["jacobian"]["alpha_deg"]["omega"]
         for w in omegas
     ]
     np.testing.assert_allclose(batched, looped, rtol=1e-9)

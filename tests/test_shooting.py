@@ -65,13 +65,21 @@ def test_diffrax_integrator_agrees_with_fixed_step(setup):
 
 
 def test_choose_n_steps_meets_tolerance(setup):
+    """The chosen step count meets the tolerance against a tight adaptive solve, and the next
+    smaller one on the ladder does not (it is the smallest); the default 24 steps close this large
+    cycle to 1e-8."""
     problem, params, z = setup
     p = problem.params_at(params, z[7])
-    n = wr.choose_n_steps(problem.vector_field, z[:6], z[6], p, tol=1e-10)
-    coarse = wr.FixedStepRK(n).flow(problem.vector_field, z[:6], z[6], p)
     exact = wr.DiffraxIntegrator(rtol=1e-13, atol=1e-14).flow(problem.vector_field, z[:6], z[6], p)
-    assert float(jnp.max(jnp.abs(coarse - exact))) < 1e-9
-    assert n <= wr.wing_rock.N_STEPS
+
+    def error(n):
+        return float(jnp.max(jnp.abs(wr.FixedStepRK(n).flow(problem.vector_field, z[:6], z[6], p) - exact)))
+
+    ladder = (8, 12, 16, 24, 32, 48, 64)
+    n = wr.choose_n_steps(problem.vector_field, z[:6], z[6], p, tol=1e-10, ladder=ladder)
+    assert error(n) < 1e-10
+    assert error(ladder[ladder.index(n) - 1]) > 0.5e-10
+    assert error(wr.wing_rock.N_STEPS) < 1e-8
 
 
 def test_float32_inputs_are_converted():

@@ -39,27 +39,34 @@ from .branch import SpecialPoint
 from .continuation import ContinuationOptions, Status, bordered_tangent, continuation, newton_corrector
 from .hopf import HopfPoint
 from .models import get_model
-from .sensitivity import hopf_point
+from .sensitivity import _with_leaves, hopf_point
 from .shooting import PeriodicOrbitProblem
 from .wing_rock import wing_rock_hopf, wing_rock_problem
 
 DEFAULT_BOUNDS = {"omega": (1.0, 6.5), "delta": (0.0, 2.0), "eps": (0.0, 3.0)}
 
 
+CANDIDATES = ("omega", "delta", "eps")
+
+
 class FoldCurveSystem(eqx.Module):
     """The fold system F(z, args) of shape (n + 2,) for z = (x0, T, α, p2) of shape (n + 3,).
 
-    ``args = (params, b, c, limits)``: b, c the bordering vectors (n + 1,); ``limits`` is read
-    by the stop rule only.
+    ``args = (params, index, b, c, limits)``: p2 is the leaf ``names[index]`` (``index`` is
+    traced, so one compiled continuation serves every pair (α, ω), (α, δ), (α, ε)); b, c the
+    bordering vectors (n + 1,); ``limits`` is read by the stop rule only.
     """
 
     problem: PeriodicOrbitProblem
-    second: str = eqx.field(static=True)
+    names: tuple = eqx.field(static=True, default=CANDIDATES)
+
+    def params_at(self, params, index, value):
+        values = {k: jnp.where(index == i, value, getattr(params, k)) for i, k in enumerate(self.names)}
+        return _with_leaves(params, values)
 
     def __call__(self, z, args):
-        params, b, c, _ = args
-        p = set_param(params, self.second, z[-1])
-        return _Extended("fold", self.problem)(z[:-1], (p, b, c))
+        params, index, b, c, _ = args
+        return _Extended("fold", self.problem)(z[:-1], (self.params_at(params, index, z[-1]), b, c))
 
 
 class _CurveMonitor(eqx.Module):
@@ -70,14 +77,21 @@ class _CurveMonitor(eqx.Module):
 
 
 class _CurveStop(eqx.Module):
-    """Stop when the cycle has shrunk (roll below limits[0] deg) or α leaves [limits[1], limits[2]]."""
+    """Stop when the cycle has shrunk (roll below limits[0] deg), α leaves [limits[1],
+    limits[2]] or p2 leaves [limits[3], limits[4]]."""
 
     n: int = eqx.field(static=True)
 
     def __call__(self, z, monitor, args, z_start):
-        limits = args[3]
+        limits = args[4]
         alpha = z[self.n + 1]
-        return (monitor["roll_deg"] < limits[0]) | (alpha < limits[1]) | (alpha > limits[2])
+        return (
+            (monitor["roll_deg"] < limits[0])
+            | (alpha < limits[1])
+            | (alpha > limits[2])
+            | (z[-1] < limits[3])
+            | (z[-1] > limits[4])
+        )
 
 
 @dataclasses.dataclass
@@ -109,9 +123,8 @@ class FoldCurve:
 
 
 @eqx.filter_jit
-def _bordering(problem, z, params, second):
-    p = set_param(params, second, z[-1])
-    return bordering_vectors("fold", problem, z[:-1], p)
+def _bordering(system, z, params, index):
+    return bordering_vectors("fold", system.problem, z[:-1], system.params_at(params, index, z[-1]))
 
 
 @eqx.filter_jit
@@ -212,11 +225,11 @@ def _l1_value_and_slope(vector_field, params, guess, second, value):
     return l1, slope, h
 
 
-def curve_options(second: str = "omega", bounds=None, **overrides) -> ContinuationOptions:
-    """Continuation settings for a fold curve: p2 window ``bounds`` (default per parameter),
-    segments of 40 points (each call of the jitted continuation)."""
-    lo, hi = bounds if bounds is not None else DEFAULT_BOUNDS.get(second, (-math.inf, math.inf))
-    settings = dict(ds=0.01, ds_min=1e-6, ds_max=0.05, max_points=40, lam_min=lo, lam_max=hi)
+def curve_options(**overrides) -> ContinuationOptions:
+    """Continuation settings for fold curves: segments of 40 points (each one call of the
+    jitted continuation), ds in the norm of z = (x0 [rad], T [s], α [deg], p2). No λ bounds:
+    the p2 window is traced (see :func:`fold_curve`), so one compiled program serves all."""
+    settings = dict(ds=0.01, ds_min=1e-6, ds_max=0.05, max_points=40)
     settings.update(overrides)
     return ContinuationOptions(**settings)
 
@@ -230,6 +243,7 @@ def fold_curve(
     model: str = "augmented",
     problem: PeriodicOrbitProblem | None = None,
     options: ContinuationOptions | None = None,
+    bounds: tuple[float, float] | None = None,
     alpha_window_deg: tuple[float, float] = (5.0, 20.0),
     amplitude_stop_deg: float = 1.0,
     max_points: int = 600,
@@ -242,9 +256,10 @@ def fold_curve(
     - ``second``: the second parameter (a scalar leaf name: "omega", "delta", "eps", ...).
     - ``direction``: +1 to start with p2 increasing, −1 decreasing.
     - ``problem``: the shooting problem of the fold (default: the model's, phase p(0) = 0).
-    - ``options``: :func:`curve_options` (its ``max_points`` is the segment length; its λ
-      bounds are the p2 window).
-    - ``alpha_window_deg``: the curve stops when α leaves it.
+    - ``options``: :func:`curve_options` (its ``max_points`` is the segment length).
+    - ``bounds``: the p2 window (default :data:`DEFAULT_BOUNDS` for ω, δ, ε; unbounded for
+      other leaves); the curve ends exactly on a bound it reaches.
+    - ``alpha_window_deg``: the curve ends exactly on the edge of this α window [deg].
     - ``amplitude_stop_deg``: stop when the peak roll of the fold cycle falls below this (the
       curve approaches a Bautin point); the end is then located by :func:`locate_bautin`.
     - ``max_points``: cap on the curve's points.
@@ -260,10 +275,13 @@ def fold_curve(
         raise ValueError(f"amplitude_stop_deg must be > 0, got {amplitude_stop_deg}")
     info = get_model(model)
     problem = problem or wing_rock_problem(model)
-    options = options or curve_options(second)
+    options = options or curve_options()
+    lo, hi = bounds if bounds is not None else DEFAULT_BOUNDS.get(second, (-math.inf, math.inf))
     n = problem.n
-    system = FoldCurveSystem(problem, second)
-    limits = jnp.asarray([amplitude_stop_deg, alpha_window_deg[0], alpha_window_deg[1]], dtype=jnp.float64)
+    names = CANDIDATES if second in CANDIDATES else CANDIDATES + (second,)
+    system = FoldCurveSystem(problem, names)
+    index = jnp.asarray(names.index(second))
+    limits = jnp.asarray([amplitude_stop_deg, *alpha_window_deg, lo, hi], dtype=jnp.float64)
     z = jnp.concatenate([jnp.asarray(fold.z, dtype=jnp.float64), jnp.asarray([float(getattr(params, second))])])
     d = jnp.zeros(n + 3).at[-1].set(float(direction))
     monitor, stop = _CurveMonitor(info.roll_index), _CurveStop(n)
@@ -271,8 +289,8 @@ def fold_curve(
     segments, status = 0, Status.MAX_POINTS
     cusps = []
     while len(zs) < max_points:
-        b, c = _bordering(problem, z, params, second)
-        args = (params, b, c, limits)
+        b, c = _bordering(system, z, params, index)
+        args = (params, index, b, c, limits)
         raw = continuation(system, z, d, args, options, monitor, stop)
         segments += 1
         count = int(raw.count)
@@ -306,6 +324,8 @@ def fold_curve(
             break
         z, d = jnp.asarray(seg_z[-1]), jnp.asarray(seg_t[-1])
     zs, ts, rolls = np.asarray(zs), np.asarray(ts), np.asarray(rolls)
+    if status == Status.USER_STOP and not cusps and rolls[-1] >= amplitude_stop_deg:
+        zs[-1], ts[-1], rolls[-1] = _pin_to_window(system, args, zs, ts, (lo, hi), alpha_window_deg, n, info.roll_index)
     end = _classify_end(model, params, second, zs, rolls, status, cusps, amplitude_stop_deg, alpha_window_deg, n)
     return FoldCurve(
         second=second,
@@ -322,6 +342,22 @@ def fold_curve(
     )
 
 
+def _pin_to_window(system, args, zs, ts, p2_window, alpha_window, n, roll_index):
+    """Replace the last point, just past the p2 or α window, by the curve point on its edge."""
+    a, b = zs[-2], zs[-1]
+    for k, (low, high) in ((n + 2, p2_window), (n + 1, alpha_window)):
+        edge = low if b[k] < low else high if b[k] > high else None
+        if edge is None:
+            continue
+        theta = (edge - a[k]) / (b[k] - a[k])
+        row = jnp.zeros(n + 3).at[k].set(1.0)
+        w, ok, t = _correct_on_curve(system, jnp.asarray(a + theta * (b - a)), row, jnp.asarray(float(edge)), args)
+        if bool(ok):
+            t = np.asarray(t) * np.sign(np.dot(np.asarray(t), ts[-1]))
+            return np.asarray(w), t, math.degrees(abs(float(w[roll_index])))
+    return zs[-1], ts[-1], math.degrees(abs(float(zs[-1, roll_index])))
+
+
 def _classify_end(model, params, second, zs, rolls, status, cusps, amp_stop, window, n):
     last = {second: float(zs[-1, -1]), "alpha_deg": float(zs[-1, n + 1]), "peak_roll_deg": float(rolls[-1])}
     if cusps:
@@ -331,8 +367,9 @@ def _classify_end(model, params, second, zs, rolls, status, cusps, amp_stop, win
         bautin = locate_bautin(model, params, second, p2_ext)
         return {"kind": "bautin", **bautin, "p2_extrapolated": p2_ext, "last_point": last}
     if status == Status.USER_STOP:
-        return {"kind": "alpha_bound", **last}
-    if status == Status.PARAMETER_BOUND:
+        on_alpha_edge = min(abs(zs[-1, n + 1] - e) for e in window) < 1e-9
+        return {"kind": "alpha_bound" if on_alpha_edge else "parameter_bound", **last}
+    if status == Status.PARAMETER_BOUND:  # λ bounds given in the user's own options
         return {"kind": "parameter_bound", **last}
     return {"kind": "failed", "reason": status.message, **last}
 
@@ -348,6 +385,7 @@ def fold_curves_from_branch(branch, params, second: str = "omega", **kwargs) -> 
 
 
 __all__ = [
+    "CANDIDATES",
     "DEFAULT_BOUNDS",
     "FoldCurve",
     "FoldCurveSystem",

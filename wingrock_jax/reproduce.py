@@ -14,6 +14,10 @@ Branches (α window 12 to 16.5 deg, δ = 0.2, ε = 1.0):
 - augmented model, phase τ2(0) = 0, ω = 4.8 (Fig. 5, as the paper does). Its folds are the same
   cycles as on the p(0) = 0 branch, so they are not located a second time: the bracketed guesses
   are drawn and the summary records their distance from the located folds.
+
+Beyond the paper, Fig. 11 is the design chart of a batch detuning sweep over (ω, δ) at ε = 1
+(:mod:`wingrock_jax.sweep`, :mod:`wingrock_jax.sweep_plots`): hysteresis width, jump size and
+fold α, from 64 whole branches computed as one vmapped program.
 """
 
 import dataclasses
@@ -33,12 +37,13 @@ from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from jax.experimental.compilation_cache import compilation_cache
 from rich.table import Table
 
-from . import periodic, plotting
+from . import periodic, plotting, sweep_plots
 from .branch import Branch
 from .equilibria import root_locus
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
 from .periodic import continue_periodic, raw_to_branch, start_from_hopf
 from .shooting import PeriodicOrbitProblem, peak_abs
+from .sweep import DEFAULT_CHUNK, grid, sweep
 from .wing_rock import (
     DEG,
     default_options,
@@ -54,6 +59,8 @@ DETUNING_OMEGAS = (4.2, 4.5, 4.8)  # Figs. 9 and 10
 SUMMARY_OMEGAS = (4.2, 4.5, 4.8, 5.04)  # 5.04 = 4.8 + 5 %
 ORBIT_ALPHA_DEG = 14.3  # the paper's reference angle of attack
 ROOT_LOCUS_DEG = (0.0, 20.0, 201)  # α from, to [deg], number of values (Fig. 1)
+DESIGN_OMEGAS = tuple(np.round(np.linspace(4.2, 5.2, 16), 6))  # Fig. 11: 16 x 4 = 64 branches
+DESIGN_DELTAS = (0.1, 0.2, 0.3, 0.4)
 
 # AUTO-07p (NTST=100, self-converged, benchmarks/auto07p/reference_output.txt) and the paper, for
 # the printed table. Folds in branch order (the first one met from the Hopf point first).
@@ -88,7 +95,8 @@ class PaperResults:
     ``lateral_hopf`` the basic model's Hopf record; ``lateral`` its branch; ``augmented`` ω ->
     branch (phase p(0) = 0); ``augmented_tau2`` the ω = 4.8 branch with τ2(0) = 0;
     ``basic_cycle`` / ``augmented_cycle``: the cycles at 14.3 deg (augmented: the stable, large
-    one of ω = 4.8); ``timings`` stage -> seconds.
+    one of ω = 4.8); ``design_records``: the sweep records of the (ω, δ) design grid at ε = 1
+    (Fig. 11); ``timings`` stage -> seconds.
     """
 
     root_locus_alpha_deg: np.ndarray
@@ -99,6 +107,7 @@ class PaperResults:
     augmented_tau2: Branch
     basic_cycle: Cycle
     augmented_cycle: Cycle
+    design_records: list[dict]
     timings: dict[str, float]
 
 
@@ -152,12 +161,13 @@ STAGES = {  # key: description; a stage uses only results of earlier stages in i
     "aug_4.8": "augmented model, ω = 4.8: branch and folds (Figs. 4, 6)",
     "aug_cycle": "augmented model, ω = 4.8: cycle at 14.3 deg (Figs. 7-8)",
     "detuning": "augmented model, ω = 4.5, 4.2, 5.04: detuning (Figs. 9-10)",
+    "design": "design chart: 64 branches over (ω, δ) in one batch (Fig. 11)",
 }
 # Two chains of stages of about equal cost, independent of each other: run side by side in two
 # threads, the XLA compilations (which release the GIL; most of a cold run) of one overlap the
 # other. Measured: two worker processes, which would also overlap the Python tracing, were no
 # faster on the 2-core machine (cold 92 s against 83 s, warm 40 s against 33 s).
-CHAINS = (("root_locus", "lateral", "basic_cycle", "aug_tau2"), ("aug_4.8", "aug_cycle", "detuning"))
+CHAINS = (("root_locus", "lateral", "basic_cycle", "aug_tau2"), ("aug_4.8", "aug_cycle", "detuning", "design"))
 
 
 def use_cache_dir(path) -> None:
@@ -175,12 +185,16 @@ def use_cache_dir(path) -> None:
     compilation_cache.reset_cache()
 
 
-def compute(console: Console | None = None, *, threads: bool = True) -> PaperResults:
+def compute(console: Console | None = None, *, threads: bool = True, chunk_size: int = DEFAULT_CHUNK) -> PaperResults:
     """Every computation of the paper, once, with a progress line per stage.
 
     ``threads``: run the two chains of stages (basic model and τ2 branch; augmented model) in two
-    threads (default), else one after the other.
+    threads (default), else one after the other. ``chunk_size``: members per compiled call of the
+    design-chart sweep (:func:`wingrock_jax.sweep.sweep`; smaller needs less memory).
     """
+    if int(chunk_size) < 1:
+        raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
+    settings = {"chunk_size": int(chunk_size)}
     console = console or Console()
     timings, results = {}, {}
     columns = (SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn())
@@ -196,9 +210,9 @@ def compute(console: Console | None = None, *, threads: bool = True) -> PaperRes
 
         if threads:
             with ThreadPoolExecutor(max_workers=len(CHAINS)) as pool:
-                chain_outputs = list(pool.map(lambda chain: _run_chain(chain, report), CHAINS))
+                chain_outputs = list(pool.map(lambda chain: _run_chain(chain, report, settings), CHAINS))
         else:
-            chain_outputs = [_run_chain(chain, report) for chain in CHAINS]
+            chain_outputs = [_run_chain(chain, report, settings) for chain in CHAINS]
     for chain_results, chain_timings in chain_outputs:
         results.update(chain_results)
         timings.update(chain_timings)
@@ -213,24 +227,25 @@ def compute(console: Console | None = None, *, threads: bool = True) -> PaperRes
         augmented_tau2=results["aug_tau2"],
         basic_cycle=results["basic_cycle"],
         augmented_cycle=results["aug_cycle"],
+        design_records=results["design"],
         timings=timings,
     )
 
 
-def _run_chain(chain, report) -> tuple[dict, dict]:
+def _run_chain(chain, report, settings) -> tuple[dict, dict]:
     """Run the stages of ``chain`` in order; ``report(event, key)`` with event "start" / "done".
     Returns (results, timings [s]) by stage."""
     results, timings = {}, {}
     for key in chain:
         report("start", key)
         start = time.perf_counter()
-        results[key] = _stage(key, results)
+        results[key] = _stage(key, results, settings)
         timings[key] = time.perf_counter() - start
         report("done", key)
     return results, timings
 
 
-def _stage(key: str, done: dict):
+def _stage(key: str, done: dict, settings: dict):
     delta, eps = NOMINAL_DELTA, NOMINAL_EPS
     if key == "root_locus":
         info = get_model("lateral")
@@ -252,6 +267,8 @@ def _stage(key: str, done: dict):
         return _branch_without_locating("augmented", NOMINAL_OMEGA, delta, eps, "tau2")
     if key == "detuning":
         return {w: wing_rock_branch("augmented", w, delta, eps) for w in SUMMARY_OMEGAS if w != NOMINAL_OMEGA}
+    if key == "design":
+        return sweep(*grid(DESIGN_OMEGAS, DESIGN_DELTAS, (eps,)), chunk_size=settings["chunk_size"]).records()
     raise ValueError(f"unknown stage {key!r}")
 
 
@@ -264,7 +281,8 @@ ALPHA_WINDOW_DEG = (12.0, 16.5)  # the continuation window, also the figures' α
 
 
 def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
-    """Draw Figs. 1–10 into ``out`` as ``fig01_*.<fmt>`` … ``fig10_*.<fmt>``; returns the paths."""
+    """Draw Figs. 1–10 into ``out`` as ``fig01_*.<fmt>`` … ``fig10_*.<fmt>``, and the design chart
+    as ``fig11_design_chart.<fmt>``; returns the paths."""
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     out = Path(out)
@@ -302,6 +320,7 @@ def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
             detuned, plotting.TWICE_FREQUENCY, labels=detuned_labels, colors=detuned_colors, **win,
             hlines=[(v, OMEGA_COLORS[v], f"ω = {v} rad/s") for v in DETUNING_OMEGAS],
             title=r"Fig. 10  Detuning: twice the limit-cycle frequency against $\omega$ (dotted)"),
+        "fig11_design_chart": sweep_plots.design_chart(res.design_records, eps=NOMINAL_EPS),
     }
     paths = []
     for name, fig in figures.items():
@@ -390,7 +409,22 @@ def summary(res: PaperResults) -> dict:
                 max(abs(a.lam - b.lam) for a, b in zip(tau2_folds, nominal_folds))
                 if len(tau2_folds) == len(nominal_folds) and nominal_folds else None),
         },
+        "design_sweep": {
+            "eps": NOMINAL_EPS,
+            "records": [_design_entry(r) for r in res.design_records],
+        },
         "timings_s": res.timings,
+    }
+
+
+def _design_entry(rec: dict) -> dict:
+    """A sweep record cut down for the summary: parameters, fold α, hysteresis and jump."""
+    return {
+        "omega": rec["params"]["omega"], "delta": rec["params"]["delta"],
+        "folds_alpha_deg": [f["alpha_deg"] for f in rec["folds"]],
+        "criticality": (rec.get("hopf") or {}).get("criticality"),
+        "hysteresis_width_deg": rec["hysteresis_width_deg"], "jump": rec["jump"],
+        "jump_size_deg": rec["jump_size_deg"], "termination": rec["termination"],
     }
 
 
@@ -420,9 +454,9 @@ def print_table(record: dict, console: Console) -> None:
     console.print(table)
 
 
-def reproduce(out, fmt: str = "png", console: Console | None = None) -> dict:
-    """Compute everything, write the ten figures and ``summary.json`` into ``out``, print the
-    table and where the files are. Returns the summary dict."""
+def reproduce(out, fmt: str = "png", console: Console | None = None, *, chunk_size: int = DEFAULT_CHUNK) -> dict:
+    """Compute everything, write the eleven figures and ``summary.json`` into ``out``, print the
+    table and where the files are. ``chunk_size``: see :func:`compute`. Returns the summary dict."""
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     console = console or Console()
@@ -432,7 +466,7 @@ def reproduce(out, fmt: str = "png", console: Console | None = None) -> dict:
     except OSError as err:
         raise ValueError(f"out must be a writable directory, got {str(out)!r} ({err.strerror})") from None
     start = time.perf_counter()
-    res = compute(console)
+    res = compute(console, chunk_size=chunk_size)
     with console.status("drawing figures"):
         t = time.perf_counter()
         paths = write_figures(res, out, fmt)

@@ -11,12 +11,15 @@ never from differentiating Newton's iterations or a continuation history.
 
 Why a ``custom_jvp`` here rather than optimistix's ``ImplicitAdjoint`` alone: differentiating
 the core's :func:`~wingrock_jax.bifurcations.locate` directly is correct (``jax.grad`` agrees
-with central differences to 2e-8), but on this machine it compiles for 66 s (``jacfwd``) to
-150 s (``grad``, ``vmap(grad)``), because the adjoint transposes forward-mode derivatives
-through the integrator. :func:`fold_point` instead assembles the dense ∂F/∂p over all
-parameter leaves once (forward mode, a matrix of shape (n + 2, P)), so its tangent is a plain
-matrix product that JAX transposes for free: ``jax.grad``, ``jax.jacfwd``, ``jax.jacrev`` and
-``jax.vmap`` of user functions built on it all work and compile in seconds.
+with central differences to 2e-8), but on this machine it compiled for 66 s (``jacfwd``) to
+150 s (``grad``, ``vmap(grad)``): the adjoint transposes forward-mode derivatives through the
+integrator, and the Newton matrix, ∂F/∂z and ∂F/∂p are compiled as separate programs.
+:func:`fold_point` runs its own Newton loop whose every iteration forms one forward-mode
+Jacobian over (z, the parameter leaves being differentiated) together (``symbolic_zeros``
+tells which leaves those are), and its tangent is then a plain matrix product and solve, which
+JAX transposes for free: ``jax.grad``, ``jax.jacfwd``, ``jax.jacrev`` and ``jax.vmap`` of user
+functions built on it work, and compile in about a third of the time (second-order forward
+derivatives through the fixed-step integrator dominate what is left: 20–60 s on 2 shared cores).
 
 Units: α in degrees (the wing-rock problems' λ), periods in seconds, peaks in degrees;
 sensitivities are "per unit parameter" in the parameter's own units (ω in rad/s, δ in 1/s,
@@ -181,6 +184,13 @@ def fold_quantities(problem: PeriodicOrbitProblem, params, z_guess, roll_index: 
     else:
         peak = orbit_peak(problem, z, params, roll_index)
     return {"alpha_deg": z[n + 1], "period_s": z[n], "peak_roll_deg": jnp.degrees(peak)}
+
+
+def with_values(params, **values):
+    """A copy of ``params`` with the named leaves replaced (traceable): the way to make a
+    located point a function of chosen parameters, e.g. ``with_values(params, omega=w)``."""
+    _selected(params, tuple(values))
+    return _with_leaves(params, values)
 
 
 def _with_leaves(params, values: dict):
@@ -359,4 +369,5 @@ __all__ = [
     "hopf_quantities",
     "hopf_sensitivities",
     "orbit_peak",
+    "with_values",
 ]

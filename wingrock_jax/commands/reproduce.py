@@ -9,7 +9,7 @@ DEFAULT_OUT = "wingrock-output"
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "reproduce",
-        help="compute and draw Figs. 1-10 of the paper, write summary.json",
+        help="compute and draw Figs. 1-10 of the paper and a design chart, write summary.json",
         description="Compute every figure of Ananthkrishnan & Sudhakar (1996) and a summary of the key numbers "
         "(Hopf point, criticality, folds per ω, the basic model's cycle at 14.3 deg).",
     )
@@ -19,6 +19,13 @@ def register(subparsers) -> None:
         "--cache-dir",
         help="persistent JAX compilation cache directory (default $WINGROCK_JAX_CACHE or ~/.cache/wingrock-jax/xla)",
     )
+    parser.add_argument(
+        "--chunk-size",
+        type=int,
+        default=256,
+        help="members per compiled call of the 64-branch design-chart sweep (default 256: one batch; smaller "
+        "needs less memory)",
+    )
     parser.set_defaults(handler=run)
 
 
@@ -27,5 +34,5 @@ def run(args: argparse.Namespace) -> int:
 
     if args.cache_dir is not None:
         use_cache_dir(args.cache_dir)
-    reproduce(Path(args.out), args.format)
+    reproduce(Path(args.out), args.format, chunk_size=args.chunk_size)
     return 0

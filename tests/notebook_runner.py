@@ -1,0 +1,78 @@
+"""Run a notebook's code cells top to bottom inside the test process.
+
+The cells run in IPython's ``InteractiveShell`` (the interpreter ipykernel wraps), with their
+standard output and rich displays captured. In-process, a notebook reuses every program the
+suite has already traced and compiled; a fresh kernel (nbclient) traces them all again, which
+cost 3-4 minutes of the 10-minute CI budget on 2 cores. ``notebooks/make_*.py`` still execute
+the committed notebooks in a real kernel with nbclient when they are regenerated.
+"""
+
+import contextlib
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import nbformat
+from IPython.core.displayhook import DisplayHook
+from IPython.core.interactiveshell import InteractiveShell
+from IPython.utils.capture import capture_output
+
+
+class _ResultHook(DisplayHook):
+    """Keeps the MIME bundle of each cell's result (as a kernel sends it) instead of printing it."""
+
+    def write_output_prompt(self):
+        return None
+
+    def write_format_data(self, format_dict, md_dict=None):
+        self.shell.results.append(format_dict)
+
+
+class _Shell(InteractiveShell):
+    """IPython's shell without an event loop: ``%matplotlib inline`` only selects the backend
+    and registers the PNG formatter for figures."""
+
+    displayhook_class = _ResultHook
+    results: list = []
+
+    def enable_gui(self, gui=None):
+        return None
+
+
+@dataclass
+class NotebookRun:
+    """What the cells printed (``text``), and the MIME bundles they displayed or returned as
+    results (``displays``; a figure has an ``image/png`` entry)."""
+
+    text: str = ""
+    displays: list[dict] = field(default_factory=list)
+
+
+def run_notebook(path: Path, cwd: Path) -> NotebookRun:
+    """Execute every code cell of ``path`` in order in a fresh namespace, working directory
+    ``cwd``; the first cell that raises fails the run with the cell's source in the message."""
+    nb = nbformat.read(path, as_version=4)
+    shell = _Shell.instance()
+    shell.reset(new_session=True)
+    shell.results = []
+    run = NotebookRun()
+    previous = os.getcwd()
+    os.chdir(cwd)
+    try:
+        for number, cell in enumerate(c for c in nb.cells if c.cell_type == "code"):
+            with capture_output() as captured:
+                result = shell.run_cell(cell.source, store_history=True)
+            run.text += captured.stdout
+            run.displays.extend(output.data for output in captured.outputs)
+            run.displays.extend(shell.results)
+            shell.results = []
+            if not result.success:
+                raise AssertionError(
+                    f"{path.name}: code cell {number + 1} raised {result.error_in_exec or result.error_before_exec!r}\n"
+                    f"{cell.source}\n{captured.stderr[-2000:]}"
+                )
+    finally:
+        os.chdir(previous)
+        with contextlib.suppress(Exception):
+            shell.reset(new_session=True)
+    return run
