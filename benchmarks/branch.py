@@ -4,7 +4,8 @@ branch computed through a ``diffrax.diffeqsolve``-based shooting residual. Ratio
     python benchmarks/branch.py [--repeats 5]
 
 "cold (fresh process, empty cache)" and "fresh process, cache warm" time a whole
-``wingrock branch`` process; "warm" times the API call in this process after a first call.
+``wingrock branch`` process (and one with ``--json``, which adds the exact fold sensitivities);
+"warm" times the API call in this process after a first call.
 """
 
 import argparse
@@ -47,10 +48,12 @@ def timed(fn, repeats):
     return statistics.median(times), result
 
 
-def fresh_process(cache_dir):
+def fresh_process(cache_dir, *args):
+    """Wall time [s] of a fresh ``wingrock branch`` process (its table output; ``--json`` would
+    add the fold sensitivities) with the compilation cache in ``cache_dir``."""
     env = dict(os.environ, WINGROCK_JAX_CACHE=cache_dir)
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "wingrock_jax.cli", "branch", "--json", os.devnull], env=env, check=True, capture_output=True)
+    subprocess.run([sys.executable, "-m", "wingrock_jax.cli", "branch", *args], env=env, check=True, capture_output=True)
     return time.perf_counter() - t
 
 
@@ -63,10 +66,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as cache:
         cold = fresh_process(cache)
         cached = fresh_process(cache)
+        cached_json = fresh_process(cache, "--json", os.devnull)  # compiles the sensitivities
+        cached_json = fresh_process(cache, "--json", os.devnull)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}, {jax.devices()[0].platform}")
     print(f"nominal branch: {len(br)} points, folds at {[round(sp.lam, 9) for sp in br.folds]} deg "
           f"(AUTO-07p {AUTO_FOLDS}; max |diff| {max(abs(a.lam - b) for a, b in zip(br.folds, AUTO_FOLDS)):.1e} deg)")
-    rows = [("fixed-step Dopri8 (ours), warm", warm), ("fresh process, cache warm", cached), ("fresh process, cold", cold)]
+    rows = [("fixed-step Dopri8 (ours), warm", warm), ("fresh process, cache warm", cached), ("fresh process, cold", cold),
+            ("fresh process --json (sensitivities), cache warm", cached_json)]
     if not args.skip_diffrax:
         t = time.perf_counter()
         dbr = diffrax_branch()
@@ -75,9 +81,9 @@ def main() -> None:
         rows.append(("diffeqsolve residual, warm", dwarm))
         rows.append(("diffeqsolve residual, first call", first))
         print(f"diffeqsolve branch: {len(dbr)} points, folds {[round(sp.lam, 9) for sp in dbr.folds]} deg")
-    print(f"{'':40s} {'seconds':>10s} {'ratio to ours warm':>20s}")
+    print(f"{'':50s} {'seconds':>10s} {'ratio to ours warm':>20s}")
     for name, sec in rows:
-        print(f"{name:40s} {sec:10.4f} {sec / warm:20.1f}")
+        print(f"{name:50s} {sec:10.4f} {sec / warm:20.1f}")
 
 
 if __name__ == "__main__":

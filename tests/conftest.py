@@ -36,7 +36,9 @@ def lateral_branch():
 
 
 # Modules in dependency order of their compiled programs: the notebooks and `wingrock reproduce`
-# repeat computations of the unit tests, so they run last and reuse what those compiled.
+# repeat computations of the unit tests, so they run last and reuse what those compiled. (Two
+# xdist workers were measured slower on CI's 2 cores: tracing and XLA compilation of the two
+# workers competed for the cores, and module fixtures were set up once per worker.)
 MODULE_ORDER = (
     "test_normal_forms", "test_shooting", "test_continuation", "test_wing_rock", "test_cli",
     "test_sensitivity", "test_fold_curve", "test_tuning", "test_sweep", "test_reproduce",

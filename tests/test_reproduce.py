@@ -120,11 +120,11 @@ def test_augmented_orbit_of_figs_7_8(reproduced):
 
 
 def test_tau2_phase_branch_has_the_same_folds(reproduced):
-    """Fig. 5's branch (τ2(0) = 0) is the same family of cycles: its bracketed fold guesses (linear
-    interpolation within one continuation step) lie next to the folds located with p(0) = 0."""
+    """Fig. 5's branch (τ2(0) = 0) is the same family of cycles with another phase point: its
+    folds, located independently, sit at the same α as those of the p(0) = 0 branch."""
     _, summary = reproduced
-    assert len(summary["tau2_phase_branch"]["fold_guesses_alpha_deg"]) == 2
-    assert summary["tau2_phase_branch"]["max_distance_from_located_deg"] < 5e-3
+    assert len(summary["tau2_phase_branch"]["folds_alpha_deg"]) == 2
+    assert summary["tau2_phase_branch"]["max_distance_from_p_phase_deg"] < 1e-8
 
 
 def test_unwritable_out_is_a_one_line_error(tmp_path, capsys):

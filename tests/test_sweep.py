@@ -14,11 +14,12 @@ import textwrap
 import numpy as np
 import pytest
 
+from wingrock_jax import branch_program as bp
 from wingrock_jax import sweep as sw
 from wingrock_jax.cli import main
 from wingrock_jax.commands.sweep import parse_values
 
-# AUTO-07p (docs/HELPERS.md reference numbers), δ = 0.2, ε = 1.
+# AUTO-07p (benchmarks/auto07p/reference_output.txt), δ = 0.2, ε = 1.
 AUTO_HOPF = 13.461465877
 AUTO_FOLDS = {4.8: (13.890320011, 13.075179883), 4.5: (13.380265043,), 4.2: ()}
 AUTO_FOLD_ROLL = {4.8: (13.882924, 35.101648), 4.5: (20.269403,)}
@@ -118,8 +119,8 @@ def test_jump_target_lies_on_the_stable_upper_branch(request, records, i, omega)
 def test_failing_member_does_not_spoil_the_others(batch, records):
     bad = records[3]
     assert bad["params"]["omega"] == BAD_OMEGA
-    assert int(batch.outcome[3]) == sw.START_FAILED
-    assert bad["termination"] == sw.OUTCOME_MESSAGES[sw.START_FAILED]
+    assert int(batch.outcome[3]) == bp.START_FAILED
+    assert bad["termination"] == bp.OUTCOME_MESSAGES[bp.START_FAILED]
     assert bad["folds"] == [] and bad["jump"] is None and bad["hysteresis_width_deg"] is None
     assert int(batch.raw["count"][3]) == 0
     # The same three members without the failing one (same bucket: no recompilation).

@@ -92,6 +92,23 @@ def test_nominal_branch_two_folds_match_auto(nominal_branch):
     assert np.max(br.trivial_multiplier_error) < 1e-9
 
 
+def test_folds_are_roots_of_the_minimally_augmented_system(nominal_branch):
+    """The folds located on their segments (tangent λ-component = 0, first derivatives) are
+    the roots of Newton on the minimally augmented fold system [G; g] (second derivatives),
+    started from the bracket's interpolation guess: two methods, one point."""
+    from wingrock_jax.bifurcations import interpolate_guess, locate_jit
+
+    problem = wr.wing_rock_problem("augmented")
+    params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    z = np.concatenate([nominal_branch.x0, nominal_branch.period[:, None], nominal_branch.lam[:, None]], axis=1)
+    for sp in nominal_branch.folds:
+        guess = interpolate_guess(z, nominal_branch.tangent_lam, sp.index)
+        z_loc, ok, residual = locate_jit("fold", problem, jnp.asarray(guess), params)
+        assert bool(ok) and float(residual) < 1e-10
+        np.testing.assert_allclose(np.asarray(z_loc), sp.z, rtol=0, atol=1e-9)
+        assert sp.residual < 1e-9  # |t_λ| at the located fold
+
+
 def test_detuned_branches(branch_omega_45, branch_omega_42):
     folds45 = branch_omega_45.folds
     assert len(folds45) == 1 and folds45[0].lam == pytest.approx(AUTO_FOLD_45[0], abs=1e-6)

@@ -11,7 +11,13 @@ test function: the last component of the solution of the bordered system
     [[A, b], [cᵀ, 0]] [v; g] = [0; 1],     A = ∂G/∂u (fold)  or  M + I (period doubling),
 
 which vanishes exactly where A is singular (b, c: singular vectors of A at the guess).
+
+Folds found along a branch are located by :func:`fold_on_segment` instead, which reaches the
+same point with first derivatives only (much cheaper to trace and compile, also under vmap);
+:func:`locate` remains the differentiable path and the one for period doubling and torus points.
 """
+
+import functools
 
 import equinox as eqx
 import jax
@@ -19,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from .continuation import bordered_tangent, newton_corrector
 from .shooting import PeriodicOrbitProblem, floquet_multipliers, torus_test
 
 KINDS = ("fold", "period_doubling", "torus")
@@ -91,6 +98,65 @@ def locate(kind: str, problem: PeriodicOrbitProblem, z_guess, params, *, tol=1e-
 
 
 locate_jit = eqx.filter_jit(locate)
+
+
+def fold_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, *, tol: float = 1e-12, max_iter: int = 40):
+    """The fold (limit point) of the branch between consecutive points z_a and z_b; traceable.
+
+    The branch is parametrised by pseudo-arclength s along the unit tangent ``t_a`` at z_a:
+    z(s) solves ``G(z) = 0, t_a·(z − z_a) = s`` (Newton), and the fold is the zero of the
+    λ-component of the tangent at z(s), found by regula falsi (Illinois) on s ∈ [0, t_a·(z_b − z_a)].
+    The point solves the fold system [G(z) = 0, t_λ(z) = 0]; it is the same point as
+    :func:`locate`'s minimally augmented system (the fold matrix ∂G/∂(x0, T) is singular exactly
+    where the tangent has no λ-component; ``tests/test_normal_forms.py`` checks they agree),
+    reached with first derivatives only. That traces and compiles several times faster than
+    Newton on the augmented system, whose Jacobian needs second-order forward derivatives
+    through the integrator (measured: a fresh process spent 17 of 35 s tracing ``locate``).
+    Not differentiable in ``params``: use :func:`wingrock_jax.sensitivity.fold_point` (or
+    :func:`locate`) for gradients.
+
+    **Arguments:** ``z_a`` (n + 2,), ``t_a`` (n + 2,) unit tangent at z_a whose λ-component
+    changes sign before ``z_b`` (n + 2,); ``tol`` on |Δs| and the Newton updates.
+
+    **Returns:** ``(z_fold (n + 2,), converged, |t_λ| at z_fold)``.
+    """
+    base = t_a @ z_a
+    s_b = t_a @ (z_b - z_a)
+    zero = 0.0 * s_b  # batched like the inputs: the loop's batching is then fixed at once
+    # (s0, f0): bracket end; (s1, f1): latest iterate. The first pass evaluates z_b (s = s_b).
+    init = (zero, t_a[-1], zero, t_a[-1], z_b, zero == 0, zero.astype(jnp.int32), zero + jnp.inf)
+
+    def cond(c):
+        _, _, _, f1, _, ok, k, step = c
+        going = ok & jnp.isfinite(f1) & (jnp.abs(step) > tol) & (f1 != 0) & (k < max_iter)
+        return (k == 0) | going
+
+    def body(c):
+        s0, f0, s1, f1, w, _, k, _ = c
+        first = k == 0
+        s = jnp.where(first, s_b, s1 - f1 * (s1 - s0) / (f1 - f0))
+        w_new, f, ok = point_on_branch(problem, params, jnp.where(first, z_b, w + (s - s1) * t_a), t_a, base + s, tol)
+        crossed = f * f1 < 0
+        s0, f0 = jnp.where(crossed, s1, s0), jnp.where(crossed, f1, 0.5 * f0)  # Illinois
+        return s0, f0, s, f, w_new, ok, k + 1, jnp.where(first, jnp.inf, s - s1)
+
+    _, _, _, f, w, ok, _, step = jax.lax.while_loop(cond, body, init)
+    converged = ok & jnp.all(jnp.isfinite(w)) & ((jnp.abs(step) <= tol) | (f == 0))
+    return w, converged, jnp.abs(f)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 5))
+def point_on_branch(problem, params, w_guess, row, value, tol):
+    """Newton on ``[G(w); row·w − value] = 0`` (30 iterations at most, ``tol`` on the update);
+    returns ``(w (n + 2,), λ-component of the unit tangent at w, converged)``.
+
+    Jitted so that every use inside a program shares one trace."""
+    w, ok, _, _ = newton_corrector(problem.residual, w_guess, row, value, params, tol, 30)
+    tangent = bordered_tangent(jax.jacfwd(problem.residual)(w, params), row)
+    return w, tangent[-1], ok
+
+
+fold_on_segment_jit = eqx.filter_jit(fold_on_segment)
 
 
 def brackets(test_values: np.ndarray) -> np.ndarray:

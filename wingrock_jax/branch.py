@@ -14,9 +14,10 @@ class SpecialPoint:
 
     ``kind``: "fold", "period_doubling", "torus" or "hopf"; ``index``: the branch point just
     before it; ``lam``: parameter value (branch units); ``period``; ``x0``: phase point (n,);
-    ``peaks``: peak |x_i| over the orbit (n,); ``status``: "converged" (located by Newton on the
-    extended system) or "guess" (bracket only); ``residual``: max-norm residual of the located
-    point; ``z``: the located unknowns (n + 2,).
+    ``peaks``: peak |x_i| over the orbit (n,); ``status``: "converged" (located: a root of the
+    fold system, or of the augmented system for the other kinds) or "guess" (bracket only);
+    ``residual``: at a fold |t_λ|, the λ-component of the unit tangent; else the max-norm
+    residual of the augmented system; ``z``: the located unknowns (n + 2,).
     """
 
     kind: str

@@ -13,6 +13,7 @@ all shooting Jacobians come from ``jax.jacfwd`` through them, never finite diffe
   varying problems, and the independent check of the fixed-step path.
 """
 
+import functools
 from collections.abc import Callable
 
 import diffrax
@@ -38,6 +39,14 @@ def _tableau_arrays(tableau):
         n_stages -= 1
     a = tuple(tuple(float(v) for v in a_rows[i][:i]) for i in range(n_stages))
     return a, tuple(float(v) for v in b[:n_stages])
+
+
+@functools.lru_cache(maxsize=64)
+def _traced_once(vector_field: Callable) -> Callable:
+    """``vector_field`` under ``jax.jit``: inside a trace, its 12 stage evaluations per step (and
+    every transformed copy: jvp, vmap) reuse one traced jaxpr instead of tracing the model
+    again each time (measured: a cold `wing_rock_branch` went from 45 s to 33 s)."""
+    return jax.jit(vector_field)
 
 
 class FixedStepRK(eqx.Module):
@@ -73,9 +82,10 @@ class FixedStepRK(eqx.Module):
     def flow(self, vector_field: Callable, x0, period, params):
         """x(1) for ``dx/ds = period·f(x, params)``, ``x(0) = x0``; shapes (n,) -> (n,)."""
         h = 1.0 / self.n_steps
+        field = _traced_once(vector_field)
 
         def rate(x):
-            return period * vector_field(x, params)
+            return period * field(x, params)
 
         return jax.lax.fori_loop(0, self.n_steps, lambda _, x: self._step(rate, x, h), x0)
 
@@ -83,9 +93,10 @@ class FixedStepRK(eqx.Module):
         """States at ``n_samples`` equally spaced s ∈ [0, 1) (extra steps if needed), (n_samples, n)."""
         sub = max(1, -(-self.n_steps // n_samples))  # RK steps between samples, rounded up
         h = 1.0 / (n_samples * sub)
+        field = _traced_once(vector_field)
 
         def rate(x):
-            return period * vector_field(x, params)
+            return period * field(x, params)
 
         def sample(x, _):
             x_next = jax.lax.fori_loop(0, sub, lambda _, y: self._step(rate, y, h), x)

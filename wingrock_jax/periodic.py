@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .bifurcations import brackets, interpolate_guess, is_inside_bracket, locate_jit
+from .bifurcations import brackets, fold_on_segment_jit, interpolate_guess, is_inside_bracket, locate_jit
 from .branch import Branch, SpecialPoint
 from .continuation import ContinuationOptions, RawBranch, Status, continuation, newton_corrector
 from .hopf import HopfPoint, hopf_cycle_guess
@@ -101,14 +101,21 @@ def raw_to_branch(
     state_names=None,
     locate_special: bool = True,
     metadata: dict | None = None,
+    located_folds: dict | None = None,
 ) -> Branch:
-    """Trim a :class:`RawBranch`, classify stability, detect and locate special points."""
+    """Trim a :class:`RawBranch`, classify stability, detect and locate special points.
+
+    ``located_folds``: folds located elsewhere (inside a compiled branch program), by bracket
+    index k: ``(z (n + 2,), converged, residual, peaks (n,))``; those brackets are not located
+    again (unless that failed).
+    """
     count = int(raw.count)
     z = np.asarray(raw.z[:count])
     mon = jax.tree.map(lambda a: np.asarray(a[:count]), raw.monitor)
     mu = mon["multipliers"]
     stable = np.all(np.abs(mu[:, 1:]) < 1.0 + STABILITY_TOL, axis=1)
-    tangent_lam = np.asarray(raw.tangent[:count, -1])
+    tangents = np.asarray(raw.tangent[:count])
+    tangent_lam = tangents[:, -1]
     n = problem.n
     specials = []
     tests = {"fold": tangent_lam, "period_doubling": mon["pd_test"], "torus": mon["ns_test"]}
@@ -116,7 +123,10 @@ def raw_to_branch(
         for k in brackets(values):
             if kind == "torus" and not _complex_pair_crosses(mu[k], mu[k + 1]):
                 continue
-            specials.append(_special_point(kind, k, problem, params, z, values, locate_special))
+            point = None
+            if kind == "fold" and located_folds and k in located_folds:
+                point = _located_fold(problem, k, z, *located_folds[k])
+            specials.append(point or _special_point(kind, k, problem, params, z, tangents, values, locate_special))
     specials.sort(key=lambda sp: sp.index)
     return Branch(
         lam=z[:, n + 1],
@@ -143,12 +153,30 @@ def _complex_pair_crosses(mu_a, mu_b) -> bool:
     return bool(ok)
 
 
-def _special_point(kind, k, problem, params, z, values, do_locate) -> SpecialPoint:
+def _located_fold(problem, k, z, z_fold, converged, residual, peaks) -> SpecialPoint | None:
+    """The fold located elsewhere at bracket k, or None when it failed or left its bracket."""
+    n = problem.n
+    z_fold = np.asarray(z_fold)
+    if not (converged and np.all(np.isfinite(z_fold)) and is_inside_bracket(z_fold, z, k)):
+        return None
+    return SpecialPoint(kind="fold", index=int(k), lam=float(z_fold[n + 1]), period=float(z_fold[n]),
+                        x0=z_fold[:n], peaks=np.asarray(peaks), status="converged", residual=float(residual),
+                        z=z_fold)
+
+
+def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> SpecialPoint:
+    """The special point bracketed by points k, k + 1: located (folds on their segment by
+    :func:`fold_on_segment`, the others by :func:`locate`) or, if that fails or is not asked
+    for, the linear-interpolation guess with status "guess"."""
     n = problem.n
     guess = interpolate_guess(z, values, k)
     status, residual, z_sp = "guess", float("nan"), guess
     if do_locate:
-        z_loc, ok, res = locate_jit(kind, problem, jnp.asarray(guess), params)
+        if kind == "fold":
+            z_loc, ok, res = fold_on_segment_jit(problem, params, jnp.asarray(z[k]), jnp.asarray(tangents[k]),
+                                                 jnp.asarray(z[k + 1]))
+        else:
+            z_loc, ok, res = locate_jit(kind, problem, jnp.asarray(guess), params)
         z_loc = np.asarray(z_loc)
         if bool(ok) and np.all(np.isfinite(z_loc)) and is_inside_bracket(z_loc, z, k):
             status, residual, z_sp = "converged", float(res), z_loc

@@ -11,9 +11,9 @@ Branches (α window 12 to 16.5 deg, δ = 0.2, ε = 1.0):
 - basic (lateral) model, phase p(0) = 0: Figs. 2, 3; its cycle at 14.3 deg for the summary;
 - augmented model, phase p(0) = 0, ω = 4.8, 4.5, 4.2 (Figs. 4, 6, 9, 10) and ω = 5.04 (the
   paper's "a 5 % increase of ω does not remove the fold", summary only);
-- augmented model, phase τ2(0) = 0, ω = 4.8 (Fig. 5, as the paper does). Its folds are the same
-  cycles as on the p(0) = 0 branch, so they are not located a second time: the bracketed guesses
-  are drawn and the summary records their distance from the located folds.
+- augmented model, phase τ2(0) = 0, ω = 4.8 (Fig. 5, as the paper does): the same family of
+  cycles with another phase point, so its folds must sit at the same α (the summary records the
+  distance).
 
 Beyond the paper, Fig. 11 is the design chart of a batch detuning sweep over (ω, δ) at ε = 1
 (:mod:`wingrock_jax.sweep`, :mod:`wingrock_jax.sweep_plots`): hysteresis width, jump size and
@@ -37,22 +37,15 @@ from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from jax.experimental.compilation_cache import compilation_cache
 from rich.table import Table
 
-from . import periodic, plotting, sweep_plots
+from . import plotting, sweep_plots
+from .bifurcations import point_on_branch
 from .branch import Branch
 from .equilibria import root_locus
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
-from .periodic import continue_periodic, raw_to_branch, start_from_hopf
 from .shooting import PeriodicOrbitProblem, peak_abs
 from .sweep import DEFAULT_CHUNK, grid, sweep
-from .wing_rock import (
-    DEG,
-    default_options,
-    hopf_record,
-    special_record,
-    wing_rock_branch,
-    wing_rock_hopf,
-    wing_rock_problem,
-)
+from .branch_program import wing_rock_branch
+from .wing_rock import DEG, hopf_record, special_record, wing_rock_hopf, wing_rock_problem
 
 FORMATS = ("png", "pdf", "svg")
 DETUNING_OMEGAS = (4.2, 4.5, 4.8)  # Figs. 9 and 10
@@ -129,28 +122,14 @@ def cycle_on_branch(problem: PeriodicOrbitProblem, params, branch: Branch, alpha
     k = int(candidates[np.argmin(np.abs(branch.lam[candidates] - alpha_deg))])
     z_guess = jnp.asarray(np.concatenate([branch.x0[k], [branch.period[k], alpha_deg]]))
     row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
-    # The corrector start_from_hopf compiled for this problem (row and value are array
-    # arguments): Newton on the shooting system with α pinned, at no extra compilation.
-    z, ok, _, _ = periodic._start_newton(problem.residual, z_guess, row, z_guess[-1], params)
+    # Newton on the shooting system with α pinned (row and value are array arguments: one
+    # compiled corrector per problem serves every α).
+    z, _, ok = point_on_branch(problem, params, z_guess, row, z_guess[-1], 1e-12)
     if not bool(ok):
         raise ValueError(f"shooting Newton did not converge at alpha_deg = {alpha_deg:g}")
     traj, peaks, residual = _orbit_samples(problem, z, params, n_samples)
     stable = bool(np.all(branch.stable[max(k - 1, 0) : k + 2]))
     return Cycle(np.asarray(z), np.asarray(traj), np.asarray(peaks), stable, bool(ok), float(residual))
-
-
-def _branch_without_locating(model: str, omega: float, delta: float, eps: float, phase: str) -> Branch:
-    """As :func:`wing_rock_branch` (default window and options), with special points bracketed
-    but not located (they are located on the p(0) = 0 branch of the same cycles)."""
-    info = get_model(model)
-    params = wing_rock_params(ORBIT_ALPHA_DEG, omega, delta, eps)
-    hopf = wing_rock_hopf(model, omega, delta, eps)
-    problem = wing_rock_problem(model, phase)
-    z0, direction, j = start_from_hopf(problem, params, hopf)
-    raw = continue_periodic(problem, params, z0, direction, default_options(), j)
-    meta = {"model": model, "params": {"omega": omega, "delta": delta, "eps": eps}, "hopf": hopf_record(hopf),
-            "phase": phase, "lam_name": "alpha_deg"}
-    return raw_to_branch(problem, params, raw, state_names=info.state_names, locate_special=False, metadata=meta)
 
 
 STAGES = {  # key: description; a stage uses only results of earlier stages in its chain
@@ -264,7 +243,7 @@ def _stage(key: str, done: dict, settings: dict):
         params = wing_rock_params(ORBIT_ALPHA_DEG, NOMINAL_OMEGA, delta, eps)
         return cycle_on_branch(wing_rock_problem("augmented"), params, done["aug_4.8"], ORBIT_ALPHA_DEG)
     if key == "aug_tau2":
-        return _branch_without_locating("augmented", NOMINAL_OMEGA, delta, eps, "tau2")
+        return wing_rock_branch("augmented", NOMINAL_OMEGA, delta, eps, phase="tau2")
     if key == "detuning":
         return {w: wing_rock_branch("augmented", w, delta, eps) for w in SUMMARY_OMEGAS if w != NOMINAL_OMEGA}
     if key == "design":
@@ -404,8 +383,8 @@ def summary(res: PaperResults) -> dict:
             "omega": NOMINAL_OMEGA, "alpha_deg": first.lam, "two_omega_lc_rad_s": 4.0 * math.pi / first.period,
             "ratio_to_omega": 4.0 * math.pi / first.period / NOMINAL_OMEGA},
         "tau2_phase_branch": {
-            "fold_guesses_alpha_deg": [sp.lam for sp in tau2_folds],
-            "max_distance_from_located_deg": (
+            "folds_alpha_deg": [sp.lam for sp in tau2_folds],
+            "max_distance_from_p_phase_deg": (
                 max(abs(a.lam - b.lam) for a, b in zip(tau2_folds, nominal_folds))
                 if len(tau2_folds) == len(nominal_folds) and nominal_folds else None),
         },

@@ -27,7 +27,8 @@ from .fold_curve import _l1_value_and_slope, locate_bautin
 from .models import get_model, wing_rock_params
 from .sensitivity import _selected, _with_leaves
 from .validation import as_number, check_nonnegative, check_positive
-from .wing_rock import wing_rock_branch, wing_rock_hopf
+from .branch_program import wing_rock_branch
+from .wing_rock import wing_rock_hopf
 
 VERIFY_OFFSET = 0.02  # rad/s either side of the critical ω for the verification branches
 

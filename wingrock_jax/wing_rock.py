@@ -15,9 +15,7 @@ from .continuation import ContinuationOptions
 from .hopf import HopfPoint, find_hopf
 from .integrators import FixedStepRK
 from .models import get_model, wing_rock_params
-from .periodic import continue_periodic, raw_to_branch, start_from_hopf
 from .shooting import PeriodicOrbitProblem
-from .validation import check_alpha_window
 
 DEG = math.pi / 180.0
 N_STEPS = 24  # Dopri8 steps per period: fold α within 3e-9 deg of 96 steps (README)
@@ -53,12 +51,18 @@ def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 
 
 def hopf_record(hopf: HopfPoint) -> dict:
     """The design.md JSON record of a Hopf point."""
+    return hopf_record_from_values(math.degrees(float(hopf.lam)), hopf.omega, hopf.lyapunov)
+
+
+def hopf_record_from_values(alpha_deg, frequency, lyapunov) -> dict:
+    """The design.md JSON record of a Hopf point at α [deg] with frequency [rad/s] and first
+    Lyapunov coefficient (supercritical when negative, as :class:`HopfPoint`)."""
     return {
-        "alpha_deg": math.degrees(float(hopf.lam)),
-        "frequency_rad_s": float(hopf.omega),
-        "period_s": float(hopf.period),
-        "lyapunov_coefficient": float(hopf.lyapunov),
-        "criticality": hopf.criticality,
+        "alpha_deg": float(alpha_deg),
+        "frequency_rad_s": float(frequency),
+        "period_s": 2.0 * math.pi / float(frequency),
+        "lyapunov_coefficient": float(lyapunov),
+        "criticality": "supercritical" if float(lyapunov) < 0 else "subcritical",
     }
 
 
@@ -67,47 +71,6 @@ def default_options(alpha_min_deg: float = 12.0, alpha_max_deg: float = 16.5, **
     settings = dict(ds=0.01, ds_min=1e-7, ds_max=0.1, max_points=400, lam_min=alpha_min_deg, lam_max=alpha_max_deg)
     settings.update(overrides)
     return ContinuationOptions(**settings)
-
-
-def wing_rock_branch(
-    model: str = "augmented",
-    omega: float = 4.8,
-    delta: float = 0.2,
-    eps: float = 1.0,
-    alpha_min_deg: float = 12.0,
-    alpha_max_deg: float = 16.5,
-    *,
-    phase: str = "p",
-    n_steps: int = N_STEPS,
-    options: ContinuationOptions | None = None,
-) -> Branch:
-    """The periodic branch born at the Hopf point, continued in α within the window.
-
-    Returns a :class:`Branch` with ``lam`` = α [deg], periods [s], peaks [rad], Floquet
-    multipliers, stability and located folds / period doublings / torus points.
-    """
-    alpha_min_deg, alpha_max_deg = check_alpha_window(alpha_min_deg, alpha_max_deg)
-    info = get_model(model)
-    params = wing_rock_params(14.3, omega, delta, eps)
-    hopf = wing_rock_hopf(model, omega, delta, eps)
-    if not alpha_min_deg < math.degrees(float(hopf.lam)) < alpha_max_deg:
-        raise ValueError(
-            f"alpha window [{alpha_min_deg:g}, {alpha_max_deg:g}] deg must contain the Hopf point "
-            f"at {math.degrees(float(hopf.lam)):.4f} deg"
-        )
-    problem = wing_rock_problem(model, phase, n_steps)
-    options = options or default_options(alpha_min_deg, alpha_max_deg)
-    z0, direction, j = start_from_hopf(problem, params, hopf)
-    raw = continue_periodic(problem, params, z0, direction, options, j)
-    meta = {
-        "model": model,
-        "params": {"omega": float(omega), "delta": float(delta), "eps": float(eps)},
-        "hopf": hopf_record(hopf),
-        "phase": phase,
-        "n_steps": n_steps,
-        "lam_name": "alpha_deg",
-    }
-    return raw_to_branch(problem, params, raw, state_names=info.state_names, metadata=meta)
 
 
 def point_record(branch: Branch, i: int) -> dict:

@@ -8,7 +8,8 @@ from rich.table import Table
 from ..models import get_model
 from ..sensitivity import branch_sensitivities
 from ..validation import as_number
-from ..wing_rock import point_record, special_record, wing_rock_branch
+from ..branch_program import wing_rock_branch
+from ..wing_rock import point_record, special_record
 from .common import add_json_arg, add_model_args, oscillator_values, write_json
 
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}

@@ -1,0 +1,451 @@
+"""The whole periodic branch of a wing-rock model as one compiled, stored program.
+
+For one oscillator parameter set (ω, δ, ε) the program
+
+1. locates the Hopf point of the trivial state (:func:`hopf_newton`, from one guess shared by
+   every parameter set: the trivial state's Hopf α and frequency do not depend on the
+   oscillator, its first Lyapunov coefficient does);
+2. builds and corrects a small cycle next to it (:func:`hopf_start`, a traceable equivalent of
+   :func:`~wingrock_jax.periodic.start_from_hopf`);
+3. continues the periodic branch (:func:`~wingrock_jax.periodic.continue_periodic`, adaptive
+   steps);
+4. brackets the folds (sign changes of the λ-component of the tangent) into ``max_folds`` padded
+   slots and locates each on its bracketing segment
+   (:func:`~wingrock_jax.bifurcations.fold_on_segment`);
+5. finds the jump: the α where the small-amplitude attractor disappears with α increasing (the
+   Hopf point when it is subcritical, else the first fold) and the stable large cycle at that α
+   on the branch after the last fold, corrected by Newton with α pinned.
+
+:func:`wing_rock_branch` runs it for one parameter set; :mod:`wingrock_jax.sweep` runs it under
+``jax.vmap`` (and ``shard_map``) for a batch. One program for both means batch members equal
+single branches by construction.
+
+Why one program, exported: tracing and lowering these nested loops around the integrator and its
+forward derivatives takes seconds per program even when JAX's persistent cache holds the
+compiled code (measured: 11 s of a fresh ``wing_rock_branch`` with a warm cache, when it was
+five separately jitted stages). So each program is traced once, exported with ``jax.export``
+and stored beside the compilation cache, keyed by its configuration, shapes, devices and a hash
+of this package's source; a fresh process loads it and skips tracing. Any failure to store or
+load falls back to tracing.
+"""
+
+import dataclasses
+import functools
+import hashlib
+import io
+import math
+import os
+import pickle
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from . import hopf as _hopf
+from ._params_access import set_param
+from .bifurcations import fold_on_segment, point_on_branch
+from .branch import Branch
+from .continuation import ContinuationOptions, RawBranch
+from .hopf import HopfPoint, lyapunov_coefficient
+from .models import get_model, wing_rock_params
+from .periodic import STABILITY_TOL, continue_periodic, raw_to_branch
+from .shooting import PeriodicOrbitProblem, peak_abs
+from .validation import check_alpha_window
+from .wing_rock import N_STEPS, default_options, hopf_record_from_values, wing_rock_hopf, wing_rock_problem
+
+START_AMPLITUDE = 1e-3  # largest state component of the first small cycle (as start_from_hopf)
+PEAK_SAMPLES = 256  # samples per period for peaks at located points (as raw_to_branch)
+# Member outcome codes (``SweepResult.outcome``), beside the continuation's own Status.
+OK = 0
+HOPF_FAILED = 1
+START_FAILED = 2
+OUTCOME_MESSAGES = {
+    OK: "ok",
+    HOPF_FAILED: "Hopf point not located from the shared guess",
+    START_FAILED: "no small cycle converged near the Hopf point",
+}
+BATCH_AXIS = "batch"
+
+
+class HopfGuess(eqx.Module):
+    """The shared starting guess of the Hopf system: x (n,), λ [rad], frequency, q (n,) complex."""
+
+    x: jax.Array
+    lam: jax.Array
+    omega: jax.Array
+    q: jax.Array
+
+
+def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, *, tol: float = 1e-13, max_iter: int = 40) -> HopfPoint:
+    """The Hopf point near ``guess`` by plain Newton on the core's extended Hopf system.
+
+    The same system, start and normalisation as :func:`wingrock_jax.hopf.locate_hopf`, iterated
+    with ``jnp.linalg.solve`` instead of optimistix, because optimistix/lineax solves fail to
+    trace inside ``shard_map`` (JAX 0.10); not differentiable. Uses the core's private
+    ``_hopf_system`` and ``_crossing_speed`` (hopf.py) so the two paths cannot drift apart.
+    """
+    n = guess.x.shape[0]
+    c = jnp.real(guess.q) / jnp.linalg.norm(jnp.real(guess.q))
+    q0 = guess.q / (c @ guess.q)
+    y0 = jnp.concatenate([guess.x, jnp.stack([guess.lam, guess.omega]), jnp.real(q0), jnp.imag(q0)])
+    args = (vector_field, n, parameter, params, c)
+
+    def cond(state):
+        _, step, k = state
+        return (step > tol) & (k < max_iter) & jnp.isfinite(step)
+
+    def body(state):
+        y, _, k = state
+        f = _hopf._hopf_system(y, args)
+        dy = jnp.linalg.solve(jax.jacfwd(_hopf._hopf_system)(y, args), f)
+        return y - dy, jnp.max(jnp.abs(dy)), k + 1
+
+    y, step, _ = jax.lax.while_loop(cond, body, (y0, 1e300 + 0.0 * y0[0], jnp.zeros((), jnp.int32)))
+    x, lam, omega = y[:n], y[n], y[n + 1]
+    q = y[n + 2 : 2 * n + 2] + 1j * y[2 * n + 2 :]
+    p_at = set_param(params, parameter, lam)
+    l1, q, p = lyapunov_coefficient(vector_field, x, p_at, omega, q)
+    speed = _hopf._crossing_speed(vector_field, x, p_at, parameter, lam, q, p)
+    return HopfPoint(x, lam, omega, q, p, l1, speed, step <= 1e3 * tol)
+
+
+def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int, amplitude: float = START_AMPLITUDE):
+    """A corrected small cycle next to the Hopf point; traceable (jit / vmap).
+
+    Same construction as :func:`wingrock_jax.periodic.start_from_hopf` (the normal-form guess of
+    :func:`wingrock_jax.hopf.hopf_cycle_guess`, λ offset clipped to 0.05, Newton with the state
+    component ``amplitude_index`` pinned), written in ``jax.numpy`` so that it runs inside the
+    batch program. ``amplitude_index`` is static; the caller checks it is the component of
+    largest amplitude.
+
+    **Returns:** ``(z0 (n + 2,), direction (n + 2,), ok)``; ``ok`` is False when Newton failed or
+    ``amplitude_index`` is not this member's largest component.
+    """
+    j = amplitude_index
+    q = hopf.q
+    theta = jnp.pi / 2 - jnp.angle(q[problem.phase_index])
+    shape = 2.0 * jnp.real(q * jnp.exp(1j * theta))
+    index_ok = jnp.argmax(jnp.abs(shape)) == j
+    shape = jnp.where(shape[j] < 0, -shape, shape)
+    r = amplitude / jnp.abs(shape[j])
+    speed = hopf.crossing_speed
+    safe_speed = jnp.where(speed != 0, speed, 1.0)
+    dlam = jnp.where(speed != 0, -(r**2) * hopf.lyapunov * hopf.omega / safe_speed, 0.0)
+    x0 = hopf.x + r * shape
+    lam_h = hopf.lam / problem.parameter_scale
+    lam_z = (hopf.lam + dlam) / problem.parameter_scale
+    lam_z = lam_h + jnp.clip(lam_z - lam_h, -0.05, 0.05)
+    z_guess = jnp.concatenate([x0, jnp.stack([2.0 * jnp.pi / hopf.omega, lam_z])])
+    row = jnp.zeros(problem.n + 2).at[j].set(1.0)
+    z0, _, ok = point_on_branch(problem, params, z_guess, row, z_guess[j], 1e-12)
+    return z0, row * jnp.sign(z0[j]), ok & index_ok
+
+
+def _first_indices(mask, size):
+    """The first ``size`` indices where ``mask`` holds, padded with -1; and how many there are."""
+    idx = jnp.nonzero(mask, size=size, fill_value=-1)[0]
+    return idx, jnp.sum(mask)
+
+
+class Config(eqx.Module):
+    """Everything static in the program (hashable; its repr is part of the stored program's key)."""
+
+    problem: PeriodicOrbitProblem
+    options: ContinuationOptions
+    amplitude_index: int = eqx.field(static=True)
+    max_folds: int = eqx.field(static=True)
+
+
+def _peaks(problem, z, params):
+    return peak_abs(problem.trajectory(z, params, PEAK_SAMPLES))
+
+
+def member(config: Config, params, guess: HopfGuess):
+    """The whole computation for one parameter set (module docstring); a dict of arrays."""
+    problem, opts = config.problem, config.options
+    n = problem.n
+    cap = int(opts.max_points)
+    hopf = hopf_newton(problem.vector_field, params, problem.parameter, guess)
+    hopf_ok = hopf.converged & jnp.isfinite(hopf.lam) & (jnp.abs(hopf.lam - guess.lam) < 1e-3)
+    z0, direction, start_ok = hopf_start(problem, params, hopf, config.amplitude_index)
+    start_ok = start_ok & hopf_ok
+    z0 = jnp.where(start_ok, z0, jnp.nan)  # a failed start ends that member's branch at once
+    raw = continue_periodic(problem, params, z0, direction, opts, config.amplitude_index)
+
+    # Folds: sign changes of the λ-component of the tangent between consecutive points.
+    lam_t = raw.tangent[:, -1]
+    k = jnp.arange(cap - 1)
+    finite = jnp.isfinite(lam_t[:-1]) & jnp.isfinite(lam_t[1:]) & (k + 1 < raw.count)
+    fold_mask = finite & (jnp.sign(lam_t[:-1]) * jnp.sign(lam_t[1:]) < 0)
+    slots, n_brackets = _first_indices(fold_mask, config.max_folds)
+    used = slots >= 0
+    ks = jnp.maximum(slots, 0)
+    seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
+    z_fold, fold_ok, res = jax.vmap(lambda za, ta, zb: fold_on_segment(problem, params, za, ta, zb))(
+        seg_a, raw.tangent[ks], raw.z[ks + 1]
+    )
+    fold_ok = used & fold_ok
+    fold_peaks = jax.vmap(lambda z: _peaks(problem, z, params))(z_fold)
+    n_folds = jnp.sum(used)
+
+    # The jump: where the small attractor disappears as α increases, and the stable large
+    # cycle at that α on the branch after the last fold.
+    subcritical = hopf.lyapunov > 0
+    alpha_h = hopf.lam / problem.parameter_scale
+    jump_alpha = jnp.where(subcritical, alpha_h, z_fold[0, -1])
+    has_jump = start_ok & (subcritical | (n_folds > 0))
+    last = jnp.where(n_folds > 0, ks[jnp.maximum(n_folds - 1, 0)] + 1, 0)
+    lam = raw.z[:, -1]
+    mu = raw.monitor["multipliers"]
+    stable = jnp.all(jnp.abs(mu[:, 1:]) < 1.0 + STABILITY_TOL, axis=1)
+    idx = jnp.arange(cap - 1)
+    cross = (
+        (idx >= last)
+        & (idx + 1 < raw.count)
+        & ((lam[:-1] - jump_alpha) * (lam[1:] - jump_alpha) <= 0)
+        & stable[:-1]
+        & stable[1:]
+    )
+    k_up = jnp.argmax(cross)
+    up_found = jnp.any(cross) & has_jump
+    s = (jump_alpha - lam[k_up]) / (lam[k_up + 1] - lam[k_up])
+    up_guess = raw.z[k_up] + jnp.clip(s, 0.0, 1.0) * (raw.z[k_up + 1] - raw.z[k_up])
+    e_lam = jnp.zeros(n + 2).at[-1].set(1.0)
+    z_up, _, up_conv = point_on_branch(problem, params, up_guess, e_lam, jump_alpha, 1e-12)
+    up_ok = up_found & up_conv
+    up_peaks = _peaks(problem, z_up, params)
+    outcome = jnp.where(~hopf_ok, HOPF_FAILED, jnp.where(~start_ok, START_FAILED, OK))
+    return {
+        "hopf_alpha_deg": alpha_h,
+        "hopf_frequency": hopf.omega,
+        "lyapunov": hopf.lyapunov,
+        "outcome": outcome,
+        "raw": {f.name: getattr(raw, f.name) for f in dataclasses.fields(raw)},
+        "n_fold_brackets": n_brackets,
+        "fold_index": slots,
+        "fold_z": z_fold,
+        "fold_ok": fold_ok,
+        "fold_residual": res,
+        "fold_peaks": fold_peaks,
+        "jump_alpha_deg": jump_alpha,
+        "has_jump": has_jump,
+        "upper_z": z_up,
+        "upper_ok": up_ok,
+        "upper_peaks": up_peaks,
+    }
+
+
+def mesh(devices: tuple) -> Mesh:
+    return Mesh(np.asarray(devices, dtype=object), (BATCH_AXIS,))
+
+
+def traced_program(config: Config, devices: tuple | None):
+    """The jitted program: one parameter set when ``devices`` is None, else a batch (leading
+    axis) under ``vmap``, sharded over ``devices`` by ``shard_map`` when there are several."""
+    if devices is None:
+        return jax.jit(functools.partial(member, config))
+    body = jax.vmap(functools.partial(member, config))
+    if len(devices) == 1:
+        return jax.jit(body)
+    # Each device runs its own vmapped loops on its shard: no communication inside the program
+    # (with jit's automatic partitioning every loop condition became a cross-device reduction).
+    spec = PartitionSpec(BATCH_AXIS)
+    return jax.jit(jax.shard_map(body, mesh=mesh(devices), in_specs=spec, out_specs=spec, check_vma=False))
+
+
+# The modules the program is built from: a stored program is reused only by their code.
+_PROGRAM_SOURCES = (
+    "_jax_setup.py", "_params_access.py", "bifurcations.py", "branch_program.py", "continuation.py",
+    "equilibria.py", "hopf.py", "integrators.py", "periodic.py", "shooting.py", "validation.py",
+    "wing_rock.py", "models/__init__.py", "models/params.py", "models/wing_rock.py",
+)
+
+
+@functools.lru_cache(maxsize=1)
+def source_digest() -> str:
+    """Hash of JAX's version, the backend and the program's source modules."""
+    digest = hashlib.sha256(f"{jax.__version__} {jax.default_backend()}".encode())
+    root = Path(__file__).resolve().parent
+    for name in _PROGRAM_SOURCES:
+        digest.update((root / name).read_bytes())
+    return digest.hexdigest()[:24]
+
+
+def store_dir() -> Path | None:
+    """Folder for exported programs and Hopf guesses: inside JAX's compilation cache (None when
+    the cache is off, or with several processes, which trace instead)."""
+    root = jax.config.jax_compilation_cache_dir
+    if not root or jax.process_count() > 1:
+        return None
+    path = Path(root) / "wingrock-programs"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return path
+
+
+def program(config: Config, devices: tuple | None, in_tree, avals: tuple):
+    """The program (see :func:`traced_program`) on flat leaves ``(params leaves..., guess
+    leaves...)``, returning the output tree; loaded from the store when it is there (module
+    docstring), else traced and stored. ``avals``: ((shape, dtype string), ...) of the leaves."""
+    device_names = None if devices is None else tuple(str(d) for d in devices)
+    key = hashlib.sha256(repr((config, avals, device_names, source_digest())).encode()).hexdigest()[:32]
+    return _program(config, key, devices, in_tree, avals)
+
+
+@functools.lru_cache(maxsize=64)
+def _program(config: Config, key: str, devices, in_tree, avals: tuple):
+    traced = traced_program(config, devices)
+    holder = {}
+
+    def flat(*leaves):
+        out = traced(*jax.tree.unflatten(in_tree, leaves))
+        leaves_out, holder["tree"] = jax.tree.flatten(out)
+        return tuple(leaves_out)
+
+    store = store_dir()
+    if store is None:
+        return _LazyTree(jax.jit(flat), holder)
+    file = store / f"{key}.pkl"
+    try:
+        exported, tree = pickle.loads(file.read_bytes())
+        return _LazyTree(exported.call, {"tree": tree})
+    except Exception:  # noqa: BLE001  (absent, stale or unreadable: trace instead)
+        pass
+    sharding = None if devices is None or len(devices) == 1 else NamedSharding(mesh(devices), PartitionSpec(BATCH_AXIS))
+    specs = [jax.ShapeDtypeStruct(shape, np.dtype(dtype), sharding=sharding) for shape, dtype in avals]
+    try:
+        exported = jax.export.export(jax.jit(flat))(*specs)
+        _write_atomically(file, pickle.dumps((dataclasses.replace(exported, _get_vjp=None), holder["tree"])))
+        return _LazyTree(exported.call, holder)
+    except Exception:  # noqa: BLE001  (a program JAX cannot export: run it traced)
+        return _LazyTree(jax.jit(flat), holder)
+
+
+class _LazyTree:
+    """A flat program and the output tree it fills in when first traced."""
+
+    def __init__(self, call, holder):
+        self.call, self.holder = call, holder
+
+    def __call__(self, leaves):
+        out = self.call(*leaves)
+        return jax.tree.unflatten(self.holder["tree"], list(out))
+
+
+def _write_atomically(file: Path, data: bytes) -> None:
+    """Write ``data`` to ``file`` through a temporary name, so that a process reading the store at
+    the same time sees the whole file or none (parallel test workers, concurrent runs)."""
+    tmp = file.with_name(f"{file.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, file)
+
+
+def shared_guess(model: str) -> HopfGuess:
+    """The trivial state's Hopf point at the nominal parameters (stored, per model and source).
+    Every parameter set starts its own Hopf Newton from it: the point does not depend on the
+    oscillator."""
+    store = store_dir()
+    file = None if store is None else store / f"hopf-{model}-{source_digest()}.npz"
+    if file is not None and file.exists():
+        try:
+            with np.load(file) as d:
+                return HopfGuess(d["x"], d["lam"], d["omega"], d["q"])
+        except (OSError, KeyError, ValueError):
+            pass
+    hopf = wing_rock_hopf(model)
+    guess = HopfGuess(*(np.asarray(v) for v in (hopf.x, hopf.lam, hopf.omega, hopf.q)))
+    if file is not None:
+        try:
+            buffer = io.BytesIO()
+            np.savez(buffer, x=guess.x, lam=guess.lam, omega=guess.omega, q=guess.q)
+            _write_atomically(file, buffer.getvalue())
+        except OSError:
+            pass
+    return guess
+
+
+def amplitude_index(phase_index: int, q) -> int:
+    """The state component of largest amplitude in the first small cycle (pinned by the start)."""
+    q = np.asarray(q)
+    theta = math.pi / 2 - np.angle(q[phase_index])
+    return int(np.argmax(np.abs(2.0 * np.real(q * np.exp(1j * theta)))))
+
+
+def configure(model: str, phase: str, n_steps: int, options: ContinuationOptions, max_folds: int):
+    """(Config, shared HopfGuess) of a model's program; ``ValueError`` when the α window of
+    ``options`` does not contain the Hopf point."""
+    problem = wing_rock_problem(model, phase, n_steps)
+    guess = shared_guess(model)
+    alpha_h = math.degrees(float(guess.lam))
+    if not options.lam_min < alpha_h < options.lam_max:
+        raise ValueError(
+            f"alpha window [{options.lam_min:g}, {options.lam_max:g}] deg must contain the Hopf point at {alpha_h:.4f} deg"
+        )
+    j = amplitude_index(problem.phase_index, guess.q)
+    return Config(problem, options, j, int(max_folds)), guess
+
+
+def raw_branch(raw: dict) -> RawBranch:
+    """The continuation buffers of one program output (``member(...)["raw"]``) as a RawBranch."""
+    return RawBranch(**{f.name: raw[f.name] for f in dataclasses.fields(RawBranch)})
+
+
+def branch_from_output(config: Config, params, out: dict, state_names, metadata: dict) -> Branch:
+    """A :class:`Branch` from one program output: its located folds as the fold points, other
+    special points (period doubling, torus; none on the wing-rock branches) located as usual."""
+    located = {}
+    for s in range(config.max_folds):
+        k = int(out["fold_index"][s])
+        if k >= 0:
+            located[k] = (out["fold_z"][s], bool(out["fold_ok"][s]), float(out["fold_residual"][s]), out["fold_peaks"][s])
+    return raw_to_branch(config.problem, params, raw_branch(out["raw"]), state_names=state_names,
+                         metadata=metadata, located_folds=located)
+
+
+MAX_FOLDS = 4  # fold slots of a single branch; more folds are located after the program
+
+
+def wing_rock_branch(
+    model: str = "augmented",
+    omega: float = 4.8,
+    delta: float = 0.2,
+    eps: float = 1.0,
+    alpha_min_deg: float = 12.0,
+    alpha_max_deg: float = 16.5,
+    *,
+    phase: str = "p",
+    n_steps: int = N_STEPS,
+    options: ContinuationOptions | None = None,
+) -> Branch:
+    """The periodic branch born at the Hopf point, continued in α within the window.
+
+    Returns a :class:`Branch` with ``lam`` = α [deg], periods [s], peaks [rad], Floquet
+    multipliers, stability and located folds / period doublings / torus points; its metadata
+    holds the Hopf record and, under ``"jump"``, where the small attractor disappears.
+    ``ValueError`` (one line) for bad input or when no small cycle converges at the Hopf point.
+    """
+    alpha_min_deg, alpha_max_deg = check_alpha_window(alpha_min_deg, alpha_max_deg)
+    info = get_model(model)
+    params = wing_rock_params(14.3, omega, delta, eps)
+    options = options or default_options(alpha_min_deg, alpha_max_deg)
+    config, guess = configure(model, phase, n_steps, options, MAX_FOLDS)
+    leaves, in_tree = jax.tree.flatten((params, guess))
+    avals = tuple((np.shape(x), np.asarray(x).dtype.str) for x in leaves)
+    out = jax.tree.map(np.asarray, program(config, None, in_tree, avals)(leaves))
+    if int(out["outcome"]) != OK:
+        raise ValueError(f"{OUTCOME_MESSAGES[int(out['outcome'])]} (model {model}, omega {omega:g}, delta {delta:g}, eps {eps:g})")
+    hopf = hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov"])
+    meta = {
+        "model": model,
+        "params": {"omega": float(omega), "delta": float(delta), "eps": float(eps)},
+        "hopf": hopf,
+        "phase": phase,
+        "n_steps": n_steps,
+        "lam_name": "alpha_deg",
+    }
+    return branch_from_output(config, params, out, info.state_names, meta)
