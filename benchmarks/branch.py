@@ -18,6 +18,7 @@ import sys
 import tempfile
 import time
 
+import diffrax
 import jax
 
 import wingrock_jax as wr
@@ -27,10 +28,12 @@ AUTO_FOLDS = (13.890320011, 13.075179883)
 
 
 def diffrax_branch():
-    """The nominal branch with every flow through diffeqsolve (Dopri8, PID rtol 1e-10)."""
-    problem = wr.PeriodicOrbitProblem(
-        wr.augmented, 6, "alpha", 2, wr.DiffraxIntegrator(rtol=1e-10, atol=1e-12), math.pi / 180
-    )
+    """The nominal branch with every flow through ``diffrax.diffeqsolve``: Dopri8 with 24
+    constant steps per period, the same map as the hand-written fixed-step path (an adaptive
+    controller makes the shooting map only piecewise smooth, and Newton's 1e-12 start
+    tolerance then fails)."""
+    integrator = wr.DiffraxIntegrator(controller=diffrax.ConstantStepSize(), dt0=1.0 / wr.wing_rock.N_STEPS)
+    problem = wr.PeriodicOrbitProblem(wr.augmented, 6, "alpha", 2, integrator, math.pi / 180)
     params = wr.wing_rock_params(14.3)
     hopf = wr.wing_rock_hopf()
     z0, d, j = start_from_hopf(problem, params, hopf)

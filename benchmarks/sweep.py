@@ -62,7 +62,12 @@ def _sharded_child(size: int, n_devices: int) -> float:
         "print(len(jax.devices()), sorted(ts)[1])\n"
     )
     env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={n_devices}")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    try:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True,
+                             timeout=600)
+    except (subprocess.TimeoutExpired, subprocess.CalledProcessError) as err:
+        print(f"sharded run on {n_devices} host devices failed: {type(err).__name__}")
+        return None
     return float(out.stdout.split()[-1])
 
 
@@ -77,9 +82,10 @@ def main() -> int:
     import wingrock_jax as wr
     from wingrock_jax import sweep as sw
 
-    # Python loop of single-branch calls (warm: the first call compiles and is not timed).
+    # Python loop of single-branch calls (warm: a first pass compiles and is not timed).
     omegas = np.linspace(4.2, 5.2, args.loop)
-    wr.wing_rock_branch("augmented", float(omegas[0]))
+    for w in omegas:  # warm-up: compiles, and traces the torus locator some members need
+        wr.wing_rock_branch("augmented", float(w))
     t = time.perf_counter()
     for w in omegas:
         wr.wing_rock_branch("augmented", float(w))
@@ -113,7 +119,7 @@ def main() -> int:
     b64 = next((r[2] for r in rows if r[0] == 64), None)
     if b64 is not None:
         print(f"B = 64 warm: {b64:.3f} s (goal <= {GOALS['b64_warm_s']} s: {'met' if b64 <= GOALS['b64_warm_s'] else 'missed'})")
-    if sharded is not None:
+    if sharded is not None and b64 is not None:
         print(f"B = 64 warm on {args.devices} host devices: {sharded:.3f} s ({b64 / sharded:.2f}x the 1-device time)")
     print(f"fresh `wingrock sweep --omega 4.2:5.2:256` process: {cli_s:.2f} s (goal <= {GOALS['cli_256_s']} s: {'met' if cli_s <= GOALS['cli_256_s'] else 'missed'})")
     print(f"peak RSS of a fresh process running B = 256: {peak_mb:.0f} MB (goal < {GOALS['peak_mb_256']:.0f} MB: {'met' if peak_mb < GOALS['peak_mb_256'] else 'missed'})")

@@ -1,6 +1,7 @@
 """Shooting residual: jit, vmap, autodiff Jacobians against finite differences, integrators."""
 
 import equinox as eqx
+import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -62,6 +63,10 @@ def test_diffrax_integrator_agrees_with_fixed_step(setup):
     m_fixed = jax.jacfwd(lambda x: problem.integrator.flow(problem.vector_field, x, z[6], p))(z[:6])
     m_diffrax = jax.jacfwd(lambda x: wr.DiffraxIntegrator(rtol=1e-12, atol=1e-13).flow(problem.vector_field, x, z[6], p))(z[:6])
     np.testing.assert_allclose(m_fixed, m_diffrax, atol=1e-8)
+    # diffeqsolve with Dopri8 and the same constant steps is the same map, to rounding
+    n = problem.integrator.n_steps
+    constant = wr.DiffraxIntegrator(controller=diffrax.ConstantStepSize(), dt0=1.0 / n)
+    np.testing.assert_allclose(constant.flow(problem.vector_field, z[:6], z[6], p), fixed, rtol=0, atol=1e-12)
 
 
 def test_choose_n_steps_meets_tolerance(setup):

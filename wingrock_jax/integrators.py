@@ -112,6 +112,11 @@ class DiffraxIntegrator(eqx.Module):
     Forward-mode autodiff through it needs ``adjoint=diffrax.ForwardMode()`` (the default
     ``RecursiveCheckpointAdjoint`` is reverse-only). With an adaptive controller the shooting map
     is only piecewise smooth, so do not ask Newton for much more than the tolerances.
+
+    **Arguments:** ``solver``; ``rtol``, ``atol`` of the default ``PIDController``;
+    ``controller``: any other step-size controller (e.g. ``diffrax.ConstantStepSize()`` with
+    ``dt0 = 1 / n_steps``, the same map as :class:`FixedStepRK`); ``max_steps``; ``dt0``, the
+    first step in s ∈ [0, 1].
     """
 
     solver: diffrax.AbstractSolver = eqx.field(static=True, default=diffrax.Dopri8())
@@ -119,6 +124,7 @@ class DiffraxIntegrator(eqx.Module):
     atol: float = eqx.field(static=True, default=1e-12)
     max_steps: int = eqx.field(static=True, default=4096)
     dt0: float = eqx.field(static=True, default=1.0 / 64)
+    controller: diffrax.AbstractStepSizeController | None = eqx.field(static=True, default=None)
 
     def _solve(self, vector_field, x0, period, params, saveat):
         term = diffrax.ODETerm(lambda s, x, args: args[0] * vector_field(x, args[1]))
@@ -131,7 +137,7 @@ class DiffraxIntegrator(eqx.Module):
             x0,
             args=(period, params),
             saveat=saveat,
-            stepsize_controller=diffrax.PIDController(rtol=self.rtol, atol=self.atol),
+            stepsize_controller=self.controller or diffrax.PIDController(rtol=self.rtol, atol=self.atol),
             adjoint=diffrax.ForwardMode(),
             max_steps=self.max_steps,
         )
