@@ -40,6 +40,7 @@ from .validation import check_alpha_window, check_nonnegative, check_positive
 from .wing_rock import N_STEPS, default_options
 
 DEFAULT_CHUNK = 256  # members per compiled call; longer sweeps run in chunks with a progress bar
+MAX_SHARD = 8  # members per device per call when sharded (see sweep(): larger shards stalled)
 
 
 
@@ -227,7 +228,8 @@ def sweep(
     - ``max_folds``: fold slots per member (folds beyond it are counted, not located).
     - ``devices``: devices to shard the batch over (default ``jax.devices()``, all hosts).
     - ``chunk_size``: members per compiled call (rounded to a bucket); longer sweeps run chunk
-      by chunk, with a rich progress bar when ``progress``.
+      by chunk, with a rich progress bar when ``progress``. On several devices at most
+      ``MAX_SHARD`` members per device per call.
 
     **Returns:** a :class:`SweepResult` (``.records()`` gives design.md's sweep records).
     """
@@ -242,6 +244,10 @@ def sweep(
     config, guess = configure(model, "p", n_steps, options, int(max_folds))
     devices = tuple(devices or jax.devices())
     total = omega.size
+    if len(devices) > 1:
+        # Workaround: on 2 forced CPU host devices a shard of 32 members never finished, while
+        # shards of 8 run (and equal the unsharded results to 1e-14). Cause not found yet.
+        chunk_size = min(int(chunk_size), MAX_SHARD * len(devices))
     chunk = min(bucket_size(min(int(chunk_size), total), len(devices)), bucket_size(total, len(devices)))
     starts = list(range(0, total, chunk))
     pieces = []
