@@ -125,9 +125,7 @@ def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int
     ``amplitude_index`` is not this member's largest component.
     """
     j = amplitude_index
-    q = hopf.q
-    theta = jnp.pi / 2 - jnp.angle(q[problem.phase_index])
-    shape = 2.0 * jnp.real(q * jnp.exp(1j * theta))
+    shape = _cycle_shape(hopf.q, problem.phase_index)
     index_ok = jnp.argmax(jnp.abs(shape)) == j
     shape = jnp.where(shape[j] < 0, -shape, shape)
     r = amplitude / jnp.abs(shape[j])
@@ -288,6 +286,14 @@ def store_dir() -> Path | None:
     return path
 
 
+def run(config: Config, devices: tuple | None, args, place=lambda leaves: leaves):
+    """Run the program on ``args = (params, guess)`` (batched along a leading axis when
+    ``devices`` is a tuple); ``place`` puts the flat leaves on the devices. Returns the output tree."""
+    leaves, in_tree = jax.tree.flatten(args)
+    avals = tuple((np.shape(x), np.asarray(x).dtype.str) for x in leaves)
+    return program(config, devices, in_tree, avals)(place(leaves))
+
+
 def program(config: Config, devices: tuple | None, in_tree, avals: tuple):
     """The program (see :func:`traced_program`) on flat leaves ``(params leaves..., guess
     leaves...)``, returning the output tree; loaded from the store when it is there (module
@@ -345,9 +351,10 @@ def _write_atomically(file: Path, data: bytes) -> None:
     os.replace(tmp, file)
 
 
+@functools.lru_cache(maxsize=None)
 def shared_guess(model: str) -> HopfGuess:
-    """The trivial state's Hopf point at the nominal parameters (stored, per model and source).
-    Every parameter set starts its own Hopf Newton from it: the point does not depend on the
+    """The trivial state's Hopf point at the nominal parameters (stored, per model and source;
+    read once per process). Every parameter set starts its own Hopf Newton from it: the point does not depend on the
     oscillator."""
     store = store_dir()
     file = None if store is None else store / f"hopf-{model}-{source_digest()}.npz"
@@ -369,11 +376,16 @@ def shared_guess(model: str) -> HopfGuess:
     return guess
 
 
+def _cycle_shape(q, phase_index: int):
+    """2·Re(q·e^{iθ}) with θ putting the phase component's peak at t = 0: the shape of the
+    first small cycle (as :func:`wingrock_jax.hopf.hopf_cycle_guess`); traceable."""
+    theta = jnp.pi / 2 - jnp.angle(q[phase_index])
+    return 2.0 * jnp.real(q * jnp.exp(1j * theta))
+
+
 def amplitude_index(phase_index: int, q) -> int:
     """The state component of largest amplitude in the first small cycle (pinned by the start)."""
-    q = np.asarray(q)
-    theta = math.pi / 2 - np.angle(q[phase_index])
-    return int(np.argmax(np.abs(2.0 * np.real(q * np.exp(1j * theta)))))
+    return int(jnp.argmax(jnp.abs(_cycle_shape(jnp.asarray(q), phase_index))))
 
 
 def configure(model: str, phase: str, n_steps: int, options: ContinuationOptions, max_folds: int):
@@ -434,9 +446,7 @@ def wing_rock_branch(
     params = wing_rock_params(14.3, omega, delta, eps)
     options = options or default_options(alpha_min_deg, alpha_max_deg)
     config, guess = configure(model, phase, n_steps, options, MAX_FOLDS)
-    leaves, in_tree = jax.tree.flatten((params, guess))
-    avals = tuple((np.shape(x), np.asarray(x).dtype.str) for x in leaves)
-    out = jax.tree.map(np.asarray, program(config, None, in_tree, avals)(leaves))
+    out = jax.tree.map(np.asarray, run(config, None, (params, guess)))
     if int(out["outcome"]) != OK:
         raise ValueError(f"{OUTCOME_MESSAGES[int(out['outcome'])]} (model {model}, omega {omega:g}, delta {delta:g}, eps {eps:g})")
     hopf = hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov"])

@@ -31,7 +31,7 @@ from .branch_program import (
     branch_from_output,
     configure,
     mesh,
-    program,
+    run,
 )
 from .continuation import ContinuationOptions, Status
 from .models import get_model, wing_rock_params
@@ -158,7 +158,8 @@ class SweepResult:
         (the same object :func:`~wingrock_jax.branch_program.wing_rock_branch` returns)."""
         out = jax.tree.map(lambda a: a[i], self.data)
         params = wing_rock_params(14.3, self.omega[i], self.delta[i], self.eps[i])
-        meta = {"model": self.model, "params": self.record(i)["params"], "hopf": self.record(i)["hopf"]}
+        record = self.record(i)
+        meta = {"model": self.model, "params": record["params"], "hopf": record["hopf"]}
         return branch_from_output(self.config, params, out, get_model(self.model).state_names, meta)
 
 
@@ -257,9 +258,8 @@ def sweep(
         size = bucket_size(hi - lo, len(devices)) if len(starts) == 1 else chunk
         pad = np.r_[np.arange(lo, hi), np.full(size - (hi - lo), hi - 1)]  # pad with copies
         batch_guess = jax.tree.map(lambda a: np.broadcast_to(a, (size,) + np.shape(a)).copy(), guess)
-        leaves, in_tree = jax.tree.flatten((_stack_params(omega[pad], delta[pad], eps[pad]), batch_guess))
-        avals = tuple((np.shape(x), np.asarray(x).dtype.str) for x in leaves)
-        out = _to_host(program(config, devices, in_tree, avals)(_to_device(leaves, devices)))
+        args = (_stack_params(omega[pad], delta[pad], eps[pad]), batch_guess)
+        out = _to_host(run(config, devices, args, place=lambda leaves: _to_device(leaves, devices)))
         pieces.append(jax.tree.map(lambda a: a[: hi - lo], out))
         if bar is not None:
             bar[0].advance(bar[1])
