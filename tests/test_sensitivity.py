@@ -44,7 +44,7 @@ def test_fold_sensitivities_match_central_differences(nominal_branch, setting, k
 
 
 def test_branch_sensitivities_record(nominal_branch):
-    sens = S.branch_sensitivities(nominal_branch)
+    sens = wr.wing_rock.branch_sensitivities(nominal_branch)
     assert set(sens["hopf"]) == {"omega", "delta", "eps"}
     # the trivial state's Jacobian does not contain ω, δ, ε: the Hopf α cannot move with them
     assert all(v == 0.0 for v in sens["hopf"].values())

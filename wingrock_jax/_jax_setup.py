@@ -1,34 +1,73 @@
-"""Process-wide JAX settings the package relies on.
+"""Process-wide JAX settings the package relies on: float64 and the persistent compilation cache.
 
-float64 is switched on before any array is created (in float32 a shooting orbit closes only to
-~3e-7, see ``shared/jax-notes.md``). The persistent compilation cache is switched on so that a
-fresh ``wingrock`` process reuses the programs compiled by earlier ones; its folder is
-``$WINGROCK_JAX_CACHE`` (default ``~/.cache/wingrock-jax/xla``), and ``WINGROCK_JAX_CACHE=off``
-disables it. A cache directory the user configured in JAX already is left alone.
+float64 must be on before any array is created (in float32 a shooting orbit closes only to
+~3e-7). The persistent compilation cache lets a fresh process reuse the programs compiled by
+earlier ones; its folder is ``$WINGROCK_JAX_CACHE`` (default ``~/.cache/wingrock-jax/xla``), and
+``WINGROCK_JAX_CACHE=off`` disables it. A cache folder the user configured in JAX already is
+left alone.
+
+:func:`configure` runs when the package is imported. It does not import JAX: if JAX is not
+loaded yet it sets the environment variables JAX reads when it is (so ``wingrock --help`` and
+argument errors never wait for JAX); if JAX is loaded already it updates ``jax.config``.
 """
 
 import os
+import sys
 
-import jax
-
-jax.config.update("jax_enable_x64", True)
+_OFF = {"off", "0", "false", "none"}
 
 
-def _enable_compilation_cache() -> None:
+def _default_cache_dir() -> str | None:
     choice = os.environ.get("WINGROCK_JAX_CACHE", "")
-    if choice.lower() in {"off", "0", "false", "none"}:
-        return
-    if jax.config.jax_compilation_cache_dir:
-        return
-    path = choice or os.path.join(os.path.expanduser("~"), ".cache", "wingrock-jax", "xla")
+    if choice.lower() in _OFF:
+        return None
+    return choice or os.path.join(os.path.expanduser("~"), ".cache", "wingrock-jax", "xla")
+
+
+def _settings(path: str | None) -> dict:
+    settings = {"jax_enable_x64": True}
+    if path is not None:
+        # Cache every program, also the small ones: a CLI run is made of many quick compilations.
+        settings |= {
+            "jax_compilation_cache_dir": path,
+            "jax_persistent_cache_min_compile_time_secs": 0.0,
+            "jax_persistent_cache_min_entry_size_bytes": 0,
+        }
+    return settings
+
+
+def configure() -> None:
+    """float64 on, and the compilation cache in its folder (module docstring)."""
+    path = _default_cache_dir()
+    if path is not None:
+        try:
+            os.makedirs(path, exist_ok=True)
+        except OSError:
+            path = None
+    jax = sys.modules.get("jax")
+    user_dir = os.environ.get("JAX_COMPILATION_CACHE_DIR") or (jax is not None and jax.config.jax_compilation_cache_dir)
+    settings = _settings(None if user_dir else path)
+    if jax is None:
+        for name, value in settings.items():
+            os.environ[name.upper()] = str(value)
+    else:
+        for name, value in settings.items():
+            jax.config.update(name, value)
+
+
+def use_cache_dir(path) -> str:
+    """Point JAX's persistent compilation cache at ``path`` (created if missing) for the programs
+    compiled from now on; returns the resolved folder. ``ValueError`` if it cannot be created."""
+    import jax
+    from jax.experimental.compilation_cache import compilation_cache
+
+    path = os.path.abspath(os.path.expanduser(str(path)))
     try:
         os.makedirs(path, exist_ok=True)
-    except OSError:
-        return
-    jax.config.update("jax_compilation_cache_dir", path)
-    # Cache every program, also the small ones: a CLI run is made of many quick compilations.
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-
-
-_enable_compilation_cache()
+    except OSError as err:
+        raise ValueError(f"cache-dir must be a writable directory, got {path!r} ({err.strerror})") from None
+    os.environ["WINGROCK_JAX_CACHE"] = path
+    for name, value in _settings(path).items():
+        jax.config.update(name, value)
+    compilation_cache.reset_cache()
+    return path

@@ -151,8 +151,8 @@ def point_on_branch(problem, params, w_guess, row, value, tol):
     returns ``(w (n + 2,), λ-component of the unit tangent at w, converged)``.
 
     Jitted so that every use inside a program shares one trace."""
-    w, ok, _, _ = newton_corrector(problem.residual, w_guess, row, value, params, tol, 30)
-    tangent = bordered_tangent(jax.jacfwd(problem.residual)(w, params), row)
+    w, ok, _, _, jac = newton_corrector(problem.residual, w_guess, row, value, params, tol, 30)
+    tangent = bordered_tangent(jac, row)
     return w, tangent[-1], ok
 
 

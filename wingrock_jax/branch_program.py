@@ -49,8 +49,14 @@ from ._params_access import set_param
 from .bifurcations import fold_on_segment, point_on_branch
 from .branch import Branch
 from .continuation import ContinuationOptions, RawBranch
-from .hopf import HopfPoint, lyapunov_coefficient
+from .hopf import HopfPoint, crossing_speed, lyapunov_coefficient
 from .models import get_model, wing_rock_params
+from .parameter_derivatives import (
+    by_leaf_name,
+    fold_parameter_derivatives,
+    growth_rate_gradient,
+    hopf_parameter_derivatives,
+)
 from .periodic import STABILITY_TOL, continue_periodic, raw_to_branch
 from .shooting import PeriodicOrbitProblem, peak_abs
 from .validation import check_alpha_window
@@ -79,13 +85,15 @@ class HopfGuess(eqx.Module):
     q: jax.Array
 
 
-def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, *, tol: float = 1e-13, max_iter: int = 40) -> HopfPoint:
-    """The Hopf point near ``guess`` by plain Newton on the core's extended Hopf system.
+def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, *, tol: float = 1e-13, max_iter: int = 40):
+    """The Hopf point near ``guess`` by plain Newton on the core's extended Hopf system, and
+    ∂ Re μ/∂θ there for every parameter scalar θ (:func:`growth_rate_gradient`).
 
     The same system, start and normalisation as :func:`wingrock_jax.hopf.locate_hopf`, iterated
     with ``jnp.linalg.solve`` instead of optimistix, because optimistix/lineax solves fail to
     trace inside ``shard_map`` (JAX 0.10); not differentiable. Uses the core's private
-    ``_hopf_system`` and ``_crossing_speed`` (hopf.py) so the two paths cannot drift apart.
+    ``_hopf_system`` and :func:`~wingrock_jax.hopf.crossing_speed` (hopf.py) so the two paths
+    cannot drift apart.
     """
     n = guess.x.shape[0]
     c = jnp.real(guess.q) / jnp.linalg.norm(jnp.real(guess.q))
@@ -108,8 +116,9 @@ def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, *, tol: 
     q = y[n + 2 : 2 * n + 2] + 1j * y[2 * n + 2 :]
     p_at = set_param(params, parameter, lam)
     l1, q, p = lyapunov_coefficient(vector_field, x, p_at, omega, q)
-    speed = _hopf._crossing_speed(vector_field, x, p_at, parameter, lam, q, p)
-    return HopfPoint(x, lam, omega, q, p, l1, speed, step <= 1e3 * tol)
+    gradient = growth_rate_gradient(vector_field, x, p_at, q, p)
+    speed = crossing_speed(vector_field, x, p_at, parameter, q, p, gradient)
+    return HopfPoint(x, lam, omega, q, p, l1, speed, step <= 1e3 * tol), gradient
 
 
 def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int, amplitude: float = START_AMPLITUDE):
@@ -166,7 +175,7 @@ def member(config: Config, params, guess: HopfGuess):
     problem, opts = config.problem, config.options
     n = problem.n
     cap = int(opts.max_points)
-    hopf = hopf_newton(problem.vector_field, params, problem.parameter, guess)
+    hopf, growth_gradient = hopf_newton(problem.vector_field, params, problem.parameter, guess)
     hopf_ok = hopf.converged & jnp.isfinite(hopf.lam) & (jnp.abs(hopf.lam - guess.lam) < 1e-3)
     z0, direction, start_ok = hopf_start(problem, params, hopf, config.amplitude_index)
     start_ok = start_ok & hopf_ok
@@ -187,6 +196,8 @@ def member(config: Config, params, guess: HopfGuess):
     )
     fold_ok = used & fold_ok
     fold_peaks = jax.vmap(lambda z: _peaks(problem, z, params))(z_fold)
+    fold_derivatives = jax.vmap(lambda z: fold_parameter_derivatives(problem.residual, z, params))(z_fold)
+    hopf_derivatives = hopf_parameter_derivatives(growth_gradient, hopf.crossing_speed) / problem.parameter_scale
     n_folds = jnp.sum(used)
 
     # The jump: where the small attractor disappears as α increases, and the stable large
@@ -220,6 +231,7 @@ def member(config: Config, params, guess: HopfGuess):
         "hopf_alpha_deg": alpha_h,
         "hopf_frequency": hopf.omega,
         "lyapunov": hopf.lyapunov,
+        "hopf_derivatives": hopf_derivatives,
         "outcome": outcome,
         "raw": {f.name: getattr(raw, f.name) for f in dataclasses.fields(raw)},
         "n_fold_brackets": n_brackets,
@@ -228,6 +240,7 @@ def member(config: Config, params, guess: HopfGuess):
         "fold_ok": fold_ok,
         "fold_residual": res,
         "fold_peaks": fold_peaks,
+        "fold_derivatives": fold_derivatives,
         "jump_alpha_deg": jump_alpha,
         "has_jump": has_jump,
         "upper_z": z_up,
@@ -414,7 +427,9 @@ def branch_from_output(config: Config, params, out: dict, state_names, metadata:
     for s in range(config.max_folds):
         k = int(out["fold_index"][s])
         if k >= 0:
-            located[k] = (out["fold_z"][s], bool(out["fold_ok"][s]), float(out["fold_residual"][s]), out["fold_peaks"][s])
+            extra = {"dlam_dparams": by_leaf_name(params, out["fold_derivatives"][s], config.problem.parameter)}
+            located[k] = (out["fold_z"][s], bool(out["fold_ok"][s]), float(out["fold_residual"][s]), out["fold_peaks"][s],
+                          extra)
     return raw_to_branch(config.problem, params, raw_branch(out["raw"]), state_names=state_names,
                          metadata=metadata, located_folds=located)
 
@@ -457,5 +472,6 @@ def wing_rock_branch(
         "phase": phase,
         "n_steps": n_steps,
         "lam_name": "alpha_deg",
+        "hopf_dlam_dparams": by_leaf_name(params, out["hopf_derivatives"], config.problem.parameter),
     }
     return branch_from_output(config, params, out, info.state_names, meta)

@@ -137,16 +137,12 @@ def bordered_tangent(jac, direction):
 def newton_corrector(residual, w0, row, value, args, tol, max_iter):
     """Newton on ``[G(w); row·w − value] = 0`` from w0 (traceable).
 
-    Returns ``(w, converged, iterations, finite)``. Stops as failed as soon as an update is not
-    smaller than the previous one (the iterate is leaving the basin).
+    Returns ``(w, converged, iterations, finite, jac)``, ``jac`` = ∂G/∂z (m, m+1) at the last
+    iterate before the final update (within the tolerance of the solution): callers use it for
+    the tangent and the monitor at w, which saves one Jacobian (one compiled copy of the
+    integrator's derivatives) per use. Stops as failed as soon as an update is not smaller than
+    the previous one (the iterate is leaving the basin).
     """
-    return _newton(residual, w0, row, value, args, tol, max_iter)[:4]
-
-
-def _newton(residual, w0, row, value, args, tol, max_iter):
-    """:func:`newton_corrector`, also returning ``jac`` = ∂G/∂z (m, m+1) at the last iterate
-    before the final update (within the tolerance of the solution): the continuation uses it
-    for the next tangent and the monitor, which saves one Jacobian per step."""
 
     def full(w):
         g = residual(w, args)
@@ -258,7 +254,7 @@ def continuation(
         bound = jnp.where(past_max, o.lam_max, o.lam_min)
         row = jnp.where(at_bound, e_lam, s.t)
         value = jnp.where(at_bound, bound, s.t @ z_pred)
-        w, converged, iters, finite, jac = _newton(
+        w, converged, iters, finite, jac = newton_corrector(
             residual, z_pred, row, value, args, o.newton_tol, o.newton_max_iter
         )
         first = s.count == 0

@@ -129,8 +129,8 @@ def _bordering(system, z, params, index):
 
 @eqx.filter_jit
 def _correct_on_curve(system, w0, row, value, args):
-    w, ok, _, _ = newton_corrector(system, w0, row, value, args, 1e-11, 12)
-    tangent = bordered_tangent(jax.jacfwd(system)(w, args), row)
+    w, ok, _, _, jac = newton_corrector(system, w0, row, value, args, 1e-11, 12)
+    tangent = bordered_tangent(jac, row)
     return w, ok, tangent
 
 

@@ -22,6 +22,7 @@ import optimistix as optx
 
 from ._params_access import set_param
 from .equilibria import jacobian, jacobian_jit, root_locus
+from .parameter_derivatives import growth_rate_gradient, unit_direction
 
 
 class HopfPoint(eqx.Module):
@@ -63,12 +64,15 @@ def _hopf_system(y, args):
 
 
 def _complex_form(form, *vectors):
-    """A real symmetric multilinear form evaluated at complex vectors, by expanding in Re/Im."""
-    total = 0.0
-    for picks in itertools.product((0, 1), repeat=len(vectors)):
-        parts = [jnp.imag(v) if k else jnp.real(v) for v, k in zip(vectors, picks)]
-        total = total + (1j ** sum(picks)) * form(*parts)
-    return total
+    """A real symmetric multilinear form evaluated at complex vectors, by expanding in Re/Im.
+
+    The 2^k choices of real or imaginary part go through one vmapped call of ``form``: one
+    traced copy of its nested derivatives instead of 2^k (a quarter of the Hopf programs' size).
+    """
+    picks = np.array(list(itertools.product((0, 1), repeat=len(vectors))))  # (2^k, k)
+    parts = [jnp.where(picks[:, i, None] == 1, jnp.imag(v), jnp.real(v)) for i, v in enumerate(vectors)]
+    weights = 1j ** picks.sum(axis=1)  # (2^k,) complex
+    return jnp.asarray(weights) @ jax.vmap(form)(*parts)
 
 
 def multilinear_forms(vector_field: Callable, x, params):
@@ -123,17 +127,14 @@ def lyapunov_coefficient(vector_field: Callable, x, params, omega, q):
     return jnp.real(term) / (2.0 * omega), q, p
 
 
-def _crossing_speed(vector_field, x, params, parameter, lam, q, p):
-    """d Re λ/d(parameter) at the Hopf point: Re⟨p, (dA/dλ) q⟩ with the equilibrium moving."""
-    a = jacobian(vector_field, x, params)
-    f_lam = jax.jacfwd(lambda s: vector_field(x, set_param(params, parameter, s)))(lam)
-    x_lam = -jnp.linalg.solve(a, f_lam)
+def crossing_speed(vector_field, x, params, parameter, q, p, gradient=None):
+    """d Re μ/d(parameter) at the Hopf point: Re⟨p, (dA/dλ) q⟩ with the equilibrium moving.
 
-    def a_of(s):
-        return jax.jacfwd(vector_field)(x + (s - lam) * x_lam, set_param(params, parameter, s))
-
-    da = jax.jacfwd(a_of)(lam)
-    return jnp.real(jnp.vdot(p, da @ q))
+    ``gradient``: :func:`~wingrock_jax.parameter_derivatives.growth_rate_gradient` at the point,
+    when the caller has it already (computed here otherwise)."""
+    if gradient is None:
+        gradient = growth_rate_gradient(vector_field, x, params, q, p)
+    return gradient @ unit_direction(params, lambda zeros: set_param(zeros, parameter, 1.0))
 
 
 def locate_hopf(
@@ -174,7 +175,7 @@ def locate_hopf(
     q = y[n + 2 : 2 * n + 2] + 1j * y[2 * n + 2 :]
     p_at = set_param(params, parameter, lam)
     l1, q, p = lyapunov_coefficient(vector_field, x, p_at, omega, q)
-    speed = _crossing_speed(vector_field, x, p_at, parameter, lam, q, p)
+    speed = crossing_speed(vector_field, x, p_at, parameter, q, p)
     return HopfPoint(x, lam, omega, q, p, l1, speed, sol.result == optx.RESULTS.successful)
 
 

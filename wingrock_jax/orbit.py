@@ -92,7 +92,7 @@ def attracting_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init, 
 
 @eqx.filter_jit
 def _fixed_lam_newton(residual, z_guess, row, value, params):
-    return newton_corrector(residual, z_guess, row, value, params, 1e-12, 30)
+    return newton_corrector(residual, z_guess, row, value, params, 1e-12, 30)[:4]
 
 
 def orbit_properties(problem: PeriodicOrbitProblem, z, params, n_samples: int = 256):

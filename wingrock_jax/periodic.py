@@ -76,7 +76,7 @@ def start_from_hopf(problem: PeriodicOrbitProblem, params, hopf: HopfPoint, ampl
 
 @eqx.filter_jit
 def _start_newton(residual, z_guess, row, value, params):
-    return newton_corrector(residual, z_guess, row, value, params, 1e-12, 30)
+    return newton_corrector(residual, z_guess, row, value, params, 1e-12, 30)[:4]
 
 
 @eqx.filter_jit
@@ -106,8 +106,9 @@ def raw_to_branch(
     """Trim a :class:`RawBranch`, classify stability, detect and locate special points.
 
     ``located_folds``: folds located elsewhere (inside a compiled branch program), by bracket
-    index k: ``(z (n + 2,), converged, residual, peaks (n,))``; those brackets are not located
-    again (unless that failed).
+    index k: ``(z (n + 2,), converged, residual, peaks (n,), extra)``, ``extra`` a dict for
+    :attr:`SpecialPoint.extra` (e.g. ``dlam_dparams``); those brackets are not located again
+    (unless that failed).
     """
     count = int(raw.count)
     z = np.asarray(raw.z[:count])
@@ -153,7 +154,7 @@ def _complex_pair_crosses(mu_a, mu_b) -> bool:
     return bool(ok)
 
 
-def _located_fold(problem, k, z, z_fold, converged, residual, peaks) -> SpecialPoint | None:
+def _located_fold(problem, k, z, z_fold, converged, residual, peaks, extra) -> SpecialPoint | None:
     """The fold located elsewhere at bracket k, or None when it failed or left its bracket."""
     n = problem.n
     z_fold = np.asarray(z_fold)
@@ -161,7 +162,7 @@ def _located_fold(problem, k, z, z_fold, converged, residual, peaks) -> SpecialP
         return None
     return SpecialPoint(kind="fold", index=int(k), lam=float(z_fold[n + 1]), period=float(z_fold[n]),
                         x0=z_fold[:n], peaks=np.asarray(peaks), status="converged", residual=float(residual),
-                        z=z_fold)
+                        z=z_fold, extra=dict(extra))
 
 
 def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> SpecialPoint:

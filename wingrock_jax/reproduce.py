@@ -34,10 +34,10 @@ import jax.numpy as jnp
 import numpy as np
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-from jax.experimental.compilation_cache import compilation_cache
 from rich.table import Table
 
 from . import plotting, sweep_plots
+from ._jax_setup import use_cache_dir  # noqa: F401  (re-exported for the command)
 from .bifurcations import point_on_branch
 from .branch import Branch
 from .equilibria import root_locus
@@ -147,21 +147,6 @@ STAGES = {  # key: description; a stage uses only results of earlier stages in i
 # other. Measured: two worker processes, which would also overlap the Python tracing, were no
 # faster on the 2-core machine (cold 92 s against 83 s, warm 40 s against 33 s).
 CHAINS = (("root_locus", "lateral", "basic_cycle", "aug_tau2"), ("aug_4.8", "aug_cycle", "detuning", "design"))
-
-
-def use_cache_dir(path) -> None:
-    """Point JAX's persistent compilation cache at ``path`` (created if missing), for the
-    programs compiled from now on. ``ValueError`` if the directory cannot be created."""
-    path = str(Path(path).expanduser().resolve())
-    try:
-        os.makedirs(path, exist_ok=True)
-    except OSError as err:
-        raise ValueError(f"cache-dir must be a writable directory, got {path!r} ({err.strerror})") from None
-    os.environ["WINGROCK_JAX_CACHE"] = path
-    jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    compilation_cache.reset_cache()
 
 
 def compute(console: Console | None = None, *, threads: bool = True, chunk_size: int = DEFAULT_CHUNK) -> PaperResults:

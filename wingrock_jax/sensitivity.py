@@ -39,9 +39,9 @@ from .branch import Branch, SpecialPoint
 from .hopf import HopfPoint, locate_hopf
 from .models import get_model, wing_rock_params
 from .shooting import PeriodicOrbitProblem
+from .defaults import OSCILLATOR
 from .wing_rock import N_STEPS, wing_rock_hopf, wing_rock_problem
 
-OSCILLATOR = ("omega", "delta", "eps")
 
 
 def _fold_system(problem, z, params, b, c):
@@ -343,23 +343,8 @@ def hopf_sensitivities(model: str = "augmented", params=None, leaves: tuple[str,
     return hopf_jacobian(model, params, leaves)["jacobian"][quantity]
 
 
-def branch_sensitivities(branch: Branch, model: str | None = None, params=None) -> dict:
-    """The ``"sensitivity"`` entries for ``wingrock branch --json``.
-
-    **Returns:** ``{"hopf": {"omega", "delta", "eps"}, "folds": [{"omega", "delta", "eps"} or
-    None, ...]}`` in degrees of α per unit parameter, folds in ``branch.folds`` order.
-    """
-    model, _ = _problem_for(branch, model)
-    params = _params_for(branch, params)
-    return {
-        "hopf": hopf_sensitivities(model, params),
-        "folds": fold_sensitivities(branch, model, params),
-    }
-
-
 __all__ = [
     "OSCILLATOR",
-    "branch_sensitivities",
     "fold_jacobian",
     "fold_point",
     "fold_quantities",

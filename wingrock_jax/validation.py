@@ -2,6 +2,8 @@
 
 import math
 
+from .defaults import MODEL_NAMES
+
 ALPHA_MAX_DEG = 20.0  # the aerodynamic data of Table 2 are valid for α < 20 deg
 ALPHA_MIN_DEG = -20.0
 
@@ -17,6 +19,13 @@ def as_number(name: str, value) -> float:
     if not math.isfinite(number):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return number
+
+
+def check_model_name(name) -> str:
+    """``name`` if it names a wing-rock model, else a one-line ``ValueError`` listing the names."""
+    if name not in MODEL_NAMES:
+        raise ValueError(f"model must be one of {', '.join(MODEL_NAMES)}, got {name!r}")
+    return name
 
 
 def check_positive(name: str, value) -> float:

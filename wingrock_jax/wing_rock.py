@@ -12,6 +12,7 @@ import numpy as np
 
 from .branch import Branch
 from .continuation import ContinuationOptions
+from .defaults import OSCILLATOR
 from .hopf import HopfPoint, find_hopf
 from .integrators import FixedStepRK
 from .models import get_model, wing_rock_params
@@ -82,6 +83,28 @@ def point_record(branch: Branch, i: int) -> dict:
         "peak_beta_deg": math.degrees(float(branch.peaks[i, 0])),
         "stable": bool(branch.stable[i]),
         "floquet_abs": [float(v) for v in np.abs(branch.multipliers[i])],
+    }
+
+
+def branch_sensitivities(branch: Branch, leaves: tuple[str, ...] = OSCILLATOR) -> dict:
+    """dα/d(leaf) of the Hopf point and of each fold of a branch from :func:`wing_rock_branch`,
+    in degrees of α per unit parameter (ω in rad/s, δ in 1/s, ε in 1/(rad·s)).
+
+    Exact: the branch program computes them by the implicit function theorem at the located
+    points (:mod:`wingrock_jax.parameter_derivatives`). **Returns:** ``{"hopf": {leaf: value},
+    "folds": [{leaf: value} or None, ...]}``, folds in ``branch.folds`` order (None for a fold
+    that is only a bracket guess).
+    """
+    hopf = branch.metadata.get("hopf_dlam_dparams")
+    if hopf is None:
+        raise ValueError("branch carries no parameter derivatives: compute it with wing_rock_branch")
+    for leaf in leaves:
+        if leaf not in hopf:
+            raise ValueError(f"leaves must name parameters of the branch ({', '.join(hopf)}), got {leaf!r}")
+    folds = [sp.extra.get("dlam_dparams") for sp in branch.folds]
+    return {
+        "hopf": {leaf: hopf[leaf] for leaf in leaves},
+        "folds": [None if d is None else {leaf: d[leaf] for leaf in leaves} for d in folds],
     }
 
 

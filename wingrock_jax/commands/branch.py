@@ -2,14 +2,7 @@
 
 import math
 
-from rich.console import Console
-from rich.table import Table
-
-from ..models import get_model
-from ..sensitivity import branch_sensitivities
 from ..validation import as_number
-from ..branch_program import wing_rock_branch
-from ..wing_rock import point_record, special_record
 from .common import add_json_arg, add_model_args, oscillator_values, write_json
 
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
@@ -32,6 +25,8 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
     """design.md's branch JSON record; with ``sensitivity``, each fold and the Hopf record carry
     ``"sensitivity": {"omega", "delta", "eps"}`` in degrees of α per unit parameter (exact, by
     the implicit function theorem: :mod:`wingrock_jax.sensitivity`)."""
+    from ..wing_rock import branch_sensitivities, point_record, special_record
+
     record = {
         "model": branch.metadata["model"],
         "params": branch.metadata["params"],
@@ -50,6 +45,12 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
 
 
 def run(args) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..branch_program import wing_rock_branch
+    from ..models import get_model
+
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     lo = as_number("alpha-min", args.alpha_min)

@@ -4,12 +4,12 @@ import argparse
 import json
 import sys
 
-from ..models import MODELS, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
+from ..defaults import MODEL_NAMES, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..validation import check_nonnegative, check_positive
 
 
 def add_model_args(parser: argparse.ArgumentParser, default_model: str = "augmented") -> None:
-    parser.add_argument("--model", default=default_model, help=f"one of {', '.join(MODELS)} (default {default_model})")
+    parser.add_argument("--model", default=default_model, help=f"one of {', '.join(MODEL_NAMES)} (default {default_model})")
     parser.add_argument("--omega", default=NOMINAL_OMEGA, help=f"oscillator frequency ω > 0 [rad/s] (default {NOMINAL_OMEGA})")
     parser.add_argument("--delta", default=NOMINAL_DELTA, help=f"oscillator damping δ >= 0 (default {NOMINAL_DELTA})")
     parser.add_argument("--eps", default=NOMINAL_EPS, help=f"coupling ε >= 0 (default {NOMINAL_EPS})")

@@ -1,10 +1,5 @@
 """``wingrock hopf``: the Hopf point of the trivial state, frequency and criticality."""
 
-from rich.console import Console
-from rich.table import Table
-
-from ..models import get_model
-from ..wing_rock import hopf_record, wing_rock_hopf
 from .common import add_json_arg, add_model_args, oscillator_values, write_json
 
 
@@ -16,6 +11,12 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..models import get_model
+    from ..wing_rock import hopf_record, wing_rock_hopf
+
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     record = {"model": args.model, **hopf_record(wing_rock_hopf(args.model, omega, delta, eps))}

@@ -2,16 +2,7 @@
 
 import math
 
-import jax.numpy as jnp
-import numpy as np
-from rich.console import Console
-from rich.table import Table
-
-from ..models import get_model, wing_rock_params
-from ..orbit import attracting_orbit, orbit_properties
-from ..periodic import STABILITY_TOL
 from ..validation import check_alpha_deg
-from ..wing_rock import wing_rock_problem
 from .common import add_json_arg, add_model_args, oscillator_values, write_json
 
 
@@ -28,6 +19,14 @@ def register(subparsers) -> None:
 
 def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: float, perturbation: float = 0.01) -> dict:
     """design.md's orbit record; period and peaks are None when the motion settles at rest."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from ..models import get_model, wing_rock_params
+    from ..orbit import attracting_orbit, orbit_properties
+    from ..periodic import STABILITY_TOL
+    from ..wing_rock import wing_rock_problem
+
     info = get_model(model)
     params = wing_rock_params(alpha_deg, omega, delta, eps)
     problem = wing_rock_problem(model)
@@ -50,6 +49,11 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
 
 
 def run(args) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..models import get_model
+
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     alpha = check_alpha_deg(args.alpha)

@@ -7,12 +7,8 @@ from START to STOP inclusive, like ``numpy.linspace``). One record per parameter
 import csv
 import math
 
-import numpy as np
-from rich.console import Console
-from rich.table import Table
-
-from ..models import NOMINAL_DELTA, NOMINAL_EPS, get_model
-from ..validation import as_number, check_alpha_window
+from ..defaults import NOMINAL_DELTA, NOMINAL_EPS
+from ..validation import as_number, check_alpha_window, check_model_name
 from .common import add_json_arg, write_json
 
 MAX_RANGE_POINTS = 100_000
@@ -38,8 +34,10 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-def parse_values(name: str, text: str, *, positive: bool) -> np.ndarray:
+def parse_values(name: str, text: str, *, positive: bool) -> "np.ndarray":
     """Values of option ``--name`` from ``LIST`` (a,b,c) or ``START:STOP:N``; one-line ValueError."""
+    import numpy as np
+
     bound = "> 0" if positive else ">= 0"
     text = str(text).strip()
     if not text:
@@ -96,7 +94,7 @@ def write_csv(records, path) -> None:
 
 
 def run(args) -> int:
-    get_model(args.model)
+    check_model_name(args.model)
     omega = parse_values("omega", args.omega, positive=True)
     delta = parse_values("delta", args.delta, positive=False)
     eps = parse_values("eps", args.eps, positive=False)
@@ -126,6 +124,9 @@ def _fmt(value, digits=4) -> str:
 
 
 def _print_table(records) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
     console = Console()
     table = Table(title=f"Detuning sweep: {len(records)} parameter sets")
     for col in ("ω", "δ", "ε", "Hopf", "folds α [deg]", "hysteresis [deg]", "jump", "jump size [deg]", "end"):

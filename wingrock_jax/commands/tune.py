@@ -1,10 +1,6 @@
 """``wingrock tune``: the detuning of ω nearest to the start that suppresses the wing-rock jump."""
 
-from rich.console import Console
-from rich.table import Table
-
-from ..models import NOMINAL_DELTA, NOMINAL_EPS
-from ..tuning import tune
+from ..defaults import NOMINAL_DELTA, NOMINAL_EPS
 from ..validation import check_nonnegative, check_positive
 from .common import add_json_arg, write_json
 
@@ -28,6 +24,11 @@ def run(args) -> int:
     eps = check_nonnegative("eps", args.eps)
     lo = None if args.omega_min is None else check_positive("omega-min", args.omega_min)
     hi = None if args.omega_max is None else check_positive("omega-max", args.omega_max)
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..tuning import tune
+
     result = tune(omega_start, delta, eps, omega_min=lo, omega_max=hi)
     record = {
         "omega_critical": result["omega_critical"],

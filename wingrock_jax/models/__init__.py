@@ -11,6 +11,7 @@ from .params import (
     wing_rock_params,
 )
 from .wing_rock import augmented, lateral
+from ..validation import check_model_name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,12 +54,7 @@ MODELS = {
 
 def get_model(name: str) -> ModelInfo:
     """The model called ``name``, or a one-line ``ValueError`` listing the valid names."""
-    try:
-        return MODELS[name]
-    except (KeyError, TypeError):
-        raise ValueError(
-            f"model must be one of {', '.join(MODELS)}, got {name!r}"
-        ) from None
+    return MODELS[check_model_name(name)]
 
 
 __all__ = [

@@ -11,6 +11,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ..defaults import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..validation import check_alpha_deg, check_nonnegative, check_positive
 
 
@@ -57,11 +58,6 @@ class WingRockParams(eqx.Module):
     y3: Float[Array, ""] = _field(-1.958)
     l3: Float[Array, ""] = _field(0.0)
     n3: Float[Array, ""] = _field(2.492)
-
-
-NOMINAL_OMEGA = 4.8
-NOMINAL_DELTA = 0.2
-NOMINAL_EPS = 1.0
 
 
 def wing_rock_params(
