@@ -152,7 +152,7 @@ SHARDED_SCRIPT = textwrap.dedent(
     from wingrock_jax import sweep as sw
     assert len(jax.devices()) == 2, jax.devices()
     res = sw.sweep([4.8, 4.5, 4.2, 1.0e3])
-    out = {k: np.asarray(v).tolist() for k, v in res.data.items() if k != "raw"}
+    out = {k: np.asarray(v).tolist() for k, v in res.data.items() if not isinstance(v, dict)}
     out["z"] = np.nan_to_num(res.raw["z"], nan=-999.0).tolist()
     out["count"] = res.raw["count"].tolist()
     out["status"] = res.raw["status"].tolist()

@@ -118,42 +118,48 @@ def fold_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, *, tol
     **Arguments:** ``z_a`` (n + 2,), ``t_a`` (n + 2,) unit tangent at z_a whose λ-component
     changes sign before ``z_b`` (n + 2,); ``tol`` on |Δs| and the Newton updates.
 
-    **Returns:** ``(z_fold (n + 2,), converged, |t_λ| at z_fold)``.
+    **Returns:** ``(z_fold (n + 2,), converged, |t_λ| at z_fold, ∂G/∂z (n + 1, n + 2) at z_fold)``
+    (the Jacobian of the last Newton iterate, within ``tol`` of z_fold).
     """
     base = t_a @ z_a
     s_b = t_a @ (z_b - z_a)
     zero = 0.0 * s_b  # batched like the inputs: the loop's batching is then fixed at once
     # (s0, f0): bracket end; (s1, f1): latest iterate. The first pass evaluates z_b (s = s_b).
-    init = (zero, t_a[-1], zero, t_a[-1], z_b, zero == 0, zero.astype(jnp.int32), zero + jnp.inf)
+    jac0 = jnp.full((z_a.shape[0] - 1, z_a.shape[0]), jnp.nan) + zero
+    init = (zero, t_a[-1], zero, t_a[-1], z_b, jac0, zero == 0, zero.astype(jnp.int32), zero + jnp.inf)
 
     def cond(c):
-        _, _, _, f1, _, ok, k, step = c
+        _, _, _, f1, _, _, ok, k, step = c
         going = ok & jnp.isfinite(f1) & (jnp.abs(step) > tol) & (f1 != 0) & (k < max_iter)
         return (k == 0) | going
 
     def body(c):
-        s0, f0, s1, f1, w, _, k, _ = c
+        s0, f0, s1, f1, w, _, _, k, _ = c
         first = k == 0
         s = jnp.where(first, s_b, s1 - f1 * (s1 - s0) / (f1 - f0))
-        w_new, f, ok = point_on_branch(problem, params, jnp.where(first, z_b, w + (s - s1) * t_a), t_a, base + s, tol)
+        w_new, f, ok, jac = _point_and_jacobian(problem, params, jnp.where(first, z_b, w + (s - s1) * t_a), t_a,
+                                               base + s, tol)
         crossed = f * f1 < 0
         s0, f0 = jnp.where(crossed, s1, s0), jnp.where(crossed, f1, 0.5 * f0)  # Illinois
-        return s0, f0, s, f, w_new, ok, k + 1, jnp.where(first, jnp.inf, s - s1)
+        return s0, f0, s, f, w_new, jac, ok, k + 1, jnp.where(first, jnp.inf, s - s1)
 
-    _, _, _, f, w, ok, _, step = jax.lax.while_loop(cond, body, init)
+    _, _, _, f, w, jac, ok, _, step = jax.lax.while_loop(cond, body, init)
     converged = ok & jnp.all(jnp.isfinite(w)) & ((jnp.abs(step) <= tol) | (f == 0))
-    return w, converged, jnp.abs(f)
+    return w, converged, jnp.abs(f), jac
 
 
 @functools.partial(jax.jit, static_argnums=(0, 5))
+def _point_and_jacobian(problem, params, w_guess, row, value, tol):
+    w, ok, _, _, jac = newton_corrector(problem.residual, w_guess, row, value, params, tol, 30)
+    return w, bordered_tangent(jac, row)[-1], ok, jac
+
+
 def point_on_branch(problem, params, w_guess, row, value, tol):
     """Newton on ``[G(w); row·w − value] = 0`` (30 iterations at most, ``tol`` on the update);
     returns ``(w (n + 2,), λ-component of the unit tangent at w, converged)``.
 
-    Jitted so that every use inside a program shares one trace."""
-    w, ok, _, _, jac = newton_corrector(problem.residual, w_guess, row, value, params, tol, 30)
-    tangent = bordered_tangent(jac, row)
-    return w, tangent[-1], ok
+    Jitted (one trace shared by every use inside a program)."""
+    return _point_and_jacobian(problem, params, w_guess, row, value, tol)[:3]
 
 
 fold_on_segment_jit = eqx.filter_jit(fold_on_segment)

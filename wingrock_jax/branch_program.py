@@ -49,16 +49,12 @@ from ._params_access import set_param
 from .bifurcations import fold_on_segment, point_on_branch
 from .branch import Branch
 from .continuation import ContinuationOptions, RawBranch
-from .hopf import HopfPoint, crossing_speed, lyapunov_coefficient
+from .hopf import HopfPoint, lyapunov_coefficient
 from .models import get_model, wing_rock_params
-from .parameter_derivatives import (
-    by_leaf_name,
-    fold_parameter_derivatives,
-    growth_rate_gradient,
-    hopf_parameter_derivatives,
-)
+from .parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
 from .periodic import STABILITY_TOL, continue_periodic, raw_to_branch
 from .shooting import PeriodicOrbitProblem, peak_abs
+from .defaults import OSCILLATOR
 from .validation import check_alpha_window
 from .wing_rock import N_STEPS, default_options, hopf_record_from_values, wing_rock_hopf, wing_rock_problem
 
@@ -85,15 +81,15 @@ class HopfGuess(eqx.Module):
     q: jax.Array
 
 
-def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, *, tol: float = 1e-13, max_iter: int = 40):
+def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, leaves: tuple[str, ...] = (), *,
+                tol: float = 1e-13, max_iter: int = 40):
     """The Hopf point near ``guess`` by plain Newton on the core's extended Hopf system, and
-    ∂ Re μ/∂θ there for every parameter scalar θ (:func:`growth_rate_gradient`).
+    dλ/dθ there for the parameter ``leaves`` (:func:`hopf_parameter_derivatives`, a dict).
 
     The same system, start and normalisation as :func:`wingrock_jax.hopf.locate_hopf`, iterated
     with ``jnp.linalg.solve`` instead of optimistix, because optimistix/lineax solves fail to
     trace inside ``shard_map`` (JAX 0.10); not differentiable. Uses the core's private
-    ``_hopf_system`` and :func:`~wingrock_jax.hopf.crossing_speed` (hopf.py) so the two paths
-    cannot drift apart.
+    ``_hopf_system`` (hopf.py) so that the two paths cannot drift apart.
     """
     n = guess.x.shape[0]
     c = jnp.real(guess.q) / jnp.linalg.norm(jnp.real(guess.q))
@@ -116,22 +112,22 @@ def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, *, tol: 
     q = y[n + 2 : 2 * n + 2] + 1j * y[2 * n + 2 :]
     p_at = set_param(params, parameter, lam)
     l1, q, p = lyapunov_coefficient(vector_field, x, p_at, omega, q)
-    gradient = growth_rate_gradient(vector_field, x, p_at, q, p)
-    speed = crossing_speed(vector_field, x, p_at, parameter, q, p, gradient)
-    return HopfPoint(x, lam, omega, q, p, l1, speed, step <= 1e3 * tol), gradient
+    gradient = growth_rate_gradient(vector_field, x, p_at, q, p, (parameter, *leaves))
+    hopf = HopfPoint(x, lam, omega, q, p, l1, gradient[parameter], step <= 1e3 * tol)
+    return hopf, hopf_parameter_derivatives(gradient, parameter)
 
 
 def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int, amplitude: float = START_AMPLITUDE):
-    """A corrected small cycle next to the Hopf point; traceable (jit / vmap).
+    """The guess of a small cycle next to the Hopf point; traceable (jit / vmap).
 
     Same construction as :func:`wingrock_jax.periodic.start_from_hopf` (the normal-form guess of
-    :func:`wingrock_jax.hopf.hopf_cycle_guess`, λ offset clipped to 0.05, Newton with the state
-    component ``amplitude_index`` pinned), written in ``jax.numpy`` so that it runs inside the
-    batch program. ``amplitude_index`` is static; the caller checks it is the component of
-    largest amplitude.
+    :func:`wingrock_jax.hopf.hopf_cycle_guess`, λ offset clipped to 0.05), written in
+    ``jax.numpy`` so that it runs inside the batch program. The continuation's first pass
+    corrects it with the state component ``amplitude_index`` (static) pinned: ``direction`` is
+    that component's unit vector, so the same compiled corrector serves the start and every step.
 
-    **Returns:** ``(z0 (n + 2,), direction (n + 2,), ok)``; ``ok`` is False when Newton failed or
-    ``amplitude_index`` is not this member's largest component.
+    **Returns:** ``(z_guess (n + 2,), direction (n + 2,), ok)``; ``ok`` is False when
+    ``amplitude_index`` is not this member's component of largest amplitude.
     """
     j = amplitude_index
     shape = _cycle_shape(hopf.q, problem.phase_index)
@@ -146,9 +142,8 @@ def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int
     lam_z = (hopf.lam + dlam) / problem.parameter_scale
     lam_z = lam_h + jnp.clip(lam_z - lam_h, -0.05, 0.05)
     z_guess = jnp.concatenate([x0, jnp.stack([2.0 * jnp.pi / hopf.omega, lam_z])])
-    row = jnp.zeros(problem.n + 2).at[j].set(1.0)
-    z0, _, ok = point_on_branch(problem, params, z_guess, row, z_guess[j], 1e-12)
-    return z0, row * jnp.sign(z0[j]), ok & index_ok
+    direction = jnp.zeros(problem.n + 2).at[j].set(1.0)
+    return z_guess, direction, index_ok
 
 
 def _first_indices(mask, size):
@@ -164,6 +159,7 @@ class Config(eqx.Module):
     options: ContinuationOptions
     amplitude_index: int = eqx.field(static=True)
     max_folds: int = eqx.field(static=True)
+    derivative_leaves: tuple = eqx.field(static=True, default=OSCILLATOR)  # dλ/dθ of folds and Hopf
 
 
 def _peaks(problem, z, params):
@@ -175,12 +171,12 @@ def member(config: Config, params, guess: HopfGuess):
     problem, opts = config.problem, config.options
     n = problem.n
     cap = int(opts.max_points)
-    hopf, growth_gradient = hopf_newton(problem.vector_field, params, problem.parameter, guess)
+    hopf, hopf_derivatives = hopf_newton(problem.vector_field, params, problem.parameter, guess, config.derivative_leaves)
     hopf_ok = hopf.converged & jnp.isfinite(hopf.lam) & (jnp.abs(hopf.lam - guess.lam) < 1e-3)
-    z0, direction, start_ok = hopf_start(problem, params, hopf, config.amplitude_index)
-    start_ok = start_ok & hopf_ok
-    z0 = jnp.where(start_ok, z0, jnp.nan)  # a failed start ends that member's branch at once
-    raw = continue_periodic(problem, params, z0, direction, opts, config.amplitude_index)
+    z_guess, direction, index_ok = hopf_start(problem, params, hopf, config.amplitude_index)
+    z_guess = jnp.where(hopf_ok & index_ok, z_guess, jnp.nan)  # a failed start ends that branch at once
+    raw = continue_periodic(problem, params, z_guess, direction, opts, config.amplitude_index)
+    start_ok = hopf_ok & index_ok & (raw.count > 0)
 
     # Folds: sign changes of the λ-component of the tangent between consecutive points.
     lam_t = raw.tangent[:, -1]
@@ -191,13 +187,14 @@ def member(config: Config, params, guess: HopfGuess):
     used = slots >= 0
     ks = jnp.maximum(slots, 0)
     seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
-    z_fold, fold_ok, res = jax.vmap(lambda za, ta, zb: fold_on_segment(problem, params, za, ta, zb))(
+    z_fold, fold_ok, res, fold_jac = jax.vmap(lambda za, ta, zb: fold_on_segment(problem, params, za, ta, zb))(
         seg_a, raw.tangent[ks], raw.z[ks + 1]
     )
     fold_ok = used & fold_ok
-    fold_peaks = jax.vmap(lambda z: _peaks(problem, z, params))(z_fold)
-    fold_derivatives = jax.vmap(lambda z: fold_parameter_derivatives(problem.residual, z, params))(z_fold)
-    hopf_derivatives = hopf_parameter_derivatives(growth_gradient, hopf.crossing_speed) / problem.parameter_scale
+    fold_derivatives = jax.vmap(
+        lambda z, jac: fold_parameter_derivatives(problem.residual, z, jac, params, config.derivative_leaves)
+    )(z_fold, fold_jac)
+    hopf_derivatives = {k: d / problem.parameter_scale for k, d in hopf_derivatives.items()}
     n_folds = jnp.sum(used)
 
     # The jump: where the small attractor disappears as α increases, and the stable large
@@ -225,7 +222,9 @@ def member(config: Config, params, guess: HopfGuess):
     e_lam = jnp.zeros(n + 2).at[-1].set(1.0)
     z_up, _, up_conv = point_on_branch(problem, params, up_guess, e_lam, jump_alpha, 1e-12)
     up_ok = up_found & up_conv
-    up_peaks = _peaks(problem, z_up, params)
+    # Peaks of every located point (folds, upper cycle) through one vmapped integration.
+    located_peaks = jax.vmap(lambda z: _peaks(problem, z, params))(jnp.concatenate([z_fold, z_up[None]]))
+    fold_peaks, up_peaks = located_peaks[:-1], located_peaks[-1]
     outcome = jnp.where(~hopf_ok, HOPF_FAILED, jnp.where(~start_ok, START_FAILED, OK))
     return {
         "hopf_alpha_deg": alpha_h,
@@ -427,7 +426,7 @@ def branch_from_output(config: Config, params, out: dict, state_names, metadata:
     for s in range(config.max_folds):
         k = int(out["fold_index"][s])
         if k >= 0:
-            extra = {"dlam_dparams": by_leaf_name(params, out["fold_derivatives"][s], config.problem.parameter)}
+            extra = {"dlam_dparams": {k: float(d[s]) for k, d in out["fold_derivatives"].items()}}
             located[k] = (out["fold_z"][s], bool(out["fold_ok"][s]), float(out["fold_residual"][s]), out["fold_peaks"][s],
                           extra)
     return raw_to_branch(config.problem, params, raw_branch(out["raw"]), state_names=state_names,
@@ -472,6 +471,6 @@ def wing_rock_branch(
         "phase": phase,
         "n_steps": n_steps,
         "lam_name": "alpha_deg",
-        "hopf_dlam_dparams": by_leaf_name(params, out["hopf_derivatives"], config.problem.parameter),
+        "hopf_dlam_dparams": {k: float(d) for k, d in out["hopf_derivatives"].items()},
     }
     return branch_from_output(config, params, out, info.state_names, meta)

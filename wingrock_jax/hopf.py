@@ -22,7 +22,7 @@ import optimistix as optx
 
 from ._params_access import set_param
 from .equilibria import jacobian, jacobian_jit, root_locus
-from .parameter_derivatives import growth_rate_gradient, unit_direction
+from .parameter_derivatives import growth_rate_gradient
 
 
 class HopfPoint(eqx.Module):
@@ -127,14 +127,9 @@ def lyapunov_coefficient(vector_field: Callable, x, params, omega, q):
     return jnp.real(term) / (2.0 * omega), q, p
 
 
-def crossing_speed(vector_field, x, params, parameter, q, p, gradient=None):
-    """d Re μ/d(parameter) at the Hopf point: Re⟨p, (dA/dλ) q⟩ with the equilibrium moving.
-
-    ``gradient``: :func:`~wingrock_jax.parameter_derivatives.growth_rate_gradient` at the point,
-    when the caller has it already (computed here otherwise)."""
-    if gradient is None:
-        gradient = growth_rate_gradient(vector_field, x, params, q, p)
-    return gradient @ unit_direction(params, lambda zeros: set_param(zeros, parameter, 1.0))
+def crossing_speed(vector_field, x, params, parameter, q, p):
+    """d Re μ/d(parameter) at the Hopf point: Re⟨p, (dA/dλ) q⟩ with the equilibrium moving."""
+    return growth_rate_gradient(vector_field, x, params, q, p, (parameter,))[parameter]
 
 
 def locate_hopf(

@@ -174,7 +174,7 @@ def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> 
     status, residual, z_sp = "guess", float("nan"), guess
     if do_locate:
         if kind == "fold":
-            z_loc, ok, res = fold_on_segment_jit(problem, params, jnp.asarray(z[k]), jnp.asarray(tangents[k]),
+            z_loc, ok, res, _ = fold_on_segment_jit(problem, params, jnp.asarray(z[k]), jnp.asarray(tangents[k]),
                                                  jnp.asarray(z[k + 1]))
         else:
             z_loc, ok, res = locate_jit(kind, problem, jnp.asarray(guess), params)

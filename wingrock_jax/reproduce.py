@@ -43,8 +43,13 @@ from .branch import Branch
 from .equilibria import root_locus
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
 from .shooting import PeriodicOrbitProblem, peak_abs
-from .sweep import DEFAULT_CHUNK, grid, sweep
-from .branch_program import wing_rock_branch
+from .sweep import grid, sweep
+from .branch_program import MAX_FOLDS, wing_rock_branch
+
+# Design-chart members per compiled call: 1 runs them through the single-branch program that the
+# other stages compile anyway (as fast per member on a CPU as a batch, and no batch program to
+# compile: measured in the README's time-to-first-answer table).
+DEFAULT_CHUNK = 1
 from .wing_rock import DEG, hopf_record, special_record, wing_rock_hopf, wing_rock_problem
 
 FORMATS = ("png", "pdf", "svg")
@@ -154,7 +159,8 @@ def compute(console: Console | None = None, *, threads: bool = True, chunk_size:
 
     ``threads``: run the two chains of stages (basic model and τ2 branch; augmented model) in two
     threads (default), else one after the other. ``chunk_size``: members per compiled call of the
-    design-chart sweep (:func:`wingrock_jax.sweep.sweep`; smaller needs less memory).
+    design-chart sweep (:func:`wingrock_jax.sweep.sweep`; 1, the default, reuses the
+    single-branch program; a larger batch compiles its own program, and needs more memory).
     """
     if int(chunk_size) < 1:
         raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
@@ -232,7 +238,8 @@ def _stage(key: str, done: dict, settings: dict):
     if key == "detuning":
         return {w: wing_rock_branch("augmented", w, delta, eps) for w in SUMMARY_OMEGAS if w != NOMINAL_OMEGA}
     if key == "design":
-        return sweep(*grid(DESIGN_OMEGAS, DESIGN_DELTAS, (eps,)), chunk_size=settings["chunk_size"]).records()
+        design = grid(DESIGN_OMEGAS, DESIGN_DELTAS, (eps,))
+        return sweep(*design, chunk_size=settings["chunk_size"], max_folds=MAX_FOLDS).records()
     raise ValueError(f"unknown stage {key!r}")
 
 

@@ -230,7 +230,11 @@ def sweep(
     - ``devices``: devices to shard the batch over (default ``jax.devices()``, all hosts).
     - ``chunk_size``: members per compiled call (rounded to a bucket); longer sweeps run chunk
       by chunk, with a rich progress bar when ``progress``. On several devices at most
-      ``MAX_SHARD`` members per device per call.
+      ``MAX_SHARD`` members per device per call. ``chunk_size=1`` on one device runs the members
+      one after another through the unbatched program of
+      :func:`~wingrock_jax.branch_program.wing_rock_branch` (the same compiled program when
+      ``max_folds`` is ``branch_program.MAX_FOLDS``): on a CPU that is as fast per member as a
+      batch (``vmap`` does the batch's arithmetic member by member) and compiles nothing new.
 
     **Returns:** a :class:`SweepResult` (``.records()`` gives design.md's sweep records).
     """
@@ -249,11 +253,19 @@ def sweep(
         # Workaround: on 2 forced CPU host devices a shard of 32 members never finished, while
         # shards of 8 run (and equal the unsharded results to 1e-14). Cause not found yet.
         chunk_size = min(int(chunk_size), MAX_SHARD * len(devices))
+    unbatched = int(chunk_size) == 1 and len(devices) == 1
     chunk = min(bucket_size(min(int(chunk_size), total), len(devices)), bucket_size(total, len(devices)))
     starts = list(range(0, total, chunk))
     pieces = []
     bar = _progress(progress and len(starts) > 1, len(starts))
     for lo in starts:
+        if unbatched:
+            params = wing_rock_params(14.3, omega[lo], delta[lo], eps[lo])
+            out = jax.tree.map(lambda a: np.asarray(a)[None], run(config, None, (params, guess)))
+            pieces.append(out)
+            if bar is not None:
+                bar[0].advance(bar[1])
+            continue
         hi = min(lo + chunk, total)
         size = bucket_size(hi - lo, len(devices)) if len(starts) == 1 else chunk
         pad = np.r_[np.arange(lo, hi), np.full(size - (hi - lo), hi - 1)]  # pad with copies

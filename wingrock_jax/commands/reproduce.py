@@ -22,9 +22,9 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--chunk-size",
         type=int,
-        default=256,
-        help="members per compiled call of the 64-branch design-chart sweep (default 256: one batch; smaller "
-        "needs less memory)",
+        default=1,
+        help="members per compiled call of the 64-branch design-chart sweep (default 1: one after another "
+        "through the single-branch program, nothing more to compile; 64: one batch, its own program)",
     )
     parser.set_defaults(handler=run)
 

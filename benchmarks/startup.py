@@ -1,0 +1,152 @@
+"""Time to first answer: fresh ``wingrock`` processes against one AUTO-07p process, in one run.
+
+    python benchmarks/startup.py [--quick] [--reproduce] [--notebook] [--suite] [--json FILE]
+
+Every wingrock-jax process is started fresh (``python -m wingrock_jax.cli ...``) with its own
+compilation-cache folder (``WINGROCK_JAX_CACHE``): "cold" is an empty folder, "warm" the same
+folder on the second run. Wall time and peak resident memory (``os.wait4``) are measured per
+process. The peer is one AUTO-07p process computing the same nominal branch (Hopf point, then
+the periodic branch to 16.5 deg with its folds), with its Fortran model already compiled
+(``auto_runner.py``; the compile time is printed beside it). Ratios are ours / AUTO's, and each
+row says whether the goal of the time-to-first-answer issue is met.
+
+``--reproduce`` adds ``wingrock reproduce`` (cold and warm; minutes), ``--notebook`` executes
+notebook 03 in a fresh Jupyter kernel (cold cache), ``--suite`` runs the test suite in a fresh
+clone with an empty cache (``python -m pytest -q``; minutes). ``--quick`` measures only the
+``--help`` rows and ``branch``.
+"""
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+import auto_runner  # noqa: E402
+
+COMMANDS = ("hopf", "branch", "orbit", "reproduce", "sweep", "tune")
+# The commands timed cold and warm, with the arguments a user would give.
+ANSWERS = {
+    "branch": ["branch", "--json", os.devnull],
+    "hopf": ["hopf", "--json", os.devnull],
+    "orbit": ["orbit", "--alpha", "14.3", "--json", os.devnull],
+    "tune": ["tune", "--omega-start", "4.8", "--json", os.devnull],
+}
+
+
+def measure(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -> tuple[float, float]:
+    """(wall seconds, peak resident MB) of one fresh process; exits on a failed command."""
+    t = time.perf_counter()
+    proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t
+    stderr = proc.stderr.read().decode(errors="replace")
+    proc.stderr.close()
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"command failed: {' '.join(cmd)}\n{stderr[-2000:]}")
+    return wall, usage.ru_maxrss / 1024.0
+
+
+def wingrock(args: list[str], cache: Path) -> tuple[float, float]:
+    env = dict(os.environ, WINGROCK_JAX_CACHE=str(cache))
+    return measure([sys.executable, "-m", "wingrock_jax.cli", *args], env)
+
+
+def auto_process() -> dict:
+    """One AUTO-07p computation of the nominal branch (its executable compiled first)."""
+    _, compile_s = auto_runner.build_executable()
+    walls = [auto_runner.run_auto_branch("augmented")["wall_s"] for _ in range(3)]
+    return {"wall_s": sorted(walls)[1], "compile_s": compile_s}
+
+
+def notebook_fresh(cache: Path) -> float:
+    """Wall seconds to execute notebook 03 in a fresh kernel with an empty cache."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(ROOT / "notebooks" / "03_gradient_tuning.ipynb", as_version=4)
+    os.environ["WINGROCK_JAX_CACHE"] = str(cache)
+    t = time.perf_counter()
+    NotebookClient(nb, timeout=1800, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    return time.perf_counter() - t
+
+
+def suite_fresh(work: Path) -> tuple[float, float]:
+    """(wall seconds, peak MB) of the test suite in a fresh clone of HEAD with an empty cache."""
+    clone = work / "clone"
+    subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
+    env = dict(os.environ, WINGROCK_JAX_CACHE=str(work / "suite-cache"), PYTHONPATH=str(clone))
+    return measure([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"], env, cwd=clone)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="only the --help rows and branch")
+    parser.add_argument("--reproduce", action="store_true", help="also `wingrock reproduce`, cold and warm")
+    parser.add_argument("--notebook", action="store_true", help="also notebook 03 in a fresh kernel")
+    parser.add_argument("--suite", action="store_true", help="also the test suite from a fresh clone")
+    parser.add_argument("--json", metavar="FILE", help="write the rows as JSON")
+    args = parser.parse_args(argv)
+
+    auto = auto_process() if auto_runner.auto_available() else None
+    if auto is None:
+        print(auto_runner.NOT_AVAILABLE_MESSAGE)
+    base = auto["wall_s"] if auto else None
+    rows = []
+
+    def row(what, cache, wall, mb, goal_ratio=None, goal_s=None, goal_mb=None):
+        ratio = wall / base if base else None
+        limits = [g for g in (goal_ratio and base and goal_ratio * base, goal_s) if g]
+        met = all(wall <= g for g in limits) and (goal_mb is None or mb <= goal_mb)
+        goal = " ".join(filter(None, [goal_ratio and f"<={goal_ratio:g}x AUTO", goal_s and f"<={goal_s:g} s",
+                                      goal_mb and f"<={goal_mb:g} MB"]))
+        rows.append({"what": what, "cache": cache, "wall_s": wall, "peak_mb": mb, "ratio_to_auto": ratio,
+                     "goal": goal, "met": met if goal else None})
+        print(f"{what:34s} {cache:5s} {wall:8.2f} s {mb:7.0f} MB  {'' if ratio is None else f'{ratio:7.2f}x'}"
+              f"  {goal:28s} {'' if not goal else ('met' if met else 'MISSED')}", flush=True)
+
+    print(f"=== startup.py {time.strftime('%Y-%m-%d %H:%M:%S')}; machine {platform.machine()}, {os.cpu_count()} cores")
+    if auto:
+        print(f"AUTO-07p process, nominal branch: {auto['wall_s']:.3f} s (its Fortran model compiled in "
+              f"{auto['compile_s']:.2f} s{' earlier' if auto['compile_s'] == 0 else ''})")
+    print(f"{'what':34s} {'cache':5s} {'wall':>10s} {'peak':>10s}  {'/AUTO':>8s}  goal")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for name in ("",) + COMMANDS:
+            wall, mb = wingrock([name, "--help"] if name else ["--help"], tmp / "help-cache")
+            row(f"wingrock {name} --help".replace("  ", " "), "-", wall, mb, goal_ratio=0.5)
+        for name, cmd in ANSWERS.items():
+            if args.quick and name != "branch":
+                continue
+            cache = tmp / f"{name}-cache"
+            for state in ("cold", "warm"):
+                wall, mb = wingrock(cmd, cache)
+                row(f"wingrock {' '.join(c for c in cmd if c != os.devnull)}", state, wall, mb,
+                    goal_ratio=15 if state == "cold" else 2, goal_mb=500 if name == "branch" else None)
+        if args.reproduce:
+            cache = tmp / "reproduce-cache"
+            for state, goal in (("cold", 45), ("warm", 8)):
+                wall, mb = wingrock(["reproduce", "--out", str(tmp / f"out-{state}")], cache)
+                row("wingrock reproduce", state, wall, mb, goal_s=goal, goal_mb=1200)
+        if args.notebook:
+            row("notebook 03, fresh kernel", "cold", notebook_fresh(tmp / "nb-cache"), float("nan"), goal_s=60)
+        if args.suite:
+            wall, mb = suite_fresh(tmp)
+            row("test suite, fresh clone", "cold", wall, mb, goal_s=240, goal_mb=3000)
+        shutil.rmtree(tmp, ignore_errors=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"auto": auto, "rows": rows}, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
