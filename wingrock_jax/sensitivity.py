@@ -52,6 +52,19 @@ def _is_zero(t):
     return isinstance(t, SymbolicZero)
 
 
+def _value_and_jacfwd(fn, x):
+    """``(fn(x), jacfwd(fn)(x))`` from one trace of ``fn``: calling ``fn`` apart for the value
+    traces and compiles a second copy of it (for the folds, a second Newton loop carrying
+    second-order derivatives through the integrator)."""
+
+    def with_value(v):
+        y = fn(v)
+        return y, y
+
+    jac, value = jax.jacfwd(with_value, has_aux=True)(x)
+    return value, jac
+
+
 def _newton_with_jacobian(problem, params, z_guess, active, tol=1e-12, max_steps=30):
     """Newton on the fold system F(z) = 0 that also returns ∂F/∂z and ∂F/∂p_active at the root.
 
@@ -78,8 +91,7 @@ def _newton_with_jacobian(problem, params, z_guess, active, tol=1e-12, max_steps
         return _fold_system(problem, v[:m], jax.tree.unflatten(treedef, new_leaves), b, c)
 
     def linearise(w):
-        v = jnp.concatenate([w, flat_active])
-        return full(v), jax.jacfwd(full)(v)
+        return _value_and_jacfwd(full, jnp.concatenate([w, flat_active]))
 
     def cond(state):
         w, _, step, k = state
@@ -210,8 +222,7 @@ def _fold_jacobian(problem, params, z_guess, leaves, roll_index):
     def quantities(values):
         return fold_quantities(problem, _with_leaves(params, values), z_guess, roll_index)
 
-    values = _selected(params, leaves)
-    return quantities(values), jax.jacfwd(quantities)(values)
+    return _value_and_jacfwd(quantities, _selected(params, leaves))
 
 
 def _to_python(tree):
@@ -312,8 +323,7 @@ def _hopf_jacobian(vector_field, params, guess, leaves):
     def quantities(values):
         return hopf_quantities(vector_field, _with_leaves(params, values), guess)
 
-    values = _selected(params, leaves)
-    return quantities(values), jax.jacfwd(quantities)(values)
+    return _value_and_jacfwd(quantities, _selected(params, leaves))
 
 
 def hopf_jacobian(model: str = "augmented", params=None, leaves: tuple[str, ...] = OSCILLATOR, guess=None) -> dict:
