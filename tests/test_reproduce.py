@@ -132,7 +132,7 @@ def test_unwritable_out_is_a_one_line_error(tmp_path, capsys):
     blocker.write_text("")
     assert cli.main(["reproduce", "--out", str(blocker / "sub")]) == 2
     err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "out must be a writable directory" in err
+    assert "\n" not in err and "out folder" in err and "does not exist" in err
 
 
 def _jump_arrows(branch):

@@ -196,7 +196,7 @@ def test_sharded_equals_unsharded(batch, records):
     ],
 )
 def test_parse_lists_and_ranges(text, expected):
-    np.testing.assert_allclose(parse_values("omega", text, positive=True), expected, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(parse_values("omega", text), expected, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize(
@@ -206,11 +206,11 @@ def test_parse_lists_and_ranges(text, expected):
         ("--omega", "4.2:5.2:0", "count N"),
         ("--omega", "4.2:5.2:x", "count N"),
         ("--omega", "4.2:4.2:3", "START != STOP"),
-        ("--omega=", "-1:5:3", "> 0"),  # a value starting with "-" needs the --opt=VALUE form
-        ("--omega", "0,4.5", "> 0"),
+        ("--omega=", "-1:5:3", "[0.1, 20] rad/s"),  # a value starting with "-" needs the --opt=VALUE form
+        ("--omega", "0,4.5", "[0.1, 20] rad/s"),
         ("--omega", "4.5,abc", "must be a number"),
         ("--omega", "4.5,nan", "finite"),
-        ("--delta", "-0.1", ">= 0"),
+        ("--delta", "-0.1", "[0, 10] 1/s"),
         ("--eps", "1:2:3:4", "START:STOP:N"),
     ],
 )
@@ -260,7 +260,7 @@ def test_design_chart_on_a_grid(tmp_path):
 
 
 def test_api_input_validation():
-    with pytest.raises(ValueError, match="omega must be > 0"):
+    with pytest.raises(ValueError, match=r"omega must lie in \[0.1, 20\]"):
         sw.sweep([4.8, -1.0])
     with pytest.raises(ValueError, match="one length"):
         sw.sweep([4.8, 4.5], [0.1, 0.2, 0.3])

@@ -36,7 +36,7 @@ def test_tune_finds_the_lower_bautin_point_and_verifies_it(tuned):
 def test_tune_rejects_a_start_without_jump(nominal_branch):
     with pytest.raises(ValueError, match="no jump already"):
         tune(4.2)
-    with pytest.raises(ValueError, match="omega-start must be > 0"):
+    with pytest.raises(ValueError, match=r"omega-start must lie in \[0.1, 20\]"):
         tune(-1.0)
 
 

@@ -2,10 +2,13 @@
 
 import csv
 import dataclasses
+import io
 import json
 from pathlib import Path
 
 import numpy as np
+
+from .outputs import atomic_file, write_bytes, write_text
 
 
 @dataclasses.dataclass
@@ -104,10 +107,12 @@ class Branch:
         return self.points_of("fold")
 
     def save(self, path) -> None:
-        """Write ``path`` (.npz arrays) and ``path`` with suffix .json (metadata, special points)."""
+        """Write ``path`` (.npz arrays) and ``path`` with suffix .json (metadata, special points),
+        each atomically (:mod:`wingrock_jax.outputs`)."""
         path = Path(path)
+        buffer = io.BytesIO()
         np.savez(
-            path.with_suffix(".npz"),
+            buffer,
             lam=self.lam,
             period=self.period,
             x0=self.x0,
@@ -116,13 +121,14 @@ class Branch:
             stable=self.stable,
             tangent_lam=self.tangent_lam,
         )
+        write_bytes(path.with_suffix(".npz"), buffer.getvalue())
         meta = {
             "termination": self.termination,
             "state_names": list(self.state_names),
             "metadata": self.metadata,
             "special_points": [sp.to_dict() for sp in self.special_points],
         }
-        path.with_suffix(".json").write_text(json.dumps(meta, indent=2))
+        write_text(path.with_suffix(".json"), json.dumps(meta, indent=2))
 
     @classmethod
     def load(cls, path) -> "Branch":
@@ -138,7 +144,8 @@ class Branch:
         )
 
     def to_csv(self, path, lam_name: str = "lam") -> None:
-        """One row per point: parameter, period, phase point, peaks, |multipliers|, stability."""
+        """One row per point: parameter, period, phase point, peaks, |multipliers|, stability
+        (written atomically: :func:`wingrock_jax.outputs.atomic_file`)."""
         n = self.x0.shape[1]
         header = (
             [lam_name, "period"]
@@ -147,7 +154,7 @@ class Branch:
             + [f"floquet_abs_{i}" for i in range(n)]
             + ["stable"]
         )
-        with open(path, "w", newline="") as fh:
+        with atomic_file(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)
             for i in range(len(self)):

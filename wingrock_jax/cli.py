@@ -1,8 +1,11 @@
 """The ``wingrock`` command line: one sub-command per module in :mod:`wingrock_jax.commands`.
 
 Each command module defines ``register(subparsers)``, which adds its parser and sets
-``handler=run`` with ``run(args) -> int``. Bad input surfaces as a one-line error and exit code 2,
-never a traceback.
+``handler=run`` with ``run(args) -> int``. Failures never show a traceback (README, "Failure
+behaviour"): bad input is a one-line error and exit code 2; a solver that fails (an equinox or
+XLA runtime error) or a file that cannot be written (a full disk: the message names the file) is a one-line error and exit
+code 1; Ctrl-C prints "interrupted" and exits 130. Files are written atomically
+(:mod:`wingrock_jax.outputs`), so none of these leaves a half-written file.
 """
 
 import argparse
@@ -24,14 +27,57 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    try:
+        parser = build_parser()
+    except KeyboardInterrupt:
+        print("wingrock: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     args = parser.parse_args(argv)
+    prefix = f"wingrock {args.command}"
     try:
         return int(args.handler(args) or 0)
+    except KeyboardInterrupt:
+        print(f"{prefix}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except ValueError as err:
-        print(f"wingrock {args.command}: error: {err}", file=sys.stderr)
-        return 2
+        print(f"{prefix}: error: {_one_line(err)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as err:
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"{prefix}: error: {where}{err.strerror or _one_line(err)}", file=sys.stderr)
+        return EXIT_FAILED
+    except Exception as err:
+        if not _is_solver_error(err):
+            raise
+        print(f"{prefix}: solver failed: {_one_line(err)}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+def _one_line(err: BaseException) -> str:
+    """The first non-empty line of an exception's message (equinox's run no longer)."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    return lines[0] if lines else type(err).__name__
+
+
+def _is_solver_error(err: BaseException) -> bool:
+    """Whether ``err`` is a runtime error of a JAX program: an ``equinox.EquinoxRuntimeError``
+    (``eqx.error_if``, an optimistix/diffrax ``throw``, max steps) or a ``jax.errors.JaxRuntimeError``.
+    Looked up in ``sys.modules``: neither can be raised unless its library is imported, and this
+    module must not import JAX."""
+    classes = []
+    equinox = sys.modules.get("equinox")
+    if equinox is not None:
+        classes.append(equinox.EquinoxRuntimeError)
+    jax = sys.modules.get("jax")
+    if jax is not None:
+        classes.append(jax.errors.JaxRuntimeError)
+    return bool(classes) and isinstance(err, tuple(classes))
 
 
 if __name__ == "__main__":

@@ -21,9 +21,9 @@ fold α, from 64 whole branches computed as one vmapped program.
 """
 
 import dataclasses
-import json
 import math
 import os
+import re
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -38,6 +38,7 @@ from jax.experimental.compilation_cache import compilation_cache
 from rich.table import Table
 
 from . import plotting, sweep_plots
+from .outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
 from .bifurcations import point_on_branch
 from .branch import Branch
 from .equilibria import root_locus
@@ -164,6 +165,13 @@ def use_cache_dir(path) -> None:
     compilation_cache.reset_cache()
 
 
+def check_chunk_size(chunk_size) -> int:
+    """``chunk_size`` as an int >= 1, or a one-line ``ValueError``."""
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ValueError(f"chunk-size must be an integer >= 1, got {chunk_size!r}")
+    return int(chunk_size)
+
+
 def compute(console: Console | None = None, *, threads: bool = True, chunk_size: int = DEFAULT_CHUNK) -> PaperResults:
     """Every computation of the paper, once, with a progress line per stage.
 
@@ -171,8 +179,7 @@ def compute(console: Console | None = None, *, threads: bool = True, chunk_size:
     threads (default), else one after the other. ``chunk_size``: members per compiled call of the
     design-chart sweep (:func:`wingrock_jax.sweep.sweep`; smaller needs less memory).
     """
-    if int(chunk_size) < 1:
-        raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
+    check_chunk_size(chunk_size)
     settings = {"chunk_size": int(chunk_size)}
     console = console or Console()
     timings, results = {}, {}
@@ -304,9 +311,17 @@ def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
     paths = []
     for name, fig in figures.items():
         path = out / f"{name}.{fmt}"
-        plotting.save(fig, path)
+        save_figure(fig, path)
         paths.append(path)
     return paths
+
+
+OUTPUT_NAME = re.compile(r"(summary\.json|fig\d\d_\w+\.(png|pdf|svg))")
+
+
+def is_output(name: str) -> bool:
+    """Whether a file name is one :func:`reproduce` writes (``summary.json``, ``figNN_*.<fmt>``)."""
+    return OUTPUT_NAME.fullmatch(name) is not None
 
 
 def _omega_label(omega: float, branch: Branch) -> str:
@@ -435,25 +450,31 @@ def print_table(record: dict, console: Console) -> None:
 
 def reproduce(out, fmt: str = "png", console: Console | None = None, *, chunk_size: int = DEFAULT_CHUNK) -> dict:
     """Compute everything, write the eleven figures and ``summary.json`` into ``out``, print the
-    table and where the files are. ``chunk_size``: see :func:`compute`. Returns the summary dict."""
+    table and where the files are. ``chunk_size``: see :func:`compute`. Returns the summary dict.
+
+    Everything is checked before computing (one-line ``ValueError``): the format, the chunk
+    size, that ``out``'s parent folder exists and is writable, and that ``out`` is new, empty or
+    holds only outputs of an earlier run (:func:`is_output`). The new set is drawn into a
+    temporary folder beside ``out`` that then replaces ``out`` as a whole
+    (:func:`wingrock_jax.outputs.staged_folder`): an interrupted or failed run leaves the old
+    set whole, and no temporary folder."""
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    check_chunk_size(chunk_size)
     console = console or Console()
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise ValueError(f"out must be a writable directory, got {str(out)!r} ({err.strerror})") from None
+    check_output("out", out, "dir")
+    check_replaceable_folder("out", out, is_output)
     start = time.perf_counter()
     res = compute(console, chunk_size=chunk_size)
-    with console.status("drawing figures"):
+    with console.status("drawing figures"), staged_folder(out) as staging:
         t = time.perf_counter()
-        paths = write_figures(res, out, fmt)
+        paths = write_figures(res, staging, fmt)
         res.timings["figures"] = time.perf_counter() - t
-    record = summary(res)
-    record["figures"] = [p.name for p in paths]
-    record["timings_s"]["total"] = time.perf_counter() - start
-    (out / "summary.json").write_text(json.dumps(record, indent=2) + "\n")
+        record = summary(res)
+        record["figures"] = [p.name for p in paths]
+        record["timings_s"]["total"] = time.perf_counter() - start
+        write_text(staging / "summary.json", json_text(record))
     print_table(record, console)
     console.print(f"[bold]{len(paths)} figures and summary.json written to[/bold] {out.resolve()} "
                   f"({record['timings_s']['total']:.1f} s)")

@@ -37,8 +37,9 @@ from jax.custom_derivatives import SymbolicZero
 from .bifurcations import _Extended, bordering_vectors
 from .branch import Branch, SpecialPoint
 from .hopf import HopfPoint, locate_hopf
-from .models import get_model, wing_rock_params
+from .models import WingRockParams, get_model, wing_rock_params
 from .shooting import PeriodicOrbitProblem
+from .validation import check_parameter_values
 from .wing_rock import N_STEPS, wing_rock_hopf, wing_rock_problem
 
 OSCILLATOR = ("omega", "delta", "eps")
@@ -188,8 +189,13 @@ def fold_quantities(problem: PeriodicOrbitProblem, params, z_guess, roll_index: 
 
 def with_values(params, **values):
     """A copy of ``params`` with the named leaves replaced (traceable): the way to make a
-    located point a function of chosen parameters, e.g. ``with_values(params, omega=w)``."""
+    located point a function of chosen parameters, e.g. ``with_values(params, omega=w)``.
+
+    For :class:`WingRockParams`, concrete values of ω, δ, ε are checked against their physical
+    ranges as the CLI checks them (one-line ``ValueError``); traced values pass unchecked."""
     _selected(params, tuple(values))
+    if isinstance(params, WingRockParams):
+        check_parameter_values(values)
     return _with_leaves(params, values)
 
 

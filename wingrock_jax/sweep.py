@@ -36,7 +36,7 @@ from .branch_program import (
 from .continuation import ContinuationOptions, Status
 from .models import get_model, wing_rock_params
 from .shooting import PeriodicOrbitProblem
-from .validation import check_alpha_window, check_nonnegative, check_positive
+from .validation import check_alpha_window, check_parameter_values
 from .wing_rock import N_STEPS, default_options
 
 DEFAULT_CHUNK = 256  # members per compiled call; longer sweeps run in chunks with a progress bar
@@ -173,9 +173,7 @@ def _validated_batch(omega, delta, eps):
         ) from None
     if arrays[0].ndim != 1 or arrays[0].size == 0:
         raise ValueError("omega, delta and eps must be non-empty 1-D sequences")
-    for name, values, check in (("omega", arrays[0], check_positive), ("delta", arrays[1], check_nonnegative), ("eps", arrays[2], check_nonnegative)):
-        for v in values:
-            check(name, v)
+    check_parameter_values(dict(zip(("omega", "delta", "eps"), arrays)))
     return [np.ascontiguousarray(a) for a in arrays]
 
 

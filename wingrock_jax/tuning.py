@@ -26,7 +26,7 @@ import optax
 from .fold_curve import _l1_value_and_slope, locate_bautin
 from .models import get_model, wing_rock_params
 from .sensitivity import _selected, _with_leaves
-from .validation import as_number, check_nonnegative, check_positive
+from .validation import PARAMETER_RANGES, as_number, check_parameter
 from .branch_program import wing_rock_branch
 from .wing_rock import wing_rock_hopf
 
@@ -93,7 +93,8 @@ def tune(
     **Arguments:**
     - ``omega_start`` [rad/s], ``delta``, ``eps``: the oscillator; the jump must be present at
       the start (else ``ValueError``).
-    - ``omega_min``, ``omega_max``: the ω range searched (default start ± 1.5 rad/s, ω ≥ 0.5).
+    - ``omega_min``, ``omega_max``: the ω range searched (default start ± 1.5 rad/s, within
+      [0.5, 20]); every ω, δ, ε must lie in its physical range (:mod:`wingrock_jax.validation`).
     - ``n_scan``: grid points bracketing the roots of l1 before Newton.
     - ``verify_offset``: ω distance of the verification branches from the answer.
 
@@ -102,11 +103,12 @@ def tune(
     (Newton steps on l1 = 0), "verification": {"before": {...}, "beyond": {...}}}``; the
     verification records give ω, the fold α values [deg] and the Hopf criticality.
     """
-    omega_start = check_positive("omega-start", omega_start)
-    delta = check_nonnegative("delta", delta)
-    eps = check_nonnegative("eps", eps)
-    lo = max(0.5, omega_start - 1.5) if omega_min is None else check_positive("omega-min", omega_min)
-    hi = omega_start + 1.5 if omega_max is None else check_positive("omega-max", omega_max)
+    omega_start = check_parameter("omega", omega_start, "omega-start")
+    delta = check_parameter("delta", delta)
+    eps = check_parameter("eps", eps)
+    top = PARAMETER_RANGES["omega"].high
+    lo = max(0.5, omega_start - 1.5) if omega_min is None else check_parameter("omega", omega_min, "omega-min")
+    hi = min(top, omega_start + 1.5) if omega_max is None else check_parameter("omega", omega_max, "omega-max")
     if not lo < omega_start < hi:
         raise ValueError(f"omega-start must lie in (omega-min, omega-max) = ({lo:g}, {hi:g}), got {omega_start:g}")
     start = _branch_summary(model, omega_start, delta, eps)

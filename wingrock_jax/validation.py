@@ -1,9 +1,86 @@
-"""Checks of user input at the public surface: one-line errors naming the parameter and range."""
+"""Checks of user input at the public surface: one-line errors naming the parameter and range.
 
+The physical ranges of the wing-rock oscillator's parameters (:data:`PARAMETER_RANGES`), stated
+in the CLI's ``--help`` and in every error:
+
+- ω in [0.1, 20] rad/s. The paper's oscillator sits at 4.2 to 5.2 rad/s, about twice the
+  wing-rock frequency of 2.3 rad/s. Above 20 rad/s the fixed-step shooting integrator (24
+  Dopri8 steps per period of about 2.7 s, ω·h ≈ 2.3 at 20 rad/s) nears the edge of its stability
+  region; below 0.1 rad/s the oscillator's period (over 60 s) is twenty wing-rock periods, far
+  from any resonance, and as ω → 0 the Hopf system becomes singular (``hopf --omega 1e-300``
+  gave NaN).
+- δ in [0, 10] 1/s: undamped to strongly overdamped (ten times the oscillator's critical
+  damping at the nominal ω = 4.8); the integrator's stability bounds δ·h, as it bounds ω·h.
+- ε in [0, 100] 1/(rad·s): uncoupled to a hundred times the paper's coupling ε = 1; beyond,
+  the cubic terms that set the cycles' amplitude are swamped and l1 grows without bound.
+- α in (−20, 20) deg: the validity range of the aerodynamic data of Table 2.
+"""
+
+import dataclasses
 import math
 
 ALPHA_MAX_DEG = 20.0  # the aerodynamic data of Table 2 are valid for α < 20 deg
 ALPHA_MIN_DEG = -20.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ParameterRange:
+    """A closed interval [low, high] of valid values, with the meaning and unit for messages."""
+
+    meaning: str
+    symbol: str
+    low: float
+    high: float
+    unit: str = ""
+
+    def describe(self) -> str:
+        unit = f" {self.unit}" if self.unit else ""
+        return f"{self.meaning} {self.symbol} in [{self.low:g}, {self.high:g}]{unit}"
+
+    def check(self, name: str, value) -> float:
+        """``value`` as a float in range, or a one-line ``ValueError`` naming ``name`` and the range."""
+        number = as_number(name, value)
+        if not self.low <= number <= self.high:
+            unit = f" {self.unit}" if self.unit else ""
+            raise ValueError(
+                f"{name} must lie in [{self.low:g}, {self.high:g}]{unit} ({self.meaning}), got {number:g}"
+            )
+        return number
+
+
+PARAMETER_RANGES = {
+    "omega": ParameterRange("oscillator frequency", "ω", 0.1, 20.0, "rad/s"),
+    "delta": ParameterRange("oscillator damping", "δ", 0.0, 10.0, "1/s"),
+    "eps": ParameterRange("coupling", "ε", 0.0, 100.0, "1/(rad·s)"),
+}
+
+
+def check_parameter(parameter: str, value, name: str | None = None) -> float:
+    """``value`` of the oscillator parameter ``parameter`` ("omega", "delta" or "eps") checked
+    against :data:`PARAMETER_RANGES`; the message names ``name`` (default ``parameter``)."""
+    return PARAMETER_RANGES[parameter].check(name or parameter, value)
+
+
+def check_parameter_values(values: dict) -> None:
+    """Check concrete values of named parameters (scalars or arrays, e.g. a batch) against
+    :data:`PARAMETER_RANGES`; names without a range and traced (abstract) values are skipped."""
+    for parameter, value in values.items():
+        if parameter not in PARAMETER_RANGES or _is_traced(value):
+            continue
+        for v in _flat(value):
+            check_parameter(parameter, v)
+
+
+def _is_traced(value) -> bool:
+    import jax
+
+    return isinstance(value, jax.core.Tracer)
+
+
+def _flat(value):
+    import numpy as np
+
+    return np.ravel(np.asarray(value, dtype=float)).tolist()
 
 
 def as_number(name: str, value) -> float:
@@ -30,6 +107,20 @@ def check_nonnegative(name: str, value) -> float:
     number = as_number(name, value)
     if number < 0.0:
         raise ValueError(f"{name} must be >= 0 (valid range: 0 <= {name} < inf), got {number:g}")
+    return number
+
+
+PERTURBATION_RANGE = (1e-3, 0.5)  # |initial sideslip| [rad] of `wingrock orbit`
+
+
+def check_perturbation(value, name: str = "perturbation") -> float:
+    """An initial sideslip perturbation [rad] with magnitude in :data:`PERTURBATION_RANGE`: large
+    enough to grow to the attractor within the settling time where the rest state is unstable
+    (0 would stay at rest for ever), small enough to stay in the data's range (0.5 rad ≈ 29 deg)."""
+    number = as_number(name, value)
+    low, high = PERTURBATION_RANGE
+    if not low <= abs(number) <= high:
+        raise ValueError(f"{name} must have magnitude in [{low:g}, {high:g}] rad, got {number:g}")
     return number
 
 

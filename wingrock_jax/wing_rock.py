@@ -56,13 +56,20 @@ def hopf_record(hopf: HopfPoint) -> dict:
 
 def hopf_record_from_values(alpha_deg, frequency, lyapunov) -> dict:
     """The design.md JSON record of a Hopf point at α [deg] with frequency [rad/s] and first
-    Lyapunov coefficient (supercritical when negative, as :class:`HopfPoint`)."""
+    Lyapunov coefficient (supercritical when negative, as :class:`HopfPoint`).
+
+    ``"status"`` is "converged", or says what failed; a failed quantity is None (never NaN)."""
+    values = [float(alpha_deg), float(frequency), float(lyapunov)]
+    if not all(math.isfinite(v) for v in values) or values[1] <= 0:
+        return {"alpha_deg": None, "frequency_rad_s": None, "period_s": None, "lyapunov_coefficient": None,
+                "criticality": None, "status": "failed: the Hopf point was not located (non-finite result)"}
     return {
-        "alpha_deg": float(alpha_deg),
-        "frequency_rad_s": float(frequency),
-        "period_s": 2.0 * math.pi / float(frequency),
-        "lyapunov_coefficient": float(lyapunov),
-        "criticality": "supercritical" if float(lyapunov) < 0 else "subcritical",
+        "alpha_deg": values[0],
+        "frequency_rad_s": values[1],
+        "period_s": 2.0 * math.pi / values[1],
+        "lyapunov_coefficient": values[2],
+        "criticality": "supercritical" if values[2] < 0 else "subcritical",
+        "status": "converged",
     }
 
 

@@ -7,10 +7,10 @@ from rich.table import Table
 
 from ..models import get_model
 from ..sensitivity import branch_sensitivities
-from ..validation import as_number
+from ..validation import check_alpha_window
 from ..branch_program import wing_rock_branch
 from ..wing_rock import point_record, special_record
-from .common import add_json_arg, add_model_args, oscillator_values, write_json
+from .common import add_json_arg, add_model_args, check_output_args, oscillator_values, write_json
 
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
 
@@ -52,18 +52,19 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
 def run(args) -> int:
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
-    lo = as_number("alpha-min", args.alpha_min)
-    hi = as_number("alpha-max", args.alpha_max)
+    lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
+    check_output_args(args)
     branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase)
     record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
     write_json(record, args.json)
     if args.csv:
         branch.to_csv(args.csv, lam_name="alpha_deg")
     if args.plot:
-        from ..plotting import bifurcation_figure, peak_deg, save
+        from ..outputs import save_figure
+        from ..plotting import bifurcation_figure, peak_deg
 
         title = f"{args.model} model, ω = {omega:g}, δ = {delta:g}, ε = {eps:g}"
-        save(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True), args.plot)
+        save_figure(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True), args.plot)
     if args.json != "-":
         console = Console()
         hopf = record["hopf"]

@@ -1,27 +1,39 @@
-"""Argument helpers shared by the sub-commands: model and oscillator options, JSON output."""
+"""Argument helpers shared by the sub-commands: model and oscillator options, output files."""
 
 import argparse
-import json
 import sys
 
 from ..models import MODELS, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
-from ..validation import check_nonnegative, check_positive
+from ..outputs import STDOUT, check_distinct, check_output, json_text, write_text
+from ..validation import PARAMETER_RANGES, check_parameter
 
 
 def add_model_args(parser: argparse.ArgumentParser, default_model: str = "augmented") -> None:
     parser.add_argument("--model", default=default_model, help=f"one of {', '.join(MODELS)} (default {default_model})")
-    parser.add_argument("--omega", default=NOMINAL_OMEGA, help=f"oscillator frequency ω > 0 [rad/s] (default {NOMINAL_OMEGA})")
-    parser.add_argument("--delta", default=NOMINAL_DELTA, help=f"oscillator damping δ >= 0 (default {NOMINAL_DELTA})")
-    parser.add_argument("--eps", default=NOMINAL_EPS, help=f"coupling ε >= 0 (default {NOMINAL_EPS})")
+    for name, default in (("omega", NOMINAL_OMEGA), ("delta", NOMINAL_DELTA), ("eps", NOMINAL_EPS)):
+        parser.add_argument(f"--{name}", default=default, help=f"{range_help(name)} (default {default})")
+
+
+def range_help(name: str) -> str:
+    """``"oscillator frequency ω in [0.1, 20] rad/s"``: a parameter's meaning and valid range."""
+    return PARAMETER_RANGES[name].describe()
 
 
 def oscillator_values(args) -> tuple[float, float, float]:
     """(ω, δ, ε) from parsed arguments, validated (one-line ValueError on bad input)."""
-    return (
-        check_positive("omega", args.omega),
-        check_nonnegative("delta", args.delta),
-        check_nonnegative("eps", args.eps),
-    )
+    return tuple(check_parameter(name, getattr(args, name)) for name in ("omega", "delta", "eps"))
+
+
+OUTPUT_KINDS = {"json": "json", "csv": "csv", "plot": "figure"}
+
+
+def check_output_args(args) -> None:
+    """Check every output option of ``args`` (``--json``, ``--csv``, ``--plot``) before computing
+    (:func:`wingrock_jax.outputs.check_output`): one-line ``ValueError`` (exit code 2)."""
+    given = {f"--{name}": getattr(args, name) for name in OUTPUT_KINDS if getattr(args, name, None) is not None}
+    for option, path in given.items():
+        check_output(option, path, OUTPUT_KINDS[option[2:]], allow_stdout=option == "--json")
+    check_distinct(**given)
 
 
 def add_json_arg(parser: argparse.ArgumentParser) -> None:
@@ -29,12 +41,12 @@ def add_json_arg(parser: argparse.ArgumentParser) -> None:
 
 
 def write_json(record: dict, target: str | None) -> None:
-    """Write ``record`` to ``target`` ('-' is standard output); nothing if target is None."""
+    """Write ``record`` as strict JSON (a non-finite value becomes null, listed under
+    ``"non_finite"``) to ``target`` atomically ('-' is standard output); nothing if None."""
     if target is None:
         return
-    text = json.dumps(record, indent=2)
-    if target == "-":
-        sys.stdout.write(text + "\n")
+    text = json_text(record)
+    if target == STDOUT:
+        sys.stdout.write(text)
     else:
-        with open(target, "w") as fh:
-            fh.write(text + "\n")
+        write_text(target, text)

@@ -1,11 +1,13 @@
 """``wingrock hopf``: the Hopf point of the trivial state, frequency and criticality."""
 
+import sys
+
 from rich.console import Console
 from rich.table import Table
 
 from ..models import get_model
 from ..wing_rock import hopf_record, wing_rock_hopf
-from .common import add_json_arg, add_model_args, oscillator_values, write_json
+from .common import add_json_arg, add_model_args, check_output_args, oscillator_values, write_json
 
 
 def register(subparsers) -> None:
@@ -18,9 +20,12 @@ def register(subparsers) -> None:
 def run(args) -> int:
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
+    check_output_args(args)
     record = {"model": args.model, **hopf_record(wing_rock_hopf(args.model, omega, delta, eps))}
-    if args.json:
-        write_json(record, args.json)
+    write_json(record, args.json)
+    if record["status"] != "converged":
+        print(f"wingrock hopf: {record['status']}", file=sys.stderr)
+        return 1
     if args.json != "-":
         table = Table(title=f"Hopf point, {args.model} model (ω={omega:g}, δ={delta:g}, ε={eps:g})")
         for key in ("alpha_deg", "frequency_rad_s", "period_s", "lyapunov_coefficient", "criticality"):

@@ -10,24 +10,34 @@ from rich.table import Table
 from ..models import get_model, wing_rock_params
 from ..orbit import attracting_orbit, orbit_properties
 from ..periodic import STABILITY_TOL
-from ..validation import check_alpha_deg
+from ..validation import PERTURBATION_RANGE, check_alpha_deg, check_perturbation
 from ..wing_rock import wing_rock_problem
-from .common import add_json_arg, add_model_args, oscillator_values, write_json
+from .common import add_json_arg, add_model_args, check_output_args, oscillator_values, write_json
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("orbit", help="the attracting cycle at one angle of attack")
     add_model_args(parser)
     parser.add_argument("--alpha", required=True, help="angle of attack [deg], below 20")
+    low, high = PERTURBATION_RANGE
     parser.add_argument(
-        "--perturbation", default=0.01, type=float, help="initial sideslip perturbation [rad] (default 0.01)"
+        "--perturbation", default=0.01,
+        help=f"initial sideslip perturbation [rad], |value| in [{low:g}, {high:g}] (default 0.01)",
     )
     add_json_arg(parser)
     parser.set_defaults(handler=run)
 
 
 def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: float, perturbation: float = 0.01) -> dict:
-    """design.md's orbit record; period and peaks are None when the motion settles at rest."""
+    """design.md's orbit record; period and peaks are None when the motion settles at rest.
+
+    ``perturbation`` [rad] must satisfy :data:`~wingrock_jax.validation.PERTURBATION_RANGE` in
+    magnitude (``ValueError``): from rest exactly, or from a perturbation too small to grow in the
+    settling time, the simulation would stay at an unstable rest state. Should the simulation still
+    end at rest, the rest state's eigenvalues decide: stable, ``"attractor": "equilibrium"``;
+    unstable, ``"attractor": null`` and a ``"status"`` saying why (never "stable rest" by default).
+    """
+    perturbation = check_perturbation(perturbation)
     info = get_model(model)
     params = wing_rock_params(alpha_deg, omega, delta, eps)
     problem = wing_rock_problem(model)
@@ -35,8 +45,16 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
     z = attracting_orbit(problem, params, alpha_deg, x_init)
     record = {"model": model, "alpha_deg": alpha_deg, "params": {"omega": omega, "delta": delta, "eps": eps}}
     if z is None:
-        return record | {"attractor": "equilibrium", "period_s": None, "peak_roll_deg": 0.0,
-                         "peak_beta_deg": 0.0, "stable": True, "floquet_abs": []}
+        growth = rest_growth_rate(model, params)
+        rest = {"period_s": None, "peak_roll_deg": 0.0, "peak_beta_deg": 0.0, "floquet_abs": [],
+                "rest_growth_rate_1_s": growth}
+        if growth < 0:
+            return record | rest | {"attractor": "equilibrium", "stable": True, "status": "settled at rest"}
+        return record | rest | {
+            "attractor": None, "stable": False,
+            "status": f"the simulation ended near the rest state, which is unstable here (growth rate "
+                      f"{growth:.3g} 1/s): no attractor found; try a larger perturbation",
+        }
     mu, peaks = orbit_properties(problem, z, params)
     return record | {
         "attractor": "cycle",
@@ -46,20 +64,33 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
         "stable": bool(np.all(np.abs(mu[1:]) < 1.0 + STABILITY_TOL)),
         "floquet_abs": [float(v) for v in np.abs(mu)],
         "trivial_multiplier_error": float(abs(mu[0] - 1.0)),
+        "status": "converged",
     }
+
+
+def rest_growth_rate(model: str, params) -> float:
+    """Largest real part of the rest state's eigenvalues [1/s] (negative: the rest state attracts)."""
+    from ..equilibria import jacobian
+
+    info = get_model(model)
+    return float(np.max(np.linalg.eigvals(np.asarray(jacobian(info.vector_field, jnp.zeros(info.dim), params))).real))
 
 
 def run(args) -> int:
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     alpha = check_alpha_deg(args.alpha)
-    record = orbit_record(args.model, alpha, omega, delta, eps, args.perturbation)
+    perturbation = check_perturbation(args.perturbation)
+    check_output_args(args)
+    record = orbit_record(args.model, alpha, omega, delta, eps, perturbation)
     write_json(record, args.json)
     if args.json != "-":
         table = Table(title=f"Attracting motion at α = {alpha:g} deg, {args.model} model")
         for key in ("attractor", "period_s", "peak_roll_deg", "peak_beta_deg", "stable", "floquet_abs"):
             value = record[key]
-            if isinstance(value, float):
+            if value is None:
+                value = "-"
+            elif isinstance(value, float):
                 value = f"{value:.10g}"
             elif isinstance(value, list):
                 value = ", ".join(f"{v:.6f}" for v in value)

@@ -13,7 +13,11 @@ def register(subparsers) -> None:
         description="Compute every figure of Ananthkrishnan & Sudhakar (1996) and a summary of the key numbers "
         "(Hopf point, criticality, folds per ω, the basic model's cycle at 14.3 deg).",
     )
-    parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default ./{DEFAULT_OUT})")
+    parser.add_argument(
+        "--out", default=DEFAULT_OUT,
+        help=f"output folder (default ./{DEFAULT_OUT}): new, empty, or from an earlier run (its set is replaced "
+        "as a whole when the new one is complete)",
+    )
     parser.add_argument("--format", default="png", choices=("png", "pdf", "svg"), help="figure format (default png)")
     parser.add_argument(
         "--cache-dir",
@@ -30,6 +34,8 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.chunk_size < 1:  # before anything is created (the cache folder, the output folder)
+        raise ValueError(f"chunk-size must be an integer >= 1, got {args.chunk_size}")
     from ..reproduce import reproduce, use_cache_dir
 
     if args.cache_dir is not None:

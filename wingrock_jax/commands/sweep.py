@@ -12,10 +12,13 @@ from rich.console import Console
 from rich.table import Table
 
 from ..models import NOMINAL_DELTA, NOMINAL_EPS, get_model
-from ..validation import as_number, check_alpha_window
-from .common import add_json_arg, write_json
+from ..validation import PARAMETER_RANGES, as_number, check_alpha_window
+from .common import add_json_arg, check_output_args, range_help, write_json
 
 MAX_RANGE_POINTS = 100_000
+# Parameter sets per sweep (the product of the axes): about 100 kB of branch buffers each, so
+# 10 000 sets hold about 1 GB and run for minutes (64 sets take about 1.4 s on 2 cores).
+MAX_GRID_POINTS = 10_000
 CSV_FIELDS = (
     "omega", "delta", "eps", "hopf_alpha_deg", "criticality", "n_folds", "fold1_alpha_deg", "fold2_alpha_deg",
     "hysteresis_width_deg", "jump", "jump_alpha_deg", "jump_size_deg", "termination",
@@ -26,9 +29,10 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "sweep", help="batch detuning sweep: folds, hysteresis and jumps over a grid of ω, δ, ε"
     )
-    parser.add_argument("--omega", required=True, help="oscillator frequencies ω > 0 [rad/s]: LIST or START:STOP:N")
-    parser.add_argument("--delta", default=str(NOMINAL_DELTA), help=f"dampings δ >= 0: LIST or START:STOP:N (default {NOMINAL_DELTA})")
-    parser.add_argument("--eps", default=str(NOMINAL_EPS), help=f"couplings ε >= 0: LIST or START:STOP:N (default {NOMINAL_EPS})")
+    parser.add_argument("--omega", required=True, help=f"{range_help('omega')}: LIST or START:STOP:N")
+    parser.add_argument("--delta", default=str(NOMINAL_DELTA), help=f"{range_help('delta')}: LIST or START:STOP:N (default {NOMINAL_DELTA})")
+    parser.add_argument("--eps", default=str(NOMINAL_EPS), help=f"{range_help('eps')}: LIST or START:STOP:N (default {NOMINAL_EPS}); "
+                        f"at most {MAX_GRID_POINTS} parameter sets in all")
     parser.add_argument("--model", default="augmented", help="augmented (default) or lateral (ignores the oscillator)")
     parser.add_argument("--alpha-min", default=12.0, help="lower α bound of every branch [deg] (default 12)")
     parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")
@@ -38,9 +42,9 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-def parse_values(name: str, text: str, *, positive: bool) -> np.ndarray:
-    """Values of option ``--name`` from ``LIST`` (a,b,c) or ``START:STOP:N``; one-line ValueError."""
-    bound = "> 0" if positive else ">= 0"
+def parse_values(name: str, text: str) -> np.ndarray:
+    """Values of option ``--name`` (omega, delta or eps) from ``LIST`` (a,b,c) or
+    ``START:STOP:N``, each in the parameter's physical range; one-line ValueError."""
     text = str(text).strip()
     if not text:
         raise ValueError(f"--{name} must be a list a,b,c or a range START:STOP:N, got an empty value")
@@ -60,10 +64,20 @@ def parse_values(name: str, text: str, *, positive: bool) -> np.ndarray:
         values = np.linspace(start, stop, count)
     else:
         values = np.array([as_number(f"--{name}", p) for p in text.split(",")])
-    low = values.min()
-    if (positive and low <= 0) or (not positive and low < 0):
-        raise ValueError(f"--{name} values must be {bound} (valid range: {name} {bound}), got {low:g}")
+    bad = values[(values < PARAMETER_RANGES[name].low) | (values > PARAMETER_RANGES[name].high)]
+    if bad.size:
+        PARAMETER_RANGES[name].check(f"--{name}", bad[0])
     return values
+
+
+def check_grid_size(*axes) -> int:
+    """The number of parameter sets of the grid product of ``axes``; one-line ValueError above
+    :data:`MAX_GRID_POINTS` (checked before the grid is built)."""
+    size = math.prod(len(a) for a in axes)
+    if size > MAX_GRID_POINTS:
+        counts = " x ".join(str(len(a)) for a in axes)
+        raise ValueError(f"the grid of --omega, --delta, --eps has {counts} = {size} parameter sets; at most {MAX_GRID_POINTS}")
+    return size
 
 
 def sweep_record(records, model: str) -> dict:
@@ -72,8 +86,11 @@ def sweep_record(records, model: str) -> dict:
 
 
 def write_csv(records, path) -> None:
-    """One row per parameter set (degrees; empty cells where a value does not exist)."""
-    with open(path, "w", newline="") as fh:
+    """One row per parameter set (degrees; empty cells where a value does not exist), written
+    atomically."""
+    from ..outputs import atomic_file
+
+    with atomic_file(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_FIELDS)
         for rec in records:
@@ -97,10 +114,10 @@ def write_csv(records, path) -> None:
 
 def run(args) -> int:
     get_model(args.model)
-    omega = parse_values("omega", args.omega, positive=True)
-    delta = parse_values("delta", args.delta, positive=False)
-    eps = parse_values("eps", args.eps, positive=False)
+    omega, delta, eps = (parse_values(name, getattr(args, name)) for name in ("omega", "delta", "eps"))
+    check_grid_size(omega, delta, eps)
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
+    check_output_args(args)
     from ..sweep import grid, sweep
 
     w, d, e = grid(omega, delta, eps)
@@ -111,9 +128,10 @@ def run(args) -> int:
     if args.csv:
         write_csv(records, args.csv)
     if args.plot:
-        from ..sweep_plots import plot_design_chart
+        from ..outputs import save_figure
+        from ..sweep_plots import design_chart
 
-        plot_design_chart(records, args.plot)
+        save_figure(design_chart(records), args.plot)
     if not to_stdout:
         _print_table(records)
     return 0

@@ -5,29 +5,30 @@ from rich.table import Table
 
 from ..models import NOMINAL_DELTA, NOMINAL_EPS
 from ..tuning import tune
-from ..validation import check_nonnegative, check_positive
-from .common import add_json_arg, write_json
+from ..validation import check_parameter
+from .common import add_json_arg, check_output_args, range_help, write_json
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "tune", help="gradient-based detuning of ω that suppresses the jump (Bautin point, verified)"
     )
-    parser.add_argument("--omega-start", required=True, help="starting oscillator frequency ω > 0 [rad/s]")
-    parser.add_argument("--delta", default=NOMINAL_DELTA, help=f"oscillator damping δ >= 0 (default {NOMINAL_DELTA})")
-    parser.add_argument("--eps", default=NOMINAL_EPS, help=f"coupling ε >= 0 (default {NOMINAL_EPS})")
+    parser.add_argument("--omega-start", required=True, help=f"starting {range_help('omega')}")
+    parser.add_argument("--delta", default=NOMINAL_DELTA, help=f"{range_help('delta')} (default {NOMINAL_DELTA})")
+    parser.add_argument("--eps", default=NOMINAL_EPS, help=f"{range_help('eps')} (default {NOMINAL_EPS})")
     parser.add_argument("--omega-min", default=None, help="lowest ω searched (default start − 1.5, at least 0.5)")
-    parser.add_argument("--omega-max", default=None, help="highest ω searched (default start + 1.5)")
+    parser.add_argument("--omega-max", default=None, help="highest ω searched (default start + 1.5, at most 20)")
     add_json_arg(parser)
     parser.set_defaults(handler=run)
 
 
 def run(args) -> int:
-    omega_start = check_positive("omega-start", args.omega_start)
-    delta = check_nonnegative("delta", args.delta)
-    eps = check_nonnegative("eps", args.eps)
-    lo = None if args.omega_min is None else check_positive("omega-min", args.omega_min)
-    hi = None if args.omega_max is None else check_positive("omega-max", args.omega_max)
+    omega_start = check_parameter("omega", args.omega_start, "omega-start")
+    delta = check_parameter("delta", args.delta)
+    eps = check_parameter("eps", args.eps)
+    lo = None if args.omega_min is None else check_parameter("omega", args.omega_min, "omega-min")
+    hi = None if args.omega_max is None else check_parameter("omega", args.omega_max, "omega-max")
+    check_output_args(args)
     result = tune(omega_start, delta, eps, omega_min=lo, omega_max=hi)
     record = {
         "omega_critical": result["omega_critical"],

@@ -11,7 +11,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ..validation import check_alpha_deg, check_nonnegative, check_positive
+from ..validation import check_alpha_deg, check_parameter
 
 
 def _f64(value):
@@ -73,12 +73,12 @@ def wing_rock_params(
     """Validated parameters from user units (α in degrees).
 
     Raises ``ValueError`` with a one-line message naming the parameter and its valid range for a
-    non-numeric or non-finite value, α at or beyond 20 deg (the data's validity limit), or a
-    negative ω, δ, ε (ω must be positive).
+    non-numeric or non-finite value, α at or beyond ±20 deg (the data's validity limit), or ω,
+    δ, ε outside their physical ranges (:data:`wingrock_jax.validation.PARAMETER_RANGES`).
     """
     return WingRockParams(
         alpha=math.radians(check_alpha_deg(alpha_deg)),
-        omega=check_positive("omega", omega),
-        delta=check_nonnegative("delta", delta),
-        eps=check_nonnegative("eps", eps),
+        omega=check_parameter("omega", omega),
+        delta=check_parameter("delta", delta),
+        eps=check_parameter("eps", eps),
     )
