@@ -24,9 +24,11 @@ Why one program, exported: tracing and lowering these nested loops around the in
 forward derivatives takes seconds per program even when JAX's persistent cache holds the
 compiled code (measured: 11 s of a fresh ``wing_rock_branch`` with a warm cache, when it was
 five separately jitted stages). So each program is traced once, exported with ``jax.export``
-and stored beside the compilation cache, keyed by its configuration, shapes, devices and a hash
-of this package's source; a fresh process loads it and skips tracing. Any failure to store or
-load falls back to tracing.
+and stored beside the compilation cache (:mod:`wingrock_jax.program_store`: jax.export's own
+serialisation, a header with key, format version and checksum), keyed by its configuration,
+shapes, devices and a hash of this package's source; a fresh process loads it and skips
+tracing. A damaged or mismatched entry is dropped with a warning and rebuilt; a store that
+cannot be written falls back to tracing.
 """
 
 import dataclasses
@@ -34,8 +36,7 @@ import functools
 import hashlib
 import io
 import math
-import os
-import pickle
+import zipfile
 from pathlib import Path
 
 import equinox as eqx
@@ -52,8 +53,9 @@ from .continuation import ContinuationOptions, RawBranch
 from .hopf import HopfPoint, lyapunov_coefficient
 from .models import get_model, wing_rock_params
 from .periodic import STABILITY_TOL, continue_periodic, raw_to_branch
+from .program_store import load_checked, store_entry, stored_program
 from .shooting import PeriodicOrbitProblem, peak_abs
-from .validation import check_alpha_window
+from .validation import ALPHA_MAX_DEG, ALPHA_MIN_DEG, check_alpha_window
 from .wing_rock import N_STEPS, default_options, hopf_record_from_values, wing_rock_hopf, wing_rock_problem
 
 START_AMPLITUDE = 1e-3  # largest state component of the first small cycle (as start_from_hopf)
@@ -257,6 +259,7 @@ def traced_program(config: Config, devices: tuple | None):
 # The modules the program is built from: a stored program is reused only by their code.
 _PROGRAM_SOURCES = (
     "_jax_setup.py", "_params_access.py", "bifurcations.py", "branch_program.py", "continuation.py",
+    "program_store.py",
     "equilibria.py", "hopf.py", "integrators.py", "periodic.py", "shooting.py", "validation.py",
     "wing_rock.py", "models/__init__.py", "models/params.py", "models/wing_rock.py",
 )
@@ -306,74 +309,59 @@ def program(config: Config, devices: tuple | None, in_tree, avals: tuple):
 @functools.lru_cache(maxsize=64)
 def _program(config: Config, key: str, devices, in_tree, avals: tuple):
     traced = traced_program(config, devices)
-    holder = {}
 
     def flat(*leaves):
-        out = traced(*jax.tree.unflatten(in_tree, leaves))
-        leaves_out, holder["tree"] = jax.tree.flatten(out)
-        return tuple(leaves_out)
+        return traced(*jax.tree.unflatten(in_tree, leaves))
 
-    store = store_dir()
-    if store is None:
-        return _LazyTree(jax.jit(flat), holder)
-    file = store / f"{key}.pkl"
-    try:
-        exported, tree = pickle.loads(file.read_bytes())
-        return _LazyTree(exported.call, {"tree": tree})
-    except Exception:  # noqa: BLE001  (absent, stale or unreadable: trace instead)
-        pass
     sharding = None if devices is None or len(devices) == 1 else NamedSharding(mesh(devices), PartitionSpec(BATCH_AXIS))
     specs = [jax.ShapeDtypeStruct(shape, np.dtype(dtype), sharding=sharding) for shape, dtype in avals]
-    try:
-        exported = jax.export.export(jax.jit(flat))(*specs)
-        _write_atomically(file, pickle.dumps((dataclasses.replace(exported, _get_vjp=None), holder["tree"])))
-        return _LazyTree(exported.call, holder)
-    except Exception:  # noqa: BLE001  (a program JAX cannot export: run it traced)
-        return _LazyTree(jax.jit(flat), holder)
-
-
-class _LazyTree:
-    """A flat program and the output tree it fills in when first traced."""
-
-    def __init__(self, call, holder):
-        self.call, self.holder = call, holder
-
-    def __call__(self, leaves):
-        out = self.call(*leaves)
-        return jax.tree.unflatten(self.holder["tree"], list(out))
-
-
-def _write_atomically(file: Path, data: bytes) -> None:
-    """Write ``data`` to ``file`` through a temporary name, so that a process reading the store at
-    the same time sees the whole file or none (parallel test workers, concurrent runs)."""
-    tmp = file.with_name(f"{file.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, file)
+    call = stored_program(store_dir(), "branch", key, flat, specs)
+    return lambda leaves: call(*leaves)
 
 
 @functools.lru_cache(maxsize=None)
 def shared_guess(model: str) -> HopfGuess:
     """The trivial state's Hopf point at the nominal parameters (stored, per model and source;
-    read once per process). Every parameter set starts its own Hopf Newton from it: the point does not depend on the
-    oscillator."""
+    read once per process). Every parameter set starts its own Hopf Newton from it: the point
+    does not depend on the oscillator. A stored guess is used only when it passes its checksum
+    and :func:`check_guess`; else it is dropped with a warning and rebuilt."""
+    info = get_model(model)
     store = store_dir()
-    file = None if store is None else store / f"hopf-{model}-{source_digest()}.npz"
-    if file is not None and file.exists():
-        try:
-            with np.load(file) as d:
-                return HopfGuess(d["x"], d["lam"], d["omega"], d["q"])
-        except (OSError, KeyError, ValueError):
-            pass
-    hopf = wing_rock_hopf(model)
-    guess = HopfGuess(*(np.asarray(v) for v in (hopf.x, hopf.lam, hopf.omega, hopf.q)))
+    key = f"hopf-{model}-{source_digest()}"
+    file = None if store is None else store / f"{key}.npz"
     if file is not None:
-        try:
-            buffer = io.BytesIO()
-            np.savez(buffer, x=guess.x, lam=guess.lam, omega=guess.omega, q=guess.q)
-            _write_atomically(file, buffer.getvalue())
-        except OSError:
-            pass
+        guess = load_checked(file, key, lambda payload: check_guess(_guess_from_npz(payload), info.dim))
+        if guess is not None:
+            return guess
+    hopf = wing_rock_hopf(model)
+    guess = check_guess(HopfGuess(*(np.asarray(v) for v in (hopf.x, hopf.lam, hopf.omega, hopf.q))), info.dim)
+    if file is not None:
+        buffer = io.BytesIO()
+        np.savez(buffer, x=guess.x, lam=guess.lam, omega=guess.omega, q=guess.q)
+        store_entry(file, key, buffer.getvalue())
     return guess
+
+
+def _guess_from_npz(payload: bytes) -> HopfGuess:
+    try:
+        with np.load(io.BytesIO(payload)) as d:
+            return HopfGuess(d["x"], d["lam"], d["omega"], d["q"])
+    except (zipfile.BadZipFile, OSError, KeyError, ValueError) as err:
+        raise ValueError(f"unreadable Hopf guess ({type(err).__name__})") from None
+
+
+def check_guess(guess: HopfGuess, n: int) -> HopfGuess:
+    """``guess`` if its values are usable: x (n,) and q (n,) complex, λ and frequency scalars,
+    all finite, λ inside the data's validity range (|α| < 20 deg), frequency > 0 and q non-zero;
+    else ``ValueError`` saying which check failed."""
+    x, lam, omega, q = (np.asarray(v) for v in (guess.x, guess.lam, guess.omega, guess.q))
+    if x.shape != (n,) or q.shape != (n,) or lam.shape != () or omega.shape != ():
+        raise ValueError(f"Hopf guess has shapes x {x.shape}, lam {lam.shape}, omega {omega.shape}, q {q.shape}")
+    if not all(np.all(np.isfinite(v)) for v in (x, lam, omega, q)):
+        raise ValueError("Hopf guess holds non-finite values")
+    if not (ALPHA_MIN_DEG < math.degrees(float(lam)) < ALPHA_MAX_DEG and float(omega) > 0 and np.any(q != 0)):
+        raise ValueError(f"Hopf guess out of range: alpha {math.degrees(float(lam)):g} deg, frequency {float(omega):g} rad/s")
+    return HopfGuess(x.astype(np.float64), lam.astype(np.float64), omega.astype(np.float64), q.astype(np.complex128))
 
 
 def _cycle_shape(q, phase_index: int):

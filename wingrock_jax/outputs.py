@@ -93,8 +93,9 @@ def atomic_file(path, mode: str = "w", **open_kw):
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
     try:
-        with os.fdopen(fd, mode, **open_kw) as fh:
+        with open(tmp, mode, **open_kw) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())

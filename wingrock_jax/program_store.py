@@ -1,0 +1,139 @@
+"""A self-healing store of entries on disk: exported JAX programs and small arrays.
+
+Each entry is one file: a first line naming the format, a JSON header line with the entry's
+key, the format version, the payload's size and its SHA-256 checksum, then the payload. An entry
+is used only when all of these match what the caller expects; one that cannot be read, fails
+its checksum, carries another key (a file copied or swapped under this name), or holds a program
+whose input shapes differ is dropped with one warning line on stderr and rebuilt. Entries are
+written atomically (:func:`wingrock_jax.outputs.write_bytes`); a store that cannot be written (a
+full disk) costs a warning, never the computation.
+
+Programs are stored with ``jax.export``'s own serialisation (``Exported.serialize`` /
+``jax.export.deserialize``; needs the ``flatbuffers`` package), never pickle: the output pytree
+(dicts, lists, tuples of arrays) is part of the serialised program. Inputs are flat arrays, so
+the caller flattens custom pytrees (equinox Modules) before the call.
+"""
+
+import hashlib
+import json
+import logging
+from collections.abc import Callable
+from pathlib import Path
+
+from .outputs import write_bytes
+
+FORMAT_VERSION = 1
+MAGIC = b"wingrock-jax store entry\n"
+logger = logging.getLogger(__name__)
+
+
+class BadEntry(Exception):
+    """A stored entry that must not be used; the message says why."""
+
+
+def write_entry(file: Path, key: str, payload: bytes) -> None:
+    """Store ``payload`` under ``key`` in ``file`` (atomically), with its header and checksum."""
+    header = {"format": FORMAT_VERSION, "key": key, "size": len(payload), "sha256": hashlib.sha256(payload).hexdigest()}
+    write_bytes(file, MAGIC + json.dumps(header).encode() + b"\n" + bytes(payload))
+
+
+def read_entry(file: Path, key: str) -> bytes | None:
+    """The payload stored in ``file`` under ``key``, None when there is no such file.
+
+    Raises :class:`BadEntry` when the file cannot be read, is not an entry of this format and
+    version, carries another key, or its payload is truncated or fails the checksum."""
+    try:
+        data = Path(file).read_bytes()
+    except FileNotFoundError:
+        return None
+    except OSError as err:
+        raise BadEntry(f"unreadable: {err.strerror}") from None
+    if not data.startswith(MAGIC):
+        raise BadEntry("not a store entry (an older format, or damaged)")
+    line, sep, payload = data[len(MAGIC):].partition(b"\n")
+    try:
+        header = json.loads(line)
+        version, stored_key, size, checksum = header["format"], header["key"], header["size"], header["sha256"]
+    except (ValueError, KeyError, TypeError):
+        raise BadEntry("damaged header") from None
+    if not sep or version != FORMAT_VERSION:
+        raise BadEntry(f"format version {version!r}, expected {FORMAT_VERSION}")
+    if stored_key != key:
+        raise BadEntry(f"holds the entry {stored_key!r}, not {key!r}")
+    if len(payload) != size:
+        raise BadEntry(f"truncated: {len(payload)} of {size} bytes")
+    if hashlib.sha256(payload).hexdigest() != checksum:
+        raise BadEntry("checksum mismatch")
+    return payload
+
+
+def drop(file: Path, reason: str) -> None:
+    """Remove a bad entry, with one warning line naming it and why."""
+    logger.warning("wingrock-jax: dropped stored entry %s (%s); rebuilding it", Path(file).name, reason)
+    try:
+        Path(file).unlink()
+    except OSError:
+        pass
+
+
+def load_checked(file: Path, key: str, decode: Callable[[bytes], object]):
+    """``decode(payload)`` of the entry ``file`` under ``key``, or None when it is absent or bad
+    (then dropped: :func:`drop`). ``decode`` raises :class:`BadEntry` (or ``ValueError``,
+    ``KeyError``, ``OSError``) for a payload whose content is unusable."""
+    try:
+        payload = read_entry(file, key)
+        return None if payload is None else decode(payload)
+    except (BadEntry, ValueError, KeyError, OSError) as err:
+        drop(file, str(err))
+        return None
+
+
+def store_entry(file: Path, key: str, payload: bytes) -> None:
+    """:func:`write_entry`, with a warning instead of an error when the store cannot be written."""
+    try:
+        write_entry(file, key, payload)
+    except OSError as err:
+        logger.warning("wingrock-jax: could not store %s (%s); continuing without it", Path(file).name, err.strerror)
+
+
+def stored_program(store: Path | None, name: str, key: str, fn: Callable, specs) -> Callable:
+    """``fn`` (flat array arguments, any pytree of standard containers out) as a callable
+    program, loaded from ``store`` when an entry for ``key`` is there and matches, else exported
+    (``jax.export``) at ``specs`` and stored. Without a store, or when JAX cannot export ``fn``,
+    it is ``jax.jit(fn)``.
+
+    **Arguments:**
+    - ``store``: the folder, or None (no store).
+    - ``name``: file-name prefix for the entry (``<name>-<key>.jxp``).
+    - ``key``: everything the program depends on, hashed (the caller's job).
+    - ``fn``: the traceable function of flat arrays.
+    - ``specs``: a ``jax.ShapeDtypeStruct`` per argument (with shardings where wanted).
+    """
+    import jax
+
+    if store is None:
+        return jax.jit(fn)
+    file = Path(store) / f"{name}-{key}.jxp"
+    expected = [(tuple(s.shape), str(s.dtype)) for s in specs]
+
+    def decode(payload: bytes):
+        try:
+            exported = jax.export.deserialize(bytearray(payload))
+        except Exception as err:  # noqa: BLE001  (any failure to rebuild the program: drop it)
+            raise BadEntry(f"cannot deserialize: {type(err).__name__}") from None
+        got = [(tuple(a.shape), str(a.dtype)) for a in exported.in_avals]
+        if got != expected:
+            raise BadEntry(f"input shapes {got} differ from {expected}")
+        return exported
+
+    exported = load_checked(file, key, decode)
+    if exported is not None:
+        return exported.call
+    try:
+        exported = jax.export.export(jax.jit(fn))(*specs)
+        payload = exported.serialize()
+    except Exception as err:  # noqa: BLE001  (a program JAX cannot export or serialise: run it traced)
+        logger.warning("wingrock-jax: program %s not stored (%s); tracing it in every process", name, type(err).__name__)
+        return jax.jit(fn)
+    store_entry(file, key, payload)
+    return exported.call
