@@ -18,7 +18,7 @@ import pytest
 from wingrock_jax import branch_program as bp
 from wingrock_jax import program_store as ps
 
-from .disk_full import fill_disk
+from .fakes import fill_disk
 
 pytest.importorskip("flatbuffers")  # jax.export's serialisation needs it (a package dependency)
 

@@ -116,7 +116,10 @@ def _fold_point_jvp(primals, tangents):
     d_flat = [jnp.ravel(t) for t in d_leaves if not _is_zero(t)]
     if not d_flat:
         return z, jnp.zeros_like(z)
-    return z, -jnp.linalg.solve(jac_z, jac_p @ jnp.concatenate(d_flat))
+    # Where Newton failed there is no root to differentiate: the tangent is NaN, as the primal
+    # (the Jacobians of the last iterate would give a finite, meaningless derivative).
+    tangent = -jnp.linalg.solve(jac_z, jac_p @ jnp.concatenate(d_flat))
+    return z, jnp.where(ok, tangent, jnp.nan)
 
 
 _fold_point.defjvp(_fold_point_jvp, symbolic_zeros=True)
@@ -131,8 +134,8 @@ def fold_point(problem: PeriodicOrbitProblem, params, z_guess):
     - ``z_guess``: (n + 2,) guess (x0, T, λ), e.g. ``SpecialPoint.z`` of a located fold; held
       constant (no derivative flows into it).
 
-    **Returns:** z* of shape (n + 2,), all NaN where Newton did not converge. Traceable under
-    ``jit``/``vmap``/``grad``/``jacfwd``/``jacrev``.
+    **Returns:** z* of shape (n + 2,), all NaN where Newton did not converge, and then its
+    derivatives are NaN too. Traceable under ``jit``/``vmap``/``grad``/``jacfwd``/``jacrev``.
     """
     z_guess = jax.lax.stop_gradient(jnp.asarray(z_guess, dtype=jnp.float64))
     return _fold_point(problem, params, z_guess)
