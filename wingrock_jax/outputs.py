@@ -155,31 +155,36 @@ def staged_folder(target):
     """Yield a new temporary folder beside ``target`` to write a set of files into; on success it
     replaces ``target`` as a whole (by two renames), so that ``target`` holds the complete old set or
     the complete new one. On any exception (also ``KeyboardInterrupt``) the temporary folder is
-    removed and ``target`` is left as it was; an ``OSError`` is raised again naming ``target``.
+    removed and ``target`` is left as it was; a failed rename raises ``OSError`` naming ``target``.
     """
     target = Path(target)
     parent = target.parent if str(target.parent) else Path(".")
     tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.", suffix=".tmp"))
-    old = None
     try:
         yield tmp
         os.chmod(tmp, 0o777 & ~_UMASK)
+        _swap_in(tmp, target)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _swap_in(new: Path, target: Path) -> None:
+    """Rename folder ``new`` to ``target``, moving an existing ``target`` aside first and removing
+    it after; if the second rename fails the old ``target`` is put back."""
+    old = None
+    try:
         if target.exists():
-            old = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.", suffix=".old"))
+            old = Path(tempfile.mkdtemp(dir=new.parent, prefix=f".{target.name}.", suffix=".old"))
             os.replace(target, old)
         try:
-            os.replace(tmp, target)
+            os.replace(new, target)
         except BaseException:
             if old is not None:
                 os.replace(old, target)
                 old = None
             raise
     except OSError as err:
-        shutil.rmtree(tmp, ignore_errors=True)
         raise OSError(err.errno, err.strerror or str(err), str(target)) from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     finally:
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)

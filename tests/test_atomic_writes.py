@@ -1,0 +1,156 @@
+"""Every file is written whole or not at all: a full disk (simulated, :func:`tests.fakes.fill_disk`)
+gives one line naming the file and exit code 1, leaves the old file as it was and no temporary
+file; ``reproduce`` replaces its folder as a whole. Computations are stubbed: nothing compiles."""
+
+import json
+import math
+import types
+from pathlib import Path
+
+import pytest
+from matplotlib.figure import Figure
+
+from wingrock_jax import outputs
+from wingrock_jax import reproduce as rp
+from wingrock_jax.cli import main
+from wingrock_jax.commands.common import write_json
+from wingrock_jax.commands.sweep import write_csv
+
+from .fakes import fill_disk, replace_everywhere
+
+
+def _stub_hopf(monkeypatch, lam_deg=13.461465877):
+    hopf = types.SimpleNamespace(lam=math.radians(lam_deg), omega=2.313004027, lyapunov=-0.1042)
+    replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf", lambda *a, **k: hopf)
+
+
+def _names(folder: Path):
+    return sorted(p.name for p in folder.iterdir())
+
+
+@pytest.mark.parametrize("old", [None, "old contents\n"])
+def test_full_disk_in_a_command(monkeypatch, capsys, tmp_path, old):
+    target = tmp_path / "o.json"
+    if old is not None:
+        target.write_text(old)
+    _stub_hopf(monkeypatch)
+    fill_disk(monkeypatch, room=40)
+    assert main(["hopf", "--json", str(target)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == f"wingrock hopf: error: {target}: No space left on device"
+    assert _names(tmp_path) == ([] if old is None else ["o.json"])  # no partial file, no *.tmp
+    if old is not None:
+        assert target.read_text() == old
+
+
+def test_json_is_strict_and_whole(monkeypatch, tmp_path):
+    target = tmp_path / "o.json"
+    write_json({"a": 1.5, "b": [float("nan"), 2.0], "c": {"d": float("inf")}}, str(target))
+    record = json.loads(target.read_text(), parse_constant=lambda c: pytest.fail(f"bare {c} in JSON"))
+    assert record == {"a": 1.5, "b": [None, 2.0], "c": {"d": None}, "non_finite": ["b.0", "c.d"]}
+
+
+def test_csv_on_a_full_disk(monkeypatch, tmp_path):
+    rec = {"params": {"omega": 4.8, "delta": 0.2, "eps": 1.0}, "folds": [], "hopf": None,
+           "hysteresis_width_deg": None, "jump": False, "jump_size_deg": None, "termination": "ok"}
+    target = tmp_path / "s.csv"
+    write_csv([rec] * 50, target)
+    whole = target.read_text()
+    assert whole.count("\n") == 51
+    fill_disk(monkeypatch, room=200)
+    with pytest.raises(OSError, match="No space left") as err:
+        write_csv([rec] * 60, target)
+    assert err.value.filename == str(target)
+    assert target.read_text() == whole and _names(tmp_path) == ["s.csv"]
+
+
+def test_figures_keep_their_format_and_are_atomic(monkeypatch, tmp_path):
+    fig = Figure()
+    fig.add_subplot().plot([0, 1], [1, 0])
+    outputs.save_figure(fig, tmp_path / "f.pdf")
+    outputs.save_figure(fig, tmp_path / "f.png")
+    assert (tmp_path / "f.pdf").read_bytes()[:4] == b"%PDF"
+    assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    fill_disk(monkeypatch, room=1000)
+    with pytest.raises(OSError):
+        outputs.save_figure(fig, tmp_path / "g.svg")
+    assert _names(tmp_path) == ["f.pdf", "f.png"]
+
+
+def test_an_interrupted_write_leaves_the_old_file(tmp_path):
+    target = tmp_path / "t.txt"
+    target.write_text("old")
+    with pytest.raises(KeyboardInterrupt):
+        with outputs.atomic_file(target) as fh:
+            fh.write("half of the new")
+            raise KeyboardInterrupt
+    assert target.read_text() == "old" and _names(tmp_path) == ["t.txt"]
+
+
+def test_atomic_files_get_ordinary_permissions(tmp_path):
+    outputs.write_text(tmp_path / "p.txt", "x")
+    assert (tmp_path / "p.txt").stat().st_mode & 0o777 == 0o666 & ~outputs._UMASK
+
+
+# --------------------------------------------------------------------------- reproduce --out
+
+
+def _old_set(folder: Path):
+    folder.mkdir()
+    for name in ("fig01_root_locus.png", "fig02_basic_peak_roll.png", "summary.json"):
+        (folder / name).write_text(f"old {name}")
+    return {p.name: p.read_text() for p in folder.iterdir()}
+
+
+def _stub_reproduce(monkeypatch, fail_at: int | None = None, error=KeyboardInterrupt):
+    """reproduce() with its computation and figures stubbed: write_figures writes three files
+    and raises ``error`` before the file numbered ``fail_at``."""
+
+    def write_figures(res, out, fmt):
+        paths = []
+        for k in range(3):
+            if k == fail_at:
+                raise error()
+            path = Path(out) / f"fig{k + 1:02d}_new.{fmt}"
+            path.write_text("new")
+            paths.append(path)
+        return paths
+
+    monkeypatch.setattr(rp, "compute", lambda console, chunk_size: types.SimpleNamespace(timings={}))
+    monkeypatch.setattr(rp, "write_figures", write_figures)
+    monkeypatch.setattr(rp, "summary", lambda res: {"timings_s": {}, "value": float("nan")})
+    monkeypatch.setattr(rp, "print_table", lambda record, console: None)
+
+
+def test_reproduce_replaces_the_old_set_as_a_whole(monkeypatch, tmp_path):
+    out = tmp_path / "out"
+    _old_set(out)
+    _stub_reproduce(monkeypatch)
+    rp.reproduce(out)
+    assert _names(out) == ["fig01_new.png", "fig02_new.png", "fig03_new.png", "summary.json"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["value"] is None and summary["non_finite"] == ["value"]
+    assert _names(tmp_path) == ["out"]  # no staging or old folder left
+
+
+@pytest.mark.parametrize("error", [KeyboardInterrupt, MemoryError])
+def test_an_interrupted_reproduce_leaves_the_old_set_whole(monkeypatch, tmp_path, error):
+    out = tmp_path / "out"
+    old = _old_set(out)
+    _stub_reproduce(monkeypatch, fail_at=1, error=error)
+    with pytest.raises(error):
+        rp.reproduce(out)
+    assert {p.name: p.read_text() for p in out.iterdir()} == old
+    assert _names(tmp_path) == ["out"]
+
+
+def test_reproduce_on_a_full_disk(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "out"
+    old = _old_set(out)
+    _stub_reproduce(monkeypatch)
+    fill_disk(monkeypatch, room=5)  # the summary (written by outputs) does not fit
+    assert main(["reproduce", "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "No space left on device" in err and "summary.json" in err
+    assert {p.name: p.read_text() for p in out.iterdir()} == old
+    assert _names(tmp_path) == ["out"]
