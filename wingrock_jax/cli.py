@@ -55,14 +55,24 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as err:
         if not _is_solver_error(err):
             raise
-        print(f"{prefix}: solver failed: {_one_line(err)}", file=sys.stderr)
+        print(f"{prefix}: solver failed: {_solver_message(err)}", file=sys.stderr)
         return EXIT_FAILED
 
 
 def _one_line(err: BaseException) -> str:
-    """The first non-empty line of an exception's message (equinox's run no longer)."""
+    """The first non-empty line of an exception's message."""
     lines = [line.strip() for line in str(err).splitlines() if line.strip()]
     return lines[0] if lines else type(err).__name__
+
+
+def _solver_message(err: BaseException) -> str:
+    """The one line that says what failed: equinox wraps its message ("...EquinoxRuntimeError:
+    <message>") between lines about stacks and debugging advice."""
+    marker = "EquinoxRuntimeError: "
+    for line in str(err).splitlines():
+        if marker in line:
+            return line.split(marker, 1)[1].strip()
+    return _one_line(err)
 
 
 def _is_solver_error(err: BaseException) -> bool:

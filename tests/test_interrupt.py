@@ -1,0 +1,148 @@
+"""Ctrl-C during any command: one line "interrupted", exit code 130, no traceback, no
+half-written file. Solver errors escaping a command: one line, exit code 1. Computations are
+stubbed; one test sends a real SIGINT to a fresh process blocked inside a stubbed command."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from wingrock_jax import outputs
+from wingrock_jax.cli import main
+
+from .fakes import replace_everywhere
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _raise(error):
+    def stub(*args, **kwargs):
+        raise error
+
+    return stub
+
+
+@pytest.mark.parametrize(
+    "argv, module, name",
+    [
+        (["hopf"], "wingrock_jax.wing_rock", "wing_rock_hopf"),
+        (["branch"], "wingrock_jax.branch_program", "wing_rock_branch"),
+        (["sweep", "--omega", "4.8"], "wingrock_jax.sweep", "sweep"),
+        (["tune", "--omega-start", "4.8"], "wingrock_jax.tuning", "tune"),
+        (["orbit", "--alpha", "14.3"], "wingrock_jax.commands.orbit", "orbit_record"),
+        (["reproduce"], "wingrock_jax.reproduce", "compute"),
+    ],
+)
+def test_ctrl_c_in_any_command(monkeypatch, capsys, tmp_path, argv, module, name):
+    monkeypatch.chdir(tmp_path)
+    replace_everywhere(monkeypatch, module, name, _raise(KeyboardInterrupt()))
+    assert main(argv) == 130
+    assert capsys.readouterr().err == f"wingrock {argv[0]}: interrupted\n"
+    assert list(tmp_path.iterdir()) == []  # reproduce's default folder is not even created
+
+
+def test_ctrl_c_while_writing_leaves_no_file(monkeypatch, capsys, tmp_path):
+    import math
+    import types
+
+    hopf = types.SimpleNamespace(lam=math.radians(13.46), omega=2.313, lyapunov=-0.1)
+    replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf", lambda *a, **k: hopf)
+    real_open = open
+
+    class Interrupted:
+        def __init__(self, fh):
+            self.fh = fh
+
+        def write(self, data):
+            self.fh.write(data[:10])
+            raise KeyboardInterrupt
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return self.fh.__exit__(*exc)
+
+    monkeypatch.setattr(outputs, "open", lambda *a, **k: Interrupted(real_open(*a, **k)), raising=False)
+    assert main(["hopf", "--json", str(tmp_path / "h.json")]) == 130
+    assert capsys.readouterr().err == "wingrock hopf: interrupted\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def _equinox_error():
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    try:
+        eqx.error_if(jnp.ones(2), jnp.asarray(True), "The maximum number of solver steps was reached.")
+    except eqx.EquinoxRuntimeError as err:
+        return err
+    pytest.fail("equinox raised nothing")
+
+
+def test_solver_errors_become_one_line(monkeypatch, capsys):
+    error = _equinox_error()
+    assert "\n" in str(error)  # equinox's own message is many lines
+    replace_everywhere(monkeypatch, "wingrock_jax.commands.orbit", "orbit_record", _raise(error))
+    assert main(["orbit", "--alpha", "14.3"]) == 1
+    err = capsys.readouterr().err
+    assert err == "wingrock orbit: solver failed: The maximum number of solver steps was reached.\n"
+
+
+def test_xla_runtime_errors_become_one_line(monkeypatch, capsys):
+    import jax
+
+    replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf",
+                       _raise(jax.errors.JaxRuntimeError("INTERNAL: Failed to deserialize StableHLO\nmore")))
+    assert main(["hopf"]) == 1
+    assert capsys.readouterr().err == "wingrock hopf: solver failed: INTERNAL: Failed to deserialize StableHLO\n"
+
+
+def test_other_bugs_still_show_their_traceback(monkeypatch):
+    replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf", _raise(ZeroDivisionError("bug")))
+    with pytest.raises(ZeroDivisionError):
+        main(["hopf"])
+
+
+SCRIPT = textwrap.dedent(
+    """
+    import sys, time
+    from wingrock_jax import outputs
+    import wingrock_jax.wing_rock as wr
+    import wingrock_jax.commands.hopf as cmd
+    from wingrock_jax.cli import main
+
+    def blocked(*args, **kwargs):
+        with outputs.atomic_file(sys.argv[1]) as fh:  # a file half-written when Ctrl-C comes
+            fh.write("{\\"half\\": ")
+            print("ready", flush=True)
+            time.sleep(60)
+
+    wr.wing_rock_hopf = blocked
+    if hasattr(cmd, "wing_rock_hopf"):
+        cmd.wing_rock_hopf = blocked
+    sys.exit(main(["hopf", "--json", sys.argv[1]]))
+    """
+)
+
+
+def test_sigint_to_a_running_command(tmp_path):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    target = tmp_path / "h.json"
+    proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(target)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130
+    assert err == "wingrock hopf: interrupted\n"
+    assert list(tmp_path.iterdir()) == []
