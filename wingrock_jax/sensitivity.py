@@ -117,9 +117,10 @@ def _fold_point_jvp(primals, tangents):
     if not d_flat:
         return z, jnp.zeros_like(z)
     # Where Newton failed there is no root to differentiate: the tangent is NaN, as the primal
-    # (the Jacobians of the last iterate would give a finite, meaningless derivative).
-    tangent = -jnp.linalg.solve(jac_z, jac_p @ jnp.concatenate(d_flat))
-    return z, jnp.where(ok, tangent, jnp.nan)
+    # (the Jacobians of the last iterate would give a finite, meaningless derivative). A factor,
+    # not a `where`: transposed for reverse mode, a `where` would give a zero gradient.
+    failed = jnp.where(ok, 1.0, jnp.nan)
+    return z, failed * -jnp.linalg.solve(jac_z, jac_p @ jnp.concatenate(d_flat))
 
 
 _fold_point.defjvp(_fold_point_jvp, symbolic_zeros=True)

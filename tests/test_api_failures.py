@@ -1,0 +1,59 @@
+"""The Python API fails visibly: a failed fold solve has a NaN gradient as well as a NaN value,
+and parameter setters validate like the CLI. The fold's Newton solve is stubbed (its
+differentiation rule is what is tested), so nothing compiles an integrator."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from wingrock_jax import PeriodicOrbitProblem, wing_rock_params
+from wingrock_jax import sensitivity as S
+
+
+def _stub_newton(monkeypatch, converged: bool):
+    """Newton that returns its guess, ``converged``, and finite Jacobians (as a solve that stopped
+    after max steps does): ∂F/∂z = I, ∂F/∂p = 1 per active parameter."""
+
+    def newton(problem, params, z_guess, active, *args, **kwargs):
+        m = z_guess.shape[0]
+        p = sum(int(np.size(leaf)) for leaf, on in zip(jax.tree.leaves(params), active) if on)
+        return z_guess, jnp.asarray(converged), jnp.eye(m), jnp.ones((m, p))
+
+    monkeypatch.setattr(S, "_newton_with_jacobian", newton)
+
+
+PROBLEM = PeriodicOrbitProblem(vector_field=lambda x, p: -x, n=2, parameter="mu")
+Z = jnp.array([0.5, 0.0, 6.0, 0.25])
+
+
+def _fold_alpha(a):
+    return S.fold_point(PROBLEM, {"a": a, "mu": jnp.asarray(0.25)}, Z)[-1]
+
+
+def test_a_failed_fold_solve_has_a_nan_gradient(monkeypatch):
+    _stub_newton(monkeypatch, converged=False)
+    value, grad = jax.value_and_grad(_fold_alpha)(jnp.asarray(1.0))
+    assert np.isnan(value) and np.isnan(grad)
+    assert np.all(np.isnan(jax.jacfwd(_fold_alpha)(jnp.asarray(1.0))))
+
+
+def test_a_converged_fold_solve_keeps_its_gradient(monkeypatch):
+    _stub_newton(monkeypatch, converged=True)
+    value, grad = jax.value_and_grad(_fold_alpha)(jnp.asarray(1.0))
+    assert value == pytest.approx(0.25) and grad == pytest.approx(-1.0)  # -(I)^-1 · 1
+
+
+@pytest.mark.parametrize("values", [dict(omega=-4.8), dict(delta=-0.1), dict(eps=1e308), dict(omega=np.array([4.8, 0.0]))])
+def test_with_values_validates_like_the_cli(values):
+    with pytest.raises(ValueError, match=next(iter(values))) as err:
+        S.with_values(wing_rock_params(), **values)
+    assert "\n" not in str(err.value) and "must lie in" in str(err.value)
+
+
+def test_with_values_accepts_good_and_traced_values():
+    params = wing_rock_params()
+    assert float(S.with_values(params, omega=4.5).omega) == 4.5
+    # a traced value cannot be checked (and need not be: it comes from a transformation)
+    assert float(jax.jit(lambda w: S.with_values(params, omega=w).omega)(4.6)) == 4.6
+    assert float(jax.grad(lambda w: S.with_values(params, omega=w).omega)(4.6)) == 1.0
