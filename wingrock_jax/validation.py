@@ -96,20 +96,6 @@ def as_number(name: str, value) -> float:
     return number
 
 
-def check_positive(name: str, value) -> float:
-    number = as_number(name, value)
-    if number <= 0.0:
-        raise ValueError(f"{name} must be > 0 (valid range: 0 < {name} < inf), got {number:g}")
-    return number
-
-
-def check_nonnegative(name: str, value) -> float:
-    number = as_number(name, value)
-    if number < 0.0:
-        raise ValueError(f"{name} must be >= 0 (valid range: 0 <= {name} < inf), got {number:g}")
-    return number
-
-
 PERTURBATION_RANGE = (1e-3, 0.5)  # |initial sideslip| [rad] of `wingrock orbit`
 
 

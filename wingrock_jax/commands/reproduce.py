@@ -34,10 +34,9 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.chunk_size < 1:  # before anything is created (the cache folder, the output folder)
-        raise ValueError(f"chunk-size must be an integer >= 1, got {args.chunk_size}")
-    from ..reproduce import reproduce, use_cache_dir
+    from ..reproduce import check_chunk_size, reproduce, use_cache_dir
 
+    check_chunk_size(args.chunk_size)  # before anything is created (the cache folder, the output folder)
     if args.cache_dir is not None:
         use_cache_dir(args.cache_dir)
     reproduce(Path(args.out), args.format, chunk_size=args.chunk_size)
