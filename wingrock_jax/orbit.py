@@ -5,6 +5,7 @@ tight tolerance, with the period measured between successive upward zero crossin
 component (refined by Newton on the dense output).
 """
 
+import math
 from collections.abc import Callable
 
 import diffrax
@@ -101,3 +102,46 @@ def orbit_properties(problem: PeriodicOrbitProblem, z, params, n_samples: int = 
     peaks = peak_abs(problem.trajectory(jnp.asarray(z), params, n_samples))
     return np.asarray(mu), np.asarray(peaks)
 
+
+
+def quasi_static_jump(
+    problem: PeriodicOrbitProblem,
+    params,
+    lam_start: float,
+    x_start,
+    reference_peak: float,
+    *,
+    lam_stop: float,
+    step: float = 0.005,
+    index: int = 1,
+    factor: float = 2.0,
+    t_settle: float = 300.0,
+    t_window: float = 40.0,
+    rtol: float = 1e-9,
+):
+    """Where the attracting motion jumps as λ increases slowly: a quasi-static simulation.
+
+    From ``x_start`` (a state on the small attractor, e.g. the phase point of the last stable
+    small cycle before its loss of stability) at λ = ``lam_start`` (branch units), λ is raised in
+    steps of ``step``; at each value the motion is integrated for ``t_settle`` from where the last
+    one ended, then watched for ``t_window``. The jump is the first λ at which the peak of
+    |x_index| over the window exceeds ``factor`` × ``reference_peak`` (the small attractor's
+    peak at the start): the motion has left the small attractor for a large one.
+
+    **Returns:** ``(λ_jump, peak)`` with the peak of |x_index| there, or ``(None, peak)`` when no
+    jump happens up to ``lam_stop``. The resolution of λ_jump is ``step`` (the jump lies in
+    (λ_jump − step, λ_jump]).
+    """
+    x = jnp.asarray(x_start, jnp.float64)
+    n_steps = int(math.floor((lam_stop - lam_start) / step + 1e-9)) + 1
+    peak = float("nan")
+    for k in range(n_steps):
+        lam = lam_start + k * step
+        p = problem.params_at(params, lam)
+        window = _simulate(problem.vector_field, x, p, t_settle, t_window, 400, rtol)
+        ys = np.asarray(window.ys)
+        peak = float(np.max(np.abs(ys[:, index])))
+        if peak > factor * reference_peak:
+            return lam, peak
+        x = jnp.asarray(ys[-1])
+    return None, peak
