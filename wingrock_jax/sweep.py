@@ -35,12 +35,15 @@ from .branch_program import (
 )
 from .continuation import ContinuationOptions, Status
 from .models import get_model, wing_rock_params
+from .orbit import quasi_static_jump
 from .shooting import PeriodicOrbitProblem
+from .stability_loss import first_loss
 from .validation import check_alpha_window, check_parameter_values
 from .wing_rock import N_STEPS, default_options
 
 DEFAULT_CHUNK = 256  # members per compiled call; longer sweeps run in chunks with a progress bar
 MAX_SHARD = 8  # members per device per call when sharded (see sweep(): larger shards stalled)
+JUMP_STEP_DEG = 0.005  # α step of the quasi-static jump simulations
 
 
 
@@ -96,8 +99,18 @@ class SweepResult:
             return OUTCOME_MESSAGES[outcome]
         return Status(int(self.data["raw"]["status"][i])).message
 
-    def record(self, i: int) -> dict:
-        """design.md's sweep record of member ``i`` (degrees, seconds)."""
+    def record(self, i: int, simulate_jump: bool = False) -> dict:
+        """design.md's sweep record of member ``i`` (degrees, seconds).
+
+        ``"first_loss"``: where the small attractor first loses stability, and of which type
+        (:func:`wingrock_jax.stability_loss.first_loss`). ``"jump_from"`` says where
+        ``jump_alpha_deg`` comes from: "hopf" or "fold" when the small attractor is lost there;
+        "fold_upper_bound" when it is lost earlier, at a torus or period-doubling point (the
+        motion may linger near it, so the jump lies between that point and the fold); with
+        ``simulate_jump``, then, "simulation": a quasi-static simulation
+        (:func:`wingrock_jax.orbit.quasi_static_jump`, steps of ``JUMP_STEP_DEG``) gives the jump
+        α, the large cycle's peak roll and the hysteresis width, ``"jump_resolution_deg"`` its
+        resolution."""
         d = self.data
         params = {"omega": float(self.omega[i]), "delta": float(self.delta[i]), "eps": float(self.eps[i])}
         rec = {"params": params, "termination": self.termination(i)}
@@ -139,9 +152,22 @@ class SweepResult:
         jump_alpha = float(d["jump_alpha_deg"][i])
         rec["jump_alpha_deg"] = jump_alpha
         rec["jump_at"] = "hopf" if subcritical else "fold"
-        if not bool(d["upper_ok"][i]):  # no stable large cycle at that α inside the α window
+        raw = d["raw"]
+        loss = first_loss(raw["z"][i][:, -1], raw["monitor"]["multipliers"][i], subcritical=subcritical,
+                          hopf_alpha_deg=rec["hopf"]["alpha_deg"], count=int(raw["count"][i]))
+        if loss is not None and loss["type"] == "fold" and folds:
+            loss["alpha_deg"] = folds[0]["alpha_deg"]  # the located fold
+        rec["first_loss"] = None if loss is None else {"type": loss["type"], "alpha_deg": loss["alpha_deg"]}
+        rec["jump_from"] = rec["jump_at"] if loss is None or loss["type"] in ("hopf", "fold") else "fold_upper_bound"
+        if rec["jump_from"] == "fold_upper_bound" and simulate_jump:
+            return self._simulated_jump(i, rec, loss)
+        if not bool(d["upper_ok"][i]):
             rec["hysteresis_width_deg"] = None
             rec["jump_size_deg"] = None
+            rec["jump_note"] = (
+                f"no stable large cycle on the branch at the jump α {jump_alpha:.4f} deg inside the α window: "
+                "the branch past its last fold does not reach it (widen --alpha-max, or the large cycle is lost)"
+            )
             return rec
         small_roll = 0.0 if subcritical else folds[0]["peak_roll_deg"]
         rec["jump_size_deg"] = math.degrees(float(d["upper_peaks"][i, 1])) - small_roll
@@ -149,9 +175,34 @@ class SweepResult:
         rec["hysteresis_width_deg"] = max(jump_alpha - folds[-1]["alpha_deg"], 0.0) if folds else 0.0
         return rec
 
-    def records(self) -> list[dict]:
-        """One design.md sweep record per member, in input order."""
-        return [self.record(i) for i in range(len(self))]
+    def _simulated_jump(self, i: int, rec: dict, loss: dict) -> dict:
+        """``rec`` with the jump from a quasi-static simulation started on the small cycle at the
+        last stable point before ``loss`` (see :meth:`record`)."""
+        raw, n = self.data["raw"], self.problem.n
+        k = loss["index"]
+        roll = get_model(self.model).roll_index
+        params = wing_rock_params(14.3, self.omega[i], self.delta[i], self.eps[i])
+        small_peak = float(raw["monitor"]["peaks"][i][k, roll])
+        start = math.floor(loss["alpha_deg"] / JUMP_STEP_DEG) * JUMP_STEP_DEG
+        alpha, peak = quasi_static_jump(self.problem, params, start, raw["z"][i][k, :n], small_peak,
+                                        lam_stop=rec["jump_alpha_deg"] + JUMP_STEP_DEG, step=JUMP_STEP_DEG, index=roll)
+        rec["jump_resolution_deg"] = JUMP_STEP_DEG
+        if alpha is None:  # no jump seen up to the fold: keep the fold's values
+            rec["jump_note"] = "the quasi-static simulation did not jump before the fold; jump α from the fold"
+            rec["jump_from"] = "fold"
+            return rec
+        rec["jump_from"] = "simulation"
+        rec["jump_alpha_deg"] = alpha
+        rec["upper_peak_roll_deg"] = math.degrees(peak)
+        rec["jump_size_deg"] = math.degrees(peak - small_peak)
+        last_fold = rec["folds"][-1]["alpha_deg"] if rec["folds"] else alpha
+        rec["hysteresis_width_deg"] = max(alpha - last_fold, 0.0)
+        return rec
+
+    def records(self, simulate_jumps: bool = False) -> list[dict]:
+        """One design.md sweep record per member, in input order (``simulate_jumps``: see
+        :meth:`record`; a simulation costs seconds to a minute per member that needs one)."""
+        return [self.record(i, simulate_jumps) for i in range(len(self))]
 
     def branch(self, i: int):
         """Member ``i``'s branch as a :class:`~wingrock_jax.branch.Branch`, its folds located

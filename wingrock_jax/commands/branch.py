@@ -29,7 +29,8 @@ def register(subparsers) -> None:
 
 
 def branch_record(branch, sensitivity: bool = True) -> dict:
-    """design.md's branch JSON record; with ``sensitivity``, each fold and the Hopf record carry
+    """design.md's branch JSON record, with the small attractor's ``"first_loss"`` of stability
+    (:func:`wingrock_jax.stability_loss.branch_first_loss`); with ``sensitivity``, each fold and the Hopf record carry
     ``"sensitivity": {"omega", "delta", "eps"}`` in degrees of α per unit parameter (exact, by
     the implicit function theorem: :mod:`wingrock_jax.sensitivity`)."""
     record = {
@@ -44,6 +45,9 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
         record["hopf"]["sensitivity"] = sens["hopf"]
         for fold, fold_sens in zip(record["folds"], sens["folds"]):
             fold["sensitivity"] = fold_sens
+    from ..stability_loss import branch_first_loss
+
+    record["first_loss"] = branch_first_loss(branch)
     record["points"] = [point_record(branch, i) for i in range(len(branch))]
     record["termination"] = branch.termination
     return record

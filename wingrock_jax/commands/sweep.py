@@ -22,6 +22,7 @@ MAX_GRID_POINTS = 10_000
 CSV_FIELDS = (
     "omega", "delta", "eps", "hopf_alpha_deg", "criticality", "n_folds", "fold1_alpha_deg", "fold2_alpha_deg",
     "hysteresis_width_deg", "jump", "jump_alpha_deg", "jump_size_deg", "termination",
+    "first_loss", "first_loss_alpha_deg", "jump_from",
 )
 
 
@@ -36,6 +37,11 @@ def register(subparsers) -> None:
     parser.add_argument("--model", default="augmented", help="augmented (default) or lateral (ignores the oscillator)")
     parser.add_argument("--alpha-min", default=12.0, help="lower α bound of every branch [deg] (default 12)")
     parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")
+    parser.add_argument(
+        "--simulate-jumps", action="store_true",
+        help="where the small cycle is lost at a torus or period-doubling point before its fold, find the jump "
+        "by a quasi-static simulation (α steps of 0.005 deg; seconds to a minute per such parameter set)",
+    )
     add_json_arg(parser)
     parser.add_argument("--csv", metavar="FILE", help="write one row per parameter set as CSV")
     parser.add_argument("--plot", metavar="FILE", help="draw the design chart (hysteresis width, jump size, fold α)")
@@ -108,6 +114,9 @@ def write_csv(records, path) -> None:
                 "jump_alpha_deg": rec.get("jump_alpha_deg"),
                 "jump_size_deg": rec["jump_size_deg"],
                 "termination": rec["termination"],
+                "first_loss": (rec.get("first_loss") or {}).get("type"),
+                "first_loss_alpha_deg": (rec.get("first_loss") or {}).get("alpha_deg"),
+                "jump_from": rec.get("jump_from"),
             }
             w.writerow(["" if row[k] is None else (repr(row[k]) if isinstance(row[k], float) else row[k]) for k in CSV_FIELDS])
 
@@ -123,7 +132,7 @@ def run(args) -> int:
     w, d, e = grid(omega, delta, eps)
     to_stdout = args.json == "-"
     result = sweep(w, d, e, model=args.model, alpha_min_deg=lo, alpha_max_deg=hi, progress=not to_stdout)
-    records = result.records()
+    records = result.records(simulate_jumps=args.simulate_jumps)
     write_json(sweep_record(records, args.model), args.json)
     if args.csv:
         write_csv(records, args.csv)
