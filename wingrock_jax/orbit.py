@@ -126,11 +126,13 @@ def quasi_static_jump(
     steps of ``step``; at each value the motion is integrated for ``t_settle`` from where the last
     one ended, then watched for ``t_window``. The jump is the first λ at which the peak of
     |x_index| over the window exceeds ``factor`` × ``reference_peak`` (the small attractor's
-    peak at the start): the motion has left the small attractor for a large one.
+    peak at the start): the motion has left the small attractor. It is then integrated on at
+    that λ (``t_settle`` again, as long as the peak still changes by more than 1e-6 relative,
+    at most 10 times) to where it lands.
 
-    **Returns:** ``(λ_jump, peak)`` with the peak of |x_index| there, or ``(None, peak)`` when no
-    jump happens up to ``lam_stop``. The resolution of λ_jump is ``step`` (the jump lies in
-    (λ_jump − step, λ_jump]).
+    **Returns:** ``(λ_jump, peak)`` with the peak of |x_index| of the motion it lands on, or
+    ``(None, peak)`` when no jump happens up to ``lam_stop``. The resolution of λ_jump is
+    ``step`` (the jump lies in (λ_jump − step, λ_jump]).
     """
     x = jnp.asarray(x_start, jnp.float64)
     n_steps = int(math.floor((lam_stop - lam_start) / step + 1e-9)) + 1
@@ -141,7 +143,13 @@ def quasi_static_jump(
         window = _simulate(problem.vector_field, x, p, t_settle, t_window, 400, rtol)
         ys = np.asarray(window.ys)
         peak = float(np.max(np.abs(ys[:, index])))
-        if peak > factor * reference_peak:
-            return lam, peak
         x = jnp.asarray(ys[-1])
+        if peak > factor * reference_peak:
+            for _ in range(10):  # land: settle at this λ until the peak stops changing
+                ys = np.asarray(_simulate(problem.vector_field, x, p, t_settle, t_window, 400, rtol).ys)
+                peak, previous = float(np.max(np.abs(ys[:, index]))), peak
+                x = jnp.asarray(ys[-1])
+                if abs(peak - previous) <= 1e-6 * abs(peak):
+                    break
+            return lam, peak
     return None, peak
