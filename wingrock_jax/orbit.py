@@ -138,7 +138,7 @@ def quasi_static_jump(
     n_steps = int(math.floor((lam_stop - lam_start) / step + 1e-9)) + 1
     peak = float("nan")
     for k in range(n_steps):
-        lam = lam_start + k * step
+        lam = round(lam_start + k * step, 12)  # on the step grid, without float noise
         p = problem.params_at(params, lam)
         window = _simulate(problem.vector_field, x, p, t_settle, t_window, 400, rtol)
         ys = np.asarray(window.ys)

@@ -103,7 +103,8 @@ class SweepResult:
         """design.md's sweep record of member ``i`` (degrees, seconds).
 
         ``"first_loss"``: where the small attractor first loses stability, and of which type
-        (:func:`wingrock_jax.stability_loss.first_loss`). ``"jump_from"`` says where
+        (:func:`wingrock_jax.stability_loss.first_loss`; a torus or period-doubling α is
+        interpolated between branch points, ``"located": false``, about 0.002 deg off). ``"jump_from"`` says where
         ``jump_alpha_deg`` comes from: "hopf" or "fold" when the small attractor is lost there;
         "fold_upper_bound" when it is lost earlier, at a torus or period-doubling point (the
         motion may linger near it, so the jump lies between that point and the fold); with
@@ -155,9 +156,10 @@ class SweepResult:
         raw = d["raw"]
         loss = first_loss(raw["z"][i][:, -1], raw["monitor"]["multipliers"][i], subcritical=subcritical,
                           hopf_alpha_deg=rec["hopf"]["alpha_deg"], count=int(raw["count"][i]))
+        located = loss is not None and loss["type"] in ("hopf", "fold")  # else interpolated
         if loss is not None and loss["type"] == "fold" and folds:
             loss["alpha_deg"] = folds[0]["alpha_deg"]  # the located fold
-        rec["first_loss"] = None if loss is None else {"type": loss["type"], "alpha_deg": loss["alpha_deg"]}
+        rec["first_loss"] = None if loss is None else {"type": loss["type"], "alpha_deg": loss["alpha_deg"], "located": located}
         rec["jump_from"] = rec["jump_at"] if loss is None or loss["type"] in ("hopf", "fold") else "fold_upper_bound"
         if rec["jump_from"] == "fold_upper_bound" and simulate_jump:
             return self._simulated_jump(i, rec, loss)
