@@ -1,7 +1,7 @@
 """Output files: checked before any computing, written atomically.
 
-Every file the toolkit writes (JSON, CSV, figures, entries of the program store) goes through
-:func:`atomic_file`: the data go to a temporary name in the target's folder, which is renamed
+Every file the commands, ``reproduce``, ``Branch.save`` / ``to_csv`` and the program store write
+(JSON, CSV, figures, stored programs) goes through :func:`atomic_file`: the data go to a temporary name in the target's folder, which is renamed
 over the target only once it is complete, so the target holds the old file or the new one,
 never half of one; on any failure (a full disk, Ctrl-C) the temporary file is removed. A write
 that fails raises :class:`OSError` naming the target.
@@ -24,7 +24,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 STDOUT = "-"
-TEXT_FORMATS = {"json": (".json",), "csv": (".csv",)}
 
 
 def figure_formats() -> tuple[str, ...]:
