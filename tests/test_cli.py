@@ -56,6 +56,9 @@ def test_branch_json_csv_contract(tmp_path, capsys):
     point = record["points"][3]
     assert {"alpha_deg", "period_s", "peak_roll_deg", "peak_beta_deg", "stable", "floquet_abs"} <= set(point)
     assert record["termination"] == "parameter bound reached"
+    # at ω = 4.8 the small cycle is lost at its fold (a torus point comes first only for ω ≳ 5.06)
+    assert record["first_loss"]["type"] == "fold" and record["first_loss"]["located"] is True
+    assert record["first_loss"]["alpha_deg"] == pytest.approx(13.890320011, abs=1e-7)
     assert (tmp_path / "b.csv").read_text().count("\n") == len(record["points"]) + 1
 
 
