@@ -23,13 +23,19 @@ from wingrock_jax.commands.sweep import parse_values
 AUTO_HOPF = 13.461465877
 AUTO_FOLDS = {4.8: (13.890320011, 13.075179883), 4.5: (13.380265043,), 4.2: ()}
 AUTO_FOLD_ROLL = {4.8: (13.882924, 35.101648), 4.5: (20.269403,)}
-BAD_OMEGA = 1.0e3  # valid input, but 32 fixed RK steps per period are unstable: the start fails
+BAD_OMEGA = 1.0e3  # the fixed RK steps per period are unstable: the start fails
 
 
 @pytest.fixture(scope="module")
 def batch():
-    """Members ω = 4.8, 4.5, 4.2 and one failing member, in one compiled call (bucket 4)."""
-    return sw.sweep([4.8, 4.5, 4.2, BAD_OMEGA])
+    """Members ω = 4.8, 4.5, 4.2 and one failing member, in one compiled call (bucket 4).
+
+    ω = 1000 is outside the physical range the API accepts (validation.PARAMETER_RANGES, for
+    exactly this reason), so the check is switched off here: the program itself must still keep
+    a failing member's status without disturbing the others."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(sw, "check_parameter_values", lambda values: None)
+        return sw.sweep([4.8, 4.5, 4.2, BAD_OMEGA])
 
 
 @pytest.fixture(scope="module")
@@ -151,6 +157,7 @@ SHARDED_SCRIPT = textwrap.dedent(
     import numpy as np
     from wingrock_jax import sweep as sw
     assert len(jax.devices()) == 2, jax.devices()
+    sw.check_parameter_values = lambda values: None  # ω = 1000 is out of range: see the batch fixture
     res = sw.sweep([4.8, 4.5, 4.2, 1.0e3])
     out = {k: np.asarray(v).tolist() for k, v in res.data.items() if k != "raw"}
     out["z"] = np.nan_to_num(res.raw["z"], nan=-999.0).tolist()
