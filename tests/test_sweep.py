@@ -23,13 +23,19 @@ from wingrock_jax.commands.sweep import parse_values
 AUTO_HOPF = 13.461465877
 AUTO_FOLDS = {4.8: (13.890320011, 13.075179883), 4.5: (13.380265043,), 4.2: ()}
 AUTO_FOLD_ROLL = {4.8: (13.882924, 35.101648), 4.5: (20.269403,)}
-BAD_OMEGA = 1.0e3  # valid input, but 32 fixed RK steps per period are unstable: the start fails
+BAD_OMEGA = 1.0e3  # the fixed RK steps per period are unstable: the start fails
 
 
 @pytest.fixture(scope="module")
 def batch():
-    """Members ω = 4.8, 4.5, 4.2 and one failing member, in one compiled call (bucket 4)."""
-    return sw.sweep([4.8, 4.5, 4.2, BAD_OMEGA])
+    """Members ω = 4.8, 4.5, 4.2 and one failing member, in one compiled call (bucket 4).
+
+    ω = 1000 is outside the physical range the API accepts (validation.PARAMETER_RANGES, for
+    exactly this reason), so the check is switched off here: the program itself must still keep
+    a failing member's status without disturbing the others."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(sw, "check_parameter_values", lambda values: None)
+        return sw.sweep([4.8, 4.5, 4.2, BAD_OMEGA])
 
 
 @pytest.fixture(scope="module")
@@ -151,6 +157,7 @@ SHARDED_SCRIPT = textwrap.dedent(
     import numpy as np
     from wingrock_jax import sweep as sw
     assert len(jax.devices()) == 2, jax.devices()
+    sw.check_parameter_values = lambda values: None  # ω = 1000 is out of range: see the batch fixture
     res = sw.sweep([4.8, 4.5, 4.2, 1.0e3])
     out = {k: np.asarray(v).tolist() for k, v in res.data.items() if not isinstance(v, dict)}
     out["z"] = np.nan_to_num(res.raw["z"], nan=-999.0).tolist()
@@ -196,7 +203,7 @@ def test_sharded_equals_unsharded(batch, records):
     ],
 )
 def test_parse_lists_and_ranges(text, expected):
-    np.testing.assert_allclose(parse_values("omega", text, positive=True), expected, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(parse_values("omega", text), expected, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize(
@@ -206,11 +213,11 @@ def test_parse_lists_and_ranges(text, expected):
         ("--omega", "4.2:5.2:0", "count N"),
         ("--omega", "4.2:5.2:x", "count N"),
         ("--omega", "4.2:4.2:3", "START != STOP"),
-        ("--omega=", "-1:5:3", "> 0"),  # a value starting with "-" needs the --opt=VALUE form
-        ("--omega", "0,4.5", "> 0"),
+        ("--omega=", "-1:5:3", "[0.1, 20] rad/s"),  # a value starting with "-" needs the --opt=VALUE form
+        ("--omega", "0,4.5", "[0.1, 20] rad/s"),
         ("--omega", "4.5,abc", "must be a number"),
         ("--omega", "4.5,nan", "finite"),
-        ("--delta", "-0.1", ">= 0"),
+        ("--delta", "-0.1", "[0, 10] 1/s"),
         ("--eps", "1:2:3:4", "START:STOP:N"),
     ],
 )
@@ -260,7 +267,7 @@ def test_design_chart_on_a_grid(tmp_path):
 
 
 def test_api_input_validation():
-    with pytest.raises(ValueError, match="omega must be > 0"):
+    with pytest.raises(ValueError, match=r"omega must lie in \[0.1, 20\]"):
         sw.sweep([4.8, -1.0])
     with pytest.raises(ValueError, match="one length"):
         sw.sweep([4.8, 4.5], [0.1, 0.2, 0.3])

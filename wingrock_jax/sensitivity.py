@@ -37,9 +37,10 @@ from jax.custom_derivatives import SymbolicZero
 from .bifurcations import _Extended, bordering_vectors
 from .branch import Branch, SpecialPoint
 from .hopf import HopfPoint, locate_hopf
-from .models import get_model, wing_rock_params
+from .models import WingRockParams, get_model, wing_rock_params
 from .shooting import PeriodicOrbitProblem
 from .defaults import OSCILLATOR
+from .validation import check_parameter_values
 from .wing_rock import N_STEPS, wing_rock_hopf, wing_rock_problem
 
 
@@ -127,7 +128,11 @@ def _fold_point_jvp(primals, tangents):
     d_flat = [jnp.ravel(t) for t in d_leaves if not _is_zero(t)]
     if not d_flat:
         return z, jnp.zeros_like(z)
-    return z, -jnp.linalg.solve(jac_z, jac_p @ jnp.concatenate(d_flat))
+    # Where Newton failed there is no root to differentiate: the tangent is NaN, as the primal
+    # (the Jacobians of the last iterate would give a finite, meaningless derivative). A factor,
+    # not a `where`: transposed for reverse mode, a `where` would give a zero gradient.
+    failed = jnp.where(ok, 1.0, jnp.nan)
+    return z, failed * -jnp.linalg.solve(jac_z, jac_p @ jnp.concatenate(d_flat))
 
 
 _fold_point.defjvp(_fold_point_jvp, symbolic_zeros=True)
@@ -142,8 +147,8 @@ def fold_point(problem: PeriodicOrbitProblem, params, z_guess):
     - ``z_guess``: (n + 2,) guess (x0, T, λ), e.g. ``SpecialPoint.z`` of a located fold; held
       constant (no derivative flows into it).
 
-    **Returns:** z* of shape (n + 2,), all NaN where Newton did not converge. Traceable under
-    ``jit``/``vmap``/``grad``/``jacfwd``/``jacrev``.
+    **Returns:** z* of shape (n + 2,), all NaN where Newton did not converge, and then its
+    derivatives are NaN too. Traceable under ``jit``/``vmap``/``grad``/``jacfwd``/``jacrev``.
     """
     z_guess = jax.lax.stop_gradient(jnp.asarray(z_guess, dtype=jnp.float64))
     return _fold_point(problem, params, z_guess)
@@ -200,8 +205,13 @@ def fold_quantities(problem: PeriodicOrbitProblem, params, z_guess, roll_index: 
 
 def with_values(params, **values):
     """A copy of ``params`` with the named leaves replaced (traceable): the way to make a
-    located point a function of chosen parameters, e.g. ``with_values(params, omega=w)``."""
+    located point a function of chosen parameters, e.g. ``with_values(params, omega=w)``.
+
+    For :class:`WingRockParams`, concrete values of ω, δ, ε are checked against their physical
+    ranges as the CLI checks them (one-line ``ValueError``); traced values pass unchecked."""
     _selected(params, tuple(values))
+    if isinstance(params, WingRockParams):
+        check_parameter_values(values)
     return _with_leaves(params, values)
 
 

@@ -2,8 +2,8 @@
 
 import math
 
-from ..validation import as_number
-from .common import add_json_arg, add_model_args, oscillator_values, write_json
+from ..validation import check_alpha_window
+from .common import add_json_arg, add_model_args, check_output_args, oscillator_values, write_json
 
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
 
@@ -22,7 +22,8 @@ def register(subparsers) -> None:
 
 
 def branch_record(branch, sensitivity: bool = True) -> dict:
-    """design.md's branch JSON record; with ``sensitivity``, each fold and the Hopf record carry
+    """design.md's branch JSON record, with the small attractor's ``"first_loss"`` of stability
+    (:func:`wingrock_jax.stability_loss.branch_first_loss`); with ``sensitivity``, each fold and the Hopf record carry
     ``"sensitivity": {"omega", "delta", "eps"}`` in degrees of α per unit parameter (exact, by
     the implicit function theorem: :mod:`wingrock_jax.sensitivity`)."""
     from ..wing_rock import branch_sensitivities, point_record, special_record
@@ -39,6 +40,9 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
         record["hopf"]["sensitivity"] = sens["hopf"]
         for fold, fold_sens in zip(record["folds"], sens["folds"]):
             fold["sensitivity"] = fold_sens
+    from ..stability_loss import branch_first_loss
+
+    record["first_loss"] = branch_first_loss(branch)
     record["points"] = [point_record(branch, i) for i in range(len(branch))]
     record["termination"] = branch.termination
     return record
@@ -53,18 +57,19 @@ def run(args) -> int:
 
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
-    lo = as_number("alpha-min", args.alpha_min)
-    hi = as_number("alpha-max", args.alpha_max)
+    lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
+    check_output_args(args)
     branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase)
     record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
     write_json(record, args.json)
     if args.csv:
         branch.to_csv(args.csv, lam_name="alpha_deg")
     if args.plot:
-        from ..plotting import bifurcation_figure, peak_deg, save
+        from ..outputs import save_figure
+        from ..plotting import bifurcation_figure, peak_deg
 
         title = f"{args.model} model, ω = {omega:g}, δ = {delta:g}, ε = {eps:g}"
-        save(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True), args.plot)
+        save_figure(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True), args.plot)
     if args.json != "-":
         console = Console()
         hopf = record["hopf"]

@@ -8,13 +8,17 @@ import csv
 import math
 
 from ..defaults import NOMINAL_DELTA, NOMINAL_EPS
-from ..validation import as_number, check_alpha_window, check_model_name
-from .common import add_json_arg, write_json
+from ..validation import PARAMETER_RANGES, as_number, check_alpha_window, check_model_name
+from .common import add_json_arg, check_output_args, range_help, write_json
 
 MAX_RANGE_POINTS = 100_000
+# Parameter sets per sweep (the product of the axes): about 100 kB of branch buffers each, so
+# 10 000 sets hold about 1 GB and run for minutes (64 sets take about 1.4 s on 2 cores).
+MAX_GRID_POINTS = 10_000
 CSV_FIELDS = (
     "omega", "delta", "eps", "hopf_alpha_deg", "criticality", "n_folds", "fold1_alpha_deg", "fold2_alpha_deg",
     "hysteresis_width_deg", "jump", "jump_alpha_deg", "jump_size_deg", "termination",
+    "first_loss", "first_loss_alpha_deg", "jump_from",
 )
 
 
@@ -22,23 +26,29 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "sweep", help="batch detuning sweep: folds, hysteresis and jumps over a grid of ω, δ, ε"
     )
-    parser.add_argument("--omega", required=True, help="oscillator frequencies ω > 0 [rad/s]: LIST or START:STOP:N")
-    parser.add_argument("--delta", default=str(NOMINAL_DELTA), help=f"dampings δ >= 0: LIST or START:STOP:N (default {NOMINAL_DELTA})")
-    parser.add_argument("--eps", default=str(NOMINAL_EPS), help=f"couplings ε >= 0: LIST or START:STOP:N (default {NOMINAL_EPS})")
+    parser.add_argument("--omega", required=True, help=f"{range_help('omega')}: LIST or START:STOP:N")
+    parser.add_argument("--delta", default=str(NOMINAL_DELTA), help=f"{range_help('delta')}: LIST or START:STOP:N (default {NOMINAL_DELTA})")
+    parser.add_argument("--eps", default=str(NOMINAL_EPS), help=f"{range_help('eps')}: LIST or START:STOP:N (default {NOMINAL_EPS}); "
+                        f"at most {MAX_GRID_POINTS} parameter sets in all")
     parser.add_argument("--model", default="augmented", help="augmented (default) or lateral (ignores the oscillator)")
     parser.add_argument("--alpha-min", default=12.0, help="lower α bound of every branch [deg] (default 12)")
     parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")
+    parser.add_argument(
+        "--simulate-jumps", action="store_true",
+        help="where the small cycle is lost at a torus or period-doubling point before its fold, find the jump "
+        "by a quasi-static simulation (α steps of 0.005 deg; seconds to a minute per such parameter set)",
+    )
     add_json_arg(parser)
     parser.add_argument("--csv", metavar="FILE", help="write one row per parameter set as CSV")
     parser.add_argument("--plot", metavar="FILE", help="draw the design chart (hysteresis width, jump size, fold α)")
     parser.set_defaults(handler=run)
 
 
-def parse_values(name: str, text: str, *, positive: bool) -> "np.ndarray":
-    """Values of option ``--name`` from ``LIST`` (a,b,c) or ``START:STOP:N``; one-line ValueError."""
+def parse_values(name: str, text: str):
+    """Values of option ``--name`` (omega, delta or eps) from ``LIST`` (a,b,c) or
+    ``START:STOP:N``, each in the parameter's physical range; one-line ValueError."""
     import numpy as np
 
-    bound = "> 0" if positive else ">= 0"
     text = str(text).strip()
     if not text:
         raise ValueError(f"--{name} must be a list a,b,c or a range START:STOP:N, got an empty value")
@@ -58,10 +68,20 @@ def parse_values(name: str, text: str, *, positive: bool) -> "np.ndarray":
         values = np.linspace(start, stop, count)
     else:
         values = np.array([as_number(f"--{name}", p) for p in text.split(",")])
-    low = values.min()
-    if (positive and low <= 0) or (not positive and low < 0):
-        raise ValueError(f"--{name} values must be {bound} (valid range: {name} {bound}), got {low:g}")
+    bad = values[(values < PARAMETER_RANGES[name].low) | (values > PARAMETER_RANGES[name].high)]
+    if bad.size:
+        PARAMETER_RANGES[name].check(f"--{name}", bad[0])
     return values
+
+
+def check_grid_size(*axes) -> int:
+    """The number of parameter sets of the grid product of ``axes``; one-line ValueError above
+    :data:`MAX_GRID_POINTS` (checked before the grid is built)."""
+    size = math.prod(len(a) for a in axes)
+    if size > MAX_GRID_POINTS:
+        counts = " x ".join(str(len(a)) for a in axes)
+        raise ValueError(f"the grid of --omega, --delta, --eps has {counts} = {size} parameter sets; at most {MAX_GRID_POINTS}")
+    return size
 
 
 def sweep_record(records, model: str) -> dict:
@@ -70,8 +90,11 @@ def sweep_record(records, model: str) -> dict:
 
 
 def write_csv(records, path) -> None:
-    """One row per parameter set (degrees; empty cells where a value does not exist)."""
-    with open(path, "w", newline="") as fh:
+    """One row per parameter set (degrees; empty cells where a value does not exist), written
+    atomically."""
+    from ..outputs import atomic_file
+
+    with atomic_file(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_FIELDS)
         for rec in records:
@@ -89,29 +112,33 @@ def write_csv(records, path) -> None:
                 "jump_alpha_deg": rec.get("jump_alpha_deg"),
                 "jump_size_deg": rec["jump_size_deg"],
                 "termination": rec["termination"],
+                "first_loss": (rec.get("first_loss") or {}).get("type"),
+                "first_loss_alpha_deg": (rec.get("first_loss") or {}).get("alpha_deg"),
+                "jump_from": rec.get("jump_from"),
             }
             w.writerow(["" if row[k] is None else (repr(row[k]) if isinstance(row[k], float) else row[k]) for k in CSV_FIELDS])
 
 
 def run(args) -> int:
     check_model_name(args.model)
-    omega = parse_values("omega", args.omega, positive=True)
-    delta = parse_values("delta", args.delta, positive=False)
-    eps = parse_values("eps", args.eps, positive=False)
+    omega, delta, eps = (parse_values(name, getattr(args, name)) for name in ("omega", "delta", "eps"))
+    check_grid_size(omega, delta, eps)
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
+    check_output_args(args)
     from ..sweep import grid, sweep
 
     w, d, e = grid(omega, delta, eps)
     to_stdout = args.json == "-"
     result = sweep(w, d, e, model=args.model, alpha_min_deg=lo, alpha_max_deg=hi, progress=not to_stdout)
-    records = result.records()
+    records = result.records(simulate_jumps=args.simulate_jumps)
     write_json(sweep_record(records, args.model), args.json)
     if args.csv:
         write_csv(records, args.csv)
     if args.plot:
-        from ..sweep_plots import plot_design_chart
+        from ..outputs import save_figure
+        from ..sweep_plots import design_chart
 
-        plot_design_chart(records, args.plot)
+        save_figure(design_chart(records), args.plot)
     if not to_stdout:
         _print_table(records)
     return 0
