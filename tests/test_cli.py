@@ -1,9 +1,13 @@
 """The ``wingrock`` command line: JSON contract and one-line errors for bad input."""
 
+import csv
 import json
+import math
+import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from wingrock_jax.cli import main
@@ -56,7 +60,29 @@ def test_branch_json_csv_contract(tmp_path, capsys):
     point = record["points"][3]
     assert {"alpha_deg", "period_s", "peak_roll_deg", "peak_beta_deg", "stable", "floquet_abs"} <= set(point)
     assert record["termination"] == "parameter bound reached"
-    assert (tmp_path / "b.csv").read_text().count("\n") == len(record["points"]) + 1
+    rows = list(csv.DictReader((tmp_path / "b.csv").open()))
+    assert len(rows) == len(record["points"])
+    assert list(rows[0])[:2] == ["alpha_deg", "period_s"]
+    assert {"peak_roll_deg", "peak_beta_deg", "peak_p_deg_s", "peak_tau1_deg", "roll0_deg", "stable"} <= set(rows[0])
+    for row, point in zip(rows, record["points"]):  # the CSV and the JSON in the same units
+        assert float(row["alpha_deg"]) == pytest.approx(point["alpha_deg"], rel=1e-15)
+        assert float(row["peak_roll_deg"]) == pytest.approx(point["peak_roll_deg"], rel=1e-15)
+        assert float(row["peak_beta_deg"]) == pytest.approx(point["peak_beta_deg"], rel=1e-15)
+    assert 50.0 < float(rows[-1]["peak_roll_deg"]) < 90.0  # degrees at 16.5 deg (1.24 in radians)
+
+
+def test_sweep_values_carry_no_float_noise():
+    """A range's values are rounded to 12 significant digits, a list's are echoed as written, and
+    grid() of a linspace gives the numbers a user would write: JSON without 0.30000000000000004."""
+    from wingrock_jax.commands.sweep import parse_values
+    from wingrock_jax.sweep import grid
+
+    assert list(parse_values("delta", "0.1:0.4:4", positive=False)) == [0.1, 0.2, 0.3, 0.4]
+    assert list(parse_values("omega", "4.2,4.35,5.04", positive=True)) == [4.2, 4.35, 5.04]
+    w, d, e = grid(np.linspace(4.2, 5.2, 11), np.linspace(0.1, 0.4, 4), [1.0])
+    text = json.dumps({"omega": list(w), "delta": list(d), "eps": list(e)})
+    assert max(len(v) for v in re.findall(r"[0-9.]+", text)) <= 4, text
+    assert sorted(set(d)) == [0.1, 0.2, 0.3, 0.4]
 
 
 def test_orbit_json(capsys):
@@ -65,6 +91,22 @@ def test_orbit_json(capsys):
     assert record["period_s"] == pytest.approx(2.585232381, abs=1e-8)
     assert record["peak_roll_deg"] == pytest.approx(34.258529, abs=1e-4)
     assert record["stable"] is True and abs(record["floquet_abs"][0] - 1) < 1e-9
+    assert record["perturbation_deg"] == 0.5  # degrees, the default
+
+
+def test_orbit_perturbation_is_in_degrees(capsys, monkeypatch):
+    """--perturbation 30 starts the simulation from β(0) = 30 deg (0.5236 rad)."""
+    import wingrock_jax.orbit
+    from wingrock_jax.commands import orbit
+
+    starts = []
+    record_start = lambda problem, params, alpha, x: starts.append(x)  # noqa: E731 (and settle at rest)
+    monkeypatch.setattr(wingrock_jax.orbit, "attracting_orbit", record_start)
+    monkeypatch.setattr(orbit, "attracting_orbit", record_start, raising=False)  # if imported at module level
+    assert main(["orbit", "--model", "lateral", "--alpha", "13.0", "--perturbation", "30", "--json", "-"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    assert record["perturbation_deg"] == 30.0
+    assert float(starts[0][0]) == pytest.approx(math.radians(30.0), rel=1e-15)
 
 
 def test_orbit_below_hopf_settles_at_rest(capsys):

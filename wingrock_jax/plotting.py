@@ -19,12 +19,16 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
+from matplotlib.text import Text
 
 from .branch import Branch
 
 FIGSIZE = (6.4, 4.6)
+LABEL_ROOM = 0.2  # fraction of the axis width a fold label needs on its side of the marker
 SPECIAL_STYLE = {
     "fold": dict(marker="o", facecolor="white", label="fold"),
     "period_doubling": dict(marker="D", facecolor="white", label="PD"),
@@ -132,8 +136,10 @@ def draw_branch(
             ax.plot([hopf["lam"], hi], [quantity.at_equilibrium] * 2, color=color, lw=1.8, ls="--")
         ax.plot(hopf["lam"], y_h, marker="s", ms=7, color=color, mfc=color, ls="none", zorder=5)
         if annotate_hopf:
-            ax.annotate(f"Hopf {hopf['lam']:.2f}{lam_unit}", (hopf["lam"], y_h), xytext=(7, -5),
-                        textcoords="offset points", fontsize=8, ha="left", va="top")
+            lo, hi = ax.get_xlim()
+            right = (hi - hopf["lam"]) > LABEL_ROOM * (hi - lo)  # else left of the marker, inside the axes
+            ax.annotate(f"Hopf {hopf['lam']:.2f}{lam_unit}", (hopf["lam"], y_h), xytext=(7 if right else -7, -5),
+                        textcoords="offset points", fontsize=8, ha="left" if right else "right", va="top")
     for sp in branch.special_points:
         if sp.kind not in SPECIAL_STYLE:
             continue
@@ -142,9 +148,11 @@ def draw_branch(
         ax.plot(sp.lam, y_sp, marker=style["marker"], ms=7, mec=color, mfc=style["facecolor"], mew=1.6,
                 ls="none", zorder=6)
         if annotate:
-            # outside the turn: left of a fold where the branch turns back to larger α
+            # outside the turn: left of a fold where the branch turns back to larger α, unless
+            # the label would leave the axes there (then on the right)
             near = lam[max(sp.index - 2, 0) : sp.index + 3]
-            left = bool(np.mean(near) > sp.lam)
+            lo, hi = ax.get_xlim()
+            left = bool(np.mean(near) > sp.lam) and (sp.lam - lo) > LABEL_ROOM * (hi - lo)
             ax.annotate(f"{style['label']} {sp.lam:.2f}{lam_unit}", (sp.lam, y_sp), xytext=(-8 if left else 8, -3),
                         textcoords="offset points", fontsize=8, color=color, ha="right" if left else "left",
                         va="center")
@@ -189,20 +197,33 @@ def _draw_jumps(ax, branch: Branch, quantity: Quantity, y: np.ndarray, color: st
                     arrowprops=dict(arrowstyle="-|>", color=color, lw=1.0, ls=":", shrinkA=4, shrinkB=2))
 
 
-def style_legend(ax, curves=(), *, folds: bool = True, jumps: bool = False, loc: str = "lower right") -> None:
-    """A legend: the labelled curves ((label, colour) pairs, drawn as solid lines), then the
-    line styles and markers used (the fold marker only if ``folds``, the jump arrow if ``jumps``)."""
-    handles = [Line2D([], [], color=color, lw=1.8, label=label) for label, color in curves]
-    handles += [
-        Line2D([], [], color="gray", ls="-", label="stable"),
-        Line2D([], [], color="gray", ls="--", label="unstable"),
-        Line2D([], [], color="gray", marker="s", ls="none", label="Hopf point"),
-    ]
-    if folds:
-        handles.append(Line2D([], [], color="gray", marker="o", mfc="white", ls="none", label="fold (saddle-node)"))
-    if jumps:
-        handles.append(Line2D([], [], color="gray", ls=":", marker=">", markevery=[1], label="jump, slow parameter sweep"))
-    ax.legend(handles=handles, fontsize=8, loc=loc, framealpha=0.9)
+def legend_handles(curves=(), *, color: str = "black", stable: bool = True, unstable: bool = True,
+                   hopf: bool = True, folds: bool = True, jumps: bool = False) -> list[Line2D]:
+    """Legend entries: the labelled curves ((label, colour) pairs, drawn as solid lines), then the
+    line styles and markers that the figure uses, in ``color`` (black, as the curves they
+    explain): stable, unstable, Hopf point, fold, jump arrow, each only if asked for."""
+    handles = [Line2D([], [], color=c, lw=1.8, label=label) for label, c in curves]
+    entries = (
+        (stable, dict(ls="-", label="stable")),
+        (unstable, dict(ls="--", label="unstable")),
+        (hopf, dict(marker="s", ls="none", label="Hopf point")),
+        (folds, dict(marker="o", mfc="white", mew=1.6, ls="none", label="fold (saddle-node)")),
+        (jumps, dict(ls=":", marker=">", markevery=[1], label="jump, slow parameter sweep")),
+    )
+    handles += [Line2D([0, 1], [0, 0], color=color, lw=1.8, **style) for used, style in entries if used]
+    return handles
+
+
+def _draws_unstable(branch: Branch, quantity: Quantity) -> bool:
+    """Whether :func:`draw_branch` draws anything dashed: unstable cycles, or the trivial state
+    beyond the Hopf point."""
+    return bool(np.any(~np.asarray(branch.stable))) or (
+        hopf_of(branch) is not None and quantity.at_equilibrium is not None)
+
+
+def _draws_stable(branch: Branch, quantity: Quantity) -> bool:
+    return bool(np.any(np.asarray(branch.stable))) or (
+        hopf_of(branch) is not None and quantity.at_equilibrium is not None)
 
 
 def bifurcation_figure(
@@ -217,18 +238,27 @@ def bifurcation_figure(
     xlim: tuple[float, float] | None = None,
     xlabel: str = r"angle of attack $\alpha$ [deg]",
     lam_unit: str = "°",
-    legend_loc: str = "lower right",
+    legend_loc: str = "outside lower center",
+    zoom: tuple[int, tuple[float, float]] | None = None,
 ):
     """One figure of ``quantity`` against α for one or more branches.
 
     ``labels``/``colors``: per branch; ``hlines``: (value, colour, text) dotted reference lines,
-    the text written above each at the left edge (e.g. ω against 2·ω_LC); ``jumps``: draw the hysteresis jumps; ``xlim``: α range [deg]
-    (default: the branches' range); ``lam_unit`` written after λ values (default degrees). A Hopf
-    point shared by several branches is labelled once.
+    the text written above each at the left edge (e.g. ω against 2·ω_LC); ``jumps``: draw the
+    hysteresis jumps; ``xlim``: α range [deg] (default: the branches' range); ``lam_unit``
+    written after λ values (default degrees); ``legend_loc``: a matplotlib legend location, by
+    default below the axes, where it covers no curve (``"outside ..."`` locations go beside the
+    axes, any other inside them); ``zoom``: (index of a branch, (α_lo, α_hi)): that branch is
+    drawn and labelled in a panel beside the main axes over the α interval, where it is too
+    narrow to read in the main axes (its folds are not labelled there). A Hopf point shared by several branches is labelled once.
     Returns the matplotlib Figure.
     """
-    fig = Figure(figsize=FIGSIZE, layout="constrained")
-    ax = fig.subplots()
+    if zoom is None:
+        fig = Figure(figsize=FIGSIZE, layout="constrained")
+        ax = fig.subplots()
+    else:
+        fig = Figure(figsize=(FIGSIZE[0] * 1.5, FIGSIZE[1]), layout="constrained")
+        ax, zoom_ax = fig.subplots(1, 2, width_ratios=(2.2, 1.0))
     colors = colors or ["black", "tab:blue", "tab:red", "tab:green"][: len(branches)]
     if xlim is None:
         lo = min(float(np.min(b.lam)) for b in branches)
@@ -236,10 +266,12 @@ def bifurcation_figure(
         xlim = (lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo))
     ax.set_xlim(*xlim)
     labelled_hopf = []
-    for branch, color in zip(branches, colors):
+    for k, (branch, color) in enumerate(zip(branches, colors)):
         hopf = hopf_of(branch)
         fresh = hopf is not None and all(abs(hopf["lam"] - a) > 1e-6 for a in labelled_hopf)
-        draw_branch(ax, branch, quantity, color=color, jumps=jumps, annotate_hopf=fresh, lam_unit=lam_unit)
+        zoomed = zoom is not None and zoom[0] == k
+        draw_branch(ax, branch, quantity, color=color, jumps=jumps, annotate=not zoomed, annotate_hopf=fresh,
+                    lam_unit=lam_unit)
         if fresh:
             labelled_hopf.append(hopf["lam"])
     for value, color, text in hlines:
@@ -252,9 +284,43 @@ def bifurcation_figure(
     ax.set_ylabel(quantity.label)
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
+    if zoom is not None:
+        _zoom_panel(ax, zoom_ax, branches[zoom[0]], quantity, colors[zoom[0]], zoom[1], jumps, lam_unit,
+                    labels[zoom[0]] if labels else "")
     curves = list(zip(labels, colors)) if labels else []
-    style_legend(ax, curves, folds=any(b.folds for b in branches), jumps=jumps, loc=legend_loc)
+    handles = legend_handles(
+        curves,
+        stable=any(_draws_stable(b, quantity) for b in branches),
+        unstable=any(_draws_unstable(b, quantity) for b in branches),
+        hopf=any(hopf_of(b) is not None for b in branches),
+        folds=any(b.folds for b in branches),
+        jumps=jumps,
+    )
+    if legend_loc.startswith("outside"):
+        fig.legend(handles=handles, fontsize=8, loc=legend_loc, ncols=2 if curves else 3, frameon=False)
+    else:
+        ax.legend(handles=handles, fontsize=8, loc=legend_loc, framealpha=0.9)
     return fig
+
+
+def _zoom_panel(ax, zoom_ax, branch: Branch, quantity: Quantity, color: str, window: tuple[float, float],
+                jumps: bool, lam_unit: str, label: str) -> None:
+    """Draw ``branch`` alone on ``zoom_ax`` over λ in ``window``, its folds and Hopf point
+    labelled there, and outline the zoomed region on the main axes ``ax``."""
+    zoom_ax.set_xlim(*window)
+    draw_branch(zoom_ax, branch, quantity, color=color, jumps=jumps, lam_unit=lam_unit)
+    zoom_ax.set_xlim(*window)
+    lam, y = np.asarray(branch.lam), quantity.of_branch(branch)
+    inside = y[(lam >= window[0]) & (lam <= window[1])]
+    bottom = min(float(np.min(inside)), quantity.at_equilibrium or 0.0)
+    top = float(np.max(inside))
+    zoom_ax.set_ylim(bottom - 0.1 * (top - bottom), top + 0.1 * (top - bottom))
+    zoom_ax.xaxis.set_major_locator(MaxNLocator(4))
+    zoom_ax.grid(alpha=0.3)
+    zoom_ax.set_xlabel(ax.get_xlabel())
+    zoom_ax.set_title(f"zoom (grey box): {label}" if label else "zoom (grey box)", fontsize=9, color=color)
+    lo, hi = zoom_ax.get_ylim()
+    ax.indicate_inset([window[0], lo, window[1] - window[0], hi - lo], edgecolor="0.5")
 
 
 def root_locus_figure(alpha_deg: np.ndarray, eigenvalues: np.ndarray, hopf_alpha_deg: float, hopf_omega: float,
@@ -319,6 +385,44 @@ def orbit_figure(trajectory: np.ndarray, x_index: int, y_index: int, *, x_label:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
     return fig
+
+
+def _visible_tick_labels(ax) -> list:
+    """The tick labels of ``ax`` that are drawn (non-empty, at a tick inside the view)."""
+    labels = []
+    for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+        lo, hi = min(lo, hi), max(lo, hi)
+        for loc, label in zip(axis.get_majorticklocs(), axis.get_majorticklabels()):
+            if lo <= loc <= hi and label.get_visible() and label.get_text():
+                labels.append(label)
+    return labels
+
+
+def text_boxes(fig) -> list[tuple[str, object]]:
+    """Every piece of text that ``fig`` draws outside its legends, as (text, display-space Bbox)
+    after a draw: titles, axis and tick labels, annotations, figure texts, in every axes (insets
+    and colour bars included); then each legend as ("legend", its frame's Bbox)."""
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()  # lays out constrained figures and ticks, as saving does
+    renderer = canvas.get_renderer()
+    texts = list(fig.texts)
+    legends = list(fig.legends)
+    for ax in [a for parent in fig.axes for a in (parent, *parent.child_axes)]:
+        texts += [ax.title, ax._left_title, ax._right_title, ax.xaxis.label, ax.yaxis.label]
+        texts += _visible_tick_labels(ax)
+        texts += list(ax.texts)
+        if ax.get_legend() is not None:
+            legends.append(ax.get_legend())
+    boxes = [(t.get_text(), Text.get_window_extent(t, renderer)) for t in texts
+             if t.get_visible() and t.get_text().strip()]
+    return boxes + [("legend", legend.get_window_extent(renderer)) for legend in legends]
+
+
+def text_collisions(fig) -> list[tuple[str, str]]:
+    """Pairs of :func:`text_boxes` of ``fig`` that overlap (by more than a pixel): text over
+    text, or text or legend over a legend. Empty for a figure that reads cleanly."""
+    boxes = [(name, box.expanded(1.0, 1.0).padded(-1.0)) for name, box in text_boxes(fig)]
+    return [(a, b) for i, (a, box_a) in enumerate(boxes) for b, box_b in boxes[i + 1 :] if box_a.overlaps(box_b)]
 
 
 def save(fig, path) -> None:

@@ -257,6 +257,7 @@ ROLL = plotting.peak_deg(1, r"roll $\varphi$")
 TAU1 = plotting.peak_deg(4, r"$\tau_1$")
 OMEGA_COLORS = {4.2: "tab:blue", 4.5: "tab:green", 4.8: "black"}
 ALPHA_WINDOW_DEG = (12.0, 16.5)  # the continuation window, also the figures' α range
+ZOOM_OMEGA_45_DEG = (13.3, 13.5)  # Fig. 9's inset: the ω = 4.5 branch, from its fold to the Hopf point
 
 
 def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
@@ -266,13 +267,23 @@ def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in figures(res).items():
+        path = out / f"{name}.{fmt}"
+        plotting.save(fig, path)
+        paths.append(path)
+    return paths
+
+
+def figures(res: PaperResults) -> dict:
+    """Figs. 1–11 as matplotlib Figures, by file name (without suffix)."""
     nominal = res.augmented[NOMINAL_OMEGA]
     w = NOMINAL_OMEGA
     win = dict(xlim=ALPHA_WINDOW_DEG)
     detuned = [res.augmented[v] for v in DETUNING_OMEGAS]
     detuned_labels = [_omega_label(v, res.augmented[v]) for v in DETUNING_OMEGAS]
     detuned_colors = [OMEGA_COLORS[v] for v in DETUNING_OMEGAS]
-    figures = {
+    return {
         "fig01_root_locus": plotting.root_locus_figure(
             res.root_locus_alpha_deg, res.root_locus_pair, res.lateral_hopf["alpha_deg"],
             res.lateral_hopf["frequency_rad_s"],
@@ -294,19 +305,14 @@ def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
         "fig08_orbit_p_tau1": _orbit(res.augmented_cycle, 4, r"oscillator $\tau_1$ [deg]", r"Fig. 8  $p$–$\tau_1$"),
         "fig09_detuning_peak_roll": plotting.bifurcation_figure(
             detuned, ROLL, jumps=True, labels=detuned_labels, colors=detuned_colors, **win,
+            zoom=(DETUNING_OMEGAS.index(4.5), ZOOM_OMEGA_45_DEG),
             title="Fig. 9  Detuning the oscillator (δ = 0.2, ε = 1): peak roll amplitude"),
         "fig10_detuning_twice_frequency": plotting.bifurcation_figure(
             detuned, plotting.TWICE_FREQUENCY, labels=detuned_labels, colors=detuned_colors, **win,
             hlines=[(v, OMEGA_COLORS[v], f"ω = {v} rad/s") for v in DETUNING_OMEGAS],
-            title=r"Fig. 10  Detuning: twice the limit-cycle frequency against $\omega$ (dotted)"),
+            title=r"Fig. 10  Detuning: twice the limit-cycle frequency $2\,\omega_{LC}$; dotted lines: each $\omega$"),
         "fig11_design_chart": sweep_plots.design_chart(res.design_records, eps=NOMINAL_EPS),
     }
-    paths = []
-    for name, fig in figures.items():
-        path = out / f"{name}.{fmt}"
-        plotting.save(fig, path)
-        paths.append(path)
-    return paths
 
 
 def _omega_label(omega: float, branch: Branch) -> str:

@@ -36,9 +36,13 @@ from .branch_program import (
 from .continuation import ContinuationOptions, Status
 from .models import get_model, wing_rock_params
 from .shooting import PeriodicOrbitProblem
-from .validation import check_alpha_window, check_nonnegative, check_positive
+from .validation import check_alpha_window, check_nonnegative, check_positive, round_significant
 from .wing_rock import N_STEPS, default_options
 
+NO_LARGE_CYCLE = (
+    "no stable large cycle at the jump α in the α window (the branch leaves the window before it "
+    "turns stable)"
+)  # a record's missing_reason where hysteresis width and jump size are unknown
 DEFAULT_CHUNK = 256  # members per compiled call; longer sweeps run in chunks with a progress bar
 MAX_SHARD = 8  # members per device per call when sharded (see sweep(): larger shards stalled)
 
@@ -97,12 +101,15 @@ class SweepResult:
         return Status(int(self.data["raw"]["status"][i])).message
 
     def record(self, i: int) -> dict:
-        """design.md's sweep record of member ``i`` (degrees, seconds)."""
+        """design.md's sweep record of member ``i`` (degrees, seconds). Where the hysteresis
+        width and jump size are None, ``missing_reason`` says why (the start failure, or
+        :data:`NO_LARGE_CYCLE`)."""
         d = self.data
         params = {"omega": float(self.omega[i]), "delta": float(self.delta[i]), "eps": float(self.eps[i])}
         rec = {"params": params, "termination": self.termination(i)}
         if int(d["outcome"][i]) != OK:
-            rec.update(folds=[], hysteresis_width_deg=None, jump=None, jump_size_deg=None, hopf=None)
+            rec.update(folds=[], hysteresis_width_deg=None, jump=None, jump_size_deg=None, hopf=None,
+                       missing_reason=rec["termination"])
             return rec
         n = self.problem.n
         folds = []
@@ -139,9 +146,10 @@ class SweepResult:
         jump_alpha = float(d["jump_alpha_deg"][i])
         rec["jump_alpha_deg"] = jump_alpha
         rec["jump_at"] = "hopf" if subcritical else "fold"
-        if not bool(d["upper_ok"][i]):  # no stable large cycle at that α inside the α window
+        if not bool(d["upper_ok"][i]):
             rec["hysteresis_width_deg"] = None
             rec["jump_size_deg"] = None
+            rec["missing_reason"] = NO_LARGE_CYCLE
             return rec
         small_roll = 0.0 if subcritical else folds[0]["peak_roll_deg"]
         rec["jump_size_deg"] = math.degrees(float(d["upper_peaks"][i, 1])) - small_roll
@@ -285,7 +293,10 @@ def grid(omega, delta=(0.2,), eps=(1.0,)):
     """The grid product of three value lists as flat (omega, delta, eps) arrays, ω fastest.
 
     Order: for each ε, for each δ, every ω (so ``reshape(len(eps), len(delta), len(omega))``
-    gives the grid back).
+    gives the grid back). Values are rounded to 12 significant digits
+    (:func:`~wingrock_jax.validation.round_significant`), so a ``numpy.linspace`` grid gives
+    records without float noise.
     """
-    e, d, w = np.meshgrid(np.atleast_1d(eps), np.atleast_1d(delta), np.atleast_1d(omega), indexing="ij")
+    tidy = [np.array([round_significant(v) for v in np.atleast_1d(values)]) for values in (eps, delta, omega)]
+    e, d, w = np.meshgrid(*tidy, indexing="ij")
     return w.ravel(), d.ravel(), e.ravel()

@@ -49,3 +49,10 @@ def check_alpha_window(alpha_min_deg, alpha_max_deg) -> tuple[float, float]:
     if lo >= hi:
         raise ValueError(f"alpha-min must be < alpha-max, got {lo:g} >= {hi:g} deg")
     return lo, hi
+
+
+def round_significant(value, digits: int = 12) -> float:
+    """``value`` rounded to ``digits`` significant digits: grid values such as
+    ``numpy.linspace(0.1, 0.4, 4)[2]`` (0.30000000000000004) become the number a user would
+    write (0.3), so that JSON records carry no float noise."""
+    return float(f"{float(value):.{digits}g}")

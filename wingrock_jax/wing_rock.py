@@ -1,10 +1,12 @@
 """Wing-rock conveniences: the paper's models wired to the generic machinery, in user units.
 
-Angles are degrees here (α on branches, peaks in outputs are radians inside :class:`Branch`;
-the ``*_deg`` helpers convert). Every function validates its input and raises a one-line
-``ValueError`` naming the parameter and its valid range.
+Angles are degrees at this surface, in names that say so (``alpha_deg``, ``peak_roll_deg``,
+``period_s``); radians stay inside the vector fields, :class:`~wingrock_jax.hopf.HopfPoint` and
+``Branch.peaks``, and the record helpers below convert. Every function validates its input and
+raises a one-line ``ValueError`` naming the parameter and its valid range.
 """
 
+import csv
 import math
 
 import jax.numpy as jnp
@@ -41,17 +43,41 @@ def wing_rock_problem(model: str = "augmented", phase: str = "p", n_steps: int =
     )
 
 
-def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 0.2, eps: float = 1.0) -> HopfPoint:
-    """The Hopf point of the trivial state (``lam`` in radians, ``omega`` the Hopf frequency)."""
+class WingRockHopf(HopfPoint):
+    """The Hopf point of a wing-rock model in user units.
+
+    ``alpha_deg`` [deg], ``frequency_rad_s``, ``period_s`` and ``criticality`` are the surface;
+    the fields inherited from :class:`~wingrock_jax.hopf.HopfPoint` (``lam`` in radians, ``x``,
+    ``q``, ...) are the generic core's, for starting its machinery (``start_from_hopf``, Newton
+    guesses).
+    """
+
+    @property
+    def alpha_deg(self) -> float:
+        return math.degrees(float(self.lam))
+
+    @property
+    def frequency_rad_s(self) -> float:
+        return float(self.omega)
+
+    @property
+    def period_s(self) -> float:
+        return 2.0 * math.pi / float(self.omega)
+
+
+def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 0.2, eps: float = 1.0) -> WingRockHopf:
+    """The Hopf point of the trivial state: read ``alpha_deg``, ``frequency_rad_s``,
+    ``lyapunov`` and ``criticality`` (see :class:`WingRockHopf`)."""
     info = get_model(model)
     params = wing_rock_params(14.3, omega, delta, eps)
     lo, hi = (v * DEG for v in HOPF_SCAN_DEG)
-    return find_hopf(info.vector_field, jnp.zeros(info.dim), params, "alpha", lo, hi)
+    point = find_hopf(info.vector_field, jnp.zeros(info.dim), params, "alpha", lo, hi)
+    return WingRockHopf(*(getattr(point, f) for f in HopfPoint.__dataclass_fields__))
 
 
-def hopf_record(hopf: HopfPoint) -> dict:
+def hopf_record(hopf: WingRockHopf) -> dict:
     """The design.md JSON record of a Hopf point."""
-    return hopf_record_from_values(math.degrees(float(hopf.lam)), hopf.omega, hopf.lyapunov)
+    return hopf_record_from_values(hopf.alpha_deg, hopf.omega, hopf.lyapunov)
 
 
 def hopf_record_from_values(alpha_deg, frequency, lyapunov) -> dict:
@@ -94,3 +120,44 @@ def special_record(sp) -> dict:
         "peak_beta_deg": math.degrees(float(sp.peaks[0])),
         "status": sp.status,
     }
+
+
+# Column unit suffix of a state in the unit it is written in (radians are written as degrees).
+_CSV_UNITS = {"rad": ("deg", 180.0 / math.pi), "rad/s": ("deg_s", 180.0 / math.pi)}
+_CSV_STATE_NAMES = {"phi": "roll"}  # the JSON records' name for φ
+
+
+def csv_columns(state_names, state_units) -> list[str]:
+    """Column names of :func:`write_branch_csv`, each with its unit: ``alpha_deg``, ``period_s``,
+    the phase point (``beta0_deg``, ``roll0_deg``, ``p0_deg_s``, ...), the peaks
+    (``peak_beta_deg``, ``peak_roll_deg``, ...), ``floquet_abs_0`` ... (trivial first) and
+    ``stable`` (1 or 0)."""
+    units = [_CSV_UNITS[u][0] for u in state_units]
+    names = [_CSV_STATE_NAMES.get(s, s) for s in state_names]
+    return (
+        ["alpha_deg", "period_s"]
+        + [f"{s}0_{u}" for s, u in zip(names, units)]
+        + [f"peak_{s}_{u}" for s, u in zip(names, units)]
+        + [f"floquet_abs_{i}" for i in range(len(names))]
+        + ["stable"]
+    )
+
+
+def write_branch_csv(branch: Branch, path, model: str | None = None) -> None:
+    """One row per branch point in user units (the columns of :func:`csv_columns`).
+
+    ``model``: the model whose state units apply (default ``branch.metadata["model"]``).
+    """
+    info = get_model(model or branch.metadata["model"])
+    scale = np.array([_CSV_UNITS[u][1] for u in info.state_units])
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(csv_columns(info.state_names, info.state_units))
+        for i in range(len(branch)):
+            values = (
+                [branch.lam[i], branch.period[i]]
+                + list(branch.x0[i] * scale)
+                + list(branch.peaks[i] * scale)
+                + list(np.abs(branch.multipliers[i]))
+            )
+            writer.writerow([repr(float(v)) for v in values] + [int(branch.stable[i])])

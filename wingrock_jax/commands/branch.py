@@ -22,7 +22,7 @@ def register(subparsers) -> None:
     parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")
     parser.add_argument("--phase", default="p", help="phase-condition state, zero at t=0 (default p; tau2 for Fig. 5)")
     add_json_arg(parser)
-    parser.add_argument("--csv", metavar="FILE", help="write every branch point as CSV")
+    parser.add_argument("--csv", metavar="FILE", help="write every branch point as CSV (degrees, deg/s, seconds; the unit in each column name)")
     parser.add_argument("--plot", metavar="FILE", help="draw peak roll against α (stable solid, unstable dashed)")
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json")
     parser.set_defaults(handler=run)
@@ -58,12 +58,14 @@ def run(args) -> int:
     record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
     write_json(record, args.json)
     if args.csv:
-        branch.to_csv(args.csv, lam_name="alpha_deg")
+        from ..wing_rock import write_branch_csv
+
+        write_branch_csv(branch, args.csv, args.model)
     if args.plot:
         from ..plotting import bifurcation_figure, peak_deg, save
 
         title = f"{args.model} model, ω = {omega:g}, δ = {delta:g}, ε = {eps:g}"
-        save(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True), args.plot)
+        save(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True, xlim=(lo, hi)), args.plot)
     if args.json != "-":
         console = Console()
         hopf = record["hopf"]

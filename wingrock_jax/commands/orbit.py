@@ -10,7 +10,7 @@ from rich.table import Table
 from ..models import get_model, wing_rock_params
 from ..orbit import attracting_orbit, orbit_properties
 from ..periodic import STABILITY_TOL
-from ..validation import check_alpha_deg
+from ..validation import as_number, check_alpha_deg
 from ..wing_rock import wing_rock_problem
 from .common import add_json_arg, add_model_args, oscillator_values, write_json
 
@@ -20,20 +20,23 @@ def register(subparsers) -> None:
     add_model_args(parser)
     parser.add_argument("--alpha", required=True, help="angle of attack [deg], below 20")
     parser.add_argument(
-        "--perturbation", default=0.01, type=float, help="initial sideslip perturbation [rad] (default 0.01)"
+        "--perturbation", default=0.5, help="initial sideslip perturbation β(0) [deg] (default 0.5)"
     )
     add_json_arg(parser)
     parser.set_defaults(handler=run)
 
 
-def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: float, perturbation: float = 0.01) -> dict:
-    """design.md's orbit record; period and peaks are None when the motion settles at rest."""
+def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: float,
+                 perturbation_deg: float = 0.5) -> dict:
+    """design.md's orbit record, from rest with β(0) = ``perturbation_deg`` [deg]; period and
+    peaks are None when the motion settles at rest."""
     info = get_model(model)
     params = wing_rock_params(alpha_deg, omega, delta, eps)
     problem = wing_rock_problem(model)
-    x_init = jnp.zeros(info.dim).at[info.beta_index].set(perturbation)
+    x_init = jnp.zeros(info.dim).at[info.beta_index].set(math.radians(perturbation_deg))
     z = attracting_orbit(problem, params, alpha_deg, x_init)
-    record = {"model": model, "alpha_deg": alpha_deg, "params": {"omega": omega, "delta": delta, "eps": eps}}
+    record = {"model": model, "alpha_deg": alpha_deg, "perturbation_deg": perturbation_deg,
+              "params": {"omega": omega, "delta": delta, "eps": eps}}
     if z is None:
         return record | {"attractor": "equilibrium", "period_s": None, "peak_roll_deg": 0.0,
                          "peak_beta_deg": 0.0, "stable": True, "floquet_abs": []}
@@ -53,7 +56,8 @@ def run(args) -> int:
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     alpha = check_alpha_deg(args.alpha)
-    record = orbit_record(args.model, alpha, omega, delta, eps, args.perturbation)
+    perturbation = as_number("perturbation", args.perturbation)
+    record = orbit_record(args.model, alpha, omega, delta, eps, perturbation)
     write_json(record, args.json)
     if args.json != "-":
         table = Table(title=f"Attracting motion at α = {alpha:g} deg, {args.model} model")

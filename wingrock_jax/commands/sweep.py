@@ -12,7 +12,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ..models import NOMINAL_DELTA, NOMINAL_EPS, get_model
-from ..validation import as_number, check_alpha_window
+from ..validation import as_number, check_alpha_window, round_significant
 from .common import add_json_arg, write_json
 
 MAX_RANGE_POINTS = 100_000
@@ -39,7 +39,10 @@ def register(subparsers) -> None:
 
 
 def parse_values(name: str, text: str, *, positive: bool) -> np.ndarray:
-    """Values of option ``--name`` from ``LIST`` (a,b,c) or ``START:STOP:N``; one-line ValueError."""
+    """Values of option ``--name`` from ``LIST`` (a,b,c) or ``START:STOP:N``; one-line ValueError.
+
+    A list's values are the numbers as written; a range's are rounded to 12 significant digits
+    (no float noise such as 0.30000000000000004 in the records)."""
     bound = "> 0" if positive else ">= 0"
     text = str(text).strip()
     if not text:
@@ -57,7 +60,7 @@ def parse_values(name: str, text: str, *, positive: bool) -> np.ndarray:
             raise ValueError(f"--{name} range count N must be in [1, {MAX_RANGE_POINTS}], got {count}")
         if count > 1 and start == stop:
             raise ValueError(f"--{name} range START:STOP:N with N > 1 needs START != STOP, got {text!r}")
-        values = np.linspace(start, stop, count)
+        values = np.array([round_significant(v) for v in np.linspace(start, stop, count)])
     else:
         values = np.array([as_number(f"--{name}", p) for p in text.split(",")])
     low = values.min()
