@@ -50,9 +50,17 @@ def test_hopf_json_contract(capsys):
     assert record["alpha_deg"] == pytest.approx(13.461465877, abs=1e-8)
 
 
-def test_branch_json_csv_contract(tmp_path, capsys):
+def test_branch_json_csv_contract(tmp_path, capsys, monkeypatch):
+    from wingrock_jax import plotting
+
     out = tmp_path / "b.json"
-    assert main(["branch", "--json", str(out), "--csv", str(tmp_path / "b.csv")]) == 0
+    figures, save = [], plotting.save
+    monkeypatch.setattr(plotting, "save", lambda fig, path: (figures.append(fig), save(fig, path)))
+    argv = ["branch", "--json", str(out), "--csv", str(tmp_path / "b.csv"), "--plot", str(tmp_path / "b.png")]
+    assert main(argv) == 0
+    # the plot spans the α window, so the fold labels stay clear of the tick labels
+    assert figures[0].axes[0].get_xlim() == (12.0, 16.5)
+    assert plotting.text_collisions(figures[0]) == []
     record = json.loads(out.read_text())
     assert {"model", "params", "hopf", "folds", "points", "termination", "torus", "period_doubling"} <= set(record)
     assert len(record["folds"]) == 2
@@ -113,3 +121,16 @@ def test_orbit_below_hopf_settles_at_rest(capsys):
     assert main(["orbit", "--model", "lateral", "--alpha", "13.0", "--json", "-"]) == 0
     record = json.loads(capsys.readouterr().out)
     assert record["attractor"] == "equilibrium" and record["period_s"] is None
+
+
+@pytest.mark.parametrize("command", ["hopf", "branch", "orbit", "reproduce", "sweep", "tune"])
+def test_every_help_has_a_description_and_an_example(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "--help"])
+    assert exit_.value.code == 0
+    text = capsys.readouterr().out
+    description = text.split("\n\n")[1]  # after the usage block
+    assert len(description.split()) >= 15 and not description.startswith(("options", "usage"))
+    assert max(len(line) for line in description.splitlines()) <= 80
+    example = text.split("example:\n")[1].strip().splitlines()[0]
+    assert example.startswith(f"wingrock {command} ")

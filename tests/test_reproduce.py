@@ -7,12 +7,14 @@ Reference numbers: AUTO-07p, NTST=100 (benchmarks/auto07p/reference_output.txt).
 
 import json
 import struct
+from pathlib import Path
 
 import matplotlib.image
 import numpy as np
 import pytest
 
-from wingrock_jax import cli
+from wingrock_jax import cli, plotting, sweep_plots
+from wingrock_jax.sweep import NO_LARGE_CYCLE
 
 HOPF_ALPHA = 13.461465877
 HOPF_FREQUENCY = 2.313004027
@@ -32,11 +34,70 @@ FIGURES = [
 
 
 @pytest.fixture(scope="module")
-def reproduced(tmp_path_factory, nominal_branch, branch_omega_45, branch_omega_42, lateral_branch):
+def reproduced_with_figures(tmp_path_factory, nominal_branch, branch_omega_45, branch_omega_42, lateral_branch):
+    """(output directory, summary, {figure name: the Figure the command saved})."""
     out = tmp_path_factory.mktemp("reproduce")
-    # --chunk-size 4: the design-chart sweep runs in chunks of test_sweep's bucket (one compilation)
-    assert cli.main(["reproduce", "--out", str(out), "--chunk-size", "4"]) == 0
-    return out, json.loads((out / "summary.json").read_text())
+    saved = {}
+    save = plotting.save
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plotting, "save", lambda fig, path: (saved.__setitem__(Path(path).stem, fig), save(fig, path)))
+        # --chunk-size 4: the design-chart sweep runs in chunks of test_sweep's bucket (one compilation)
+        assert cli.main(["reproduce", "--out", str(out), "--chunk-size", "4"]) == 0
+    return out, json.loads((out / "summary.json").read_text()), saved
+
+
+@pytest.fixture(scope="module")
+def reproduced(reproduced_with_figures):
+    out, summary, _ = reproduced_with_figures
+    return out, summary
+
+
+def test_no_text_overlaps_another_or_a_legend(reproduced_with_figures):
+    """Every figure, as matplotlib's Agg renderer lays it out: no label, tick label, title or
+    annotation overlaps another, and none overlaps a legend."""
+    _, _, figures = reproduced_with_figures
+    assert sorted(figures) == sorted(FIGURES)
+    for name, fig in figures.items():
+        assert plotting.text_collisions(fig) == [], name
+
+
+def test_overlap_check_sees_an_overlap():
+    from matplotlib.figure import Figure
+
+    fig = Figure()
+    ax = fig.subplots()
+    ax.annotate("fold 13.08°", (0.5, 0.5))
+    ax.annotate("fold 13.38°", (0.52, 0.5))
+    ax.legend(handles=plotting.legend_handles(), loc="lower left")
+    ax.annotate("under the legend", (0.01, 0.02))
+    assert plotting.text_collisions(fig) == [("fold 13.08°", "fold 13.38°"), ("under the legend", "legend")]
+
+
+def test_design_chart_hatches_blank_cells_and_says_why(reproduced_with_figures):
+    """Fig. 11: δ = 0.1, ω >= 4.8 has no width (the branch leaves the α window before the
+    large cycles turn stable): the records say so, the cells are hatched, the legend explains."""
+    _, summary, figures = reproduced_with_figures
+    blank = [e for e in summary["design_sweep"]["records"] if e["hysteresis_width_deg"] is None]
+    assert blank and all(e["missing_reason"] == NO_LARGE_CYCLE for e in blank)
+    assert {e["delta"] for e in blank} == {0.1} and min(e["omega"] for e in blank) >= 4.8 - 1e-9
+    heat_map = figures["fig11_design_chart"].axes[0]
+    hatched = [p for p in heat_map.patches if p.get_hatch()]
+    assert len(hatched) == len(blank)
+    labels = [t.get_text() for t in figures["fig11_design_chart"].legends[0].get_texts()]
+    assert f"no value: {NO_LARGE_CYCLE}" in labels
+
+
+def test_design_chart_folds_follow_their_family():
+    """Where a fold has merged into the Hopf point, the remaining fold continues the family it
+    belongs to (its peak roll), not 'fold 1' of the branch order."""
+    def rec(omega, *folds):
+        return {"params": {"omega": omega}, "folds": [{"alpha_deg": a, "peak_roll_deg": r} for a, r in folds]}
+
+    rows = [rec(4.4, (13.40, 22.0)), rec(4.5, (13.38, 20.3)), rec(4.6, (13.50, 3.0), (13.30, 27.0)),
+            rec(4.7, (13.70, 9.0), (13.20, 31.0))]
+    small, large = sweep_plots.fold_families(rows)
+    assert [w for w, _ in small] == [4.6, 4.7] and [f["alpha_deg"] for _, f in small] == [13.50, 13.70]
+    assert [w for w, _ in large] == [4.4, 4.5, 4.6, 4.7]
 
 
 def test_writes_eleven_nonblank_png_figures(reproduced):

@@ -403,13 +403,15 @@ def summary(res: PaperResults) -> dict:
 
 
 def _design_entry(rec: dict) -> dict:
-    """A sweep record cut down for the summary: parameters, fold α, hysteresis and jump."""
+    """A sweep record cut down for the summary: parameters, fold α, hysteresis and jump (and why
+    they are missing, where they are)."""
     return {
         "omega": rec["params"]["omega"], "delta": rec["params"]["delta"],
         "folds_alpha_deg": [f["alpha_deg"] for f in rec["folds"]],
         "criticality": (rec.get("hopf") or {}).get("criticality"),
         "hysteresis_width_deg": rec["hysteresis_width_deg"], "jump": rec["jump"],
         "jump_size_deg": rec["jump_size_deg"], "termination": rec["termination"],
+        "missing_reason": rec.get("missing_reason"),
     }
 
 

@@ -10,13 +10,24 @@ from ..sensitivity import branch_sensitivities
 from ..validation import as_number
 from ..branch_program import wing_rock_branch
 from ..wing_rock import point_record, special_record
-from .common import add_json_arg, add_model_args, oscillator_values, write_json
+from .common import add_json_arg, add_model_args, command_help, oscillator_values, write_json
 
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("branch", help="periodic branch from the Hopf point, folds located")
+    parser = subparsers.add_parser(
+        "branch",
+        help="periodic branch from the Hopf point, folds located",
+        **command_help(
+            "Continue the branch of limit cycles born at the Hopf point across the α window, with "
+            "the Floquet stability of every cycle and its folds, period doublings and torus points located. "
+            "Prints the Hopf point and a table of the special points; --json writes the whole branch (each "
+            "fold and the Hopf point with its exact sensitivity to ω, δ, ε), --csv one row per cycle "
+            "(degrees, deg/s, seconds) and --plot the peak roll against α.",
+            "wingrock branch --omega 4.8 --json b.json --csv b.csv --plot b.png",
+        ),
+    )
     add_model_args(parser)
     parser.add_argument("--alpha-min", default=12.0, help="lower α bound [deg] (default 12)")
     parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")

@@ -3,9 +3,20 @@
 import argparse
 import json
 import sys
+import textwrap
 
 from ..models import MODELS, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..validation import check_nonnegative, check_positive
+
+
+def command_help(description: str, example: str) -> dict:
+    """``add_parser`` keywords for a sub-command's ``--help``: the one-paragraph ``description``
+    wrapped to 78 columns, then ``example``, a command line shown as written."""
+    return {
+        "description": textwrap.fill(description, 78),
+        "epilog": f"example:\n  {example}",
+        "formatter_class": argparse.RawDescriptionHelpFormatter,
+    }
 
 
 def add_model_args(parser: argparse.ArgumentParser, default_model: str = "augmented") -> None:

@@ -5,11 +5,21 @@ from rich.table import Table
 
 from ..models import get_model
 from ..wing_rock import hopf_record, wing_rock_hopf
-from .common import add_json_arg, add_model_args, oscillator_values, write_json
+from .common import add_json_arg, add_model_args, command_help, oscillator_values, write_json
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("hopf", help="Hopf point: α, frequency, first Lyapunov coefficient")
+    parser = subparsers.add_parser(
+        "hopf",
+        help="Hopf point: α, frequency, first Lyapunov coefficient",
+        **command_help(
+            "Locate the Hopf point of the trivial state (wings level, no sideslip), where wing rock "
+            "starts: its angle of attack [deg], frequency [rad/s] and period [s], and the first Lyapunov "
+            "coefficient l1, whose sign says whether the onset is gradual (supercritical, l1 < 0) or a jump "
+            "(subcritical, l1 > 0). Prints a table, or writes the record as JSON with --json.",
+            "wingrock hopf --model augmented --omega 4.5 --json -",
+        ),
+    )
     add_model_args(parser)
     add_json_arg(parser)
     parser.set_defaults(handler=run)

@@ -12,11 +12,20 @@ from ..orbit import attracting_orbit, orbit_properties
 from ..periodic import STABILITY_TOL
 from ..validation import as_number, check_alpha_deg
 from ..wing_rock import wing_rock_problem
-from .common import add_json_arg, add_model_args, oscillator_values, write_json
+from .common import add_json_arg, add_model_args, command_help, oscillator_values, write_json
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("orbit", help="the attracting cycle at one angle of attack")
+    parser = subparsers.add_parser(
+        "orbit",
+        help="the attracting cycle at one angle of attack",
+        **command_help(
+            "Simulate the aircraft from rest with a small sideslip perturbation at one angle of "
+            "attack until the motion settles, then converge the cycle it settles on by Newton: its period [s], "
+            "peak roll and sideslip [deg] and Floquet multipliers, or 'equilibrium' when the motion dies out.",
+            "wingrock orbit --model lateral --alpha 14.3",
+        ),
+    )
     add_model_args(parser)
     parser.add_argument("--alpha", required=True, help="angle of attack [deg], below 20")
     parser.add_argument(

@@ -3,6 +3,8 @@
 import argparse
 from pathlib import Path
 
+from .common import command_help
+
 DEFAULT_OUT = "wingrock-output"
 
 
@@ -10,8 +12,11 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "reproduce",
         help="compute and draw Figs. 1-10 of the paper and a design chart, write summary.json",
-        description="Compute every figure of Ananthkrishnan & Sudhakar (1996) and a summary of the key numbers "
-        "(Hopf point, criticality, folds per ω, the basic model's cycle at 14.3 deg).",
+        **command_help(
+            "Compute every figure of Ananthkrishnan & Sudhakar (1996) and a summary of the key numbers "
+            "(Hopf point, criticality, folds per ω, the basic model's cycle at 14.3 deg).",
+            "wingrock reproduce --out figs --format pdf",
+        ),
     )
     parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default ./{DEFAULT_OUT})")
     parser.add_argument("--format", default="png", choices=("png", "pdf", "svg"), help="figure format (default png)")

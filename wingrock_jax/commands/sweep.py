@@ -13,7 +13,7 @@ from rich.table import Table
 
 from ..models import NOMINAL_DELTA, NOMINAL_EPS, get_model
 from ..validation import as_number, check_alpha_window, round_significant
-from .common import add_json_arg, write_json
+from .common import add_json_arg, command_help, write_json
 
 MAX_RANGE_POINTS = 100_000
 CSV_FIELDS = (
@@ -24,7 +24,15 @@ CSV_FIELDS = (
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "sweep", help="batch detuning sweep: folds, hysteresis and jumps over a grid of ω, δ, ε"
+        "sweep",
+        help="batch detuning sweep: folds, hysteresis and jumps over a grid of ω, δ, ε",
+        **command_help(
+            "Compute whole branches of the augmented model for every (ω, δ, ε) of a grid in one "
+            "compiled batch: Hopf point and criticality, folds, hysteresis width and jump per parameter set. "
+            "Each of --omega, --delta, --eps takes a list a,b,c or a range START:STOP:N (N values, both ends "
+            "included). Prints a table; --json, --csv and --plot (the design chart) write every record.",
+            "wingrock sweep --omega 4.2:5.2:16 --delta 0.1,0.2 --json s.json --plot design.png",
+        ),
     )
     parser.add_argument("--omega", required=True, help="oscillator frequencies ω > 0 [rad/s]: LIST or START:STOP:N")
     parser.add_argument("--delta", default=str(NOMINAL_DELTA), help=f"dampings δ >= 0: LIST or START:STOP:N (default {NOMINAL_DELTA})")

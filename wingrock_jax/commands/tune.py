@@ -6,12 +6,20 @@ from rich.table import Table
 from ..models import NOMINAL_DELTA, NOMINAL_EPS
 from ..tuning import tune
 from ..validation import check_nonnegative, check_positive
-from .common import add_json_arg, write_json
+from .common import add_json_arg, command_help, write_json
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "tune", help="gradient-based detuning of ω that suppresses the jump (Bautin point, verified)"
+        "tune",
+        help="gradient-based detuning of ω that suppresses the jump (Bautin point, verified)",
+        **command_help(
+            "Find the oscillator frequency ω nearest to --omega-start beyond which the jump to "
+            "large-amplitude wing rock disappears: the Bautin point on the Hopf line (l1 = 0), by Newton with "
+            "the exact dl1/dω, then verified by recomputing the branch 0.02 rad/s on either side (a fold "
+            "before, none and a supercritical Hopf point beyond).",
+            "wingrock tune --omega-start 4.8 --json -",
+        ),
     )
     parser.add_argument("--omega-start", required=True, help="starting oscillator frequency ω > 0 [rad/s]")
     parser.add_argument("--delta", default=NOMINAL_DELTA, help=f"oscillator damping δ >= 0 (default {NOMINAL_DELTA})")
