@@ -134,3 +134,21 @@ def test_every_help_has_a_description_and_an_example(command, capsys):
     assert max(len(line) for line in description.splitlines()) <= 80
     example = text.split("example:\n")[1].strip().splitlines()[0]
     assert example.startswith(f"wingrock {command} ")
+
+
+def test_sweep_table_is_one_line_per_record_within_80_columns(capsys):
+    from wingrock_jax.commands.sweep import _print_table
+
+    def record(omega, delta, folds, width, jump_at):
+        return {"params": {"omega": omega, "delta": delta, "eps": 1.0}, "hopf": {"criticality": "supercritical"},
+                "folds": [{"alpha_deg": a} for a in folds], "hysteresis_width_deg": width, "jump": bool(jump_at),
+                "jump_at": jump_at, "jump_size_deg": 35.1 if width else 0.0, "termination": "parameter bound reached"}
+
+    records = [record(4.2, 0.2, [], 0.0, None), record(4.8, 0.2, [13.890320010, 13.075179883], 0.81514, "fold"),
+               record(5.0, 0.1, [14.869095], None, "fold")]
+    _print_table(records)
+    lines = capsys.readouterr().out.splitlines()
+    assert max(len(line.rstrip()) for line in lines) <= 80
+    rows = [line for line in lines if line.lstrip().startswith(("4.2 ", "4.8 ", "5 "))]
+    assert len(rows) == 3 and "13.8903 13.0752" in rows[1] and "[deg]" in "\n".join(lines)
+    assert "every branch ended: parameter bound reached" in " ".join(" ".join(lines).split())

@@ -38,6 +38,7 @@ from jax.experimental.compilation_cache import compilation_cache
 from rich.table import Table
 
 from . import plotting, sweep_plots
+from .console import console as wide_when_piped
 from .bifurcations import point_on_branch
 from .branch import Branch
 from .equilibria import root_locus
@@ -446,7 +447,7 @@ def reproduce(out, fmt: str = "png", console: Console | None = None, *, chunk_si
     table and where the files are. ``chunk_size``: see :func:`compute`. Returns the summary dict."""
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
-    console = console or Console()
+    console = console or wide_when_piped()
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -2,7 +2,7 @@
 
 import math
 
-from rich.console import Console
+from ..console import console
 from rich.table import Table
 
 from ..models import get_model
@@ -78,19 +78,23 @@ def run(args) -> int:
         title = f"{args.model} model, ω = {omega:g}, δ = {delta:g}, ε = {eps:g}"
         save(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True, xlim=(lo, hi)), args.plot)
     if args.json != "-":
-        console = Console()
+        from rich import box
+        from rich.markup import escape
+
+        out = console()
         hopf = record["hopf"]
-        console.print(
+        out.print(
             f"Hopf point: α = {hopf['alpha_deg']:.9f} deg, ω_H = {hopf['frequency_rad_s']:.9f} rad/s, "
             f"l1 = {hopf['lyapunov_coefficient']:.6g} ({hopf['criticality']})"
         )
-        table = Table(title=f"Special points ({len(branch)} branch points; {branch.termination})")
+        table = Table(title=f"Special points ({len(branch)} branch points; {branch.termination})",
+                      box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
         for col in ("type", "α [deg]", "period [s]", "peak roll [deg]", "peak β [deg]", "status"):
-            table.add_column(col)
+            table.add_column(escape(col), no_wrap=True)
         for sp in branch.special_points:
             table.add_row(
                 sp.kind, f"{sp.lam:.9f}", f"{sp.period:.9f}",
                 f"{math.degrees(sp.peaks[1]):.6f}", f"{math.degrees(sp.peaks[0]):.6f}", sp.status,
             )
-        console.print(table)
+        out.print(table)
     return 0

@@ -1,8 +1,8 @@
 """``wingrock hopf``: the Hopf point of the trivial state, frequency and criticality."""
 
-from rich.console import Console
 from rich.table import Table
 
+from ..console import console
 from ..models import get_model
 from ..wing_rock import hopf_record, wing_rock_hopf
 from .common import add_json_arg, add_model_args, command_help, oscillator_values, write_json
@@ -36,5 +36,5 @@ def run(args) -> int:
         for key in ("alpha_deg", "frequency_rad_s", "period_s", "lyapunov_coefficient", "criticality"):
             value = record[key]
             table.add_row(key, f"{value:.10g}" if isinstance(value, float) else value)
-        Console().print(table)
+        console().print(table)
     return 0

@@ -4,9 +4,9 @@ import math
 
 import jax.numpy as jnp
 import numpy as np
-from rich.console import Console
 from rich.table import Table
 
+from ..console import console
 from ..models import get_model, wing_rock_params
 from ..orbit import attracting_orbit, orbit_properties
 from ..periodic import STABILITY_TOL
@@ -77,5 +77,5 @@ def run(args) -> int:
             elif isinstance(value, list):
                 value = ", ".join(f"{v:.6f}" for v in value)
             table.add_row(key, str(value))
-        Console().print(table)
+        console().print(table)
     return 0

@@ -8,8 +8,6 @@ import csv
 import math
 
 import numpy as np
-from rich.console import Console
-from rich.table import Table
 
 from ..models import NOMINAL_DELTA, NOMINAL_EPS, get_model
 from ..validation import as_number, check_alpha_window, round_significant
@@ -137,19 +135,43 @@ def _fmt(value, digits=4) -> str:
 
 
 def _print_table(records) -> None:
-    console = Console()
-    table = Table(title=f"Detuning sweep: {len(records)} parameter sets")
-    for col in ("ω", "δ", "ε", "Hopf", "folds α [deg]", "hysteresis [deg]", "jump", "jump size [deg]", "end"):
-        table.add_column(col)
-    for rec in records[:40]:
-        p = rec["params"]
-        hopf = rec.get("hopf") or {}
-        folds = ", ".join(f"{f['alpha_deg']:.4f}" for f in rec["folds"]) or "-"
-        jump = "-" if rec["jump"] is None else (f"yes ({rec.get('jump_at')})" if rec["jump"] else "no")
-        table.add_row(
-            f"{p['omega']:.4g}", f"{p['delta']:.4g}", f"{p['eps']:.4g}", hopf.get("criticality", "-")[:5],
-            folds, _fmt(rec["hysteresis_width_deg"]), jump, _fmt(rec["jump_size_deg"], 2), rec["termination"],
-        )
-    console.print(table)
+    """At most 40 records as a compact table (one line per record within 80 columns); a column
+    with one value for every record (ε, the termination, usually) is written in the title."""
+    from rich import box
+    from rich.markup import escape
+    from rich.table import Table
+
+    from ..console import console
+
+    shown = records[:40]
+    columns = {
+        "ω": [f"{r['params']['omega']:.4g}" for r in shown],
+        "δ": [f"{r['params']['delta']:.4g}" for r in shown],
+        "ε": [f"{r['params']['eps']:.4g}" for r in shown],
+        "Hopf": [(r.get("hopf") or {}).get("criticality", "-")[:5] for r in shown],
+        "folds α [deg]": [" ".join(f"{f['alpha_deg']:.4f}" for f in r["folds"]) or "-" for r in shown],
+        "width [deg]": [_fmt(r["hysteresis_width_deg"]) for r in shown],
+        "jump at": [_jump(r) for r in shown],
+        "jump [deg]": [_fmt(r["jump_size_deg"], 2) for r in shown],
+        "end": [r["termination"] for r in shown],
+    }
+    constant = {name: values[0] for name, values in columns.items()
+                if name in ("ε", "end") and len(set(values)) == 1}
+    title = f"Detuning sweep: {len(records)} parameter sets" + (f", ε = {constant['ε']}" if "ε" in constant else "")
+    caption = f"every branch ended: {constant['end']}" if "end" in constant else None
+    table = Table(title=title, caption=caption, box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
+    kept = [name for name in columns if name not in constant]
+    for name in kept:
+        table.add_column(escape(name), no_wrap=True)
+    for row in zip(*(columns[name] for name in kept)):
+        table.add_row(*row)
+    out = console()
+    out.print(table)
     if len(records) > 40:
-        console.print(f"... {len(records) - 40} more rows (use --json or --csv for all)")
+        out.print(f"... {len(records) - 40} more rows (use --json or --csv for all)")
+
+
+def _jump(record) -> str:
+    if record["jump"] is None:
+        return "-"
+    return record.get("jump_at", "?") if record["jump"] else "no"

@@ -1,8 +1,8 @@
 """``wingrock tune``: the detuning of ω nearest to the start that suppresses the wing-rock jump."""
 
-from rich.console import Console
 from rich.table import Table
 
+from ..console import console
 from ..models import NOMINAL_DELTA, NOMINAL_EPS
 from ..tuning import tune
 from ..validation import check_nonnegative, check_positive
@@ -51,22 +51,22 @@ def run(args) -> int:
     }
     write_json(record, args.json)
     if args.json != "-":
-        console = Console()
+        out = console()
         table = Table(title=f"Bautin points on the Hopf line (δ = {delta:g}, ε = {eps:g})")
         for col in ("ω (rad/s)", "α (deg)", "dl1/dω", "suppresses jump"):
             table.add_column(col)
         for p in result["bautin_points"]:
             mark = "yes" if p["omega"] == result["omega_critical"] else ""
             table.add_row(f"{p['omega']:.9f}", f"{p['alpha_deg']:.9f}", f"{p['dl1_domega']:.6g}", mark)
-        console.print(table)
+        out.print(table)
         ver = result["verification"]
-        console.print(
+        out.print(
             f"From ω = {omega_start:g}: detune {result['direction']} to ω_critical = "
             f"{result['omega_critical']:.9f} rad/s ({result['iterations']} Newton steps on l1 = 0)."
         )
         for side in ("before", "beyond"):
             v = ver[side]
             folds = ", ".join(f"{a:.6f}" for a in v["folds_alpha_deg"]) or "none"
-            console.print(f"  {side:6s} ω = {v['omega']:.6f}: folds at α (deg) {folds}; Hopf {v['criticality']}")
-        console.print(f"verified: {result['verified']}")
+            out.print(f"  {side:6s} ω = {v['omega']:.6f}: folds at α (deg) {folds}; Hopf {v['criticality']}")
+        out.print(f"verified: {result['verified']}")
     return 0
