@@ -1,6 +1,6 @@
 """What a user without wingrock_jax would write: SciPy shooting + pseudo-arclength continuation.
 
-Augmented (6-state) wing-rock model (shared/model-spec.md, Table 1 read literally).
+Augmented (6-state) wing-rock model (docs/model.md, Table 1 read literally).
 - Periodic orbit by single shooting: unknowns y = (beta0, phi0, r0, tau1_0, tau2_0, T) with the
   paper's phase condition p(0) = 0 (so p0 is not an unknown), residual x(T; x0) - x0 from
   ``scipy.integrate.solve_ivp`` (DOP853, rtol = atol = 1e-10).

@@ -101,7 +101,7 @@ class SweepResult:
         return Status(int(self.data["raw"]["status"][i])).message
 
     def record(self, i: int) -> dict:
-        """design.md's sweep record of member ``i`` (degrees, seconds). Where the hysteresis
+        """The sweep record of member ``i`` (degrees, seconds). Where the hysteresis
         width and jump size are None, ``missing_reason`` says why (the start failure, or
         :data:`NO_LARGE_CYCLE`)."""
         d = self.data
@@ -158,7 +158,7 @@ class SweepResult:
         return rec
 
     def records(self) -> list[dict]:
-        """One design.md sweep record per member, in input order."""
+        """One sweep record per member, in input order."""
         return [self.record(i) for i in range(len(self))]
 
     def branch(self, i: int):
@@ -240,7 +240,7 @@ def sweep(
       by chunk, with a rich progress bar when ``progress``. On several devices at most
       ``MAX_SHARD`` members per device per call.
 
-    **Returns:** a :class:`SweepResult` (``.records()`` gives design.md's sweep records).
+    **Returns:** a :class:`SweepResult` (``.records()`` gives the sweep records).
     """
     alpha_min_deg, alpha_max_deg = check_alpha_window(alpha_min_deg, alpha_max_deg)
     get_model(model)

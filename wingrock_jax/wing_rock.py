@@ -76,12 +76,12 @@ def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 
 
 
 def hopf_record(hopf: WingRockHopf) -> dict:
-    """The design.md JSON record of a Hopf point."""
+    """The JSON record of a Hopf point."""
     return hopf_record_from_values(hopf.alpha_deg, hopf.omega, hopf.lyapunov)
 
 
 def hopf_record_from_values(alpha_deg, frequency, lyapunov) -> dict:
-    """The design.md JSON record of a Hopf point at α [deg] with frequency [rad/s] and first
+    """The JSON record of a Hopf point at α [deg] with frequency [rad/s] and first
     Lyapunov coefficient (supercritical when negative, as :class:`HopfPoint`)."""
     return {
         "alpha_deg": float(alpha_deg),
@@ -100,7 +100,7 @@ def default_options(alpha_min_deg: float = 12.0, alpha_max_deg: float = 16.5, **
 
 
 def point_record(branch: Branch, i: int) -> dict:
-    """design.md's per-point JSON record (degrees and seconds)."""
+    """The per-point JSON record (degrees and seconds)."""
     return {
         "alpha_deg": float(branch.lam[i]),
         "period_s": float(branch.period[i]),
@@ -112,7 +112,7 @@ def point_record(branch: Branch, i: int) -> dict:
 
 
 def special_record(sp) -> dict:
-    """design.md's fold-like JSON record of a special point."""
+    """The fold-like JSON record of a special point."""
     return {
         "alpha_deg": float(sp.lam),
         "period_s": float(sp.period),

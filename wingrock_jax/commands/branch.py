@@ -40,7 +40,7 @@ def register(subparsers) -> None:
 
 
 def branch_record(branch, sensitivity: bool = True) -> dict:
-    """design.md's branch JSON record; with ``sensitivity``, each fold and the Hopf record carry
+    """The branch JSON record; with ``sensitivity``, each fold and the Hopf record carry
     ``"sensitivity": {"omega", "delta", "eps"}`` in degrees of α per unit parameter (exact, by
     the implicit function theorem: :mod:`wingrock_jax.sensitivity`)."""
     record = {

@@ -37,7 +37,7 @@ def register(subparsers) -> None:
 
 def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: float,
                  perturbation_deg: float = 0.5) -> dict:
-    """design.md's orbit record, from rest with β(0) = ``perturbation_deg`` [deg]; period and
+    """The orbit record, from rest with β(0) = ``perturbation_deg`` [deg]; period and
     peaks are None when the motion settles at rest."""
     info = get_model(model)
     params = wing_rock_params(alpha_deg, omega, delta, eps)

@@ -76,7 +76,7 @@ def parse_values(name: str, text: str, *, positive: bool) -> np.ndarray:
 
 
 def sweep_record(records, model: str) -> dict:
-    """design.md's sweep JSON document."""
+    """The sweep JSON document."""
     return {"model": model, "records": records}
 
 

@@ -1,6 +1,6 @@
 """The wing-rock vector fields: basic model, Eq. (1), and augmented model, Eqs. (6)-(9).
 
-Table 1 is read literally (factors 2 and 0.5·b included); ``shared/model-spec.md`` explains why
+Table 1 is read literally (factors 2 and 0.5·b included); ``docs/model.md`` explains why
 only that reading reproduces the paper's Hopf point and its 14.3 deg limit cycle.
 """
 
