@@ -9,22 +9,16 @@ jump, and the branches either side of the answer. tests/test_notebook_03.py exec
 """
 
 import argparse
+import sys
 from pathlib import Path
 
 import nbformat
-from nbclient import NotebookClient
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))  # the shared helpers of make_notebooks.py, also when loaded by path
+from make_notebooks import code, execute, md, new_notebook  # noqa: E402
+
 NAME = "03_gradient_tuning.ipynb"
-KERNEL = {"display_name": "Python 3", "language": "python", "name": "python3"}
-
-
-def md(text: str):
-    return nbformat.v4.new_markdown_cell(text.strip())
-
-
-def code(text: str):
-    return nbformat.v4.new_code_cell(text.strip())
 
 
 CELLS = [
@@ -195,13 +189,11 @@ print("gradient at the end:", {k: round(v, 6) for k, v in res["gradient"].items(
 ]
 
 
-def build(execute: bool = True, timeout: int = 900) -> nbformat.NotebookNode:
+def build(execute_cells: bool = True, timeout: int = 900) -> nbformat.NotebookNode:
     """The notebook from its cell sources, executed in the repository root if asked."""
-    nb = nbformat.v4.new_notebook(cells=[nbformat.from_dict(c) for c in CELLS],
-                                  metadata={"kernelspec": KERNEL, "language_info": {"name": "python"}})
-    if execute:
-        NotebookClient(nb, timeout=timeout, kernel_name="python3",
-                       resources={"metadata": {"path": str(HERE.parent)}}).execute()
+    nb = new_notebook(CELLS)
+    if execute_cells:
+        execute(nb, timeout)
     return nb
 
 
@@ -209,7 +201,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-execute", action="store_true", help="write the sources without running them")
     args = parser.parse_args()
-    nbformat.write(build(execute=not args.no_execute), HERE / NAME)
+    nbformat.write(build(execute_cells=not args.no_execute), HERE / NAME)
     print(f"wrote {HERE / NAME}")
 
 

@@ -10,6 +10,7 @@ check that their sources are the ones written here.
 """
 
 import argparse
+import hashlib
 from pathlib import Path
 
 import nbformat
@@ -83,12 +84,12 @@ l1 from autodiff'd second and third derivatives (l1 < 0: supercritical, a gradua
 alpha_deg = np.linspace(0.0, 20.0, 201)
 locus = wr.root_locus(lateral.vector_field, jnp.zeros(4), params, "alpha", np.radians(alpha_deg))
 hopf = wr.wing_rock_hopf("lateral")
-alpha_h = math.degrees(float(hopf.lam))
-print(f"Hopf point: alpha = {alpha_h:.6f} deg, omega = {float(hopf.omega):.6f} rad/s, "
+alpha_h = hopf.alpha_deg
+print(f"Hopf point: alpha = {alpha_h:.6f} deg, omega = {hopf.frequency_rad_s:.6f} rad/s, "
       f"l1 = {float(hopf.lyapunov):.4g} ({hopf.criticality})")
 """),
     code("""
-plotting.root_locus_figure(alpha_deg, locus[:, -1], alpha_h, float(hopf.omega),
+plotting.root_locus_figure(alpha_deg, locus[:, -1], alpha_h, hopf.frequency_rad_s,
                            title="Fig. 1  Root locus of the Dutch-roll poles (basic model)")
 """),
     md("""
@@ -196,6 +197,7 @@ labels = [f"ω = {w}" for w in branches]
 """),
     code("""
 plotting.bifurcation_figure(list(branches.values()), ROLL, jumps=True, labels=labels, colors=colors, xlim=WINDOW,
+                            zoom=(1, (13.3, 13.5)),  # ω = 4.5 lives between its fold and the Hopf point
                             title="Fig. 9  Detuning: peak roll for ω = 4.2, 4.5, 4.8")
 """),
     code("""
@@ -319,13 +321,35 @@ NOTEBOOKS = {
 }
 
 
-def build(name: str, execute: bool = True, timeout: int = 900) -> nbformat.NotebookNode:
+def with_stable_ids(cells) -> list:
+    """Copies of ``cells`` with ids that depend only on their source and position (a hash of the
+    source, made unique by the index where two cells are the same), so that rebuilding a
+    notebook changes only the cells whose source or output changed."""
+    cells = [nbformat.from_dict(c) for c in cells]
+    seen = set()
+    for i, cell in enumerate(cells):
+        digest = hashlib.sha1(cell.source.encode()).hexdigest()[:12]
+        cell.id = digest if digest not in seen else f"{digest}-{i}"
+        seen.add(cell.id)
+    return cells
+
+
+def new_notebook(cells) -> nbformat.NotebookNode:
+    """A notebook of ``cells`` (stable ids) for the Python 3 kernel."""
+    return nbformat.v4.new_notebook(cells=with_stable_ids(cells),
+                                    metadata={"kernelspec": KERNEL, "language_info": {"name": "python"}})
+
+
+def execute(nb: nbformat.NotebookNode, timeout: int = 900) -> None:
+    """Run ``nb`` top to bottom in a fresh kernel, working directory the repository root."""
+    NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(HERE.parent)}}).execute()
+
+
+def build(name: str, execute_cells: bool = True, timeout: int = 900) -> nbformat.NotebookNode:
     """The notebook ``name`` from its cell sources, executed (in the repository root) if asked."""
-    nb = nbformat.v4.new_notebook(cells=[nbformat.from_dict(c) for c in NOTEBOOKS[name]],
-                                  metadata={"kernelspec": KERNEL, "language_info": {"name": "python"}})
-    if execute:
-        NotebookClient(nb, timeout=timeout, kernel_name="python3",
-                       resources={"metadata": {"path": str(HERE.parent)}}).execute()
+    nb = new_notebook(NOTEBOOKS[name])
+    if execute_cells:
+        execute(nb, timeout)
     return nb
 
 
@@ -335,7 +359,7 @@ def main() -> None:
     parser.add_argument("names", nargs="*", default=list(NOTEBOOKS), help="which notebooks (default both)")
     args = parser.parse_args()
     for name in args.names:
-        nb = build(name, execute=not args.no_execute)
+        nb = build(name, execute_cells=not args.no_execute)
         nbformat.write(nb, HERE / name)
         print(f"wrote {HERE / name}")
 

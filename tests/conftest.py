@@ -41,7 +41,7 @@ def lateral_branch():
 # workers competed for the cores, and module fixtures were set up once per worker.)
 MODULE_ORDER = (
     "test_normal_forms", "test_shooting", "test_continuation", "test_wing_rock", "test_cli",
-    "test_sensitivity", "test_fold_curve", "test_tuning", "test_sweep", "test_reproduce",
+    "test_sensitivity", "test_fold_curve", "test_tuning", "test_sweep", "test_reproduce", "test_readme",
     "test_notebooks", "test_notebook_03",
 )
 

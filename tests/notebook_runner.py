@@ -41,10 +41,11 @@ class _Shell(InteractiveShell):
 
 @dataclass
 class NotebookRun:
-    """What the cells printed (``text``), and the MIME bundles they displayed or returned as
-    results (``displays``; a figure has an ``image/png`` entry)."""
+    """What the cells printed (``text``; ``cell_texts`` per code cell), and the MIME bundles
+    they displayed or returned as results (``displays``; a figure has an ``image/png`` entry)."""
 
     text: str = ""
+    cell_texts: list[str] = field(default_factory=list)
     displays: list[dict] = field(default_factory=list)
 
 
@@ -63,6 +64,7 @@ def run_notebook(path: Path, cwd: Path) -> NotebookRun:
             with capture_output() as captured:
                 result = shell.run_cell(cell.source, store_history=True)
             run.text += captured.stdout
+            run.cell_texts.append(captured.stdout)
             run.displays.extend(output.data for output in captured.outputs)
             run.displays.extend(shell.results)
             shell.results = []
@@ -76,3 +78,10 @@ def run_notebook(path: Path, cwd: Path) -> NotebookRun:
         with contextlib.suppress(Exception):
             shell.reset(new_session=True)
     return run
+
+
+def committed_cell_texts(path: Path) -> list[str]:
+    """What each code cell of the committed notebook ``path`` printed (its stdout streams)."""
+    nb = nbformat.read(path, as_version=4)
+    return ["".join(o.text for o in cell.outputs if o.output_type == "stream" and o.name == "stdout")
+            for cell in nb.cells if cell.cell_type == "code"]

@@ -13,7 +13,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from .notebook_runner import run_notebook
+from .notebook_runner import committed_cell_texts, run_notebook
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOK = ROOT / "notebooks" / "03_gradient_tuning.ipynb"
@@ -28,8 +28,9 @@ def _generator():
 
 def test_committed_notebook_matches_generator_and_has_outputs():
     committed = nbformat.read(NOTEBOOK, as_version=4)
-    generated = _generator().build(execute=False)
+    generated = _generator().build(execute_cells=False)
     assert [c.source for c in committed.cells] == [c.source for c in generated.cells]
+    assert [c.id for c in committed.cells] == [c.id for c in generated.cells]  # stable across rebuilds
     code = [c for c in committed.cells if c.cell_type == "code"]
     assert [c.execution_count for c in code] == list(range(1, len(code) + 1))
     assert not [o for c in code for o in c.outputs if o.output_type == "error"]
@@ -39,6 +40,8 @@ def test_committed_notebook_matches_generator_and_has_outputs():
 def test_notebook_executes_with_the_right_numbers(nominal_branch):
     run = run_notebook(NOTEBOOK, ROOT)
     assert sum("image/png" in d for d in run.displays) == 2
+    for number, (fresh, shown) in enumerate(zip(run.cell_texts, committed_cell_texts(NOTEBOOK), strict=True)):
+        assert fresh == shown, f"code cell {number + 1} prints other output than committed"
     text = run.text
     rel = [float(v) for v in re.findall(r" ([0-9.]+e-[0-9]+)$", text, re.M)]
     assert len(rel) == 18 and max(rel) < 1e-5  # every sensitivity against central differences
