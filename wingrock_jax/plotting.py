@@ -249,8 +249,9 @@ def bifurcation_figure(
     written after λ values (default degrees); ``legend_loc``: a matplotlib legend location, by
     default below the axes, where it covers no curve (``"outside ..."`` locations go beside the
     axes, any other inside them); ``zoom``: (index of a branch, (α_lo, α_hi)): that branch is
-    drawn and labelled in a panel beside the main axes over the α interval, where it is too
-    narrow to read in the main axes (its folds are not labelled there). A Hopf point shared by several branches is labelled once.
+    drawn again in a panel beside the main axes over that α interval, its folds labelled there
+    instead of in the main axes, where they are too close to read. A Hopf point shared by several
+    branches is labelled once.
     Returns the matplotlib Figure.
     """
     if zoom is None:

@@ -35,6 +35,8 @@ import numpy as np
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from jax.experimental.compilation_cache import compilation_cache
+from rich import box
+from rich.markup import escape
 from rich.table import Table
 
 from . import plotting, sweep_plots
@@ -416,9 +418,16 @@ def _design_entry(rec: dict) -> dict:
     }
 
 
+class _EscapedTable(Table):
+    """A rich Table whose cells are plain text: "[deg]" is a unit, not a markup tag."""
+
+    def add_row(self, *cells, **kwargs) -> None:
+        super().add_row(*(escape(c) for c in cells), **kwargs)
+
+
 def print_table(record: dict, console: Console) -> None:
     """The summary as a readable table, with the AUTO-07p / paper reference where there is one."""
-    table = Table(title="wing rock: key numbers (δ = 0.2, ε = 1.0)", show_lines=False)
+    table = _EscapedTable(title="wing rock: key numbers (δ = 0.2, ε = 1.0)", box=box.SIMPLE_HEAD)
     for col, style in (("quantity", "bold"), ("computed", "cyan"), ("AUTO-07p / paper", "green")):
         table.add_column(col, style=style)
     h = record["hopf"]
