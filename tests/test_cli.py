@@ -105,12 +105,9 @@ def test_orbit_json(capsys):
 def test_orbit_perturbation_is_in_degrees(capsys, monkeypatch):
     """--perturbation 30 starts the simulation from β(0) = 30 deg (0.5236 rad)."""
     import wingrock_jax.orbit
-    from wingrock_jax.commands import orbit
 
-    starts = []
-    record_start = lambda problem, params, alpha, x: starts.append(x)  # noqa: E731 (and settle at rest)
-    monkeypatch.setattr(wingrock_jax.orbit, "attracting_orbit", record_start)
-    monkeypatch.setattr(orbit, "attracting_orbit", record_start, raising=False)  # if imported at module level
+    starts = []  # the command imports attracting_orbit when it runs: the stand-in records the start
+    monkeypatch.setattr(wingrock_jax.orbit, "attracting_orbit", lambda problem, params, alpha, x: starts.append(x))
     assert main(["orbit", "--model", "lateral", "--alpha", "13.0", "--perturbation", "30", "--json", "-"]) == 0
     record = json.loads(capsys.readouterr().out)
     assert record["perturbation_deg"] == 30.0

@@ -2,16 +2,7 @@
 
 import math
 
-import jax.numpy as jnp
-import numpy as np
-from rich.table import Table
-
-from ..console import console
-from ..models import get_model, wing_rock_params
-from ..orbit import attracting_orbit, orbit_properties
-from ..periodic import STABILITY_TOL
 from ..validation import as_number, check_alpha_deg
-from ..wing_rock import wing_rock_problem
 from .common import add_json_arg, add_model_args, command_help, oscillator_values, write_json
 
 
@@ -39,6 +30,14 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
                  perturbation_deg: float = 0.5) -> dict:
     """The orbit record, from rest with β(0) = ``perturbation_deg`` [deg]; period and
     peaks are None when the motion settles at rest."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from ..models import get_model, wing_rock_params
+    from ..orbit import attracting_orbit, orbit_properties
+    from ..periodic import STABILITY_TOL
+    from ..wing_rock import wing_rock_problem
+
     info = get_model(model)
     params = wing_rock_params(alpha_deg, omega, delta, eps)
     problem = wing_rock_problem(model)
@@ -62,6 +61,12 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
 
 
 def run(args) -> int:
+    from rich.table import Table
+
+    from ..console import console
+
+    from ..models import get_model
+
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     alpha = check_alpha_deg(args.alpha)

@@ -7,10 +7,8 @@ from START to STOP inclusive, like ``numpy.linspace``). One record per parameter
 import csv
 import math
 
-import numpy as np
-
-from ..models import NOMINAL_DELTA, NOMINAL_EPS, get_model
-from ..validation import as_number, check_alpha_window, round_significant
+from ..defaults import NOMINAL_DELTA, NOMINAL_EPS
+from ..validation import as_number, check_alpha_window, check_model_name, round_significant
 from .common import add_json_arg, command_help, write_json
 
 MAX_RANGE_POINTS = 100_000
@@ -44,11 +42,13 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-def parse_values(name: str, text: str, *, positive: bool) -> np.ndarray:
+def parse_values(name: str, text: str, *, positive: bool) -> "np.ndarray":
     """Values of option ``--name`` from ``LIST`` (a,b,c) or ``START:STOP:N``; one-line ValueError.
 
     A list's values are the numbers as written; a range's are rounded to 12 significant digits
     (no float noise such as 0.30000000000000004 in the records)."""
+    import numpy as np
+
     bound = "> 0" if positive else ">= 0"
     text = str(text).strip()
     if not text:
@@ -105,7 +105,7 @@ def write_csv(records, path) -> None:
 
 
 def run(args) -> int:
-    get_model(args.model)
+    check_model_name(args.model)
     omega = parse_values("omega", args.omega, positive=True)
     delta = parse_values("delta", args.delta, positive=False)
     eps = parse_values("eps", args.eps, positive=False)
