@@ -75,3 +75,27 @@ def test_own_model_notebook_runs_and_matches_closed_form():
     assert errors["max |multiplier - closed form|"] < 1e-6
     assert "stability as predicted (stable iff r^2 > 1/2): True" in text
     assert "l1 = 2.0000 (subcritical)" in text
+
+
+def test_notebooks_extra_installs_what_running_and_opening_them_needs():
+    """`pip install -e ".[notebooks]"` brings JupyterLab to open them and nbclient, nbformat and
+    ipykernel to execute them, each with a tested version range; the versions installed here
+    (the test extra has the last three) lie in those ranges."""
+    import tomllib
+    from importlib.metadata import PackageNotFoundError, version
+
+    from packaging.requirements import Requirement
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    requirements = {r.name: r for r in map(Requirement, extras["notebooks"])}
+    assert {"jupyterlab", "nbclient", "nbformat", "ipykernel"} <= set(requirements)
+    checked = 0
+    for name, requirement in requirements.items():
+        assert any(s.operator == "<" for s in requirement.specifier), f"{name} has no upper bound"
+        try:
+            installed = version(name)
+        except PackageNotFoundError:
+            continue
+        assert requirement.specifier.contains(installed), (name, installed, str(requirement.specifier))
+        checked += 1
+    assert checked >= 3  # nbclient, nbformat, ipykernel come with the test extra
