@@ -8,7 +8,9 @@ the committed notebooks in a real kernel with nbclient when they are regenerated
 """
 
 import contextlib
+import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -85,3 +87,16 @@ def committed_cell_texts(path: Path) -> list[str]:
     nb = nbformat.read(path, as_version=4)
     return ["".join(o.text for o in cell.outputs if o.output_type == "stream" and o.name == "stdout")
             for cell in nb.cells if cell.cell_type == "code"]
+
+
+NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def same_output(fresh: str, committed: str, rel: float = 1e-9, abs_: float = 1e-12) -> bool:
+    """Whether two printed texts are the same: equal outside their numbers, and every number
+    equal to within ``rel`` relative or ``abs_`` absolute (rounding noise of float64 results,
+    which differ in the last digits between CPUs, is not a different result)."""
+    if NUMBER.split(fresh) != NUMBER.split(committed):
+        return False
+    numbers = zip(NUMBER.findall(fresh), NUMBER.findall(committed), strict=True)
+    return all(math.isclose(float(a), float(b), rel_tol=rel, abs_tol=abs_) for a, b in numbers)

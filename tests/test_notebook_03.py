@@ -13,7 +13,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from .notebook_runner import committed_cell_texts, run_notebook
+from .notebook_runner import committed_cell_texts, run_notebook, same_output
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOK = ROOT / "notebooks" / "03_gradient_tuning.ipynb"
@@ -41,7 +41,7 @@ def test_notebook_executes_with_the_right_numbers(nominal_branch):
     run = run_notebook(NOTEBOOK, ROOT)
     assert sum("image/png" in d for d in run.displays) == 2
     for number, (fresh, shown) in enumerate(zip(run.cell_texts, committed_cell_texts(NOTEBOOK), strict=True)):
-        assert fresh == shown, f"code cell {number + 1} prints other output than committed"
+        assert same_output(fresh, shown), f"code cell {number + 1}: prints {fresh!r}, committed {shown!r}"
     text = run.text
     rel = [float(v) for v in re.findall(r" ([0-9.]+e-[0-9]+)$", text, re.M)]
     assert len(rel) == 18 and max(rel) < 1e-5  # every sensitivity against central differences

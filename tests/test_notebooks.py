@@ -13,7 +13,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from .notebook_runner import committed_cell_texts, run_notebook
+from .notebook_runner import committed_cell_texts, run_notebook, same_output
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = ROOT / "notebooks"
@@ -36,7 +36,7 @@ def _execute(name: str) -> str:
     assert sum("image/png" in d for d in run.displays) == IMAGES[name]
     committed = committed_cell_texts(NOTEBOOKS / name)
     for number, (fresh, shown) in enumerate(zip(run.cell_texts, committed, strict=True)):
-        assert fresh == shown, f"{name}: code cell {number + 1} prints other output than committed"
+        assert same_output(fresh, shown), f"{name}, code cell {number + 1}: prints {fresh!r}, committed {shown!r}"
     return run.text
 
 
