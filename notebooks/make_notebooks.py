@@ -341,8 +341,11 @@ def new_notebook(cells) -> nbformat.NotebookNode:
 
 
 def execute(nb: nbformat.NotebookNode, timeout: int = 900) -> None:
-    """Run ``nb`` top to bottom in a fresh kernel, working directory the repository root."""
+    """Run ``nb`` top to bottom in a fresh kernel, working directory the repository root. The
+    cells' execution timestamps are dropped, so that a rebuild changes only outputs."""
     NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(HERE.parent)}}).execute()
+    for cell in nb.cells:
+        cell.metadata.pop("execution", None)
 
 
 def build(name: str, execute_cells: bool = True, timeout: int = 900) -> nbformat.NotebookNode:

@@ -92,10 +92,12 @@ def committed_cell_texts(path: Path) -> list[str]:
 NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
-def same_output(fresh: str, committed: str, rel: float = 1e-9, abs_: float = 1e-12) -> bool:
+def same_output(fresh: str, committed: str, rel: float = 1e-6, abs_: float = 1e-7) -> bool:
     """Whether two printed texts are the same: equal outside their numbers, and every number
-    equal to within ``rel`` relative or ``abs_`` absolute (rounding noise of float64 results,
-    which differ in the last digits between CPUs, is not a different result)."""
+    equal to within ``rel`` relative or ``abs_`` absolute. Float64 results differ in their last
+    digits between CPUs and library versions, and a central difference or a relative error of
+    1e-8 in its leading digits; a different result (a fold curve ending at another ω, 5e-5
+    apart) is caught."""
     if NUMBER.split(fresh) != NUMBER.split(committed):
         return False
     numbers = zip(NUMBER.findall(fresh), NUMBER.findall(committed), strict=True)

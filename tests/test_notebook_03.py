@@ -31,6 +31,7 @@ def test_committed_notebook_matches_generator_and_has_outputs():
     generated = _generator().build(execute_cells=False)
     assert [c.source for c in committed.cells] == [c.source for c in generated.cells]
     assert [c.id for c in committed.cells] == [c.id for c in generated.cells]  # stable across rebuilds
+    assert not [c for c in committed.cells if "execution" in c.metadata]  # no timestamps to diff
     code = [c for c in committed.cells if c.cell_type == "code"]
     assert [c.execution_count for c in code] == list(range(1, len(code) + 1))
     assert not [o for c in code for o in c.outputs if o.output_type == "error"]

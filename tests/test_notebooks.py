@@ -46,6 +46,7 @@ def test_committed_notebook_matches_generator_and_has_outputs(name):
     generated = _generator().build(name, execute_cells=False)
     assert [c.source for c in committed.cells] == [c.source for c in generated.cells]
     assert [c.id for c in committed.cells] == [c.id for c in generated.cells]  # stable across rebuilds
+    assert not [c for c in committed.cells if "execution" in c.metadata]  # no timestamps to diff
     assert [c.id for c in _generator().build(name, execute_cells=False).cells] == [c.id for c in generated.cells]
     code = [c for c in committed.cells if c.cell_type == "code"]
     assert all(c.execution_count for c in code), "the committed notebook was executed top to bottom"
