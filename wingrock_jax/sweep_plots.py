@@ -79,7 +79,7 @@ def fold_families(rows) -> list[list[tuple[float, dict]]]:
             families[best[k]].append((omega, fold))
             current.append(best[k])
         previous = current
-    return sorted(families, key=lambda fam: np.mean([f["peak_roll_deg"] for _, f in fam]))
+    return sorted(families, key=lambda fam: np.mean([f.get("peak_roll_deg", 0.0) for _, f in fam]))
 
 
 NEW_FAMILY_COST = 2.0  # in units of _fold_distance: a fold farther from every family starts one
@@ -87,8 +87,9 @@ NEW_FAMILY_COST = 2.0  # in units of _fold_distance: a fold farther from every f
 
 def _fold_distance(a: dict, b: dict) -> float:
     """Distance of two folds at neighbouring ω: α in units of 0.5 deg plus peak roll in units
-    of 10 deg."""
-    return abs(a["alpha_deg"] - b["alpha_deg"]) / 0.5 + abs(a["peak_roll_deg"] - b["peak_roll_deg"]) / 10.0
+    of 10 deg (α alone for records without peak roll)."""
+    roll = abs(a["peak_roll_deg"] - b["peak_roll_deg"]) if "peak_roll_deg" in a and "peak_roll_deg" in b else 0.0
+    return abs(a["alpha_deg"] - b["alpha_deg"]) / 0.5 + roll / 10.0
 
 
 FAMILY_STYLES = ("-", "--", ":", "-.")
