@@ -8,7 +8,9 @@ the committed notebooks in a real kernel with nbclient when they are regenerated
 """
 
 import contextlib
+import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,10 +43,11 @@ class _Shell(InteractiveShell):
 
 @dataclass
 class NotebookRun:
-    """What the cells printed (``text``), and the MIME bundles they displayed or returned as
-    results (``displays``; a figure has an ``image/png`` entry)."""
+    """What the cells printed (``text``; ``cell_texts`` per code cell), and the MIME bundles
+    they displayed or returned as results (``displays``; a figure has an ``image/png`` entry)."""
 
     text: str = ""
+    cell_texts: list[str] = field(default_factory=list)
     displays: list[dict] = field(default_factory=list)
 
 
@@ -63,6 +66,7 @@ def run_notebook(path: Path, cwd: Path) -> NotebookRun:
             with capture_output() as captured:
                 result = shell.run_cell(cell.source, store_history=True)
             run.text += captured.stdout
+            run.cell_texts.append(captured.stdout)
             run.displays.extend(output.data for output in captured.outputs)
             run.displays.extend(shell.results)
             shell.results = []
@@ -76,3 +80,25 @@ def run_notebook(path: Path, cwd: Path) -> NotebookRun:
         with contextlib.suppress(Exception):
             shell.reset(new_session=True)
     return run
+
+
+def committed_cell_texts(path: Path) -> list[str]:
+    """What each code cell of the committed notebook ``path`` printed (its stdout streams)."""
+    nb = nbformat.read(path, as_version=4)
+    return ["".join(o.text for o in cell.outputs if o.output_type == "stream" and o.name == "stdout")
+            for cell in nb.cells if cell.cell_type == "code"]
+
+
+NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def same_output(fresh: str, committed: str, rel: float = 1e-6, abs_: float = 1e-7) -> bool:
+    """Whether two printed texts are the same: equal outside their numbers, and every number
+    equal to within ``rel`` relative or ``abs_`` absolute. Float64 results differ in their last
+    digits between CPUs and library versions, and a central difference or a relative error of
+    1e-8 in its leading digits; a different result (a fold curve ending at another ω, 5e-5
+    apart) is caught."""
+    if NUMBER.split(fresh) != NUMBER.split(committed):
+        return False
+    numbers = zip(NUMBER.findall(fresh), NUMBER.findall(committed), strict=True)
+    return all(math.isclose(float(a), float(b), rel_tol=rel, abs_tol=abs_) for a, b in numbers)

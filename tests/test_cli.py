@@ -1,9 +1,13 @@
 """The ``wingrock`` command line: JSON contract and one-line errors for bad input."""
 
+import csv
 import json
+import math
+import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from wingrock_jax.cli import main
@@ -46,9 +50,17 @@ def test_hopf_json_contract(capsys):
     assert record["alpha_deg"] == pytest.approx(13.461465877, abs=1e-8)
 
 
-def test_branch_json_csv_contract(tmp_path, capsys):
+def test_branch_json_csv_contract(tmp_path, capsys, monkeypatch):
+    from wingrock_jax import plotting
+
     out = tmp_path / "b.json"
-    assert main(["branch", "--json", str(out), "--csv", str(tmp_path / "b.csv")]) == 0
+    figures, save = [], plotting.save
+    monkeypatch.setattr(plotting, "save", lambda fig, path: (figures.append(fig), save(fig, path)))
+    argv = ["branch", "--json", str(out), "--csv", str(tmp_path / "b.csv"), "--plot", str(tmp_path / "b.png")]
+    assert main(argv) == 0
+    # the plot spans the α window, so the fold labels stay clear of the tick labels
+    assert figures[0].axes[0].get_xlim() == (12.0, 16.5)
+    assert plotting.text_collisions(figures[0]) == []
     record = json.loads(out.read_text())
     assert {"model", "params", "hopf", "folds", "points", "termination", "torus", "period_doubling"} <= set(record)
     assert len(record["folds"]) == 2
@@ -59,7 +71,29 @@ def test_branch_json_csv_contract(tmp_path, capsys):
     # at ω = 4.8 the small cycle is lost at its fold (a torus point comes first only for ω ≳ 5.06)
     assert record["first_loss"]["type"] == "fold" and record["first_loss"]["located"] is True
     assert record["first_loss"]["alpha_deg"] == pytest.approx(13.890320011, abs=1e-7)
-    assert (tmp_path / "b.csv").read_text().count("\n") == len(record["points"]) + 1
+    rows = list(csv.DictReader((tmp_path / "b.csv").open()))
+    assert len(rows) == len(record["points"])
+    assert list(rows[0])[:2] == ["alpha_deg", "period_s"]
+    assert {"peak_roll_deg", "peak_beta_deg", "peak_p_deg_s", "peak_tau1_deg", "roll0_deg", "stable"} <= set(rows[0])
+    for row, point in zip(rows, record["points"]):  # the CSV and the JSON in the same units
+        assert float(row["alpha_deg"]) == pytest.approx(point["alpha_deg"], rel=1e-15)
+        assert float(row["peak_roll_deg"]) == pytest.approx(point["peak_roll_deg"], rel=1e-15)
+        assert float(row["peak_beta_deg"]) == pytest.approx(point["peak_beta_deg"], rel=1e-15)
+    assert 50.0 < float(rows[-1]["peak_roll_deg"]) < 90.0  # degrees at 16.5 deg (1.24 in radians)
+
+
+def test_sweep_values_carry_no_float_noise():
+    """A range's values are rounded to 12 significant digits, a list's are echoed as written, and
+    grid() of a linspace gives the numbers a user would write: JSON without 0.30000000000000004."""
+    from wingrock_jax.commands.sweep import parse_values
+    from wingrock_jax.sweep import grid
+
+    assert list(parse_values("delta", "0.1:0.4:4")) == [0.1, 0.2, 0.3, 0.4]
+    assert list(parse_values("omega", "4.2,4.35,5.04")) == [4.2, 4.35, 5.04]
+    w, d, e = grid(np.linspace(4.2, 5.2, 11), np.linspace(0.1, 0.4, 4), [1.0])
+    text = json.dumps({"omega": list(w), "delta": list(d), "eps": list(e)})
+    assert max(len(v) for v in re.findall(r"[0-9.]+", text)) <= 4, text
+    assert sorted(set(d)) == [0.1, 0.2, 0.3, 0.4]
 
 
 def test_orbit_json(capsys):
@@ -68,9 +102,53 @@ def test_orbit_json(capsys):
     assert record["period_s"] == pytest.approx(2.585232381, abs=1e-8)
     assert record["peak_roll_deg"] == pytest.approx(34.258529, abs=1e-4)
     assert record["stable"] is True and abs(record["floquet_abs"][0] - 1) < 1e-9
+    assert record["perturbation_deg"] == 0.5  # degrees, the default
+
+
+def test_orbit_perturbation_is_in_degrees(capsys, monkeypatch):
+    """--perturbation 30 starts the simulation from β(0) = 30 deg (0.5236 rad)."""
+    import wingrock_jax.orbit
+
+    starts = []  # the command imports attracting_orbit when it runs: the stand-in records the start
+    monkeypatch.setattr(wingrock_jax.orbit, "attracting_orbit", lambda problem, params, alpha, x: starts.append(x))
+    assert main(["orbit", "--model", "lateral", "--alpha", "13.0", "--perturbation", "30", "--json", "-"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    assert record["perturbation_deg"] == 30.0
+    assert float(starts[0][0]) == pytest.approx(math.radians(30.0), rel=1e-15)
 
 
 def test_orbit_below_hopf_settles_at_rest(capsys):
     assert main(["orbit", "--model", "lateral", "--alpha", "13.0", "--json", "-"]) == 0
     record = json.loads(capsys.readouterr().out)
     assert record["attractor"] == "equilibrium" and record["period_s"] is None
+
+
+@pytest.mark.parametrize("command", ["hopf", "branch", "orbit", "reproduce", "sweep", "tune"])
+def test_every_help_has_a_description_and_an_example(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "--help"])
+    assert exit_.value.code == 0
+    text = capsys.readouterr().out
+    description = text.split("\n\n")[1]  # after the usage block
+    assert len(description.split()) >= 15 and not description.startswith(("options", "usage"))
+    assert max(len(line) for line in description.splitlines()) <= 80
+    example = text.split("example:\n")[1].strip().splitlines()[0]
+    assert example.startswith(f"wingrock {command} ")
+
+
+def test_sweep_table_is_one_line_per_record_within_80_columns(capsys):
+    from wingrock_jax.commands.sweep import _print_table
+
+    def record(omega, delta, folds, width, jump_at):
+        return {"params": {"omega": omega, "delta": delta, "eps": 1.0}, "hopf": {"criticality": "supercritical"},
+                "folds": [{"alpha_deg": a} for a in folds], "hysteresis_width_deg": width, "jump": bool(jump_at),
+                "jump_at": jump_at, "jump_size_deg": 35.1 if width else 0.0, "termination": "parameter bound reached"}
+
+    records = [record(4.2, 0.2, [], 0.0, None), record(4.8, 0.2, [13.890320010, 13.075179883], 0.81514, "fold"),
+               record(5.0, 0.1, [14.869095], None, "fold")]
+    _print_table(records)
+    lines = capsys.readouterr().out.splitlines()
+    assert max(len(line.rstrip()) for line in lines) <= 80
+    rows = [line for line in lines if line.lstrip().startswith(("4.2 ", "4.8 ", "5 "))]
+    assert len(rows) == 3 and "13.8903 13.0752" in rows[1] and "[deg]" in "\n".join(lines)
+    assert "every branch ended: parameter bound reached" in " ".join(" ".join(lines).split())

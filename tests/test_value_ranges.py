@@ -41,8 +41,8 @@ def no_computing(monkeypatch):
         (["branch", "--omega", "-4.8"], "omega must lie in"),
         (["orbit", "--alpha", "14.3", "--perturbation", "nan"], "perturbation must be finite"),
         (["orbit", "--alpha", "14.3", "--perturbation", "inf"], "perturbation must be finite"),
-        (["orbit", "--alpha", "14.3", "--perturbation", "1e308"], "perturbation must have magnitude in [0.001, 0.5] rad"),
-        (["orbit", "--alpha", "14.3", "--perturbation", "0"], "perturbation must have magnitude in [0.001, 0.5] rad"),
+        (["orbit", "--alpha", "14.3", "--perturbation", "1e308"], "perturbation must have magnitude in [0.05, 30] deg"),
+        (["orbit", "--alpha", "14.3", "--perturbation", "0"], "perturbation must have magnitude in [0.05, 30] deg"),
         (["orbit", "--alpha", "14.3", "--omega", "1e308"], "omega must lie in"),
         (["tune", "--omega-start", "4.8", "--omega-max", "1e308"], "omega-max must lie in [0.1, 20] rad/s"),
         (["tune", "--omega-start", "4.8", "--eps", "-1"], "eps must lie in"),
@@ -111,10 +111,10 @@ def test_orbit_never_calls_an_unstable_rest_state_stable(monkeypatch):
     from wingrock_jax.commands.orbit import orbit_record
 
     replace_everywhere(monkeypatch, "wingrock_jax.orbit", "attracting_orbit", lambda *a, **k: None)
-    record = orbit_record("augmented", 14.3, 4.8, 0.2, 1.0, perturbation=0.01)
+    record = orbit_record("augmented", 14.3, 4.8, 0.2, 1.0, perturbation_deg=0.5)
     assert record["attractor"] is None and record["stable"] is False and "unstable" in record["status"]
     assert record["rest_growth_rate_1_s"] > 0
-    below = orbit_record("augmented", 12.0, 4.8, 0.2, 1.0, perturbation=0.01)
+    below = orbit_record("augmented", 12.0, 4.8, 0.2, 1.0, perturbation_deg=0.5)
     assert below["attractor"] == "equilibrium" and below["stable"] is True
     assert math.isfinite(below["rest_growth_rate_1_s"]) and below["rest_growth_rate_1_s"] < 0
     assert np.isclose(record["alpha_deg"], 14.3)

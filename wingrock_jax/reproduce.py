@@ -32,11 +32,14 @@ import jax.numpy as jnp
 import numpy as np
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich import box
+from rich.markup import escape
 from rich.table import Table
 
 from . import plotting, sweep_plots
 from ._jax_setup import use_cache_dir  # noqa: F401  (re-exported for the command)
 from .outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
+from .console import console as wide_when_piped
 from .bifurcations import point_on_branch
 from .branch import Branch
 from .equilibria import root_locus
@@ -254,6 +257,7 @@ ROLL = plotting.peak_deg(1, r"roll $\varphi$")
 TAU1 = plotting.peak_deg(4, r"$\tau_1$")
 OMEGA_COLORS = {4.2: "tab:blue", 4.5: "tab:green", 4.8: "black"}
 ALPHA_WINDOW_DEG = (12.0, 16.5)  # the continuation window, also the figures' α range
+ZOOM_OMEGA_45_DEG = (13.3, 13.5)  # Fig. 9's inset: the ω = 4.5 branch, from its fold to the Hopf point
 
 
 def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
@@ -263,13 +267,23 @@ def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in figures(res).items():
+        path = out / f"{name}.{fmt}"
+        save_figure(fig, path)
+        paths.append(path)
+    return paths
+
+
+def figures(res: PaperResults) -> dict:
+    """Figs. 1–11 as matplotlib Figures, by file name (without suffix)."""
     nominal = res.augmented[NOMINAL_OMEGA]
     w = NOMINAL_OMEGA
     win = dict(xlim=ALPHA_WINDOW_DEG)
     detuned = [res.augmented[v] for v in DETUNING_OMEGAS]
     detuned_labels = [_omega_label(v, res.augmented[v]) for v in DETUNING_OMEGAS]
     detuned_colors = [OMEGA_COLORS[v] for v in DETUNING_OMEGAS]
-    figures = {
+    return {
         "fig01_root_locus": plotting.root_locus_figure(
             res.root_locus_alpha_deg, res.root_locus_pair, res.lateral_hopf["alpha_deg"],
             res.lateral_hopf["frequency_rad_s"],
@@ -291,19 +305,14 @@ def write_figures(res: PaperResults, out: Path, fmt: str = "png") -> list[Path]:
         "fig08_orbit_p_tau1": _orbit(res.augmented_cycle, 4, r"oscillator $\tau_1$ [deg]", r"Fig. 8  $p$–$\tau_1$"),
         "fig09_detuning_peak_roll": plotting.bifurcation_figure(
             detuned, ROLL, jumps=True, labels=detuned_labels, colors=detuned_colors, **win,
+            zoom=(DETUNING_OMEGAS.index(4.5), ZOOM_OMEGA_45_DEG),
             title="Fig. 9  Detuning the oscillator (δ = 0.2, ε = 1): peak roll amplitude"),
         "fig10_detuning_twice_frequency": plotting.bifurcation_figure(
             detuned, plotting.TWICE_FREQUENCY, labels=detuned_labels, colors=detuned_colors, **win,
             hlines=[(v, OMEGA_COLORS[v], f"ω = {v} rad/s") for v in DETUNING_OMEGAS],
-            title=r"Fig. 10  Detuning: twice the limit-cycle frequency against $\omega$ (dotted)"),
+            title=r"Fig. 10  Detuning: twice the limit-cycle frequency $2\,\omega_{LC}$; dotted lines: each $\omega$"),
         "fig11_design_chart": sweep_plots.design_chart(res.design_records, eps=NOMINAL_EPS),
     }
-    paths = []
-    for name, fig in figures.items():
-        path = out / f"{name}.{fmt}"
-        save_figure(fig, path)
-        paths.append(path)
-    return paths
 
 
 OUTPUT_NAME = re.compile(r"(summary\.json|fig\d\d_\w+\.(png|pdf|svg))")
@@ -402,19 +411,28 @@ def summary(res: PaperResults) -> dict:
 
 
 def _design_entry(rec: dict) -> dict:
-    """A sweep record cut down for the summary: parameters, fold α, hysteresis and jump."""
+    """A sweep record cut down for the summary: parameters, fold α, hysteresis and jump (and why
+    they are missing, where they are)."""
     return {
         "omega": rec["params"]["omega"], "delta": rec["params"]["delta"],
         "folds_alpha_deg": [f["alpha_deg"] for f in rec["folds"]],
         "criticality": (rec.get("hopf") or {}).get("criticality"),
         "hysteresis_width_deg": rec["hysteresis_width_deg"], "jump": rec["jump"],
         "jump_size_deg": rec["jump_size_deg"], "termination": rec["termination"],
+        "missing_reason": rec.get("missing_reason"),
     }
+
+
+class _EscapedTable(Table):
+    """A rich Table whose cells are plain text: "[deg]" is a unit, not a markup tag."""
+
+    def add_row(self, *cells, **kwargs) -> None:
+        super().add_row(*(escape(c) for c in cells), **kwargs)
 
 
 def print_table(record: dict, console: Console) -> None:
     """The summary as a readable table, with the AUTO-07p / paper reference where there is one."""
-    table = Table(title="wing rock: key numbers (δ = 0.2, ε = 1.0)", show_lines=False)
+    table = _EscapedTable(title="wing rock: key numbers (δ = 0.2, ε = 1.0)", box=box.SIMPLE_HEAD)
     for col, style in (("quantity", "bold"), ("computed", "cyan"), ("AUTO-07p / paper", "green")):
         table.add_column(col, style=style)
     h = record["hopf"]
@@ -451,7 +469,7 @@ def reproduce(out, fmt: str = "png", console: Console | None = None, *, chunk_si
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     check_chunk_size(chunk_size)
-    console = console or Console()
+    console = console or wide_when_piped()
     out = Path(out)
     check_output("out", out, "dir")
     check_replaceable_folder("out", out, is_output)

@@ -38,9 +38,13 @@ from .models import get_model, wing_rock_params
 from .orbit import quasi_static_jump
 from .shooting import PeriodicOrbitProblem
 from .stability_loss import first_loss
-from .validation import check_alpha_window, check_parameter_values
+from .validation import check_alpha_window, check_parameter_values, round_significant
 from .wing_rock import N_STEPS, default_options
 
+NO_LARGE_CYCLE = (
+    "no stable large cycle at the jump α in the α window (the branch leaves the window before it "
+    "turns stable)"
+)  # a record's missing_reason where hysteresis width and jump size are unknown
 DEFAULT_CHUNK = 256  # members per compiled call; longer sweeps run in chunks with a progress bar
 MAX_SHARD = 8  # members per device per call when sharded (see sweep(): larger shards stalled)
 JUMP_STEP_DEG = 0.005  # α step of the quasi-static jump simulations
@@ -100,7 +104,8 @@ class SweepResult:
         return Status(int(self.data["raw"]["status"][i])).message
 
     def record(self, i: int, simulate_jump: bool = False) -> dict:
-        """design.md's sweep record of member ``i`` (degrees, seconds).
+        """The sweep record of member ``i`` (degrees, seconds). Where the hysteresis width and
+        jump size are None, ``missing_reason`` says why (the start failure, or :data:`NO_LARGE_CYCLE`).
 
         ``"first_loss"``: where the small attractor first loses stability, and of which type
         (:func:`wingrock_jax.stability_loss.first_loss`; a torus or period-doubling α is
@@ -116,7 +121,8 @@ class SweepResult:
         params = {"omega": float(self.omega[i]), "delta": float(self.delta[i]), "eps": float(self.eps[i])}
         rec = {"params": params, "termination": self.termination(i)}
         if int(d["outcome"][i]) != OK:
-            rec.update(folds=[], hysteresis_width_deg=None, jump=None, jump_size_deg=None, hopf=None)
+            rec.update(folds=[], hysteresis_width_deg=None, jump=None, jump_size_deg=None, hopf=None,
+                       missing_reason=rec["termination"])
             return rec
         n = self.problem.n
         folds = []
@@ -166,10 +172,7 @@ class SweepResult:
         if not bool(d["upper_ok"][i]):
             rec["hysteresis_width_deg"] = None
             rec["jump_size_deg"] = None
-            rec["jump_note"] = (
-                f"no stable large cycle on the branch at the jump α {jump_alpha:.4f} deg inside the α window: "
-                "the branch past its last fold does not reach it (widen --alpha-max, or the large cycle is lost)"
-            )
+            rec["missing_reason"] = NO_LARGE_CYCLE
             return rec
         small_roll = 0.0 if subcritical else folds[0]["peak_roll_deg"]
         rec["jump_size_deg"] = math.degrees(float(d["upper_peaks"][i, 1])) - small_roll
@@ -202,7 +205,7 @@ class SweepResult:
         return rec
 
     def records(self, simulate_jumps: bool = False) -> list[dict]:
-        """One design.md sweep record per member, in input order (``simulate_jumps``: see
+        """One sweep record per member, in input order (``simulate_jumps``: see
         :meth:`record`; a simulation costs seconds to a minute per member that needs one)."""
         return [self.record(i, simulate_jumps) for i in range(len(self))]
 
@@ -287,7 +290,7 @@ def sweep(
       ``max_folds`` is ``branch_program.MAX_FOLDS``): on a CPU that is as fast per member as a
       batch (``vmap`` does the batch's arithmetic member by member) and compiles nothing new.
 
-    **Returns:** a :class:`SweepResult` (``.records()`` gives design.md's sweep records).
+    **Returns:** a :class:`SweepResult` (``.records()`` gives the sweep records).
     """
     alpha_min_deg, alpha_max_deg = check_alpha_window(alpha_min_deg, alpha_max_deg)
     get_model(model)
@@ -348,7 +351,10 @@ def grid(omega, delta=(0.2,), eps=(1.0,)):
     """The grid product of three value lists as flat (omega, delta, eps) arrays, ω fastest.
 
     Order: for each ε, for each δ, every ω (so ``reshape(len(eps), len(delta), len(omega))``
-    gives the grid back).
+    gives the grid back). Values are rounded to 12 significant digits
+    (:func:`~wingrock_jax.validation.round_significant`), so a ``numpy.linspace`` grid gives
+    records without float noise.
     """
-    e, d, w = np.meshgrid(np.atleast_1d(eps), np.atleast_1d(delta), np.atleast_1d(omega), indexing="ij")
+    tidy = [np.array([round_significant(v) for v in np.atleast_1d(values)]) for values in (eps, delta, omega)]
+    e, d, w = np.meshgrid(*tidy, indexing="ij")
     return w.ravel(), d.ravel(), e.ravel()

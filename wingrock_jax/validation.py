@@ -105,17 +105,17 @@ def check_model_name(name) -> str:
     return name
 
 
-PERTURBATION_RANGE = (1e-3, 0.5)  # |initial sideslip| [rad] of `wingrock orbit`
+PERTURBATION_RANGE_DEG = (0.05, 30.0)  # |initial sideslip| [deg] of `wingrock orbit`
 
 
 def check_perturbation(value, name: str = "perturbation") -> float:
-    """An initial sideslip perturbation [rad] with magnitude in :data:`PERTURBATION_RANGE`: large
-    enough to grow to the attractor within the settling time where the rest state is unstable
-    (0 would stay at rest for ever), small enough to stay in the data's range (0.5 rad ≈ 29 deg)."""
+    """An initial sideslip perturbation [deg] with magnitude in :data:`PERTURBATION_RANGE_DEG`:
+    large enough to grow to the attractor within the settling time where the rest state is
+    unstable (0 would stay at rest for ever), small enough to stay in the data's range."""
     number = as_number(name, value)
-    low, high = PERTURBATION_RANGE
+    low, high = PERTURBATION_RANGE_DEG
     if not low <= abs(number) <= high:
-        raise ValueError(f"{name} must have magnitude in [{low:g}, {high:g}] rad, got {number:g}")
+        raise ValueError(f"{name} must have magnitude in [{low:g}, {high:g}] deg, got {number:g}")
     return number
 
 
@@ -135,3 +135,10 @@ def check_alpha_window(alpha_min_deg, alpha_max_deg) -> tuple[float, float]:
     if lo >= hi:
         raise ValueError(f"alpha-min must be < alpha-max, got {lo:g} >= {hi:g} deg")
     return lo, hi
+
+
+def round_significant(value, digits: int = 12) -> float:
+    """``value`` rounded to ``digits`` significant digits: grid values such as
+    ``numpy.linspace(0.1, 0.4, 4)[2]`` (0.30000000000000004) become the number a user would
+    write (0.3), so that JSON records carry no float noise."""
+    return float(f"{float(value):.{digits}g}")

@@ -3,26 +3,37 @@
 import math
 
 from ..validation import check_alpha_window
-from .common import add_json_arg, add_model_args, check_output_args, oscillator_values, write_json
+from .common import add_json_arg, add_model_args, check_output_args, command_help, oscillator_values, write_json
 
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("branch", help="periodic branch from the Hopf point, folds located")
+    parser = subparsers.add_parser(
+        "branch",
+        help="periodic branch from the Hopf point, folds located",
+        **command_help(
+            "Continue the branch of limit cycles born at the Hopf point across the α window, with "
+            "the Floquet stability of every cycle and its folds, period doublings and torus points located. "
+            "Prints the Hopf point and a table of the special points; --json writes the whole branch (each "
+            "fold and the Hopf point with its exact sensitivity to ω, δ, ε), --csv one row per cycle "
+            "(degrees, deg/s, seconds) and --plot the peak roll against α.",
+            "wingrock branch --omega 4.8 --json b.json --csv b.csv --plot b.png",
+        ),
+    )
     add_model_args(parser)
     parser.add_argument("--alpha-min", default=12.0, help="lower α bound [deg] (default 12)")
     parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")
     parser.add_argument("--phase", default="p", help="phase-condition state, zero at t=0 (default p; tau2 for Fig. 5)")
     add_json_arg(parser)
-    parser.add_argument("--csv", metavar="FILE", help="write every branch point as CSV")
+    parser.add_argument("--csv", metavar="FILE", help="write every branch point as CSV (degrees, deg/s, seconds; the unit in each column name)")
     parser.add_argument("--plot", metavar="FILE", help="draw peak roll against α (stable solid, unstable dashed)")
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json")
     parser.set_defaults(handler=run)
 
 
 def branch_record(branch, sensitivity: bool = True) -> dict:
-    """design.md's branch JSON record, with the small attractor's ``"first_loss"`` of stability
+    """The branch JSON record, with the small attractor's ``"first_loss"`` of stability
     (:func:`wingrock_jax.stability_loss.branch_first_loss`); with ``sensitivity``, each fold and the Hopf record carry
     ``"sensitivity": {"omega", "delta", "eps"}`` in degrees of α per unit parameter (exact, by
     the implicit function theorem: :mod:`wingrock_jax.sensitivity`)."""
@@ -49,9 +60,9 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
 
 
 def run(args) -> int:
-    from rich.console import Console
     from rich.table import Table
 
+    from ..console import console
     from ..branch_program import wing_rock_branch
     from ..models import get_model
 
@@ -63,27 +74,33 @@ def run(args) -> int:
     record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
     write_json(record, args.json)
     if args.csv:
-        branch.to_csv(args.csv, lam_name="alpha_deg")
+        from ..wing_rock import write_branch_csv
+
+        write_branch_csv(branch, args.csv, args.model)
     if args.plot:
         from ..outputs import save_figure
         from ..plotting import bifurcation_figure, peak_deg
 
         title = f"{args.model} model, ω = {omega:g}, δ = {delta:g}, ε = {eps:g}"
-        save_figure(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True), args.plot)
+        save_figure(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True, xlim=(lo, hi)), args.plot)
     if args.json != "-":
-        console = Console()
+        from rich import box
+        from rich.markup import escape
+
+        out = console()
         hopf = record["hopf"]
-        console.print(
+        out.print(
             f"Hopf point: α = {hopf['alpha_deg']:.9f} deg, ω_H = {hopf['frequency_rad_s']:.9f} rad/s, "
             f"l1 = {hopf['lyapunov_coefficient']:.6g} ({hopf['criticality']})"
         )
-        table = Table(title=f"Special points ({len(branch)} branch points; {branch.termination})")
+        table = Table(title=f"Special points ({len(branch)} branch points; {branch.termination})",
+                      box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
         for col in ("type", "α [deg]", "period [s]", "peak roll [deg]", "peak β [deg]", "status"):
-            table.add_column(col)
+            table.add_column(escape(col), no_wrap=True)
         for sp in branch.special_points:
             table.add_row(
                 sp.kind, f"{sp.lam:.9f}", f"{sp.period:.9f}",
                 f"{math.degrees(sp.peaks[1]):.6f}", f"{math.degrees(sp.peaks[0]):.6f}", sp.status,
             )
-        console.print(table)
+        out.print(table)
     return 0

@@ -2,10 +2,21 @@
 
 import argparse
 import sys
+import textwrap
 
 from ..defaults import MODEL_NAMES, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..outputs import STDOUT, check_distinct, check_output, json_text, write_text
 from ..validation import PARAMETER_RANGES, check_parameter
+
+
+def command_help(description: str, example: str) -> dict:
+    """``add_parser`` keywords for a sub-command's ``--help``: the one-paragraph ``description``
+    wrapped to 78 columns, then ``example``, a command line shown as written."""
+    return {
+        "description": textwrap.fill(description, 78),
+        "epilog": f"example:\n  {example}",
+        "formatter_class": argparse.RawDescriptionHelpFormatter,
+    }
 
 
 def add_model_args(parser: argparse.ArgumentParser, default_model: str = "augmented") -> None:

@@ -2,20 +2,30 @@
 
 import sys
 
-from .common import add_json_arg, add_model_args, check_output_args, oscillator_values, write_json
+from .common import add_json_arg, add_model_args, check_output_args, command_help, oscillator_values, write_json
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("hopf", help="Hopf point: α, frequency, first Lyapunov coefficient")
+    parser = subparsers.add_parser(
+        "hopf",
+        help="Hopf point: α, frequency, first Lyapunov coefficient",
+        **command_help(
+            "Locate the Hopf point of the trivial state (wings level, no sideslip), where wing rock "
+            "starts: its angle of attack [deg], frequency [rad/s] and period [s], and the first Lyapunov "
+            "coefficient l1, whose sign says whether the onset is gradual (supercritical, l1 < 0) or a jump "
+            "(subcritical, l1 > 0). Prints a table, or writes the record as JSON with --json.",
+            "wingrock hopf --model augmented --omega 4.5 --json -",
+        ),
+    )
     add_model_args(parser)
     add_json_arg(parser)
     parser.set_defaults(handler=run)
 
 
 def run(args) -> int:
-    from rich.console import Console
     from rich.table import Table
 
+    from ..console import console
     from ..models import get_model
     from ..wing_rock import hopf_record, wing_rock_hopf
 
@@ -32,5 +42,5 @@ def run(args) -> int:
         for key in ("alpha_deg", "frequency_rad_s", "period_s", "lyapunov_coefficient", "criticality"):
             value = record[key]
             table.add_row(key, f"{value:.10g}" if isinstance(value, float) else value)
-        Console().print(table)
+        console().print(table)
     return 0

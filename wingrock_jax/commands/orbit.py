@@ -2,27 +2,38 @@
 
 import math
 
-from ..validation import PERTURBATION_RANGE, check_alpha_deg, check_perturbation
-from .common import add_json_arg, add_model_args, check_output_args, oscillator_values, write_json
+from ..validation import PERTURBATION_RANGE_DEG, check_alpha_deg, check_perturbation
+from .common import add_json_arg, add_model_args, check_output_args, command_help, oscillator_values, write_json
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("orbit", help="the attracting cycle at one angle of attack")
+    parser = subparsers.add_parser(
+        "orbit",
+        help="the attracting cycle at one angle of attack",
+        **command_help(
+            "Simulate the aircraft from rest with a small sideslip perturbation at one angle of "
+            "attack until the motion settles, then converge the cycle it settles on by Newton: its period [s], "
+            "peak roll and sideslip [deg] and Floquet multipliers, or 'equilibrium' when the motion dies out.",
+            "wingrock orbit --model lateral --alpha 14.3",
+        ),
+    )
     add_model_args(parser)
     parser.add_argument("--alpha", required=True, help="angle of attack [deg], below 20")
-    low, high = PERTURBATION_RANGE
+    low, high = PERTURBATION_RANGE_DEG
     parser.add_argument(
-        "--perturbation", default=0.01,
-        help=f"initial sideslip perturbation [rad], |value| in [{low:g}, {high:g}] (default 0.01)",
+        "--perturbation", default=0.5,
+        help=f"initial sideslip perturbation β(0) [deg], |value| in [{low:g}, {high:g}] (default 0.5)",
     )
     add_json_arg(parser)
     parser.set_defaults(handler=run)
 
 
-def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: float, perturbation: float = 0.01) -> dict:
-    """design.md's orbit record; period and peaks are None when the motion settles at rest.
+def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: float,
+                 perturbation_deg: float = 0.5) -> dict:
+    """The orbit record, from rest with β(0) = ``perturbation_deg`` [deg]; period and peaks are
+    None when the motion settles at rest.
 
-    ``perturbation`` [rad] must satisfy :data:`~wingrock_jax.validation.PERTURBATION_RANGE` in
+    ``perturbation_deg`` must satisfy :data:`~wingrock_jax.validation.PERTURBATION_RANGE_DEG` in
     magnitude (``ValueError``): from rest exactly, or from a perturbation too small to grow in the
     settling time, the simulation would stay at an unstable rest state. Should the simulation still
     end at rest, the rest state's eigenvalues decide: stable, ``"attractor": "equilibrium"``;
@@ -36,13 +47,14 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
     from ..periodic import STABILITY_TOL
     from ..wing_rock import wing_rock_problem
 
-    perturbation = check_perturbation(perturbation)
+    perturbation_deg = check_perturbation(perturbation_deg)
     info = get_model(model)
     params = wing_rock_params(alpha_deg, omega, delta, eps)
     problem = wing_rock_problem(model)
-    x_init = jnp.zeros(info.dim).at[info.beta_index].set(perturbation)
+    x_init = jnp.zeros(info.dim).at[info.beta_index].set(math.radians(perturbation_deg))
     z = attracting_orbit(problem, params, alpha_deg, x_init)
-    record = {"model": model, "alpha_deg": alpha_deg, "params": {"omega": omega, "delta": delta, "eps": eps}}
+    record = {"model": model, "alpha_deg": alpha_deg, "perturbation_deg": perturbation_deg,
+              "params": {"omega": omega, "delta": delta, "eps": eps}}
     if z is None:
         growth = rest_growth_rate(model, params)
         rest = {"period_s": None, "peak_roll_deg": 0.0, "peak_beta_deg": 0.0, "floquet_abs": [],
@@ -80,8 +92,9 @@ def rest_growth_rate(model: str, params) -> float:
 
 
 def run(args) -> int:
-    from rich.console import Console
     from rich.table import Table
+
+    from ..console import console
 
     from ..models import get_model
 
@@ -103,5 +116,5 @@ def run(args) -> int:
             elif isinstance(value, list):
                 value = ", ".join(f"{v:.6f}" for v in value)
             table.add_row(key, str(value))
-        Console().print(table)
+        console().print(table)
     return 0

@@ -8,8 +8,8 @@ import csv
 import math
 
 from ..defaults import NOMINAL_DELTA, NOMINAL_EPS
-from ..validation import PARAMETER_RANGES, as_number, check_alpha_window, check_model_name
-from .common import add_json_arg, check_output_args, range_help, write_json
+from ..validation import PARAMETER_RANGES, as_number, check_alpha_window, check_model_name, round_significant
+from .common import add_json_arg, check_output_args, command_help, range_help, write_json
 
 MAX_RANGE_POINTS = 100_000
 # Parameter sets per sweep (the product of the axes): about 100 kB of branch buffers each, so
@@ -24,7 +24,15 @@ CSV_FIELDS = (
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "sweep", help="batch detuning sweep: folds, hysteresis and jumps over a grid of ω, δ, ε"
+        "sweep",
+        help="batch detuning sweep: folds, hysteresis and jumps over a grid of ω, δ, ε",
+        **command_help(
+            "Compute whole branches of the augmented model for every (ω, δ, ε) of a grid in one "
+            "compiled batch: Hopf point and criticality, folds, hysteresis width and jump per parameter set. "
+            "Each of --omega, --delta, --eps takes a list a,b,c or a range START:STOP:N (N values, both ends "
+            "included). Prints a table; --json, --csv and --plot (the design chart) write every record.",
+            "wingrock sweep --omega 4.2:5.2:16 --delta 0.1,0.2 --json s.json --plot design.png",
+        ),
     )
     parser.add_argument("--omega", required=True, help=f"{range_help('omega')}: LIST or START:STOP:N")
     parser.add_argument("--delta", default=str(NOMINAL_DELTA), help=f"{range_help('delta')}: LIST or START:STOP:N (default {NOMINAL_DELTA})")
@@ -46,7 +54,10 @@ def register(subparsers) -> None:
 
 def parse_values(name: str, text: str):
     """Values of option ``--name`` (omega, delta or eps) from ``LIST`` (a,b,c) or
-    ``START:STOP:N``, each in the parameter's physical range; one-line ValueError."""
+    ``START:STOP:N``, each in the parameter's physical range; one-line ValueError.
+
+    A list's values are the numbers as written; a range's are rounded to 12 significant digits
+    (no float noise such as 0.30000000000000004 in the records)."""
     import numpy as np
 
     text = str(text).strip()
@@ -65,7 +76,7 @@ def parse_values(name: str, text: str):
             raise ValueError(f"--{name} range count N must be in [1, {MAX_RANGE_POINTS}], got {count}")
         if count > 1 and start == stop:
             raise ValueError(f"--{name} range START:STOP:N with N > 1 needs START != STOP, got {text!r}")
-        values = np.linspace(start, stop, count)
+        values = np.array([round_significant(v) for v in np.linspace(start, stop, count)])
     else:
         values = np.array([as_number(f"--{name}", p) for p in text.split(",")])
     bad = values[(values < PARAMETER_RANGES[name].low) | (values > PARAMETER_RANGES[name].high)]
@@ -85,7 +96,7 @@ def check_grid_size(*axes) -> int:
 
 
 def sweep_record(records, model: str) -> dict:
-    """design.md's sweep JSON document."""
+    """The sweep JSON document."""
     return {"model": model, "records": records}
 
 
@@ -151,22 +162,43 @@ def _fmt(value, digits=4) -> str:
 
 
 def _print_table(records) -> None:
-    from rich.console import Console
+    """At most 40 records as a compact table (one line per record within 80 columns); a column
+    with one value for every record (ε, the termination, usually) is written in the title."""
+    from rich import box
+    from rich.markup import escape
     from rich.table import Table
 
-    console = Console()
-    table = Table(title=f"Detuning sweep: {len(records)} parameter sets")
-    for col in ("ω", "δ", "ε", "Hopf", "folds α [deg]", "hysteresis [deg]", "jump", "jump size [deg]", "end"):
-        table.add_column(col)
-    for rec in records[:40]:
-        p = rec["params"]
-        hopf = rec.get("hopf") or {}
-        folds = ", ".join(f"{f['alpha_deg']:.4f}" for f in rec["folds"]) or "-"
-        jump = "-" if rec["jump"] is None else (f"yes ({rec.get('jump_at')})" if rec["jump"] else "no")
-        table.add_row(
-            f"{p['omega']:.4g}", f"{p['delta']:.4g}", f"{p['eps']:.4g}", hopf.get("criticality", "-")[:5],
-            folds, _fmt(rec["hysteresis_width_deg"]), jump, _fmt(rec["jump_size_deg"], 2), rec["termination"],
-        )
-    console.print(table)
+    from ..console import console
+
+    shown = records[:40]
+    columns = {
+        "ω": [f"{r['params']['omega']:.4g}" for r in shown],
+        "δ": [f"{r['params']['delta']:.4g}" for r in shown],
+        "ε": [f"{r['params']['eps']:.4g}" for r in shown],
+        "Hopf": [(r.get("hopf") or {}).get("criticality", "-")[:5] for r in shown],
+        "folds α [deg]": [" ".join(f"{f['alpha_deg']:.4f}" for f in r["folds"]) or "-" for r in shown],
+        "width [deg]": [_fmt(r["hysteresis_width_deg"]) for r in shown],
+        "jump at": [_jump(r) for r in shown],
+        "jump [deg]": [_fmt(r["jump_size_deg"], 2) for r in shown],
+        "end": [r["termination"] for r in shown],
+    }
+    constant = {name: values[0] for name, values in columns.items()
+                if name in ("ε", "end") and len(set(values)) == 1}
+    title = f"Detuning sweep: {len(records)} parameter sets" + (f", ε = {constant['ε']}" if "ε" in constant else "")
+    caption = f"every branch ended: {constant['end']}" if "end" in constant else None
+    table = Table(title=title, caption=caption, box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
+    kept = [name for name in columns if name not in constant]
+    for name in kept:
+        table.add_column(escape(name), no_wrap=True)
+    for row in zip(*(columns[name] for name in kept)):
+        table.add_row(*row)
+    out = console()
+    out.print(table)
     if len(records) > 40:
-        console.print(f"... {len(records) - 40} more rows (use --json or --csv for all)")
+        out.print(f"... {len(records) - 40} more rows (use --json or --csv for all)")
+
+
+def _jump(record) -> str:
+    if record["jump"] is None:
+        return "-"
+    return record.get("jump_at", "?") if record["jump"] else "no"

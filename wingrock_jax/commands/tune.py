@@ -2,12 +2,20 @@
 
 from ..defaults import NOMINAL_DELTA, NOMINAL_EPS
 from ..validation import check_parameter
-from .common import add_json_arg, check_output_args, range_help, write_json
+from .common import add_json_arg, check_output_args, command_help, range_help, write_json
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "tune", help="gradient-based detuning of ω that suppresses the jump (Bautin point, verified)"
+        "tune",
+        help="gradient-based detuning of ω that suppresses the jump (Bautin point, verified)",
+        **command_help(
+            "Find the oscillator frequency ω nearest to --omega-start beyond which the jump to "
+            "large-amplitude wing rock disappears: the Bautin point on the Hopf line (l1 = 0), by Newton with "
+            "the exact dl1/dω, then verified by recomputing the branch 0.02 rad/s on either side (a fold "
+            "before, none and a supercritical Hopf point beyond).",
+            "wingrock tune --omega-start 4.8 --json -",
+        ),
     )
     parser.add_argument("--omega-start", required=True, help=f"starting {range_help('omega')}")
     parser.add_argument("--delta", default=NOMINAL_DELTA, help=f"{range_help('delta')} (default {NOMINAL_DELTA})")
@@ -25,9 +33,9 @@ def run(args) -> int:
     lo = None if args.omega_min is None else check_parameter("omega", args.omega_min, "omega-min")
     hi = None if args.omega_max is None else check_parameter("omega", args.omega_max, "omega-max")
     check_output_args(args)
-    from rich.console import Console
     from rich.table import Table
 
+    from ..console import console
     from ..tuning import tune
 
     result = tune(omega_start, delta, eps, omega_min=lo, omega_max=hi)
@@ -45,22 +53,22 @@ def run(args) -> int:
     }
     write_json(record, args.json)
     if args.json != "-":
-        console = Console()
+        out = console()
         table = Table(title=f"Bautin points on the Hopf line (δ = {delta:g}, ε = {eps:g})")
         for col in ("ω (rad/s)", "α (deg)", "dl1/dω", "suppresses jump"):
             table.add_column(col)
         for p in result["bautin_points"]:
             mark = "yes" if p["omega"] == result["omega_critical"] else ""
             table.add_row(f"{p['omega']:.9f}", f"{p['alpha_deg']:.9f}", f"{p['dl1_domega']:.6g}", mark)
-        console.print(table)
+        out.print(table)
         ver = result["verification"]
-        console.print(
+        out.print(
             f"From ω = {omega_start:g}: detune {result['direction']} to ω_critical = "
             f"{result['omega_critical']:.9f} rad/s ({result['iterations']} Newton steps on l1 = 0)."
         )
         for side in ("before", "beyond"):
             v = ver[side]
             folds = ", ".join(f"{a:.6f}" for a in v["folds_alpha_deg"]) or "none"
-            console.print(f"  {side:6s} ω = {v['omega']:.6f}: folds at α (deg) {folds}; Hopf {v['criticality']}")
-        console.print(f"verified: {result['verified']}")
+            out.print(f"  {side:6s} ω = {v['omega']:.6f}: folds at α (deg) {folds}; Hopf {v['criticality']}")
+        out.print(f"verified: {result['verified']}")
     return 0
