@@ -51,11 +51,11 @@ def test_hopf_json_contract(capsys):
 
 
 def test_branch_json_csv_contract(tmp_path, capsys, monkeypatch):
-    from wingrock_jax import plotting
+    from wingrock_jax import outputs, plotting
 
     out = tmp_path / "b.json"
-    figures, save = [], plotting.save
-    monkeypatch.setattr(plotting, "save", lambda fig, path: (figures.append(fig), save(fig, path)))
+    figures, save = [], outputs.save_figure
+    monkeypatch.setattr(outputs, "save_figure", lambda fig, path: (figures.append(fig), save(fig, path)))
     argv = ["branch", "--json", str(out), "--csv", str(tmp_path / "b.csv"), "--plot", str(tmp_path / "b.png")]
     assert main(argv) == 0
     # the plot spans the α window, so the fold labels stay clear of the tick labels

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from wingrock_jax import cli, plotting, sweep_plots
+from wingrock_jax import reproduce as rp
 from wingrock_jax.sweep import NO_LARGE_CYCLE
 
 HOPF_ALPHA = 13.461465877
@@ -38,11 +39,11 @@ def reproduced_with_figures(tmp_path_factory, nominal_branch, branch_omega_45, b
     """(output directory, summary, {figure name: the Figure the command saved})."""
     out = tmp_path_factory.mktemp("reproduce")
     saved = {}
-    save = plotting.save
+    save = rp.save_figure
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(plotting, "save", lambda fig, path: (saved.__setitem__(Path(path).stem, fig), save(fig, path)))
-        # --chunk-size 4: the design-chart sweep runs in chunks of test_sweep's bucket (one compilation)
-        assert cli.main(["reproduce", "--out", str(out), "--chunk-size", "4"]) == 0
+        mp.setattr(rp, "save_figure", lambda fig, path: (saved.__setitem__(Path(path).stem, fig), save(fig, path)))
+        # the default --chunk-size 1: the design-chart sweep reuses the single-branch program
+        assert cli.main(["reproduce", "--out", str(out)]) == 0
     return out, json.loads((out / "summary.json").read_text()), saved
 
 

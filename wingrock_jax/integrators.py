@@ -6,7 +6,7 @@ all shooting Jacobians come from ``jax.jacfwd`` through them, never finite diffe
 - :class:`FixedStepRK`: a fixed number of explicit Runge–Kutta steps with diffrax's Dopri8
   tableau, stages unrolled at trace time inside ``lax.fori_loop``. Hand-written because a fixed
   step count makes the shooting map smooth (Newton converges quadratically to 1e-12), and on this
-  machine it is ~6x faster than ``diffeqsolve`` for the 6-state model (jax-notes.md: Jacobian
+  machine it is ~6x faster than ``diffeqsolve`` for the 6-state model (measured: Jacobian
   0.1 ms versus 0.6 ms). The default hot path.
 - :class:`DiffraxIntegrator`: any diffrax solver and step-size controller through
   ``diffrax.diffeqsolve`` with ``adjoint=ForwardMode()``: the general path for stiff or strongly

@@ -425,7 +425,3 @@ def text_collisions(fig) -> list[tuple[str, str]]:
     boxes = [(name, box.expanded(1.0, 1.0).padded(-1.0)) for name, box in text_boxes(fig)]
     return [(a, b) for i, (a, box_a) in enumerate(boxes) for b, box_b in boxes[i + 1 :] if box_a.overlaps(box_b)]
 
-
-def save(fig, path) -> None:
-    """Write ``fig`` to ``path``; the format (png, pdf, svg) follows the suffix."""
-    fig.savefig(path, dpi=130)

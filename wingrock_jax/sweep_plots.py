@@ -171,7 +171,10 @@ def design_chart(records, eps: float | None = None) -> Figure:
 
 
 def plot_design_chart(records, path, eps: float | None = None) -> Path:
-    """Draw :func:`design_chart` of ``records`` and save it to ``path`` (format from the suffix)."""
+    """Draw :func:`design_chart` of ``records`` and save it to ``path`` atomically (format from
+    the suffix; :func:`wingrock_jax.outputs.save_figure`)."""
+    from .outputs import save_figure
+
     path = Path(path)
-    design_chart(records, eps).savefig(path, dpi=130)
+    save_figure(design_chart(records, eps), path)
     return path

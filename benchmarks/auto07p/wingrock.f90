@@ -1,7 +1,7 @@
 !----------------------------------------------------------------------
 ! AUTO-07p equation file for the wing-rock models of
 ! Ananthkrishnan & Sudhakar (J. Guidance 1996), written from
-! shared/model-spec.md (Table 1 read literally: factors 2 and 0.5*b kept).
+! docs/model.md (Table 1 read literally: factors 2 and 0.5*b kept).
 !
 ! The model is chosen by NDIM in the constants file:
 !   NDIM = 4 : basic lateral model, U = (beta, phi, p, r)
