@@ -1,5 +1,6 @@
 """Ctrl-C during any command: one line "interrupted", exit code 130, no traceback, no
-half-written file. Solver errors escaping a command: one line, exit code 1. Computations are
+half-written file. Solver errors escaping a command (equinox, XLA, a SolverError): one line,
+exit code 1. Computations are
 stubbed; one test sends a real SIGINT to a fresh process blocked inside a stubbed command."""
 
 import os
@@ -101,6 +102,15 @@ def test_xla_runtime_errors_become_one_line(monkeypatch, capsys):
                        _raise(jax.errors.JaxRuntimeError("INTERNAL: Failed to deserialize StableHLO\nmore")))
     assert main(["hopf"]) == 1
     assert capsys.readouterr().err == "wingrock hopf: solver failed: INTERNAL: Failed to deserialize StableHLO\n"
+
+
+def test_a_solve_that_does_not_converge_is_exit_1(monkeypatch, capsys):
+    from wingrock_jax.errors import SolverError
+
+    error = SolverError("no small cycle converged near the Hopf point (model augmented, omega 4.8)")
+    replace_everywhere(monkeypatch, "wingrock_jax.branch_program", "wing_rock_branch", _raise(error))
+    assert main(["branch"]) == 1
+    assert capsys.readouterr().err == f"wingrock branch: solver failed: {error}\n"
 
 
 def test_other_bugs_still_show_their_traceback(monkeypatch):

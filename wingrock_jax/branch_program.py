@@ -50,6 +50,7 @@ from ._params_access import set_param
 from .bifurcations import fold_on_segment, point_on_branch
 from .branch import Branch
 from .continuation import ContinuationOptions, RawBranch
+from .errors import SolverError
 from .hopf import HopfPoint, lyapunov_coefficient
 from .models import get_model, wing_rock_params
 from .periodic import STABILITY_TOL, continue_periodic, raw_to_branch
@@ -436,7 +437,7 @@ def wing_rock_branch(
     config, guess = configure(model, phase, n_steps, options, MAX_FOLDS)
     out = jax.tree.map(np.asarray, run(config, None, (params, guess)))
     if int(out["outcome"]) != OK:
-        raise ValueError(f"{OUTCOME_MESSAGES[int(out['outcome'])]} (model {model}, omega {omega:g}, delta {delta:g}, eps {eps:g})")
+        raise SolverError(f"{OUTCOME_MESSAGES[int(out['outcome'])]} (model {model}, omega {omega:g}, delta {delta:g}, eps {eps:g})")
     hopf = hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov"])
     meta = {
         "model": model,

@@ -3,7 +3,7 @@
 Each command module defines ``register(subparsers)``, which adds its parser and sets
 ``handler=run`` with ``run(args) -> int``. Failures never show a traceback (README, "Failure
 behaviour"): bad input is a one-line error and exit code 2; a solver that fails (an equinox or
-XLA runtime error) or a file that cannot be written (a full disk; the message names the file)
+XLA runtime error, a :class:`~wingrock_jax.errors.SolverError`) or a file that cannot be written (a full disk; the message names the file)
 is a one-line error and exit code 1; Ctrl-C prints "interrupted" and exits 130. Files are
 written atomically (:mod:`wingrock_jax.outputs`), so none of these leaves a half-written file.
 """
@@ -46,6 +46,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{prefix}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except ValueError as err:
+        from wingrock_jax.errors import SolverError  # valid input, but a solve did not converge
+
+        if isinstance(err, SolverError):
+            print(f"{prefix}: solver failed: {_one_line(err)}", file=sys.stderr)
+            return EXIT_FAILED
         print(f"{prefix}: error: {_one_line(err)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as err:

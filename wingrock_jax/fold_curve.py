@@ -37,6 +37,7 @@ from ._params_access import check_param_name, set_param
 from .bifurcations import _Extended, bordering_vectors
 from .branch import SpecialPoint
 from .continuation import ContinuationOptions, Status, bordered_tangent, continuation, newton_corrector
+from .errors import SolverError
 from .hopf import HopfPoint
 from .models import get_model
 from .sensitivity import _with_leaves, hopf_point
@@ -201,7 +202,7 @@ def locate_bautin(
             converged = True
             break
     if not converged:
-        raise ValueError(f"no Bautin point found near {second} = {p2_guess:g}: Newton on l1 = 0 did not converge")
+        raise SolverError(f"no Bautin point found near {second} = {p2_guess:g}: Newton on l1 = 0 did not converge")
     l1, slope, h = _l1_value_and_slope(info.vector_field, params, guess, second, jnp.asarray(value))
     return {
         second: value,

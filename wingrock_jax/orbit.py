@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .continuation import newton_corrector
+from .errors import SolverError
 from .shooting import PeriodicOrbitProblem, floquet_multipliers, peak_abs
 
 
@@ -87,7 +88,7 @@ def attracting_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init, 
     row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
     z, ok, _, _ = _fixed_lam_newton(problem.residual, z_guess, row, float(lam), params)
     if not bool(ok):
-        raise ValueError(f"shooting Newton did not converge from the simulated cycle at parameter {lam:g}")
+        raise SolverError(f"shooting Newton did not converge from the simulated cycle at parameter {lam:g}")
     return np.asarray(z)
 
 

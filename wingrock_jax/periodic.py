@@ -12,6 +12,7 @@ import numpy as np
 from .bifurcations import brackets, fold_on_segment_jit, interpolate_guess, is_inside_bracket, locate_jit
 from .branch import Branch, SpecialPoint
 from .continuation import ContinuationOptions, RawBranch, Status, continuation, newton_corrector
+from .errors import SolverError
 from .hopf import HopfPoint, hopf_cycle_guess
 from .shooting import (
     PeriodicOrbitProblem,
@@ -69,7 +70,7 @@ def start_from_hopf(problem: PeriodicOrbitProblem, params, hopf: HopfPoint, ampl
     row = jnp.zeros(problem.n + 2).at[j].set(1.0)
     z0, ok, _, _ = _start_newton(problem.residual, z_guess, row, z_guess[j], params)
     if not bool(ok):
-        raise ValueError("could not converge on a small cycle near the Hopf point; try a smaller amplitude")
+        raise SolverError("could not converge on a small cycle near the Hopf point; try a smaller amplitude")
     direction = row * jnp.sign(z0[j])
     return z0, direction, j
 

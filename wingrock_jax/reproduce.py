@@ -38,6 +38,7 @@ from jax.experimental.compilation_cache import compilation_cache
 from rich.table import Table
 
 from . import plotting, sweep_plots
+from .errors import SolverError
 from .outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
 from .bifurcations import point_on_branch
 from .branch import Branch
@@ -127,7 +128,7 @@ def cycle_on_branch(problem: PeriodicOrbitProblem, params, branch: Branch, alpha
     # compiled corrector per problem serves every α).
     z, _, ok = point_on_branch(problem, params, z_guess, row, z_guess[-1], 1e-12)
     if not bool(ok):
-        raise ValueError(f"shooting Newton did not converge at alpha_deg = {alpha_deg:g}")
+        raise SolverError(f"shooting Newton did not converge at alpha_deg = {alpha_deg:g}")
     traj, peaks, residual = _orbit_samples(problem, z, params, n_samples)
     stable = bool(np.all(branch.stable[max(k - 1, 0) : k + 2]))
     return Cycle(np.asarray(z), np.asarray(traj), np.asarray(peaks), stable, bool(ok), float(residual))
