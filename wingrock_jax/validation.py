@@ -4,15 +4,15 @@ The physical ranges of the wing-rock oscillator's parameters (:data:`PARAMETER_R
 in the CLI's ``--help`` and in every error:
 
 - ω in [0.1, 20] rad/s. The paper's oscillator sits at 4.2 to 5.2 rad/s, about twice the
-  wing-rock frequency of 2.3 rad/s. Above 20 rad/s the fixed-step shooting integrator (24
-  Dopri8 steps per period of about 2.7 s, ω·h ≈ 2.3 at 20 rad/s) nears the edge of its stability
-  region; below 0.1 rad/s the oscillator's period (over 60 s) is twenty wing-rock periods, far
-  from any resonance, and as ω → 0 the Hopf system becomes singular (``hopf --omega 1e-300``
-  gave NaN).
-- δ in [0, 10] 1/s: undamped to strongly overdamped (ten times the oscillator's critical
-  damping at the nominal ω = 4.8); the integrator's stability bounds δ·h, as it bounds ω·h.
-- ε in [0, 100] 1/(rad·s): uncoupled to a hundred times the paper's coupling ε = 1; beyond,
-  the cubic terms that set the cycles' amplitude are swamped and l1 grows without bound.
+  wing-rock frequency of 2.3 rad/s. At 20 rad/s the fixed-step shooting integrator (24 Dopri8
+  steps per period of about 2.7 s) has ω·h ≈ 2.3; much larger ω·h leaves its stability region
+  (at ω = 1000 the first cycle does not converge, tests/test_sweep.py). Below 0.1 rad/s the
+  oscillator's period (over 60 s) is twenty wing-rock periods, far from any resonance, and as
+  ω → 0 the Hopf system becomes singular (``hopf --omega 1e-300`` gave NaN).
+- δ in [0, 10] 1/s: undamped to about critically damped at the nominal ω = 4.8 (2ω = 9.6);
+  the integrator's stability bounds δ·h as it bounds ω·h.
+- ε in [0, 100] 1/(rad·s): uncoupled to a hundred times the paper's coupling ε = 1, a generous
+  bound; l1 grows with ε without limit (−6.9e306 at ε = 1e308).
 - α in (−20, 20) deg: the validity range of the aerodynamic data of Table 2.
 """
 
