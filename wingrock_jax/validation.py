@@ -14,6 +14,9 @@ in the CLI's ``--help`` and in every error:
 - ε in [0, 100] 1/(rad·s): uncoupled to a hundred times the paper's coupling ε = 1, a generous
   bound; l1 grows with ε without limit (−6.9e306 at ε = 1e308).
 - α in (−20, 20) deg: the validity range of the aerodynamic data of Table 2.
+
+At all eight corners of the (ω, δ, ε) box the branch continues to the α bound
+(``wingrock sweep --omega 0.1,20 --delta 0,10 --eps 0,100``, checked when the ranges were set).
 """
 
 import dataclasses
