@@ -36,9 +36,10 @@ def lateral_branch():
 
 
 # Modules in dependency order of their compiled programs: the notebooks and `wingrock reproduce`
-# repeat computations of the unit tests, so they run last and reuse what those compiled. (Two
-# xdist workers were measured slower on CI's 2 cores: tracing and XLA compilation of the two
-# workers competed for the cores, and module fixtures were set up once per worker.)
+# repeat computations of the unit tests, so they come last and reuse what those compiled (in
+# process through JAX's caches; across the two xdist workers of `-n 2 --dist loadfile`, which
+# run whole modules, through the persistent cache and the program store in `.jax_cache/`). XLA
+# compiles on one core, so two workers took the cold suite from 476 s to 310 s on 2 cores.
 MODULE_ORDER = (
     "test_normal_forms", "test_shooting", "test_continuation", "test_wing_rock", "test_cli",
     "test_sensitivity", "test_fold_curve", "test_tuning", "test_sweep", "test_reproduce", "test_readme",
