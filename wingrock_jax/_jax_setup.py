@@ -9,21 +9,12 @@ left alone.
 :func:`configure` runs when the package is imported. It does not import JAX: if JAX is not
 loaded yet it sets the environment variables JAX reads when it is (so ``wingrock --help`` and
 argument errors never wait for JAX); if JAX is loaded already it updates ``jax.config``.
-
-It also switches off XLA's while-loop invariant code motion (``XLA_FLAGS``), unless the user's
-``XLA_FLAGS`` already name passes to disable. In the shooting programs that pass hoists every
-parameter-dependent stage coefficient of the inner integration loop into the enclosing Newton
-loop as hundreds of separate loop-carried values: without it the whole-branch program's machine
-code is 15 % smaller, it compiles about 20 % faster and loads faster from the cache, and it runs
-no slower (README, "Time to first answer"). XLA reads the flag when its CPU backend starts, so
-it has no effect in a process that has run a JAX computation before importing this package.
 """
 
 import os
 import sys
 
 _OFF = {"off", "0", "false", "none"}
-_XLA_PASSES_OFF = "--xla_disable_hlo_passes=while-loop-invariant-code-motion"
 
 
 def _default_cache_dir() -> str | None:
@@ -46,10 +37,7 @@ def _settings(path: str | None) -> dict:
 
 
 def configure() -> None:
-    """float64 on, the compilation cache in its folder, one XLA pass off (module docstring)."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_disable_hlo_passes" not in flags:
-        os.environ["XLA_FLAGS"] = f"{flags} {_XLA_PASSES_OFF}".strip()
+    """float64 on, and the compilation cache in its folder (module docstring)."""
     path = _default_cache_dir()
     if path is not None:
         try:
