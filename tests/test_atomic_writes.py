@@ -3,7 +3,6 @@ gives one line naming the file and exit code 1, leaves the old file as it was an
 file; ``reproduce`` replaces its folder as a whole. Computations are stubbed: nothing compiles."""
 
 import json
-import math
 import types
 from pathlib import Path
 
@@ -20,7 +19,7 @@ from .fakes import fill_disk, replace_everywhere
 
 
 def _stub_hopf(monkeypatch, lam_deg=13.461465877):
-    hopf = types.SimpleNamespace(lam=math.radians(lam_deg), alpha_deg=lam_deg, omega=2.313004027, lyapunov=-0.1042)
+    hopf = types.SimpleNamespace(alpha_deg=lam_deg, frequency_rad_s=2.313004027, lyapunov=-0.1042)
     replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf", lambda *a, **k: hopf)
 
 

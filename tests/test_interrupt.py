@@ -48,10 +48,9 @@ def test_ctrl_c_in_any_command(monkeypatch, capsys, tmp_path, argv, module, name
 
 
 def test_ctrl_c_while_writing_leaves_no_file(monkeypatch, capsys, tmp_path):
-    import math
     import types
 
-    hopf = types.SimpleNamespace(lam=math.radians(13.46), alpha_deg=13.46, omega=2.313, lyapunov=-0.1)
+    hopf = types.SimpleNamespace(alpha_deg=13.46, frequency_rad_s=2.313, lyapunov=-0.1)
     replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf", lambda *a, **k: hopf)
     real_open = open
 

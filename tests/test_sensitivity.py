@@ -57,7 +57,7 @@ def test_branch_sensitivities_record(nominal_branch):
 def test_hopf_sensitivities_match_central_differences():
     params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
     leaves = ("omega", "delta", "eps", "lp")
-    guess = wr.wing_rock_hopf("augmented", 4.8, 0.2, 1.0)
+    guess = wr.wing_rock_hopf("augmented", 4.8, 0.2, 1.0).point
     exact = S.hopf_jacobian("augmented", params, leaves, guess)
     for leaf in leaves:
         size = np.size(getattr(params, leaf))
@@ -78,7 +78,7 @@ def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
     """dl1/dω by vmap(grad) over a batch of ω equals a Python loop of grads."""
     info = wr.get_model("augmented")
     params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
-    guess = wr.wing_rock_hopf("augmented", 4.8, 0.2, 1.0)
+    guess = wr.wing_rock_hopf("augmented", 4.8, 0.2, 1.0).point
     omegas = jnp.array([4.3, 4.6, 4.9, 5.2])
 
     def l1(w):

@@ -96,7 +96,7 @@ def test_a_failed_hopf_command_writes_null_and_exits_1(monkeypatch, capsys, tmp_
     import json
     import types
 
-    nan = types.SimpleNamespace(lam=float("nan"), alpha_deg=float("nan"), omega=float("nan"), lyapunov=float("nan"))
+    nan = types.SimpleNamespace(alpha_deg=float("nan"), frequency_rad_s=float("nan"), lyapunov=float("nan"))
     replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf", lambda *a, **k: nan)
     target = tmp_path / "h.json"
     assert main(["hopf", "--json", str(target)]) == 1

@@ -22,7 +22,7 @@ def test_hopf_point_same_for_both_models(model):
     hopf = wr.wing_rock_hopf(model)
     assert bool(hopf.converged)
     assert hopf.alpha_deg == pytest.approx(HOPF_ALPHA, abs=1e-8)  # the surface: degrees
-    assert math.degrees(float(hopf.lam)) == pytest.approx(HOPF_ALPHA, abs=1e-8)  # the core: radians
+    assert math.degrees(float(hopf.point.lam)) == pytest.approx(HOPF_ALPHA, abs=1e-8)  # the core: radians
     assert hopf.frequency_rad_s == pytest.approx(HOPF_OMEGA, abs=1e-8)
     assert hopf.period_s == pytest.approx(2 * math.pi / HOPF_OMEGA, abs=1e-8)
 
@@ -30,8 +30,9 @@ def test_hopf_point_same_for_both_models(model):
 @pytest.mark.parametrize("omega, delta, eps", [(4.2, 0.2, 1.0), (5.0, 0.5, 2.0), (4.8, 0.05, 0.3)])
 def test_hopf_point_independent_of_oscillator(omega, delta, eps):
     hopf = wr.wing_rock_hopf("augmented", omega, delta, eps)
-    assert math.degrees(float(hopf.lam)) == pytest.approx(HOPF_ALPHA, abs=1e-8)
-    assert float(hopf.omega) == pytest.approx(HOPF_OMEGA, abs=1e-8)
+    assert hopf.alpha_deg == pytest.approx(HOPF_ALPHA, abs=1e-8)
+    assert hopf.frequency_rad_s == pytest.approx(HOPF_OMEGA, abs=1e-8)
+    assert not hasattr(hopf, "lam")  # one name per quantity at the surface: alpha_deg
 
 
 def test_lyapunov_sign_gives_paper_criticality():

@@ -346,7 +346,7 @@ def shared_guess(model: str) -> HopfGuess:
         guess = load_checked(file, key, lambda payload: check_guess(_guess_from_npz(payload), info.dim))
         if guess is not None:
             return guess
-    hopf = wing_rock_hopf(model)
+    hopf = wing_rock_hopf(model).point
     guess = check_guess(HopfGuess(*(np.asarray(v) for v in (hopf.x, hopf.lam, hopf.omega, hopf.q))), info.dim)
     if file is not None:
         buffer = io.BytesIO()

@@ -190,7 +190,7 @@ def locate_bautin(
     value = float(p2_guess)
     if guess is None:
         p = set_param(params, second, value)
-        guess = wing_rock_hopf(model, float(p.omega), float(p.delta), float(p.eps))
+        guess = wing_rock_hopf(model, float(p.omega), float(p.delta), float(p.eps)).point
     converged = False
     for k in range(1, max_iter + 1):
         l1, slope, guess = _l1_value_and_slope(info.vector_field, params, guess, second, jnp.asarray(value))

@@ -346,7 +346,7 @@ def hopf_jacobian(model: str = "augmented", params=None, leaves: tuple[str, ...]
     info = get_model(model)
     params = params if params is not None else wing_rock_params()
     if guess is None:
-        guess = wing_rock_hopf(model, float(params.omega), float(params.delta), float(params.eps))
+        guess = wing_rock_hopf(model, float(params.omega), float(params.delta), float(params.eps)).point
     value, jac = _hopf_jacobian(info.vector_field, params, guess, tuple(leaves))
     return {"value": _to_python(value), "jacobian": _to_python(jac)}
 

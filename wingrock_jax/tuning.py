@@ -40,7 +40,7 @@ def l1_scan(model: str, params, omegas, guess=None):
     """
     info = get_model(model)
     if guess is None:
-        guess = wing_rock_hopf(model, float(omegas[0]), float(params.delta), float(params.eps))
+        guess = wing_rock_hopf(model, float(omegas[0]), float(params.delta), float(params.eps)).point
     l1s, slopes = [], []
     for w in omegas:
         l1, slope, guess = _l1_value_and_slope(info.vector_field, params, guess, "omega", jnp.asarray(float(w)))

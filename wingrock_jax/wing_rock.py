@@ -7,6 +7,7 @@ raises a one-line ``ValueError`` naming the parameter and its valid range.
 """
 
 import csv
+import dataclasses
 import math
 
 import jax.numpy as jnp
@@ -44,26 +45,41 @@ def wing_rock_problem(model: str = "augmented", phase: str = "p", n_steps: int =
     )
 
 
-class WingRockHopf(HopfPoint):
+@dataclasses.dataclass(frozen=True)
+class WingRockHopf:
     """The Hopf point of a wing-rock model in user units.
 
-    ``alpha_deg`` [deg], ``frequency_rad_s``, ``period_s`` and ``criticality`` are the surface;
-    the fields inherited from :class:`~wingrock_jax.hopf.HopfPoint` (``lam`` in radians, ``x``,
-    ``q``, ...) are the generic core's, for starting its machinery (``start_from_hopf``, Newton
-    guesses).
+    ``alpha_deg`` [deg], ``frequency_rad_s``, ``period_s``, ``lyapunov`` (the first Lyapunov
+    coefficient l1) and ``criticality`` are the surface. ``point`` is the generic core's
+    :class:`~wingrock_jax.hopf.HopfPoint` (its ``lam`` in radians, ``x``, ``q``, ...), for
+    starting the core's machinery (``start_from_hopf``, Newton guesses, sensitivities).
     """
+
+    point: HopfPoint
 
     @property
     def alpha_deg(self) -> float:
-        return math.degrees(float(self.lam))
+        return math.degrees(float(self.point.lam))
 
     @property
     def frequency_rad_s(self) -> float:
-        return float(self.omega)
+        return float(self.point.omega)
 
     @property
     def period_s(self) -> float:
-        return 2.0 * math.pi / float(self.omega)
+        return 2.0 * math.pi / float(self.point.omega)
+
+    @property
+    def lyapunov(self) -> float:
+        return float(self.point.lyapunov)
+
+    @property
+    def criticality(self) -> str:
+        return self.point.criticality
+
+    @property
+    def converged(self) -> bool:
+        return bool(self.point.converged)
 
 
 def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 0.2, eps: float = 1.0) -> WingRockHopf:
@@ -73,12 +89,12 @@ def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 
     params = wing_rock_params(14.3, omega, delta, eps)
     lo, hi = (v * DEG for v in HOPF_SCAN_DEG)
     point = find_hopf(info.vector_field, jnp.zeros(info.dim), params, "alpha", lo, hi)
-    return WingRockHopf(*(getattr(point, f) for f in HopfPoint.__dataclass_fields__))
+    return WingRockHopf(point)
 
 
 def hopf_record(hopf: WingRockHopf) -> dict:
     """The JSON record of a Hopf point."""
-    return hopf_record_from_values(hopf.alpha_deg, hopf.omega, hopf.lyapunov)
+    return hopf_record_from_values(hopf.alpha_deg, hopf.frequency_rad_s, hopf.lyapunov)
 
 
 def hopf_record_from_values(alpha_deg, frequency, lyapunov) -> dict:
