@@ -55,6 +55,30 @@ def configure() -> None:
             jax.config.update(name, value)
 
 
+_LICM_OFF = "--xla_disable_hlo_passes=while-loop-invariant-code-motion"
+
+
+def favour_compile_time() -> bool:
+    """For a short-lived process that compiles more than it computes (one ``wingrock`` command):
+    switch off XLA's while-loop invariant code motion through ``XLA_FLAGS``. In the shooting
+    programs that pass hoists every parameter-dependent stage coefficient out of the integration
+    loop as a separate loop-carried value: without it the whole-branch program compiles about
+    20 % faster and its executable is 16 % smaller (faster to load from the cache), while a
+    branch runs about 25 % slower (measured: README, "Time to first answer"). So the library
+    keeps the pass, and the commands that compute a few branches switch it off.
+
+    Returns whether the flag was set: not when the user's ``XLA_FLAGS`` name passes already, nor
+    once JAX has started a backend (XLA reads the flags then; the process keeps its setting).
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    jax = sys.modules.get("jax")
+    started = jax is not None and jax._src.xla_bridge.backends_are_initialized()
+    if "xla_disable_hlo_passes" in flags or started:
+        return False
+    os.environ["XLA_FLAGS"] = f"{flags} {_LICM_OFF}".strip()
+    return True
+
+
 def use_cache_dir(path) -> str:
     """Point JAX's persistent compilation cache at ``path`` (created if missing) for the programs
     compiled from now on; returns the resolved folder. ``ValueError`` if it cannot be created."""

@@ -12,6 +12,8 @@ import argparse
 import importlib
 import sys
 
+from . import _jax_setup
+
 COMMANDS = ("hopf", "branch", "orbit", "reproduce", "sweep", "tune")
 
 
@@ -39,6 +41,8 @@ def main(argv: list[str] | None = None) -> int:
         print("wingrock: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     args = parser.parse_args(argv)
+    if getattr(args, "compile_bound", False):
+        _jax_setup.favour_compile_time()
     prefix = f"wingrock {args.command}"
     try:
         return int(args.handler(args) or 0)

@@ -29,7 +29,7 @@ def register(subparsers) -> None:
     parser.add_argument("--csv", metavar="FILE", help="write every branch point as CSV (degrees, deg/s, seconds; the unit in each column name)")
     parser.add_argument("--plot", metavar="FILE", help="draw peak roll against α (stable solid, unstable dashed)")
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
 def branch_record(branch, sensitivity: bool = True) -> dict:

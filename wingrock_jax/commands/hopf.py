@@ -19,7 +19,7 @@ def register(subparsers) -> None:
     )
     add_model_args(parser)
     add_json_arg(parser)
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
 def run(args) -> int:

@@ -25,7 +25,7 @@ def register(subparsers) -> None:
         help=f"initial sideslip perturbation β(0) [deg], |value| in [{low:g}, {high:g}] (default 0.5)",
     )
     add_json_arg(parser)
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
 def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: float,

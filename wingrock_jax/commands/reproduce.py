@@ -35,7 +35,7 @@ def register(subparsers) -> None:
         help="members per compiled call of the 64-branch design-chart sweep (default 1: one after another "
         "through the single-branch program, nothing more to compile; 64: one batch, its own program)",
     )
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
 def run(args: argparse.Namespace) -> int:

@@ -23,7 +23,7 @@ def register(subparsers) -> None:
     parser.add_argument("--omega-min", default=None, help="lowest ω searched (default start − 1.5, at least 0.5)")
     parser.add_argument("--omega-max", default=None, help="highest ω searched (default start + 1.5, at most 20)")
     add_json_arg(parser)
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
 def run(args) -> int:
