@@ -68,12 +68,10 @@ def favour_compile_time() -> bool:
     keeps the pass, and the commands that compute a few branches switch it off.
 
     Returns whether the flag was set: not when the user's ``XLA_FLAGS`` name passes already, nor
-    once JAX has started a backend (XLA reads the flags then; the process keeps its setting).
+    once JAX is imported (its backend may have read the flags; the process keeps its setting).
     """
     flags = os.environ.get("XLA_FLAGS", "")
-    jax = sys.modules.get("jax")
-    started = jax is not None and jax._src.xla_bridge.backends_are_initialized()
-    if "xla_disable_hlo_passes" in flags or started:
+    if "xla_disable_hlo_passes" in flags or "jax" in sys.modules:
         return False
     os.environ["XLA_FLAGS"] = f"{flags} {_LICM_OFF}".strip()
     return True

@@ -23,6 +23,13 @@ def set_param(params, name: str, value):
     return eqx.tree_at(lambda p: getattr(p, name), params, value)
 
 
+def set_params(params, values: dict):
+    """A copy of ``params`` with every leaf named in ``values`` replaced (traceable)."""
+    for name, value in values.items():
+        params = set_param(params, name, value)
+    return params
+
+
 def check_param_name(params, name: str) -> None:
     """``ValueError`` naming the valid choices if ``params`` has no scalar leaf ``name``."""
     try:

@@ -40,7 +40,8 @@ from .continuation import ContinuationOptions, Status, bordered_tangent, continu
 from .errors import SolverError
 from .hopf import HopfPoint
 from .models import get_model
-from .sensitivity import _with_leaves, hopf_point
+from ._params_access import set_params
+from .sensitivity import hopf_point
 from .shooting import PeriodicOrbitProblem
 from .wing_rock import wing_rock_hopf, wing_rock_problem
 
@@ -63,7 +64,7 @@ class FoldCurveSystem(eqx.Module):
 
     def params_at(self, params, index, value):
         values = {k: jnp.where(index == i, value, getattr(params, k)) for i, k in enumerate(self.names)}
-        return _with_leaves(params, values)
+        return set_params(params, values)
 
     def __call__(self, z, args):
         params, index, b, c, _ = args

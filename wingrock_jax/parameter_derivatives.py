@@ -19,13 +19,7 @@ shaped like each leaf. Only the named leaves carry tangents, which keeps the pro
 import jax
 import jax.numpy as jnp
 
-from ._params_access import get_param, set_param
-
-
-def _with(params, values: dict):
-    for name, value in values.items():
-        params = set_param(params, name, value)
-    return params
+from ._params_access import get_param, set_params
 
 
 def fold_parameter_derivatives(residual, z, jac, params, leaves: tuple[str, ...]) -> dict:
@@ -35,7 +29,7 @@ def fold_parameter_derivatives(residual, z, jac, params, leaves: tuple[str, ...]
     u, _, _ = jnp.linalg.svd(jac[:, :-1])
     psi = u[:, -1]  # left null vector of G_u at the fold
     values = {name: get_param(params, name) for name in leaves}
-    g_theta = jax.jacfwd(lambda v: psi @ residual(z, _with(params, v)))(values)
+    g_theta = jax.jacfwd(lambda v: psi @ residual(z, set_params(params, v)))(values)
     g_lam = psi @ jac[:, -1]
     return {name: -d / g_lam for name, d in g_theta.items()}
 
@@ -49,7 +43,7 @@ def growth_rate_gradient(vector_field, x, params, q, p, leaves: tuple[str, ...])
     a = jax.jacfwd(vector_field)(x, params)
 
     def growth(v):
-        moved = _with(params, v)
+        moved = set_params(params, v)
         shift = -jnp.linalg.solve(a, vector_field(x, moved))  # x*(θ) to first order
         a_moved = jax.jacfwd(vector_field)(x + shift, moved)
         return jnp.real(jnp.vdot(p, a_moved @ q))

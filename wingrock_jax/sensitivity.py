@@ -34,6 +34,7 @@ import optimistix as optx
 
 from jax.custom_derivatives import SymbolicZero
 
+from ._params_access import set_params
 from .bifurcations import _Extended, bordering_vectors
 from .branch import Branch, SpecialPoint
 from .hopf import HopfPoint, locate_hopf
@@ -212,12 +213,7 @@ def with_values(params, **values):
     _selected(params, tuple(values))
     if isinstance(params, WingRockParams):
         check_parameter_values(values)
-    return _with_leaves(params, values)
-
-
-def _with_leaves(params, values: dict):
-    names = tuple(values)
-    return eqx.tree_at(lambda p: [getattr(p, k) for k in names], params, [values[k] for k in names])
+    return set_params(params, values)
 
 
 def _selected(params, leaves):
@@ -230,7 +226,7 @@ def _selected(params, leaves):
 @eqx.filter_jit
 def _fold_jacobian(problem, params, z_guess, leaves, roll_index):
     def quantities(values):
-        return fold_quantities(problem, _with_leaves(params, values), z_guess, roll_index)
+        return fold_quantities(problem, set_params(params, values), z_guess, roll_index)
 
     return _value_and_jacfwd(quantities, _selected(params, leaves))
 
@@ -331,7 +327,7 @@ def hopf_quantities(vector_field, params, guess: HopfPoint) -> dict:
 @eqx.filter_jit
 def _hopf_jacobian(vector_field, params, guess, leaves):
     def quantities(values):
-        return hopf_quantities(vector_field, _with_leaves(params, values), guess)
+        return hopf_quantities(vector_field, set_params(params, values), guess)
 
     return _value_and_jacfwd(quantities, _selected(params, leaves))
 

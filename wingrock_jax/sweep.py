@@ -315,18 +315,15 @@ def sweep(
     for lo in starts:
         if unbatched:
             params = wing_rock_params(14.3, omega[lo], delta[lo], eps[lo])
-            out = jax.tree.map(lambda a: np.asarray(a)[None], run(config, None, (params, guess)))
-            pieces.append(out)
-            if bar is not None:
-                bar[0].advance(bar[1])
-            continue
-        hi = min(lo + chunk, total)
-        size = bucket_size(hi - lo, len(devices)) if len(starts) == 1 else chunk
-        pad = np.r_[np.arange(lo, hi), np.full(size - (hi - lo), hi - 1)]  # pad with copies
-        batch_guess = jax.tree.map(lambda a: np.broadcast_to(a, (size,) + np.shape(a)).copy(), guess)
-        args = (_stack_params(omega[pad], delta[pad], eps[pad]), batch_guess)
-        out = _to_host(run(config, devices, args, place=lambda leaves: _to_device(leaves, devices)))
-        pieces.append(jax.tree.map(lambda a: a[: hi - lo], out))
+            pieces.append(jax.tree.map(lambda a: np.asarray(a)[None], run(config, None, (params, guess))))
+        else:
+            hi = min(lo + chunk, total)
+            size = bucket_size(hi - lo, len(devices)) if len(starts) == 1 else chunk
+            pad = np.r_[np.arange(lo, hi), np.full(size - (hi - lo), hi - 1)]  # pad with copies
+            batch_guess = jax.tree.map(lambda a: np.broadcast_to(a, (size,) + np.shape(a)).copy(), guess)
+            args = (_stack_params(omega[pad], delta[pad], eps[pad]), batch_guess)
+            out = _to_host(run(config, devices, args, place=lambda leaves: _to_device(leaves, devices)))
+            pieces.append(jax.tree.map(lambda a: a[: hi - lo], out))
         if bar is not None:
             bar[0].advance(bar[1])
     if bar is not None:

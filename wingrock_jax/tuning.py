@@ -25,7 +25,8 @@ import optax
 
 from .fold_curve import _l1_value_and_slope, locate_bautin
 from .models import get_model, wing_rock_params
-from .sensitivity import _selected, _with_leaves
+from ._params_access import set_params
+from .sensitivity import _selected
 from .validation import PARAMETER_RANGES, as_number, check_parameter
 from .branch_program import wing_rock_branch
 from .wing_rock import wing_rock_hopf
@@ -212,14 +213,14 @@ def minimize(
         "gradient": {key: float(v) for key, v in grad.items()},
         "iterations": k,
         "history": history,
-        "params": _with_leaves(params, x),
+        "params": set_params(params, x),
     }
 
 
 def _value_and_grad(objective):
     @eqx.filter_jit
     def run(params, x):
-        return jax.value_and_grad(lambda v: objective(_with_leaves(params, v)))(x)
+        return jax.value_and_grad(lambda v: objective(set_params(params, v)))(x)
 
     return run
 
