@@ -35,21 +35,21 @@ def lateral_branch():
     return wr.wing_rock_branch("lateral")
 
 
-# Modules in dependency order of their compiled programs: the notebooks and `wingrock reproduce`
-# repeat computations of the unit tests, so they come last and reuse what those compiled (in
-# process through JAX's caches; across the two xdist workers of `-n 2 --dist loadfile`, which
-# run whole modules, through the persistent cache and the program store in `.jax_cache/`). XLA
-# compiles on one core, so two workers took the cold suite from 476 s to 310 s on 2 cores.
+# The longest modules first, so that the two xdist workers of `-n 2 --dist loadfile` (each runs
+# whole modules) stay busy to the end: XLA compiles on one core. Modules share compiled programs
+# whatever their order: in a worker through JAX's caches, across workers through the persistent
+# cache and the program store in `.jax_cache/`. Measured cold on 2 cores: one worker 476 s; two
+# workers with the notebooks and reproduce last 352 s, with the longest modules first 315 s.
 MODULE_ORDER = (
-    "test_normal_forms", "test_shooting", "test_continuation", "test_wing_rock", "test_cli",
-    "test_sensitivity", "test_fold_curve", "test_tuning", "test_sweep", "test_reproduce", "test_readme",
-    "test_notebooks", "test_notebook_03",
+    "test_reproduce", "test_sweep", "test_notebook_03", "test_sensitivity", "test_fold_curve", "test_tuning",
+    "test_wing_rock", "test_normal_forms", "test_shooting", "test_cli", "test_readme", "test_notebooks",
+    "test_continuation",
 )
 
 
 def pytest_collection_modifyitems(session, config, items):
     def rank(item):
         name = item.module.__name__.rsplit(".", 1)[-1]
-        return MODULE_ORDER.index(name) if name in MODULE_ORDER else -1
+        return MODULE_ORDER.index(name) if name in MODULE_ORDER else len(MODULE_ORDER)
 
     items.sort(key=rank)  # stable: the order inside a module is kept

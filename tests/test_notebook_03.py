@@ -2,8 +2,8 @@
 notebooks/make_notebook_03.py (executed in a kernel with nbclient), and executing top to bottom
 in this process (tests/notebook_runner.py) with the numbers it shows still right.
 
-It runs after the sensitivity, fold-curve and tuning tests (pytest's order, see conftest.py), so
-it reuses the programs they compiled.
+It shares its compiled programs (fold and Hopf derivatives, fold curves, tuning) with the
+sensitivity, fold-curve and tuning tests, whichever runs first (see conftest.py).
 """
 
 import importlib.util
