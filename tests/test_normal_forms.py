@@ -1,5 +1,6 @@
 """The generic machinery on problems with closed-form answers (nothing aircraft-specific)."""
 
+import diffrax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -91,16 +92,23 @@ def test_torus_located_at_closed_form():
     assert abs(leaving) > 1 and abs(leaving.imag) > 1e-3
 
 
-def test_van_der_pol_from_simulation_period_and_amplitude():
-    """vdP's Hopf point is degenerate (a linear centre at μ = 0), so its branch is started from
-    the simulated attracting cycle at μ = 1 and continued down towards μ = 0."""
+@pytest.fixture(scope="module")
+def vdp_start():
+    """The attracting van der Pol cycle at μ = 1 by simulation and Newton: (problem, params, z0)."""
     problem = wr.PeriodicOrbitProblem(h.van_der_pol, 2, "mu", phase_index=1, integrator=wr.FixedStepRK(64))
     params = h.VdpParams(mu=jnp.asarray(1.0))
     z0 = attracting_orbit(problem, params, 1.0, jnp.array([0.1, 0.0]), t_settle=200.0, t_window=30.0)
+    return problem, params, jnp.asarray(z0)
+
+
+def test_van_der_pol_from_simulation_period_and_amplitude(vdp_start):
+    """vdP's Hopf point is degenerate (a linear centre at μ = 0), so its branch is started from
+    the simulated attracting cycle at μ = 1 and continued down towards μ = 0."""
+    problem, params, z0 = vdp_start
     assert z0[2] == pytest.approx(h.VDP_PERIOD_MU1, rel=1e-10)
     direction = jnp.zeros(4).at[-1].set(-1.0)
     options = wr.ContinuationOptions(ds=0.01, ds_max=0.1, max_points=300, lam_min=0.02, lam_max=1.5)
-    raw = wr.continuation(problem.residual, jnp.asarray(z0), direction, params, options, monitor=PeriodicMonitor(problem))
+    raw = wr.continuation(problem.residual, z0, direction, params, options, monitor=PeriodicMonitor(problem))
     br = raw_to_branch(problem, params, raw)
     assert br.termination == "parameter bound reached"
     assert br.lam[-1] == pytest.approx(0.02, abs=1e-12)
@@ -109,3 +117,22 @@ def test_van_der_pol_from_simulation_period_and_amplitude():
     assert br.period[-1] == pytest.approx(h.TWO_PI * (1 + 0.02**2 / 16), rel=1e-6)
     assert np.all(br.stable)
     assert float(np.max(br.trivial_multiplier_error)) < 1e-8
+
+
+def test_integrator_failure_ends_the_branch_and_keeps_its_points(vdp_start):
+    """An adaptive solve that runs out of steps (van der Pol needs ~150 Tsit5 steps a period at
+    μ = 1 and ~290 at μ = 2 for rtol 1e-8) ends the branch with its reason; the points before it
+    stay, each a closed orbit, instead of diffrax's error losing them all."""
+    fixed, params, z0 = vdp_start
+    integrator = wr.DiffraxIntegrator(diffrax.Tsit5(), rtol=1e-8, atol=1e-10, max_steps=200)
+    problem = wr.PeriodicOrbitProblem(h.van_der_pol, 2, "mu", phase_index=1, integrator=integrator)
+    options = wr.ContinuationOptions(ds=0.05, ds_max=0.2, max_points=60, lam_min=0.5, lam_max=4.0)
+    raw = wr.continuation(problem.residual, z0, jnp.zeros(4).at[-1].set(1.0), params, options)
+    count = int(raw.count)
+    assert wr.Status(int(raw.status)) == wr.Status.NON_FINITE
+    assert "integrator" in wr.Status(int(raw.status)).message
+    z = np.asarray(raw.z[:count])
+    assert count >= 3 and np.all(np.isfinite(z))
+    assert 1.05 < z[-1, -1] < 2.0  # it got past the start, and stopped where 200 steps run out
+    for zk in z:  # every kept point closes, checked with the fine fixed-step integrator
+        assert float(jnp.max(jnp.abs(fixed.residual(jnp.asarray(zk), params)[:2]))) < 1e-6

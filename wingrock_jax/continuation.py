@@ -52,7 +52,7 @@ _MESSAGES = {
     Status.STEP_COLLAPSE_NEWTON: "step size collapsed: Newton corrector failed to converge",
     Status.STEP_COLLAPSE_TURN: "step size collapsed: tangent kept turning too sharply",
     Status.USER_STOP: "stop condition met",
-    Status.NON_FINITE: "step size collapsed: non-finite residual",
+    Status.NON_FINITE: "step size collapsed: non-finite residual (the integrator or a linear solve failed)",
     Status.MAX_ATTEMPTS: "maximum number of step attempts reached",
 }
 

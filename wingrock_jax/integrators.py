@@ -115,7 +115,8 @@ class DiffraxIntegrator(eqx.Module):
 
     **Arguments:** ``solver``; ``rtol``, ``atol`` of the default ``PIDController``;
     ``controller``: any other step-size controller (e.g. ``diffrax.ConstantStepSize()`` with
-    ``dt0 = 1 / n_steps``, the same map as :class:`FixedStepRK`); ``max_steps``; ``dt0``, the
+    ``dt0 = 1 / n_steps``, the same map as :class:`FixedStepRK`); ``max_steps`` (a solve that
+    needs more gives NaN states, which a continuation records as its stop reason); ``dt0``, the
     first step in s ∈ [0, 1].
     """
 
@@ -140,15 +141,22 @@ class DiffraxIntegrator(eqx.Module):
             stepsize_controller=self.controller or diffrax.PIDController(rtol=self.rtol, atol=self.atol),
             adjoint=diffrax.ForwardMode(),
             max_steps=self.max_steps,
+            throw=False,
         )
 
+    def _states(self, vector_field, x0, period, params, saveat):
+        """The saved states, NaN where the solve failed (max_steps reached, a non-finite step,
+        a failed implicit solve): inside the jitted continuation a NaN residual ends the branch
+        with a recorded reason and keeps its points, where diffrax's default would raise."""
+        sol = self._solve(vector_field, x0, period, params, saveat)
+        return jnp.where(sol.result == diffrax.RESULTS.successful, sol.ys, jnp.nan)
+
     def flow(self, vector_field: Callable, x0, period, params):
-        sol = self._solve(vector_field, x0, period, params, diffrax.SaveAt(t1=True))
-        return sol.ys[-1]
+        return self._states(vector_field, x0, period, params, diffrax.SaveAt(t1=True))[-1]
 
     def trajectory(self, vector_field: Callable, x0, period, params, n_samples: int):
         ts = jnp.arange(n_samples) / n_samples
-        return self._solve(vector_field, x0, period, params, diffrax.SaveAt(ts=ts)).ys
+        return self._states(vector_field, x0, period, params, diffrax.SaveAt(ts=ts))
 
 
 def choose_n_steps(
