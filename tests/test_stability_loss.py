@@ -2,15 +2,19 @@
 
 The classification runs on synthetic multipliers (no compiling); the quasi-static simulation on
 the Bautin normal form of the zoo, where the rest state is stable for μ < 0 and the only other
-attractor is the large cycle of radius² ρ+ = (1 + sqrt(1 + 4μ)) / 2."""
+attractor is the large cycle of radius² ρ+ = (1 + sqrt(1 + 4μ)) / 2, and on the augmented
+wing-rock model at ω = 5.1 and 5.2, against the issue's and a long simulation."""
 
 import math
 
+import jax
 import numpy as np
 import pytest
 
 from wingrock_jax import FixedStepRK, PeriodicOrbitProblem
-from wingrock_jax.orbit import quasi_static_jump
+from wingrock_jax.orbit import quasi_static_jumps
+from wingrock_jax.models import wing_rock_params
+from wingrock_jax.sweep import sweep
 from wingrock_jax.stability_loss import first_loss
 
 from .helpers import BAUTIN, zoo, zoo_params
@@ -57,14 +61,60 @@ def test_padding_past_count_is_ignored():
     assert first_loss(LAM, mu, subcritical=False, hopf_alpha_deg=13.46, count=10) is None
 
 
-def test_quasi_static_jump_past_a_subcritical_hopf_point():
+def test_quasi_static_jumps_past_a_subcritical_hopf_point():
+    """Two members in one batch: one ramped across μ = 0 lands on the large cycle (closed form),
+    one that stops before μ = 0 never leaves the stable rest state."""
     problem = PeriodicOrbitProblem(zoo, 4, "mu", phase_index=1, integrator=FixedStepRK(8))
-    params = zoo_params(mu=0.0, **BAUTIN)
-    lam, peak = quasi_static_jump(problem, params, -0.01, np.array([0.01, 0.0, 0.0, 0.0]), 0.01,
-                                  lam_stop=0.1, step=0.005, index=0, t_settle=100.0, t_window=10.0)
-    assert lam is not None and 0.0 < lam <= 0.1  # never while the rest state attracts (μ < 0)
+    params = jax.tree.map(lambda a: np.full(2, a), zoo_params(mu=0.0, **BAUTIN))
+    out = quasi_static_jumps(problem, params, [-0.01, -0.03], np.array([[0.01, 0.0, 0.0, 0.0]] * 2), [0.01, 0.01],
+                             [0.1, -0.01], index=0, coarse_step=0.02, fine_step=0.005, t_settle=100.0, t_window=10.0)
+    lam = out["lam_jump"][0]
+    assert 0.0 < lam <= 0.1  # never while the rest state attracts (μ < 0)
+    assert round((lam + 0.01) / 0.005, 9).is_integer()  # on the fine grid from the start
     rho_plus = (1 + math.sqrt(1 + 4 * lam)) / 2
-    assert peak == pytest.approx(math.sqrt(rho_plus), rel=1e-4)  # on the large cycle (sampled peak)
-    none, _ = quasi_static_jump(problem, params, -0.03, np.array([0.01, 0.0, 0.0, 0.0]), 0.01,
-                                lam_stop=-0.01, step=0.005, index=0, t_settle=100.0, t_window=10.0)
-    assert none is None
+    assert out["peak_after"][0] == pytest.approx(math.sqrt(rho_plus), abs=1e-7)  # on the large cycle
+    assert np.isnan(out["lam_jump"][1]) and np.isnan(out["peak_after"][1])
+
+
+@pytest.fixture(scope="module")
+def torus_sweep():
+    """ω = 5.1 and 5.2 (δ = 0.2, ε = 1): the small cycle is lost at a torus point before its fold."""
+    return sweep([5.1, 5.2], 0.2, 1.0, chunk_size=1)
+
+
+def test_the_jump_past_a_torus_point_against_a_long_simulation(torus_sweep):
+    """The records' simulated jump α against the issue's long simulations (ω = 5.1: on the large
+    cycle by 14.934 deg, fold 15.0205; ω = 5.2: a small torus up to about 15.02, the jump by
+    15.12, fold 15.4478) and against a long simulation at fixed α (11 settling times, 7040 s)
+    started near the small cycle: it stays small one step below the jump and lands at the jump
+    on the large cycle of the record. The fixed-α runs reuse the records' compiled program,
+    with steps of 1e-9 deg."""
+    records = torus_sweep.records()
+    issue = {5.1: (0.0, 14.934), 5.2: (15.02, 15.12)}  # the jump lies in (low, high]
+    for rec in records:
+        low, high = issue[rec["params"]["omega"]]
+        loss, fold = rec["first_loss"], rec["folds"][0]["alpha_deg"]
+        assert loss["type"] == "torus" and rec["jump_from"] == "simulation" and rec["jump_resolution_deg"] == 0.005
+        assert loss["alpha_deg"] < rec["jump_alpha_deg"] < fold and low < rec["jump_alpha_deg"] <= high
+        assert rec["hysteresis_width_deg"] == pytest.approx(rec["jump_alpha_deg"] - rec["folds"][1]["alpha_deg"])
+        assert rec["upper_peak_roll_deg"] > 2 * rec["folds"][0]["peak_roll_deg"]  # a large cycle
+    raw, n = torus_sweep.raw, torus_sweep.problem.n
+    params = jax.tree.map(lambda *leaves: np.stack(leaves), *(wing_rock_params(14.3, w, 0.2, 1.0) for w in (5.1, 5.2)))
+    for offset, jumps in ((-0.005, False), (0.0, True)):
+        alphas = [rec["jump_alpha_deg"] + offset for rec in records]
+        ks = [_small_cycle_below(torus_sweep, i, a) for i, a in enumerate(alphas)]
+        out = quasi_static_jumps(torus_sweep.problem, params, alphas, [raw["z"][i][k, :n] for i, k in enumerate(ks)],
+                                 [raw["monitor"]["peaks"][i][k, 1] for i, k in enumerate(ks)],
+                                 [a + 10e-9 for a in alphas], index=1, coarse_step=1e-9, fine_step=1e-9)
+        if jumps:
+            np.testing.assert_allclose(out["lam_jump"], alphas, atol=1e-7)
+            np.testing.assert_allclose(np.degrees(out["peak_after"]), [r["upper_peak_roll_deg"] for r in records], atol=1e-3)
+        else:
+            assert np.all(np.isnan(out["lam_jump"]))
+
+
+def _small_cycle_below(result, i, alpha):
+    """The last branch point of member ``i`` at or below ``alpha`` before its first fold."""
+    lam = result.raw["z"][i][:, -1]
+    first_fold = int(result.fold_index[i, 0])
+    return int(np.nonzero(lam[: first_fold + 1] <= alpha)[0][-1])

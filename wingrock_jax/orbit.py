@@ -5,16 +5,17 @@ tight tolerance, with the period measured between successive upward zero crossin
 component (refined by Newton on the dense output).
 """
 
-import math
 from collections.abc import Callable
 
 import diffrax
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .continuation import newton_corrector
 from .errors import SolverError
+from .integrators import FixedStepRK
 from .shooting import PeriodicOrbitProblem, floquet_multipliers, peak_abs
 
 
@@ -104,53 +105,124 @@ def orbit_properties(problem: PeriodicOrbitProblem, z, params, n_samples: int = 
     return np.asarray(mu), np.asarray(peaks)
 
 
+# Phases of a member in :func:`quasi_static_jumps`.
+_COARSE, _FINE, _LAND, _JUMPED, _NO_JUMP = range(5)
 
-def quasi_static_jump(
+
+def quasi_static_jumps(
     problem: PeriodicOrbitProblem,
     params,
-    lam_start: float,
+    lam_start,
     x_start,
-    reference_peak: float,
+    reference_peak,
+    lam_stop,
     *,
-    lam_stop: float,
-    step: float = 0.005,
     index: int = 1,
+    coarse_step: float = 0.05,
+    fine_step: float = 0.005,
     factor: float = 2.0,
-    t_settle: float = 300.0,
+    t_settle: float = 600.0,
     t_window: float = 40.0,
-    rtol: float = 1e-9,
-):
-    """Where the attracting motion jumps as λ increases slowly: a quasi-static simulation.
+    dt: float = 0.125,
+    n_land: int = 2,
+) -> dict:
+    """Where the attracting motion jumps as λ increases slowly, for a batch: quasi-static simulations.
 
-    From ``x_start`` (a state on the small attractor, e.g. the phase point of the last stable
-    small cycle before its loss of stability) at λ = ``lam_start`` (branch units), λ is raised in
-    steps of ``step``; at each value the motion is integrated for ``t_settle`` from where the last
-    one ended, then watched for ``t_window``. The jump is the first λ at which the peak of
-    |x_index| over the window exceeds ``factor`` × ``reference_peak`` (the small attractor's
-    peak at the start): the motion has left the small attractor. It is then integrated on at
-    that λ (``t_settle`` again, as long as the peak still changes by more than 1e-6 relative,
-    at most 10 times) to where it lands.
+    Member b starts from ``x_start[b]`` (a state on its small attractor, e.g. the phase point of
+    the last stable small cycle before its loss of stability) at λ = ``lam_start[b]`` (branch
+    units). λ is raised in steps; at each value the motion is integrated for ``t_settle`` from
+    where the last one ended, then watched for ``t_window``. The motion has jumped once the
+    peak of |x_index| over the window exceeds ``factor`` × ``reference_peak[b]``. A coarse pass
+    (``coarse_step``, up to ``lam_stop[b]``) finds the first coarse value with a jump; the fine
+    pass (``fine_step``) restarts from the last coarse value without one, with its state, and
+    gives the jump λ; the motion is then integrated on at that λ for ``n_land`` more settling
+    times to land.
 
-    **Returns:** ``(λ_jump, peak)`` with the peak of |x_index| of the motion it lands on, or
-    ``(None, peak)`` when no jump happens up to ``lam_stop``. The resolution of λ_jump is
-    ``step`` (the jump lies in (λ_jump − step, λ_jump]).
+    All members run in one compiled ``lax.while_loop`` under ``vmap`` (one iteration: one
+    settling and window for every member still running), with a fixed-step Dopri8 of step
+    ``dt`` (time units of the field): smooth, cheap to compile (one inlined step, no adaptive
+    controller). Sizes B are padded to a power of two so a new count rarely recompiles.
+    Measured on the augmented wing-rock model (ω = 5.1, 5.2): dt = 0.0625 s gives the same jump
+    α and the landed peak to 3e-8 rad; a settling time of 300 s puts the jump one fine step
+    late at ω = 5.1 (14.885 deg), 600 s (the default) where a fresh simulation at fixed α, from
+    near the small cycle, first leaves it (14.88: at 14.875 it stays small for 19 200 s).
+
+    **Arguments:** ``params`` a pytree whose leaves have a leading batch axis B; ``lam_start``,
+    ``reference_peak``, ``lam_stop`` (B,); ``x_start`` (B, n).
+
+    **Returns:** NumPy arrays ``{"lam_jump" (B,): NaN where no jump came up to lam_stop (the
+    jump lies in (lam_jump − fine_step, lam_jump]); "peak_after" (B,): peak |x_index| of the
+    motion it landed on (the sampled maximum refined to the extremum by a second-order Taylor
+    step); "x_after" (B, n): its last state}``.
     """
-    x = jnp.asarray(x_start, jnp.float64)
-    n_steps = int(math.floor((lam_stop - lam_start) / step + 1e-9)) + 1
-    peak = float("nan")
-    for k in range(n_steps):
-        lam = round(lam_start + k * step, 12)  # on the step grid, without float noise
-        p = problem.params_at(params, lam)
-        window = _simulate(problem.vector_field, x, p, t_settle, t_window, 400, rtol)
-        ys = np.asarray(window.ys)
-        peak = float(np.max(np.abs(ys[:, index])))
-        x = jnp.asarray(ys[-1])
-        if peak > factor * reference_peak:
-            for _ in range(10):  # land: settle at this λ until the peak stops changing
-                ys = np.asarray(_simulate(problem.vector_field, x, p, t_settle, t_window, 400, rtol).ys)
-                peak, previous = float(np.max(np.abs(ys[:, index]))), peak
-                x = jnp.asarray(ys[-1])
-                if abs(peak - previous) <= 1e-6 * abs(peak):
-                    break
-            return lam, peak
-    return None, peak
+    x_start = np.atleast_2d(np.asarray(x_start, float))
+    count = x_start.shape[0]
+    size = 1 << max(count - 1, 0).bit_length()
+    pad = np.r_[np.arange(count), np.full(size - count, count - 1)]
+    batch = [np.asarray(a, float)[pad] for a in (np.broadcast_to(lam_start, (count,)), x_start,
+                                                   np.broadcast_to(reference_peak, (count,)),
+                                                   np.broadcast_to(lam_stop, (count,)))]
+    params = jax.tree.map(lambda a: np.asarray(a)[pad], params)
+    steps = jnp.asarray([coarse_step, fine_step, factor, dt], jnp.float64)
+    counts = (int(round(t_settle / dt)), int(round(t_window / dt)), int(n_land))
+    out = _quasi_static(problem, params, *batch, steps, counts, index)
+    return {k: np.asarray(v)[:count] for k, v in out.items()}
+
+
+@eqx.filter_jit
+def _quasi_static(problem, params, lam_start, x_start, reference_peak, lam_stop, steps, counts, index):
+    n_settle, n_window, n_land = counts
+    coarse, fine, factor, dt = steps[0], steps[1], steps[2], steps[3]
+    rk = FixedStepRK(1)  # one Dopri8 step of length dt per call (flow over s ∈ [0, 1] with T = dt)
+
+    def settle_and_watch(x, p):
+        """x after n_settle + n_window steps, and the peak |x_index| over the last n_window."""
+
+        def step(i, carry):
+            x, best, at = carry
+            x = rk.flow(problem.vector_field, x, dt, p)
+            better = (i >= n_settle) & (jnp.abs(x[index]) > best)
+            return x, jnp.where(better, jnp.abs(x[index]), best), jnp.where(better, x, at)
+
+        x, _, at = jax.lax.fori_loop(0, n_settle + n_window, step, (x, jnp.asarray(0.0), x))
+        # the extremum near the best sample: x_i + v τ + a τ²/2 is extremal at τ = −v/a
+        v, a = jax.jvp(lambda y: problem.vector_field(y, p), (at,), (problem.vector_field(at, p),))
+        tau = jnp.clip(-v[index] / a[index], -dt, dt)
+        return x, jnp.abs(at[index] + v[index] * tau + 0.5 * a[index] * tau**2)
+
+    def member(params, lam0, x0, ref, stop):
+        def cond(s):
+            return s["phase"] < _JUMPED
+
+        def body(s):
+            x, peak = settle_and_watch(s["x"], problem.params_at(params, s["lam"]))
+            jumped = peak > factor * ref
+            phase, lam = s["phase"], s["lam"]
+            coarse_on = (phase == _COARSE) & ~jumped & (lam < stop)
+            to_fine = (phase == _COARSE) & jumped
+            fine_on = (phase == _FINE) & ~jumped
+            to_land = (phase == _FINE) & jumped
+            quiet = ~jumped & ((phase == _COARSE) | (phase == _FINE))
+            new = dict(s)
+            new["lam_ok"] = jnp.where(quiet, lam, s["lam_ok"])
+            new["x_ok"] = jnp.where(quiet & (phase == _COARSE), x, s["x_ok"])
+            new["lam"] = jnp.select(
+                [coarse_on, to_fine, fine_on], [jnp.minimum(lam + coarse, stop), s["lam_ok"] + fine, lam + fine], lam)
+            new["x"] = jnp.where(to_fine, s["x_ok"], x)
+            new["lam_jump"] = jnp.where(to_land, lam, s["lam_jump"])
+            landing = phase == _LAND
+            new["landed"] = s["landed"] + landing
+            new["peak_after"] = jnp.where(landing, peak, s["peak_after"])
+            done_land = landing & (s["landed"] + 1 >= n_land)
+            no_jump = (quiet & (phase == _COARSE) & (lam >= stop)) | (fine_on & (lam + fine > stop + 0.5 * fine))
+            new["phase"] = jnp.select(
+                [to_fine, to_land, done_land, no_jump], [_FINE, _LAND, _JUMPED, _NO_JUMP], phase)
+            return new
+
+        nan = jnp.asarray(jnp.nan)
+        state = {"phase": jnp.asarray(_COARSE), "lam": lam0, "x": x0, "lam_ok": lam0 - fine, "x_ok": x0,
+                 "lam_jump": nan, "peak_after": nan, "landed": jnp.asarray(0)}
+        s = jax.lax.while_loop(cond, body, state)
+        return {"lam_jump": s["lam_jump"], "peak_after": s["peak_after"], "x_after": s["x"]}
+
+    return jax.vmap(member)(params, lam_start, x_start, reference_peak, lam_stop)

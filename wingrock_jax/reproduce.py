@@ -17,7 +17,9 @@ Branches (α window 12 to 16.5 deg, δ = 0.2, ε = 1.0):
 
 Beyond the paper, Fig. 11 is the design chart of a batch detuning sweep over (ω, δ) at ε = 1
 (:mod:`wingrock_jax.sweep`, :mod:`wingrock_jax.sweep_plots`): hysteresis width, jump size and
-fold α, from 64 whole branches computed as one vmapped program.
+fold α from 64 whole branches; where the small cycle is lost at a torus point before its fold
+(ω ≳ 5.06 at δ = 0.2, ω ≳ 4.87 at δ = 0.1) the jump comes from one batched quasi-static
+simulation of those members (:func:`wingrock_jax.orbit.quasi_static_jumps`).
 """
 
 import dataclasses
@@ -148,7 +150,7 @@ STAGES = {  # key: description; a stage uses only results of earlier stages in i
     "aug_4.8": "augmented model, ω = 4.8: branch and folds (Figs. 4, 6)",
     "aug_cycle": "augmented model, ω = 4.8: cycle at 14.3 deg (Figs. 7-8)",
     "detuning": "augmented model, ω = 4.5, 4.2, 5.04: detuning (Figs. 9-10)",
-    "design": "design chart: 64 branches over (ω, δ) in one batch (Fig. 11)",
+    "design": "design chart: 64 branches over (ω, δ), jumps simulated past torus points (Fig. 11)",
 }
 # Two chains of stages of about equal cost, independent of each other: run side by side in two
 # threads, the XLA compilations (which release the GIL; most of a cold run) of one overlap the
@@ -420,7 +422,8 @@ def _design_entry(rec: dict) -> dict:
         "criticality": (rec.get("hopf") or {}).get("criticality"),
         "hysteresis_width_deg": rec["hysteresis_width_deg"], "jump": rec["jump"],
         "jump_size_deg": rec["jump_size_deg"], "termination": rec["termination"],
-        "missing_reason": rec.get("missing_reason"),
+        "jump_alpha_deg": rec.get("jump_alpha_deg"), "jump_from": rec.get("jump_from"),
+        "first_loss": rec.get("first_loss"), "missing_reason": rec.get("missing_reason"),
     }
 
 

@@ -35,7 +35,7 @@ from .branch_program import (
 )
 from .continuation import ContinuationOptions, Status
 from .models import get_model, wing_rock_params
-from .orbit import quasi_static_jump
+from .orbit import quasi_static_jumps
 from .shooting import PeriodicOrbitProblem
 from .stability_loss import first_loss
 from .validation import check_alpha_window, check_parameter_values, round_significant
@@ -45,9 +45,13 @@ NO_LARGE_CYCLE = (
     "no stable large cycle at the jump α in the α window (the branch leaves the window before it "
     "turns stable)"
 )  # a record's missing_reason where hysteresis width and jump size are unknown
+NO_LOWER_FOLD = (
+    "no fold of the large cycles in the α window: they reach below its lower bound, and so does the hysteresis"
+)  # missing_reason of a simulated jump (its size is known) whose hysteresis width is not
 DEFAULT_CHUNK = 256  # members per compiled call; longer sweeps run in chunks with a progress bar
 MAX_SHARD = 8  # members per device per call when sharded (see sweep(): larger shards stalled)
-JUMP_STEP_DEG = 0.005  # α step of the quasi-static jump simulations
+JUMP_STEP_DEG = 0.005  # α step (resolution) of the quasi-static jump simulations
+JUMP_COARSE_STEP_DEG = 0.05  # their first, coarse pass
 
 
 
@@ -103,27 +107,45 @@ class SweepResult:
             return OUTCOME_MESSAGES[outcome]
         return Status(int(self.data["raw"]["status"][i])).message
 
-    def record(self, i: int, simulate_jump: bool = False) -> dict:
+    def record(self, i: int, simulate_jump: bool = True) -> dict:
         """The sweep record of member ``i`` (degrees, seconds). Where the hysteresis width and
         jump size are None, ``missing_reason`` says why (the start failure, or :data:`NO_LARGE_CYCLE`).
 
         ``"first_loss"``: where the small attractor first loses stability, and of which type
         (:func:`wingrock_jax.stability_loss.first_loss`; a torus or period-doubling α is
-        interpolated between branch points, ``"located": false``, about 0.002 deg off). ``"jump_from"`` says where
-        ``jump_alpha_deg`` comes from: "hopf" or "fold" when the small attractor is lost there;
-        "fold_upper_bound" when it is lost earlier, at a torus or period-doubling point (the
-        motion may linger near it, so the jump lies between that point and the fold); with
-        ``simulate_jump``, then, "simulation": a quasi-static simulation
-        (:func:`wingrock_jax.orbit.quasi_static_jump`, steps of ``JUMP_STEP_DEG``) gives the jump
-        α, the large cycle's peak roll and the hysteresis width, ``"jump_resolution_deg"`` its
-        resolution."""
+        interpolated between branch points, ``"located": false``, about 0.002 deg off).
+        ``"jump_from"`` says where ``jump_alpha_deg`` comes from: "hopf" or "fold" when the small
+        attractor is lost there; where it is lost earlier, at a torus or period-doubling point
+        (the motion may linger near it, so the jump lies between that point and the fold),
+        "simulation": a quasi-static simulation (:func:`wingrock_jax.orbit.quasi_static_jumps`,
+        final steps of ``JUMP_STEP_DEG``, ``"jump_resolution_deg"``) gives the jump α, the large
+        cycle's peak roll, the jump size and the hysteresis width; with ``simulate_jump=False``
+        the fold instead, "fold_upper_bound"."""
+        return self._records([i], simulate_jump)[0]
+
+    def records(self, simulate_jumps: bool = True) -> list[dict]:
+        """One sweep record per member, in input order (see :meth:`record`). The members that
+        need a jump simulation run through one batched program (about 1 s warm for the 64-member
+        design grid's dozen such members on 2 CPU cores; README, "Batch detuning sweeps")."""
+        return self._records(range(len(self)), simulate_jumps)
+
+    def _records(self, members, simulate: bool) -> list[dict]:
+        pairs = [self._fold_record(i) for i in members]
+        todo = [(i, rec, loss) for i, (rec, loss) in zip(members, pairs) if rec.get("jump_from") == "fold_upper_bound"]
+        if simulate and todo:
+            self._simulated_jumps(todo)
+        return [rec for rec, _ in pairs]
+
+    def _fold_record(self, i: int) -> tuple[dict, dict | None]:
+        """Member ``i``'s record with the jump at the Hopf point or the fold, and its first loss
+        of stability (with the branch index ``"index"`` of the last stable point before it)."""
         d = self.data
         params = {"omega": float(self.omega[i]), "delta": float(self.delta[i]), "eps": float(self.eps[i])}
         rec = {"params": params, "termination": self.termination(i)}
         if int(d["outcome"][i]) != OK:
             rec.update(folds=[], hysteresis_width_deg=None, jump=None, jump_size_deg=None, hopf=None,
                        missing_reason=rec["termination"])
-            return rec
+            return rec, None
         n = self.problem.n
         folds = []
         for s in range(self.max_folds):
@@ -155,7 +177,7 @@ class SweepResult:
             rec["hysteresis_width_deg"] = 0.0
             rec["jump_size_deg"] = 0.0
             rec["jump_alpha_deg"] = None
-            return rec
+            return rec, None
         jump_alpha = float(d["jump_alpha_deg"][i])
         rec["jump_alpha_deg"] = jump_alpha
         rec["jump_at"] = "hopf" if subcritical else "fold"
@@ -167,54 +189,61 @@ class SweepResult:
             loss["alpha_deg"] = folds[0]["alpha_deg"]  # the located fold
         rec["first_loss"] = None if loss is None else {"type": loss["type"], "alpha_deg": loss["alpha_deg"], "located": located}
         rec["jump_from"] = rec["jump_at"] if loss is None or loss["type"] in ("hopf", "fold") else "fold_upper_bound"
-        if rec["jump_from"] == "fold_upper_bound" and simulate_jump:
-            return self._simulated_jump(i, rec, loss)
         if not bool(d["upper_ok"][i]):
             rec["hysteresis_width_deg"] = None
             rec["jump_size_deg"] = None
             rec["missing_reason"] = NO_LARGE_CYCLE
-            return rec
+            return rec, loss
         small_roll = 0.0 if subcritical else folds[0]["peak_roll_deg"]
         rec["jump_size_deg"] = math.degrees(float(d["upper_peaks"][i, 1])) - small_roll
         rec["upper_peak_roll_deg"] = math.degrees(float(d["upper_peaks"][i, 1]))
         rec["hysteresis_width_deg"] = max(jump_alpha - folds[-1]["alpha_deg"], 0.0) if folds else 0.0
-        return rec
+        return rec, loss
 
-    def _simulated_jump(self, i: int, rec: dict, loss: dict) -> dict:
-        """``rec`` with the jump from a quasi-static simulation started on the small cycle at the
-        last stable point before ``loss`` (see :meth:`record`)."""
+    def _simulated_jumps(self, todo) -> None:
+        """Fill in the jumps of ``todo`` = [(member, record, first loss), ...] from one batched
+        quasi-static simulation (:func:`~wingrock_jax.orbit.quasi_static_jumps`), each started
+        on the small cycle at the last stable branch point before its loss, at the fine-grid α
+        just below the loss, and run up to the fold."""
         raw, n = self.data["raw"], self.problem.n
-        k = loss["index"]
         roll = get_model(self.model).roll_index
-        params = wing_rock_params(14.3, self.omega[i], self.delta[i], self.eps[i])
-        small_peak = float(raw["monitor"]["peaks"][i][k, roll])
-        start = math.floor(loss["alpha_deg"] / JUMP_STEP_DEG) * JUMP_STEP_DEG
-        alpha, peak = quasi_static_jump(self.problem, params, start, raw["z"][i][k, :n], small_peak,
-                                        lam_stop=rec["jump_alpha_deg"] + JUMP_STEP_DEG, step=JUMP_STEP_DEG, index=roll)
-        rec["jump_resolution_deg"] = JUMP_STEP_DEG
-        if alpha is None:  # no jump seen up to the fold: keep the fold's values
-            rec["jump_note"] = "the quasi-static simulation did not jump before the fold; jump α from the fold"
-            rec["jump_from"] = "fold"
-            return rec
-        rec["jump_from"] = "simulation"
-        rec["jump_alpha_deg"] = alpha
-        rec["upper_peak_roll_deg"] = math.degrees(peak)
-        rec["jump_size_deg"] = math.degrees(peak - small_peak)
-        last_fold = rec["folds"][-1]["alpha_deg"] if rec["folds"] else alpha
-        rec["hysteresis_width_deg"] = max(alpha - last_fold, 0.0)
-        return rec
-
-    def records(self, simulate_jumps: bool = False) -> list[dict]:
-        """One sweep record per member, in input order (``simulate_jumps``: see
-        :meth:`record`; a simulation costs seconds to a minute per member that needs one)."""
-        return [self.record(i, simulate_jumps) for i in range(len(self))]
+        members = [i for i, _, _ in todo]
+        ks = [loss["index"] for _, _, loss in todo]
+        small = [float(raw["monitor"]["peaks"][i][k, roll]) for i, k in zip(members, ks)]
+        out = quasi_static_jumps(
+            self.problem,
+            _stack_params(self.omega[members], self.delta[members], self.eps[members]),
+            [round(math.floor(loss["alpha_deg"] / JUMP_STEP_DEG) * JUMP_STEP_DEG, 9) for _, _, loss in todo],
+            [raw["z"][i][k, :n] for i, k in zip(members, ks)],
+            small,
+            [rec["jump_alpha_deg"] + JUMP_STEP_DEG for _, rec, _ in todo],
+            index=roll, coarse_step=JUMP_COARSE_STEP_DEG, fine_step=JUMP_STEP_DEG,
+        )
+        for b, (_, rec, _) in enumerate(todo):  # b: position in the batch
+            rec["jump_resolution_deg"] = JUMP_STEP_DEG
+            alpha = float(out["lam_jump"][b])
+            if not math.isfinite(alpha):  # no jump seen up to the fold: keep the fold's values
+                rec["jump_note"] = "the quasi-static simulation did not jump before the fold; jump α from the fold"
+                rec["jump_from"] = "fold"
+                continue
+            after = math.degrees(float(out["peak_after"][b]))
+            rec["jump_from"] = "simulation"
+            rec["jump_alpha_deg"] = round(alpha, 9)  # on the step grid, without float noise
+            rec["upper_peak_roll_deg"] = after
+            rec["jump_size_deg"] = after - math.degrees(small[b])  # from the small cycle at its loss
+            rec.pop("missing_reason", None)
+            if len(rec["folds"]) < 2:  # the small cycle's fold only
+                rec["hysteresis_width_deg"] = None
+                rec["missing_reason"] = NO_LOWER_FOLD
+            else:
+                rec["hysteresis_width_deg"] = max(alpha - rec["folds"][-1]["alpha_deg"], 0.0)
 
     def branch(self, i: int):
         """Member ``i``'s branch as a :class:`~wingrock_jax.branch.Branch`, its folds located
         (the same object :func:`~wingrock_jax.branch_program.wing_rock_branch` returns)."""
         out = jax.tree.map(lambda a: a[i], self.data)
         params = wing_rock_params(14.3, self.omega[i], self.delta[i], self.eps[i])
-        record = self.record(i)
+        record = self.record(i, simulate_jump=False)
         meta = {"model": self.model, "params": record["params"], "hopf": record["hopf"]}
         return branch_from_output(self.config, params, out, get_model(self.model).state_names, meta)
 

@@ -106,7 +106,9 @@ def design_chart(records, eps: float | None = None) -> Figure:
     record's).
 
     Cells without a value are hatched, one hatch per reason, explained in the legend. Fold
-    curves follow :func:`fold_families`: colour per δ, line style per family.
+    curves follow :func:`fold_families`: colour per δ, line style per family; a triangle marks a
+    jump α from a quasi-static simulation (``"jump_from": "simulation"``: the small cycle is
+    lost at a torus or period-doubling point before its fold).
     """
     records = list(records)
     if not records:
@@ -152,18 +154,23 @@ def design_chart(records, eps: float | None = None) -> Figure:
             ax.plot([w for w, _ in family], [f["alpha_deg"] for _, f in family], color=colors[d],
                     ls=FAMILY_STYLES[k % len(FAMILY_STYLES)], marker=".", ms=4)
             n_families = max(n_families, k + 1)
+        simulated = [(r["params"]["omega"], r["jump_alpha_deg"]) for r in rows if r.get("jump_from") == "simulation"]
+        if simulated:  # the jump before the fold, where the small cycle is lost at a torus / PD point
+            ax.plot(*zip(*simulated), color=colors[d], ls="none", marker="v", ms=5)
     hopf = [r["hopf"]["alpha_deg"] for r in chosen if r.get("hopf")]
     if hopf:
         ax.axhline(float(np.median(hopf)), color="0.4", ls=":", lw=1)
     ax.set_xlabel("oscillator frequency ω [rad/s]")
-    ax.set_ylabel("fold of cycles α [deg]")
-    ax.set_title(f"folds of cycles (ε = {eps:g})")
+    ax.set_ylabel("fold of cycles, jump α [deg]")
+    ax.set_title(f"folds of cycles and jumps (ε = {eps:g})")
     handles = [Line2D([], [], color=colors[d], lw=1.8, label=f"δ = {d:g}") for d in deltas]
     handles += [Line2D([0, 1], [0, 0], color="black", ls=FAMILY_STYLES[k % len(FAMILY_STYLES)],
                        label=FAMILY_NAMES[k] if k < len(FAMILY_NAMES) else f"fold family {k + 1}")
                 for k in range(n_families)]
     if hopf:
         handles.append(Line2D([0, 1], [0, 0], color="0.4", ls=":", lw=1, label="Hopf point"))
+    if any(r.get("jump_from") == "simulation" for r in chosen):
+        handles.append(Line2D([], [], color="black", ls="none", marker="v", ms=5, label="jump α (simulation)"))
     handles += [Patch(facecolor="white", edgecolor="0.45", hatch=hatch_of[reason], label=f"no value: {reason}")
                 for reason in reasons]
     fig.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=8, frameon=False)

@@ -4,6 +4,7 @@ Each option takes a comma-separated list (``4.2,4.5,4.8``) or a range ``START:ST
 from START to STOP inclusive, like ``numpy.linspace``). One record per parameter set.
 """
 
+import argparse
 import csv
 import math
 
@@ -42,9 +43,10 @@ def register(subparsers) -> None:
     parser.add_argument("--alpha-min", default=12.0, help="lower α bound of every branch [deg] (default 12)")
     parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")
     parser.add_argument(
-        "--simulate-jumps", action="store_true",
+        "--simulate-jumps", action=argparse.BooleanOptionalAction, default=True,
         help="where the small cycle is lost at a torus or period-doubling point before its fold, find the jump "
-        "by a quasi-static simulation (α steps of 0.005 deg; seconds to a minute per such parameter set)",
+        "by a quasi-static simulation (α raised in steps of 0.05, then 0.005 deg; all such parameter sets in "
+        "one batch, about a second); the default. --no-simulate-jumps puts the jump at the fold, an upper bound",
     )
     add_json_arg(parser)
     parser.add_argument("--csv", metavar="FILE", help="write one row per parameter set as CSV")
