@@ -1,5 +1,6 @@
-"""The Python API fails visibly: a failed fold solve has a NaN gradient as well as a NaN value,
-and parameter setters validate like the CLI. The fold's Newton solve is stubbed (its
+"""The Python API fails visibly: a failed fold solve, or one that lands on another fold, has a
+NaN gradient as well as a NaN value (or raises with throw=True), and parameter setters validate
+like the CLI. The fold's Newton solve is stubbed (its
 differentiation rule is what is tested), so nothing compiles an integrator."""
 
 import jax
@@ -11,14 +12,16 @@ from wingrock_jax import PeriodicOrbitProblem, wing_rock_params
 from wingrock_jax import sensitivity as S
 
 
-def _stub_newton(monkeypatch, converged: bool):
-    """Newton that returns its guess, ``converged``, and finite Jacobians (as a solve that stopped
-    after max steps does): ∂F/∂z = I, ∂F/∂p = 1 per active parameter."""
+def _stub_newton(monkeypatch, converged: bool, scale: float = 1.0):
+    """Newton that returns its guess with the state scaled by ``scale``, ``converged``, and finite
+    Jacobians (as a solve that stopped after max steps does): ∂F/∂z = I, ∂F/∂p = 1 per active
+    parameter."""
 
     def newton(problem, params, z_guess, active, *args, **kwargs):
         m = z_guess.shape[0]
         p = sum(int(np.size(leaf)) for leaf, on in zip(jax.tree.leaves(params), active) if on)
-        return z_guess, jnp.asarray(converged), jnp.eye(m), jnp.ones((m, p))
+        z = z_guess.at[: problem.n].multiply(scale)
+        return z, jnp.asarray(converged), jnp.eye(m), jnp.ones((m, p))
 
     monkeypatch.setattr(S, "_newton_with_jacobian", newton)
 
@@ -27,8 +30,8 @@ PROBLEM = PeriodicOrbitProblem(vector_field=lambda x, p: -x, n=2, parameter="mu"
 Z = jnp.array([0.5, 0.0, 6.0, 0.25])
 
 
-def _fold_alpha(a):
-    return S.fold_point(PROBLEM, {"a": a, "mu": jnp.asarray(0.25)}, Z)[-1]
+def _fold_alpha(a, **kwargs):
+    return S.fold_point(PROBLEM, {"a": a, "mu": jnp.asarray(0.25)}, Z, **kwargs)[-1]
 
 
 def test_a_failed_fold_solve_has_a_nan_gradient(monkeypatch):
@@ -42,6 +45,27 @@ def test_a_converged_fold_solve_keeps_its_gradient(monkeypatch):
     _stub_newton(monkeypatch, converged=True)
     value, grad = jax.value_and_grad(_fold_alpha)(jnp.asarray(1.0))
     assert value == pytest.approx(0.25) and grad == pytest.approx(-1.0)  # -(I)^-1 · 1
+
+
+@pytest.mark.parametrize("scale, moved", [(1.25, False), (1.5, True), (0.5, True)])
+def test_a_fold_solve_that_moves_to_another_root_is_refused(monkeypatch, scale, moved):
+    """A converged solve whose orbit is more than max_move = 30 % larger or smaller than the
+    guess's has found another fold: NaN value and gradient, and with throw=True a message."""
+    _stub_newton(monkeypatch, converged=True, scale=scale)
+    value, grad = jax.value_and_grad(_fold_alpha)(jnp.asarray(1.0))
+    assert np.isnan(value) == moved and np.isnan(grad) == moved
+    if moved:
+        with pytest.raises(Exception, match="moved to another root"):
+            _fold_alpha(jnp.asarray(1.0), throw=True)
+        assert _fold_alpha(jnp.asarray(1.0), max_move=1.0) == pytest.approx(0.25)
+    else:
+        assert _fold_alpha(jnp.asarray(1.0), throw=True) == pytest.approx(0.25)
+
+
+def test_a_failed_fold_solve_raises_with_throw(monkeypatch):
+    _stub_newton(monkeypatch, converged=False)
+    with pytest.raises(Exception, match="did not converge"):
+        _fold_alpha(jnp.asarray(1.0), throw=True)
 
 
 @pytest.mark.parametrize("values", [dict(omega=-4.8), dict(delta=-0.1), dict(eps=1e308), dict(omega=np.array([4.8, 0.0]))])

@@ -26,6 +26,8 @@ sensitivities are "per unit parameter" in the parameter's own units (ω in rad/s
 ε in 1/(rad·s)).
 """
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -113,33 +115,54 @@ def _newton_with_jacobian(problem, params, z_guess, active, tol=1e-12, max_steps
     return z, converged, jac[:, :m], jac[:, m:]
 
 
-@jax.custom_jvp
-def _fold_point(problem, params, z_guess):
+MAX_MOVE = 0.3  # default trust region of fold_point: relative change of the orbit's size or period
+
+# fold_point's outcome codes (a float output of the custom_jvp, so that it can carry a zero tangent)
+_SOLVED, _NOT_CONVERGED, _MOVED = 0.0, 1.0, 2.0
+
+
+def _outcome(problem, z, z_guess, converged, max_move):
+    """Whether the solve converged, and to the fold it started from: a Newton solve can land on
+    another root of the fold system (another fold family, e.g. from the ω = 4.8 small-cycle fold
+    to the ω = 4.5 fold of the other family). The fold's identity by continuity is its orbit's
+    size ‖x0‖ (invariant under the models' symmetry x -> -x, which moves the phase point by half
+    a period) and its period: each may change by at most ``max_move`` relative to the guess."""
+    n = problem.n
+    size, size0 = jnp.linalg.norm(z[:n]), jnp.linalg.norm(z_guess[:n])
+    move = jnp.maximum(jnp.abs(size - size0) / size0, jnp.abs(z[n] - z_guess[n]) / jnp.abs(z_guess[n]))
+    return jnp.where(~converged, _NOT_CONVERGED, jnp.where(move > max_move, _MOVED, _SOLVED))
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(3,))
+def _fold_point(problem, params, z_guess, max_move):
     n_leaves = len(jax.tree.leaves(params))
     z, ok, _, _ = _newton_with_jacobian(problem, params, z_guess, (False,) * n_leaves)
-    return jnp.where(ok, z, jnp.nan)
+    code = _outcome(problem, z, z_guess, ok, max_move)
+    return jnp.where(code == _SOLVED, z, jnp.nan), code
 
 
-def _fold_point_jvp(primals, tangents):
+def _fold_point_jvp(max_move, primals, tangents):
     problem, params, z_guess = primals
     d_leaves = jax.tree.leaves(tangents[1], is_leaf=_is_zero)
     active = tuple(not _is_zero(t) for t in d_leaves)
     z, ok, jac_z, jac_p = _newton_with_jacobian(problem, params, z_guess, active)
-    z = jnp.where(ok, z, jnp.nan)
+    code = _outcome(problem, z, z_guess, ok, max_move)
+    z = jnp.where(code == _SOLVED, z, jnp.nan)
     d_flat = [jnp.ravel(t) for t in d_leaves if not _is_zero(t)]
     if not d_flat:
-        return z, jnp.zeros_like(z)
-    # Where Newton failed there is no root to differentiate: the tangent is NaN, as the primal
-    # (the Jacobians of the last iterate would give a finite, meaningless derivative). A factor,
-    # not a `where`: transposed for reverse mode, a `where` would give a zero gradient.
-    failed = jnp.where(ok, 1.0, jnp.nan)
-    return z, failed * -jnp.linalg.solve(jac_z, jac_p @ jnp.concatenate(d_flat))
+        return (z, code), (jnp.zeros_like(z), jnp.zeros_like(code))
+    # Where Newton failed, or found another fold, there is no root to differentiate: the
+    # tangent is NaN, as the primal (the Jacobians of the last iterate would give a finite,
+    # meaningless derivative). A factor, not a `where`: transposed for reverse mode, a `where`
+    # would give a zero gradient.
+    failed = jnp.where(code == _SOLVED, 1.0, jnp.nan)
+    return (z, code), (failed * -jnp.linalg.solve(jac_z, jac_p @ jnp.concatenate(d_flat)), jnp.zeros_like(code))
 
 
 _fold_point.defjvp(_fold_point_jvp, symbolic_zeros=True)
 
 
-def fold_point(problem: PeriodicOrbitProblem, params, z_guess):
+def fold_point(problem: PeriodicOrbitProblem, params, z_guess, *, max_move: float = MAX_MOVE, throw: bool = False):
     """The fold of cycles near ``z_guess``, differentiable in ``params`` by the IFT.
 
     **Arguments:**
@@ -147,12 +170,27 @@ def fold_point(problem: PeriodicOrbitProblem, params, z_guess):
     - ``params``: parameter pytree; every float leaf may be traced and differentiated.
     - ``z_guess``: (n + 2,) guess (x0, T, λ), e.g. ``SpecialPoint.z`` of a located fold; held
       constant (no derivative flows into it).
+    - ``max_move``: the largest relative change of the orbit's size ‖x0‖ and of its period from
+      the guess for the result to count as the same fold (continued by continuity). A Newton
+      solve can land on another root: from the ω = 4.8 small-cycle fold (α = 13.89 deg), at
+      ω = 4.5, where that fold family no longer exists, on the other family's fold (α = 13.38,
+      the orbit 46 % larger). A step that really changes the fold by more (near a Bautin point,
+      where the fold cycle shrinks to the Hopf point) is refused too: step in smaller
+      increments from the latest fold, or raise ``max_move``.
+    - ``throw``: raise (an ``EquinoxRuntimeError``, also under ``jit``) instead of returning NaN,
+      with a message saying whether Newton did not converge or moved to another root.
 
-    **Returns:** z* of shape (n + 2,), all NaN where Newton did not converge, and then its
-    derivatives are NaN too. Traceable under ``jit``/``vmap``/``grad``/``jacfwd``/``jacrev``.
+    **Returns:** z* of shape (n + 2,), all NaN where Newton did not converge or moved to another
+    root, and then its derivatives are NaN too. Traceable under
+    ``jit``/``vmap``/``grad``/``jacfwd``/``jacrev``.
     """
     z_guess = jax.lax.stop_gradient(jnp.asarray(z_guess, dtype=jnp.float64))
-    return _fold_point(problem, params, z_guess)
+    z, code = _fold_point(problem, params, z_guess, float(max_move))
+    if throw:
+        z = eqx.error_if(z, code == _NOT_CONVERGED, "fold_point: Newton did not converge from z_guess")
+        z = eqx.error_if(z, code == _MOVED, f"fold_point: the solve moved to another root (the orbit's size or "
+                         f"period changed by more than max_move = {max_move:g} relative to z_guess); step from a nearer fold")
+    return z
 
 
 def orbit_peak(problem: PeriodicOrbitProblem, z, params, index: int, n_samples: int = 64):
