@@ -77,19 +77,33 @@ def test_quasi_static_jumps_past_a_subcritical_hopf_point():
 
 
 @pytest.fixture(scope="module")
-def torus_sweep():
-    """ω = 5.1 and 5.2 (δ = 0.2, ε = 1): the small cycle is lost at a torus point before its fold."""
-    return sweep([5.1, 5.2], 0.2, 1.0, chunk_size=1)
+def loss_sweep():
+    """δ = 0.2, ε = 1: ω = 4.345, just past the Bautin point (4.3426); ω = 5.1 and 5.2, where the
+    small cycle is lost at a torus point before its fold."""
+    return sweep([4.345, 5.1, 5.2], 0.2, 1.0, chunk_size=1)
 
 
-def test_the_jump_past_a_torus_point_against_a_long_simulation(torus_sweep):
+def test_just_past_the_bautin_point_the_jump_lands_next_to_the_fold(loss_sweep):
+    """The rest state is lost at the subcritical Hopf point; the stable large cycle there lies
+    1.7e-5 deg past its fold. By the Bautin normal form ρ(μ + l1ρ + l2ρ²) (ρ = r²) the fold's
+    ρ is −l1/(2 l2) and the cycle at the Hopf point (μ = 0) has ρ = −l1/l2: √2 times the fold's
+    roll, to leading order as ω -> ω_Bautin."""
+    rec = loss_sweep.record(0)
+    (fold,) = rec["folds"]
+    assert rec["jump"] and rec["jump_from"] == "hopf" and "missing_reason" not in rec
+    assert rec["hysteresis_width_deg"] == pytest.approx(rec["jump_alpha_deg"] - fold["alpha_deg"], rel=1e-12)
+    assert 1e-5 < rec["hysteresis_width_deg"] < 3e-5
+    assert rec["jump_size_deg"] / fold["peak_roll_deg"] == pytest.approx(math.sqrt(2), rel=1e-3)
+
+
+def test_the_jump_past_a_torus_point_against_a_long_simulation(loss_sweep):
     """The records' simulated jump α against the issue's long simulations (ω = 5.1: on the large
     cycle by 14.934 deg, fold 15.0205; ω = 5.2: a small torus up to about 15.02, the jump by
     15.12, fold 15.4478) and against a long simulation at fixed α (11 settling times, 7040 s)
     started near the small cycle: it stays small one step below the jump and lands at the jump
     on the large cycle of the record. The fixed-α runs reuse the records' compiled program,
     with steps of 1e-9 deg."""
-    records = torus_sweep.records()
+    records = loss_sweep.records()[1:]
     issue = {5.1: (0.0, 14.934), 5.2: (15.02, 15.12)}  # the jump lies in (low, high]
     for rec in records:
         low, high = issue[rec["params"]["omega"]]
@@ -98,13 +112,14 @@ def test_the_jump_past_a_torus_point_against_a_long_simulation(torus_sweep):
         assert loss["alpha_deg"] < rec["jump_alpha_deg"] < fold and low < rec["jump_alpha_deg"] <= high
         assert rec["hysteresis_width_deg"] == pytest.approx(rec["jump_alpha_deg"] - rec["folds"][1]["alpha_deg"])
         assert rec["upper_peak_roll_deg"] > 2 * rec["folds"][0]["peak_roll_deg"]  # a large cycle
-    raw, n = torus_sweep.raw, torus_sweep.problem.n
+    raw, n = loss_sweep.raw, loss_sweep.problem.n
     params = jax.tree.map(lambda *leaves: np.stack(leaves), *(wing_rock_params(14.3, w, 0.2, 1.0) for w in (5.1, 5.2)))
     for offset, jumps in ((-0.005, False), (0.0, True)):
         alphas = [rec["jump_alpha_deg"] + offset for rec in records]
-        ks = [_small_cycle_below(torus_sweep, i, a) for i, a in enumerate(alphas)]
-        out = quasi_static_jumps(torus_sweep.problem, params, alphas, [raw["z"][i][k, :n] for i, k in enumerate(ks)],
-                                 [raw["monitor"]["peaks"][i][k, 1] for i, k in enumerate(ks)],
+        ks = [_small_cycle_below(loss_sweep, i, a) for i, a in zip((1, 2), alphas)]
+        out = quasi_static_jumps(loss_sweep.problem, params, alphas,
+                                 [raw["z"][i][k, :n] for i, k in zip((1, 2), ks)],
+                                 [raw["monitor"]["peaks"][i][k, 1] for i, k in zip((1, 2), ks)],
                                  [a + 10e-9 for a in alphas], index=1, coarse_step=1e-9, fine_step=1e-9)
         if jumps:
             np.testing.assert_allclose(out["lam_jump"], alphas, atol=1e-7)

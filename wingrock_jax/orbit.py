@@ -87,14 +87,58 @@ def attracting_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init, 
         return None
     z_guess = jnp.asarray(np.concatenate([x0, [period, lam]]))
     row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
-    z, ok, _, _ = _fixed_lam_newton(problem.residual, z_guess, row, float(lam), params)
+    z, ok, _, _ = _fixed_lam_newton(problem.residual, z_guess, row, jnp.asarray(float(lam)), params)
     if not bool(ok):
         raise SolverError(f"shooting Newton did not converge from the simulated cycle at parameter {lam:g}")
     return np.asarray(z)
 
 
+def cycle_near_fold(problem: PeriodicOrbitProblem, params, lam: float, z_fold, z_far, index: int,
+                    tol: float = 1e-12, max_iter: int = 60):
+    """The cycle at λ on the branch arc from a fold ``z_fold`` to a branch point ``z_far``.
+
+    Just past a fold, Newton at fixed λ is nearly singular (at the Bautin point's neighbour
+    ω = 4.345 the large cycle at the Hopf α lies 1.7e-5 deg past its fold, and the branch
+    program's Newton at fixed α does not converge there). Along the arc the state component
+    ``index`` (the roll angle for the wing-rock models) changes monotonically, so each cycle is a
+    well-conditioned Newton solve with x0[index] pinned; regula falsi (Illinois) on x0[index]
+    then finds λ(x0[index]) = ``lam``.
+
+    **Arguments:** ``z_fold``, ``z_far`` (n + 2,) the fold and a branch point beyond λ on the same
+    arc (λ between theirs); ``lam`` in branch units; ``tol`` on |λ − lam|.
+
+    **Returns:** z = (x0, T, λ) as NumPy, or ``None`` when a Newton solve fails or λ is not
+    bracketed.
+    """
+    z_a, z_b = np.asarray(z_fold, float), np.asarray(z_far, float)
+    row = jnp.zeros(problem.n + 2).at[index].set(1.0)
+    f_a, f_b = z_a[-1] - lam, z_b[-1] - lam
+    if not f_a <= 0.0 <= f_b:
+        return None
+    side = 0
+    for _ in range(max_iter):
+        t = f_a / (f_a - f_b) if f_a != f_b else 0.5
+        guess = z_a + t * (z_b - z_a)
+        z, ok, _, _ = _fixed_lam_newton(problem.residual, jnp.asarray(guess), row, jnp.asarray(guess[index]), params)
+        if not bool(ok):
+            return None
+        z = np.asarray(z)
+        f = z[-1] - lam
+        if abs(f) <= tol:
+            return z
+        if f < 0:
+            z_a, f_a = z, f
+            f_b = f_b / 2 if side == -1 else f_b  # Illinois: halve the stale end
+            side = -1
+        else:
+            z_b, f_b = z, f
+            f_a = f_a / 2 if side == 1 else f_a
+            side = 1
+    return None
+
+
 @eqx.filter_jit
-def _fixed_lam_newton(residual, z_guess, row, value, params):
+def _fixed_lam_newton(residual, z_guess, row, value, params):  # value: an array (a float would be static)
     return newton_corrector(residual, z_guess, row, value, params, 1e-12, 30)[:4]
 
 

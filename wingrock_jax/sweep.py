@@ -35,7 +35,8 @@ from .branch_program import (
 )
 from .continuation import ContinuationOptions, Status
 from .models import get_model, wing_rock_params
-from .orbit import quasi_static_jumps
+from .orbit import cycle_near_fold, quasi_static_jumps
+from .periodic import STABILITY_TOL
 from .shooting import PeriodicOrbitProblem
 from .stability_loss import first_loss
 from .validation import check_alpha_window, check_parameter_values, round_significant
@@ -189,6 +190,9 @@ class SweepResult:
             loss["alpha_deg"] = folds[0]["alpha_deg"]  # the located fold
         rec["first_loss"] = None if loss is None else {"type": loss["type"], "alpha_deg": loss["alpha_deg"], "located": located}
         rec["jump_from"] = rec["jump_at"] if loss is None or loss["type"] in ("hopf", "fold") else "fold_upper_bound"
+        if not bool(d["upper_ok"][i]) and subcritical and folds:
+            self._large_cycle_near_fold(i, rec)
+            return rec, loss
         if not bool(d["upper_ok"][i]):
             rec["hysteresis_width_deg"] = None
             rec["jump_size_deg"] = None
@@ -199,6 +203,34 @@ class SweepResult:
         rec["upper_peak_roll_deg"] = math.degrees(float(d["upper_peaks"][i, 1]))
         rec["hysteresis_width_deg"] = max(jump_alpha - folds[-1]["alpha_deg"], 0.0) if folds else 0.0
         return rec, loss
+
+    def _large_cycle_near_fold(self, i: int, rec: dict) -> None:
+        """Width and jump size of a subcritical member ``i`` whose large cycle at the Hopf α was
+        not found by the branch program: just past a Bautin point it lies a hair past its fold
+        (1.7e-5 deg at ω = 4.345), where Newton at fixed α does not converge. The stable arc
+        beyond the last fold still attracts there, so the width is the Hopf α minus that fold's
+        α, and the cycle comes from :func:`~wingrock_jax.orbit.cycle_near_fold` (roll pinned)."""
+        d, raw, n = self.data, self.data["raw"], self.problem.n
+        roll = get_model(self.model).roll_index
+        alpha = rec["jump_alpha_deg"]
+        slot = max(s for s in range(self.max_folds) if int(d["fold_index"][i, s]) >= 0)
+        z_fold, k_fold = d["fold_z"][i, slot], int(d["fold_index"][i, slot])
+        lam, count = raw["z"][i][:, -1], int(raw["count"][i])
+        stable = np.all(np.abs(raw["monitor"]["multipliers"][i][:, 1:]) < 1.0 + STABILITY_TOL, axis=1)
+        beyond = [k for k in range(k_fold + 1, count) if lam[k] >= alpha]
+        rec["hysteresis_width_deg"] = max(alpha - z_fold[n + 1], 0.0)
+        z = None
+        if beyond and np.all(stable[k_fold + 1 : beyond[0] + 1]):
+            params = wing_rock_params(14.3, self.omega[i], self.delta[i], self.eps[i])
+            z = cycle_near_fold(self.problem, params, alpha, z_fold, raw["z"][i][beyond[0]], roll)
+        if z is None:
+            rec["jump_size_deg"] = None
+            rec["missing_reason"] = (
+                f"the stable large cycle at the jump α lies {alpha - z_fold[n + 1]:.2g} deg past its fold, "
+                "where it was not found (Newton with the roll pinned failed)")
+            return
+        rec["upper_peak_roll_deg"] = math.degrees(abs(float(z[roll])))  # p(0) = 0: φ(0) is the roll extremum
+        rec["jump_size_deg"] = rec["upper_peak_roll_deg"]  # from rest
 
     def _simulated_jumps(self, todo) -> None:
         """Fill in the jumps of ``todo`` = [(member, record, first loss), ...] from one batched
