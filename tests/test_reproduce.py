@@ -15,7 +15,7 @@ import pytest
 
 from wingrock_jax import cli, plotting, sweep_plots
 from wingrock_jax import reproduce as rp
-from wingrock_jax.sweep import NO_LARGE_CYCLE
+from wingrock_jax.sweep import NO_LARGE_CYCLE, NO_LOWER_FOLD
 
 HOPF_ALPHA = 13.461465877
 HOPF_FREQUENCY = 2.313004027
@@ -75,17 +75,38 @@ def test_overlap_check_sees_an_overlap():
 
 
 def test_design_chart_hatches_blank_cells_and_says_why(reproduced_with_figures):
-    """Fig. 11: δ = 0.1, ω >= 4.8 has no width (the branch leaves the α window before the
-    large cycles turn stable): the records say so, the cells are hatched, the legend explains."""
+    """Fig. 11: δ = 0.1, ω >= 4.8 has no width (the large cycles' fold lies below the α window):
+    at ω = 4.8 the branch leaves the window before they turn stable, so no large cycle is found
+    at the fold; beyond, the small cycle is lost at a torus point and the simulated jump lands on
+    a large cycle (a jump size, no width). The records say so, the cells are hatched, the legend
+    explains."""
     _, summary, figures = reproduced_with_figures
     blank = [e for e in summary["design_sweep"]["records"] if e["hysteresis_width_deg"] is None]
-    assert blank and all(e["missing_reason"] == NO_LARGE_CYCLE for e in blank)
-    assert {e["delta"] for e in blank} == {0.1} and min(e["omega"] for e in blank) >= 4.8 - 1e-9
+    reasons = {e["omega"]: e["missing_reason"] for e in blank}
+    assert {e["delta"] for e in blank} == {0.1} and min(reasons) >= 4.8 - 1e-9
+    assert set(reasons.values()) == {NO_LARGE_CYCLE, NO_LOWER_FOLD} and reasons[min(reasons)] == NO_LARGE_CYCLE
+    assert all((e["jump_size_deg"] is None) == (e["missing_reason"] == NO_LARGE_CYCLE) for e in blank)
     heat_map = figures["fig11_design_chart"].axes[0]
     hatched = [p for p in heat_map.patches if p.get_hatch()]
     assert len(hatched) == len(blank)
     labels = [t.get_text() for t in figures["fig11_design_chart"].legends[0].get_texts()]
-    assert f"no value: {NO_LARGE_CYCLE}" in labels
+    assert {f"no value: {NO_LARGE_CYCLE}", f"no value: {NO_LOWER_FOLD}", "jump α (simulation)"} <= set(labels)
+
+
+def test_design_chart_jumps_past_torus_points_are_simulated(reproduced):
+    """Fig. 11: where the small cycle is lost at a torus point (δ = 0.2, ω >= 5.067; δ = 0.1,
+    ω >= 4.867), the jump α comes from the quasi-static simulation, between the loss and the
+    fold (which is only an upper bound there); elsewhere from the fold or the Hopf point."""
+    _, summary = reproduced
+    for e in summary["design_sweep"]["records"]:
+        loss = e["first_loss"]
+        if loss is not None and loss["type"] in ("torus", "period_doubling"):
+            assert e["jump_from"] == "simulation"
+            assert loss["alpha_deg"] < e["jump_alpha_deg"] < e["folds_alpha_deg"][0]
+        else:
+            assert e["jump_from"] in (None, "fold", "hopf")
+    simulated = {(e["delta"], e["omega"]) for e in summary["design_sweep"]["records"] if e["jump_from"] == "simulation"}
+    assert {(0.2, w) for w in (5.066667, 5.133333, 5.2)} | {(0.1, 4.866667)} <= simulated
 
 
 def test_design_chart_folds_follow_their_family():

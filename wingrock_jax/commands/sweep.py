@@ -203,4 +203,6 @@ def _print_table(records) -> None:
 def _jump(record) -> str:
     if record["jump"] is None:
         return "-"
-    return record.get("jump_at", "?") if record["jump"] else "no"
+    if not record["jump"]:
+        return "no"
+    return "sim" if record.get("jump_from") == "simulation" else record.get("jump_at", "?")
