@@ -152,3 +152,19 @@ def test_sweep_table_is_one_line_per_record_within_80_columns(capsys):
     rows = [line for line in lines if line.lstrip().startswith(("4.2 ", "4.8 ", "5 "))]
     assert len(rows) == 3 and "13.8903 13.0752" in rows[1] and "[deg]" in "\n".join(lines)
     assert "every branch ended: parameter bound reached" in " ".join(" ".join(lines).split())
+
+
+@pytest.mark.parametrize("flag, simulate", [([], True), (["--simulate-jumps"], True), (["--no-simulate-jumps"], False)])
+def test_sweep_simulates_jumps_unless_told_not_to(monkeypatch, capsys, flag, simulate):
+    import wingrock_jax.sweep as sw
+
+    seen = []
+
+    class Result:
+        def records(self, simulate_jumps):
+            seen.append(simulate_jumps)
+            return []
+
+    monkeypatch.setattr(sw, "sweep", lambda *args, **kwargs: Result())
+    assert main(["sweep", "--omega", "5.1", "--json", "-", *flag]) == 0
+    assert seen == [simulate] and json.loads(capsys.readouterr().out)["records"] == []

@@ -199,6 +199,11 @@ def quasi_static_jumps(
     motion it landed on (the sampled maximum refined to the extremum by a second-order Taylor
     step); "x_after" (B, n): its last state}``.
     """
+    if not (coarse_step > 0 and fine_step > 0 and dt > 0 and t_settle > 0 and t_window > 0):
+        raise ValueError("coarse_step, fine_step, dt, t_settle and t_window must be > 0, got "
+                         f"{coarse_step}, {fine_step}, {dt}, {t_settle}, {t_window}")
+    if int(n_land) < 1:
+        raise ValueError(f"n_land must be >= 1, got {n_land}")
     x_start = np.atleast_2d(np.asarray(x_start, float))
     count = x_start.shape[0]
     size = 1 << max(count - 1, 0).bit_length()

@@ -109,8 +109,9 @@ class SweepResult:
         return Status(int(self.data["raw"]["status"][i])).message
 
     def record(self, i: int, simulate_jump: bool = True) -> dict:
-        """The sweep record of member ``i`` (degrees, seconds). Where the hysteresis width and
-        jump size are None, ``missing_reason`` says why (the start failure, or :data:`NO_LARGE_CYCLE`).
+        """The sweep record of member ``i`` (degrees, seconds). Where the hysteresis width or
+        jump size is None, ``missing_reason`` says why (the start failure, :data:`NO_LARGE_CYCLE`,
+        :data:`NO_LOWER_FOLD`, or a large cycle next to its fold that was not found).
 
         ``"first_loss"``: where the small attractor first loses stability, and of which type
         (:func:`wingrock_jax.stability_loss.first_loss`; a torus or period-doubling α is
@@ -126,8 +127,9 @@ class SweepResult:
 
     def records(self, simulate_jumps: bool = True) -> list[dict]:
         """One sweep record per member, in input order (see :meth:`record`). The members that
-        need a jump simulation run through one batched program (about 1 s warm for the 64-member
-        design grid's dozen such members on 2 CPU cores; README, "Batch detuning sweeps")."""
+        need a jump simulation run through one batched program (the 64-member design grid has
+        ten: 0.2 s warm, about 3 s with its compilation, on 2 CPU cores; README, "Batch detuning
+        sweeps")."""
         return self._records(range(len(self)), simulate_jumps)
 
     def _records(self, members, simulate: bool) -> list[dict]:
