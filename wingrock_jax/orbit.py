@@ -149,6 +149,7 @@ def orbit_properties(problem: PeriodicOrbitProblem, z, params, n_samples: int = 
     return np.asarray(mu), np.asarray(peaks)
 
 
+JUMP_CHUNK = 16  # members per call of the quasi-static program (the design chart needs about ten)
 # Phases of a member in :func:`quasi_static_jumps`.
 _COARSE, _FINE, _LAND, _JUMPED, _NO_JUMP = range(5)
 
@@ -185,7 +186,8 @@ def quasi_static_jumps(
     All members run in one compiled ``lax.while_loop`` under ``vmap`` (one iteration: one
     settling and window for every member still running), with a fixed-step Dopri8 of step
     ``dt`` (time units of the field): smooth, cheap to compile (one inlined step, no adaptive
-    controller). Sizes B are padded to a power of two so a new count rarely recompiles.
+    controller). Members run in chunks of ``JUMP_CHUNK`` (the last one padded with copies), so
+    every count uses the same compiled program (the design chart's and the tests' alike).
     Measured on the augmented wing-rock model (ω = 5.1, 5.2): dt = 0.0625 s gives the same jump
     α and the landed peak to 3e-8 rad; a settling time of 300 s puts the jump one fine step
     late at ω = 5.1 (14.885 deg), 600 s (the default) where a fresh simulation at fixed α, from
@@ -206,16 +208,19 @@ def quasi_static_jumps(
         raise ValueError(f"n_land must be >= 1, got {n_land}")
     x_start = np.atleast_2d(np.asarray(x_start, float))
     count = x_start.shape[0]
-    size = 1 << max(count - 1, 0).bit_length()
-    pad = np.r_[np.arange(count), np.full(size - count, count - 1)]
-    batch = [np.asarray(a, float)[pad] for a in (np.broadcast_to(lam_start, (count,)), x_start,
-                                                   np.broadcast_to(reference_peak, (count,)),
-                                                   np.broadcast_to(lam_stop, (count,)))]
-    params = jax.tree.map(lambda a: np.asarray(a)[pad], params)
+    per_member = [np.asarray(a, float) for a in (np.broadcast_to(lam_start, (count,)), x_start,
+                                                 np.broadcast_to(reference_peak, (count,)),
+                                                 np.broadcast_to(lam_stop, (count,)))]
     steps = jnp.asarray([coarse_step, fine_step, factor, dt], jnp.float64)
     counts = (int(round(t_settle / dt)), int(round(t_window / dt)), int(n_land))
-    out = _quasi_static(problem, params, *batch, steps, counts, index)
-    return {k: np.asarray(v)[:count] for k, v in out.items()}
+    pieces = []
+    for lo in range(0, count, JUMP_CHUNK):  # one shape for every call: one compiled program
+        members = np.arange(lo, min(lo + JUMP_CHUNK, count))
+        pad = np.r_[members, np.full(JUMP_CHUNK - members.size, members[-1])]  # copies of the last
+        out = _quasi_static(problem, jax.tree.map(lambda a: np.asarray(a)[pad], params),
+                            *(a[pad] for a in per_member), steps, counts, index)
+        pieces.append({k: np.asarray(v)[: members.size] for k, v in out.items()})
+    return {k: np.concatenate([p[k] for p in pieces]) for k in pieces[0]}
 
 
 @eqx.filter_jit
