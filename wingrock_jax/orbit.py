@@ -1,4 +1,6 @@
-"""The attracting cycle at one parameter value: simulate until it settles, then Newton.
+"""Where the motion goes: the attracting cycle at one parameter value (simulate until it
+settles, then Newton), where it jumps as the parameter rises slowly (batched quasi-static
+simulations, :func:`quasi_static_jumps`), and a cycle next to a fold (:func:`cycle_near_fold`).
 
 Also the independent check of the shooting results: a long-time adaptive diffrax integration at
 tight tolerance, with the period measured between successive upward zero crossings of the phase
