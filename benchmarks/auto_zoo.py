@@ -24,6 +24,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import auto_runner as ar  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
 
 TOLERANCES = dict(EPSL=1e-10, EPSU=1e-10, EPSS=1e-8)
 
@@ -32,7 +33,7 @@ TOLERANCES = dict(EPSL=1e-10, EPSU=1e-10, EPSS=1e-8)
 class System:
     """One textbook system.
 
-    ``fortran``: the right-hand side as Fortran assignments to F(1..n) from U(1..n) and the
+    ``field``: the same right-hand side in jax.numpy; ``fortran``: the right-hand side as Fortran assignments to F(1..n) from U(1..n) and the
     parameter names (declared and read from PAR(1..) in the order of ``params``);
     ``params``: name -> value at the start; ``parameter``: the continued one (PAR(1) is always
     the first of ``params``); ``x0``: the equilibrium at the start, as Fortran expressions in
@@ -42,6 +43,7 @@ class System:
 
     name: str
     fortran: str
+    field: object  # f(x, p) -> dx/dt in jax.numpy, p a dict keyed by the names of ``params``
     params: dict
     x0: tuple[str, ...]
     range: tuple[float, float]
@@ -65,6 +67,7 @@ SYSTEMS = (
     System(
         "brusselator",
         "F(1) = A - (B + 1.d0)*U(1) + U(1)**2*U(2)\nF(2) = B*U(1) - U(1)**2*U(2)",
+        lambda x, p: jnp.stack([p["A"] - (p["B"] + 1) * x[0] + x[0] ** 2 * x[1], p["B"] * x[0] - x[0] ** 2 * x[1]]),
         {"B": 1.5, "A": 1.0},
         ("A", "B/A"),
         (1.5, 3.0),
@@ -74,6 +77,7 @@ SYSTEMS = (
     System(
         "selkov",
         "F(1) = -U(1) + A*U(2) + U(1)**2*U(2)\nF(2) = B - A*U(2) - U(1)**2*U(2)",
+        lambda x, p: jnp.stack([-x[0] + p["A"] * x[1] + x[0] ** 2 * x[1], p["B"] - p["A"] * x[1] - x[0] ** 2 * x[1]]),
         {"B": 0.2, "A": 0.08},
         ("B", "B/(A + B**2)"),
         (0.2, 0.6),
@@ -84,6 +88,7 @@ SYSTEMS = (
     System(
         "van_der_pol",
         "F(1) = U(2)\nF(2) = (MU - U(1)**2)*U(2) - U(1)",
+        lambda x, p: jnp.stack([x[1], (p["MU"] - x[0] ** 2) * x[1] - x[0]]),
         {"MU": -0.5},
         ("0.d0", "0.d0"),
         (-0.5, 10.0),
@@ -96,6 +101,7 @@ SYSTEMS = (
     System(
         "rossler",
         "F(1) = -U(2) - U(3)\nF(2) = U(1) + A*U(2)\nF(3) = B + U(3)*(U(1) - C)",
+        lambda x, p: jnp.stack([-x[1] - x[2], x[0] + p["A"] * x[1], p["B"] + x[2] * (x[0] - p["C"])]),
         {"A": 0.05, "B": 2.0, "C": 4.0},
         ("A*(C - SQRT(C**2 - 4.d0*A*B))/(2.d0*A)", "-(C - SQRT(C**2 - 4.d0*A*B))/(2.d0*A)",
          "(C - SQRT(C**2 - 4.d0*A*B))/(2.d0*A)"),
@@ -108,6 +114,7 @@ SYSTEMS = (
     System(
         "lorenz",
         "F(1) = S*(U(2) - U(1))\nF(2) = R*U(1) - U(2) - U(1)*U(3)\nF(3) = U(1)*U(2) - BB*U(3)",
+        lambda x, p: jnp.stack([p["S"] * (x[1] - x[0]), p["R"] * x[0] - x[1] - x[0] * x[2], x[0] * x[1] - p["BB"] * x[2]]),
         {"R": 30.0, "S": 10.0, "BB": 8.0 / 3.0},
         ("SQRT(BB*(R - 1.d0))", "SQRT(BB*(R - 1.d0))", "R - 1.d0"),
         (10.0, 30.0),
@@ -121,6 +128,9 @@ SYSTEMS = (
         "F(1) = (L - 3.d0)*U(1) - 0.25d0*U(2) + U(1)*(U(3) + 0.2d0*(1.d0 - U(3)**2))\n"
         "F(2) = 0.25d0*U(1) + (L - 3.d0)*U(2) + U(2)*(U(3) + 0.2d0*(1.d0 - U(3)**2))\n"
         "F(3) = L*U(3) - (U(1)**2 + U(2)**2 + U(3)**2)",
+        lambda x, p: jnp.stack([(p["L"] - 3) * x[0] - 0.25 * x[1] + x[0] * (x[2] + 0.2 * (1 - x[2] ** 2)),
+                            0.25 * x[0] + (p["L"] - 3) * x[1] + x[1] * (x[2] + 0.2 * (1 - x[2] ** 2)),
+                            p["L"] * x[2] - (x[0] ** 2 + x[1] ** 2 + x[2] ** 2)]),
         {"L": 1.0},
         ("0.d0", "0.d0", "L"),
         (1.0, 2.5),
