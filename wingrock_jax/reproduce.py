@@ -39,7 +39,6 @@ from rich.markup import escape
 from rich.table import Table
 
 from . import plotting, sweep_plots
-from ._jax_setup import use_cache_dir  # noqa: F401  (re-exported for the command)
 from .errors import SolverError
 from .outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
 from .console import console as wide_when_piped
