@@ -14,7 +14,7 @@ import sys
 
 from . import _jax_setup
 
-COMMANDS = ("hopf", "branch", "orbit", "reproduce", "sweep", "tune")
+COMMANDS = ("hopf", "branch", "orbit", "reproduce", "sweep", "tune", "continue_")  # modules; continue_: "continue"
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -98,7 +98,7 @@ class EquilibriumBranch(eqx.Module):
     n_fold_brackets: jax.Array
 
 
-def _brackets(values, count, size):
+def first_sign_changes(values, count, size):
     """The first ``size`` indices k < count − 1 where ``values`` changes sign between k and k + 1
     (padded with −1), and the number of such k."""
     k = jnp.arange(values.shape[0] - 1)
@@ -157,14 +157,14 @@ def equilibrium_branch(
     raw = continuation(problem.residual, z0, direction, params, options, monitor=EquilibriumMonitor(n))
 
     test = raw.monitor["hopf_test"]
-    slots, n_hopf = _brackets(test, raw.count, max_hopf)
+    slots, n_hopf = first_sign_changes(test, raw.count, max_hopf)
     ks = jnp.maximum(slots, 0)
     hopf, ok = jax.vmap(lambda za, zb, ha, hb: _hopf_in_bracket(problem, params, za, zb, ha, hb))(
         raw.z[ks], raw.z[ks + 1], test[ks], test[ks + 1]
     )
     hopf_ok = (slots >= 0) & ok
 
-    fold_slots, n_folds = _brackets(raw.tangent[:, -1], raw.count, max_folds)
+    fold_slots, n_folds = first_sign_changes(raw.tangent[:, -1], raw.count, max_folds)
     kf = jnp.maximum(fold_slots, 0)
     used = fold_slots >= 0
     seg_a = jnp.where(used[:, None], raw.z[kf], jnp.nan)  # padded slots: NaN, done at once
@@ -183,5 +183,6 @@ __all__ = [
     "equilibrium_branch",
     "equilibrium_branch_jit",
     "equilibrium_options",
+    "first_sign_changes",
     "hopf_test",
 ]

@@ -1,0 +1,349 @@
+"""``wingrock continue FILE.py:FUNC``: equilibria, Hopf points and cycles of a user's own field.
+
+``FUNC(x, p)`` returns dx/dt for a state array x and a dict p of scalars. The equilibrium near
+``--x0`` is corrected at the start of ``--range`` and continued over it; its Hopf points are
+located, and the cycles born at each are continued until the range ends, the period passes
+``--max-period``, or the branch stops with its reason (:mod:`wingrock_jax.field_sweep`).
+``--sweep`` runs every member of a grid of parameter sets as one vmapped batch.
+"""
+
+import itertools
+import math
+from pathlib import Path
+
+from ..outputs import check_distinct, check_output
+from ..validation import as_number, round_significant
+from .common import add_json_arg, command_help, write_json
+
+MAX_MEMBERS = 1024  # parameter sets per --sweep grid (each one whole equilibrium and cycle branch)
+MAX_PROBE_STATES = 64  # largest state dimension tried when --x0 is not given
+TRIVIAL_TOL = 1e-6  # |μ_trivial − 1| above this at a special point's bracket: status "inaccurate"
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "continue",
+        help="equilibria, Hopf points and cycles of your own vector field FILE.py:FUNC",
+        **command_help(
+            "Continue the equilibrium of your own vector field FUNC(x, p) (x the state array, p a dict of "
+            "scalars; defined in FILE.py) over a parameter range, locate its Hopf points, and continue the "
+            "cycles born at each, with their Floquet stability and their folds, period doublings and torus "
+            "points. --sweep repeats it for every parameter set of a grid, as one batch. Prints a table; "
+            "--json writes every result, --plot the bifurcation diagram.",
+            "wingrock continue bautin.py:field --parameter mu --range -1:0.5 --param a=1 --json -",
+        ),
+    )
+    parser.add_argument("field", metavar="FILE.py:FUNC", help="the Python file and the name of the vector field in it")
+    parser.add_argument("--parameter", required=True, metavar="NAME", help="the key of p to continue in")
+    parser.add_argument("--range", required=True, metavar="LO:HI", help="the parameter range, LO < HI")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="a fixed parameter value (repeatable); every key FUNC reads must be given")
+    parser.add_argument("--x0", metavar="V1,V2,...", help="guess of the equilibrium at LO (default zeros; its length "
+                        "is the state dimension, else found by calling FUNC on zero states)")
+    parser.add_argument("--max-period", metavar="T", help="stop a cycle branch when its period passes T (time units of FUNC)")
+    parser.add_argument("--sweep", action="append", default=[], metavar="NAME=LIST|START:STOP:N",
+                        help=f"sweep a parameter over a list a,b,c or START:STOP:N values (repeatable: the grid "
+                        f"product, at most {MAX_MEMBERS} sets), run as one batch")
+    add_json_arg(parser)
+    parser.add_argument("--plot", metavar="FILE", help="draw the bifurcation diagram (max |x − x_H| against the "
+                        "parameter; stable solid, unstable dashed, special points marked)")
+    parser.set_defaults(handler=run, compile_bound=True)  # one program per process: see _jax_setup
+
+
+def parse_range(text: str) -> tuple[float, float]:
+    """(LO, HI) from ``LO:HI``; one-line ValueError unless both are finite and LO < HI."""
+    parts = str(text).split(":")
+    if len(parts) != 2:
+        raise ValueError(f"--range must be LO:HI, got {text!r}")
+    lo, hi = (as_number("--range LO/HI", p) for p in parts)
+    if not lo < hi:
+        raise ValueError(f"--range must have LO < HI (a non-empty range), got {text!r}")
+    return lo, hi
+
+
+def parse_assignment(option: str, text: str) -> tuple[str, str]:
+    name, sep, value = str(text).partition("=")
+    if not sep or not name.strip() or not value.strip():
+        raise ValueError(f"{option} must be NAME=VALUE, got {text!r}")
+    return name.strip(), value.strip()
+
+
+def parse_axis(option: str, text: str) -> list[float]:
+    """Values of ``LIST`` (a,b,c, as written) or ``START:STOP:N`` (N values, both ends included,
+    rounded to 12 significant digits); one-line ValueError."""
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"{option} range must be START:STOP:N, got {text!r}")
+        start, stop = (as_number(f"{option} START/STOP", p) for p in parts[:2])
+        try:
+            count = int(parts[2])
+        except ValueError:
+            raise ValueError(f"{option} range count N must be an integer >= 1, got {parts[2]!r}") from None
+        if not 1 <= count <= MAX_MEMBERS:
+            raise ValueError(f"{option} range count N must be in [1, {MAX_MEMBERS}], got {count}")
+        step = (stop - start) / (count - 1) if count > 1 else 0.0
+        return [round_significant(start + i * step) for i in range(count)]
+    return [as_number(option, p) for p in text.split(",")]
+
+
+def parse_inputs(args) -> dict:
+    """Every option checked before anything is loaded or computed (one-line ValueErrors)."""
+    path, sep, func = str(args.field).rpartition(":")
+    if not sep or not path or not func:
+        raise ValueError(f"FILE.py:FUNC must name a file and a function, got {args.field!r}")
+    if not Path(path).is_file():
+        raise ValueError(f"FILE.py:FUNC: no such file {path!r}")
+    lo, hi = parse_range(args.range)
+    params = {}
+    for text in args.param:
+        name, value = parse_assignment("--param", text)
+        params[name] = as_number(f"--param {name}", value)
+    axes = {}
+    for text in args.sweep:
+        name, values = parse_assignment("--sweep", text)
+        axes[name] = parse_axis(f"--sweep {name}", values)
+    for name in (*params, *axes):
+        if name == args.parameter:
+            raise ValueError(f"{name!r} is the continued --parameter: it takes the values of --range, not --param/--sweep")
+    both = set(params) & set(axes)
+    if both:
+        raise ValueError(f"{sorted(both)[0]!r} is given by both --param and --sweep")
+    size = math.prod(len(v) for v in axes.values())
+    if size > MAX_MEMBERS:
+        raise ValueError(f"the --sweep grid has {size} parameter sets; at most {MAX_MEMBERS}")
+    x0 = None if args.x0 is None else [as_number("--x0", v) for v in str(args.x0).split(",")]
+    max_period = math.inf
+    if args.max_period is not None:
+        max_period = as_number("--max-period", args.max_period)
+        if not max_period > 0:
+            raise ValueError(f"--max-period must be > 0, got {args.max_period!r}")
+    outputs = {f"--{k}": getattr(args, k) for k in ("json", "plot") if getattr(args, k) is not None}
+    for option, target in outputs.items():
+        check_output(option, target, "json" if option == "--json" else "figure", allow_stdout=option == "--json")
+    check_distinct(**outputs)
+    return {"path": path, "func": func, "range": (lo, hi), "params": params, "axes": axes, "x0": x0,
+            "max_period": max_period}
+
+
+def load_field(path: str, func: str):
+    """The function ``func`` of the Python file ``path`` (imported as a module)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(f"wingrock_user_field_{Path(path).stem}", path)
+    if spec is None or spec.loader is None:
+        raise ValueError(f"FILE.py:FUNC: {path!r} is not a Python file")
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except Exception as err:  # the user's file: any error is bad input
+        raise ValueError(f"FILE.py:FUNC: importing {path!r} failed: {type(err).__name__}: {err}") from None
+    field = getattr(module, func, None)
+    if not callable(field):
+        raise ValueError(f"FILE.py:FUNC: {path!r} defines no function {func!r}")
+    return field
+
+
+class _Recording(dict):
+    """A parameter dict that records the keys read from it."""
+
+    def __init__(self, values):
+        super().__init__(values)
+        self.read = set()
+
+    def __getitem__(self, key):
+        self.read.add(key)
+        return super().__getitem__(key)
+
+
+class _MissingKey(ValueError):
+    """The field read a parameter that is not given."""
+
+
+def _call(field, x, params):
+    """``field(x, params)`` as a NumPy array, and the keys it read; a missing key is bad input."""
+    import numpy as np
+
+    p = _Recording(params)
+    try:
+        out = field(x, p)
+    except KeyError as err:
+        raise _MissingKey(f"FUNC reads p[{err.args[0]!r}], which is not given: add --param {err.args[0]}=VALUE") from None
+    return np.asarray(out), p.read
+
+
+def probe_field(field, name: str, x0, params: dict):
+    """The state guess (n,) and a check of the field on it: it must run, return finite values
+    of the state's shape, and read every given parameter (one-line ValueErrors)."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    if x0 is None:  # the smallest zero state the field accepts and maps to its own shape
+        for n in range(1, MAX_PROBE_STATES + 1):
+            try:
+                out, _ = _call(field, jnp.zeros(n), params)
+            except _MissingKey:
+                raise
+            except Exception:
+                continue
+            if out.shape == (n,):
+                x0 = [0.0] * n
+                break
+        else:
+            raise ValueError(f"{name} does not return a state-shaped array for any zero state of size 1 to "
+                             f"{MAX_PROBE_STATES}: give --x0")
+    x = jnp.asarray(x0, dtype=jnp.float64)
+    try:
+        out, read = _call(field, x, params)
+    except _MissingKey as err:
+        raise ValueError(str(err).replace("FUNC", name)) from None
+    except Exception as err:
+        raise ValueError(f"{name} failed on x0 = {list(x0)}: {type(err).__name__}: {err}") from None
+    if out.shape != x.shape:
+        raise ValueError(f"{name} must return an array of the state's shape {tuple(x.shape)}, got shape {out.shape}")
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"{name} returned non-finite values at x0 = {list(x0)}")
+    unknown = sorted(set(params) - read)
+    if unknown:
+        raise ValueError(f"unknown parameter {unknown[0]!r}: {name} reads only "
+                         f"{', '.join(repr(k) for k in sorted(read)) or 'no parameters'}")
+    return np.asarray(x0, dtype=float)
+
+
+def _finite(value):
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def hopf_record(point, parameter: str) -> dict:
+    return {
+        "param": _finite(point.lam),
+        "x": [_finite(v) for v in point.x],
+        "period": _finite(point.period),
+        "frequency": _finite(point.omega),
+        "lyapunov_coefficient": _finite(point.lyapunov),
+        "criticality": point.criticality,
+        "status": "converged",
+    }
+
+
+def special_status(branch, sp) -> str:
+    """The special point's status, "inaccurate" where the orbits bracketing it close badly (the
+    trivial Floquet multiplier farther than TRIVIAL_TOL from 1: too few integration steps)."""
+    err = branch.trivial_multiplier_error[sp.index : sp.index + 2]
+    return "inaccurate" if sp.status == "converged" and err.max() > TRIVIAL_TOL else sp.status
+
+
+def periodic_record(branch, i: int) -> dict:
+    import numpy as np
+
+    if branch is None:
+        return {"from_hopf": i, "special_points": [], "points": [],
+                "termination": "no small cycle converged near the Hopf point"}
+    nontrivial = np.abs(branch.multipliers[:, 1:]).max(axis=1)
+    return {
+        "from_hopf": i,
+        "special_points": [
+            {"type": sp.kind, "param": _finite(sp.lam), "period": _finite(sp.period),
+             "amplitude": _finite(np.max(sp.peaks)), "status": special_status(branch, sp)}
+            for sp in branch.special_points
+        ],
+        "points": [
+            {"param": _finite(branch.lam[k]), "period": _finite(branch.period[k]), "stable": bool(branch.stable[k]),
+             "max_abs_multiplier": _finite(nontrivial[k]), "amplitude": _finite(np.max(branch.peaks[k]))}
+            for k in range(len(branch))
+        ],
+        "max_trivial_multiplier_error": _finite(branch.trivial_multiplier_error.max()),
+        "termination": branch.termination,
+    }
+
+
+def member_record(result, parameter: str) -> dict:
+    """``{"params", "equilibrium", "hopf", "periodic"}`` of one :class:`FieldResult`."""
+    return {
+        "params": {k: v for k, v in result.params.items() if k != parameter},
+        "equilibrium": result.equilibrium,
+        "hopf": [hopf_record(h, parameter) for h in result.hopf],
+        "hopf_not_located": result.hopf_unlocated,
+        "periodic": [periodic_record(b, i) for i, b in enumerate(result.branches)],
+    }
+
+
+def document(results, parameter: str, swept: bool) -> dict:
+    """The JSON document: one member's record, or ``{"members": [...]}`` with ``--sweep``."""
+    members = [member_record(r, parameter) for r in results]
+    if swept:
+        return {"parameter": parameter, "members": members}
+    return {"parameter": parameter, **members[0]}
+
+
+def figure(results, parameter: str, lam_range, title: str):
+    """The bifurcation diagram: max |x − x_H| of the cycles against the parameter."""
+    from ..plotting import Quantity, bifurcation_figure
+
+    quantity = Quantity("cycle amplitude max$_i$ |x$_i$ − x$_{H,i}$|", lambda period, peaks: peaks.max(axis=-1), 0.0)
+    branches, labels = [], []
+    for r in results:
+        for b in r.branches:
+            if b is not None:
+                branches.append(b)
+                labels.append(", ".join(f"{k}={v:g}" for k, v in r.params.items() if k != parameter))
+    if not branches:
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(6.4, 4.4), layout="constrained")
+        ax = fig.subplots()
+        ax.set_title(f"{title}: no cycles (no Hopf point in the range)", fontsize=10)
+        ax.set_xlabel(parameter)
+        ax.set_xlim(*lam_range)
+        return fig
+    colors = [f"C{k % 10}" for k in range(len(branches))] if len(branches) > 1 else None
+    return bifurcation_figure(branches, quantity, title=title, labels=labels if len(branches) > 1 else None,
+                              colors=colors, xlim=lam_range, xlabel=parameter, lam_unit="")
+
+
+def run(args) -> int:
+    inputs = parse_inputs(args)
+    field = load_field(inputs["path"], inputs["func"])
+    name, parameter, (lo, hi) = inputs["func"], args.parameter, inputs["range"]
+    first = {**inputs["params"], **{k: v[0] for k, v in inputs["axes"].items()}}
+    x0 = probe_field(field, name, inputs["x0"], {**first, parameter: lo})
+    from ..field_sweep import field_pipeline, field_sweep
+
+    grid = [dict(zip(inputs["axes"], combo)) for combo in itertools.product(*inputs["axes"].values())] or [{}]
+    members = [{**inputs["params"], **g, parameter: lo} for g in grid]
+    pipeline = field_pipeline(field, len(x0), parameter, lo, hi, max_period=inputs["max_period"])
+    results = field_sweep(pipeline, members, x0)
+    write_json(document(results, parameter, bool(inputs["axes"])), args.json)
+    if args.plot:
+        from ..outputs import save_figure
+
+        save_figure(figure(results, parameter, (lo, hi), f"{Path(inputs['path']).name}:{name}"), args.plot)
+    if args.json != "-":
+        _print_table(results, parameter)
+    return 0
+
+
+def _print_table(results, parameter: str) -> None:
+    from rich import box
+    from rich.markup import escape
+    from rich.table import Table
+
+    from ..console import console
+
+    table = Table(title=f"Hopf points and special points of the cycles, in {parameter}",
+                  box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
+    for col in ("params", "type", parameter, "period", "status / end"):
+        table.add_column(escape(col), no_wrap=True)
+    for r in results[:40]:
+        label = ", ".join(f"{k}={v:g}" for k, v in r.params.items() if k != parameter) or "-"
+        if not r.hopf:
+            table.add_row(label, "-", "-", "-", f"no Hopf point ({r.equilibrium['termination']})")
+        for h, b in zip(r.hopf, r.branches):
+            table.add_row(label, f"hopf ({h.criticality[:5]})", f"{float(h.lam):.9g}", f"{float(h.period):.9g}", "converged")
+            for sp in b.special_points if b is not None else ():
+                table.add_row(label, sp.kind, f"{sp.lam:.9g}", f"{sp.period:.9g}", special_status(b, sp))
+            table.add_row(label, "end", "", "", b.termination if b is not None else "no start")
+    console().print(table)
+    if len(results) > 40:
+        console().print(f"... {len(results) - 40} more parameter sets (use --json for all)")

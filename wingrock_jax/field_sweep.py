@@ -1,0 +1,272 @@
+"""Any vector field from its equilibrium to its cycles as one program, and batches of it (vmap).
+
+For one parameter set (a dict of scalars) the program :func:`member`
+
+1. corrects the equilibrium near ``x0`` at λ = lam_min and continues it over [lam_min, lam_max],
+   its Hopf points and folds located (:func:`wingrock_jax.equilibrium_branch.equilibrium_branch`);
+2. from each located Hopf point (``max_hopf`` slots, under ``vmap``) builds a small cycle
+   (:func:`wingrock_jax.branch_program.hopf_start`) and continues the cycles
+   (:func:`~wingrock_jax.continuation.continuation` with
+   :class:`~wingrock_jax.periodic.PeriodicMonitor`) until λ leaves the range, the period passes
+   ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
+3. locates the folds of cycles (``max_folds`` padded slots per branch) on their bracketing
+   segments (:func:`~wingrock_jax.bifurcations.fold_on_segment`).
+
+:func:`field_sweep` runs it under ``jax.vmap`` over a batch of parameter sets (one compiled program
+for every batch of the same padded size: sizes are rounded up to powers of two) and turns each
+member into a :class:`FieldResult`, where :func:`~wingrock_jax.periodic.raw_to_branch` adds the
+stability of every cycle and the period-doubling and torus points (located by
+:func:`~wingrock_jax.bifurcations.locate` where they are bracketed).
+
+Cycles are computed in coordinates y = x − x_H relative to their Hopf equilibrium
+(:class:`ShiftedField`), so that the phase condition y_k(0) = 0 puts the Poincaré section through
+the equilibrium the cycles surround, wherever it lies.
+"""
+
+import dataclasses
+import functools
+import math
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .bifurcations import fold_on_segment
+from .branch import Branch
+from .branch_program import hopf_start
+from .continuation import ContinuationOptions, RawBranch, Status, continuation
+from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options, first_sign_changes
+from .hopf import HopfPoint
+from .integrators import FixedStepRK
+from .periodic import PeriodicMonitor, ReturnToStart, raw_to_branch
+from .plotting import hopf_metadata
+from .shooting import PeriodicOrbitProblem, peak_abs
+
+SHIFT = "__hopf_equilibrium__"  # key of the Hopf equilibrium x_H in the cycles' parameter dict
+PEAK_SAMPLES = 256  # samples per period for the peaks at located folds (as raw_to_branch)
+PERIOD_BOUND = "period bound reached"
+RETURNED = "returned to its Hopf point"
+
+
+class ShiftedField(eqx.Module):
+    """``f(y + x_H, p)``: the field in coordinates relative to the Hopf equilibrium x_H, read from
+    ``p[SHIFT]`` (so that it is traced: one program for every member and Hopf point)."""
+
+    vector_field: Callable = eqx.field(static=True)
+
+    def __call__(self, y, p):
+        return self.vector_field(y + p[SHIFT], {k: v for k, v in p.items() if k != SHIFT})
+
+
+class CycleStop(eqx.Module):
+    """Stop when the branch returns to its Hopf point or the period passes ``max_period``."""
+
+    amplitude_index: int = eqx.field(static=True)
+    max_period: float = eqx.field(static=True)
+
+    def __call__(self, z, monitor, params, z_start):
+        back = ReturnToStart(self.amplitude_index)(z, monitor, params, z_start)
+        return back | (z[-2] > self.max_period)
+
+
+def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
+    """Continuation settings for the cycles over [lam_min, lam_max]: ds from 1e-7 to 0.05 of
+    the norm of z = (y0, T, λ) (and at most 1/20 of the range), 300 points."""
+    width = float(lam_max) - float(lam_min)
+    settings = dict(ds=min(0.01, width / 100), ds_min=1e-7, ds_max=min(0.05, width / 20), max_points=300,
+                    lam_min=float(lam_min), lam_max=float(lam_max))
+    settings.update(overrides)
+    return ContinuationOptions(**settings)
+
+
+class FieldPipeline(eqx.Module):
+    """Everything static in :func:`member` (hashable: one compiled program per pipeline).
+
+    Build it with :func:`field_pipeline`.
+    """
+
+    equilibria: EquilibriumProblem
+    cycles: PeriodicOrbitProblem
+    eq_options: ContinuationOptions
+    cycle_options: ContinuationOptions
+    max_period: float = eqx.field(static=True)
+    amplitude_index: int = eqx.field(static=True)
+    max_hopf: int = eqx.field(static=True, default=2)
+    max_folds: int = eqx.field(static=True, default=4)
+
+
+def field_pipeline(
+    vector_field: Callable,
+    n: int,
+    parameter: str,
+    lam_min: float,
+    lam_max: float,
+    *,
+    max_period: float = math.inf,
+    phase_index: int = 0,
+    integrator=None,
+    eq_options: ContinuationOptions | None = None,
+    options: ContinuationOptions | None = None,
+    max_hopf: int = 2,
+    max_folds: int = 4,
+) -> FieldPipeline:
+    """The configuration of the generic program for ``vector_field(x, p)``, p a dict of scalars.
+
+    **Arguments:** ``n`` state dimension; ``parameter`` the continued key of p; [``lam_min``,
+    ``lam_max``] its range; ``max_period`` stop the cycles beyond this period (time units of the
+    field); ``phase_index`` the component k of the phase condition x_k(0) = x_H,k; the small
+    starting cycle pins the next component (k + 1 mod n) at amplitude 1e-3; ``integrator``
+    (default :class:`~wingrock_jax.integrators.FixedStepRK`); ``eq_options``/``options``
+    continuation settings of equilibria and cycles (defaults :func:`equilibrium_options`,
+    :func:`cycle_options`); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch.
+    """
+    if not float(lam_min) < float(lam_max):
+        raise ValueError(f"the range of {parameter} must have lam_min < lam_max, got [{lam_min}, {lam_max}]")
+    if not max_period > 0:
+        raise ValueError(f"max_period must be > 0, got {max_period}")
+    if n < 2:
+        raise ValueError(f"n must be >= 2 for cycles born at a Hopf point, got {n}")
+    cycles = PeriodicOrbitProblem(ShiftedField(vector_field), n, parameter, phase_index, integrator or FixedStepRK())
+    return FieldPipeline(
+        equilibria=EquilibriumProblem(vector_field, n, parameter),
+        cycles=cycles,
+        eq_options=eq_options or equilibrium_options(lam_min, lam_max),
+        cycle_options=options or cycle_options(lam_min, lam_max),
+        max_period=float(max_period),
+        amplitude_index=(phase_index + 1) % n,
+        max_hopf=int(max_hopf),
+        max_folds=int(max_folds),
+    )
+
+
+def _cycle_branch(pipeline: FieldPipeline, params, hopf: HopfPoint, hopf_ok):
+    """The cycles from one Hopf point, their folds in padded slots; traceable."""
+    problem, opts = pipeline.cycles, pipeline.cycle_options
+    cparams = {**params, SHIFT: hopf.x}
+    at_origin = eqx.tree_at(lambda h: h.x, hopf, jnp.zeros_like(hopf.x))
+    z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index)
+    z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
+    raw = continuation(problem.residual, z_guess, direction, cparams, opts, PeriodicMonitor(problem),
+                       CycleStop(pipeline.amplitude_index, pipeline.max_period))
+    slots, n_brackets = first_sign_changes(raw.tangent[:, -1], raw.count, pipeline.max_folds)
+    used = slots >= 0
+    ks = jnp.maximum(slots, 0)
+    seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
+    z_fold, ok, res, _ = jax.vmap(lambda za, ta, zb: fold_on_segment(problem, cparams, za, ta, zb))(
+        seg_a, raw.tangent[ks], raw.z[ks + 1]
+    )
+    peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, cparams, PEAK_SAMPLES)))(z_fold)
+    return {"raw": raw, "fold_index": slots, "fold_z": z_fold, "fold_ok": used & ok, "fold_residual": res,
+            "fold_peaks": peaks, "n_fold_brackets": n_brackets}
+
+
+def member(pipeline: FieldPipeline, params: dict, x0):
+    """The whole computation for one parameter set (module docstring); a pytree of arrays."""
+    eq = equilibrium_branch(pipeline.equilibria, params, x0, pipeline.eq_options, max_hopf=pipeline.max_hopf)
+    cycles = jax.vmap(lambda h, ok: _cycle_branch(pipeline, params, h, ok))(eq.hopf, eq.hopf_ok)
+    return {"equilibria": eq, "cycles": cycles}
+
+
+@eqx.filter_jit
+def _batch(pipeline: FieldPipeline, params: dict, x0):
+    return jax.vmap(functools.partial(member, pipeline), in_axes=(0, None))(params, x0)
+
+
+@dataclasses.dataclass
+class FieldResult:
+    """One member of :func:`field_sweep`.
+
+    ``params``: its parameter dict (floats); ``equilibrium``: ``{"count", "termination",
+    "folds": [{"param", "x", "status"}]}``; ``hopf``: the located Hopf points
+    (:class:`~wingrock_jax.hopf.HopfPoint` of concrete arrays), in the order met with λ
+    increasing; ``hopf_unlocated``: Hopf brackets beyond the slots or not located;
+    ``branches``: one :class:`~wingrock_jax.branch.Branch` of cycles per entry of ``hopf``
+    (λ in the units of ``params``; ``x0`` and ``peaks`` relative to that Hopf equilibrium,
+    ``metadata["hopf_equilibrium"]``).
+    """
+
+    params: dict
+    equilibrium: dict
+    hopf: list
+    hopf_unlocated: int
+    branches: list
+
+
+def _termination(raw, branch_period, max_period) -> str:
+    status = Status(int(raw.status))
+    if status != Status.USER_STOP:
+        return status.message
+    return PERIOD_BOUND if branch_period[-1] > max_period else RETURNED
+
+
+def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
+    eq = out["equilibria"]
+    n = pipeline.equilibria.n
+    eq_folds = [
+        {"param": float(eq.fold_z[i, n]), "x": [float(v) for v in eq.fold_z[i, :n]], "status": "converged"}
+        if bool(eq.fold_ok[i]) else {"param": None, "x": None, "status": "not located"}
+        for i in range(min(int(eq.n_fold_brackets), eq.fold_ok.shape[0]))
+    ]
+    equilibrium = {"count": int(eq.raw.count), "termination": Status(int(eq.raw.status)).message, "folds": eq_folds,
+                   "unlocated_folds": max(0, int(eq.n_fold_brackets) - len(eq_folds))}
+    if int(eq.raw.count) == 0:
+        equilibrium["termination"] = "no equilibrium converged from x0 at the start of the range"
+    hopf, branches = [], []
+    for slot in np.nonzero(np.asarray(eq.hopf_ok))[0]:
+        point = jax.tree.map(lambda a: a[slot], eq.hopf)
+        cyc = jax.tree.map(lambda a: a[slot], out["cycles"])
+        raw: RawBranch = cyc["raw"]
+        cparams = {**{k: jnp.asarray(v) for k, v in params.items()}, SHIFT: point.x}
+        located = {
+            int(cyc["fold_index"][i]): (cyc["fold_z"][i], bool(cyc["fold_ok"][i]), float(cyc["fold_residual"][i]),
+                                        cyc["fold_peaks"][i], {})
+            for i in range(pipeline.max_folds) if int(cyc["fold_index"][i]) >= 0
+        }
+        meta = {"hopf": hopf_metadata(point), "hopf_equilibrium": [float(v) for v in point.x],
+                "parameter": pipeline.equilibria.parameter}
+        if int(raw.count) == 0:
+            branch = None
+        else:
+            branch = raw_to_branch(pipeline.cycles, cparams, raw, located_folds=located, metadata=meta)
+            branch.termination = _termination(raw, branch.period, pipeline.max_period)
+        hopf.append(point)
+        branches.append(branch)
+    unlocated = int(eq.n_hopf_brackets) - len(hopf)
+    return FieldResult(dict(params), equilibrium, hopf, unlocated, branches)
+
+
+def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0) -> list[FieldResult]:
+    """Run :func:`member` for every parameter dict of ``params_batch`` as one vmapped program.
+
+    **Arguments:** ``pipeline`` (:func:`field_pipeline`); ``params_batch``: a list of dicts with
+    the same keys, float values (the continued parameter's value is ignored: it runs over the
+    range); ``x0`` (n,) the guess of the equilibrium at the start of the range, shared.
+
+    **Returns:** a list of :class:`FieldResult`, one per parameter set, in order.
+    """
+    if not params_batch:
+        raise ValueError("params_batch must hold at least one parameter set")
+    keys = sorted(params_batch[0])
+    if any(sorted(p) != keys for p in params_batch):
+        raise ValueError("every parameter set of params_batch must have the same keys")
+    size = len(params_batch)
+    padded = 1 << (size - 1).bit_length()  # powers of two: few batch sizes, few compilations
+    rows = list(params_batch) + [params_batch[-1]] * (padded - size)
+    stacked = {k: jnp.asarray([float(p[k]) for p in rows], dtype=jnp.float64) for k in keys}
+    out = _batch(pipeline, stacked, jnp.asarray(x0, dtype=jnp.float64))
+    out = jax.tree.map(np.asarray, out)
+    return [_member_result(pipeline, params_batch[i], jax.tree.map(lambda a: a[i], out)) for i in range(size)]
+
+
+__all__ = [
+    "CycleStop",
+    "FieldPipeline",
+    "FieldResult",
+    "ShiftedField",
+    "cycle_options",
+    "field_pipeline",
+    "field_sweep",
+    "member",
+]
