@@ -44,7 +44,12 @@ from .periodic import PeriodicMonitor, ReturnToStart, raw_to_branch
 from .plotting import hopf_metadata
 from .shooting import PeriodicOrbitProblem, peak_abs
 
-SHIFT = "__hopf_equilibrium__"  # key of the Hopf equilibrium x_H in the cycles' parameter dict
+# Keys added to the cycles' parameter dict (traced, so one program serves every member, Hopf
+# point and period bound); the user's field never sees them.
+SHIFT = "__hopf_equilibrium__"  # the Hopf equilibrium x_H (n,)
+MAX_PERIOD = "__max_period__"  # the period bound of CycleStop
+RESERVED = (SHIFT, MAX_PERIOD)
+DEFAULT_STEPS = 64  # Dopri8 steps per period: a user's field may need more than wing rock's 24
 PEAK_SAMPLES = 256  # samples per period for the peaks at located folds (as raw_to_branch)
 PERIOD_BOUND = "period bound reached"
 RETURNED = "returned to its Hopf point"
@@ -57,18 +62,17 @@ class ShiftedField(eqx.Module):
     vector_field: Callable = eqx.field(static=True)
 
     def __call__(self, y, p):
-        return self.vector_field(y + p[SHIFT], {k: v for k, v in p.items() if k != SHIFT})
+        return self.vector_field(y + p[SHIFT], {k: v for k, v in p.items() if k not in RESERVED})
 
 
 class CycleStop(eqx.Module):
-    """Stop when the branch returns to its Hopf point or the period passes ``max_period``."""
+    """Stop when the branch returns to its Hopf point or the period passes ``params[MAX_PERIOD]``."""
 
     amplitude_index: int = eqx.field(static=True)
-    max_period: float = eqx.field(static=True)
 
     def __call__(self, z, monitor, params, z_start):
         back = ReturnToStart(self.amplitude_index)(z, monitor, params, z_start)
-        return back | (z[-2] > self.max_period)
+        return back | (z[-2] > params[MAX_PERIOD])
 
 
 def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
@@ -91,7 +95,6 @@ class FieldPipeline(eqx.Module):
     cycles: PeriodicOrbitProblem
     eq_options: ContinuationOptions
     cycle_options: ContinuationOptions
-    max_period: float = eqx.field(static=True)
     amplitude_index: int = eqx.field(static=True)
     max_hopf: int = eqx.field(static=True, default=2)
     max_folds: int = eqx.field(static=True, default=4)
@@ -104,7 +107,6 @@ def field_pipeline(
     lam_min: float,
     lam_max: float,
     *,
-    max_period: float = math.inf,
     phase_index: int = 0,
     integrator=None,
     eq_options: ContinuationOptions | None = None,
@@ -115,41 +117,37 @@ def field_pipeline(
     """The configuration of the generic program for ``vector_field(x, p)``, p a dict of scalars.
 
     **Arguments:** ``n`` state dimension; ``parameter`` the continued key of p; [``lam_min``,
-    ``lam_max``] its range; ``max_period`` stop the cycles beyond this period (time units of the
-    field); ``phase_index`` the component k of the phase condition x_k(0) = x_H,k; the small
+    ``lam_max``] its range; ``phase_index`` the component k of the phase condition x_k(0) = x_H,k; the small
     starting cycle pins the next component (k + 1 mod n) at amplitude 1e-3; ``integrator``
-    (default :class:`~wingrock_jax.integrators.FixedStepRK`); ``eq_options``/``options``
+    (default :class:`~wingrock_jax.integrators.FixedStepRK` with ``DEFAULT_STEPS`` steps); ``eq_options``/``options``
     continuation settings of equilibria and cycles (defaults :func:`equilibrium_options`,
     :func:`cycle_options`); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch.
     """
     if not float(lam_min) < float(lam_max):
         raise ValueError(f"the range of {parameter} must have lam_min < lam_max, got [{lam_min}, {lam_max}]")
-    if not max_period > 0:
-        raise ValueError(f"max_period must be > 0, got {max_period}")
     if n < 2:
         raise ValueError(f"n must be >= 2 for cycles born at a Hopf point, got {n}")
-    cycles = PeriodicOrbitProblem(ShiftedField(vector_field), n, parameter, phase_index, integrator or FixedStepRK())
+    cycles = PeriodicOrbitProblem(ShiftedField(vector_field), n, parameter, phase_index, integrator or FixedStepRK(DEFAULT_STEPS))
     return FieldPipeline(
         equilibria=EquilibriumProblem(vector_field, n, parameter),
         cycles=cycles,
         eq_options=eq_options or equilibrium_options(lam_min, lam_max),
         cycle_options=options or cycle_options(lam_min, lam_max),
-        max_period=float(max_period),
         amplitude_index=(phase_index + 1) % n,
         max_hopf=int(max_hopf),
         max_folds=int(max_folds),
     )
 
 
-def _cycle_branch(pipeline: FieldPipeline, params, hopf: HopfPoint, hopf_ok):
+def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, hopf_ok):
     """The cycles from one Hopf point, their folds in padded slots; traceable."""
     problem, opts = pipeline.cycles, pipeline.cycle_options
-    cparams = {**params, SHIFT: hopf.x}
+    cparams = {**params, SHIFT: hopf.x, MAX_PERIOD: max_period}
     at_origin = eqx.tree_at(lambda h: h.x, hopf, jnp.zeros_like(hopf.x))
     z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
     raw = continuation(problem.residual, z_guess, direction, cparams, opts, PeriodicMonitor(problem),
-                       CycleStop(pipeline.amplitude_index, pipeline.max_period))
+                       CycleStop(pipeline.amplitude_index))
     slots, n_brackets = first_sign_changes(raw.tangent[:, -1], raw.count, pipeline.max_folds)
     used = slots >= 0
     ks = jnp.maximum(slots, 0)
@@ -162,16 +160,19 @@ def _cycle_branch(pipeline: FieldPipeline, params, hopf: HopfPoint, hopf_ok):
             "fold_peaks": peaks, "n_fold_brackets": n_brackets}
 
 
-def member(pipeline: FieldPipeline, params: dict, x0):
-    """The whole computation for one parameter set (module docstring); a pytree of arrays."""
+def member(pipeline: FieldPipeline, params: dict, x0, max_period):
+    """The whole computation for one parameter set (module docstring); a pytree of arrays.
+
+    ``params``: dict of scalars; ``x0`` (n,) guess of the equilibrium at lam_min; ``max_period``
+    the cycles' period bound (a scalar, may be inf)."""
     eq = equilibrium_branch(pipeline.equilibria, params, x0, pipeline.eq_options, max_hopf=pipeline.max_hopf)
-    cycles = jax.vmap(lambda h, ok: _cycle_branch(pipeline, params, h, ok))(eq.hopf, eq.hopf_ok)
+    cycles = jax.vmap(lambda h, ok: _cycle_branch(pipeline, params, max_period, h, ok))(eq.hopf, eq.hopf_ok)
     return {"equilibria": eq, "cycles": cycles}
 
 
 @eqx.filter_jit
-def _batch(pipeline: FieldPipeline, params: dict, x0):
-    return jax.vmap(functools.partial(member, pipeline), in_axes=(0, None))(params, x0)
+def _batch(pipeline: FieldPipeline, params: dict, x0, max_period):
+    return jax.vmap(functools.partial(member, pipeline), in_axes=(0, None, None))(params, x0, max_period)
 
 
 @dataclasses.dataclass
@@ -201,7 +202,7 @@ def _termination(raw, branch_period, max_period) -> str:
     return PERIOD_BOUND if branch_period[-1] > max_period else RETURNED
 
 
-def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
+def _member_result(pipeline: FieldPipeline, params: dict, max_period: float, out) -> FieldResult:
     eq = out["equilibria"]
     n = pipeline.equilibria.n
     eq_folds = [
@@ -218,7 +219,7 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
         point = jax.tree.map(lambda a: a[slot], eq.hopf)
         cyc = jax.tree.map(lambda a: a[slot], out["cycles"])
         raw: RawBranch = cyc["raw"]
-        cparams = {**{k: jnp.asarray(v) for k, v in params.items()}, SHIFT: point.x}
+        cparams = {**{k: jnp.asarray(v) for k, v in params.items()}, SHIFT: point.x, MAX_PERIOD: max_period}
         located = {
             int(cyc["fold_index"][i]): (cyc["fold_z"][i], bool(cyc["fold_ok"][i]), float(cyc["fold_residual"][i]),
                                         cyc["fold_peaks"][i], {})
@@ -230,22 +231,26 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
             branch = None
         else:
             branch = raw_to_branch(pipeline.cycles, cparams, raw, located_folds=located, metadata=meta)
-            branch.termination = _termination(raw, branch.period, pipeline.max_period)
+            branch.termination = _termination(raw, branch.period, max_period)
         hopf.append(point)
         branches.append(branch)
     unlocated = int(eq.n_hopf_brackets) - len(hopf)
     return FieldResult(dict(params), equilibrium, hopf, unlocated, branches)
 
 
-def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0) -> list[FieldResult]:
+def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_period: float = math.inf) -> list[FieldResult]:
     """Run :func:`member` for every parameter dict of ``params_batch`` as one vmapped program.
 
     **Arguments:** ``pipeline`` (:func:`field_pipeline`); ``params_batch``: a list of dicts with
     the same keys, float values (the continued parameter's value is ignored: it runs over the
-    range); ``x0`` (n,) the guess of the equilibrium at the start of the range, shared.
+    range); ``x0`` (n,) the guess of the equilibrium at the start of the range, shared;
+    ``max_period``: stop a cycle branch once its period passes this (time units of the field; a
+    runtime value: changing it does not recompile).
 
     **Returns:** a list of :class:`FieldResult`, one per parameter set, in order.
     """
+    if not max_period > 0:
+        raise ValueError(f"max_period must be > 0, got {max_period}")
     if not params_batch:
         raise ValueError("params_batch must hold at least one parameter set")
     keys = sorted(params_batch[0])
@@ -255,9 +260,9 @@ def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0) -> list[F
     padded = 1 << (size - 1).bit_length()  # powers of two: few batch sizes, few compilations
     rows = list(params_batch) + [params_batch[-1]] * (padded - size)
     stacked = {k: jnp.asarray([float(p[k]) for p in rows], dtype=jnp.float64) for k in keys}
-    out = _batch(pipeline, stacked, jnp.asarray(x0, dtype=jnp.float64))
+    out = _batch(pipeline, stacked, jnp.asarray(x0, dtype=jnp.float64), jnp.asarray(float(max_period)))
     out = jax.tree.map(np.asarray, out)
-    return [_member_result(pipeline, params_batch[i], jax.tree.map(lambda a: a[i], out)) for i in range(size)]
+    return [_member_result(pipeline, params_batch[i], float(max_period), jax.tree.map(lambda a: a[i], out)) for i in range(size)]
 
 
 __all__ = [

@@ -30,12 +30,12 @@ def register(subparsers) -> None:
             "cycles born at each, with their Floquet stability and their folds, period doublings and torus "
             "points. --sweep repeats it for every parameter set of a grid, as one batch. Prints a table; "
             "--json writes every result, --plot the bifurcation diagram.",
-            "wingrock continue bautin.py:field --parameter mu --range -1:0.5 --param a=1 --json -",
+            "wingrock continue bautin.py:field --parameter mu --range=-1:0.5 --sweep a=0.5,1 --json -",
         ),
     )
     parser.add_argument("field", metavar="FILE.py:FUNC", help="the Python file and the name of the vector field in it")
     parser.add_argument("--parameter", required=True, metavar="NAME", help="the key of p to continue in")
-    parser.add_argument("--range", required=True, metavar="LO:HI", help="the parameter range, LO < HI")
+    parser.add_argument("--range", required=True, metavar="LO:HI", help="the parameter range, LO < HI (write --range=-1:0.5 when LO is negative)")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="a fixed parameter value (repeatable); every key FUNC reads must be given")
     parser.add_argument("--x0", metavar="V1,V2,...", help="guess of the equilibrium at LO (default zeros; its length "
@@ -160,7 +160,7 @@ class _MissingKey(ValueError):
     """The field read a parameter that is not given."""
 
 
-def _call(field, x, params):
+def _call(field, name, x, params):
     """``field(x, params)`` as a NumPy array, and the keys it read; a missing key is bad input."""
     import numpy as np
 
@@ -168,7 +168,7 @@ def _call(field, x, params):
     try:
         out = field(x, p)
     except KeyError as err:
-        raise _MissingKey(f"FUNC reads p[{err.args[0]!r}], which is not given: add --param {err.args[0]}=VALUE") from None
+        raise _MissingKey(f"{name} reads p[{err.args[0]!r}], which is not given: add --param {err.args[0]}=VALUE") from None
     return np.asarray(out), p.read
 
 
@@ -181,7 +181,7 @@ def probe_field(field, name: str, x0, params: dict):
     if x0 is None:  # the smallest zero state the field accepts and maps to its own shape
         for n in range(1, MAX_PROBE_STATES + 1):
             try:
-                out, _ = _call(field, jnp.zeros(n), params)
+                out, _ = _call(field, name, jnp.zeros(n), params)
             except _MissingKey:
                 raise
             except Exception:
@@ -194,9 +194,9 @@ def probe_field(field, name: str, x0, params: dict):
                              f"{MAX_PROBE_STATES}: give --x0")
     x = jnp.asarray(x0, dtype=jnp.float64)
     try:
-        out, read = _call(field, x, params)
-    except _MissingKey as err:
-        raise ValueError(str(err).replace("FUNC", name)) from None
+        out, read = _call(field, name, x, params)
+    except _MissingKey:
+        raise
     except Exception as err:
         raise ValueError(f"{name} failed on x0 = {list(x0)}: {type(err).__name__}: {err}") from None
     if out.shape != x.shape:
@@ -312,8 +312,8 @@ def run(args) -> int:
 
     grid = [dict(zip(inputs["axes"], combo)) for combo in itertools.product(*inputs["axes"].values())] or [{}]
     members = [{**inputs["params"], **g, parameter: lo} for g in grid]
-    pipeline = field_pipeline(field, len(x0), parameter, lo, hi, max_period=inputs["max_period"])
-    results = field_sweep(pipeline, members, x0)
+    pipeline = field_pipeline(field, len(x0), parameter, lo, hi)
+    results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
     write_json(document(results, parameter, bool(inputs["axes"])), args.json)
     if args.plot:
         from ..outputs import save_figure

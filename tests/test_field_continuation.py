@@ -1,0 +1,122 @@
+"""``wingrock continue`` and the generic pipeline on a user's field (tests/user_fields.py).
+
+One compiled program serves the module: a sweep over a (fold of cycles or none) and c (an
+equilibrium at the origin or one that moves with the parameter), checked against closed forms.
+"""
+
+import json
+import subprocess
+import sys
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wingrock_jax.cli import main
+
+FIELDS = Path(__file__).with_name("user_fields.py")
+A_VALUES = (0.5, 1.0, -0.5)
+C_VALUES = (0.0, 0.5)
+B = -0.5  # period 2π/(1 + bρ) grows along the branch
+MAX_PERIOD = 10.0
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    out = tmp_path_factory.mktemp("continue") / "sweep.json"
+    argv = ["continue", f"{FIELDS}:moving_bautin", "--parameter", "mu", "--range=-1:0.5", "--param", f"b={B}",
+            "--sweep", "a=" + ",".join(map(str, A_VALUES)), "--sweep", "c=" + ",".join(map(str, C_VALUES)),
+            "--max-period", str(MAX_PERIOD), "--json", str(out)]
+    assert main(argv) == 0
+    return json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-finite {c} in the JSON"))
+
+
+def test_sweep_members_grid_and_hopf(swept):
+    members = swept["members"]
+    assert swept["parameter"] == "mu"
+    assert [(m["params"]["a"], m["params"]["c"]) for m in members] == [(a, c) for a in A_VALUES for c in C_VALUES]
+    for m in members:
+        a, c = m["params"]["a"], m["params"]["c"]
+        (hopf,) = m["hopf"]  # the equilibrium moves with mu for c != 0: found on its branch all the same
+        assert hopf["param"] == pytest.approx(0.0, abs=1e-10)
+        assert hopf["x"] == pytest.approx([c, 0.0], abs=1e-10)
+        assert hopf["frequency"] == pytest.approx(1.0, rel=1e-10)
+        assert hopf["lyapunov_coefficient"] == pytest.approx(2 * a, rel=1e-8)
+        assert hopf["criticality"] == ("subcritical" if a > 0 else "supercritical")
+        assert m["equilibrium"]["termination"] == "parameter bound reached"
+
+
+def test_fold_of_cycles_at_minus_a_squared_over_four(swept):
+    for m in swept["members"]:
+        a = m["params"]["a"]
+        (branch,) = m["periodic"]
+        folds = [sp for sp in branch["special_points"] if sp["type"] == "fold"]
+        others = [sp for sp in branch["special_points"] if sp["type"] != "fold"]
+        assert others == []  # a planar field has no period doubling or torus
+        if a < 0:
+            assert folds == []
+            continue
+        (fold,) = folds
+        assert fold["status"] == "converged"
+        assert fold["param"] == pytest.approx(-a * a / 4, abs=1e-8)
+        assert fold["period"] == pytest.approx(2 * math.pi / (1 + B * a / 2), rel=1e-8)
+
+
+def test_cycle_points_stability_and_termination(swept):
+    for m in swept["members"]:
+        a = m["params"]["a"]
+        (branch,) = m["periodic"]
+        points = branch["points"]
+        mu = np.array([p["param"] for p in points])
+        period = np.array([p["period"] for p in points])
+        stable = np.array([p["stable"] for p in points])
+        # Floquet: the nontrivial multiplier is exp(T·∂(r g)/∂r) = exp(2Tρ(a − 2ρ)), ρ from the period.
+        rho = (2 * math.pi / period - 1) / B
+        expected = np.exp(2 * period * rho * (a - 2 * rho))
+        assert np.array([p["max_abs_multiplier"] for p in points]) == pytest.approx(expected, rel=1e-6, abs=1e-9)
+        assert mu == pytest.approx(rho**2 - a * rho, abs=1e-8)  # every cycle on g(ρ, μ) = 0
+        clear = np.abs(a - 2 * rho) > 1e-6  # away from the fold, where the multiplier is 1
+        assert np.array_equal(stable[clear], (2 * rho > a)[clear])
+        if a > 0:
+            assert branch["termination"] == "period bound reached" and period[-1] > MAX_PERIOD > period[-2]
+        else:
+            assert branch["termination"] == "parameter bound reached" and mu[-1] == pytest.approx(0.5, abs=1e-12)
+
+
+PARAMS = ["--param", "a=1", "--param", "b=0", "--param", "c=0"]
+BAUTIN = ["user_fields.py:moving_bautin", "--parameter", "mu", "--range=0:1"]
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["missing.py:f", "--parameter", "mu", "--range=0:1"], "no such file 'missing.py'"),
+        (["user_fields.py:nothing", "--parameter", "mu", "--range=0:1"], "defines no function 'nothing'"),
+        (["user_fields.py:wrong_shape", "--parameter", "mu", "--range=0:1", "--x0", "0,0"],
+         "state's shape (2,), got shape (3,)"),
+        (["user_fields.py:not_finite", "--parameter", "mu", "--range=0:1", "--x0", "1,1"], "non-finite"),
+        ([*BAUTIN, "--param", "a=nan", "--param", "b=0", "--param", "c=0"], "--param a must be finite"),
+        (["user_fields.py:moving_bautin", "--parameter", "mu", "--range=1:1", *PARAMS], "LO < HI"),
+        ([*BAUTIN, *PARAMS, "--param", "d=1"], "unknown parameter 'd'"),
+        (["user_fields.py:moving_bautin", "--parameter", "nu", "--range=0:1", *PARAMS, "--param", "mu=0"],
+         "unknown parameter 'nu'"),
+        ([*BAUTIN, "--param", "b=0", "--param", "c=0", "--sweep", "a=1,x"], "--sweep a must be a number"),
+        ([*BAUTIN, *PARAMS, "--x0", "0,inf"], "--x0 must be finite"),
+        ([*BAUTIN, *PARAMS, "--max-period", "-1"], "--max-period must be > 0"),
+        ([*BAUTIN, *PARAMS, "--json", "/no/such/dir/x.json"], "does not exist"),
+        ([*BAUTIN, "--param", "a=1", "--param", "c=0"], "reads p['b'], which is not given: add --param b=VALUE"),
+    ],
+)
+def test_bad_input_one_line_exit_2(argv, words, capsys, monkeypatch):
+    monkeypatch.chdir(FIELDS.parent)
+    assert main(["continue", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("wingrock continue: error:") and words in err[0], err
+
+
+def test_help_does_not_import_jax():
+    code = ("import sys; from wingrock_jax.cli import main\n"
+            "try: main(['continue', '--help'])\nexcept SystemExit as e: print(e.code, 'jax' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.stdout.strip().endswith("0 False") and "--max-period" in proc.stdout and "example:" in proc.stdout

@@ -1,0 +1,29 @@
+"""Vector fields in the form ``wingrock continue FILE.py:FUNC`` loads: ``f(x, p)``, p a dict.
+
+``moving_bautin``: the Bautin normal form r' = r(μ + a r² − r⁴), θ' = 1 + b r², translated to an
+equilibrium e(μ) = c·(1 + μ, μ²) that moves with μ (c = 0: the plain normal form at the origin).
+At fixed μ the dynamics are a translated Bautin normal form, so for every c: the Hopf point at
+μ = 0, x = (c, 0), frequency 1, l1 = 2a (Kuznetsov's normalisation; subcritical for a > 0); for
+a > 0 a fold of cycles at μ = −a²/4, r² = a/2, period 2π/(1 + b a/2); for a < 0 none; a cycle of
+radius² ρ has period 2π/(1 + bρ), so with b < 0 the period grows along the branch.
+"""
+
+import jax.numpy as jnp
+
+
+def moving_bautin(x, p):
+    mu = p["mu"]
+    y0 = x[0] - p["c"] * (1.0 + mu)
+    y1 = x[1] - p["c"] * mu**2
+    rho = y0**2 + y1**2
+    g = mu + p["a"] * rho - rho**2
+    w = 1.0 + p["b"] * rho
+    return jnp.stack([y0 * g - w * y1, y1 * g + w * y0])
+
+
+def wrong_shape(x, p):
+    return jnp.stack([x[0], x[1], p["mu"]])
+
+
+def not_finite(x, p):
+    return jnp.stack([x[0] / 0.0 * p["mu"], x[1]])
