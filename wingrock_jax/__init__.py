@@ -1,7 +1,8 @@
 """wingrock-jax: differentiable, batched continuation of periodic orbits, for aircraft wing rock.
 
 Layers (bottom up): models -> equilibria / hopf -> shooting (integrators) -> continuation ->
-bifurcations -> periodic (branches from Hopf points) -> wing_rock (user-unit conveniences) ->
+bifurcations -> periodic (branches from Hopf points) -> equilibrium_branch / field_sweep (any
+field: equilibria, Hopf points, cycles, batches) -> wing_rock (user-unit conveniences) ->
 branch_program (a whole wing-rock branch as one stored program) -> sweep (batches of them).
 
 The public names below are loaded on first use (PEP 562), so that importing the package, and the
@@ -27,6 +28,12 @@ _EXPORTS = {
     "Status": "continuation",
     "continuation": "continuation",
     "equilibrium": "equilibria",
+    "EquilibriumProblem": "equilibrium_branch",
+    "equilibrium_branch": "equilibrium_branch",
+    "equilibrium_options": "equilibrium_branch",
+    "FieldResult": "field_sweep",
+    "field_pipeline": "field_sweep",
+    "field_sweep": "field_sweep",
     "jacobian": "equilibria",
     "root_locus": "equilibria",
     "HopfPoint": "hopf",
