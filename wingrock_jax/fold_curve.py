@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._params_access import check_param_name, set_param
+from ._params_access import check_param_name, get_param, set_param
 from .bifurcations import _Extended, bordering_vectors
 from .branch import SpecialPoint
 from .continuation import ContinuationOptions, Status, bordered_tangent, continuation, newton_corrector
@@ -45,25 +45,27 @@ from .sensitivity import hopf_point
 from .shooting import PeriodicOrbitProblem
 from .wing_rock import wing_rock_hopf, wing_rock_problem
 
+# Wing-rock defaults (``model`` given): the p2 windows of the oscillator's leaves, and the leaves
+# one compiled fold-curve program serves (p2 is chosen among them by a traced index).
 DEFAULT_BOUNDS = {"omega": (1.0, 6.5), "delta": (0.0, 2.0), "eps": (0.0, 3.0)}
-
-
 CANDIDATES = ("omega", "delta", "eps")
 
 
 class FoldCurveSystem(eqx.Module):
     """The fold system F(z, args) of shape (n + 2,) for z = (x0, T, α, p2) of shape (n + 3,).
 
-    ``args = (params, index, b, c, limits)``: p2 is the leaf ``names[index]`` (``index`` is
-    traced, so one compiled continuation serves every pair (α, ω), (α, δ), (α, ε)); b, c the
-    bordering vectors (n + 1,); ``limits`` is read by the stop rule only.
+    ``args = (params, index, b, c, limits)``: p2 is the leaf ``names[index]`` of ``params`` (any
+    pytree :mod:`wingrock_jax._params_access` reads: Module, NamedTuple, dict); ``index`` is
+    traced, so one compiled continuation serves every leaf of ``names`` (for wing rock the pairs
+    (α, ω), (α, δ), (α, ε)); b, c the bordering vectors (n + 1,); ``limits`` is read by the stop
+    rule only.
     """
 
     problem: PeriodicOrbitProblem
     names: tuple = eqx.field(static=True, default=CANDIDATES)
 
     def params_at(self, params, index, value):
-        values = {k: jnp.where(index == i, value, getattr(params, k)) for i, k in enumerate(self.names)}
+        values = {k: jnp.where(index == i, value, get_param(params, k)) for i, k in enumerate(self.names)}
         return set_params(params, values)
 
     def __call__(self, z, args):
@@ -72,14 +74,17 @@ class FoldCurveSystem(eqx.Module):
 
 
 class _CurveMonitor(eqx.Module):
-    roll_index: int = eqx.field(static=True)
+    """The fold cycle's amplitude: |x_k(0)| of the amplitude component k, times ``scale``."""
+
+    amplitude_index: int = eqx.field(static=True)
+    scale: float = eqx.field(static=True, default=180.0 / math.pi)
 
     def __call__(self, z, jac, args):
-        return {"roll_deg": jnp.degrees(jnp.abs(z[self.roll_index]))}
+        return {"roll_deg": jnp.abs(z[self.amplitude_index]) * self.scale}
 
 
 class _CurveStop(eqx.Module):
-    """Stop when the cycle has shrunk (roll below limits[0] deg), α leaves [limits[1],
+    """Stop when the cycle has shrunk (amplitude below limits[0]), λ leaves [limits[1],
     limits[2]] or p2 leaves [limits[3], limits[4]]."""
 
     n: int = eqx.field(static=True)
@@ -98,9 +103,11 @@ class _CurveStop(eqx.Module):
 
 @dataclasses.dataclass
 class FoldCurve:
-    """A traced fold curve (N points) in (α, p2).
+    """A traced fold curve (N points) in (λ, p2).
 
-    ``second``: the name of p2; ``alpha_deg``, ``p2``, ``period_s``, ``peak_roll_deg``: (N,);
+    ``second``: the name of p2; ``alpha_deg``, ``p2``, ``period_s``, ``peak_roll_deg``: (N,)
+    (the names of the wing-rock units; for any problem: λ in its units, the period, and the
+    amplitude |x_k(0)| times the amplitude scale; also as :attr:`lam` and :attr:`amplitude`);
     ``x0``: (N, n) phase points; ``tangent_p2``: (N,) dp2/ds; ``end``: how and where the curve
     ends (``{"kind": "bautin" | "cusp" | "alpha_bound" | "parameter_bound" | "failed", ...}``,
     for a Bautin point also its located ``p2`` and ``alpha_deg`` and the curve's extrapolated
@@ -122,6 +129,14 @@ class FoldCurve:
 
     def __len__(self) -> int:
         return int(self.p2.shape[0])
+
+    @property
+    def lam(self) -> np.ndarray:
+        return self.alpha_deg
+
+    @property
+    def amplitude(self) -> np.ndarray:
+        return self.peak_roll_deg
 
 
 @eqx.filter_jit
@@ -168,6 +183,45 @@ def _extrapolate_to_zero_amplitude(p2, roll, k: int = 4):
     return float(coeffs[1])
 
 
+def bautin_point(
+    vector_field,
+    params,
+    parameter: str,
+    second: str,
+    p2_guess: float,
+    guess: HopfPoint,
+    *,
+    tol: float = 1e-12,
+    max_iter: int = 30,
+) -> dict:
+    """A Bautin (generalised Hopf) point of any field: the root of l1(p2) = 0 on the Hopf line.
+
+    Newton on the first Lyapunov coefficient of the Hopf point (in the leaf ``parameter``)
+    re-located at every value of the leaf ``second``, with the exact derivative dl1/dp2 (autodiff
+    through the implicit-function-theorem Hopf point). ``guess``: a located Hopf point near it.
+
+    **Returns:** ``{second: p2, "lam" (the Hopf parameter, units of params), "frequency",
+    "dl1_dp2", "iterations", "converged"}``; ``SolverError`` if Newton does not converge.
+    """
+    check_param_name(params, second)
+    value = float(p2_guess)
+    converged = False
+    for k in range(1, max_iter + 1):
+        l1, slope, guess = _l1_value_and_slope(vector_field, params, guess, second, jnp.asarray(value), parameter)
+        step = float(l1) / float(slope)
+        value -= step
+        if not math.isfinite(value):
+            break
+        if abs(step) < tol * max(1.0, abs(value)):
+            converged = True
+            break
+    if not converged:
+        raise SolverError(f"no Bautin point found near {second} = {p2_guess:g}: Newton on l1 = 0 did not converge")
+    l1, slope, h = _l1_value_and_slope(vector_field, params, guess, second, jnp.asarray(value), parameter)
+    return {second: value, "lam": float(h.lam), "frequency": float(h.omega), "dl1_dp2": float(slope),
+            "iterations": k, "converged": True}
+
+
 def locate_bautin(
     model: str,
     params,
@@ -178,49 +232,27 @@ def locate_bautin(
     tol: float = 1e-12,
     max_iter: int = 30,
 ) -> dict:
-    """A Bautin (generalised Hopf) point: the root of l1(p2) = 0 on the Hopf line.
-
-    Newton on the first Lyapunov coefficient of the Hopf point re-located at every p2, with the
-    exact derivative dl1/dp2 (autodiff through the implicit-function-theorem Hopf point).
+    """The Bautin point of a wing-rock model (:func:`bautin_point` in α, in the aircraft's units).
 
     **Returns:** ``{second: p2, "alpha_deg", "frequency_rad_s", "dl1_dp2", "iterations",
     "converged"}``; ``ValueError`` if Newton does not converge.
     """
     info = get_model(model)
     check_param_name(params, second)
-    value = float(p2_guess)
     if guess is None:
-        p = set_param(params, second, value)
+        p = set_param(params, second, float(p2_guess))
         guess = wing_rock_hopf(model, float(p.omega), float(p.delta), float(p.eps)).point
-    converged = False
-    for k in range(1, max_iter + 1):
-        l1, slope, guess = _l1_value_and_slope(info.vector_field, params, guess, second, jnp.asarray(value))
-        step = float(l1) / float(slope)
-        value -= step
-        if not math.isfinite(value):
-            break
-        if abs(step) < tol * max(1.0, abs(value)):
-            converged = True
-            break
-    if not converged:
-        raise SolverError(f"no Bautin point found near {second} = {p2_guess:g}: Newton on l1 = 0 did not converge")
-    l1, slope, h = _l1_value_and_slope(info.vector_field, params, guess, second, jnp.asarray(value))
-    return {
-        second: value,
-        "alpha_deg": math.degrees(float(h.lam)),
-        "frequency_rad_s": float(h.omega),
-        "dl1_dp2": float(slope),
-        "iterations": k,
-        "converged": True,
-    }
+    b = bautin_point(info.vector_field, params, "alpha", second, p2_guess, guess, tol=tol, max_iter=max_iter)
+    return {second: b[second], "alpha_deg": math.degrees(b["lam"]), "frequency_rad_s": b["frequency"],
+            "dl1_dp2": b["dl1_dp2"], "iterations": b["iterations"], "converged": True}
 
 
 @eqx.filter_jit
-def _l1_value_and_slope(vector_field, params, guess, second, value):
+def _l1_value_and_slope(vector_field, params, guess, second, value, parameter="alpha"):
     """(l1, dl1/dp2, Hopf point) at p2 = ``value``; ``guess`` a nearby located Hopf point."""
 
     def l1_of(v):
-        h = hopf_point(vector_field, set_param(params, second, v), guess)
+        h = hopf_point(vector_field, set_param(params, second, v), guess, parameter)
         return h.lyapunov, h
 
     (l1, h), slope = jax.value_and_grad(l1_of, has_aux=True)(value)
@@ -229,8 +261,8 @@ def _l1_value_and_slope(vector_field, params, guess, second, value):
 
 def curve_options(**overrides) -> ContinuationOptions:
     """Continuation settings for fold curves: segments of 40 points (each one call of the
-    jitted continuation), ds in the norm of z = (x0 [rad], T [s], α [deg], p2). No λ bounds:
-    the p2 window is traced (see :func:`fold_curve`), so one compiled program serves all."""
+    jitted continuation), ds in the norm of z = (x0, T, λ, p2). No λ bounds: the p2 window is
+    traced (see :func:`fold_curve`), so one compiled program serves all."""
     settings = dict(ds=0.01, ds_min=1e-6, ds_max=0.05, max_points=40)
     settings.update(overrides)
     return ContinuationOptions(**settings)
@@ -242,29 +274,39 @@ def fold_curve(
     second: str = "omega",
     direction: int = -1,
     *,
-    model: str = "augmented",
+    model: str | None = "augmented",
     problem: PeriodicOrbitProblem | None = None,
     options: ContinuationOptions | None = None,
     bounds: tuple[float, float] | None = None,
-    alpha_window_deg: tuple[float, float] = (5.0, 20.0),
-    amplitude_stop_deg: float = 1.0,
+    alpha_window_deg: tuple[float, float] | None = None,
+    amplitude_stop_deg: float | None = None,
     max_points: int = 600,
+    amplitude_index: int | None = None,
+    hopf_guess: HopfPoint | None = None,
 ) -> FoldCurve:
-    """Continue a located fold of cycles in (α, ``second``) from ``fold``.
+    """Continue a located fold of cycles in (λ, ``second``) from ``fold``, for any problem.
 
     **Arguments:**
-    - ``fold``: a converged fold :class:`SpecialPoint` (``fold.z`` = (x0, T, α [deg])).
-    - ``params``: the parameters of the branch the fold was found on.
-    - ``second``: the second parameter (a scalar leaf name: "omega", "delta", "eps", ...).
+    - ``fold``: a converged fold :class:`SpecialPoint` (``fold.z`` = (x0, T, λ)).
+    - ``params``: the parameters of the branch the fold was found on (any pytree).
+    - ``second``: the second parameter, any scalar leaf of ``params``.
     - ``direction``: +1 to start with p2 increasing, −1 decreasing.
-    - ``problem``: the shooting problem of the fold (default: the model's, phase p(0) = 0).
+    - ``model``: a wing-rock model ("augmented", "lateral"): its problem (phase p(0) = 0), roll
+      amplitude in degrees, p2 windows :data:`DEFAULT_BOUNDS` and one program for ω, δ, ε; or
+      None for any other ``problem`` (then required), amplitude in state units.
     - ``options``: :func:`curve_options` (its ``max_points`` is the segment length).
-    - ``bounds``: the p2 window (default :data:`DEFAULT_BOUNDS` for ω, δ, ε; unbounded for
-      other leaves); the curve ends exactly on a bound it reaches.
-    - ``alpha_window_deg``: the curve ends exactly on the edge of this α window [deg].
-    - ``amplitude_stop_deg``: stop when the peak roll of the fold cycle falls below this (the
-      curve approaches a Bautin point); the end is then located by :func:`locate_bautin`.
+    - ``bounds``: the p2 window (default :data:`DEFAULT_BOUNDS` for the wing-rock leaves;
+      unbounded otherwise); the curve ends exactly on a bound it reaches.
+    - ``alpha_window_deg``: the curve ends exactly on the edge of this λ window (problem units:
+      degrees of α for wing rock, default (5, 20); unbounded when ``model`` is None).
+    - ``amplitude_stop_deg``: stop when the fold cycle's amplitude |x_k(0)| falls below this
+      (degrees of roll for wing rock, default 1; else state units, default 5 % of the fold's):
+      the curve approaches a Bautin point, then located by :func:`bautin_point`.
     - ``max_points``: cap on the curve's points.
+    - ``amplitude_index``: the component k (default: the model's roll angle; else the component
+      after the phase condition's).
+    - ``hopf_guess``: for ``model=None``, a Hopf point near the Bautin end (without it a Bautin
+      end is reported from the extrapolation only, ``"located": False``).
 
     **Returns:** a :class:`FoldCurve`.
     """
@@ -273,23 +315,43 @@ def fold_curve(
     if fold.z is None or fold.status != "converged":
         raise ValueError(f"fold must be a converged SpecialPoint, got status {fold.status!r}")
     check_param_name(params, second)
-    if not amplitude_stop_deg > 0:
+    if model is None and problem is None:
+        raise ValueError("problem must be given when model is None")
+    if model is not None:
+        info = get_model(model)
+        problem = problem or wing_rock_problem(model)
+        index_k = info.roll_index if amplitude_index is None else amplitude_index
+        scale = 180.0 / math.pi
+        window = alpha_window_deg or (5.0, 20.0)  # the aerodynamic data hold below 20 deg
+        names = CANDIDATES if second in CANDIDATES else CANDIDATES + (second,)
+        lo, hi = bounds if bounds is not None else DEFAULT_BOUNDS.get(second, (-math.inf, math.inf))
+    else:
+        index_k = (problem.phase_index + 1) % problem.n if amplitude_index is None else amplitude_index
+        scale = 1.0
+        window = alpha_window_deg or (-math.inf, math.inf)
+        names = (second,)
+        lo, hi = bounds if bounds is not None else (-math.inf, math.inf)
+    amp_stop = amplitude_stop_deg
+    if amp_stop is None:
+        amp_stop = 1.0 if model is not None else 0.05 * abs(float(fold.z[index_k]))
+    if not amp_stop > 0:
         raise ValueError(f"amplitude_stop_deg must be > 0, got {amplitude_stop_deg}")
-    info = get_model(model)
-    problem = problem or wing_rock_problem(model)
     options = options or curve_options()
-    lo, hi = bounds if bounds is not None else DEFAULT_BOUNDS.get(second, (-math.inf, math.inf))
     n = problem.n
-    names = CANDIDATES if second in CANDIDATES else CANDIDATES + (second,)
+
+    def amplitude(z):
+        return abs(float(z[index_k])) * scale
+
     system = FoldCurveSystem(problem, names)
     index = jnp.asarray(names.index(second))
-    limits = jnp.asarray([amplitude_stop_deg, *alpha_window_deg, lo, hi], dtype=jnp.float64)
-    z = jnp.concatenate([jnp.asarray(fold.z, dtype=jnp.float64), jnp.asarray([float(getattr(params, second))])])
+    limits = jnp.asarray([amp_stop, *window, lo, hi], dtype=jnp.float64)
+    z = jnp.concatenate([jnp.asarray(fold.z, dtype=jnp.float64), jnp.asarray([float(get_param(params, second))])])
     d = jnp.zeros(n + 3).at[-1].set(float(direction))
-    monitor, stop = _CurveMonitor(info.roll_index), _CurveStop(n)
+    monitor, stop = _CurveMonitor(index_k, scale), _CurveStop(n)
     zs, ts, rolls = [np.asarray(z)], [], []
     segments, status = 0, Status.MAX_POINTS
     cusps = []
+    keys = ("alpha_deg", "period_s", "peak_roll_deg") if model is not None else ("lam", "period", "amplitude")
     while len(zs) < max_points:
         b, c = _bordering(system, z, params, index)
         args = (params, index, b, c, limits)
@@ -310,13 +372,11 @@ def fold_curve(
             ts.extend(seg_t[1 : k + 1])
             rolls.extend(seg_roll[1 : k + 1])
             zc = np.asarray(zc)
-            cusps.append(
-                {second: float(zc[-1]), "alpha_deg": float(zc[n + 1]), "period_s": float(zc[n]),
-                 "peak_roll_deg": math.degrees(abs(float(zc[info.roll_index]))), "converged": bool(ok)}
-            )
+            cusps.append({second: float(zc[-1]), keys[0]: float(zc[n + 1]), keys[1]: float(zc[n]),
+                          keys[2]: amplitude(zc), "converged": bool(ok)})
             zs.append(zc)
             ts.append(np.asarray(tc))
-            rolls.append(math.degrees(abs(float(zc[info.roll_index]))))
+            rolls.append(amplitude(zc))
             status = Status.USER_STOP
             break
         zs.extend(seg_z[1:])
@@ -326,9 +386,18 @@ def fold_curve(
             break
         z, d = jnp.asarray(seg_z[-1]), jnp.asarray(seg_t[-1])
     zs, ts, rolls = np.asarray(zs), np.asarray(ts), np.asarray(rolls)
-    if status == Status.USER_STOP and not cusps and rolls[-1] >= amplitude_stop_deg:
-        zs[-1], ts[-1], rolls[-1] = _pin_to_window(system, args, zs, ts, (lo, hi), alpha_window_deg, n, info.roll_index)
-    end = _classify_end(model, params, second, zs, rolls, status, cusps, amplitude_stop_deg, alpha_window_deg, n)
+    if status == Status.USER_STOP and not cusps and rolls[-1] >= amp_stop:
+        zs[-1], ts[-1], rolls[-1] = _pin_to_window(system, args, zs, ts, (lo, hi), window, n, amplitude)
+
+    def locate_end(p2_ext):
+        if model is not None:
+            return locate_bautin(model, params, second, p2_ext)
+        if hopf_guess is None:
+            return {"located": False}
+        b = bautin_point(problem.vector_field, params, problem.parameter, second, p2_ext, hopf_guess)
+        return {**b, "lam": b["lam"] / problem.parameter_scale}
+
+    end = _classify_end(locate_end, second, zs, rolls, status, cusps, amp_stop, window, n, keys)
     return FoldCurve(
         second=second,
         alpha_deg=zs[:, n + 1],
@@ -344,10 +413,10 @@ def fold_curve(
     )
 
 
-def _pin_to_window(system, args, zs, ts, p2_window, alpha_window, n, roll_index):
-    """Replace the last point, just past the p2 or α window, by the curve point on its edge."""
+def _pin_to_window(system, args, zs, ts, p2_window, lam_window, n, amplitude):
+    """Replace the last point, just past the p2 or λ window, by the curve point on its edge."""
     a, b = zs[-2], zs[-1]
-    for k, (low, high) in ((n + 2, p2_window), (n + 1, alpha_window)):
+    for k, (low, high) in ((n + 2, p2_window), (n + 1, lam_window)):
         edge = low if b[k] < low else high if b[k] > high else None
         if edge is None:
             continue
@@ -356,21 +425,20 @@ def _pin_to_window(system, args, zs, ts, p2_window, alpha_window, n, roll_index)
         w, ok, t = _correct_on_curve(system, jnp.asarray(a + theta * (b - a)), row, jnp.asarray(float(edge)), args)
         if bool(ok):
             t = np.asarray(t) * np.sign(np.dot(np.asarray(t), ts[-1]))
-            return np.asarray(w), t, math.degrees(abs(float(w[roll_index])))
-    return zs[-1], ts[-1], math.degrees(abs(float(zs[-1, roll_index])))
+            return np.asarray(w), t, amplitude(w)
+    return zs[-1], ts[-1], amplitude(zs[-1])
 
 
-def _classify_end(model, params, second, zs, rolls, status, cusps, amp_stop, window, n):
-    last = {second: float(zs[-1, -1]), "alpha_deg": float(zs[-1, n + 1]), "peak_roll_deg": float(rolls[-1])}
+def _classify_end(locate_end, second, zs, rolls, status, cusps, amp_stop, window, n, keys):
+    last = {second: float(zs[-1, -1]), keys[0]: float(zs[-1, n + 1]), keys[2]: float(rolls[-1])}
     if cusps:
         return {"kind": "cusp", **cusps[0]}
     if status == Status.USER_STOP and rolls[-1] < amp_stop:
         p2_ext = _extrapolate_to_zero_amplitude(zs[:, -1], rolls)
-        bautin = locate_bautin(model, params, second, p2_ext)
-        return {"kind": "bautin", **bautin, "p2_extrapolated": p2_ext, "last_point": last}
+        return {"kind": "bautin", **locate_end(p2_ext), "p2_extrapolated": p2_ext, "last_point": last}
     if status == Status.USER_STOP:
-        on_alpha_edge = min(abs(zs[-1, n + 1] - e) for e in window) < 1e-9
-        return {"kind": "alpha_bound" if on_alpha_edge else "parameter_bound", **last}
+        on_lam_edge = min(abs(zs[-1, n + 1] - e) for e in window) < 1e-9
+        return {"kind": "alpha_bound" if on_lam_edge else "parameter_bound", **last}
     if status == Status.PARAMETER_BOUND:  # λ bounds given in the user's own options
         return {"kind": "parameter_bound", **last}
     return {"kind": "failed", "reason": status.message, **last}
@@ -391,6 +459,7 @@ __all__ = [
     "DEFAULT_BOUNDS",
     "FoldCurve",
     "FoldCurveSystem",
+    "bautin_point",
     "curve_options",
     "fold_curve",
     "fold_curves_from_branch",
