@@ -300,11 +300,11 @@ def fold_curve(
     - ``alpha_window_deg``: the curve ends exactly on the edge of this λ window (problem units:
       degrees of α for wing rock, default (5, 20); unbounded when ``model`` is None).
     - ``amplitude_stop_deg``: stop when the fold cycle's amplitude |x_k(0)| falls below this
-      (degrees of roll for wing rock, default 1; else state units, default 5 % of the fold's):
+      (degrees of roll for wing rock, default 1; else state units, default 10 % of the fold's):
       the curve approaches a Bautin point, then located by :func:`bautin_point`.
     - ``max_points``: cap on the curve's points.
-    - ``amplitude_index``: the component k (default: the model's roll angle; else the component
-      after the phase condition's).
+    - ``amplitude_index``: the component k (default: the model's roll angle; else the fold's
+      largest component of x0).
     - ``hopf_guess``: for ``model=None``, a Hopf point near the Bautin end (without it a Bautin
       end is reported from the extrapolation only, ``"located": False``).
 
@@ -326,14 +326,14 @@ def fold_curve(
         names = CANDIDATES if second in CANDIDATES else CANDIDATES + (second,)
         lo, hi = bounds if bounds is not None else DEFAULT_BOUNDS.get(second, (-math.inf, math.inf))
     else:
-        index_k = (problem.phase_index + 1) % problem.n if amplitude_index is None else amplitude_index
+        index_k = int(np.argmax(np.abs(fold.z[: problem.n]))) if amplitude_index is None else amplitude_index
         scale = 1.0
         window = alpha_window_deg or (-math.inf, math.inf)
         names = (second,)
         lo, hi = bounds if bounds is not None else (-math.inf, math.inf)
     amp_stop = amplitude_stop_deg
     if amp_stop is None:
-        amp_stop = 1.0 if model is not None else 0.05 * abs(float(fold.z[index_k]))
+        amp_stop = 1.0 if model is not None else 0.1 * abs(float(fold.z[index_k]))
     if not amp_stop > 0:
         raise ValueError(f"amplitude_stop_deg must be > 0, got {amplitude_stop_deg}")
     options = options or curve_options()
@@ -365,6 +365,9 @@ def fold_curve(
             ts.append(seg_t[0])
             rolls.append(seg_roll[0])
         turn = np.nonzero(np.sign(seg_t[:-1, -1]) * np.sign(seg_t[1:, -1]) < 0)[0]
+        # A turn onto a point below the amplitude stop is the shooting problem degenerating at
+        # a Bautin point (zero amplitude), not a cusp: that end is classified below.
+        turn = turn[seg_roll[turn + 1] >= amp_stop]
         if turn.size:
             k = int(turn[0])
             zc, tc, ok = _locate_cusp(system, args, seg_z[k], seg_t[k], seg_z[k + 1], seg_t[k + 1])

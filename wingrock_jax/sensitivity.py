@@ -34,7 +34,7 @@ import optimistix as optx
 
 from jax.custom_derivatives import SymbolicZero
 
-from ._params_access import set_params
+from ._params_access import check_param_name, get_param, set_params
 from .bifurcations import _Extended, bordering_vectors
 from .branch import Branch, SpecialPoint
 from .hopf import HopfPoint, locate_hopf
@@ -187,6 +187,14 @@ def orbit_peak(problem: PeriodicOrbitProblem, z, params, index: int, n_samples: 
     return jnp.abs(state_at(s_star, x0, period)[index])
 
 
+def fold_values(problem: PeriodicOrbitProblem, params, z_guess, amplitude_index: int) -> dict:
+    """λ (problem units), period and the exact peak |x_k| over the cycle (state units) of the
+    fold near ``z_guess``, for any problem; differentiable in ``params`` (any leaf)."""
+    z = fold_point(problem, params, z_guess)
+    n = problem.n
+    return {"lam": z[n + 1], "period": z[n], "amplitude": orbit_peak(problem, z, params, amplitude_index)}
+
+
 def fold_quantities(problem: PeriodicOrbitProblem, params, z_guess, roll_index: int = 1) -> dict:
     """α [deg], period [s] and peak roll [deg] of the fold near ``z_guess`` (wing-rock units).
 
@@ -217,16 +225,19 @@ def with_values(params, **values):
 
 
 def _selected(params, leaves):
+    """{leaf: value} of the named leaves of ``params`` (a Module, NamedTuple or dict)."""
     for k in leaves:
-        if not hasattr(params, k):
-            raise ValueError(f"leaves must name fields of {type(params).__name__}, got {k!r}")
-    return {k: getattr(params, k) for k in leaves}
+        try:
+            check_param_name(params, k)
+        except ValueError:
+            raise ValueError(f"leaves must name fields of {type(params).__name__}, got {k!r}") from None
+    return {k: get_param(params, k) for k in leaves}
 
 
 @eqx.filter_jit
-def _fold_jacobian(problem, params, z_guess, leaves, roll_index):
+def _fold_jacobian(problem, params, z_guess, leaves, index, quantities_of=fold_quantities):
     def quantities(values):
-        return fold_quantities(problem, set_params(params, values), z_guess, roll_index)
+        return quantities_of(problem, set_params(params, values), z_guess, index)
 
     return _value_and_jacfwd(quantities, _selected(params, leaves))
 
@@ -266,6 +277,25 @@ def fold_jacobian(
     if fold.z is None or fold.status != "converged":
         raise ValueError(f"fold must be a converged SpecialPoint, got status {fold.status!r}")
     value, jac = _fold_jacobian(problem, params, jnp.asarray(fold.z), tuple(leaves), roll_index)
+    return {"value": _to_python(value), "jacobian": _to_python(jac)}
+
+
+def fold_sensitivity(fold: SpecialPoint, problem: PeriodicOrbitProblem, params, leaves: tuple[str, ...],
+                     amplitude_index: int | None = None) -> dict:
+    """Values and exact derivatives of any problem's located fold (:func:`fold_values`).
+
+    **Arguments:** ``fold`` a converged fold :class:`SpecialPoint`; ``problem`` its shooting
+    problem; ``params`` (any pytree); ``leaves`` names of scalar (or array) leaves;
+    ``amplitude_index`` the component k of the amplitude (default: the fold's largest component
+    of x0).
+
+    **Returns:** ``{"value": {"lam", "period", "amplitude"}, "jacobian": {quantity: {leaf:
+    derivative}}}`` in the problem's units per unit parameter.
+    """
+    if fold.z is None or fold.status != "converged":
+        raise ValueError(f"fold must be a converged SpecialPoint, got status {fold.status!r}")
+    k = int(np.argmax(np.abs(fold.z[: problem.n]))) if amplitude_index is None else int(amplitude_index)
+    value, jac = _fold_jacobian(problem, params, jnp.asarray(fold.z), tuple(leaves), k, fold_values)
     return {"value": _to_python(value), "jacobian": _to_python(jac)}
 
 
@@ -318,6 +348,12 @@ def hopf_point(vector_field, params, guess: HopfPoint, parameter: str = "alpha")
     )
 
 
+def hopf_values(vector_field, params, guess: HopfPoint, parameter: str) -> dict:
+    """λ (units of ``params``), frequency and l1 of the Hopf point near ``guess``, any field."""
+    h = hopf_point(vector_field, params, guess, parameter)
+    return {"lam": h.lam, "frequency": h.omega, "lyapunov": h.lyapunov}
+
+
 def hopf_quantities(vector_field, params, guess: HopfPoint) -> dict:
     """α [deg], frequency [rad/s] and first Lyapunov coefficient l1 of the Hopf point."""
     h = hopf_point(vector_field, params, guess)
@@ -325,11 +361,25 @@ def hopf_quantities(vector_field, params, guess: HopfPoint) -> dict:
 
 
 @eqx.filter_jit
-def _hopf_jacobian(vector_field, params, guess, leaves):
+def _hopf_jacobian(vector_field, params, guess, leaves, parameter=None):
     def quantities(values):
-        return hopf_quantities(vector_field, set_params(params, values), guess)
+        p = set_params(params, values)
+        if parameter is None:  # the wing-rock quantities (α in degrees)
+            return hopf_quantities(vector_field, p, guess)
+        return hopf_values(vector_field, p, guess, parameter)
 
     return _value_and_jacfwd(quantities, _selected(params, leaves))
+
+
+def hopf_sensitivity(vector_field, params, parameter: str, guess: HopfPoint, leaves: tuple[str, ...]) -> dict:
+    """Values and exact derivatives of any field's Hopf point (:func:`hopf_values`): ``{"value":
+    {"lam", "frequency", "lyapunov"}, "jacobian": {quantity: {leaf: derivative}}}``.
+
+    ``parameter``: the leaf the Hopf point lies in; ``guess``: a located
+    :class:`~wingrock_jax.hopf.HopfPoint` for these ``params``; ``leaves``: the leaves to
+    differentiate by (not ``parameter`` itself)."""
+    value, jac = _hopf_jacobian(vector_field, params, guess, tuple(leaves), parameter)
+    return {"value": _to_python(value), "jacobian": _to_python(jac)}
 
 
 def hopf_jacobian(model: str = "augmented", params=None, leaves: tuple[str, ...] = OSCILLATOR, guess=None) -> dict:
@@ -365,10 +415,14 @@ __all__ = [
     "fold_point",
     "fold_quantities",
     "fold_sensitivities",
+    "fold_sensitivity",
+    "fold_values",
     "hopf_jacobian",
     "hopf_point",
     "hopf_quantities",
     "hopf_sensitivities",
+    "hopf_sensitivity",
+    "hopf_values",
     "orbit_peak",
     "with_values",
 ]
