@@ -122,3 +122,18 @@ def test_help_does_not_import_jax():
             "try: main(['continue', '--help'])\nexcept SystemExit as e: print(e.code, 'jax' in sys.modules)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.stdout.strip().endswith("0 False") and "--max-period" in proc.stdout and "example:" in proc.stdout
+
+
+def test_no_equilibrium_is_a_recorded_failure(swept, tmp_path, capsys):
+    """Newton from far away fails (the same program: x0 is an argument): exit code 1, one line,
+    and the JSON records why for every member."""
+    out = tmp_path / "far.json"
+    argv = ["continue", f"{FIELDS}:moving_bautin", "--parameter", "mu", "--range=-1:0.5", "--param", f"b={B}",
+            "--sweep", "a=" + ",".join(map(str, A_VALUES)), "--sweep", "c=" + ",".join(map(str, C_VALUES)),
+            "--x0", "100,100", "--json", str(out)]
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("wingrock continue: failed: no equilibrium converged") and "\n" not in err
+    for m in json.loads(out.read_text())["members"]:
+        assert m["hopf"] == [] and m["periodic"] == []
+        assert m["equilibrium"]["termination"].startswith("no equilibrium converged")

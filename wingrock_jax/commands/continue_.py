@@ -9,6 +9,7 @@ located, and the cycles born at each are continued until the range ends, the per
 
 import itertools
 import math
+import sys
 from pathlib import Path
 
 from ..outputs import check_distinct, check_output
@@ -321,6 +322,10 @@ def run(args) -> int:
         save_figure(figure(results, parameter, (lo, hi), f"{Path(inputs['path']).name}:{name}"), args.plot)
     if args.json != "-":
         _print_table(results, parameter)
+    if all(r.equilibrium["count"] == 0 for r in results):  # valid input, but nothing to continue
+        print(f"wingrock continue: failed: no equilibrium converged from x0 = {list(x0)} at {parameter} = {lo:g}",
+              file=sys.stderr)
+        return 1
     return 0
 
 
