@@ -27,3 +27,13 @@ def wrong_shape(x, p):
 
 def not_finite(x, p):
     return jnp.stack([x[0] / 0.0 * p["mu"], x[1]])
+
+
+def brusselator_or_fold(x, p):
+    """s = 1: the Brusselator x' = A − (B+1)x + x²y, y' = Bx − x²y (equilibrium (A, B/A), Hopf at
+    B = 1 + A², frequency A); s = 0: x' = 2 − B − (x − 1)², y' = −y (a fold of equilibria at
+    B = 2, x = (1, 0)). One field, so that one compiled program tests both."""
+    a, b, s = p["A"], p["B"], p["s"]
+    bru = jnp.stack([a - (b + 1) * x[0] + x[0] ** 2 * x[1], b * x[0] - x[0] ** 2 * x[1]])
+    fold = jnp.stack([2.0 - b - (x[0] - 1.0) ** 2, -x[1]])
+    return s * bru + (1.0 - s) * fold
