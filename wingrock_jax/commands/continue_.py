@@ -103,6 +103,8 @@ def parse_inputs(args) -> dict:
     axes = {}
     for text in args.sweep:
         name, values = parse_assignment("--sweep", text)
+        if name in axes:
+            raise ValueError(f"--sweep {name} is given twice: give one list or range per parameter")
         axes[name] = parse_axis(f"--sweep {name}", values)
     for name in (*params, *axes):
         if name == args.parameter:
