@@ -184,9 +184,8 @@ class FieldResult:
     (:class:`~wingrock_jax.hopf.HopfPoint` of concrete arrays), in the order met with λ
     increasing; ``hopf_unlocated``: Hopf brackets beyond the slots or not located;
     ``branches``: one :class:`~wingrock_jax.branch.Branch` of cycles per entry of ``hopf``
-    (None where no small cycle converged next to it)
-    (λ in the units of ``params``; ``x0`` and ``peaks`` relative to that Hopf equilibrium,
-    ``metadata["hopf_equilibrium"]``).
+    (None where no small cycle converged next to it; λ in the units of ``params``; ``x0`` and
+    ``peaks`` relative to that Hopf equilibrium, ``metadata["hopf_equilibrium"]``).
     """
 
     params: dict
