@@ -187,7 +187,10 @@ def find_hopf(
     """The first Hopf point of the equilibrium ``x_eq`` with λ increasing in [lam_min, lam_max].
 
     Scans the eigenvalues on ``n_scan`` points, brackets the first complex pair whose real part
-    changes sign, and refines by :func:`locate_hopf`. ``ValueError`` if there is none.
+    changes sign, and refines by :func:`locate_hopf`. ``ValueError`` if there is none. The
+    equilibrium is held at ``x_eq`` for every λ: where it moves with the parameter,
+    :func:`wingrock_jax.equilibrium_branch.equilibrium_branch` continues it and locates its
+    Hopf points.
     """
     values = np.linspace(lam_min, lam_max, n_scan)
     eigs = root_locus(vector_field, x_eq, params, parameter, values)
@@ -198,7 +201,8 @@ def find_hopf(
     if crossings.size == 0:
         raise ValueError(
             f"no Hopf point: no complex eigenvalue pair crosses the imaginary axis for "
-            f"{parameter} in [{lam_min:g}, {lam_max:g}]"
+            f"{parameter} in [{lam_min:g}, {lam_max:g}] at the fixed equilibrium x_eq (for an equilibrium "
+            f"that moves with {parameter}, use equilibrium_branch)"
         )
     k = int(crossings[0])
     lam0 = values[k] - growth[k] * (values[k + 1] - values[k]) / (growth[k + 1] - growth[k])
