@@ -97,6 +97,7 @@ BAUTIN = ["user_fields.py:moving_bautin", "--parameter", "mu", "--range=0:1"]
         (["user_fields.py:nothing", "--parameter", "mu", "--range=0:1"], "defines no function 'nothing'"),
         (["user_fields.py:wrong_shape", "--parameter", "mu", "--range=0:1", "--x0", "0,0"],
          "state's shape (2,), got shape (3,)"),
+        (["user_fields.py:with_numpy", "--parameter", "mu", "--range=0:1", "--x0", "1,1"], "cannot be traced by JAX"),
         (["user_fields.py:not_finite", "--parameter", "mu", "--range=0:1", "--x0", "1,1"], "non-finite"),
         ([*BAUTIN, "--param", "a=nan", "--param", "b=0", "--param", "c=0"], "--param a must be finite"),
         (["user_fields.py:moving_bautin", "--parameter", "mu", "--range=1:1", *PARAMS], "LO < HI"),

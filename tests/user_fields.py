@@ -25,6 +25,12 @@ def wrong_shape(x, p):
     return jnp.stack([x[0], x[1], p["mu"]])
 
 
+def with_numpy(x, p):
+    import numpy as np
+
+    return np.stack([np.asarray(x[1]), -np.asarray(x[0]) * p["mu"]])
+
+
 def not_finite(x, p):
     return jnp.stack([x[0] / 0.0 * p["mu"], x[1]])
 

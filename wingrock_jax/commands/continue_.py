@@ -206,6 +206,14 @@ def probe_field(field, name: str, x0, params: dict):
         raise ValueError(f"{name} must return an array of the state's shape {tuple(x.shape)}, got shape {out.shape}")
     if not np.all(np.isfinite(out)):
         raise ValueError(f"{name} returned non-finite values at x0 = {list(x0)}")
+    try:  # the pipeline traces it: NumPy calls or Python branches on the state fail there
+        import jax
+
+        jax.eval_shape(field, x, {k: jnp.asarray(v, dtype=jnp.float64) for k, v in params.items()})
+    except Exception as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else ""
+        raise ValueError(f"{name} cannot be traced by JAX (write it with jax.numpy, no Python branches on x or p): "
+                         f"{type(err).__name__}: {first}") from None
     unknown = sorted(set(params) - read)
     if unknown:
         raise ValueError(f"unknown parameter {unknown[0]!r}: {name} reads only "
