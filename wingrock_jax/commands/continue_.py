@@ -309,7 +309,8 @@ def figure(results, parameter: str, lam_range, title: str):
         ax.set_xlim(*lam_range)
         return fig
     colors = [f"C{k % 10}" for k in range(len(branches))] if len(branches) > 1 else None
-    return bifurcation_figure(branches, quantity, title=title, labels=labels if len(branches) > 1 else None,
+    labelled = 1 < len(branches) <= 10  # a legend entry per curve while it stays readable
+    return bifurcation_figure(branches, quantity, title=title, labels=labels if labelled else None,
                               colors=colors, xlim=lam_range, xlabel=parameter, lam_unit="")
 
 
