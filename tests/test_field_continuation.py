@@ -138,3 +138,17 @@ def test_no_equilibrium_is_a_recorded_failure(swept, tmp_path, capsys):
     for m in json.loads(out.read_text())["members"]:
         assert m["hopf"] == [] and m["periodic"] == []
         assert m["equilibrium"]["termination"].startswith("no equilibrium converged")
+
+
+def test_python_api_refuses_bad_arguments():
+    from wingrock_jax.field_sweep import field_pipeline, field_sweep
+
+    from .user_fields import moving_bautin
+
+    with pytest.raises(ValueError, match="lam_min < lam_max"):
+        field_pipeline(moving_bautin, 2, "mu", 0.5, 0.5)
+    pipeline = field_pipeline(moving_bautin, 2, "mu", -1.0, 0.5)
+    with pytest.raises(ValueError, match="max_period must be > 0"):
+        field_sweep(pipeline, [{"mu": 0.0, "a": 1.0, "b": 0.0, "c": 0.0}], np.zeros(2), max_period=0.0)
+    with pytest.raises(ValueError, match="same keys"):
+        field_sweep(pipeline, [{"mu": 0.0, "a": 1.0, "b": 0.0, "c": 0.0}, {"mu": 0.0, "a": 1.0}], np.zeros(2))
