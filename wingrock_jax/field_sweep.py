@@ -34,14 +34,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from .bifurcations import fold_on_segment
-from .branch import Branch
 from .branch_program import hopf_start
 from .continuation import ContinuationOptions, RawBranch, Status, continuation
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options, first_sign_changes
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
 from .periodic import PeriodicMonitor, ReturnToStart, raw_to_branch
-from .plotting import hopf_metadata
 from .shooting import PeriodicOrbitProblem, peak_abs
 
 # Keys added to the cycles' parameter dict (traced, so one program serves every member, Hopf
@@ -203,6 +201,8 @@ def _termination(raw, branch_period, max_period) -> str:
 
 
 def _member_result(pipeline: FieldPipeline, params: dict, max_period: float, out) -> FieldResult:
+    from .plotting import hopf_metadata  # the Hopf record the figures read (imports matplotlib)
+
     eq = out["equilibria"]
     n = pipeline.equilibria.n
     eq_folds = [
