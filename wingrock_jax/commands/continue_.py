@@ -226,7 +226,8 @@ def _finite(value):
     return value if math.isfinite(value) else None
 
 
-def hopf_record(point, parameter: str) -> dict:
+def hopf_record(point) -> dict:
+    """The JSON record of a located Hopf point (λ in the units of the parameter)."""
     return {
         "param": _finite(point.lam),
         "x": [_finite(v) for v in point.x],
@@ -274,7 +275,7 @@ def member_record(result, parameter: str) -> dict:
     return {
         "params": {k: v for k, v in result.params.items() if k != parameter},
         "equilibrium": result.equilibrium,
-        "hopf": [hopf_record(h, parameter) for h in result.hopf],
+        "hopf": [hopf_record(h) for h in result.hopf],
         "hopf_not_located": result.hopf_unlocated,
         "periodic": [periodic_record(b, i) for i, b in enumerate(result.branches)],
     }
