@@ -152,3 +152,11 @@ def test_python_api_refuses_bad_arguments():
         field_sweep(pipeline, [{"mu": 0.0, "a": 1.0, "b": 0.0, "c": 0.0}], np.zeros(2), max_period=0.0)
     with pytest.raises(ValueError, match="same keys"):
         field_sweep(pipeline, [{"mu": 0.0, "a": 1.0, "b": 0.0, "c": 0.0}, {"mu": 0.0, "a": 1.0}], np.zeros(2))
+
+
+def test_probe_counts_unpacked_parameters_as_read():
+    from wingrock_jax.commands.continue_ import probe_field
+
+    from .user_fields import from_namedtuple
+
+    assert probe_field(from_namedtuple, "from_namedtuple", None, {"mu": 0.1, "a": -1.0}).tolist() == [0.0, 0.0]

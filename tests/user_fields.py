@@ -8,6 +8,8 @@ a > 0 a fold of cycles at μ = −a²/4, r² = a/2, period 2π/(1 + b a/2); for 
 radius² ρ has period 2π/(1 + bρ), so with b < 0 the period grows along the branch.
 """
 
+from typing import NamedTuple
+
 import jax.numpy as jnp
 
 
@@ -43,3 +45,14 @@ def brusselator_or_fold(x, p):
     bru = jnp.stack([a - (b + 1) * x[0] + x[0] ** 2 * x[1], b * x[0] - x[0] ** 2 * x[1]])
     fold = jnp.stack([2.0 - b - (x[0] - 1.0) ** 2, -x[1]])
     return s * bru + (1.0 - s) * fold
+
+
+class Constants(NamedTuple):
+    mu: float
+    a: float
+
+
+def from_namedtuple(x, p):
+    """Reads its parameters by unpacking the dict (``**p``), as a user with a NamedTuple would."""
+    c = Constants(**p)
+    return jnp.stack([c.mu * x[0] - x[1], x[0] + c.a * x[1]])

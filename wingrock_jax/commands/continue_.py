@@ -148,7 +148,8 @@ def load_field(path: str, func: str):
 
 
 class _Recording(dict):
-    """A parameter dict that records the keys read from it."""
+    """A parameter dict that records the keys read from it; iterating over it (``**p``,
+    ``p.items()``) reads them all."""
 
     def __init__(self, values):
         super().__init__(values)
@@ -157,6 +158,26 @@ class _Recording(dict):
     def __getitem__(self, key):
         self.read.add(key)
         return super().__getitem__(key)
+
+    def get(self, key, default=None):
+        self.read.add(key)
+        return super().get(key, default)
+
+    def __iter__(self):  # also takes ``**p`` off dict's fast path, which skips __getitem__
+        self.read.update(super().keys())
+        return super().__iter__()
+
+    def keys(self):
+        self.read.update(super().keys())
+        return super().keys()
+
+    def items(self):
+        self.read.update(super().keys())
+        return super().items()
+
+    def values(self):
+        self.read.update(super().keys())
+        return super().values()
 
 
 class _MissingKey(ValueError):
@@ -333,7 +354,7 @@ def run(args) -> int:
 
         save_figure(figure(results, parameter, (lo, hi), f"{Path(inputs['path']).name}:{name}"), args.plot)
     if args.json != "-":
-        _print_table(results, parameter)
+        _print_table(results, parameter, tuple(inputs["axes"]))
     if all(r.equilibrium["count"] == 0 for r in results):  # valid input, but nothing to continue
         print(f"wingrock continue: failed: no equilibrium converged from x0 = {list(x0)} at {parameter} = {lo:g}",
               file=sys.stderr)
@@ -341,7 +362,8 @@ def run(args) -> int:
     return 0
 
 
-def _print_table(results, parameter: str) -> None:
+def _print_table(results, parameter: str, swept: tuple) -> None:
+    """Hopf and special points, one row each, labelled by the swept parameters' values."""
     from rich import box
     from rich.markup import escape
     from rich.table import Table
@@ -353,7 +375,7 @@ def _print_table(results, parameter: str) -> None:
     for col in ("params", "type", parameter, "period", "status / end"):
         table.add_column(escape(col), no_wrap=True)
     for r in results[:40]:
-        label = ", ".join(f"{k}={v:g}" for k, v in r.params.items() if k != parameter) or "-"
+        label = ", ".join(f"{k}={r.params[k]:g}" for k in swept) or "-"
         if not r.hopf:
             table.add_row(label, "-", "-", "-", f"no Hopf point ({r.equilibrium['termination']})")
         for h, b in zip(r.hopf, r.branches):
