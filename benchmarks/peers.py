@@ -1,0 +1,130 @@
+"""wingrock-jax beside AUTO-07p on the textbook zoo (``benchmarks/auto_zoo.py``), in one run.
+
+For every system: AUTO-07p's Hopf points and the special points of their cycles (LP, PD, TR)
+against wingrock-jax's generic pipeline (:func:`wingrock_jax.field_sweep.field_sweep`: the
+equilibrium continued over the range, its Hopf points, the cycles from each), matched by type
+within ``TOL`` in the parameter; what either finds that the other does not is listed. Times:
+AUTO's processes; wingrock-jax's first call (tracing and compiling included) and a second call
+of the same program, in this process.
+
+``python benchmarks/peers.py [NAME ...]`` prints a table per system and a summary line.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import wingrock_jax  # noqa: E402,F401  (switches float64 on before auto_zoo builds its fields)
+import auto_runner as ar  # noqa: E402
+import auto_zoo  # noqa: E402
+from wingrock_jax.field_sweep import field_pipeline, field_sweep  # noqa: E402
+
+TOL = 1e-7  # parameter agreement required of every special point
+KINDS = {"LP": "fold", "PD": "period_doubling", "TR": "torus"}
+
+
+def start_state(system: auto_zoo.System) -> list[float]:
+    """The equilibrium at the start of the range, from the Fortran expressions of ``x0``."""
+    names = {k: float(v) for k, v in system.params.items()}
+    return [float(eval(e.replace("d0", "").replace("SQRT", "sqrt"), {"sqrt": math.sqrt}, names)) for e in system.x0]
+
+
+def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
+    """(result, first-call s, second-call s): Hopf points and special points of their cycles."""
+    lo, hi = system.range
+    pipeline = field_pipeline(system.field, system.ndim, system.parameter, lo, hi)
+    max_period = system.max_period or math.inf
+    x0 = start_state(system)
+    times = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        (member,) = field_sweep(pipeline, [dict(system.params)], x0, max_period=max_period)
+        times.append(time.perf_counter() - t0)
+    cycles = []
+    for branch in member.branches:
+        points = [] if branch is None else [
+            {"type": sp.kind, "param": float(sp.lam), "period": float(sp.period), "status": sp.status}
+            for sp in branch.special_points if sp.kind in KINDS.values()
+        ]
+        cycles.append({"points": points, "termination": None if branch is None else branch.termination})
+    hopf = [{"param": float(h.lam), "period": 2 * math.pi / float(h.omega)} for h in member.hopf]
+    return {"hopf": hopf, "cycles": cycles}, times[0], times[1]
+
+
+def compare(auto: dict, ours: dict) -> dict:
+    """Matched, missed (AUTO only) and extra (wingrock-jax only) points, and the worst |Δparam|."""
+    pairs = [("hopf", a, o) for a, o in _pair(auto["hopf"], ours["hopf"])]
+    extra = [o for o in ours["hopf"] if not any(o is q for _, _, q in pairs)]
+    for k, a_hopf in enumerate(auto["hopf"]):
+        j = _nearest(a_hopf, ours["hopf"])
+        a_points = [p | {"type": KINDS[p["type"]]} for p in auto["cycles"][k] if p["type"] in KINDS]
+        o_points = ours["cycles"][j]["points"] if j is not None else []
+        found = [(p["type"], p, q) for p, q in _pair(a_points, o_points, typed=True)]
+        extra += [q for q in o_points if not any(q is o for _, _, o in found)]
+        pairs += found
+    matched = [(kind, a, o) for kind, a, o in pairs if o is not None]
+    missed = [a | {"type": kind} for kind, a, o in pairs if o is None]
+    worst = max((abs(a["param"] - o["param"]) for _, a, o in matched), default=0.0)
+    return {"matched": matched, "missed": missed, "extra": extra, "worst": worst}
+
+
+def _nearest(point, candidates):
+    if not candidates:
+        return None
+    return min(range(len(candidates)), key=lambda i: abs(candidates[i]["param"] - point["param"]))
+
+
+def _pair(a_points, o_points, typed=False):
+    """Each AUTO point with the nearest unused wingrock-jax point of its type within 1e-3, or None."""
+    used, out = set(), []
+    for a in a_points:
+        best = None
+        for i, o in enumerate(o_points):
+            if i in used or (typed and o["type"] != a["type"]) or abs(o["param"] - a["param"]) > 1e-3:
+                continue
+            if best is None or abs(o["param"] - a["param"]) < abs(o_points[best]["param"] - a["param"]):
+                best = i
+        if best is not None:
+            used.add(best)
+        out.append((a, None if best is None else o_points[best]))
+    return out
+
+
+def main(argv=None) -> int:
+    names = set(argv if argv is not None else sys.argv[1:])
+    if not ar.auto_available():
+        print(ar.NOT_AVAILABLE_MESSAGE)
+        return 0
+    agree = 0
+    systems = [s for s in auto_zoo.SYSTEMS if not names or s.name in names]
+    for system in systems:
+        auto = auto_zoo.run_system(system)
+        ours, first, second = run_wingrock(system)
+        result = compare(auto, ours)
+        ok = not result["missed"] and not result["extra"] and result["worst"] <= TOL
+        agree += ok
+        print(f"\n{system.name} ({system.parameter} in {system.range}): "
+              f"{'agrees' if ok else 'DISAGREES'} with AUTO-07p; worst |d{system.parameter}| = {result['worst']:.1e}")
+        print(f"  AUTO-07p {auto['wall_s']:.3f} s | wingrock-jax first call {first:.2f} s, "
+              f"second {second:.3f} s ({auto['wall_s'] / second:.1f}x AUTO's speed)")
+        for kind, a, o in result["matched"]:
+            print(f"  {kind:16s} AUTO {a['param']:.10f}  wingrock {o['param']:.10f}  "
+                  f"d = {o['param'] - a['param']:+.1e}  {o.get('status', '')}")
+        for a in result["missed"]:
+            print(f"  {a['type']:16s} AUTO {a['param']:.10f}  not found by wingrock-jax")
+        for o in result["extra"]:
+            print(f"  {o['type']:16s} wingrock {o['param']:.10f} ({o['status']}): not found by AUTO-07p")
+        for k, c in enumerate(ours["cycles"]):
+            print(f"  cycles from Hopf point {k}: {c['termination']}")
+    print(f"\n{agree} of {len(systems)} systems agree with AUTO-07p within {TOL:g} in every special point")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
