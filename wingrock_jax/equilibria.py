@@ -29,24 +29,50 @@ def equilibrium(vector_field: Callable, x_guess, params, *, tol: float = 1e-12, 
 
 
 def root_locus(vector_field: Callable, x_eq, params, parameter: str, values):
-    """Eigenvalues of the Jacobian at the equilibrium ``x_eq`` for each parameter value.
+    """Eigenvalues of the Jacobian along the equilibrium through ``x_eq``, per parameter value.
 
-    ``values``: (k,) parameter values in the units of ``params`` (radians for α). The equilibrium
-    is held at ``x_eq`` (the wing-rock models' trivial state is an equilibrium for every α); for a
-    moving equilibrium locate it per value with :func:`equilibrium` first. Returns (k, n) complex,
-    each row sorted by increasing imaginary part.
+    ``values``: (k,) increasing parameter values in the units of ``params`` (radians for α).
+    ``x_eq``: an equilibrium, or a guess of it, at ``values[0]``; it is followed from value to
+    value (:func:`equilibria_along`), so an equilibrium that moves with the parameter is
+    tracked. Returns (k, n) complex, each row sorted by increasing imaginary part; NaN rows
+    where the equilibrium was lost (no convergence from the previous one).
     """
-    values = jnp.asarray(values, dtype=jnp.float64)
-    eigs = np.asarray(_eigenvalues_along(vector_field, jnp.asarray(x_eq, dtype=jnp.float64), params, parameter, values))
+    _, eigs = equilibria_along(vector_field, x_eq, params, parameter, values)
     return np.take_along_axis(eigs, np.argsort(eigs.imag, axis=1), axis=1)
 
 
-@eqx.filter_jit
-def _eigenvalues_along(vector_field, x_eq, params, parameter, values):
-    def eig_at(value):
-        return jnp.linalg.eigvals(jacobian(vector_field, x_eq, set_param(params, parameter, value)))
+def equilibria_along(vector_field: Callable, x_guess, params, parameter: str, values, *, tol: float = 1e-10):
+    """The equilibrium followed over ``values`` by Newton from the previous one, and its eigenvalues.
 
-    return jax.vmap(eig_at)(values)
+    Returns NumPy ``(xs (k, n), eigenvalues (k, n) complex)``; from the first value at which
+    Newton does not reach ``tol`` (max-norm of f, relative to 1 + |x|) both are NaN. A natural
+    continuation: fine for scanning (the scan's steps are small); for folds of equilibria use
+    :func:`wingrock_jax.equilibrium_branch.equilibrium_branch`.
+    """
+    values = jnp.asarray(values, dtype=jnp.float64)
+    xs, eigs = _equilibria_along(vector_field, jnp.asarray(x_guess, dtype=jnp.float64), params, parameter, values, tol)
+    return np.asarray(xs), np.asarray(eigs)
+
+
+NEWTON_STEPS = 12  # per scanned value, from the previous equilibrium (quadratic convergence)
+
+
+@eqx.filter_jit
+def _equilibria_along(vector_field, x_guess, params, parameter, values, tol):
+    def at(x_prev, value):
+        p = set_param(params, parameter, value)
+
+        def step(_, x):
+            return x - jnp.linalg.solve(jacobian(vector_field, x, p), vector_field(x, p))
+
+        x = jax.lax.fori_loop(0, NEWTON_STEPS, step, x_prev)
+        ok = jnp.max(jnp.abs(vector_field(x, p))) <= tol * (1.0 + jnp.max(jnp.abs(x)))
+        x = jnp.where(ok, x, jnp.nan)
+        eig = jnp.linalg.eigvals(jacobian(vector_field, x, p))
+        return x, (x, eig)
+
+    _, (xs, eigs) = jax.lax.scan(at, x_guess, values)
+    return xs, eigs
 
 
 jacobian_jit = eqx.filter_jit(jacobian)

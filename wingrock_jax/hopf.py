@@ -21,7 +21,7 @@ import numpy as np
 import optimistix as optx
 
 from ._params_access import set_param
-from .equilibria import jacobian, jacobian_jit, root_locus
+from .equilibria import equilibria_along, jacobian, jacobian_jit
 from .parameter_derivatives import growth_rate_gradient
 
 
@@ -184,35 +184,40 @@ def find_hopf(
     *,
     n_scan: int = 64,
 ) -> HopfPoint:
-    """The first Hopf point of the equilibrium ``x_eq`` with λ increasing in [lam_min, lam_max].
+    """The first Hopf point of the equilibrium through ``x_eq`` with λ increasing in [lam_min, lam_max].
 
-    Scans the eigenvalues on ``n_scan`` points, brackets the first complex pair whose real part
-    changes sign, and refines by :func:`locate_hopf`. ``ValueError`` if there is none. The
-    equilibrium is held at ``x_eq`` for every λ: where it moves with the parameter,
-    :func:`wingrock_jax.equilibrium_branch.equilibrium_branch` continues it and locates its
-    Hopf points.
+    ``x_eq``: the equilibrium (or a guess of it) at ``lam_min``. The equilibrium is followed
+    over ``n_scan`` values (:func:`~wingrock_jax.equilibria.equilibria_along`, so it may move
+    with the parameter), the first complex pair whose real part changes sign between two
+    values where the pair exists is bracketed, and the crossing is refined by
+    :func:`locate_hopf`. ``ValueError`` if there is none. For a whole equilibrium branch with
+    folds, and every Hopf point on it, see
+    :func:`wingrock_jax.equilibrium_branch.equilibrium_branch`.
     """
     values = np.linspace(lam_min, lam_max, n_scan)
-    eigs = root_locus(vector_field, x_eq, params, parameter, values)
+    xs, eigs = equilibria_along(vector_field, x_eq, params, parameter, values)
+    if np.isnan(xs[0]).any():
+        raise ValueError(f"no equilibrium near x_eq at {parameter} = {lam_min:g}: Newton did not converge")
     complex_mask = np.abs(eigs.imag) > 1e-9
     growth = np.where(complex_mask, eigs.real, -np.inf).max(axis=1)
-    signs = np.sign(growth)
-    crossings = np.nonzero(signs[:-1] * signs[1:] < 0)[0]
+    growth = np.where(np.isnan(xs).any(axis=1), np.nan, growth)  # equilibrium lost: no bracket
+    pair = np.isfinite(growth)
+    crossings = np.nonzero(pair[:-1] & pair[1:] & ((growth[:-1] < 0) != (growth[1:] < 0)))[0]
     if crossings.size == 0:
+        lost = np.isnan(xs).any(axis=1)
+        where = f"; the equilibrium was lost at {parameter} = {values[np.argmax(lost)]:g}" if lost.any() else ""
         raise ValueError(
             f"no Hopf point: no complex eigenvalue pair crosses the imaginary axis for "
-            f"{parameter} in [{lam_min:g}, {lam_max:g}] at the fixed equilibrium x_eq (for an equilibrium "
-            f"that moves with {parameter}, use equilibrium_branch)"
+            f"{parameter} in [{lam_min:g}, {lam_max:g}]{where}"
         )
     k = int(crossings[0])
-    lam0 = values[k] - growth[k] * (values[k + 1] - values[k]) / (growth[k + 1] - growth[k])
-    params0 = set_param(params, parameter, lam0)
-    a = np.asarray(jacobian_jit(vector_field, jnp.asarray(x_eq, dtype=jnp.float64), params0))
+    s = growth[k] / (growth[k] - growth[k + 1])
+    lam0 = values[k] + s * (values[k + 1] - values[k])
+    x0 = xs[k] + s * (xs[k + 1] - xs[k])
+    a = np.asarray(jacobian_jit(vector_field, jnp.asarray(x0), set_param(params, parameter, lam0)))
     w, v = np.linalg.eig(a)
     pick = np.argmin(np.where(w.imag > 1e-9, np.abs(w.real), np.inf))
-    return _locate_hopf_jit(
-        vector_field, params, parameter, jnp.asarray(x_eq, dtype=jnp.float64), lam0, w[pick].imag, jnp.asarray(v[:, pick])
-    )
+    return _locate_hopf_jit(vector_field, params, parameter, jnp.asarray(x0), lam0, w[pick].imag, jnp.asarray(v[:, pick]))
 
 
 _locate_hopf_jit = eqx.filter_jit(locate_hopf)
