@@ -130,7 +130,8 @@ SCRIPT = textwrap.dedent(
         with outputs.atomic_file(sys.argv[1]) as fh:  # a file half-written when Ctrl-C comes
             fh.write("{\\"half\\": ")
             print("ready", flush=True)
-            time.sleep(60)
+            for _ in range(1200):  # short sleeps: a SIGINT taken by one of JAX's threads is
+                time.sleep(0.05)   # handled at the next bytecode, not after one long sleep
 
     wr.wing_rock_hopf = blocked
     if hasattr(cmd, "wing_rock_hopf"):
