@@ -8,7 +8,7 @@ import pytest
 
 import wingrock_jax as wr
 from wingrock_jax import sensitivity as S
-from wingrock_jax.tuning import _l1_value_and_slope
+from wingrock_jax.fold_curve import l1_value_and_slope
 
 H = 1e-4  # central-difference step for the folds (their Newton tolerance is 1e-12)
 H_HOPF = 1e-5  # the Hopf system is algebraic: a smaller step, FD error ~ h²
@@ -85,7 +85,7 @@ def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
         return S.hopf_point(info.vector_field, S.with_values(params, omega=w), guess).lyapunov
 
     batched = jax.jit(jax.vmap(jax.grad(l1)))(omegas)
-    looped = [float(_l1_value_and_slope(info.vector_field, params, guess, "omega", w)[1]) for w in omegas]
+    looped = [float(l1_value_and_slope(info.vector_field, params, guess, "omega", w)[1]) for w in omegas]
     np.testing.assert_allclose(np.asarray(batched), looped, rtol=1e-10)
 
 

@@ -42,3 +42,14 @@ def check_param_name(params, name: str) -> None:
         else:
             names = [f for f in getattr(params, "__dataclass_fields__", {})]
         raise ValueError(f"parameter must be one of {', '.join(names)}, got {name!r}") from None
+
+
+def selected_values(params, names) -> dict:
+    """{name: value} of the named scalar leaves of ``params``; ``ValueError`` naming a leaf that
+    ``params`` does not have."""
+    for k in names:
+        try:
+            check_param_name(params, k)
+        except ValueError:
+            raise ValueError(f"leaves must name fields of {type(params).__name__}, got {k!r}") from None
+    return {k: get_param(params, k) for k in names}

@@ -207,7 +207,7 @@ def bautin_point(
     value = float(p2_guess)
     converged = False
     for k in range(1, max_iter + 1):
-        l1, slope, guess = _l1_value_and_slope(vector_field, params, guess, second, jnp.asarray(value), parameter)
+        l1, slope, guess = l1_value_and_slope(vector_field, params, guess, second, jnp.asarray(value), parameter)
         step = float(l1) / float(slope)
         value -= step
         if not math.isfinite(value):
@@ -217,7 +217,7 @@ def bautin_point(
             break
     if not converged:
         raise SolverError(f"no Bautin point found near {second} = {p2_guess:g}: Newton on l1 = 0 did not converge")
-    l1, slope, h = _l1_value_and_slope(vector_field, params, guess, second, jnp.asarray(value), parameter)
+    l1, slope, h = l1_value_and_slope(vector_field, params, guess, second, jnp.asarray(value), parameter)
     return {second: value, "lam": float(h.lam), "frequency": float(h.omega), "dl1_dp2": float(slope),
             "iterations": k, "converged": True}
 
@@ -248,7 +248,7 @@ def locate_bautin(
 
 
 @eqx.filter_jit
-def _l1_value_and_slope(vector_field, params, guess, second, value, parameter="alpha"):
+def l1_value_and_slope(vector_field, params, guess, second, value, parameter="alpha"):
     """(l1, dl1/dp2, Hopf point) at p2 = ``value``; ``guess`` a nearby located Hopf point."""
 
     def l1_of(v):

@@ -36,7 +36,7 @@ import optimistix as optx
 
 from jax.custom_derivatives import SymbolicZero
 
-from ._params_access import check_param_name, get_param, set_params
+from ._params_access import selected_values, set_params
 from .bifurcations import _Extended, bordering_vectors
 from .branch import Branch, SpecialPoint
 from .hopf import HopfPoint, locate_hopf
@@ -256,20 +256,10 @@ def with_values(params, **values):
 
     For :class:`WingRockParams`, concrete values of ω, δ, ε are checked against their physical
     ranges as the CLI checks them (one-line ``ValueError``); traced values pass unchecked."""
-    _selected(params, tuple(values))
+    selected_values(params, tuple(values))
     if isinstance(params, WingRockParams):
         check_parameter_values(values)
     return set_params(params, values)
-
-
-def _selected(params, leaves):
-    """{leaf: value} of the named leaves of ``params`` (a Module, NamedTuple or dict)."""
-    for k in leaves:
-        try:
-            check_param_name(params, k)
-        except ValueError:
-            raise ValueError(f"leaves must name fields of {type(params).__name__}, got {k!r}") from None
-    return {k: get_param(params, k) for k in leaves}
 
 
 @eqx.filter_jit
@@ -277,7 +267,7 @@ def _fold_jacobian(problem, params, z_guess, leaves, index, quantities_of=fold_q
     def quantities(values):
         return quantities_of(problem, set_params(params, values), z_guess, index)
 
-    return _value_and_jacfwd(quantities, _selected(params, leaves))
+    return _value_and_jacfwd(quantities, selected_values(params, leaves))
 
 
 def _to_python(tree):
@@ -406,7 +396,7 @@ def _hopf_jacobian(vector_field, params, guess, leaves, parameter=None):
             return hopf_quantities(vector_field, p, guess)
         return hopf_values(vector_field, p, guess, parameter)
 
-    return _value_and_jacfwd(quantities, _selected(params, leaves))
+    return _value_and_jacfwd(quantities, selected_values(params, leaves))
 
 
 def hopf_sensitivity(vector_field, params, parameter: str, guess: HopfPoint, leaves: tuple[str, ...]) -> dict:

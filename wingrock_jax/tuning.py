@@ -23,10 +23,9 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from .fold_curve import _l1_value_and_slope, locate_bautin
+from .fold_curve import l1_value_and_slope, locate_bautin
 from .models import get_model, wing_rock_params
-from ._params_access import set_params
-from .sensitivity import _selected
+from ._params_access import selected_values, set_params
 from .validation import PARAMETER_RANGES, as_number, check_parameter
 from .branch_program import wing_rock_branch
 from .wing_rock import wing_rock_hopf
@@ -44,7 +43,7 @@ def l1_scan(model: str, params, omegas, guess=None):
         guess = wing_rock_hopf(model, float(omegas[0]), float(params.delta), float(params.eps)).point
     l1s, slopes = [], []
     for w in omegas:
-        l1, slope, guess = _l1_value_and_slope(info.vector_field, params, guess, "omega", jnp.asarray(float(w)))
+        l1, slope, guess = l1_value_and_slope(info.vector_field, params, guess, "omega", jnp.asarray(float(w)))
         l1s.append(float(l1))
         slopes.append(float(slope))
     return np.asarray(l1s), np.asarray(slopes), guess
@@ -192,7 +191,7 @@ def minimize(
     lower = {k: jnp.asarray(float(bounds[k][0])) for k in leaves}
     upper = {k: jnp.asarray(float(bounds[k][1])) for k in leaves}
     optimizer = optimizer or optax.adam(1e-2)
-    x = optax.projections.projection_box(_selected(params, leaves), lower, upper)
+    x = optax.projections.projection_box(selected_values(params, leaves), lower, upper)
     state = optimizer.init(x)
     value_and_grad = _value_and_grad(objective)
     history = []
