@@ -50,6 +50,7 @@ _EXPORTS = {
     "wing_rock_branch": "branch_program",
     "wing_rock_hopf": "wing_rock",
     "wing_rock_problem": "wing_rock",
+    "use_all_cores": "_jax_setup",
 }
 
 __all__ = sorted(_EXPORTS)

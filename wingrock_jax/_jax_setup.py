@@ -93,3 +93,49 @@ def use_cache_dir(path) -> str:
         jax.config.update(name, value)
     compilation_cache.reset_cache()
     return path
+
+
+def core_count() -> int:
+    """The CPU cores this process may run on (its affinity mask, else ``os.cpu_count()``)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def use_all_cores(n: int | None = None) -> int:
+    """One JAX CPU device per core (or ``n`` devices), so that :func:`wingrock_jax.sweep.sweep`
+    shards its batch over every core: XLA:CPU runs one device's program on about one core.
+
+    The one line for a script or notebook, before its first JAX computation::
+
+        import wingrock_jax; wingrock_jax.use_all_cores()
+
+    Sets JAX's ``jax_num_cpu_devices`` (through the environment when JAX is not imported yet).
+    Returns the device count set; 0 when nothing was changed: the user chose already
+    (``--xla_force_host_platform_device_count`` in ``XLA_FLAGS``, or ``JAX_NUM_CPU_DEVICES``), or
+    JAX's backend has started (the process keeps the devices it has). ``n`` may be a string (the
+    CLI's ``--devices``); a one-line ``ValueError`` unless it is an integer in [1, 4096].
+    """
+    count = core_count() if n is None else _device_count(n)
+    if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", "") or "JAX_NUM_CPU_DEVICES" in os.environ:
+        return 0
+    jax = sys.modules.get("jax")
+    if jax is None:
+        os.environ["JAX_NUM_CPU_DEVICES"] = str(count)
+        return count
+    try:
+        jax.config.update("jax_num_cpu_devices", count)
+    except RuntimeError:  # the backend has started
+        return 0
+    return count
+
+
+def _device_count(n) -> int:
+    try:
+        count = None if isinstance(n, (bool, float)) else int(n)
+    except (TypeError, ValueError):
+        count = None
+    if count is None or not 1 <= count <= 4096:
+        raise ValueError(f"devices (CPU devices) must be an integer in [1, 4096], got {n!r}")
+    return count

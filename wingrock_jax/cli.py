@@ -45,6 +45,8 @@ def main(argv: list[str] | None = None) -> int:
         _jax_setup.favour_compile_time()
     prefix = f"wingrock {args.command}"
     try:
+        if getattr(args, "all_cores", False):  # before JAX starts: one CPU device per core (or --devices)
+            _jax_setup.use_all_cores(args.devices)
         return int(args.handler(args) or 0)
     except KeyboardInterrupt:
         print(f"{prefix}: interrupted", file=sys.stderr)

@@ -14,7 +14,8 @@ easy convergence and is clamped to [ds_min, ds_max].
 
 The Newton corrector is written out here rather than taken from optimistix: the step control
 needs the iteration count, a contraction test on every iteration, and the Jacobian at the
-converged point for the next tangent.
+converged point for the next tangent. Its small solves are :func:`wingrock_jax.linalg.solve`
+(no batched LAPACK call under ``vmap``: see that module).
 """
 
 import enum
@@ -25,6 +26,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from . import linalg
 from .validation import as_number
 
 
@@ -130,7 +132,7 @@ def bordered_tangent(jac, direction):
     """Unit null vector t of ``jac`` (m, m+1) with t·direction > 0."""
     a = jnp.concatenate([jac, direction[None, :]], axis=0)
     rhs = jnp.zeros(a.shape[0]).at[-1].set(1.0)
-    t = jnp.linalg.solve(a, rhs)
+    t = linalg.solve(a, rhs)
     return t / jnp.linalg.norm(t)
 
 
@@ -156,7 +158,7 @@ def newton_corrector(residual, w0, row, value, args, tol, max_iter):
         w, _, last_step, k, _, _ = state
         jac, g = jax.jacfwd(full, has_aux=True)(w)
         f = jnp.concatenate([g, (row @ w - value)[None]])
-        dw = jnp.linalg.solve(jnp.concatenate([jac, row[None, :]], axis=0), f)
+        dw = linalg.solve(jnp.concatenate([jac, row[None, :]], axis=0), f)
         step = jnp.max(jnp.abs(dw))
         w_new = w - dw
         finite = jnp.all(jnp.isfinite(w_new))

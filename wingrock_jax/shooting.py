@@ -17,6 +17,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from . import linalg
 from ._params_access import set_param
 from .integrators import DiffraxIntegrator, FixedStepRK
 
@@ -86,7 +87,7 @@ def floquet_multipliers(monodromy):
 
     The others follow in decreasing modulus. Shape (n,), complex.
     """
-    mu = jnp.linalg.eigvals(monodromy)
+    mu = linalg.eigvals(monodromy)
     trivial = jnp.argmin(jnp.abs(mu - 1.0))
     rest = jnp.where(jnp.arange(mu.shape[0]) == trivial, jnp.inf, -jnp.abs(mu))
     order = jnp.concatenate([trivial[None], jnp.argsort(rest)[:-1]])
@@ -107,7 +108,7 @@ def torus_test(multipliers):
 
 def period_doubling_test(monodromy):
     """det(M + I): changes sign where a real multiplier crosses −1."""
-    return jnp.linalg.det(monodromy + jnp.eye(monodromy.shape[0]))
+    return linalg.det(monodromy + jnp.eye(monodromy.shape[0]))
 
 
 def peak_abs(samples):

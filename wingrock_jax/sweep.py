@@ -46,7 +46,6 @@ NO_LARGE_CYCLE = (
     "turns stable)"
 )  # a record's missing_reason where hysteresis width and jump size are unknown
 DEFAULT_CHUNK = 256  # members per compiled call; longer sweeps run in chunks with a progress bar
-MAX_SHARD = 8  # members per device per call when sharded (see sweep(): larger shards stalled)
 JUMP_STEP_DEG = 0.005  # α step of the quasi-static jump simulations
 
 
@@ -247,12 +246,36 @@ def _to_device(leaves, devices):
     return [jax.make_array_from_callback(x.shape, batch, lambda index, x=x: x[index]) for x in leaves]
 
 
-def _to_host(tree):
-    if jax.process_count() > 1:
-        from jax.experimental import multihost_utils
+def _local_devices(devices) -> tuple:
+    """``devices`` (default: every device of this process), refused when one belongs to another
+    process: each process runs its share of a sweep on its own devices (see :func:`sweep_chunks`)."""
+    devices = tuple(devices or jax.local_devices())
+    foreign = [d for d in devices if d.process_index != jax.process_index()]
+    if foreign:
+        raise ValueError(f"devices must belong to this process (jax.local_devices()), got {foreign[0]}")
+    return devices
 
-        tree = multihost_utils.process_allgather(tree, tiled=True)
-    return jax.tree.map(np.asarray, tree)
+
+def _allgather(tree):
+    """Every process's chunk (same shapes everywhere), concatenated along the batch axis in
+    process order, on every process (complex leaves travel as float pairs)."""
+    from jax.experimental import multihost_utils
+
+    complex_ = jax.tree.map(np.iscomplexobj, tree)
+    floats = jax.tree.map(lambda a, c: np.ascontiguousarray(a).view(np.float64) if c else a, tree, complex_)
+    gathered = multihost_utils.process_allgather(floats, tiled=True)
+    return jax.tree.map(lambda a, c: np.asarray(a).view(np.complex128) if c else np.asarray(a), gathered, complex_)
+
+
+def _run_chunk(config, guess, devices, omega, delta, eps, unbatched: bool) -> dict:
+    """The program's output for these members (NumPy, leading axis = members)."""
+    if unbatched:
+        params = wing_rock_params(14.3, omega[0], delta[0], eps[0])
+        return jax.tree.map(lambda a: np.asarray(a)[None], run(config, None, (params, guess)))
+    size = omega.size
+    batch_guess = jax.tree.map(lambda a: np.broadcast_to(a, (size,) + np.shape(a)).copy(), guess)
+    args = (_stack_params(omega, delta, eps), batch_guess)
+    return jax.tree.map(np.asarray, run(config, devices, args, place=lambda leaves: _to_device(leaves, devices)))
 
 
 def sweep(
@@ -281,55 +304,85 @@ def sweep(
     - ``options``: continuation settings (default: :func:`wingrock_jax.wing_rock.default_options`,
       the single-branch settings, so members equal :func:`~wingrock_jax.branch_program.wing_rock_branch`).
     - ``max_folds``: fold slots per member (folds beyond it are counted, not located).
-    - ``devices``: devices to shard the batch over (default ``jax.devices()``, all hosts).
-    - ``chunk_size``: members per compiled call (rounded to a bucket); longer sweeps run chunk
-      by chunk, with a rich progress bar when ``progress``. On several devices at most
-      ``MAX_SHARD`` members per device per call. ``chunk_size=1`` on one device runs the members
-      one after another through the unbatched program of
-      :func:`~wingrock_jax.branch_program.wing_rock_branch` (the same compiled program when
-      ``max_folds`` is ``branch_program.MAX_FOLDS``): on a CPU that is as fast per member as a
-      batch (``vmap`` does the batch's arithmetic member by member) and compiles nothing new.
+    - ``devices``: this process's devices to split each chunk over with ``shard_map`` (default
+      ``jax.local_devices()``; on a CPU one per core with :func:`wingrock_jax.use_all_cores`).
+      With several processes (``jax.distributed.initialize``) each runs its share of the
+      members on its own devices and every process gets all the results.
+    - ``chunk_size``: members per compiled call and process (rounded up to a bucket, a power of
+      two times the device count); longer sweeps run chunk by chunk, with a rich progress bar when
+      ``progress``. ``chunk_size=1`` runs the members one after another through the unbatched
+      program of :func:`~wingrock_jax.branch_program.wing_rock_branch` (the same compiled
+      program when ``max_folds`` is ``branch_program.MAX_FOLDS``): no batch program to compile.
 
-    **Returns:** a :class:`SweepResult` (``.records()`` gives the sweep records).
+    **Returns:** a :class:`SweepResult` (``.records()`` gives the sweep records). For long sweeps
+    :func:`sweep_chunks` gives the same members chunk by chunk.
+    """
+    pieces = list(sweep_chunks(omega, delta, eps, model=model, alpha_min_deg=alpha_min_deg, alpha_max_deg=alpha_max_deg,
+                               options=options, n_steps=n_steps, max_folds=max_folds, devices=devices,
+                               chunk_size=chunk_size, progress=progress))
+    data = jax.tree.map(lambda *xs: np.concatenate(xs), *(p.data for p in pieces))
+    omega, delta, eps = (np.concatenate([getattr(p, k) for p in pieces]) for k in ("omega", "delta", "eps"))
+    return SweepResult(model=model, config=pieces[0].config, omega=omega, delta=delta, eps=eps, data=data)
+
+
+def sweep_chunks(
+    omega,
+    delta=0.2,
+    eps=1.0,
+    *,
+    model: str = "augmented",
+    alpha_min_deg: float = 12.0,
+    alpha_max_deg: float = 16.5,
+    options: ContinuationOptions | None = None,
+    n_steps: int = N_STEPS,
+    max_folds: int = 2,
+    devices=None,
+    chunk_size: int = DEFAULT_CHUNK,
+    progress: bool = False,
+):
+    """The members of :func:`sweep` (same arguments) as a generator of :class:`SweepResult`,
+    one per round of chunks, consecutive members in input order: a long sweep streams to its
+    output (``wingrock sweep`` keeps only the records) while memory stays flat (about 100 kB of
+    branch buffers per member of a round). Arguments are checked before the first chunk runs.
+
+    With P processes a round is P chunks: process p computes the p-th (padded with copies of the
+    round's last member), and the round's outputs are gathered to every process.
     """
     alpha_min_deg, alpha_max_deg = check_alpha_window(alpha_min_deg, alpha_max_deg)
     get_model(model)
     omega, delta, eps = _validated_batch(omega, delta, eps)
     if int(max_folds) < 1:
         raise ValueError(f"max_folds must be >= 1, got {max_folds}")
-    if int(chunk_size) < 1:
-        raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
+    if isinstance(chunk_size, bool) or int(chunk_size) != chunk_size or int(chunk_size) < 1:
+        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size}")
     options = options or default_options(alpha_min_deg, alpha_max_deg)
     config, guess = configure(model, "p", n_steps, options, int(max_folds))
-    devices = tuple(devices or jax.devices())
+    devices = _local_devices(devices)
+    return _chunks(config, guess, devices, model, omega, delta, eps, int(chunk_size), progress)
+
+
+def _chunks(config, guess, devices, model, omega, delta, eps, chunk_size, progress):
+    n_proc, rank = jax.process_count(), jax.process_index()
     total = omega.size
-    if len(devices) > 1:
-        # Workaround: on 2 forced CPU host devices a shard of 32 members never finished, while
-        # shards of 8 run (and equal the unsharded results to 1e-14). Cause not found yet.
-        chunk_size = min(int(chunk_size), MAX_SHARD * len(devices))
-    unbatched = int(chunk_size) == 1 and len(devices) == 1
-    chunk = min(bucket_size(min(int(chunk_size), total), len(devices)), bucket_size(total, len(devices)))
-    starts = list(range(0, total, chunk))
-    pieces = []
-    bar = _progress(progress and len(starts) > 1, len(starts))
-    for lo in starts:
-        if unbatched:
-            params = wing_rock_params(14.3, omega[lo], delta[lo], eps[lo])
-            pieces.append(jax.tree.map(lambda a: np.asarray(a)[None], run(config, None, (params, guess))))
-        else:
-            hi = min(lo + chunk, total)
-            size = bucket_size(hi - lo, len(devices)) if len(starts) == 1 else chunk
-            pad = np.r_[np.arange(lo, hi), np.full(size - (hi - lo), hi - 1)]  # pad with copies
-            batch_guess = jax.tree.map(lambda a: np.broadcast_to(a, (size,) + np.shape(a)).copy(), guess)
-            args = (_stack_params(omega[pad], delta[pad], eps[pad]), batch_guess)
-            out = _to_host(run(config, devices, args, place=lambda leaves: _to_device(leaves, devices)))
-            pieces.append(jax.tree.map(lambda a: a[: hi - lo], out))
+    unbatched = chunk_size == 1
+    share = -(-total // n_proc)  # members per process
+    chunk = 1 if unbatched else min(bucket_size(chunk_size, len(devices)), bucket_size(share, len(devices)))
+    rounds = range(0, total, chunk * n_proc)
+    bar = _progress(progress and len(rounds) > 1, len(rounds))
+    try:
+        for lo in rounds:
+            hi = min(lo + chunk * n_proc, total)
+            mine = np.minimum(np.arange(lo + rank * chunk, lo + (rank + 1) * chunk), hi - 1)  # padded: copies
+            out = _run_chunk(config, guess, devices, omega[mine], delta[mine], eps[mine], unbatched)
+            if n_proc > 1:
+                out = _allgather(out)
+            out = jax.tree.map(lambda a: a[: hi - lo], out)
+            yield SweepResult(model=model, config=config, omega=omega[lo:hi], delta=delta[lo:hi], eps=eps[lo:hi], data=out)
+            if bar is not None:
+                bar[0].advance(bar[1])
+    finally:
         if bar is not None:
-            bar[0].advance(bar[1])
-    if bar is not None:
-        bar[0].stop()
-    data = jax.tree.map(lambda *xs: np.concatenate(xs), *pieces)
-    return SweepResult(model=model, config=config, omega=omega, delta=delta, eps=eps, data=data)
+            bar[0].stop()
 
 
 def _progress(enabled: bool, total: int):

@@ -46,10 +46,12 @@ def register(subparsers) -> None:
         help="where the small cycle is lost at a torus or period-doubling point before its fold, find the jump "
         "by a quasi-static simulation (α steps of 0.005 deg; seconds to a minute per such parameter set)",
     )
+    parser.add_argument("--devices", default=None, help="CPU devices to split the batch over (default: one per core; "
+                        "not when XLA_FLAGS or JAX_NUM_CPU_DEVICES choose)")
     add_json_arg(parser)
     parser.add_argument("--csv", metavar="FILE", help="write one row per parameter set as CSV")
     parser.add_argument("--plot", metavar="FILE", help="draw the design chart (hysteresis width, jump size, fold α)")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, all_cores=True)
 
 
 def parse_values(name: str, text: str):
