@@ -1,19 +1,25 @@
-"""Minimal reproducer of the 32-members-per-device stall: a JAX 0.10 (jaxlib) CPU deadlock.
+"""Reproducer of the "32 members per device never finished" stall: a jaxlib 0.10 CPU deadlock.
 
-On several host CPU devices (``--xla_force_host_platform_device_count``) each device runs its
-program on XLA:CPU's intra-op thread pool, which has one thread per core. jaxlib's batched LAPACK
-kernels (``lapack_dgetrf_ffi`` behind ``jnp.linalg.solve``, and the other batched
-factorisations) split a large enough batch into chunks with ``jax::ParallelBatchMap``, schedule
-them on that same pool and block until they finish. When every pool thread is such a kernel
-(two devices, two cores, both inside a batched LU at once), nobody is left to run the chunks:
-the process sleeps forever at 0 % CPU (gdb: both ``tf_XLAEigen`` threads in
-``BlockingCounter::Wait`` under ``ParallelBatchMap`` / ``LuDecomposition``). Small batches run
-inline and never block, which is why 8 members per device worked.
+What happens (gdb on the stalled process, 2 host devices on 2 cores): the main thread waits for
+the result; both threads of XLA:CPU's intra-op pool (``tf_XLAEigen``, one per core) sit in
+``absl::BlockingCounter::Wait`` under ``jax::ParallelBatchMap`` under
+``jax::LuDecomposition<F64>::Kernel`` (``lapack_dgetrf_ffi``, a custom-call thunk); every other
+thread is idle; CPU 0 %. jaxlib's batched LAPACK kernels split a large enough batch into pieces,
+schedule them on that same pool and block until they finish. A device's program runs its
+independent thunks on pool threads too, so when both pool threads are inside such a kernel at
+once nothing is left to run the pieces. Small batches (8 members per device) run inline and
+never block; 32 per device did, in every run. It is jaxlib's bug (JAX 0.11 runs the pieces
+inline in open-source builds); a plain loop of batched solves did not hit it here (the window is
+narrow), the branch program did.
 
-Usage: ``python benchmarks/lapack_deadlock.py [PER_DEVICE] [--jnp]`` (default 32). Prints the
-time, or is stopped after 60 s and says it hung. ``--jnp`` runs the workaround the branch
-program uses: :func:`wingrock_jax.linalg.solve`, Gaussian elimination written in ``jax.numpy``
-(no LAPACK call, so nothing blocks; also faster for 8x8 systems under ``vmap``).
+Workaround, in the package: no batched LAPACK call inside the branch program
+(:mod:`wingrock_jax.linalg`: batched solves and determinants by Gaussian elimination in
+``jax.numpy``, eigenvalues and the once-per-member solves member by member).
+
+This script runs a 64-member sweep on 2 host devices, 32 members per device, with the package's
+workaround (default) or with ``jnp.linalg`` put back (``--lapack``), in a fresh process with the
+program store off (so the patched program is traced); it reports "hung" when the process has used
+no CPU for 30 s. Usage: ``python benchmarks/lapack_deadlock.py [--lapack]``.
 """
 
 import os
@@ -23,42 +29,44 @@ import time
 
 CHILD = """
 import os, sys, time
-os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
 import jax, jax.numpy as jnp, numpy as np
-jax.config.update("jax_enable_x64", True)
-from jax.sharding import Mesh, PartitionSpec as P
-per, use_jnp = int(sys.argv[1]), sys.argv[2] == "1"
-if use_jnp:
-    from wingrock_jax.linalg import solve
-else:
-    solve = jnp.linalg.solve
-def body(a, b):
-    # Two independent loops: XLA's thunk executor runs one of them on an intra-op pool thread.
-    def loop(m, x0):
-        return jax.lax.fori_loop(0, 5000, lambda _, x: solve(m, x + x0), x0)
-    return loop(a, b) + loop(a.T, -b) + loop(2.0 * a, b) + loop(a @ a, 2.0 * b)
-mesh = Mesh(np.array(jax.devices()), ("batch",))
-f = jax.jit(jax.shard_map(jax.vmap(body), mesh=mesh, in_specs=P("batch"), out_specs=P("batch")))
-rng = np.random.default_rng(0)
-a = rng.normal(size=(2 * per, 9, 9)) + 9 * np.eye(9)
-b = rng.normal(size=(2 * per, 9))
-f(a, b).block_until_ready()
-t = time.perf_counter(); f(a, b).block_until_ready()
-print(f"{per} per device: {time.perf_counter() - t:.3f} s")
+from wingrock_jax import linalg, sweep as sw
+if sys.argv[1] == "lapack":
+    linalg.solve, linalg.det, linalg.eigvals = jnp.linalg.solve, jnp.linalg.det, jnp.linalg.eigvals
+    linalg.one_by_one = lambda f: f
+assert len(jax.devices()) == 2
+t = time.perf_counter()
+res = sw.sweep(np.linspace(4.2, 5.2, 64), chunk_size=32)
+print(f"finished in {time.perf_counter() - t:.1f} s (compilation included); {int(np.sum(res.outcome == 0))} of 64 branches")
 """
 
 
+def _cpu_seconds(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as fh:
+        fields = fh.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def main() -> int:
-    per = int(next((a for a in sys.argv[1:] if a.isdigit()), 32))
-    use_jnp = "--jnp" in sys.argv
-    cmd = [sys.executable, "-c", CHILD, str(per), "1" if use_jnp else "0"]
-    try:
-        out = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
-    except subprocess.TimeoutExpired:
-        print(f"{per} per device ({'jnp' if use_jnp else 'LAPACK'} solve): hung (stopped after 60 s)")
-        return 1
-    print(out.stdout.strip() or out.stderr.strip()[-2000:])
-    return out.returncode
+    mode = "lapack" if "--lapack" in sys.argv else "workaround"
+    env = dict(os.environ, JAX_NUM_CPU_DEVICES="2", JAX_PLATFORMS="cpu", WINGROCK_JAX_CACHE="off")
+    env.pop("XLA_FLAGS", None)
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, mode], env=env, stdout=subprocess.PIPE, text=True)
+    last, idle_since = -1.0, time.monotonic()
+    while proc.poll() is None:
+        time.sleep(5)
+        try:
+            cpu = _cpu_seconds(proc.pid)
+        except OSError:
+            break
+        if cpu > last + 0.05:
+            last, idle_since = cpu, time.monotonic()
+        elif time.monotonic() - idle_since > 30:
+            proc.kill()
+            print(f"{mode}: hung (no CPU used for 30 s after {last:.0f} s of CPU): the deadlock")
+            return 1
+    print(f"{mode}: {proc.stdout.read().strip()}")
+    return proc.returncode
 
 
 if __name__ == "__main__":

@@ -1,128 +1,171 @@
-"""Batch sweep benchmark: vmapped branches against a Python loop of single-branch calls.
+"""Batch sweep benchmark: scaling over B, devices and processes, against AUTO-07p in the same run.
 
-Runs, in one invocation, side by side on this machine:
-- ``wingrock_jax.sweep.sweep`` for B = 1, 4, 16, 64, 256 values of ω in [4.2, 5.2] (δ = 0.2,
-  ε = 1; folds located, jumps and hysteresis found), warm (median of repeats);
-- a Python loop of ``wing_rock_branch`` (warm) over 8 of those ω, per branch;
-- peak resident memory of a fresh process running B = 256 (``resource.getrusage``);
-- a fresh ``wingrock sweep --omega 4.2:5.2:256`` process, with the compilation cache warm;
-- optionally (``--devices 2``) B = 64 on 2 host devices, in a subprocess.
+Prints, from one invocation on this machine:
+- AUTO-07p's in-run time per branch (``auto_runner.run_auto_sweep`` over ``--auto`` values of ω:
+  the AUTO processes' wall time, its compilation excluded);
+- a warm single branch in-process (``wing_rock_branch``, median of 9);
+- the scaling table: ``wingrock_jax.sweep.sweep`` of B = ``--sizes`` values of ω in [4.2, 5.2]
+  (δ = 0.2, ε = 1) on 1 and 2 CPU devices (``--devices``) and on 2 processes of 1 device each
+  joined by ``jax.distributed.initialize`` on localhost (``--processes``), each configuration in
+  fresh processes: first call (program loaded or compiled), warm call, per branch, CPU time over
+  wall time (all threads of the process), peak RSS;
+- a fresh ``wingrock sweep --omega 4.2:5.2:256`` process (cache warm after the first run): wall
+  time, peak RSS, against AUTO's time for 256 branches;
+- the issue's goals, met or missed.
 
-Prints one table of times and ratios. The first run of each batch size compiles (minutes); run
-it twice to see warm numbers for the fresh-process rows. Usage: ``python benchmarks/sweep.py
-[--sizes 1,4,16,64,256] [--devices 2]``.
+Run it twice: the first run compiles every batch size (minutes). Usage:
+``python benchmarks/sweep.py [--sizes 1,16,256,1024,4096] [--devices 1,2] [--processes 2] [--auto 8]``.
 """
 
 import argparse
+import json
 import os
 import resource
+import socket
 import statistics
 import subprocess
 import sys
 import time
 
-import numpy as np
+HERE = os.path.dirname(os.path.abspath(__file__))
+GOALS = {"cli_256_s": 1.9, "vs_auto": 50.0, "b4096_s": 20.0, "peak_mb_256": 1024.0, "single_s": 0.02, "cpu_per_wall": 1.8}
 
-GOALS = {"b64_warm_s": 0.3, "cli_256_s": 2.0, "peak_mb_256": 2048.0}
+CHILD = r"""
+import json, os, resource, sys, time
+args = json.loads(sys.argv[1])
+if args["processes"] > 1:
+    import jax
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    jax.distributed.initialize(coordinator_address=args["address"], num_processes=args["processes"],
+                               process_id=args["rank"])
+import numpy as np, jax
+from wingrock_jax import sweep as sw
+def timed(b):
+    w = np.linspace(4.2, 5.2, b)
+    t, c = time.perf_counter(), sum(os.times()[:2])
+    sw.sweep(w)
+    return time.perf_counter() - t, sum(os.times()[:2]) - c
+for b in args["sizes"]:
+    first, _ = timed(b)
+    warm, cpu = timed(b) if b <= 256 else (first, None)
+    if cpu is None:  # the large sizes reuse the 256-member chunk program: the first call is warm
+        warm, cpu = first, None
+    row = {"B": b, "first": first, "warm": warm, "cpu": cpu, "devices": len(jax.local_devices()),
+           "processes": jax.process_count(), "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    if jax.process_index() == 0:
+        print(json.dumps(row), flush=True)
+"""
 
 
-def _median_time(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
-def _peak_rss_child(size: int, extra_env=None) -> tuple[float, float]:
-    """(peak RSS [MB], sweep wall time [s]) of a fresh process running one sweep of ``size``."""
+def _scaling(sizes, devices: int, processes: int) -> list[dict]:
+    env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_NUM_CPU_DEVICES=str(devices))
+    env.pop("XLA_FLAGS", None)
+    spec = {"sizes": sizes, "processes": processes, "address": f"127.0.0.1:{_free_port()}"}
+    procs = [subprocess.Popen([sys.executable, "-c", CHILD, json.dumps(dict(spec, rank=r))], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for r in range(processes)]
+    rows = []
+    for r, p in enumerate(procs):
+        out, err = p.communicate()
+        if p.returncode != 0:
+            print(f"{devices} device(s), {processes} process(es) failed: {err.strip().splitlines()[-1:]}")
+        if r == 0:
+            rows = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    for row in rows:
+        row["cpu_over_wall"] = None if row["cpu"] is None else row["cpu"] / row["warm"]
+    return rows
+
+
+def _fresh_cli(size: int) -> tuple[float, float]:
+    """(wall [s], peak RSS [MB]) of a fresh ``wingrock sweep`` process over ``size`` values of ω."""
     code = (
-        "import resource, time, numpy as np\n"
-        "from wingrock_jax import sweep as sw\n"
-        f"w = np.linspace(4.2, 5.2, {size})\n"
-        "t = time.perf_counter(); sw.sweep(w); dt = time.perf_counter() - t\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, dt)\n"
+        "import resource, subprocess, sys, time\n"
+        "t = time.perf_counter()\n"
+        f"subprocess.run([sys.executable, '-m', 'wingrock_jax.cli', 'sweep', '--omega', '4.2:5.2:{size}', "
+        "'--json', '/dev/null'], check=True, capture_output=True)\n"
+        "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024)\n"
     )
-    env = dict(os.environ, **(extra_env or {}))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
-    mb, dt = out.stdout.split()[-2:]
-    return float(mb), float(dt)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    wall, mb = out.stdout.split()
+    return float(wall), float(mb)
 
 
-def _sharded_child(size: int, n_devices: int) -> float:
-    code = (
-        "import time, numpy as np, jax\n"
-        "from wingrock_jax import sweep as sw\n"
-        f"w = np.linspace(4.2, 5.2, {size})\n"
-        "sw.sweep(w)\n"
-        "ts = []\n"
-        "for _ in range(3):\n"
-        "    t = time.perf_counter(); sw.sweep(w); ts.append(time.perf_counter() - t)\n"
-        "print(len(jax.devices()), sorted(ts)[1])\n"
-    )
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={n_devices}")
-    try:
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True,
-                             timeout=600)
-    except (subprocess.TimeoutExpired, subprocess.CalledProcessError) as err:
-        print(f"sharded run on {n_devices} host devices failed: {type(err).__name__}")
+def _auto_per_branch(count: int):
+    sys.path.insert(0, HERE)
+    import numpy as np
+    from auto_runner import auto_available, run_auto_sweep
+
+    if count < 1 or not auto_available():
         return None
-    return float(out.stdout.split()[-1])
+    results, _ = run_auto_sweep(np.linspace(4.2, 5.2, count))
+    return statistics.mean(r["wall_s"] for r in results)
+
+
+def _single_branch() -> float:
+    code = (
+        "import statistics, time\nimport wingrock_jax as wr\nwr.wing_rock_branch('augmented', 4.8)\nts = []\n"
+        "for _ in range(9):\n    t = time.perf_counter(); wr.wing_rock_branch('augmented', 4.8); ts.append(time.perf_counter() - t)\n"
+        "print(statistics.median(ts))\n"
+    )
+    return float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
+
+
+def _verdict(ok: bool) -> str:
+    return "met" if ok else "missed"
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="1,4,16,64,256")
-    parser.add_argument("--loop", type=int, default=8, help="single-branch calls in the Python loop")
-    parser.add_argument("--devices", type=int, default=0, help="also time B=64 on this many host devices")
+    parser.add_argument("--sizes", default="1,16,256,1024,4096")
+    parser.add_argument("--devices", default="1,2", help="CPU device counts of the one-process rows")
+    parser.add_argument("--processes", type=int, default=2, help="processes of the distributed rows (0: none)")
+    parser.add_argument("--auto", type=int, default=8, help="AUTO-07p branches timed (0: none)")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
 
-    import wingrock_jax as wr
-    from wingrock_jax import sweep as sw
-
-    # Python loop of single-branch calls (warm: a first pass compiles and is not timed).
-    omegas = np.linspace(4.2, 5.2, args.loop)
-    for w in omegas:  # warm-up: compiles, and traces the torus locator some members need
-        wr.wing_rock_branch("augmented", float(w))
-    t = time.perf_counter()
-    for w in omegas:
-        wr.wing_rock_branch("augmented", float(w))
-    loop_per_branch = (time.perf_counter() - t) / len(omegas)
-
+    auto = _auto_per_branch(args.auto)
+    single = _single_branch()
     rows = []
-    for b in sizes:
-        w = np.linspace(4.2, 5.2, b)
-        t = time.perf_counter()
-        sw.sweep(w)  # compile or load
-        first = time.perf_counter() - t
-        warm = _median_time(lambda: sw.sweep(w), 3 if b <= 64 else 2)
-        rows.append((b, first, warm, warm / b))
+    for d in (int(x) for x in args.devices.split(",")):
+        rows += _scaling(sizes, d, 1)
+    if args.processes > 1:
+        rows += _scaling(sizes, 1, args.processes)
+    cli_s, cli_mb = _fresh_cli(256)
 
-    peak_mb, _ = _peak_rss_child(256)
-    t = time.perf_counter()
-    subprocess.run(
-        [sys.executable, "-m", "wingrock_jax.cli", "sweep", "--omega", "4.2:5.2:256", "--json", os.devnull],
-        check=True, capture_output=True,
-    )
-    cli_s = time.perf_counter() - t
-    sharded = _sharded_child(64, args.devices) if args.devices > 1 else None
-
-    print(f"machine: {os.cpu_count()} CPU cores; ru_maxrss of this process {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
-    print(f"Python loop of wing_rock_branch (warm): {loop_per_branch * 1e3:8.1f} ms per branch ({args.loop} calls)")
+    print(f"machine: {os.cpu_count()} CPU cores; load average {os.getloadavg()[0]:.2f} at the end")
+    if auto is not None:
+        print(f"AUTO-07p in-run time per branch: {auto:.3f} s ({args.auto} branches)")
+    print(f"warm single branch in-process: {single * 1e3:.1f} ms"
+          + (f" ({auto / single:.0f}x AUTO)" if auto else "")
+          + f"; goal <= {GOALS['single_s']} s: {_verdict(single <= GOALS['single_s'])}")
     print()
-    print(f"{'B':>5} {'first call [s]':>15} {'warm [s]':>10} {'per branch [ms]':>16} {'loop / batch':>13}")
-    for b, first, warm, per in rows:
-        print(f"{b:>5} {first:>15.2f} {warm:>10.3f} {per * 1e3:>16.2f} {loop_per_branch / per:>12.1f}x")
+    print("| B | devices x processes | first call [s] | warm [s] | per branch [ms] | CPU / wall | peak RSS [MB] | vs AUTO-07p |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        per = r["warm"] / r["B"]
+        ratio = f"{auto / per:.0f}x" if auto else ""
+        cpu = "" if r["cpu_over_wall"] is None else f"{r['cpu_over_wall']:.2f}"
+        print(f"| {r['B']} | {r['devices']} x {r['processes']} | {r['first']:.2f} | {r['warm']:.3f} | {per * 1e3:.1f} | {cpu} "
+              f"| {r['rss_mb']:.0f} | {ratio} |")
     print()
-    b64 = next((r[2] for r in rows if r[0] == 64), None)
-    if b64 is not None:
-        print(f"B = 64 warm: {b64:.3f} s (goal <= {GOALS['b64_warm_s']} s: {'met' if b64 <= GOALS['b64_warm_s'] else 'missed'})")
-    if sharded is not None and b64 is not None:
-        print(f"B = 64 warm on {args.devices} host devices: {sharded:.3f} s ({b64 / sharded:.2f}x the 1-device time)")
-    print(f"fresh `wingrock sweep --omega 4.2:5.2:256` process: {cli_s:.2f} s (goal <= {GOALS['cli_256_s']} s: {'met' if cli_s <= GOALS['cli_256_s'] else 'missed'})")
-    print(f"peak RSS of a fresh process running B = 256: {peak_mb:.0f} MB (goal < {GOALS['peak_mb_256']:.0f} MB: {'met' if peak_mb < GOALS['peak_mb_256'] else 'missed'})")
+    vs = auto * 256 / cli_s if auto else float("nan")
+    print(f"fresh `wingrock sweep --omega 4.2:5.2:256` (every core): {cli_s:.2f} s, peak RSS {cli_mb:.0f} MB; "
+          f"{vs:.1f}x AUTO-07p's {auto * 256 if auto else float('nan'):.1f} s")
+    print(f"  goal <= {GOALS['cli_256_s']} s: {_verdict(cli_s <= GOALS['cli_256_s'])}; goal >= {GOALS['vs_auto']:.0f}x AUTO: "
+          f"{_verdict(vs >= GOALS['vs_auto'])}; goal <= {GOALS['peak_mb_256']:.0f} MB: {_verdict(cli_mb <= GOALS['peak_mb_256'])}")
+    big = [r for r in rows if r["B"] == 4096 and r["processes"] == 1]
+    if big:
+        best = min(r["warm"] for r in big)
+        print(f"B = 4096, fastest one-process row: {best:.1f} s (goal <= {GOALS['b4096_s']} s: {_verdict(best <= GOALS['b4096_s'])})")
+    multi = [r for r in rows if r["B"] == 256 and r["devices"] > 1 and r["cpu_over_wall"] is not None]
+    if multi:
+        c = multi[0]["cpu_over_wall"]
+        print(f"CPU time / wall, B = 256 on {multi[0]['devices']} devices: {c:.2f} (goal >= {GOALS['cpu_per_wall']}: {_verdict(c >= GOALS['cpu_per_wall'])})")
     return 0
 
 

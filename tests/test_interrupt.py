@@ -33,7 +33,7 @@ def _raise(error):
     [
         (["hopf"], "wingrock_jax.wing_rock", "wing_rock_hopf"),
         (["branch"], "wingrock_jax.branch_program", "wing_rock_branch"),
-        (["sweep", "--omega", "4.8"], "wingrock_jax.sweep", "sweep"),
+        (["sweep", "--omega", "4.8"], "wingrock_jax.sweep", "sweep_chunks"),
         (["tune", "--omega-start", "4.8"], "wingrock_jax.tuning", "tune"),
         (["orbit", "--alpha", "14.3"], "wingrock_jax.commands.orbit", "orbit_record"),
         (["reproduce"], "wingrock_jax.reproduce", "compute"),

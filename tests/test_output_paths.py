@@ -13,7 +13,7 @@ COMPUTE = {
     "branch": ("wingrock_jax.branch_program", "wing_rock_branch"),
     "hopf": ("wingrock_jax.wing_rock", "wing_rock_hopf"),
     "orbit": ("wingrock_jax.commands.orbit", "orbit_record"),
-    "sweep": ("wingrock_jax.sweep", "sweep"),
+    "sweep": ("wingrock_jax.sweep", "sweep_chunks"),
     "tune": ("wingrock_jax.tuning", "tune"),
     "reproduce": ("wingrock_jax.reproduce", "compute"),
 }

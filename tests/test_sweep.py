@@ -158,25 +158,31 @@ SHARDED_SCRIPT = textwrap.dedent(
     from wingrock_jax import sweep as sw
     assert len(jax.devices()) == 2, jax.devices()
     sw.check_parameter_values = lambda values: None  # ω = 1000 is out of range: see the batch fixture
-    res = sw.sweep([4.8, 4.5, 4.2, 1.0e3])
-    out = {k: np.asarray(v).tolist() for k, v in res.data.items() if not isinstance(v, dict)}
-    out["z"] = np.nan_to_num(res.raw["z"], nan=-999.0).tolist()
-    out["count"] = res.raw["count"].tolist()
-    out["status"] = res.raw["status"].tolist()
-    out["records"] = res.records()
+    # 32 members per device: this stalled (jaxlib's batched LAPACK kernels deadlocked the
+    # intra-op pool, benchmarks/lapack_deadlock.py) until the program stopped calling them.
+    omega = [4.8, 4.5, 4.2, 1.0e3] + list(np.linspace(4.3, 5.1, 60))
+    res = sw.sweep(omega, chunk_size=64)
+    out = {k: np.asarray(v)[:4].tolist() for k, v in res.data.items() if not isinstance(v, dict)}
+    out["z"] = np.nan_to_num(res.raw["z"][:4], nan=-999.0).tolist()
+    out["count"] = res.raw["count"][:4].tolist()
+    out["status"] = res.raw["status"][:4].tolist()
+    out["records"] = res.records()[:4]
+    out["all_ok"] = int(np.sum(res.outcome == 0))
     json.dump(out, sys.stdout, default=float)
     """
 )
 
 
 def test_sharded_equals_unsharded(batch, records):
-    """The same batch split over 2 host devices (subprocess) gives the same results."""
+    """A batch of 64 split over 2 host devices, 32 members per device (subprocess): its members
+    equal the same members of the unsharded 4-member batch."""
     env = dict(os.environ, JAX_PLATFORMS="cpu")
     proc = subprocess.run(
         [sys.executable, "-c", SHARDED_SCRIPT], capture_output=True, text=True, env=env, timeout=600
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     got = json.loads(proc.stdout)
+    assert got["all_ok"] == 63  # every member but ω = 1000 started its branch
     np.testing.assert_array_equal(got["count"], batch.raw["count"])
     np.testing.assert_array_equal(got["status"], batch.raw["status"])
     np.testing.assert_array_equal(got["outcome"], batch.outcome)

@@ -17,7 +17,7 @@ For one oscillator parameter set (ω, δ, ε) the program
    on the branch after the last fold, corrected by Newton with α pinned.
 
 :func:`wing_rock_branch` runs it for one parameter set; :mod:`wingrock_jax.sweep` runs it under
-``jax.vmap`` (and ``shard_map``) for a batch. One program for both means batch members equal
+``jax.vmap`` for batches, one batch per device at a time. One program for both means batch members equal
 single branches by construction.
 
 Why one program, exported: tracing and lowering these nested loops around the integrator and its
@@ -43,7 +43,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import hopf as _hopf
 from . import linalg
@@ -73,7 +72,6 @@ OUTCOME_MESSAGES = {
     HOPF_FAILED: "Hopf point not located from the shared guess",
     START_FAILED: "no small cycle converged near the Hopf point",
 }
-BATCH_AXIS = "batch"
 
 
 class HopfGuess(eqx.Module):
@@ -261,22 +259,12 @@ def member(config: Config, params, guess: HopfGuess):
     }
 
 
-def mesh(devices: tuple) -> Mesh:
-    return Mesh(np.asarray(devices, dtype=object), (BATCH_AXIS,))
-
-
-def traced_program(config: Config, devices: tuple | None):
-    """The jitted program: one parameter set when ``devices`` is None, else a batch (leading
-    axis) under ``vmap``, sharded over ``devices`` by ``shard_map`` when there are several."""
-    if devices is None:
-        return jax.jit(functools.partial(member, config))
-    body = jax.vmap(functools.partial(member, config))
-    if len(devices) == 1:
-        return jax.jit(body)
-    # Each device runs its own vmapped loops on its shard: no communication inside the program
-    # (with jit's automatic partitioning every loop condition became a cross-device reduction).
-    spec = PartitionSpec(BATCH_AXIS)
-    return jax.jit(jax.shard_map(body, mesh=mesh(devices), in_specs=spec, out_specs=spec, check_vma=False))
+def traced_program(config: Config, batched: bool):
+    """The jitted program: one parameter set, or a batch (leading axis) under ``vmap``. A batch
+    runs on the device its inputs are on; :mod:`wingrock_jax.sweep` feeds every device its own
+    batches (one thread per device), so no program spans devices."""
+    body = functools.partial(member, config)
+    return jax.jit(jax.vmap(body) if batched else body)
 
 
 # The modules the program is built from: a stored program is reused only by their code.
@@ -313,34 +301,31 @@ def store_dir() -> Path | None:
     return path
 
 
-def run(config: Config, devices: tuple | None, args, place=lambda leaves: leaves):
+def run(config: Config, batched: bool, args, place=lambda leaves: leaves):
     """Run the program on ``args = (params, guess)`` (batched along a leading axis when
-    ``devices`` is a tuple); ``place`` puts the flat leaves on the devices. Returns the output tree."""
+    ``batched``); ``place`` puts the flat leaves on a device. Returns the output tree."""
     leaves, in_tree = jax.tree.flatten(args)
     avals = tuple((np.shape(x), np.asarray(x).dtype.str) for x in leaves)
-    return program(config, devices, in_tree, avals)(place(leaves))
+    return program(config, batched, in_tree, avals)(place(leaves))
 
 
-def program(config: Config, devices: tuple | None, in_tree, avals: tuple):
+def program(config: Config, batched: bool, in_tree, avals: tuple):
     """The program (see :func:`traced_program`) on flat leaves ``(params leaves..., guess
     leaves...)``, returning the output tree; loaded from the store when it is there (module
-    docstring), else traced and stored. ``avals``: ((shape, dtype string), ...) of the leaves."""
-    # Which devices does not matter, only how many of what platform: every process of a
-    # distributed sweep (its own device ids) loads the same entry.
-    placement = None if devices is None else (devices[0].platform, len(devices))
-    key = hashlib.sha256(repr((config, avals, placement, source_digest())).encode()).hexdigest()[:32]
-    return _program(config, key, devices, in_tree, avals)
+    docstring), else traced and stored. ``avals``: ((shape, dtype string), ...) of the leaves.
+    The entry does not depend on the device (every device and process loads the same one)."""
+    key = hashlib.sha256(repr((config, avals, bool(batched), source_digest())).encode()).hexdigest()[:32]
+    return _program(config, key, bool(batched), in_tree, avals)
 
 
 @functools.lru_cache(maxsize=64)
-def _program(config: Config, key: str, devices, in_tree, avals: tuple):
-    traced = traced_program(config, devices)
+def _program(config: Config, key: str, batched: bool, in_tree, avals: tuple):
+    traced = traced_program(config, batched)
 
     def flat(*leaves):
         return traced(*jax.tree.unflatten(in_tree, leaves))
 
-    sharding = None if devices is None or len(devices) == 1 else NamedSharding(mesh(devices), PartitionSpec(BATCH_AXIS))
-    specs = [jax.ShapeDtypeStruct(shape, np.dtype(dtype), sharding=sharding) for shape, dtype in avals]
+    specs = [jax.ShapeDtypeStruct(shape, np.dtype(dtype)) for shape, dtype in avals]
     call = stored_program(store_dir(), "branch", key, flat, specs)
     return lambda leaves: call(*leaves)
 
@@ -462,7 +447,7 @@ def wing_rock_branch(
     params = wing_rock_params(14.3, omega, delta, eps)
     options = options or default_options(alpha_min_deg, alpha_max_deg)
     config, guess = configure(model, phase, n_steps, options, MAX_FOLDS)
-    out = jax.tree.map(np.asarray, run(config, None, (params, guess)))
+    out = jax.tree.map(np.asarray, run(config, False, (params, guess)))
     if int(out["outcome"]) != OK:
         raise SolverError(f"{OUTCOME_MESSAGES[int(out['outcome'])]} (model {model}, omega {omega:g}, delta {delta:g}, eps {eps:g})")
     hopf = hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov"])

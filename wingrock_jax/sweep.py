@@ -1,36 +1,37 @@
-"""Batch detuning sweeps: whole periodic branches for many (ω, δ, ε) in one compiled program.
+"""Batch detuning sweeps: whole periodic branches for many (ω, δ, ε) in few compiled programs.
 
 Every member of a batch of oscillator parameter sets (one model) runs the whole-branch program
 of :mod:`wingrock_jax.branch_program` (Hopf point, start, continuation, stability, folds, jump)
-under ``jax.vmap`` and, through ``shard_map``, with the batch split over every device JAX sees.
-A member that fails (no Hopf point, a start that does not converge, a branch that ends early)
-keeps its own status and does not stop the others: its start is replaced by NaN, which ends its
-continuation after a few rejected steps. Batches are padded to a bucket size (a power of two
-times the device count) so that a new batch size rarely recompiles.
+under ``jax.vmap``, in blocks of ``chunk_size`` members. One worker thread per device feeds its
+device the next block as soon as the last one is done (on a CPU, one device per core:
+:func:`wingrock_jax.use_all_cores`), so a slow block holds up only its own device. A member that
+fails (no Hopf point, a start that does not converge, a branch that ends early) keeps its own
+status and does not stop the others: its start is replaced by NaN, which ends its continuation
+after a few rejected steps. Blocks are padded to a bucket size (a power of two) so that a new
+batch size rarely recompiles.
 
-Large sweeps on several GPUs or hosts: start every process with ``jax.distributed.initialize()``
-(coordinator address, process count and id from the arguments or the cluster's environment)
-before calling :func:`sweep`, with the same arguments in every process. The mesh then spans all
-devices of all hosts; each process feeds its own shards of the batch and the results are
-gathered to every process (README, "Batch detuning sweeps").
+Several processes or hosts: start every process with ``jax.distributed.initialize()`` (on CPUs
+with ``jax_cpu_collectives_implementation = "gloo"``) before calling :func:`sweep`, with the same
+arguments in every process. Each process computes its share of every round of blocks on its own
+devices and the rounds are gathered to every process (README, "Batch detuning sweeps").
 """
 
+import collections
+import concurrent.futures
 import dataclasses
 import math
+import queue
 
 import equinox as eqx
 import jax
 import numpy as np
-from jax.sharding import NamedSharding, PartitionSpec
 
 from .branch_program import (
-    BATCH_AXIS,
     OK,
     OUTCOME_MESSAGES,
     Config,
     branch_from_output,
     configure,
-    mesh,
     run,
 )
 from .continuation import ContinuationOptions, Status
@@ -45,7 +46,9 @@ NO_LARGE_CYCLE = (
     "no stable large cycle at the jump α in the α window (the branch leaves the window before it "
     "turns stable)"
 )  # a record's missing_reason where hysteresis width and jump size are unknown
-DEFAULT_CHUNK = 256  # members per compiled call; longer sweeps run in chunks with a progress bar
+# Members per compiled call (a block). Small blocks of neighbouring parameter sets waste few lanes:
+# under vmap every member of a block runs until its longest branch ends.
+DEFAULT_CHUNK = 16
 JUMP_STEP_DEG = 0.005  # α step of the quasi-static jump simulations
 
 
@@ -238,14 +241,6 @@ def _stack_params(omega, delta, eps):
     return eqx.tree_at(lambda p: (p.omega, p.delta, p.eps), batch, (omega, delta, eps))
 
 
-def _to_device(leaves, devices):
-    """Leaves (batch axis first) split along the batch axis over ``devices``."""
-    if len(devices) == 1:
-        return jax.device_put(leaves, devices[0])
-    batch = NamedSharding(mesh(devices), PartitionSpec(BATCH_AXIS))
-    return [jax.make_array_from_callback(x.shape, batch, lambda index, x=x: x[index]) for x in leaves]
-
-
 def _local_devices(devices) -> tuple:
     """``devices`` (default: every device of this process), refused when one belongs to another
     process: each process runs its share of a sweep on its own devices (see :func:`sweep_chunks`)."""
@@ -257,7 +252,7 @@ def _local_devices(devices) -> tuple:
 
 
 def _allgather(tree):
-    """Every process's chunk (same shapes everywhere), concatenated along the batch axis in
+    """Every process's part (same shapes everywhere), concatenated along the batch axis in
     process order, on every process (complex leaves travel as float pairs)."""
     from jax.experimental import multihost_utils
 
@@ -267,15 +262,48 @@ def _allgather(tree):
     return jax.tree.map(lambda a, c: np.asarray(a).view(np.complex128) if c else np.asarray(a), gathered, complex_)
 
 
-def _run_chunk(config, guess, devices, omega, delta, eps, unbatched: bool) -> dict:
-    """The program's output for these members (NumPy, leading axis = members)."""
-    if unbatched:
+def _run_block(config, guess, device, omega, delta, eps, batched: bool) -> dict:
+    """The program's output for these members on ``device`` (NumPy, leading axis = members)."""
+    if not batched:
         params = wing_rock_params(14.3, omega[0], delta[0], eps[0])
-        return jax.tree.map(lambda a: np.asarray(a)[None], run(config, None, (params, guess)))
+        out = run(config, False, (params, guess), place=lambda leaves: jax.device_put(leaves, device))
+        return jax.tree.map(lambda a: np.asarray(a)[None], out)
     size = omega.size
     batch_guess = jax.tree.map(lambda a: np.broadcast_to(a, (size,) + np.shape(a)).copy(), guess)
     args = (_stack_params(omega, delta, eps), batch_guess)
-    return jax.tree.map(np.asarray, run(config, devices, args, place=lambda leaves: _to_device(leaves, devices)))
+    return jax.tree.map(np.asarray, run(config, True, args, place=lambda leaves: jax.device_put(leaves, device)))
+
+
+def _on_devices(devices, jobs):
+    """``job(device)`` for each of ``jobs`` (an iterable of callables), results in job order: one
+    worker thread per device takes the next job as soon as its device is free (so one long
+    batch does not hold the others up), with at most two jobs per device under way (flat
+    memory). XLA runs each device's program on about one core and releases the GIL meanwhile."""
+    free = queue.SimpleQueue()
+    for d in devices:
+        free.put(d)
+
+    def work(job):
+        device = free.get()
+        try:
+            return job(device)
+        finally:
+            free.put(device)
+
+    with concurrent.futures.ThreadPoolExecutor(len(devices), thread_name_prefix="wingrock-sweep") as pool:
+        pending = collections.deque()
+        try:
+            for i, job in enumerate(jobs):
+                pending.append(pool.submit(work, job))
+                if i == 0:  # the program is traced, compiled or loaded once, before other devices ask for it
+                    concurrent.futures.wait(pending)
+                if len(pending) >= 2 * len(devices):
+                    yield pending.popleft().result()
+            while pending:
+                yield pending.popleft().result()
+        finally:
+            for f in pending:
+                f.cancel()
 
 
 def sweep(
@@ -304,13 +332,14 @@ def sweep(
     - ``options``: continuation settings (default: :func:`wingrock_jax.wing_rock.default_options`,
       the single-branch settings, so members equal :func:`~wingrock_jax.branch_program.wing_rock_branch`).
     - ``max_folds``: fold slots per member (folds beyond it are counted, not located).
-    - ``devices``: this process's devices to split each chunk over with ``shard_map`` (default
-      ``jax.local_devices()``; on a CPU one per core with :func:`wingrock_jax.use_all_cores`).
-      With several processes (``jax.distributed.initialize``) each runs its share of the
-      members on its own devices and every process gets all the results.
-    - ``chunk_size``: members per compiled call and process (rounded up to a bucket, a power of
-      two times the device count); longer sweeps run chunk by chunk, with a rich progress bar when
-      ``progress``. ``chunk_size=1`` runs the members one after another through the unbatched
+    - ``devices``: this process's devices to run blocks on, one block per device at a time
+      (default ``jax.local_devices()``; on a CPU one per core with
+      :func:`wingrock_jax.use_all_cores`). With several processes (``jax.distributed.initialize``)
+      each runs its share of the members on its own devices and every process gets all the
+      results.
+    - ``chunk_size``: members per compiled call (a block; rounded up to a power of two, and
+      smaller when there are fewer members per device), with a rich progress bar over the blocks
+      when ``progress``. ``chunk_size=1`` runs the members one by one through the unbatched
       program of :func:`~wingrock_jax.branch_program.wing_rock_branch` (the same compiled
       program when ``max_folds`` is ``branch_program.MAX_FOLDS``): no batch program to compile.
 
@@ -364,16 +393,32 @@ def sweep_chunks(
 def _chunks(config, guess, devices, model, omega, delta, eps, chunk_size, progress):
     n_proc, rank = jax.process_count(), jax.process_index()
     total = omega.size
-    unbatched = chunk_size == 1
+    batched = chunk_size > 1
     share = -(-total // n_proc)  # members per process
-    chunk = 1 if unbatched else min(bucket_size(chunk_size, len(devices)), bucket_size(share, len(devices)))
-    rounds = range(0, total, chunk * n_proc)
+    block = bucket_size(min(chunk_size, -(-share // len(devices)))) if batched else 1  # members per call
+    # A round: every process's blocks, computed on its devices, then gathered (one process: one
+    # block per round, in order, as the devices finish them).
+    per_process = block * (len(devices) if n_proc > 1 else 1)
+    rounds = range(0, total, per_process * n_proc)
     bar = _progress(progress and len(rounds) > 1, len(rounds))
+
+    def job(lo, hi, start):
+        mine = np.minimum(np.arange(start, start + block), hi - 1)  # padded with copies of the last member
+        return lambda device: _run_block(config, guess, device, omega[mine], delta[mine], eps[mine], batched)
+
+    def jobs():
+        for lo in rounds:
+            hi = min(lo + per_process * n_proc, total)
+            first = lo + rank * per_process
+            for start in range(first, first + per_process, block):
+                yield job(lo, hi, start)
+
+    outputs = _on_devices(devices, jobs())
     try:
         for lo in rounds:
-            hi = min(lo + chunk * n_proc, total)
-            mine = np.minimum(np.arange(lo + rank * chunk, lo + (rank + 1) * chunk), hi - 1)  # padded: copies
-            out = _run_chunk(config, guess, devices, omega[mine], delta[mine], eps[mine], unbatched)
+            hi = min(lo + per_process * n_proc, total)
+            parts = [next(outputs) for _ in range(per_process // block)]
+            out = jax.tree.map(lambda *xs: np.concatenate(xs), *parts) if len(parts) > 1 else parts[0]
             if n_proc > 1:
                 out = _allgather(out)
             out = jax.tree.map(lambda a: a[: hi - lo], out)
@@ -381,6 +426,7 @@ def _chunks(config, guess, devices, model, omega, delta, eps, chunk_size, progre
             if bar is not None:
                 bar[0].advance(bar[1])
     finally:
+        outputs.close()
         if bar is not None:
             bar[0].stop()
 

@@ -12,8 +12,8 @@ from ..validation import PARAMETER_RANGES, as_number, check_alpha_window, check_
 from .common import add_json_arg, check_output_args, command_help, range_help, write_json
 
 MAX_RANGE_POINTS = 100_000
-# Parameter sets per sweep (the product of the axes): about 100 kB of branch buffers each, so
-# 10 000 sets hold about 1 GB and run for minutes (64 sets take about 1.4 s on 2 cores).
+# Parameter sets per sweep (the product of the axes); the command keeps only their records
+# (a few kB each), chunk after chunk.
 MAX_GRID_POINTS = 10_000
 CSV_FIELDS = (
     "omega", "delta", "eps", "hopf_alpha_deg", "criticality", "n_folds", "fold1_alpha_deg", "fold2_alpha_deg",
@@ -138,12 +138,13 @@ def run(args) -> int:
     check_grid_size(omega, delta, eps)
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
     check_output_args(args)
-    from ..sweep import grid, sweep
+    from ..sweep import grid, sweep_chunks
 
     w, d, e = grid(omega, delta, eps)
     to_stdout = args.json == "-"
-    result = sweep(w, d, e, model=args.model, alpha_min_deg=lo, alpha_max_deg=hi, progress=not to_stdout)
-    records = result.records(simulate_jumps=args.simulate_jumps)
+    records = []  # only the records are kept: each chunk's branch buffers are dropped (flat memory)
+    for chunk in sweep_chunks(w, d, e, model=args.model, alpha_min_deg=lo, alpha_max_deg=hi, progress=not to_stdout):
+        records.extend(chunk.records(simulate_jumps=args.simulate_jumps))
     write_json(sweep_record(records, args.model), args.json)
     if args.csv:
         write_csv(records, args.csv)
