@@ -70,7 +70,7 @@ def test_two_processes_equal_one():
         for p in procs:
             out, err = p.communicate(timeout=300)
             assert p.returncode == 0, err[-3000:]
-            outs.append(json.loads(out))
+            outs.append(json.loads(out.strip().splitlines()[-1]))  # gloo prints a line first
     finally:
         for p in procs:
             if p.poll() is None:

@@ -384,9 +384,15 @@ def sweep_chunks(
         raise ValueError(f"max_folds must be >= 1, got {max_folds}")
     if isinstance(chunk_size, bool) or int(chunk_size) != chunk_size or int(chunk_size) < 1:
         raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size}")
+    devices = _local_devices(devices)
+    if jax.process_count() > 1:
+        # Open the CPU collectives (gloo) now, while the processes are in step: their context
+        # set-up times out after 30 s, and a process may compile for minutes longer than another
+        # (XLA:CPU's cache key holds the device id, so each process compiles for its own device).
+        # A collective on an open context waits as long as it takes.
+        _allgather({"ready": np.ones(1)})
     options = options or default_options(alpha_min_deg, alpha_max_deg)
     config, guess = configure(model, "p", n_steps, options, int(max_folds))
-    devices = _local_devices(devices)
     return _chunks(config, guess, devices, model, omega, delta, eps, int(chunk_size), progress)
 
 
