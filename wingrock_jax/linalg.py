@@ -100,5 +100,16 @@ def one_by_one(f):
     return g
 
 
-eigvals = one_by_one(jnp.linalg.eigvals)
-eigvals.__doc__ = """Eigenvalues of a (m, m) (``jnp.linalg.eigvals``), member by member under ``vmap``."""
+_eigvals_one_by_one = one_by_one(jnp.linalg.eigvals)
+
+
+@jax.custom_jvp
+def eigvals(a):
+    """Eigenvalues of a (m, m) (``jnp.linalg.eigvals``), member by member under ``vmap``."""
+    return _eigvals_one_by_one(a)
+
+
+@eigvals.defjvp
+def _eigvals_jvp(primals, tangents):
+    # LAPACK's own derivative: linearisable (optimistix's Newton), which custom_vmap is not.
+    return jax.jvp(jnp.linalg.eigvals, primals, tangents)
