@@ -270,7 +270,7 @@ def traced_program(config: Config, batched: bool):
 # The modules the program is built from: a stored program is reused only by their code.
 _PROGRAM_SOURCES = (
     "_jax_setup.py", "_params_access.py", "bifurcations.py", "branch_program.py", "continuation.py",
-    "defaults.py", "equilibria.py", "hopf.py", "integrators.py", "parameter_derivatives.py", "periodic.py",
+    "defaults.py", "equilibria.py", "hopf.py", "integrators.py", "linalg.py", "parameter_derivatives.py", "periodic.py",
     "program_store.py", "shooting.py", "validation.py", "wing_rock.py", "models/__init__.py", "models/params.py",
     "models/wing_rock.py",
 )
