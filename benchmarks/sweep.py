@@ -20,12 +20,10 @@ Run it twice: the first run compiles every batch size (minutes). Usage:
 import argparse
 import json
 import os
-import resource
 import socket
 import statistics
 import subprocess
 import sys
-import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 GOALS = {"cli_256_s": 1.9, "vs_auto": 50.0, "b4096_s": 20.0, "peak_mb_256": 1024.0, "single_s": 0.02, "cpu_per_wall": 1.8}
