@@ -45,9 +45,8 @@ def timed(b):
     return time.perf_counter() - t, sum(os.times()[:2]) - c
 for b in args["sizes"]:
     first, _ = timed(b)
+    # The large sizes run blocks whose program the smaller ones compiled: their first call is warm.
     warm, cpu = timed(b) if b <= 256 else (first, None)
-    if cpu is None:  # the large sizes reuse the 256-member chunk program: the first call is warm
-        warm, cpu = first, None
     row = {"B": b, "first": first, "warm": warm, "cpu": cpu, "devices": len(jax.local_devices()),
            "processes": jax.process_count(), "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     if jax.process_index() == 0:
