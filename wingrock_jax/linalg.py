@@ -61,9 +61,14 @@ def _det_eliminated(a):
     return sign * jnp.prod(jnp.diagonal(u))
 
 
+SMALL_BATCH = 8  # below: one LAPACK call per member (lax.map); the unrolled elimination costs compile time
+
+
 def _batched_by(unbatched, eliminated):
-    """``unbatched`` (LAPACK, fastest for one system) outside ``vmap``, ``eliminated`` (vectorised
-    over the batch, no custom call) under it."""
+    """``unbatched`` (LAPACK, fastest for one system) outside ``vmap``; under it, for a batch of
+    at least :data:`SMALL_BATCH`, ``eliminated`` (vectorised over the batch, no custom call), for
+    a smaller one (the 4 fold slots of a single branch) one LAPACK call per member: measured, the
+    elimination there made the single-branch program compile in 35 s instead of 25 s CPU."""
     f = jax.custom_batching.custom_vmap(unbatched)
 
     @f.def_vmap
@@ -71,6 +76,8 @@ def _batched_by(unbatched, eliminated):
         if not any(in_batched):  # e.g. jacfwd: only the tangents carry the batch
             return unbatched(*args), False
         full = [x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x)) for x, b in zip(args, in_batched)]
+        if axis_size < SMALL_BATCH:  # f again: an outer vmap (a sweep's members) comes back here
+            return jax.lax.map(lambda a: f(*a), full), True
         return jax.vmap(eliminated)(*full), True
 
     return f
