@@ -1,5 +1,5 @@
-"""What the batched sweep relies on: small solves without batched LAPACK calls, one CPU device
-per core, block order and padding. Small programs only (no branch program is compiled here)."""
+"""What the batched sweep relies on: LAPACK called member by member under vmap (no batched
+kernel to deadlock), one CPU device per core. Small programs only (no branch program is compiled here)."""
 
 import os
 import subprocess
@@ -15,24 +15,23 @@ from wingrock_jax.cli import main
 from wingrock_jax.continuation import newton_corrector
 
 
-def _lapack_calls(fn, *args) -> int:
-    return jax.jit(fn).lower(*args).as_text().count("lapack")
+def _lapack_batch_dims(fn, *args) -> list[str]:
+    """``num_batch_dims`` of every LAPACK custom call in ``fn``'s lowered program."""
+    calls = jax.jit(fn).lower(*args).as_text().split("@lapack_")[1:]
+    return [c.split('num_batch_dims = "')[1].split('"')[0] for c in calls]
 
 
-def test_batched_solves_equal_lapack_and_call_none():
+def test_batched_solves_equal_lapack_and_call_it_member_by_member():
     rng = np.random.default_rng(3)
     a = rng.normal(size=(16, 8, 8)) + 3 * np.eye(8)
     b = rng.normal(size=(16, 8))
     x = jax.vmap(linalg.solve)(a, b)
     np.testing.assert_allclose(x, np.linalg.solve(a, b[..., None])[..., 0], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(jax.vmap(linalg.det)(a), np.linalg.det(a), rtol=1e-12)
-    assert _lapack_calls(jax.vmap(linalg.solve), a, b) == 0 and _lapack_calls(jax.vmap(linalg.det), a) == 0
-    # One system (not batched) keeps LAPACK, the fastest there.
-    assert _lapack_calls(linalg.solve, a[0], b[0]) > 0
-    # A row swap is needed (zero pivot without pivoting) and a singular matrix gives non-finite values.
-    perm = np.array([[0.0, 1.0], [1.0, 0.0]])
-    np.testing.assert_allclose(jax.vmap(linalg.solve)(perm[None], np.array([[2.0, 3.0]])), [[3.0, 2.0]])
-    assert not np.all(np.isfinite(jax.vmap(linalg.solve)(np.zeros((1, 3, 3)), np.ones((1, 3)))))
+    np.testing.assert_allclose(jax.vmap(jax.vmap(linalg.det))(np.stack([a, a])), np.stack([np.linalg.det(a)] * 2),
+                               rtol=1e-12)
+    dims = _lapack_batch_dims(jax.vmap(jax.vmap(linalg.solve)), np.stack([a, a]), np.stack([b, b]))
+    assert dims and set(dims) == {"0"}  # one member's matrix per call
+    assert set(_lapack_batch_dims(jax.vmap(jnp.linalg.solve), a, b)) == {"1"}  # what jnp.linalg does
 
 
 def test_eigvals_one_member_at_a_time_under_nested_vmap():
@@ -41,14 +40,14 @@ def test_eigvals_one_member_at_a_time_under_nested_vmap():
     got = jax.vmap(jax.vmap(linalg.eigvals))(a)
     want = np.linalg.eigvals(a)
     np.testing.assert_allclose(np.sort_complex(got.reshape(6, 6)), np.sort_complex(want.reshape(6, 6)), atol=1e-12)
-    hlo = jax.jit(jax.vmap(jax.vmap(linalg.eigvals))).lower(a).as_text()
-    assert "geev" in hlo and "tensor<6x6xf64>" in hlo and "tensor<2x6x6xf64>" not in hlo.split("geev")[1][:400]
+    dims = _lapack_batch_dims(jax.vmap(jax.vmap(linalg.eigvals)), a)
+    assert dims and set(dims) == {"0"}
     # Forward derivatives still work (jacfwd batches only the tangents).
     f = lambda m: jnp.real(jnp.prod(linalg.eigvals(m)))  # noqa: E731  (the determinant)
     np.testing.assert_allclose(jax.jacfwd(f)(a[0, 0]), np.linalg.det(a[0, 0]) * np.linalg.inv(a[0, 0]).T, rtol=1e-9)
 
 
-def test_vmapped_newton_corrector_has_no_batched_lapack_call():
+def test_vmapped_newton_corrector_calls_lapack_member_by_member():
     def residual(z, c):
         return jnp.stack([z[0] ** 2 + z[1] - c, z[0] - z[1] ** 3])
 
@@ -59,7 +58,8 @@ def test_vmapped_newton_corrector_has_no_batched_lapack_call():
         return newton_corrector(residual, w, row, 0.2, c, 1e-12, 20)[0]
 
     cs = np.linspace(1.0, 2.0, 8)
-    assert _lapack_calls(jax.vmap(correct), w0, cs) == 0
+    dims = _lapack_batch_dims(jax.vmap(correct), w0, cs)
+    assert dims and set(dims) == {"0"}
     w = jax.vmap(correct)(w0, cs)
     np.testing.assert_allclose(jax.vmap(residual)(w, cs), 0.0, atol=1e-12)
 
