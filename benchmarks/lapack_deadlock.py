@@ -16,10 +16,13 @@ Workaround, in the package: no batched LAPACK call inside the branch program
 (:mod:`wingrock_jax.linalg`: batched solves and determinants by Gaussian elimination in
 ``jax.numpy``, eigenvalues and the once-per-member solves member by member).
 
-This script runs a 64-member sweep on 2 host devices, 32 members per device, with the package's
-workaround (default) or with ``jnp.linalg`` put back (``--lapack``), in a fresh process with the
-program store off (so the patched program is traced); it reports "hung" when the process has used
-no CPU for 30 s. Usage: ``python benchmarks/lapack_deadlock.py [--lapack]``.
+This script runs the configuration that stalled, the branch program of 64 members under
+``shard_map`` over 2 host devices (32 per device, one program spanning both), with the package's
+workaround (default) or with ``jnp.linalg`` put back (``--lapack``), in a fresh process; it
+reports "hung" when the process has used no CPU for 30 s. (The package no longer uses
+``shard_map``: it feeds each device its own blocks from one thread per device; with
+``jnp.linalg`` put back that layout finished here, 32 members per device, once.)
+Usage: ``python benchmarks/lapack_deadlock.py [--lapack]``.
 """
 
 import os
@@ -28,16 +31,27 @@ import sys
 import time
 
 CHILD = """
-import os, sys, time
-import jax, jax.numpy as jnp, numpy as np
-from wingrock_jax import linalg, sweep as sw
+import functools, sys, time
+import equinox as eqx, jax, jax.numpy as jnp, numpy as np
+from jax.sharding import Mesh, PartitionSpec as P
+from wingrock_jax import branch_program as bp, linalg
+from wingrock_jax.models import wing_rock_params
 if sys.argv[1] == "lapack":
     linalg.solve, linalg.det, linalg.eigvals = jnp.linalg.solve, jnp.linalg.det, jnp.linalg.eigvals
     linalg.one_by_one = lambda f: f
 assert len(jax.devices()) == 2
+# The configuration that stalled: one program over both devices (shard_map), 32 members each.
+config, guess = bp.configure("augmented", "p", bp.N_STEPS, bp.default_options(), 2)
+w = np.linspace(4.2, 5.2, 64)
+batch = jax.tree.map(lambda leaf: np.broadcast_to(np.asarray(leaf), (64,) + np.shape(leaf)).copy(), wing_rock_params(14.3))
+params = eqx.tree_at(lambda p: p.omega, batch, w)
+guesses = jax.tree.map(lambda a: np.broadcast_to(a, (64,) + np.shape(a)).copy(), guess)
+mesh = Mesh(np.array(jax.devices()), ("batch",))
+f = jax.jit(jax.shard_map(jax.vmap(functools.partial(bp.member, config)), mesh=mesh, in_specs=P("batch"),
+                          out_specs=P("batch"), check_vma=False))
 t = time.perf_counter()
-res = sw.sweep(np.linspace(4.2, 5.2, 64), chunk_size=32)
-print(f"finished in {time.perf_counter() - t:.1f} s (compilation included); {int(np.sum(res.outcome == 0))} of 64 branches")
+out = jax.block_until_ready(f(params, guesses))
+print(f"finished in {time.perf_counter() - t:.1f} s (compilation included); {int(np.sum(out['outcome'] == 0))} of 64 branches")
 """
 
 
