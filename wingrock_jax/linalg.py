@@ -1,0 +1,55 @@
+"""Small dense linear algebra for the branch program: no batched LAPACK call inside a batch.
+
+Why not ``jnp.linalg`` as it is: under ``vmap`` its solves and eigenvalue calls become jaxlib's
+batched LAPACK kernels, which on JAX 0.10 split a large batch over XLA:CPU's intra-op thread
+pool and block until the pieces finish. With several host devices every pool thread can be such
+a kernel at once, and then nothing runs the pieces: the sweep deadlocked at 32 members per
+device (``benchmarks/lapack_deadlock.py``; README, "Benchmarks"). So here every call runs member
+by member under ``vmap`` (:func:`one_by_one`, a ``custom_vmap`` whose rule is ``lax.map``): a
+LAPACK call without a batch never splits, so never waits on the pool.
+
+Measured against a Gaussian elimination written in ``jax.numpy`` and unrolled over the columns
+(vectorised over the batch, no custom call): a block of 16 branches ran in the same time
+(0.880 against 0.873 s CPU), but its program compiled in 26.4 s instead of 41.3 s CPU, and the
+single-branch program in 24.4 instead of 35 s. Outside ``vmap`` these are ``jnp.linalg``'s.
+"""
+
+import jax
+import jax.numpy as jnp
+
+
+def one_by_one(f):
+    """``f`` (a function of pytrees of arrays) run member by member under ``vmap``: its batched
+    calls become a ``lax.map`` over the batch, nested vmaps included."""
+    g = jax.custom_batching.custom_vmap(f)
+
+    @g.def_vmap
+    def rule(axis_size, in_batched, *args):
+        if not any(jax.tree.leaves(in_batched)):  # e.g. jacfwd: only the tangents carry the batch
+            out = f(*args)
+            return out, jax.tree.map(lambda _: False, out)
+        full = jax.tree.map(lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x)),
+                            list(args), list(in_batched))
+        out = jax.lax.map(lambda a: g(*a), full)  # g again: an outer vmap comes back here
+        return out, jax.tree.map(lambda _: True, out)
+
+    return g
+
+
+solve = one_by_one(jnp.linalg.solve)
+solve.__doc__ = """x with ``a x = b``; a (m, m), b (m,) or (m, k) (``jnp.linalg.solve``, one by one under ``vmap``)."""
+det = one_by_one(jnp.linalg.det)
+det.__doc__ = """Determinant of a (m, m) (``jnp.linalg.det``, one by one under ``vmap``)."""
+_eigvals_one_by_one = one_by_one(jnp.linalg.eigvals)
+
+
+@jax.custom_jvp
+def eigvals(a):
+    """Eigenvalues of a (m, m) (``jnp.linalg.eigvals``), member by member under ``vmap``."""
+    return _eigvals_one_by_one(a)
+
+
+@eigvals.defjvp
+def _eigvals_jvp(primals, tangents):
+    # LAPACK's own derivative: linearisable (optimistix's Newton), which custom_vmap is not.
+    return jax.jvp(jnp.linalg.eigvals, primals, tangents)
