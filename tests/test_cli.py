@@ -165,6 +165,6 @@ def test_sweep_simulates_jumps_unless_told_not_to(monkeypatch, capsys, flag, sim
             seen.append(simulate_jumps)
             return []
 
-    monkeypatch.setattr(sw, "sweep", lambda *args, **kwargs: Result())
+    monkeypatch.setattr(sw, "sweep_chunks", lambda *args, **kwargs: iter([Result()]))
     assert main(["sweep", "--omega", "5.1", "--json", "-", *flag]) == 0
     assert seen == [simulate] and json.loads(capsys.readouterr().out)["records"] == []

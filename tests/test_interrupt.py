@@ -120,7 +120,11 @@ def test_other_bugs_still_show_their_traceback(monkeypatch):
 
 SCRIPT = textwrap.dedent(
     """
-    import sys, time
+    import signal, sys, time
+    # as from a terminal: SIGINT delivered and handled by Python (a test worker may hand its
+    # children a blocked or ignored SIGINT; seen once in a full xdist run)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from wingrock_jax import outputs
     import wingrock_jax.wing_rock as wr
     import wingrock_jax.commands.hopf as cmd
