@@ -42,7 +42,7 @@ def lateral_branch():
 # workers with the notebooks and reproduce last 352 s, with the longest modules first 315 s.
 MODULE_ORDER = (
     "test_reproduce", "test_sweep", "test_notebook_03", "test_sensitivity", "test_fold_curve", "test_tuning",
-    "test_generic_gradients", "test_field_continuation", "test_wing_rock", "test_normal_forms", "test_shooting", "test_cli", "test_readme", "test_notebooks",
+    "test_generic_gradients", "test_field_continuation", "test_stability_loss", "test_distributed", "test_wing_rock", "test_normal_forms", "test_shooting", "test_cli", "test_readme", "test_notebooks",
     "test_continuation",
 )
 
