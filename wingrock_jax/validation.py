@@ -101,6 +101,31 @@ def as_number(name: str, value) -> float:
     return number
 
 
+def parse_list_or_range(option: str, text: str, max_count: int) -> list[float]:
+    """The values of a command-line ``LIST`` (a,b,c: the numbers as written) or ``START:STOP:N``
+    (N values, both ends included, rounded to 12 significant digits so that no float noise such
+    as 0.30000000000000004 reaches a record); one-line ``ValueError`` naming ``option``."""
+    text = str(text).strip()
+    if not text:
+        raise ValueError(f"{option} must be a list a,b,c or a range START:STOP:N, got an empty value")
+    if ":" not in text:
+        return [as_number(option, p) for p in text.split(",")]
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ValueError(f"{option} range must be START:STOP:N, got {text!r}")
+    start, stop = (as_number(f"{option} START/STOP", p) for p in parts[:2])
+    try:
+        count = int(parts[2])
+    except ValueError:
+        raise ValueError(f"{option} range count N must be an integer >= 1, got {parts[2]!r}") from None
+    if not 1 <= count <= max_count:
+        raise ValueError(f"{option} range count N must be in [1, {max_count}], got {count}")
+    if count > 1 and start == stop:
+        raise ValueError(f"{option} range START:STOP:N with N > 1 needs START != STOP, got {text!r}")
+    step = (stop - start) / (count - 1) if count > 1 else 0.0
+    return [round_significant(start + k * step) for k in range(count)]
+
+
 def check_model_name(name) -> str:
     """``name`` if it names a wing-rock model, else a one-line ``ValueError`` listing the names."""
     if name not in MODEL_NAMES:

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..outputs import check_distinct, check_output
-from ..validation import as_number, round_significant
+from ..validation import as_number, parse_list_or_range
 from .common import add_json_arg, command_help, write_json
 
 MAX_MEMBERS = 1024  # parameter sets per --sweep grid (each one whole equilibrium and cycle branch)
@@ -69,25 +69,6 @@ def parse_assignment(option: str, text: str) -> tuple[str, str]:
     return name.strip(), value.strip()
 
 
-def parse_axis(option: str, text: str) -> list[float]:
-    """Values of ``LIST`` (a,b,c, as written) or ``START:STOP:N`` (N values, both ends included,
-    rounded to 12 significant digits); one-line ValueError."""
-    if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise ValueError(f"{option} range must be START:STOP:N, got {text!r}")
-        start, stop = (as_number(f"{option} START/STOP", p) for p in parts[:2])
-        try:
-            count = int(parts[2])
-        except ValueError:
-            raise ValueError(f"{option} range count N must be an integer >= 1, got {parts[2]!r}") from None
-        if not 1 <= count <= MAX_MEMBERS:
-            raise ValueError(f"{option} range count N must be in [1, {MAX_MEMBERS}], got {count}")
-        step = (stop - start) / (count - 1) if count > 1 else 0.0
-        return [round_significant(start + i * step) for i in range(count)]
-    return [as_number(option, p) for p in text.split(",")]
-
-
 def parse_inputs(args) -> dict:
     """Every option checked before anything is loaded or computed (one-line ValueErrors)."""
     path, sep, func = str(args.field).rpartition(":")
@@ -105,7 +86,7 @@ def parse_inputs(args) -> dict:
         name, values = parse_assignment("--sweep", text)
         if name in axes:
             raise ValueError(f"--sweep {name} is given twice: give one list or range per parameter")
-        axes[name] = parse_axis(f"--sweep {name}", values)
+        axes[name] = parse_list_or_range(f"--sweep {name}", values, MAX_MEMBERS)
     for name in (*params, *axes):
         if name == args.parameter:
             raise ValueError(f"{name!r} is the continued --parameter: it takes the values of --range, not --param/--sweep")

@@ -9,7 +9,7 @@ import csv
 import math
 
 from ..defaults import NOMINAL_DELTA, NOMINAL_EPS
-from ..validation import PARAMETER_RANGES, as_number, check_alpha_window, check_model_name, round_significant
+from ..validation import PARAMETER_RANGES, check_alpha_window, check_model_name, parse_list_or_range
 from .common import add_json_arg, check_output_args, command_help, range_help, write_json
 
 MAX_RANGE_POINTS = 100_000
@@ -58,31 +58,11 @@ def register(subparsers) -> None:
 
 def parse_values(name: str, text: str):
     """Values of option ``--name`` (omega, delta or eps) from ``LIST`` (a,b,c) or
-    ``START:STOP:N``, each in the parameter's physical range; one-line ValueError.
-
-    A list's values are the numbers as written; a range's are rounded to 12 significant digits
-    (no float noise such as 0.30000000000000004 in the records)."""
+    ``START:STOP:N`` (:func:`~wingrock_jax.validation.parse_list_or_range`), each in the
+    parameter's physical range; one-line ValueError."""
     import numpy as np
 
-    text = str(text).strip()
-    if not text:
-        raise ValueError(f"--{name} must be a list a,b,c or a range START:STOP:N, got an empty value")
-    if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise ValueError(f"--{name} range must be START:STOP:N, got {text!r}")
-        start, stop = (as_number(f"--{name} START/STOP", p) for p in parts[:2])
-        try:
-            count = int(parts[2])
-        except ValueError:
-            raise ValueError(f"--{name} range count N must be an integer >= 1, got {parts[2]!r}") from None
-        if not 1 <= count <= MAX_RANGE_POINTS:
-            raise ValueError(f"--{name} range count N must be in [1, {MAX_RANGE_POINTS}], got {count}")
-        if count > 1 and start == stop:
-            raise ValueError(f"--{name} range START:STOP:N with N > 1 needs START != STOP, got {text!r}")
-        values = np.array([round_significant(v) for v in np.linspace(start, stop, count)])
-    else:
-        values = np.array([as_number(f"--{name}", p) for p in text.split(",")])
+    values = np.array(parse_list_or_range(f"--{name}", text, MAX_RANGE_POINTS))
     bad = values[(values < PARAMETER_RANGES[name].low) | (values > PARAMETER_RANGES[name].high)]
     if bad.size:
         PARAMETER_RANGES[name].check(f"--{name}", bad[0])
