@@ -44,24 +44,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import hopf as _hopf
 from . import linalg
 from ._params_access import set_param
 from .bifurcations import fold_on_segment, point_on_branch
 from .branch import Branch
 from .continuation import ContinuationOptions, RawBranch
 from .errors import SolverError
-from .hopf import HopfPoint, lyapunov_coefficient
+from .hopf import HopfPoint, hopf_system, lyapunov_coefficient
 from .models import get_model, wing_rock_params
 from .parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
-from .periodic import STABILITY_TOL, continue_periodic, raw_to_branch
+from .periodic import STABILITY_TOL, amplitude_index, continue_periodic, hopf_start, raw_to_branch
 from .program_store import load_checked, store_entry, stored_program
 from .shooting import PeriodicOrbitProblem, peak_abs
 from .defaults import OSCILLATOR
 from .validation import ALPHA_MAX_DEG, ALPHA_MIN_DEG, check_alpha_window
 from .wing_rock import N_STEPS, default_options, hopf_record_from_values, wing_rock_hopf, wing_rock_problem
 
-START_AMPLITUDE = 1e-3  # largest state component of the first small cycle (as start_from_hopf)
 PEAK_SAMPLES = 256  # samples per period for peaks at located points (as raw_to_branch)
 # Member outcome codes (``SweepResult.outcome``), beside the continuation's own Status.
 OK = 0
@@ -91,7 +89,7 @@ def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, leaves: 
     The same system, start and normalisation as :func:`wingrock_jax.hopf.locate_hopf`, iterated
     with :func:`wingrock_jax.linalg.solve` instead of optimistix, because optimistix/lineax solves
     fail to trace inside ``shard_map`` (JAX 0.10); not differentiable. Uses the core's private
-    ``_hopf_system`` (hopf.py) so that the two paths cannot drift apart. The Lyapunov coefficient
+    ``hopf_system`` (hopf.py) so that the two paths cannot drift apart. The Lyapunov coefficient
     and the derivatives (LAPACK solves, once per member) run member by member under ``vmap``
     (:func:`wingrock_jax.linalg.one_by_one`: batched LAPACK calls deadlocked sharded sweeps).
     """
@@ -107,8 +105,8 @@ def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, leaves: 
 
     def body(state):
         y, _, k = state
-        f = _hopf._hopf_system(y, args)
-        dy = linalg.solve(jax.jacfwd(_hopf._hopf_system)(y, args), f)
+        f = hopf_system(y, args)
+        dy = linalg.solve(jax.jacfwd(hopf_system)(y, args), f)
         return y - dy, jnp.max(jnp.abs(dy)), k + 1
 
     y, step, _ = jax.lax.while_loop(cond, body, (y0, 1e300 + 0.0 * y0[0], jnp.zeros((), jnp.int32)))
@@ -124,35 +122,6 @@ def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, leaves: 
     l1, q, p, gradient = coefficients(x, p_at, omega, q)
     hopf = HopfPoint(x, lam, omega, q, p, l1, gradient[parameter], step <= 1e3 * tol)
     return hopf, hopf_parameter_derivatives(gradient, parameter)
-
-
-def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int, amplitude: float = START_AMPLITUDE):
-    """The guess of a small cycle next to the Hopf point; traceable (jit / vmap).
-
-    Same construction as :func:`wingrock_jax.periodic.start_from_hopf` (the normal-form guess of
-    :func:`wingrock_jax.hopf.hopf_cycle_guess`, λ offset clipped to 0.05), written in
-    ``jax.numpy`` so that it runs inside the batch program. The continuation's first pass
-    corrects it with the state component ``amplitude_index`` (static) pinned: ``direction`` is
-    that component's unit vector, so the same compiled corrector serves the start and every step.
-
-    **Returns:** ``(z_guess (n + 2,), direction (n + 2,), ok)``; ``ok`` is False when
-    ``amplitude_index`` is not this member's component of largest amplitude.
-    """
-    j = amplitude_index
-    shape = _cycle_shape(hopf.q, problem.phase_index)
-    index_ok = jnp.argmax(jnp.abs(shape)) == j
-    shape = jnp.where(shape[j] < 0, -shape, shape)
-    r = amplitude / jnp.abs(shape[j])
-    speed = hopf.crossing_speed
-    safe_speed = jnp.where(speed != 0, speed, 1.0)
-    dlam = jnp.where(speed != 0, -(r**2) * hopf.lyapunov * hopf.omega / safe_speed, 0.0)
-    x0 = hopf.x + r * shape
-    lam_h = hopf.lam / problem.parameter_scale
-    lam_z = (hopf.lam + dlam) / problem.parameter_scale
-    lam_z = lam_h + jnp.clip(lam_z - lam_h, -0.05, 0.05)
-    z_guess = jnp.concatenate([x0, jnp.stack([2.0 * jnp.pi / hopf.omega, lam_z])])
-    direction = jnp.zeros(problem.n + 2).at[j].set(1.0)
-    return z_guess, direction, index_ok
 
 
 def _first_indices(mask, size):
@@ -373,18 +342,6 @@ def check_guess(guess: HopfGuess, n: int) -> HopfGuess:
     if not (ALPHA_MIN_DEG < math.degrees(float(lam)) < ALPHA_MAX_DEG and float(omega) > 0 and np.any(q != 0)):
         raise ValueError(f"Hopf guess out of range: alpha {math.degrees(float(lam)):g} deg, frequency {float(omega):g} rad/s")
     return HopfGuess(x.astype(np.float64), lam.astype(np.float64), omega.astype(np.float64), q.astype(np.complex128))
-
-
-def _cycle_shape(q, phase_index: int):
-    """2·Re(q·e^{iθ}) with θ putting the phase component's peak at t = 0: the shape of the
-    first small cycle (as :func:`wingrock_jax.hopf.hopf_cycle_guess`); traceable."""
-    theta = jnp.pi / 2 - jnp.angle(q[phase_index])
-    return 2.0 * jnp.real(q * jnp.exp(1j * theta))
-
-
-def amplitude_index(phase_index: int, q) -> int:
-    """The state component of largest amplitude in the first small cycle (pinned by the start)."""
-    return int(jnp.argmax(jnp.abs(_cycle_shape(jnp.asarray(q), phase_index))))
 
 
 def configure(model: str, phase: str, n_steps: int, options: ContinuationOptions, max_folds: int):

@@ -5,7 +5,7 @@ For one parameter set (a dict of scalars) the program :func:`member`
 1. corrects the equilibrium near ``x0`` at λ = lam_min and continues it over [lam_min, lam_max],
    its Hopf points and folds located (:func:`wingrock_jax.equilibrium_branch.equilibrium_branch`);
 2. from each located Hopf point (``max_hopf`` slots, under ``vmap``) builds a small cycle
-   (:func:`wingrock_jax.branch_program.hopf_start`) and continues the cycles
+   (:func:`wingrock_jax.periodic.hopf_start`) and continues the cycles
    (:func:`~wingrock_jax.continuation.continuation` with
    :class:`~wingrock_jax.periodic.PeriodicMonitor`) until λ leaves the range, the period passes
    ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
@@ -34,12 +34,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .bifurcations import fold_on_segment
-from .branch_program import hopf_start
 from .continuation import ContinuationOptions, RawBranch, Status, continuation
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options, first_sign_changes
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
-from .periodic import PeriodicMonitor, ReturnToStart, raw_to_branch
+from .periodic import PeriodicMonitor, ReturnToStart, hopf_start, raw_to_branch
 from .shooting import PeriodicOrbitProblem, peak_abs
 
 # Keys added to the cycles' parameter dict (traced, so one program serves every member, Hopf

@@ -52,7 +52,7 @@ class HopfPoint(eqx.Module):
         return "supercritical" if float(self.lyapunov) < 0 else "subcritical"
 
 
-def _hopf_system(y, args):
+def hopf_system(y, args):
     vector_field, n, parameter, params, c = args
     x, lam, omega = y[:n], y[n], y[n + 1]
     qr, qi = y[n + 2 : 2 * n + 2], y[2 * n + 2 :]
@@ -158,7 +158,7 @@ def locate_hopf(
     )
     y0 = jax.lax.stop_gradient(y0)
     sol = optx.root_find(
-        _hopf_system,
+        hopf_system,
         optx.Newton(rtol=tol, atol=tol),
         y0,
         args=(vector_field, n, parameter, params, c),

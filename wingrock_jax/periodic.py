@@ -23,6 +23,7 @@ from .shooting import (
 )
 
 STABILITY_TOL = 1e-7  # |μ| above 1 + tol counts as unstable (the trivial multiplier excluded)
+START_AMPLITUDE = 1e-3  # largest state component of the first small cycle (as start_from_hopf)
 
 
 class PeriodicMonitor(eqx.Module):
@@ -199,3 +200,44 @@ def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> 
 @eqx.filter_jit
 def _peaks_at(problem, z, params, n_samples: int = 256):
     return peak_abs(problem.trajectory(z, params, n_samples))
+
+
+def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int, amplitude: float = START_AMPLITUDE):
+    """The guess of a small cycle next to the Hopf point; traceable (jit / vmap).
+
+    Same construction as :func:`start_from_hopf` (the normal-form guess of
+    :func:`wingrock_jax.hopf.hopf_cycle_guess`, λ offset clipped to 0.05), written in
+    ``jax.numpy`` so that it runs inside the batch program. The continuation's first pass
+    corrects it with the state component ``amplitude_index`` (static) pinned: ``direction`` is
+    that component's unit vector, so the same compiled corrector serves the start and every step.
+
+    **Returns:** ``(z_guess (n + 2,), direction (n + 2,), ok)``; ``ok`` is False when
+    ``amplitude_index`` is not this member's component of largest amplitude.
+    """
+    j = amplitude_index
+    shape = cycle_shape(hopf.q, problem.phase_index)
+    index_ok = jnp.argmax(jnp.abs(shape)) == j
+    shape = jnp.where(shape[j] < 0, -shape, shape)
+    r = amplitude / jnp.abs(shape[j])
+    speed = hopf.crossing_speed
+    safe_speed = jnp.where(speed != 0, speed, 1.0)
+    dlam = jnp.where(speed != 0, -(r**2) * hopf.lyapunov * hopf.omega / safe_speed, 0.0)
+    x0 = hopf.x + r * shape
+    lam_h = hopf.lam / problem.parameter_scale
+    lam_z = (hopf.lam + dlam) / problem.parameter_scale
+    lam_z = lam_h + jnp.clip(lam_z - lam_h, -0.05, 0.05)
+    z_guess = jnp.concatenate([x0, jnp.stack([2.0 * jnp.pi / hopf.omega, lam_z])])
+    direction = jnp.zeros(problem.n + 2).at[j].set(1.0)
+    return z_guess, direction, index_ok
+
+
+def cycle_shape(q, phase_index: int):
+    """2·Re(q·e^{iθ}) with θ putting the phase component's peak at t = 0: the shape of the
+    first small cycle (as :func:`wingrock_jax.hopf.hopf_cycle_guess`); traceable."""
+    theta = jnp.pi / 2 - jnp.angle(q[phase_index])
+    return 2.0 * jnp.real(q * jnp.exp(1j * theta))
+
+
+def amplitude_index(phase_index: int, q) -> int:
+    """The state component of largest amplitude in the first small cycle (pinned by the start)."""
+    return int(jnp.argmax(jnp.abs(cycle_shape(jnp.asarray(q), phase_index))))
