@@ -33,7 +33,7 @@ sys.path.insert(0, str(HERE))
 
 import auto_runner  # noqa: E402
 
-COMMANDS = ("hopf", "branch", "orbit", "reproduce", "sweep", "tune")
+COMMANDS = ("continue", "hopf", "branch", "orbit", "reproduce", "sweep", "tune")
 # The commands timed cold and warm, with the arguments a user would give.
 ANSWERS = {
     "branch": ["branch", "--json", os.devnull],
