@@ -18,14 +18,19 @@ def jacobian(vector_field: Callable, x, params):
 
 def equilibrium(vector_field: Callable, x_guess, params, *, tol: float = 1e-12, max_steps: int = 50):
     """An equilibrium f(x, params) = 0 near ``x_guess`` by Newton (optimistix), shape (n,)."""
-    sol = optx.root_find(
+    return _newton(vector_field, jnp.asarray(x_guess, dtype=jnp.float64), params, tol, max_steps, throw=True).value
+
+
+def _newton(vector_field, x_guess, params, tol, max_steps, *, throw):
+    """optimistix Newton on f(x, params) = 0 from ``x_guess``: the solution object (traceable)."""
+    return optx.root_find(
         lambda x, p: vector_field(x, p),
         optx.Newton(rtol=tol, atol=tol),
-        jnp.asarray(x_guess, dtype=jnp.float64),
+        x_guess,
         args=params,
         max_steps=max_steps,
+        throw=throw,
     )
-    return sol.value
 
 
 def root_locus(vector_field: Callable, x_eq, params, parameter: str, values):
@@ -54,18 +59,11 @@ def equilibria_along(vector_field: Callable, x_guess, params, parameter: str, va
     return np.asarray(xs), np.asarray(eigs)
 
 
-NEWTON_STEPS = 12  # per scanned value, from the previous equilibrium (quadratic convergence)
-
-
 @eqx.filter_jit
 def _equilibria_along(vector_field, x_guess, params, parameter, values, tol):
     def at(x_prev, value):
         p = set_param(params, parameter, value)
-
-        def step(_, x):
-            return x - jnp.linalg.solve(jacobian(vector_field, x, p), vector_field(x, p))
-
-        x = jax.lax.fori_loop(0, NEWTON_STEPS, step, x_prev)
+        x = _newton(vector_field, x_prev, p, tol, 20, throw=False).value
         ok = jnp.max(jnp.abs(vector_field(x, p))) <= tol * (1.0 + jnp.max(jnp.abs(x)))
         x = jnp.where(ok, x, jnp.nan)
         eig = jnp.linalg.eigvals(jacobian(vector_field, x, p))
