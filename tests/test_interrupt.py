@@ -121,8 +121,8 @@ def test_other_bugs_still_show_their_traceback(monkeypatch):
 SCRIPT = textwrap.dedent(
     """
     import signal, sys, time
-    # as from a terminal: SIGINT delivered and handled by Python (a test worker may hand its
-    # children a blocked or ignored SIGINT; seen once in a full xdist run)
+    # as from a terminal: a suite started in the background (``pytest ... &``) hands its children
+    # SIGINT ignored, as POSIX shells do for background jobs, and then Ctrl-C could not be tested
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     signal.signal(signal.SIGINT, signal.default_int_handler)
     from wingrock_jax import outputs

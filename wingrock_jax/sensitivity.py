@@ -384,8 +384,8 @@ def hopf_values(vector_field, params, guess: HopfPoint, parameter: str) -> dict:
 
 def hopf_quantities(vector_field, params, guess: HopfPoint) -> dict:
     """α [deg], frequency [rad/s] and first Lyapunov coefficient l1 of the Hopf point."""
-    h = hopf_point(vector_field, params, guess)
-    return {"alpha_deg": jnp.degrees(h.lam), "frequency_rad_s": h.omega, "lyapunov": h.lyapunov}
+    v = hopf_values(vector_field, params, guess, "alpha")
+    return {"alpha_deg": jnp.degrees(v["lam"]), "frequency_rad_s": v["frequency"], "lyapunov": v["lyapunov"]}
 
 
 @eqx.filter_jit

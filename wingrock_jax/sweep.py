@@ -471,21 +471,23 @@ def _chunks(config, guess, devices, model, omega, delta, eps, chunk_size, progre
     rounds = range(0, total, per_process * n_proc)
     bar = _progress(progress and len(rounds) > 1, len(rounds))
 
-    def job(lo, hi, start):
+    def end(lo):  # one past the last member of the round starting at ``lo``
+        return min(lo + per_process * n_proc, total)
+
+    def job(hi, start):
         mine = np.minimum(np.arange(start, start + block), hi - 1)  # padded with copies of the last member
         return lambda device: _run_block(config, guess, device, omega[mine], delta[mine], eps[mine], batched)
 
     def jobs():
         for lo in rounds:
-            hi = min(lo + per_process * n_proc, total)
             first = lo + rank * per_process
             for start in range(first, first + per_process, block):
-                yield job(lo, hi, start)
+                yield job(end(lo), start)
 
     outputs = _on_devices(devices, jobs())
     try:
         for lo in rounds:
-            hi = min(lo + per_process * n_proc, total)
+            hi = end(lo)
             parts = [next(outputs) for _ in range(per_process // block)]
             out = jax.tree.map(lambda *xs: np.concatenate(xs), *parts) if len(parts) > 1 else parts[0]
             if n_proc > 1:
