@@ -35,21 +35,38 @@ def lateral_branch():
     return wr.wing_rock_branch("lateral")
 
 
-# The longest modules first, so that the two xdist workers of `-n 2 --dist loadfile` (each runs
-# whole modules) stay busy to the end: XLA compiles on one core. Modules share compiled programs
-# whatever their order: in a worker through JAX's caches, across workers through the persistent
-# cache and the program store in `.jax_cache/`. Measured cold on 2 cores: one worker 476 s; two
-# workers with the notebooks and reproduce last 352 s, with the longest modules first 315 s.
-MODULE_ORDER = (
-    "test_reproduce", "test_sweep", "test_notebook_03", "test_sensitivity", "test_fold_curve", "test_tuning",
-    "test_generic_gradients", "test_field_continuation", "test_stability_loss", "test_distributed", "test_wing_rock", "test_normal_forms", "test_shooting", "test_cli", "test_readme", "test_notebooks",
-    "test_continuation",
-)
+# Two xdist workers (`-n 2 --dist loadgroup`), each running one fixed group of modules in order.
+# XLA compiles on one core, and a program two workers need at once is compiled twice, so each
+# group holds the modules that share programs: the wing-rock branch, sweep, jump and orbit
+# programs in one; the small fields of the generic tests, then the wing-rock derivative programs
+# (fold and Hopf systems, fold curves, tuning) in the other, which by then loads the branch
+# program the first group has compiled from the persistent cache and the program store
+# (`.jax_cache/`). Within a worker, programs are shared through JAX's in-memory caches. A module
+# in neither group runs as its own unit after them, on whichever worker is free.
+GROUPS = {
+    "branches": (
+        "test_wing_rock", "test_sweep", "test_distributed", "test_stability_loss", "test_reproduce",
+        "test_cli", "test_continuation", "test_readme", "test_notebooks", "test_interrupt",
+        "test_output_paths", "test_value_ranges", "test_atomic_writes", "test_cache_corruption",
+    ),
+    "fields-then-derivatives": (
+        "test_normal_forms", "test_field_continuation", "test_equilibrium_branch", "test_find_hopf",
+        "test_generic_gradients", "test_sweep_batching", "test_api_failures", "test_shooting",
+        "test_sensitivity", "test_fold_curve", "test_tuning", "test_notebook_03",
+    ),
+}
+MODULE_ORDER = GROUPS["branches"] + GROUPS["fields-then-derivatives"]
 
 
 def pytest_collection_modifyitems(session, config, items):
+    def module(item):
+        return item.module.__name__.rsplit(".", 1)[-1]
+
     def rank(item):
-        name = item.module.__name__.rsplit(".", 1)[-1]
+        name = module(item)
         return MODULE_ORDER.index(name) if name in MODULE_ORDER else len(MODULE_ORDER)
 
+    group_of = {name: group for group, names in GROUPS.items() for name in names}
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(group_of.get(module(item), module(item))))
     items.sort(key=rank)  # stable: the order inside a module is kept

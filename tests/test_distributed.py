@@ -18,7 +18,9 @@ import pytest
 
 from wingrock_jax import sweep as sw
 
-MEMBERS = [4.8, 4.5, 4.2, 5.0, 4.6, 4.4, 4.9, 5.2]
+# None loses its small cycle at a torus point (ω >= 5.07 does): no jump simulation to compile in
+# three processes; the records of simulated jumps are tested in test_stability_loss.py.
+MEMBERS = [4.8, 4.5, 4.2, 5.0, 4.6, 4.4, 4.9, 4.3]
 
 CHILD = textwrap.dedent(
     """

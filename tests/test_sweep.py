@@ -152,21 +152,20 @@ def test_grid_product_order():
 SHARDED_SCRIPT = textwrap.dedent(
     """
     import json, os, sys
-    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    os.environ["JAX_NUM_CPU_DEVICES"] = "2"  # as `wingrock sweep` sets it (one device per core)
     import jax
     import numpy as np
     from wingrock_jax import sweep as sw
     assert len(jax.devices()) == 2, jax.devices()
     sw.check_parameter_values = lambda values: None  # ω = 1000 is out of range: see the batch fixture
-    # 32 members per device: this stalled (jaxlib's batched LAPACK kernels deadlocked the
-    # intra-op pool, benchmarks/lapack_deadlock.py) until the program stopped calling them.
+    # The batch fixture's 4-member program: on device 0 it comes from the compilation cache.
     omega = [4.8, 4.5, 4.2, 1.0e3] + list(np.linspace(4.3, 5.1, 60))
-    res = sw.sweep(omega, chunk_size=64)
+    res = sw.sweep(omega, chunk_size=4)
     out = {k: np.asarray(v)[:4].tolist() for k, v in res.data.items() if not isinstance(v, dict)}
     out["z"] = np.nan_to_num(res.raw["z"][:4], nan=-999.0).tolist()
     out["count"] = res.raw["count"][:4].tolist()
     out["status"] = res.raw["status"][:4].tolist()
-    out["records"] = res.records()[:4]
+    out["records"] = res.records(simulate_jumps=False)[:4]  # none of the four has a jump to simulate
     out["all_ok"] = int(np.sum(res.outcome == 0))
     json.dump(out, sys.stdout, default=float)
     """
@@ -174,9 +173,11 @@ SHARDED_SCRIPT = textwrap.dedent(
 
 
 def test_sharded_equals_unsharded(batch, records):
-    """A batch of 64 split over 2 host devices, 32 members per device (subprocess): its members
-    equal the same members of the unsharded 4-member batch."""
-    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    """A batch of 64 over 2 host devices (16 calls of the 4-member program, 8 per device;
+    subprocess): its members equal the same members of the unsharded 4-member batch. (At 32
+    members per device see tests/test_sweep_batching.py.)"""
+    env = {k: v for k, v in os.environ.items() if k != "JAX_NUM_CPU_DEVICES"}
+    env["JAX_PLATFORMS"] = "cpu"
     proc = subprocess.run(
         [sys.executable, "-c", SHARDED_SCRIPT], capture_output=True, text=True, env=env, timeout=600
     )

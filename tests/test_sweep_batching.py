@@ -1,5 +1,6 @@
 """What the batched sweep relies on: LAPACK called member by member under vmap (no batched
-kernel to deadlock), one CPU device per core. Small programs only (no branch program is compiled here)."""
+kernel to deadlock), one CPU device per core. Small programs only (the branch program is lowered
+here, never compiled)."""
 
 import os
 import subprocess
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from wingrock_jax import _jax_setup, linalg
+from wingrock_jax import branch_program as bp
 from wingrock_jax.cli import main
 from wingrock_jax.continuation import newton_corrector
 
@@ -62,6 +64,25 @@ def test_vmapped_newton_corrector_calls_lapack_member_by_member():
     assert dims and set(dims) == {"0"}
     w = jax.vmap(correct)(w0, cs)
     np.testing.assert_allclose(jax.vmap(residual)(w, cs), 0.0, atol=1e-12)
+
+
+def test_branch_program_at_32_members_has_no_batched_lapack_call():
+    """32 members per device stalled (jaxlib's batched LAPACK kernels deadlocked the intra-op
+    pool: benchmarks/lapack_deadlock.py). The batched branch program at that size, as the sweep
+    lowers it, calls every LAPACK kernel on one member's matrix."""
+    import functools
+
+    import equinox as eqx
+
+    from wingrock_jax.models import wing_rock_params
+
+    config, guess = bp.configure("augmented", "p", bp.N_STEPS, bp.default_options(), 2)
+    batch = jax.tree.map(lambda leaf: np.broadcast_to(np.asarray(leaf), (32,) + np.shape(leaf)).copy(),
+                         wing_rock_params(14.3))
+    params = eqx.tree_at(lambda p: p.omega, batch, np.linspace(4.2, 5.2, 32))
+    guesses = jax.tree.map(lambda a: np.broadcast_to(a, (32,) + np.shape(a)).copy(), guess)
+    dims = _lapack_batch_dims(jax.vmap(functools.partial(bp.member, config)), params, guesses)
+    assert len(dims) >= 3 and set(dims) == {"0"}  # solves, determinants and eigenvalues
 
 
 def test_use_all_cores_sets_one_device_per_core():
