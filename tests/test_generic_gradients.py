@@ -8,6 +8,8 @@ Bautin point a1 = 0.
 
 import math
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -15,7 +17,7 @@ import pytest
 import wingrock_jax as wr
 from wingrock_jax.branch import SpecialPoint
 from wingrock_jax.fold_curve import fold_curve
-from wingrock_jax.sensitivity import fold_sensitivity, hopf_sensitivity
+from wingrock_jax.sensitivity import fold_point, fold_sensitivity, hopf_sensitivity
 
 from . import helpers as h
 
@@ -67,6 +69,20 @@ def test_fold_sensitivity_closed_form(fold):
     # amplitude √ρ, ρ = −a1/(2a2): d√ρ/da1 = d√ρ/da2 = 1/(2√2)·... = √2/4 at a1 = 1, a2 = −1
     assert jac["amplitude"]["a1"] == pytest.approx(math.sqrt(2) / 4, abs=1e-7)
     assert jac["amplitude"]["a2"] == pytest.approx(math.sqrt(2) / 4, abs=1e-7)
+
+
+def test_vmap_of_grad_of_the_located_fold(fold):
+    """``jax.vmap(jax.value_and_grad)`` through the fold locator (its derivative from the implicit
+    function theorem, a custom JVP transposed by ``grad``), over a batch of a1 from one guess:
+    μ = −a1²/4 and dμ/da1 = −a1/2 (a2 = −1), member by member (a batch, not a broadcast)."""
+    a1 = jnp.array([0.98, 1.0, 1.02])
+
+    def mu(a):
+        return fold_point(PROBLEM, eqx.tree_at(lambda p: p.a1, PARAMS, a), fold.z)[-1]
+
+    values, grads = jax.jit(jax.vmap(jax.value_and_grad(mu)))(a1)
+    np.testing.assert_allclose(values, -(a1**2) / 4, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(grads, -a1 / 2, rtol=0, atol=1e-8)
 
 
 def test_hopf_sensitivity_closed_form(hopf):

@@ -1,5 +1,7 @@
 """Exact sensitivities of folds of cycles and of the Hopf point against central differences of
-separately located points, and the JAX transformations (grad, vmap of grad) through them."""
+separately located points, and vmap of grad of the Hopf point's l1. (vmap of grad through the
+fold locator, the same code for any problem, is checked on a normal form against its closed form
+in tests/test_generic_gradients.py: a batched wing-rock fold program costs 40 s to compile.)"""
 
 import jax
 import jax.numpy as jnp
@@ -87,31 +89,6 @@ def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
     batched = jax.jit(jax.vmap(jax.grad(l1)))(omegas)
     looped = [float(l1_value_and_slope(info.vector_field, params, guess, "omega", w)[1]) for w in omegas]
     np.testing.assert_allclose(np.asarray(batched), looped, rtol=1e-10)
-
-
-def test_vmap_of_grad_of_fold_alpha(nominal_branch, setting):
-    """jax.grad through the custom-JVP fold locator, vmapped over ω, equals per-ω jacobians; a
-    step to ω = 4.75 gives the fold located afresh there, while at ω = 4.5 (where the small-cycle
-    fold family no longer exists: it ends at the Bautin point ω = 4.5719) Newton from the
-    ω = 4.8 fold lands on the other family's fold (13.380265 deg), which is refused: NaN value
-    and NaN gradient."""
-    problem, params = setting
-    fold = nominal_branch.folds[0]
-    omegas = jnp.array([4.75, 4.8, 4.85, 4.5])
-
-    def alpha(w):
-        return S.fold_point(problem, S.with_values(params, omega=w), fold.z)[problem.n + 1]
-
-    values, batched = (np.asarray(a) for a in jax.jit(jax.vmap(jax.value_and_grad(alpha)))(omegas))
-    looped = [
-        S.fold_jacobian(fold, problem, S.with_values(params, omega=w))["jacobian"]["alpha_deg"]["omega"]
-        for w in omegas[:3]
-    ]
-    np.testing.assert_allclose(batched[:3], looped, rtol=1e-9)
-    # the derivative changes with ω (the fold curve is curved): a batch, not a broadcast
-    assert batched[2] - batched[0] > 0.05
-    assert values[0] == pytest.approx(wr.wing_rock_branch("augmented", 4.75, 0.2, 1.0).folds[0].lam, abs=1e-8)
-    assert np.isnan(values[3]) and np.isnan(batched[3])
 
 
 def test_bad_input_is_one_line_value_error(nominal_branch):
