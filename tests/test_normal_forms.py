@@ -14,18 +14,23 @@ from . import helpers as h
 PROBLEM = wr.PeriodicOrbitProblem(h.zoo, 4, "mu", phase_index=1, integrator=wr.FixedStepRK(48))
 
 
-def zoo_branch(case: dict, lam_min: float, lam_max: float, max_points: int = 300):
+# One window for every case: the options are static, so each window would compile the
+# continuation program again (about 10 s each).
+ZOO_OPTIONS = wr.ContinuationOptions(ds=0.01, ds_max=0.05, max_points=300, lam_min=-1.0, lam_max=1.0)
+
+
+def zoo_branch(case: dict):
     params = h.zoo_params(**case)
     hopf = wr.find_hopf(h.zoo, jnp.zeros(4), params, "mu", -0.5, 0.5)
     z0, direction, j = start_from_hopf(PROBLEM, params, hopf)
-    options = wr.ContinuationOptions(ds=0.01, ds_max=0.05, max_points=max_points, lam_min=lam_min, lam_max=lam_max)
+    options = ZOO_OPTIONS
     raw = continue_periodic(PROBLEM, params, z0, direction, options, j)
     return hopf, raw_to_branch(PROBLEM, params, raw)
 
 
 @pytest.fixture(scope="module")
 def hopf_nf():
-    return zoo_branch(h.HOPF, -1.0, 1.0)
+    return zoo_branch(h.HOPF)
 
 
 def test_hopf_normal_form_radius_period_and_lyapunov(hopf_nf):
@@ -46,7 +51,7 @@ def test_hopf_normal_form_radius_period_and_lyapunov(hopf_nf):
 
 
 def test_bautin_fold_of_cycles():
-    hopf, br = zoo_branch(h.BAUTIN, -0.5, 0.5)
+    hopf, br = zoo_branch(h.BAUTIN)
     assert hopf.criticality == "subcritical"
     assert float(hopf.lyapunov) == pytest.approx(2.0, rel=1e-9)
     folds = br.folds
@@ -61,14 +66,14 @@ def test_bautin_fold_of_cycles():
 def test_two_folds_only_002_apart_are_both_found():
     mu1, mu2 = h.h_two_folds(h.RHO1), h.h_two_folds(h.RHO2)
     assert mu1 - mu2 == pytest.approx(0.02, rel=1e-12)
-    _, br = zoo_branch(h.TWO_FOLDS, -0.5, 0.5)
+    _, br = zoo_branch(h.TWO_FOLDS)
     folds = sorted(sp.lam for sp in br.folds)
     assert [sp.status for sp in br.folds] == ["converged", "converged"]
     np.testing.assert_allclose(folds, [mu2, mu1], atol=1e-10)
 
 
 def test_period_doubling_located_at_closed_form():
-    _, br = zoo_branch(h.PERIOD_DOUBLING, 0.0, 0.8)
+    _, br = zoo_branch(h.PERIOD_DOUBLING)
     pds = br.points_of("period_doubling")
     assert len(pds) == 1 and pds[0].status == "converged"
     assert pds[0].lam == pytest.approx(0.5, abs=1e-9)
@@ -82,7 +87,7 @@ def test_period_doubling_located_at_closed_form():
 
 
 def test_torus_located_at_closed_form():
-    _, br = zoo_branch(h.TORUS, 0.0, 0.8)
+    _, br = zoo_branch(h.TORUS)
     tr = br.points_of("torus")
     assert len(tr) == 1 and tr[0].status == "converged"
     assert tr[0].lam == pytest.approx(0.5, abs=1e-9)
