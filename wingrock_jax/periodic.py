@@ -132,7 +132,7 @@ def raw_to_branch(
             specials.append(point or _special_point(kind, k, problem, params, z, tangents, values, locate_special))
     specials.sort(key=lambda sp: sp.index)
     return Branch(
-        lam=z[:, n + 1],
+        lam=z[:, -1],
         period=z[:, n],
         x0=z[:, :n],
         peaks=mon["peaks"],
@@ -162,7 +162,7 @@ def _located_fold(problem, k, z, z_fold, converged, residual, peaks, extra) -> S
     z_fold = np.asarray(z_fold)
     if not (converged and np.all(np.isfinite(z_fold)) and is_inside_bracket(z_fold, z, k)):
         return None
-    return SpecialPoint(kind="fold", index=int(k), lam=float(z_fold[n + 1]), period=float(z_fold[n]),
+    return SpecialPoint(kind="fold", index=int(k), lam=float(z_fold[-1]), period=float(z_fold[n]),
                         x0=z_fold[:n], peaks=np.asarray(peaks), status="converged", residual=float(residual),
                         z=z_fold, extra=dict(extra))
 
@@ -187,7 +187,7 @@ def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> 
     return SpecialPoint(
         kind=kind,
         index=int(k),
-        lam=float(z_sp[n + 1]),
+        lam=float(z_sp[-1]),
         period=float(z_sp[n]),
         x0=z_sp[:n],
         peaks=peaks,

@@ -1,0 +1,191 @@
+"""Branch points of cycles, and the first point of the branches that leave a branch point or a
+period doubling.
+
+**Test function.** At a branch point (a symmetry-breaking pitchfork of cycles, or a
+transcritical crossing) the shooting Jacobian ∂G/∂z (m, m + 1) loses rank, so the bordered
+matrix [∂G/∂z; tᵀ] of the pseudo-arclength corrector (t the unit tangent) is singular there and
+its determinant changes sign; at a fold it does not (∂G/∂z keeps full rank). The monitor stores
+c = d·t̂, t̂ a unit null vector of ∂G/∂z and d = det([∂G/∂z; t̂ᵀ]) scaled to its geometric-mean
+pivot |d|^(1/(m+1)) (no overflow with many shooting segments): c does not depend on the sign of
+t̂, so ``t·c`` with the branch's oriented tangent t is the test function, bracketed like the
+others. :func:`branch_point_on_segment` locates its zero on the bracketing segment by regula
+falsi on the pseudo-arclength, with det([∂G/∂z(z(s)); t_aᵀ]) (the corrector's own matrix) as
+the scalar.
+
+**Switching.** At a branch point the null space of ∂G/∂z is two-dimensional: the second tangent
+is its unit vector orthogonal to the branch's tangent (:func:`second_tangent`). A period
+doubling of the T-cycle is a branch point of the 2T-problem (the cycle traversed twice): the new
+branch starts along the null vector of M + I, the eigenvector of the multiplier −1, taken inside
+the doubled problem's null space so that it keeps the phase condition
+(:func:`period_doubling_start`).
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import linalg
+from .continuation import newton_corrector
+from .integrators import FixedStepRK
+from .multiple_shooting import MultipleShootingProblem
+from .shooting import PeriodicOrbitProblem
+
+
+def branch_point_vector(jac):
+    """c (m + 1,) with ``t·c`` the branch-point test at a point of tangent t; jac = ∂G/∂z (m, m+1)."""
+    q, _ = jnp.linalg.qr(jac.T, mode="complete")
+    null = q[:, -1]
+    sign, logdet = jnp.linalg.slogdet(jnp.concatenate([jac, null[None, :]], axis=0))
+    return sign * jnp.exp(logdet / jac.shape[1]) * null
+
+
+def branch_point_test(tangents, vectors):
+    """The test function per point: t_k·c_k, (N,) from tangents (N, m+1) and monitor vectors."""
+    return np.einsum("ij,ij->i", np.asarray(tangents), np.asarray(vectors))
+
+
+@eqx.filter_jit
+def _point_and_det(problem, params, w_guess, row, value, tol):
+    w, ok, _, _, jac = newton_corrector(problem.residual, w_guess, row, value, params, tol, 30)
+    sign, logdet = jnp.linalg.slogdet(jnp.concatenate([jac, row[None, :]], axis=0))
+    return w, sign, logdet, ok
+
+
+def branch_point_on_segment(problem, params, z_a, t_a, z_b, *, tol: float = 1e-11, max_iter: int = 40):
+    """The branch point between consecutive branch points z_a, z_b (tangent t_a at z_a).
+
+    z(s) solves ``G(z) = 0, t_a·(z − z_a) = s``; the branch point is the zero of
+    det([∂G/∂z(z(s)); t_aᵀ]), found by Illinois regula falsi on s ∈ [0, t_a·(z_b − z_a)].
+    Runs in Python over one jitted corrector (few iterations). Close to the branch point the
+    corrector's matrix is nearly singular, so the iteration also stops, converged, once the
+    bracket is below ``tol``.
+
+    **Returns:** ``(z (m + 1,), converged, bracket width in s)``.
+    """
+    z_a, t_a, z_b = (jnp.asarray(v, dtype=jnp.float64) for v in (z_a, t_a, z_b))
+    base = float(t_a @ z_a)
+    s_b = float(t_a @ (z_b - z_a))
+
+    def value(s, guess):
+        w, sign, logdet, ok = _point_and_det(problem, params, guess, t_a, jnp.asarray(base + s), tol)
+        return np.asarray(w), float(sign), float(logdet), bool(ok)
+
+    w0, sg0, ld0, ok0 = value(0.0, z_a)
+    w1, sg1, ld1, ok1 = value(s_b, z_b)
+    if not (ok0 and ok1) or sg0 * sg1 >= 0:
+        return np.asarray(z_a), False, abs(s_b)
+    ref = 0.5 * (ld0 + ld1)  # the scalar in units that stay near 1 (det can be 1e±100)
+    lo, f_lo, w_lo = 0.0, sg0 * np.exp(ld0 - ref), w0
+    hi, f_hi, w_hi = s_b, sg1 * np.exp(ld1 - ref), w1
+    for _ in range(max_iter):
+        if abs(hi - lo) <= tol:
+            break
+        s = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        if not min(lo, hi) < s < max(lo, hi):
+            s = 0.5 * (lo + hi)
+        guess = w_lo + (s - lo) / (hi - lo) * (w_hi - w_lo)
+        w, sg, ld, ok = value(s, jnp.asarray(guess))
+        if not ok:
+            break
+        f = sg * np.exp(ld - ref)
+        if f * f_hi < 0:
+            lo, f_lo, w_lo = hi, f_hi, w_hi
+        else:
+            f_lo = 0.5 * f_lo  # Illinois: halve the end that stays
+        hi, f_hi, w_hi = s, f, w
+    width = abs(hi - lo)
+    theta = f_hi / (f_hi - f_lo) if f_hi != f_lo else 0.5
+    z_bp = w_hi + theta * (w_lo - w_hi)  # the zero of the scalar's chord between the last two
+    return z_bp, bool(width <= max(tol, 1e-7 * abs(s_b))), width
+
+
+@eqx.filter_jit
+def _jacobian(problem, z, params):
+    return jax.jacfwd(problem.residual)(z, params)
+
+
+def _null_space(jac, dim: int):
+    """The last ``dim`` right singular vectors of jac (m, m+1), as columns (m+1, dim)."""
+    _, _, vt = np.linalg.svd(np.asarray(jac))
+    return vt[-dim:].T
+
+
+def second_tangent(problem, params, z_bp, t_branch):
+    """The unit tangent (m + 1,) of the other branch through the branch point z_bp: the unit
+    vector of the two-dimensional null space of ∂G/∂z at z_bp orthogonal to ``t_branch``."""
+    basis = _null_space(_jacobian(problem, jnp.asarray(z_bp), params), 2)
+    t = np.asarray(t_branch, dtype=float)
+    t_in = basis @ (basis.T @ t)
+    t_in /= np.linalg.norm(t_in)
+    other = basis[:, 0] - t_in * (t_in @ basis[:, 0])
+    if np.linalg.norm(other) < 0.5:  # the first basis vector is (nearly) the branch's tangent
+        other = basis[:, 1] - t_in * (t_in @ basis[:, 1])
+    return other / np.linalg.norm(other)
+
+
+def doubled_problem(problem):
+    """The problem for the doubled period (twice the steps, or twice the segments)."""
+    if isinstance(problem, MultipleShootingProblem):
+        half = problem.fractions / 2
+        return eqx.tree_at(lambda p: p.fractions, problem, jnp.concatenate([half, half]))
+    integrator = problem.integrator
+    if isinstance(integrator, FixedStepRK):
+        integrator = FixedStepRK(2 * int(integrator.n_steps), integrator.tableau)
+    return eqx.tree_at(lambda p: p.integrator, problem, integrator)
+
+
+def double_point(problem, z):
+    """A point of ``problem`` as a point of :func:`doubled_problem` (the cycle traversed twice);
+    also maps tangents (the period's component doubles)."""
+    z = jnp.asarray(z)
+    if isinstance(problem, MultipleShootingProblem):
+        starts = problem.starts(z)
+        _, period, lam = problem.split(z)
+        return doubled_problem(problem).pack(jnp.concatenate([starts, starts]), 2 * period, lam)
+    n = problem.n
+    return z.at[n].set(2 * z[n])
+
+
+def period_doubling_start(problem, params, z_pd, t_branch):
+    """The doubled problem, its point at the period doubling z_pd, and the unit direction of the
+    period-doubled branch there: the eigenvector of the multiplier −1 (null vector of M + I)
+    projected into the null space of the doubled problem's ∂G/∂z, orthogonal to the doubled
+    branch's own tangent. Its sign is arbitrary (both signs give the same cycle shifted by T).
+
+    **Returns:** ``(problem_2T, z_2T, direction)``.
+    """
+    z_pd = jnp.asarray(z_pd)
+    n = problem.n
+    monodromy = np.asarray(_monodromy(problem, z_pd, params))
+    _, _, vt = np.linalg.svd(monodromy + np.eye(n))
+    eigvec = vt[-1]
+    doubled = doubled_problem(problem)
+    z2 = double_point(problem, z_pd)
+    t2 = np.asarray(double_point(problem, jnp.asarray(t_branch)))
+    t2 /= np.linalg.norm(t2)
+    basis = _null_space(_jacobian(doubled, z2, params), 2)
+    t_in = basis @ (basis.T @ t2)
+    t_in /= np.linalg.norm(t_in)
+    probe = np.zeros(z2.shape[0])
+    probe[:n] = eigvec
+    direction = basis @ (basis.T @ probe)
+    direction -= t_in * (t_in @ direction)
+    direction /= np.linalg.norm(direction)
+    return doubled, z2, direction
+
+
+@eqx.filter_jit
+def _monodromy(problem, z, params):
+    return problem.monodromy(z, params)
+
+
+__all__ = [
+    "branch_point_on_segment",
+    "branch_point_test",
+    "branch_point_vector",
+    "double_point",
+    "doubled_problem",
+    "period_doubling_start",
+    "second_tangent",
+]

@@ -1,0 +1,355 @@
+"""Cycle branches that switch to multiple shooting when they become unstable, and the branches
+that leave their branch points and period doublings.
+
+:func:`continue_cycles` runs the jitted continuation in *stages*. A stage uses one shooting
+formulation and stops (besides the usual reasons) when its conditioning passes
+``max_growth``: ‖M‖ for single shooting, the worst segment's ‖J_i‖ for multiple shooting
+(:func:`~wingrock_jax.multiple_shooting.segment_growth`). The next stage continues from the last
+point with a multiple-shooting partition chosen from the growth of the flow there
+(:func:`~wingrock_jax.multiple_shooting.segment_fractions`). Single shooting stays in use for as
+long as it is well conditioned; ``metadata["shooting"]`` records every stage. The stages are
+joined into one :class:`~wingrock_jax.branch.Branch` with its special points: fold, period
+doubling, torus (:func:`~wingrock_jax.periodic.raw_to_branch`) and branch points
+(:mod:`wingrock_jax.branch_points`).
+
+:func:`switch_branches` follows, to a given depth, the branch leaving every branch point
+(along the second tangent) and every period doubling (the period-doubled cycle); each child
+records its parent and the special point it came from.
+"""
+
+import dataclasses
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .bifurcations import brackets
+from .branch import Branch, SpecialPoint
+from .branch_points import (
+    branch_point_on_segment,
+    branch_point_test,
+    branch_point_vector,
+    doubled_problem,
+    period_doubling_start,
+    second_tangent,
+)
+from .continuation import ContinuationOptions, Status, continuation
+from .multiple_shooting import (
+    MAX_SEGMENT_GROWTH,
+    MultipleShootingProblem,
+    multiple_shooting_problem,
+    segment_fractions,
+    segment_growth,
+    to_multiple_jit,
+    to_single,
+)
+from .periodic import PeriodicMonitor, raw_to_branch
+from .shooting import PeriodicOrbitProblem, peak_abs
+
+SWITCH_KINDS = ("branch_point", "period_doubling")
+RETURNED = "returned to its start amplitude"
+PERIOD_BOUND = "period bound reached"
+CONDITIONING = "shooting conditioning bound reached"
+
+
+class ShootingMonitor(eqx.Module):
+    """:class:`~wingrock_jax.periodic.PeriodicMonitor`'s record, plus ``growth`` (the shooting
+    map's conditioning) and ``bp_vector`` (the branch-point test's vector)."""
+
+    problem: PeriodicOrbitProblem | MultipleShootingProblem
+
+    def __call__(self, z, jac, params):
+        out = PeriodicMonitor(self.problem)(z, jac, params)
+        return {**out, "growth": segment_growth(self.problem, jac), "bp_vector": branch_point_vector(jac)}
+
+
+class StageStop(eqx.Module):
+    """Stop when the conditioning passes ``max_growth``, the period passes ``max_period``, or
+    (``amplitude_index`` >= 0) the component falls below half its starting value (the branch is
+    back at its Hopf point)."""
+
+    n: int = eqx.field(static=True)
+    max_growth: float = eqx.field(static=True)
+    max_period: float = eqx.field(static=True)
+    amplitude_index: int = eqx.field(static=True, default=-1)
+
+    def __call__(self, z, monitor, params, z_start):
+        stop = (monitor["growth"] > self.max_growth) | (z[self.n] > self.max_period)
+        if self.amplitude_index >= 0:
+            j = self.amplitude_index
+            stop = stop | (jnp.abs(z[j]) < 0.5 * jnp.abs(z_start[j]))
+        return stop
+
+
+@eqx.filter_jit
+def _stage(problem, params, z0, direction, options, stop):
+    return continuation(problem.residual, z0, direction, params, options, ShootingMonitor(problem), stop)
+
+
+@eqx.filter_jit
+def _growth_at(problem, z, params):
+    return segment_growth(problem, jax.jacfwd(problem.residual)(z, params))
+
+
+@eqx.filter_jit
+def _peaks(problem, z, params):
+    return peak_abs(problem.trajectory(z, params, 256))
+
+
+@dataclasses.dataclass
+class CycleBranch:
+    """A branch from :func:`continue_cycles`.
+
+    ``branch``: the :class:`~wingrock_jax.branch.Branch` (all stages joined; ``metadata``:
+    ``"shooting"`` (one record per stage: ``method``, ``segments``, ``first_point``,
+    ``last_point``), ``"parent"`` and ``"origin"`` for a switched branch); ``problem``: the
+    single-shooting problem it belongs to (for a period-doubled branch, the doubled one);
+    ``stages``: the problem of each stage; ``stage_of``: (N,) stage index of each point;
+    ``z``/``tangent``: (N, ·) each point's unknowns and tangent in its stage's layout.
+    """
+
+    branch: Branch
+    problem: PeriodicOrbitProblem
+    stages: list
+    stage_of: np.ndarray
+    z: list
+    tangent: list
+
+
+def continue_cycles(
+    problem: PeriodicOrbitProblem,
+    params,
+    z0,
+    direction,
+    options: ContinuationOptions = ContinuationOptions(),
+    *,
+    start_problem=None,
+    amplitude_index: int = -1,
+    max_growth: float = MAX_SEGMENT_GROWTH,
+    max_period: float = math.inf,
+    shooting: str = "auto",
+    max_stages: int = 6,
+    metadata: dict | None = None,
+) -> CycleBranch:
+    """Continue cycles from ``z0`` (a point of ``start_problem``, default ``problem``).
+
+    **Arguments:**
+    - ``problem``: the single-shooting problem; ``params``; ``z0`` and ``direction`` as
+      :func:`~wingrock_jax.continuation.continuation` takes them, in ``start_problem``'s layout;
+    - ``options``: continuation settings; ``max_points`` applies to each stage;
+    - ``amplitude_index``: stop when this component falls below half its start value (a branch
+      from a Hopf point returning to it); -1: never;
+    - ``max_growth``: the conditioning bound of a stage (default 1e3); ``max_period``: a stop;
+    - ``shooting``: ``"auto"`` (single shooting while ‖M‖ ≤ max_growth, then multiple shooting,
+      re-partitioned whenever a segment passes the bound), ``"single"`` (never switch) or
+      ``"multiple"`` (from the start);
+    - ``max_stages``: at most this many stages.
+
+    **Returns:** a :class:`CycleBranch`.
+    """
+    if shooting not in ("auto", "single", "multiple"):
+        raise ValueError(f"shooting must be 'auto', 'single' or 'multiple', got {shooting!r}")
+    if not max_growth > 1.0:
+        raise ValueError(f"max_growth must be > 1, got {max_growth}")
+    current = start_problem or problem
+    z = jnp.asarray(z0, dtype=jnp.float64)
+    direction = jnp.asarray(direction, dtype=jnp.float64)
+    switching = shooting != "single"
+    if shooting == "multiple" and not isinstance(current, MultipleShootingProblem) or (
+        shooting == "auto" and not isinstance(current, MultipleShootingProblem)
+        and float(_growth_at(current, z, params)) > max_growth
+    ):
+        current, z, direction = _repartition(problem, current, z, direction, params, max_growth)
+    stages, raws = [], []
+    for _ in range(max_stages):
+        stop = StageStop(problem.n, max_growth if switching else math.inf, float(max_period), amplitude_index)
+        raw = _stage(current, params, z, direction, options, stop)
+        stages.append(current)
+        raws.append(raw)
+        count = int(raw.count)
+        if not (switching and count >= 2 and Status(int(raw.status)) == Status.USER_STOP):
+            break
+        last_growth = float(raw.monitor["growth"][count - 1])
+        if not last_growth > max_growth:
+            break
+        try:
+            current, z, direction = _repartition(problem, current, raw.z[count - 1], raw.tangent[count - 1], params,
+                                                 max_growth)
+        except ValueError:
+            break
+    return _join(problem, params, stages, raws, max_growth, max_period, amplitude_index, metadata or {})
+
+
+def _repartition(problem, current, z, direction, params, max_growth):
+    """The multiple-shooting problem for the orbit z of ``current``, z and direction in it."""
+    fractions = segment_fractions(current, z, params, max_growth=max_growth)
+    target = multiple_shooting_problem(problem, fractions)
+    z_new = to_multiple_jit(target, current, jnp.asarray(z), params)
+    n = problem.n
+    x0_dir, _, lam_dir = current.split(jnp.asarray(direction))
+    d_new = jnp.zeros_like(z_new).at[:n].set(x0_dir).at[n].set(jnp.asarray(direction)[n]).at[-1].set(lam_dir)
+    return target, z_new, d_new
+
+
+def _join(problem, params, stages, raws, max_growth, max_period, amplitude_index, metadata) -> CycleBranch:
+    parts, records, stage_of, zs, ts = [], [], [], [], []
+    offset = 0
+    for i, (stage, raw) in enumerate(zip(stages, raws)):
+        count = int(raw.count)
+        if count == 0:
+            continue
+        part = raw_to_branch(stage, params, raw, metadata={})
+        z = np.asarray(raw.z[:count])
+        t = np.asarray(raw.tangent[:count])
+        vectors = np.asarray(raw.monitor["bp_vector"][:count])
+        part.special_points += _branch_points(stage, params, z, t, vectors)
+        for sp in part.special_points:
+            sp.extra = {**sp.extra, "shooting_stage": i}
+            sp.extra["z_stage"] = [float(v) for v in sp.z]
+            sp.z = np.asarray(to_single(stage, jnp.asarray(sp.z)))
+        skip = 1 if parts else 0  # a later stage starts at the last point of the one before
+        first = offset - skip if parts else 0
+        for sp in part.special_points:
+            sp.index += first
+        parts.append((part, skip))
+        stage_of += [i] * (count - skip)
+        zs += list(z[skip:])
+        ts += list(t[skip:])
+        records.append({"method": "multiple" if isinstance(stage, MultipleShootingProblem) else "single",
+                        "segments": stage.segments if isinstance(stage, MultipleShootingProblem) else 1,
+                        "first_point": first, "last_point": first + count - 1,
+                        "max_growth": float(np.max(np.asarray(raw.monitor["growth"][:count])))})
+        offset = first + count
+    if not parts:
+        branch = raw_to_branch(stages[0], params, raws[0], metadata={})
+        termination = branch.termination
+    else:
+        cat = lambda name: np.concatenate([getattr(p, name)[s:] for p, s in parts])  # noqa: E731
+        branch = Branch(lam=cat("lam"), period=cat("period"), x0=cat("x0"), peaks=cat("peaks"),
+                        multipliers=cat("multipliers"), stable=cat("stable"), tangent_lam=cat("tangent_lam"),
+                        special_points=sorted([sp for p, _ in parts for sp in p.special_points], key=lambda s: s.index),
+                        termination="", state_names=parts[0][0].state_names)
+        termination = _termination(raws[len(records) - 1], branch, problem.n, max_growth, max_period, amplitude_index)
+    branch.termination = termination
+    branch.metadata = {**metadata, "shooting": records}
+    return CycleBranch(branch, problem, list(stages), np.asarray(stage_of, dtype=int), zs, ts)
+
+
+def _termination(raw, branch, n, max_growth, max_period, amplitude_index) -> str:
+    status = Status(int(raw.status))
+    if status != Status.USER_STOP:
+        return status.message
+    if branch.period[-1] > max_period:
+        return PERIOD_BOUND
+    count = int(raw.count)
+    if float(raw.monitor["growth"][count - 1]) > max_growth:
+        return CONDITIONING + " (no finer partition of the period, or the stage limit)"
+    return RETURNED
+
+
+def _branch_points(stage, params, z, t, vectors) -> list[SpecialPoint]:
+    """The branch points bracketed on one stage, located on their segments."""
+    n = stage.n
+    out = []
+    test = branch_point_test(t, vectors)
+    for k in brackets(test):
+        z_bp, ok, width = branch_point_on_segment(stage, params, z[k], t[k], z[k + 1])
+        z_bp = np.asarray(z_bp)
+        if not ok:
+            theta = test[k] / (test[k] - test[k + 1])
+            z_bp = z[k] + theta * (z[k + 1] - z[k])
+        x0, period, lam = (np.asarray(v) for v in stage.split(jnp.asarray(z_bp)))
+        out.append(SpecialPoint(kind="branch_point", index=int(k), lam=float(lam), period=float(period),
+                                x0=x0, peaks=np.asarray(_peaks(stage, jnp.asarray(z_bp), params)),
+                                status="converged" if ok else "guess", residual=float(width), z=z_bp,
+                                extra={"tangent_stage": [float(v) for v in t[k]]}))
+    return out
+
+
+def switch_start(cycle: CycleBranch, sp: SpecialPoint, params, ds: float):
+    """Where the branch leaving the special point ``sp`` of ``cycle`` starts.
+
+    **Returns:** ``(problem, start_problem, z0, direction)`` for :func:`continue_cycles` (the
+    doubled problems at a period doubling), z0 = the special point + ds·direction (the
+    continuation's first pass corrects it on the plane ``direction·z = direction·z0``, which
+    the new branch crosses and the old one does not near the point).
+    """
+    if sp.kind not in SWITCH_KINDS:
+        raise ValueError(f"switching needs a special point of kind {' or '.join(SWITCH_KINDS)}, got {sp.kind!r}")
+    stage = cycle.stages[sp.extra["shooting_stage"]]
+    z_sp = jnp.asarray(sp.extra["z_stage"])
+    t_branch = cycle.tangent[min(sp.index, len(cycle.tangent) - 1)]
+    if cycle.stage_of[min(sp.index, len(cycle.stage_of) - 1)] != sp.extra["shooting_stage"]:
+        t_branch = cycle.tangent[min(sp.index + 1, len(cycle.tangent) - 1)]
+    if sp.kind == "branch_point":
+        direction = jnp.asarray(second_tangent(stage, params, z_sp, t_branch))
+        return cycle.problem, stage, z_sp + ds * direction, direction
+    doubled_stage, z2, direction = period_doubling_start(stage, params, z_sp, t_branch)
+    direction = jnp.asarray(direction)
+    return doubled_problem(cycle.problem), doubled_stage, z2 + ds * direction, direction
+
+
+def switch_branches(
+    root: CycleBranch,
+    params,
+    options: ContinuationOptions,
+    *,
+    depth: int = 1,
+    kinds: tuple = SWITCH_KINDS,
+    **kwargs,
+) -> list[CycleBranch]:
+    """``root`` and the branches leaving its branch points and period doublings, recursively to
+    ``depth`` levels (breadth first).
+
+    Each child's ``branch.metadata`` holds ``"parent"`` (its parent's index in the returned
+    list) and ``"origin"`` (``{"type", "param", "period", "index"}`` of the special point it
+    left, ``index`` the point on the parent's branch). A child starts at the special point
+    one step of ``options.ds`` away from it (:func:`switch_start`); ``kwargs`` go to
+    :func:`continue_cycles` (``max_growth``, ``max_period``, ``shooting``). Only special points
+    located ("converged") are switched at.
+    """
+    if depth < 0:
+        raise ValueError(f"depth must be >= 0, got {depth}")
+    bad = [k for k in kinds if k not in SWITCH_KINDS]
+    if bad:
+        raise ValueError(f"kinds must be among {', '.join(SWITCH_KINDS)}, got {bad[0]!r}")
+    out = [root]
+    frontier = [0]
+    for _ in range(depth):
+        next_frontier = []
+        for parent in frontier:
+            for sp in out[parent].branch.special_points:
+                if sp.kind not in kinds or sp.status != "converged":
+                    continue
+                base, start, z0, direction = switch_start(out[parent], sp, params, options.ds)
+                origin = {"type": sp.kind, "param": float(sp.lam), "period": float(sp.period), "index": int(sp.index)}
+                child = continue_cycles(base, params, z0, direction, options, start_problem=start,
+                                        metadata={"parent": parent, "origin": origin}, **kwargs)
+                _drop_origin(child, sp)
+                out.append(child)
+                next_frontier.append(len(out) - 1)
+        frontier = next_frontier
+    return out
+
+
+def _drop_origin(child: CycleBranch, sp: SpecialPoint) -> None:
+    """Remove from a switched branch the special point it started at, found again at its first
+    segment (the branch point of the doubled problem at a period doubling, or the branch point
+    itself), so that no point is reported twice."""
+    kind = "branch_point"
+    child.branch.special_points = [
+        p for p in child.branch.special_points
+        if not (p.kind == kind and p.index == 0 and abs(p.lam - sp.lam) <= 1e-6 * (1 + abs(sp.lam)))
+    ]
+
+
+__all__ = [
+    "CycleBranch",
+    "ShootingMonitor",
+    "StageStop",
+    "continue_cycles",
+    "switch_branches",
+    "switch_start",
+]

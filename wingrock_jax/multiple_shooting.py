@@ -1,0 +1,248 @@
+"""Periodic orbits by multiple shooting: for cycles too unstable for one shot over the period.
+
+Single shooting integrates x0 over a whole period, so a rounding error in x0 grows by the largest
+Floquet multiplier: near 1e10 the residual x(1) − x0 cannot be computed to better than ~1e-6 and
+Newton fails. Multiple shooting cuts the period into m segments at fractions
+0 = b_0 < b_1 < ... < b_m = 1 of the rescaled time, each short enough that its flow grows by at
+most ~1e3, and makes every segment start an unknown.
+
+Unknowns ``z = (x_0, T, x_1, ..., x_{m-1}, λ)``, shape (m·n + 2,): the phase point x_0 and the
+period T where single shooting has them (so ``z[:n]``, ``z[n]``, ``z[-1]`` mean the same in both),
+then the other segment starts, then λ (as ``param / parameter_scale``). The residual (m·n + 1,) is
+
+    G(z) = ( φ(x_0, Δ_0 T) − x_1, ..., φ(x_{m-1}, Δ_{m-1} T) − x_0,  x_0[phase_index] )
+
+with Δ_i = b_{i+1} − b_i and φ the flow of f(·, params(λ)). Its Jacobian ∂G/∂z, from forward-mode
+autodiff through the integrator like single shooting's, is almost block diagonal: segment i's
+rows hold J_i = ∂φ(x_i)/∂x_i, −I, and the T and λ columns. The monodromy matrix is the product
+J_{m-1} ⋯ J_0 (:meth:`MultipleShootingProblem.monodromy_from_jacobian`), so the same
+:class:`~wingrock_jax.periodic.PeriodicMonitor`, continuation core and locators serve both.
+The Newton step solves the bordered system by dense LU with partial pivoting (``linalg.solve``,
+as for single shooting): at m·n + 2 ≤ ~100 unknowns it is a few tens of µs, and pivoting keeps it
+stable (measured below 1e-12 residuals with multipliers of 1e10: README, "Unstable cycles").
+
+The segment fractions are an array (traced), so a new partition with the same m does not
+recompile; m is static. :func:`segment_fractions` picks both from the growth of the flow along
+an orbit.
+"""
+
+import math
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._params_access import set_param
+from .integrators import DiffraxIntegrator, FixedStepRK
+from .shooting import PeriodicOrbitProblem
+
+MAX_SEGMENT_GROWTH = 1e3  # largest ‖J_i‖ a segment may reach before the branch is re-partitioned
+SEGMENT_COUNTS = (2, 4, 8, 16, 32, 64)  # m is one of these: few distinct programs to compile
+
+
+class MultipleShootingProblem(eqx.Module):
+    """Multiple-shooting formulation of periodic orbits of ``dx/dt = vector_field(x, params)``.
+
+    **Arguments:** as :class:`~wingrock_jax.shooting.PeriodicOrbitProblem` (``vector_field``,
+    ``n``, ``parameter``, ``phase_index``, ``parameter_scale``), and
+    - ``fractions``: (m,) positive segment lengths Δ_i in rescaled time, summing to 1;
+    - ``integrator``: integrates each segment (a :class:`FixedStepRK` takes its ``n_steps`` steps
+      per segment).
+    """
+
+    vector_field: Callable = eqx.field(static=True)
+    n: int = eqx.field(static=True)
+    parameter: str = eqx.field(static=True)
+    fractions: jax.Array
+    phase_index: int = eqx.field(static=True, default=0)
+    integrator: FixedStepRK | DiffraxIntegrator = eqx.field(static=True, default=FixedStepRK(16))
+    parameter_scale: float = eqx.field(static=True, default=1.0)
+
+    def __check_init__(self):
+        if not 0 <= self.phase_index < self.n:
+            raise ValueError(
+                f"phase_index must be in [0, {self.n - 1}] for a {self.n}-state system, got {self.phase_index}"
+            )
+        if jnp.ndim(self.fractions) != 1 or jnp.shape(self.fractions)[0] < 2:
+            raise ValueError(f"fractions must be a 1-D array of m >= 2 segment lengths, got shape {jnp.shape(self.fractions)}")
+
+    @property
+    def segments(self) -> int:
+        """m, the number of segments."""
+        return int(jnp.shape(self.fractions)[0])
+
+    def params_at(self, params, lam):
+        """``params`` with the continuation parameter set to λ (in z units)."""
+        return set_param(params, self.parameter, lam * self.parameter_scale)
+
+    def split(self, z):
+        """(x_0, T, λ) from z of shape (m·n + 2,)."""
+        return z[: self.n], z[self.n], z[-1]
+
+    def starts(self, z):
+        """The segment starts (m, n): x_0, x_1, ..., x_{m-1}."""
+        return jnp.concatenate([z[: self.n], z[self.n + 1 : -1]]).reshape(self.segments, self.n)
+
+    def pack(self, starts, period, lam):
+        """z (m·n + 2,) from the segment starts (m, n), the period and λ."""
+        return jnp.concatenate([starts[0], jnp.stack([period]), starts[1:].ravel(), jnp.stack([lam])])
+
+    def segment_ends(self, z, params):
+        """φ(x_i, Δ_i T) for every segment, (m, n) (one vmapped integrator)."""
+        _, period, lam = self.split(z)
+        p = self.params_at(params, lam)
+        return jax.vmap(lambda x, d: self.integrator.flow(self.vector_field, x, period * d, p))(
+            self.starts(z), self.fractions
+        )
+
+    def residual(self, z, params):
+        """G(z), shape (m·n + 1,): the matching errors of the segments and the phase condition."""
+        xs = self.starts(z)
+        gaps = self.segment_ends(z, params) - jnp.roll(xs, -1, axis=0)
+        return jnp.concatenate([gaps.ravel(), xs[0, self.phase_index, None]])
+
+    def segment_jacobians(self, jac):
+        """J_i = ∂φ(x_i)/∂x_i (m, n, n) from the residual Jacobian ∂G/∂z (m·n + 1, m·n + 2)."""
+        n = self.n
+        cols = [0] + [n + 1 + (i - 1) * n for i in range(1, self.segments)]
+        return jnp.stack([jac[i * n : (i + 1) * n, c : c + n] for i, c in enumerate(cols)])
+
+    def monodromy_from_jacobian(self, jac):
+        """Monodromy matrix J_{m-1} ⋯ J_0 (n, n) from ∂G/∂z."""
+        blocks = self.segment_jacobians(jac)
+        return jax.lax.fori_loop(1, self.segments, lambda i, m: blocks[i] @ m, blocks[0])
+
+    def monodromy(self, z, params):
+        """∂x(1)/∂x_0 at z, (n, n), by forward-mode autodiff through the segments."""
+        return self.monodromy_from_jacobian(jax.jacfwd(self.residual)(z, params))
+
+    def segment_growth(self, jac):
+        """max_i ‖J_i‖_F, the conditioning of the worst segment (re-partition above 1e3)."""
+        return jnp.max(jnp.linalg.norm(self.segment_jacobians(jac), axis=(1, 2)))
+
+    def trajectory(self, z, params, n_samples: int = 128):
+        """The orbit at ``n_samples`` equally spaced times over one period, (n_samples, n): each
+        sample integrated from the start of its segment (never across the whole period)."""
+        return orbit_states(self, z, params, jnp.arange(n_samples) / n_samples)
+
+
+def orbit_states(problem, z, params, s):
+    """States of the orbit z at rescaled times ``s`` (k,) in [0, 1), (k, n); traceable.
+
+    For multiple shooting each is integrated from the start of its segment, for single shooting
+    from x0 (the whole orbit is one segment)."""
+    n = problem.n
+    x0, period, lam = problem.split(z)
+    p = problem.params_at(params, lam)
+    if isinstance(problem, MultipleShootingProblem):
+        bounds = jnp.concatenate([jnp.zeros(1), jnp.cumsum(problem.fractions)[:-1]])
+        seg = jnp.clip(jnp.searchsorted(bounds, s, side="right") - 1, 0, problem.segments - 1)
+        starts, offsets = problem.starts(z)[seg], s - bounds[seg]
+    else:
+        starts, offsets = jnp.broadcast_to(x0, (s.shape[0], n)), s
+    return jax.vmap(lambda x, d: problem.integrator.flow(problem.vector_field, x, period * d, p))(starts, offsets)
+
+
+def segment_growth(problem, jac):
+    """The conditioning of ``problem``'s shooting map at a point: ‖M‖_F for single shooting (one
+    segment over the whole period), the worst segment's ‖J_i‖_F for multiple shooting (Frobenius
+    norms: no SVD inside the monitor)."""
+    if isinstance(problem, MultipleShootingProblem):
+        return problem.segment_growth(jac)
+    return jnp.linalg.norm(problem.monodromy_from_jacobian(jac))
+
+
+def multiple_shooting_problem(single: PeriodicOrbitProblem, fractions, steps_per_segment: int | None = None):
+    """The multiple-shooting twin of a single-shooting problem (same field, parameter, phase
+    condition, integrator kind), with the segments ``fractions`` (m,).
+
+    A :class:`FixedStepRK` integrator keeps its total step count: ``ceil(n_steps / m)`` steps per
+    segment, at least 8 (``steps_per_segment`` overrides)."""
+    fractions = jnp.asarray(fractions, dtype=jnp.float64)
+    m = int(fractions.shape[0])
+    integrator = single.integrator
+    if isinstance(integrator, FixedStepRK):
+        steps = steps_per_segment or max(8, -(-int(integrator.n_steps) // m))
+        integrator = FixedStepRK(steps, integrator.tableau)
+    return MultipleShootingProblem(single.vector_field, single.n, single.parameter, fractions,
+                                   single.phase_index, integrator, single.parameter_scale)
+
+
+def to_multiple(target: MultipleShootingProblem, source, z, params):
+    """The orbit z of ``source`` (single or multiple shooting) as ``target``'s unknowns
+    (m·n + 2,): each new segment start integrated from the nearest start of ``source`` (a guess
+    that Newton corrects)."""
+    _, period, lam = source.split(z)
+    bounds = jnp.concatenate([jnp.zeros(1), jnp.cumsum(target.fractions)[:-1]])
+    return target.pack(orbit_states(source, z, params, bounds), period, lam)
+
+
+def to_single(problem, z):
+    """(x0, T, λ) (n + 2,) of a point of either formulation."""
+    x0, period, lam = problem.split(z)
+    return jnp.concatenate([x0, jnp.stack([period, lam])])
+
+
+def segment_fractions(problem, z, params, *, max_growth: float = MAX_SEGMENT_GROWTH, probe_segments: int = 64):
+    """Segment fractions for the orbit at ``z`` (either formulation) so that no segment grows by
+    more than ``sqrt(max_growth)`` (headroom for the branch to grow more unstable before it is
+    re-partitioned), and m from :data:`SEGMENT_COUNTS`.
+
+    The flow is probed over ``probe_segments`` equal pieces; log ‖J_k‖₂ summed along the orbit
+    is the growth profile, and the cuts divide it equally. Runs outside jit (NumPy).
+
+    **Returns:** ``fractions`` (m,) as a NumPy array; ``ValueError`` if even the finest
+    partition of :data:`SEGMENT_COUNTS` cannot meet the bound.
+    """
+    probe = MultipleShootingProblem(problem.vector_field, problem.n, problem.parameter,
+                                    jnp.full(probe_segments, 1.0 / probe_segments), problem.phase_index,
+                                    _probe_integrator(problem), problem.parameter_scale)
+    zp = to_multiple_jit(probe, problem, jnp.asarray(z), params)
+    logs = np.log(np.maximum(np.asarray(_piece_norms(probe, zp, params)), 1.0))
+    total = float(logs.sum())
+    need = max(2, math.ceil(total / (0.5 * math.log(max_growth))))
+    m = next((k for k in SEGMENT_COUNTS if k >= need), None)
+    if m is None or m > probe_segments:
+        raise ValueError(f"the flow grows by e^{total:.0f} over one period: more than {SEGMENT_COUNTS[-1]} "
+                         f"segments of growth <= sqrt({max_growth:g}) would be needed")
+    # Cuts at equal shares of the growth profile, mixed with equal time so that no segment is empty.
+    profile = np.concatenate([[0.0], np.cumsum(0.5 * logs / max(total, 1e-300) + 0.5 / probe_segments)])
+    profile /= profile[-1]
+    grid = np.linspace(0.0, 1.0, probe_segments + 1)
+    cuts = np.interp(np.linspace(0.0, 1.0, m + 1), profile, grid)
+    return np.diff(cuts)
+
+
+def _probe_integrator(problem):
+    integrator = problem.integrator
+    if isinstance(integrator, FixedStepRK):
+        return FixedStepRK(8, integrator.tableau)
+    return integrator
+
+
+to_multiple_jit = eqx.filter_jit(to_multiple)
+
+
+@eqx.filter_jit
+def _piece_norms(probe: MultipleShootingProblem, z, params):
+    _, period, lam = probe.split(z)
+    p = probe.params_at(params, lam)
+    jacs = jax.vmap(lambda x, d: jax.jacfwd(lambda y: probe.integrator.flow(probe.vector_field, y, period * d, p))(x))(
+        probe.starts(z), probe.fractions
+    )
+    return jnp.linalg.norm(jacs, ord=2, axis=(1, 2))
+
+
+__all__ = [
+    "MAX_SEGMENT_GROWTH",
+    "MultipleShootingProblem",
+    "multiple_shooting_problem",
+    "segment_fractions",
+    "orbit_states",
+    "segment_growth",
+    "to_multiple",
+    "to_multiple_jit",
+    "to_single",
+]
