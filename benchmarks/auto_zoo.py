@@ -258,3 +258,121 @@ def main() -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+# Unstable cycles and branch switching: systems and AUTO-07p runs that follow branch points and
+# period doublings (README, "Unstable cycles and branch switching"; ``benchmarks/peers.py``).
+
+_C45 = 0.5**0.5  # cos 45 deg = sin 45 deg: the rotation Q of "unstable_bautin"
+
+
+def _rotated_bautin(u, p):
+    v1, v2, v3 = u[0], _C45 * (u[1] + u[2]), _C45 * (u[2] - u[1])
+    r2 = v1**2 + v2**2
+    g = p["MU"] + r2 - r2**2
+    d1, d2, d3 = v1 * g - v2, v2 * g + v1, (p["A0"] + p["K"] * r2) * v3
+    return jnp.stack([d1, _C45 * (d2 - d3), _C45 * (d2 + d3)])
+
+
+def _rotated_fortran() -> str:
+    c = f"{_C45:.17f}d0"
+    v = {"V1": "U(1)", "V2": f"({c}*(U(2) + U(3)))", "V3": f"({c}*(U(3) - U(2)))"}
+    r2 = f"({v['V1']}**2 + {v['V2']}**2)"
+    g = f"(MU + {r2} - {r2}**2)"
+    d1, d2, d3 = f"({v['V1']}*{g} - {v['V2']})", f"({v['V2']}*{g} + {v['V1']})", f"((A0 + K*{r2})*{v['V3']})"
+    lines = [f"F(1) = {d1}", f"F(2) = {c}*({d2} - {d3})", f"F(3) = {c}*({d2} + {d3})"]
+    return "\n".join(_wrap(line) for line in lines)
+
+
+def _wrap(line: str, width: int = 100) -> str:
+    """A Fortran statement in free-form lines of at most ``width`` characters (``&`` continues)."""
+    out, rest = [], line
+    while len(rest) > width:
+        cut = rest.rindex(" ", 0, width)
+        out.append(rest[:cut] + " &")
+        rest = "    " + rest[cut + 1:]
+    return "\n".join(out + [rest])
+
+
+UNSTABLE_SYSTEMS = (
+    System(
+        "unstable_bautin",
+        _rotated_fortran(),
+        _rotated_bautin,
+        {"MU": -0.3, "A0": 0.5, "K": 6.0},
+        ("0.d0", "0.d0", "0.d0"),
+        (-0.3, 0.05),
+        "the Bautin normal form r' = r(mu + r^2 - r^4), theta' = 1 (Kuznetsov, Elements of Applied "
+        "Bifurcation Theory, sec. 8.3) in (v1, v2), with a transverse direction v3' = (a0 + k r^2) v3, "
+        "written in coordinates u = Q v rotated by 45 degrees in the (v2, v3) plane (so that rounding "
+        "errors feed the unstable direction, as in any real system): a subcritical Hopf point at "
+        "mu = 0, a fold of cycles at mu = -1/4, r^2 = 1/2, period 2 pi; the transverse multiplier "
+        "exp(2 pi (a0 + k r^2)) grows from 23 at the Hopf point to 3.6e9 at the fold and 1e16 at the end",
+        ds=0.005, dsmax=0.01,
+    ),
+    System(
+        "symmetric_pitchfork",
+        "F(1) = U(1)*(L - (U(1)**2 + U(2)**2) - C*U(3)**2) - U(2)\n"
+        "F(2) = U(2)*(L - (U(1)**2 + U(2)**2) - C*U(3)**2) + U(1)\n"
+        "F(3) = ((U(1)**2 + U(2)**2) - NU)*U(3) + U(3)**3 - U(3)**5",
+        lambda x, p: jnp.stack([
+            x[0] * (p["L"] - (x[0] ** 2 + x[1] ** 2) - p["C"] * x[2] ** 2) - x[1],
+            x[1] * (p["L"] - (x[0] ** 2 + x[1] ** 2) - p["C"] * x[2] ** 2) + x[0],
+            ((x[0] ** 2 + x[1] ** 2) - p["NU"]) * x[2] + x[2] ** 3 - x[2] ** 5]),
+        {"L": -0.2, "C": 0.5, "NU": 0.5},
+        ("0.d0", "0.d0", "0.d0"),
+        (-0.2, 1.0),
+        "a Z2-symmetric oscillator (w -> -w): the cycle r^2 = L, w = 0 born at the Hopf point L = 0 "
+        "has the transverse multiplier exp(2 pi (L - NU)), so a symmetry-breaking branch point at "
+        "L = NU; the asymmetric cycles r^2 = L - C w^2, L = NU - (1 - C) w^2 + w^4 have a fold at "
+        "L = NU - (1 - C)^2 / 4 (0.5 and 0.4375 here)",
+        ds=0.01, dsmax=0.02,
+    ),
+)
+
+
+def run_switching(system: System, depth: int = 1, kinds: tuple = ("BP", "PD")) -> dict:
+    """Like :func:`run_system`, then the branches leaving every BP and PD of the cycles (AUTO's
+    ``ISW=-1`` restart at the label), recursively to ``depth`` levels, NTST doubling with the period.
+
+    **Returns:** ``{"hopf", "branches": [{"parent", "origin", "points"}], "wall_s"}``:
+    ``parent`` the index of the branch it left (None for the cycles of a Hopf point), ``origin``
+    the point it left (``{"type", "param", "period"}``), ``points`` as in :func:`run_system`.
+    """
+    exe = _executable(system)
+    equilibria = ar._run_exe(exe, _constants(system))
+    sols, types = ar.parse_fort8(equilibria["fort8"]), ar.labelled_types(equilibria["stdout"])
+    hopf = _points(sols, types, ("HB",))
+    wall = equilibria["wall_s"]
+    stop = {1: list(system.range)}
+    if system.max_period is not None:
+        stop[11] = system.max_period
+    branches, frontier = [], []
+    for hb in hopf:
+        run = ar._run_exe(exe, _constants(system, IPS=2, IRS=hb["label"], ICP=[1, 11], DS=abs(system.ds), UZSTOP=stop),
+                          fort3=equilibria["fort8"])
+        wall += run["wall_s"]
+        branches.append(_switch_record(run, None, None))
+        frontier.append((len(branches) - 1, run, system.ntst))
+    for _ in range(depth):
+        next_frontier = []
+        for parent, run, ntst in frontier:
+            for p in branches[parent]["points"]:
+                if p["type"] not in kinds:
+                    continue
+                child_ntst = 2 * ntst if p["type"] == "PD" else ntst
+                child = ar._run_exe(exe, _constants(system, IPS=2, IRS=p["label"], ISW=-1, ICP=[1, 11], NTST=child_ntst,
+                                                    DS=system.ds, UZSTOP=stop), fort3=run["fort8"])
+                wall += child["wall_s"]
+                origin = {"type": p["type"], "param": p["param"], "period": p["period"]}
+                branches.append(_switch_record(child, parent, origin))
+                next_frontier.append((len(branches) - 1, child, child_ntst))
+        frontier = next_frontier
+    return {"hopf": [{"param": h["param"], "period": h["period"]} for h in hopf], "branches": branches, "wall_s": wall}
+
+
+def _switch_record(run: dict, parent, origin) -> dict:
+    sols, types = ar.parse_fort8(run["fort8"]), ar.labelled_types(run["stdout"])
+    points = [p for p in _points(sols, types, ("LP", "PD", "TR", "BP"))
+              if origin is None or abs(p["param"] - origin["param"]) > 1e-6]  # not the point it left
+    return {"parent": parent, "origin": origin, "points": points}

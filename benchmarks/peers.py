@@ -126,5 +126,96 @@ def main(argv=None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == "__main__" and "--switching" not in sys.argv:
     raise SystemExit(main())
+
+
+# Unstable cycles and branch switching: the cycles of every Hopf point continued with the switch
+# to multiple shooting (``wingrock_jax.field_switching.switched_cycles``), and the branches
+# leaving their branch points and period doublings, against AUTO-07p's ISW=-1 restarts
+# (``auto_zoo.run_switching``). ``python benchmarks/peers.py --switching [NAME ...]``.
+SWITCH_KINDS = {"BP": "branch_point", "LP": "fold", "PD": "period_doubling", "TR": "torus"}
+SWITCHING = (("unstable_bautin", 0, ("BP", "PD")), ("symmetric_pitchfork", 1, ("BP", "PD")),
+             ("rossler", 3, ("PD",)))  # (system, depth, kinds switched at)
+
+
+def run_switched(system: auto_zoo.System, depth: int, kinds) -> tuple[list, float, dict]:
+    """(branches as ``[{"parent", "origin", "points", "shooting", "termination"}]``, seconds,
+    the single-shooting batch's own special points and end) for one system."""
+    from wingrock_jax.field_switching import switched_cycles
+
+    lo, hi = system.range
+    pipeline = field_pipeline(system.field, system.ndim, system.parameter, lo, hi)
+    t0 = time.perf_counter()
+    (member,) = field_sweep(pipeline, [dict(system.params)], start_state(system))
+    trees = switched_cycles(pipeline, member, depth=depth, kinds=tuple(SWITCH_KINDS[k] for k in kinds))
+    seconds = time.perf_counter() - t0
+    single = [{"points": [(sp.kind, float(sp.lam)) for sp in b.special_points], "termination": b.termination}
+              for b in member.branches if b is not None]
+    out = []
+    for tree in trees:
+        base = len(out)
+        for cycle in tree:
+            b = cycle.branch
+            parent = b.metadata.get("parent")
+            out.append({"parent": None if parent is None else base + parent, "origin": b.metadata.get("origin"),
+                        "points": [{"type": sp.kind, "param": float(sp.lam), "period": float(sp.period),
+                                    "status": sp.status} for sp in b.special_points],
+                        "shooting": [(r["method"], r["segments"]) for r in b.metadata["shooting"]],
+                        "max_multiplier": float(abs(b.multipliers[:, 1:]).max()), "termination": b.termination})
+    return out, seconds, single
+
+
+def compare_switched(auto_branches: list, ours: list) -> dict:
+    """Every special point of every AUTO branch against ours (by type, nearest within 1e-3)."""
+    a_points = [p | {"type": SWITCH_KINDS[p["type"]]} for b in auto_branches for p in b["points"] if p["type"] in SWITCH_KINDS]
+    o_points = [p for b in ours for p in b["points"]]
+    pairs = _pair(a_points, o_points, typed=True)
+    matched = [(a["type"], a, o) for a, o in pairs if o is not None]
+    missed = [a for a, o in pairs if o is None]
+    extra = [o for o in o_points if not any(o is q for _, q in pairs)]
+    worst = max((abs(a["param"] - o["param"]) for _, a, o in matched), default=0.0)
+    return {"matched": matched, "missed": missed, "extra": extra, "worst": worst}
+
+
+def main_switching(names) -> int:
+    if not ar.auto_available():
+        print(ar.NOT_AVAILABLE_MESSAGE)
+        return 0
+    systems = {s.name: s for s in (*auto_zoo.SYSTEMS, *auto_zoo.UNSTABLE_SYSTEMS)}
+    agree, runs = 0, [r for r in SWITCHING if not names or r[0] in names]
+    for name, depth, kinds in runs:
+        system = systems[name]
+        auto = auto_zoo.run_switching(system, depth=depth, kinds=kinds)
+        ours, seconds, single = run_switched(system, depth, kinds)
+        result = compare_switched(auto["branches"], ours)
+        ok = not result["missed"] and not result["extra"] and result["worst"] <= TOL
+        agree += ok
+        print(f"\n{name} ({system.parameter} in {system.range}, switching at {'/'.join(kinds)} to depth {depth}): "
+              f"{'agrees' if ok else 'DISAGREES'} with AUTO-07p; worst |d{system.parameter}| = {result['worst']:.1e}")
+        print(f"  AUTO-07p {auto['wall_s']:.3f} s | wingrock-jax {seconds:.1f} s (first call, compiling included)")
+        for kind, a, o in result["matched"]:
+            print(f"  {kind:16s} AUTO {a['param']:.10f}  wingrock {o['param']:.10f}  d = {o['param'] - a['param']:+.1e}"
+                  f"  period {o['period']:.6f}  {o['status']}")
+        for a in result["missed"]:
+            print(f"  {a['type']:16s} AUTO {a['param']:.10f}  not found by wingrock-jax")
+        for o in result["extra"]:
+            print(f"  {o['type']:16s} wingrock {o['param']:.10f} ({o['status']}): not found by AUTO-07p")
+        for k, b in enumerate(ours):
+            came = "" if b["parent"] is None else f" from branch {b['parent']}'s {b['origin']['type']} at {b['origin']['param']:.8f}"
+            print(f"  branch {k}{came}: shooting {b['shooting']}, max |mu| {b['max_multiplier']:.1e}, {b['termination']}")
+        for b in single:
+            print(f"  single shooting alone (the batch program): {b['points']}, {b['termination']}")
+        pds = sorted(o["param"] for _, _, o in result["matched"] if o["type"] == "period_doubling")
+        if len(pds) >= 3:
+            ratios = [(pds[i + 1] - pds[i]) / (pds[i + 2] - pds[i + 1]) for i in range(len(pds) - 2)]
+            a_pds = sorted(a["param"] for _, a, _ in result["matched"] if a["type"] == "period_doubling")
+            a_ratios = [(a_pds[i + 1] - a_pds[i]) / (a_pds[i + 2] - a_pds[i + 1]) for i in range(len(a_pds) - 2)]
+            print("  Feigenbaum ratios (4.669...): wingrock " + ", ".join(f"{r:.4f}" for r in ratios)
+                  + " | AUTO " + ", ".join(f"{r:.4f}" for r in a_ratios))
+    print(f"\n{agree} of {len(runs)} switching runs agree with AUTO-07p within {TOL:g} in every special point")
+    return 0
+
+
+if __name__ == "__main__" and "--switching" in sys.argv:
+    raise SystemExit(main_switching([a for a in sys.argv[1:] if a != "--switching"]))

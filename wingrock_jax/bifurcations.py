@@ -17,8 +17,6 @@ same point with first derivatives only (much cheaper to trace and compile, also 
 :func:`locate` remains the differentiable path and the one for period doubling and torus points.
 """
 
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -148,7 +146,7 @@ def fold_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, *, tol
     return w, converged, jnp.abs(f), jac
 
 
-@functools.partial(jax.jit, static_argnums=(0, 5))
+@eqx.filter_jit  # the problem's array fields (multiple shooting's segments) traced, not hashed
 def _point_and_jacobian(problem, params, w_guess, row, value, tol):
     w, ok, _, _, jac = newton_corrector(problem.residual, w_guess, row, value, params, tol, 30)
     return w, bordered_tangent(jac, row)[-1], ok, jac

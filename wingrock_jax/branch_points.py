@@ -20,6 +20,8 @@ the doubled problem's null space so that it keeps the phase condition
 (:func:`period_doubling_start`).
 """
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -128,11 +130,11 @@ def doubled_problem(problem):
     """The problem for the doubled period (twice the steps, or twice the segments)."""
     if isinstance(problem, MultipleShootingProblem):
         half = problem.fractions / 2
-        return eqx.tree_at(lambda p: p.fractions, problem, jnp.concatenate([half, half]))
+        return dataclasses.replace(problem, fractions=jnp.concatenate([half, half]))
     integrator = problem.integrator
     if isinstance(integrator, FixedStepRK):
         integrator = FixedStepRK(2 * int(integrator.n_steps), integrator.tableau)
-    return eqx.tree_at(lambda p: p.integrator, problem, integrator)
+    return dataclasses.replace(problem, integrator=integrator)
 
 
 def double_point(problem, z):
@@ -162,7 +164,7 @@ def period_doubling_start(problem, params, z_pd, t_branch):
     eigvec = vt[-1]
     doubled = doubled_problem(problem)
     z2 = double_point(problem, z_pd)
-    t2 = np.asarray(double_point(problem, jnp.asarray(t_branch)))
+    t2 = np.array(double_point(problem, jnp.asarray(t_branch)))
     t2 /= np.linalg.norm(t2)
     basis = _null_space(_jacobian(doubled, z2, params), 2)
     t_in = basis @ (basis.T @ t2)

@@ -6,7 +6,7 @@ formulation and stops (besides the usual reasons) when its conditioning passes
 ``max_growth``: ‖M‖ for single shooting, the worst segment's ‖J_i‖ for multiple shooting
 (:func:`~wingrock_jax.multiple_shooting.segment_growth`). The next stage continues from the last
 point with a multiple-shooting partition chosen from the growth of the flow there
-(:func:`~wingrock_jax.multiple_shooting.segment_fractions`). Single shooting stays in use for as
+(:func:`~wingrock_jax.multiple_shooting.partition`). Single shooting stays in use for as
 long as it is well conditioned; ``metadata["shooting"]`` records every stage. The stages are
 joined into one :class:`~wingrock_jax.branch.Branch` with its special points: fold, period
 doubling, torus (:func:`~wingrock_jax.periodic.raw_to_branch`) and branch points
@@ -39,10 +39,8 @@ from .continuation import ContinuationOptions, Status, continuation
 from .multiple_shooting import (
     MAX_SEGMENT_GROWTH,
     MultipleShootingProblem,
-    multiple_shooting_problem,
-    segment_fractions,
+    partition,
     segment_growth,
-    to_multiple_jit,
     to_single,
 )
 from .periodic import PeriodicMonitor, raw_to_branch
@@ -86,11 +84,6 @@ class StageStop(eqx.Module):
 @eqx.filter_jit
 def _stage(problem, params, z0, direction, options, stop):
     return continuation(problem.residual, z0, direction, params, options, ShootingMonitor(problem), stop)
-
-
-@eqx.filter_jit
-def _growth_at(problem, z, params):
-    return segment_growth(problem, jax.jacfwd(problem.residual)(z, params))
 
 
 @eqx.filter_jit
@@ -157,10 +150,7 @@ def continue_cycles(
     z = jnp.asarray(z0, dtype=jnp.float64)
     direction = jnp.asarray(direction, dtype=jnp.float64)
     switching = shooting != "single"
-    if shooting == "multiple" and not isinstance(current, MultipleShootingProblem) or (
-        shooting == "auto" and not isinstance(current, MultipleShootingProblem)
-        and float(_growth_at(current, z, params)) > max_growth
-    ):
+    if shooting == "multiple" and not isinstance(current, MultipleShootingProblem):
         current, z, direction = _repartition(problem, current, z, direction, params, max_growth)
     stages, raws = [], []
     for _ in range(max_stages):
@@ -169,27 +159,29 @@ def continue_cycles(
         stages.append(current)
         raws.append(raw)
         count = int(raw.count)
-        if not (switching and count >= 2 and Status(int(raw.status)) == Status.USER_STOP):
-            break
-        last_growth = float(raw.monitor["growth"][count - 1])
-        if not last_growth > max_growth:
+        # Past the bound at its last point (the start included: a stage that cannot leave an
+        # ill-conditioned start ends there), unless it ended on the range or its capacity.
+        ended = Status(int(raw.status)) in (Status.PARAMETER_BOUND, Status.MAX_POINTS)
+        if not switching or count == 0 or ended or not float(raw.monitor["growth"][count - 1]) > max_growth:
             break
         try:
             current, z, direction = _repartition(problem, current, raw.z[count - 1], raw.tangent[count - 1], params,
                                                  max_growth)
         except ValueError:
             break
+        if count == 1:  # the start itself was too ill-conditioned: start again from it
+            stages.pop()
+            raws.pop()
     return _join(problem, params, stages, raws, max_growth, max_period, amplitude_index, metadata or {})
 
 
 def _repartition(problem, current, z, direction, params, max_growth):
     """The multiple-shooting problem for the orbit z of ``current``, z and direction in it."""
-    fractions = segment_fractions(current, z, params, max_growth=max_growth)
-    target = multiple_shooting_problem(problem, fractions)
-    z_new = to_multiple_jit(target, current, jnp.asarray(z), params)
+    target, z_new = partition(problem, current, z, params, max_growth=max_growth)
     n = problem.n
-    x0_dir, _, lam_dir = current.split(jnp.asarray(direction))
-    d_new = jnp.zeros_like(z_new).at[:n].set(x0_dir).at[n].set(jnp.asarray(direction)[n]).at[-1].set(lam_dir)
+    direction = jnp.asarray(direction)
+    x0_dir, _, lam_dir = current.split(direction)
+    d_new = jnp.zeros_like(z_new).at[:n].set(x0_dir).at[n].set(direction[n]).at[-1].set(lam_dir)
     return target, z_new, d_new
 
 

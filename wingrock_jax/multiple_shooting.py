@@ -22,8 +22,8 @@ as for single shooting): at m·n + 2 ≤ ~100 unknowns it is a few tens of µs, 
 stable (measured below 1e-12 residuals with multipliers of 1e10: README, "Unstable cycles").
 
 The segment fractions are an array (traced), so a new partition with the same m does not
-recompile; m is static. :func:`segment_fractions` picks both from the growth of the flow along
-an orbit.
+recompile; m is static. :func:`partition` picks both from the growth of the flow along an
+orbit.
 """
 
 import math
@@ -39,7 +39,8 @@ from .integrators import DiffraxIntegrator, FixedStepRK
 from .shooting import PeriodicOrbitProblem
 
 MAX_SEGMENT_GROWTH = 1e3  # largest ‖J_i‖ a segment may reach before the branch is re-partitioned
-SEGMENT_COUNTS = (2, 4, 8, 16, 32, 64)  # m is one of these: few distinct programs to compile
+SEGMENT_COUNTS = (8, 16, 32)  # m is one of these: few distinct programs to compile
+PROBE_SEGMENTS = 128  # pieces over which the growth of the flow is measured (4 per segment at least)
 
 
 class MultipleShootingProblem(eqx.Module):
@@ -128,11 +129,12 @@ class MultipleShootingProblem(eqx.Module):
         return orbit_states(self, z, params, jnp.arange(n_samples) / n_samples)
 
 
-def orbit_states(problem, z, params, s):
+def orbit_states(problem, z, params, s, integrator=None):
     """States of the orbit z at rescaled times ``s`` (k,) in [0, 1), (k, n); traceable.
 
     For multiple shooting each is integrated from the start of its segment, for single shooting
-    from x0 (the whole orbit is one segment)."""
+    from x0 (the whole orbit is one segment); by ``integrator`` (default the problem's)."""
+    integrator = integrator or problem.integrator
     n = problem.n
     x0, period, lam = problem.split(z)
     p = problem.params_at(params, lam)
@@ -142,7 +144,7 @@ def orbit_states(problem, z, params, s):
         starts, offsets = problem.starts(z)[seg], s - bounds[seg]
     else:
         starts, offsets = jnp.broadcast_to(x0, (s.shape[0], n)), s
-    return jax.vmap(lambda x, d: problem.integrator.flow(problem.vector_field, x, period * d, p))(starts, offsets)
+    return jax.vmap(lambda x, d: integrator.flow(problem.vector_field, x, period * d, p))(starts, offsets)
 
 
 def segment_growth(problem, jac):
@@ -158,25 +160,15 @@ def multiple_shooting_problem(single: PeriodicOrbitProblem, fractions, steps_per
     """The multiple-shooting twin of a single-shooting problem (same field, parameter, phase
     condition, integrator kind), with the segments ``fractions`` (m,).
 
-    A :class:`FixedStepRK` integrator keeps its total step count: ``ceil(n_steps / m)`` steps per
-    segment, at least 8 (``steps_per_segment`` overrides)."""
-    fractions = jnp.asarray(fractions, dtype=jnp.float64)
-    m = int(fractions.shape[0])
+    A :class:`FixedStepRK` integrator keeps its step size on the longest segment:
+    ``ceil(n_steps · max Δ_i)`` steps per segment, at least 8 (``steps_per_segment`` overrides)."""
+    fractions = np.asarray(fractions, dtype=float)
     integrator = single.integrator
     if isinstance(integrator, FixedStepRK):
-        steps = steps_per_segment or max(8, -(-int(integrator.n_steps) // m))
+        steps = steps_per_segment or max(8, math.ceil(int(integrator.n_steps) * float(fractions.max()) - 1e-9))
         integrator = FixedStepRK(steps, integrator.tableau)
-    return MultipleShootingProblem(single.vector_field, single.n, single.parameter, fractions,
+    return MultipleShootingProblem(single.vector_field, single.n, single.parameter, jnp.asarray(fractions),
                                    single.phase_index, integrator, single.parameter_scale)
-
-
-def to_multiple(target: MultipleShootingProblem, source, z, params):
-    """The orbit z of ``source`` (single or multiple shooting) as ``target``'s unknowns
-    (m·n + 2,): each new segment start integrated from the nearest start of ``source`` (a guess
-    that Newton corrects)."""
-    _, period, lam = source.split(z)
-    bounds = jnp.concatenate([jnp.zeros(1), jnp.cumsum(target.fractions)[:-1]])
-    return target.pack(orbit_states(source, z, params, bounds), period, lam)
 
 
 def to_single(problem, z):
@@ -185,64 +177,73 @@ def to_single(problem, z):
     return jnp.concatenate([x0, jnp.stack([period, lam])])
 
 
-def segment_fractions(problem, z, params, *, max_growth: float = MAX_SEGMENT_GROWTH, probe_segments: int = 64):
-    """Segment fractions for the orbit at ``z`` (either formulation) so that no segment grows by
-    more than ``sqrt(max_growth)`` (headroom for the branch to grow more unstable before it is
-    re-partitioned), and m from :data:`SEGMENT_COUNTS`.
+def partition(problem: PeriodicOrbitProblem, source, z, params, *, max_growth: float = MAX_SEGMENT_GROWTH,
+              probe_segments: int = PROBE_SEGMENTS):
+    """A multiple-shooting problem for the orbit z of ``source`` (``problem`` itself or a
+    multiple-shooting twin of it), and z in its unknowns. Runs outside jit (NumPy).
 
-    The flow is probed over ``probe_segments`` equal pieces; log ‖J_k‖₂ summed along the orbit
-    is the growth profile, and the cuts divide it equally. Runs outside jit (NumPy).
+    The flow along the orbit is probed over ``probe_segments`` equal pieces (each integrated
+    from the nearest start of ``source``): log ‖J_k‖₂ summed along the orbit is its growth
+    profile. m is the smallest of :data:`SEGMENT_COUNTS` for which an equal share of the total is
+    at most ``sqrt(max_growth)`` (headroom for the branch to grow more unstable before it is
+    partitioned again); the cuts, on the probe's grid, divide the profile (mixed half and half
+    with time, so that no segment is empty) into m equal shares, and the new segment starts are
+    the probe's own states there.
 
-    **Returns:** ``fractions`` (m,) as a NumPy array; ``ValueError`` if even the finest
-    partition of :data:`SEGMENT_COUNTS` cannot meet the bound.
+    **Returns:** ``(MultipleShootingProblem, z (m·n + 2,))``; ``ValueError`` if even
+    ``SEGMENT_COUNTS[-1]`` segments cannot meet the bound.
     """
-    probe = MultipleShootingProblem(problem.vector_field, problem.n, problem.parameter,
-                                    jnp.full(probe_segments, 1.0 / probe_segments), problem.phase_index,
-                                    _probe_integrator(problem), problem.parameter_scale)
-    zp = to_multiple_jit(probe, problem, jnp.asarray(z), params)
-    logs = np.log(np.maximum(np.asarray(_piece_norms(probe, zp, params)), 1.0))
+    starts, norms = _probe(source, jnp.asarray(z), params, probe_segments, _probe_integrator(source, probe_segments))
+    logs = np.log(np.maximum(np.asarray(norms), 1.0))
     total = float(logs.sum())
-    need = max(2, math.ceil(total / (0.5 * math.log(max_growth))))
+    need = math.ceil(total / (0.5 * math.log(max_growth)))
     m = next((k for k in SEGMENT_COUNTS if k >= need), None)
-    if m is None or m > probe_segments:
+    if m is None:
         raise ValueError(f"the flow grows by e^{total:.0f} over one period: more than {SEGMENT_COUNTS[-1]} "
                          f"segments of growth <= sqrt({max_growth:g}) would be needed")
-    # Cuts at equal shares of the growth profile, mixed with equal time so that no segment is empty.
     profile = np.concatenate([[0.0], np.cumsum(0.5 * logs / max(total, 1e-300) + 0.5 / probe_segments)])
-    profile /= profile[-1]
-    grid = np.linspace(0.0, 1.0, probe_segments + 1)
-    cuts = np.interp(np.linspace(0.0, 1.0, m + 1), profile, grid)
-    return np.diff(cuts)
-
-
-def _probe_integrator(problem):
-    integrator = problem.integrator
-    if isinstance(integrator, FixedStepRK):
-        return FixedStepRK(8, integrator.tableau)
-    return integrator
-
-
-to_multiple_jit = eqx.filter_jit(to_multiple)
+    cuts = np.rint(np.interp(np.linspace(0.0, profile[-1], m + 1), profile, np.arange(probe_segments + 1))).astype(int)
+    cuts = np.unique(cuts)  # at most m + 1 grid indices, 0 and probe_segments included
+    target = multiple_shooting_problem(problem, np.diff(cuts) / probe_segments)
+    _, period, lam = source.split(jnp.asarray(z))
+    return target, target.pack(starts[cuts[:-1]], period, lam)
 
 
 @eqx.filter_jit
-def _piece_norms(probe: MultipleShootingProblem, z, params):
-    _, period, lam = probe.split(z)
-    p = probe.params_at(params, lam)
-    jacs = jax.vmap(lambda x, d: jax.jacfwd(lambda y: probe.integrator.flow(probe.vector_field, y, period * d, p))(x))(
-        probe.starts(z), probe.fractions
-    )
-    return jnp.linalg.norm(jacs, ord=2, axis=(1, 2))
+def _probe(source, z, params, pieces: int, stepper):
+    """States at ``pieces`` equally spaced times along the orbit (pieces, n) and ‖J_k‖₂ of the
+    flow over each piece (pieces,), by classical RK4 (a third of Dopri8's stages to compile; the
+    states are a guess that Newton corrects, the norms an estimate)."""
+    _, period, lam = source.split(z)
+    p = source.params_at(params, lam)
+    s = jnp.arange(pieces) / pieces
+    starts = orbit_states(source, z, params, s, stepper)
+    piece = FixedStepRK(8, RK4)
+
+    def jac(x):
+        return jax.jacfwd(lambda y: piece.flow(source.vector_field, y, period / pieces, p))(x)
+
+    return starts, jnp.linalg.norm(jax.vmap(jac)(starts), ord=2, axis=(1, 2))
+
+
+RK4 = (((), (0.5,), (0.0, 0.5), (0.0, 0.0, 1.0)), (1 / 6, 1 / 3, 1 / 3, 1 / 6))  # classical RK4 (a, b)
+
+
+def _probe_integrator(problem, pieces: int):
+    """For the probe's states: RK4 with 8 steps per probe piece over the longest span integrated
+    (the whole period for single shooting, the longest segment for multiple shooting)."""
+    if not isinstance(problem.integrator, FixedStepRK):
+        return problem.integrator
+    longest = 1.0 if not isinstance(problem, MultipleShootingProblem) else float(jnp.max(problem.fractions))
+    return FixedStepRK(max(8, math.ceil(8 * pieces * longest)), RK4)
 
 
 __all__ = [
     "MAX_SEGMENT_GROWTH",
     "MultipleShootingProblem",
     "multiple_shooting_problem",
-    "segment_fractions",
     "orbit_states",
+    "partition",
     "segment_growth",
-    "to_multiple",
-    "to_multiple_jit",
     "to_single",
 ]

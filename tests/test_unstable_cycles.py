@@ -1,0 +1,137 @@
+"""Multiple shooting, the automatic switch to it, branch points of cycles and branch switching,
+on one small field whose answers are known in closed form (one set of compiled programs).
+
+The field (x, y, w): r' = r(λ − r² − c w²), θ' = 1, w' = (a0 + k r²) w + w³ − w⁵. On w = 0 the
+cycle has r² = λ, period 2π, and the Floquet multipliers exp(−4πλ) (radial) and
+exp(2π(a0 + kλ)) (transverse). With a0 = 0.5, k = 3 the transverse one grows from 60 to 1e10
+along the branch: single shooting must hand over to multiple shooting. With a0 = −1/2, k = 1 it
+passes +1 at λ = 1/2: a symmetry-breaking branch point (w → −w), from which the asymmetric cycles
+r² = λ − c w², λ = 1/2 − (1 − c) w² + w⁴ leave, with a fold at λ = 1/2 − (1 − c)²/4.
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from wingrock_jax.continuation import ContinuationOptions
+from wingrock_jax.cycle_branches import continue_cycles, switch_branches
+from wingrock_jax.integrators import FixedStepRK
+from wingrock_jax.multiple_shooting import MAX_SEGMENT_GROWTH, MultipleShootingProblem
+from wingrock_jax.shooting import PeriodicOrbitProblem, floquet_multipliers
+
+
+def oscillator(s, p):
+    x, y, w = s
+    rho = x * x + y * y
+    g = p["lam"] - rho - p["c"] * w * w
+    return jnp.stack([x * g - y, y * g + x, (p["a0"] + p["k"] * rho) * w + w**3 - w**5])
+
+
+PROBLEM = PeriodicOrbitProblem(oscillator, 3, "lam", phase_index=0, integrator=FixedStepRK(48))
+OPTIONS = ContinuationOptions(ds=0.02, ds_max=0.05, max_points=60, lam_min=0.05, lam_max=1.1)
+LAM0 = 0.1
+
+
+def params(a0, k, c=0.5):
+    return {"lam": jnp.asarray(LAM0), "c": jnp.asarray(c), "a0": jnp.asarray(a0), "k": jnp.asarray(k)}
+
+
+def start():
+    """The exact cycle at λ = LAM0 (x(0) = 0 on the phase condition) and the direction of λ."""
+    z0 = jnp.array([0.0, math.sqrt(LAM0), 0.0, 2 * math.pi, LAM0])
+    return z0, jnp.zeros(5).at[-1].set(1.0)
+
+
+@pytest.fixture(scope="module")
+def unstable():
+    """The branch whose transverse multiplier grows to 1e10: it must switch shooting."""
+    p = params(0.5, 3.0)
+    return p, continue_cycles(PROBLEM, p, *start(), OPTIONS)
+
+
+@pytest.fixture(scope="module")
+def symmetric():
+    """The branch with a branch point at λ = 1/2, and the branch switched there."""
+    p = params(-0.5, 1.0)
+    root = continue_cycles(PROBLEM, p, *start(), OPTIONS)
+    return p, switch_branches(root, p, OPTIONS, depth=1)
+
+
+def test_switch_to_multiple_shooting_is_automatic_and_recorded(unstable):
+    _, cycle = unstable
+    b = cycle.branch
+    stages = b.metadata["shooting"]
+    assert [s["method"] for s in stages[:2]] == ["single", "multiple"]
+    assert stages[0]["first_point"] == 0 and stages[1]["first_point"] == stages[0]["last_point"]
+    # single shooting is kept for as long as ‖M‖ stays within the bound, and no segment of the
+    # multiple-shooting stages passes it
+    single = slice(0, stages[0]["last_point"])
+    growth_single = np.abs(b.multipliers[single]).max(axis=1)
+    assert growth_single.max() < MAX_SEGMENT_GROWTH
+    assert all(s["max_growth"] <= MAX_SEGMENT_GROWTH for s in stages[1:])
+    assert b.termination == "parameter bound reached" and b.lam[-1] == pytest.approx(OPTIONS.lam_max, abs=1e-12)
+
+
+def test_multipliers_up_to_1e10_match_the_closed_form(unstable):
+    p, cycle = unstable
+    b = cycle.branch
+    transverse = np.exp(2 * math.pi * (0.5 + 3.0 * b.lam))
+    radial = np.exp(-4 * math.pi * b.lam)
+    mu = np.sort(np.abs(b.multipliers[:, 1:]), axis=1)
+    assert transverse.max() > 1e10
+    np.testing.assert_allclose(mu[:, 1], transverse, rtol=1e-8)
+    np.testing.assert_allclose(mu[:, 0], radial, rtol=1e-6)
+    assert b.trivial_multiplier_error.max() < 1e-8
+    np.testing.assert_allclose(b.peaks[:, 1], np.sqrt(b.lam), rtol=1e-10)  # r² = λ
+    np.testing.assert_allclose(b.period, 2 * math.pi, rtol=1e-10)
+
+
+def test_multiple_and_single_shooting_give_the_same_multipliers(unstable):
+    """At the first multiple-shooting points (‖M‖ from 1e3 to 1e5, where single shooting still
+    works), single shooting's residual and monodromy at the same orbit (x0, T, λ)."""
+    p, cycle = unstable
+    b = cycle.branch
+    first = b.metadata["shooting"][1]["first_point"]
+    ks = [k for k in range(first + 1, len(b)) if np.abs(b.multipliers[k]).max() < 1e5][:3]
+    assert len(ks) == 3 and isinstance(cycle.stages[cycle.stage_of[ks[0]]], MultipleShootingProblem)
+    for k in ks:
+        z = jnp.concatenate([jnp.asarray(b.x0[k]), jnp.asarray([b.period[k], b.lam[k]])])
+        residual, monodromy = single_shooting_check(z, p)
+        assert float(jnp.max(jnp.abs(residual))) < 1e-9
+        mu_single = np.sort(np.abs(np.asarray(floquet_multipliers(monodromy))))
+        np.testing.assert_allclose(np.sort(np.abs(b.multipliers[k])), mu_single, rtol=1e-8)
+
+
+@jax.jit
+def single_shooting_check(z, p):
+    return PROBLEM.residual(z, p), PROBLEM.monodromy(z, p)
+
+
+def test_branch_point_is_located_and_the_switched_branch_has_its_fold(symmetric):
+    _, (root, child) = symmetric
+    (bp,) = [sp for sp in root.branch.special_points if sp.kind == "branch_point"]
+    assert bp.status == "converged" and bp.lam == pytest.approx(0.5, abs=1e-10)
+    assert not root.branch.folds  # the symmetric branch has none
+    b = child.branch
+    assert b.metadata["parent"] == 0
+    assert b.metadata["origin"]["type"] == "branch_point" and b.metadata["origin"]["param"] == bp.lam
+    (fold,) = b.folds
+    assert fold.status == "converged" and fold.lam == pytest.approx(0.5 - 0.25**2, abs=1e-10)
+    # every switched cycle is asymmetric (w ≠ 0) and on the closed-form curve
+    w = b.x0[:, 2]
+    assert np.all(np.abs(w) > 1e-3)
+    np.testing.assert_allclose(b.lam, 0.5 - 0.5 * w**2 + w**4, atol=1e-10)
+    assert b.trivial_multiplier_error.max() < 1e-9
+
+
+def test_bad_switching_arguments_are_refused(symmetric):
+    p, (root, _) = symmetric
+    with pytest.raises(ValueError, match="depth must be >= 0"):
+        switch_branches(root, p, OPTIONS, depth=-1)
+    with pytest.raises(ValueError, match="kinds must be among"):
+        switch_branches(root, p, OPTIONS, kinds=("hopf",))
+    with pytest.raises(ValueError, match="shooting must be"):
+        continue_cycles(PROBLEM, p, *start(), OPTIONS, shooting="double")
