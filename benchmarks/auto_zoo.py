@@ -307,7 +307,7 @@ UNSTABLE_SYSTEMS = (
         "written in coordinates u = Q v rotated by 45 degrees in the (v2, v3) plane (so that rounding "
         "errors feed the unstable direction, as in any real system): a subcritical Hopf point at "
         "mu = 0, a fold of cycles at mu = -1/4, r^2 = 1/2, period 2 pi; the transverse multiplier "
-        "exp(2 pi (a0 + k r^2)) grows from 23 at the Hopf point to 3.6e9 at the fold and 1e16 at the end",
+        "exp(2 pi (a0 + k r^2)) grows from 23 at the Hopf point to 3.6e9 at the fold and 3e18 at the end of the range",
         ds=0.005, dsmax=0.01,
     ),
     System(

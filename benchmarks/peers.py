@@ -150,7 +150,8 @@ def run_switched(system: auto_zoo.System, depth: int, kinds) -> tuple[list, floa
     (member,) = field_sweep(pipeline, [dict(system.params)], start_state(system))
     trees = switched_cycles(pipeline, member, depth=depth, kinds=tuple(SWITCH_KINDS[k] for k in kinds))
     seconds = time.perf_counter() - t0
-    single = [{"points": [(sp.kind, float(sp.lam)) for sp in b.special_points], "termination": b.termination}
+    single = [{"points": [(sp.kind, float(sp.lam)) for sp in b.special_points], "termination": b.termination,
+               "last": float(b.lam[-1]), "max_multiplier": float(abs(b.multipliers[:, 1:]).max())}
               for b in member.branches if b is not None]
     out = []
     for tree in trees:
@@ -205,7 +206,8 @@ def main_switching(names) -> int:
             came = "" if b["parent"] is None else f" from branch {b['parent']}'s {b['origin']['type']} at {b['origin']['param']:.8f}"
             print(f"  branch {k}{came}: shooting {b['shooting']}, max |mu| {b['max_multiplier']:.1e}, {b['termination']}")
         for b in single:
-            print(f"  single shooting alone (the batch program): {b['points']}, {b['termination']}")
+            print(f"  single shooting alone (the batch program): {b['points']}, {b['termination']} at "
+                  f"{system.parameter} = {b['last']:.6f}, max |mu| {b['max_multiplier']:.1e}")
         pds = sorted(o["param"] for _, _, o in result["matched"] if o["type"] == "period_doubling")
         if len(pds) >= 3:
             ratios = [(pds[i + 1] - pds[i]) / (pds[i + 2] - pds[i + 1]) for i in range(len(pds) - 2)]

@@ -58,6 +58,12 @@ _EXPORTS = {
     "wing_rock_hopf": "wing_rock",
     "wing_rock_problem": "wing_rock",
     "use_all_cores": "_jax_setup",
+    "CycleBranch": "cycle_branches",
+    "continue_cycles": "cycle_branches",
+    "switch_branches": "cycle_branches",
+    "switched_cycles": "field_switching",
+    "MultipleShootingProblem": "multiple_shooting",
+    "multiple_shooting_problem": "multiple_shooting",
 }
 
 __all__ = sorted(_EXPORTS)

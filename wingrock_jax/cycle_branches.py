@@ -54,12 +54,16 @@ CONDITIONING = "shooting conditioning bound reached"
 
 class ShootingMonitor(eqx.Module):
     """:class:`~wingrock_jax.periodic.PeriodicMonitor`'s record, plus ``growth`` (the shooting
-    map's conditioning) and ``bp_vector`` (the branch-point test's vector)."""
+    map's conditioning) and ``bp_vector`` (the branch-point test's vector); with multiple
+    shooting, the period-doubling test from the segment blocks
+    (:meth:`~wingrock_jax.multiple_shooting.MultipleShootingProblem.period_doubling_test`)."""
 
     problem: PeriodicOrbitProblem | MultipleShootingProblem
 
     def __call__(self, z, jac, params):
         out = PeriodicMonitor(self.problem)(z, jac, params)
+        if isinstance(self.problem, MultipleShootingProblem):
+            out["pd_test"] = self.problem.period_doubling_test(jac)
         return {**out, "growth": segment_growth(self.problem, jac), "bp_vector": branch_point_vector(jac)}
 
 

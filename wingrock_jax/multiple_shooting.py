@@ -115,6 +115,18 @@ class MultipleShootingProblem(eqx.Module):
         blocks = self.segment_jacobians(jac)
         return jax.lax.fori_loop(1, self.segments, lambda i, m: blocks[i] @ m, blocks[0])
 
+    def period_doubling_test(self, jac):
+        """det(M + I) up to a constant sign, as |det B₊|^(1/(m·n)) with its sign: B₊ is the block
+        part ∂G/∂(x_0, ..., x_{m-1}) with the closing block −I made +I, whose determinant is
+        ±det(J_{m-1} ⋯ J_0 + I) without forming the product (whose rounding, at multipliers of
+        1e12 and more, would decide the sign of det(M + I) at random)."""
+        n, m = self.n, self.segments
+        cols = jnp.concatenate([jnp.arange(n), n + 1 + jnp.arange((m - 1) * n)])
+        blocks = jac[: m * n][:, cols]
+        blocks = blocks.at[(m - 1) * n :, :n].add(2.0 * jnp.eye(n))
+        sign, logdet = jnp.linalg.slogdet(blocks)
+        return sign * jnp.exp(logdet / (m * n))
+
     def monodromy(self, z, params):
         """∂x(1)/∂x_0 at z, (n, n), by forward-mode autodiff through the segments."""
         return self.monodromy_from_jacobian(jax.jacfwd(self.residual)(z, params))

@@ -19,6 +19,7 @@ from .common import add_json_arg, command_help, write_json
 MAX_MEMBERS = 1024  # parameter sets per --sweep grid (each one whole equilibrium and cycle branch)
 MAX_PROBE_STATES = 64  # largest state dimension tried when --x0 is not given
 TRIVIAL_TOL = 1e-6  # |μ_trivial − 1| above this at a special point's bracket: status "inaccurate"
+MAX_SWITCH_DEPTH = 8  # levels of --switch (a period-doubling cascade doubles the period at each)
 
 
 def register(subparsers) -> None:
@@ -45,6 +46,10 @@ def register(subparsers) -> None:
     parser.add_argument("--sweep", action="append", default=[], metavar="NAME=LIST|START:STOP:N",
                         help=f"sweep a parameter over a list a,b,c or START:STOP:N values (repeatable: the grid "
                         f"product, at most {MAX_MEMBERS} sets), run as one batch")
+    parser.add_argument("--switch", metavar="DEPTH", help=f"continue the cycles again with the switch to multiple "
+                        f"shooting where they grow too unstable, detect their branch points, and follow the branches "
+                        f"leaving every branch point and period doubling, DEPTH levels deep (0 to {MAX_SWITCH_DEPTH}); "
+                        f"in the JSON each branch records its parent and the point it came from")
     add_json_arg(parser)
     parser.add_argument("--plot", metavar="FILE", help="draw the bifurcation diagram (max |x − x_H| against the "
                         "parameter; stable solid, unstable dashed, special points marked)")
@@ -102,12 +107,18 @@ def parse_inputs(args) -> dict:
         max_period = as_number("--max-period", args.max_period)
         if not max_period > 0:
             raise ValueError(f"--max-period must be > 0, got {args.max_period!r}")
+    switch = getattr(args, "switch", None)
+    if switch is not None:
+        text = str(switch).strip()
+        if not text.isdigit() or not 0 <= int(text) <= MAX_SWITCH_DEPTH:
+            raise ValueError(f"--switch must be an integer DEPTH from 0 to {MAX_SWITCH_DEPTH}, got {args.switch!r}")
+        switch = int(text)
     outputs = {f"--{k}": getattr(args, k) for k in ("json", "plot") if getattr(args, k) is not None}
     for option, target in outputs.items():
         check_output(option, target, "json" if option == "--json" else "figure", allow_stdout=option == "--json")
     check_distinct(**outputs)
     return {"path": path, "func": func, "range": (lo, hi), "params": params, "axes": axes, "x0": x0,
-            "max_period": max_period}
+            "max_period": max_period, "switch": switch}
 
 
 def load_field(path: str, func: str):
@@ -329,13 +340,20 @@ def run(args) -> int:
     members = [{**inputs["params"], **g, parameter: lo} for g in grid]
     pipeline = field_pipeline(field, len(x0), parameter, lo, hi)
     results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
-    write_json(document(results, parameter, bool(inputs["axes"])), args.json)
+    doc = document(results, parameter, bool(inputs["axes"]))
+    if inputs["switch"] is not None:
+        switched = _switch(pipeline, results, inputs["switch"], inputs["max_period"])
+        for record, trees in zip(doc.get("members", [doc]), switched):
+            record["periodic"] = switched_records(trees)
+    write_json(doc, args.json)
     if args.plot:
         from ..outputs import save_figure
 
         save_figure(figure(results, parameter, (lo, hi), f"{Path(inputs['path']).name}:{name}"), args.plot)
     if args.json != "-":
         _print_table(results, parameter, tuple(inputs["axes"]))
+        if inputs["switch"] is not None:
+            _print_switched(doc.get("members", [doc]), parameter)
     if all(r.equilibrium["count"] == 0 for r in results):  # valid input, but nothing to continue
         print(f"wingrock continue: failed: no equilibrium converged from x0 = {list(x0)} at {parameter} = {lo:g}",
               file=sys.stderr)
@@ -367,3 +385,50 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
     console().print(table)
     if len(results) > 40:
         console().print(f"... {len(results) - 40} more parameter sets (use --json for all)")
+
+
+def _switch(pipeline, results, depth: int, max_period: float) -> list:
+    """Per member, per Hopf point: the cycles and the branches switched from them (``--switch``)."""
+    from ..field_switching import switched_cycles
+
+    return [switched_cycles(pipeline, r, depth=depth, max_period=max_period) for r in results]
+
+
+def switched_records(trees) -> list[dict]:
+    """The ``periodic`` records with ``--switch``: per Hopf point its cycles, then every branch
+    switched from them, each with ``parent`` (index in this list; None for the cycles of a Hopf
+    point), ``from`` (``{"type", "param", "period"}`` of the point it left) and ``shooting``
+    (one ``{"method", "segments", "first_point", "last_point"}`` per stage)."""
+    out = []
+    for i, tree in enumerate(trees):
+        if not tree:  # no small cycle converged next to this Hopf point
+            out.append({**periodic_record(None, i), "parent": None, "from": None, "shooting": []})
+        base = len(out)
+        for cycle in tree:
+            b = cycle.branch
+            record = periodic_record(b, i)
+            parent, origin = b.metadata.get("parent"), b.metadata.get("origin")
+            record["parent"] = None if parent is None else base + parent
+            record["from"] = None if origin is None else {k: _finite(origin[k]) if k != "type" else origin[k]
+                                                          for k in ("type", "param", "period")}
+            record["shooting"] = [{k: st[k] for k in ("method", "segments", "first_point", "last_point")}
+                                  for st in b.metadata["shooting"]]
+            out.append(record)
+    return out
+
+
+def _print_switched(records, parameter: str) -> None:
+    """One line per switched branch: where it came from, its special points and its end."""
+    from rich.markup import escape
+
+    from ..console import console
+
+    for m, member in enumerate(records):
+        for k, rec in enumerate(member["periodic"]):
+            came = "from its Hopf point" if rec["from"] is None else (
+                f"from branch {rec['parent']}'s {rec['from']['type']} at {parameter} = {rec['from']['param']:.9g}")
+            points = ", ".join(f"{sp['type']} {sp['param']:.9g} ({sp['status']})" for sp in rec["special_points"] if sp["param"] is not None)
+            shooting = "+".join(f"{st['method']}({st['segments']})" for st in rec["shooting"])
+            label = f"member {m} " if len(records) > 1 else ""
+            console().print(escape(f"{label}branch {k} {came}: {points or 'no special points'}; {shooting} shooting; "
+                                   f"{rec['termination']}"))
