@@ -10,12 +10,15 @@ r² = λ − c w², λ = 1/2 − (1 − c) w² + w⁴ leave, with a fold at λ =
 """
 
 import math
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from .helpers import PERIOD_DOUBLING, zoo, zoo_params
+from wingrock_jax.branch_points import period_doubling_start
 from wingrock_jax.continuation import ContinuationOptions
 from wingrock_jax.cycle_branches import continue_cycles, switch_branches
 from wingrock_jax.integrators import FixedStepRK
@@ -135,3 +138,33 @@ def test_bad_switching_arguments_are_refused(symmetric):
         switch_branches(root, p, OPTIONS, kinds=("hopf",))
     with pytest.raises(ValueError, match="shooting must be"):
         continue_cycles(PROBLEM, p, *start(), OPTIONS, shooting="double")
+
+
+def test_period_doubling_start_is_the_eigenvector_of_minus_one_at_twice_the_period():
+    """The zoo's period doubling at μ = 1/2 (tests/helpers.py: the multiplier −1 lives in the
+    transverse w-plane): the doubled problem's start is the T-cycle traversed twice, a zero of
+    the 2T residual, and the new direction is a null vector of its Jacobian orthogonal to the
+    doubled branch, pointing into the w-plane (the −1 eigenvector), with no change of T or μ."""
+    p = zoo_params(**PERIOD_DOUBLING)
+    problem = PeriodicOrbitProblem(zoo, 4, "mu", integrator=FixedStepRK(32))
+    z_pd = jnp.array([0.0, math.sqrt(0.5), 0.0, 0.0, 2 * math.pi, 0.5])
+    t_branch = jnp.array([0.0, 0.5 / math.sqrt(0.5), 0.0, 0.0, 0.0, 1.0])  # d(x0, T, μ)/dμ along r² = μ
+    doubled, z2, direction = period_doubling_start(problem, p, z_pd, t_branch / jnp.linalg.norm(t_branch))
+    assert doubled.integrator.n_steps == 64 and float(z2[4]) == pytest.approx(4 * math.pi)
+    residual, jac = jax.jit(lambda z, q: (doubled.residual(z, q), jax.jacfwd(doubled.residual)(z, q)))(z2, p)
+    assert float(jnp.max(jnp.abs(residual))) < 1e-10
+    assert float(jnp.max(jnp.abs(jac @ direction))) < 1e-9
+    assert abs(float(direction @ t_branch)) < 1e-9
+    assert np.linalg.norm(direction[2:4]) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_switch_depth_on_the_command_line_is_checked(capsys, monkeypatch):
+    from wingrock_jax.cli import main
+
+    monkeypatch.chdir(Path(__file__).resolve().parent.parent)
+    argv = ["continue", "examples/symmetric.py:oscillator", "--parameter", "L", "--range=-0.2:1",
+            "--param", "C=0.5", "--param", "NU=0.5"]
+    for bad in ("-1", "x", "9"):
+        assert main([*argv, "--switch", bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--switch must be an integer DEPTH from 0 to 8" in err[0], err
