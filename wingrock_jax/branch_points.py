@@ -27,11 +27,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import linalg
 from .continuation import newton_corrector
 from .integrators import FixedStepRK
 from .multiple_shooting import MultipleShootingProblem
-from .shooting import PeriodicOrbitProblem
 
 
 def branch_point_vector(jac):

@@ -21,7 +21,6 @@ import dataclasses
 import math
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -100,8 +99,10 @@ class CycleBranch:
     """A branch from :func:`continue_cycles`.
 
     ``branch``: the :class:`~wingrock_jax.branch.Branch` (all stages joined; ``metadata``:
-    ``"shooting"`` (one record per stage: ``method``, ``segments``, ``first_point``,
-    ``last_point``), ``"parent"`` and ``"origin"`` for a switched branch); ``problem``: the
+    ``"shooting"`` (one record per stage: ``method`` "single" or "multiple", ``segments``,
+    ``first_point``/``last_point`` on the joined branch (None if its start failed),
+    ``max_growth`` (the largest conditioning met), ``ended`` (why the stage stopped)),
+    ``"parent"`` and ``"origin"`` for a switched branch); ``problem``: the
     single-shooting problem it belongs to (for a period-doubled branch, the doubled one);
     ``stages``: the problem of each stage; ``stage_of``: (N,) stage index of each point;
     ``z``/``tangent``: (N, ·) each point's unknowns and tangent in its stage's layout.
@@ -176,7 +177,7 @@ def continue_cycles(
         if count == 1:  # the start itself was too ill-conditioned: start again from it
             stages.pop()
             raws.pop()
-    return _join(problem, params, stages, raws, max_growth, max_period, amplitude_index, metadata or {})
+    return _join(problem, params, stages, raws, max_growth, max_period, metadata or {})
 
 
 def _repartition(problem, current, z, direction, params, max_growth):
@@ -189,12 +190,17 @@ def _repartition(problem, current, z, direction, params, max_growth):
     return target, z_new, d_new
 
 
-def _join(problem, params, stages, raws, max_growth, max_period, amplitude_index, metadata) -> CycleBranch:
+def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> CycleBranch:
     parts, records, stage_of, zs, ts = [], [], [], [], []
     offset = 0
     for i, (stage, raw) in enumerate(zip(stages, raws)):
         count = int(raw.count)
-        if count == 0:
+        method = "multiple" if isinstance(stage, MultipleShootingProblem) else "single"
+        segments = stage.segments if isinstance(stage, MultipleShootingProblem) else 1
+        ended = Status(int(raw.status)).message
+        if count == 0:  # its start did not converge: the branch ends here, saying why
+            records.append({"method": method, "segments": segments, "first_point": None, "last_point": None,
+                            "max_growth": None, "ended": ended})
             continue
         part = raw_to_branch(stage, params, raw, metadata={})
         z = np.asarray(raw.z[:count])
@@ -213,10 +219,8 @@ def _join(problem, params, stages, raws, max_growth, max_period, amplitude_index
         stage_of += [i] * (count - skip)
         zs += list(z[skip:])
         ts += list(t[skip:])
-        records.append({"method": "multiple" if isinstance(stage, MultipleShootingProblem) else "single",
-                        "segments": stage.segments if isinstance(stage, MultipleShootingProblem) else 1,
-                        "first_point": first, "last_point": first + count - 1,
-                        "max_growth": float(np.max(np.asarray(raw.monitor["growth"][:count])))})
+        records.append({"method": method, "segments": segments, "first_point": first, "last_point": first + count - 1,
+                        "max_growth": float(np.max(np.asarray(raw.monitor["growth"][:count]))), "ended": ended})
         offset = first + count
     if not parts:
         branch = raw_to_branch(stages[0], params, raws[0], metadata={})
@@ -227,13 +231,13 @@ def _join(problem, params, stages, raws, max_growth, max_period, amplitude_index
                         multipliers=cat("multipliers"), stable=cat("stable"), tangent_lam=cat("tangent_lam"),
                         special_points=sorted([sp for p, _ in parts for sp in p.special_points], key=lambda s: s.index),
                         termination="", state_names=parts[0][0].state_names)
-        termination = _termination(raws[len(records) - 1], branch, problem.n, max_growth, max_period, amplitude_index)
+        termination = _termination(raws[-1], branch, max_growth, max_period)
     branch.termination = termination
     branch.metadata = {**metadata, "shooting": records}
     return CycleBranch(branch, problem, list(stages), np.asarray(stage_of, dtype=int), zs, ts)
 
 
-def _termination(raw, branch, n, max_growth, max_period, amplitude_index) -> str:
+def _termination(raw, branch, max_growth, max_period) -> str:
     status = Status(int(raw.status))
     if status != Status.USER_STOP:
         return status.message
@@ -247,7 +251,6 @@ def _termination(raw, branch, n, max_growth, max_period, amplitude_index) -> str
 
 def _branch_points(stage, params, z, t, vectors) -> list[SpecialPoint]:
     """The branch points bracketed on one stage, located on their segments."""
-    n = stage.n
     out = []
     test = branch_point_test(t, vectors)
     for k in brackets(test):

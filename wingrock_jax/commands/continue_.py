@@ -398,7 +398,7 @@ def switched_records(trees) -> list[dict]:
     """The ``periodic`` records with ``--switch``: per Hopf point its cycles, then every branch
     switched from them, each with ``parent`` (index in this list; None for the cycles of a Hopf
     point), ``from`` (``{"type", "param", "period"}`` of the point it left) and ``shooting``
-    (one ``{"method", "segments", "first_point", "last_point"}`` per stage)."""
+    (one ``{"method", "segments", "first_point", "last_point", "ended"}`` per stage)."""
     out = []
     for i, tree in enumerate(trees):
         if not tree:  # no small cycle converged next to this Hopf point
@@ -406,12 +406,12 @@ def switched_records(trees) -> list[dict]:
         base = len(out)
         for cycle in tree:
             b = cycle.branch
-            record = periodic_record(b, i)
+            record = periodic_record(b, i) if len(b) else {**periodic_record(None, i), "termination": b.termination}
             parent, origin = b.metadata.get("parent"), b.metadata.get("origin")
             record["parent"] = None if parent is None else base + parent
             record["from"] = None if origin is None else {k: _finite(origin[k]) if k != "type" else origin[k]
                                                           for k in ("type", "param", "period")}
-            record["shooting"] = [{k: st[k] for k in ("method", "segments", "first_point", "last_point")}
+            record["shooting"] = [{k: st[k] for k in ("method", "segments", "first_point", "last_point", "ended")}
                                   for st in b.metadata["shooting"]]
             out.append(record)
     return out
