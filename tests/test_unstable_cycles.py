@@ -12,13 +12,12 @@ r² = λ − c w², λ = 1/2 − (1 − c) w² + w⁴ leave, with a fold at λ =
 import math
 from pathlib import Path
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from .helpers import PERIOD_DOUBLING, zoo, zoo_params
-from wingrock_jax.branch_points import period_doubling_start
+from wingrock_jax.branch_points import period_doubling_start, residual_and_jacobian
 from wingrock_jax.continuation import ContinuationOptions
 from wingrock_jax.cycle_branches import continue_cycles, switch_branches
 from wingrock_jax.integrators import FixedStepRK
@@ -102,15 +101,10 @@ def test_multiple_and_single_shooting_give_the_same_multipliers(unstable):
     assert len(ks) == 3 and isinstance(cycle.stages[cycle.stage_of[ks[0]]], MultipleShootingProblem)
     for k in ks:
         z = jnp.concatenate([jnp.asarray(b.x0[k]), jnp.asarray([b.period[k], b.lam[k]])])
-        residual, monodromy = single_shooting_check(z, p)
+        residual, jac = residual_and_jacobian(PROBLEM, z, p)  # the program switching compiles
         assert float(jnp.max(jnp.abs(residual))) < 1e-9
-        mu_single = np.sort(np.abs(np.asarray(floquet_multipliers(monodromy))))
+        mu_single = np.sort(np.abs(np.asarray(floquet_multipliers(PROBLEM.monodromy_from_jacobian(jac)))))
         np.testing.assert_allclose(np.sort(np.abs(b.multipliers[k])), mu_single, rtol=1e-8)
-
-
-@jax.jit
-def single_shooting_check(z, p):
-    return PROBLEM.residual(z, p), PROBLEM.monodromy(z, p)
 
 
 def test_branch_point_is_located_and_the_switched_branch_has_its_fold(symmetric):
@@ -151,7 +145,7 @@ def test_period_doubling_start_is_the_eigenvector_of_minus_one_at_twice_the_peri
     t_branch = jnp.array([0.0, 0.5 / math.sqrt(0.5), 0.0, 0.0, 0.0, 1.0])  # d(x0, T, μ)/dμ along r² = μ
     doubled, z2, direction = period_doubling_start(problem, p, z_pd, t_branch / jnp.linalg.norm(t_branch))
     assert doubled.integrator.n_steps == 64 and float(z2[4]) == pytest.approx(4 * math.pi)
-    residual, jac = jax.jit(lambda z, q: (doubled.residual(z, q), jax.jacfwd(doubled.residual)(z, q)))(z2, p)
+    residual, jac = residual_and_jacobian(doubled, z2, p)
     assert float(jnp.max(jnp.abs(residual))) < 1e-10
     assert float(jnp.max(jnp.abs(jac @ direction))) < 1e-9
     assert abs(float(direction @ t_branch)) < 1e-9

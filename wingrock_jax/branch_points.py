@@ -27,7 +27,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .continuation import newton_corrector
 from .integrators import FixedStepRK
 from .multiple_shooting import MultipleShootingProblem
 
@@ -46,10 +45,35 @@ def branch_point_test(tangents, vectors):
 
 
 @eqx.filter_jit
-def _point_and_det(problem, params, w_guess, row, value, tol):
-    w, ok, _, _, jac = newton_corrector(problem.residual, w_guess, row, value, params, tol, 30)
-    sign, logdet = jnp.linalg.slogdet(jnp.concatenate([jac, row[None, :]], axis=0))
-    return w, sign, logdet, ok
+def residual_and_jacobian(problem, z, params):
+    """``(G(z) (m,), ∂G/∂z (m, m + 1))`` of any shooting problem, jitted: the one compiled
+    program that branch-point location and switching evaluate, point after point."""
+    def full(w):
+        g = problem.residual(w, params)
+        return g, g
+
+    jac, g = jax.jacfwd(full, has_aux=True)(z)
+    return g, jac
+
+
+def _corrected(problem, params, w, row, value, tol, max_iter: int = 30):
+    """Newton on ``[G(w); row·w − value] = 0`` outside jit, over :func:`residual_and_jacobian`;
+    ``(w, jac, converged)``. Stops as failed when an update does not shrink."""
+    last = np.inf
+    for _ in range(max_iter):
+        g, jac = (np.asarray(a) for a in residual_and_jacobian(problem, jnp.asarray(w), params))
+        f = np.concatenate([g, [row @ w - value]])
+        try:
+            step = np.linalg.solve(np.vstack([jac, row]), f)
+        except np.linalg.LinAlgError:  # exactly at a branch point (a symmetric branch can hit it)
+            step = np.linalg.lstsq(np.vstack([jac, row]), f, rcond=None)[0]
+        size = float(np.max(np.abs(step)))
+        if not np.isfinite(size) or size > last:
+            return w, jac, False
+        w, last = w - step, size
+        if size < tol and np.max(np.abs(f)) < 10 * tol + 1e3 * size:
+            return w, jac, True
+    return w, jac, False
 
 
 def branch_point_on_segment(problem, params, z_a, t_a, z_b, *, tol: float = 1e-11, max_iter: int = 40):
@@ -57,24 +81,24 @@ def branch_point_on_segment(problem, params, z_a, t_a, z_b, *, tol: float = 1e-1
 
     z(s) solves ``G(z) = 0, t_a·(z − z_a) = s``; the branch point is the zero of
     det([∂G/∂z(z(s)); t_aᵀ]), found by Illinois regula falsi on s ∈ [0, t_a·(z_b − z_a)].
-    Runs in Python over one jitted corrector (few iterations). Close to the branch point the
-    corrector's matrix is nearly singular, so the iteration also stops, converged, once the
-    bracket is below ``tol``.
+    Runs in Python: each point by Newton over the jitted :func:`residual_and_jacobian`
+    (a few hundred small solves; the same compiled program as switching uses, no other).
 
     **Returns:** ``(z (m + 1,), converged, bracket width in s)``.
     """
-    z_a, t_a, z_b = (jnp.asarray(v, dtype=jnp.float64) for v in (z_a, t_a, z_b))
+    z_a, t_a, z_b = (np.asarray(v, dtype=float) for v in (z_a, t_a, z_b))
     base = float(t_a @ z_a)
     s_b = float(t_a @ (z_b - z_a))
 
     def value(s, guess):
-        w, sign, logdet, ok = _point_and_det(problem, params, guess, t_a, jnp.asarray(base + s), tol)
-        return np.asarray(w), float(sign), float(logdet), bool(ok)
+        w, jac, ok = _corrected(problem, params, np.asarray(guess, dtype=float), t_a, base + s, tol)
+        sign, logdet = np.linalg.slogdet(np.vstack([jac, t_a]))
+        return w, float(sign), float(logdet), ok
 
     w0, sg0, ld0, ok0 = value(0.0, z_a)
     w1, sg1, ld1, ok1 = value(s_b, z_b)
     if not (ok0 and ok1) or sg0 * sg1 >= 0:
-        return np.asarray(z_a), False, abs(s_b)
+        return z_a, False, abs(s_b)
     ref = 0.5 * (ld0 + ld1)  # the scalar in units that stay near 1 (det can be 1e±100)
     lo, f_lo, w_lo = 0.0, sg0 * np.exp(ld0 - ref), w0
     hi, f_hi, w_hi = s_b, sg1 * np.exp(ld1 - ref), w1
@@ -85,10 +109,12 @@ def branch_point_on_segment(problem, params, z_a, t_a, z_b, *, tol: float = 1e-1
         if not min(lo, hi) < s < max(lo, hi):
             s = 0.5 * (lo + hi)
         guess = w_lo + (s - lo) / (hi - lo) * (w_hi - w_lo)
-        w, sg, ld, ok = value(s, jnp.asarray(guess))
+        w, sg, ld, ok = value(s, guess)
         if not ok:
             break
         f = sg * np.exp(ld - ref)
+        if f == 0.0:  # the corrector's matrix is singular: this is the branch point
+            return w, True, 0.0
         if f * f_hi < 0:
             lo, f_lo, w_lo = hi, f_hi, w_hi
         else:
@@ -100,11 +126,6 @@ def branch_point_on_segment(problem, params, z_a, t_a, z_b, *, tol: float = 1e-1
     return z_bp, bool(width <= max(tol, 1e-7 * abs(s_b))), width
 
 
-@eqx.filter_jit
-def _jacobian(problem, z, params):
-    return jax.jacfwd(problem.residual)(z, params)
-
-
 def _null_space(jac, dim: int):
     """The last ``dim`` right singular vectors of jac (m, m+1), as columns (m+1, dim)."""
     _, _, vt = np.linalg.svd(np.asarray(jac))
@@ -114,7 +135,7 @@ def _null_space(jac, dim: int):
 def second_tangent(problem, params, z_bp, t_branch):
     """The unit tangent (m + 1,) of the other branch through the branch point z_bp: the unit
     vector of the two-dimensional null space of ∂G/∂z at z_bp orthogonal to ``t_branch``."""
-    basis = _null_space(_jacobian(problem, jnp.asarray(z_bp), params), 2)
+    basis = _null_space(residual_and_jacobian(problem, jnp.asarray(z_bp), params)[1], 2)
     t = np.asarray(t_branch, dtype=float)
     t_in = basis @ (basis.T @ t)
     t_in /= np.linalg.norm(t_in)
@@ -157,14 +178,14 @@ def period_doubling_start(problem, params, z_pd, t_branch):
     """
     z_pd = jnp.asarray(z_pd)
     n = problem.n
-    monodromy = np.asarray(_monodromy(problem, z_pd, params))
+    monodromy = np.asarray(problem.monodromy_from_jacobian(residual_and_jacobian(problem, z_pd, params)[1]))
     _, _, vt = np.linalg.svd(monodromy + np.eye(n))
     eigvec = vt[-1]
     doubled = doubled_problem(problem)
     z2 = double_point(problem, z_pd)
     t2 = np.array(double_point(problem, jnp.asarray(t_branch)))
     t2 /= np.linalg.norm(t2)
-    basis = _null_space(_jacobian(doubled, z2, params), 2)
+    basis = _null_space(residual_and_jacobian(doubled, z2, params)[1], 2)
     t_in = basis @ (basis.T @ t2)
     t_in /= np.linalg.norm(t_in)
     probe = np.zeros(z2.shape[0])
@@ -175,11 +196,6 @@ def period_doubling_start(problem, params, z_pd, t_branch):
     return doubled, z2, direction
 
 
-@eqx.filter_jit
-def _monodromy(problem, z, params):
-    return problem.monodromy(z, params)
-
-
 __all__ = [
     "branch_point_on_segment",
     "branch_point_test",
@@ -187,5 +203,6 @@ __all__ = [
     "double_point",
     "doubled_problem",
     "period_doubling_start",
+    "residual_and_jacobian",
     "second_tangent",
 ]
