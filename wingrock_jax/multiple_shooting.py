@@ -18,8 +18,10 @@ rows hold J_i = ∂φ(x_i)/∂x_i, −I, and the T and λ columns. The monodromy
 J_{m-1} ⋯ J_0 (:meth:`MultipleShootingProblem.monodromy_from_jacobian`), so the same
 :class:`~wingrock_jax.periodic.PeriodicMonitor`, continuation core and locators serve both.
 The Newton step solves the bordered system by dense LU with partial pivoting (``linalg.solve``,
-as for single shooting): at m·n + 2 ≤ ~100 unknowns it is a few tens of µs, and pivoting keeps it
-stable (measured below 1e-12 residuals with multipliers of 1e10: README, "Unstable cycles").
+as for single shooting; m·n + 2 ≤ ~100 unknowns here), not a structured almost-block-diagonal
+solver: pivoting keeps it stable, and the residual it drives to zero has no long integration
+in it (the branches of ``tests/test_unstable_cycles.py`` converge to 1e-10 with multipliers
+of 1e10 and more).
 
 The segment fractions are an array (traced), so a new partition with the same m does not
 recompile; m is static. :func:`partition` picks both from the growth of the flow along an
