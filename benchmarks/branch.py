@@ -32,12 +32,12 @@ def diffrax_branch():
     constant steps per period, the same map as the hand-written fixed-step path (an adaptive
     controller makes the shooting map only piecewise smooth, and Newton's 1e-12 start
     tolerance then fails)."""
-    integrator = wr.DiffraxIntegrator(controller=diffrax.ConstantStepSize(), dt0=1.0 / wr.wing_rock.N_STEPS)
+    integrator = wr.DiffraxIntegrator(controller=diffrax.ConstantStepSize(), dt0=1.0 / wr.wingrock.problem.N_STEPS)
     problem = wr.PeriodicOrbitProblem(wr.augmented, 6, "alpha", 2, integrator, math.pi / 180)
     params = wr.wing_rock_params(14.3)
     hopf = wr.wing_rock_hopf().point
     z0, d, j = start_from_hopf(problem, params, hopf)
-    raw = continue_periodic(problem, params, z0, d, wr.wing_rock.default_options(), j)
+    raw = continue_periodic(problem, params, z0, d, wr.wingrock.problem.default_options(), j)
     return raw_to_branch(problem, params, raw)
 
 

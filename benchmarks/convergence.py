@@ -15,7 +15,7 @@ def main() -> None:
     rows = []
     for n_steps in (16, 24, 32, 48, 64, 96):
         for tol in (1e-8, 1e-10):
-            br = wr.wing_rock_branch(n_steps=n_steps, options=wr.wing_rock.default_options(newton_tol=tol))
+            br = wr.wing_rock_branch(n_steps=n_steps, options=wr.wingrock.problem.default_options(newton_tol=tol))
             rows.append((n_steps, tol, [(sp.lam, sp.period) for sp in br.folds]))
     ref = rows[-1][2]
     print(f"{'steps':>5s} {'newton_tol':>10s} {'fold 1 alpha':>16s} {'fold 2 alpha':>16s} {'|dalpha| vs finest':>19s} {'|dT| vs finest':>15s} {'|dalpha| vs AUTO':>17s}")

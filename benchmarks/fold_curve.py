@@ -29,12 +29,12 @@ import auto_runner  # noqa: E402
 
 import wingrock_jax as wr  # noqa: E402
 from wingrock_jax.bifurcations import locate_jit  # noqa: E402
-from wingrock_jax.fold_curve import fold_curve  # noqa: E402
+from wingrock_jax.wingrock.fold_curve import wing_rock_fold_curve  # noqa: E402
 
 
 def jax_curve(fold, params):
-    down = fold_curve(fold, params, "omega", -1)
-    up = fold_curve(fold, params, "omega", +1)
+    down = wing_rock_fold_curve(fold, params, "omega", -1)
+    up = wing_rock_fold_curve(fold, params, "omega", +1)
     return down, up
 
 

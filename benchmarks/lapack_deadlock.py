@@ -36,7 +36,7 @@ import functools, sys, time
 import equinox as eqx, jax, jax.numpy as jnp, numpy as np
 from jax.sharding import Mesh, PartitionSpec as P
 from wingrock_jax import branch_program as bp, linalg
-from wingrock_jax.models import wing_rock_params
+from wingrock_jax.wingrock.models import wing_rock_params
 if sys.argv[1] == "lapack":
     linalg.solve, linalg.det, linalg.eigvals = jnp.linalg.solve, jnp.linalg.det, jnp.linalg.eigvals
     linalg.one_by_one = lambda f: f

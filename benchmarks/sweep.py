@@ -4,7 +4,7 @@ Prints, from one invocation on this machine:
 - AUTO-07p's in-run time per branch (``auto_runner.run_auto_sweep`` over ``--auto`` values of ω:
   the AUTO processes' wall time, its compilation excluded);
 - a warm single branch in-process (``wing_rock_branch``, median of 9);
-- the scaling table: ``wingrock_jax.sweep.sweep`` of B = ``--sizes`` values of ω in [4.2, 5.2]
+- the scaling table: ``wingrock_jax.wingrock.sweep.sweep`` of B = ``--sizes`` values of ω in [4.2, 5.2]
   (δ = 0.2, ε = 1) on 1 and 2 CPU devices (``--devices``) and on 2 processes of 1 device each
   joined by ``jax.distributed.initialize`` on localhost (``--processes``), each configuration in
   fresh processes: first call (program loaded or compiled), warm call, per branch, CPU time over

@@ -43,9 +43,10 @@ from matplotlib.figure import Figure
 
 import wingrock_jax as wr
 from wingrock_jax import plotting
-from wingrock_jax.fold_curve import fold_curve, locate_bautin
-from wingrock_jax.sensitivity import OSCILLATOR, fold_jacobian, hopf_jacobian
-from wingrock_jax.tuning import jump_objective, minimize, tune
+from wingrock_jax.wingrock.fold_curve import locate_bautin, wing_rock_fold_curve
+from wingrock_jax.wingrock.defaults import OSCILLATOR
+from wingrock_jax.wingrock.sensitivity import fold_jacobian, hopf_jacobian
+from wingrock_jax.wingrock.tuning import jump_objective, minimize, tune
 
 params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
 problem = wr.wing_rock_problem("augmented")
@@ -99,7 +100,7 @@ Each fold continued in (α, ω): towards smaller ω both curves run into the Hop
 1 deg of roll and the end is located on the Hopf line by Newton on l1(ω) = 0 with the exact dl1/dω.
 """),
     code("""
-curves = {(k, d): fold_curve(sp, params, "omega", d) for k, sp in enumerate(branch.folds) for d in (-1, +1)}
+curves = {(k, d): wing_rock_fold_curve(sp, params, "omega", d) for k, sp in enumerate(branch.folds) for d in (-1, +1)}
 for (k, d), c in curves.items():
     e = c.end
     where = f"omega = {e['omega']:.9f}" if e["kind"] == "bautin" else f"omega = {e['omega']:.6f}, alpha = {e['alpha_deg']:.6f} deg"
@@ -138,7 +139,7 @@ located from either fold:
 """),
     code("""
 for sp in branch.folds:
-    e = fold_curve(sp, params, "eps", -1).end
+    e = wing_rock_fold_curve(sp, params, "eps", -1).end
     print(f"from the {sp.lam:.4f} deg fold: {e['kind']} at eps = {e['eps']:.9f}, alpha = {e['alpha_deg']:.9f} deg, "
           f"peak roll {e['peak_roll_deg']:.3f} deg")
 """),

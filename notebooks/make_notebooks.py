@@ -51,7 +51,7 @@ import numpy as np
 
 import wingrock_jax as wr
 from wingrock_jax import plotting
-from wingrock_jax.reproduce import cycle_on_branch
+from wingrock_jax.wingrock.reproduce import cycle_on_branch
 
 ROLL = plotting.peak_deg(1, r"roll $\\varphi$")
 TAU1 = plotting.peak_deg(4, r"$\\tau_1$")

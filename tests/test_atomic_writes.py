@@ -20,7 +20,7 @@ from .fakes import fill_disk, replace_everywhere
 
 def _stub_hopf(monkeypatch, lam_deg=13.461465877):
     hopf = types.SimpleNamespace(alpha_deg=lam_deg, frequency_rad_s=2.313004027, lyapunov=-0.1042)
-    replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf", lambda *a, **k: hopf)
+    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.problem", "wing_rock_hopf", lambda *a, **k: hopf)
 
 
 def _names(folder: Path):

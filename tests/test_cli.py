@@ -86,7 +86,7 @@ def test_sweep_values_carry_no_float_noise():
     """A range's values are rounded to 12 significant digits, a list's are echoed as written, and
     grid() of a linspace gives the numbers a user would write: JSON without 0.30000000000000004."""
     from wingrock_jax.commands.sweep import parse_values
-    from wingrock_jax.sweep import grid
+    from wingrock_jax.wingrock.sweep import grid
 
     assert list(parse_values("delta", "0.1:0.4:4")) == [0.1, 0.2, 0.3, 0.4]
     assert list(parse_values("omega", "4.2,4.35,5.04")) == [4.2, 4.35, 5.04]
@@ -107,10 +107,10 @@ def test_orbit_json(capsys):
 
 def test_orbit_perturbation_is_in_degrees(capsys, monkeypatch):
     """--perturbation 30 starts the simulation from β(0) = 30 deg (0.5236 rad)."""
-    import wingrock_jax.orbit
+    import wingrock_jax.wingrock.orbit
 
     starts = []  # the command imports attracting_orbit when it runs: the stand-in records the start
-    monkeypatch.setattr(wingrock_jax.orbit, "attracting_orbit", lambda problem, params, alpha, x: starts.append(x))
+    monkeypatch.setattr(wingrock_jax.wingrock.orbit, "attracting_orbit", lambda problem, params, alpha, x: starts.append(x))
     assert main(["orbit", "--model", "lateral", "--alpha", "13.0", "--perturbation", "30", "--json", "-"]) == 0
     record = json.loads(capsys.readouterr().out)
     assert record["perturbation_deg"] == 30.0
@@ -156,7 +156,7 @@ def test_sweep_table_is_one_line_per_record_within_80_columns(capsys):
 
 @pytest.mark.parametrize("flag, simulate", [([], True), (["--simulate-jumps"], True), (["--no-simulate-jumps"], False)])
 def test_sweep_simulates_jumps_unless_told_not_to(monkeypatch, capsys, flag, simulate):
-    import wingrock_jax.sweep as sw
+    import wingrock_jax.wingrock.sweep as sw
 
     seen = []
 

@@ -7,7 +7,7 @@ import pytest
 
 import wingrock_jax as wr
 from wingrock_jax.bifurcations import locate_jit
-from wingrock_jax.fold_curve import fold_curve, locate_bautin
+from wingrock_jax.wingrock.fold_curve import locate_bautin, wing_rock_fold_curve
 
 AUTO_BAUTIN = (4.342632998, 4.571883314)
 AUTO_HOPF_DEG = 13.461465877
@@ -21,7 +21,7 @@ def params():
 @pytest.fixture(scope="module")
 def curves_down(nominal_branch, params):
     """Both nominal folds continued towards smaller ω: (small-amplitude fold, large fold)."""
-    return [fold_curve(sp, params, "omega", -1) for sp in nominal_branch.folds]
+    return [wing_rock_fold_curve(sp, params, "omega", -1) for sp in nominal_branch.folds]
 
 
 def test_bautin_points_on_the_hopf_line(params):
@@ -59,7 +59,7 @@ def test_curve_points_are_one_parameter_folds(curves_down, params):
 
 
 def test_large_fold_curve_up_to_omega_6_5_matches_auto(nominal_branch, params):
-    curve = fold_curve(nominal_branch.folds[1], params, "omega", +1)
+    curve = wing_rock_fold_curve(nominal_branch.folds[1], params, "omega", +1)
     assert curve.end["kind"] == "parameter_bound"  # the default ω window is [1, 6.5]
     assert curve.p2[-1] == pytest.approx(6.5, abs=1e-12)
     # AUTO-07p: alpha = 13.708816288 deg at omega = 6.5000031382; slope d alpha/d omega there
@@ -72,7 +72,7 @@ def test_large_fold_curve_up_to_omega_6_5_matches_auto(nominal_branch, params):
 
 
 def test_small_fold_curve_leaves_the_data_range_where_auto_does(nominal_branch, params):
-    curve = fold_curve(nominal_branch.folds[0], params, "omega", +1)
+    curve = wing_rock_fold_curve(nominal_branch.folds[0], params, "omega", +1)
     assert curve.end["kind"] == "alpha_bound"
     assert curve.alpha_deg[-1] == pytest.approx(20.0, abs=1e-12)
     assert curve.p2[-1] == pytest.approx(6.1471259793, abs=1e-8)  # AUTO-07p's UZ at α = 20 deg
@@ -80,15 +80,15 @@ def test_small_fold_curve_leaves_the_data_range_where_auto_does(nominal_branch, 
 
 def test_bad_input_is_one_line_value_error(nominal_branch, params):
     with pytest.raises(ValueError, match="direction must be"):
-        fold_curve(nominal_branch.folds[0], params, "omega", 0)
+        wing_rock_fold_curve(nominal_branch.folds[0], params, "omega", 0)
     with pytest.raises(ValueError, match="parameter must be one of"):
-        fold_curve(nominal_branch.folds[0], params, "speedx", 1)
+        wing_rock_fold_curve(nominal_branch.folds[0], params, "speedx", 1)
 
 
 def test_alpha_eps_fold_curves_meet_at_one_cusp(nominal_branch, params):
     """Lowering the coupling ε at ω = 4.8: the two folds approach each other and annihilate in
     a cusp (ε turns along the curve); followed from either fold, the same point is located."""
-    ends = [fold_curve(sp, params, "eps", -1).end for sp in nominal_branch.folds]
+    ends = [wing_rock_fold_curve(sp, params, "eps", -1).end for sp in nominal_branch.folds]
     for end in ends:
         assert end["kind"] == "cusp" and end["converged"]
         assert 0.0 < end["eps"] < 1.0

@@ -37,12 +37,12 @@ def hopf():
 
 
 def test_fold_curve_in_a1_down_to_the_bautin_point(fold, hopf):
-    curve = fold_curve(fold, PARAMS, "a1", -1, model=None, problem=PROBLEM, hopf_guess=hopf)
+    curve = fold_curve(fold, PARAMS, "a1", -1, problem=PROBLEM, hopf_guess=hopf)
     a1 = curve.p2
     assert len(curve) > 10 and a1[0] == 1.0 and np.all(np.diff(a1) < 0)
     np.testing.assert_allclose(curve.lam, -(a1**2) / 4, atol=1e-9)  # μ = a1²/(4a2), a2 = −1
     np.testing.assert_allclose(curve.x0[:, 0] ** 2, a1 / 2, atol=1e-9)  # ρ = a1/2
-    np.testing.assert_allclose(curve.period_s, 2 * math.pi, rtol=1e-9)
+    np.testing.assert_allclose(curve.period, 2 * math.pi, rtol=1e-9)
     np.testing.assert_allclose(curve.amplitude, np.sqrt(a1 / 2), atol=1e-9)
     end = curve.end
     assert end["kind"] == "bautin" and end["converged"]

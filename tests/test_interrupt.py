@@ -31,12 +31,12 @@ def _raise(error):
 @pytest.mark.parametrize(
     "argv, module, name",
     [
-        (["hopf"], "wingrock_jax.wing_rock", "wing_rock_hopf"),
-        (["branch"], "wingrock_jax.branch_program", "wing_rock_branch"),
-        (["sweep", "--omega", "4.8"], "wingrock_jax.sweep", "sweep_chunks"),
-        (["tune", "--omega-start", "4.8"], "wingrock_jax.tuning", "tune"),
+        (["hopf"], "wingrock_jax.wingrock.problem", "wing_rock_hopf"),
+        (["branch"], "wingrock_jax.wingrock.branch_program", "wing_rock_branch"),
+        (["sweep", "--omega", "4.8"], "wingrock_jax.wingrock.sweep", "sweep_chunks"),
+        (["tune", "--omega-start", "4.8"], "wingrock_jax.wingrock.tuning", "tune"),
         (["orbit", "--alpha", "14.3"], "wingrock_jax.commands.orbit", "orbit_record"),
-        (["reproduce"], "wingrock_jax.reproduce", "compute"),
+        (["reproduce"], "wingrock_jax.wingrock.reproduce", "compute"),
     ],
 )
 def test_ctrl_c_in_any_command(monkeypatch, capsys, tmp_path, argv, module, name):
@@ -51,7 +51,7 @@ def test_ctrl_c_while_writing_leaves_no_file(monkeypatch, capsys, tmp_path):
     import types
 
     hopf = types.SimpleNamespace(alpha_deg=13.46, frequency_rad_s=2.313, lyapunov=-0.1)
-    replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf", lambda *a, **k: hopf)
+    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.problem", "wing_rock_hopf", lambda *a, **k: hopf)
     real_open = open
 
     class Interrupted:
@@ -97,7 +97,7 @@ def test_solver_errors_become_one_line(monkeypatch, capsys):
 def test_xla_runtime_errors_become_one_line(monkeypatch, capsys):
     import jax
 
-    replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf",
+    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.problem", "wing_rock_hopf",
                        _raise(jax.errors.JaxRuntimeError("INTERNAL: Failed to deserialize StableHLO\nmore")))
     assert main(["hopf"]) == 1
     assert capsys.readouterr().err == "wingrock hopf: solver failed: INTERNAL: Failed to deserialize StableHLO\n"
@@ -107,13 +107,13 @@ def test_a_solve_that_does_not_converge_is_exit_1(monkeypatch, capsys):
     from wingrock_jax.errors import SolverError
 
     error = SolverError("no small cycle converged near the Hopf point (model augmented, omega 4.8)")
-    replace_everywhere(monkeypatch, "wingrock_jax.branch_program", "wing_rock_branch", _raise(error))
+    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.branch_program", "wing_rock_branch", _raise(error))
     assert main(["branch"]) == 1
     assert capsys.readouterr().err == f"wingrock branch: solver failed: {error}\n"
 
 
 def test_other_bugs_still_show_their_traceback(monkeypatch):
-    replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf", _raise(ZeroDivisionError("bug")))
+    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.problem", "wing_rock_hopf", _raise(ZeroDivisionError("bug")))
     with pytest.raises(ZeroDivisionError):
         main(["hopf"])
 
@@ -126,7 +126,7 @@ SCRIPT = textwrap.dedent(
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     signal.signal(signal.SIGINT, signal.default_int_handler)
     from wingrock_jax import outputs
-    import wingrock_jax.wing_rock as wr
+    import wingrock_jax.wingrock.problem as wr
     import wingrock_jax.commands.hopf as cmd
     from wingrock_jax.cli import main
 

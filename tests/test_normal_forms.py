@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
-from wingrock_jax.orbit import attracting_orbit
+from wingrock_jax.wingrock.orbit import attracting_orbit
 from wingrock_jax.periodic import PeriodicMonitor, continue_periodic, raw_to_branch, start_from_hopf
 
 from . import helpers as h

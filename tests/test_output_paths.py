@@ -10,12 +10,12 @@ from wingrock_jax.outputs import check_output
 from .fakes import forbid
 
 COMPUTE = {
-    "branch": ("wingrock_jax.branch_program", "wing_rock_branch"),
-    "hopf": ("wingrock_jax.wing_rock", "wing_rock_hopf"),
+    "branch": ("wingrock_jax.wingrock.branch_program", "wing_rock_branch"),
+    "hopf": ("wingrock_jax.wingrock.problem", "wing_rock_hopf"),
     "orbit": ("wingrock_jax.commands.orbit", "orbit_record"),
-    "sweep": ("wingrock_jax.sweep", "sweep_chunks"),
-    "tune": ("wingrock_jax.tuning", "tune"),
-    "reproduce": ("wingrock_jax.reproduce", "compute"),
+    "sweep": ("wingrock_jax.wingrock.sweep", "sweep_chunks"),
+    "tune": ("wingrock_jax.wingrock.tuning", "tune"),
+    "reproduce": ("wingrock_jax.wingrock.reproduce", "compute"),
 }
 REQUIRED = {"orbit": ["--alpha", "14.3"], "sweep": ["--omega", "4.8"], "tune": ["--omega-start", "4.8"]}
 

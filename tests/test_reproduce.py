@@ -15,7 +15,7 @@ import pytest
 
 from wingrock_jax import cli, plotting, sweep_plots
 from wingrock_jax import reproduce as rp
-from wingrock_jax.sweep import NO_LARGE_CYCLE, NO_LOWER_FOLD
+from wingrock_jax.wingrock.sweep import NO_LARGE_CYCLE, NO_LOWER_FOLD
 
 HOPF_ALPHA = 13.461465877
 HOPF_FREQUENCY = 2.313004027

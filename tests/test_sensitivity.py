@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
-from wingrock_jax import sensitivity as S
 from wingrock_jax.fold_curve import l1_value_and_slope
+from wingrock_jax.sensitivity import fold_point, hopf_point
+from wingrock_jax.wingrock import sensitivity as S
+from wingrock_jax.wingrock.defaults import OSCILLATOR
 
 H = 1e-4  # central-difference step for the folds (their Newton tolerance is 1e-12)
 H_HOPF = 1e-5  # the Hopf system is algebraic: a smaller step, FD error ~ h²
@@ -34,7 +36,7 @@ def test_fold_sensitivities_match_central_differences(nominal_branch, setting, k
     assert value["alpha_deg"] == pytest.approx(AUTO_FOLDS_DEG[k], abs=1e-8)
     # the phase-point peak roll equals the branch's refined sampled peak
     assert value["peak_roll_deg"] == pytest.approx(np.degrees(fold.peaks[1]), rel=1e-8)
-    for leaf in S.OSCILLATOR:
+    for leaf in OSCILLATOR:
         up = S.fold_jacobian(fold, problem, _shifted(params, leaf, H))["value"]
         down = S.fold_jacobian(fold, problem, _shifted(params, leaf, -H))["value"]
         for quantity in ("alpha_deg", "period_s", "peak_roll_deg"):
@@ -44,7 +46,7 @@ def test_fold_sensitivities_match_central_differences(nominal_branch, setting, k
 
 
 def test_branch_sensitivities_record(nominal_branch):
-    sens = wr.wing_rock.branch_sensitivities(nominal_branch)
+    sens = wr.wingrock.records.branch_sensitivities(nominal_branch)
     assert set(sens["hopf"]) == {"omega", "delta", "eps"}
     # the trivial state's Jacobian does not contain ω, δ, ε: the Hopf α cannot move with them
     assert all(v == 0.0 for v in sens["hopf"].values())
@@ -82,10 +84,10 @@ def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
     omegas = jnp.array([4.3, 4.6, 4.9, 5.2])
 
     def l1(w):
-        return S.hopf_point(info.vector_field, S.with_values(params, omega=w), guess).lyapunov
+        return hopf_point(info.vector_field, S.with_values(params, omega=w), guess, "alpha").lyapunov
 
     batched = jax.jit(jax.vmap(jax.grad(l1)))(omegas)
-    looped = [float(l1_value_and_slope(info.vector_field, params, guess, "omega", w)[1]) for w in omegas]
+    looped = [float(l1_value_and_slope(info.vector_field, params, guess, "omega", w, "alpha")[1]) for w in omegas]
     np.testing.assert_allclose(np.asarray(batched), looped, rtol=1e-10)
 
 
@@ -100,7 +102,7 @@ def test_vmap_of_grad_of_fold_alpha(nominal_branch, setting):
     omegas = jnp.array([4.75, 4.8, 4.85, 4.5])
 
     def alpha(w):
-        return S.fold_point(problem, S.with_values(params, omega=w), fold.z)[problem.n + 1]
+        return fold_point(problem, S.with_values(params, omega=w), fold.z)[problem.n + 1]
 
     values, batched = (np.asarray(a) for a in jax.jit(jax.vmap(jax.value_and_grad(alpha)))(omegas))
     looped = [

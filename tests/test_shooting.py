@@ -84,7 +84,7 @@ def test_choose_n_steps_meets_tolerance(setup):
     n = wr.choose_n_steps(problem.vector_field, z[:6], z[6], p, tol=1e-10, ladder=ladder)
     assert error(n) < 1e-10
     assert error(ladder[ladder.index(n) - 1]) > 0.5e-10
-    assert error(wr.wing_rock.N_STEPS) < 1e-8
+    assert error(wr.wingrock.problem.N_STEPS) < 1e-8
 
 
 def test_float32_inputs_are_converted():

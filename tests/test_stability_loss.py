@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from wingrock_jax import FixedStepRK, PeriodicOrbitProblem
-from wingrock_jax.orbit import quasi_static_jumps
-from wingrock_jax.models import wing_rock_params
-from wingrock_jax.sweep import sweep
-from wingrock_jax.stability_loss import first_loss
+from wingrock_jax.wingrock.orbit import quasi_static_jumps
+from wingrock_jax.wingrock.models import wing_rock_params
+from wingrock_jax.wingrock.sweep import sweep
+from wingrock_jax.wingrock.stability_loss import first_loss
 
 from .helpers import BAUTIN, zoo, zoo_params
 

@@ -253,7 +253,7 @@ def test_cli_writes_json_csv_and_chart(tmp_path, records):
 
 def test_design_chart_on_a_grid(tmp_path):
     """The chart from synthetic records on a 2 x 3 (δ, ω) grid: heat maps and fold curves."""
-    from wingrock_jax.sweep_plots import design_chart, plot_design_chart
+    from wingrock_jax.wingrock.sweep_plots import design_chart, plot_design_chart
 
     recs = []
     for d in (0.1, 0.2):

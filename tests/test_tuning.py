@@ -8,8 +8,8 @@ import pytest
 
 import wingrock_jax as wr
 from wingrock_jax.commands import tune as tune_command
-from wingrock_jax.fold_curve import locate_bautin
-from wingrock_jax.tuning import minimize, tune
+from wingrock_jax.wingrock.fold_curve import locate_bautin
+from wingrock_jax.wingrock.tuning import minimize, tune
 
 AUTO_BAUTIN = (4.342632998, 4.571883314)
 

@@ -9,18 +9,18 @@ import pytest
 
 from wingrock_jax import wing_rock_params
 from wingrock_jax.cli import build_parser, main
-from wingrock_jax.wing_rock import hopf_record_from_values
+from wingrock_jax.wingrock.records import hopf_record_from_values
 
 from .fakes import forbid, replace_everywhere
 
 COMPUTE = [
-    ("wingrock_jax.wing_rock", "wing_rock_hopf"),
-    ("wingrock_jax.branch_program", "wing_rock_branch"),
-    ("wingrock_jax.orbit", "attracting_orbit"),
-    ("wingrock_jax.sweep", "sweep"),
-    ("wingrock_jax.sweep", "grid"),
-    ("wingrock_jax.tuning", "tune"),
-    ("wingrock_jax.reproduce", "compute"),
+    ("wingrock_jax.wingrock.problem", "wing_rock_hopf"),
+    ("wingrock_jax.wingrock.branch_program", "wing_rock_branch"),
+    ("wingrock_jax.wingrock.orbit", "attracting_orbit"),
+    ("wingrock_jax.wingrock.sweep", "sweep"),
+    ("wingrock_jax.wingrock.sweep", "grid"),
+    ("wingrock_jax.wingrock.tuning", "tune"),
+    ("wingrock_jax.wingrock.reproduce", "compute"),
 ]
 
 
@@ -97,7 +97,7 @@ def test_a_failed_hopf_command_writes_null_and_exits_1(monkeypatch, capsys, tmp_
     import types
 
     nan = types.SimpleNamespace(alpha_deg=float("nan"), frequency_rad_s=float("nan"), lyapunov=float("nan"))
-    replace_everywhere(monkeypatch, "wingrock_jax.wing_rock", "wing_rock_hopf", lambda *a, **k: nan)
+    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.problem", "wing_rock_hopf", lambda *a, **k: nan)
     target = tmp_path / "h.json"
     assert main(["hopf", "--json", str(target)]) == 1
     assert capsys.readouterr().err.strip().startswith("wingrock hopf: failed")
@@ -110,7 +110,7 @@ def test_orbit_never_calls_an_unstable_rest_state_stable(monkeypatch):
     that ends at rest (here forced by a stub) must not be reported as a stable equilibrium."""
     from wingrock_jax.commands.orbit import orbit_record
 
-    replace_everywhere(monkeypatch, "wingrock_jax.orbit", "attracting_orbit", lambda *a, **k: None)
+    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.orbit", "attracting_orbit", lambda *a, **k: None)
     record = orbit_record("augmented", 14.3, 4.8, 0.2, 1.0, perturbation_deg=0.5)
     assert record["attractor"] is None and record["stable"] is False and "unstable" in record["status"]
     assert record["rest_growth_rate_1_s"] > 0

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
-from wingrock_jax.orbit import simulate_cycle
+from wingrock_jax.wingrock.orbit import simulate_cycle
 
 # AUTO-07p, NTST=100, NCOL=4, EPSL=EPSU=1e-10 (benchmarks/auto07p/reference_output.txt); it is
 # self-converged to ~1e-9 deg.
@@ -46,7 +46,7 @@ def test_lateral_cycle_at_14_3_matches_paper_and_long_integration(lateral_branch
     problem = wr.wing_rock_problem("lateral")
     params = wr.wing_rock_params(14.3)
     k = int(np.argmin(np.abs(lateral_branch.lam - 14.3)))
-    from wingrock_jax.orbit import _fixed_lam_newton, orbit_properties
+    from wingrock_jax.wingrock.orbit import _fixed_lam_newton, orbit_properties
 
     z_guess = jnp.concatenate([jnp.asarray(lateral_branch.x0[k]), jnp.asarray([lateral_branch.period[k], 14.3])])
     z, ok, _, _ = _fixed_lam_newton(problem.residual, z_guess, jnp.zeros(6).at[-1].set(1.0), 14.3, params)

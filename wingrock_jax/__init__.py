@@ -1,9 +1,11 @@
 """wingrock-jax: differentiable, batched continuation of periodic orbits, for aircraft wing rock.
 
-Layers (bottom up): models -> equilibria / hopf -> shooting (integrators) -> continuation ->
-bifurcations -> periodic (branches from Hopf points) -> equilibrium_branch / field_sweep (any
-field: equilibria, Hopf points, cycles, batches) -> wing_rock (user-unit conveniences) ->
-branch_program (a whole wing-rock branch as one stored program) -> sweep (batches of them).
+Two layers. The generic core works for any vector field f(x, params) (bottom up): equilibria /
+hopf -> shooting (integrators) -> continuation -> bifurcations -> periodic (branches from Hopf
+points) -> equilibrium_branch / field_sweep (equilibria, Hopf points, cycles, batches) ->
+sensitivity / fold_curve (exact gradients, two-parameter curves). The aircraft layer,
+:mod:`wingrock_jax.wingrock`, sits on top: the models, user units and records, the whole branch
+as one stored program, its batches, jumps and hysteresis, tuning and the paper's reproduction.
 
 The public names below are loaded on first use (PEP 562), so that importing the package, and the
 command line's ``--help``, do not wait for JAX; float64 and the compilation cache are configured
@@ -20,6 +22,7 @@ _jax_setup.configure()
 
 # public name -> the module that defines it
 _EXPORTS = {
+    # the generic core: any vector field f(x, params)
     "locate": "bifurcations",
     "Branch": "branch",
     "SpecialPoint": "branch",
@@ -27,15 +30,20 @@ _EXPORTS = {
     "RawBranch": "continuation",
     "Status": "continuation",
     "continuation": "continuation",
+    "SolverError": "errors",
     "equilibrium": "equilibria",
+    "jacobian": "equilibria",
+    "root_locus": "equilibria",
     "EquilibriumProblem": "equilibrium_branch",
     "equilibrium_branch": "equilibrium_branch",
     "equilibrium_options": "equilibrium_branch",
     "FieldResult": "field_sweep",
     "field_pipeline": "field_sweep",
     "field_sweep": "field_sweep",
-    "jacobian": "equilibria",
-    "root_locus": "equilibria",
+    "FoldCurve": "fold_curve",
+    "bautin_point": "fold_curve",
+    "curve_options": "fold_curve",
+    "fold_curve": "fold_curve",
     "HopfPoint": "hopf",
     "find_hopf": "hopf",
     "locate_hopf": "hopf",
@@ -43,21 +51,49 @@ _EXPORTS = {
     "DiffraxIntegrator": "integrators",
     "FixedStepRK": "integrators",
     "choose_n_steps": "integrators",
-    "MODELS": "models",
-    "WingRockParams": "models",
-    "augmented": "models",
-    "get_model": "models",
-    "lateral": "models",
-    "wing_rock_params": "models",
     "continue_periodic": "periodic",
     "raw_to_branch": "periodic",
     "start_from_hopf": "periodic",
+    "fold_point": "sensitivity",
+    "fold_sensitivity": "sensitivity",
+    "fold_values": "sensitivity",
+    "hopf_point": "sensitivity",
+    "hopf_sensitivity": "sensitivity",
+    "hopf_values": "sensitivity",
+    "orbit_peak": "sensitivity",
     "PeriodicOrbitProblem": "shooting",
     "floquet_multipliers": "shooting",
-    "wing_rock_branch": "branch_program",
-    "wing_rock_hopf": "wing_rock",
-    "wing_rock_problem": "wing_rock",
     "use_all_cores": "_jax_setup",
+    # the aircraft layer (wingrock_jax.wingrock)
+    "MODELS": "wingrock.models",
+    "WingRockParams": "wingrock.models",
+    "augmented": "wingrock.models",
+    "get_model": "wingrock.models",
+    "lateral": "wingrock.models",
+    "wing_rock_params": "wingrock.models",
+    "wing_rock_branch": "wingrock.branch_program",
+    "WingRockFoldCurve": "wingrock.fold_curve",
+    "locate_bautin": "wingrock.fold_curve",
+    "wing_rock_fold_curve": "wingrock.fold_curve",
+    "attracting_orbit": "wingrock.orbit",
+    "quasi_static_jumps": "wingrock.orbit",
+    "default_options": "wingrock.problem",
+    "wing_rock_hopf": "wingrock.problem",
+    "wing_rock_problem": "wingrock.problem",
+    "reproduce": "wingrock.reproduce",
+    "fold_jacobian": "wingrock.sensitivity",
+    "fold_sensitivities": "wingrock.sensitivity",
+    "hopf_jacobian": "wingrock.sensitivity",
+    "hopf_sensitivities": "wingrock.sensitivity",
+    "with_values": "wingrock.sensitivity",
+    "first_loss": "wingrock.stability_loss",
+    "SweepResult": "wingrock.sweep",
+    "grid": "wingrock.sweep",
+    "sweep": "wingrock.sweep",
+    "design_chart": "wingrock.sweep_plots",
+    "jump_objective": "wingrock.tuning",
+    "minimize": "wingrock.tuning",
+    "tune": "wingrock.tuning",
 }
 
 __all__ = sorted(_EXPORTS)
@@ -65,7 +101,7 @@ __all__ = sorted(_EXPORTS)
 
 def __getattr__(name: str):
     module = _EXPORTS.get(name)
-    if module is None:  # a submodule, e.g. ``wingrock_jax.sweep``
+    if module is None:  # a submodule, e.g. ``wingrock_jax.wingrock.sweep``
         try:
             return importlib.import_module(f".{name}", __name__)
         except ModuleNotFoundError:

@@ -104,7 +104,7 @@ def core_count() -> int:
 
 
 def use_all_cores(n: int | None = None) -> int:
-    """One JAX CPU device per core (or ``n`` devices), so that :func:`wingrock_jax.sweep.sweep`
+    """One JAX CPU device per core (or ``n`` devices), so that :func:`wingrock_jax.wingrock.sweep.sweep`
     shards its batch over every core: XLA:CPU runs one device's program on about one core.
 
     The one line for a script or notebook, before its first JAX computation::

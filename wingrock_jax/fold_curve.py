@@ -1,9 +1,9 @@
 """Two-parameter continuation of a fold of cycles, and Bautin points on the Hopf line.
 
-The fold curve in (α, p2) (p2 any scalar leaf of the parameters: ω, δ, ε, ...) is the solution
-curve of the minimally augmented fold system
+The fold curve in (λ, p2) (p2 any scalar leaf of the parameters) is the solution curve of the
+minimally augmented fold system
 
-    F(z) = [ G(x0, T, α; p2) ; g(x0, T, α; p2) ] = 0,    z = (x0 (n), T, α [deg], p2),
+    F(z) = [ G(x0, T, λ; p2) ; g(x0, T, λ; p2) ] = 0,    z = (x0 (n), T, λ (branch units), p2),
 
 G the shooting residual (closing error and phase condition) and g the bordered fold test of
 :mod:`wingrock_jax.bifurcations` (g = 0 exactly where ∂G/∂(x0, T) is singular). It is traced by
@@ -15,14 +15,14 @@ the start of each segment, so that the bordered matrix stays well conditioned al
 Ends of a fold curve:
 - **Bautin (generalised Hopf) point**: the fold cycle shrinks to the Hopf point (l1 = 0). The
   shooting problem degenerates at zero amplitude (every period solves it at x0 = 0), so the
-  continuation stops cleanly when the cycle's peak roll falls below ``amplitude_stop_deg``; the
+  continuation stops cleanly when the cycle's amplitude falls below ``amplitude_stop``; the
   end is then located directly on the Hopf line by Newton on l1(p2) = 0, with the exact
-  derivative dl1/dp2 from autodiff of the located Hopf point (:func:`locate_bautin`), started from
+  derivative dl1/dp2 from autodiff of the located Hopf point (:func:`bautin_point`), started from
   the curve extrapolated to zero amplitude (p2 is linear in amplitude² near a Bautin point).
 - **Cusp**: two folds meet and p2 turns along the curve (dp2/ds changes sign); located by a
   secant iteration in arclength on the p2-component of the tangent, each iterate corrected onto
   the curve.
-- the α window (the aerodynamic data hold for α < 20 deg) or the p2 bounds.
+- the λ window (e.g. where a model's data hold) or the p2 bounds.
 """
 
 import dataclasses
@@ -33,22 +33,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._params_access import check_param_name, get_param, set_param
+from collections.abc import Callable
+
+from ._params_access import check_param_name, get_param, set_param, set_params
 from .bifurcations import _Extended, bordering_vectors
 from .branch import SpecialPoint
 from .continuation import ContinuationOptions, Status, bordered_tangent, continuation, newton_corrector
 from .errors import SolverError
 from .hopf import HopfPoint
-from .models import get_model
-from ._params_access import set_params
 from .sensitivity import hopf_point
 from .shooting import PeriodicOrbitProblem
-from .wing_rock import wing_rock_hopf, wing_rock_problem
-
-# Wing-rock defaults (``model`` given): the p2 windows of the oscillator's leaves, and the leaves
-# one compiled fold-curve program serves (p2 is chosen among them by a traced index).
-DEFAULT_BOUNDS = {"omega": (1.0, 6.5), "delta": (0.0, 2.0), "eps": (0.0, 3.0)}
-CANDIDATES = ("omega", "delta", "eps")
 
 
 class FoldCurveSystem(eqx.Module):
@@ -56,13 +50,13 @@ class FoldCurveSystem(eqx.Module):
 
     ``args = (params, index, b, c, limits)``: p2 is the leaf ``names[index]`` of ``params`` (any
     pytree :mod:`wingrock_jax._params_access` reads: Module, NamedTuple, dict); ``index`` is
-    traced, so one compiled continuation serves every leaf of ``names`` (for wing rock the pairs
-    (α, ω), (α, δ), (α, ε)); b, c the bordering vectors (n + 1,); ``limits`` is read by the stop
-    rule only.
+    traced, so one compiled continuation serves every leaf of ``names`` (the pairs (λ, names[0]),
+    (λ, names[1]), ...); b, c the bordering vectors (n + 1,); ``limits`` is read by the stop rule
+    only.
     """
 
     problem: PeriodicOrbitProblem
-    names: tuple = eqx.field(static=True, default=CANDIDATES)
+    names: tuple = eqx.field(static=True)
 
     def params_at(self, params, index, value):
         values = {k: jnp.where(index == i, value, get_param(params, k)) for i, k in enumerate(self.names)}
@@ -77,10 +71,10 @@ class _CurveMonitor(eqx.Module):
     """The fold cycle's amplitude: |x_k(0)| of the amplitude component k, times ``scale``."""
 
     amplitude_index: int = eqx.field(static=True)
-    scale: float = eqx.field(static=True, default=180.0 / math.pi)
+    scale: float = eqx.field(static=True, default=1.0)
 
     def __call__(self, z, jac, args):
-        return {"roll_deg": jnp.abs(z[self.amplitude_index]) * self.scale}
+        return {"amplitude": jnp.abs(z[self.amplitude_index]) * self.scale}
 
 
 class _CurveStop(eqx.Module):
@@ -91,11 +85,11 @@ class _CurveStop(eqx.Module):
 
     def __call__(self, z, monitor, args, z_start):
         limits = args[4]
-        alpha = z[self.n + 1]
+        lam = z[self.n + 1]
         return (
-            (monitor["roll_deg"] < limits[0])
-            | (alpha < limits[1])
-            | (alpha > limits[2])
+            (monitor["amplitude"] < limits[0])
+            | (lam < limits[1])
+            | (lam > limits[2])
             | (z[-1] < limits[3])
             | (z[-1] > limits[4])
         )
@@ -105,21 +99,20 @@ class _CurveStop(eqx.Module):
 class FoldCurve:
     """A traced fold curve (N points) in (λ, p2).
 
-    ``second``: the name of p2; ``alpha_deg``, ``p2``, ``period_s``, ``peak_roll_deg``: (N,)
-    (the names of the wing-rock units; for any problem: λ in its units, the period, and the
-    amplitude |x_k(0)| times the amplitude scale; also as :attr:`lam` and :attr:`amplitude`);
-    ``x0``: (N, n) phase points; ``tangent_p2``: (N,) dp2/ds; ``end``: how and where the curve
-    ends (``{"kind": "bautin" | "cusp" | "alpha_bound" | "parameter_bound" | "failed", ...}``,
-    for a Bautin point also its located ``p2`` and ``alpha_deg`` and the curve's extrapolated
-    ``p2_extrapolated``); ``cusps``: located cusp points; ``termination``: continuation message;
-    ``segments``: continuation calls made.
+    ``second``: the name of p2; ``lam``, ``p2``, ``period``, ``amplitude``: (N,) (λ in branch
+    units, the period, and the amplitude |x_k(0)| times the amplitude scale); ``x0``: (N, n)
+    phase points; ``tangent_p2``: (N,) dp2/ds; ``end``: how and where the curve ends (``{"kind":
+    "bautin" | "cusp" | "lam_bound" | "parameter_bound" | "failed", ...}``, for a Bautin point
+    also its located ``p2`` and ``lam`` (when a Hopf guess was given) and the curve's
+    extrapolated ``p2_extrapolated``); ``cusps``: located cusp points; ``termination``:
+    continuation message; ``segments``: continuation calls made.
     """
 
     second: str
-    alpha_deg: np.ndarray
+    lam: np.ndarray
     p2: np.ndarray
-    period_s: np.ndarray
-    peak_roll_deg: np.ndarray
+    period: np.ndarray
+    amplitude: np.ndarray
     x0: np.ndarray
     tangent_p2: np.ndarray
     end: dict
@@ -129,14 +122,6 @@ class FoldCurve:
 
     def __len__(self) -> int:
         return int(self.p2.shape[0])
-
-    @property
-    def lam(self) -> np.ndarray:
-        return self.alpha_deg
-
-    @property
-    def amplitude(self) -> np.ndarray:
-        return self.peak_roll_deg
 
 
 @eqx.filter_jit
@@ -176,9 +161,9 @@ def _locate_cusp(system, args, z_a, t_a, z_b, t_b, tol=1e-10, max_iter=20):
     return w, t, abs(h1) < 1e-8
 
 
-def _extrapolate_to_zero_amplitude(p2, roll, k: int = 4):
+def _extrapolate_to_zero_amplitude(p2, amp, k: int = 4):
     """p2 at zero amplitude from the last ``k`` points, fitting p2 linearly in amplitude²."""
-    a2 = np.asarray(roll[-k:]) ** 2
+    a2 = np.asarray(amp[-k:]) ** 2
     coeffs = np.polyfit(a2, np.asarray(p2[-k:]), 1)
     return float(coeffs[1])
 
@@ -222,33 +207,8 @@ def bautin_point(
             "iterations": k, "converged": True}
 
 
-def locate_bautin(
-    model: str,
-    params,
-    second: str = "omega",
-    p2_guess: float = 4.5,
-    *,
-    guess: HopfPoint | None = None,
-    tol: float = 1e-12,
-    max_iter: int = 30,
-) -> dict:
-    """The Bautin point of a wing-rock model (:func:`bautin_point` in α, in the aircraft's units).
-
-    **Returns:** ``{second: p2, "alpha_deg", "frequency_rad_s", "dl1_dp2", "iterations",
-    "converged"}``; ``ValueError`` if Newton does not converge.
-    """
-    info = get_model(model)
-    check_param_name(params, second)
-    if guess is None:
-        p = set_param(params, second, float(p2_guess))
-        guess = wing_rock_hopf(model, float(p.omega), float(p.delta), float(p.eps)).point
-    b = bautin_point(info.vector_field, params, "alpha", second, p2_guess, guess, tol=tol, max_iter=max_iter)
-    return {second: b[second], "alpha_deg": math.degrees(b["lam"]), "frequency_rad_s": b["frequency"],
-            "dl1_dp2": b["dl1_dp2"], "iterations": b["iterations"], "converged": True}
-
-
 @eqx.filter_jit
-def l1_value_and_slope(vector_field, params, guess, second, value, parameter="alpha"):
+def l1_value_and_slope(vector_field, params, guess, second, value, parameter):
     """(l1, dl1/dp2, Hopf point) at p2 = ``value``; ``guess`` a nearby located Hopf point."""
 
     def l1_of(v):
@@ -271,18 +231,19 @@ def curve_options(**overrides) -> ContinuationOptions:
 def fold_curve(
     fold: SpecialPoint,
     params,
-    second: str = "omega",
+    second: str,
     direction: int = -1,
     *,
-    model: str | None = "augmented",
-    problem: PeriodicOrbitProblem | None = None,
+    problem: PeriodicOrbitProblem,
     options: ContinuationOptions | None = None,
     bounds: tuple[float, float] | None = None,
-    alpha_window_deg: tuple[float, float] | None = None,
-    amplitude_stop_deg: float | None = None,
-    max_points: int = 600,
+    lam_window: tuple[float, float] | None = None,
+    amplitude_stop: float | None = None,
+    amplitude_scale: float = 1.0,
     amplitude_index: int | None = None,
-    hopf_guess: HopfPoint | None = None,
+    max_points: int = 600,
+    hopf_guess: HopfPoint | Callable[[float], HopfPoint] | None = None,
+    candidates: tuple[str, ...] | None = None,
 ) -> FoldCurve:
     """Continue a located fold of cycles in (λ, ``second``) from ``fold``, for any problem.
 
@@ -291,22 +252,21 @@ def fold_curve(
     - ``params``: the parameters of the branch the fold was found on (any pytree).
     - ``second``: the second parameter, any scalar leaf of ``params``.
     - ``direction``: +1 to start with p2 increasing, −1 decreasing.
-    - ``model``: a wing-rock model ("augmented", "lateral"): its problem (phase p(0) = 0), roll
-      amplitude in degrees, p2 windows :data:`DEFAULT_BOUNDS` and one program for ω, δ, ε; or
-      None for any other ``problem`` (then required), amplitude in state units.
+    - ``problem``: the branch's shooting problem (its λ is the fold's parameter).
     - ``options``: :func:`curve_options` (its ``max_points`` is the segment length).
-    - ``bounds``: the p2 window (default :data:`DEFAULT_BOUNDS` for the wing-rock leaves;
-      unbounded otherwise); the curve ends exactly on a bound it reaches.
-    - ``alpha_window_deg``: the curve ends exactly on the edge of this λ window (problem units:
-      degrees of α for wing rock, default (5, 20); unbounded when ``model`` is None).
-    - ``amplitude_stop_deg``: stop when the fold cycle's amplitude |x_k(0)| falls below this
-      (degrees of roll for wing rock, default 1; else state units, default 10 % of the fold's):
-      the curve approaches a Bautin point, then located by :func:`bautin_point`.
+    - ``bounds``: the p2 window (default unbounded); the curve ends exactly on a bound it reaches.
+    - ``lam_window``: the curve ends exactly on the edge of this λ window (branch units; default
+      unbounded).
+    - ``amplitude_stop``: stop when the fold cycle's amplitude falls below this (default 10 % of
+      the fold's): the curve approaches a Bautin point, then located by :func:`bautin_point`.
+    - ``amplitude_scale``: the amplitude is |x_k(0)| times this (a unit conversion).
+    - ``amplitude_index``: the component k (default: the fold's largest component of x0).
     - ``max_points``: cap on the curve's points.
-    - ``amplitude_index``: the component k (default: the model's roll angle; else the fold's
-      largest component of x0).
-    - ``hopf_guess``: for ``model=None``, a Hopf point near the Bautin end (without it a Bautin
-      end is reported from the extrapolation only, ``"located": False``).
+    - ``hopf_guess``: a Hopf point near the Bautin end, or a function p2 -> the Hopf point
+      located at that p2 (without it a Bautin end is reported from the extrapolation only,
+      ``"located": False``).
+    - ``candidates``: the leaves one compiled program serves (``second`` among them, chosen by
+      a traced index; default ``(second,)``).
 
     **Returns:** a :class:`FoldCurve`.
     """
@@ -315,27 +275,15 @@ def fold_curve(
     if fold.z is None or fold.status != "converged":
         raise ValueError(f"fold must be a converged SpecialPoint, got status {fold.status!r}")
     check_param_name(params, second)
-    if model is None and problem is None:
-        raise ValueError("problem must be given when model is None")
-    if model is not None:
-        info = get_model(model)
-        problem = problem or wing_rock_problem(model)
-        index_k = info.roll_index if amplitude_index is None else amplitude_index
-        scale = 180.0 / math.pi
-        window = alpha_window_deg or (5.0, 20.0)  # the aerodynamic data hold below 20 deg
-        names = CANDIDATES if second in CANDIDATES else CANDIDATES + (second,)
-        lo, hi = bounds if bounds is not None else DEFAULT_BOUNDS.get(second, (-math.inf, math.inf))
-    else:
-        index_k = int(np.argmax(np.abs(fold.z[: problem.n]))) if amplitude_index is None else amplitude_index
-        scale = 1.0
-        window = alpha_window_deg or (-math.inf, math.inf)
-        names = (second,)
-        lo, hi = bounds if bounds is not None else (-math.inf, math.inf)
-    amp_stop = amplitude_stop_deg
-    if amp_stop is None:
-        amp_stop = 1.0 if model is not None else 0.1 * abs(float(fold.z[index_k]))
+    index_k = int(np.argmax(np.abs(fold.z[: problem.n]))) if amplitude_index is None else int(amplitude_index)
+    scale = float(amplitude_scale)
+    window = lam_window or (-math.inf, math.inf)
+    names = tuple(candidates or ())
+    names = names if second in names else names + (second,)
+    lo, hi = bounds if bounds is not None else (-math.inf, math.inf)
+    amp_stop = 0.1 * abs(float(fold.z[index_k])) * scale if amplitude_stop is None else amplitude_stop
     if not amp_stop > 0:
-        raise ValueError(f"amplitude_stop_deg must be > 0, got {amplitude_stop_deg}")
+        raise ValueError(f"amplitude_stop must be > 0, got {amplitude_stop}")
     options = options or curve_options()
     n = problem.n
 
@@ -348,10 +296,10 @@ def fold_curve(
     z = jnp.concatenate([jnp.asarray(fold.z, dtype=jnp.float64), jnp.asarray([float(get_param(params, second))])])
     d = jnp.zeros(n + 3).at[-1].set(float(direction))
     monitor, stop = _CurveMonitor(index_k, scale), _CurveStop(n)
-    zs, ts, rolls = [np.asarray(z)], [], []
+    zs, ts, amps = [np.asarray(z)], [], []
     segments, status = 0, Status.MAX_POINTS
     cusps = []
-    keys = ("alpha_deg", "period_s", "peak_roll_deg") if model is not None else ("lam", "period", "amplitude")
+    keys = ("lam", "period", "amplitude")
     while len(zs) < max_points:
         b, c = _bordering(system, z, params, index)
         args = (params, index, b, c, limits)
@@ -359,54 +307,53 @@ def fold_curve(
         segments += 1
         count = int(raw.count)
         seg_z, seg_t = np.asarray(raw.z[:count]), np.asarray(raw.tangent[:count])
-        seg_roll = np.asarray(raw.monitor["roll_deg"][:count])
+        seg_amp = np.asarray(raw.monitor["amplitude"][:count])
         status = Status(int(raw.status))
         if not ts:
             ts.append(seg_t[0])
-            rolls.append(seg_roll[0])
+            amps.append(seg_amp[0])
         turn = np.nonzero(np.sign(seg_t[:-1, -1]) * np.sign(seg_t[1:, -1]) < 0)[0]
         # A turn onto a point below the amplitude stop is the shooting problem degenerating at
         # a Bautin point (zero amplitude), not a cusp: that end is classified below.
-        turn = turn[seg_roll[turn + 1] >= amp_stop]
+        turn = turn[seg_amp[turn + 1] >= amp_stop]
         if turn.size:
             k = int(turn[0])
             zc, tc, ok = _locate_cusp(system, args, seg_z[k], seg_t[k], seg_z[k + 1], seg_t[k + 1])
             zs.extend(seg_z[1 : k + 1])
             ts.extend(seg_t[1 : k + 1])
-            rolls.extend(seg_roll[1 : k + 1])
+            amps.extend(seg_amp[1 : k + 1])
             zc = np.asarray(zc)
             cusps.append({second: float(zc[-1]), keys[0]: float(zc[n + 1]), keys[1]: float(zc[n]),
                           keys[2]: amplitude(zc), "converged": bool(ok)})
             zs.append(zc)
             ts.append(np.asarray(tc))
-            rolls.append(amplitude(zc))
+            amps.append(amplitude(zc))
             status = Status.USER_STOP
             break
         zs.extend(seg_z[1:])
         ts.extend(seg_t[1:])
-        rolls.extend(seg_roll[1:])
+        amps.extend(seg_amp[1:])
         if status != Status.MAX_POINTS or count < 2:
             break
         z, d = jnp.asarray(seg_z[-1]), jnp.asarray(seg_t[-1])
-    zs, ts, rolls = np.asarray(zs), np.asarray(ts), np.asarray(rolls)
-    if status == Status.USER_STOP and not cusps and rolls[-1] >= amp_stop:
-        zs[-1], ts[-1], rolls[-1] = _pin_to_window(system, args, zs, ts, (lo, hi), window, n, amplitude)
+    zs, ts, amps = np.asarray(zs), np.asarray(ts), np.asarray(amps)
+    if status == Status.USER_STOP and not cusps and amps[-1] >= amp_stop:
+        zs[-1], ts[-1], amps[-1] = _pin_to_window(system, args, zs, ts, (lo, hi), window, n, amplitude)
 
     def locate_end(p2_ext):
-        if model is not None:
-            return locate_bautin(model, params, second, p2_ext)
         if hopf_guess is None:
             return {"located": False}
-        b = bautin_point(problem.vector_field, params, problem.parameter, second, p2_ext, hopf_guess)
+        guess = hopf_guess(p2_ext) if callable(hopf_guess) else hopf_guess
+        b = bautin_point(problem.vector_field, params, problem.parameter, second, p2_ext, guess)
         return {**b, "lam": b["lam"] / problem.parameter_scale}
 
-    end = _classify_end(locate_end, second, zs, rolls, status, cusps, amp_stop, window, n, keys)
+    end = _classify_end(locate_end, second, zs, amps, status, cusps, amp_stop, window, n, keys)
     return FoldCurve(
         second=second,
-        alpha_deg=zs[:, n + 1],
+        lam=zs[:, n + 1],
         p2=zs[:, -1],
-        period_s=zs[:, n],
-        peak_roll_deg=rolls,
+        period=zs[:, n],
+        amplitude=amps,
         x0=zs[:, :n],
         tangent_p2=ts[:, -1],
         end=end,
@@ -432,39 +379,26 @@ def _pin_to_window(system, args, zs, ts, p2_window, lam_window, n, amplitude):
     return zs[-1], ts[-1], amplitude(zs[-1])
 
 
-def _classify_end(locate_end, second, zs, rolls, status, cusps, amp_stop, window, n, keys):
-    last = {second: float(zs[-1, -1]), keys[0]: float(zs[-1, n + 1]), keys[2]: float(rolls[-1])}
+def _classify_end(locate_end, second, zs, amps, status, cusps, amp_stop, window, n, keys):
+    last = {second: float(zs[-1, -1]), keys[0]: float(zs[-1, n + 1]), keys[2]: float(amps[-1])}
     if cusps:
         return {"kind": "cusp", **cusps[0]}
-    if status == Status.USER_STOP and rolls[-1] < amp_stop:
-        p2_ext = _extrapolate_to_zero_amplitude(zs[:, -1], rolls)
+    if status == Status.USER_STOP and amps[-1] < amp_stop:
+        p2_ext = _extrapolate_to_zero_amplitude(zs[:, -1], amps)
         return {"kind": "bautin", **locate_end(p2_ext), "p2_extrapolated": p2_ext, "last_point": last}
     if status == Status.USER_STOP:
         on_lam_edge = min(abs(zs[-1, n + 1] - e) for e in window) < 1e-9
-        return {"kind": "alpha_bound" if on_lam_edge else "parameter_bound", **last}
+        return {"kind": "lam_bound" if on_lam_edge else "parameter_bound", **last}
     if status == Status.PARAMETER_BOUND:  # λ bounds given in the user's own options
         return {"kind": "parameter_bound", **last}
     return {"kind": "failed", "reason": status.message, **last}
 
 
-def fold_curves_from_branch(branch, params, second: str = "omega", **kwargs) -> list[FoldCurve]:
-    """Both directions from every converged fold of ``branch``: [(fold 0, −1), (fold 0, +1), ...]."""
-    return [
-        fold_curve(sp, params, second, direction, **kwargs)
-        for sp in branch.folds
-        if sp.status == "converged"
-        for direction in (-1, 1)
-    ]
-
-
 __all__ = [
-    "CANDIDATES",
-    "DEFAULT_BOUNDS",
     "FoldCurve",
     "FoldCurveSystem",
     "bautin_point",
     "curve_options",
     "fold_curve",
-    "fold_curves_from_branch",
-    "locate_bautin",
+    "l1_value_and_slope",
 ]

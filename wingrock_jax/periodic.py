@@ -1,7 +1,7 @@
 """Periodic branches: start at a Hopf point, continue, detect and locate bifurcations.
 
 The core, :func:`continue_periodic`, is a pure jitted function of (problem, params, start), so a
-batch of branches is ``jax.vmap`` of it over ``params`` (see :mod:`wingrock_jax.sweep`).
+batch of branches is ``jax.vmap`` of it over ``params`` (see :mod:`wingrock_jax.wingrock.sweep`).
 """
 
 import equinox as eqx

@@ -21,9 +21,8 @@ JAX transposes for free: ``jax.grad``, ``jax.jacfwd``, ``jax.jacrev`` and ``jax.
 functions built on it work, and compile in about a third of the time (second-order forward
 derivatives through the fixed-step integrator dominate what is left: 20–60 s on 2 shared cores).
 
-Units: α in degrees (the wing-rock problems' λ), periods in seconds, peaks in degrees;
-sensitivities are "per unit parameter" in the parameter's own units (ω in rad/s, δ in 1/s,
-ε in 1/(rad·s)).
+Units: those of the problem (λ in its branch units, the period in the field's time unit, the
+amplitude in state units); sensitivities are "per unit parameter" in the parameter's own units.
 """
 
 import functools
@@ -38,14 +37,9 @@ from jax.custom_derivatives import SymbolicZero
 
 from ._params_access import selected_values, set_params
 from .bifurcations import _Extended, bordering_vectors
-from .branch import Branch, SpecialPoint
+from .branch import SpecialPoint
 from .hopf import HopfPoint, locate_hopf
-from .models import WingRockParams, get_model, wing_rock_params
 from .shooting import PeriodicOrbitProblem
-from .defaults import OSCILLATOR
-from .validation import check_parameter_values
-from .wing_rock import N_STEPS, wing_rock_hopf, wing_rock_problem
-
 
 
 def _fold_system(problem, z, params, b, c):
@@ -233,137 +227,40 @@ def fold_values(problem: PeriodicOrbitProblem, params, z_guess, amplitude_index:
     return {"lam": z[n + 1], "period": z[n], "amplitude": orbit_peak(problem, z, params, amplitude_index)}
 
 
-def fold_quantities(problem: PeriodicOrbitProblem, params, z_guess, roll_index: int = 1) -> dict:
-    """α [deg], period [s] and peak roll [deg] of the fold near ``z_guess`` (wing-rock units).
-
-    Differentiable in ``params`` (any leaf). ``roll_index``: the roll-angle component (its
-    rate must be the next component, as in the wing-rock models, for the phase-point shortcut).
-    """
-    z = fold_point(problem, params, z_guess)
-    n = problem.n
-    if problem.phase_index == roll_index + 1:
-        # wing-rock state order (β, φ, p, ...): p = dφ/dt, so p(0) = 0 makes φ(0) the roll
-        # extremum of the (symmetric) cycle; exact and cheaper than a refined peak search.
-        peak = jnp.abs(z[roll_index])
-    else:
-        peak = orbit_peak(problem, z, params, roll_index)
-    return {"alpha_deg": z[n + 1], "period_s": z[n], "peak_roll_deg": jnp.degrees(peak)}
-
-
-def with_values(params, **values):
-    """A copy of ``params`` with the named leaves replaced (traceable): the way to make a
-    located point a function of chosen parameters, e.g. ``with_values(params, omega=w)``.
-
-    For :class:`WingRockParams`, concrete values of ω, δ, ε are checked against their physical
-    ranges as the CLI checks them (one-line ``ValueError``); traced values pass unchecked."""
-    selected_values(params, tuple(values))
-    if isinstance(params, WingRockParams):
-        check_parameter_values(values)
-    return set_params(params, values)
-
-
 @eqx.filter_jit
-def _fold_jacobian(problem, params, z_guess, leaves, index, quantities_of=fold_quantities):
+def _fold_jacobian(problem, params, z_guess, leaves, index, quantities_of):
     def quantities(values):
         return quantities_of(problem, set_params(params, values), z_guess, index)
 
     return _value_and_jacfwd(quantities, selected_values(params, leaves))
 
 
-def _to_python(tree):
+def to_python(tree):
+    """A pytree of arrays as Python floats (0-d leaves) and nested lists (the rest), for JSON."""
     return jax.tree.map(lambda a: float(a) if np.ndim(a) == 0 else np.asarray(a).tolist(), tree)
 
 
-def _problem_for(branch: Branch, model: str | None):
-    meta = branch.metadata
-    model = model or meta.get("model", "augmented")
-    return model, wing_rock_problem(model, meta.get("phase", "p"), int(meta.get("n_steps", N_STEPS)))
-
-
-def _params_for(branch: Branch | None, params):
-    if params is not None:
-        return params
-    if branch is not None and "params" in branch.metadata:
-        p = branch.metadata["params"]
-        return wing_rock_params(14.3, p["omega"], p["delta"], p["eps"])
-    raise ValueError("params must be given (a WingRockParams) when a SpecialPoint is passed")
-
-
-def fold_jacobian(
-    fold: SpecialPoint,
-    problem: PeriodicOrbitProblem,
-    params,
-    leaves: tuple[str, ...] = OSCILLATOR,
-    roll_index: int = 1,
-) -> dict:
-    """Values and exact derivatives of a located fold's α, period and peak roll.
-
-    **Returns:** ``{"value": {"alpha_deg", "period_s", "peak_roll_deg"}, "jacobian":
-    {quantity: {leaf: d quantity / d leaf}}}``, floats for scalar leaves and lists for vector
-    leaves (e.g. the aircraft polynomial triples), in degrees / seconds per unit parameter.
-    """
-    if fold.z is None or fold.status != "converged":
-        raise ValueError(f"fold must be a converged SpecialPoint, got status {fold.status!r}")
-    value, jac = _fold_jacobian(problem, params, jnp.asarray(fold.z), tuple(leaves), roll_index)
-    return {"value": _to_python(value), "jacobian": _to_python(jac)}
-
-
 def fold_sensitivity(fold: SpecialPoint, problem: PeriodicOrbitProblem, params, leaves: tuple[str, ...],
-                     amplitude_index: int | None = None) -> dict:
+                     amplitude_index: int | None = None, *, quantities=fold_values) -> dict:
     """Values and exact derivatives of any problem's located fold (:func:`fold_values`).
 
     **Arguments:** ``fold`` a converged fold :class:`SpecialPoint`; ``problem`` its shooting
     problem; ``params`` (any pytree); ``leaves`` names of scalar (or array) leaves;
     ``amplitude_index`` the component k of the amplitude (default: the fold's largest component
-    of x0).
+    of x0); ``quantities``: ``(problem, params, z_guess, k) -> {name: value}`` of the fold, a
+    module-level function (it keys the compiled program), :func:`fold_values` by default.
 
     **Returns:** ``{"value": {"lam", "period", "amplitude"}, "jacobian": {quantity: {leaf:
-    derivative}}}`` in the problem's units per unit parameter.
+    derivative}}}`` (the keys of ``quantities``) in the problem's units per unit parameter.
     """
     if fold.z is None or fold.status != "converged":
         raise ValueError(f"fold must be a converged SpecialPoint, got status {fold.status!r}")
     k = int(np.argmax(np.abs(fold.z[: problem.n]))) if amplitude_index is None else int(amplitude_index)
-    value, jac = _fold_jacobian(problem, params, jnp.asarray(fold.z), tuple(leaves), k, fold_values)
-    return {"value": _to_python(value), "jacobian": _to_python(jac)}
+    value, jac = _fold_jacobian(problem, params, jnp.asarray(fold.z), tuple(leaves), k, quantities)
+    return {"value": to_python(value), "jacobian": to_python(jac)}
 
 
-def fold_sensitivities(
-    branch_or_fold: Branch | SpecialPoint,
-    model: str | None = None,
-    params=None,
-    leaves: tuple[str, ...] = OSCILLATOR,
-    quantity: str = "alpha_deg",
-):
-    """d(quantity)/d(leaf) at located folds: degrees of α per unit parameter by default.
-
-    **Arguments:**
-    - ``branch_or_fold``: a :class:`Branch` (model, params, phase read from its metadata) or a
-      converged fold :class:`SpecialPoint` (then ``params`` is required).
-    - ``model``: "augmented" or "lateral" (default: the branch's model, else "augmented").
-    - ``params``: :class:`WingRockParams` (default: the branch's ω, δ, ε).
-    - ``leaves``: parameter names to differentiate by.
-    - ``quantity``: "alpha_deg", "period_s" or "peak_roll_deg".
-
-    **Returns:** for a fold, ``{leaf: derivative}``; for a branch, a list with one such dict per
-    fold (``None`` for a fold that is only a bracket guess), in the branch's fold order.
-    """
-    if quantity not in ("alpha_deg", "period_s", "peak_roll_deg"):
-        raise ValueError(f"quantity must be one of alpha_deg, period_s, peak_roll_deg, got {quantity!r}")
-    if isinstance(branch_or_fold, Branch):
-        model, problem = _problem_for(branch_or_fold, model)
-        params = _params_for(branch_or_fold, params)
-        roll = get_model(model).roll_index
-        return [
-            fold_jacobian(sp, problem, params, leaves, roll)["jacobian"][quantity] if sp.status == "converged" else None
-            for sp in branch_or_fold.folds
-        ]
-    model = model or "augmented"
-    problem = wing_rock_problem(model)
-    params = _params_for(None, params)
-    return fold_jacobian(branch_or_fold, problem, params, leaves, get_model(model).roll_index)["jacobian"][quantity]
-
-
-def hopf_point(vector_field, params, guess: HopfPoint, parameter: str = "alpha") -> HopfPoint:
+def hopf_point(vector_field, params, guess: HopfPoint, parameter: str) -> HopfPoint:
     """The Hopf point near ``guess``, re-located with ``params`` traced (differentiable, IFT)."""
     return locate_hopf(
         vector_field,
@@ -382,75 +279,34 @@ def hopf_values(vector_field, params, guess: HopfPoint, parameter: str) -> dict:
     return {"lam": h.lam, "frequency": h.omega, "lyapunov": h.lyapunov}
 
 
-def hopf_quantities(vector_field, params, guess: HopfPoint) -> dict:
-    """α [deg], frequency [rad/s] and first Lyapunov coefficient l1 of the Hopf point."""
-    v = hopf_values(vector_field, params, guess, "alpha")
-    return {"alpha_deg": jnp.degrees(v["lam"]), "frequency_rad_s": v["frequency"], "lyapunov": v["lyapunov"]}
-
-
 @eqx.filter_jit
-def _hopf_jacobian(vector_field, params, guess, leaves, parameter=None):
+def _hopf_jacobian(vector_field, params, guess, leaves, parameter, quantities_of):
     def quantities(values):
-        p = set_params(params, values)
-        if parameter is None:  # the wing-rock quantities (α in degrees)
-            return hopf_quantities(vector_field, p, guess)
-        return hopf_values(vector_field, p, guess, parameter)
+        return quantities_of(vector_field, set_params(params, values), guess, parameter)
 
     return _value_and_jacfwd(quantities, selected_values(params, leaves))
 
 
-def hopf_sensitivity(vector_field, params, parameter: str, guess: HopfPoint, leaves: tuple[str, ...]) -> dict:
+def hopf_sensitivity(vector_field, params, parameter: str, guess: HopfPoint, leaves: tuple[str, ...], *,
+                     quantities=hopf_values) -> dict:
     """Values and exact derivatives of any field's Hopf point (:func:`hopf_values`): ``{"value":
     {"lam", "frequency", "lyapunov"}, "jacobian": {quantity: {leaf: derivative}}}``.
 
     ``parameter``: the leaf the Hopf point lies in; ``guess``: a located
     :class:`~wingrock_jax.hopf.HopfPoint` for these ``params``; ``leaves``: the leaves to
-    differentiate by (not ``parameter`` itself)."""
-    value, jac = _hopf_jacobian(vector_field, params, guess, tuple(leaves), parameter)
-    return {"value": _to_python(value), "jacobian": _to_python(jac)}
-
-
-def hopf_jacobian(model: str = "augmented", params=None, leaves: tuple[str, ...] = OSCILLATOR, guess=None) -> dict:
-    """Values and exact derivatives of the Hopf point's α [deg], frequency and l1.
-
-    ``params`` default: the nominal ω = 4.8, δ = 0.2, ε = 1. ``guess``: a located
-    :class:`HopfPoint` for these params (computed if omitted).
-    **Returns:** ``{"value": {...}, "jacobian": {quantity: {leaf: derivative}}}``.
-    """
-    info = get_model(model)
-    params = params if params is not None else wing_rock_params()
-    if guess is None:
-        guess = wing_rock_hopf(model, float(params.omega), float(params.delta), float(params.eps)).point
-    value, jac = _hopf_jacobian(info.vector_field, params, guess, tuple(leaves))
-    return {"value": _to_python(value), "jacobian": _to_python(jac)}
-
-
-def hopf_sensitivities(model: str = "augmented", params=None, leaves: tuple[str, ...] = OSCILLATOR, quantity="alpha_deg"):
-    """d(quantity)/d(leaf) of the Hopf point: degrees of α per unit parameter by default.
-
-    For the wing-rock models the trivial state's Jacobian does not involve the oscillator's
-    ω, δ, ε (the coupling is quadratic), so the Hopf α and frequency have zero derivative
-    with respect to them; l1 ("lyapunov") does not.
-    """
-    if quantity not in ("alpha_deg", "frequency_rad_s", "lyapunov"):
-        raise ValueError(f"quantity must be one of alpha_deg, frequency_rad_s, lyapunov, got {quantity!r}")
-    return hopf_jacobian(model, params, leaves)["jacobian"][quantity]
+    differentiate by (not ``parameter`` itself); ``quantities``: ``(vector_field, params, guess,
+    parameter) -> {name: value}``, a module-level function, :func:`hopf_values` by default."""
+    value, jac = _hopf_jacobian(vector_field, params, guess, tuple(leaves), parameter, quantities)
+    return {"value": to_python(value), "jacobian": to_python(jac)}
 
 
 __all__ = [
-    "OSCILLATOR",
-    "fold_jacobian",
     "fold_point",
-    "fold_quantities",
-    "fold_sensitivities",
     "fold_sensitivity",
     "fold_values",
-    "hopf_jacobian",
     "hopf_point",
-    "hopf_quantities",
-    "hopf_sensitivities",
     "hopf_sensitivity",
     "hopf_values",
     "orbit_peak",
-    "with_values",
+    "to_python",
 ]

@@ -2,7 +2,7 @@
 
 import math
 
-from ..validation import check_alpha_window
+from ..wingrock.ranges import check_alpha_window
 from .common import add_json_arg, add_model_args, check_output_args, command_help, oscillator_values, write_json
 
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
@@ -34,10 +34,10 @@ def register(subparsers) -> None:
 
 def branch_record(branch, sensitivity: bool = True) -> dict:
     """The branch JSON record, with the small attractor's ``"first_loss"`` of stability
-    (:func:`wingrock_jax.stability_loss.branch_first_loss`); with ``sensitivity``, each fold and the Hopf record carry
+    (:func:`wingrock_jax.wingrock.stability_loss.branch_first_loss`); with ``sensitivity``, each fold and the Hopf record carry
     ``"sensitivity": {"omega", "delta", "eps"}`` in degrees of α per unit parameter (exact, by
     the implicit function theorem: :mod:`wingrock_jax.sensitivity`)."""
-    from ..wing_rock import branch_sensitivities, point_record, special_record
+    from ..wingrock.records import branch_sensitivities, point_record, special_record
 
     record = {
         "model": branch.metadata["model"],
@@ -51,7 +51,7 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
         record["hopf"]["sensitivity"] = sens["hopf"]
         for fold, fold_sens in zip(record["folds"], sens["folds"]):
             fold["sensitivity"] = fold_sens
-    from ..stability_loss import branch_first_loss
+    from ..wingrock.stability_loss import branch_first_loss
 
     record["first_loss"] = branch_first_loss(branch)
     record["points"] = [point_record(branch, i) for i in range(len(branch))]
@@ -63,8 +63,8 @@ def run(args) -> int:
     from rich.table import Table
 
     from ..console import console
-    from ..branch_program import wing_rock_branch
-    from ..models import get_model
+    from ..wingrock.branch_program import wing_rock_branch
+    from ..wingrock.models import get_model
 
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
@@ -74,7 +74,7 @@ def run(args) -> int:
     record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
     write_json(record, args.json)
     if args.csv:
-        from ..wing_rock import write_branch_csv
+        from ..wingrock.records import write_branch_csv
 
         write_branch_csv(branch, args.csv, args.model)
     if args.plot:

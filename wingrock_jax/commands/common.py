@@ -4,9 +4,9 @@ import argparse
 import sys
 import textwrap
 
-from ..defaults import MODEL_NAMES, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
+from ..wingrock.defaults import MODEL_NAMES, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..outputs import STDOUT, check_distinct, check_output, json_text, write_text
-from ..validation import PARAMETER_RANGES, check_parameter
+from ..wingrock.ranges import PARAMETER_RANGES, check_parameter
 
 
 def command_help(description: str, example: str) -> dict:

@@ -26,8 +26,9 @@ def run(args) -> int:
     from rich.table import Table
 
     from ..console import console
-    from ..models import get_model
-    from ..wing_rock import hopf_record, wing_rock_hopf
+    from ..wingrock.models import get_model
+    from ..wingrock.records import hopf_record
+    from ..wingrock.problem import wing_rock_hopf
 
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)

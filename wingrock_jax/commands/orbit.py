@@ -2,7 +2,7 @@
 
 import math
 
-from ..validation import PERTURBATION_RANGE_DEG, check_alpha_deg, check_perturbation
+from ..wingrock.ranges import PERTURBATION_RANGE_DEG, check_alpha_deg, check_perturbation
 from .common import add_json_arg, add_model_args, check_output_args, command_help, oscillator_values, write_json
 
 
@@ -42,10 +42,10 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
     import jax.numpy as jnp
     import numpy as np
 
-    from ..models import get_model, wing_rock_params
-    from ..orbit import attracting_orbit, orbit_properties
+    from ..wingrock.models import get_model, wing_rock_params
+    from ..wingrock.orbit import attracting_orbit, orbit_properties
     from ..periodic import STABILITY_TOL
-    from ..wing_rock import wing_rock_problem
+    from ..wingrock.problem import wing_rock_problem
 
     perturbation_deg = check_perturbation(perturbation_deg)
     info = get_model(model)
@@ -85,7 +85,7 @@ def rest_growth_rate(model: str, params) -> float:
     import numpy as np
 
     from ..equilibria import jacobian
-    from ..models import get_model
+    from ..wingrock.models import get_model
 
     info = get_model(model)
     return float(np.max(np.linalg.eigvals(np.asarray(jacobian(info.vector_field, jnp.zeros(info.dim), params))).real))
@@ -96,7 +96,7 @@ def run(args) -> int:
 
     from ..console import console
 
-    from ..models import get_model
+    from ..wingrock.models import get_model
 
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)

@@ -8,8 +8,9 @@ import argparse
 import csv
 import math
 
-from ..defaults import NOMINAL_DELTA, NOMINAL_EPS
-from ..validation import PARAMETER_RANGES, check_alpha_window, check_model_name, parse_list_or_range
+from ..wingrock.defaults import NOMINAL_DELTA, NOMINAL_EPS
+from ..wingrock.ranges import PARAMETER_RANGES, check_alpha_window, check_model_name
+from ..validation import parse_list_or_range
 from .common import add_json_arg, check_output_args, command_help, range_help, write_json
 
 MAX_RANGE_POINTS = 100_000
@@ -120,7 +121,7 @@ def run(args) -> int:
     check_grid_size(omega, delta, eps)
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
     check_output_args(args)
-    from ..sweep import grid, sweep_chunks
+    from ..wingrock.sweep import grid, sweep_chunks
 
     w, d, e = grid(omega, delta, eps)
     to_stdout = args.json == "-"
@@ -132,7 +133,7 @@ def run(args) -> int:
         write_csv(records, args.csv)
     if args.plot:
         from ..outputs import save_figure
-        from ..sweep_plots import design_chart
+        from ..wingrock.sweep_plots import design_chart
 
         save_figure(design_chart(records), args.plot)
     if not to_stdout:

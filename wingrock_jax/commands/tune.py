@@ -1,7 +1,7 @@
 """``wingrock tune``: the detuning of ω nearest to the start that suppresses the wing-rock jump."""
 
-from ..defaults import NOMINAL_DELTA, NOMINAL_EPS
-from ..validation import check_parameter
+from ..wingrock.defaults import NOMINAL_DELTA, NOMINAL_EPS
+from ..wingrock.ranges import check_parameter
 from .common import add_json_arg, check_output_args, command_help, range_help, write_json
 
 
@@ -36,7 +36,7 @@ def run(args) -> int:
     from rich.table import Table
 
     from ..console import console
-    from ..tuning import tune
+    from ..wingrock.tuning import tune
 
     result = tune(omega_start, delta, eps, omega_min=lo, omega_max=hi)
     record = {

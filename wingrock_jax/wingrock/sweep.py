@@ -1,7 +1,7 @@
 """Batch detuning sweeps: whole periodic branches for many (ω, δ, ε) in few compiled programs.
 
 Every member of a batch of oscillator parameter sets (one model) runs the whole-branch program
-of :mod:`wingrock_jax.branch_program` (Hopf point, start, continuation, stability, folds, jump)
+of :mod:`wingrock_jax.wingrock.branch_program` (Hopf point, start, continuation, stability, folds, jump)
 under ``jax.vmap``, in blocks of ``chunk_size`` members. One worker thread per device feeds its
 device the next block as soon as the last one is done (on a CPU, one device per core:
 :func:`wingrock_jax.use_all_cores`), so a slow block holds up only its own device. A member that
@@ -34,14 +34,15 @@ from .branch_program import (
     configure,
     run,
 )
-from .continuation import ContinuationOptions, Status
+from ..continuation import ContinuationOptions, Status
 from .models import get_model, wing_rock_params
 from .orbit import cycle_near_fold, quasi_static_jumps
-from .periodic import STABILITY_TOL
-from .shooting import PeriodicOrbitProblem
+from ..periodic import STABILITY_TOL
+from ..shooting import PeriodicOrbitProblem
 from .stability_loss import first_loss
-from .validation import check_alpha_window, check_parameter_values, round_significant
-from .wing_rock import N_STEPS, default_options
+from .ranges import check_alpha_window, check_parameter_values
+from ..validation import round_significant
+from .problem import N_STEPS, default_options
 
 NO_LARGE_CYCLE = (
     "no stable large cycle at the jump α in the α window (the branch leaves the window before it "
@@ -116,12 +117,12 @@ class SweepResult:
         :data:`NO_LOWER_FOLD`, or a large cycle next to its fold that was not found).
 
         ``"first_loss"``: where the small attractor first loses stability, and of which type
-        (:func:`wingrock_jax.stability_loss.first_loss`; a torus or period-doubling α is
+        (:func:`wingrock_jax.wingrock.stability_loss.first_loss`; a torus or period-doubling α is
         interpolated between branch points, ``"located": false``, about 0.002 deg off).
         ``"jump_from"`` says where ``jump_alpha_deg`` comes from: "hopf" or "fold" when the small
         attractor is lost there; where it is lost earlier, at a torus or period-doubling point
         (the motion may linger near it, so the jump lies between that point and the fold),
-        "simulation": a quasi-static simulation (:func:`wingrock_jax.orbit.quasi_static_jumps`,
+        "simulation": a quasi-static simulation (:func:`wingrock_jax.wingrock.orbit.quasi_static_jumps`,
         final steps of ``JUMP_STEP_DEG``, ``"jump_resolution_deg"``) gives the jump α, the large
         cycle's peak roll, the jump size and the hysteresis width; with ``simulate_jump=False``
         the fold instead, "fold_upper_bound"."""
@@ -213,7 +214,7 @@ class SweepResult:
         not found by the branch program: just past a Bautin point it lies a hair past its fold
         (1.7e-5 deg at ω = 4.345), where Newton at fixed α does not converge. The stable arc
         beyond the last fold still attracts there, so the width is the Hopf α minus that fold's
-        α, and the cycle comes from :func:`~wingrock_jax.orbit.cycle_near_fold` (roll pinned)."""
+        α, and the cycle comes from :func:`~wingrock_jax.wingrock.orbit.cycle_near_fold` (roll pinned)."""
         d, raw, n = self.data, self.data["raw"], self.problem.n
         roll = get_model(self.model).roll_index
         alpha = rec["jump_alpha_deg"]
@@ -238,7 +239,7 @@ class SweepResult:
 
     def _simulated_jumps(self, todo) -> None:
         """Fill in the jumps of ``todo`` = [(member, record, first loss), ...] from one batched
-        quasi-static simulation (:func:`~wingrock_jax.orbit.quasi_static_jumps`), each started
+        quasi-static simulation (:func:`~wingrock_jax.wingrock.orbit.quasi_static_jumps`), each started
         on the small cycle at the last stable branch point before its loss, at the fine-grid α
         just below the loss, and run up to the fold."""
         raw, n = self.data["raw"], self.problem.n
@@ -276,7 +277,7 @@ class SweepResult:
 
     def branch(self, i: int):
         """Member ``i``'s branch as a :class:`~wingrock_jax.branch.Branch`, its folds located
-        (the same object :func:`~wingrock_jax.branch_program.wing_rock_branch` returns)."""
+        (the same object :func:`~wingrock_jax.wingrock.branch_program.wing_rock_branch` returns)."""
         out = jax.tree.map(lambda a: a[i], self.data)
         params = wing_rock_params(14.3, self.omega[i], self.delta[i], self.eps[i])
         record = self.record(i, simulate_jump=False)
@@ -392,8 +393,8 @@ def sweep(
       for a grid product see :func:`grid`).
     - ``model``: "augmented" (or "lateral", which ignores the oscillator).
     - ``alpha_min_deg``, ``alpha_max_deg``: the α window [deg] of every branch.
-    - ``options``: continuation settings (default: :func:`wingrock_jax.wing_rock.default_options`,
-      the single-branch settings, so members equal :func:`~wingrock_jax.branch_program.wing_rock_branch`).
+    - ``options``: continuation settings (default: :func:`wingrock_jax.wingrock.problem.default_options`,
+      the single-branch settings, so members equal :func:`~wingrock_jax.wingrock.branch_program.wing_rock_branch`).
     - ``max_folds``: fold slots per member (folds beyond it are counted, not located).
     - ``devices``: this process's devices to run blocks on, one block per device at a time
       (default ``jax.local_devices()``; on a CPU one per core with
@@ -403,7 +404,7 @@ def sweep(
     - ``chunk_size``: members per compiled call (a block; rounded up to a power of two, and
       smaller when there are fewer members per device), with a rich progress bar over the blocks
       when ``progress``. ``chunk_size=1`` runs the members one by one through the unbatched
-      program of :func:`~wingrock_jax.branch_program.wing_rock_branch` (the same compiled
+      program of :func:`~wingrock_jax.wingrock.branch_program.wing_rock_branch` (the same compiled
       program when ``max_folds`` is ``branch_program.MAX_FOLDS``): no batch program to compile.
 
     **Returns:** a :class:`SweepResult` (``.records()`` gives the sweep records). For long sweeps

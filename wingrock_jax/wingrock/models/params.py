@@ -12,7 +12,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ..defaults import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
-from ..validation import check_alpha_deg, check_parameter
+from ..ranges import check_alpha_deg, check_parameter
 
 
 def _f64(value):

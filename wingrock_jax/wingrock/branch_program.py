@@ -16,7 +16,7 @@ For one oscillator parameter set (ω, δ, ε) the program
    Hopf point when it is subcritical, else the first fold) and the stable large cycle at that α
    on the branch after the last fold, corrected by Newton with α pinned.
 
-:func:`wing_rock_branch` runs it for one parameter set; :mod:`wingrock_jax.sweep` runs it under
+:func:`wing_rock_branch` runs it for one parameter set; :mod:`wingrock_jax.wingrock.sweep` runs it under
 ``jax.vmap`` for batches, one batch per device at a time. One program for both means batch members equal
 single branches by construction.
 
@@ -44,21 +44,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import linalg
-from ._params_access import set_param
-from .bifurcations import fold_on_segment, point_on_branch
-from .branch import Branch
-from .continuation import ContinuationOptions, RawBranch
-from .errors import SolverError
-from .hopf import HopfPoint, hopf_system, lyapunov_coefficient
+from .. import linalg
+from .._params_access import set_param
+from ..bifurcations import fold_on_segment, point_on_branch
+from ..branch import Branch
+from ..continuation import ContinuationOptions, RawBranch
+from ..errors import SolverError
+from ..hopf import HopfPoint, hopf_system, lyapunov_coefficient
 from .models import get_model, wing_rock_params
-from .parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
-from .periodic import STABILITY_TOL, amplitude_index, continue_periodic, hopf_start, raw_to_branch
-from .program_store import load_checked, store_entry, stored_program
-from .shooting import PeriodicOrbitProblem, peak_abs
+from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
+from ..periodic import STABILITY_TOL, amplitude_index, continue_periodic, hopf_start, raw_to_branch
+from ..program_store import load_checked, store_entry, stored_program
+from ..shooting import PeriodicOrbitProblem, peak_abs
 from .defaults import OSCILLATOR
-from .validation import ALPHA_MAX_DEG, ALPHA_MIN_DEG, check_alpha_window
-from .wing_rock import N_STEPS, default_options, hopf_record_from_values, wing_rock_hopf, wing_rock_problem
+from .ranges import ALPHA_MAX_DEG, ALPHA_MIN_DEG, check_alpha_window
+from .problem import N_STEPS, default_options, wing_rock_hopf, wing_rock_problem
+from .records import hopf_record_from_values
 
 PEAK_SAMPLES = 256  # samples per period for peaks at located points (as raw_to_branch)
 # Member outcome codes (``SweepResult.outcome``), beside the continuation's own Status.
@@ -230,7 +231,7 @@ def member(config: Config, params, guess: HopfGuess):
 
 def traced_program(config: Config, batched: bool):
     """The jitted program: one parameter set, or a batch (leading axis) under ``vmap``. A batch
-    runs on the device its inputs are on; :mod:`wingrock_jax.sweep` feeds every device its own
+    runs on the device its inputs are on; :mod:`wingrock_jax.wingrock.sweep` feeds every device its own
     batches (one thread per device), so no program spans devices."""
     body = functools.partial(member, config)
     return jax.jit(jax.vmap(body) if batched else body)
@@ -238,10 +239,11 @@ def traced_program(config: Config, batched: bool):
 
 # The modules the program is built from: a stored program is reused only by their code.
 _PROGRAM_SOURCES = (
-    "_jax_setup.py", "_params_access.py", "bifurcations.py", "branch_program.py", "continuation.py",
-    "defaults.py", "equilibria.py", "hopf.py", "integrators.py", "linalg.py", "parameter_derivatives.py", "periodic.py",
-    "program_store.py", "shooting.py", "validation.py", "wing_rock.py", "models/__init__.py", "models/params.py",
-    "models/wing_rock.py",
+    "_jax_setup.py", "_params_access.py", "bifurcations.py", "continuation.py", "equilibria.py", "hopf.py",
+    "integrators.py", "linalg.py", "parameter_derivatives.py", "periodic.py", "program_store.py", "shooting.py",
+    "validation.py", "wingrock/branch_program.py", "wingrock/defaults.py", "wingrock/problem.py",
+    "wingrock/ranges.py", "wingrock/records.py", "wingrock/models/__init__.py", "wingrock/models/params.py",
+    "wingrock/models/equations.py",
 )
 
 
@@ -249,7 +251,7 @@ _PROGRAM_SOURCES = (
 def source_digest() -> str:
     """Hash of JAX's version, the backend and the program's source modules."""
     digest = hashlib.sha256(f"{jax.__version__} {jax.default_backend()}".encode())
-    root = Path(__file__).resolve().parent
+    root = Path(__file__).resolve().parent.parent  # the package
     for name in _PROGRAM_SOURCES:
         digest.update((root / name).read_bytes())
     return digest.hexdigest()[:24]

@@ -16,10 +16,10 @@ Branches (α window 12 to 16.5 deg, δ = 0.2, ε = 1.0):
   distance).
 
 Beyond the paper, Fig. 11 is the design chart of a batch detuning sweep over (ω, δ) at ε = 1
-(:mod:`wingrock_jax.sweep`, :mod:`wingrock_jax.sweep_plots`): hysteresis width, jump size and
+(:mod:`wingrock_jax.wingrock.sweep`, :mod:`wingrock_jax.wingrock.sweep_plots`): hysteresis width, jump size and
 fold α from 64 whole branches; where the small cycle is lost at a torus point before its fold
 (ω ≳ 5.06 at δ = 0.2, ω ≳ 4.87 at δ = 0.1) the jump comes from one batched quasi-static
-simulation of those members (:func:`wingrock_jax.orbit.quasi_static_jumps`).
+simulation of those members (:func:`wingrock_jax.wingrock.orbit.quasi_static_jumps`).
 """
 
 import dataclasses
@@ -38,18 +38,20 @@ from rich import box
 from rich.markup import escape
 from rich.table import Table
 
-from . import plotting, sweep_plots
-from .errors import SolverError
-from .outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
-from .console import console as wide_when_piped
-from .bifurcations import point_on_branch
-from .branch import Branch
-from .equilibria import root_locus
+from .. import plotting
+from . import sweep_plots
+from ..errors import SolverError
+from ..outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
+from ..console import console as wide_when_piped
+from ..bifurcations import point_on_branch
+from ..branch import Branch
+from ..equilibria import root_locus
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
-from .shooting import PeriodicOrbitProblem, peak_abs
+from ..shooting import PeriodicOrbitProblem, peak_abs
 from .sweep import grid, sweep
 from .branch_program import MAX_FOLDS, wing_rock_branch
-from .wing_rock import DEG, hopf_record, special_record, wing_rock_hopf, wing_rock_problem
+from .problem import DEG, wing_rock_hopf, wing_rock_problem
+from .records import hopf_record, special_record
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
 # other stages compile anyway (as fast per member on a CPU as a batch, and no batch program to
@@ -170,7 +172,7 @@ def compute(console: Console | None = None, *, threads: bool = True, chunk_size:
 
     ``threads``: run the two chains of stages (basic model and τ2 branch; augmented model) in two
     threads (default), else one after the other. ``chunk_size``: members per compiled call of the
-    design-chart sweep (:func:`wingrock_jax.sweep.sweep`; 1, the default, reuses the
+    design-chart sweep (:func:`wingrock_jax.wingrock.sweep.sweep`; 1, the default, reuses the
     single-branch program; a larger batch compiles its own program, and needs more memory).
     """
     check_chunk_size(chunk_size)

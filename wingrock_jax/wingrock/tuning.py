@@ -23,12 +23,14 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from .fold_curve import l1_value_and_slope, locate_bautin
+from ..fold_curve import l1_value_and_slope
+from .fold_curve import locate_bautin
 from .models import get_model, wing_rock_params
-from ._params_access import selected_values, set_params
-from .validation import PARAMETER_RANGES, as_number, check_parameter
+from .._params_access import selected_values, set_params
+from .ranges import PARAMETER_RANGES, check_parameter
+from ..validation import as_number
 from .branch_program import wing_rock_branch
-from .wing_rock import wing_rock_hopf
+from .problem import wing_rock_hopf
 
 VERIFY_OFFSET = 0.02  # rad/s either side of the critical ω for the verification branches
 
@@ -43,7 +45,7 @@ def l1_scan(model: str, params, omegas, guess=None):
         guess = wing_rock_hopf(model, float(omegas[0]), float(params.delta), float(params.eps)).point
     l1s, slopes = [], []
     for w in omegas:
-        l1, slope, guess = l1_value_and_slope(info.vector_field, params, guess, "omega", jnp.asarray(float(w)))
+        l1, slope, guess = l1_value_and_slope(info.vector_field, params, guess, "omega", jnp.asarray(float(w)), "alpha")
         l1s.append(float(l1))
         slopes.append(float(slope))
     return np.asarray(l1s), np.asarray(slopes), guess
@@ -231,7 +233,7 @@ def jump_objective(omega_target: float, weight: float, fold_guesses, problem) ->
     ``fold_guesses``: the two folds' ``z`` (n + 2,) from a branch (held constant; each fold is
     re-located at the objective's parameters by :func:`~wingrock_jax.sensitivity.fold_point`).
     """
-    from .sensitivity import fold_point
+    from ..sensitivity import fold_point
 
     z1, z2 = (jnp.asarray(z) for z in fold_guesses)
     n = problem.n

@@ -1,6 +1,6 @@
 """Design chart of a detuning sweep: where wing rock jumps, and by how much.
 
-Drawn from sweep records (:meth:`wingrock_jax.sweep.SweepResult.records` or the ``records`` of
+Drawn from sweep records (:meth:`wingrock_jax.wingrock.sweep.SweepResult.records` or the ``records`` of
 ``wingrock sweep --json``), never recomputing. Panels:
 
 - hysteresis width [deg] as a heat map over (ω, δ) at one ε (0 where there is no jump; cells
@@ -180,7 +180,7 @@ def design_chart(records, eps: float | None = None) -> Figure:
 def plot_design_chart(records, path, eps: float | None = None) -> Path:
     """Draw :func:`design_chart` of ``records`` and save it to ``path`` atomically (format from
     the suffix; :func:`wingrock_jax.outputs.save_figure`)."""
-    from .outputs import save_figure
+    from ..outputs import save_figure
 
     path = Path(path)
     save_figure(design_chart(records, eps), path)

@@ -10,8 +10,8 @@ from .params import (
     WingRockParams,
     wing_rock_params,
 )
-from .wing_rock import augmented, lateral
-from ..validation import check_model_name
+from .equations import augmented, lateral
+from ..ranges import check_model_name
 
 
 @dataclasses.dataclass(frozen=True)

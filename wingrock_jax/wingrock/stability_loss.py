@@ -14,7 +14,7 @@ Pure NumPy on a branch's arrays (no compiling).
 
 import numpy as np
 
-from .periodic import STABILITY_TOL
+from ..periodic import STABILITY_TOL
 
 KINDS = ("fold", "torus", "period_doubling")
 
