@@ -37,7 +37,7 @@ if args["processes"] > 1:
     jax.distributed.initialize(coordinator_address=args["address"], num_processes=args["processes"],
                                process_id=args["rank"])
 import numpy as np, jax
-from wingrock_jax import sweep as sw
+from wingrock_jax.wingrock import sweep as sw
 def timed(b):
     w = np.linspace(4.2, 5.2, b)
     t, c = time.perf_counter(), sum(os.times()[:2])

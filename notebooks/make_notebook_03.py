@@ -42,7 +42,7 @@ import optax
 from matplotlib.figure import Figure
 
 import wingrock_jax as wr
-from wingrock_jax import plotting
+from wingrock_jax.wingrock import figures
 from wingrock_jax.wingrock.fold_curve import locate_bautin, wing_rock_fold_curve
 from wingrock_jax.wingrock.defaults import OSCILLATOR
 from wingrock_jax.wingrock.sensitivity import fold_jacobian, hopf_jacobian
@@ -159,9 +159,9 @@ for side, v in result["verification"].items():
     print(f"  {side:6s} omega = {v['omega']:.6f}: Hopf {v['criticality']}, folds at alpha = {v['folds_alpha_deg']}")
 """),
     code("""
-roll = plotting.peak_deg(1, r"roll $\\varphi$")
+roll = figures.peak_deg(1, r"roll $\\varphi$")
 before, beyond = result["branches"]["before"], result["branches"]["beyond"]
-fig = plotting.bifurcation_figure(
+fig = figures.bifurcation_figure(
     [branch, before, beyond], roll, xlim=(12.9, 14.4), jumps=True, colors=["black", "tab:red", "tab:blue"],
     labels=["ω = 4.8 (nominal: two folds, jump and hysteresis)",
             f"ω = {result['verification']['before']['omega']:.4f} (just before ω_critical: one fold)",

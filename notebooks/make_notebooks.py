@@ -50,11 +50,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import wingrock_jax as wr
-from wingrock_jax import plotting
+from wingrock_jax.wingrock import figures
 from wingrock_jax.wingrock.reproduce import cycle_on_branch
 
-ROLL = plotting.peak_deg(1, r"roll $\\varphi$")
-TAU1 = plotting.peak_deg(4, r"$\\tau_1$")
+ROLL = figures.peak_deg(1, r"roll $\\varphi$")
+TAU1 = figures.peak_deg(4, r"$\\tau_1$")
 WINDOW = (12.0, 16.5)  # α window of the continuation [deg]
 """),
     md("""
@@ -89,7 +89,7 @@ print(f"Hopf point: alpha = {alpha_h:.6f} deg, omega = {hopf.frequency_rad_s:.6f
       f"l1 = {float(hopf.lyapunov):.4g} ({hopf.criticality})")
 """),
     code("""
-plotting.root_locus_figure(alpha_deg, locus[:, -1], alpha_h, hopf.frequency_rad_s,
+figures.root_locus_figure(alpha_deg, locus[:, -1], alpha_h, hopf.frequency_rad_s,
                            title="Fig. 1  Root locus of the Dutch-roll poles (basic model)")
 """),
     md("""
@@ -115,11 +115,11 @@ print(f"T = {cycle.z[-2]:.6f} s, peak beta = {math.degrees(cycle.peaks[0]):.4f} 
 print("AUTO-07p: T = 2.585232 s, peak beta = 4.9086 deg, peak roll = 34.2585 deg")
 """),
     code("""
-plotting.bifurcation_figure([basic], ROLL, xlim=WINDOW,
+figures.bifurcation_figure([basic], ROLL, xlim=WINDOW,
                             title="Fig. 2  Basic model: peak roll amplitude (normal wing rock)")
 """),
     code("""
-plotting.bifurcation_figure([basic], plotting.FREQUENCY, xlim=WINDOW,
+figures.bifurcation_figure([basic], figures.FREQUENCY, xlim=WINDOW,
                             title="Fig. 3  Basic model: limit-cycle frequency")
 """),
     md("""
@@ -139,7 +139,7 @@ for sp in aug.folds:
           f"peak roll = {math.degrees(sp.peaks[1]):.4f} deg, 2*omega_LC = {4 * math.pi / sp.period:.4f} rad/s")
 """),
     code("""
-plotting.bifurcation_figure([aug], ROLL, jumps=True, xlim=WINDOW,
+figures.bifurcation_figure([aug], ROLL, jumps=True, xlim=WINDOW,
                             title="Fig. 4  Augmented model (ω = 4.8): peak roll, jumps and hysteresis")
 """),
     md("""
@@ -154,10 +154,10 @@ branch serves. (`wingrock reproduce` does recompute Fig. 5 with τ2(0) = 0, as t
 its folds coincide.)
 """),
     code("""
-plotting.bifurcation_figure([aug], TAU1, xlim=WINDOW, title="Fig. 5  Augmented model (ω = 4.8): peak τ1")
+figures.bifurcation_figure([aug], TAU1, xlim=WINDOW, title="Fig. 5  Augmented model (ω = 4.8): peak τ1")
 """),
     code("""
-plotting.bifurcation_figure([aug], plotting.FREQUENCY, xlim=WINDOW, hlines=[(2.4, "tab:red", "ω/2 = 2.4 rad/s")],
+figures.bifurcation_figure([aug], figures.FREQUENCY, xlim=WINDOW, hlines=[(2.4, "tab:red", "ω/2 = 2.4 rad/s")],
                             title="Fig. 6  Augmented model (ω = 4.8): limit-cycle frequency")
 """),
     md("""
@@ -172,11 +172,11 @@ twice the cycle frequency).
     code("""
 big = cycle_on_branch(wr.wing_rock_problem("augmented"), wr.wing_rock_params(14.3, 4.8, 0.2, 1.0), aug, 14.3)
 print(f"T = {big.z[-2]:.4f} s, peak roll = {math.degrees(big.peaks[1]):.2f} deg, stable: {big.stable}")
-plotting.orbit_figure(big.trajectory, 0, 2, x_label=r"sideslip $\\beta$ [deg]", y_label="roll rate $p$ [deg/s]",
+figures.orbit_figure(big.trajectory, 0, 2, x_label=r"sideslip $\\beta$ [deg]", y_label="roll rate $p$ [deg/s]",
                       title="Fig. 7  p–β projection, stable large cycle at 14.3 deg")
 """),
     code("""
-plotting.orbit_figure(big.trajectory, 4, 2, x_label=r"oscillator $\\tau_1$ [deg]", y_label="roll rate $p$ [deg/s]",
+figures.orbit_figure(big.trajectory, 4, 2, x_label=r"oscillator $\\tau_1$ [deg]", y_label="roll rate $p$ [deg/s]",
                       title="Fig. 8  p–τ1 projection: two loops")
 """),
     md("""
@@ -196,12 +196,12 @@ colors = ["tab:blue", "tab:green", "black"]
 labels = [f"ω = {w}" for w in branches]
 """),
     code("""
-plotting.bifurcation_figure(list(branches.values()), ROLL, jumps=True, labels=labels, colors=colors, xlim=WINDOW,
+figures.bifurcation_figure(list(branches.values()), ROLL, jumps=True, labels=labels, colors=colors, xlim=WINDOW,
                             zoom=(1, (13.3, 13.5)),  # ω = 4.5 lives between its fold and the Hopf point
                             title="Fig. 9  Detuning: peak roll for ω = 4.2, 4.5, 4.8")
 """),
     code("""
-plotting.bifurcation_figure(list(branches.values()), plotting.TWICE_FREQUENCY, labels=labels, colors=colors,
+figures.bifurcation_figure(list(branches.values()), figures.TWICE_FREQUENCY, labels=labels, colors=colors,
                             xlim=WINDOW, hlines=[(w, c, f"ω = {w} rad/s") for w, c in zip(branches, colors)],
                             title="Fig. 10  Detuning: twice the limit-cycle frequency")
 """),
@@ -301,7 +301,7 @@ print("stability as predicted (stable iff r^2 > 1/2):", bool(np.all(branch.stabl
 """),
     code("""
 radius = plotting.Quantity("cycle radius r", lambda period, peaks: peaks[..., 0], at_equilibrium=0.0)
-fig = plotting.bifurcation_figure([branch], radius, jumps=True, xlabel=r"$\\mu$", lam_unit="", xlim=(-0.5, 0.3),
+fig = figures.bifurcation_figure([branch], radius, jumps=True, xlabel=r"$\\mu$", lam_unit="", xlim=(-0.5, 0.3),
                                   legend_loc="upper left",
                                   title=r"Bautin normal form: computed cycles (black), closed form $\\mu = r^4 - r^2$ (orange)")
 rr = np.linspace(0.0, 1.12, 300)

@@ -10,7 +10,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from wingrock_jax import outputs
-from wingrock_jax import reproduce as rp
+from wingrock_jax.wingrock import reproduce as rp
 from wingrock_jax.cli import main
 from wingrock_jax.commands.common import write_json
 from wingrock_jax.commands.sweep import write_csv

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wingrock_jax import branch_program as bp
+from wingrock_jax.wingrock import branch_program as bp
 from wingrock_jax import program_store as ps
 
 from .fakes import fill_disk

@@ -16,7 +16,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from wingrock_jax import sweep as sw
+from wingrock_jax.wingrock import sweep as sw
 
 MEMBERS = [4.8, 4.5, 4.2, 5.0, 4.6, 4.4, 4.9, 5.2]
 
@@ -26,7 +26,7 @@ CHILD = textwrap.dedent(
     import jax
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(coordinator_address=sys.argv[1], num_processes=2, process_id=int(sys.argv[2]))
-    from wingrock_jax import sweep as sw
+    from wingrock_jax.wingrock import sweep as sw
     res = sw.sweep(json.loads(sys.argv[3]))
     assert jax.process_count() == 2 and len(jax.local_devices()) == 1
     json.dump({"process": jax.process_index(), "devices": len(jax.devices()), "records": res.records(),

@@ -13,8 +13,9 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from wingrock_jax import cli, plotting, sweep_plots
-from wingrock_jax import reproduce as rp
+from wingrock_jax import cli, plotting
+from wingrock_jax.wingrock import figures, sweep_plots
+from wingrock_jax.wingrock import reproduce as rp
 from wingrock_jax.wingrock.sweep import NO_LARGE_CYCLE, NO_LOWER_FOLD
 
 HOPF_ALPHA = 13.461465877
@@ -222,11 +223,9 @@ def _jump_arrows(branch):
     """(α, from, to) of the jump arrows drawn for peak roll [deg]."""
     from matplotlib.figure import Figure
 
-    from wingrock_jax import plotting
-
     ax = Figure().subplots()
     ax.set_xlim(12.0, 16.5)
-    plotting.draw_branch(ax, branch, plotting.peak_deg(1, "roll"), jumps=True)
+    figures.draw_branch(ax, branch, figures.peak_deg(1, "roll"), jumps=True)
     arrows = [t for t in ax.texts if getattr(t, "arrow_patch", None) is not None]
     return sorted((t.xy[0], t.xyann[1], t.xy[1]) for t in arrows)
 

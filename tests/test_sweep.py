@@ -14,8 +14,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from wingrock_jax import branch_program as bp
-from wingrock_jax import sweep as sw
+from wingrock_jax.wingrock import branch_program as bp
+from wingrock_jax.wingrock import sweep as sw
 from wingrock_jax.cli import main
 from wingrock_jax.commands.sweep import parse_values
 
@@ -155,7 +155,7 @@ SHARDED_SCRIPT = textwrap.dedent(
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
     import jax
     import numpy as np
-    from wingrock_jax import sweep as sw
+    from wingrock_jax.wingrock import sweep as sw
     assert len(jax.devices()) == 2, jax.devices()
     sw.check_parameter_values = lambda values: None  # ω = 1000 is out of range: see the batch fixture
     # 32 members per device: this stalled (jaxlib's batched LAPACK kernels deadlocked the

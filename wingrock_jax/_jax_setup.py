@@ -65,10 +65,10 @@ def favour_compile_time() -> bool:
     loop as a separate loop-carried value: without it the whole-branch program compiles about
     20 % faster and its executable is 16 % smaller (faster to load from the cache), while a
     branch runs about 25 % slower (measured: README, "Time to first answer"). So the library
-    keeps the pass, and the commands that compute a few branches switch it off.
+    leaves the pass on, and the commands that compute a few branches switch it off.
 
     Returns whether the flag was set: not when the user's ``XLA_FLAGS`` name passes already, nor
-    once JAX is imported (its backend may have read the flags; the process keeps its setting).
+    once JAX is imported (its backend may have read the flags; the process holds its setting).
     """
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_disable_hlo_passes" in flags or "jax" in sys.modules:
@@ -104,8 +104,8 @@ def core_count() -> int:
 
 
 def use_all_cores(n: int | None = None) -> int:
-    """One JAX CPU device per core (or ``n`` devices), so that :func:`wingrock_jax.wingrock.sweep.sweep`
-    shards its batch over every core: XLA:CPU runs one device's program on about one core.
+    """One JAX CPU device per core (or ``n`` devices), so that a batched sweep shards its batch
+    over every core: XLA:CPU runs one device's program on about one core.
 
     The one line for a script or notebook, before its first JAX computation::
 
@@ -114,7 +114,7 @@ def use_all_cores(n: int | None = None) -> int:
     Sets JAX's ``jax_num_cpu_devices`` (through the environment when JAX is not imported yet).
     Returns the device count set; 0 when nothing was changed: the user chose already
     (``--xla_force_host_platform_device_count`` in ``XLA_FLAGS``, or ``JAX_NUM_CPU_DEVICES``), or
-    JAX's backend has started (the process keeps the devices it has). ``n`` may be a string (the
+    JAX's backend has started (the process holds the devices it has). ``n`` may be a string (the
     CLI's ``--devices``); a one-line ``ValueError`` unless it is an integer in [1, 4096].
     """
     count = core_count() if n is None else _device_count(n)

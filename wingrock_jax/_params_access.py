@@ -5,6 +5,7 @@ Parameters may be an ``equinox.Module`` (or any dataclass-like pytree with attri
 """
 
 import equinox as eqx
+import jax.numpy as jnp
 
 
 def get_param(params, name: str):
@@ -28,6 +29,12 @@ def set_params(params, values: dict):
     for name, value in values.items():
         params = set_param(params, name, value)
     return params
+
+
+def set_one_of(params, names: tuple[str, ...], index, value):
+    """A copy of ``params`` with the leaf ``names[index]`` replaced by ``value``, where ``index``
+    may be traced: one compiled program serves every leaf of ``names``."""
+    return set_params(params, {k: jnp.where(index == i, value, get_param(params, k)) for i, k in enumerate(names)})
 
 
 def check_param_name(params, name: str) -> None:

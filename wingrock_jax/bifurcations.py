@@ -64,6 +64,12 @@ class _Extended(eqx.Module):
         return jnp.concatenate([self.problem.residual(z, params), g[None]])
 
 
+def extended_system(kind: str, problem: PeriodicOrbitProblem, z, params, b, c):
+    """The square extended system [G(z); g(z)] of ``kind`` at z (n + 2,), shape (n + 2,), with
+    the bordering vectors (b, c) of :func:`bordering_vectors`: the located point is its root."""
+    return _Extended(kind, problem)(z, (params, b, c))
+
+
 def bordering_vectors(kind: str, problem: PeriodicOrbitProblem, z, params):
     """(b, c): left/right singular vectors of the smallest singular value at z (or zeros)."""
     if kind == "torus":

@@ -68,7 +68,7 @@ class SpecialPoint:
 class Branch:
     """A branch of periodic orbits (N accepted points, n states).
 
-    ``lam`` (N,) parameter values in branch units (α in degrees for the wing-rock models);
+    ``lam`` (N,) parameter values in branch units (the problem's λ divided by its scale);
     ``period`` (N,) [s]; ``x0`` (N, n) phase points; ``peaks`` (N, n) peak |x_i|;
     ``multipliers`` (N, n) complex Floquet multipliers, trivial first; ``stable`` (N,) bool;
     ``special_points``; ``termination`` (why the branch ended); ``metadata`` (model, params, ...).

@@ -1,6 +1,6 @@
 """The exception of a computation that failed on valid input.
 
-:class:`SolverError` is a ``ValueError`` (so code that caught ``ValueError`` keeps working), but
+:class:`SolverError` is a ``ValueError`` (so code that caught ``ValueError`` still works), but
 it means "the solver did not converge", not "bad input": the CLI reports it as
 ``wingrock CMD: solver failed: ...`` with exit code 1, where bad input gets exit code 2.
 """

@@ -35,8 +35,8 @@ import numpy as np
 
 from collections.abc import Callable
 
-from ._params_access import check_param_name, get_param, set_param, set_params
-from .bifurcations import _Extended, bordering_vectors
+from ._params_access import check_param_name, get_param, set_one_of, set_param
+from .bifurcations import bordering_vectors, extended_system
 from .branch import SpecialPoint
 from .continuation import ContinuationOptions, Status, bordered_tangent, continuation, newton_corrector
 from .errors import SolverError
@@ -59,12 +59,11 @@ class FoldCurveSystem(eqx.Module):
     names: tuple = eqx.field(static=True)
 
     def params_at(self, params, index, value):
-        values = {k: jnp.where(index == i, value, get_param(params, k)) for i, k in enumerate(self.names)}
-        return set_params(params, values)
+        return set_one_of(params, self.names, index, value)
 
     def __call__(self, z, args):
         params, index, b, c, _ = args
-        return _Extended("fold", self.problem)(z[:-1], (self.params_at(params, index, z[-1]), b, c))
+        return extended_system("fold", self.problem, z[:-1], self.params_at(params, index, z[-1]), b, c)
 
 
 class _CurveMonitor(eqx.Module):

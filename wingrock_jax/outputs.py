@@ -63,7 +63,7 @@ def check_output(option: str, path, kind: str | None = None, *, allow_stdout: bo
     if not folder.is_dir():
         raise ValueError(f"{option} folder {str(folder)!r} does not exist (or is not a folder)")
     try:
-        fd, probe = tempfile.mkstemp(dir=folder, prefix=".wingrock-probe-")
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-probe-")
         os.close(fd)
         os.unlink(probe)
     except OSError as err:
@@ -199,7 +199,7 @@ def save_figure(fig, path, dpi: int = 130) -> None:
 def json_safe(record):
     """``record`` with every non-finite float replaced by None, and the list of where.
 
-    **Returns:** ``(clean, paths)``; ``paths`` are dotted locations such as ``"hopf.alpha_deg"``
+    **Returns:** ``(clean, paths)``; ``paths`` are dotted locations such as ``"hopf.lam"``
     or ``"points.3.period_s"``.
     """
     replaced = []

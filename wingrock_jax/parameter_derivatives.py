@@ -13,7 +13,7 @@ only, so they are cheap enough to compute inside a whole-branch program:
 (Derivatives of a fold's other unknowns, period or amplitude, need second derivatives: that is
 :func:`wingrock_jax.sensitivity.fold_point`'s job.) ``leaves`` name parameters of the pytree
 (attributes of a Module or NamedTuple, keys of a dict); results are dicts ``{name: derivative}``
-shaped like each leaf. Only the named leaves carry tangents, which keeps the programs small.
+shaped like each leaf. Only the named leaves carry tangents, so that the programs stay small.
 """
 
 import jax

@@ -1,7 +1,7 @@
 """Periodic branches: start at a Hopf point, continue, detect and locate bifurcations.
 
 The core, :func:`continue_periodic`, is a pure jitted function of (problem, params, start), so a
-batch of branches is ``jax.vmap`` of it over ``params`` (see :mod:`wingrock_jax.wingrock.sweep`).
+batch of branches is ``jax.vmap`` of it over ``params`` (see :mod:`wingrock_jax.field_sweep`).
 """
 
 import equinox as eqx
@@ -24,6 +24,14 @@ from .shooting import (
 
 STABILITY_TOL = 1e-7  # |μ| above 1 + tol counts as unstable (the trivial multiplier excluded)
 START_AMPLITUDE = 1e-3  # largest state component of the first small cycle (as start_from_hopf)
+
+
+def is_stable(multipliers):
+    """The one stability rule: every nontrivial Floquet multiplier (the trivial one is first)
+    inside |μ| < 1 + :data:`STABILITY_TOL`. ``multipliers`` (..., n) -> bool (...); NumPy in,
+    NumPy out; traceable."""
+    xp = jnp if isinstance(multipliers, jax.Array) else np
+    return xp.all(xp.abs(multipliers[..., 1:]) < 1.0 + STABILITY_TOL, axis=-1)
 
 
 class PeriodicMonitor(eqx.Module):
@@ -116,7 +124,7 @@ def raw_to_branch(
     z = np.asarray(raw.z[:count])
     mon = jax.tree.map(lambda a: np.asarray(a[:count]), raw.monitor)
     mu = mon["multipliers"]
-    stable = np.all(np.abs(mu[:, 1:]) < 1.0 + STABILITY_TOL, axis=1)
+    stable = is_stable(mu)
     tangents = np.asarray(raw.tangent[:count])
     tangent_lam = tangents[:, -1]
     n = problem.n

@@ -1,9 +1,9 @@
-"""Matplotlib figures in the paper's conventions, drawn from computed results (never recomputing).
+"""Matplotlib bifurcation diagrams of any branch, drawn from computed results (never recomputing).
 
-Conventions (AUTO / MatCont / the paper): stable cycles solid, unstable dashed; the Hopf point
-and every fold (saddle-node of cycles) marked and labelled with its α; the trivial equilibrium
-drawn at zero amplitude (solid where stable, dashed where not); axes in degrees, rad/s and
-seconds. The Agg backend is used, so figures render without a display.
+Conventions (AUTO / MatCont): stable cycles solid, unstable dashed; the Hopf point and every
+fold (saddle-node of cycles) marked and labelled with its λ; the equilibrium the cycles are born
+from drawn at zero amplitude (solid where stable, dashed where not). The Agg backend is used, so
+figures render without a display.
 
 What a curve shows is a :class:`Quantity`: a function of (period, peaks) that works on a whole
 branch (arrays (N,), (N, n)) and on one special point ((), (n,)) alike, so that markers sit
@@ -15,7 +15,6 @@ as the value of a cell once ``%matplotlib inline`` is on).
 """
 
 import dataclasses
-import math
 from collections.abc import Callable
 
 import numpy as np
@@ -40,8 +39,8 @@ SPECIAL_STYLE = {
 class Quantity:
     """What to plot against λ.
 
-    ``label``: axis label with units; ``value(period, peaks)``: period [s] of shape S and peaks
-    [rad] of shape S + (n,) -> values of shape S; ``at_equilibrium``: the value on the trivial
+    ``label``: axis label with units; ``value(period, peaks)``: period of shape S and peaks
+    (state units) of shape S + (n,) -> values of shape S; ``at_equilibrium``: the value on the trivial
     equilibrium (0 for an amplitude), or None when the quantity has no meaning there (a
     frequency), in which case the equilibrium is not drawn.
     """
@@ -57,27 +56,16 @@ class Quantity:
         return float(self.value(np.asarray(period), np.asarray(peaks)))
 
 
-def peak_deg(index: int, symbol: str) -> Quantity:
-    """Peak |x_index| over the cycle in degrees (of an angle; deg/s for a rate)."""
-    unit = "deg/s" if symbol in ("p", "r") else "deg"
-    return Quantity(f"peak {symbol} [{unit}]", lambda period, peaks: np.degrees(peaks[..., index]), 0.0)
-
-
-FREQUENCY = Quantity(r"cycle frequency $\omega_{LC}$ [rad/s]", lambda period, peaks: 2.0 * np.pi / period)
-TWICE_FREQUENCY = Quantity(r"$2\,\omega_{LC}$ [rad/s]", lambda period, peaks: 4.0 * np.pi / period)
-PERIOD = Quantity("period T [s]", lambda period, peaks: period)
+PERIOD = Quantity("period T", lambda period, peaks: period)
 
 
 def hopf_of(branch: Branch) -> dict | None:
     """The branch's Hopf record, ``metadata["hopf"]``, or None.
 
-    Keys used: ``lam`` (branch units; the wing-rock records call it ``alpha_deg``), ``period_s``
-    (the Hopf period) and ``criticality``. :func:`hopf_metadata` builds one for any system.
+    Keys used: ``lam`` (branch units) and ``criticality``. :func:`hopf_metadata` builds one for
+    any system.
     """
-    record = branch.metadata.get("hopf")
-    if record is None:
-        return None
-    return {**record, "lam": record.get("lam", record.get("alpha_deg"))}
+    return branch.metadata.get("hopf")
 
 
 def hopf_metadata(hopf, parameter_scale: float = 1.0) -> dict:
@@ -113,14 +101,14 @@ def draw_branch(
     annotate: bool = True,
     annotate_hopf: bool = True,
     jumps: bool = False,
-    lam_unit: str = "°",
+    lam_unit: str = "",
 ) -> None:
     """Draw one branch on ``ax``: stable solid, unstable dashed, Hopf point and folds marked.
 
     ``equilibrium``: also draw the trivial state from the left axis limit to the Hopf point
     (solid) and on to the right limit (dashed), when the quantity has a value there (set the
-    x limits first). ``annotate`` / ``annotate_hopf``: write α beside each fold / the Hopf
-    marker. ``jumps``: draw the jumps (dotted arrows) that a slow sweep of α makes at the folds
+    x limits first). ``annotate`` / ``annotate_hopf``: write λ beside each fold / the Hopf
+    marker. ``jumps``: draw the jumps (dotted arrows) that a slow sweep of λ makes at the folds
     and at a subcritical Hopf point, i.e. the hysteresis loop. ``lam_unit``: written after λ.
     """
     lam = np.asarray(branch.lam)
@@ -148,7 +136,7 @@ def draw_branch(
         ax.plot(sp.lam, y_sp, marker=style["marker"], ms=7, mec=color, mfc=style["facecolor"], mew=1.6,
                 ls="none", zorder=6)
         if annotate:
-            # outside the turn: left of a fold where the branch turns back to larger α, unless
+            # outside the turn: left of a fold where the branch turns back to larger λ, unless
             # the label would leave the axes there (then on the right)
             near = lam[max(sp.index - 2, 0) : sp.index + 3]
             lo, hi = ax.get_xlim()
@@ -174,11 +162,11 @@ def _stable_values_at(lam: np.ndarray, y: np.ndarray, stable: np.ndarray, at: fl
 
 
 def _draw_jumps(ax, branch: Branch, quantity: Quantity, y: np.ndarray, color: str) -> None:
-    """Arrows for the jumps of a slow α sweep: off each fold that ends a stable part, and off the
-    equilibrium at a subcritical Hopf point, onto the nearest other stable state at that α."""
+    """Arrows for the jumps of a slow λ sweep: off each fold that ends a stable part, and off the
+    equilibrium at a subcritical Hopf point, onto the nearest other stable state at that λ."""
     lam, stable = np.asarray(branch.lam), np.asarray(branch.stable)
     hopf = hopf_of(branch)
-    starts = []  # (α, value where the attractor disappears, branch index of the fold or None)
+    starts = []  # (λ, value where the attractor disappears, branch index of the fold or None)
     for sp in branch.folds:
         k = sp.index
         if stable[k] == stable[min(k + 1, len(stable) - 1)]:
@@ -236,20 +224,20 @@ def bifurcation_figure(
     hlines: list[tuple[float, str, str]] = (),
     jumps: bool = False,
     xlim: tuple[float, float] | None = None,
-    xlabel: str = r"angle of attack $\alpha$ [deg]",
-    lam_unit: str = "°",
+    xlabel: str = r"$\lambda$",
+    lam_unit: str = "",
     legend_loc: str = "outside lower center",
     zoom: tuple[int, tuple[float, float]] | None = None,
 ):
-    """One figure of ``quantity`` against α for one or more branches.
+    """One figure of ``quantity`` against λ for one or more branches.
 
     ``labels``/``colors``: per branch; ``hlines``: (value, colour, text) dotted reference lines,
-    the text written above each at the left edge (e.g. ω against 2·ω_LC); ``jumps``: draw the
-    hysteresis jumps; ``xlim``: α range [deg] (default: the branches' range); ``lam_unit``
-    written after λ values (default degrees); ``legend_loc``: a matplotlib legend location, by
+    the text written above each at the left edge (e.g. a forcing frequency); ``jumps``: draw the
+    hysteresis jumps; ``xlim``: λ range (default: the branches' range); ``lam_unit`` written
+    after λ values (e.g. "°"); ``legend_loc``: a matplotlib legend location, by
     default below the axes, where it covers no curve (``"outside ..."`` locations go beside the
-    axes, any other inside them); ``zoom``: (index of a branch, (α_lo, α_hi)): that branch is
-    drawn again in a panel beside the main axes over that α interval, its folds labelled there
+    axes, any other inside them); ``zoom``: (index of a branch, (λ_lo, λ_hi)): that branch is
+    drawn again in a panel beside the main axes over that λ interval, its folds labelled there
     instead of in the main axes, where they are too close to read. A Hopf point shared by several
     branches is labelled once.
     Returns the matplotlib Figure.
@@ -322,70 +310,6 @@ def _zoom_panel(ax, zoom_ax, branch: Branch, quantity: Quantity, color: str, win
     zoom_ax.set_title(f"zoom (grey box): {label}" if label else "zoom (grey box)", fontsize=9, color=color)
     lo, hi = zoom_ax.get_ylim()
     ax.indicate_inset([window[0], lo, window[1] - window[0], hi - lo], edgecolor="0.5")
-
-
-def root_locus_figure(alpha_deg: np.ndarray, eigenvalues: np.ndarray, hopf_alpha_deg: float, hopf_omega: float,
-                      *, marked_deg=(0.0, 5.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0), title: str = ""):
-    """Root locus of a complex pair: Re against Im of ``eigenvalues`` (k,) along ``alpha_deg`` (k,).
-
-    Both members of the pair are drawn (the lower one mirrored); the α values ``marked_deg`` are
-    marked and written along the upper branch, the imaginary-axis crossing (the Hopf point at
-    ``hopf_alpha_deg``, frequency ``hopf_omega`` rad/s) is marked and labelled.
-    """
-    fig = Figure(figsize=FIGSIZE, layout="constrained")
-    ax = fig.subplots()
-    ev = np.asarray(eigenvalues)
-    ax.plot(ev.real, ev.imag, color="black", lw=1.6, label="Dutch-roll pair")
-    ax.plot(ev.real, -ev.imag, color="black", lw=1.6)
-    ax.axvline(0.0, color="gray", lw=0.8)
-    ax.axhline(0.0, color="gray", lw=0.8)
-    for a in marked_deg:
-        if not alpha_deg.min() <= a <= alpha_deg.max():
-            continue
-        e = complex(np.interp(a, alpha_deg, ev.real), np.interp(a, alpha_deg, ev.imag))
-        for s in (1, -1):
-            ax.plot(e.real, s * e.imag, marker="o", ms=4, color="black")
-        ax.annotate(f"{a:g}°", (e.real, e.imag), xytext=(-6, 6), textcoords="offset points", fontsize=8,
-                    ha="right")
-    for s in (1, -1):
-        ax.plot(0.0, s * hopf_omega, marker="s", ms=8, mfc="white", mec="tab:red", mew=1.8, ls="none",
-                label="Hopf crossing" if s == 1 else None)
-    ax.annotate(f"crossing: α = {hopf_alpha_deg:.2f}°\nω = {hopf_omega:.3f} rad/s", (0.0, hopf_omega),
-                xytext=(12, -30), textcoords="offset points", fontsize=8, color="tab:red",
-                arrowprops=dict(arrowstyle="-", color="tab:red", lw=0.8))
-    ax.set_xlabel("real part [1/s]")
-    ax.set_ylabel("imaginary part [rad/s]")
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="center left")
-    return fig
-
-
-def orbit_figure(trajectory: np.ndarray, x_index: int, y_index: int, *, x_label: str, y_label: str, title: str,
-                 x_scale: float = 180.0 / math.pi, y_scale: float = 180.0 / math.pi, arrow: bool = True):
-    """Phase-plane projection of a sampled closed orbit ``trajectory`` (n_samples, n).
-
-    Coordinates are multiplied by ``x_scale`` / ``y_scale`` (default rad -> deg). The start (the
-    phase point, t = 0) is marked and the direction of motion shown by an arrow.
-    """
-    fig = Figure(figsize=FIGSIZE, layout="constrained")
-    ax = fig.subplots()
-    xs = np.append(trajectory[:, x_index], trajectory[0, x_index]) * x_scale
-    ys = np.append(trajectory[:, y_index], trajectory[0, y_index]) * y_scale
-    ax.plot(xs, ys, color="black", lw=1.4)
-    ax.plot(xs[0], ys[0], marker="o", ms=6, color="tab:red", ls="none", label="t = 0 (phase point)")
-    if arrow:
-        k = len(xs) // 8
-        ax.annotate("", xy=(xs[k + 1], ys[k + 1]), xytext=(xs[k], ys[k]),
-                    arrowprops=dict(arrowstyle="-|>", color="black", lw=1.2, mutation_scale=14))
-    ax.axhline(0.0, color="gray", lw=0.6)
-    ax.axvline(0.0, color="gray", lw=0.6)
-    ax.set_xlabel(x_label)
-    ax.set_ylabel(y_label)
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
-    return fig
 
 
 def _visible_tick_labels(ax) -> list:

@@ -36,14 +36,10 @@ import optimistix as optx
 from jax.custom_derivatives import SymbolicZero
 
 from ._params_access import selected_values, set_params
-from .bifurcations import _Extended, bordering_vectors
+from .bifurcations import bordering_vectors, extended_system
 from .branch import SpecialPoint
 from .hopf import HopfPoint, locate_hopf
 from .shooting import PeriodicOrbitProblem
-
-
-def _fold_system(problem, z, params, b, c):
-    return _Extended("fold", problem)(z, (params, b, c))
 
 
 def _is_zero(t):
@@ -86,7 +82,7 @@ def _newton_with_jacobian(problem, params, z_guess, active, tol=1e-12, max_steps
         chunks = jnp.split(v[m:], np.cumsum(sizes)[:-1]) if sizes else []
         it = iter(chunks)
         new_leaves = [jnp.reshape(next(it), jnp.shape(leaf)) if on else leaf for leaf, on in zip(leaves, active)]
-        return _fold_system(problem, v[:m], jax.tree.unflatten(treedef, new_leaves), b, c)
+        return extended_system("fold", problem, v[:m], jax.tree.unflatten(treedef, new_leaves), b, c)
 
     def linearise(w):
         return _value_and_jacfwd(full, jnp.concatenate([w, flat_active]))
@@ -117,10 +113,10 @@ _SOLVED, _NOT_CONVERGED, _MOVED = 0.0, 1.0, 2.0
 
 def _outcome(problem, z, z_guess, converged, max_move):
     """Whether the solve converged, and to the fold it started from: a Newton solve can land on
-    another root of the fold system (another fold family, e.g. from the ω = 4.8 small-cycle fold
-    to the ω = 4.5 fold of the other family). The fold's identity by continuity is its orbit's
-    size ‖x0‖ (invariant under the models' symmetry x -> -x, which moves the phase point by half
-    a period) and its period: each may change by at most ``max_move`` relative to the guess."""
+    another root of the fold system (another fold family, once the parameters have moved past
+    where the guess's family exists). The fold's identity by continuity is its orbit's size ‖x0‖
+    (invariant under a symmetry x -> -x, which moves the phase point by half a period) and its
+    period: each may change by at most ``max_move`` relative to the guess."""
     n = problem.n
     size, size0 = jnp.linalg.norm(z[:n]), jnp.linalg.norm(z_guess[:n])
     move = jnp.maximum(jnp.abs(size - size0) / size0, jnp.abs(z[n] - z_guess[n]) / jnp.abs(z_guess[n]))
@@ -166,9 +162,9 @@ def fold_point(problem: PeriodicOrbitProblem, params, z_guess, *, max_move: floa
       constant (no derivative flows into it).
     - ``max_move``: the largest relative change of the orbit's size ‖x0‖ and of its period from
       the guess for the result to count as the same fold (continued by continuity). A Newton
-      solve can land on another root: from the ω = 4.8 small-cycle fold (α = 13.89 deg), at
-      ω = 4.5, where that fold family no longer exists, on the other family's fold (α = 13.38,
-      the orbit 46 % larger). A step that really changes the fold by more (near a Bautin point,
+      solve can land on another root: where the guess's fold family no longer exists, on the
+      fold of another family (README, "Gradients": an orbit 46 % larger). A step that really
+      changes the fold by more (near a Bautin point,
       where the fold cycle shrinks to the Hopf point) is refused too: step in smaller
       increments from the latest fold, or raise ``max_move``.
     - ``throw``: raise (an ``EquinoxRuntimeError``, also under ``jit``) instead of returning NaN,
@@ -192,8 +188,8 @@ def orbit_peak(problem: PeriodicOrbitProblem, z, params, index: int, n_samples: 
 
     The sampled maximum is refined by Newton on dx_index/dt = 0 (an extremum of x_index); the
     refined time s* is held constant under differentiation, which is exact because
-    dx_index/ds vanishes at s* (envelope theorem). With the phase condition p(0) = 0 of the
-    wing-rock problems, s* = 0 for the roll angle.
+    dx_index/ds vanishes at s* (envelope theorem). Where the phase condition pins the rate of
+    x_index to zero at s = 0, s* = 0.
     """
     x0, period, lam = problem.split(z)
     p_at = problem.params_at(params, lam)

@@ -2,8 +2,7 @@
 
 :class:`ParameterRange` states a closed interval with its meaning and unit; :func:`as_number`,
 :func:`parse_list_or_range` and :func:`round_significant` read numbers and command-line lists.
-The physical ranges of a model's parameters belong to that model (for the aircraft:
-:mod:`wingrock_jax.wingrock.ranges`).
+The physical ranges of a model's parameters belong with that model.
 """
 
 import dataclasses

@@ -45,7 +45,7 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
         "hopf": dict(branch.metadata["hopf"]),
     }
     for kind, key in KINDS.items():
-        record[key] = [special_record(sp) for sp in branch.points_of(kind)]
+        record[key] = [special_record(sp, branch.metadata["model"]) for sp in branch.points_of(kind)]
     if sensitivity and branch.metadata["model"] == "augmented":
         sens = branch_sensitivities(branch)
         record["hopf"]["sensitivity"] = sens["hopf"]
@@ -79,7 +79,7 @@ def run(args) -> int:
         write_branch_csv(branch, args.csv, args.model)
     if args.plot:
         from ..outputs import save_figure
-        from ..plotting import bifurcation_figure, peak_deg
+        from ..wingrock.figures import bifurcation_figure, peak_deg
 
         title = f"{args.model} model, ω = {omega:g}, δ = {delta:g}, ε = {eps:g}"
         save_figure(bifurcation_figure([branch], peak_deg(1, "φ"), title=title, jumps=True, xlim=(lo, hi)), args.plot)

@@ -44,7 +44,7 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
 
     from ..wingrock.models import get_model, wing_rock_params
     from ..wingrock.orbit import attracting_orbit, orbit_properties
-    from ..periodic import STABILITY_TOL
+    from ..periodic import is_stable
     from ..wingrock.problem import wing_rock_problem
 
     perturbation_deg = check_perturbation(perturbation_deg)
@@ -72,7 +72,7 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
         "period_s": float(z[info.dim]),
         "peak_roll_deg": math.degrees(float(peaks[info.roll_index])),
         "peak_beta_deg": math.degrees(float(peaks[info.beta_index])),
-        "stable": bool(np.all(np.abs(mu[1:]) < 1.0 + STABILITY_TOL)),
+        "stable": bool(is_stable(mu)),
         "floquet_abs": [float(v) for v in np.abs(mu)],
         "trivial_multiplier_error": float(abs(mu[0] - 1.0)),
         "status": "converged",

@@ -49,11 +49,12 @@ from .._params_access import set_param
 from ..bifurcations import fold_on_segment, point_on_branch
 from ..branch import Branch
 from ..continuation import ContinuationOptions, RawBranch
+from ..equilibrium_branch import first_sign_changes
 from ..errors import SolverError
 from ..hopf import HopfPoint, hopf_system, lyapunov_coefficient
 from .models import get_model, wing_rock_params
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
-from ..periodic import STABILITY_TOL, amplitude_index, continue_periodic, hopf_start, raw_to_branch
+from ..periodic import amplitude_index, continue_periodic, hopf_start, is_stable, raw_to_branch
 from ..program_store import load_checked, store_entry, stored_program
 from ..shooting import PeriodicOrbitProblem, peak_abs
 from .defaults import OSCILLATOR
@@ -125,12 +126,6 @@ def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, leaves: 
     return hopf, hopf_parameter_derivatives(gradient, parameter)
 
 
-def _first_indices(mask, size):
-    """The first ``size`` indices where ``mask`` holds, padded with -1; and how many there are."""
-    idx = jnp.nonzero(mask, size=size, fill_value=-1)[0]
-    return idx, jnp.sum(mask)
-
-
 class Config(eqx.Module):
     """Everything static in the program (hashable; its repr is part of the stored program's key)."""
 
@@ -158,11 +153,7 @@ def member(config: Config, params, guess: HopfGuess):
     start_ok = hopf_ok & index_ok & (raw.count > 0)
 
     # Folds: sign changes of the λ-component of the tangent between consecutive points.
-    lam_t = raw.tangent[:, -1]
-    k = jnp.arange(cap - 1)
-    finite = jnp.isfinite(lam_t[:-1]) & jnp.isfinite(lam_t[1:]) & (k + 1 < raw.count)
-    fold_mask = finite & (jnp.sign(lam_t[:-1]) * jnp.sign(lam_t[1:]) < 0)
-    slots, n_brackets = _first_indices(fold_mask, config.max_folds)
+    slots, n_brackets = first_sign_changes(raw.tangent[:, -1], raw.count, config.max_folds)
     used = slots >= 0
     ks = jnp.maximum(slots, 0)
     seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
@@ -187,7 +178,7 @@ def member(config: Config, params, guess: HopfGuess):
     last = jnp.where(n_folds > 0, ks[jnp.maximum(n_folds - 1, 0)] + 1, 0)
     lam = raw.z[:, -1]
     mu = raw.monitor["multipliers"]
-    stable = jnp.all(jnp.abs(mu[:, 1:]) < 1.0 + STABILITY_TOL, axis=1)
+    stable = is_stable(mu)
     idx = jnp.arange(cap - 1)
     cross = (
         (idx >= last)
@@ -239,7 +230,8 @@ def traced_program(config: Config, batched: bool):
 
 # The modules the program is built from: a stored program is reused only by their code.
 _PROGRAM_SOURCES = (
-    "_jax_setup.py", "_params_access.py", "bifurcations.py", "continuation.py", "equilibria.py", "hopf.py",
+    "_jax_setup.py", "_params_access.py", "bifurcations.py", "continuation.py", "equilibria.py",
+    "equilibrium_branch.py", "hopf.py",
     "integrators.py", "linalg.py", "parameter_derivatives.py", "periodic.py", "program_store.py", "shooting.py",
     "validation.py", "wingrock/branch_program.py", "wingrock/defaults.py", "wingrock/problem.py",
     "wingrock/ranges.py", "wingrock/records.py", "wingrock/models/__init__.py", "wingrock/models/params.py",

@@ -39,13 +39,22 @@ def hopf_record_from_values(alpha_deg, frequency, lyapunov) -> dict:
     }
 
 
+def cycle_record(alpha_deg, period_s, peaks, model: str = "augmented") -> dict:
+    """The JSON record of a cycle at α [deg] with period [s] and peaks (n,) [rad] of ``model``'s
+    states: ``alpha_deg``, ``period_s``, ``peak_roll_deg``, ``peak_beta_deg``."""
+    info = get_model(model)
+    return {
+        "alpha_deg": float(alpha_deg),
+        "period_s": float(period_s),
+        "peak_roll_deg": math.degrees(float(peaks[info.roll_index])),
+        "peak_beta_deg": math.degrees(float(peaks[info.beta_index])),
+    }
+
+
 def point_record(branch: Branch, i: int) -> dict:
     """The per-point JSON record (degrees and seconds)."""
     return {
-        "alpha_deg": float(branch.lam[i]),
-        "period_s": float(branch.period[i]),
-        "peak_roll_deg": math.degrees(float(branch.peaks[i, 1])),
-        "peak_beta_deg": math.degrees(float(branch.peaks[i, 0])),
+        **cycle_record(branch.lam[i], branch.period[i], branch.peaks[i], branch.metadata.get("model", "augmented")),
         "stable": bool(branch.stable[i]),
         "floquet_abs": [float(v) for v in np.abs(branch.multipliers[i])],
     }
@@ -73,15 +82,9 @@ def branch_sensitivities(branch: Branch, leaves: tuple[str, ...] = OSCILLATOR) -
     }
 
 
-def special_record(sp) -> dict:
-    """The fold-like JSON record of a special point."""
-    return {
-        "alpha_deg": float(sp.lam),
-        "period_s": float(sp.period),
-        "peak_roll_deg": math.degrees(float(sp.peaks[1])),
-        "peak_beta_deg": math.degrees(float(sp.peaks[0])),
-        "status": sp.status,
-    }
+def special_record(sp, model: str = "augmented") -> dict:
+    """The fold-like JSON record of a special point (:func:`cycle_record` and its ``status``)."""
+    return {**cycle_record(sp.lam, sp.period, sp.peaks, model), "status": sp.status}
 
 
 # Column unit suffix of a state in the unit it is written in (radians are written as degrees).

@@ -37,12 +37,13 @@ from .branch_program import (
 from ..continuation import ContinuationOptions, Status
 from .models import get_model, wing_rock_params
 from .orbit import cycle_near_fold, quasi_static_jumps
-from ..periodic import STABILITY_TOL
+from ..periodic import is_stable
 from ..shooting import PeriodicOrbitProblem
 from .stability_loss import first_loss
 from .ranges import check_alpha_window, check_parameter_values
 from ..validation import round_significant
 from .problem import N_STEPS, default_options
+from .records import cycle_record, hopf_record_from_values
 
 NO_LARGE_CYCLE = (
     "no stable large cycle at the jump α in the α window (the branch leaves the window before it "
@@ -157,24 +158,11 @@ class SweepResult:
         for s in range(self.max_folds):
             if int(d["fold_index"][i, s]) < 0:
                 continue
-            z, pk = d["fold_z"][i, s], d["fold_peaks"][i, s]
-            folds.append(
-                {
-                    "alpha_deg": float(z[n + 1]),
-                    "period_s": float(z[n]),
-                    "peak_roll_deg": math.degrees(float(pk[1])),
-                    "peak_beta_deg": math.degrees(float(pk[0])),
-                    "status": "converged" if bool(d["fold_ok"][i, s]) else "guess",
-                }
-            )
+            z = d["fold_z"][i, s]
+            status = "converged" if bool(d["fold_ok"][i, s]) else "guess"
+            folds.append({**cycle_record(z[n + 1], z[n], d["fold_peaks"][i, s], self.model), "status": status})
         subcritical = float(d["lyapunov"][i]) > 0
-        rec["hopf"] = {
-            "alpha_deg": float(d["hopf_alpha_deg"][i]),
-            "frequency_rad_s": float(d["hopf_frequency"][i]),
-            "period_s": 2.0 * math.pi / float(d["hopf_frequency"][i]),
-            "lyapunov_coefficient": float(d["lyapunov"][i]),
-            "criticality": "subcritical" if subcritical else "supercritical",
-        }
+        rec["hopf"] = hopf_record_from_values(d["hopf_alpha_deg"][i], d["hopf_frequency"][i], d["lyapunov"][i])
         rec["folds"] = folds
         rec["folds_dropped"] = max(int(d["n_fold_brackets"][i]) - self.max_folds, 0)
         jump = bool(d["has_jump"][i])
@@ -204,8 +192,9 @@ class SweepResult:
             rec["missing_reason"] = NO_LARGE_CYCLE
             return rec, loss
         small_roll = 0.0 if subcritical else folds[0]["peak_roll_deg"]
-        rec["jump_size_deg"] = math.degrees(float(d["upper_peaks"][i, 1])) - small_roll
-        rec["upper_peak_roll_deg"] = math.degrees(float(d["upper_peaks"][i, 1]))
+        upper_roll = cycle_record(jump_alpha, 0.0, d["upper_peaks"][i], self.model)["peak_roll_deg"]
+        rec["jump_size_deg"] = upper_roll - small_roll
+        rec["upper_peak_roll_deg"] = upper_roll
         rec["hysteresis_width_deg"] = max(jump_alpha - folds[-1]["alpha_deg"], 0.0) if folds else 0.0
         return rec, loss
 
@@ -221,7 +210,7 @@ class SweepResult:
         slot = max(s for s in range(self.max_folds) if int(d["fold_index"][i, s]) >= 0)
         z_fold, k_fold = d["fold_z"][i, slot], int(d["fold_index"][i, slot])
         lam, count = raw["z"][i][:, -1], int(raw["count"][i])
-        stable = np.all(np.abs(raw["monitor"]["multipliers"][i][:, 1:]) < 1.0 + STABILITY_TOL, axis=1)
+        stable = is_stable(raw["monitor"]["multipliers"][i])
         beyond = [k for k in range(k_fold + 1, count) if lam[k] >= alpha]
         rec["hysteresis_width_deg"] = max(alpha - z_fold[n + 1], 0.0)
         z = None
