@@ -19,8 +19,6 @@ At all eight corners of the (ω, δ, ε) box the branch continues to the α boun
 (``wingrock sweep --omega 0.1,20 --delta 0,10 --eps 0,100``, checked when the ranges were set).
 """
 
-import math
-
 from ..validation import ParameterRange, as_number
 from .defaults import MODEL_NAMES
 
