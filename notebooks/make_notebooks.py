@@ -301,7 +301,7 @@ print("stability as predicted (stable iff r^2 > 1/2):", bool(np.all(branch.stabl
 """),
     code("""
 radius = plotting.Quantity("cycle radius r", lambda period, peaks: peaks[..., 0], at_equilibrium=0.0)
-fig = figures.bifurcation_figure([branch], radius, jumps=True, xlabel=r"$\\mu$", lam_unit="", xlim=(-0.5, 0.3),
+fig = plotting.bifurcation_figure([branch], radius, jumps=True, xlabel=r"$\\mu$", lam_unit="", xlim=(-0.5, 0.3),
                                   legend_loc="upper left",
                                   title=r"Bautin normal form: computed cycles (black), closed form $\\mu = r^4 - r^2$ (orange)")
 rr = np.linspace(0.0, 1.12, 300)

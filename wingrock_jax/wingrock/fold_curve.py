@@ -112,16 +112,6 @@ def wing_rock_fold_curve(
     return WingRockFoldCurve(**fields)
 
 
-def fold_curves_from_branch(branch, params, second: str = "omega", **kwargs) -> list[WingRockFoldCurve]:
-    """Both directions from every converged fold of ``branch``: [(fold 0, −1), (fold 0, +1), ...]."""
-    return [
-        wing_rock_fold_curve(sp, params, second, direction, **kwargs)
-        for sp in branch.folds
-        if sp.status == "converged"
-        for direction in (-1, 1)
-    ]
-
-
 def locate_bautin(
     model: str,
     params,
@@ -151,7 +141,6 @@ __all__ = [
     "CANDIDATES",
     "DEFAULT_BOUNDS",
     "WingRockFoldCurve",
-    "fold_curves_from_branch",
     "locate_bautin",
     "wing_rock_fold_curve",
 ]
