@@ -52,14 +52,14 @@ from ..continuation import ContinuationOptions, RawBranch
 from ..equilibrium_branch import first_sign_changes
 from ..errors import SolverError
 from ..hopf import HopfPoint, hopf_system, lyapunov_coefficient
-from .models import get_model, wing_rock_params
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
 from ..periodic import amplitude_index, continue_periodic, hopf_start, is_stable, raw_to_branch
 from ..program_store import load_checked, store_entry, stored_program
 from ..shooting import PeriodicOrbitProblem, peak_abs
 from .defaults import OSCILLATOR
-from .ranges import ALPHA_MAX_DEG, ALPHA_MIN_DEG, check_alpha_window
+from .models import get_model, wing_rock_params
 from .problem import N_STEPS, default_options, wing_rock_hopf, wing_rock_problem
+from .ranges import ALPHA_MAX_DEG, ALPHA_MIN_DEG, check_alpha_window
 from .records import hopf_record_from_values
 
 PEAK_SAMPLES = 256  # samples per period for peaks at located points (as raw_to_branch)

@@ -38,20 +38,19 @@ from rich import box
 from rich.markup import escape
 from rich.table import Table
 
-from . import figures
-from . import sweep_plots
-from ..errors import SolverError
-from ..outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
-from ..console import console as wide_when_piped
 from ..bifurcations import point_on_branch
 from ..branch import Branch
+from ..console import console as wide_when_piped
 from ..equilibria import root_locus
-from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
+from ..errors import SolverError
+from ..outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
 from ..shooting import PeriodicOrbitProblem, peak_abs
-from .sweep import grid, sweep
+from . import figures, sweep_plots
 from .branch_program import MAX_FOLDS, wing_rock_branch
+from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
 from .problem import DEG, wing_rock_hopf, wing_rock_problem
 from .records import hopf_record, special_record
+from .sweep import grid, sweep
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
 # other stages compile anyway (as fast per member on a CPU as a batch, and no batch program to

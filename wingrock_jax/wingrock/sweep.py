@@ -26,6 +26,10 @@ import equinox as eqx
 import jax
 import numpy as np
 
+from ..continuation import ContinuationOptions, Status
+from ..periodic import is_stable
+from ..shooting import PeriodicOrbitProblem
+from ..validation import round_significant
 from .branch_program import (
     OK,
     OUTCOME_MESSAGES,
@@ -34,16 +38,12 @@ from .branch_program import (
     configure,
     run,
 )
-from ..continuation import ContinuationOptions, Status
 from .models import get_model, wing_rock_params
 from .orbit import cycle_near_fold, quasi_static_jumps
-from ..periodic import is_stable
-from ..shooting import PeriodicOrbitProblem
-from .stability_loss import first_loss
-from .ranges import check_alpha_window, check_parameter_values
-from ..validation import round_significant
 from .problem import N_STEPS, default_options
+from .ranges import check_alpha_window, check_parameter_values
 from .records import cycle_record, hopf_record_from_values
+from .stability_loss import first_loss
 
 NO_LARGE_CYCLE = (
     "no stable large cycle at the jump α in the α window (the branch leaves the window before it "

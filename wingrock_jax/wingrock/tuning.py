@@ -23,14 +23,14 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from ..fold_curve import l1_value_and_slope
-from .fold_curve import locate_bautin
-from .models import get_model, wing_rock_params
 from .._params_access import selected_values, set_params
-from .ranges import PARAMETER_RANGES, check_parameter
+from ..fold_curve import l1_value_and_slope
 from ..validation import as_number
 from .branch_program import wing_rock_branch
+from .fold_curve import locate_bautin
+from .models import get_model, wing_rock_params
 from .problem import wing_rock_hopf
+from .ranges import PARAMETER_RANGES, check_parameter
 
 VERIFY_OFFSET = 0.02  # rad/s either side of the critical ω for the verification branches
 

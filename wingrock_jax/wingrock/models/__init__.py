@@ -3,6 +3,8 @@
 import dataclasses
 from collections.abc import Callable
 
+from ..ranges import check_model_name
+from .equations import augmented, lateral
 from .params import (
     NOMINAL_DELTA,
     NOMINAL_EPS,
@@ -10,8 +12,6 @@ from .params import (
     WingRockParams,
     wing_rock_params,
 )
-from .equations import augmented, lateral
-from ..ranges import check_model_name
 
 
 @dataclasses.dataclass(frozen=True)
