@@ -30,7 +30,7 @@ BAD_OMEGA = 1.0e3  # the fixed RK steps per period are unstable: the start fails
 def batch():
     """Members ω = 4.8, 4.5, 4.2 and one failing member, in one compiled call (bucket 4).
 
-    ω = 1000 is outside the physical range the API accepts (validation.PARAMETER_RANGES, for
+    ω = 1000 is outside the physical range the API accepts (wingrock.ranges.PARAMETER_RANGES, for
     exactly this reason), so the check is switched off here: the program itself must still keep
     a failing member's status without disturbing the others."""
     with pytest.MonkeyPatch.context() as mp:

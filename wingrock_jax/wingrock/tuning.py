@@ -5,7 +5,7 @@ curve can only be born or die at a Bautin point on the Hopf line (l1 = 0; the fo
 zero amplitude there) or at a cusp. :func:`tune` therefore works on the smooth condition
 l1(ω) = 0: it brackets the sign changes of l1 on a coarse ω grid (each l1 from the located Hopf
 point), polishes each root by Newton with the exact derivative dl1/dω (autodiff through the
-implicit-function-theorem Hopf point, :func:`~wingrock_jax.fold_curve.locate_bautin`), keeps the
+implicit-function-theorem Hopf point, :func:`~wingrock_jax.wingrock.fold_curve.locate_bautin`), keeps the
 Bautin points beyond which the Hopf point is supercritical (l1 < 0 on the far side), and verifies
 the nearest one by recomputing the periodic branch just beyond it (no fold, supercritical) and
 just before it (a fold).
@@ -170,7 +170,7 @@ def minimize(
 
     **Arguments:**
     - ``objective``: differentiable function of the parameter pytree (e.g. built on
-      :func:`~wingrock_jax.sensitivity.fold_quantities` or the Hopf point's l1).
+      :func:`~wingrock_jax.wingrock.sensitivity.fold_quantities` or the Hopf point's l1).
     - ``params``: starting parameters (e.g. :func:`wing_rock_params`).
     - ``leaves``: the scalar leaves optimised.
     - ``bounds``: ``{leaf: (low, high)}``; every leaf must be bounded (default: ω in [0.5, 10],

@@ -70,7 +70,7 @@ def wing_rock_params(
 
     Raises ``ValueError`` with a one-line message naming the parameter and its valid range for a
     non-numeric or non-finite value, α at or beyond ±20 deg (the data's validity limit), or ω,
-    δ, ε outside their physical ranges (:data:`wingrock_jax.validation.PARAMETER_RANGES`).
+    δ, ε outside their physical ranges (:data:`wingrock_jax.wingrock.ranges.PARAMETER_RANGES`).
     """
     return WingRockParams(
         alpha=math.radians(check_alpha_deg(alpha_deg)),
