@@ -10,6 +10,7 @@ import pytest
 
 from wingrock_jax import PeriodicOrbitProblem, wing_rock_params
 from wingrock_jax import sensitivity as S
+from wingrock_jax.wingrock.sensitivity import with_values
 
 
 def _stub_newton(monkeypatch, converged: bool, scale: float = 1.0):
@@ -71,13 +72,13 @@ def test_a_failed_fold_solve_raises_with_throw(monkeypatch):
 @pytest.mark.parametrize("values", [dict(omega=-4.8), dict(delta=-0.1), dict(eps=1e308), dict(omega=np.array([4.8, 0.0]))])
 def test_with_values_validates_like_the_cli(values):
     with pytest.raises(ValueError, match=next(iter(values))) as err:
-        S.with_values(wing_rock_params(), **values)
+        with_values(wing_rock_params(), **values)
     assert "\n" not in str(err.value) and "must lie in" in str(err.value)
 
 
 def test_with_values_accepts_good_and_traced_values():
     params = wing_rock_params()
-    assert float(S.with_values(params, omega=4.5).omega) == 4.5
+    assert float(with_values(params, omega=4.5).omega) == 4.5
     # a traced value cannot be checked (and need not be: it comes from a transformation)
-    assert float(jax.jit(lambda w: S.with_values(params, omega=w).omega)(4.6)) == 4.6
-    assert float(jax.grad(lambda w: S.with_values(params, omega=w).omega)(4.6)) == 1.0
+    assert float(jax.jit(lambda w: with_values(params, omega=w).omega)(4.6)) == 4.6
+    assert float(jax.grad(lambda w: with_values(params, omega=w).omega)(4.6)) == 1.0
