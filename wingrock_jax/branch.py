@@ -106,6 +106,17 @@ class Branch:
     def folds(self) -> list[SpecialPoint]:
         return self.points_of("fold")
 
+    def attractor_ends(self) -> list[tuple[float, SpecialPoint | None]]:
+        """Where a stable state ends as λ moves, so that a slow sweep jumps: ``(λ, fold)`` for each
+        fold between a stable and an unstable part of the branch, then ``(λ_H, None)`` for a
+        subcritical Hopf point (from ``metadata["hopf"]``: its ``lam`` and ``criticality``)."""
+        last = len(self.stable) - 1
+        ends = [(sp.lam, sp) for sp in self.folds if self.stable[sp.index] != self.stable[min(sp.index + 1, last)]]
+        hopf = self.metadata.get("hopf")
+        if hopf is not None and hopf["criticality"] == "subcritical":
+            ends.append((hopf["lam"], None))
+        return ends
+
     def save(self, path) -> None:
         """Write ``path`` (.npz arrays) and ``path`` with suffix .json (metadata, special points),
         each atomically (:mod:`wingrock_jax.outputs`)."""

@@ -167,13 +167,11 @@ def _draw_jumps(ax, branch: Branch, quantity: Quantity, y: np.ndarray, color: st
     lam, stable = np.asarray(branch.lam), np.asarray(branch.stable)
     hopf = hopf_of(branch)
     starts = []  # (λ, value where the attractor disappears, branch index of the fold or None)
-    for sp in branch.folds:
-        k = sp.index
-        if stable[k] == stable[min(k + 1, len(stable) - 1)]:
-            continue
-        starts.append((sp.lam, quantity.of_point(sp.period, sp.peaks), k))
-    if hopf is not None and hopf["criticality"] == "subcritical" and quantity.at_equilibrium is not None:
-        starts.append((hopf["lam"], quantity.at_equilibrium, None))
+    for at, sp in branch.attractor_ends():
+        if sp is not None:
+            starts.append((at, quantity.of_point(sp.period, sp.peaks), sp.index))
+        elif quantity.at_equilibrium is not None:
+            starts.append((at, quantity.at_equilibrium, None))
     for at, y0, k in starts:
         targets = _stable_values_at(lam, y, stable, at, k)
         if hopf is not None and quantity.at_equilibrium is not None and at < hopf["lam"] and k is not None:

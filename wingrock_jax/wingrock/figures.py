@@ -7,7 +7,6 @@ degrees, the cycle frequency ω_LC), the root locus of the Dutch-roll pair (Fig.
 phase-plane projection of a cycle (Figs. 7-8).
 """
 
-import dataclasses
 import math
 
 import numpy as np
@@ -16,16 +15,9 @@ from matplotlib.figure import Figure
 from .. import plotting
 from ..branch import Branch
 from ..plotting import FIGSIZE, Quantity
+from .records import in_branch_units
 
 ALPHA_LABEL = r"angle of attack $\alpha$ [deg]"
-
-
-def in_branch_units(branch: Branch) -> Branch:
-    """``branch`` with its Hopf record carrying ``lam`` (= ``alpha_deg``), as the figures read it."""
-    hopf = branch.metadata.get("hopf")
-    if hopf is None or "lam" in hopf:
-        return branch
-    return dataclasses.replace(branch, metadata={**branch.metadata, "hopf": {**hopf, "lam": hopf["alpha_deg"]}})
 
 
 def bifurcation_figure(branches: list[Branch], quantity: Quantity, **kwargs) -> Figure:

@@ -6,6 +6,7 @@ helpers convert. A quantity that failed is None in a record, never NaN.
 """
 
 import csv
+import dataclasses
 import math
 
 import numpy as np
@@ -14,6 +15,15 @@ from ..branch import Branch
 from .defaults import OSCILLATOR
 from .models import get_model
 from .problem import WingRockHopf
+
+def in_branch_units(branch: Branch) -> Branch:
+    """``branch`` with its Hopf record carrying ``lam`` (= ``alpha_deg``), as the generic
+    figures and :meth:`Branch.attractor_ends` read it."""
+    hopf = branch.metadata.get("hopf")
+    if hopf is None or "lam" in hopf:
+        return branch
+    return dataclasses.replace(branch, metadata={**branch.metadata, "hopf": {**hopf, "lam": hopf["alpha_deg"]}})
+
 
 def hopf_record(hopf: WingRockHopf) -> dict:
     """The JSON record of a Hopf point."""

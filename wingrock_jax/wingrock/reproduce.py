@@ -49,7 +49,7 @@ from . import figures, sweep_plots
 from .branch_program import MAX_FOLDS, wing_rock_branch
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
 from .problem import DEG, wing_rock_hopf, wing_rock_problem
-from .records import hopf_record, special_record
+from .records import hopf_record, in_branch_units, special_record
 from .sweep import grid, sweep
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
@@ -349,10 +349,7 @@ def _maxima_per_period(signal: np.ndarray) -> int:
 def _hysteresis(branch: Branch) -> list[float] | None:
     """[α_lo, α_hi] [deg] between the α values where a stable state ends (folds that end a stable
     part, a subcritical Hopf point): where two attractors coexist; None without a jump."""
-    ends = [sp.lam for sp in branch.folds if branch.stable[sp.index] != branch.stable[min(sp.index + 1, len(branch) - 1)]]
-    hopf = branch.metadata["hopf"]
-    if hopf["criticality"] == "subcritical":
-        ends.append(hopf["alpha_deg"])
+    ends = [at for at, _ in in_branch_units(branch).attractor_ends()]
     return [min(ends), max(ends)] if len(ends) >= 2 else None
 
 
