@@ -21,7 +21,6 @@ from .models import get_model, wing_rock_params
 DEG = math.pi / 180.0
 N_STEPS = 24  # Dopri8 steps per period: fold α within 3e-9 deg of 96 steps (README)
 HOPF_SCAN_DEG = (5.0, 19.9)
-PHASES = {"p": 2, "tau2": 5}
 
 
 def wing_rock_problem(model: str = "augmented", phase: str = "p", n_steps: int = N_STEPS) -> PeriodicOrbitProblem:

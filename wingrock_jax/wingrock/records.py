@@ -16,6 +16,7 @@ from .defaults import OSCILLATOR
 from .models import get_model
 from .problem import WingRockHopf
 
+
 def in_branch_units(branch: Branch) -> Branch:
     """``branch`` with its Hopf record carrying ``lam`` (= ``alpha_deg``), as the generic
     figures and :meth:`Branch.attractor_ends` read it."""
