@@ -45,7 +45,8 @@ from ..equilibria import root_locus
 from ..errors import SolverError
 from ..outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
 from ..shooting import PeriodicOrbitProblem, peak_abs
-from . import figures, sweep_plots
+from . import figures as aircraft_figures
+from . import sweep_plots
 from .branch_program import MAX_FOLDS, wing_rock_branch
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
 from .problem import DEG, wing_rock_hopf, wing_rock_problem
@@ -256,8 +257,8 @@ def _stage(key: str, done: dict, settings: dict):
 
 # --------------------------------------------------------------------------- figures
 
-ROLL = figures.peak_deg(1, r"roll $\varphi$")
-TAU1 = figures.peak_deg(4, r"$\tau_1$")
+ROLL = aircraft_figures.peak_deg(1, r"roll $\varphi$")
+TAU1 = aircraft_figures.peak_deg(4, r"$\tau_1$")
 OMEGA_COLORS = {4.2: "tab:blue", 4.5: "tab:green", 4.8: "black"}
 ALPHA_WINDOW_DEG = (12.0, 16.5)  # the continuation window, also the figures' α range
 ZOOM_OMEGA_45_DEG = (13.3, 13.5)  # Fig. 9's inset: the ω = 4.5 branch, from its fold to the Hopf point
@@ -287,31 +288,31 @@ def figures(res: PaperResults) -> dict:
     detuned_labels = [_omega_label(v, res.augmented[v]) for v in DETUNING_OMEGAS]
     detuned_colors = [OMEGA_COLORS[v] for v in DETUNING_OMEGAS]
     return {
-        "fig01_root_locus": figures.root_locus_figure(
+        "fig01_root_locus": aircraft_figures.root_locus_figure(
             res.root_locus_alpha_deg, res.root_locus_pair, res.lateral_hopf["alpha_deg"],
             res.lateral_hopf["frequency_rad_s"],
             title=r"Fig. 1  Root locus of the Dutch-roll poles (basic model), $\alpha$ = 0 to 20 deg"),
-        "fig02_basic_peak_roll": figures.bifurcation_figure(
+        "fig02_basic_peak_roll": aircraft_figures.bifurcation_figure(
             [res.lateral], ROLL, **win, title="Fig. 2  Basic model: peak roll amplitude (normal wing rock)"),
-        "fig03_basic_frequency": figures.bifurcation_figure(
-            [res.lateral], figures.FREQUENCY, **win, title="Fig. 3  Basic model: limit-cycle frequency"),
-        "fig04_augmented_peak_roll": figures.bifurcation_figure(
+        "fig03_basic_frequency": aircraft_figures.bifurcation_figure(
+            [res.lateral], aircraft_figures.FREQUENCY, **win, title="Fig. 3  Basic model: limit-cycle frequency"),
+        "fig04_augmented_peak_roll": aircraft_figures.bifurcation_figure(
             [nominal], ROLL, jumps=True, **win,
             title=f"Fig. 4  Augmented model (ω = {w}, δ = 0.2, ε = 1): peak roll amplitude"),
-        "fig05_augmented_peak_tau1": figures.bifurcation_figure(
+        "fig05_augmented_peak_tau1": aircraft_figures.bifurcation_figure(
             [res.augmented_tau2], TAU1, **win,
             title=rf"Fig. 5  Augmented model (ω = {w}): peak $\tau_1$, phase condition $\tau_2(0) = 0$"),
-        "fig06_augmented_frequency": figures.bifurcation_figure(
-            [nominal], figures.FREQUENCY, **win, hlines=[(w / 2, "tab:red", f"ω/2 = {w / 2:g} rad/s")],
+        "fig06_augmented_frequency": aircraft_figures.bifurcation_figure(
+            [nominal], aircraft_figures.FREQUENCY, **win, hlines=[(w / 2, "tab:red", f"ω/2 = {w / 2:g} rad/s")],
             title=f"Fig. 6  Augmented model (ω = {w}): limit-cycle frequency"),
         "fig07_orbit_p_beta": _orbit(res.augmented_cycle, 0, r"sideslip $\beta$ [deg]", r"Fig. 7  $p$–$\beta$"),
         "fig08_orbit_p_tau1": _orbit(res.augmented_cycle, 4, r"oscillator $\tau_1$ [deg]", r"Fig. 8  $p$–$\tau_1$"),
-        "fig09_detuning_peak_roll": figures.bifurcation_figure(
+        "fig09_detuning_peak_roll": aircraft_figures.bifurcation_figure(
             detuned, ROLL, jumps=True, labels=detuned_labels, colors=detuned_colors, **win,
             zoom=(DETUNING_OMEGAS.index(4.5), ZOOM_OMEGA_45_DEG),
             title="Fig. 9  Detuning the oscillator (δ = 0.2, ε = 1): peak roll amplitude"),
-        "fig10_detuning_twice_frequency": figures.bifurcation_figure(
-            detuned, figures.TWICE_FREQUENCY, labels=detuned_labels, colors=detuned_colors, **win,
+        "fig10_detuning_twice_frequency": aircraft_figures.bifurcation_figure(
+            detuned, aircraft_figures.TWICE_FREQUENCY, labels=detuned_labels, colors=detuned_colors, **win,
             hlines=[(v, OMEGA_COLORS[v], f"ω = {v} rad/s") for v in DETUNING_OMEGAS],
             title=r"Fig. 10  Detuning: twice the limit-cycle frequency $2\,\omega_{LC}$; dotted lines: each $\omega$"),
         "fig11_design_chart": sweep_plots.design_chart(res.design_records, eps=NOMINAL_EPS),
@@ -333,7 +334,7 @@ def _omega_label(omega: float, branch: Branch) -> str:
 
 def _orbit(cycle: Cycle, x_index: int, x_label: str, number: str):
     alpha, period = cycle.z[-1], cycle.z[-2]
-    return figures.orbit_figure(
+    return aircraft_figures.orbit_figure(
         cycle.trajectory, x_index, 2, x_label=x_label, y_label="roll rate $p$ [deg/s]",
         title=f"{number} projection of the stable large cycle, augmented model\n"
               f"(ω = {NOMINAL_OMEGA}, δ = 0.2, ε = 1) at α = {alpha:g} deg, period T = {period:.3f} s")
