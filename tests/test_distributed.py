@@ -16,7 +16,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from wingrock_jax import sweep as sw
+from wingrock_jax.wingrock import sweep as sw
 
 # None loses its small cycle at a torus point (ω >= 5.07 does): no jump simulation to compile in
 # three processes; the records of simulated jumps are tested in test_stability_loss.py.
@@ -28,7 +28,7 @@ CHILD = textwrap.dedent(
     import jax
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(coordinator_address=sys.argv[1], num_processes=2, process_id=int(sys.argv[2]))
-    from wingrock_jax import sweep as sw
+    from wingrock_jax.wingrock import sweep as sw
     res = sw.sweep(json.loads(sys.argv[3]))
     assert jax.process_count() == 2 and len(jax.local_devices()) == 1
     json.dump({"process": jax.process_index(), "devices": len(jax.devices()), "records": res.records(),

@@ -14,8 +14,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from wingrock_jax import branch_program as bp
-from wingrock_jax import sweep as sw
+from wingrock_jax.wingrock import branch_program as bp
+from wingrock_jax.wingrock import sweep as sw
 from wingrock_jax.cli import main
 from wingrock_jax.commands.sweep import parse_values
 
@@ -30,7 +30,7 @@ BAD_OMEGA = 1.0e3  # the fixed RK steps per period are unstable: the start fails
 def batch():
     """Members ω = 4.8, 4.5, 4.2 and one failing member, in one compiled call (bucket 4).
 
-    ω = 1000 is outside the physical range the API accepts (validation.PARAMETER_RANGES, for
+    ω = 1000 is outside the physical range the API accepts (wingrock.ranges.PARAMETER_RANGES, for
     exactly this reason), so the check is switched off here: the program itself must still keep
     a failing member's status without disturbing the others."""
     with pytest.MonkeyPatch.context() as mp:
@@ -155,7 +155,7 @@ SHARDED_SCRIPT = textwrap.dedent(
     os.environ["JAX_NUM_CPU_DEVICES"] = "2"  # as `wingrock sweep` sets it (one device per core)
     import jax
     import numpy as np
-    from wingrock_jax import sweep as sw
+    from wingrock_jax.wingrock import sweep as sw
     assert len(jax.devices()) == 2, jax.devices()
     sw.check_parameter_values = lambda values: None  # ω = 1000 is out of range: see the batch fixture
     # The batch fixture's 4-member program: on device 0 it comes from the compilation cache.
@@ -254,7 +254,7 @@ def test_cli_writes_json_csv_and_chart(tmp_path, records):
 
 def test_design_chart_on_a_grid(tmp_path):
     """The chart from synthetic records on a 2 x 3 (δ, ω) grid: heat maps and fold curves."""
-    from wingrock_jax.sweep_plots import design_chart, plot_design_chart
+    from wingrock_jax.wingrock.sweep_plots import design_chart, plot_design_chart
 
     recs = []
     for d in (0.1, 0.2):

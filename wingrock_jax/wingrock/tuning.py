@@ -5,7 +5,7 @@ curve can only be born or die at a Bautin point on the Hopf line (l1 = 0; the fo
 zero amplitude there) or at a cusp. :func:`tune` therefore works on the smooth condition
 l1(ω) = 0: it brackets the sign changes of l1 on a coarse ω grid (each l1 from the located Hopf
 point), polishes each root by Newton with the exact derivative dl1/dω (autodiff through the
-implicit-function-theorem Hopf point, :func:`~wingrock_jax.fold_curve.locate_bautin`), keeps the
+implicit-function-theorem Hopf point, :func:`~wingrock_jax.wingrock.fold_curve.locate_bautin`), keeps the
 Bautin points beyond which the Hopf point is supercritical (l1 < 0 on the far side), and verifies
 the nearest one by recomputing the periodic branch just beyond it (no fold, supercritical) and
 just before it (a fold).
@@ -23,12 +23,14 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from .fold_curve import l1_value_and_slope, locate_bautin
-from .models import get_model, wing_rock_params
-from ._params_access import selected_values, set_params
-from .validation import PARAMETER_RANGES, as_number, check_parameter
+from .._params_access import selected_values, set_params
+from ..fold_curve import l1_value_and_slope
+from ..validation import as_number
 from .branch_program import wing_rock_branch
-from .wing_rock import wing_rock_hopf
+from .fold_curve import locate_bautin
+from .models import get_model, wing_rock_params
+from .problem import wing_rock_hopf
+from .ranges import PARAMETER_RANGES, check_parameter
 
 VERIFY_OFFSET = 0.02  # rad/s either side of the critical ω for the verification branches
 
@@ -43,7 +45,7 @@ def l1_scan(model: str, params, omegas, guess=None):
         guess = wing_rock_hopf(model, float(omegas[0]), float(params.delta), float(params.eps)).point
     l1s, slopes = [], []
     for w in omegas:
-        l1, slope, guess = l1_value_and_slope(info.vector_field, params, guess, "omega", jnp.asarray(float(w)))
+        l1, slope, guess = l1_value_and_slope(info.vector_field, params, guess, "omega", jnp.asarray(float(w)), "alpha")
         l1s.append(float(l1))
         slopes.append(float(slope))
     return np.asarray(l1s), np.asarray(slopes), guess
@@ -168,7 +170,7 @@ def minimize(
 
     **Arguments:**
     - ``objective``: differentiable function of the parameter pytree (e.g. built on
-      :func:`~wingrock_jax.sensitivity.fold_quantities` or the Hopf point's l1).
+      :func:`~wingrock_jax.wingrock.sensitivity.fold_quantities` or the Hopf point's l1).
     - ``params``: starting parameters (e.g. :func:`wing_rock_params`).
     - ``leaves``: the scalar leaves optimised.
     - ``bounds``: ``{leaf: (low, high)}``; every leaf must be bounded (default: ω in [0.5, 10],
@@ -231,7 +233,7 @@ def jump_objective(omega_target: float, weight: float, fold_guesses, problem) ->
     ``fold_guesses``: the two folds' ``z`` (n + 2,) from a branch (held constant; each fold is
     re-located at the objective's parameters by :func:`~wingrock_jax.sensitivity.fold_point`).
     """
-    from .sensitivity import fold_point
+    from ..sensitivity import fold_point
 
     z1, z2 = (jnp.asarray(z) for z in fold_guesses)
     n = problem.n

@@ -16,10 +16,10 @@ Branches (α window 12 to 16.5 deg, δ = 0.2, ε = 1.0):
   distance).
 
 Beyond the paper, Fig. 11 is the design chart of a batch detuning sweep over (ω, δ) at ε = 1
-(:mod:`wingrock_jax.sweep`, :mod:`wingrock_jax.sweep_plots`): hysteresis width, jump size and
+(:mod:`wingrock_jax.wingrock.sweep`, :mod:`wingrock_jax.wingrock.sweep_plots`): hysteresis width, jump size and
 fold α from 64 whole branches; where the small cycle is lost at a torus point before its fold
 (ω ≳ 5.06 at δ = 0.2, ω ≳ 4.87 at δ = 0.1) the jump comes from one batched quasi-static
-simulation of those members (:func:`wingrock_jax.orbit.quasi_static_jumps`).
+simulation of those members (:func:`wingrock_jax.wingrock.orbit.quasi_static_jumps`).
 """
 
 import dataclasses
@@ -38,18 +38,20 @@ from rich import box
 from rich.markup import escape
 from rich.table import Table
 
-from . import plotting, sweep_plots
-from .errors import SolverError
-from .outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
-from .console import console as wide_when_piped
-from .bifurcations import point_on_branch
-from .branch import Branch
-from .equilibria import root_locus
-from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
-from .shooting import PeriodicOrbitProblem, peak_abs
-from .sweep import grid, sweep
+from ..bifurcations import point_on_branch
+from ..branch import Branch
+from ..console import console as wide_when_piped
+from ..equilibria import root_locus
+from ..errors import SolverError
+from ..outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
+from ..shooting import PeriodicOrbitProblem, peak_abs
+from . import figures as aircraft_figures
+from . import sweep_plots
 from .branch_program import MAX_FOLDS, wing_rock_branch
-from .wing_rock import DEG, hopf_record, special_record, wing_rock_hopf, wing_rock_problem
+from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
+from .problem import DEG, wing_rock_hopf, wing_rock_problem
+from .records import hopf_record, in_branch_units, special_record
+from .sweep import grid, sweep
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
 # other stages compile anyway (as fast per member on a CPU as a batch, and no batch program to
@@ -170,7 +172,7 @@ def compute(console: Console | None = None, *, threads: bool = True, chunk_size:
 
     ``threads``: run the two chains of stages (basic model and τ2 branch; augmented model) in two
     threads (default), else one after the other. ``chunk_size``: members per compiled call of the
-    design-chart sweep (:func:`wingrock_jax.sweep.sweep`; 1, the default, reuses the
+    design-chart sweep (:func:`wingrock_jax.wingrock.sweep.sweep`; 1, the default, reuses the
     single-branch program; a larger batch compiles its own program, and needs more memory).
     """
     check_chunk_size(chunk_size)
@@ -255,8 +257,8 @@ def _stage(key: str, done: dict, settings: dict):
 
 # --------------------------------------------------------------------------- figures
 
-ROLL = plotting.peak_deg(1, r"roll $\varphi$")
-TAU1 = plotting.peak_deg(4, r"$\tau_1$")
+ROLL = aircraft_figures.peak_deg(1, r"roll $\varphi$")
+TAU1 = aircraft_figures.peak_deg(4, r"$\tau_1$")
 OMEGA_COLORS = {4.2: "tab:blue", 4.5: "tab:green", 4.8: "black"}
 ALPHA_WINDOW_DEG = (12.0, 16.5)  # the continuation window, also the figures' α range
 ZOOM_OMEGA_45_DEG = (13.3, 13.5)  # Fig. 9's inset: the ω = 4.5 branch, from its fold to the Hopf point
@@ -286,31 +288,31 @@ def figures(res: PaperResults) -> dict:
     detuned_labels = [_omega_label(v, res.augmented[v]) for v in DETUNING_OMEGAS]
     detuned_colors = [OMEGA_COLORS[v] for v in DETUNING_OMEGAS]
     return {
-        "fig01_root_locus": plotting.root_locus_figure(
+        "fig01_root_locus": aircraft_figures.root_locus_figure(
             res.root_locus_alpha_deg, res.root_locus_pair, res.lateral_hopf["alpha_deg"],
             res.lateral_hopf["frequency_rad_s"],
             title=r"Fig. 1  Root locus of the Dutch-roll poles (basic model), $\alpha$ = 0 to 20 deg"),
-        "fig02_basic_peak_roll": plotting.bifurcation_figure(
+        "fig02_basic_peak_roll": aircraft_figures.bifurcation_figure(
             [res.lateral], ROLL, **win, title="Fig. 2  Basic model: peak roll amplitude (normal wing rock)"),
-        "fig03_basic_frequency": plotting.bifurcation_figure(
-            [res.lateral], plotting.FREQUENCY, **win, title="Fig. 3  Basic model: limit-cycle frequency"),
-        "fig04_augmented_peak_roll": plotting.bifurcation_figure(
+        "fig03_basic_frequency": aircraft_figures.bifurcation_figure(
+            [res.lateral], aircraft_figures.FREQUENCY, **win, title="Fig. 3  Basic model: limit-cycle frequency"),
+        "fig04_augmented_peak_roll": aircraft_figures.bifurcation_figure(
             [nominal], ROLL, jumps=True, **win,
             title=f"Fig. 4  Augmented model (ω = {w}, δ = 0.2, ε = 1): peak roll amplitude"),
-        "fig05_augmented_peak_tau1": plotting.bifurcation_figure(
+        "fig05_augmented_peak_tau1": aircraft_figures.bifurcation_figure(
             [res.augmented_tau2], TAU1, **win,
             title=rf"Fig. 5  Augmented model (ω = {w}): peak $\tau_1$, phase condition $\tau_2(0) = 0$"),
-        "fig06_augmented_frequency": plotting.bifurcation_figure(
-            [nominal], plotting.FREQUENCY, **win, hlines=[(w / 2, "tab:red", f"ω/2 = {w / 2:g} rad/s")],
+        "fig06_augmented_frequency": aircraft_figures.bifurcation_figure(
+            [nominal], aircraft_figures.FREQUENCY, **win, hlines=[(w / 2, "tab:red", f"ω/2 = {w / 2:g} rad/s")],
             title=f"Fig. 6  Augmented model (ω = {w}): limit-cycle frequency"),
         "fig07_orbit_p_beta": _orbit(res.augmented_cycle, 0, r"sideslip $\beta$ [deg]", r"Fig. 7  $p$–$\beta$"),
         "fig08_orbit_p_tau1": _orbit(res.augmented_cycle, 4, r"oscillator $\tau_1$ [deg]", r"Fig. 8  $p$–$\tau_1$"),
-        "fig09_detuning_peak_roll": plotting.bifurcation_figure(
+        "fig09_detuning_peak_roll": aircraft_figures.bifurcation_figure(
             detuned, ROLL, jumps=True, labels=detuned_labels, colors=detuned_colors, **win,
             zoom=(DETUNING_OMEGAS.index(4.5), ZOOM_OMEGA_45_DEG),
             title="Fig. 9  Detuning the oscillator (δ = 0.2, ε = 1): peak roll amplitude"),
-        "fig10_detuning_twice_frequency": plotting.bifurcation_figure(
-            detuned, plotting.TWICE_FREQUENCY, labels=detuned_labels, colors=detuned_colors, **win,
+        "fig10_detuning_twice_frequency": aircraft_figures.bifurcation_figure(
+            detuned, aircraft_figures.TWICE_FREQUENCY, labels=detuned_labels, colors=detuned_colors, **win,
             hlines=[(v, OMEGA_COLORS[v], f"ω = {v} rad/s") for v in DETUNING_OMEGAS],
             title=r"Fig. 10  Detuning: twice the limit-cycle frequency $2\,\omega_{LC}$; dotted lines: each $\omega$"),
         "fig11_design_chart": sweep_plots.design_chart(res.design_records, eps=NOMINAL_EPS),
@@ -332,7 +334,7 @@ def _omega_label(omega: float, branch: Branch) -> str:
 
 def _orbit(cycle: Cycle, x_index: int, x_label: str, number: str):
     alpha, period = cycle.z[-1], cycle.z[-2]
-    return plotting.orbit_figure(
+    return aircraft_figures.orbit_figure(
         cycle.trajectory, x_index, 2, x_label=x_label, y_label="roll rate $p$ [deg/s]",
         title=f"{number} projection of the stable large cycle, augmented model\n"
               f"(ω = {NOMINAL_OMEGA}, δ = 0.2, ε = 1) at α = {alpha:g} deg, period T = {period:.3f} s")
@@ -348,10 +350,7 @@ def _maxima_per_period(signal: np.ndarray) -> int:
 def _hysteresis(branch: Branch) -> list[float] | None:
     """[α_lo, α_hi] [deg] between the α values where a stable state ends (folds that end a stable
     part, a subcritical Hopf point): where two attractors coexist; None without a jump."""
-    ends = [sp.lam for sp in branch.folds if branch.stable[sp.index] != branch.stable[min(sp.index + 1, len(branch) - 1)]]
-    hopf = branch.metadata["hopf"]
-    if hopf["criticality"] == "subcritical":
-        ends.append(hopf["alpha_deg"])
+    ends = [at for at, _ in in_branch_units(branch).attractor_ends()]
     return [min(ends), max(ends)] if len(ends) >= 2 else None
 
 
