@@ -35,7 +35,8 @@ CHILD = """
 import functools, sys, time
 import equinox as eqx, jax, jax.numpy as jnp, numpy as np
 from jax.sharding import Mesh, PartitionSpec as P
-from wingrock_jax.wingrock import branch_program as bp, linalg
+from wingrock_jax import linalg
+from wingrock_jax.wingrock import branch_program as bp
 from wingrock_jax.wingrock.models import wing_rock_params
 if sys.argv[1] == "lapack":
     linalg.solve, linalg.det, linalg.eigvals = jnp.linalg.solve, jnp.linalg.det, jnp.linalg.eigvals

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from wingrock_jax import _jax_setup, linalg
-from wingrock_jax import branch_program as bp
+from wingrock_jax.wingrock import branch_program as bp
 from wingrock_jax.cli import main
 from wingrock_jax.continuation import newton_corrector
 
@@ -74,7 +74,7 @@ def test_branch_program_at_32_members_has_no_batched_lapack_call():
 
     import equinox as eqx
 
-    from wingrock_jax.models import wing_rock_params
+    from wingrock_jax.wingrock.models import wing_rock_params
 
     config, guess = bp.configure("augmented", "p", bp.N_STEPS, bp.default_options(), 2)
     batch = jax.tree.map(lambda leaf: np.broadcast_to(np.asarray(leaf), (32,) + np.shape(leaf)).copy(),
