@@ -7,7 +7,7 @@ import pytest
 
 import wingrock_jax as wr
 from wingrock_jax.orbit import attracting_orbit
-from wingrock_jax.periodic import PeriodicMonitor, continue_periodic, raw_to_branch, start_from_hopf
+from wingrock_jax.periodic import continue_periodic, raw_to_branch, start_from_hopf
 
 from . import helpers as h
 
@@ -108,7 +108,7 @@ def test_van_der_pol_from_simulation_period_and_amplitude(vdp_start):
     assert z0[2] == pytest.approx(h.VDP_PERIOD_MU1, rel=1e-10)
     direction = jnp.zeros(4).at[-1].set(-1.0)
     options = wr.ContinuationOptions(ds=0.01, ds_max=0.1, max_points=300, lam_min=0.02, lam_max=1.5)
-    raw = wr.continuation(problem.residual, z0, direction, params, options, monitor=PeriodicMonitor(problem))
+    raw = continue_periodic(problem, params, z0, direction, options, None)
     br = raw_to_branch(problem, params, raw)
     assert br.termination == "parameter bound reached"
     assert br.lam[-1] == pytest.approx(0.02, abs=1e-12)

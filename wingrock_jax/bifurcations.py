@@ -12,12 +12,10 @@ test function: the last component of the solution of the bordered system
 
 which vanishes exactly where A is singular (b, c: singular vectors of A at the guess).
 
-Folds found along a branch are located by :func:`fold_on_segment` instead, which reaches the
-same point with first derivatives only (much cheaper to trace and compile, also under vmap);
-:func:`locate` remains the differentiable path and the one for period doubling and torus points.
+Special points found along a branch are located by :func:`zero_on_segment` instead (folds by
+:func:`fold_on_segment`), which reaches the same point with first derivatives only (much cheaper
+to trace and compile, also under vmap); :func:`locate` remains the differentiable path.
 """
-
-import functools
 
 import equinox as eqx
 import jax
@@ -26,7 +24,7 @@ import numpy as np
 import optimistix as optx
 
 from .continuation import bordered_tangent, newton_corrector
-from .shooting import PeriodicOrbitProblem, floquet_multipliers, torus_test
+from .shooting import PeriodicOrbitProblem, floquet_multipliers, period_doubling_test, torus_test
 
 KINDS = ("fold", "period_doubling", "torus")
 
@@ -101,32 +99,54 @@ locate_jit = eqx.filter_jit(locate)
 
 
 def fold_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, *, tol: float = 1e-12, max_iter: int = 40):
-    """The fold (limit point) of the branch between consecutive points z_a and z_b; traceable.
+    """The fold of the branch between z_a and z_b: :func:`zero_on_segment` of the fold's test."""
+    return zero_on_segment(problem, params, z_a, t_a, z_b, "fold", t_a[-1], tol=tol, max_iter=max_iter)
+
+
+def segment_test(kind: str, problem: PeriodicOrbitProblem, jac, row):
+    """The test function of ``kind`` at a point of the branch from ∂G/∂z there (n + 1, n + 2):
+    the λ-component of the unit tangent (fold; ``row`` orients it), det(M + I) (period
+    doubling) or Π(μ_i μ_j − 1) (torus), M the monodromy matrix (first derivatives only)."""
+    if kind == "fold":
+        return bordered_tangent(jac, row)[-1]
+    monodromy = problem.monodromy_from_jacobian(jac)
+    if kind == "period_doubling":
+        return period_doubling_test(monodromy)
+    return torus_test(floquet_multipliers(monodromy))
+
+
+def zero_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind: str, f_a, *, tol: float = 1e-12,
+                    max_iter: int = 40):
+    """The special point of ``kind`` (fold, period doubling, torus) on the branch between
+    consecutive points z_a and z_b; traceable.
 
     The branch is parametrised by pseudo-arclength s along the unit tangent ``t_a`` at z_a:
-    z(s) solves ``G(z) = 0, t_a·(z − z_a) = s`` (Newton), and the fold is the zero of the
-    λ-component of the tangent at z(s), found by regula falsi (Illinois) on s ∈ [0, t_a·(z_b − z_a)].
-    The point solves the fold system [G(z) = 0, t_λ(z) = 0]; it is the same point as
+    z(s) solves ``G(z) = 0, t_a·(z − z_a) = s`` (Newton), and the point is the zero of the test
+    function (:func:`segment_test`) at z(s), found by regula falsi (Illinois) on
+    s ∈ [0, t_a·(z_b − z_a)]: the point is confirmed by its test function, located. A fold
+    solves the fold system [G(z) = 0, t_λ(z) = 0]; it is the same point as
     :func:`locate`'s minimally augmented system (the fold matrix ∂G/∂(x0, T) is singular exactly
     where the tangent has no λ-component; ``tests/test_normal_forms.py`` checks they agree),
-    reached with first derivatives only. That traces and compiles several times faster than
-    Newton on the augmented system, whose Jacobian needs second-order forward derivatives
-    through the integrator (measured: a fresh process spent 17 of 35 s tracing ``locate``).
-    Not differentiable in ``params``: use :func:`wingrock_jax.sensitivity.fold_point` (or
-    :func:`locate`) for gradients.
+    reached with first derivatives only (likewise period doublings and torus points). That
+    traces and compiles several times faster than Newton on the augmented system, whose Jacobian
+    needs second-order forward derivatives through the integrator (measured: a fresh process
+    spent 17 of 35 s tracing ``locate``). Not differentiable in ``params``: use
+    :func:`wingrock_jax.sensitivity.fold_point` (or :func:`locate`) for gradients.
 
-    **Arguments:** ``z_a`` (n + 2,), ``t_a`` (n + 2,) unit tangent at z_a whose λ-component
-    changes sign before ``z_b`` (n + 2,); ``tol`` on |Δs| and the Newton updates.
+    **Arguments:** ``z_a`` (n + 2,), ``t_a`` (n + 2,) unit tangent at z_a; ``z_b`` (n + 2,);
+    ``kind``; ``f_a`` the test function's value at z_a (for a fold t_a's λ-component), whose
+    sign changes before z_b; ``tol`` on |Δs| and the Newton updates.
 
-    **Returns:** ``(z_fold (n + 2,), converged, |t_λ| at z_fold, ∂G/∂z (n + 1, n + 2) at z_fold)``
-    (the Jacobian of the last Newton iterate, within ``tol`` of z_fold).
+    **Returns:** ``(z (n + 2,), converged, |test| at z, ∂G/∂z (n + 1, n + 2) at z)`` (the
+    Jacobian of the last Newton iterate, within ``tol`` of z).
     """
     base = t_a @ z_a
     s_b = t_a @ (z_b - z_a)
     zero = 0.0 * s_b  # batched like the inputs: the loop's batching is then fixed at once
     # (s0, f0): bracket end; (s1, f1): latest iterate. The first pass evaluates z_b (s = s_b).
     jac0 = jnp.full((z_a.shape[0] - 1, z_a.shape[0]), jnp.nan) + zero
-    init = (zero, t_a[-1], zero, t_a[-1], z_b, jac0, zero == 0, zero.astype(jnp.int32), zero + jnp.inf)
+    f_a = f_a + zero
+    init = (zero, f_a, zero, f_a, z_b, jac0, zero == 0, zero.astype(jnp.int32), zero + jnp.inf)
 
     def cond(c):
         _, _, _, f1, _, _, ok, k, step = c
@@ -138,7 +158,7 @@ def fold_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, *, tol
         first = k == 0
         s = jnp.where(first, s_b, s1 - f1 * (s1 - s0) / (f1 - f0))
         w_new, f, ok, jac = _point_and_jacobian(problem, params, jnp.where(first, z_b, w + (s - s1) * t_a), t_a,
-                                               base + s, tol)
+                                               base + s, tol, kind)
         crossed = f * f1 < 0
         s0, f0 = jnp.where(crossed, s1, s0), jnp.where(crossed, f1, 0.5 * f0)  # Illinois
         return s0, f0, s, f, w_new, jac, ok, k + 1, jnp.where(first, jnp.inf, s - s1)
@@ -148,10 +168,10 @@ def fold_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, *, tol
     return w, converged, jnp.abs(f), jac
 
 
-@functools.partial(jax.jit, static_argnums=(0, 5))
-def _point_and_jacobian(problem, params, w_guess, row, value, tol):
+@eqx.filter_jit  # the problem may hold arrays (the section of an orthogonal phase condition)
+def _point_and_jacobian(problem, params, w_guess, row, value, tol, kind="fold"):
     w, ok, _, _, jac = newton_corrector(problem.residual, w_guess, row, value, params, tol, 30)
-    return w, bordered_tangent(jac, row)[-1], ok, jac
+    return w, segment_test(kind, problem, jac, row), ok, jac
 
 
 def point_on_branch(problem, params, w_guess, row, value, tol):
@@ -163,6 +183,7 @@ def point_on_branch(problem, params, w_guess, row, value, tol):
 
 
 fold_on_segment_jit = eqx.filter_jit(fold_on_segment)
+zero_on_segment_jit = eqx.filter_jit(zero_on_segment)
 
 
 def brackets(test_values: np.ndarray) -> np.ndarray:

@@ -41,6 +41,8 @@ class Status(enum.IntEnum):
     USER_STOP = 5
     NON_FINITE = 6
     MAX_ATTEMPTS = 7
+    PERIOD_BOUND = 8
+    RETURNED = 9
 
     @property
     def message(self) -> str:
@@ -56,6 +58,8 @@ _MESSAGES = {
     Status.USER_STOP: "stop condition met",
     Status.NON_FINITE: "step size collapsed: non-finite residual (the integrator or a linear solve failed)",
     Status.MAX_ATTEMPTS: "maximum number of step attempts reached",
+    Status.PERIOD_BOUND: "period bound reached",
+    Status.RETURNED: "returned to its Hopf point",
 }
 
 
@@ -185,6 +189,7 @@ class _LoopState(eqx.Module):
     ds: jax.Array
     status: jax.Array
     attempts: jax.Array
+    args: object
 
 
 def _no_monitor(z, jac, args):
@@ -193,6 +198,10 @@ def _no_monitor(z, jac, args):
 
 def _never_stop(z, monitor, args, start):
     return jnp.asarray(False)
+
+
+def _same_args(z, args):
+    return args
 
 
 @eqx.filter_jit
@@ -204,6 +213,7 @@ def continuation(
     options: ContinuationOptions = ContinuationOptions(),
     monitor: Callable = _no_monitor,
     stop: Callable = _never_stop,
+    update: Callable = _same_args,
 ) -> RawBranch:
     """Trace the solution curve of ``residual(z, args) = 0`` from ``z0``.
 
@@ -215,7 +225,12 @@ def continuation(
     - ``args``: pytree passed to ``residual`` (traced: vary it without recompiling, vmap over it).
     - ``options``: :class:`ContinuationOptions`.
     - ``monitor``: ``(z, jac, args) -> pytree`` stored at every accepted point (jac = ∂G/∂z).
-    - ``stop``: ``(z, monitor, args, z_start) -> bool``; ends the branch with ``USER_STOP``.
+    - ``stop``: ``(z, monitor, args, z_start) -> bool``, True ends the branch with ``USER_STOP``;
+      or ``-> int``, a :class:`Status` code (``RUNNING`` to go on) that ends it with that reason.
+    - ``update``: ``(z, args) -> args`` of the same structure, applied at every accepted point
+      (the start included) before the next step: a reference that follows the branch, such as
+      the section of an orthogonal phase condition (the accepted z must still solve the updated
+      residual).
 
     **Returns:** a :class:`RawBranch`.
     """
@@ -241,13 +256,24 @@ def continuation(
         ds=jnp.asarray(0.0),
         status=jnp.asarray(Status.RUNNING, dtype=jnp.int32),
         attempts=jnp.asarray(0),
+        # Carried only when an update moves it (else a closed-over constant, as a fixed args is).
+        args=() if update is _same_args else jax.tree.map(jnp.asarray, args),
     )
     e_lam = jnp.zeros_like(z0).at[-1].set(1.0)
 
     def cond(s: _LoopState):
         return s.status == Status.RUNNING
 
+    def current_args(s: _LoopState):
+        return args if update is _same_args else s.args
+
+    def next_args(s: _LoopState, w, accept):
+        if update is _same_args:
+            return s.args
+        return jax.tree.map(lambda new, old: jnp.where(accept, new, old), update(w, s.args), s.args)
+
     def body(s: _LoopState):
+        a = current_args(s)
         z_pred = s.z + s.ds * s.t
         lam_pred = z_pred[-1]
         past_max = lam_pred > o.lam_max
@@ -257,7 +283,7 @@ def continuation(
         row = jnp.where(at_bound, e_lam, s.t)
         value = jnp.where(at_bound, bound, s.t @ z_pred)
         w, converged, iters, finite, jac = newton_corrector(
-            residual, z_pred, row, value, args, o.newton_tol, o.newton_max_iter
+            residual, z_pred, row, value, a, o.newton_tol, o.newton_max_iter
         )
         first = s.count == 0
         t_new = bordered_tangent(jac, s.t)
@@ -268,12 +294,15 @@ def continuation(
 
         # Accepted step: store the point and adapt ds from the Newton effort.
         i = s.count
-        mon = monitor(w, jac, args)
+        mon = monitor(w, jac, a)
         factor = jnp.where(iters <= o.easy_iter, o.grow, jnp.where(iters > o.hard_iter, o.shrink, 1.0))
         ds_ok = jnp.where(first, o.ds, jnp.clip(s.ds * factor, o.ds_min, o.ds_max))
         count_ok = i + 1
         status_ok = jnp.where(at_bound, Status.PARAMETER_BOUND, Status.RUNNING)
-        status_ok = jnp.where(stop(w, mon, args, z0) & ~first, Status.USER_STOP, status_ok)
+        code = stop(w, mon, a, z0)
+        if code.dtype == jnp.bool_:
+            code = jnp.where(code, Status.USER_STOP, Status.RUNNING)
+        status_ok = jnp.where((code != Status.RUNNING) & ~first, code, status_ok)
         status_ok = jnp.where(count_ok >= cap, Status.MAX_POINTS, status_ok)
 
         # Rejected step: halve ds; give up below ds_min, saying why the last attempt failed.
@@ -301,6 +330,7 @@ def continuation(
             ds=jnp.where(accept, ds_ok, ds_bad),
             status=status.astype(jnp.int32),
             attempts=attempts,
+            args=next_args(s, w, accept),
         )
 
     s = jax.lax.while_loop(cond, body, state)

@@ -6,9 +6,9 @@ For one parameter set (a dict of scalars) the program :func:`member`
    its Hopf points and folds located (:func:`wingrock_jax.equilibrium_branch.equilibrium_branch`);
 2. from each located Hopf point (``max_hopf`` slots, under ``vmap``) builds a small cycle
    (:func:`wingrock_jax.periodic.hopf_start`) and continues the cycles
-   (:func:`~wingrock_jax.continuation.continuation` with
-   :class:`~wingrock_jax.periodic.PeriodicMonitor`) until λ leaves the range, the period passes
-   ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
+   (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the orthogonal phase
+   condition, its section moved to every accepted orbit) until λ leaves the range, the period
+   passes ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
 3. locates the folds of cycles (``max_folds`` padded slots per branch) on their bracketing
    segments (:func:`~wingrock_jax.bifurcations.fold_on_segment`).
 
@@ -19,8 +19,8 @@ stability of every cycle and the period-doubling and torus points (located by
 :func:`~wingrock_jax.bifurcations.locate` where they are bracketed).
 
 Cycles are computed in coordinates y = x − x_H relative to their Hopf equilibrium
-(:class:`ShiftedField`), so that the phase condition y_k(0) = 0 puts the Poincaré section through
-the equilibrium the cycles surround, wherever it lies.
+(:class:`ShiftedField`): their peaks are amplitudes about it, and the optional phase condition
+y_k(0) = 0 puts its section through the equilibrium the cycles surround.
 """
 
 import dataclasses
@@ -34,22 +34,18 @@ import jax.numpy as jnp
 import numpy as np
 
 from .bifurcations import fold_on_segment
-from .continuation import ContinuationOptions, RawBranch, Status, continuation
+from .continuation import ContinuationOptions, RawBranch, Status
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options, first_sign_changes
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
-from .periodic import PeriodicMonitor, ReturnToStart, hopf_start, raw_to_branch
+from .periodic import hopf_start, periodic_branch, raw_to_branch
 from .shooting import PeriodicOrbitProblem, peak_abs
 
-# Keys added to the cycles' parameter dict (traced, so one program serves every member, Hopf
-# point and period bound); the user's field never sees them.
+# Key added to the cycles' parameter dict (traced, so one program serves every member and Hopf
+# point); the user's field never sees it.
 SHIFT = "__hopf_equilibrium__"  # the Hopf equilibrium x_H (n,)
-MAX_PERIOD = "__max_period__"  # the period bound of CycleStop
-RESERVED = (SHIFT, MAX_PERIOD)
 DEFAULT_STEPS = 64  # Dopri8 steps per period: a user's field may need more than wing rock's 24
 PEAK_SAMPLES = 256  # samples per period for the peaks at located folds (as raw_to_branch)
-PERIOD_BOUND = "period bound reached"
-RETURNED = "returned to its Hopf point"
 
 
 class ShiftedField(eqx.Module):
@@ -59,17 +55,7 @@ class ShiftedField(eqx.Module):
     vector_field: Callable = eqx.field(static=True)
 
     def __call__(self, y, p):
-        return self.vector_field(y + p[SHIFT], {k: v for k, v in p.items() if k not in RESERVED})
-
-
-class CycleStop(eqx.Module):
-    """Stop when the branch returns to its Hopf point or the period passes ``params[MAX_PERIOD]``."""
-
-    amplitude_index: int = eqx.field(static=True)
-
-    def __call__(self, z, monitor, params, z_start):
-        back = ReturnToStart(self.amplitude_index)(z, monitor, params, z_start)
-        return back | (z[-2] > params[MAX_PERIOD])
+        return self.vector_field(y + p[SHIFT], {k: v for k, v in p.items() if k != SHIFT})
 
 
 def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
@@ -104,6 +90,7 @@ def field_pipeline(
     lam_min: float,
     lam_max: float,
     *,
+    phase: str = "orthogonal",
     phase_index: int = 0,
     integrator=None,
     eq_options: ContinuationOptions | None = None,
@@ -114,8 +101,10 @@ def field_pipeline(
     """The configuration of the generic program for ``vector_field(x, p)``, p a dict of scalars.
 
     **Arguments:** ``n`` state dimension; ``parameter`` the continued key of p; [``lam_min``,
-    ``lam_max``] its range; ``phase_index`` the component k of the phase condition x_k(0) = x_H,k; the small
-    starting cycle pins the next component (k + 1 mod n) at amplitude 1e-3; ``integrator``
+    ``lam_max``] its range; ``phase`` the phase condition of the cycles
+    (:mod:`wingrock_jax.shooting`): ``"orthogonal"`` (default; a section through the last
+    orbit, orthogonal to the flow there) or ``"component"`` (x_k(0) = x_H,k, k = ``phase_index``);
+    the small starting cycle pins component k + 1 mod n at amplitude 1e-3; ``integrator``
     (default :class:`~wingrock_jax.integrators.FixedStepRK` with ``DEFAULT_STEPS`` steps); ``eq_options``/``options``
     continuation settings of equilibria and cycles (defaults :func:`equilibrium_options`,
     :func:`cycle_options`); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch.
@@ -124,7 +113,8 @@ def field_pipeline(
         raise ValueError(f"the range of {parameter} must have lam_min < lam_max, got [{lam_min}, {lam_max}]")
     if n < 2:
         raise ValueError(f"n must be >= 2 for cycles born at a Hopf point, got {n}")
-    cycles = PeriodicOrbitProblem(ShiftedField(vector_field), n, parameter, phase_index, integrator or FixedStepRK(DEFAULT_STEPS))
+    cycles = PeriodicOrbitProblem(ShiftedField(vector_field), n, parameter, phase_index,
+                                  integrator or FixedStepRK(DEFAULT_STEPS), phase=phase)
     return FieldPipeline(
         equilibria=EquilibriumProblem(vector_field, n, parameter),
         cycles=cycles,
@@ -139,19 +129,20 @@ def field_pipeline(
 def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, hopf_ok):
     """The cycles from one Hopf point, their folds in padded slots; traceable."""
     problem, opts = pipeline.cycles, pipeline.cycle_options
-    cparams = {**params, SHIFT: hopf.x, MAX_PERIOD: max_period}
+    cparams = {**params, SHIFT: hopf.x}
     at_origin = eqx.tree_at(lambda h: h.x, hopf, jnp.zeros_like(hopf.x))
     z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
-    raw = continuation(problem.residual, z_guess, direction, cparams, opts, PeriodicMonitor(problem),
-                       CycleStop(pipeline.amplitude_index))
+    raw = periodic_branch(problem, cparams, z_guess, direction, opts, pipeline.amplitude_index, max_period)
     slots, n_brackets = first_sign_changes(raw.tangent[:, -1], raw.count, pipeline.max_folds)
     used = slots >= 0
     ks = jnp.maximum(slots, 0)
     seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
-    z_fold, ok, res, _ = jax.vmap(lambda za, ta, zb: fold_on_segment(problem, cparams, za, ta, zb))(
-        seg_a, raw.tangent[ks], raw.z[ks + 1]
-    )
+
+    def fold(za, ta, zb):  # on the section through z_a, the one z_b was computed on
+        return fold_on_segment(problem.with_reference(za), cparams, za, ta, zb)
+
+    z_fold, ok, res, _ = jax.vmap(fold)(seg_a, raw.tangent[ks], raw.z[ks + 1])
     peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, cparams, PEAK_SAMPLES)))(z_fold)
     return {"raw": raw, "fold_index": slots, "fold_z": z_fold, "fold_ok": used & ok, "fold_residual": res,
             "fold_peaks": peaks, "n_fold_brackets": n_brackets}
@@ -192,14 +183,7 @@ class FieldResult:
     branches: list
 
 
-def _termination(raw, branch_period, max_period) -> str:
-    status = Status(int(raw.status))
-    if status != Status.USER_STOP:
-        return status.message
-    return PERIOD_BOUND if branch_period[-1] > max_period else RETURNED
-
-
-def _member_result(pipeline: FieldPipeline, params: dict, max_period: float, out) -> FieldResult:
+def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
     from .plotting import hopf_metadata  # the Hopf record the figures read (imports matplotlib)
 
     eq = out["equilibria"]
@@ -218,7 +202,7 @@ def _member_result(pipeline: FieldPipeline, params: dict, max_period: float, out
         point = jax.tree.map(lambda a: a[slot], eq.hopf)
         cyc = jax.tree.map(lambda a: a[slot], out["cycles"])
         raw: RawBranch = cyc["raw"]
-        cparams = {**{k: jnp.asarray(v) for k, v in params.items()}, SHIFT: point.x, MAX_PERIOD: max_period}
+        cparams = {**{k: jnp.asarray(v) for k, v in params.items()}, SHIFT: point.x}
         located = {
             int(cyc["fold_index"][i]): (cyc["fold_z"][i], bool(cyc["fold_ok"][i]), float(cyc["fold_residual"][i]),
                                         cyc["fold_peaks"][i], {})
@@ -230,7 +214,6 @@ def _member_result(pipeline: FieldPipeline, params: dict, max_period: float, out
             branch = None
         else:
             branch = raw_to_branch(pipeline.cycles, cparams, raw, located_folds=located, metadata=meta)
-            branch.termination = _termination(raw, branch.period, max_period)
         hopf.append(point)
         branches.append(branch)
     unlocated = int(eq.n_hopf_brackets) - len(hopf)
@@ -261,11 +244,10 @@ def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_pe
     stacked = {k: jnp.asarray([float(p[k]) for p in rows], dtype=jnp.float64) for k in keys}
     out = _batch(pipeline, stacked, jnp.asarray(x0, dtype=jnp.float64), jnp.asarray(float(max_period)))
     out = jax.tree.map(np.asarray, out)
-    return [_member_result(pipeline, params_batch[i], float(max_period), jax.tree.map(lambda a: a[i], out)) for i in range(size)]
+    return [_member_result(pipeline, params_batch[i], jax.tree.map(lambda a: a[i], out)) for i in range(size)]
 
 
 __all__ = [
-    "CycleStop",
     "FieldPipeline",
     "FieldResult",
     "ShiftedField",

@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .bifurcations import brackets, fold_on_segment_jit, interpolate_guess, is_inside_bracket, locate_jit
+from .bifurcations import brackets, interpolate_guess, is_inside_bracket, zero_on_segment_jit
 from .branch import Branch, SpecialPoint
 from .continuation import ContinuationOptions, RawBranch, Status, continuation, newton_corrector
 from .errors import SolverError
@@ -26,13 +26,46 @@ STABILITY_TOL = 1e-7  # |μ| above 1 + tol counts as unstable (the trivial multi
 START_AMPLITUDE = 1e-3  # largest state component of the first small cycle (as start_from_hopf)
 
 
+TRIVIAL_TOL = 1e-6  # |μ_trivial − 1| above this at a special point's bracket: status "inaccurate"
+INTEGRATION_TOL = 1e-8  # step-doubling estimate of the flow's error, relative to 1 + max|x0|: the same
+START_TOL = 1e-12  # Newton tolerance of the first orbit (start_from_hopf, start_from_orbit)
+
+
+class CycleArgs(eqx.Module):
+    """What the periodic continuation carries besides z: ``params`` (the field's), ``reference``
+    z_r (n + 2,), the last accepted orbit (the section of the orthogonal phase condition, moved
+    to every accepted orbit; ignored by the ``"component"`` one), ``max_period`` (scalar) and
+    ``centre`` (n,), the Hopf equilibrium a branch from a Hopf point starts at (:class:`CycleStop`)."""
+
+    params: object
+    reference: jax.Array
+    max_period: jax.Array
+    centre: jax.Array
+
+
+class CycleResidual(eqx.Module):
+    """G(z) of ``problem`` with its phase condition's section through ``args.reference``."""
+
+    problem: PeriodicOrbitProblem
+
+    def __call__(self, z, args: CycleArgs):
+        return self.problem.with_reference(args.reference).residual(z, args.params)
+
+
+def next_reference(z, args: CycleArgs) -> CycleArgs:
+    """The accepted orbit z becomes the reference of the next step."""
+    return CycleArgs(args.params, z, args.max_period, args.centre)
+
+
 class PeriodicMonitor(eqx.Module):
-    """What the continuation stores at every accepted periodic orbit."""
+    """What the continuation stores at every accepted periodic orbit: Floquet multipliers, the
+    test functions, peaks and the step-doubling estimate of the integration error."""
 
     problem: PeriodicOrbitProblem
     n_samples: int = eqx.field(static=True, default=64)
 
-    def __call__(self, z, jac, params):
+    def __call__(self, z, jac, args: CycleArgs):
+        params = args.params
         monodromy = self.problem.monodromy_from_jacobian(jac)
         mu = floquet_multipliers(monodromy)
         peaks = peak_abs(self.problem.trajectory(z, params, self.n_samples))
@@ -41,26 +74,53 @@ class PeriodicMonitor(eqx.Module):
             "pd_test": period_doubling_test(monodromy),
             "ns_test": torus_test(mu),
             "peaks": peaks,
+            "integration_error": self.problem.integration_error(z, params),
         }
 
 
-class ReturnToStart(eqx.Module):
-    """Stop when the amplitude component falls below ``fraction`` of its starting value: the
-    branch has come back to the Hopf point, where it meets the trivial family."""
+class CycleStop(eqx.Module):
+    """Ends a branch of cycles: ``Status.PERIOD_BOUND`` once the period passes
+    ``args.max_period``; ``Status.RETURNED`` when state component ``amplitude_index`` (of the
+    Hopf start), measured from ``args.centre``, falls below ``fraction`` of its starting value:
+    the branch has come back to its Hopf point, where it meets the trivial family (None: no such
+    test, for a start from an orbit)."""
 
-    index: int = eqx.field(static=True)
+    amplitude_index: int | None = eqx.field(static=True, default=None)
     fraction: float = eqx.field(static=True, default=0.5)
 
-    def __call__(self, z, monitor, params, z_start):
-        return jnp.abs(z[self.index]) < self.fraction * jnp.abs(z_start[self.index])
+    def __call__(self, z, monitor, args: CycleArgs, z_start):
+        code = jnp.where(z[-2] > args.max_period, Status.PERIOD_BOUND, Status.RUNNING)
+        if self.amplitude_index is not None:
+            j = self.amplitude_index
+            c = args.centre[j]
+            back = jnp.abs(z[j] - c) < self.fraction * jnp.abs(z_start[j] - c)
+            code = jnp.where(back, Status.RETURNED, code)
+        return code.astype(jnp.int32)
 
 
-def start_from_hopf(problem: PeriodicOrbitProblem, params, hopf: HopfPoint, amplitude: float = 1e-3):
+def periodic_branch(problem: PeriodicOrbitProblem, params, z0, direction, options: ContinuationOptions,
+                    amplitude_index: int | None, max_period=jnp.inf, centre=None) -> RawBranch:
+    """Continue cycles from z0 (n + 2,) along ``direction``; traceable (jit, vmap).
+
+    The monitor is :class:`PeriodicMonitor`, the stop :class:`CycleStop` (``centre`` (n,): the
+    Hopf equilibrium, default the origin); the orthogonal phase condition's section moves to
+    every accepted orbit (:func:`next_reference`), starting through z0 itself."""
+    z0 = jnp.asarray(z0, dtype=jnp.float64)
+    centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
+    args = CycleArgs(params, z0, jnp.asarray(max_period, dtype=jnp.float64), centre)
+    return continuation(CycleResidual(problem), z0, direction, args, options, monitor=PeriodicMonitor(problem),
+                        stop=CycleStop(amplitude_index), update=next_reference)
+
+
+def start_from_hopf(problem: PeriodicOrbitProblem, params, hopf: HopfPoint, amplitude: float = 1e-3,
+                    *, tol: float = START_TOL, max_iter: int = 30):
     """A corrected small periodic orbit near the Hopf point, and the direction away from it.
 
-    The guess comes from the critical eigenvector; Newton then solves the shooting system with
-    λ free and the largest state component of x0 pinned at its guess. Returns
-    ``(z0, direction, amplitude_index)``; ``ValueError`` if Newton fails.
+    The guess comes from the critical eigenvector; Newton (``tol`` on the update and residual,
+    at most ``max_iter`` iterations: loosen ``tol`` to about the tolerances of an adaptive
+    integrator) then solves the shooting system with λ free and the largest state component of
+    x0 pinned at its guess (an orthogonal phase condition's section passes through the guess).
+    Returns ``(z0, direction, amplitude_index)``; ``SolverError`` if Newton fails.
     """
     x0, period, lam = hopf_cycle_guess(hopf, amplitude, problem.phase_index)
     lam_z = lam / problem.parameter_scale
@@ -69,30 +129,65 @@ def start_from_hopf(problem: PeriodicOrbitProblem, params, hopf: HopfPoint, ampl
     z_guess = jnp.asarray(np.concatenate([x0, [period, lam_z]]))
     j = int(np.argmax(np.abs(x0 - np.asarray(hopf.x))))
     row = jnp.zeros(problem.n + 2).at[j].set(1.0)
-    z0, ok, _, _ = _start_newton(problem.residual, z_guess, row, z_guess[j], params)
+    z0, ok, _, _ = _start_newton(problem.with_reference(z_guess).residual, z_guess, row, z_guess[j], params,
+                                 float(tol), int(max_iter))
     if not bool(ok):
-        raise SolverError("could not converge on a small cycle near the Hopf point; try a smaller amplitude")
-    direction = row * jnp.sign(z0[j])
+        raise SolverError(f"could not converge on a small cycle near the Hopf point to tol = {tol:g}; try another "
+                          "amplitude, a looser tol (adaptive integrators), or the orthogonal phase condition")
+    direction = row * jnp.sign(z0[j] - float(np.asarray(hopf.x)[j]))
     return z0, direction, j
 
 
-@eqx.filter_jit
-def _start_newton(residual, z_guess, row, value, params):
-    return newton_corrector(residual, z_guess, row, value, params, 1e-12, 30)[:4]
+def start_from_orbit(problem: PeriodicOrbitProblem, params, x0, period, lam, *, direction: float = 1.0,
+                     tol: float = START_TOL, max_iter: int = 30):
+    """A user's periodic orbit (x0 (n,), period T, λ in z units) corrected at that λ, and the
+    direction to continue it in (λ increasing for ``direction`` > 0, decreasing for < 0).
+
+    Newton solves the shooting system with λ pinned; the orthogonal phase condition's section
+    passes through the given x0. The guess may be rough (a point of a long simulation once on
+    its cycle and a period estimate). Returns ``(z0 (n + 2,), direction (n + 2,))``, for
+    :func:`continue_periodic` with ``amplitude_index=None``; ``SolverError`` if Newton fails,
+    ``ValueError`` for a guess of the wrong shape or a period that is not positive.
+    """
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != (problem.n,):
+        raise ValueError(f"x0 must have shape ({problem.n},) for this {problem.n}-state problem, got {x0.shape}")
+    if not (np.isfinite(period) and period > 0):
+        raise ValueError(f"period must be finite and > 0, got {period}")
+    if not np.isfinite(lam) or not np.all(np.isfinite(x0)) or direction == 0:
+        raise ValueError("lam and x0 must be finite and direction nonzero")
+    z_guess = jnp.asarray(np.concatenate([x0, [float(period), float(lam)]]))
+    row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
+    z0, ok, _, _ = _start_newton(problem.with_reference(z_guess).residual, z_guess, row, z_guess[-1], params,
+                                 float(tol), int(max_iter))
+    if not bool(ok):
+        raise SolverError(f"the orbit guess did not converge to a periodic orbit at lam = {lam:g} (tol = {tol:g}); "
+                          "give a point closer to the cycle or a better period")
+    return z0, row * np.sign(direction)
 
 
 @eqx.filter_jit
-def continue_periodic(problem, params, z0, direction, options: ContinuationOptions, amplitude_index: int) -> RawBranch:
-    """The jitted periodic continuation (monitor: multipliers, test functions, peaks)."""
-    return continuation(
-        problem.residual,
-        z0,
-        direction,
-        params,
-        options,
-        monitor=PeriodicMonitor(problem),
-        stop=ReturnToStart(amplitude_index),
-    )
+def _start_newton(residual, z_guess, row, value, params, tol, max_iter):
+    return newton_corrector(residual, z_guess, row, value, params, tol, max_iter)[:4]
+
+
+def continue_periodic(problem, params, z0, direction, options: ContinuationOptions, amplitude_index: int | None,
+                      max_period: float = np.inf, centre=None) -> RawBranch:
+    """The jitted periodic continuation (:func:`periodic_branch`): multipliers, test functions,
+    peaks and integration error at every point; stops at ``options``' bounds, at a period above
+    ``max_period`` ("period bound reached"; a runtime value: changing it does not recompile) or
+    back at the Hopf point (equilibrium ``centre``, default the origin) for the
+    ``amplitude_index`` of :func:`start_from_hopf` (None for a start from an orbit)."""
+    if not max_period > 0:
+        raise ValueError(f"max_period must be > 0, got {max_period}")
+    centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
+    return _continue_periodic(problem, params, z0, direction, options, amplitude_index, jnp.asarray(max_period),
+                              centre)
+
+
+@eqx.filter_jit
+def _continue_periodic(problem, params, z0, direction, options, amplitude_index, max_period, centre):
+    return periodic_branch(problem, params, z0, direction, options, amplitude_index, max_period, centre)
 
 
 def raw_to_branch(
@@ -105,7 +200,19 @@ def raw_to_branch(
     metadata: dict | None = None,
     located_folds: dict | None = None,
 ) -> Branch:
-    """Trim a :class:`RawBranch`, classify stability, detect and locate special points.
+    """Trim a :class:`RawBranch`, classify stability, detect, locate and check special points.
+
+    A bracketed sign change becomes a special point only once its test function is located
+    (status "converged"), inside its bracket and away from the start point; the others (with
+    ``locate_special``) are listed in ``metadata["unconfirmed"]`` (``kind``, ``index``, the
+    interpolated ``lam``, ``reason``), never reported as points. Each point's ``extra`` holds
+    the accuracy estimates of the two orbits bracketing it: ``integration_error`` (step
+    doubling, relative to 1 + max|x0|) and ``trivial_multiplier_error`` (|μ_trivial − 1|); its
+    status is "inaccurate" where either exceeds INTEGRATION_TOL or TRIVIAL_TOL.
+    ``metadata["integration_error"]`` holds the first estimate at every point.
+
+    With the orthogonal phase condition, each bracket k is located on the section through
+    point k, the one point k + 1 was computed on.
 
     ``located_folds``: folds located elsewhere (inside a compiled branch program), by bracket
     index k: ``(z (n + 2,), converged, residual, peaks (n,), extra)``, ``extra`` a dict for
@@ -120,17 +227,36 @@ def raw_to_branch(
     tangents = np.asarray(raw.tangent[:count])
     tangent_lam = tangents[:, -1]
     n = problem.n
-    specials = []
+    integration_error = mon.get("integration_error", np.full(count, np.nan)) / (1.0 + np.max(np.abs(z[:, :n]), axis=1))
+    trivial_error = np.abs(mu[:, 0] - 1.0)
+    specials, unconfirmed = [], []
     tests = {"fold": tangent_lam, "period_doubling": mon["pd_test"], "torus": mon["ns_test"]}
     for kind, values in tests.items():
         for k in brackets(values):
             if kind == "torus" and not _complex_pair_crosses(mu[k], mu[k + 1]):
                 continue
+            on_section = problem.with_reference(z[k])
             point = None
             if kind == "fold" and located_folds and k in located_folds:
                 point = _located_fold(problem, k, z, *located_folds[k])
-            specials.append(point or _special_point(kind, k, problem, params, z, tangents, values, locate_special))
+            point = point or _special_point(kind, k, on_section, params, z, tangents, values, locate_special)
+            reason = None
+            if locate_special and point.status != "converged":
+                reason = "its test function was not located inside the bracket"
+            elif np.linalg.norm(point.z - z[0]) <= 1e-9 * (1.0 + np.linalg.norm(z[0])):
+                reason = "at the start point"
+            if reason:
+                unconfirmed.append({"kind": kind, "index": int(k), "lam": float(interpolate_guess(z, values, k)[n + 1]),
+                                    "reason": reason})
+                continue
+            e_int, e_triv = float(np.max(integration_error[k : k + 2])), float(np.max(trivial_error[k : k + 2]))
+            point.extra.update(integration_error=e_int, trivial_multiplier_error=e_triv)
+            if point.status == "converged" and (e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL):
+                point.status = "inaccurate"
+            specials.append(point)
     specials.sort(key=lambda sp: sp.index)
+    meta = dict(metadata or {})
+    meta.update(integration_error=[float(e) for e in integration_error], unconfirmed=unconfirmed)
     return Branch(
         lam=z[:, n + 1],
         period=z[:, n],
@@ -142,7 +268,7 @@ def raw_to_branch(
         special_points=specials,
         termination=Status(int(raw.status)).message,
         state_names=tuple(state_names or (f"x{i}" for i in range(n))),
-        metadata=dict(metadata or {}),
+        metadata=meta,
     )
 
 
@@ -168,18 +294,15 @@ def _located_fold(problem, k, z, z_fold, converged, residual, peaks, extra) -> S
 
 
 def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> SpecialPoint:
-    """The special point bracketed by points k, k + 1: located (folds on their segment by
-    :func:`fold_on_segment`, the others by :func:`locate`) or, if that fails or is not asked
-    for, the linear-interpolation guess with status "guess"."""
+    """The special point bracketed by points k, k + 1: located on their segment
+    (:func:`~wingrock_jax.bifurcations.zero_on_segment`) or, if that fails or is not asked for,
+    the linear-interpolation guess with status "guess"."""
     n = problem.n
     guess = interpolate_guess(z, values, k)
     status, residual, z_sp = "guess", float("nan"), guess
     if do_locate:
-        if kind == "fold":
-            z_loc, ok, res, _ = fold_on_segment_jit(problem, params, jnp.asarray(z[k]), jnp.asarray(tangents[k]),
-                                                 jnp.asarray(z[k + 1]))
-        else:
-            z_loc, ok, res = locate_jit(kind, problem, jnp.asarray(guess), params)
+        z_loc, ok, res, _ = zero_on_segment_jit(problem, params, jnp.asarray(z[k]), jnp.asarray(tangents[k]),
+                                                jnp.asarray(z[k + 1]), kind, jnp.asarray(values[k]))
         z_loc = np.asarray(z_loc)
         if bool(ok) and np.all(np.isfinite(z_loc)) and is_inside_bracket(z_loc, z, k):
             status, residual, z_sp = "converged", float(res), z_loc

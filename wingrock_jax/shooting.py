@@ -4,13 +4,26 @@ Unknowns ``z = (x0, T, λ)`` of shape (n + 2,): the phase point x0 (n states), t
 the continuation parameter λ (stored as ``param / parameter_scale``, e.g. α in degrees while the
 vector field sees radians). The residual (shape (n + 1,)) is
 
-    G(z) = ( x(1; x0, T, λ) − x0 ,  x0[phase_index] )
+    G(z) = ( x(1; x0, T, λ) − x0 ,  φ(x0) )
 
-where x(s) solves dx/ds = T·f(x, params(λ)) on s ∈ [0, 1]; the second block is the phase
-condition x_k(0) = 0 (p(0) = 0 in the paper). The monodromy matrix ∂x(1)/∂x0 and every Jacobian
-come from forward-mode autodiff through the integrator.
+where x(s) solves dx/ds = T·f(x, params(λ)) on s ∈ [0, 1] and φ is the phase condition, one of
+``PHASES``:
+
+- ``"component"``: φ = x0[phase_index], the section x_k = 0 (p(0) = 0 in the paper; wing rock).
+  It is fixed in space: cycles that do not cross x_k = 0 (around a nonzero equilibrium) cannot be
+  represented, and where a cycle becomes tangent to that plane the curve (x0, T, λ) folds although
+  the cycles do not (spurious folds, branches that retrace themselves).
+- ``"orthogonal"``: φ = ⟨x0 − x_r, f(x_r, λ_r)⟩/|f(x_r, λ_r)|, the Poincaré section through the
+  phase point x_r of a reference orbit z_r = (x_r, T_r, λ_r), orthogonal to the flow there
+  (:meth:`PeriodicOrbitProblem.with_reference`). A continuation moves the reference to every
+  accepted orbit (:func:`wingrock_jax.periodic.periodic_branch`), so the section always cuts the
+  current cycle transversally, wherever it lies. The default for user problems.
+
+The monodromy matrix ∂x(1)/∂x0 and every Jacobian come from forward-mode autodiff through the
+integrator.
 """
 
+import dataclasses
 from collections.abc import Callable
 
 import equinox as eqx
@@ -20,6 +33,8 @@ import jax.numpy as jnp
 from . import linalg
 from ._params_access import set_param
 from .integrators import DiffraxIntegrator, FixedStepRK
+
+PHASES = ("component", "orthogonal")
 
 
 class PeriodicOrbitProblem(eqx.Module):
@@ -32,6 +47,10 @@ class PeriodicOrbitProblem(eqx.Module):
     - ``phase_index``: component k with the phase condition x_k(0) = 0.
     - ``integrator``: :class:`FixedStepRK` (default) or :class:`DiffraxIntegrator`.
     - ``parameter_scale``: λ in z is ``params.parameter / parameter_scale`` (π/180 shows α in deg).
+    - ``phase``: the phase condition, ``"component"`` (x_k(0) = 0, k = ``phase_index``) or
+      ``"orthogonal"`` (the section through ``reference``; module docstring).
+    - ``reference``: z_r (n + 2,) of the orbit the orthogonal section passes through (set it with
+      :meth:`with_reference`; unused by ``"component"``).
     """
 
     vector_field: Callable = eqx.field(static=True)
@@ -40,8 +59,12 @@ class PeriodicOrbitProblem(eqx.Module):
     phase_index: int = eqx.field(static=True, default=0)
     integrator: FixedStepRK | DiffraxIntegrator = eqx.field(static=True, default=FixedStepRK())
     parameter_scale: float = eqx.field(static=True, default=1.0)
+    phase: str = eqx.field(static=True, default="component")
+    reference: jax.Array | None = None
 
     def __check_init__(self):
+        if self.phase not in PHASES:
+            raise ValueError(f"phase must be one of {', '.join(PHASES)}, got {self.phase!r}")
         if not 0 <= self.phase_index < self.n:
             raise ValueError(
                 f"phase_index must be in [0, {self.n - 1}] for a {self.n}-state system, "
@@ -61,10 +84,34 @@ class PeriodicOrbitProblem(eqx.Module):
         x0, period, lam = self.split(z)
         return self.integrator.flow(self.vector_field, x0, period, self.params_at(params, lam))
 
+    def with_reference(self, z_ref):
+        """This problem with its orthogonal section through the orbit z_ref (n + 2,) (traceable);
+        the problem itself for the ``"component"`` phase condition, which has no reference."""
+        if self.phase == "component":
+            return self
+        return dataclasses.replace(self, reference=jnp.asarray(z_ref, dtype=jnp.float64))
+
+    def phase_condition(self, x0, params):
+        """φ(x0), a scalar (module docstring)."""
+        if self.phase == "component":
+            return x0[self.phase_index]
+        if self.reference is None:
+            raise ValueError("the orthogonal phase condition needs a reference orbit: "
+                             "use problem.with_reference(z_ref)")
+        x_ref, _, lam_ref = self.split(self.reference)
+        normal = self.vector_field(x_ref, self.params_at(params, lam_ref))
+        return (x0 - x_ref) @ normal / jnp.linalg.norm(normal)
+
     def residual(self, z, params):
         """G(z), shape (n + 1,): closing error and phase condition."""
         x0 = z[: self.n]
-        return jnp.concatenate([self.flow(z, params) - x0, x0[self.phase_index, None]])
+        return jnp.concatenate([self.flow(z, params) - x0, self.phase_condition(x0, params)[None]])
+
+    def integration_error(self, z, params):
+        """Estimate of the max-norm error of x(1; z): the difference from the same flow at twice
+        the resolution (:func:`refined`); a scalar (state units)."""
+        fine = dataclasses.replace(self, integrator=refined(self.integrator))
+        return jnp.max(jnp.abs(fine.flow(z, params) - self.flow(z, params)))
 
     def monodromy_from_jacobian(self, jac):
         """Monodromy matrix (n, n) from the residual Jacobian ∂G/∂z (n + 1, n + 2)."""
@@ -80,6 +127,19 @@ class PeriodicOrbitProblem(eqx.Module):
         return self.integrator.trajectory(
             self.vector_field, x0, period, self.params_at(params, lam), n_samples
         )
+
+
+def refined(integrator):
+    """The same integrator at twice the resolution, for step-doubling error estimates: twice the
+    steps of a :class:`FixedStepRK`; for a :class:`DiffraxIntegrator` tolerances 100 times
+    tighter (adaptive controller) or half the first step (``ConstantStepSize``), and twice
+    ``max_steps``."""
+    if isinstance(integrator, FixedStepRK):
+        return dataclasses.replace(integrator, n_steps=2 * integrator.n_steps)
+    if integrator.controller is None:
+        return dataclasses.replace(integrator, rtol=integrator.rtol / 100, atol=integrator.atol / 100,
+                                   max_steps=2 * integrator.max_steps)
+    return dataclasses.replace(integrator, dt0=integrator.dt0 / 2, max_steps=2 * integrator.max_steps)
 
 
 def floquet_multipliers(monodromy):

@@ -18,7 +18,6 @@ from .common import add_json_arg, command_help, write_json
 
 MAX_MEMBERS = 1024  # parameter sets per --sweep grid (each one whole equilibrium and cycle branch)
 MAX_PROBE_STATES = 64  # largest state dimension tried when --x0 is not given
-TRIVIAL_TOL = 1e-6  # |μ_trivial − 1| above this at a special point's bracket: status "inaccurate"
 
 
 def register(subparsers) -> None:
@@ -41,7 +40,11 @@ def register(subparsers) -> None:
                         help="a fixed parameter value (repeatable); every key FUNC reads must be given")
     parser.add_argument("--x0", metavar="V1,V2,...", help="guess of the equilibrium at LO (default zeros; its length "
                         "is the state dimension, else found by calling FUNC on zero states)")
-    parser.add_argument("--max-period", metavar="T", help="stop a cycle branch when its period passes T (time units of FUNC)")
+    parser.add_argument("--max-period", metavar="T", help="stop a cycle branch when its period passes T (time units of "
+                        "FUNC), with the termination \"period bound reached\" (homoclinic approaches)")
+    parser.add_argument("--phase", choices=("orthogonal", "component"), default="orthogonal",  # shooting.PHASES
+                        help="phase condition of the cycles: 'orthogonal' (default), a section through the last orbit "
+                        "orthogonal to the flow; 'component', x_0(0) = x_H,0 (a fixed plane through the Hopf equilibrium)")
     parser.add_argument("--sweep", action="append", default=[], metavar="NAME=LIST|START:STOP:N",
                         help=f"sweep a parameter over a list a,b,c or START:STOP:N values (repeatable: the grid "
                         f"product, at most {MAX_MEMBERS} sets), run as one batch")
@@ -241,13 +244,6 @@ def hopf_record(point) -> dict:
     }
 
 
-def special_status(branch, sp) -> str:
-    """The special point's status, "inaccurate" where the orbits bracketing it close badly (the
-    trivial Floquet multiplier farther than TRIVIAL_TOL from 1: too few integration steps)."""
-    err = branch.trivial_multiplier_error[sp.index : sp.index + 2]
-    return "inaccurate" if sp.status == "converged" and err.max() > TRIVIAL_TOL else sp.status
-
-
 def periodic_record(branch, i: int) -> dict:
     import numpy as np
 
@@ -259,7 +255,9 @@ def periodic_record(branch, i: int) -> dict:
         "from_hopf": i,
         "special_points": [
             {"type": sp.kind, "param": _finite(sp.lam), "period": _finite(sp.period),
-             "amplitude": _finite(np.max(sp.peaks)), "status": special_status(branch, sp)}
+             "amplitude": _finite(np.max(sp.peaks)), "status": sp.status,
+             "integration_error": _finite(sp.extra["integration_error"]),
+             "trivial_multiplier_error": _finite(sp.extra["trivial_multiplier_error"])}
             for sp in branch.special_points
         ],
         "points": [
@@ -268,6 +266,8 @@ def periodic_record(branch, i: int) -> dict:
             for k in range(len(branch))
         ],
         "max_trivial_multiplier_error": _finite(branch.trivial_multiplier_error.max()),
+        "max_integration_error": _finite(np.nanmax(branch.metadata["integration_error"])),
+        "unconfirmed": branch.metadata["unconfirmed"],
         "termination": branch.termination,
     }
 
@@ -327,7 +327,7 @@ def run(args) -> int:
 
     grid = [dict(zip(inputs["axes"], combo)) for combo in itertools.product(*inputs["axes"].values())] or [{}]
     members = [{**inputs["params"], **g, parameter: lo} for g in grid]
-    pipeline = field_pipeline(field, len(x0), parameter, lo, hi)
+    pipeline = field_pipeline(field, len(x0), parameter, lo, hi, phase=args.phase)
     results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
     write_json(document(results, parameter, bool(inputs["axes"])), args.json)
     if args.plot:
@@ -362,7 +362,7 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
         for h, b in zip(r.hopf, r.branches):
             table.add_row(label, f"hopf ({h.criticality[:5]})", f"{float(h.lam):.9g}", f"{float(h.period):.9g}", "converged")
             for sp in b.special_points if b is not None else ():
-                table.add_row(label, sp.kind, f"{sp.lam:.9g}", f"{sp.period:.9g}", special_status(b, sp))
+                table.add_row(label, sp.kind, f"{sp.lam:.9g}", f"{sp.period:.9g}", sp.status)
             table.add_row(label, "end", "", "", b.termination if b is not None else "no start")
     console().print(table)
     if len(results) > 40:
