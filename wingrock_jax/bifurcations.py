@@ -168,7 +168,7 @@ def zero_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind: 
     return w, converged, jnp.abs(f), jac
 
 
-@eqx.filter_jit  # the problem may hold arrays (the section of an orthogonal phase condition)
+@eqx.filter_jit  # the problem may hold arrays (the reference orbit of an integral phase condition)
 def _point_and_jacobian(problem, params, w_guess, row, value, tol, kind="fold"):
     w, ok, _, _, jac = newton_corrector(problem.residual, w_guess, row, value, params, tol, 30)
     return w, segment_test(kind, problem, jac, row), ok, jac

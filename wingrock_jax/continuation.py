@@ -43,6 +43,7 @@ class Status(enum.IntEnum):
     MAX_ATTEMPTS = 7
     PERIOD_BOUND = 8
     RETURNED = 9
+    INACCURATE = 10
 
     @property
     def message(self) -> str:
@@ -60,6 +61,7 @@ _MESSAGES = {
     Status.MAX_ATTEMPTS: "maximum number of step attempts reached",
     Status.PERIOD_BOUND: "period bound reached",
     Status.RETURNED: "returned to its Hopf point",
+    Status.INACCURATE: "accuracy lost: integration error above tolerance (raise the integrator's resolution)",
 }
 
 
@@ -229,7 +231,7 @@ def continuation(
       or ``-> int``, a :class:`Status` code (``RUNNING`` to go on) that ends it with that reason.
     - ``update``: ``(z, args) -> args`` of the same structure, applied at every accepted point
       (the start included) before the next step: a reference that follows the branch, such as
-      the section of an orthogonal phase condition (the accepted z must still solve the updated
+      the reference orbit of an integral phase condition (the accepted z must still solve the updated
       residual).
 
     **Returns:** a :class:`RawBranch`.

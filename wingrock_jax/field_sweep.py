@@ -6,8 +6,8 @@ For one parameter set (a dict of scalars) the program :func:`member`
    its Hopf points and folds located (:func:`wingrock_jax.equilibrium_branch.equilibrium_branch`);
 2. from each located Hopf point (``max_hopf`` slots, under ``vmap``) builds a small cycle
    (:func:`wingrock_jax.periodic.hopf_start`) and continues the cycles
-   (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the orthogonal phase
-   condition, its section moved to every accepted orbit) until λ leaves the range, the period
+   (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the integral phase
+   condition against the last accepted orbit) until λ leaves the range, the period
    passes ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
 3. locates the folds of cycles (``max_folds`` padded slots per branch) on their bracketing
    segments (:func:`~wingrock_jax.bifurcations.fold_on_segment`).
@@ -39,7 +39,7 @@ from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibr
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
 from .periodic import hopf_start, periodic_branch, raw_to_branch
-from .shooting import PeriodicOrbitProblem, peak_abs
+from .shooting import PeriodicOrbitProblem, peak_abs, refined
 
 # Key added to the cycles' parameter dict (traced, so one program serves every member and Hopf
 # point); the user's field never sees it.
@@ -90,7 +90,7 @@ def field_pipeline(
     lam_min: float,
     lam_max: float,
     *,
-    phase: str = "orthogonal",
+    phase: str = "integral",
     phase_index: int = 0,
     integrator=None,
     eq_options: ContinuationOptions | None = None,
@@ -102,8 +102,8 @@ def field_pipeline(
 
     **Arguments:** ``n`` state dimension; ``parameter`` the continued key of p; [``lam_min``,
     ``lam_max``] its range; ``phase`` the phase condition of the cycles
-    (:mod:`wingrock_jax.shooting`): ``"orthogonal"`` (default; a section through the last
-    orbit, orthogonal to the flow there) or ``"component"`` (x_k(0) = x_H,k, k = ``phase_index``);
+    (:mod:`wingrock_jax.shooting`): ``"integral"`` (default; AUTO-07p's, against the last
+    orbit) or ``"component"`` (x_k(0) = x_H,k, k = ``phase_index``);
     the small starting cycle pins component k + 1 mod n at amplitude 1e-3; ``integrator``
     (default :class:`~wingrock_jax.integrators.FixedStepRK` with ``DEFAULT_STEPS`` steps); ``eq_options``/``options``
     continuation settings of equilibria and cycles (defaults :func:`equilibrium_options`,
@@ -220,17 +220,43 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
     return FieldResult(dict(params), equilibrium, hopf, unlocated, branches)
 
 
-def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_period: float = math.inf) -> list[FieldResult]:
+def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_period: float = math.inf,
+                refine: int = 2) -> list[FieldResult]:
     """Run :func:`member` for every parameter dict of ``params_batch`` as one vmapped program.
 
     **Arguments:** ``pipeline`` (:func:`field_pipeline`); ``params_batch``: a list of dicts with
     the same keys, float values (the continued parameter's value is ignored: it runs over the
     range); ``x0`` (n,) the guess of the equilibrium at the start of the range, shared;
     ``max_period``: stop a cycle branch once its period passes this (time units of the field; a
-    runtime value: changing it does not recompile).
+    runtime value: changing it does not recompile); ``refine``: how many times the batch may be
+    run again with the cycles' integrator at twice the resolution
+    (:func:`~wingrock_jax.shooting.refined`) while a branch lost accuracy (it ended "accuracy
+    lost" or has an "inaccurate" special point); each rung compiles its program once, only
+    when it is needed. ``metadata["refinements"]`` of every branch says how many were used.
 
     **Returns:** a list of :class:`FieldResult`, one per parameter set, in order.
     """
+    if not (isinstance(refine, int) and 0 <= refine <= 4):
+        raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")
+    for rung in range(refine + 1):
+        results = _sweep_once(pipeline, params_batch, x0, max_period)
+        for r in results:
+            for b in r.branches:
+                if b is not None:
+                    b.metadata["refinements"] = rung
+        if not any(_lost_accuracy(b) for r in results for b in r.branches):
+            break
+        problem = pipeline.cycles
+        pipeline = dataclasses.replace(pipeline, cycles=dataclasses.replace(problem, integrator=refined(problem.integrator)))
+    return results
+
+
+def _lost_accuracy(branch) -> bool:
+    return branch is not None and (branch.termination == Status.INACCURATE.message
+                                   or any(sp.status == "inaccurate" for sp in branch.special_points))
+
+
+def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float) -> list[FieldResult]:
     if not max_period > 0:
         raise ValueError(f"max_period must be > 0, got {max_period}")
     if not params_batch:

@@ -89,6 +89,20 @@ class FixedStepRK(eqx.Module):
 
         return jax.lax.fori_loop(0, self.n_steps, lambda _, x: self._step(rate, x, h), x0)
 
+    def flow_and_samples(self, vector_field: Callable, x0, period, params):
+        """x(1) (n,) and the states at the start of every step, s = i/n_steps, (n_steps, n): one
+        integration for the closing condition and an integral phase condition together."""
+        h = 1.0 / self.n_steps
+        field = _traced_once(vector_field)
+
+        def rate(x):
+            return period * field(x, params)
+
+        def step(x, _):
+            return self._step(rate, x, h), x
+
+        return jax.lax.scan(step, x0, None, length=self.n_steps)
+
     def trajectory(self, vector_field: Callable, x0, period, params, n_samples: int):
         """States at ``n_samples`` equally spaced s ∈ [0, 1) (extra steps if needed), (n_samples, n)."""
         sub = max(1, -(-self.n_steps // n_samples))  # RK steps between samples, rounded up
@@ -153,6 +167,12 @@ class DiffraxIntegrator(eqx.Module):
 
     def flow(self, vector_field: Callable, x0, period, params):
         return self._states(vector_field, x0, period, params, diffrax.SaveAt(t1=True))[-1]
+
+    def flow_and_samples(self, vector_field: Callable, x0, period, params):
+        """x(1) (n,) and the states at s = i/m, m = round(1/dt0), (m, n), from one solve."""
+        m = max(8, round(1.0 / self.dt0))
+        ys = self._states(vector_field, x0, period, params, diffrax.SaveAt(ts=jnp.arange(m) / m, t1=True))
+        return ys[-1], ys[:-1]
 
     def trajectory(self, vector_field: Callable, x0, period, params, n_samples: int):
         ts = jnp.arange(n_samples) / n_samples

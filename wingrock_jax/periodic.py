@@ -28,12 +28,13 @@ START_AMPLITUDE = 1e-3  # largest state component of the first small cycle (as s
 
 TRIVIAL_TOL = 1e-6  # |μ_trivial − 1| above this at a special point's bracket: status "inaccurate"
 INTEGRATION_TOL = 1e-8  # step-doubling estimate of the flow's error, relative to 1 + max|x0|: the same
+MAX_INTEGRATION_ERROR = 1e-6  # that estimate above this ends a branch (Status.INACCURATE)
 START_TOL = 1e-12  # Newton tolerance of the first orbit (start_from_hopf, start_from_orbit)
 
 
 class CycleArgs(eqx.Module):
     """What the periodic continuation carries besides z: ``params`` (the field's), ``reference``
-    z_r (n + 2,), the last accepted orbit (the section of the orthogonal phase condition, moved
+    z_r (n + 2,), the last accepted orbit (the reference of the integral phase condition, moved
     to every accepted orbit; ignored by the ``"component"`` one), ``max_period`` (scalar) and
     ``centre`` (n,), the Hopf equilibrium a branch from a Hopf point starts at (:class:`CycleStop`)."""
 
@@ -79,7 +80,9 @@ class PeriodicMonitor(eqx.Module):
 
 
 class CycleStop(eqx.Module):
-    """Ends a branch of cycles: ``Status.PERIOD_BOUND`` once the period passes
+    """Ends a branch of cycles: ``Status.INACCURATE`` once the integration error estimate
+    (relative to 1 + max|x0|) exceeds ``max_error`` (the point is kept: its special points are
+    "inaccurate" above INTEGRATION_TOL already); ``Status.PERIOD_BOUND`` once the period passes
     ``args.max_period``; ``Status.RETURNED`` when state component ``amplitude_index`` (of the
     Hopf start), measured from ``args.centre``, falls below ``fraction`` of its starting value:
     the branch has come back to its Hopf point, where it meets the trivial family (None: no such
@@ -87,9 +90,13 @@ class CycleStop(eqx.Module):
 
     amplitude_index: int | None = eqx.field(static=True, default=None)
     fraction: float = eqx.field(static=True, default=0.5)
+    max_error: float = eqx.field(static=True, default=MAX_INTEGRATION_ERROR)
 
     def __call__(self, z, monitor, args: CycleArgs, z_start):
+        n = z.shape[0] - 2
+        error = monitor["integration_error"] / (1.0 + jnp.max(jnp.abs(z[:n])))
         code = jnp.where(z[-2] > args.max_period, Status.PERIOD_BOUND, Status.RUNNING)
+        code = jnp.where(error > self.max_error, Status.INACCURATE, code)
         if self.amplitude_index is not None:
             j = self.amplitude_index
             c = args.centre[j]
@@ -103,8 +110,8 @@ def periodic_branch(problem: PeriodicOrbitProblem, params, z0, direction, option
     """Continue cycles from z0 (n + 2,) along ``direction``; traceable (jit, vmap).
 
     The monitor is :class:`PeriodicMonitor`, the stop :class:`CycleStop` (``centre`` (n,): the
-    Hopf equilibrium, default the origin); the orthogonal phase condition's section moves to
-    every accepted orbit (:func:`next_reference`), starting through z0 itself."""
+    Hopf equilibrium, default the origin); the integral phase condition's reference moves to
+    every accepted orbit (:func:`next_reference`), starting from z0 itself."""
     z0 = jnp.asarray(z0, dtype=jnp.float64)
     centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
     args = CycleArgs(params, z0, jnp.asarray(max_period, dtype=jnp.float64), centre)
@@ -119,7 +126,7 @@ def start_from_hopf(problem: PeriodicOrbitProblem, params, hopf: HopfPoint, ampl
     The guess comes from the critical eigenvector; Newton (``tol`` on the update and residual,
     at most ``max_iter`` iterations: loosen ``tol`` to about the tolerances of an adaptive
     integrator) then solves the shooting system with λ free and the largest state component of
-    x0 pinned at its guess (an orthogonal phase condition's section passes through the guess).
+    x0 pinned at its guess (an integral phase condition's reference is the guess).
     Returns ``(z0, direction, amplitude_index)``; ``SolverError`` if Newton fails.
     """
     x0, period, lam = hopf_cycle_guess(hopf, amplitude, problem.phase_index)
@@ -133,7 +140,7 @@ def start_from_hopf(problem: PeriodicOrbitProblem, params, hopf: HopfPoint, ampl
                                  float(tol), int(max_iter))
     if not bool(ok):
         raise SolverError(f"could not converge on a small cycle near the Hopf point to tol = {tol:g}; try another "
-                          "amplitude, a looser tol (adaptive integrators), or the orthogonal phase condition")
+                          "amplitude, a looser tol (adaptive integrators), or the integral phase condition")
     direction = row * jnp.sign(z0[j] - float(np.asarray(hopf.x)[j]))
     return z0, direction, j
 
@@ -143,8 +150,8 @@ def start_from_orbit(problem: PeriodicOrbitProblem, params, x0, period, lam, *, 
     """A user's periodic orbit (x0 (n,), period T, λ in z units) corrected at that λ, and the
     direction to continue it in (λ increasing for ``direction`` > 0, decreasing for < 0).
 
-    Newton solves the shooting system with λ pinned; the orthogonal phase condition's section
-    passes through the given x0. The guess may be rough (a point of a long simulation once on
+    Newton solves the shooting system with λ pinned; the integral phase condition's reference
+    is the guess. The guess may be rough (a point of a long simulation once on
     its cycle and a period estimate). Returns ``(z0 (n + 2,), direction (n + 2,))``, for
     :func:`continue_periodic` with ``amplitude_index=None``; ``SolverError`` if Newton fails,
     ``ValueError`` for a guess of the wrong shape or a period that is not positive.
@@ -211,8 +218,8 @@ def raw_to_branch(
     status is "inaccurate" where either exceeds INTEGRATION_TOL or TRIVIAL_TOL.
     ``metadata["integration_error"]`` holds the first estimate at every point.
 
-    With the orthogonal phase condition, each bracket k is located on the section through
-    point k, the one point k + 1 was computed on.
+    With the integral phase condition, each bracket k is located against point k, the
+    reference point k + 1 was computed with.
 
     ``located_folds``: folds located elsewhere (inside a compiled branch program), by bracket
     index k: ``(z (n + 2,), converged, residual, peaks (n,), extra)``, ``extra`` a dict for

@@ -13,11 +13,16 @@ where x(s) solves dx/ds = T·f(x, params(λ)) on s ∈ [0, 1] and φ is the phas
   It is fixed in space: cycles that do not cross x_k = 0 (around a nonzero equilibrium) cannot be
   represented, and where a cycle becomes tangent to that plane the curve (x0, T, λ) folds although
   the cycles do not (spurious folds, branches that retrace themselves).
-- ``"orthogonal"``: φ = ⟨x0 − x_r, f(x_r, λ_r)⟩/|f(x_r, λ_r)|, the Poincaré section through the
-  phase point x_r of a reference orbit z_r = (x_r, T_r, λ_r), orthogonal to the flow there
-  (:meth:`PeriodicOrbitProblem.with_reference`). A continuation moves the reference to every
-  accepted orbit (:func:`wingrock_jax.periodic.periodic_branch`), so the section always cuts the
-  current cycle transversally, wherever it lies. The default for user problems.
+- ``"integral"``: φ = ∫₀¹ ⟨x(s) − x_r(s), f(x_r(s), λ_r)⟩ ds / ‖f(x_r, λ_r)‖, AUTO-07p's integral
+  phase condition against a reference orbit z_r = (x_r(0), T_r, λ_r)
+  (:meth:`PeriodicOrbitProblem.with_reference`): the phase that keeps x(s) closest to x_r(s) in
+  L², wherever the cycle lies. A continuation moves the reference to every accepted orbit
+  (:func:`wingrock_jax.periodic.periodic_branch`). The integral is the mean over the
+  integrator's step points (spectrally accurate for a periodic integrand), from the same
+  integration as x(1). The default for user problems. (A Poincaré section through x_r(0)
+  orthogonal to the flow there is not invariant under scaling: near a Hopf point, where a step
+  grows the cycle several times over, its phase point jumped by tens of degrees per step and
+  the continuation stopped on its turning guard, measured on Sel'kov's cycles.)
 
 The monodromy matrix ∂x(1)/∂x0 and every Jacobian come from forward-mode autodiff through the
 integrator.
@@ -34,7 +39,7 @@ from . import linalg
 from ._params_access import set_param
 from .integrators import DiffraxIntegrator, FixedStepRK
 
-PHASES = ("component", "orthogonal")
+PHASES = ("component", "integral")
 
 
 class PeriodicOrbitProblem(eqx.Module):
@@ -48,9 +53,9 @@ class PeriodicOrbitProblem(eqx.Module):
     - ``integrator``: :class:`FixedStepRK` (default) or :class:`DiffraxIntegrator`.
     - ``parameter_scale``: λ in z is ``params.parameter / parameter_scale`` (π/180 shows α in deg).
     - ``phase``: the phase condition, ``"component"`` (x_k(0) = 0, k = ``phase_index``) or
-      ``"orthogonal"`` (the section through ``reference``; module docstring).
-    - ``reference``: z_r (n + 2,) of the orbit the orthogonal section passes through (set it with
-      :meth:`with_reference`; unused by ``"component"``).
+      ``"integral"`` (against the orbit ``reference``; module docstring).
+    - ``reference``: z_r (n + 2,) of the reference orbit of the integral phase condition (set it
+      with :meth:`with_reference`; unused by ``"component"``).
     """
 
     vector_field: Callable = eqx.field(static=True)
@@ -85,27 +90,30 @@ class PeriodicOrbitProblem(eqx.Module):
         return self.integrator.flow(self.vector_field, x0, period, self.params_at(params, lam))
 
     def with_reference(self, z_ref):
-        """This problem with its orthogonal section through the orbit z_ref (n + 2,) (traceable);
-        the problem itself for the ``"component"`` phase condition, which has no reference."""
+        """This problem with the orbit z_ref (n + 2,) as the reference of its integral phase
+        condition (traceable); the problem itself for ``"component"``, which has no reference."""
         if self.phase == "component":
             return self
         return dataclasses.replace(self, reference=jnp.asarray(z_ref, dtype=jnp.float64))
 
-    def phase_condition(self, x0, params):
-        """φ(x0), a scalar (module docstring)."""
-        if self.phase == "component":
-            return x0[self.phase_index]
-        if self.reference is None:
-            raise ValueError("the orthogonal phase condition needs a reference orbit: "
-                             "use problem.with_reference(z_ref)")
-        x_ref, _, lam_ref = self.split(self.reference)
-        normal = self.vector_field(x_ref, self.params_at(params, lam_ref))
-        return (x0 - x_ref) @ normal / jnp.linalg.norm(normal)
+    def _flow_and_samples(self, z, params):
+        x0, period, lam = self.split(z)
+        return self.integrator.flow_and_samples(self.vector_field, x0, period, self.params_at(params, lam))
 
     def residual(self, z, params):
-        """G(z), shape (n + 1,): closing error and phase condition."""
+        """G(z), shape (n + 1,): closing error and phase condition φ (module docstring)."""
         x0 = z[: self.n]
-        return jnp.concatenate([self.flow(z, params) - x0, self.phase_condition(x0, params)[None]])
+        if self.phase == "component":
+            return jnp.concatenate([self.flow(z, params) - x0, x0[self.phase_index, None]])
+        if self.reference is None:
+            raise ValueError("the integral phase condition needs a reference orbit: use problem.with_reference(z_ref)")
+        end, samples = self._flow_and_samples(z, params)
+        _, ref_samples = self._flow_and_samples(self.reference, params)
+        ref_params = self.params_at(params, self.reference[self.n + 1])
+        velocity = jax.vmap(lambda x: self.vector_field(x, ref_params))(ref_samples)
+        scale = jnp.sqrt(jnp.mean(jnp.sum(velocity**2, axis=1)))
+        phase = jnp.mean(jnp.sum((samples - ref_samples) * velocity, axis=1)) / scale
+        return jnp.concatenate([end - x0, phase[None]])
 
     def integration_error(self, z, params):
         """Estimate of the max-norm error of x(1; z): the difference from the same flow at twice

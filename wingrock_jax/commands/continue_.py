@@ -42,9 +42,9 @@ def register(subparsers) -> None:
                         "is the state dimension, else found by calling FUNC on zero states)")
     parser.add_argument("--max-period", metavar="T", help="stop a cycle branch when its period passes T (time units of "
                         "FUNC), with the termination \"period bound reached\" (homoclinic approaches)")
-    parser.add_argument("--phase", choices=("orthogonal", "component"), default="orthogonal",  # shooting.PHASES
-                        help="phase condition of the cycles: 'orthogonal' (default), a section through the last orbit "
-                        "orthogonal to the flow; 'component', x_0(0) = x_H,0 (a fixed plane through the Hopf equilibrium)")
+    parser.add_argument("--phase", choices=("integral", "component"), default="integral",  # shooting.PHASES
+                        help="phase condition of the cycles: 'integral' (default), AUTO-07p's integral condition against "
+                        "the last orbit; 'component', x_0(0) = x_H,0 (a fixed plane through the Hopf equilibrium)")
     parser.add_argument("--sweep", action="append", default=[], metavar="NAME=LIST|START:STOP:N",
                         help=f"sweep a parameter over a list a,b,c or START:STOP:N values (repeatable: the grid "
                         f"product, at most {MAX_MEMBERS} sets), run as one batch")
