@@ -1,25 +1,24 @@
 """The textbook zoo of ``benchmarks/auto_zoo.py`` through the generic pipeline, as one batch.
 
-Five systems with published answers run as the members of one ``field_sweep`` batch (one
-compiled program, and one more for its refinement): the member's index selects its field, its
+Four systems with published answers run as the members of one ``field_sweep`` batch (one
+compiled program): the member's index selects its field, its
 parameter is mapped from λ ∈ [0, 1] onto its range, and its state is shifted so that the
 equilibrium at the start of the range sits at the origin (so one ``x0`` serves all); planar
 systems get a decoupled third state z' = −z. Each answer is checked against its closed form or
 against AUTO-07p (NTST = 100, NCOL = 4, EPSL = EPSU = 1e-10; ``python benchmarks/auto_zoo.py``):
 
-- Brusselator, A = 0.8: the equilibrium (A, B/A) moves with B; Hopf at B = 1 + A², period 2π/A
-  (Strogatz, ex. 8.3.1); cycles whose period grows to 10, where the default 64 steps lose
-  accuracy: the batch is refined once (128 steps) and no special point is reported.
+- Brusselator, A = 1: the equilibrium (A, B/A) moves with B; Hopf at B = 1 + A², period 2π/A
+  (Strogatz, ex. 8.3.1); no special point of cycles up to B = 3 (AUTO-07p neither).
 - Sel'kov, a = 0.08: cycles around the nonzero equilibrium (b, b/(a + b²)); Hopf where
   b² = (1 − 2a − sqrt(1 − 8a))/2 (Strogatz, sec. 7.3).
-- van der Pol x'' − (μ − x²)x' + x = 0: Hopf at μ = 0, period 2π (Strogatz, sec. 7.5).
 - Rössler, b = 2, c = 4: the first period doubling of its cascade (AUTO-07p: a = 0.3348566224;
   Kuznetsov, Elements of Applied Bifurcation Theory, sec. 10.4).
 - Langford: a torus bifurcation of the cycle at λ = 2 (AUTO-07p: 2.0000000001; Kuznetsov,
   sec. 8.6), Hopf at λ = 1.6833752096, frequency 1/4.
 
-The unbounded period (an infinite-period bifurcation, stopped by the period bound) and the
-shifted state are in ``tests/test_phase_conditions.py``.
+The unbounded period (an infinite-period bifurcation, stopped by the period bound), a branch
+whose default resolution is not enough, and a state shifted by a constant are the other
+systems of the zoo, in ``tests/test_phase_conditions.py``.
 """
 
 import math
@@ -38,9 +37,8 @@ import auto_zoo  # noqa: E402  (the fields and their sources, shared with the AU
 SYSTEMS = {s.name: s for s in auto_zoo.SYSTEMS}
 # name: (parameter overrides, range of the continued parameter)
 MEMBERS = {
-    "brusselator": ({"A": 0.8}, (1.0, 3.0)),
+    "brusselator": ({}, (1.5, 3.0)),
     "selkov": ({}, (0.2, 0.6)),
-    "van_der_pol": ({}, (-0.5, 2.0)),
     "rossler": ({}, (0.05, 0.45)),
     "langford": ({}, (1.0, 2.5)),
 }
@@ -94,10 +92,10 @@ def _param(name, lam):
 
 
 def test_hopf_points(results):
-    a = 0.8
+    a = 1.0
     b_selkov = math.sqrt((1 - 2 * 0.08 - math.sqrt(1 - 8 * 0.08)) / 2)
     expected = {"brusselator": (1 + a**2, 2 * math.pi / a), "selkov": (b_selkov, None),
-                "van_der_pol": (0.0, 2 * math.pi), "langford": (AUTO_LANGFORD_HB, 8 * math.pi)}
+                "langford": (AUTO_LANGFORD_HB, 8 * math.pi)}
     for name, (param, period) in expected.items():
         (hopf,) = results[name].hopf
         assert _param(name, float(hopf.lam)) == pytest.approx(param, abs=1e-9)
@@ -108,8 +106,7 @@ def test_hopf_points(results):
 def test_special_points_and_nothing_else(results):
     found = {name: [(sp.kind, _param(name, sp.lam), sp.status) for b in r.branches if b is not None
                     for sp in b.special_points] for name, r in results.items()}
-    print(found)
-    assert found["brusselator"] == found["selkov"] == found["van_der_pol"] == []
+    assert found["brusselator"] == found["selkov"] == []
     ((kind, a_pd, status),) = found["rossler"]
     assert kind == "period_doubling" and status == "converged"
     assert a_pd == pytest.approx(AUTO_ROSSLER_PD, abs=1e-7)
@@ -118,9 +115,12 @@ def test_special_points_and_nothing_else(results):
     assert l_tr == pytest.approx(AUTO_LANGFORD_TR, abs=1e-7)
 
 
-def test_refined_where_the_default_resolution_is_not_enough(results):
-    (branch,) = results["brusselator"].branches
-    print({n: [(b.termination, b.metadata["refinements"], len(b), max(b.metadata["integration_error"])) for b in r.branches] for n, r in results.items()})
-    assert branch.metadata["refinements"] == 1
-    assert branch.termination == "parameter bound reached"
-    assert max(branch.metadata["integration_error"]) < 1e-6
+def test_branches_end_where_auto_says(results):
+    """Every branch reaches the end of its range (Langford's cycles circle the torus point at
+    constant period 8π until the point budget), accurate throughout, none refined."""
+    ends = {name: [b.termination for b in r.branches] for name, r in results.items()}
+    assert ends == {"brusselator": ["parameter bound reached"], "selkov": ["parameter bound reached"],
+                    "rossler": ["parameter bound reached"], "langford": ["maximum number of points reached"]}
+    for r in results.values():
+        (branch,) = r.branches
+        assert branch.metadata["refinements"] == 0 and max(branch.metadata["integration_error"]) < 1e-6

@@ -29,7 +29,9 @@ START_AMPLITUDE = 1e-3  # largest state component of the first small cycle (as s
 TRIVIAL_TOL = 1e-6  # |μ_trivial − 1| above this at a special point's bracket: status "inaccurate"
 INTEGRATION_TOL = 1e-8  # step-doubling estimate of the flow's error, relative to 1 + max|x0|: the same
 MAX_INTEGRATION_ERROR = 1e-6  # that estimate above this ends a branch (Status.INACCURATE)
-START_TOL = 1e-12  # Newton tolerance of the first orbit (start_from_hopf, start_from_orbit)
+START_TOL = 1e-10  # Newton tolerance of the first orbit (start_from_hopf, start_from_orbit), as newton_tol
+# of the continuation (an absolute bound: 1e-12 sat at the round-off of a state of size 3 near a
+# Hopf point, where the λ column of the Jacobian is as small as the cycle)
 
 
 class CycleArgs(eqx.Module):
