@@ -2,7 +2,8 @@
 
 For every system: AUTO-07p's Hopf points and the special points of their cycles (LP, PD, TR)
 against wingrock-jax's generic pipeline (:func:`wingrock_jax.field_sweep.field_sweep`: the
-equilibrium continued over the range, its Hopf points, the cycles from each), matched by type
+equilibrium continued over the range, its Hopf points, the cycles from each, with its defaults:
+the integral phase condition, 64 Dopri8 steps refined where a branch loses accuracy), matched by type
 within ``TOL`` in the parameter; what either finds that the other does not is listed. Times:
 AUTO's processes; wingrock-jax's first call (tracing and compiling included) and a second call
 of the same program, in this process.
@@ -52,7 +53,9 @@ def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
             {"type": sp.kind, "param": float(sp.lam), "period": float(sp.period), "status": sp.status}
             for sp in branch.special_points if sp.kind in KINDS.values()
         ]
-        cycles.append({"points": points, "termination": None if branch is None else branch.termination})
+        cycles.append({"points": points, "termination": None if branch is None else branch.termination,
+                       "refinements": None if branch is None else branch.metadata["refinements"],
+                       "unconfirmed": [] if branch is None else branch.metadata["unconfirmed"]})
     hopf = [{"param": float(h.lam), "period": 2 * math.pi / float(h.omega)} for h in member.hopf]
     return {"hopf": hopf, "cycles": cycles}, times[0], times[1]
 
@@ -121,7 +124,8 @@ def main(argv=None) -> int:
         for o in result["extra"]:
             print(f"  {o['type']:16s} wingrock {o['param']:.10f} ({o['status']}): not found by AUTO-07p")
         for k, c in enumerate(ours["cycles"]):
-            print(f"  cycles from Hopf point {k}: {c['termination']}")
+            print(f"  cycles from Hopf point {k}: {c['termination']} (refined {c['refinements']} times; "
+                  f"{len(c['unconfirmed'])} unconfirmed brackets)")
     print(f"\n{agree} of {len(systems)} systems agree with AUTO-07p within {TOL:g} in every special point")
     return 0
 
