@@ -139,7 +139,7 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
     ks = jnp.maximum(slots, 0)
     seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
 
-    def fold(za, ta, zb):  # on the section through z_a, the one z_b was computed on
+    def fold(za, ta, zb):  # against z_a, the reference z_b was computed with
         return fold_on_segment(problem.with_reference(za), cparams, za, ta, zb)
 
     z_fold, ok, res, _ = jax.vmap(fold)(seg_a, raw.tangent[ks], raw.z[ks + 1])

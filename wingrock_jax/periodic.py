@@ -47,7 +47,7 @@ class CycleArgs(eqx.Module):
 
 
 class CycleResidual(eqx.Module):
-    """G(z) of ``problem`` with its phase condition's section through ``args.reference``."""
+    """G(z) of ``problem`` with ``args.reference`` as its phase condition's reference orbit."""
 
     problem: PeriodicOrbitProblem
 
@@ -244,11 +244,11 @@ def raw_to_branch(
         for k in brackets(values):
             if kind == "torus" and not _complex_pair_crosses(mu[k], mu[k + 1]):
                 continue
-            on_section = problem.with_reference(z[k])
+            against_k = problem.with_reference(z[k])
             point = None
             if kind == "fold" and located_folds and k in located_folds:
                 point = _located_fold(problem, k, z, *located_folds[k])
-            point = point or _special_point(kind, k, on_section, params, z, tangents, values, locate_special)
+            point = point or _special_point(kind, k, against_k, params, z, tangents, values, locate_special)
             reason = None
             if locate_special and point.status != "converged":
                 reason = "its test function was not located inside the bracket"

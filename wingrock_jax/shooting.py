@@ -108,6 +108,7 @@ class PeriodicOrbitProblem(eqx.Module):
         if self.reference is None:
             raise ValueError("the integral phase condition needs a reference orbit: use problem.with_reference(z_ref)")
         end, samples = self._flow_and_samples(z, params)
+        # The reference orbit again (it is not differentiated: one primal integration per Jacobian).
         _, ref_samples = self._flow_and_samples(self.reference, params)
         ref_params = self.params_at(params, self.reference[self.n + 1])
         velocity = jax.vmap(lambda x: self.vector_field(x, ref_params))(ref_samples)
