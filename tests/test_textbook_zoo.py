@@ -33,8 +33,9 @@ import pytest
 
 from wingrock_jax.field_sweep import field_pipeline, field_sweep
 
-# One program of four fields: 1000 s from an empty cache at load 11 on the 2-core machine, far
-# beyond the suite's budget, so it runs only when asked for.
+# One program of four fields (compiled twice when a refinement is needed): 227 s from an empty
+# cache at load 2-4 on the 2-core machine, far beyond the suite's budget, so it runs only when
+# asked for.
 pytestmark = pytest.mark.skipif(os.environ.get("WINGROCK_ZOO") != "1", reason="set WINGROCK_ZOO=1 (slow: one "
                                 "compile of four fields)")
 
