@@ -6,9 +6,9 @@ For one parameter set (a dict of scalars) the program :func:`member`
    its Hopf points and folds located (:func:`wingrock_jax.equilibrium_branch.equilibrium_branch`);
 2. from each located Hopf point (``max_hopf`` slots, under ``vmap``) builds a small cycle
    (:func:`wingrock_jax.periodic.hopf_start`) and continues the cycles
-   (:func:`~wingrock_jax.continuation.continuation` with
-   :class:`~wingrock_jax.periodic.PeriodicMonitor`) until λ leaves the range, the period passes
-   ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
+   (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the integral phase
+   condition against the last accepted orbit) until λ leaves the range, the period
+   passes ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
 3. locates the folds of cycles (``max_folds`` padded slots per branch) on their bracketing
    segments (:func:`~wingrock_jax.bifurcations.fold_on_segment`).
 
@@ -19,8 +19,8 @@ stability of every cycle and the period-doubling and torus points (located by
 :func:`~wingrock_jax.bifurcations.locate` where they are bracketed).
 
 Cycles are computed in coordinates y = x − x_H relative to their Hopf equilibrium
-(:class:`ShiftedField`), so that the phase condition y_k(0) = 0 puts the Poincaré section through
-the equilibrium the cycles surround, wherever it lies.
+(:class:`ShiftedField`): their peaks are amplitudes about it, and the optional phase condition
+y_k(0) = 0 puts its section through the equilibrium the cycles surround.
 """
 
 import dataclasses
@@ -34,22 +34,18 @@ import jax.numpy as jnp
 import numpy as np
 
 from .bifurcations import fold_on_segment
-from .continuation import ContinuationOptions, RawBranch, Status, continuation
+from .continuation import ContinuationOptions, RawBranch, Status
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options, first_sign_changes
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
-from .periodic import PeriodicMonitor, ReturnToStart, hopf_start, raw_to_branch
-from .shooting import PeriodicOrbitProblem, peak_abs
+from .periodic import hopf_start, periodic_branch, raw_to_branch
+from .shooting import PeriodicOrbitProblem, peak_abs, refined
 
-# Keys added to the cycles' parameter dict (traced, so one program serves every member, Hopf
-# point and period bound); the user's field never sees them.
+# Key added to the cycles' parameter dict (traced, so one program serves every member and Hopf
+# point); the user's field never sees it.
 SHIFT = "__hopf_equilibrium__"  # the Hopf equilibrium x_H (n,)
-MAX_PERIOD = "__max_period__"  # the period bound of CycleStop
-RESERVED = (SHIFT, MAX_PERIOD)
 DEFAULT_STEPS = 64  # Dopri8 steps per period: a user's field may need more than wing rock's 24
 PEAK_SAMPLES = 256  # samples per period for the peaks at located folds (as raw_to_branch)
-PERIOD_BOUND = "period bound reached"
-RETURNED = "returned to its Hopf point"
 
 
 class ShiftedField(eqx.Module):
@@ -59,17 +55,7 @@ class ShiftedField(eqx.Module):
     vector_field: Callable = eqx.field(static=True)
 
     def __call__(self, y, p):
-        return self.vector_field(y + p[SHIFT], {k: v for k, v in p.items() if k not in RESERVED})
-
-
-class CycleStop(eqx.Module):
-    """Stop when the branch returns to its Hopf point or the period passes ``params[MAX_PERIOD]``."""
-
-    amplitude_index: int = eqx.field(static=True)
-
-    def __call__(self, z, monitor, params, z_start):
-        back = ReturnToStart(self.amplitude_index)(z, monitor, params, z_start)
-        return back | (z[-2] > params[MAX_PERIOD])
+        return self.vector_field(y + p[SHIFT], {k: v for k, v in p.items() if k != SHIFT})
 
 
 def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
@@ -104,6 +90,7 @@ def field_pipeline(
     lam_min: float,
     lam_max: float,
     *,
+    phase: str = "integral",
     phase_index: int = 0,
     integrator=None,
     eq_options: ContinuationOptions | None = None,
@@ -114,8 +101,10 @@ def field_pipeline(
     """The configuration of the generic program for ``vector_field(x, p)``, p a dict of scalars.
 
     **Arguments:** ``n`` state dimension; ``parameter`` the continued key of p; [``lam_min``,
-    ``lam_max``] its range; ``phase_index`` the component k of the phase condition x_k(0) = x_H,k; the small
-    starting cycle pins the next component (k + 1 mod n) at amplitude 1e-3; ``integrator``
+    ``lam_max``] its range; ``phase`` the phase condition of the cycles
+    (:mod:`wingrock_jax.shooting`): ``"integral"`` (default; AUTO-07p's, against the last
+    orbit) or ``"component"`` (x_k(0) = x_H,k, k = ``phase_index``);
+    the small starting cycle pins component k + 1 mod n at amplitude 1e-3; ``integrator``
     (default :class:`~wingrock_jax.integrators.FixedStepRK` with ``DEFAULT_STEPS`` steps); ``eq_options``/``options``
     continuation settings of equilibria and cycles (defaults :func:`equilibrium_options`,
     :func:`cycle_options`); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch.
@@ -124,7 +113,8 @@ def field_pipeline(
         raise ValueError(f"the range of {parameter} must have lam_min < lam_max, got [{lam_min}, {lam_max}]")
     if n < 2:
         raise ValueError(f"n must be >= 2 for cycles born at a Hopf point, got {n}")
-    cycles = PeriodicOrbitProblem(ShiftedField(vector_field), n, parameter, phase_index, integrator or FixedStepRK(DEFAULT_STEPS))
+    cycles = PeriodicOrbitProblem(ShiftedField(vector_field), n, parameter, phase_index,
+                                  integrator or FixedStepRK(DEFAULT_STEPS), phase=phase)
     return FieldPipeline(
         equilibria=EquilibriumProblem(vector_field, n, parameter),
         cycles=cycles,
@@ -139,19 +129,20 @@ def field_pipeline(
 def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, hopf_ok):
     """The cycles from one Hopf point, their folds in padded slots; traceable."""
     problem, opts = pipeline.cycles, pipeline.cycle_options
-    cparams = {**params, SHIFT: hopf.x, MAX_PERIOD: max_period}
+    cparams = {**params, SHIFT: hopf.x}
     at_origin = eqx.tree_at(lambda h: h.x, hopf, jnp.zeros_like(hopf.x))
     z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
-    raw = continuation(problem.residual, z_guess, direction, cparams, opts, PeriodicMonitor(problem),
-                       CycleStop(pipeline.amplitude_index))
+    raw = periodic_branch(problem, cparams, z_guess, direction, opts, pipeline.amplitude_index, max_period)
     slots, n_brackets = first_sign_changes(raw.tangent[:, -1], raw.count, pipeline.max_folds)
     used = slots >= 0
     ks = jnp.maximum(slots, 0)
     seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
-    z_fold, ok, res, _ = jax.vmap(lambda za, ta, zb: fold_on_segment(problem, cparams, za, ta, zb))(
-        seg_a, raw.tangent[ks], raw.z[ks + 1]
-    )
+
+    def fold(za, ta, zb):  # against z_a, the reference z_b was computed with
+        return fold_on_segment(problem.with_reference(za), cparams, za, ta, zb)
+
+    z_fold, ok, res, _ = jax.vmap(fold)(seg_a, raw.tangent[ks], raw.z[ks + 1])
     peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, cparams, PEAK_SAMPLES)))(z_fold)
     return {"raw": raw, "fold_index": slots, "fold_z": z_fold, "fold_ok": used & ok, "fold_residual": res,
             "fold_peaks": peaks, "n_fold_brackets": n_brackets}
@@ -192,14 +183,7 @@ class FieldResult:
     branches: list
 
 
-def _termination(raw, branch_period, max_period) -> str:
-    status = Status(int(raw.status))
-    if status != Status.USER_STOP:
-        return status.message
-    return PERIOD_BOUND if branch_period[-1] > max_period else RETURNED
-
-
-def _member_result(pipeline: FieldPipeline, params: dict, max_period: float, out) -> FieldResult:
+def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
     from .plotting import hopf_metadata  # the Hopf record the figures read (imports matplotlib)
 
     eq = out["equilibria"]
@@ -218,7 +202,7 @@ def _member_result(pipeline: FieldPipeline, params: dict, max_period: float, out
         point = jax.tree.map(lambda a: a[slot], eq.hopf)
         cyc = jax.tree.map(lambda a: a[slot], out["cycles"])
         raw: RawBranch = cyc["raw"]
-        cparams = {**{k: jnp.asarray(v) for k, v in params.items()}, SHIFT: point.x, MAX_PERIOD: max_period}
+        cparams = {**{k: jnp.asarray(v) for k, v in params.items()}, SHIFT: point.x}
         located = {
             int(cyc["fold_index"][i]): (cyc["fold_z"][i], bool(cyc["fold_ok"][i]), float(cyc["fold_residual"][i]),
                                         cyc["fold_peaks"][i], {})
@@ -230,24 +214,49 @@ def _member_result(pipeline: FieldPipeline, params: dict, max_period: float, out
             branch = None
         else:
             branch = raw_to_branch(pipeline.cycles, cparams, raw, located_folds=located, metadata=meta)
-            branch.termination = _termination(raw, branch.period, max_period)
         hopf.append(point)
         branches.append(branch)
     unlocated = int(eq.n_hopf_brackets) - len(hopf)
     return FieldResult(dict(params), equilibrium, hopf, unlocated, branches)
 
 
-def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_period: float = math.inf) -> list[FieldResult]:
+def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_period: float = math.inf,
+                refine: int = 2) -> list[FieldResult]:
     """Run :func:`member` for every parameter dict of ``params_batch`` as one vmapped program.
 
     **Arguments:** ``pipeline`` (:func:`field_pipeline`); ``params_batch``: a list of dicts with
     the same keys, float values (the continued parameter's value is ignored: it runs over the
     range); ``x0`` (n,) the guess of the equilibrium at the start of the range, shared;
     ``max_period``: stop a cycle branch once its period passes this (time units of the field; a
-    runtime value: changing it does not recompile).
+    runtime value: changing it does not recompile); ``refine``: how many times the batch may be
+    run again with the cycles' integrator at twice the resolution
+    (:func:`~wingrock_jax.shooting.refined`) while a branch lost accuracy (it ended "accuracy
+    lost" or has an "inaccurate" special point); each rung compiles its program once, only
+    when it is needed. ``metadata["refinements"]`` of every branch says how many were used.
 
     **Returns:** a list of :class:`FieldResult`, one per parameter set, in order.
     """
+    if not (isinstance(refine, int) and 0 <= refine <= 4):
+        raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")
+    for rung in range(refine + 1):
+        results = _sweep_once(pipeline, params_batch, x0, max_period)
+        for r in results:
+            for b in r.branches:
+                if b is not None:
+                    b.metadata["refinements"] = rung
+        if not any(_lost_accuracy(b) for r in results for b in r.branches):
+            break
+        problem = pipeline.cycles
+        pipeline = dataclasses.replace(pipeline, cycles=dataclasses.replace(problem, integrator=refined(problem.integrator)))
+    return results
+
+
+def _lost_accuracy(branch) -> bool:
+    return branch is not None and (branch.termination == Status.INACCURATE.message
+                                   or any(sp.status == "inaccurate" for sp in branch.special_points))
+
+
+def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float) -> list[FieldResult]:
     if not max_period > 0:
         raise ValueError(f"max_period must be > 0, got {max_period}")
     if not params_batch:
@@ -261,11 +270,10 @@ def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_pe
     stacked = {k: jnp.asarray([float(p[k]) for p in rows], dtype=jnp.float64) for k in keys}
     out = _batch(pipeline, stacked, jnp.asarray(x0, dtype=jnp.float64), jnp.asarray(float(max_period)))
     out = jax.tree.map(np.asarray, out)
-    return [_member_result(pipeline, params_batch[i], float(max_period), jax.tree.map(lambda a: a[i], out)) for i in range(size)]
+    return [_member_result(pipeline, params_batch[i], jax.tree.map(lambda a: a[i], out)) for i in range(size)]
 
 
 __all__ = [
-    "CycleStop",
     "FieldPipeline",
     "FieldResult",
     "ShiftedField",

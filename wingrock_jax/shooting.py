@@ -4,13 +4,31 @@ Unknowns ``z = (x0, T, λ)`` of shape (n + 2,): the phase point x0 (n states), t
 the continuation parameter λ (stored as ``param / parameter_scale``, e.g. α in degrees while the
 vector field sees radians). The residual (shape (n + 1,)) is
 
-    G(z) = ( x(1; x0, T, λ) − x0 ,  x0[phase_index] )
+    G(z) = ( x(1; x0, T, λ) − x0 ,  φ(x0) )
 
-where x(s) solves dx/ds = T·f(x, params(λ)) on s ∈ [0, 1]; the second block is the phase
-condition x_k(0) = 0 (p(0) = 0 in the paper). The monodromy matrix ∂x(1)/∂x0 and every Jacobian
-come from forward-mode autodiff through the integrator.
+where x(s) solves dx/ds = T·f(x, params(λ)) on s ∈ [0, 1] and φ is the phase condition, one of
+``PHASES``:
+
+- ``"component"``: φ = x0[phase_index], the section x_k = 0 (p(0) = 0 in the paper; wing rock).
+  It is fixed in space: cycles that do not cross x_k = 0 (around a nonzero equilibrium) cannot be
+  represented, and where a cycle becomes tangent to that plane the curve (x0, T, λ) folds although
+  the cycles do not (spurious folds, branches that retrace themselves).
+- ``"integral"``: φ = ∫₀¹ ⟨x(s) − x_r(s), f(x_r(s), λ_r)⟩ ds / ‖f(x_r, λ_r)‖, AUTO-07p's integral
+  phase condition against a reference orbit z_r = (x_r(0), T_r, λ_r)
+  (:meth:`PeriodicOrbitProblem.with_reference`): the phase that keeps x(s) closest to x_r(s) in
+  L², wherever the cycle lies. A continuation moves the reference to every accepted orbit
+  (:func:`wingrock_jax.periodic.periodic_branch`). The integral is the mean over the
+  integrator's step points (spectrally accurate for a periodic integrand), from the same
+  integration as x(1). The default for user problems. (A Poincaré section through x_r(0)
+  orthogonal to the flow there is not invariant under scaling: near a Hopf point, where a step
+  grows the cycle several times over, its phase point jumped by tens of degrees per step and
+  the continuation stopped on its turning guard, measured on Sel'kov's cycles.)
+
+The monodromy matrix ∂x(1)/∂x0 and every Jacobian come from forward-mode autodiff through the
+integrator.
 """
 
+import dataclasses
 from collections.abc import Callable
 
 import equinox as eqx
@@ -20,6 +38,8 @@ import jax.numpy as jnp
 from . import linalg
 from ._params_access import set_param
 from .integrators import DiffraxIntegrator, FixedStepRK
+
+PHASES = ("component", "integral")
 
 
 class PeriodicOrbitProblem(eqx.Module):
@@ -32,6 +52,10 @@ class PeriodicOrbitProblem(eqx.Module):
     - ``phase_index``: component k with the phase condition x_k(0) = 0.
     - ``integrator``: :class:`FixedStepRK` (default) or :class:`DiffraxIntegrator`.
     - ``parameter_scale``: λ in z is ``params.parameter / parameter_scale`` (π/180 shows α in deg).
+    - ``phase``: the phase condition, ``"component"`` (x_k(0) = 0, k = ``phase_index``) or
+      ``"integral"`` (against the orbit ``reference``; module docstring).
+    - ``reference``: z_r (n + 2,) of the reference orbit of the integral phase condition (set it
+      with :meth:`with_reference`; unused by ``"component"``).
     """
 
     vector_field: Callable = eqx.field(static=True)
@@ -40,8 +64,12 @@ class PeriodicOrbitProblem(eqx.Module):
     phase_index: int = eqx.field(static=True, default=0)
     integrator: FixedStepRK | DiffraxIntegrator = eqx.field(static=True, default=FixedStepRK())
     parameter_scale: float = eqx.field(static=True, default=1.0)
+    phase: str = eqx.field(static=True, default="component")
+    reference: jax.Array | None = None
 
     def __check_init__(self):
+        if self.phase not in PHASES:
+            raise ValueError(f"phase must be one of {', '.join(PHASES)}, got {self.phase!r}")
         if not 0 <= self.phase_index < self.n:
             raise ValueError(
                 f"phase_index must be in [0, {self.n - 1}] for a {self.n}-state system, "
@@ -61,10 +89,38 @@ class PeriodicOrbitProblem(eqx.Module):
         x0, period, lam = self.split(z)
         return self.integrator.flow(self.vector_field, x0, period, self.params_at(params, lam))
 
+    def with_reference(self, z_ref):
+        """This problem with the orbit z_ref (n + 2,) as the reference of its integral phase
+        condition (traceable); the problem itself for ``"component"``, which has no reference."""
+        if self.phase == "component":
+            return self
+        return dataclasses.replace(self, reference=jnp.asarray(z_ref, dtype=jnp.float64))
+
+    def _flow_and_samples(self, z, params):
+        x0, period, lam = self.split(z)
+        return self.integrator.flow_and_samples(self.vector_field, x0, period, self.params_at(params, lam))
+
     def residual(self, z, params):
-        """G(z), shape (n + 1,): closing error and phase condition."""
+        """G(z), shape (n + 1,): closing error and phase condition φ (module docstring)."""
         x0 = z[: self.n]
-        return jnp.concatenate([self.flow(z, params) - x0, x0[self.phase_index, None]])
+        if self.phase == "component":
+            return jnp.concatenate([self.flow(z, params) - x0, x0[self.phase_index, None]])
+        if self.reference is None:
+            raise ValueError("the integral phase condition needs a reference orbit: use problem.with_reference(z_ref)")
+        end, samples = self._flow_and_samples(z, params)
+        # The reference orbit again (it is not differentiated: one primal integration per Jacobian).
+        _, ref_samples = self._flow_and_samples(self.reference, params)
+        ref_params = self.params_at(params, self.reference[self.n + 1])
+        velocity = jax.vmap(lambda x: self.vector_field(x, ref_params))(ref_samples)
+        scale = jnp.sqrt(jnp.mean(jnp.sum(velocity**2, axis=1)))
+        phase = jnp.mean(jnp.sum((samples - ref_samples) * velocity, axis=1)) / scale
+        return jnp.concatenate([end - x0, phase[None]])
+
+    def integration_error(self, z, params):
+        """Estimate of the max-norm error of x(1; z): the difference from the same flow at twice
+        the resolution (:func:`refined`); a scalar (state units)."""
+        fine = dataclasses.replace(self, integrator=refined(self.integrator))
+        return jnp.max(jnp.abs(fine.flow(z, params) - self.flow(z, params)))
 
     def monodromy_from_jacobian(self, jac):
         """Monodromy matrix (n, n) from the residual Jacobian ∂G/∂z (n + 1, n + 2)."""
@@ -80,6 +136,19 @@ class PeriodicOrbitProblem(eqx.Module):
         return self.integrator.trajectory(
             self.vector_field, x0, period, self.params_at(params, lam), n_samples
         )
+
+
+def refined(integrator):
+    """The same integrator at twice the resolution, for step-doubling error estimates: twice the
+    steps of a :class:`FixedStepRK`; for a :class:`DiffraxIntegrator` tolerances 100 times
+    tighter (adaptive controller) or half the first step (``ConstantStepSize``), and twice
+    ``max_steps``."""
+    if isinstance(integrator, FixedStepRK):
+        return dataclasses.replace(integrator, n_steps=2 * integrator.n_steps)
+    if integrator.controller is None:
+        return dataclasses.replace(integrator, rtol=integrator.rtol / 100, atol=integrator.atol / 100,
+                                   max_steps=2 * integrator.max_steps)
+    return dataclasses.replace(integrator, dt0=integrator.dt0 / 2, max_steps=2 * integrator.max_steps)
 
 
 def floquet_multipliers(monodromy):
