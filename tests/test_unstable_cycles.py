@@ -12,16 +12,17 @@ r² = λ − c w², λ = 1/2 − (1 − c) w² + w⁴ leave, with a fold at λ =
 import math
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from .helpers import PERIOD_DOUBLING, zoo, zoo_params
 from wingrock_jax.branch_points import period_doubling_start, residual_and_jacobian
-from wingrock_jax.continuation import ContinuationOptions
-from wingrock_jax.cycle_branches import continue_cycles, switch_branches
+from wingrock_jax.continuation import ContinuationOptions, continuation
+from wingrock_jax.cycle_branches import ShootingMonitor, StageStop, continue_cycles, switch_branches
 from wingrock_jax.integrators import FixedStepRK
-from wingrock_jax.multiple_shooting import MAX_SEGMENT_GROWTH, MultipleShootingProblem
+from wingrock_jax.multiple_shooting import MAX_SEGMENT_GROWTH, MultipleShootingProblem, multiple_shooting_problem
 from wingrock_jax.shooting import PeriodicOrbitProblem, floquet_multipliers
 
 
@@ -162,3 +163,56 @@ def test_switch_depth_on_the_command_line_is_checked(capsys, monkeypatch):
         assert main([*argv, "--switch", bad]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "--switch must be an integer DEPTH from 0 to 8" in err[0], err
+
+
+# Batching: multiple shooting under ``vmap`` is the same map as member by member. One partition
+# (8 equal segments) and a short branch: two small programs, the batched and the single one.
+BATCH_OPTIONS = ContinuationOptions(ds=0.05, ds_max=0.1, max_points=6, lam_min=0.05, lam_max=1.1)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    """An 8-segment problem, its exact start at λ = LAM0 (x_i on r² = λ at θ_i = 2πi/8) and
+    parameters varying over 3 members (the start is a cycle for every a0, k, c)."""
+    problem = multiple_shooting_problem(PROBLEM, np.full(8, 1 / 8))
+    theta = 2 * math.pi * np.arange(8) / 8
+    starts = math.sqrt(LAM0) * np.stack([-np.sin(theta), np.cos(theta), np.zeros(8)], axis=1)
+    z0 = problem.pack(jnp.asarray(starts), 2 * math.pi, LAM0)
+    members = [params(a0, k, c) for a0, k, c in ((0.5, 3.0, 0.5), (-0.5, 1.0, 0.5), (0.2, 2.0, 0.3))]
+    stacked = {key: jnp.stack([m[key] for m in members]) for key in members[0]}
+    return problem, z0, members, stacked
+
+
+def _branch(problem, z0, p):
+    direction = jnp.zeros_like(z0).at[-1].set(1.0)
+    return continuation(problem.residual, z0, direction, p, BATCH_OPTIONS, ShootingMonitor(problem),
+                        StageStop(problem.n, MAX_SEGMENT_GROWTH, math.inf))
+
+
+def test_vmap_of_multiple_shooting_residual_and_jacobian_equals_loop(batch):
+    problem, z0, members, stacked = batch
+    zs = z0 + 1e-3 * jnp.arange(3)[:, None] * jnp.ones_like(z0)
+    g_batch, jac_batch = jax.vmap(lambda z, p: residual_and_jacobian(problem, z, p))(zs, stacked)
+    for i, p in enumerate(members):
+        g, jac = residual_and_jacobian(problem, zs[i], p)
+        np.testing.assert_allclose(g_batch[i], g, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(jac_batch[i], jac, rtol=0, atol=1e-12)
+    assert float(jnp.max(jnp.abs(residual_and_jacobian(problem, z0, members[0])[0]))) < 1e-8  # a cycle
+
+
+def test_vmap_of_a_multiple_shooting_branch_equals_loop(batch):
+    """One continuation (Newton, tangents, the whole monitor: multipliers, branch-point vector,
+    period-doubling test) vmapped over the parameters is each member's branch, to 1e-12."""
+    problem, z0, members, stacked = batch
+    batched = jax.vmap(lambda p: _branch(problem, z0, p))(stacked)
+    for i, p in enumerate(members):
+        single = _branch(problem, z0, p)
+        assert int(single.count) == BATCH_OPTIONS.max_points and int(batched.count[i]) == int(single.count)
+        assert int(batched.status[i]) == int(single.status)
+        np.testing.assert_allclose(batched.z[i], single.z, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(batched.tangent[i], single.tangent, rtol=1e-12, atol=1e-12)
+        for key, leaf in single.monitor.items():
+            np.testing.assert_allclose(batched.monitor[key][i], leaf, rtol=1e-12, atol=1e-12, err_msg=key)
+        # the branch is the closed-form one: r² = λ, T = 2π
+        np.testing.assert_allclose(single.z[:, 1], np.sqrt(single.z[:, -1]), rtol=1e-8)
+        np.testing.assert_allclose(single.z[:, 3], 2 * math.pi, rtol=1e-10)

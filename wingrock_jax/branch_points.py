@@ -27,15 +27,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import linalg
 from .integrators import FixedStepRK
 from .multiple_shooting import MultipleShootingProblem
 
 
 def branch_point_vector(jac):
     """c (m + 1,) with ``t·c`` the branch-point test at a point of tangent t; jac = ∂G/∂z (m, m+1)."""
-    q, _ = jnp.linalg.qr(jac.T, mode="complete")
+    q, _ = linalg.qr_complete(jac.T)
     null = q[:, -1]
-    sign, logdet = jnp.linalg.slogdet(jnp.concatenate([jac, null[None, :]], axis=0))
+    sign, logdet = linalg.slogdet(jnp.concatenate([jac, null[None, :]], axis=0))
     return sign * jnp.exp(logdet / jac.shape[1]) * null
 
 

@@ -42,7 +42,7 @@ from .multiple_shooting import (
     segment_growth,
     to_single,
 )
-from .periodic import PeriodicMonitor, raw_to_branch
+from .periodic import CycleArgs, PeriodicMonitor, raw_to_branch
 from .shooting import PeriodicOrbitProblem, peak_abs
 
 SWITCH_KINDS = ("branch_point", "period_doubling")
@@ -60,7 +60,9 @@ class ShootingMonitor(eqx.Module):
     problem: PeriodicOrbitProblem | MultipleShootingProblem
 
     def __call__(self, z, jac, params):
-        out = PeriodicMonitor(self.problem)(z, jac, params)
+        # PeriodicMonitor reads only ``params`` from its CycleArgs (the rest is for its stop).
+        args = CycleArgs(params, z, jnp.asarray(jnp.inf), jnp.zeros(self.problem.n))
+        out = PeriodicMonitor(self.problem)(z, jac, args)
         if isinstance(self.problem, MultipleShootingProblem):
             out["pd_test"] = self.problem.period_doubling_test(jac)
         return {**out, "growth": segment_growth(self.problem, jac), "bp_vector": branch_point_vector(jac)}

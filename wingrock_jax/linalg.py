@@ -40,6 +40,10 @@ solve = one_by_one(jnp.linalg.solve)
 solve.__doc__ = """x with ``a x = b``; a (m, m), b (m,) or (m, k) (``jnp.linalg.solve``, one by one under ``vmap``)."""
 det = one_by_one(jnp.linalg.det)
 det.__doc__ = """Determinant of a (m, m) (``jnp.linalg.det``, one by one under ``vmap``)."""
+slogdet = one_by_one(jnp.linalg.slogdet)
+slogdet.__doc__ = """(sign, log|det|) of a (m, m) (``jnp.linalg.slogdet``, one by one under ``vmap``)."""
+qr_complete = one_by_one(lambda a: jnp.linalg.qr(a, mode="complete"))
+qr_complete.__doc__ = """(q (k, k), r (k, l)) of a (k, l), the complete QR (``jnp.linalg.qr``), one by one under ``vmap``."""
 _eigvals_one_by_one = one_by_one(jnp.linalg.eigvals)
 
 

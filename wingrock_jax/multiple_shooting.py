@@ -28,6 +28,7 @@ recompile; m is static. :func:`partition` picks both from the growth of the flow
 orbit.
 """
 
+import dataclasses
 import math
 from collections.abc import Callable
 
@@ -36,9 +37,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import linalg
 from ._params_access import set_param
 from .integrators import DiffraxIntegrator, FixedStepRK
-from .shooting import PeriodicOrbitProblem
+from .shooting import PeriodicOrbitProblem, refined
 
 MAX_SEGMENT_GROWTH = 1e3  # largest ‖J_i‖ a segment may reach before the branch is re-partitioned
 SEGMENT_COUNTS = (8, 16, 32)  # m is one of these: few distinct programs to compile
@@ -100,6 +102,13 @@ class MultipleShootingProblem(eqx.Module):
             self.starts(z), self.fractions
         )
 
+    def integration_error(self, z, params):
+        """Estimate of the max-norm error of the segment ends φ(x_i, Δ_i T): their difference from
+        the same flows at twice the resolution (:func:`~wingrock_jax.shooting.refined`); a scalar
+        (state units), as single shooting's over the whole period."""
+        fine = dataclasses.replace(self, integrator=refined(self.integrator))
+        return jnp.max(jnp.abs(fine.segment_ends(z, params) - self.segment_ends(z, params)))
+
     def residual(self, z, params):
         """G(z), shape (m·n + 1,): the matching errors of the segments and the phase condition."""
         xs = self.starts(z)
@@ -126,7 +135,7 @@ class MultipleShootingProblem(eqx.Module):
         cols = jnp.concatenate([jnp.arange(n), n + 1 + jnp.arange((m - 1) * n)])
         blocks = jac[: m * n][:, cols]
         blocks = blocks.at[(m - 1) * n :, :n].add(2.0 * jnp.eye(n))
-        sign, logdet = jnp.linalg.slogdet(blocks)
+        sign, logdet = linalg.slogdet(blocks)
         return sign * jnp.exp(logdet / (m * n))
 
     def monodromy(self, z, params):
