@@ -216,3 +216,21 @@ def test_vmap_of_a_multiple_shooting_branch_equals_loop(batch):
         # the branch is the closed-form one: r² = λ, T = 2π
         np.testing.assert_allclose(single.z[:, 1], np.sqrt(single.z[:, -1]), rtol=1e-8)
         np.testing.assert_allclose(single.z[:, 3], 2 * math.pi, rtol=1e-10)
+
+
+def test_block_bordered_solve_equals_dense_lu(batch):
+    """The block elimination solves the bordered Newton system as dense LU does, at the start and
+    where the transverse multiplier is 1e10 (λ = 1.055), vmapped over rows as member by member."""
+    problem, _, members, _ = batch
+    block = multiple_shooting_problem(PROBLEM, np.full(8, 1 / 8), newton_solve="block")
+    rng = np.random.default_rng(0)
+    for lam in (LAM0, 1.055):
+        theta = 2 * math.pi * np.arange(8) / 8
+        starts = math.sqrt(lam) * np.stack([-np.sin(theta), np.cos(theta), np.zeros(8)], axis=1)
+        _, jac = residual_and_jacobian(problem, problem.pack(jnp.asarray(starts), 2 * math.pi, lam), members[0])
+        rows, rhs = jnp.asarray(rng.normal(size=(2, 26))), jnp.asarray(rng.normal(size=26))
+        batched = jax.vmap(lambda r: block.bordered_solve(jac, r, rhs))(rows)
+        for i in range(2):
+            dense = problem.bordered_solve(jac, rows[i], rhs)
+            np.testing.assert_allclose(block.bordered_solve(jac, rows[i], rhs), dense, rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(batched[i], dense, rtol=1e-10, atol=1e-12)

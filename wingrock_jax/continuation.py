@@ -134,22 +134,26 @@ class RawBranch(eqx.Module):
     ds: jax.Array
 
 
-def bordered_tangent(jac, direction):
-    """Unit null vector t of ``jac`` (m, m+1) with t·direction > 0."""
-    a = jnp.concatenate([jac, direction[None, :]], axis=0)
-    rhs = jnp.zeros(a.shape[0]).at[-1].set(1.0)
-    t = linalg.solve(a, rhs)
+def dense_bordered_solve(jac, row, rhs):
+    """x with [jac; row] x = rhs, jac (m, m+1), row and rhs (m+1,): dense LU (:func:`linalg.solve`)."""
+    return linalg.solve(jnp.concatenate([jac, row[None, :]], axis=0), rhs)
+
+
+def bordered_tangent(jac, direction, solve=dense_bordered_solve):
+    """Unit null vector t of ``jac`` (m, m+1) with t·direction > 0 (``solve`` as :func:`dense_bordered_solve`)."""
+    t = solve(jac, direction, jnp.zeros(jac.shape[1]).at[-1].set(1.0))
     return t / jnp.linalg.norm(t)
 
 
-def newton_corrector(residual, w0, row, value, args, tol, max_iter):
+def newton_corrector(residual, w0, row, value, args, tol, max_iter, solve=dense_bordered_solve):
     """Newton on ``[G(w); row·w − value] = 0`` from w0 (traceable).
 
     Returns ``(w, converged, iterations, finite, jac)``, ``jac`` = ∂G/∂z (m, m+1) at the last
     iterate before the final update (within the tolerance of the solution): callers use it for
     the tangent and the monitor at w, which saves one Jacobian (one compiled copy of the
     integrator's derivatives) per use. Stops as failed as soon as an update is not smaller than
-    the previous one (the iterate is leaving the basin).
+    the previous one (the iterate is leaving the basin). ``solve(jac, row, rhs)`` solves the
+    bordered system (:func:`dense_bordered_solve`, or a structured solver of the problem's).
     """
 
     def full(w):
@@ -164,7 +168,7 @@ def newton_corrector(residual, w0, row, value, args, tol, max_iter):
         w, _, last_step, k, _, _ = state
         jac, g = jax.jacfwd(full, has_aux=True)(w)
         f = jnp.concatenate([g, (row @ w - value)[None]])
-        dw = linalg.solve(jnp.concatenate([jac, row[None, :]], axis=0), f)
+        dw = solve(jac, row, f)
         step = jnp.max(jnp.abs(dw))
         w_new = w - dw
         finite = jnp.all(jnp.isfinite(w_new))
@@ -216,6 +220,7 @@ def continuation(
     monitor: Callable = _no_monitor,
     stop: Callable = _never_stop,
     update: Callable = _same_args,
+    linear_solve: Callable = dense_bordered_solve,
 ) -> RawBranch:
     """Trace the solution curve of ``residual(z, args) = 0`` from ``z0``.
 
@@ -233,6 +238,9 @@ def continuation(
       (the start included) before the next step: a reference that follows the branch, such as
       the reference orbit of an integral phase condition (the accepted z must still solve the updated
       residual).
+    - ``linear_solve``: ``(jac, row, rhs) -> x`` with [jac; row] x = rhs, for the Newton steps
+      and tangents (default :func:`dense_bordered_solve`; e.g. a multiple-shooting problem's
+      block solver).
 
     **Returns:** a :class:`RawBranch`.
     """
@@ -285,10 +293,10 @@ def continuation(
         row = jnp.where(at_bound, e_lam, s.t)
         value = jnp.where(at_bound, bound, s.t @ z_pred)
         w, converged, iters, finite, jac = newton_corrector(
-            residual, z_pred, row, value, a, o.newton_tol, o.newton_max_iter
+            residual, z_pred, row, value, a, o.newton_tol, o.newton_max_iter, linear_solve
         )
         first = s.count == 0
-        t_new = bordered_tangent(jac, s.t)
+        t_new = bordered_tangent(jac, s.t, linear_solve)
         turn_ok = ((t_new @ s.t) > cos_turn) | first
         near_ok = (jnp.linalg.norm(w - z_pred) <= o.max_corrector_ratio * s.ds) | first
         change_ok = jnp.max(jnp.abs(w - s.z) / (jnp.abs(s.z) + 1.0)) <= o.max_rel_change

@@ -34,7 +34,7 @@ from .branch_points import (
     period_doubling_start,
     second_tangent,
 )
-from .continuation import ContinuationOptions, Status, continuation
+from .continuation import ContinuationOptions, Status, continuation, dense_bordered_solve
 from .multiple_shooting import (
     MAX_SEGMENT_GROWTH,
     MultipleShootingProblem,
@@ -88,7 +88,9 @@ class StageStop(eqx.Module):
 
 @eqx.filter_jit
 def _stage(problem, params, z0, direction, options, stop):
-    return continuation(problem.residual, z0, direction, params, options, ShootingMonitor(problem), stop)
+    solve = problem.bordered_solve if isinstance(problem, MultipleShootingProblem) else dense_bordered_solve
+    return continuation(problem.residual, z0, direction, params, options, ShootingMonitor(problem), stop,
+                        linear_solve=solve)
 
 
 @eqx.filter_jit

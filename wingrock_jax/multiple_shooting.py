@@ -17,11 +17,16 @@ autodiff through the integrator like single shooting's, is almost block diagonal
 rows hold J_i = ∂φ(x_i)/∂x_i, −I, and the T and λ columns. The monodromy matrix is the product
 J_{m-1} ⋯ J_0 (:meth:`MultipleShootingProblem.monodromy_from_jacobian`), so the same
 :class:`~wingrock_jax.periodic.PeriodicMonitor`, continuation core and locators serve both.
-The Newton step solves the bordered system by dense LU with partial pivoting (``linalg.solve``,
-as for single shooting; m·n + 2 ≤ ~100 unknowns here), not a structured almost-block-diagonal
-solver: pivoting keeps it stable, and the residual it drives to zero has no long integration
-in it (the branches of ``tests/test_unstable_cycles.py`` converge to 1e-10 with multipliers
-of 1e10 and more).
+The Newton step and the tangent solve the bordered system [∂G/∂z; row] by
+:meth:`MultipleShootingProblem.bordered_solve`: by default (``newton_solve="dense"``) dense LU
+with partial pivoting (``linalg.solve``, as for single shooting), or (``"block"``) the block
+elimination :func:`block_bordered_solve`, which uses the almost block-diagonal structure and never
+forms the monodromy product. Dense LU is the default because it measured better
+(``benchmarks/ms_newton_solve.py``, m = 8/16/32, multipliers 1e8 to 1e12, plain and rotated
+field): the same converged points, residuals and multipliers to rounding and backward errors of
+1e-17 to 1e-16 for both, while the block solve took 1.8 to 5 times as long (a sequential scan of
+(2n, n) QRs against one LAPACK LU of at most ~100 unknowns; README, "Unstable cycles and branch
+switching").
 
 The segment fractions are an array (traced), so a new partition with the same m does not
 recompile; m is static. :func:`partition` picks both from the growth of the flow along an
@@ -44,6 +49,7 @@ from .shooting import PeriodicOrbitProblem, refined
 
 MAX_SEGMENT_GROWTH = 1e3  # largest ‖J_i‖ a segment may reach before the branch is re-partitioned
 SEGMENT_COUNTS = (8, 16, 32)  # m is one of these: few distinct programs to compile
+NEWTON_SOLVES = ("dense", "block")  # MultipleShootingProblem.bordered_solve: dense LU, block elimination
 PROBE_SEGMENTS = 128  # pieces over which the growth of the flow is measured (4 per segment at least)
 
 
@@ -54,7 +60,9 @@ class MultipleShootingProblem(eqx.Module):
     ``n``, ``parameter``, ``phase_index``, ``parameter_scale``), and
     - ``fractions``: (m,) positive segment lengths Δ_i in rescaled time, summing to 1;
     - ``integrator``: integrates each segment (a :class:`FixedStepRK` takes its ``n_steps`` steps
-      per segment).
+      per segment);
+    - ``newton_solve``: the bordered solve of the Newton step and tangent, ``"dense"`` (LU) or
+      ``"block"`` (:func:`block_bordered_solve`).
     """
 
     vector_field: Callable = eqx.field(static=True)
@@ -64,8 +72,11 @@ class MultipleShootingProblem(eqx.Module):
     phase_index: int = eqx.field(static=True, default=0)
     integrator: FixedStepRK | DiffraxIntegrator = eqx.field(static=True, default=FixedStepRK(16))
     parameter_scale: float = eqx.field(static=True, default=1.0)
+    newton_solve: str = eqx.field(static=True, default="dense")
 
     def __check_init__(self):
+        if self.newton_solve not in NEWTON_SOLVES:
+            raise ValueError(f"newton_solve must be one of {', '.join(NEWTON_SOLVES)}, got {self.newton_solve!r}")
         if not 0 <= self.phase_index < self.n:
             raise ValueError(
                 f"phase_index must be in [0, {self.n - 1}] for a {self.n}-state system, got {self.phase_index}"
@@ -115,6 +126,15 @@ class MultipleShootingProblem(eqx.Module):
         gaps = self.segment_ends(z, params) - jnp.roll(xs, -1, axis=0)
         return jnp.concatenate([gaps.ravel(), xs[0, self.phase_index, None]])
 
+    def bordered_solve(self, jac, row, rhs):
+        """x (m·n + 2,) with [∂G/∂z; row] x = rhs: the Newton step's and the tangent's system.
+
+        By :func:`block_bordered_solve` when ``newton_solve`` is ``"block"``, else by dense LU
+        with partial pivoting (:func:`wingrock_jax.linalg.solve`)."""
+        if self.newton_solve == "block":
+            return block_bordered_solve(self, jac, row, rhs)
+        return linalg.solve(jnp.concatenate([jac, row[None, :]], axis=0), rhs)
+
     def segment_jacobians(self, jac):
         """J_i = ∂φ(x_i)/∂x_i (m, n, n) from the residual Jacobian ∂G/∂z (m·n + 1, m·n + 2)."""
         n = self.n
@@ -152,6 +172,75 @@ class MultipleShootingProblem(eqx.Module):
         return orbit_states(self, z, params, jnp.arange(n_samples) / n_samples)
 
 
+def _block_bordered_solve(problem, jac, row, rhs):
+    n, m = problem.n, problem.segments
+    size = m * n + 2
+    cols = jnp.asarray([0] + [n + 1 + (i - 1) * n for i in range(1, m)])  # first column of x_i in z
+    w_cols = jnp.asarray([n, size - 1])  # T and λ
+
+    def block(r, i):  # the (n,) or (n, n) slice of r on x_i's columns
+        return jax.lax.dynamic_slice_in_dim(r, cols[i], n, axis=-1)
+
+    seg = jac[: m * n].reshape(m, n, size)
+    nxt = (jnp.arange(m) + 1) % m
+    blocks = jax.vmap(block)(seg, jnp.arange(m))  # J_i (m, n, n)
+    closing = jax.vmap(block)(seg, nxt)  # the coefficient of x_{i+1}: −I (m, n, n)
+    border = seg[:, :, w_cols]  # (m, n, 2)
+    g = rhs[: m * n].reshape(m, n)
+    row_x = jax.vmap(lambda i: block(row, i))(jnp.arange(m))  # (m, n)
+
+    # The pending block row (n rows) in x_0, the current x_i, w = (dT, dλ) and its right-hand
+    # side, and the last row (``row``) with x_1 ... x_{i-1} eliminated.
+    def eliminate(carry, i):
+        p0, c, pw, h, b0, bc, bw, bh = carry
+        q, r = jnp.linalg.qr(jnp.concatenate([c, blocks[i]]), mode="complete")  # (2n, 2n), (2n, n)
+        zero = jnp.zeros((n, n))
+        rest = q.T @ jnp.concatenate([
+            jnp.concatenate([p0, zero, pw, h[:, None]], axis=1),
+            jnp.concatenate([zero, closing[i], border[i], g[i][:, None]], axis=1)])
+        top, bottom = rest[:n], rest[n:]  # top: r_i x_i + [b_i, a_i, u_i] (x_0, x_{i+1}, w) = h_i
+        v = jax.scipy.linalg.solve_triangular(r[:n], bc, trans="T")
+        b0, bw, bh = b0 - v @ top[:, :n], bw - v @ top[:, 2 * n : 2 * n + 2], bh - v @ top[:, -1]
+        bc = row_x[(i + 1) % m] * (i + 1 < m) - v @ top[:, n : 2 * n]
+        p0, c, pw, h = bottom[:, :n], bottom[:, n : 2 * n], bottom[:, 2 * n : 2 * n + 2], bottom[:, -1]
+        return (p0, c, pw, h, b0, bc, bw, bh), (r[:n], top)
+
+    init = (blocks[0], closing[0], border[0], g[0], row_x[0], row_x[1], row[w_cols], rhs[-1])
+    (p0, c, pw, h, b0, bc, bw, bh), (rs, tops) = jax.lax.scan(eliminate, init, jnp.arange(1, m))
+    # x_m is x_0: its coefficients join x_0's. Then n closing rows, the phase row, the last row.
+    phase = jac[m * n]
+    small = jnp.concatenate([
+        jnp.concatenate([p0 + c, pw], axis=1),
+        jnp.concatenate([block(phase, 0), phase[w_cols]])[None, :],
+        jnp.concatenate([b0 + bc, bw])[None, :]])
+    y = jnp.linalg.solve(small, jnp.concatenate([h, rhs[m * n, None], bh[None]]))
+    x0, w = y[:n], y[n:]
+
+    def back(x_next, k):  # x_i from its top rows, i = m − 1, ..., 1
+        top = tops[k]
+        t = top[:, -1] - top[:, :n] @ x0 - top[:, n : 2 * n] @ x_next - top[:, 2 * n : 2 * n + 2] @ w
+        x = jax.scipy.linalg.solve_triangular(rs[k], t)
+        return x, x
+
+    _, xs = jax.lax.scan(back, x0, jnp.arange(m - 1), reverse=True)
+    return jnp.concatenate([x0, w[:1], xs.ravel(), w[1:]])
+
+
+block_bordered_solve = linalg.one_by_one(_block_bordered_solve)
+block_bordered_solve.__doc__ = """x (m·n + 2,) with [∂G/∂z; row] x = rhs, by block elimination on
+the almost block-diagonal structure of ``problem`` (a :class:`MultipleShootingProblem`); ``jac``
+(m·n + 1, m·n + 2), ``row`` and ``rhs`` (m·n + 2,). One by one under ``vmap``.
+
+Segment by segment, x_1, ..., x_{m−1} are eliminated by a complete QR of the stacked (2n, n)
+coefficients of x_i (the pending rows, then segment i's J_i), so the pending rows stay
+orthonormal combinations of the originals: the product J_{m−1} ⋯ J_0 is never formed and nothing
+grows with it. The last row of the system (the pseudo-arclength row, which touches every
+segment) is carried along, x_i eliminated from it through the triangular factor. What remains is
+the (n + 2) system in (x_0, T, λ): the closing rows, the phase row (it must touch only x_0, T
+and λ, as the component phase condition does) and the last row, solved by dense LU; the x_i
+follow by back substitution."""
+
+
 def orbit_states(problem, z, params, s, integrator=None):
     """States of the orbit z at rescaled times ``s`` (k,) in [0, 1), (k, n); traceable.
 
@@ -179,9 +268,10 @@ def segment_growth(problem, jac):
     return jnp.linalg.norm(problem.monodromy_from_jacobian(jac))
 
 
-def multiple_shooting_problem(single: PeriodicOrbitProblem, fractions, steps_per_segment: int | None = None):
+def multiple_shooting_problem(single: PeriodicOrbitProblem, fractions, steps_per_segment: int | None = None,
+                              newton_solve: str = "dense"):
     """The multiple-shooting twin of a single-shooting problem (same field, parameter, phase
-    condition, integrator kind), with the segments ``fractions`` (m,).
+    condition, integrator kind), with the segments ``fractions`` (m,) and ``newton_solve``.
 
     A :class:`FixedStepRK` integrator keeps its step size on the longest segment:
     ``ceil(n_steps · max Δ_i)`` steps per segment, at least 8 (``steps_per_segment`` overrides)."""
@@ -191,7 +281,7 @@ def multiple_shooting_problem(single: PeriodicOrbitProblem, fractions, steps_per
         steps = steps_per_segment or max(8, math.ceil(int(integrator.n_steps) * float(fractions.max()) - 1e-9))
         integrator = FixedStepRK(steps, integrator.tableau)
     return MultipleShootingProblem(single.vector_field, single.n, single.parameter, jnp.asarray(fractions),
-                                   single.phase_index, integrator, single.parameter_scale)
+                                   single.phase_index, integrator, single.parameter_scale, newton_solve)
 
 
 def to_single(problem, z):
@@ -264,6 +354,8 @@ def _probe_integrator(problem, pieces: int):
 __all__ = [
     "MAX_SEGMENT_GROWTH",
     "MultipleShootingProblem",
+    "NEWTON_SOLVES",
+    "block_bordered_solve",
     "multiple_shooting_problem",
     "orbit_states",
     "partition",
