@@ -24,7 +24,7 @@ elimination :func:`block_bordered_solve`, which uses the almost block-diagonal s
 forms the monodromy product. Dense LU is the default because it measured better
 (``benchmarks/ms_newton_solve.py``, m = 8/16/32, multipliers 1e8 to 1e12, plain and rotated
 field): the same converged points, residuals and multipliers to rounding and backward errors of
-1e-17 to 1e-16 for both, while the block solve took 1.8 to 5 times as long (a sequential scan of
+at most 3e-16 for both, while the block solve took 1.8 to 5 times as long (a sequential scan of
 (2n, n) QRs against one LAPACK LU of at most ~100 unknowns; README, "Unstable cycles and branch
 switching").
 
