@@ -42,7 +42,7 @@ from .multiple_shooting import (
     segment_growth,
     to_single,
 )
-from .periodic import CycleArgs, PeriodicMonitor, raw_to_branch
+from .periodic import INTEGRATION_TOL, TRIVIAL_TOL, CycleArgs, PeriodicMonitor, raw_to_branch
 from .shooting import PeriodicOrbitProblem, peak_abs
 
 SWITCH_KINDS = ("branch_point", "period_doubling")
@@ -195,7 +195,7 @@ def _repartition(problem, current, z, direction, params, max_growth):
 
 
 def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> CycleBranch:
-    parts, records, stage_of, zs, ts = [], [], [], [], []
+    parts, records, stage_of, zs, ts, errors, unconfirmed = [], [], [], [], [], [], []
     offset = 0
     for i, (stage, raw) in enumerate(zip(stages, raws)):
         count = int(raw.count)
@@ -210,7 +210,8 @@ def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> Cy
         z = np.asarray(raw.z[:count])
         t = np.asarray(raw.tangent[:count])
         vectors = np.asarray(raw.monitor["bp_vector"][:count])
-        part.special_points += _branch_points(stage, params, z, t, vectors)
+        accuracy = np.asarray(part.metadata["integration_error"]), np.abs(part.multipliers[:, 0] - 1.0)
+        part.special_points += _branch_points(stage, params, z, t, vectors, *accuracy)
         for sp in part.special_points:
             sp.extra = {**sp.extra, "shooting_stage": i}
             sp.extra["z_stage"] = [float(v) for v in sp.z]
@@ -223,12 +224,15 @@ def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> Cy
         stage_of += [i] * (count - skip)
         zs += list(z[skip:])
         ts += list(t[skip:])
+        errors += part.metadata["integration_error"][skip:]
+        unconfirmed += [{**u, "index": u["index"] + first} for u in part.metadata["unconfirmed"]]
         records.append({"method": method, "segments": segments, "first_point": first, "last_point": first + count - 1,
                         "max_growth": float(np.max(np.asarray(raw.monitor["growth"][:count]))), "ended": ended})
         offset = first + count
     if not parts:
         branch = raw_to_branch(stages[0], params, raws[0], metadata={})
         termination = branch.termination
+        errors, unconfirmed = branch.metadata["integration_error"], branch.metadata["unconfirmed"]
     else:
         cat = lambda name: np.concatenate([getattr(p, name)[s:] for p, s in parts])  # noqa: E731
         branch = Branch(lam=cat("lam"), period=cat("period"), x0=cat("x0"), peaks=cat("peaks"),
@@ -237,7 +241,8 @@ def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> Cy
                         termination="", state_names=parts[0][0].state_names)
         termination = _termination(raws[-1], branch, max_growth, max_period)
     branch.termination = termination
-    branch.metadata = {**metadata, "shooting": records}
+    # as raw_to_branch records them: per point, and the brackets not confirmed (on the joined branch)
+    branch.metadata = {**metadata, "shooting": records, "integration_error": errors, "unconfirmed": unconfirmed}
     return CycleBranch(branch, problem, list(stages), np.asarray(stage_of, dtype=int), zs, ts)
 
 
@@ -253,8 +258,11 @@ def _termination(raw, branch, max_growth, max_period) -> str:
     return RETURNED
 
 
-def _branch_points(stage, params, z, t, vectors) -> list[SpecialPoint]:
-    """The branch points bracketed on one stage, located on their segments."""
+def _branch_points(stage, params, z, t, vectors, integration_error, trivial_error) -> list[SpecialPoint]:
+    """The branch points bracketed on one stage, located on their segments; with the accuracy
+    of the two points bracketing each (per point (N,): the relative integration error estimate
+    and |μ_trivial − 1|) in ``extra`` and status "inaccurate" above the tolerances, as
+    :func:`~wingrock_jax.periodic.raw_to_branch` gives the other special points."""
     out = []
     test = branch_point_test(t, vectors)
     for k in brackets(test):
@@ -264,10 +272,13 @@ def _branch_points(stage, params, z, t, vectors) -> list[SpecialPoint]:
             theta = test[k] / (test[k] - test[k + 1])
             z_bp = z[k] + theta * (z[k + 1] - z[k])
         x0, period, lam = (np.asarray(v) for v in stage.split(jnp.asarray(z_bp)))
+        e_int, e_triv = float(np.max(integration_error[k : k + 2])), float(np.max(trivial_error[k : k + 2]))
+        status = "guess" if not ok else "inaccurate" if e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL else "converged"
         out.append(SpecialPoint(kind="branch_point", index=int(k), lam=float(lam), period=float(period),
                                 x0=x0, peaks=np.asarray(_peaks(stage, jnp.asarray(z_bp), params)),
-                                status="converged" if ok else "guess", residual=float(width), z=z_bp,
-                                extra={"tangent_stage": [float(v) for v in t[k]]}))
+                                status=status, residual=float(width), z=z_bp,
+                                extra={"tangent_stage": [float(v) for v in t[k]], "integration_error": e_int,
+                                       "trivial_multiplier_error": e_triv}))
     return out
 
 

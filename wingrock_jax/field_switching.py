@@ -7,15 +7,45 @@ its cycles from the first corrected cycle with :func:`~wingrock_jax.cycle_branch
 (multiple shooting where the cycles become too unstable; branch points detected), then follows
 the branches leaving its branch points and period doublings to ``depth`` levels
 (:func:`~wingrock_jax.cycle_branches.switch_branches`). One member at a time, outside the batch.
+
+:func:`~wingrock_jax.cycle_branches.continue_cycles` uses the component phase condition
+x_k(0) = 0 (multiple shooting has no other), so a member's cycles computed with the integral one
+are moved along their orbit onto that section first (:func:`on_section`).
 """
 
+import dataclasses
 import math
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
 from .cycle_branches import SWITCH_KINDS, CycleBranch, continue_cycles, switch_branches
-from .field_sweep import MAX_PERIOD, SHIFT, FieldPipeline, FieldResult
+from .field_sweep import SHIFT, FieldPipeline, FieldResult
+from .multiple_shooting import orbit_states
+
+SECTION_SAMPLES = 256  # samples of the orbit searched for the section's crossing
+
+
+@eqx.filter_jit
+def _states(problem, z, params, s):
+    return orbit_states(problem, z, params, s)
+
+
+def on_section(problem, params, z):
+    """The orbit z (n + 2,) (any phase) with x0 moved along it to where x_k (k =
+    ``problem.phase_index``) crosses 0 upwards: a start for the component phase condition (to
+    the linear interpolation of the crossing between samples; the continuation's first Newton
+    correction does the rest). ``ValueError`` if x_k never crosses 0."""
+    k, n = problem.phase_index, problem.n
+    xk = np.asarray(_states(problem, jnp.asarray(z), params, jnp.arange(SECTION_SAMPLES) / SECTION_SAMPLES))[:, k]
+    nxt = np.roll(xk, -1)
+    (up,) = np.nonzero((xk < 0) & (nxt >= 0))
+    if up.size == 0:
+        raise ValueError(f"the cycle never crosses x[{k}] = 0: no start for the component phase condition")
+    i = int(up[0])
+    s = (i + xk[i] / (xk[i] - nxt[i])) / SECTION_SAMPLES
+    return jnp.asarray(z).at[:n].set(_states(problem, jnp.asarray(z), params, jnp.asarray([s]))[0])
 
 
 def switched_cycles(pipeline: FieldPipeline, result: FieldResult, *, depth: int = 1, kinds: tuple = SWITCH_KINDS,
@@ -32,10 +62,11 @@ def switched_cycles(pipeline: FieldPipeline, result: FieldResult, *, depth: int 
         if branch is None or len(branch) < 2:
             out.append([])
             continue
-        params = {**{k: jnp.asarray(float(v)) for k, v in result.params.items()}, SHIFT: jnp.asarray(hopf.x),
-                  MAX_PERIOD: jnp.asarray(float(max_period))}
-        z = np.column_stack([branch.x0[:2], branch.period[:2], branch.lam[:2]])
-        root = continue_cycles(pipeline.cycles, params, jnp.asarray(z[0]), jnp.asarray(z[1] - z[0]),
+        params = {**{k: jnp.asarray(float(v)) for k, v in result.params.items()}, SHIFT: jnp.asarray(hopf.x)}
+        problem = dataclasses.replace(pipeline.cycles, phase="component", reference=None)
+        z = [on_section(problem, params, jnp.asarray(np.concatenate([branch.x0[i], [branch.period[i], branch.lam[i]]])))
+             for i in (0, 1)]
+        root = continue_cycles(problem, params, z[0], z[1] - z[0],
                                pipeline.cycle_options, amplitude_index=pipeline.amplitude_index,
                                max_period=max_period, metadata=dict(branch.metadata), **kwargs)
         out.append(switch_branches(root, params, pipeline.cycle_options, depth=depth, kinds=kinds, max_period=max_period,
@@ -43,4 +74,4 @@ def switched_cycles(pipeline: FieldPipeline, result: FieldResult, *, depth: int 
     return out
 
 
-__all__ = ["switched_cycles"]
+__all__ = ["on_section", "switched_cycles"]
