@@ -18,13 +18,15 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import wingrock_jax  # noqa: E402,F401  (switches float64 on before auto_zoo builds its fields)
 import auto_runner as ar  # noqa: E402
 import auto_zoo  # noqa: E402
-from wingrock_jax.field_sweep import field_pipeline, field_sweep  # noqa: E402
+from wingrock_jax.field_sweep import cycle_options, field_pipeline, field_sweep  # noqa: E402
 
 TOL = 1e-7  # parameter agreement required of every special point
 KINDS = {"LP": "fold", "PD": "period_doubling", "TR": "torus"}
@@ -39,7 +41,8 @@ def start_state(system: auto_zoo.System) -> list[float]:
 def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
     """(result, first-call s, second-call s): Hopf points and special points of their cycles."""
     lo, hi = system.range
-    pipeline = field_pipeline(system.field, system.ndim, system.parameter, lo, hi)
+    pipeline = field_pipeline(system.field, system.ndim, system.parameter, lo, hi,
+                              options=cycle_options(lo, hi, max_points=system.max_points))
     max_period = system.max_period or math.inf
     x0 = start_state(system)
     times = []
@@ -54,10 +57,49 @@ def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
             for sp in branch.special_points if sp.kind in KINDS.values()
         ]
         cycles.append({"points": points, "termination": None if branch is None else branch.termination,
+                       "end": None if branch is None else branch_end(branch),
                        "refinements": None if branch is None else branch.metadata["refinements"],
                        "unconfirmed": [] if branch is None else branch.metadata["unconfirmed"]})
     hopf = [{"param": float(h.lam), "period": 2 * math.pi / float(h.omega)} for h in member.hopf]
     return {"hopf": hopf, "cycles": cycles}, times[0], times[1]
+
+
+def branch_end(branch) -> dict:
+    """Where a cycle branch ended: ``{"param", "period", "max_multiplier", "limit"}``, ``limit``
+    the parameter its period grows without bound towards (:func:`infinite_period_limit`), or None."""
+    return {"param": float(branch.lam[-1]), "period": float(branch.period[-1]),
+            "max_multiplier": float(np.abs(branch.multipliers[:, 1:]).max()),
+            "limit": infinite_period_limit(np.asarray(branch.period), np.asarray(branch.lam))}
+
+
+def infinite_period_limit(period, lam, kappas=np.geomspace(0.05, 50.0, 2000)):
+    """The parameter a branch approaches as its period grows without bound, from its own points:
+    near a homoclinic orbit to a saddle, λ − λ_h ≈ C·exp(−κ T) (κ the saddle's leading stable
+    eigenvalue; Shil'nikov), fitted by least squares in (λ_h, C) on a grid of κ to the points
+    past the middle of the branch's period range; an independent check of a homoclinic end
+    found by a period bound. ``{"param", "kappa", "spread"}`` (``spread``: the change of
+    λ_h when only the last quarter of that range is fitted), or None where the period did not
+    grow to at least 3 times its start.
+    """
+    if len(period) < 8 or not period.max() > 3 * period[0]:
+        return None
+
+    def fit(t_min):
+        keep = period >= t_min
+        t, y = period[keep], lam[keep]
+        best = None
+        for kappa in kappas:
+            a = np.column_stack([np.ones_like(t), np.exp(-kappa * (t - t[0]))])
+            coef, res, *_ = np.linalg.lstsq(a, y, rcond=None)
+            r = float(np.sum((a @ coef - y) ** 2))
+            if best is None or r < best[0]:
+                best = (r, float(coef[0]), float(kappa))
+        return best[1], best[2]
+
+    lo, hi = float(period[0]), float(period.max())
+    lam_h, kappa = fit(lo + 0.5 * (hi - lo))
+    lam_q, _ = fit(lo + 0.75 * (hi - lo))
+    return {"param": lam_h, "kappa": kappa, "spread": abs(lam_q - lam_h)}
 
 
 def compare(auto: dict, ours: dict) -> dict:
@@ -126,6 +168,16 @@ def main(argv=None) -> int:
         for k, c in enumerate(ours["cycles"]):
             print(f"  cycles from Hopf point {k}: {c['termination']} (refined {c['refinements']} times; "
                   f"{len(c['unconfirmed'])} unconfirmed brackets)")
+            end = c["end"]
+            if end is not None:
+                print(f"    last point {system.parameter} = {end['param']:.10f}, period {end['period']:.6f}, "
+                      f"max |mu| {end['max_multiplier']:.1e}")
+            if end is not None and end["limit"] is not None:
+                lim = end["limit"]
+                a_end = [p["param"] for p in auto["cycles"][k] if p["type"] == "UZ"] if k < len(auto["cycles"]) else []
+                versus = f"; AUTO's period bound at {a_end[-1]:.10f}" if a_end else ""
+                print(f"    period growing without bound towards {system.parameter} = {lim['param']:.10f} "
+                      f"(fit of exp(-{lim['kappa']:.3f} T), last-quarter spread {lim['spread']:.1e}){versus}")
     print(f"\n{agree} of {len(systems)} systems agree with AUTO-07p within {TOL:g} in every special point")
     return 0
 
