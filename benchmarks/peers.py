@@ -4,7 +4,9 @@ For every system: AUTO-07p's Hopf points and the special points of their cycles 
 against wingrock-jax's generic pipeline (:func:`wingrock_jax.field_sweep.field_sweep`: the
 equilibrium continued over the range, its Hopf points, the cycles from each, with its defaults:
 the integral phase condition, 64 Dopri8 steps refined where a branch loses accuracy), matched by type
-within ``TOL`` in the parameter; what either finds that the other does not is listed. Times:
+within ``TOL`` in the parameter; what either finds that the other does not is listed, and where
+each branch of cycles ended (with the parameter its period grows without bound towards, where it
+does: :func:`infinite_period_limit`). ``System.max_points`` is the point budget per branch. Times:
 AUTO's processes; wingrock-jax's first call (tracing and compiling included) and a second call
 of the same program, in this process.
 
