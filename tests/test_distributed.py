@@ -1,9 +1,10 @@
 """A sweep over 2 processes on JAX's distributed runtime equals the single-process sweep.
 
-Two processes on localhost, each with its own CPU device, join through
-``jax.distributed.initialize`` (CPU collectives by gloo) and run one sweep of 8 members: each
-computes its 4 on its own device with the same 4-member program as ``tests/test_sweep.py``
-(loaded from the store, nothing new to compile) and the chunks are gathered to both.
+Two processes on localhost, each with two CPU devices (as `wingrock sweep` sets one per core),
+join through ``jax.distributed.initialize`` (CPU collectives by gloo) and run one sweep of 16
+members in chunks of 8: each process computes its share on its own two devices, one 4-member
+block per device at a time (the worker threads of a one-process sweep on several devices), and
+the chunks are gathered to both. The records equal the single-process, single-device sweep's.
 """
 
 import json
@@ -20,7 +21,7 @@ from wingrock_jax.wingrock import sweep as sw
 
 # None loses its small cycle at a torus point (ω >= 5.07 does): no jump simulation to compile in
 # three processes; the records of simulated jumps are tested in test_stability_loss.py.
-MEMBERS = [4.8, 4.5, 4.2, 5.0, 4.6, 4.4, 4.9, 4.3]
+MEMBERS = [4.8, 4.5, 4.2, 5.0, 4.6, 4.4, 4.9, 4.3, 4.25, 4.35, 4.45, 4.55, 4.65, 4.75, 4.85, 4.95]
 
 CHILD = textwrap.dedent(
     """
@@ -29,8 +30,8 @@ CHILD = textwrap.dedent(
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(coordinator_address=sys.argv[1], num_processes=2, process_id=int(sys.argv[2]))
     from wingrock_jax.wingrock import sweep as sw
-    res = sw.sweep(json.loads(sys.argv[3]))
-    assert jax.process_count() == 2 and len(jax.local_devices()) == 1
+    res = sw.sweep(json.loads(sys.argv[3]), chunk_size=8)
+    assert jax.process_count() == 2 and len(jax.local_devices()) == 2
     json.dump({"process": jax.process_index(), "devices": len(jax.devices()), "records": res.records(),
                "count": res.raw["count"].tolist()}, sys.stdout)
     """
@@ -60,7 +61,7 @@ def _assert_same(a, b, where=""):
 
 def test_two_processes_equal_one():
     address = f"127.0.0.1:{_free_port()}"
-    env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_NUM_CPU_DEVICES="1")
+    env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_NUM_CPU_DEVICES="2")
     env.pop("XLA_FLAGS", None)
     procs = [
         subprocess.Popen([sys.executable, "-c", CHILD, address, str(i), json.dumps(MEMBERS)], env=env,
@@ -81,7 +82,7 @@ def test_two_processes_equal_one():
     want = sw.sweep(MEMBERS, chunk_size=4)
     want_records = json.loads(json.dumps(want.records(), default=float))
     for out in outs:
-        assert out["devices"] == 2  # each process sees both devices, computes on its own
+        assert out["devices"] == 4  # each process sees all four devices, computes on its own two
         assert [r["params"]["omega"] for r in out["records"]] == MEMBERS
         np.testing.assert_array_equal(out["count"], want.raw["count"])
         _assert_same(out["records"], want_records)

@@ -1,15 +1,11 @@
 """Batch detuning sweeps: vmapped branches against single-branch runs, AUTO-07p and the paper.
 
-One batch program (bucket of 4 members) serves every in-process test; the sharded run happens
-in a subprocess with two host devices (XLA_FLAGS must be set before JAX starts).
+One batch program (bucket of 4 members) serves every test; a sweep over several devices and
+processes is tested in tests/test_distributed.py.
 """
 
 import json
 import math
-import os
-import subprocess
-import sys
-import textwrap
 
 import numpy as np
 import pytest
@@ -147,56 +143,6 @@ def test_grid_product_order():
     assert w.size == d.size == e.size == 6
     np.testing.assert_array_equal(w.reshape(1, 2, 3)[0, 1], [4.2, 4.8, 5.0])
     np.testing.assert_array_equal(d.reshape(1, 2, 3)[0, :, 0], [0.1, 0.2])
-
-
-SHARDED_SCRIPT = textwrap.dedent(
-    """
-    import json, os, sys
-    os.environ["JAX_NUM_CPU_DEVICES"] = "2"  # as `wingrock sweep` sets it (one device per core)
-    import jax
-    import numpy as np
-    from wingrock_jax.wingrock import sweep as sw
-    assert len(jax.devices()) == 2, jax.devices()
-    sw.check_parameter_values = lambda values: None  # ω = 1000 is out of range: see the batch fixture
-    # The batch fixture's 4-member program: on device 0 it comes from the compilation cache.
-    omega = [4.8, 4.5, 4.2, 1.0e3] + list(np.linspace(4.3, 5.1, 60))
-    res = sw.sweep(omega, chunk_size=4)
-    out = {k: np.asarray(v)[:4].tolist() for k, v in res.data.items() if not isinstance(v, dict)}
-    out["z"] = np.nan_to_num(res.raw["z"][:4], nan=-999.0).tolist()
-    out["count"] = res.raw["count"][:4].tolist()
-    out["status"] = res.raw["status"][:4].tolist()
-    out["records"] = res.records(simulate_jumps=False)[:4]  # none of the four has a jump to simulate
-    out["all_ok"] = int(np.sum(res.outcome == 0))
-    json.dump(out, sys.stdout, default=float)
-    """
-)
-
-
-def test_sharded_equals_unsharded(batch, records):
-    """A batch of 64 over 2 host devices (16 calls of the 4-member program, 8 per device;
-    subprocess): its members equal the same members of the unsharded 4-member batch. (At 32
-    members per device see tests/test_sweep_batching.py.)"""
-    env = {k: v for k, v in os.environ.items() if k != "JAX_NUM_CPU_DEVICES"}
-    env["JAX_PLATFORMS"] = "cpu"
-    proc = subprocess.run(
-        [sys.executable, "-c", SHARDED_SCRIPT], capture_output=True, text=True, env=env, timeout=600
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    got = json.loads(proc.stdout)
-    assert got["all_ok"] == 63  # every member but ω = 1000 started its branch
-    np.testing.assert_array_equal(got["count"], batch.raw["count"])
-    np.testing.assert_array_equal(got["status"], batch.raw["status"])
-    np.testing.assert_array_equal(got["outcome"], batch.outcome)
-    np.testing.assert_array_equal(got["fold_index"], batch.fold_index)
-    np.testing.assert_array_equal(got["has_jump"], batch.has_jump)
-    # Same points to rounding: the partitioned program may order floating-point work differently.
-    np.testing.assert_allclose(got["z"], np.nan_to_num(batch.raw["z"], nan=-999.0), rtol=0, atol=1e-11)
-    fz = np.asarray(got["fold_z"], dtype=float)
-    np.testing.assert_allclose(fz, batch.fold_z, rtol=0, atol=1e-11, equal_nan=True)
-    for a, b in zip(got["records"], records):
-        assert a["jump"] == b["jump"] and len(a["folds"]) == len(b["folds"])
-        for fa, fb in zip(a["folds"], b["folds"]):
-            assert abs(fa["alpha_deg"] - fb["alpha_deg"]) < 1e-11
 
 
 @pytest.mark.parametrize(

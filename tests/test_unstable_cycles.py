@@ -165,6 +165,29 @@ def test_switch_depth_on_the_command_line_is_checked(capsys, monkeypatch):
         assert len(err) == 1 and "--switch must be an integer DEPTH from 0 to 8" in err[0], err
 
 
+def test_switch_on_the_command_line_follows_the_branch_point(tmp_path, monkeypatch):
+    """`wingrock continue --switch 1` end to end (examples/symmetric.py): the cycles of the Hopf
+    point have the branch point at L = NU = 0.5, and the branch switched there (its parent and
+    origin recorded) has the fold at L = NU − (1 − C)²/4 = 0.4375, both from closed forms."""
+    import json
+
+    from wingrock_jax.cli import main
+
+    monkeypatch.chdir(Path(__file__).resolve().parent.parent)
+    out = tmp_path / "s.json"
+    assert main(["continue", "examples/symmetric.py:oscillator", "--parameter", "L", "--range=-0.2:1",
+                 "--param", "C=0.5", "--param", "NU=0.5", "--switch", "1", "--json", str(out)]) == 0
+    root, child = json.loads(out.read_text())["periodic"]
+    assert root["parent"] is None and root["from"] is None
+    assert [(p["type"], p["status"]) for p in root["special_points"]] == [("branch_point", "converged")]
+    assert root["special_points"][0]["param"] == pytest.approx(0.5, abs=1e-9)
+    assert child["parent"] == 0 and child["from"]["type"] == "branch_point"
+    assert child["from"]["param"] == pytest.approx(0.5, abs=1e-9)
+    folds = [p for p in child["special_points"] if p["type"] == "fold"]
+    assert len(folds) == 1 and folds[0]["status"] == "converged"
+    assert folds[0]["param"] == pytest.approx(0.4375, abs=1e-9)
+
+
 # Batching: multiple shooting under ``vmap`` is the same map as member by member. One partition
 # (8 equal segments) and a short branch: two small programs, the batched and the single one.
 BATCH_OPTIONS = ContinuationOptions(ds=0.05, ds_max=0.1, max_points=6, lam_min=0.05, lam_max=1.1)
