@@ -2,10 +2,12 @@
 kernel to deadlock), one CPU device per core. Small programs only (the branch program is lowered
 here, never compiled)."""
 
+import functools
 import os
 import subprocess
 import sys
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -13,6 +15,7 @@ import pytest
 
 from wingrock_jax import _jax_setup, linalg
 from wingrock_jax.wingrock import branch_program as bp
+from wingrock_jax.wingrock.models import wing_rock_params
 from wingrock_jax.cli import main
 from wingrock_jax.continuation import newton_corrector
 
@@ -70,12 +73,6 @@ def test_branch_program_at_32_members_has_no_batched_lapack_call():
     """32 members per device stalled (jaxlib's batched LAPACK kernels deadlocked the intra-op
     pool: benchmarks/lapack_deadlock.py). The batched branch program at that size, as the sweep
     lowers it, calls every LAPACK kernel on one member's matrix."""
-    import functools
-
-    import equinox as eqx
-
-    from wingrock_jax.wingrock.models import wing_rock_params
-
     config, guess = bp.configure("augmented", "p", bp.N_STEPS, bp.default_options(), 2)
     batch = jax.tree.map(lambda leaf: np.broadcast_to(np.asarray(leaf), (32,) + np.shape(leaf)).copy(),
                          wing_rock_params(14.3))

@@ -38,14 +38,15 @@ def on_section(problem, params, z):
     the linear interpolation of the crossing between samples; the continuation's first Newton
     correction does the rest). ``ValueError`` if x_k never crosses 0."""
     k, n = problem.phase_index, problem.n
-    xk = np.asarray(_states(problem, jnp.asarray(z), params, jnp.arange(SECTION_SAMPLES) / SECTION_SAMPLES))[:, k]
-    nxt = np.roll(xk, -1)
+    states = np.asarray(_states(problem, jnp.asarray(z), params, jnp.arange(SECTION_SAMPLES) / SECTION_SAMPLES))
+    xk, nxt = states[:, k], np.roll(states[:, k], -1)
     (up,) = np.nonzero((xk < 0) & (nxt >= 0))
     if up.size == 0:
         raise ValueError(f"the cycle never crosses x[{k}] = 0: no start for the component phase condition")
     i = int(up[0])
-    s = (i + xk[i] / (xk[i] - nxt[i])) / SECTION_SAMPLES
-    return jnp.asarray(z).at[:n].set(_states(problem, jnp.asarray(z), params, jnp.asarray([s]))[0])
+    theta = xk[i] / (xk[i] - nxt[i])
+    x0 = states[i] + theta * (np.roll(states, -1, axis=0)[i] - states[i])  # the samples', not a second program
+    return jnp.asarray(z).at[:n].set(x0)
 
 
 def switched_cycles(pipeline: FieldPipeline, result: FieldResult, *, depth: int = 1, kinds: tuple = SWITCH_KINDS,
