@@ -56,6 +56,8 @@ def test_newton_failure_keeps_points_and_says_why():
         (dict(lam_min=2.0, lam_max=1.0), "lam_min must be < lam_max"),
         (dict(max_points=1), "max_points"),
         (dict(max_turn_deg=120.0), "max_turn_deg"),
+        (dict(lam_max="16"), "lam_max must be a real number"),
+        (dict(max_rel_change=0.0), "max_rel_change must be > 0"),
     ],
 )
 def test_options_validated(kwargs, match):
@@ -84,3 +86,25 @@ def test_large_relative_change_is_refused_by_step_control():
     raw = wr.continuation(parabola, z0, jnp.array([1.0, 0.0]), jnp.asarray(1.0), options)
     z = np.asarray(raw.z[: int(raw.count)])
     assert np.max(np.abs(np.diff(z, axis=0)) / (np.abs(z[:-1]) + 1.0)) <= 0.05 + 1e-12
+
+
+def test_new_window_and_step_size_run_through_the_compiled_program():
+    """The float options are runtime values: a second window and step size reuse the program
+    the first call compiled (the residual is not traced again), and give exactly what a fresh
+    trace of the same settings gives."""
+    traces = []
+
+    def counted(z, args):
+        traces.append(None)
+        return parabola(z, args)
+
+    z0, direction, one = jnp.array([-1.5, 1.0 - 1.5**2]), jnp.array([1.0, 0.0]), jnp.asarray(1.0)
+    first = wr.continuation(counted, z0, direction, one, OPTIONS)
+    traced = len(traces)
+    other = wr.ContinuationOptions(ds=0.02, ds_max=0.05, max_points=200, lam_min=-1.5, lam_max=2.0, newton_tol=1e-11)
+    second = wr.continuation(counted, z0, direction, one, other)
+    assert traced > 0 and len(traces) == traced
+    fresh = wr.continuation(lambda z, args: parabola(z, args), z0, direction, one, other)  # a new function: traced
+    np.testing.assert_array_equal(np.asarray(second.z), np.asarray(fresh.z))
+    assert int(second.count) == int(fresh.count) > int(first.count)  # the smaller steps took effect
+    assert float(second.z[int(second.count) - 1, 1]) == -1.5  # ended on the new bound

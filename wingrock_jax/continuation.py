@@ -19,12 +19,12 @@ converged point for the next tangent. Its small solves are :func:`wingrock_jax.l
 """
 
 import enum
-import math
 from collections.abc import Callable
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import linalg
 from .validation import as_number
@@ -65,8 +65,28 @@ _MESSAGES = {
 }
 
 
+def _runtime(value):
+    """A float setting as a NumPy float64 scalar: an array leaf, so jit traces it (a Python
+    float would be static under ``eqx.filter_jit`` and recompile for every new value). Anything
+    else is kept as given, for ``__check_init__`` to refuse by name."""
+    if isinstance(value, (bool, str, bytes)) or np.ndim(value) != 0:
+        return value
+    try:
+        return np.float64(value)
+    except (TypeError, ValueError):
+        return value
+
+
+_RUNTIME_FIELDS = ("ds", "ds_min", "ds_max", "lam_min", "lam_max", "newton_tol", "grow", "shrink", "max_turn_deg",
+                   "max_corrector_ratio", "max_rel_change")
+
+
 class ContinuationOptions(eqx.Module):
-    """Step-size and termination settings (validated; all static, so changes recompile).
+    """Step-size and termination settings, validated at construction.
+
+    The float settings are runtime values (NumPy float64 leaves of this pytree: traced by
+    ``jit``/``filter_jit``, so a new step size, parameter window or tolerance reuses the
+    compiled program); the integer settings fix shapes or loop structure and are static.
 
     **Fields:** ``ds`` initial step, ``ds_min``/``ds_max`` clamps (units of the norm of z);
     ``max_points`` buffer capacity; ``max_attempts`` cap on all step attempts (default
@@ -78,24 +98,28 @@ class ContinuationOptions(eqx.Module):
     largest change of any component per step, relative to (|z_i| + 1) (periods, amplitudes).
     """
 
-    ds: float = eqx.field(static=True, default=0.02)
-    ds_min: float = eqx.field(static=True, default=1e-7)
-    ds_max: float = eqx.field(static=True, default=0.1)
+    ds: float = eqx.field(converter=_runtime, default=0.02)
+    ds_min: float = eqx.field(converter=_runtime, default=1e-7)
+    ds_max: float = eqx.field(converter=_runtime, default=0.1)
     max_points: int = eqx.field(static=True, default=400)
     max_attempts: int = eqx.field(static=True, default=0)
-    lam_min: float = eqx.field(static=True, default=-jnp.inf)
-    lam_max: float = eqx.field(static=True, default=jnp.inf)
-    newton_tol: float = eqx.field(static=True, default=1e-10)
+    lam_min: float = eqx.field(converter=_runtime, default=-jnp.inf)
+    lam_max: float = eqx.field(converter=_runtime, default=jnp.inf)
+    newton_tol: float = eqx.field(converter=_runtime, default=1e-10)
     newton_max_iter: int = eqx.field(static=True, default=8)
     easy_iter: int = eqx.field(static=True, default=3)
     hard_iter: int = eqx.field(static=True, default=5)
-    grow: float = eqx.field(static=True, default=1.5)
-    shrink: float = eqx.field(static=True, default=0.5)
-    max_turn_deg: float = eqx.field(static=True, default=20.0)
-    max_corrector_ratio: float = eqx.field(static=True, default=0.5)
-    max_rel_change: float = eqx.field(static=True, default=0.25)
+    grow: float = eqx.field(converter=_runtime, default=1.5)
+    shrink: float = eqx.field(converter=_runtime, default=0.5)
+    max_turn_deg: float = eqx.field(converter=_runtime, default=20.0)
+    max_corrector_ratio: float = eqx.field(converter=_runtime, default=0.5)
+    max_rel_change: float = eqx.field(converter=_runtime, default=0.25)
 
     def __check_init__(self):
+        for name in _RUNTIME_FIELDS:
+            value = getattr(self, name)
+            if not isinstance(value, np.float64) or np.isnan(value):
+                raise ValueError(f"{name} must be a real number, got {value!r}")
         for name in ("ds", "ds_min", "ds_max", "newton_tol"):
             if not as_number(name, getattr(self, name)) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -111,6 +135,9 @@ class ContinuationOptions(eqx.Module):
             raise ValueError(f"max_turn_deg must be in (0, 90), got {self.max_turn_deg}")
         if not 0.0 < float(self.shrink) < 1.0 <= float(self.grow):
             raise ValueError("shrink must be in (0, 1) and grow >= 1")
+        for name in ("max_corrector_ratio", "max_rel_change"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
     @property
     def attempts(self) -> int:
@@ -247,7 +274,7 @@ def continuation(
     o = options
     z0 = jnp.asarray(z0, dtype=jnp.float64)
     cap = int(o.max_points)
-    cos_turn = math.cos(math.radians(o.max_turn_deg))
+    cos_turn = jnp.cos(jnp.deg2rad(o.max_turn_deg))
     d0 = jnp.asarray(direction, dtype=jnp.float64)
     mon_shape = jax.eval_shape(monitor, z0, jax.eval_shape(jax.jacfwd(residual), z0, args), args)
     mon_buf = jax.tree.map(lambda leaf: jnp.full((cap,) + leaf.shape, jnp.nan, dtype=leaf.dtype), mon_shape)

@@ -71,11 +71,12 @@ class ShootingMonitor(eqx.Module):
 class StageStop(eqx.Module):
     """Stop when the conditioning passes ``max_growth``, the period passes ``max_period``, or
     (``amplitude_index`` >= 0) the component falls below half its starting value (the branch is
-    back at its Hopf point)."""
+    back at its Hopf point). The bounds are runtime values (float64 leaves: a new bound does not
+    recompile)."""
 
     n: int = eqx.field(static=True)
-    max_growth: float = eqx.field(static=True)
-    max_period: float = eqx.field(static=True)
+    max_growth: float = eqx.field(converter=np.float64)
+    max_period: float = eqx.field(converter=np.float64)
     amplitude_index: int = eqx.field(static=True, default=-1)
 
     def __call__(self, z, monitor, params, z_start):

@@ -69,7 +69,9 @@ def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOp
 
 
 class FieldPipeline(eqx.Module):
-    """Everything static in :func:`member` (hashable: one compiled program per pipeline).
+    """The configuration of :func:`member`: one compiled program per pipeline, whatever the
+    float settings of its options (step sizes, range, tolerances: traced, see
+    :class:`~wingrock_jax.continuation.ContinuationOptions`).
 
     Build it with :func:`field_pipeline`.
     """

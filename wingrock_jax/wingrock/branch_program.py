@@ -127,7 +127,10 @@ def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, leaves: 
 
 
 class Config(eqx.Module):
-    """Everything static in the program (hashable; its repr is part of the stored program's key)."""
+    """The program's configuration. Its array leaves (the continuation options' float settings:
+    step sizes, α window, tolerances) are inputs of the program; the rest is static, and its
+    repr is part of the stored program's key, so a new α window or step size loads the same
+    stored program."""
 
     problem: PeriodicOrbitProblem
     options: ContinuationOptions
@@ -220,12 +223,22 @@ def member(config: Config, params, guess: HopfGuess):
     }
 
 
-def traced_program(config: Config, batched: bool):
-    """The jitted program: one parameter set, or a batch (leading axis) under ``vmap``. A batch
-    runs on the device its inputs are on; :mod:`wingrock_jax.wingrock.sweep` feeds every device its own
-    batches (one thread per device), so no program spans devices."""
-    body = functools.partial(member, config)
-    return jax.jit(jax.vmap(body) if batched else body)
+def split(config: Config) -> tuple[Config, Config]:
+    """(static, runtime) parts of ``config``: ``runtime`` holds its array leaves (the program's
+    inputs), ``static`` the rest (the program's key)."""
+    runtime, static = eqx.partition(config, eqx.is_array)
+    return static, runtime
+
+
+def traced_program(static: Config, batched: bool):
+    """The jitted program on ``(params, guess, runtime)``: one parameter set, or a batch (leading
+    axis of params and guess; one ``runtime`` for all) under ``vmap``. A batch runs on the device
+    its inputs are on; :mod:`wingrock_jax.wingrock.sweep` feeds every device its own batches
+    (one thread per device), so no program spans devices."""
+    def body(params, guess, runtime):
+        return member(eqx.combine(runtime, static), params, guess)
+
+    return jax.jit(jax.vmap(body, in_axes=(0, 0, None)) if batched else body)
 
 
 # The modules the program is built from: a stored program is reused only by their code.
@@ -266,24 +279,27 @@ def store_dir() -> Path | None:
 
 def run(config: Config, batched: bool, args, place=lambda leaves: leaves):
     """Run the program on ``args = (params, guess)`` (batched along a leading axis when
-    ``batched``); ``place`` puts the flat leaves on a device. Returns the output tree."""
-    leaves, in_tree = jax.tree.flatten(args)
+    ``batched``) and the runtime part of ``config``; ``place`` puts the flat leaves on a device.
+    Returns the output tree."""
+    static, runtime = split(config)
+    leaves, in_tree = jax.tree.flatten((*args, runtime))
     avals = tuple((np.shape(x), np.asarray(x).dtype.str) for x in leaves)
-    return program(config, batched, in_tree, avals)(place(leaves))
+    return program(static, batched, in_tree, avals)(place(leaves))
 
 
-def program(config: Config, batched: bool, in_tree, avals: tuple):
+def program(static: Config, batched: bool, in_tree, avals: tuple):
     """The program (see :func:`traced_program`) on flat leaves ``(params leaves..., guess
-    leaves...)``, returning the output tree; loaded from the store when it is there (module
-    docstring), else traced and stored. ``avals``: ((shape, dtype string), ...) of the leaves.
-    The entry does not depend on the device (every device and process loads the same one)."""
-    key = hashlib.sha256(repr((config, avals, bool(batched), source_digest())).encode()).hexdigest()[:32]
-    return _program(config, key, bool(batched), in_tree, avals)
+    leaves..., runtime config leaves...)``, returning the output tree; loaded from the store
+    when it is there (module docstring), else traced and stored. ``avals``: ((shape, dtype
+    string), ...) of the leaves. The entry does not depend on the device (every device and
+    process loads the same one), nor on the runtime values."""
+    key = hashlib.sha256(repr((static, avals, bool(batched), source_digest())).encode()).hexdigest()[:32]
+    return _program(static, key, bool(batched), in_tree, avals)
 
 
 @functools.lru_cache(maxsize=64)
-def _program(config: Config, key: str, batched: bool, in_tree, avals: tuple):
-    traced = traced_program(config, batched)
+def _program(static: Config, key: str, batched: bool, in_tree, avals: tuple):
+    traced = traced_program(static, batched)
 
     def flat(*leaves):
         return traced(*jax.tree.unflatten(in_tree, leaves))
