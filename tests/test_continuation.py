@@ -73,6 +73,12 @@ def test_branch_save_load_and_csv(tmp_path, nominal_branch):
     np.testing.assert_array_equal(loaded.multipliers, nominal_branch.multipliers)
     assert [sp.lam for sp in loaded.folds] == [sp.lam for sp in nominal_branch.folds]
     assert loaded.termination == nominal_branch.termination
+    with pytest.raises(ValueError, match="carries no problem"):  # not saved: a clear error where needed
+        loaded.computed_with()
+    problem, params = nominal_branch.computed_with()  # what it was computed with: its points solve it
+    k = len(nominal_branch) // 2
+    z = np.concatenate([nominal_branch.x0[k], [nominal_branch.period[k], nominal_branch.lam[k]]])
+    assert float(jnp.max(jnp.abs(problem.residual(jnp.asarray(z), params)))) < 1e-9
     nominal_branch.to_csv(tmp_path / "b.csv", lam_name="alpha_deg")
     rows = (tmp_path / "b.csv").read_text().splitlines()
     assert rows[0].startswith("alpha_deg,period,beta_0") and len(rows) == len(nominal_branch) + 1

@@ -33,7 +33,7 @@ CHILD = textwrap.dedent(
     res = sw.sweep(json.loads(sys.argv[3]), chunk_size=8)
     assert jax.process_count() == 2 and len(jax.local_devices()) == 2
     json.dump({"process": jax.process_index(), "devices": len(jax.devices()), "records": res.records(),
-               "count": res.raw["count"].tolist()}, sys.stdout)
+               "count": res.raw.count.tolist()}, sys.stdout)
     """
 )
 
@@ -84,6 +84,6 @@ def test_two_processes_equal_one():
     for out in outs:
         assert out["devices"] == 4  # each process sees all four devices, computes on its own two
         assert [r["params"]["omega"] for r in out["records"]] == MEMBERS
-        np.testing.assert_array_equal(out["count"], want.raw["count"])
+        np.testing.assert_array_equal(out["count"], want.raw.count)
         _assert_same(out["records"], want_records)
     assert sorted(o["process"] for o in outs) == [0, 1]

@@ -118,8 +118,8 @@ def test_the_jump_past_a_torus_point_against_a_long_simulation(loss_sweep):
         alphas = [rec["jump_alpha_deg"] + offset for rec in records]
         ks = [_small_cycle_below(loss_sweep, i, a) for i, a in zip((1, 2), alphas)]
         out = quasi_static_jumps(loss_sweep.problem, params, alphas,
-                                 [raw["z"][i][k, :n] for i, k in zip((1, 2), ks)],
-                                 [raw["monitor"]["peaks"][i][k, 1] for i, k in zip((1, 2), ks)],
+                                 [raw.z[i][k, :n] for i, k in zip((1, 2), ks)],
+                                 [raw.monitor["peaks"][i][k, 1] for i, k in zip((1, 2), ks)],
                                  [a + 10e-9 for a in alphas], index=1, coarse_step=1e-9, fine_step=1e-9)
         if jumps:
             np.testing.assert_allclose(out["lam_jump"], alphas, atol=1e-7)
@@ -130,6 +130,6 @@ def test_the_jump_past_a_torus_point_against_a_long_simulation(loss_sweep):
 
 def _small_cycle_below(result, i, alpha):
     """The last branch point of member ``i`` at or below ``alpha`` before its first fold."""
-    lam = result.raw["z"][i][:, -1]
-    first_fold = int(result.fold_index[i, 0])
+    lam = result.raw.z[i][:, -1]
+    first_fold = int(result.folds.index[i, 0])
     return int(np.nonzero(lam[: first_fold + 1] <= alpha)[0][-1])

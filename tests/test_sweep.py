@@ -124,12 +124,13 @@ def test_failing_member_does_not_spoil_the_others(batch, records):
     assert int(batch.outcome[3]) == bp.START_FAILED
     assert bad["termination"] == bp.OUTCOME_MESSAGES[bp.START_FAILED]
     assert bad["folds"] == [] and bad["jump"] is None and bad["hysteresis_width_deg"] is None
-    assert int(batch.raw["count"][3]) == 0
+    assert int(batch.raw.count[3]) == 0
     # The same three members without the failing one (same bucket: no recompilation).
     alone = sw.sweep([4.8, 4.5, 4.2])
-    for key in ("fold_z", "upper_z", "hopf_alpha_deg", "lyapunov"):
+    for key in ("upper_z", "hopf_alpha_deg", "lyapunov"):
         np.testing.assert_array_equal(alone.data[key], batch.data[key][:3])
-    np.testing.assert_array_equal(alone.raw["z"], batch.raw["z"][:3])
+    np.testing.assert_array_equal(alone.folds.z, batch.folds.z[:3])
+    np.testing.assert_array_equal(alone.raw.z, batch.raw.z[:3])
 
 
 def test_bucket_sizes():

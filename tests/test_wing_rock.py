@@ -127,6 +127,25 @@ def test_five_percent_above_nominal_keeps_folds():
     np.testing.assert_allclose(lams, [12.961074564, 14.773172629], atol=1e-6)
 
 
+def test_new_alpha_window_reuses_the_branch_program(nominal_branch, monkeypatch):
+    """The α window is an input of the stored branch program, not part of its key: a narrower
+    window gets no new program, and its branch is the nominal one up to the new bound, where it
+    ends exactly."""
+    from wingrock_jax.wingrock import branch_program as bp
+
+    built = []
+    stored_program = bp.stored_program
+    monkeypatch.setattr(bp, "stored_program", lambda *args: built.append(args[2]) or stored_program(*args))
+    narrow = wr.wing_rock_branch("augmented", 4.8, 0.2, 1.0, 12.5, 16.0)
+    assert built == []
+    k = len(narrow) - 1
+    assert narrow.lam[k] == 16.0 and narrow.termination == "parameter bound reached"
+    assert nominal_branch.lam.max() > 16.0
+    np.testing.assert_array_equal(narrow.lam[:k], nominal_branch.lam[:k])
+    np.testing.assert_array_equal(narrow.x0[:k], nominal_branch.x0[:k])
+    assert [sp.lam for sp in narrow.folds] == [sp.lam for sp in nominal_branch.folds]
+
+
 @pytest.mark.parametrize("side, expect_large", [(-0.005, False), (0.005, True)])
 def test_upper_fold_confirmed_by_simulation(nominal_branch, side, expect_large):
     """Just below the first fold a small stable cycle attracts a small perturbation; just above

@@ -71,7 +71,10 @@ class Branch:
     ``lam`` (N,) parameter values in branch units (the problem's λ divided by its scale);
     ``period`` (N,) [s]; ``x0`` (N, n) phase points; ``peaks`` (N, n) peak |x_i|;
     ``multipliers`` (N, n) complex Floquet multipliers, trivial first; ``stable`` (N,) bool;
-    ``special_points``; ``termination`` (why the branch ended); ``metadata`` (model, params, ...).
+    ``special_points``; ``termination`` (why the branch ended); ``metadata`` (model, params, ...);
+    ``problem`` and ``params``: the problem (with its λ in branch units times its scale) and the
+    parameter pytree the branch was computed with, for the code that works on it further (orbits,
+    sensitivities, switching); not saved: a loaded branch has None (:meth:`computed_with`).
     """
 
     lam: np.ndarray
@@ -85,6 +88,15 @@ class Branch:
     termination: str
     state_names: tuple[str, ...]
     metadata: dict = dataclasses.field(default_factory=dict)
+    problem: object = dataclasses.field(default=None, repr=False, compare=False)
+    params: object = dataclasses.field(default=None, repr=False, compare=False)
+
+    def computed_with(self) -> tuple:
+        """``(problem, params)`` of the branch; ``ValueError`` for a branch that carries none (one
+        loaded from files: pass the problem and parameters explicitly)."""
+        if self.problem is None or self.params is None:
+            raise ValueError("branch carries no problem and params (a branch loaded from files): pass them explicitly")
+        return self.problem, self.params
 
     def __len__(self) -> int:
         return int(self.lam.shape[0])

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import linalg
+from .program_store import exportable
 from .validation import as_number
 
 
@@ -144,6 +145,7 @@ class ContinuationOptions(eqx.Module):
         return int(self.max_attempts) or 4 * int(self.max_points)
 
 
+@exportable  # stored programs return it (wing-rock branch program)
 class RawBranch(eqx.Module):
     """Fixed-capacity result of :func:`continuation` (arrays padded with NaN past ``count``).
 

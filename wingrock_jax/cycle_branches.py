@@ -239,7 +239,7 @@ def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> Cy
         branch = Branch(lam=cat("lam"), period=cat("period"), x0=cat("x0"), peaks=cat("peaks"),
                         multipliers=cat("multipliers"), stable=cat("stable"), tangent_lam=cat("tangent_lam"),
                         special_points=sorted([sp for p, _ in parts for sp in p.special_points], key=lambda s: s.index),
-                        termination="", state_names=parts[0][0].state_names)
+                        termination="", state_names=parts[0][0].state_names, problem=problem, params=params)
         termination = _termination(raws[-1], branch, max_growth, max_period)
     branch.termination = termination
     # as raw_to_branch records them: per point, and the brackets not confirmed (on the joined branch)

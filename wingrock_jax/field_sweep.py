@@ -38,7 +38,7 @@ from .continuation import ContinuationOptions, RawBranch, Status
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options, first_sign_changes
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
-from .periodic import hopf_start, periodic_branch, raw_to_branch
+from .periodic import LocatedFolds, hopf_start, periodic_branch, raw_to_branch
 from .shooting import PeriodicOrbitProblem, peak_abs, refined
 
 # Key added to the cycles' parameter dict (traced, so one program serves every member and Hopf
@@ -146,8 +146,7 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
 
     z_fold, ok, res, _ = jax.vmap(fold)(seg_a, raw.tangent[ks], raw.z[ks + 1])
     peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, cparams, PEAK_SAMPLES)))(z_fold)
-    return {"raw": raw, "fold_index": slots, "fold_z": z_fold, "fold_ok": used & ok, "fold_residual": res,
-            "fold_peaks": peaks, "n_fold_brackets": n_brackets}
+    return {"raw": raw, "folds": LocatedFolds(slots, z_fold, used & ok, res, peaks, {}), "n_fold_brackets": n_brackets}
 
 
 def member(pipeline: FieldPipeline, params: dict, x0, max_period):
@@ -205,17 +204,12 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
         cyc = jax.tree.map(lambda a: a[slot], out["cycles"])
         raw: RawBranch = cyc["raw"]
         cparams = {**{k: jnp.asarray(v) for k, v in params.items()}, SHIFT: point.x}
-        located = {
-            int(cyc["fold_index"][i]): (cyc["fold_z"][i], bool(cyc["fold_ok"][i]), float(cyc["fold_residual"][i]),
-                                        cyc["fold_peaks"][i], {})
-            for i in range(pipeline.max_folds) if int(cyc["fold_index"][i]) >= 0
-        }
         meta = {"hopf": hopf_metadata(point), "hopf_equilibrium": [float(v) for v in point.x],
                 "parameter": pipeline.equilibria.parameter}
         if int(raw.count) == 0:
             branch = None
         else:
-            branch = raw_to_branch(pipeline.cycles, cparams, raw, located_folds=located, metadata=meta)
+            branch = raw_to_branch(pipeline.cycles, cparams, raw, located_folds=cyc["folds"], metadata=meta)
         hopf.append(point)
         branches.append(branch)
     unlocated = int(eq.n_hopf_brackets) - len(hopf)

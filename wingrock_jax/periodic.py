@@ -14,6 +14,7 @@ from .branch import Branch, SpecialPoint
 from .continuation import ContinuationOptions, RawBranch, Status, continuation, newton_corrector
 from .errors import SolverError
 from .hopf import HopfPoint, hopf_cycle_guess
+from .program_store import exportable
 from .shooting import (
     PeriodicOrbitProblem,
     floquet_multipliers,
@@ -207,6 +208,38 @@ def _continue_periodic(problem, params, z0, direction, options, amplitude_index,
     return periodic_branch(problem, params, z0, direction, options, amplitude_index, max_period, centre)
 
 
+@exportable
+class LocatedFolds(eqx.Module):
+    """Folds of a branch located inside a compiled program, in ``k`` padded slots in branch order.
+
+    ``index`` (k,) the bracket (the branch point just before the fold; -1: an unused slot);
+    ``z`` (k, n + 2) the located unknowns; ``ok`` (k,) located and inside the bracket;
+    ``residual`` (k,) |t_λ| at the fold; ``peaks`` (k, n) peak |x_i| of the fold's orbit;
+    ``extra``: a pytree of (k, ...) arrays, slot by slot the fold's
+    :attr:`~wingrock_jax.branch.SpecialPoint.extra` (e.g. ``{"dlam_dparams": {name: (k,)}}``).
+    A batch has a leading member axis on every array.
+    """
+
+    index: jax.Array
+    z: jax.Array
+    ok: jax.Array
+    residual: jax.Array
+    peaks: jax.Array
+    extra: dict
+
+    def by_bracket(self) -> dict:
+        """The used slots of one branch (concrete arrays) as {bracket index: slot values}, the
+        values ``(z, ok, residual, peaks, extra)`` with ``extra`` in Python floats."""
+        out = {}
+        for s in range(int(np.shape(self.index)[0])):
+            k = int(self.index[s])
+            if k >= 0:
+                extra = jax.tree.map(lambda a: float(a[s]), self.extra)
+                out[k] = (np.asarray(self.z[s]), bool(self.ok[s]), float(self.residual[s]), np.asarray(self.peaks[s]),
+                          extra)
+        return out
+
+
 def raw_to_branch(
     problem: PeriodicOrbitProblem,
     params,
@@ -215,7 +248,7 @@ def raw_to_branch(
     state_names=None,
     locate_special: bool = True,
     metadata: dict | None = None,
-    located_folds: dict | None = None,
+    located_folds: LocatedFolds | None = None,
 ) -> Branch:
     """Trim a :class:`RawBranch`, classify stability, detect, locate and check special points.
 
@@ -231,11 +264,10 @@ def raw_to_branch(
     With the integral phase condition, each bracket k is located against point k, the
     reference point k + 1 was computed with.
 
-    ``located_folds``: folds located elsewhere (inside a compiled branch program), by bracket
-    index k: ``(z (n + 2,), converged, residual, peaks (n,), extra)``, ``extra`` a dict for
-    :attr:`SpecialPoint.extra` (e.g. ``dlam_dparams``); those brackets are not located again
-    (unless that failed).
+    ``located_folds``: folds located inside a compiled branch program (:class:`LocatedFolds`
+    of this branch); those brackets are not located again (unless that failed).
     """
+    located = {} if located_folds is None else located_folds.by_bracket()
     count = int(raw.count)
     z = np.asarray(raw.z[:count])
     mon = jax.tree.map(lambda a: np.asarray(a[:count]), raw.monitor)
@@ -254,8 +286,8 @@ def raw_to_branch(
                 continue
             against_k = problem.with_reference(z[k])
             point = None
-            if kind == "fold" and located_folds and k in located_folds:
-                point = _located_fold(problem, k, z, *located_folds[k])
+            if kind == "fold" and k in located:
+                point = _located_fold(problem, k, z, *located[k])
             point = point or _special_point(kind, k, against_k, params, z, tangents, values, locate_special)
             reason = None
             if locate_special and point.status != "converged":
@@ -286,6 +318,8 @@ def raw_to_branch(
         termination=Status(int(raw.status)).message,
         state_names=tuple(state_names or (f"x{i}" for i in range(n))),
         metadata=meta,
+        problem=problem,
+        params=params,
     )
 
 

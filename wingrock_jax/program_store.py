@@ -10,8 +10,9 @@ full disk) costs a warning, never the computation.
 
 Programs are stored with ``jax.export``'s own serialisation (``Exported.serialize`` /
 ``jax.export.deserialize``; needs the ``flatbuffers`` package), never pickle: the output pytree
-(dicts, lists, tuples of arrays) is part of the serialised program. Inputs are flat arrays, so
-the caller flattens custom pytrees (equinox Modules) before the call.
+(dicts, lists, tuples of arrays, and equinox Modules registered with :func:`exportable`) is
+part of the serialised program. Inputs are flat arrays, so the caller flattens custom pytrees
+(equinox Modules) before the call.
 """
 
 import hashlib
@@ -94,6 +95,22 @@ def store_entry(file: Path, key: str, payload: bytes) -> None:
         write_entry(file, key, payload)
     except OSError as err:
         logger.warning("wingrock-jax: could not store %s (%s); continuing without it", Path(file).name, err.strerror)
+
+
+def exportable(cls):
+    """Register the equinox Module class ``cls`` (array fields only, no static ones) for
+    ``jax.export``'s serialisation of output trees, under its module and class name; returns
+    ``cls``. A program may then return ``cls`` instances, and a stored program rebuilds them."""
+    import jax
+
+    jax.export.register_pytree_node_serialization(
+        cls,
+        serialized_name=f"{cls.__module__}.{cls.__qualname__}",
+        serialize_auxdata=lambda aux: b"",
+        deserialize_auxdata=lambda data: None,
+        from_children=lambda aux, children: cls(*children),
+    )
+    return cls
 
 
 def stored_program(store: Path | None, name: str, key: str, fn: Callable, specs) -> Callable:

@@ -31,7 +31,6 @@ tracing. A damaged or mismatched entry is dropped with a warning and rebuilt; a 
 cannot be written falls back to tracing.
 """
 
-import dataclasses
 import functools
 import hashlib
 import io
@@ -48,16 +47,17 @@ from .. import linalg
 from .._params_access import set_param
 from ..bifurcations import fold_on_segment, point_on_branch
 from ..branch import Branch
-from ..continuation import ContinuationOptions, RawBranch
+from ..continuation import ContinuationOptions
 from ..equilibrium_branch import first_sign_changes
 from ..errors import SolverError
 from ..hopf import HopfPoint, hopf_system, lyapunov_coefficient
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
-from ..periodic import amplitude_index, continue_periodic, hopf_start, is_stable, raw_to_branch
+from ..periodic import LocatedFolds, amplitude_index, continue_periodic, hopf_start, is_stable, raw_to_branch
 from ..program_store import load_checked, store_entry, stored_program
 from ..shooting import PeriodicOrbitProblem, peak_abs
 from .defaults import OSCILLATOR
 from .models import get_model, wing_rock_params
+from .jump import jump_alpha
 from .problem import N_STEPS, default_options, wing_rock_hopf, wing_rock_problem
 from .ranges import ALPHA_MAX_DEG, ALPHA_MIN_DEG, check_alpha_window
 from .records import hopf_record_from_values
@@ -176,8 +176,8 @@ def member(config: Config, params, guess: HopfGuess):
     # cycle at that α on the branch after the last fold.
     subcritical = hopf.lyapunov > 0
     alpha_h = hopf.lam / problem.parameter_scale
-    jump_alpha = jnp.where(subcritical, alpha_h, z_fold[0, -1])
-    has_jump = start_ok & (subcritical | (n_folds > 0))
+    jump, has_jump = jump_alpha(subcritical, alpha_h, z_fold[0, -1], n_folds)
+    has_jump = start_ok & has_jump
     last = jnp.where(n_folds > 0, ks[jnp.maximum(n_folds - 1, 0)] + 1, 0)
     lam = raw.z[:, -1]
     mu = raw.monitor["multipliers"]
@@ -186,16 +186,16 @@ def member(config: Config, params, guess: HopfGuess):
     cross = (
         (idx >= last)
         & (idx + 1 < raw.count)
-        & ((lam[:-1] - jump_alpha) * (lam[1:] - jump_alpha) <= 0)
+        & ((lam[:-1] - jump) * (lam[1:] - jump) <= 0)
         & stable[:-1]
         & stable[1:]
     )
     k_up = jnp.argmax(cross)
     up_found = jnp.any(cross) & has_jump
-    s = (jump_alpha - lam[k_up]) / (lam[k_up + 1] - lam[k_up])
+    s = (jump - lam[k_up]) / (lam[k_up + 1] - lam[k_up])
     up_guess = raw.z[k_up] + jnp.clip(s, 0.0, 1.0) * (raw.z[k_up + 1] - raw.z[k_up])
     e_lam = jnp.zeros(n + 2).at[-1].set(1.0)
-    z_up, _, up_conv = point_on_branch(problem, params, up_guess, e_lam, jump_alpha, 1e-12)
+    z_up, _, up_conv = point_on_branch(problem, params, up_guess, e_lam, jump, 1e-12)
     up_ok = up_found & up_conv
     # Peaks of every located point (folds, upper cycle) through one vmapped integration.
     located_peaks = jax.vmap(lambda z: _peaks(problem, z, params))(jnp.concatenate([z_fold, z_up[None]]))
@@ -207,15 +207,10 @@ def member(config: Config, params, guess: HopfGuess):
         "lyapunov": hopf.lyapunov,
         "hopf_derivatives": hopf_derivatives,
         "outcome": outcome,
-        "raw": {f.name: getattr(raw, f.name) for f in dataclasses.fields(raw)},
+        "raw": raw,
         "n_fold_brackets": n_brackets,
-        "fold_index": slots,
-        "fold_z": z_fold,
-        "fold_ok": fold_ok,
-        "fold_residual": res,
-        "fold_peaks": fold_peaks,
-        "fold_derivatives": fold_derivatives,
-        "jump_alpha_deg": jump_alpha,
+        "folds": LocatedFolds(slots, z_fold, fold_ok, res, fold_peaks, {"dlam_dparams": fold_derivatives}),
+        "jump_alpha_deg": jump,
         "has_jump": has_jump,
         "upper_z": z_up,
         "upper_ok": up_ok,
@@ -247,7 +242,7 @@ _PROGRAM_SOURCES = (
     "equilibrium_branch.py", "hopf.py",
     "integrators.py", "linalg.py", "parameter_derivatives.py", "periodic.py", "program_store.py", "shooting.py",
     "validation.py", "wingrock/branch_program.py", "wingrock/defaults.py", "wingrock/problem.py",
-    "wingrock/ranges.py", "wingrock/records.py", "wingrock/models/__init__.py", "wingrock/models/params.py",
+    "wingrock/ranges.py", "wingrock/records.py", "wingrock/jump.py", "wingrock/models/__init__.py", "wingrock/models/params.py",
     "wingrock/models/equations.py",
 )
 
@@ -368,23 +363,11 @@ def configure(model: str, phase: str, n_steps: int, options: ContinuationOptions
     return Config(problem, options, j, int(max_folds)), guess
 
 
-def raw_branch(raw: dict) -> RawBranch:
-    """The continuation buffers of one program output (``member(...)["raw"]``) as a RawBranch."""
-    return RawBranch(**{f.name: raw[f.name] for f in dataclasses.fields(RawBranch)})
-
-
 def branch_from_output(config: Config, params, out: dict, state_names, metadata: dict) -> Branch:
     """A :class:`Branch` from one program output: its located folds as the fold points, other
     special points (period doubling, torus; none on the wing-rock branches) located as usual."""
-    located = {}
-    for s in range(config.max_folds):
-        k = int(out["fold_index"][s])
-        if k >= 0:
-            extra = {"dlam_dparams": {k: float(d[s]) for k, d in out["fold_derivatives"].items()}}
-            located[k] = (out["fold_z"][s], bool(out["fold_ok"][s]), float(out["fold_residual"][s]), out["fold_peaks"][s],
-                          extra)
-    return raw_to_branch(config.problem, params, raw_branch(out["raw"]), state_names=state_names,
-                         metadata=metadata, located_folds=located)
+    return raw_to_branch(config.problem, params, out["raw"], state_names=state_names, metadata=metadata,
+                         located_folds=out["folds"])
 
 
 MAX_FOLDS = 4  # fold slots of a single branch; more folds are located after the program

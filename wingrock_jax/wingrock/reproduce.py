@@ -50,7 +50,8 @@ from . import sweep_plots
 from .branch_program import MAX_FOLDS, wing_rock_branch
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
 from .problem import DEG, wing_rock_hopf, wing_rock_problem
-from .records import hopf_record, in_branch_units, special_record
+from .jump import hysteresis_window
+from .records import hopf_record, special_record
 from .sweep import grid, sweep
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
@@ -347,13 +348,6 @@ def _maxima_per_period(signal: np.ndarray) -> int:
     return int(np.sum((signal > np.roll(signal, 1)) & (signal >= np.roll(signal, -1))))
 
 
-def _hysteresis(branch: Branch) -> list[float] | None:
-    """[α_lo, α_hi] [deg] between the α values where a stable state ends (folds that end a stable
-    part, a subcritical Hopf point): where two attractors coexist; None without a jump."""
-    ends = [at for at, _ in in_branch_units(branch).attractor_ends()]
-    return [min(ends), max(ends)] if len(ends) >= 2 else None
-
-
 def _cycle_record(cycle: Cycle, state_names) -> dict:
     info = get_model("lateral")
     n = cycle.trajectory.shape[1]
@@ -380,7 +374,7 @@ def summary(res: PaperResults) -> dict:
             "hopf": branch.metadata["hopf"],
             "folds": folds,
             "n_folds": len(folds),
-            "hysteresis_deg": _hysteresis(branch),
+            "hysteresis_deg": hysteresis_window(branch),
             "branch": {"n_points": len(branch), "alpha_min_deg": float(branch.lam.min()),
                        "alpha_max_deg": float(branch.lam.max()), "termination": branch.termination},
         })

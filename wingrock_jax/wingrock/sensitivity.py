@@ -15,7 +15,7 @@ from ..sensitivity import fold_point, fold_sensitivity, hopf_sensitivity, hopf_v
 from ..shooting import PeriodicOrbitProblem
 from .defaults import OSCILLATOR
 from .models import WingRockParams, get_model, wing_rock_params
-from .problem import N_STEPS, wing_rock_hopf, wing_rock_problem
+from .problem import wing_rock_hopf, wing_rock_problem
 from .ranges import check_parameter_values
 
 
@@ -70,18 +70,11 @@ def fold_jacobian(
     return fold_sensitivity(fold, problem, params, leaves, roll_index, quantities=fold_quantities)
 
 
-def _branch_problem(branch: Branch, model: str | None):
-    meta = branch.metadata
-    model = model or meta.get("model", "augmented")
-    return model, wing_rock_problem(model, meta.get("phase", "p"), int(meta.get("n_steps", N_STEPS)))
-
-
 def _branch_params(branch: Branch | None, params):
     if params is not None:
         return params
-    if branch is not None and "params" in branch.metadata:
-        p = branch.metadata["params"]
-        return wing_rock_params(14.3, p["omega"], p["delta"], p["eps"])
+    if branch is not None:
+        return branch.computed_with()[1]
     raise ValueError("params must be given (a WingRockParams) when a SpecialPoint is passed")
 
 
@@ -95,8 +88,9 @@ def fold_sensitivities(
     """d(quantity)/d(leaf) at located folds: degrees of α per unit parameter by default.
 
     **Arguments:**
-    - ``branch_or_fold``: a :class:`Branch` (model, params, phase read from its metadata) or a
-      converged fold :class:`SpecialPoint` (then ``params`` is required).
+    - ``branch_or_fold``: a :class:`Branch` (its problem and params: :meth:`Branch.computed_with`;
+      a branch loaded from files carries none) or a converged fold :class:`SpecialPoint` (then
+      ``params`` is required).
     - ``model``: "augmented" or "lateral" (default: the branch's model, else "augmented").
     - ``params``: :class:`WingRockParams` (default: the branch's ω, δ, ε).
     - ``leaves``: parameter names to differentiate by.
@@ -108,7 +102,8 @@ def fold_sensitivities(
     if quantity not in ("alpha_deg", "period_s", "peak_roll_deg"):
         raise ValueError(f"quantity must be one of alpha_deg, period_s, peak_roll_deg, got {quantity!r}")
     if isinstance(branch_or_fold, Branch):
-        model, problem = _branch_problem(branch_or_fold, model)
+        model = model or branch_or_fold.metadata.get("model", "augmented")  # the roll's state index
+        problem = branch_or_fold.computed_with()[0]
         params = _branch_params(branch_or_fold, params)
         roll = get_model(model).roll_index
         return [

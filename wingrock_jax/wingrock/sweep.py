@@ -38,6 +38,7 @@ from .branch_program import (
     configure,
     run,
 )
+from .jump import hysteresis_width
 from .models import get_model, wing_rock_params
 from .orbit import cycle_near_fold, quasi_static_jumps
 from .problem import N_STEPS, default_options
@@ -71,11 +72,11 @@ class SweepResult:
     """Results of :func:`sweep` for B members (NumPy arrays, leading axis B).
 
     ``omega``, ``delta``, ``eps`` (B,) the parameter sets; ``hopf_alpha_deg``, ``hopf_frequency``
-    [rad/s], ``lyapunov`` (B,); ``outcome`` (B,) an ``OUTCOME_MESSAGES`` code; ``raw``: dict of
-    the batched continuation buffers (``z`` (B, cap, n + 2) with λ = α [deg], ``tangent``,
-    ``monitor``, ``count``, ``status``); ``fold_*`` (B, max_folds, ...) padded fold slots in branch
-    order (``fold_index`` -1 when unused, ``fold_ok`` located and inside its bracket);
-    ``n_fold_brackets`` (B,) folds detected (more than ``max_folds`` means some were dropped);
+    [rad/s], ``lyapunov`` (B,); ``outcome`` (B,) an ``OUTCOME_MESSAGES`` code; ``raw``: the
+    batched :class:`~wingrock_jax.continuation.RawBranch` (``z`` (B, cap, n + 2) with λ = α [deg],
+    ``tangent``, ``monitor``, ``count``, ``status``); ``folds``: the batched
+    :class:`~wingrock_jax.periodic.LocatedFolds` (B, max_folds, ...), padded fold slots in branch
+    order (``index`` -1 when unused, ``ok`` located and inside its bracket); ``n_fold_brackets`` (B,) folds detected (more than ``max_folds`` means some were dropped);
     ``jump_alpha_deg``, ``has_jump``, ``upper_z``, ``upper_ok``, ``upper_peaks`` [rad]: the stable
     large cycle at the jump α. ``model`` and ``config`` (problem, options, fold slots) describe
     the run.
@@ -110,7 +111,7 @@ class SweepResult:
         outcome = int(self.data["outcome"][i])
         if outcome != OK:
             return OUTCOME_MESSAGES[outcome]
-        return Status(int(self.data["raw"]["status"][i])).message
+        return Status(int(self.data["raw"].status[i])).message
 
     def record(self, i: int, simulate_jump: bool = True) -> dict:
         """The sweep record of member ``i`` (degrees, seconds). Where the hysteresis width or
@@ -153,14 +154,14 @@ class SweepResult:
             rec.update(folds=[], hysteresis_width_deg=None, jump=None, jump_size_deg=None, hopf=None,
                        missing_reason=rec["termination"])
             return rec, None
-        n = self.problem.n
+        n, slots = self.problem.n, d["folds"]
         folds = []
         for s in range(self.max_folds):
-            if int(d["fold_index"][i, s]) < 0:
+            if int(slots.index[i, s]) < 0:
                 continue
-            z = d["fold_z"][i, s]
-            status = "converged" if bool(d["fold_ok"][i, s]) else "guess"
-            folds.append({**cycle_record(z[n + 1], z[n], d["fold_peaks"][i, s], self.model), "status": status})
+            z = slots.z[i, s]
+            status = "converged" if bool(slots.ok[i, s]) else "guess"
+            folds.append({**cycle_record(z[n + 1], z[n], slots.peaks[i, s], self.model), "status": status})
         subcritical = float(d["lyapunov"][i]) > 0
         rec["hopf"] = hopf_record_from_values(d["hopf_alpha_deg"][i], d["hopf_frequency"][i], d["lyapunov"][i])
         rec["folds"] = folds
@@ -176,8 +177,8 @@ class SweepResult:
         rec["jump_alpha_deg"] = jump_alpha
         rec["jump_at"] = "hopf" if subcritical else "fold"
         raw = d["raw"]
-        loss = first_loss(raw["z"][i][:, -1], raw["monitor"]["multipliers"][i], subcritical=subcritical,
-                          hopf_alpha_deg=rec["hopf"]["alpha_deg"], count=int(raw["count"][i]))
+        loss = first_loss(raw.z[i][:, -1], raw.monitor["multipliers"][i], subcritical=subcritical,
+                          hopf_alpha_deg=rec["hopf"]["alpha_deg"], count=int(raw.count[i]))
         located = loss is not None and loss["type"] in ("hopf", "fold")  # else interpolated
         if loss is not None and loss["type"] == "fold" and folds:
             loss["alpha_deg"] = folds[0]["alpha_deg"]  # the located fold
@@ -195,7 +196,7 @@ class SweepResult:
         upper_roll = cycle_record(jump_alpha, 0.0, d["upper_peaks"][i], self.model)["peak_roll_deg"]
         rec["jump_size_deg"] = upper_roll - small_roll
         rec["upper_peak_roll_deg"] = upper_roll
-        rec["hysteresis_width_deg"] = max(jump_alpha - folds[-1]["alpha_deg"], 0.0) if folds else 0.0
+        rec["hysteresis_width_deg"] = hysteresis_width(jump_alpha, [f["alpha_deg"] for f in folds])
         return rec, loss
 
     def _large_cycle_near_fold(self, i: int, rec: dict) -> None:
@@ -204,19 +205,19 @@ class SweepResult:
         (1.7e-5 deg at ω = 4.345), where Newton at fixed α does not converge. The stable arc
         beyond the last fold still attracts there, so the width is the Hopf α minus that fold's
         α, and the cycle comes from :func:`~wingrock_jax.wingrock.orbit.cycle_near_fold` (roll pinned)."""
-        d, raw, n = self.data, self.data["raw"], self.problem.n
+        slots, raw, n = self.data["folds"], self.data["raw"], self.problem.n
         roll = get_model(self.model).roll_index
         alpha = rec["jump_alpha_deg"]
-        slot = max(s for s in range(self.max_folds) if int(d["fold_index"][i, s]) >= 0)
-        z_fold, k_fold = d["fold_z"][i, slot], int(d["fold_index"][i, slot])
-        lam, count = raw["z"][i][:, -1], int(raw["count"][i])
-        stable = is_stable(raw["monitor"]["multipliers"][i])
+        slot = max(s for s in range(self.max_folds) if int(slots.index[i, s]) >= 0)
+        z_fold, k_fold = slots.z[i, slot], int(slots.index[i, slot])
+        lam, count = raw.z[i][:, -1], int(raw.count[i])
+        stable = is_stable(raw.monitor["multipliers"][i])
         beyond = [k for k in range(k_fold + 1, count) if lam[k] >= alpha]
-        rec["hysteresis_width_deg"] = max(alpha - z_fold[n + 1], 0.0)
+        rec["hysteresis_width_deg"] = hysteresis_width(alpha, [z_fold[n + 1]])
         z = None
         if beyond and np.all(stable[k_fold + 1 : beyond[0] + 1]):
             params = wing_rock_params(14.3, self.omega[i], self.delta[i], self.eps[i])
-            z = cycle_near_fold(self.problem, params, alpha, z_fold, raw["z"][i][beyond[0]], roll)
+            z = cycle_near_fold(self.problem, params, alpha, z_fold, raw.z[i][beyond[0]], roll)
         if z is None:
             rec["jump_size_deg"] = None
             rec["missing_reason"] = (
@@ -235,12 +236,12 @@ class SweepResult:
         roll = get_model(self.model).roll_index
         members = [i for i, _, _ in todo]
         ks = [loss["index"] for _, _, loss in todo]
-        small = [float(raw["monitor"]["peaks"][i][k, roll]) for i, k in zip(members, ks)]
+        small = [float(raw.monitor["peaks"][i][k, roll]) for i, k in zip(members, ks)]
         out = quasi_static_jumps(
             self.problem,
             _stack_params(self.omega[members], self.delta[members], self.eps[members]),
             [round(math.floor(loss["alpha_deg"] / JUMP_STEP_DEG) * JUMP_STEP_DEG, 9) for _, _, loss in todo],
-            [raw["z"][i][k, :n] for i, k in zip(members, ks)],
+            [raw.z[i][k, :n] for i, k in zip(members, ks)],
             small,
             [rec["jump_alpha_deg"] + JUMP_STEP_DEG for _, rec, _ in todo],
             index=roll, coarse_step=JUMP_COARSE_STEP_DEG, fine_step=JUMP_STEP_DEG,
@@ -262,7 +263,7 @@ class SweepResult:
                 rec["hysteresis_width_deg"] = None
                 rec["missing_reason"] = NO_LOWER_FOLD
             else:
-                rec["hysteresis_width_deg"] = max(alpha - rec["folds"][-1]["alpha_deg"], 0.0)
+                rec["hysteresis_width_deg"] = hysteresis_width(alpha, [f["alpha_deg"] for f in rec["folds"]])
 
     def branch(self, i: int):
         """Member ``i``'s branch as a :class:`~wingrock_jax.branch.Branch`, its folds located
