@@ -36,7 +36,8 @@ import numpy as np  # noqa: E402
 
 import auto_zoo  # noqa: E402
 import peers  # noqa: E402
-from wingrock_jax.continuation import Status, continuation  # noqa: E402
+from wingrock_jax.continuation import continuation  # noqa: E402
+from wingrock_jax.results import Status  # noqa: E402
 from wingrock_jax.field_sweep import SHIFT, field_pipeline, field_sweep  # noqa: E402
 from wingrock_jax.integrators import FixedStepRK  # noqa: E402
 from wingrock_jax.multiple_shooting import MAX_SEGMENT_GROWTH, partition  # noqa: E402

@@ -62,7 +62,7 @@ def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
                        "end": None if branch is None else branch_end(branch),
                        "refinements": None if branch is None else branch.metadata["refinements"],
                        "unconfirmed": [] if branch is None else branch.metadata["unconfirmed"]})
-    hopf = [{"param": float(h.lam), "period": 2 * math.pi / float(h.omega)} for h in member.hopf]
+    hopf = [{"param": float(h.lam), "period": 2 * math.pi / float(h.frequency)} for h in member.hopf]
     return {"hopf": hopf, "cycles": cycles}, times[0], times[1]
 
 

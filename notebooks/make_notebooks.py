@@ -256,7 +256,7 @@ the first Lyapunov coefficient comes from nested forward-mode derivatives.
 """),
     code("""
 hopf = wr.find_hopf(bautin, jnp.zeros(2), params, "mu", -0.5, 0.5)
-print(f"Hopf at mu = {float(hopf.lam):.3e}, frequency {float(hopf.omega):.12f}, "
+print(f"Hopf at mu = {float(hopf.lam):.3e}, frequency {float(hopf.frequency):.12f}, "
       f"l1 = {float(hopf.lyapunov):.4f} ({hopf.criticality})")
 """),
     md("""

@@ -1,7 +1,7 @@
 """The Python API fails visibly: a failed fold solve, or one that lands on another fold, has a
 NaN gradient as well as a NaN value (or raises with throw=True), and parameter setters validate
-like the CLI. The fold's Newton solve is stubbed (its
-differentiation rule is what is tested), so nothing compiles an integrator."""
+like the CLI. The Newton iteration is stubbed (the IFT differentiation rule around it is what is
+tested), so nothing compiles an integrator."""
 
 import jax
 import jax.numpy as jnp
@@ -9,22 +9,28 @@ import numpy as np
 import pytest
 
 from wingrock_jax import PeriodicOrbitProblem, wing_rock_params
+from wingrock_jax import bifurcations as B
+from wingrock_jax import newton as N
 from wingrock_jax import sensitivity as S
+from wingrock_jax.results import Status
 from wingrock_jax.wingrock.sensitivity import with_values
 
 
 def _stub_newton(monkeypatch, converged: bool, scale: float = 1.0):
     """Newton that returns its guess with the state scaled by ``scale``, ``converged``, and finite
-    Jacobians (as a solve that stopped after max steps does): ∂F/∂z = I, ∂F/∂p = 1 per active
-    parameter."""
+    Jacobians (as a solve that stopped after max steps does): ∂F/∂z = I, ∂F/∂p = 1 per
+    differentiated parameter; bordering vectors of zeros."""
 
-    def newton(problem, params, z_guess, active, *args, **kwargs):
-        m = z_guess.shape[0]
-        p = sum(int(np.size(leaf)) for leaf, on in zip(jax.tree.leaves(params), active) if on)
-        z = z_guess.at[: problem.n].multiply(scale)
-        return z, jnp.asarray(converged), jnp.eye(m), jnp.ones((m, p))
+    def iterate(linearise, y0, tol, max_steps):
+        m = y0.shape[0]
+        extra = jax.eval_shape(linearise, y0)[1].shape[1] - m  # traced, not run
+        y = y0.at[: PROBLEM.n].multiply(scale)
+        result = jnp.asarray(Status.CONVERGED if converged else Status.MAX_STEPS, jnp.int32)
+        jac = jnp.concatenate([jnp.eye(m), jnp.ones((m, extra))], axis=1)
+        return y, result, jnp.asarray(max_steps, jnp.int32), jnp.asarray(0.0), jac
 
-    monkeypatch.setattr(S, "_newton_with_jacobian", newton)
+    monkeypatch.setattr(N, "_iterate", iterate)
+    monkeypatch.setattr(B, "bordering_vectors", lambda kind, problem, z, params: (jnp.zeros(3), jnp.zeros(3)))
 
 
 PROBLEM = PeriodicOrbitProblem(vector_field=lambda x, p: -x, n=2, parameter="mu")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
-from wingrock_jax.continuation import Status
+from wingrock_jax.results import Status
 
 from .user_fields import brusselator_or_fold
 
@@ -37,7 +37,7 @@ def test_brusselator_moving_equilibrium_and_hopf(branches, k):
     assert int(br.raw.status) == Status.PARAMETER_BOUND and z[-1, 2] == pytest.approx(4.0, abs=1e-12)
     assert br.hopf_ok.tolist() == [True, False] and int(br.n_hopf_brackets) == 1
     assert float(br.hopf.lam[0]) == pytest.approx(1 + a * a, abs=1e-10)
-    assert float(br.hopf.omega[0]) == pytest.approx(a, rel=1e-10)  # period 2π/A
+    assert float(br.hopf.frequency[0]) == pytest.approx(a, rel=1e-10)  # period 2π/A
     np.testing.assert_allclose(br.hopf.x[0], [a, (1 + a * a) / a], atol=1e-10)
     assert float(br.hopf.lyapunov[0]) < 0  # supercritical
     assert not br.fold_ok.any() and int(br.n_fold_brackets) == 0

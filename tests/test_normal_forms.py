@@ -36,7 +36,7 @@ def hopf_nf():
 def test_hopf_normal_form_radius_period_and_lyapunov(hopf_nf):
     hopf, br = hopf_nf
     assert abs(float(hopf.lam)) < 1e-12
-    assert float(hopf.omega) == pytest.approx(1.0, abs=1e-12)
+    assert float(hopf.frequency) == pytest.approx(1.0, abs=1e-12)
     # Kuznetsov: l1 = Re(c1)/ω, and x + iy = √2·z for ⟨q, q⟩ = 1 gives c1 = 2·a1
     assert float(hopf.lyapunov) == pytest.approx(-2.0, rel=1e-9)
     assert hopf.criticality == "supercritical"

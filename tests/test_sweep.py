@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from wingrock_jax.wingrock import branch_program as bp
+from wingrock_jax.results import Status
 from wingrock_jax.wingrock import sweep as sw
 from wingrock_jax.cli import main
 from wingrock_jax.commands.sweep import parse_values
@@ -121,8 +121,8 @@ def test_jump_target_lies_on_the_stable_upper_branch(request, records, i, omega)
 def test_failing_member_does_not_spoil_the_others(batch, records):
     bad = records[3]
     assert bad["params"]["omega"] == BAD_OMEGA
-    assert int(batch.outcome[3]) == bp.START_FAILED
-    assert bad["termination"] == bp.OUTCOME_MESSAGES[bp.START_FAILED]
+    assert int(batch.outcome[3]) == Status.START_FAILED
+    assert bad["termination"] == Status.START_FAILED.message
     assert bad["folds"] == [] and bad["jump"] is None and bad["hysteresis_width_deg"] is None
     assert int(batch.raw["count"][3]) == 0
     # The same three members without the failing one (same bucket: no recompilation).

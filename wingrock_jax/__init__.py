@@ -28,7 +28,7 @@ _EXPORTS = {
     "SpecialPoint": "branch",
     "ContinuationOptions": "continuation",
     "RawBranch": "continuation",
-    "Status": "continuation",
+    "Status": "results",
     "continuation": "continuation",
     "SolverError": "errors",
     "equilibrium": "equilibria",

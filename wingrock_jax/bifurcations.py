@@ -1,29 +1,33 @@
-"""Detect and locate bifurcations of periodic orbits along a computed branch.
+"""Detect and locate bifurcations of periodic orbits (and folds of equilibria) along a branch.
 
-Detection (NumPy, after the jitted continuation) brackets sign changes of test functions stored
-at every point: the λ-component of the tangent (fold, LPC), det(M + I) (period doubling, a
-multiplier through −1) and Π(μ_i μ_j − 1) over nontrivial multipliers (torus / Neimark–Sacker,
-a complex pair through the unit circle). Location solves a square extended system
-``[G(z); g(z)] = 0`` by optimistix Newton with the implicit adjoint, so located points are
-differentiable in the parameters. For folds and period doublings g is the minimally augmented
-test function: the last component of the solution of the bordered system
+Detection brackets sign changes of test functions stored at every point: the λ-component of the
+tangent (fold, LPC), det(M + I) (period doubling, a multiplier through −1) and Π(μ_i μ_j − 1)
+over nontrivial multipliers (torus / Neimark–Sacker, a complex pair through the unit circle).
+
+Location is one function, :func:`locate`, for every kind, from a point or on a bracketing
+segment of the branch. The located point is the root of a square extended system
+``[G(z); g(z)] = 0``; for folds and period doublings g is the minimally augmented test function,
+the last component of the solution of the bordered system
 
     [[A, b], [cᵀ, 0]] [v; g] = [0; 1],     A = ∂G/∂u (fold)  or  M + I (period doubling),
 
-which vanishes exactly where A is singular (b, c: singular vectors of A at the guess).
-
-Special points found along a branch are located by :func:`zero_on_segment` instead (folds by
-:func:`fold_on_segment`), which reaches the same point with first derivatives only (much cheaper
-to trace and compile, also under vmap); :func:`locate` remains the differentiable path.
+which vanishes exactly where A is singular (b, c: singular vectors of A at the guess; at the
+root g's derivative does not depend on them, so holding them constant is exact). From a point,
+Newton solves that system (:func:`wingrock_jax.newton.newton`); on a segment, regula falsi on the
+test function along the branch reaches the same point with first derivatives only (much cheaper
+to trace and compile, also under vmap: the branch programs use it). Either way the point is
+differentiable in the parameters by the implicit function theorem on the extended system
+(:mod:`wingrock_jax.newton`), whose second derivatives are traced only when it is differentiated.
 """
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from .continuation import bordered_tangent, newton_corrector
+from .newton import Solution, implicit_root, newton
+from .results import MESSAGES, Status
 from .shooting import PeriodicOrbitProblem, floquet_multipliers, period_doubling_test, torus_test
 
 KINDS = ("fold", "period_doubling", "torus")
@@ -52,20 +56,23 @@ def _test_value(kind, problem, z, params, b, c):
     return torus_test(floquet_multipliers(problem.monodromy(z, params)))
 
 
-class _Extended(eqx.Module):
-    kind: str = eqx.field(static=True)
-    problem: PeriodicOrbitProblem
-
-    def __call__(self, z, args):
-        params, b, c = args
-        g = _test_value(self.kind, self.problem, z, params, b, c)
-        return jnp.concatenate([self.problem.residual(z, params), g[None]])
-
-
 def extended_system(kind: str, problem: PeriodicOrbitProblem, z, params, b, c):
     """The square extended system [G(z); g(z)] of ``kind`` at z (n + 2,), shape (n + 2,), with
     the bordering vectors (b, c) of :func:`bordering_vectors`: the located point is its root."""
-    return _Extended(kind, problem)(z, (params, b, c))
+    g = _test_value(kind, problem, z, params, b, c)
+    return jnp.concatenate([problem.residual(z, params), g[None]])
+
+
+def _system(z, args):
+    kind, problem, params, b, c = args
+    return extended_system(kind, problem, z, params, b, c)
+
+
+def _system_at(z, args):
+    """:func:`_system` with the bordering vectors of the point ``z_ref`` (held constant)."""
+    kind, problem, params, z_ref = args
+    b, c = jax.lax.stop_gradient(bordering_vectors(kind, problem, z_ref, params))
+    return extended_system(kind, problem, z, params, b, c)
 
 
 def bordering_vectors(kind: str, problem: PeriodicOrbitProblem, z, params):
@@ -78,35 +85,66 @@ def bordering_vectors(kind: str, problem: PeriodicOrbitProblem, z, params):
     return u[:, -1], vt[-1]
 
 
-def locate(kind: str, problem: PeriodicOrbitProblem, z_guess, params, *, tol=1e-12, max_steps=30):
-    """Locate a bifurcation of ``kind`` near ``z_guess`` (n + 2,).
+def _moved(problem, z, z_guess, max_move):
+    """Whether z is another root than the guess's point: the point's identity by continuity is
+    its orbit's size ‖x0‖ (invariant under a symmetry x -> -x, which moves the phase point by
+    half a period) and its period, each allowed to change by at most ``max_move`` (relative)."""
+    n = problem.n
+    size, size0 = jnp.linalg.norm(z[:n]), jnp.linalg.norm(z_guess[:n])
+    move = jnp.maximum(jnp.abs(size - size0) / size0, jnp.abs(z[n] - z_guess[n]) / jnp.abs(z_guess[n]))
+    return move > max_move
 
-    Returns ``(z, converged, residual)``. Traceable and differentiable in ``params`` by the
-    implicit function theorem (the guess and bordering vectors are held constant).
+
+def locate(kind: str, problem: PeriodicOrbitProblem, z_guess, params, *, segment=None, max_move: float | None = None,
+           tol: float = 1e-12, max_steps: int = 40, throw: bool = False) -> Solution:
+    """Locate a special point of ``kind`` (fold, period doubling, torus) near ``z_guess``
+    (n + 2,), or on the branch segment from ``z_guess`` given by ``segment``.
+
+    **Arguments:**
+    - ``problem``: the branch's problem (a shooting problem; for folds any problem with a
+      ``residual``, e.g. an equilibrium problem).
+    - ``params``: parameter pytree; every float leaf may be traced and differentiated.
+    - ``segment``: ``(t_a, z_b, f_a)``: the unit tangent at z_guess = z_a, the next branch point
+      and the test function's value at z_a (for a fold t_a's λ-component), whose sign changes
+      before z_b (:func:`_zero_on_segment`); without it, Newton on the extended system from
+      z_guess (which, like the bordering vectors, carries no derivative).
+    - ``max_move``: if given, a converged point whose orbit's size or period differs from the
+      guess's by more than this (relative) is another root: result ``Status.MOVED`` (a Newton
+      solve can land on another fold family where the guess's no longer exists).
+    - ``tol``, ``max_steps``: on the Newton update (or the segment's arclength step) and its
+      iterations; ``throw``: raise (also under ``jit``) with the result's message instead.
+
+    **Returns:** a :class:`~wingrock_jax.newton.Solution`: ``value`` z (n + 2,), ``result``
+    (``Status.CONVERGED``, ``MAX_STEPS``, ``SOLVE_NON_FINITE`` or ``MOVED``), ``iterations``,
+    ``residual`` (max|[G; g]| from a point, |test function| on a segment) and ``jacobian``
+    ∂G/∂z (n + 1, n + 2) at the last iterate (within ``tol`` of z). ``value`` is differentiable
+    in ``params`` (IFT); traceable under ``jit``/``vmap``/``shard_map``.
     """
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
     z_guess = jax.lax.stop_gradient(jnp.asarray(z_guess, dtype=jnp.float64))
-    b, c = jax.lax.stop_gradient(bordering_vectors(kind, problem, z_guess, params))
-    system = _Extended(kind, problem)
-    sol = optx.root_find(
-        system,
-        optx.Newton(rtol=tol, atol=tol),
-        z_guess,
-        args=(params, b, c),
-        max_steps=max_steps,
-        throw=False,
-    )
-    residual = jnp.max(jnp.abs(system(sol.value, (params, b, c))))
-    return sol.value, sol.result == optx.RESULTS.successful, residual
+    if segment is None:
+        b, c = jax.lax.stop_gradient(bordering_vectors(kind, problem, z_guess, params))
+        sol = newton(_system, z_guess, (kind, problem, params, b, c), tol=tol, max_steps=max_steps)
+        sol = eqx.tree_at(lambda s: s.jacobian, sol, sol.jacobian[:-1])
+    else:
+        t_a, z_b, f_a = jax.lax.stop_gradient(segment)
+        w, ok, f_abs, jac, k = _zero_on_segment(problem, jax.lax.stop_gradient(params), z_guess, t_a, z_b, kind, f_a,
+                                                tol=tol, max_iter=max_steps)
+        finite = jnp.all(jnp.isfinite(w))
+        result = jnp.where(ok, Status.CONVERGED, jnp.where(finite, Status.MAX_STEPS, Status.SOLVE_NON_FINITE))
+        sol = Solution(implicit_root(_system_at, w, (kind, problem, params, w)), result.astype(jnp.int32), k, f_abs,
+                       jac)
+    if max_move is not None:
+        moved = (sol.result == Status.CONVERGED) & _moved(problem, sol.value, z_guess, max_move)
+        sol = eqx.tree_at(lambda s: s.result, sol, jnp.where(moved, Status.MOVED, sol.result).astype(jnp.int32))
+    if throw:
+        value = eqx.branched_error_if(sol.value, sol.result != Status.CONVERGED, sol.result, MESSAGES)
+        sol = eqx.tree_at(lambda s: s.value, sol, value)
+    return sol
 
 
 locate_jit = eqx.filter_jit(locate)
-
-
-def fold_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, *, tol: float = 1e-12, max_iter: int = 40):
-    """The fold of the branch between z_a and z_b: :func:`zero_on_segment` of the fold's test."""
-    return zero_on_segment(problem, params, z_a, t_a, z_b, "fold", t_a[-1], tol=tol, max_iter=max_iter)
 
 
 def segment_test(kind: str, problem: PeriodicOrbitProblem, jac, row):
@@ -121,8 +159,8 @@ def segment_test(kind: str, problem: PeriodicOrbitProblem, jac, row):
     return torus_test(floquet_multipliers(monodromy))
 
 
-def zero_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind: str, f_a, *, tol: float = 1e-12,
-                    max_iter: int = 40):
+def _zero_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind: str, f_a, *, tol: float = 1e-12,
+                     max_iter: int = 40):
     """The special point of ``kind`` (fold, period doubling, torus) on the branch between
     consecutive points z_a and z_b; traceable.
 
@@ -136,15 +174,15 @@ def zero_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind: 
     reached with first derivatives only (likewise period doublings and torus points). That
     traces and compiles several times faster than Newton on the augmented system, whose Jacobian
     needs second-order forward derivatives through the integrator (measured: a fresh process
-    spent 17 of 35 s tracing ``locate``). Not differentiable in ``params``: use
-    :func:`wingrock_jax.sensitivity.fold_point` (or :func:`locate`) for gradients.
+    spent 17 of 35 s tracing Newton on it). Not differentiable: :func:`locate` gives the point its
+    derivative.
 
     **Arguments:** ``z_a`` (n + 2,), ``t_a`` (n + 2,) unit tangent at z_a; ``z_b`` (n + 2,);
     ``kind``; ``f_a`` the test function's value at z_a (for a fold t_a's λ-component), whose
     sign changes before z_b; ``tol`` on |Δs| and the Newton updates.
 
-    **Returns:** ``(z (n + 2,), converged, |test| at z, ∂G/∂z (n + 1, n + 2) at z)`` (the
-    Jacobian of the last Newton iterate, within ``tol`` of z).
+    **Returns:** ``(z (n + 2,), converged, |test| at z, ∂G/∂z (n + 1, n + 2) at z, iterations)``
+    (the Jacobian of the last Newton iterate, within ``tol`` of z).
     """
     base = t_a @ z_a
     s_b = t_a @ (z_b - z_a)
@@ -169,9 +207,9 @@ def zero_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind: 
         s0, f0 = jnp.where(crossed, s1, s0), jnp.where(crossed, f1, 0.5 * f0)  # Illinois
         return s0, f0, s, f, w_new, jac, ok, k + 1, jnp.where(first, jnp.inf, s - s1)
 
-    _, _, _, f, w, jac, ok, _, step = jax.lax.while_loop(cond, body, init)
+    _, _, _, f, w, jac, ok, k, step = jax.lax.while_loop(cond, body, init)
     converged = ok & jnp.all(jnp.isfinite(w)) & ((jnp.abs(step) <= tol) | (f == 0))
-    return w, converged, jnp.abs(f), jac
+    return w, converged, jnp.abs(f), jac, k
 
 
 @eqx.filter_jit  # the problem may hold arrays (multiple shooting's segments, the integral phase
@@ -188,9 +226,6 @@ def point_on_branch(problem, params, w_guess, row, value, tol):
     Jitted (one trace shared by every use inside a program)."""
     return _point_and_jacobian(problem, params, w_guess, row, value, tol)[:3]
 
-
-fold_on_segment_jit = eqx.filter_jit(fold_on_segment)
-zero_on_segment_jit = eqx.filter_jit(zero_on_segment)
 
 
 def brackets(test_values: np.ndarray) -> np.ndarray:

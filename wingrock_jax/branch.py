@@ -17,8 +17,10 @@ class SpecialPoint:
 
     ``kind``: "fold", "period_doubling", "torus" or "hopf"; ``index``: the branch point just
     before it; ``lam``: parameter value (branch units); ``period``; ``x0``: phase point (n,);
-    ``peaks``: peak |x_i| over the orbit (n,); ``status``: "converged" (located: a root of the
-    fold system, or of the augmented system for the other kinds) or "guess" (bracket only);
+    ``peaks``: peak |x_i| over the orbit (n,); ``status``: the label of a
+    :class:`~wingrock_jax.results.Status`: "converged" (located: a root of the fold system, or
+    of the augmented system for the other kinds), "guess" (bracket only) or "inaccurate"
+    (located, but the integration error or |μ_trivial − 1| at its bracket is above tolerance);
     ``residual``: at a fold |t_λ|, the λ-component of the unit tangent; else the max-norm
     residual of the augmented system; ``z``: the located unknowns (n + 2,).
     """

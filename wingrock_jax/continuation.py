@@ -18,7 +18,6 @@ converged point for the next tangent. Its small solves are :func:`wingrock_jax.l
 (no batched LAPACK call under ``vmap``: see that module).
 """
 
-import enum
 import math
 from collections.abc import Callable
 
@@ -27,42 +26,8 @@ import jax
 import jax.numpy as jnp
 
 from . import linalg
+from .results import Status
 from .validation import as_number
-
-
-class Status(enum.IntEnum):
-    """Why a branch ended."""
-
-    RUNNING = 0
-    MAX_POINTS = 1
-    PARAMETER_BOUND = 2
-    STEP_COLLAPSE_NEWTON = 3
-    STEP_COLLAPSE_TURN = 4
-    USER_STOP = 5
-    NON_FINITE = 6
-    MAX_ATTEMPTS = 7
-    PERIOD_BOUND = 8
-    RETURNED = 9
-    INACCURATE = 10
-
-    @property
-    def message(self) -> str:
-        return _MESSAGES[self]
-
-
-_MESSAGES = {
-    Status.RUNNING: "running",
-    Status.MAX_POINTS: "maximum number of points reached",
-    Status.PARAMETER_BOUND: "parameter bound reached",
-    Status.STEP_COLLAPSE_NEWTON: "step size collapsed: Newton corrector failed to converge",
-    Status.STEP_COLLAPSE_TURN: "step size collapsed: tangent kept turning too sharply",
-    Status.USER_STOP: "stop condition met",
-    Status.NON_FINITE: "step size collapsed: non-finite residual (the integrator or a linear solve failed)",
-    Status.MAX_ATTEMPTS: "maximum number of step attempts reached",
-    Status.PERIOD_BOUND: "period bound reached",
-    Status.RETURNED: "returned to its Hopf point",
-    Status.INACCURATE: "accuracy lost: integration error above tolerance (raise the integrator's resolution)",
-}
 
 
 class ContinuationOptions(eqx.Module):

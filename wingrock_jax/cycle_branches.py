@@ -34,7 +34,8 @@ from .branch_points import (
     period_doubling_start,
     second_tangent,
 )
-from .continuation import ContinuationOptions, Status, continuation, dense_bordered_solve
+from .continuation import ContinuationOptions, continuation, dense_bordered_solve
+from .results import Status
 from .multiple_shooting import (
     MAX_SEGMENT_GROWTH,
     MultipleShootingProblem,
@@ -273,7 +274,8 @@ def _branch_points(stage, params, z, t, vectors, integration_error, trivial_erro
             z_bp = z[k] + theta * (z[k + 1] - z[k])
         x0, period, lam = (np.asarray(v) for v in stage.split(jnp.asarray(z_bp)))
         e_int, e_triv = float(np.max(integration_error[k : k + 2])), float(np.max(trivial_error[k : k + 2]))
-        status = "guess" if not ok else "inaccurate" if e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL else "converged"
+        status = (Status.GUESS if not ok else Status.INACCURATE if e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL
+                  else Status.CONVERGED).label
         out.append(SpecialPoint(kind="branch_point", index=int(k), lam=float(lam), period=float(period),
                                 x0=x0, peaks=np.asarray(_peaks(stage, jnp.asarray(z_bp), params)),
                                 status=status, residual=float(width), z=z_bp,
@@ -335,7 +337,7 @@ def switch_branches(
         next_frontier = []
         for parent in frontier:
             for sp in out[parent].branch.special_points:
-                if sp.kind not in kinds or sp.status != "converged":
+                if sp.kind not in kinds or sp.status != Status.CONVERGED.label:
                     continue
                 base, start, z0, direction = switch_start(out[parent], sp, params, options.ds)
                 origin = {"type": sp.kind, "param": float(sp.lam), "period": float(sp.period), "index": int(sp.index)}

@@ -6,9 +6,9 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from ._params_access import set_param
+from .newton import newton
 
 
 def jacobian(vector_field: Callable, x, params):
@@ -17,20 +17,10 @@ def jacobian(vector_field: Callable, x, params):
 
 
 def equilibrium(vector_field: Callable, x_guess, params, *, tol: float = 1e-12, max_steps: int = 50):
-    """An equilibrium f(x, params) = 0 near ``x_guess`` by Newton (optimistix), shape (n,)."""
-    return _newton(vector_field, jnp.asarray(x_guess, dtype=jnp.float64), params, tol, max_steps, throw=True).value
-
-
-def _newton(vector_field, x_guess, params, tol, max_steps, *, throw):
-    """optimistix Newton on f(x, params) = 0 from ``x_guess``: the solution object (traceable)."""
-    return optx.root_find(
-        lambda x, p: vector_field(x, p),
-        optx.Newton(rtol=tol, atol=tol),
-        x_guess,
-        args=params,
-        max_steps=max_steps,
-        throw=throw,
-    )
+    """An equilibrium f(x, params) = 0 near ``x_guess`` by Newton (:func:`wingrock_jax.newton.newton`,
+    ``tol`` on the max-norm of the update), shape (n,); differentiable in ``params``. Raises
+    where Newton does not converge."""
+    return newton(vector_field, x_guess, params, tol=tol, max_steps=max_steps, throw=True).value
 
 
 def root_locus(vector_field: Callable, x_eq, params, parameter: str, values):
@@ -63,7 +53,7 @@ def equilibria_along(vector_field: Callable, x_guess, params, parameter: str, va
 def _equilibria_along(vector_field, x_guess, params, parameter, values, tol):
     def at(x_prev, value):
         p = set_param(params, parameter, value)
-        x = _newton(vector_field, x_prev, p, tol, 20, throw=False).value
+        x = newton(vector_field, x_prev, p, tol=tol, max_steps=20).value
         ok = jnp.max(jnp.abs(vector_field(x, p))) <= tol * (1.0 + jnp.max(jnp.abs(x)))
         x = jnp.where(ok, x, jnp.nan)
         eig = jnp.linalg.eigvals(jacobian(vector_field, x, p))

@@ -11,7 +11,7 @@ At every point the monitor stores the eigenvalues of ∂f/∂x and the Hopf test
   (:func:`wingrock_jax.hopf.locate_hopf`) from the interpolated point and its eigenvector, which
   also gives its frequency and first Lyapunov coefficient.
 - **Folds** (limit points): sign changes of the λ-component of the tangent, each located on its
-  bracketing segment as a root of [G; t_λ] (:func:`wingrock_jax.bifurcations.fold_on_segment`).
+  bracketing segment as a root of [G; t_λ] (:func:`wingrock_jax.bifurcations.locate`).
 
 Both go into fixed, padded slots (``max_hopf``, ``max_folds``), so a whole branch with its special
 points is one fixed-shape program: :mod:`wingrock_jax.field_sweep` runs it under ``vmap``. Unlike
@@ -25,9 +25,10 @@ import jax
 import jax.numpy as jnp
 
 from ._params_access import set_param
-from .bifurcations import fold_on_segment
+from .bifurcations import locate
 from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector
 from .hopf import HopfPoint, locate_hopf
+from .results import Status
 
 COMPLEX_TOL = 1e-9  # |Im μ| above this counts as a complex eigenvalue
 
@@ -121,7 +122,7 @@ def _hopf_in_bracket(problem: EquilibriumProblem, params, z_a, z_b, h_a, h_b):
     hopf = locate_hopf(problem.vector_field, params, problem.parameter, z[:n], z[n], jnp.imag(w[pick]), v[:, pick])
     low, high = jnp.minimum(z_a[n], z_b[n]), jnp.maximum(z_a[n], z_b[n])
     slack = 0.5 * (high - low) + 1e-12
-    inside = (hopf.lam >= low - slack) & (hopf.lam <= high + slack) & (hopf.omega > 0)
+    inside = (hopf.lam >= low - slack) & (hopf.lam <= high + slack) & (hopf.frequency > 0)
     finite = jnp.isfinite(hopf.lam) & jnp.isfinite(hopf.lyapunov)
     return hopf, hopf.converged & inside & finite
 
@@ -168,10 +169,10 @@ def equilibrium_branch(
     kf = jnp.maximum(fold_slots, 0)
     used = fold_slots >= 0
     seg_a = jnp.where(used[:, None], raw.z[kf], jnp.nan)  # padded slots: NaN, done at once
-    fold_z, fold_ok, _, _ = jax.vmap(lambda za, ta, zb: fold_on_segment(problem, params, za, ta, zb))(
+    folds = jax.vmap(lambda za, ta, zb: locate("fold", problem, za, params, segment=(ta, zb, ta[-1])))(
         seg_a, raw.tangent[kf], raw.z[kf + 1]
     )
-    return EquilibriumBranch(raw, hopf, hopf_ok, n_hopf, fold_z, used & fold_ok, n_folds)
+    return EquilibriumBranch(raw, hopf, hopf_ok, n_hopf, folds.value, used & (folds.result == Status.CONVERGED), n_folds)
 
 
 equilibrium_branch_jit = eqx.filter_jit(equilibrium_branch)

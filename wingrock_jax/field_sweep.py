@@ -10,7 +10,7 @@ For one parameter set (a dict of scalars) the program :func:`member`
    condition against the last accepted orbit) until λ leaves the range, the period
    passes ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
 3. locates the folds of cycles (``max_folds`` padded slots per branch) on their bracketing
-   segments (:func:`~wingrock_jax.bifurcations.fold_on_segment`).
+   segments (:func:`~wingrock_jax.bifurcations.locate`).
 
 :func:`field_sweep` runs it under ``jax.vmap`` over a batch of parameter sets (one compiled program
 for every batch of the same padded size: sizes are rounded up to powers of two) and turns each
@@ -33,8 +33,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .bifurcations import fold_on_segment
-from .continuation import ContinuationOptions, RawBranch, Status
+from .bifurcations import locate
+from .continuation import ContinuationOptions, RawBranch
+from .results import Status
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options, first_sign_changes
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
@@ -140,9 +141,10 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
     seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
 
     def fold(za, ta, zb):  # against z_a, the reference z_b was computed with
-        return fold_on_segment(problem.with_reference(za), cparams, za, ta, zb)
+        return locate("fold", problem.with_reference(za), za, cparams, segment=(ta, zb, ta[-1]))
 
-    z_fold, ok, res, _ = jax.vmap(fold)(seg_a, raw.tangent[ks], raw.z[ks + 1])
+    folds = jax.vmap(fold)(seg_a, raw.tangent[ks], raw.z[ks + 1])
+    z_fold, ok, res = folds.value, folds.result == Status.CONVERGED, folds.residual
     peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, cparams, PEAK_SAMPLES)))(z_fold)
     return {"raw": raw, "fold_index": slots, "fold_z": z_fold, "fold_ok": used & ok, "fold_residual": res,
             "fold_peaks": peaks, "n_fold_brackets": n_brackets}
@@ -189,7 +191,7 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
     eq = out["equilibria"]
     n = pipeline.equilibria.n
     eq_folds = [
-        {"param": float(eq.fold_z[i, n]), "x": [float(v) for v in eq.fold_z[i, :n]], "status": "converged"}
+        {"param": float(eq.fold_z[i, n]), "x": [float(v) for v in eq.fold_z[i, :n]], "status": Status.CONVERGED.label}
         if bool(eq.fold_ok[i]) else {"param": None, "x": None, "status": "not located"}
         for i in range(min(int(eq.n_fold_brackets), eq.fold_ok.shape[0]))
     ]
@@ -253,7 +255,7 @@ def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_pe
 
 def _lost_accuracy(branch) -> bool:
     return branch is not None and (branch.termination == Status.INACCURATE.message
-                                   or any(sp.status == "inaccurate" for sp in branch.special_points))
+                                   or any(sp.status == Status.INACCURATE.label for sp in branch.special_points))
 
 
 def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float) -> list[FieldResult]:

@@ -38,7 +38,8 @@ from collections.abc import Callable
 from ._params_access import check_param_name, get_param, set_one_of, set_param
 from .bifurcations import bordering_vectors, extended_system
 from .branch import SpecialPoint
-from .continuation import ContinuationOptions, Status, bordered_tangent, continuation, newton_corrector
+from .continuation import ContinuationOptions, bordered_tangent, continuation, newton_corrector
+from .results import Status
 from .errors import SolverError
 from .hopf import HopfPoint
 from .sensitivity import hopf_point
@@ -202,7 +203,7 @@ def bautin_point(
     if not converged:
         raise SolverError(f"no Bautin point found near {second} = {p2_guess:g}: Newton on l1 = 0 did not converge")
     l1, slope, h = l1_value_and_slope(vector_field, params, guess, second, jnp.asarray(value), parameter)
-    return {second: value, "lam": float(h.lam), "frequency": float(h.omega), "dl1_dp2": float(slope),
+    return {second: value, "lam": float(h.lam), "frequency": float(h.frequency), "dl1_dp2": float(slope),
             "iterations": k, "converged": True}
 
 
@@ -271,7 +272,7 @@ def fold_curve(
     """
     if direction not in (1, -1):
         raise ValueError(f"direction must be +1 or -1, got {direction!r}")
-    if fold.z is None or fold.status != "converged":
+    if fold.z is None or fold.status != Status.CONVERGED.label:
         raise ValueError(f"fold must be a converged SpecialPoint, got status {fold.status!r}")
     check_param_name(params, second)
     index_k = int(np.argmax(np.abs(fold.z[: problem.n]))) if amplitude_index is None else int(amplitude_index)

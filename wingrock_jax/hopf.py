@@ -4,8 +4,9 @@ The Hopf point is located as the root of the smooth extended system (unknowns x,
 
     f(x, λ) = 0,   A q_r + ω q_i = 0,   A q_i − ω q_r = 0,   c·q_r = 1,   c·q_i = 0,
 
-(A = ∂f/∂x, q = q_r + i q_i the critical eigenvector for iω) solved by optimistix Newton with its
-implicit adjoint, so the located point is differentiable in every parameter. The first Lyapunov
+(A = ∂f/∂x, q = q_r + i q_i the critical eigenvector for iω) solved by the package's Newton
+(:func:`wingrock_jax.newton.newton`), so the located point is differentiable in every parameter
+by the implicit function theorem, also under ``vmap`` and ``shard_map``. The first Lyapunov
 coefficient uses Kuznetsov's formula (Elements of Applied Bifurcation Theory, Eq. 3.20) with the
 second and third derivatives B, C of f from nested forward-mode autodiff.
 """
@@ -18,34 +19,41 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from ._params_access import set_param
 from .equilibria import equilibria_along, jacobian, jacobian_jit
+from .newton import newton
 from .parameter_derivatives import growth_rate_gradient
+from .results import MESSAGES, Status
 
 
 class HopfPoint(eqx.Module):
     """A located Hopf point.
 
-    ``x`` (n,) equilibrium; ``lam`` parameter value (units of ``params``); ``omega`` frequency
+    ``x`` (n,) equilibrium; ``lam`` parameter value (units of ``params``); ``frequency``
     [rad/time]; ``q`` (n,) complex critical eigenvector, ⟨q, q⟩ = 1; ``p`` (n,) adjoint
     eigenvector, ⟨p, q⟩ = 1; ``lyapunov`` first Lyapunov coefficient l1 (< 0 supercritical);
-    ``crossing_speed`` d Re λ/dλ; ``converged`` whether Newton converged.
+    ``crossing_speed`` d Re λ/dλ; ``result`` the Newton solve's
+    :class:`~wingrock_jax.results.Status` code.
     """
 
     x: jax.Array
     lam: jax.Array
-    omega: jax.Array
+    frequency: jax.Array
     q: jax.Array
     p: jax.Array
     lyapunov: jax.Array
     crossing_speed: jax.Array
-    converged: jax.Array
+    result: jax.Array
+
+    @property
+    def converged(self):
+        """Whether Newton converged (``result`` is ``Status.CONVERGED``)."""
+        return self.result == Status.CONVERGED
 
     @property
     def period(self):
-        return 2.0 * jnp.pi / self.omega
+        return 2.0 * jnp.pi / self.frequency
 
     @property
     def criticality(self) -> str:
@@ -54,12 +62,12 @@ class HopfPoint(eqx.Module):
 
 def hopf_system(y, args):
     vector_field, n, parameter, params, c = args
-    x, lam, omega = y[:n], y[n], y[n + 1]
+    x, lam, frequency = y[:n], y[n], y[n + 1]
     qr, qi = y[n + 2 : 2 * n + 2], y[2 * n + 2 :]
     p = set_param(params, parameter, lam)
     a = jax.jacfwd(vector_field)(x, p)
     return jnp.concatenate(
-        [vector_field(x, p), a @ qr + omega * qi, a @ qi - omega * qr, jnp.stack([c @ qr - 1.0, c @ qi])]
+        [vector_field(x, p), a @ qr + frequency * qi, a @ qi - frequency * qr, jnp.stack([c @ qr - 1.0, c @ qi])]
     )
 
 
@@ -90,18 +98,18 @@ def multilinear_forms(vector_field: Callable, x, params):
     return b_form, c_form
 
 
-def _adjoint_eigenvector(a, omega, q):
+def _adjoint_eigenvector(a, frequency, q):
     """p with Aᵀp = −iωp by a bordered solve; q (A q = iωq) borders it, which is never
     degenerate: q spans the left null space of Aᵀ + iωI and ⟨q, p⟩ ≠ 0 at a simple Hopf point."""
     n = a.shape[0]
-    m = a.T + 1j * omega * jnp.eye(n)
+    m = a.T + 1j * frequency * jnp.eye(n)
     big = jnp.zeros((n + 1, n + 1), dtype=jnp.complex128)
     big = big.at[:n, :n].set(m).at[:n, n].set(q).at[n, :n].set(jnp.conj(q))
     rhs = jnp.zeros(n + 1, dtype=jnp.complex128).at[n].set(1.0)
     return jnp.linalg.solve(big, rhs)[:n]
 
 
-def lyapunov_coefficient(vector_field: Callable, x, params, omega, q):
+def lyapunov_coefficient(vector_field: Callable, x, params, frequency, q):
     """First Lyapunov coefficient l1 at a Hopf point (Kuznetsov's normalisation).
 
     ``q``: (n,) complex with A q = iω q. Returns ``(l1, q, p)`` with q rescaled to ⟨q, q⟩ = 1 and
@@ -111,25 +119,43 @@ def lyapunov_coefficient(vector_field: Callable, x, params, omega, q):
     a = jacobian(vector_field, x, params)
     n = a.shape[0]
     q = q / jnp.sqrt(jnp.vdot(q, q))
-    p = _adjoint_eigenvector(a, omega, q)
+    p = _adjoint_eigenvector(a, frequency, q)
     p = p / jnp.conj(jnp.vdot(p, q))
     b_form, c_form = multilinear_forms(vector_field, x, params)
     qbar = jnp.conj(q)
     b_qqbar = jnp.real(_complex_form(b_form, q, qbar))
     b_qq = _complex_form(b_form, q, q)
     h11 = jnp.linalg.solve(a, b_qqbar)
-    h20 = jnp.linalg.solve(2j * omega * jnp.eye(n) - a, b_qq)
+    h20 = jnp.linalg.solve(2j * frequency * jnp.eye(n) - a, b_qq)
     term = (
         jnp.vdot(p, _complex_form(c_form, q, q, qbar))
         - 2.0 * jnp.vdot(p, _complex_form(b_form, q, h11))
         + jnp.vdot(p, _complex_form(b_form, qbar, h20))
     )
-    return jnp.real(term) / (2.0 * omega), q, p
+    return jnp.real(term) / (2.0 * frequency), q, p
 
 
 def crossing_speed(vector_field, x, params, parameter, q, p):
     """d Re μ/d(parameter) at the Hopf point: Re⟨p, (dA/dλ) q⟩ with the equilibrium moving."""
     return growth_rate_gradient(vector_field, x, params, q, p, (parameter,))[parameter]
+
+
+def solve_hopf_system(vector_field: Callable, params, parameter: str, x_guess, lam_guess, frequency_guess, q_guess,
+                      *, tol: float = 1e-13, max_steps: int = 40):
+    """Newton on the extended Hopf system (module docstring) from a guess; differentiable in
+    ``params`` (IFT). The normalisation c is the guess's Re q, held constant.
+
+    **Returns:** ``(x (n,), λ, frequency, q (n,) complex with c·q = 1, Solution)``.
+    """
+    x_guess = jnp.asarray(x_guess, dtype=jnp.float64)
+    n = x_guess.shape[0]
+    c = jax.lax.stop_gradient(jnp.real(q_guess) / jnp.linalg.norm(jnp.real(q_guess)))
+    q0 = q_guess / (c @ q_guess)
+    y0 = jnp.concatenate([x_guess, jnp.stack([jnp.asarray(lam_guess, float), jnp.asarray(frequency_guess, float)]),
+                          jnp.real(q0), jnp.imag(q0)])
+    sol = newton(hopf_system, y0, (vector_field, n, parameter, params, c), tol=tol, max_steps=max_steps)
+    y = sol.value
+    return y[:n], y[n], y[n + 1], y[n + 2 : 2 * n + 2] + 1j * y[2 * n + 2 :], sol
 
 
 def locate_hopf(
@@ -138,40 +164,29 @@ def locate_hopf(
     parameter: str,
     x_guess,
     lam_guess,
-    omega_guess,
+    frequency_guess,
     q_guess,
     *,
     tol: float = 1e-13,
     max_steps: int = 40,
+    throw: bool = False,
 ) -> HopfPoint:
-    """Newton on the extended Hopf system from a guess; differentiable in ``params`` (IFT).
+    """The Hopf point near a guess (:func:`solve_hopf_system`), its l1 and crossing speed;
+    differentiable in ``params`` (IFT).
 
-    ``q_guess``: (n,) complex approximate eigenvector for i·omega_guess. Traceable: may be called
-    under ``jit``/``vmap``/``grad`` with ``params`` traced.
+    ``q_guess``: (n,) complex approximate eigenvector for i·frequency_guess. Traceable: may be
+    called under ``jit``/``vmap``/``grad`` with ``params`` traced. ``throw``: raise (also under
+    ``jit``) with the solve's message where Newton did not converge, instead of returning a
+    :class:`HopfPoint` whose ``result`` says so.
     """
-    x_guess = jnp.asarray(x_guess, dtype=jnp.float64)
-    n = x_guess.shape[0]
-    c = jax.lax.stop_gradient(jnp.real(q_guess) / jnp.linalg.norm(jnp.real(q_guess)))
-    q0 = q_guess / (c @ q_guess)
-    y0 = jnp.concatenate(
-        [x_guess, jnp.stack([jnp.asarray(lam_guess, float), jnp.asarray(omega_guess, float)]), jnp.real(q0), jnp.imag(q0)]
-    )
-    y0 = jax.lax.stop_gradient(y0)
-    sol = optx.root_find(
-        hopf_system,
-        optx.Newton(rtol=tol, atol=tol),
-        y0,
-        args=(vector_field, n, parameter, params, c),
-        max_steps=max_steps,
-        throw=False,
-    )
-    y = sol.value
-    x, lam, omega = y[:n], y[n], y[n + 1]
-    q = y[n + 2 : 2 * n + 2] + 1j * y[2 * n + 2 :]
+    x, lam, frequency, q, sol = solve_hopf_system(vector_field, params, parameter, x_guess, lam_guess,
+                                                  frequency_guess, q_guess, tol=tol, max_steps=max_steps)
+    if throw:
+        lam = eqx.branched_error_if(lam, sol.result != Status.CONVERGED, sol.result, MESSAGES)
     p_at = set_param(params, parameter, lam)
-    l1, q, p = lyapunov_coefficient(vector_field, x, p_at, omega, q)
+    l1, q, p = lyapunov_coefficient(vector_field, x, p_at, frequency, q)
     speed = crossing_speed(vector_field, x, p_at, parameter, q, p)
-    return HopfPoint(x, lam, omega, q, p, l1, speed, sol.result == optx.RESULTS.successful)
+    return HopfPoint(x, lam, frequency, q, p, l1, speed, sol.result)
 
 
 def find_hopf(
@@ -238,8 +253,8 @@ def hopf_cycle_guess(hopf: HopfPoint, amplitude: float, phase_index: int):
     if shape[j] < 0:
         shape = -shape
     r = amplitude / np.abs(shape[j])
-    scale_free = float(hopf.lyapunov) * float(hopf.omega)
+    scale_free = float(hopf.lyapunov) * float(hopf.frequency)
     speed = float(hopf.crossing_speed)
     dlam = -(r**2) * scale_free / speed if speed != 0 else 0.0
     x0 = np.asarray(hopf.x) + r * shape
-    return x0, 2.0 * math.pi / float(hopf.omega), float(hopf.lam) + dlam
+    return x0, 2.0 * math.pi / float(hopf.frequency), float(hopf.lam) + dlam

@@ -9,9 +9,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .bifurcations import brackets, interpolate_guess, is_inside_bracket, zero_on_segment_jit
+from .bifurcations import brackets, interpolate_guess, is_inside_bracket, locate_jit
 from .branch import Branch, SpecialPoint
-from .continuation import ContinuationOptions, RawBranch, Status, continuation, newton_corrector
+from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector
+from .results import Status
 from .errors import SolverError
 from .hopf import HopfPoint, hopf_cycle_guess
 from .shooting import (
@@ -258,7 +259,7 @@ def raw_to_branch(
                 point = _located_fold(problem, k, z, *located_folds[k])
             point = point or _special_point(kind, k, against_k, params, z, tangents, values, locate_special)
             reason = None
-            if locate_special and point.status != "converged":
+            if locate_special and point.status != Status.CONVERGED.label:
                 reason = "its test function was not located inside the bracket"
             elif np.linalg.norm(point.z - z[0]) <= 1e-9 * (1.0 + np.linalg.norm(z[0])):
                 reason = "at the start point"
@@ -268,8 +269,8 @@ def raw_to_branch(
                 continue
             e_int, e_triv = float(np.max(integration_error[k : k + 2])), float(np.max(trivial_error[k : k + 2]))
             point.extra.update(integration_error=e_int, trivial_multiplier_error=e_triv)
-            if point.status == "converged" and (e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL):
-                point.status = "inaccurate"
+            if point.status == Status.CONVERGED.label and (e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL):
+                point.status = Status.INACCURATE.label
             specials.append(point)
     specials.sort(key=lambda sp: sp.index)
     meta = dict(metadata or {})
@@ -306,23 +307,23 @@ def _located_fold(problem, k, z, z_fold, converged, residual, peaks, extra) -> S
     if not (converged and np.all(np.isfinite(z_fold)) and is_inside_bracket(z_fold, z, k)):
         return None
     return SpecialPoint(kind="fold", index=int(k), lam=float(z_fold[-1]), period=float(z_fold[n]),
-                        x0=z_fold[:n], peaks=np.asarray(peaks), status="converged", residual=float(residual),
+                        x0=z_fold[:n], peaks=np.asarray(peaks), status=Status.CONVERGED.label, residual=float(residual),
                         z=z_fold, extra=dict(extra))
 
 
 def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> SpecialPoint:
     """The special point bracketed by points k, k + 1: located on their segment
-    (:func:`~wingrock_jax.bifurcations.zero_on_segment`) or, if that fails or is not asked for,
+    (:func:`~wingrock_jax.bifurcations.locate` on its segment) or, if that fails or is not asked for,
     the linear-interpolation guess with status "guess"."""
     n = problem.n
     guess = interpolate_guess(z, values, k)
-    status, residual, z_sp = "guess", float("nan"), guess
+    status, residual, z_sp = Status.GUESS.label, float("nan"), guess
     if do_locate:
-        z_loc, ok, res, _ = zero_on_segment_jit(problem, params, jnp.asarray(z[k]), jnp.asarray(tangents[k]),
-                                                jnp.asarray(z[k + 1]), kind, jnp.asarray(values[k]))
-        z_loc = np.asarray(z_loc)
-        if bool(ok) and np.all(np.isfinite(z_loc)) and is_inside_bracket(z_loc, z, k):
-            status, residual, z_sp = "converged", float(res), z_loc
+        sol = locate_jit(kind, problem, jnp.asarray(z[k]), params,
+                         segment=(jnp.asarray(tangents[k]), jnp.asarray(z[k + 1]), jnp.asarray(values[k])))
+        z_loc, ok, res = np.asarray(sol.value), int(sol.result) == Status.CONVERGED, sol.residual
+        if ok and np.all(np.isfinite(z_loc)) and is_inside_bracket(z_loc, z, k):
+            status, residual, z_sp = Status.CONVERGED.label, float(res), z_loc
     peaks = np.asarray(_peaks_at(problem, jnp.asarray(z_sp), params))
     return SpecialPoint(
         kind=kind,
@@ -361,12 +362,12 @@ def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int
     r = amplitude / jnp.abs(shape[j])
     speed = hopf.crossing_speed
     safe_speed = jnp.where(speed != 0, speed, 1.0)
-    dlam = jnp.where(speed != 0, -(r**2) * hopf.lyapunov * hopf.omega / safe_speed, 0.0)
+    dlam = jnp.where(speed != 0, -(r**2) * hopf.lyapunov * hopf.frequency / safe_speed, 0.0)
     x0 = hopf.x + r * shape
     lam_h = hopf.lam / problem.parameter_scale
     lam_z = (hopf.lam + dlam) / problem.parameter_scale
     lam_z = lam_h + jnp.clip(lam_z - lam_h, -0.05, 0.05)
-    z_guess = jnp.concatenate([x0, jnp.stack([2.0 * jnp.pi / hopf.omega, lam_z])])
+    z_guess = jnp.concatenate([x0, jnp.stack([2.0 * jnp.pi / hopf.frequency, lam_z])])
     direction = jnp.zeros(problem.n + 2).at[j].set(1.0)
     return z_guess, direction, index_ok
 

@@ -75,7 +75,7 @@ def hopf_metadata(hopf, parameter_scale: float = 1.0) -> dict:
     return {
         "lam": float(hopf.lam) / parameter_scale,
         "period_s": float(hopf.period),
-        "frequency": float(hopf.omega),
+        "frequency": float(hopf.frequency),
         "lyapunov_coefficient": float(hopf.lyapunov),
         "criticality": hopf.criticality,
     }

@@ -248,7 +248,7 @@ def hopf_record(point) -> dict:
         "param": _finite(point.lam),
         "x": [_finite(v) for v in point.x],
         "period": _finite(point.period),
-        "frequency": _finite(point.omega),
+        "frequency": _finite(point.frequency),
         "lyapunov_coefficient": _finite(point.lyapunov),
         "criticality": point.criticality,
         "status": "converged",

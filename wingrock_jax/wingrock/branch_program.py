@@ -11,7 +11,7 @@ For one oscillator parameter set (ω, δ, ε) the program
    steps);
 4. brackets the folds (sign changes of the λ-component of the tangent) into ``max_folds`` padded
    slots and locates each on its bracketing segment
-   (:func:`~wingrock_jax.bifurcations.fold_on_segment`);
+   (:func:`~wingrock_jax.bifurcations.locate` on the segment);
 5. finds the jump: the α where the small-amplitude attractor disappears with α increasing (the
    Hopf point when it is subcritical, else the first fold) and the stable large cycle at that α
    on the branch after the last fold, corrected by Newton with α pinned.
@@ -46,14 +46,15 @@ import numpy as np
 
 from .. import linalg
 from .._params_access import set_param
-from ..bifurcations import fold_on_segment, point_on_branch
+from ..bifurcations import locate, point_on_branch
 from ..branch import Branch
 from ..continuation import ContinuationOptions, RawBranch
 from ..equilibrium_branch import first_sign_changes
 from ..errors import SolverError
-from ..hopf import HopfPoint, hopf_system, lyapunov_coefficient
+from ..hopf import HopfPoint, lyapunov_coefficient, solve_hopf_system
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
 from ..periodic import amplitude_index, continue_periodic, hopf_start, is_stable, raw_to_branch
+from ..results import Status
 from ..program_store import load_checked, store_entry, stored_program
 from ..shooting import PeriodicOrbitProblem, peak_abs
 from .defaults import OSCILLATOR
@@ -63,15 +64,6 @@ from .ranges import ALPHA_MAX_DEG, ALPHA_MIN_DEG, check_alpha_window
 from .records import hopf_record_from_values
 
 PEAK_SAMPLES = 256  # samples per period for peaks at located points (as raw_to_branch)
-# Member outcome codes (``SweepResult.outcome``), beside the continuation's own Status.
-OK = 0
-HOPF_FAILED = 1
-START_FAILED = 2
-OUTCOME_MESSAGES = {
-    OK: "ok",
-    HOPF_FAILED: "Hopf point not located from the shared guess",
-    START_FAILED: "no small cycle converged near the Hopf point",
-}
 
 
 class HopfGuess(eqx.Module):
@@ -85,44 +77,24 @@ class HopfGuess(eqx.Module):
 
 def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, leaves: tuple[str, ...] = (), *,
                 tol: float = 1e-13, max_iter: int = 40):
-    """The Hopf point near ``guess`` by plain Newton on the core's extended Hopf system, and
-    dλ/dθ there for the parameter ``leaves`` (:func:`hopf_parameter_derivatives`, a dict).
+    """The Hopf point near ``guess`` (the core's :func:`~wingrock_jax.hopf.solve_hopf_system`),
+    and dλ/dθ there for the parameter ``leaves`` (:func:`hopf_parameter_derivatives`, a dict).
 
-    The same system, start and normalisation as :func:`wingrock_jax.hopf.locate_hopf`, iterated
-    with :func:`wingrock_jax.linalg.solve` instead of optimistix, because optimistix/lineax solves
-    fail to trace inside ``shard_map`` (JAX 0.10); not differentiable. Uses the core's private
-    ``hopf_system`` (hopf.py) so that the two paths cannot drift apart. The Lyapunov coefficient
-    and the derivatives (LAPACK solves, once per member) run member by member under ``vmap``
-    (:func:`wingrock_jax.linalg.one_by_one`: batched LAPACK calls deadlocked sharded sweeps).
+    The Lyapunov coefficient and the derivatives (LAPACK solves, once per member) run member by
+    member under ``vmap`` (:func:`wingrock_jax.linalg.one_by_one`: batched LAPACK calls
+    deadlocked sharded sweeps).
     """
-    n = guess.x.shape[0]
-    c = jnp.real(guess.q) / jnp.linalg.norm(jnp.real(guess.q))
-    q0 = guess.q / (c @ guess.q)
-    y0 = jnp.concatenate([guess.x, jnp.stack([guess.lam, guess.omega]), jnp.real(q0), jnp.imag(q0)])
-    args = (vector_field, n, parameter, params, c)
-
-    def cond(state):
-        _, step, k = state
-        return (step > tol) & (k < max_iter) & jnp.isfinite(step)
-
-    def body(state):
-        y, _, k = state
-        f = hopf_system(y, args)
-        dy = linalg.solve(jax.jacfwd(hopf_system)(y, args), f)
-        return y - dy, jnp.max(jnp.abs(dy)), k + 1
-
-    y, step, _ = jax.lax.while_loop(cond, body, (y0, 1e300 + 0.0 * y0[0], jnp.zeros((), jnp.int32)))
-    x, lam, omega = y[:n], y[n], y[n + 1]
-    q = y[n + 2 : 2 * n + 2] + 1j * y[2 * n + 2 :]
+    x, lam, frequency, q, sol = solve_hopf_system(vector_field, params, parameter, guess.x, guess.lam, guess.omega,
+                                                  guess.q, tol=tol, max_steps=max_iter)
     p_at = set_param(params, parameter, lam)
 
     @linalg.one_by_one
-    def coefficients(x, p_at, omega, q):
-        l1, q, p = lyapunov_coefficient(vector_field, x, p_at, omega, q)
+    def coefficients(x, p_at, frequency, q):
+        l1, q, p = lyapunov_coefficient(vector_field, x, p_at, frequency, q)
         return l1, q, p, growth_rate_gradient(vector_field, x, p_at, q, p, (parameter, *leaves))
 
-    l1, q, p, gradient = coefficients(x, p_at, omega, q)
-    hopf = HopfPoint(x, lam, omega, q, p, l1, gradient[parameter], step <= 1e3 * tol)
+    l1, q, p, gradient = coefficients(x, p_at, frequency, q)
+    hopf = HopfPoint(x, lam, frequency, q, p, l1, gradient[parameter], sol.result)
     return hopf, hopf_parameter_derivatives(gradient, parameter)
 
 
@@ -159,10 +131,11 @@ def member(config: Config, params, guess: HopfGuess):
     seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
     # One slot after the other (lax.map): under vmap every slot, used or not, ran every
     # iteration of the slowest one (measured: 5.5 ms for 4 slots against 0.95 ms per fold).
-    z_fold, fold_ok, res, fold_jac = jax.vmap(lambda za, ta, zb: fold_on_segment(problem, params, za, ta, zb))(
+    folds = jax.vmap(lambda za, ta, zb: locate("fold", problem, za, params, segment=(ta, zb, ta[-1])))(
         seg_a, raw.tangent[ks], raw.z[ks + 1]
     )
-    fold_ok = used & fold_ok
+    z_fold, res, fold_jac = folds.value, folds.residual, folds.jacobian
+    fold_ok = used & (folds.result == Status.CONVERGED)
     fold_derivatives = jax.vmap(linalg.one_by_one(  # an SVD per fold: see hopf_newton
         lambda z, jac, params: fold_parameter_derivatives(problem.residual, z, jac, params, config.derivative_leaves)
     ), in_axes=(0, 0, None))(z_fold, fold_jac, params)
@@ -197,10 +170,11 @@ def member(config: Config, params, guess: HopfGuess):
     # Peaks of every located point (folds, upper cycle) through one vmapped integration.
     located_peaks = jax.vmap(lambda z: _peaks(problem, z, params))(jnp.concatenate([z_fold, z_up[None]]))
     fold_peaks, up_peaks = located_peaks[:-1], located_peaks[-1]
-    outcome = jnp.where(~hopf_ok, HOPF_FAILED, jnp.where(~start_ok, START_FAILED, OK))
+    # A member's outcome (``SweepResult.outcome``): a Status code.
+    outcome = jnp.where(~hopf_ok, Status.HOPF_FAILED, jnp.where(~start_ok, Status.START_FAILED, Status.CONVERGED))
     return {
         "hopf_alpha_deg": alpha_h,
-        "hopf_frequency": hopf.omega,
+        "hopf_frequency": hopf.frequency,
         "lyapunov": hopf.lyapunov,
         "hopf_derivatives": hopf_derivatives,
         "outcome": outcome,
@@ -308,7 +282,7 @@ def shared_guess(model: str) -> HopfGuess:
         if guess is not None:
             return guess
     hopf = wing_rock_hopf(model).point
-    guess = check_guess(HopfGuess(*(np.asarray(v) for v in (hopf.x, hopf.lam, hopf.omega, hopf.q))), info.dim)
+    guess = check_guess(HopfGuess(*(np.asarray(v) for v in (hopf.x, hopf.lam, hopf.frequency, hopf.q))), info.dim)
     if file is not None:
         buffer = io.BytesIO()
         np.savez(buffer, x=guess.x, lam=guess.lam, omega=guess.omega, q=guess.q)
@@ -399,8 +373,8 @@ def wing_rock_branch(
     options = options or default_options(alpha_min_deg, alpha_max_deg)
     config, guess = configure(model, phase, n_steps, options, MAX_FOLDS)
     out = jax.tree.map(np.asarray, run(config, False, (params, guess)))
-    if int(out["outcome"]) != OK:
-        raise SolverError(f"{OUTCOME_MESSAGES[int(out['outcome'])]} (model {model}, omega {omega:g}, delta {delta:g}, eps {eps:g})")
+    if int(out["outcome"]) != Status.CONVERGED:
+        raise SolverError(f"{Status(int(out['outcome'])).message} (model {model}, omega {omega:g}, delta {delta:g}, eps {eps:g})")
     hopf = hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov"])
     meta = {
         "model": model,

@@ -59,11 +59,11 @@ class WingRockHopf:
 
     @property
     def frequency_rad_s(self) -> float:
-        return float(self.point.omega)
+        return float(self.point.frequency)
 
     @property
     def period_s(self) -> float:
-        return 2.0 * math.pi / float(self.point.omega)
+        return 2.0 * math.pi / float(self.point.frequency)
 
     @property
     def lyapunov(self) -> float:

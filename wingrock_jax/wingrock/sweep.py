@@ -26,13 +26,12 @@ import equinox as eqx
 import jax
 import numpy as np
 
-from ..continuation import ContinuationOptions, Status
+from ..continuation import ContinuationOptions
 from ..periodic import is_stable
+from ..results import Status
 from ..shooting import PeriodicOrbitProblem
 from ..validation import round_significant
 from .branch_program import (
-    OK,
-    OUTCOME_MESSAGES,
     Config,
     branch_from_output,
     configure,
@@ -71,7 +70,8 @@ class SweepResult:
     """Results of :func:`sweep` for B members (NumPy arrays, leading axis B).
 
     ``omega``, ``delta``, ``eps`` (B,) the parameter sets; ``hopf_alpha_deg``, ``hopf_frequency``
-    [rad/s], ``lyapunov`` (B,); ``outcome`` (B,) an ``OUTCOME_MESSAGES`` code; ``raw``: dict of
+    [rad/s], ``lyapunov`` (B,); ``outcome`` (B,) a :class:`~wingrock_jax.results.Status` code (``CONVERGED``, ``HOPF_FAILED``,
+    ``START_FAILED``); ``raw``: dict of
     the batched continuation buffers (``z`` (B, cap, n + 2) with λ = α [deg], ``tangent``,
     ``monitor``, ``count``, ``status``); ``fold_*`` (B, max_folds, ...) padded fold slots in branch
     order (``fold_index`` -1 when unused, ``fold_ok`` located and inside its bracket);
@@ -107,9 +107,9 @@ class SweepResult:
 
     def termination(self, i: int) -> str:
         """Why member ``i`` ended: the start failure, or the continuation's Status message."""
-        outcome = int(self.data["outcome"][i])
-        if outcome != OK:
-            return OUTCOME_MESSAGES[outcome]
+        outcome = Status(int(self.data["outcome"][i]))
+        if outcome != Status.CONVERGED:
+            return outcome.message
         return Status(int(self.data["raw"]["status"][i])).message
 
     def record(self, i: int, simulate_jump: bool = True) -> dict:
@@ -149,7 +149,7 @@ class SweepResult:
         d = self.data
         params = {"omega": float(self.omega[i]), "delta": float(self.delta[i]), "eps": float(self.eps[i])}
         rec = {"params": params, "termination": self.termination(i)}
-        if int(d["outcome"][i]) != OK:
+        if int(d["outcome"][i]) != Status.CONVERGED:
             rec.update(folds=[], hysteresis_width_deg=None, jump=None, jump_size_deg=None, hopf=None,
                        missing_reason=rec["termination"])
             return rec, None
@@ -159,7 +159,7 @@ class SweepResult:
             if int(d["fold_index"][i, s]) < 0:
                 continue
             z = d["fold_z"][i, s]
-            status = "converged" if bool(d["fold_ok"][i, s]) else "guess"
+            status = (Status.CONVERGED if bool(d["fold_ok"][i, s]) else Status.GUESS).label
             folds.append({**cycle_record(z[n + 1], z[n], d["fold_peaks"][i, s], self.model), "status": status})
         subcritical = float(d["lyapunov"][i]) > 0
         rec["hopf"] = hopf_record_from_values(d["hopf_alpha_deg"][i], d["hopf_frequency"][i], d["lyapunov"][i])

@@ -1,0 +1,72 @@
+"""The one enumeration of outcomes: why a branch ended, how a solve or a located point ended.
+
+Every outcome the package reports is a :class:`Status` (an ``IntEnum``, so compiled programs
+carry it as an int32 array): the continuation's termination reasons, the Newton solver's
+results (:mod:`wingrock_jax.newton`), the status of a special point and of a whole branch
+computation. ``Status(code).message`` is the sentence reported to users (one table, below);
+``Status(code).label`` the short string of JSON records ("converged", "guess", "inaccurate").
+"""
+
+import enum
+
+
+class Status(enum.IntEnum):
+    """Why a branch ended, how a solve ended, or what a special point is."""
+
+    # a continuation's termination (RawBranch.status)
+    RUNNING = 0
+    MAX_POINTS = 1
+    PARAMETER_BOUND = 2
+    STEP_COLLAPSE_NEWTON = 3
+    STEP_COLLAPSE_TURN = 4
+    USER_STOP = 5
+    NON_FINITE = 6
+    MAX_ATTEMPTS = 7
+    PERIOD_BOUND = 8
+    RETURNED = 9
+    INACCURATE = 10
+    # a solve (newton.Solution.result) or a located point
+    CONVERGED = 11
+    MAX_STEPS = 12
+    SOLVE_NON_FINITE = 13
+    MOVED = 14
+    GUESS = 15
+    # a whole branch computation from a Hopf guess
+    HOPF_FAILED = 16
+    START_FAILED = 17
+
+    @property
+    def message(self) -> str:
+        return _MESSAGES[self]
+
+    @property
+    def label(self) -> str:
+        """The short name in records: e.g. "converged", "guess", "inaccurate"."""
+        return self.name.lower()
+
+
+_MESSAGES = {
+    Status.RUNNING: "running",
+    Status.MAX_POINTS: "maximum number of points reached",
+    Status.PARAMETER_BOUND: "parameter bound reached",
+    Status.STEP_COLLAPSE_NEWTON: "step size collapsed: Newton corrector failed to converge",
+    Status.STEP_COLLAPSE_TURN: "step size collapsed: tangent kept turning too sharply",
+    Status.USER_STOP: "stop condition met",
+    Status.NON_FINITE: "step size collapsed: non-finite residual (the integrator or a linear solve failed)",
+    Status.MAX_ATTEMPTS: "maximum number of step attempts reached",
+    Status.PERIOD_BOUND: "period bound reached",
+    Status.RETURNED: "returned to its Hopf point",
+    Status.INACCURATE: "accuracy lost: integration error above tolerance (raise the integrator's resolution)",
+    Status.CONVERGED: "converged",
+    Status.MAX_STEPS: "Newton did not converge within max_steps iterations",
+    Status.SOLVE_NON_FINITE: "Newton met a non-finite value (the integrator or a linear solve failed)",
+    Status.MOVED: "the solve moved to another root (the orbit's size or period changed by more than max_move "
+                  "relative to the guess); step from a nearer point",
+    Status.GUESS: "bracketed only: its test function was not located",
+    Status.HOPF_FAILED: "Hopf point not located from the shared guess",
+    Status.START_FAILED: "no small cycle converged near the Hopf point",
+}
+
+MESSAGES = tuple(Status(i).message for i in range(len(Status)))  # by code, for eqx.branched_error_if
+
+__all__ = ["MESSAGES", "Status"]
