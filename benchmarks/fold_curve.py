@@ -45,8 +45,8 @@ def relocated_alpha(problem, down, up, omega):
         [np.c_[down.x0, down.period_s, down.alpha_deg][::-1], np.c_[up.x0, up.period_s, up.alpha_deg][1:]]
     )
     guess = np.array([np.interp(omega, p2, zs[:, j]) for j in range(zs.shape[1])])
-    z, ok, _ = locate_jit("fold", problem, jnp.asarray(guess), wr.wing_rock_params(14.3, omega, 0.2, 1.0))
-    return float(z[-1]) if bool(ok) else float("nan")
+    sol = locate_jit("fold", problem, jnp.asarray(guess), wr.wing_rock_params(14.3, omega, 0.2, 1.0))
+    return float(sol.value[-1]) if int(sol.result) == wr.Status.CONVERGED else float("nan")
 
 
 def main() -> int:

@@ -27,7 +27,7 @@ def _stub_newton(monkeypatch, converged: bool, scale: float = 1.0):
         y = y0.at[: PROBLEM.n].multiply(scale)
         result = jnp.asarray(Status.CONVERGED if converged else Status.MAX_STEPS, jnp.int32)
         jac = jnp.concatenate([jnp.eye(m), jnp.ones((m, extra))], axis=1)
-        return y, result, jnp.asarray(max_steps, jnp.int32), jnp.asarray(0.0), jac
+        return y, result, jnp.asarray(max_steps, jnp.int32), jac
 
     monkeypatch.setattr(N, "_iterate", iterate)
     monkeypatch.setattr(B, "bordering_vectors", lambda kind, problem, z, params: (jnp.zeros(3), jnp.zeros(3)))

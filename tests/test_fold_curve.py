@@ -7,6 +7,7 @@ import pytest
 
 import wingrock_jax as wr
 from wingrock_jax.bifurcations import locate_jit
+from wingrock_jax.results import Status
 from wingrock_jax.wingrock.fold_curve import locate_bautin, wing_rock_fold_curve
 
 AUTO_BAUTIN = (4.342632998, 4.571883314)
@@ -53,9 +54,9 @@ def test_curve_points_are_one_parameter_folds(curves_down, params):
     for i in range(0, len(curve) - 3, 6):
         p = wr.wing_rock_params(14.3, float(curve.p2[i]), 0.2, 1.0)
         z = np.concatenate([curve.x0[i], [curve.period_s[i], curve.alpha_deg[i]]])
-        z_loc, ok, _ = locate_jit("fold", problem, jnp.asarray(z), p)
-        assert bool(ok)
-        np.testing.assert_allclose(np.asarray(z_loc), z, atol=1e-8)
+        sol = locate_jit("fold", problem, jnp.asarray(z), p)
+        assert int(sol.result) == Status.CONVERGED
+        np.testing.assert_allclose(np.asarray(sol.value), z, atol=1e-8)
 
 
 def test_large_fold_curve_up_to_omega_6_5_matches_auto(nominal_branch, params):

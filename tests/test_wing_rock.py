@@ -106,9 +106,9 @@ def test_folds_are_roots_of_the_minimally_augmented_system(nominal_branch):
     z = np.concatenate([nominal_branch.x0, nominal_branch.period[:, None], nominal_branch.lam[:, None]], axis=1)
     for sp in nominal_branch.folds:
         guess = interpolate_guess(z, nominal_branch.tangent_lam, sp.index)
-        z_loc, ok, residual = locate_jit("fold", problem, jnp.asarray(guess), params)
-        assert bool(ok) and float(residual) < 1e-10
-        np.testing.assert_allclose(np.asarray(z_loc), sp.z, rtol=0, atol=1e-9)
+        sol = locate_jit("fold", problem, jnp.asarray(guess), params)
+        assert int(sol.result) == wr.Status.CONVERGED and float(sol.residual) < 1e-10
+        np.testing.assert_allclose(np.asarray(sol.value), sp.z, rtol=0, atol=1e-9)
         assert sp.residual < 1e-9  # |t_λ| at the located fold
 
 

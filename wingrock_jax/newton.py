@@ -35,9 +35,9 @@ class Solution(eqx.Module):
 
     ``value`` (m,) the last iterate; ``result`` int32 :class:`~wingrock_jax.results.Status`
     (``CONVERGED``, ``MAX_STEPS`` or ``SOLVE_NON_FINITE``); ``iterations`` int32; ``residual``
-    max|F| at the last iterate where the Jacobian was formed (the one before ``value``, whose
-    update was at most ``tol``); ``jacobian`` ∂F/∂y (m, m) there (held constant under
-    differentiation).
+    max|F| at ``value``; ``jacobian`` ∂F/∂y (m, m) at the last iterate where it was formed (the
+    one before ``value``, whose update was at most ``tol``), held constant under
+    differentiation.
     """
 
     value: jax.Array
@@ -63,26 +63,26 @@ def _iterate(linearise, y0, tol, max_steps):
     """Newton from y0 with ``linearise(y) -> (F (m,), [∂F/∂y | extra columns] (m, m + k))``.
 
     Stops when max|Δy| ≤ ``tol``, after ``max_steps`` iterations, or at a non-finite iterate.
-    Returns ``(y, result, iterations, residual, jacobian (m, m + k))``."""
+    Returns ``(y, result, iterations, jacobian (m, m + k))``."""
     m = y0.shape[0]
     zero = 0.0 * y0[0]  # batched like the inputs: the loop's batching is then fixed at once
-    f0, jac0 = jax.eval_shape(linearise, y0)
+    _, jac0 = jax.eval_shape(linearise, y0)
 
     def cond(state):
-        y, step, k, _, _ = state
+        y, step, k, _ = state
         return (step > tol) & (k < max_steps) & jnp.all(jnp.isfinite(y))
 
     def body(state):
-        y, _, k, _, _ = state
+        y, _, k, _ = state
         f, jac = linearise(y)
         dy = linalg.solve(jac[:, :m], f)
-        return y - dy, jnp.max(jnp.abs(dy)), k + 1, jnp.max(jnp.abs(f)), jac
+        return y - dy, jnp.max(jnp.abs(dy)), k + 1, jac
 
-    init = (y0, zero + jnp.inf, jnp.zeros((), jnp.int32), zero + jnp.inf, jnp.zeros(jac0.shape) + zero)
-    y, step, k, residual, jac = jax.lax.while_loop(cond, body, init)
+    init = (y0, zero + jnp.inf, jnp.zeros((), jnp.int32), jnp.zeros(jac0.shape) + zero)
+    y, step, k, jac = jax.lax.while_loop(cond, body, init)
     finite = jnp.all(jnp.isfinite(y)) & jnp.isfinite(step)
     result = jnp.where(step <= tol, Status.CONVERGED, jnp.where(finite, Status.MAX_STEPS, Status.SOLVE_NON_FINITE))
-    return y, result.astype(jnp.int32), k, residual, jac
+    return y, result.astype(jnp.int32), k, jac
 
 
 def _is_none(x):
@@ -113,7 +113,8 @@ def _tangent(result, jac, m, t_flat):
 
 @eqx.filter_custom_jvp
 def _newton(y0, args, *, fn, tol, max_steps):
-    return _iterate(lambda y: value_and_jacfwd(lambda v: fn(v, args), y), y0, tol, max_steps)
+    y, result, k, jac = _iterate(lambda y: value_and_jacfwd(lambda v: fn(v, args), y), y0, tol, max_steps)
+    return y, result, k, jnp.max(jnp.abs(fn(y, args))), jac
 
 
 @_newton.def_jvp
@@ -121,9 +122,8 @@ def _newton_jvp(primals, tangents, *, fn, tol, max_steps):
     y0, args = primals
     m = y0.shape[0]
     full, flat, t_flat = _differentiated(fn, args, tangents[1], m)
-    y, result, k, residual, jac = _iterate(lambda y: value_and_jacfwd(full, jnp.concatenate([y, flat])), y0, tol,
-                                           max_steps)
-    out = (y, result, k, residual, jac[:, :m])
+    y, result, k, jac = _iterate(lambda y: value_and_jacfwd(full, jnp.concatenate([y, flat])), y0, tol, max_steps)
+    out = (y, result, k, jnp.max(jnp.abs(fn(y, args))), jac[:, :m])
     return out, (_tangent(result, jac, m, t_flat), None, None, None, None)
 
 
