@@ -10,7 +10,7 @@ import pytest
 
 from wingrock_jax import PeriodicOrbitProblem, wing_rock_params
 from wingrock_jax import bifurcations as B
-from wingrock_jax import newton as N
+from wingrock_jax import roots as N
 from wingrock_jax import sensitivity as S
 from wingrock_jax.results import Status
 from wingrock_jax.wingrock.sensitivity import with_values

@@ -70,9 +70,9 @@ _EXPORTS = {
     "switched_cycles": "field_switching",
     "MultipleShootingProblem": "multiple_shooting",
     "multiple_shooting_problem": "multiple_shooting",
-    "Solution": "newton",
-    "implicit_root": "newton",
-    "newton": "newton",
+    "Solution": "roots",
+    "implicit_root": "roots",
+    "newton": "roots",
     # the aircraft layer (wingrock_jax.wingrock)
     "MODELS": "wingrock.models",
     "WingRockParams": "wingrock.models",

@@ -13,11 +13,11 @@ the last component of the solution of the bordered system
 
 which vanishes exactly where A is singular (b, c: singular vectors of A at the guess; at the
 root g's derivative does not depend on them, so holding them constant is exact). From a point,
-Newton solves that system (:func:`wingrock_jax.newton.newton`); on a segment, regula falsi on the
+Newton solves that system (:func:`wingrock_jax.roots.newton`); on a segment, regula falsi on the
 test function along the branch reaches the same point with first derivatives only (much cheaper
 to trace and compile, also under vmap: the branch programs use it). Either way the point is
 differentiable in the parameters by the implicit function theorem on the extended system
-(:mod:`wingrock_jax.newton`), whose second derivatives are traced only when it is differentiated.
+(:mod:`wingrock_jax.roots`), whose second derivatives are traced only when it is differentiated.
 """
 
 import equinox as eqx
@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .continuation import bordered_tangent, newton_corrector
-from .newton import Solution, implicit_root, newton
+from .roots import Solution, implicit_root, newton
 from .results import MESSAGES, Status
 from .shooting import PeriodicOrbitProblem, floquet_multipliers, period_doubling_test, torus_test
 
@@ -114,7 +114,7 @@ def locate(kind: str, problem: PeriodicOrbitProblem, z_guess, params, *, segment
     - ``tol``, ``max_steps``: on the Newton update (or the segment's arclength step) and its
       iterations; ``throw``: raise (also under ``jit``) with the result's message instead.
 
-    **Returns:** a :class:`~wingrock_jax.newton.Solution`: ``value`` z (n + 2,), ``result``
+    **Returns:** a :class:`~wingrock_jax.roots.Solution`: ``value`` z (n + 2,), ``result``
     (``Status.CONVERGED``, ``MAX_STEPS``, ``SOLVE_NON_FINITE`` or ``MOVED``), ``iterations``,
     ``residual`` (max|[G; g]| from a point, |test function| on a segment) and ``jacobian``
     ∂G/∂z (n + 1, n + 2) at the last iterate (within ``tol`` of z). ``value`` is differentiable

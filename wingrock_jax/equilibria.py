@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._params_access import set_param
-from .newton import newton
+from .roots import newton
 
 
 def jacobian(vector_field: Callable, x, params):
@@ -17,7 +17,7 @@ def jacobian(vector_field: Callable, x, params):
 
 
 def equilibrium(vector_field: Callable, x_guess, params, *, tol: float = 1e-12, max_steps: int = 50):
-    """An equilibrium f(x, params) = 0 near ``x_guess`` by Newton (:func:`wingrock_jax.newton.newton`,
+    """An equilibrium f(x, params) = 0 near ``x_guess`` by Newton (:func:`wingrock_jax.roots.newton`,
     ``tol`` on the max-norm of the update), shape (n,); differentiable in ``params``. Raises
     where Newton does not converge."""
     return newton(vector_field, x_guess, params, tol=tol, max_steps=max_steps, throw=True).value

@@ -5,7 +5,7 @@ The Hopf point is located as the root of the smooth extended system (unknowns x,
     f(x, λ) = 0,   A q_r + ω q_i = 0,   A q_i − ω q_r = 0,   c·q_r = 1,   c·q_i = 0,
 
 (A = ∂f/∂x, q = q_r + i q_i the critical eigenvector for iω) solved by the package's Newton
-(:func:`wingrock_jax.newton.newton`), so the located point is differentiable in every parameter
+(:func:`wingrock_jax.roots.newton`), so the located point is differentiable in every parameter
 by the implicit function theorem, also under ``vmap`` and ``shard_map``. The first Lyapunov
 coefficient uses Kuznetsov's formula (Elements of Applied Bifurcation Theory, Eq. 3.20) with the
 second and third derivatives B, C of f from nested forward-mode autodiff.
@@ -22,7 +22,7 @@ import numpy as np
 
 from ._params_access import set_param
 from .equilibria import equilibria_along, jacobian, jacobian_jit
-from .newton import newton
+from .roots import newton
 from .parameter_derivatives import growth_rate_gradient
 from .results import MESSAGES, Status
 

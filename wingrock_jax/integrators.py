@@ -45,7 +45,7 @@ def _tableau_arrays(tableau):
 def _traced_once(vector_field: Callable) -> Callable:
     """``vector_field`` under ``jax.jit``: inside a trace, its 12 stage evaluations per step (and
     every transformed copy: jvp, vmap) reuse one traced jaxpr instead of tracing the model
-    again each time (measured: a cold `wing_rock_branch` went from 45 s to 33 s)."""
+    again each time (measured: a cold single-branch program went from 45 s to 33 s)."""
     return jax.jit(vector_field)
 
 

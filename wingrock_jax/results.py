@@ -2,7 +2,7 @@
 
 Every outcome the package reports is a :class:`Status` (an ``IntEnum``, so compiled programs
 carry it as an int32 array): the continuation's termination reasons, the Newton solver's
-results (:mod:`wingrock_jax.newton`), the status of a special point and of a whole branch
+results (:mod:`wingrock_jax.roots`), the status of a special point and of a whole branch
 computation. ``Status(code).message`` is the sentence reported to users (one table, below);
 ``Status(code).label`` the short string of JSON records ("converged", "guess", "inaccurate").
 """

@@ -3,7 +3,7 @@
 A fold of cycles is the root z* = (x0, T, λ) of the square minimally augmented system
 F(z, p) = [G(z, p); g(z, p)] = 0 (:func:`wingrock_jax.bifurcations.locate`); a Hopf point is the
 root of the extended Hopf system (:mod:`wingrock_jax.hopf`). Both are solved by the package's
-Newton (:mod:`wingrock_jax.newton`), whose derivative with respect to any parameter leaf comes
+Newton (:mod:`wingrock_jax.roots`), whose derivative with respect to any parameter leaf comes
 from the implicit function theorem at the converged root,
 
     dz*/dp = −(∂F/∂z)⁻¹ ∂F/∂p,
@@ -26,7 +26,7 @@ from ._params_access import selected_values, set_params
 from .bifurcations import locate
 from .branch import SpecialPoint
 from .hopf import HopfPoint, locate_hopf
-from .newton import newton, value_and_jacfwd
+from .roots import newton, value_and_jacfwd
 from .results import Status
 from .shooting import PeriodicOrbitProblem
 

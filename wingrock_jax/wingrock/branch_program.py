@@ -206,7 +206,8 @@ def traced_program(config: Config, batched: bool):
 _PROGRAM_SOURCES = (
     "_jax_setup.py", "_params_access.py", "bifurcations.py", "continuation.py", "equilibria.py",
     "equilibrium_branch.py", "hopf.py",
-    "integrators.py", "linalg.py", "parameter_derivatives.py", "periodic.py", "program_store.py", "shooting.py",
+    "integrators.py", "linalg.py", "parameter_derivatives.py", "periodic.py", "program_store.py", "results.py",
+    "roots.py", "shooting.py",
     "validation.py", "wingrock/branch_program.py", "wingrock/defaults.py", "wingrock/problem.py",
     "wingrock/ranges.py", "wingrock/records.py", "wingrock/models/__init__.py", "wingrock/models/params.py",
     "wingrock/models/equations.py",

@@ -1,4 +1,4 @@
-"""The one Newton solver: roots and their IFT derivatives against closed forms, under jit, vmap,
+"""The one Newton solver (roots.newton): roots and their IFT derivatives against closed forms, under jit, vmap,
 shard_map and grad; failures as result codes, NaN derivatives and one-line errors. An algebraic
 system (no integrator): nothing large compiles."""
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from jax.sharding import Mesh, PartitionSpec
 
-from wingrock_jax.newton import implicit_root, newton
+from wingrock_jax.roots import implicit_root, newton
 from wingrock_jax.results import Status
 
 
@@ -41,8 +41,8 @@ def test_under_shard_map_as_under_vmap():
     mesh = Mesh(np.array(jax.devices()[:1]), ("batch",))
     a = jnp.array([4.0, 9.0, 16.0, 25.0])
     batched = jax.vmap(lambda a: _root(a, 3.0).value)
-    sharded = jax.jit(jax.shard_map(batched, mesh=mesh, in_specs=PartitionSpec("batch"), out_specs=PartitionSpec("batch"),
-                                    check_vma=False))
+    spec = PartitionSpec("batch")
+    sharded = jax.jit(jax.shard_map(batched, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False))
     np.testing.assert_array_equal(sharded(a), batched(a))
     np.testing.assert_allclose(sharded(a)[:, 0], jnp.sqrt(a), rtol=1e-15)
 
