@@ -28,7 +28,7 @@ _EXPORTS = {
     "SpecialPoint": "branch",
     "ContinuationOptions": "continuation",
     "RawBranch": "continuation",
-    "Status": "continuation",
+    "Status": "results",
     "continuation": "continuation",
     "SolverError": "errors",
     "equilibrium": "equilibria",
@@ -70,6 +70,9 @@ _EXPORTS = {
     "switched_cycles": "field_switching",
     "MultipleShootingProblem": "multiple_shooting",
     "multiple_shooting_problem": "multiple_shooting",
+    "Solution": "roots",
+    "implicit_root": "roots",
+    "newton": "roots",
     # the aircraft layer (wingrock_jax.wingrock)
     "MODELS": "wingrock.models",
     "WingRockParams": "wingrock.models",
