@@ -54,8 +54,8 @@ from ..errors import SolverError
 from ..hopf import HopfPoint, lyapunov_coefficient, solve_hopf_system
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
 from ..periodic import amplitude_index, continue_periodic, hopf_start, is_stable, raw_to_branch
-from ..results import Status
 from ..program_store import load_checked, store_entry, stored_program
+from ..results import Status
 from ..shooting import PeriodicOrbitProblem, peak_abs
 from .defaults import OSCILLATOR
 from .models import get_model, wing_rock_params
