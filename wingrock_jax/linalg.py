@@ -55,5 +55,5 @@ def eigvals(a):
 
 @eigvals.defjvp
 def _eigvals_jvp(primals, tangents):
-    # LAPACK's own derivative: linearisable (optimistix's Newton), which custom_vmap is not.
+    # LAPACK's own derivative: linearisable (the torus system's Newton), which custom_vmap is not.
     return jax.jvp(jnp.linalg.eigvals, primals, tangents)
