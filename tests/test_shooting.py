@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
+from wingrock_jax.shooting import refined
 
 
 @pytest.fixture(scope="module")
@@ -51,6 +52,21 @@ def test_trivial_multiplier_at_one(setup):
     problem, params, z = setup
     mu = wr.floquet_multipliers(problem.monodromy(z, params))
     assert abs(complex(mu[0]) - 1.0) < 1e-9
+
+
+def test_trajectory_and_error_is_the_step_doubling_estimate(setup):
+    """The monitor's one refined integration: the same samples as the trajectory, and a closing
+    error equal to the step-doubling difference |x̂(1) − x(1)| up to the orbit's residual and the
+    refined flow's own error (1/2^8 of the coarse one for Dopri8)."""
+    problem, params, z = setup
+    samples, error = problem.trajectory_and_error(z, params, 64)
+    np.testing.assert_allclose(samples, problem.trajectory(z, params, 64), rtol=0, atol=1e-13)
+    fine = wr.PeriodicOrbitProblem(problem.vector_field, problem.n, problem.parameter, problem.phase_index,
+                                   refined(problem.integrator), problem.parameter_scale)
+    doubling = float(jnp.max(jnp.abs(fine.flow(z, params) - problem.flow(z, params))))
+    closing = float(jnp.max(jnp.abs(problem.residual(z, params))))
+    assert doubling > 10 * closing  # the estimate is not just the residual
+    assert abs(float(error) - doubling) <= closing + 0.02 * doubling
 
 
 def test_diffrax_integrator_agrees_with_fixed_step(setup):

@@ -105,6 +105,11 @@ class FixedStepRK(eqx.Module):
 
     def trajectory(self, vector_field: Callable, x0, period, params, n_samples: int):
         """States at ``n_samples`` equally spaced s ∈ [0, 1) (extra steps if needed), (n_samples, n)."""
+        return self.trajectory_and_end(vector_field, x0, period, params, n_samples)[0]
+
+    def trajectory_and_end(self, vector_field: Callable, x0, period, params, n_samples: int):
+        """:meth:`trajectory` and the state at s = 1 from the same integration (at least
+        ``n_steps`` steps: ``n_samples`` times the steps per sample), ((n_samples, n), (n,))."""
         sub = max(1, -(-self.n_steps // n_samples))  # RK steps between samples, rounded up
         h = 1.0 / (n_samples * sub)
         field = _traced_once(vector_field)
@@ -116,8 +121,8 @@ class FixedStepRK(eqx.Module):
             x_next = jax.lax.fori_loop(0, sub, lambda _, y: self._step(rate, y, h), x)
             return x_next, x
 
-        _, xs = jax.lax.scan(sample, x0, None, length=n_samples)
-        return xs
+        end, xs = jax.lax.scan(sample, x0, None, length=n_samples)
+        return xs, end
 
 
 class DiffraxIntegrator(eqx.Module):
@@ -177,6 +182,12 @@ class DiffraxIntegrator(eqx.Module):
     def trajectory(self, vector_field: Callable, x0, period, params, n_samples: int):
         ts = jnp.arange(n_samples) / n_samples
         return self._states(vector_field, x0, period, params, diffrax.SaveAt(ts=ts))
+
+    def trajectory_and_end(self, vector_field: Callable, x0, period, params, n_samples: int):
+        """:meth:`trajectory` and the state at s = 1, from one solve."""
+        ts = jnp.arange(n_samples) / n_samples
+        ys = self._states(vector_field, x0, period, params, diffrax.SaveAt(ts=ts, t1=True))
+        return ys[:-1], ys[-1]
 
 
 def choose_n_steps(

@@ -120,6 +120,11 @@ class MultipleShootingProblem(eqx.Module):
         fine = dataclasses.replace(self, integrator=refined(self.integrator))
         return jnp.max(jnp.abs(fine.segment_ends(z, params) - self.segment_ends(z, params)))
 
+    def trajectory_and_error(self, z, params, n_samples: int):
+        """:meth:`trajectory` and :meth:`integration_error` (the monitor's pair, as single
+        shooting's :meth:`~wingrock_jax.shooting.PeriodicOrbitProblem.trajectory_and_error`)."""
+        return self.trajectory(z, params, n_samples), self.integration_error(z, params)
+
     def residual(self, z, params):
         """G(z), shape (m·n + 1,): the matching errors of the segments and the phase condition."""
         xs = self.starts(z)

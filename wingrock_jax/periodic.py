@@ -70,7 +70,8 @@ def next_reference(z, args: CycleArgs) -> CycleArgs:
 
 class PeriodicMonitor(eqx.Module):
     """What the continuation stores at every accepted periodic orbit: Floquet multipliers, the
-    test functions, peaks and the step-doubling estimate of the integration error."""
+    test functions, peaks and the step-doubling estimate of the integration error (peaks and
+    estimate from one integration: the problem's ``trajectory_and_error``)."""
 
     problem: PeriodicOrbitProblem
     n_samples: int = eqx.field(static=True, default=64)
@@ -79,13 +80,13 @@ class PeriodicMonitor(eqx.Module):
         params = args.params
         monodromy = self.problem.monodromy_from_jacobian(jac)
         mu = floquet_multipliers(monodromy)
-        peaks = peak_abs(self.problem.trajectory(z, params, self.n_samples))
+        samples, error = self.problem.trajectory_and_error(z, params, self.n_samples)
         return {
             "multipliers": mu,
             "pd_test": period_doubling_test(monodromy),
             "ns_test": torus_test(mu),
-            "peaks": peaks,
-            "integration_error": self.problem.integration_error(z, params),
+            "peaks": peak_abs(samples),
+            "integration_error": error,
         }
 
 

@@ -116,11 +116,17 @@ class PeriodicOrbitProblem(eqx.Module):
         phase = jnp.mean(jnp.sum((samples - ref_samples) * velocity, axis=1)) / scale
         return jnp.concatenate([end - x0, phase[None]])
 
-    def integration_error(self, z, params):
-        """Estimate of the max-norm error of x(1; z): the difference from the same flow at twice
-        the resolution (:func:`refined`); a scalar (state units)."""
-        fine = dataclasses.replace(self, integrator=refined(self.integrator))
-        return jnp.max(jnp.abs(fine.flow(z, params) - self.flow(z, params)))
+    def trajectory_and_error(self, z, params, n_samples: int):
+        """The orbit at ``n_samples`` equally spaced times over one period (n_samples, n), and an
+        estimate of the max-norm error of x(1; z) (a scalar, state units), from one integration
+        at (at least) the :func:`refined` resolution, x̂: the estimate is the closing error
+        max|x̂(1) − x0|. At a solution of G = 0, x(1) = x0 to Newton's tolerance, so that is the
+        step-doubling difference x̂(1) − x(1), without integrating x(1) again (and it keeps
+        counting whatever of the closing error Newton left)."""
+        x0, period, lam = self.split(z)
+        samples, end = refined(self.integrator).trajectory_and_end(self.vector_field, x0, period,
+                                                                   self.params_at(params, lam), n_samples)
+        return samples, jnp.max(jnp.abs(end - x0))
 
     def monodromy_from_jacobian(self, jac):
         """Monodromy matrix (n, n) from the residual Jacobian ∂G/∂z (n + 1, n + 2)."""
