@@ -6,7 +6,6 @@ import pytest
 
 import wingrock_jax as wr
 from wingrock_jax.bifurcations import brackets
-from wingrock_jax.continuation import newton_corrector
 
 
 def parabola(z, args):
@@ -47,19 +46,6 @@ def test_newton_failure_keeps_points_and_says_why():
     z = np.asarray(raw.z[:count])
     assert count > 10 and np.all(np.isfinite(z))
     assert z[-1, 0] <= 0.5 and z[-1, 0] > 0.5 - 0.2  # went as far as the model allows
-
-
-def test_newton_stop_on_estimate_saves_the_confirming_iteration():
-    """Deuflhard's a posteriori estimate ends Newton one iteration earlier at the same root
-    (x = −√0.5 with λ pinned at 0.5) from a guess 1e-4 off (a continuation's predictor), within
-    the tolerance; its Jacobian is then the previous iterate's, within the last update."""
-    row, tol = jnp.array([0.0, 1.0]), 1e-10
-    runs = [newton_corrector(parabola, jnp.array([-0.7072, 0.5]), row, 0.5, 1.0, tol, 8, stop_on_estimate=e)
-            for e in (False, True)]
-    (w_full, ok_full, k_full, _, _), (w_est, ok_est, k_est, _, jac_est) = runs
-    assert bool(ok_full) and bool(ok_est) and int(k_est) == int(k_full) - 1
-    assert abs(float(w_est[0]) + np.sqrt(0.5)) < tol and abs(float(w_full[0]) + np.sqrt(0.5)) < tol
-    assert 0 < abs(float(jac_est[0, 0]) - 2.0 * float(w_est[0])) < 1e-6  # 2x at the previous iterate
 
 
 @pytest.mark.parametrize(

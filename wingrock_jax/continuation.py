@@ -13,10 +13,8 @@ all guards against jumping to another branch. ds grows after
 easy convergence and is clamped to [ds_min, ds_max].
 
 The Newton corrector is written out here rather than taken from optimistix: the step control
-needs the iteration count, a contraction test on every iteration, and the Jacobian of the last
-iterate for the next tangent and the monitor. It stops on Deuflhard's a posteriori error estimate
-(from the contraction of the last two updates), which saves the confirming iteration, one
-Jacobian, of almost every step. Its small solves are :func:`wingrock_jax.linalg.solve`
+needs the iteration count, a contraction test on every iteration, and the Jacobian at the
+converged point for the next tangent. Its small solves are :func:`wingrock_jax.linalg.solve`
 (no batched LAPACK call under ``vmap``: see that module).
 """
 
@@ -147,24 +145,15 @@ def bordered_tangent(jac, direction, solve=dense_bordered_solve):
     return t / jnp.linalg.norm(t)
 
 
-def newton_corrector(residual, w0, row, value, args, tol, max_iter, solve=dense_bordered_solve, *,
-                     stop_on_estimate=False):
+def newton_corrector(residual, w0, row, value, args, tol, max_iter, solve=dense_bordered_solve):
     """Newton on ``[G(w); row·w − value] = 0`` from w0 (traceable).
 
     Returns ``(w, converged, iterations, finite, jac)``, ``jac`` = ∂G/∂z (m, m+1) at the last
-    iterate before the final update: callers use it for the tangent and the monitor at w, which
-    saves one Jacobian (one compiled copy of the integrator's derivatives) per use. Converged
-    when the update's max-norm is below ``tol`` (then ``jac`` is within ``tol`` of w) and the
-    residual is small. Stops as failed as soon as an update is not smaller than the previous one
-    (the iterate is leaving the basin). ``solve(jac, row, rhs)`` solves the bordered system
-    (:func:`dense_bordered_solve`, or a structured solver of the problem's).
-
-    ``stop_on_estimate``: also converged when the a posteriori bound on the new iterate's error,
-    θ/(1 − θ)·|Δw| with θ = |Δw|/|Δw_prev| the contraction of the last two updates (valid while
-    Newton keeps contracting, as it does quadratically), is below ``tol``. That saves the last,
-    confirming iteration (one Jacobian) of almost every solve, but ``jac`` is then up to |Δw|
-    (at most sqrt(tol·|Δw_prev|)) from w: enough for a continuation's tangent and monitor, not
-    for a locator that reads a test function from ``jac``.
+    iterate before the final update (within the tolerance of the solution): callers use it for
+    the tangent and the monitor at w, which saves one Jacobian (one compiled copy of the
+    integrator's derivatives) per use. Stops as failed as soon as an update is not smaller than
+    the previous one (the iterate is leaving the basin). ``solve(jac, row, rhs)`` solves the
+    bordered system (:func:`dense_bordered_solve`, or a structured solver of the problem's).
     """
 
     def full(w):
@@ -184,11 +173,7 @@ def newton_corrector(residual, w0, row, value, args, tol, max_iter, solve=dense_
         w_new = w - dw
         finite = jnp.all(jnp.isfinite(w_new))
         failed = (~finite) | ((k > 0) & (step > last_step))
-        small = step < tol
-        if stop_on_estimate:
-            theta = step / last_step  # 0 on the first iteration (last_step = inf)
-            small = small | ((k > 0) & (theta < 1.0) & (theta * step < tol * (1.0 - theta)))
-        done = small & (jnp.max(jnp.abs(f)) < 10.0 * tol + 1e3 * step)
+        done = (step < tol) & (jnp.max(jnp.abs(f)) < 10.0 * tol + 1e3 * step)
         return w_new, jac, step, k + 1, done & finite, failed
 
     m = jax.eval_shape(residual, w0, args).shape[0]
@@ -308,7 +293,7 @@ def continuation(
         row = jnp.where(at_bound, e_lam, s.t)
         value = jnp.where(at_bound, bound, s.t @ z_pred)
         w, converged, iters, finite, jac = newton_corrector(
-            residual, z_pred, row, value, a, o.newton_tol, o.newton_max_iter, linear_solve, stop_on_estimate=True
+            residual, z_pred, row, value, a, o.newton_tol, o.newton_max_iter, linear_solve
         )
         first = s.count == 0
         t_new = bordered_tangent(jac, s.t, linear_solve)
