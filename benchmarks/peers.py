@@ -1,14 +1,20 @@
 """wingrock-jax beside AUTO-07p on the textbook zoo (``benchmarks/auto_zoo.py``), in one run.
 
 For every system: AUTO-07p's Hopf points and the special points of their cycles (LP, PD, TR)
-against wingrock-jax's generic pipeline (:func:`wingrock_jax.field_sweep.field_sweep`: the
-equilibrium continued over the range, its Hopf points, the cycles from each, with its defaults:
-the integral phase condition, 64 Dopri8 steps refined where a branch loses accuracy), matched by type
+against wingrock-jax by the path a user takes, ``wingrock continue --switch 0``: the generic
+pipeline (:func:`wingrock_jax.field_sweep.field_sweep`: the equilibrium continued over the
+range, its Hopf points, the cycles from each, with its defaults: the integral phase condition,
+64 Dopri8 steps refined where a branch loses accuracy), then each Hopf point's cycles continued
+again by :func:`wingrock_jax.field_switching.switched_cycles` (single shooting while it is well
+conditioned, then multiple shooting re-partitioned as the cycles grow more unstable, the
+resolution doubled wherever a point's error estimate asks for it). Points are matched by type
 within ``TOL`` in the parameter; what either finds that the other does not is listed, and where
 each branch of cycles ended (with the parameter its period grows without bound towards, where it
-does: :func:`infinite_period_limit`). ``System.max_points`` is the point budget per branch. Times:
-AUTO's processes; wingrock-jax's first call (tracing and compiling included) and a second call
-of the same program, in this process.
+does: :func:`infinite_period_limit`). A branch that ends on the period bound has a homoclinic
+end: ours is its last point, AUTO's the LP it labels at the parameter of its own period bound
+(:func:`auto_points`). ``System.max_points`` is the point budget per branch (per stage of
+``continue_cycles``). Times: AUTO's processes; wingrock-jax's first call (tracing and compiling
+included) and a second call of the same programs, in this process.
 
 ``python benchmarks/peers.py [NAME ...]`` prints a table per system and a summary line.
 """
@@ -29,9 +35,12 @@ import wingrock_jax  # noqa: E402,F401  (switches float64 on before auto_zoo bui
 import auto_runner as ar  # noqa: E402
 import auto_zoo  # noqa: E402
 from wingrock_jax.field_sweep import cycle_options, field_pipeline, field_sweep  # noqa: E402
+from wingrock_jax.field_switching import switched_cycles  # noqa: E402
+from wingrock_jax.cycle_branches import PERIOD_BOUND  # noqa: E402
 
 TOL = 1e-7  # parameter agreement required of every special point
 KINDS = {"LP": "fold", "PD": "period_doubling", "TR": "torus"}
+HOMOCLINIC = "homoclinic_end"  # a branch of cycles ending on the period bound, its parameter converged
 
 
 def start_state(system: auto_zoo.System) -> list[float]:
@@ -41,7 +50,11 @@ def start_state(system: auto_zoo.System) -> list[float]:
 
 
 def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
-    """(result, first-call s, second-call s): Hopf points and special points of their cycles."""
+    """(result, first-call s, second-call s): Hopf points and special points of their cycles, by
+    the path of ``wingrock continue --switch 0``: the pipeline's batch (equilibria, Hopf points,
+    cycles by single shooting), then each Hopf point's cycles again by
+    :func:`~wingrock_jax.cycle_branches.continue_cycles` (multiple shooting where they grow too
+    unstable, the resolution raised where they need it; ``switched_cycles`` at depth 0)."""
     lo, hi = system.range
     pipeline = field_pipeline(system.field, system.ndim, system.parameter, lo, hi,
                               options=cycle_options(lo, hi, max_points=system.max_points))
@@ -51,19 +64,42 @@ def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
     for _ in range(2):
         t0 = time.perf_counter()
         (member,) = field_sweep(pipeline, [dict(system.params)], x0, max_period=max_period)
+        trees = switched_cycles(pipeline, member, depth=0, max_period=max_period)
         times.append(time.perf_counter() - t0)
     cycles = []
-    for branch in member.branches:
+    for tree in trees:
+        branch = tree[0].branch if tree else None
         points = [] if branch is None else [
             {"type": sp.kind, "param": float(sp.lam), "period": float(sp.period), "status": sp.status}
             for sp in branch.special_points if sp.kind in KINDS.values()
         ]
+        if branch is not None and branch.termination == PERIOD_BOUND:
+            points.append({"type": HOMOCLINIC, "param": float(branch.lam[-1]), "period": float(branch.period[-1]),
+                           "status": PERIOD_BOUND})
         cycles.append({"points": points, "termination": None if branch is None else branch.termination,
                        "end": None if branch is None else branch_end(branch),
-                       "refinements": None if branch is None else branch.metadata["refinements"],
+                       "shooting": [] if branch is None else branch.metadata["shooting"],
                        "unconfirmed": [] if branch is None else branch.metadata["unconfirmed"]})
     hopf = [{"param": float(h.lam), "period": 2 * math.pi / float(h.omega)} for h in member.hopf]
     return {"hopf": hopf, "cycles": cycles}, times[0], times[1]
+
+
+def auto_points(system: auto_zoo.System, points: list[dict]) -> list[dict]:
+    """AUTO-07p's special points of one branch of cycles in our kinds. Where the branch ends on
+    the period bound, that end is the homoclinic one (``HOMOCLINIC``), and an LP at its
+    parameter (within ``TOL``: the parameter constant to AUTO's digits while the period grows,
+    its last digits turning over) is that end, not a fold: it is reported as the end."""
+    bound = [p for p in points if p["type"] == "UZ" and system.max_period
+             and abs(p["period"] - system.max_period) <= 1e-6 * system.max_period]
+    out = []
+    for p in points:
+        if p["type"] == "LP" and any(abs(p["param"] - b["param"]) <= TOL for b in bound):
+            out.append(p | {"type": HOMOCLINIC, "auto_label": "LP"})
+        elif p["type"] in KINDS:
+            out.append(p | {"type": KINDS[p["type"]]})
+    if bound and not any(p["type"] == HOMOCLINIC for p in out):
+        out.append(bound[-1] | {"type": HOMOCLINIC, "auto_label": "UZ"})
+    return out
 
 
 def branch_end(branch) -> dict:
@@ -104,13 +140,13 @@ def infinite_period_limit(period, lam, kappas=np.geomspace(0.05, 50.0, 2000)):
     return {"param": lam_h, "kappa": kappa, "spread": abs(lam_q - lam_h)}
 
 
-def compare(auto: dict, ours: dict) -> dict:
+def compare(system: auto_zoo.System, auto: dict, ours: dict) -> dict:
     """Matched, missed (AUTO only) and extra (wingrock-jax only) points, and the worst |Δparam|."""
     pairs = [("hopf", a, o) for a, o in _pair(auto["hopf"], ours["hopf"])]
     extra = [o for o in ours["hopf"] if not any(o is q for _, _, q in pairs)]
     for k, a_hopf in enumerate(auto["hopf"]):
         j = _nearest(a_hopf, ours["hopf"])
-        a_points = [p | {"type": KINDS[p["type"]]} for p in auto["cycles"][k] if p["type"] in KINDS]
+        a_points = auto_points(system, auto["cycles"][k])
         o_points = ours["cycles"][j]["points"] if j is not None else []
         found = [(p["type"], p, q) for p, q in _pair(a_points, o_points, typed=True)]
         extra += [q for q in o_points if not any(q is o for _, _, o in found)]
@@ -153,7 +189,7 @@ def main(argv=None) -> int:
     for system in systems:
         auto = auto_zoo.run_system(system)
         ours, first, second = run_wingrock(system)
-        result = compare(auto, ours)
+        result = compare(system, auto, ours)
         ok = not result["missed"] and not result["extra"] and result["worst"] <= TOL
         agree += ok
         print(f"\n{system.name} ({system.parameter} in {system.range}): "
@@ -162,13 +198,15 @@ def main(argv=None) -> int:
               f"second {second:.3f} s ({auto['wall_s'] / second:.1f}x AUTO's speed)")
         for kind, a, o in result["matched"]:
             print(f"  {kind:16s} AUTO {a['param']:.10f}  wingrock {o['param']:.10f}  "
-                  f"d = {o['param'] - a['param']:+.1e}  {o.get('status', '')}")
+                  f"d = {o['param'] - a['param']:+.1e}  {o.get('status', '')}"
+                  + (f" (AUTO labels it {a['auto_label']}, at period {a['period']:.2f})" if "auto_label" in a else ""))
         for a in result["missed"]:
             print(f"  {a['type']:16s} AUTO {a['param']:.10f}  not found by wingrock-jax")
         for o in result["extra"]:
             print(f"  {o['type']:16s} wingrock {o['param']:.10f} ({o['status']}): not found by AUTO-07p")
         for k, c in enumerate(ours["cycles"]):
-            print(f"  cycles from Hopf point {k}: {c['termination']} (refined {c['refinements']} times; "
+            stages = " + ".join(f"{st['method']}({st['segments']})" for st in c["shooting"])
+            print(f"  cycles from Hopf point {k}: {c['termination']} (stages {stages}; "
                   f"{len(c['unconfirmed'])} unconfirmed brackets)")
             end = c["end"]
             if end is not None:
@@ -200,8 +238,6 @@ SWITCHING = (("unstable_bautin", 0, ("BP", "PD")), ("symmetric_pitchfork", 1, ("
 def run_switched(system: auto_zoo.System, depth: int, kinds) -> tuple[list, float, dict]:
     """(branches as ``[{"parent", "origin", "points", "shooting", "termination"}]``, seconds,
     the single-shooting batch's own special points and end) for one system."""
-    from wingrock_jax.field_switching import switched_cycles
-
     lo, hi = system.range
     pipeline = field_pipeline(system.field, system.ndim, system.parameter, lo, hi)
     t0 = time.perf_counter()

@@ -1,11 +1,18 @@
 """The textbook zoo of ``benchmarks/auto_zoo.py`` through the generic pipeline, as one batch.
 
 Four systems with published answers run as the members of one ``field_sweep`` batch (one
-compiled program): the member's index selects its field, its
-parameter is mapped from λ ∈ [0, 1] onto its range, and its state is shifted so that the
-equilibrium at the start of the range sits at the origin (so one ``x0`` serves all); planar
-systems get a decoupled third state z' = −z. Each answer is checked against its closed form or
-against AUTO-07p (NTST = 100, NCOL = 4, EPSL = EPSU = 1e-10; ``python benchmarks/auto_zoo.py``):
+compiled program). Every field of the zoo is a polynomial of degree at most 3 in the state and
+affine in its continued parameter, so each is held as its coefficient tables: on the monomials
+m(y) = (1, y, y⊗y, y⊗y⊗y) (40 of them, y the 3-state), f = (A_s + λ B_s) m(y), with λ ∈ [0, 1]
+spanning the member's range and y = x + e_s, e_s the equilibrium at the start of its range (so
+one ``x0`` serves all). The tables are fitted from the JAX fields themselves (planar systems get
+a decoupled third state z' = −z), and the fit is checked to reproduce each field. The batch's
+field is a gather and a small matrix product, where evaluating every member's own field under
+``jnp.where`` put four fields into every integrator stage (227 s from an empty cache at load
+2–4; README, "Tests").
+
+Each answer is checked against its closed form or against AUTO-07p (NTST = 100, NCOL = 4,
+EPSL = EPSU = 1e-10; ``python benchmarks/auto_zoo.py``):
 
 - Brusselator, A = 1: the equilibrium (A, B/A) moves with B; Hopf at B = 1 + A², period 2π/A
   (Strogatz, ex. 8.3.1); no special point of cycles up to B = 3 (AUTO-07p neither).
@@ -18,84 +25,98 @@ against AUTO-07p (NTST = 100, NCOL = 4, EPSL = EPSU = 1e-10; ``python benchmarks
 
 The unbounded period (an infinite-period bifurcation, stopped by the period bound), a branch
 whose default resolution is not enough, and a state shifted by a constant are the other
-systems of the zoo, in ``tests/test_phase_conditions.py``.
+systems of the zoo, in ``tests/test_phase_conditions.py``; the period-doubling cascade past its
+first doubling (branch switching) in ``python benchmarks/peers.py --switching rossler``.
 """
 
 import math
 import sys
 from pathlib import Path
 
-import os
-
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from wingrock_jax.field_sweep import field_pipeline, field_sweep
 
-# One program of four fields (compiled twice when a refinement is needed): 227 s from an empty
-# cache at load 2-4 on the 2-core machine, far beyond the suite's budget, so it runs only when
-# asked for.
-pytestmark = pytest.mark.skipif(os.environ.get("WINGROCK_ZOO") != "1", reason="set WINGROCK_ZOO=1 (slow: one "
-                                "compile of four fields)")
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import auto_zoo  # noqa: E402  (the fields and their sources, shared with the AUTO-07p side)
 
 SYSTEMS = {s.name: s for s in auto_zoo.SYSTEMS}
-# name: (parameter overrides, range of the continued parameter)
-MEMBERS = {
-    "brusselator": ({}, (1.5, 3.0)),
-    "selkov": ({}, (0.2, 0.6)),
-    "rossler": ({}, (0.05, 0.45)),
-    "langford": ({}, (1.0, 2.5)),
-}
+# name: range of the continued parameter
+MEMBERS = {"brusselator": (1.5, 3.0), "selkov": (0.2, 0.6), "rossler": (0.05, 0.45), "langford": (1.0, 2.2)}
 NAMES = tuple(MEMBERS)
-KEYS = sorted({k for s in SYSTEMS.values() for k in s.params})
+N_MONOMIALS = 1 + 3 + 9 + 27
 AUTO_ROSSLER_PD = 0.3348566224
 AUTO_LANGFORD_TR = 2.0000000001
 AUTO_LANGFORD_HB = 1.6833752096
 
 
+def monomials(y):
+    """m(y) (40,): 1, y, y⊗y, y⊗y⊗y (with repeats; a cubic's coefficients on them are not
+    unique, any fit serves)."""
+    y2 = (y[..., :, None] * y[..., None, :]).reshape(*y.shape[:-1], 9)
+    y3 = (y2[..., :, None] * y[..., None, :]).reshape(*y.shape[:-1], 27)
+    return jnp.concatenate([jnp.ones((*y.shape[:-1], 1)), y, y2, y3], axis=-1)
+
+
 def _start_state(name):
-    overrides, (lo, _) = MEMBERS[name]
+    lo, _ = MEMBERS[name]
     s = SYSTEMS[name]
-    values = {**{k: float(v) for k, v in s.params.items()}, **overrides, s.parameter: lo}
+    values = {**{k: float(v) for k, v in s.params.items()}, s.parameter: lo}
     x = [float(eval(e.replace("d0", "").replace("SQRT", "sqrt"), {"sqrt": math.sqrt}, values)) for e in s.x0]
     return x + [0.0] * (3 - len(x))
 
 
+def member_field(name, lam):
+    """Member ``name``'s field at λ (its range mapped onto [0, 1]) as a 3-state field of y."""
+    s = SYSTEMS[name]
+    lo, hi = MEMBERS[name]
+    p = {k: float(v) for k, v in s.params.items()} | {s.parameter: lo + (hi - lo) * lam}
+    return lambda y: jnp.concatenate([s.field(y[..., : s.ndim].T, p).T, -y[..., s.ndim :]], axis=-1)
+
+
+def _fit(name, lam, points):
+    """Coefficients C (3, 40) with f(y) = C m(y) at ``points`` (k, 3), by least squares."""
+    a = np.asarray(monomials(jnp.asarray(points)))
+    f = np.asarray(member_field(name, lam)(jnp.asarray(points)))
+    return np.linalg.lstsq(a, f, rcond=None)[0].T
+
+
+POINTS = np.random.default_rng(11).uniform(-2.0, 2.0, size=(80, 3))
+TABLES = np.stack([np.stack([_fit(n, 0.0, POINTS), _fit(n, 1.0, POINTS) - _fit(n, 0.0, POINTS)]) for n in NAMES])
+
+
 def zoo(x, p):
     """Member ``p["system"]`` of NAMES at λ = ``p["lam"]``, in coordinates from its start state."""
-    out = jnp.zeros(3)
+    a, b = jnp.asarray(TABLES)[p["system"].astype(jnp.int32)]
+    return (a + p["lam"] * b) @ monomials(x + jnp.stack([p["e0"], p["e1"], p["e2"]]))
+
+
+def test_the_tables_are_the_fields():
+    """Each member's tables reproduce its own field at points not fitted, at both ends of its
+    range and in between (the fields are cubic, and affine in the parameter)."""
+    y = np.random.default_rng(12).uniform(-3.0, 3.0, size=(50, 3))
     for i, name in enumerate(NAMES):
-        s = SYSTEMS[name]
-        lo, hi = p[f"lo{i}"], p[f"hi{i}"]
-        q = {**{k: p[k] for k in s.params}, s.parameter: lo + (hi - lo) * p["lam"]}
-        y = x + jnp.stack([p["e0"], p["e1"], p["e2"]])
-        f = s.field(y[: s.ndim], q)
-        f = jnp.concatenate([f, -x[s.ndim:]])
-        out = jnp.where(p["system"] == i, f, out)
-    return out
+        for lam in (0.0, 0.37, 1.0):
+            p = {"system": jnp.asarray(float(i)), "lam": jnp.asarray(lam)} | {f"e{j}": jnp.asarray(0.0) for j in range(3)}
+            ours = jax.vmap(lambda v: zoo(v, p))(jnp.asarray(y))
+            np.testing.assert_allclose(ours, member_field(name, lam)(jnp.asarray(y)), rtol=1e-11, atol=1e-11)
 
 
 @pytest.fixture(scope="module")
 def results():
     batch = []
     for i, name in enumerate(NAMES):
-        s = SYSTEMS[name]
-        overrides, _ = MEMBERS[name]
-        row = {k: 1.0 for k in KEYS} | {k: float(v) for k, v in s.params.items()} | overrides
-        row |= {f"lo{j}": MEMBERS[m][1][0] for j, m in enumerate(NAMES)} | {f"hi{j}": MEMBERS[m][1][1] for j, m in enumerate(NAMES)}
         e = _start_state(name)
-        row |= {"system": float(i), "lam": 0.0, "e0": e[0], "e1": e[1], "e2": e[2]}
-        batch.append(row)
+        batch.append({"system": float(i), "lam": 0.0, "e0": e[0], "e1": e[1], "e2": e[2]})
     pipeline = field_pipeline(zoo, 3, "lam", 0.0, 1.0)
     return dict(zip(NAMES, field_sweep(pipeline, batch, np.zeros(3))))
 
 
 def _param(name, lam):
-    lo, hi = MEMBERS[name][1]
+    lo, hi = MEMBERS[name]
     return lo + (hi - lo) * lam
 
 
@@ -124,12 +145,10 @@ def test_special_points_and_nothing_else(results):
 
 
 def test_branches_end_where_auto_says(results):
-    """Every branch reaches the end of its range (Langford's cycles circle the torus point at
-    constant period 8π until the point budget), accurate throughout after at most one
-    refinement of the batch."""
-    ends = {name: [b.termination for b in r.branches] for name, r in results.items()}
-    assert ends == {"brusselator": ["parameter bound reached"], "selkov": ["parameter bound reached"],
-                    "rossler": ["parameter bound reached"], "langford": ["maximum number of points reached"]}
-    for r in results.values():
+    """Every branch reaches the end of its range, accurate throughout at the default resolution
+    (no refinement, so no second program)."""
+    for name, r in results.items():
         (branch,) = r.branches
-        assert branch.metadata["refinements"] <= 1 and max(branch.metadata["integration_error"]) < 1e-6
+        assert branch.termination == "parameter bound reached", name
+        assert _param(name, branch.lam[-1]) == pytest.approx(MEMBERS[name][1], abs=1e-12)
+        assert branch.metadata["refinements"] == 0 and max(branch.metadata["integration_error"]) < 1e-8, name

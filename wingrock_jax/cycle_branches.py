@@ -43,12 +43,14 @@ from .multiple_shooting import (
     to_single,
 )
 from .periodic import INTEGRATION_TOL, TRIVIAL_TOL, CycleArgs, PeriodicMonitor, raw_to_branch
-from .shooting import PeriodicOrbitProblem, peak_abs
+from .shooting import PeriodicOrbitProblem, peak_abs, refined
 
 SWITCH_KINDS = ("branch_point", "period_doubling")
 RETURNED = "returned to its start amplitude"
 PERIOD_BOUND = "period bound reached"
 CONDITIONING = "shooting conditioning bound reached"
+UNDER_RESOLVED = "integration error above tolerance (the stage limit)"
+REFINE_AT = INTEGRATION_TOL / 4  # a stage's relative error estimate above this: refine its integrator
 
 
 class ShootingMonitor(eqx.Module):
@@ -69,17 +71,20 @@ class ShootingMonitor(eqx.Module):
 
 
 class StageStop(eqx.Module):
-    """Stop when the conditioning passes ``max_growth``, the period passes ``max_period``, or
-    (``amplitude_index`` >= 0) the component falls below half its starting value (the branch is
-    back at its Hopf point)."""
+    """Stop when the conditioning passes ``max_growth``, the period passes ``max_period``, the
+    integration error estimate (relative to 1 + max|x0|) passes ``max_error`` (the stage is
+    refined), or (``amplitude_index`` >= 0) the component falls below half its starting value
+    (the branch is back at its Hopf point)."""
 
     n: int = eqx.field(static=True)
     max_growth: float = eqx.field(static=True)
     max_period: float = eqx.field(static=True)
     amplitude_index: int = eqx.field(static=True, default=-1)
+    max_error: float = eqx.field(static=True, default=math.inf)
 
     def __call__(self, z, monitor, params, z_start):
-        stop = (monitor["growth"] > self.max_growth) | (z[self.n] > self.max_period)
+        error = monitor["integration_error"] / (1.0 + jnp.max(jnp.abs(z[: self.n])))
+        stop = (monitor["growth"] > self.max_growth) | (z[self.n] > self.max_period) | (error > self.max_error)
         if self.amplitude_index >= 0:
             j = self.amplitude_index
             stop = stop | (jnp.abs(z[j]) < 0.5 * jnp.abs(z_start[j]))
@@ -132,7 +137,8 @@ def continue_cycles(
     max_growth: float = MAX_SEGMENT_GROWTH,
     max_period: float = math.inf,
     shooting: str = "auto",
-    max_stages: int = 6,
+    refine: int = 4,
+    max_stages: int = 12,
     metadata: dict | None = None,
 ) -> CycleBranch:
     """Continue cycles from ``z0`` (a point of ``start_problem``, default ``problem``).
@@ -147,6 +153,11 @@ def continue_cycles(
     - ``shooting``: ``"auto"`` (single shooting while ‖M‖ ≤ max_growth, then multiple shooting,
       re-partitioned whenever a segment passes the bound), ``"single"`` (never switch) or
       ``"multiple"`` (from the start);
+    - ``refine``: how many times a stage may double its integrator's resolution
+      (:func:`~wingrock_jax.shooting.refined`) when the step-doubling error estimate of a point
+      passes ``REFINE_AT`` (a quarter of the "inaccurate" tolerance, so that the points kept
+      stay below it): a branch whose period grows keeps its accuracy; past the last rung it
+      goes on, and its points say "inaccurate" where they are;
     - ``max_stages``: at most this many stages.
 
     **Returns:** a :class:`CycleBranch`.
@@ -155,39 +166,60 @@ def continue_cycles(
         raise ValueError(f"shooting must be 'auto', 'single' or 'multiple', got {shooting!r}")
     if not max_growth > 1.0:
         raise ValueError(f"max_growth must be > 1, got {max_growth}")
+    if not (isinstance(refine, int) and 0 <= refine <= 6):
+        raise ValueError(f"refine must be an integer in [0, 6], got {refine!r}")
     current = start_problem or problem
+    resolution = problem  # the single-shooting problem at the resolution reached (partitions take its steps)
     z = jnp.asarray(z0, dtype=jnp.float64)
     direction = jnp.asarray(direction, dtype=jnp.float64)
     switching = shooting != "single"
     if shooting == "multiple" and not isinstance(current, MultipleShootingProblem):
-        current, z, direction = _repartition(problem, current, z, direction, params, max_growth)
+        current, z, direction = _repartition(resolution, current, z, direction, params, max_growth)
     stages, raws = [], []
     for _ in range(max_stages):
-        stop = StageStop(problem.n, max_growth if switching else math.inf, float(max_period), amplitude_index)
+        stop = StageStop(problem.n, max_growth if switching else math.inf, float(max_period), amplitude_index,
+                         REFINE_AT if refine > 0 else math.inf)
         raw = _stage(current, params, z, direction, options, stop)
         stages.append(current)
         raws.append(raw)
         count = int(raw.count)
-        # Past the bound at its last point (the start included: a stage that cannot leave an
-        # ill-conditioned start ends there), unless it ended on the range or its capacity.
-        ended = Status(int(raw.status)) in (Status.PARAMETER_BOUND, Status.MAX_POINTS)
-        if not switching or count == 0 or ended or not float(raw.monitor["growth"][count - 1]) > max_growth:
+        # Past a bound at its last point (the start included: a stage that cannot leave an
+        # ill-conditioned or under-resolved start ends there), unless it ended on the range or
+        # its capacity.
+        if count == 0 or Status(int(raw.status)) in (Status.PARAMETER_BOUND, Status.MAX_POINTS):
             break
+        last = count - 1
+        z_last, t_last = raw.z[last], raw.tangent[last]
+        grown = switching and float(raw.monitor["growth"][last]) > max_growth
+        coarse = refine > 0 and _relative_error(raw, last, problem.n) > REFINE_AT
+        if float(z_last[problem.n]) > max_period or not (grown or coarse):
+            break
+        if coarse:
+            refine -= 1
+            resolution = dataclasses.replace(resolution, integrator=refined(resolution.integrator))
         try:
-            current, z, direction = _repartition(problem, current, raw.z[count - 1], raw.tangent[count - 1], params,
-                                                 max_growth)
+            if grown or isinstance(current, MultipleShootingProblem):
+                current, z, direction = _repartition(resolution, current, z_last, t_last, params, max_growth)
+            else:
+                current, z, direction = dataclasses.replace(current, integrator=resolution.integrator), z_last, t_last
         except ValueError:
             break
-        if count == 1:  # the start itself was too ill-conditioned: start again from it
+        if count == 1:  # the start itself was past a bound: start again from it
             stages.pop()
             raws.pop()
     return _join(problem, params, stages, raws, max_growth, max_period, metadata or {})
 
 
-def _repartition(problem, current, z, direction, params, max_growth):
-    """The multiple-shooting problem for the orbit z of ``current``, z and direction in it."""
-    target, z_new = partition(problem, current, z, params, max_growth=max_growth)
-    n = problem.n
+def _relative_error(raw, k, n) -> float:
+    """Point k's step-doubling error estimate relative to 1 + max|x0| (as the stop reads it)."""
+    return float(raw.monitor["integration_error"][k]) / (1.0 + float(np.max(np.abs(np.asarray(raw.z[k, :n])))))
+
+
+def _repartition(resolution, current, z, direction, params, max_growth):
+    """The multiple-shooting problem for the orbit z of ``current`` at the step size of
+    ``resolution`` (a single-shooting problem), z and direction in it."""
+    target, z_new = partition(resolution, current, z, params, max_growth=max_growth)
+    n = resolution.n
     direction = jnp.asarray(direction)
     x0_dir, _, lam_dir = current.split(direction)
     d_new = jnp.zeros_like(z_new).at[:n].set(x0_dir).at[n].set(direction[n]).at[-1].set(lam_dir)
@@ -255,6 +287,8 @@ def _termination(raw, branch, max_growth, max_period) -> str:
     count = int(raw.count)
     if float(raw.monitor["growth"][count - 1]) > max_growth:
         return CONDITIONING + " (no finer partition of the period, or the stage limit)"
+    if _relative_error(raw, count - 1, branch.x0.shape[1]) > REFINE_AT:
+        return UNDER_RESOLVED
     return RETURNED
 
 

@@ -48,9 +48,9 @@ from .integrators import DiffraxIntegrator, FixedStepRK
 from .shooting import PeriodicOrbitProblem, refined
 
 MAX_SEGMENT_GROWTH = 1e3  # largest ‖J_i‖ a segment may reach before the branch is re-partitioned
-SEGMENT_COUNTS = (8, 16, 32)  # m is one of these: few distinct programs to compile
+SEGMENT_COUNTS = (8, 16, 32, 64)  # m is one of these: few distinct programs to compile
 NEWTON_SOLVES = ("dense", "block")  # MultipleShootingProblem.bordered_solve: dense LU, block elimination
-PROBE_SEGMENTS = 128  # pieces over which the growth of the flow is measured (4 per segment at least)
+PROBE_SEGMENTS = 256  # pieces over which the growth of the flow is measured (4 per segment at least)
 
 
 class MultipleShootingProblem(eqx.Module):
