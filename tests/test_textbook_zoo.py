@@ -77,15 +77,22 @@ def member_field(name, lam):
     return lambda y: jnp.concatenate([s.field(y[..., : s.ndim].T, p).T, -y[..., s.ndim :]], axis=-1)
 
 
-def _fit(name, lam, points):
-    """Coefficients C (3, 40) with f(y) = C m(y) at ``points`` (k, 3), by least squares."""
-    a = np.asarray(monomials(jnp.asarray(points)))
-    f = np.asarray(member_field(name, lam)(jnp.asarray(points)))
-    return np.linalg.lstsq(a, f, rcond=None)[0].T
+@jax.jit
+def _samples(points):
+    """m(y) (k, 40) at ``points`` (k, 3), and every member's field there at both ends of its
+    range (members, 2, k, 3): one small program, not an eager call per operation."""
+    fields = jnp.stack([jnp.stack([member_field(n, lam)(points) for lam in (0.0, 1.0)]) for n in NAMES])
+    return monomials(points), fields
 
 
-POINTS = np.random.default_rng(11).uniform(-2.0, 2.0, size=(80, 3))
-TABLES = np.stack([np.stack([_fit(n, 0.0, POINTS), _fit(n, 1.0, POINTS) - _fit(n, 0.0, POINTS)]) for n in NAMES])
+def _tables(points):
+    """(members, 2, 3, 40): A_s and B_s, fitted by least squares at ``points`` (k, 3)."""
+    a, f = (np.asarray(v) for v in _samples(jnp.asarray(points)))
+    c = np.stack([[np.linalg.lstsq(a, f[i, j], rcond=None)[0].T for j in range(2)] for i in range(len(NAMES))])
+    return np.stack([c[:, 0], c[:, 1] - c[:, 0]], axis=1)
+
+
+TABLES = _tables(np.random.default_rng(11).uniform(-2.0, 2.0, size=(80, 3)))
 
 
 def zoo(x, p):
@@ -97,12 +104,19 @@ def zoo(x, p):
 def test_the_tables_are_the_fields():
     """Each member's tables reproduce its own field at points not fitted, at both ends of its
     range and in between (the fields are cubic, and affine in the parameter)."""
-    y = np.random.default_rng(12).uniform(-3.0, 3.0, size=(50, 3))
-    for i, name in enumerate(NAMES):
-        for lam in (0.0, 0.37, 1.0):
-            p = {"system": jnp.asarray(float(i)), "lam": jnp.asarray(lam)} | {f"e{j}": jnp.asarray(0.0) for j in range(3)}
-            ours = jax.vmap(lambda v: zoo(v, p))(jnp.asarray(y))
-            np.testing.assert_allclose(ours, member_field(name, lam)(jnp.asarray(y)), rtol=1e-11, atol=1e-11)
+
+    @jax.jit
+    def both(y, lam):
+        def ours(i):
+            p = {"system": jnp.asarray(float(i)), "lam": lam} | {f"e{j}": jnp.asarray(0.0) for j in range(3)}
+            return jax.vmap(lambda v: zoo(v, p))(y)
+
+        return jnp.stack([ours(i) for i in range(len(NAMES))]), jnp.stack([member_field(n, lam)(y) for n in NAMES])
+
+    y = jnp.asarray(np.random.default_rng(12).uniform(-3.0, 3.0, size=(50, 3)))
+    for lam in (0.0, 0.37, 1.0):
+        ours, theirs = both(y, jnp.asarray(lam))
+        np.testing.assert_allclose(ours, theirs, rtol=1e-11, atol=1e-11)
 
 
 @pytest.fixture(scope="module")

@@ -89,6 +89,11 @@ class MultipleShootingProblem(eqx.Module):
         """m, the number of segments."""
         return int(jnp.shape(self.fractions)[0])
 
+    def with_reference(self, z_ref):
+        """The problem itself: its phase condition (the component one) has no reference orbit
+        (the locators ask every problem for one, as single shooting's integral condition has)."""
+        return self
+
     def params_at(self, params, lam):
         """``params`` with the continuation parameter set to λ (in z units)."""
         return set_param(params, self.parameter, lam * self.parameter_scale)
@@ -273,12 +278,15 @@ def multiple_shooting_problem(single: PeriodicOrbitProblem, fractions, steps_per
     """The multiple-shooting twin of a single-shooting problem (same field, parameter, phase
     condition, integrator kind), with the segments ``fractions`` (m,) and ``newton_solve``.
 
-    A :class:`FixedStepRK` integrator keeps its step size on the longest segment:
-    ``ceil(n_steps · max Δ_i)`` steps per segment, at least 8 (``steps_per_segment`` overrides)."""
+    A :class:`FixedStepRK` integrator keeps at least its step size on the longest segment:
+    ``n_steps · max Δ_i`` steps per segment rounded up to a power of two, at least 8
+    (``steps_per_segment`` overrides): the step count is static, so a new partition with the
+    same m and a similar longest segment is the same program."""
     fractions = np.asarray(fractions, dtype=float)
     integrator = single.integrator
     if isinstance(integrator, FixedStepRK):
-        steps = steps_per_segment or max(8, math.ceil(int(integrator.n_steps) * float(fractions.max()) - 1e-9))
+        need = int(integrator.n_steps) * float(fractions.max()) - 1e-9
+        steps = steps_per_segment or max(8, 1 << max(0, math.ceil(math.log2(max(need, 1.0)))))
         integrator = FixedStepRK(steps, integrator.tableau)
     return MultipleShootingProblem(single.vector_field, single.n, single.parameter, jnp.asarray(fractions),
                                    single.phase_index, integrator, single.parameter_scale, newton_solve)
