@@ -8,8 +8,8 @@ spanning the member's range and y = x + e_s, e_s the equilibrium at the start of
 one ``x0`` serves all). The tables are fitted from the JAX fields themselves (planar systems get
 a decoupled third state z' = −z), and the fit is checked to reproduce each field. The batch's
 field is a gather and a small matrix product, where evaluating every member's own field under
-``jnp.where`` put four fields into every integrator stage (227 s from an empty cache at load
-2–4; README, "Tests").
+``jnp.where`` put four fields into every integrator stage; Langford's range ends at 2.2, before
+its cycles grow unstable enough to need a finer resolution (a second compile of the batch).
 
 Each answer is checked against its closed form or against AUTO-07p (NTST = 100, NCOL = 4,
 EPSL = EPSU = 1e-10; ``python benchmarks/auto_zoo.py``):
@@ -29,7 +29,9 @@ systems of the zoo, in ``tests/test_phase_conditions.py``; the period-doubling c
 first doubling (branch switching) in ``python benchmarks/peers.py --switching rossler``.
 """
 
+import functools
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -39,6 +41,13 @@ import numpy as np
 import pytest
 
 from wingrock_jax.field_sweep import field_pipeline, field_sweep
+from wingrock_jax.periodic import MAX_INTEGRATION_ERROR
+
+# Four programs (the batch, the period-doubling and torus locators, the peaks at a located
+# point), no refinement: 204 s of CPU time from an empty cache (README, "Tests"), still beyond
+# the suite's budget, so the module runs only when asked for.
+pytestmark = pytest.mark.skipif(os.environ.get("WINGROCK_ZOO") != "1", reason="set WINGROCK_ZOO=1 (slow: the "
+                                "generic batch program, compiled for the zoo's field)")
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import auto_zoo  # noqa: E402  (the fields and their sources, shared with the AUTO-07p side)
@@ -85,19 +94,18 @@ def _samples(points):
     return monomials(points), fields
 
 
-def _tables(points):
-    """(members, 2, 3, 40): A_s and B_s, fitted by least squares at ``points`` (k, 3)."""
+@functools.cache
+def tables():
+    """(members, 2, 3, 40): A_s and B_s, fitted by least squares at 80 random points."""
+    points = np.random.default_rng(11).uniform(-2.0, 2.0, size=(80, 3))
     a, f = (np.asarray(v) for v in _samples(jnp.asarray(points)))
     c = np.stack([[np.linalg.lstsq(a, f[i, j], rcond=None)[0].T for j in range(2)] for i in range(len(NAMES))])
     return np.stack([c[:, 0], c[:, 1] - c[:, 0]], axis=1)
 
 
-TABLES = _tables(np.random.default_rng(11).uniform(-2.0, 2.0, size=(80, 3)))
-
-
 def zoo(x, p):
     """Member ``p["system"]`` of NAMES at λ = ``p["lam"]``, in coordinates from its start state."""
-    a, b = jnp.asarray(TABLES)[p["system"].astype(jnp.int32)]
+    a, b = jnp.asarray(tables())[p["system"].astype(jnp.int32)]
     return (a + p["lam"] * b) @ monomials(x + jnp.stack([p["e0"], p["e1"], p["e2"]]))
 
 
@@ -165,4 +173,5 @@ def test_branches_end_where_auto_says(results):
         (branch,) = r.branches
         assert branch.termination == "parameter bound reached", name
         assert _param(name, branch.lam[-1]) == pytest.approx(MEMBERS[name][1], abs=1e-12)
-        assert branch.metadata["refinements"] == 0 and max(branch.metadata["integration_error"]) < 1e-8, name
+        assert branch.metadata["refinements"] == 0, name
+        assert max(branch.metadata["integration_error"]) < MAX_INTEGRATION_ERROR, name
