@@ -38,7 +38,8 @@ class System:
     the first of ``params``); ``x0``: the equilibrium at the start, as Fortran expressions in
     the parameter names; ``range``: (lo, hi) of the continued parameter; ``max_period``: a stop
     for cycles whose period grows without bound; ``source``: where the answer is published;
-    ``max_points``: wingrock-jax's point budget per cycle branch (AUTO's is ``nmx``).
+    ``max_points``: wingrock-jax's point budget per cycle branch (AUTO's is ``nmx``);
+    ``max_step``: wingrock-jax's largest continuation step of the cycles (AUTO's is ``dsmax``).
     """
 
     name: str
@@ -54,6 +55,7 @@ class System:
     max_period: float | None = None
     ntst: int = 100
     max_points: int = 300  # wingrock-jax's budget of cycles per branch (``field_sweep.cycle_options``)
+    max_step: float | None = None  # wingrock-jax's ds_max for the cycles (None: cycle_options' default)
 
     @property
     def ndim(self) -> int:
@@ -122,7 +124,7 @@ SYSTEMS = (
         "Lorenz (1963) at sigma = 10, b = 8/3: subcritical Hopf of C+ at r = 24.7368; the "
         "unstable cycles grow in period without bound towards the homoclinic orbit at "
         "r = 13.926 (Sparrow, The Lorenz Equations, 1982)",
-        ds=-0.01, dsmax=0.2, max_period=30.0, max_points=3000,
+        ds=-0.01, dsmax=0.2, max_period=30.0, max_points=3000, max_step=0.2,
     ),
     System(
         "langford",

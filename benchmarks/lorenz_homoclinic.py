@@ -9,13 +9,13 @@ Equations, 1982). Single shooting stops near T = 3.4 (|μ| ≈ 1.6e4: ``peers.py
 :class:`~wingrock_jax.multiple_shooting.MultipleShootingProblem` partitioned by
 :func:`~wingrock_jax.multiple_shooting.partition` whenever a segment's ‖J_i‖ passes 1e3, each
 stage one :func:`~wingrock_jax.continuation.continuation`, until the period passes ``T_MAX`` or
-no partition of at most 32 segments meets the bound. It prints r where the period first passes
+no partition of at most 64 segments meets the bound. It prints r where the period first passes
 each of ``PERIODS``, for each integrator resolution given (Dopri8 steps per period), so that the
 resolution's effect is measured, not assumed.
 
-The staging is the same as :func:`wingrock_jax.cycle_branches.continue_cycles`'s, written out
-because that function does not run on the current tree (its monitor is handed the field's
-parameters where :class:`~wingrock_jax.periodic.PeriodicMonitor` now takes ``CycleArgs``).
+The staging is :func:`wingrock_jax.cycle_branches.continue_cycles`'s without its resolution
+ladder, written out so that each run holds one resolution and its effect is measured
+(``peers.py lorenz`` runs ``continue_cycles`` itself).
 
 ``python benchmarks/lorenz_homoclinic.py [STEPS ...]`` (default 512 1024).
 """
@@ -88,7 +88,7 @@ def homoclinic_end(steps: int) -> dict:
     while True:
         try:
             problem, z_ms = partition(single, source, z, params)
-        except ValueError as err:  # no partition of <= 32 segments meets the growth bound
+        except ValueError as err:  # no partition of <= 64 segments meets the growth bound
             stages.append((None, 0, float(z[-1]), float(z[n]), str(err)))
             break
         x0_dir, _, lam_dir = source.split(direction)

@@ -56,8 +56,9 @@ def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
     :func:`~wingrock_jax.cycle_branches.continue_cycles` (multiple shooting where they grow too
     unstable, the resolution raised where they need it; ``switched_cycles`` at depth 0)."""
     lo, hi = system.range
+    steps = {} if system.max_step is None else {"ds_max": system.max_step}
     pipeline = field_pipeline(system.field, system.ndim, system.parameter, lo, hi,
-                              options=cycle_options(lo, hi, max_points=system.max_points))
+                              options=cycle_options(lo, hi, max_points=system.max_points, **steps))
     max_period = system.max_period or math.inf
     x0 = start_state(system)
     times = []
@@ -69,16 +70,20 @@ def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
     cycles = []
     for tree in trees:
         branch = tree[0].branch if tree else None
-        points = [] if branch is None else [
+        found = [] if branch is None else [
             {"type": sp.kind, "param": float(sp.lam), "period": float(sp.period), "status": sp.status}
             for sp in branch.special_points if sp.kind in KINDS.values()
         ]
+        # a point flagged "inaccurate" (its bracket's accuracy estimates above tolerance) makes no
+        # claim: listed apart, not matched
+        points = [p for p in found if p["status"] != "inaccurate"]
         if branch is not None and branch.termination == PERIOD_BOUND:
             points.append({"type": HOMOCLINIC, "param": float(branch.lam[-1]), "period": float(branch.period[-1]),
                            "status": PERIOD_BOUND})
         cycles.append({"points": points, "termination": None if branch is None else branch.termination,
                        "end": None if branch is None else branch_end(branch),
                        "shooting": [] if branch is None else branch.metadata["shooting"],
+                       "inaccurate": [p for p in found if p["status"] == "inaccurate"],
                        "unconfirmed": [] if branch is None else branch.metadata["unconfirmed"]})
     hopf = [{"param": float(h.lam), "period": 2 * math.pi / float(h.omega)} for h in member.hopf]
     return {"hopf": hopf, "cycles": cycles}, times[0], times[1]
@@ -208,6 +213,9 @@ def main(argv=None) -> int:
             stages = " + ".join(f"{st['method']}({st['segments']})" for st in c["shooting"])
             print(f"  cycles from Hopf point {k}: {c['termination']} (stages {stages}; "
                   f"{len(c['unconfirmed'])} unconfirmed brackets)")
+            for p in c["inaccurate"]:
+                print(f"    {p['type']} at {system.parameter} = {p['param']:.10f}, period {p['period']:.4f}: flagged "
+                      f"inaccurate (not a claim; not matched)")
             end = c["end"]
             if end is not None:
                 print(f"    last point {system.parameter} = {end['param']:.10f}, period {end['period']:.6f}, "
