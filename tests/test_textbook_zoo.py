@@ -96,7 +96,8 @@ def _samples(points):
 
 @functools.cache
 def tables():
-    """(members, 2, 3, 40): A_s and B_s, fitted by least squares at 80 random points."""
+    """(members, 2, 3, 40): A_s and B_s, fitted by least squares at 80 random points (call it
+    outside a trace first: it runs a program and reads its result)."""
     points = np.random.default_rng(11).uniform(-2.0, 2.0, size=(80, 3))
     a, f = (np.asarray(v) for v in _samples(jnp.asarray(points)))
     c = np.stack([[np.linalg.lstsq(a, f[i, j], rcond=None)[0].T for j in range(2)] for i in range(len(NAMES))])
@@ -121,6 +122,7 @@ def test_the_tables_are_the_fields():
 
         return jnp.stack([ours(i) for i in range(len(NAMES))]), jnp.stack([member_field(n, lam)(y) for n in NAMES])
 
+    tables()  # fitted before any trace reads them
     y = jnp.asarray(np.random.default_rng(12).uniform(-3.0, 3.0, size=(50, 3)))
     for lam in (0.0, 0.37, 1.0):
         ours, theirs = both(y, jnp.asarray(lam))
@@ -133,6 +135,7 @@ def results():
     for i, name in enumerate(NAMES):
         e = _start_state(name)
         batch.append({"system": float(i), "lam": 0.0, "e0": e[0], "e1": e[1], "e2": e[2]})
+    tables()  # fitted before the batch's trace reads them
     pipeline = field_pipeline(zoo, 3, "lam", 0.0, 1.0)
     return dict(zip(NAMES, field_sweep(pipeline, batch, np.zeros(3))))
 
