@@ -90,6 +90,6 @@ def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 
 
 def default_options(alpha_min_deg: float = 12.0, alpha_max_deg: float = 16.5, **overrides) -> ContinuationOptions:
     """Continuation settings used for the wing-rock branches (ds in the norm of z)."""
-    settings = dict(ds=0.01, ds_min=1e-7, ds_max=0.25, max_points=400, lam_min=alpha_min_deg, lam_max=alpha_max_deg)
+    settings = dict(ds=0.01, ds_min=1e-7, ds_max=0.1, max_points=400, lam_min=alpha_min_deg, lam_max=alpha_max_deg)
     settings.update(overrides)
     return ContinuationOptions(**settings)
