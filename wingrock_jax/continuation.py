@@ -4,8 +4,7 @@ Generic: equilibria, periodic orbits and fold curves all use it; the last compon
 continuation parameter λ. One ``lax.while_loop`` fills a fixed-capacity, NaN-padded buffer, so a
 whole branch is a pure function of its inputs and can be ``vmap``ped over parameter sets.
 
-Per step: quadratic predictor ``z + ds·t + ds²·κ/2``, κ the curvature estimated from the last two
-tangents, (t − t_prev)/ds_prev (zero at the start); Newton corrector on ``[G(w); c·w − v] = 0`` with the
+Per step: tangent predictor ``z + ds·t``; Newton corrector on ``[G(w); c·w − v] = 0`` with the
 pseudo-arclength constraint (c = t, v = t·(z + ds·t)), or with λ pinned to the bound when the
 predictor crosses one, so that a branch ends exactly on its parameter bound. A step is rejected
 (and ds halved) when Newton fails, stops contracting, lands far from the predictor, changes a
@@ -187,7 +186,6 @@ class _LoopState(eqx.Module):
     count: jax.Array
     z: jax.Array
     t: jax.Array
-    curvature: jax.Array
     ds: jax.Array
     status: jax.Array
     attempts: jax.Array
@@ -259,7 +257,6 @@ def continuation(
         count=jnp.asarray(0),
         z=z0,
         t=d0 / jnp.linalg.norm(d0),
-        curvature=jnp.zeros_like(z0),
         ds=jnp.asarray(0.0),
         status=jnp.asarray(Status.RUNNING, dtype=jnp.int32),
         attempts=jnp.asarray(0),
@@ -281,7 +278,7 @@ def continuation(
 
     def body(s: _LoopState):
         a = current_args(s)
-        z_pred = s.z + s.ds * s.t + (0.5 * s.ds**2) * s.curvature
+        z_pred = s.z + s.ds * s.t
         lam_pred = z_pred[-1]
         past_max = lam_pred > o.lam_max
         past_min = lam_pred < o.lam_min
@@ -334,7 +331,6 @@ def continuation(
             count=jnp.where(accept, count_ok, s.count),
             z=jnp.where(accept, w, s.z),
             t=jnp.where(accept, t_new, s.t),
-            curvature=jnp.where(accept & ~first & ~at_bound, (t_new - s.t) / s.ds, s.curvature),
             ds=jnp.where(accept, ds_ok, ds_bad),
             status=status.astype(jnp.int32),
             attempts=attempts,
