@@ -132,7 +132,7 @@ def _stub_hopf(calls):
     def wing_rock_hopf(model):
         calls.append(model)
         q = np.linspace(1.0, 2.0, N) * (1.0 + 0.5j)
-        return types.SimpleNamespace(point=types.SimpleNamespace(x=np.zeros(N), lam=np.float64(LAM), omega=np.float64(2.313004027), q=q))
+        return types.SimpleNamespace(point=types.SimpleNamespace(x=np.zeros(N), lam=np.float64(LAM), frequency=np.float64(2.313004027), q=q))
 
     return wing_rock_hopf
 
