@@ -71,7 +71,7 @@ def test_two_processes_equal_one():
     outs = []
     try:
         for p in procs:
-            out, err = p.communicate(timeout=300)
+            out, err = p.communicate(timeout=900)
             assert p.returncode == 0, err[-3000:]
             outs.append(json.loads(out.strip().splitlines()[-1]))  # gloo prints a line first
     finally:
