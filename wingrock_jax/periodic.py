@@ -72,8 +72,8 @@ def next_reference(z, args: CycleArgs) -> CycleArgs:
 
 class PeriodicMonitor(eqx.Module):
     """What the continuation stores at every accepted periodic orbit: Floquet multipliers, the
-    test functions, peaks and the step-doubling estimate of the integration error (peaks and
-    estimate from one integration: the problem's ``trajectory_and_error``)."""
+    test functions, peaks and an estimate of the integration error (both from one integration
+    at the refined resolution: the problem's ``trajectory_and_error``)."""
 
     problem: PeriodicOrbitProblem
     n_samples: int = eqx.field(static=True, default=64)
