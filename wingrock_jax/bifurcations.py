@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .continuation import bordered_tangent, newton_corrector
+from .program_store import exportable
 from .roots import Solution, implicit_root, newton
 from .results import MESSAGES, Status
 from .shooting import PeriodicOrbitProblem, floquet_multipliers, period_doubling_test, torus_test
@@ -69,8 +70,11 @@ def _system(z, args):
 
 
 def _system_at(z, args):
-    """:func:`_system` with the bordering vectors of the point ``z_ref`` (held constant)."""
+    """:func:`_system` with the bordering vectors of the point ``z_ref`` (held constant); ``kind``
+    a name or a traced code (index into KINDS: the system of that kind)."""
     kind, problem, params, z_ref = args
+    if not isinstance(kind, str):
+        return jax.lax.switch(kind, [lambda z, k=k: _system_at(z, (k, problem, params, z_ref)) for k in KINDS], z)
     b, c = jax.lax.stop_gradient(bordering_vectors(kind, problem, z_ref, params))
     return extended_system(kind, problem, z, params, b, c)
 
@@ -98,7 +102,9 @@ def _moved(problem, z, z_guess, max_move):
 def locate(kind: str, problem: PeriodicOrbitProblem, z_guess, params, *, segment=None, max_move: float | None = None,
            tol: float = 1e-12, max_steps: int = 40, throw: bool = False) -> Solution:
     """Locate a special point of ``kind`` (fold, period doubling, torus) near ``z_guess``
-    (n + 2,), or on the branch segment from ``z_guess`` given by ``segment``.
+    (n + 2,), or on the branch segment from ``z_guess`` given by ``segment``. On a segment
+    ``kind`` may be a traced code (an index into KINDS), so that one compiled locator serves
+    slots of every kind (:func:`special_slots`).
 
     **Arguments:**
     - ``problem``: the branch's problem (a shooting problem; for folds any problem with a
@@ -120,8 +126,10 @@ def locate(kind: str, problem: PeriodicOrbitProblem, z_guess, params, *, segment
     ∂G/∂z (n + 1, n + 2) at the last iterate (within ``tol`` of z). ``value`` is differentiable
     in ``params`` (IFT); traceable under ``jit``/``vmap``/``shard_map``.
     """
-    if kind not in KINDS:
+    if isinstance(kind, str) and kind not in KINDS:
         raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    if not isinstance(kind, str) and segment is None:
+        raise ValueError("a traced kind code needs a segment (from a point, Newton's system is the kind's own)")
     z_guess = jax.lax.stop_gradient(jnp.asarray(z_guess, dtype=jnp.float64))
     if segment is None:
         b, c = jax.lax.stop_gradient(bordering_vectors(kind, problem, z_guess, params))
@@ -147,10 +155,13 @@ def locate(kind: str, problem: PeriodicOrbitProblem, z_guess, params, *, segment
 locate_jit = eqx.filter_jit(locate)
 
 
-def segment_test(kind: str, problem: PeriodicOrbitProblem, jac, row):
+def segment_test(kind, problem: PeriodicOrbitProblem, jac, row):
     """The test function of ``kind`` at a point of the branch from ∂G/∂z there (n + 1, n + 2):
     the λ-component of the unit tangent (fold; ``row`` orients it), det(M + I) (period
-    doubling) or Π(μ_i μ_j − 1) (torus), M the monodromy matrix (first derivatives only)."""
+    doubling) or Π(μ_i μ_j − 1) (torus), M the monodromy matrix (first derivatives only).
+    ``kind``: a name, or a traced code (index into KINDS)."""
+    if not isinstance(kind, str):  # a traced code (index into KINDS): every test, the one picked
+        return jnp.stack([segment_test(k, problem, jac, row) for k in KINDS])[kind]
     if kind == "fold":
         return bordered_tangent(jac, row)[-1]
     monodromy = problem.monodromy_from_jacobian(jac)
@@ -228,11 +239,138 @@ def point_on_branch(problem, params, w_guess, row, value, tol):
 
 
 
+def _sign_changes(values, count):
+    """(len − 1,) whether the test function changes sign between points k and k + 1 (both
+    finite, k + 1 < count); the one bracketing rule, traced or eager."""
+    k = jnp.arange(values.shape[0] - 1)
+    return (
+        jnp.isfinite(values[:-1]) & jnp.isfinite(values[1:]) & (k + 1 < count)
+        & (jnp.sign(values[:-1]) * jnp.sign(values[1:]) < 0)
+    )
+
+
 def brackets(test_values: np.ndarray) -> np.ndarray:
-    """Indices k with a sign change of the test function between points k and k + 1."""
-    v = np.asarray(test_values)
-    finite = np.isfinite(v[:-1]) & np.isfinite(v[1:])
-    return np.nonzero(finite & (np.sign(v[:-1]) * np.sign(v[1:]) < 0))[0]
+    """Indices k with a sign change of the test function between points k and k + 1 (NumPy,
+    for a finished branch)."""
+    v = jnp.asarray(test_values)
+    return np.nonzero(np.asarray(_sign_changes(v, v.shape[0])))[0]
+
+
+def first_sign_changes(values, count, size):
+    """The first ``size`` indices k < count − 1 where ``values`` changes sign between k and k + 1
+    (padded with −1), and the number of such k; traceable."""
+    return first_brackets(_sign_changes(values, count), size)
+
+
+def first_brackets(mask, size):
+    """The first ``size`` indices where ``mask`` (N − 1,) holds (padded with −1), and their number."""
+    return jnp.nonzero(mask, size=size, fill_value=-1)[0], jnp.sum(mask)
+
+
+def complex_pair_crosses(mu_a, mu_b):
+    """Whether the nontrivial multiplier nearest the unit circle is complex on both sides of a
+    bracket (a torus bracket; otherwise a real pair with μ_i μ_j = 1). ``mu_a``, ``mu_b`` (..., n)
+    multipliers, the trivial one first; traceable."""
+
+    def complex_critical(mu):
+        rest = mu[..., 1:]
+        pick = jnp.argmin(jnp.abs(jnp.abs(rest) - 1.0), axis=-1)
+        return jnp.abs(jnp.take_along_axis(rest, pick[..., None], axis=-1)[..., 0].imag) > 1e-8
+
+    return complex_critical(mu_a) & complex_critical(mu_b)
+
+
+def test_values(kind: str, raw) -> jax.Array:
+    """(N,) the test function of ``kind`` at the points of a branch: the tangent's λ-component
+    (fold), the monitor's ``pd_test`` (period doubling) or ``ns_test`` (torus)."""
+    if kind == "fold":
+        return raw.tangent[:, -1]
+    return raw.monitor["pd_test" if kind == "period_doubling" else "ns_test"]
+
+
+def bracket_mask(kind: str, raw) -> jax.Array:
+    """(N − 1,) the brackets of ``kind`` on a branch: a sign change of its test function
+    between points k and k + 1 (k + 1 < count), for a torus with a complex pair on both sides."""
+    mask = _sign_changes(test_values(kind, raw), raw.count)
+    if kind == "torus":
+        mu = raw.monitor["multipliers"]
+        mask &= complex_pair_crosses(mu[:-1], mu[1:])
+    return mask
+
+
+@exportable
+class LocatedPoints(eqx.Module):
+    """Special points of a branch located inside a compiled program, in padded slots.
+
+    ``kind`` (k,) codes (index into KINDS); ``index`` (k,) the bracket (the branch point just
+    before the point; -1: an unused slot); ``z`` (k, n + 2) the located unknowns; ``ok`` (k,)
+    located and inside the bracket; ``residual`` (k,) |test function| there; ``peaks`` (k, n)
+    peak |x_i| of the point's orbit; ``extra``: a pytree of (k, ...) arrays, slot by slot the
+    point's :attr:`~wingrock_jax.branch.SpecialPoint.extra` (e.g. ``{"dlam_dparams": {name:
+    (k,)}}``). A batch has a leading member axis on every array.
+    """
+
+    kind: jax.Array
+    index: jax.Array
+    z: jax.Array
+    ok: jax.Array
+    residual: jax.Array
+    peaks: jax.Array
+    extra: dict
+
+    def by_bracket(self) -> dict:
+        """The used slots of one branch (concrete arrays) as {(kind name, bracket index): slot
+        values}, the values ``(z, ok, residual, peaks, extra)`` with ``extra`` in Python floats."""
+        out = {}
+        for s in range(int(np.shape(self.index)[0])):
+            k = int(self.index[s])
+            if k >= 0:
+                extra = jax.tree.map(lambda a: float(a[s]), self.extra)
+                out[(KINDS[int(self.kind[s])], k)] = (np.asarray(self.z[s]), bool(self.ok[s]), float(self.residual[s]),
+                                                      np.asarray(self.peaks[s]), extra)
+        return out
+
+
+def special_slots(problem, params, raw, sizes: dict):
+    """The first special points of each kind of a branch, located inside a traced program in
+    padded slots: ``sizes`` {kind: slots}, e.g. ``{"fold": 4, "torus": 2}``.
+
+    A point is bracketed (:func:`bracket_mask`) between points k and k + 1 and located on that segment (:func:`locate`), against point k as the
+    reference (``problem.with_reference``: with the integral phase condition, the reference
+    point k + 1 was computed with). All slots go through one vmapped locator (one compiled copy
+    of its corrector, the kind a traced code when there are several kinds). ``raw``: the
+    branch's :class:`~wingrock_jax.continuation.RawBranch`.
+
+    **Returns:** ``(slots, solution, located, n_brackets)``, slots in ``sizes`` order, kind by
+    kind: ``slots`` (k,) the bracket indices (−1: an unused slot, whose solve starts from NaN and
+    ends at once); ``solution`` the slots' :class:`~wingrock_jax.roots.Solution` (a leading slot
+    axis); ``located`` (k,) a used slot whose solve converged; ``n_brackets`` {kind: all the
+    branch's brackets of that kind (may exceed its slots)}.
+    """
+    slots, codes, firsts, n_brackets = [], [], [], {}
+    for kind, size in sizes.items():
+        ks, n_brackets[kind] = first_brackets(bracket_mask(kind, raw), size)
+        slots.append(ks)
+        codes.append(jnp.full(size, KINDS.index(kind)))
+        firsts.append(test_values(kind, raw)[jnp.maximum(ks, 0)])
+    slots, codes, f_a = jnp.concatenate(slots), jnp.concatenate(codes), jnp.concatenate(firsts)
+    kind = next(iter(sizes)) if len(sizes) == 1 else None
+    used = slots >= 0
+    ks = jnp.maximum(slots, 0)
+    seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)
+
+    def one(code, z_a, t_a, z_b, f):
+        return locate(kind or code, problem.with_reference(z_a), z_a, params, segment=(t_a, z_b, f))
+
+    solution = jax.vmap(one)(codes, seg_a, raw.tangent[ks], raw.z[ks + 1], f_a)
+    return slots, solution, used & (solution.result == Status.CONVERGED), n_brackets
+
+
+def located_points(sizes: dict, slots, solution, located, peaks, extra=None) -> LocatedPoints:
+    """The :class:`LocatedPoints` of :func:`special_slots`' output (``peaks`` (k, n) computed by
+    the caller, which may share one integration with other points)."""
+    codes = jnp.concatenate([jnp.full(size, KINDS.index(kind)) for kind, size in sizes.items()])
+    return LocatedPoints(codes, slots, solution.value, located, solution.residual, peaks, extra or {})
 
 
 def interpolate_guess(z: np.ndarray, values: np.ndarray, k: int) -> np.ndarray:

@@ -25,10 +25,9 @@ import jax
 import jax.numpy as jnp
 
 from ._params_access import set_param
-from .bifurcations import locate
+from .bifurcations import first_sign_changes, special_slots
 from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector
 from .hopf import HopfPoint, locate_hopf
-from .results import Status
 
 COMPLEX_TOL = 1e-9  # |Im μ| above this counts as a complex eigenvalue
 
@@ -50,6 +49,11 @@ class EquilibriumProblem(eqx.Module):
     def residual(self, z, params):
         """f(x, params(λ)), shape (n,), for z = (x, λ) of shape (n + 1,)."""
         return self.vector_field(z[: self.n], self.params_at(params, z[self.n]))
+
+    def with_reference(self, z_ref):
+        """The problem itself: equilibria have no phase condition (the locators ask every
+        problem for its reference, as the periodic ones have)."""
+        return self
 
 
 def hopf_test(eigenvalues):
@@ -97,17 +101,6 @@ class EquilibriumBranch(eqx.Module):
     fold_z: jax.Array
     fold_ok: jax.Array
     n_fold_brackets: jax.Array
-
-
-def first_sign_changes(values, count, size):
-    """The first ``size`` indices k < count − 1 where ``values`` changes sign between k and k + 1
-    (padded with −1), and the number of such k."""
-    k = jnp.arange(values.shape[0] - 1)
-    mask = (
-        jnp.isfinite(values[:-1]) & jnp.isfinite(values[1:]) & (k + 1 < count)
-        & (jnp.sign(values[:-1]) * jnp.sign(values[1:]) < 0)
-    )
-    return jnp.nonzero(mask, size=size, fill_value=-1)[0], jnp.sum(mask)
 
 
 def _hopf_in_bracket(problem: EquilibriumProblem, params, z_a, z_b, h_a, h_b):
@@ -165,14 +158,8 @@ def equilibrium_branch(
     )
     hopf_ok = (slots >= 0) & ok
 
-    fold_slots, n_folds = first_sign_changes(raw.tangent[:, -1], raw.count, max_folds)
-    kf = jnp.maximum(fold_slots, 0)
-    used = fold_slots >= 0
-    seg_a = jnp.where(used[:, None], raw.z[kf], jnp.nan)  # padded slots: NaN, done at once
-    folds = jax.vmap(lambda za, ta, zb: locate("fold", problem, za, params, segment=(ta, zb, ta[-1])))(
-        seg_a, raw.tangent[kf], raw.z[kf + 1]
-    )
-    return EquilibriumBranch(raw, hopf, hopf_ok, n_hopf, folds.value, used & (folds.result == Status.CONVERGED), n_folds)
+    _, folds, fold_ok, n_folds = special_slots(problem, params, raw, {"fold": max_folds})
+    return EquilibriumBranch(raw, hopf, hopf_ok, n_hopf, folds.value, fold_ok, n_folds["fold"])
 
 
 equilibrium_branch_jit = eqx.filter_jit(equilibrium_branch)
@@ -184,6 +171,5 @@ __all__ = [
     "equilibrium_branch",
     "equilibrium_branch_jit",
     "equilibrium_options",
-    "first_sign_changes",
     "hopf_test",
 ]

@@ -9,14 +9,15 @@ For one parameter set (a dict of scalars) the program :func:`member`
    (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the integral phase
    condition against the last accepted orbit) until λ leaves the range, the period
    passes ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
-3. locates the folds of cycles (``max_folds`` padded slots per branch) on their bracketing
-   segments (:func:`~wingrock_jax.bifurcations.locate`).
+3. locates the folds, period doublings and torus points of cycles (``max_folds`` and
+   ``max_special`` padded slots per branch) on their bracketing segments
+   (:func:`~wingrock_jax.bifurcations.special_slots`).
 
 :func:`field_sweep` runs it under ``jax.vmap`` over a batch of parameter sets (one compiled program
 for every batch of the same padded size: sizes are rounded up to powers of two) and turns each
 member into a :class:`FieldResult`, where :func:`~wingrock_jax.periodic.raw_to_branch` adds the
-stability of every cycle and the period-doubling and torus points (located by
-:func:`~wingrock_jax.bifurcations.locate` where they are bracketed).
+stability of every cycle and checks the located points (a bracket beyond the slots is located
+there, one by one).
 
 Cycles are computed in coordinates y = x − x_H relative to their Hopf equilibrium
 (:class:`ShiftedField`): their peaks are amplitudes about it, and the optional phase condition
@@ -33,20 +34,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .bifurcations import locate
 from .continuation import ContinuationOptions, RawBranch
 from .results import Status
-from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options, first_sign_changes
+from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
-from .periodic import LocatedFolds, hopf_start, periodic_branch, raw_to_branch
-from .shooting import PeriodicOrbitProblem, peak_abs, refined
+from .periodic import hopf_start, periodic_branch, raw_to_branch, special_points
+from .shooting import PeriodicOrbitProblem, refined
 
 # Key added to the cycles' parameter dict (traced, so one program serves every member and Hopf
 # point); the user's field never sees it.
 SHIFT = "__hopf_equilibrium__"  # the Hopf equilibrium x_H (n,)
 DEFAULT_STEPS = 64  # Dopri8 steps per period: a user's field may need more than wing rock's 24
-PEAK_SAMPLES = 256  # samples per period for the peaks at located folds (as raw_to_branch)
 
 
 class ShiftedField(eqx.Module):
@@ -84,6 +83,11 @@ class FieldPipeline(eqx.Module):
     amplitude_index: int = eqx.field(static=True)
     max_hopf: int = eqx.field(static=True, default=2)
     max_folds: int = eqx.field(static=True, default=4)
+    max_special: int = eqx.field(static=True, default=2)
+
+    def slot_sizes(self) -> dict:
+        """{kind: slots} of a cycle branch's special points located inside the program."""
+        return {"fold": self.max_folds, "period_doubling": self.max_special, "torus": self.max_special}
 
 
 def field_pipeline(
@@ -100,6 +104,7 @@ def field_pipeline(
     options: ContinuationOptions | None = None,
     max_hopf: int = 2,
     max_folds: int = 4,
+    max_special: int = 2,
 ) -> FieldPipeline:
     """The configuration of the generic program for ``vector_field(x, p)``, p a dict of scalars.
 
@@ -110,7 +115,9 @@ def field_pipeline(
     the small starting cycle pins component k + 1 mod n at amplitude 1e-3; ``integrator``
     (default :class:`~wingrock_jax.integrators.FixedStepRK` with ``DEFAULT_STEPS`` steps); ``eq_options``/``options``
     continuation settings of equilibria and cycles (defaults :func:`equilibrium_options`,
-    :func:`cycle_options`); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch.
+    :func:`cycle_options`); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch,
+    ``max_special`` for its period doublings and for its torus points each (located inside the
+    program; more are located afterwards, one by one).
     """
     if not float(lam_min) < float(lam_max):
         raise ValueError(f"the range of {parameter} must have lam_min < lam_max, got [{lam_min}, {lam_max}]")
@@ -126,29 +133,19 @@ def field_pipeline(
         amplitude_index=(phase_index + 1) % n,
         max_hopf=int(max_hopf),
         max_folds=int(max_folds),
+        max_special=int(max_special),
     )
 
 
 def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, hopf_ok):
-    """The cycles from one Hopf point, their folds in padded slots; traceable."""
+    """The cycles from one Hopf point, their special points in padded slots; traceable."""
     problem, opts = pipeline.cycles, pipeline.cycle_options
     cparams = {**params, SHIFT: hopf.x}
     at_origin = eqx.tree_at(lambda h: h.x, hopf, jnp.zeros_like(hopf.x))
     z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
     raw = periodic_branch(problem, cparams, z_guess, direction, opts, pipeline.amplitude_index, max_period)
-    slots, n_brackets = first_sign_changes(raw.tangent[:, -1], raw.count, pipeline.max_folds)
-    used = slots >= 0
-    ks = jnp.maximum(slots, 0)
-    seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
-
-    def fold(za, ta, zb):  # against z_a, the reference z_b was computed with
-        return locate("fold", problem.with_reference(za), za, cparams, segment=(ta, zb, ta[-1]))
-
-    folds = jax.vmap(fold)(seg_a, raw.tangent[ks], raw.z[ks + 1])
-    z_fold, ok, res = folds.value, folds.result == Status.CONVERGED, folds.residual
-    peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, cparams, PEAK_SAMPLES)))(z_fold)
-    return {"raw": raw, "folds": LocatedFolds(slots, z_fold, used & ok, res, peaks, {}), "n_fold_brackets": n_brackets}
+    return {"raw": raw, "special": special_points(problem, cparams, raw, pipeline.slot_sizes())}
 
 
 def member(pipeline: FieldPipeline, params: dict, x0, max_period):
@@ -211,7 +208,7 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
         if int(raw.count) == 0:
             branch = None
         else:
-            branch = raw_to_branch(pipeline.cycles, cparams, raw, located_folds=cyc["folds"], metadata=meta)
+            branch = raw_to_branch(pipeline.cycles, cparams, raw, located=cyc["special"], metadata=meta)
         hopf.append(point)
         branches.append(branch)
     unlocated = int(eq.n_hopf_brackets) - len(hopf)

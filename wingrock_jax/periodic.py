@@ -9,13 +9,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .bifurcations import brackets, interpolate_guess, is_inside_bracket, locate_jit
+from .bifurcations import (
+    LocatedPoints,
+    bracket_mask,
+    brackets,
+    complex_pair_crosses,
+    interpolate_guess,
+    is_inside_bracket,
+    locate_jit,
+    located_points,
+    special_slots,
+)
 from .branch import Branch, SpecialPoint
 from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector
 from .results import Status
 from .errors import SolverError
 from .hopf import HopfPoint, hopf_cycle_guess
-from .program_store import exportable
 from .shooting import (
     PeriodicOrbitProblem,
     floquet_multipliers,
@@ -210,38 +219,6 @@ def _continue_periodic(problem, params, z0, direction, options, amplitude_index,
     return periodic_branch(problem, params, z0, direction, options, amplitude_index, max_period, centre)
 
 
-@exportable
-class LocatedFolds(eqx.Module):
-    """Folds of a branch located inside a compiled program, in ``k`` padded slots in branch order.
-
-    ``index`` (k,) the bracket (the branch point just before the fold; -1: an unused slot);
-    ``z`` (k, n + 2) the located unknowns; ``ok`` (k,) located and inside the bracket;
-    ``residual`` (k,) |t_λ| at the fold; ``peaks`` (k, n) peak |x_i| of the fold's orbit;
-    ``extra``: a pytree of (k, ...) arrays, slot by slot the fold's
-    :attr:`~wingrock_jax.branch.SpecialPoint.extra` (e.g. ``{"dlam_dparams": {name: (k,)}}``).
-    A batch has a leading member axis on every array.
-    """
-
-    index: jax.Array
-    z: jax.Array
-    ok: jax.Array
-    residual: jax.Array
-    peaks: jax.Array
-    extra: dict
-
-    def by_bracket(self) -> dict:
-        """The used slots of one branch (concrete arrays) as {bracket index: slot values}, the
-        values ``(z, ok, residual, peaks, extra)`` with ``extra`` in Python floats."""
-        out = {}
-        for s in range(int(np.shape(self.index)[0])):
-            k = int(self.index[s])
-            if k >= 0:
-                extra = jax.tree.map(lambda a: float(a[s]), self.extra)
-                out[k] = (np.asarray(self.z[s]), bool(self.ok[s]), float(self.residual[s]), np.asarray(self.peaks[s]),
-                          extra)
-        return out
-
-
 def raw_to_branch(
     problem: PeriodicOrbitProblem,
     params,
@@ -250,7 +227,7 @@ def raw_to_branch(
     state_names=None,
     locate_special: bool = True,
     metadata: dict | None = None,
-    located_folds: LocatedFolds | None = None,
+    located: LocatedPoints | tuple | None = None,
 ) -> Branch:
     """Trim a :class:`RawBranch`, classify stability, detect, locate and check special points.
 
@@ -266,10 +243,17 @@ def raw_to_branch(
     With the integral phase condition, each bracket k is located against point k, the
     reference point k + 1 was computed with.
 
-    ``located_folds``: folds located inside a compiled branch program (:class:`LocatedFolds`
-    of this branch); those brackets are not located again (unless that failed).
+    ``located``: special points located inside a compiled branch program
+    (:class:`~wingrock_jax.bifurcations.LocatedPoints` of this branch, or a tuple of them);
+    those brackets are not located again (unless that failed). Without it the brackets are
+    located by :func:`locate_in_slots` (one program for every kind), and only those beyond its
+    ``SLOTS`` one by one.
     """
-    located = {} if located_folds is None else located_folds.by_bracket()
+    if located is None and locate_special and _any_bracket(raw):
+        located = locate_in_slots(problem, params, raw, SLOTS)
+    in_program = {}
+    for points in (located if isinstance(located, tuple) else (located,)) if located is not None else ():
+        in_program.update(points.by_bracket())
     count = int(raw.count)
     z = np.asarray(raw.z[:count])
     mon = jax.tree.map(lambda a: np.asarray(a[:count]), raw.monitor)
@@ -284,12 +268,12 @@ def raw_to_branch(
     tests = {"fold": tangent_lam, "period_doubling": mon["pd_test"], "torus": mon["ns_test"]}
     for kind, values in tests.items():
         for k in brackets(values):
-            if kind == "torus" and not _complex_pair_crosses(mu[k], mu[k + 1]):
+            if kind == "torus" and not bool(complex_pair_crosses(mu[k], mu[k + 1])):
                 continue
             against_k = problem.with_reference(z[k])
             point = None
-            if kind == "fold" and k in located:
-                point = _located_fold(problem, k, z, *located[k])
+            if (kind, k) in in_program:
+                point = _located_point(kind, problem, k, z, *in_program[(kind, k)])
             point = point or _special_point(kind, k, against_k, params, z, tangents, values, locate_special)
             reason = None
             if locate_special and point.status != Status.CONVERGED.label:
@@ -325,25 +309,36 @@ def raw_to_branch(
     )
 
 
-def _complex_pair_crosses(mu_a, mu_b) -> bool:
-    """Whether the nontrivial multiplier nearest the unit circle is complex on both sides."""
-    ok = True
-    for mu in (mu_a, mu_b):
-        rest = mu[1:]
-        critical = rest[np.argmin(np.abs(np.abs(rest) - 1.0))]
-        ok &= abs(critical.imag) > 1e-8
-    return bool(ok)
+SLOTS = {"fold": 4, "period_doubling": 2, "torus": 2}  # special-point slots of a cycle branch, per kind
+PEAK_SAMPLES = 256  # samples per period for the peaks of a located point's orbit
 
 
-def _located_fold(problem, k, z, z_fold, converged, residual, peaks, extra) -> SpecialPoint | None:
-    """The fold located elsewhere at bracket k, or None when it failed or left its bracket."""
+def _any_bracket(raw: RawBranch) -> bool:
+    return any(bool(jnp.any(bracket_mask(kind, raw))) for kind in SLOTS)
+
+
+def special_points(problem, params, raw: RawBranch, sizes: dict) -> LocatedPoints:
+    """The special points of a branch located in padded slots, ``sizes`` {kind: slots}
+    (:func:`~wingrock_jax.bifurcations.special_slots`), with the peaks of their orbits; traceable."""
+    slots, solution, located, _ = special_slots(problem, params, raw, sizes)
+    peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, params, PEAK_SAMPLES)))(solution.value)
+    return located_points(sizes, slots, solution, located, peaks)
+
+
+# Jitted for a finished branch: one compiled program for every kind of special point.
+locate_in_slots = eqx.filter_jit(special_points)
+
+
+def _located_point(kind, problem, k, z, z_point, converged, residual, peaks, extra) -> SpecialPoint | None:
+    """The point of ``kind`` located inside a program at bracket k, or None when that failed or
+    it left its bracket."""
     n = problem.n
-    z_fold = np.asarray(z_fold)
-    if not (converged and np.all(np.isfinite(z_fold)) and is_inside_bracket(z_fold, z, k)):
+    z_point = np.asarray(z_point)
+    if not (converged and np.all(np.isfinite(z_point)) and is_inside_bracket(z_point, z, k)):
         return None
-    return SpecialPoint(kind="fold", index=int(k), lam=float(z_fold[-1]), period=float(z_fold[n]),
-                        x0=z_fold[:n], peaks=np.asarray(peaks), status=Status.CONVERGED.label, residual=float(residual),
-                        z=z_fold, extra=dict(extra))
+    return SpecialPoint(kind=kind, index=int(k), lam=float(z_point[-1]), period=float(z_point[n]),
+                        x0=z_point[:n], peaks=np.asarray(peaks), status=Status.CONVERGED.label,
+                        residual=float(residual), z=z_point, extra=dict(extra))
 
 
 def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> SpecialPoint:
@@ -374,8 +369,8 @@ def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> 
 
 
 @eqx.filter_jit
-def _peaks_at(problem, z, params, n_samples: int = 256):
-    return peak_abs(problem.trajectory(z, params, n_samples))
+def _peaks_at(problem, z, params):
+    return peak_abs(problem.trajectory(z, params, PEAK_SAMPLES))
 
 
 def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int, amplitude: float = START_AMPLITUDE):

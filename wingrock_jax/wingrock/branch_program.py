@@ -10,8 +10,9 @@ For one oscillator parameter set (ω, δ, ε) the program
 3. continues the periodic branch (:func:`~wingrock_jax.periodic.continue_periodic`, adaptive
    steps);
 4. brackets the folds (sign changes of the λ-component of the tangent) into ``max_folds`` padded
-   slots and locates each on its bracketing segment
-   (:func:`~wingrock_jax.bifurcations.locate` on the segment);
+   slots, the period doublings and torus points into ``SPECIAL_SLOTS`` each, and locates each on
+   its bracketing segment (:func:`~wingrock_jax.bifurcations.special_slots`: one locator for
+   every kind);
 5. finds the jump: the α where the small-amplitude attractor disappears with α increasing (the
    Hopf point when it is subcritical, else the first fold) and the stable large cycle at that α
    on the branch after the last fold, corrected by Newton with α pinned.
@@ -45,14 +46,13 @@ import numpy as np
 
 from .. import linalg
 from .._params_access import set_param
-from ..bifurcations import locate, point_on_branch
+from ..bifurcations import located_points, point_on_branch, special_slots
 from ..branch import Branch
 from ..continuation import ContinuationOptions
-from ..equilibrium_branch import first_sign_changes
 from ..errors import SolverError
 from ..hopf import HopfPoint, lyapunov_coefficient, solve_hopf_system
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
-from ..periodic import LocatedFolds, amplitude_index, continue_periodic, hopf_start, is_stable, raw_to_branch
+from ..periodic import PEAK_SAMPLES, amplitude_index, continue_periodic, hopf_start, is_stable, raw_to_branch
 from ..program_store import load_checked, store_entry, stored_program
 from ..results import Status
 from ..shooting import PeriodicOrbitProblem, peak_abs
@@ -63,7 +63,6 @@ from .problem import N_STEPS, default_options, wing_rock_hopf, wing_rock_problem
 from .ranges import ALPHA_MAX_DEG, ALPHA_MIN_DEG, check_alpha_window
 from .records import hopf_record_from_values
 
-PEAK_SAMPLES = 256  # samples per period for peaks at located points (as raw_to_branch)
 
 
 class HopfGuess(eqx.Module):
@@ -127,18 +126,12 @@ def member(config: Config, params, guess: HopfGuess):
     raw = continue_periodic(problem, params, z_guess, direction, opts, config.amplitude_index)
     start_ok = hopf_ok & index_ok & (raw.count > 0)
 
-    # Folds: sign changes of the λ-component of the tangent between consecutive points.
-    slots, n_brackets = first_sign_changes(raw.tangent[:, -1], raw.count, config.max_folds)
-    used = slots >= 0
-    ks = jnp.maximum(slots, 0)
-    seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)  # padded slots: NaN, done at once
-    # One slot after the other (lax.map): under vmap every slot, used or not, ran every
-    # iteration of the slowest one (measured: 5.5 ms for 4 slots against 0.95 ms per fold).
-    folds = jax.vmap(lambda za, ta, zb: locate("fold", problem, za, params, segment=(ta, zb, ta[-1])))(
-        seg_a, raw.tangent[ks], raw.z[ks + 1]
-    )
-    z_fold, res, fold_jac = folds.value, folds.residual, folds.jacobian
-    fold_ok = used & (folds.result == Status.CONVERGED)
+    sizes = {"fold": config.max_folds, "period_doubling": SPECIAL_SLOTS, "torus": SPECIAL_SLOTS}
+    all_slots, points, located, n_brackets = special_slots(problem, params, raw, sizes)
+    m = config.max_folds  # the fold slots come first
+    slots = all_slots[:m]
+    used, ks = slots >= 0, jnp.maximum(slots, 0)
+    z_fold, fold_jac = points.value[:m], points.jacobian[:m]
     fold_derivatives = jax.vmap(linalg.one_by_one(  # an SVD per fold: see hopf_newton
         lambda z, jac, params: fold_parameter_derivatives(problem.residual, z, jac, params, config.derivative_leaves)
     ), in_axes=(0, 0, None))(z_fold, fold_jac, params)
@@ -170,9 +163,10 @@ def member(config: Config, params, guess: HopfGuess):
     e_lam = jnp.zeros(n + 2).at[-1].set(1.0)
     z_up, _, up_conv = point_on_branch(problem, params, up_guess, e_lam, jump, 1e-12)
     up_ok = up_found & up_conv
-    # Peaks of every located point (folds, upper cycle) through one vmapped integration.
-    located_peaks = jax.vmap(lambda z: _peaks(problem, z, params))(jnp.concatenate([z_fold, z_up[None]]))
-    fold_peaks, up_peaks = located_peaks[:-1], located_peaks[-1]
+    # Peaks of every located point (special points, upper cycle) through one vmapped integration.
+    located_peaks = jax.vmap(lambda z: _peaks(problem, z, params))(jnp.concatenate([points.value, z_up[None]]))
+    special = located_points(sizes, all_slots, points, located, located_peaks[:-1])
+    folds, others = (jax.tree.map(lambda a: a[:m], special), jax.tree.map(lambda a: a[m:], special))
     # A member's outcome (``SweepResult.outcome``): a Status code.
     outcome = jnp.where(~hopf_ok, Status.HOPF_FAILED, jnp.where(~start_ok, Status.START_FAILED, Status.CONVERGED))
     return {
@@ -182,13 +176,14 @@ def member(config: Config, params, guess: HopfGuess):
         "hopf_derivatives": hopf_derivatives,
         "outcome": outcome,
         "raw": raw,
-        "n_fold_brackets": n_brackets,
-        "folds": LocatedFolds(slots, z_fold, fold_ok, res, fold_peaks, {"dlam_dparams": fold_derivatives}),
+        "n_fold_brackets": n_brackets["fold"],
+        "folds": eqx.tree_at(lambda f: f.extra, folds, {"dlam_dparams": fold_derivatives}),
+        "special": others,
         "jump_alpha_deg": jump,
         "has_jump": has_jump,
         "upper_z": z_up,
         "upper_ok": up_ok,
-        "upper_peaks": up_peaks,
+        "upper_peaks": located_peaks[-1],
     }
 
 
@@ -339,13 +334,14 @@ def configure(model: str, phase: str, n_steps: int, options: ContinuationOptions
 
 
 def branch_from_output(config: Config, params, out: dict, state_names, metadata: dict) -> Branch:
-    """A :class:`Branch` from one program output: its located folds as the fold points, other
-    special points (period doubling, torus; none on the wing-rock branches) located as usual."""
+    """A :class:`Branch` from one program output: the special points it located (folds, period
+    doublings, torus points), checked; a bracket beyond the slots located as usual."""
     return raw_to_branch(config.problem, params, out["raw"], state_names=state_names, metadata=metadata,
-                         located_folds=out["folds"])
+                         located=(out["folds"], out["special"]))
 
 
 MAX_FOLDS = 4  # fold slots of a single branch; more folds are located after the program
+SPECIAL_SLOTS = 2  # period-doubling slots, and torus slots, of every branch (likewise)
 
 
 def wing_rock_branch(
