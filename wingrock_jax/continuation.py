@@ -110,7 +110,7 @@ class ContinuationOptions(eqx.Module):
         return int(self.max_attempts) or 4 * int(self.max_points)
 
 
-@exportable  # stored programs return it (wing-rock branch program)
+@exportable  # stored (exported) programs return it
 class RawBranch(eqx.Module):
     """Fixed-capacity result of :func:`continuation` (arrays padded with NaN past ``count``).
 

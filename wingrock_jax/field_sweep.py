@@ -45,7 +45,7 @@ from .shooting import PeriodicOrbitProblem, refined
 # Key added to the cycles' parameter dict (traced, so one program serves every member and Hopf
 # point); the user's field never sees it.
 SHIFT = "__hopf_equilibrium__"  # the Hopf equilibrium x_H (n,)
-DEFAULT_STEPS = 64  # Dopri8 steps per period: a user's field may need more than wing rock's 24
+DEFAULT_STEPS = 64  # Dopri8 steps per period, the default for a user's field (refined where the error needs it)
 
 
 class ShiftedField(eqx.Module):

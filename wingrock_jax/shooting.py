@@ -9,7 +9,7 @@ vector field sees radians). The residual (shape (n + 1,)) is
 where x(s) solves dx/ds = T·f(x, params(λ)) on s ∈ [0, 1] and φ is the phase condition, one of
 ``PHASES``:
 
-- ``"component"``: φ = x0[phase_index], the section x_k = 0 (p(0) = 0 in the paper; wing rock).
+- ``"component"``: φ = x0[phase_index], the section x_k = 0.
   It is fixed in space: cycles that do not cross x_k = 0 (around a nonzero equilibrium) cannot be
   represented, and where a cycle becomes tangent to that plane the curve (x0, T, λ) folds although
   the cycles do not (spurious folds, branches that retrace themselves).
