@@ -187,6 +187,10 @@ def bautin_point(
 
     **Returns:** ``{second: p2, "lam" (the Hopf parameter, units of params), "frequency",
     "dl1_dp2", "iterations", "converged"}``; ``SolverError`` if Newton does not converge.
+
+    A Python loop over the jitted :func:`l1_value_and_slope` rather than
+    :func:`~wingrock_jax.roots.newton`: the l1 scan that brackets the point (``wr.tune``) runs the
+    same compiled program, so the Newton costs no compilation of its own.
     """
     check_param_name(params, second)
     value = float(p2_guess)
