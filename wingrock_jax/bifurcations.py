@@ -306,8 +306,9 @@ class LocatedPoints(eqx.Module):
     before the point; -1: an unused slot); ``z`` (k, n + 2) the located unknowns; ``ok`` (k,)
     located and inside the bracket; ``residual`` (k,) |test function| there; ``peaks`` (k, n)
     peak |x_i| of the point's orbit; ``extra``: a pytree of (k, ...) arrays, slot by slot the
-    point's :attr:`~wingrock_jax.branch.SpecialPoint.extra` (e.g. ``{"dlam_dparams": {name:
-    (k,)}}``). A batch has a leading member axis on every array.
+    :attr:`~wingrock_jax.branch.SpecialPoint.extra` of the fold slots (e.g.
+    ``{"dlam_dparams": {name: (k,)}}``; ignored in slots of other kinds). A batch has a leading
+    member axis on every array.
     """
 
     kind: jax.Array
@@ -325,52 +326,50 @@ class LocatedPoints(eqx.Module):
         for s in range(int(np.shape(self.index)[0])):
             k = int(self.index[s])
             if k >= 0:
-                extra = jax.tree.map(lambda a: float(a[s]), self.extra)
-                out[(KINDS[int(self.kind[s])], k)] = (np.asarray(self.z[s]), bool(self.ok[s]), float(self.residual[s]),
-                                                      np.asarray(self.peaks[s]), extra)
+                kind = KINDS[int(self.kind[s])]
+                extra = jax.tree.map(lambda a: float(a[s]), self.extra) if kind == "fold" else {}
+                out[(kind, k)] = (np.asarray(self.z[s]), bool(self.ok[s]), float(self.residual[s]),
+                                  np.asarray(self.peaks[s]), extra)
         return out
 
 
-def special_slots(problem, params, raw, sizes: dict):
-    """The first special points of each kind of a branch, located inside a traced program in
-    padded slots: ``sizes`` {kind: slots}, e.g. ``{"fold": 4, "torus": 2}``.
+def special_slots(problem, params, raw, size: int, kinds: tuple = KINDS):
+    """The first ``size`` special points of a branch, located inside a traced program in padded
+    slots: its folds first (in branch order), then its period doublings, then its torus points
+    (``kinds``, a subset of KINDS in that order), so a branch with few folds has room for the
+    others without more slots (each slot is a lane of the vmapped locator, run to the slowest).
 
-    A point is bracketed (:func:`bracket_mask`) between points k and k + 1 and located on that segment (:func:`locate`), against point k as the
-    reference (``problem.with_reference``: with the integral phase condition, the reference
-    point k + 1 was computed with). All slots go through one vmapped locator (one compiled copy
-    of its corrector, the kind a traced code when there are several kinds). ``raw``: the
-    branch's :class:`~wingrock_jax.continuation.RawBranch`.
+    A point is bracketed (:func:`bracket_mask`) between points k and k + 1 and located on that
+    segment (:func:`locate`), against point k as the reference (``problem.with_reference``:
+    with the integral phase condition, the reference point k + 1 was computed with). All slots
+    go through one vmapped locator (one compiled copy of its corrector, the kind a traced code
+    when there are several kinds). ``raw``: the branch's
+    :class:`~wingrock_jax.continuation.RawBranch`.
 
-    **Returns:** ``(slots, solution, located, n_brackets)``, slots in ``sizes`` order, kind by
-    kind: ``slots`` (k,) the bracket indices (−1: an unused slot, whose solve starts from NaN and
-    ends at once); ``solution`` the slots' :class:`~wingrock_jax.roots.Solution` (a leading slot
-    axis); ``located`` (k,) a used slot whose solve converged; ``n_brackets`` {kind: all the
-    branch's brackets of that kind (may exceed its slots)}.
+    **Returns:** ``(slots, codes, solution, located, n_brackets)``: ``slots`` (size,) the bracket
+    indices (−1: an unused slot, whose solve starts from NaN and ends at once); ``codes`` (size,)
+    their kinds (index into KINDS); ``solution`` the slots' :class:`~wingrock_jax.roots.Solution`
+    (a leading slot axis); ``located`` (size,) a used slot whose solve converged; ``n_brackets``
+    {kind: all the branch's brackets of that kind (their sum may exceed ``size``)}.
     """
-    slots, codes, firsts, n_brackets = [], [], [], {}
-    for kind, size in sizes.items():
-        ks, n_brackets[kind] = first_brackets(bracket_mask(kind, raw), size)
-        slots.append(ks)
-        codes.append(jnp.full(size, KINDS.index(kind)))
-        firsts.append(test_values(kind, raw)[jnp.maximum(ks, 0)])
-    slots, codes, f_a = jnp.concatenate(slots), jnp.concatenate(codes), jnp.concatenate(firsts)
-    kind = next(iter(sizes)) if len(sizes) == 1 else None
-    used = slots >= 0
+    masks = [bracket_mask(kind, raw) for kind in kinds]
+    n1 = masks[0].shape[0]
+    flat, _ = first_brackets(jnp.concatenate(masks), size)  # kind by kind, each in branch order
+    used = flat >= 0
+    which = jnp.where(used, flat // n1, 0)
+    slots = jnp.where(used, flat % n1, -1)
+    codes = jnp.asarray([KINDS.index(kind) for kind in kinds])[which]
     ks = jnp.maximum(slots, 0)
+    f_a = jnp.stack([test_values(kind, raw) for kind in kinds])[which, ks]
     seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)
+    static_kind = kinds[0] if len(kinds) == 1 else None
 
     def one(code, z_a, t_a, z_b, f):
-        return locate(kind or code, problem.with_reference(z_a), z_a, params, segment=(t_a, z_b, f))
+        return locate(static_kind or code, problem.with_reference(z_a), z_a, params, segment=(t_a, z_b, f))
 
     solution = jax.vmap(one)(codes, seg_a, raw.tangent[ks], raw.z[ks + 1], f_a)
-    return slots, solution, used & (solution.result == Status.CONVERGED), n_brackets
-
-
-def located_points(sizes: dict, slots, solution, located, peaks, extra=None) -> LocatedPoints:
-    """The :class:`LocatedPoints` of :func:`special_slots`' output (``peaks`` (k, n) computed by
-    the caller, which may share one integration with other points)."""
-    codes = jnp.concatenate([jnp.full(size, KINDS.index(kind)) for kind, size in sizes.items()])
-    return LocatedPoints(codes, slots, solution.value, located, solution.residual, peaks, extra or {})
+    n_brackets = {kind: jnp.sum(mask) for kind, mask in zip(kinds, masks)}
+    return slots, codes, solution, used & (solution.result == Status.CONVERGED), n_brackets
 
 
 def interpolate_guess(z: np.ndarray, values: np.ndarray, k: int) -> np.ndarray:

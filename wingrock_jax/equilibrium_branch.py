@@ -158,7 +158,7 @@ def equilibrium_branch(
     )
     hopf_ok = (slots >= 0) & ok
 
-    _, folds, fold_ok, n_folds = special_slots(problem, params, raw, {"fold": max_folds})
+    _, _, folds, fold_ok, n_folds = special_slots(problem, params, raw, max_folds, kinds=("fold",))
     return EquilibriumBranch(raw, hopf, hopf_ok, n_hopf, folds.value, fold_ok, n_folds["fold"])
 
 

@@ -9,8 +9,8 @@ For one parameter set (a dict of scalars) the program :func:`member`
    (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the integral phase
    condition against the last accepted orbit) until λ leaves the range, the period
    passes ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
-3. locates the folds, period doublings and torus points of cycles (``max_folds`` and
-   ``max_special`` padded slots per branch) on their bracketing segments
+3. locates the folds, period doublings and torus points of cycles (``max_folds`` +
+   ``max_special`` padded slots per branch, folds first) on their bracketing segments
    (:func:`~wingrock_jax.bifurcations.special_slots`).
 
 :func:`field_sweep` runs it under ``jax.vmap`` over a batch of parameter sets (one compiled program
@@ -85,9 +85,6 @@ class FieldPipeline(eqx.Module):
     max_folds: int = eqx.field(static=True, default=4)
     max_special: int = eqx.field(static=True, default=2)
 
-    def slot_sizes(self) -> dict:
-        """{kind: slots} of a cycle branch's special points located inside the program."""
-        return {"fold": self.max_folds, "period_doubling": self.max_special, "torus": self.max_special}
 
 
 def field_pipeline(
@@ -115,9 +112,10 @@ def field_pipeline(
     the small starting cycle pins component k + 1 mod n at amplitude 1e-3; ``integrator``
     (default :class:`~wingrock_jax.integrators.FixedStepRK` with ``DEFAULT_STEPS`` steps); ``eq_options``/``options``
     continuation settings of equilibria and cycles (defaults :func:`equilibrium_options`,
-    :func:`cycle_options`); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch,
-    ``max_special`` for its period doublings and for its torus points each (located inside the
-    program; more are located afterwards, one by one).
+    :func:`cycle_options`); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch, and
+    ``max_special`` more on a cycle branch for its special points of any kind (folds first,
+    then period doublings, then torus points, located inside the program; more are located
+    afterwards, one by one).
     """
     if not float(lam_min) < float(lam_max):
         raise ValueError(f"the range of {parameter} must have lam_min < lam_max, got [{lam_min}, {lam_max}]")
@@ -145,7 +143,7 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
     z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
     raw = periodic_branch(problem, cparams, z_guess, direction, opts, pipeline.amplitude_index, max_period)
-    return {"raw": raw, "special": special_points(problem, cparams, raw, pipeline.slot_sizes())}
+    return {"raw": raw, "special": special_points(problem, cparams, raw, pipeline.max_folds + pipeline.max_special)}
 
 
 def member(pipeline: FieldPipeline, params: dict, x0, max_period):

@@ -16,8 +16,8 @@ from .bifurcations import (
     complex_pair_crosses,
     interpolate_guess,
     is_inside_bracket,
+    KINDS,
     locate_jit,
-    located_points,
     special_slots,
 )
 from .branch import Branch, SpecialPoint
@@ -247,7 +247,7 @@ def raw_to_branch(
     (:class:`~wingrock_jax.bifurcations.LocatedPoints` of this branch, or a tuple of them);
     those brackets are not located again (unless that failed). Without it the brackets are
     located by :func:`locate_in_slots` (one program for every kind), and only those beyond its
-    ``SLOTS`` one by one.
+    ``SLOTS`` slots one by one.
     """
     if located is None and locate_special and _any_bracket(raw):
         located = locate_in_slots(problem, params, raw, SLOTS)
@@ -309,20 +309,20 @@ def raw_to_branch(
     )
 
 
-SLOTS = {"fold": 4, "period_doubling": 2, "torus": 2}  # special-point slots of a cycle branch, per kind
+SLOTS = 8  # special-point slots of a finished cycle branch (folds first, then the other kinds)
 PEAK_SAMPLES = 256  # samples per period for the peaks of a located point's orbit
 
 
 def _any_bracket(raw: RawBranch) -> bool:
-    return any(bool(jnp.any(bracket_mask(kind, raw))) for kind in SLOTS)
+    return any(bool(jnp.any(bracket_mask(kind, raw))) for kind in KINDS)
 
 
-def special_points(problem, params, raw: RawBranch, sizes: dict) -> LocatedPoints:
-    """The special points of a branch located in padded slots, ``sizes`` {kind: slots}
+def special_points(problem, params, raw: RawBranch, size: int) -> LocatedPoints:
+    """The first ``size`` special points of a branch located in padded slots, folds first
     (:func:`~wingrock_jax.bifurcations.special_slots`), with the peaks of their orbits; traceable."""
-    slots, solution, located, _ = special_slots(problem, params, raw, sizes)
+    slots, codes, solution, located, _ = special_slots(problem, params, raw, size)
     peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, params, PEAK_SAMPLES)))(solution.value)
-    return located_points(sizes, slots, solution, located, peaks)
+    return LocatedPoints(codes, slots, solution.value, located, solution.residual, peaks, {})
 
 
 # Jitted for a finished branch: one compiled program for every kind of special point.

@@ -9,8 +9,8 @@ For one oscillator parameter set (ω, δ, ε) the program
    :func:`~wingrock_jax.periodic.start_from_hopf`);
 3. continues the periodic branch (:func:`~wingrock_jax.periodic.continue_periodic`, adaptive
    steps);
-4. brackets the folds (sign changes of the λ-component of the tangent) into ``max_folds`` padded
-   slots, the period doublings and torus points into ``SPECIAL_SLOTS`` each, and locates each on
+4. brackets its special points into ``max_folds`` padded slots, folds first (sign changes of
+   the λ-component of the tangent), then period doublings and torus points, and locates each on
    its bracketing segment (:func:`~wingrock_jax.bifurcations.special_slots`: one locator for
    every kind);
 5. finds the jump: the α where the small-amplitude attractor disappears with α increasing (the
@@ -46,7 +46,7 @@ import numpy as np
 
 from .. import linalg
 from .._params_access import set_param
-from ..bifurcations import located_points, point_on_branch, special_slots
+from ..bifurcations import KINDS, LocatedPoints, point_on_branch, special_slots
 from ..branch import Branch
 from ..continuation import ContinuationOptions
 from ..errors import SolverError
@@ -126,12 +126,10 @@ def member(config: Config, params, guess: HopfGuess):
     raw = continue_periodic(problem, params, z_guess, direction, opts, config.amplitude_index)
     start_ok = hopf_ok & index_ok & (raw.count > 0)
 
-    sizes = {"fold": config.max_folds, "period_doubling": SPECIAL_SLOTS, "torus": SPECIAL_SLOTS}
-    all_slots, points, located, n_brackets = special_slots(problem, params, raw, sizes)
-    m = config.max_folds  # the fold slots come first
-    slots = all_slots[:m]
-    used, ks = slots >= 0, jnp.maximum(slots, 0)
-    z_fold, fold_jac = points.value[:m], points.jacobian[:m]
+    slots, codes, points, located, n_brackets = special_slots(problem, params, raw, config.max_folds)
+    used = (slots >= 0) & (codes == KINDS.index("fold"))  # the fold slots, first
+    ks = jnp.maximum(slots, 0)
+    z_fold, fold_jac = points.value, points.jacobian
     fold_derivatives = jax.vmap(linalg.one_by_one(  # an SVD per fold: see hopf_newton
         lambda z, jac, params: fold_parameter_derivatives(problem.residual, z, jac, params, config.derivative_leaves)
     ), in_axes=(0, 0, None))(z_fold, fold_jac, params)
@@ -165,8 +163,6 @@ def member(config: Config, params, guess: HopfGuess):
     up_ok = up_found & up_conv
     # Peaks of every located point (special points, upper cycle) through one vmapped integration.
     located_peaks = jax.vmap(lambda z: _peaks(problem, z, params))(jnp.concatenate([points.value, z_up[None]]))
-    special = located_points(sizes, all_slots, points, located, located_peaks[:-1])
-    folds, others = (jax.tree.map(lambda a: a[:m], special), jax.tree.map(lambda a: a[m:], special))
     # A member's outcome (``SweepResult.outcome``): a Status code.
     outcome = jnp.where(~hopf_ok, Status.HOPF_FAILED, jnp.where(~start_ok, Status.START_FAILED, Status.CONVERGED))
     return {
@@ -177,8 +173,8 @@ def member(config: Config, params, guess: HopfGuess):
         "outcome": outcome,
         "raw": raw,
         "n_fold_brackets": n_brackets["fold"],
-        "folds": eqx.tree_at(lambda f: f.extra, folds, {"dlam_dparams": fold_derivatives}),
-        "special": others,
+        "points": LocatedPoints(codes, slots, z_fold, located, points.residual, located_peaks[:-1],
+                                {"dlam_dparams": fold_derivatives}),
         "jump_alpha_deg": jump,
         "has_jump": has_jump,
         "upper_z": z_up,
@@ -337,11 +333,10 @@ def branch_from_output(config: Config, params, out: dict, state_names, metadata:
     """A :class:`Branch` from one program output: the special points it located (folds, period
     doublings, torus points), checked; a bracket beyond the slots located as usual."""
     return raw_to_branch(config.problem, params, out["raw"], state_names=state_names, metadata=metadata,
-                         located=(out["folds"], out["special"]))
+                         located=out["points"])
 
 
-MAX_FOLDS = 4  # fold slots of a single branch; more folds are located after the program
-SPECIAL_SLOTS = 2  # period-doubling slots, and torus slots, of every branch (likewise)
+MAX_FOLDS = 4  # special-point slots of a single branch (folds first); more are located after the program
 
 
 def wing_rock_branch(

@@ -26,6 +26,7 @@ import equinox as eqx
 import jax
 import numpy as np
 
+from ..bifurcations import KINDS
 from ..continuation import ContinuationOptions
 from ..periodic import is_stable
 from ..results import Status
@@ -74,9 +75,11 @@ class SweepResult:
     [rad/s], ``lyapunov`` (B,); ``outcome`` (B,) a :class:`~wingrock_jax.results.Status` code
     (``CONVERGED``, ``HOPF_FAILED``, ``START_FAILED``); ``raw``: the
     batched :class:`~wingrock_jax.continuation.RawBranch` (``z`` (B, cap, n + 2) with λ = α [deg],
-    ``tangent``, ``monitor``, ``count``, ``status``); ``folds``: the batched
-    :class:`~wingrock_jax.periodic.LocatedFolds` (B, max_folds, ...), padded fold slots in branch
-    order (``index`` -1 when unused, ``ok`` located and inside its bracket); ``n_fold_brackets`` (B,) folds detected (more than ``max_folds`` means some were dropped);
+    ``tangent``, ``monitor``, ``count``, ``status``); ``points``: the batched
+    :class:`~wingrock_jax.bifurcations.LocatedPoints` (B, max_folds, ...), padded special-point
+    slots, the folds first in branch order (``kind`` the slot's kind code, ``index`` -1 when
+    unused, ``ok`` located and inside its bracket); ``n_fold_brackets`` (B,) folds detected (more
+    than ``max_folds`` means some were dropped);
     ``jump_alpha_deg``, ``has_jump``, ``upper_z``, ``upper_ok``, ``upper_peaks`` [rad]: the stable
     large cycle at the jump α. ``model`` and ``config`` (problem, options, fold slots) describe
     the run.
@@ -154,10 +157,10 @@ class SweepResult:
             rec.update(folds=[], hysteresis_width_deg=None, jump=None, jump_size_deg=None, hopf=None,
                        missing_reason=rec["termination"])
             return rec, None
-        n, slots = self.problem.n, d["folds"]
+        n, slots = self.problem.n, d["points"]
         folds = []
         for s in range(self.max_folds):
-            if int(slots.index[i, s]) < 0:
+            if int(slots.index[i, s]) < 0 or KINDS[int(slots.kind[i, s])] != "fold":
                 continue
             z = slots.z[i, s]
             status = (Status.CONVERGED if bool(slots.ok[i, s]) else Status.GUESS).label
@@ -205,10 +208,11 @@ class SweepResult:
         (1.7e-5 deg at ω = 4.345), where Newton at fixed α does not converge. The stable arc
         beyond the last fold still attracts there, so the width is the Hopf α minus that fold's
         α, and the cycle comes from :func:`~wingrock_jax.wingrock.orbit.cycle_near_fold` (roll pinned)."""
-        slots, raw, n = self.data["folds"], self.data["raw"], self.problem.n
+        slots, raw, n = self.data["points"], self.data["raw"], self.problem.n
         roll = get_model(self.model).roll_index
         alpha = rec["jump_alpha_deg"]
-        slot = max(s for s in range(self.max_folds) if int(slots.index[i, s]) >= 0)
+        slot = max(s for s in range(self.max_folds)
+                   if int(slots.index[i, s]) >= 0 and KINDS[int(slots.kind[i, s])] == "fold")
         z_fold, k_fold = slots.z[i, slot], int(slots.index[i, slot])
         lam, count = raw.z[i][:, -1], int(raw.count[i])
         stable = is_stable(raw.monitor["multipliers"][i])
