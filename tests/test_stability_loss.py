@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from wingrock_jax import FixedStepRK, PeriodicOrbitProblem
+from wingrock_jax.bifurcations import KINDS
 from wingrock_jax.wingrock.orbit import quasi_static_jumps
 from wingrock_jax.wingrock.models import wing_rock_params
 from wingrock_jax.wingrock.sweep import sweep
@@ -131,5 +132,7 @@ def test_the_jump_past_a_torus_point_against_a_long_simulation(loss_sweep):
 def _small_cycle_below(result, i, alpha):
     """The last branch point of member ``i`` at or below ``alpha`` before its first fold."""
     lam = result.raw.z[i][:, -1]
-    first_fold = int(result.folds.index[i, 0])
+    fold_slots = [s for s in range(result.points.index.shape[1])
+                  if result.points.index[i, s] >= 0 and KINDS[int(result.points.kind[i, s])] == "fold"]
+    first_fold = int(result.points.index[i, fold_slots[0]])
     return int(np.nonzero(lam[: first_fold + 1] <= alpha)[0][-1])

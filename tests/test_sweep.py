@@ -129,7 +129,7 @@ def test_failing_member_does_not_spoil_the_others(batch, records):
     alone = sw.sweep([4.8, 4.5, 4.2])
     for key in ("upper_z", "hopf_alpha_deg", "lyapunov"):
         np.testing.assert_array_equal(alone.data[key], batch.data[key][:3])
-    np.testing.assert_array_equal(alone.folds.z, batch.folds.z[:3])
+    np.testing.assert_array_equal(alone.points.z, batch.points.z[:3])
     np.testing.assert_array_equal(alone.raw.z, batch.raw.z[:3])
 
 
