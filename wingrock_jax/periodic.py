@@ -10,13 +10,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .bifurcations import (
+    KINDS,
     LocatedPoints,
     bracket_mask,
-    brackets,
-    complex_pair_crosses,
     interpolate_guess,
     is_inside_bracket,
-    KINDS,
     locate_jit,
     special_slots,
 )
@@ -227,7 +225,7 @@ def raw_to_branch(
     state_names=None,
     locate_special: bool = True,
     metadata: dict | None = None,
-    located: LocatedPoints | tuple | None = None,
+    located: LocatedPoints | None = None,
 ) -> Branch:
     """Trim a :class:`RawBranch`, classify stability, detect, locate and check special points.
 
@@ -243,17 +241,17 @@ def raw_to_branch(
     With the integral phase condition, each bracket k is located against point k, the
     reference point k + 1 was computed with.
 
-    ``located``: special points located inside a compiled branch program
-    (:class:`~wingrock_jax.bifurcations.LocatedPoints` of this branch, or a tuple of them);
+    Brackets are found by one rule, :func:`~wingrock_jax.bifurcations.bracket_mask` (a torus
+    bracket needs a complex pair on both sides). ``located``: special points located inside a
+    compiled branch program (:class:`~wingrock_jax.bifurcations.LocatedPoints` of this branch);
     those brackets are not located again (unless that failed). Without it the brackets are
     located by :func:`locate_in_slots` (one program for every kind), and only those beyond its
     ``SLOTS`` slots one by one.
     """
-    if located is None and locate_special and _any_bracket(raw):
+    found = {kind: np.nonzero(np.asarray(bracket_mask(kind, raw)))[0] for kind in KINDS}
+    if located is None and locate_special and any(len(ks) for ks in found.values()):
         located = locate_in_slots(problem, params, raw, SLOTS)
-    in_program = {}
-    for points in (located if isinstance(located, tuple) else (located,)) if located is not None else ():
-        in_program.update(points.by_bracket())
+    in_program = {} if located is None else located.by_bracket()
     count = int(raw.count)
     z = np.asarray(raw.z[:count])
     mon = jax.tree.map(lambda a: np.asarray(a[:count]), raw.monitor)
@@ -267,9 +265,7 @@ def raw_to_branch(
     specials, unconfirmed = [], []
     tests = {"fold": tangent_lam, "period_doubling": mon["pd_test"], "torus": mon["ns_test"]}
     for kind, values in tests.items():
-        for k in brackets(values):
-            if kind == "torus" and not bool(complex_pair_crosses(mu[k], mu[k + 1])):
-                continue
+        for k in found[kind]:
             against_k = problem.with_reference(z[k])
             point = None
             if (kind, k) in in_program:
@@ -311,10 +307,6 @@ def raw_to_branch(
 
 SLOTS = 8  # special-point slots of a finished cycle branch (folds first, then the other kinds)
 PEAK_SAMPLES = 256  # samples per period for the peaks of a located point's orbit
-
-
-def _any_bracket(raw: RawBranch) -> bool:
-    return any(bool(jnp.any(bracket_mask(kind, raw))) for kind in KINDS)
 
 
 def special_points(problem, params, raw: RawBranch, size: int) -> LocatedPoints:
