@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from .helpers import PERIOD_DOUBLING, zoo, zoo_params
-from wingrock_jax.branch_points import period_doubling_start, residual_and_jacobian
+from wingrock_jax.bifurcations import segment_test
+from wingrock_jax.branch_points import branch_point_vector, period_doubling_start, residual_and_jacobian
 from wingrock_jax.continuation import ContinuationOptions, continuation
 from wingrock_jax.cycle_branches import ShootingMonitor, StageStop, continue_cycles, switch_branches
 from wingrock_jax.integrators import FixedStepRK
@@ -123,6 +124,25 @@ def test_branch_point_is_located_and_the_switched_branch_has_its_fold(symmetric)
     assert np.all(np.abs(w) > 1e-3)
     np.testing.assert_allclose(b.lam, 0.5 - 0.5 * w**2 + w**4, atol=1e-10)
     assert b.trivial_multiplier_error.max() < 1e-9
+
+
+def test_branch_point_test_is_the_located_scalar_and_changes_sign_only_at_the_point(symmetric):
+    """The monitor's t·c at a point equals the scalar the slots program locates on a segment
+    (the scaled det([∂G/∂z; tᵀ]) of `segment_test`), on both sides of the branch point, and the
+    test changes sign only across λ = 1/2."""
+    p, (root, _) = symmetric
+    lam = np.array([float(z[-1]) for z in root.z])
+    ks = [int(np.argmin(np.abs(lam - target))) for target in (0.3, 0.7)]
+    values = []
+    for k in ks:
+        stage = root.stages[root.stage_of[k]]
+        z, t = jnp.asarray(root.z[k]), jnp.asarray(root.tangent[k])
+        _, jac = residual_and_jacobian(stage, z, p)
+        monitored = float(t @ branch_point_vector(jac))
+        assert monitored == pytest.approx(float(segment_test("branch_point", stage, jac, t)), rel=1e-6)
+        assert 1e-8 < abs(monitored) <= 1.0  # Hadamard's bound
+        values.append(monitored)
+    assert values[0] * values[1] < 0
 
 
 def test_bad_switching_arguments_are_refused(symmetric):

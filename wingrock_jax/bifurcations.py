@@ -1,8 +1,10 @@
 """Detect and locate bifurcations of periodic orbits (and folds of equilibria) along a branch.
 
 Detection brackets sign changes of test functions stored at every point: the λ-component of the
-tangent (fold, LPC), det(M + I) (period doubling, a multiplier through −1) and Π(μ_i μ_j − 1)
-over nontrivial multipliers (torus / Neimark–Sacker, a complex pair through the unit circle).
+tangent (fold, LPC), det(M + I) (period doubling, a multiplier through −1), Π(μ_i μ_j − 1)
+over nontrivial multipliers (torus / Neimark–Sacker, a complex pair through the unit circle)
+and, on branches whose monitor stores it (:mod:`wingrock_jax.branch_points`), the determinant
+of the corrector's bordered matrix [∂G/∂z; tᵀ] (branch point of cycles, where ∂G/∂z loses rank).
 
 Location is one function, :func:`locate`, for every kind, from a point or on a bracketing
 segment of the branch. The located point is the root of a square extended system
@@ -18,6 +20,8 @@ test function along the branch reaches the same point with first derivatives onl
 to trace and compile, also under vmap: the branch programs use it). Either way the point is
 differentiable in the parameters by the implicit function theorem on the extended system
 (:mod:`wingrock_jax.roots`), whose second derivatives are traced only when it is differentiated.
+A branch point is located on its segment alone and carries no derivative: its extended system
+is singular there (∂G/∂z has a two-dimensional null space).
 """
 
 import equinox as eqx
@@ -25,13 +29,31 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import linalg
 from .continuation import bordered_tangent, newton_corrector
 from .program_store import exportable
 from .roots import Solution, implicit_root, newton
 from .results import MESSAGES, Status
 from .shooting import PeriodicOrbitProblem, floquet_multipliers, period_doubling_test, torus_test
 
-KINDS = ("fold", "period_doubling", "torus")
+KINDS = ("fold", "period_doubling", "torus", "branch_point")
+REGULAR_KINDS = KINDS[:3]  # kinds whose extended system is regular at the point (an IFT derivative)
+CYCLE_KINDS = KINDS[:3]  # the kinds every cycle monitor records (branch points need "bp_vector")
+
+
+class SlotKind(eqx.Module):
+    """The kind of a special-point slot as a traced value: ``position`` (an index into the
+    static ``kinds``), so that one compiled locator serves slots of every kind in ``kinds``
+    (:func:`special_slots`) and computes only those kinds' tests."""
+
+    position: jax.Array
+    kinds: tuple = eqx.field(static=True)
+
+
+def kinds_of(raw) -> tuple:
+    """The special-point kinds a branch's monitor records (CYCLE_KINDS, and "branch_point" when
+    the monitor stores its vector), in KINDS order."""
+    return CYCLE_KINDS + (("branch_point",) if "bp_vector" in raw.monitor else ())
 
 
 def _bordered_g(a, b, c):
@@ -71,10 +93,11 @@ def _system(z, args):
 
 def _system_at(z, args):
     """:func:`_system` with the bordering vectors of the point ``z_ref`` (held constant); ``kind``
-    a name or a traced code (index into KINDS: the system of that kind)."""
+    a regular kind's name or a :class:`SlotKind` over regular kinds (the system of that kind)."""
     kind, problem, params, z_ref = args
-    if not isinstance(kind, str):
-        return jax.lax.switch(kind, [lambda z, k=k: _system_at(z, (k, problem, params, z_ref)) for k in KINDS], z)
+    if isinstance(kind, SlotKind):
+        branches = [lambda z, k=k: _system_at(z, (k, problem, params, z_ref)) for k in kind.kinds]
+        return jax.lax.switch(kind.position, branches, z)
     b, c = jax.lax.stop_gradient(bordering_vectors(kind, problem, z_ref, params))
     return extended_system(kind, problem, z, params, b, c)
 
@@ -99,12 +122,12 @@ def _moved(problem, z, z_guess, max_move):
     return move > max_move
 
 
-def locate(kind: str, problem: PeriodicOrbitProblem, z_guess, params, *, segment=None, max_move: float | None = None,
+def locate(kind, problem: PeriodicOrbitProblem, z_guess, params, *, segment=None, max_move: float | None = None,
            tol: float = 1e-12, max_steps: int = 40, throw: bool = False) -> Solution:
-    """Locate a special point of ``kind`` (fold, period doubling, torus) near ``z_guess``
-    (n + 2,), or on the branch segment from ``z_guess`` given by ``segment``. On a segment
-    ``kind`` may be a traced code (an index into KINDS), so that one compiled locator serves
-    slots of every kind (:func:`special_slots`).
+    """Locate a special point of ``kind`` (fold, period doubling, torus; branch point on a
+    segment only) near ``z_guess`` (n + 2,), or on the branch segment from ``z_guess`` given by
+    ``segment``. On a segment ``kind`` may be a :class:`SlotKind` (a traced choice among kinds),
+    so that one compiled locator serves slots of every kind (:func:`special_slots`).
 
     **Arguments:**
     - ``problem``: the branch's problem (a shooting problem; for folds any problem with a
@@ -141,8 +164,7 @@ def locate(kind: str, problem: PeriodicOrbitProblem, z_guess, params, *, segment
                                                 tol=tol, max_iter=max_steps)
         finite = jnp.all(jnp.isfinite(w))
         result = jnp.where(ok, Status.CONVERGED, jnp.where(finite, Status.MAX_STEPS, Status.SOLVE_NON_FINITE))
-        sol = Solution(implicit_root(_system_at, w, (kind, problem, params, w)), result.astype(jnp.int32), k, f_abs,
-                       jac)
+        sol = Solution(_with_derivative(kind, problem, params, w), result.astype(jnp.int32), k, f_abs, jac)
     if max_move is not None:
         moved = (sol.result == Status.CONVERGED) & _moved(problem, sol.value, z_guess, max_move)
         sol = eqx.tree_at(lambda s: s.result, sol, jnp.where(moved, Status.MOVED, sol.result).astype(jnp.int32))
@@ -155,15 +177,33 @@ def locate(kind: str, problem: PeriodicOrbitProblem, z_guess, params, *, segment
 locate_jit = eqx.filter_jit(locate)
 
 
+def _with_derivative(kind, problem, params, w):
+    """The located point w with its IFT derivative in ``params`` where its kind has one (a
+    branch point has none: w as it is)."""
+    if isinstance(kind, str):
+        return w if kind == "branch_point" else implicit_root(_system_at, w, (kind, problem, params, w))
+    regular = tuple(k for k in kind.kinds if k in REGULAR_KINDS)
+    if len(regular) == len(kind.kinds):
+        return implicit_root(_system_at, w, (kind, problem, params, w))
+    # branch-point slots (the last kind) keep w; the others take their regular system's root
+    position = jnp.minimum(kind.position, len(regular) - 1)
+    value = implicit_root(_system_at, w, (SlotKind(position, regular), problem, params, w))
+    return jnp.where(kind.position < len(regular), value, w)
+
+
 def segment_test(kind, problem: PeriodicOrbitProblem, jac, row):
     """The test function of ``kind`` at a point of the branch from ∂G/∂z there (n + 1, n + 2):
     the λ-component of the unit tangent (fold; ``row`` orients it), det(M + I) (period
-    doubling) or Π(μ_i μ_j − 1) (torus), M the monodromy matrix (first derivatives only).
-    ``kind``: a name, or a traced code (index into KINDS)."""
-    if not isinstance(kind, str):  # a traced code (index into KINDS): every test, the one picked
-        return jnp.stack([segment_test(k, problem, jac, row) for k in KINDS])[kind]
+    doubling), Π(μ_i μ_j − 1) (torus), M the monodromy matrix (first derivatives only), or
+    det([∂G/∂z; rowᵀ]) over the product of its rows' norms (branch point: Hadamard's bound, so
+    it lies in [−1, 1] with any number of shooting segments; :func:`~wingrock_jax.branch_points.
+    branch_point_vector` stores the same scale). ``kind``: a name, or a :class:`SlotKind`."""
+    if isinstance(kind, SlotKind):  # a traced choice: every test of its kinds, the one picked
+        return jnp.stack([segment_test(k, problem, jac, row) for k in kind.kinds])[kind.position]
     if kind == "fold":
         return bordered_tangent(jac, row)[-1]
+    if kind == "branch_point":
+        return linalg.scaled_det(jnp.concatenate([jac, row[None, :]], axis=0))
     monodromy = problem.monodromy_from_jacobian(jac)
     if kind == "period_doubling":
         return period_doubling_test(monodromy)
@@ -282,9 +322,12 @@ def complex_pair_crosses(mu_a, mu_b):
 
 def test_values(kind: str, raw) -> jax.Array:
     """(N,) the test function of ``kind`` at the points of a branch: the tangent's λ-component
-    (fold), the monitor's ``pd_test`` (period doubling) or ``ns_test`` (torus)."""
+    (fold), the monitor's ``pd_test`` (period doubling) or ``ns_test`` (torus), or the tangent
+    dotted with the monitor's ``bp_vector`` (branch point)."""
     if kind == "fold":
         return raw.tangent[:, -1]
+    if kind == "branch_point":
+        return jnp.sum(raw.tangent * raw.monitor["bp_vector"], axis=-1)
     return raw.monitor["pd_test" if kind == "period_doubling" else "ns_test"]
 
 
@@ -333,17 +376,18 @@ class LocatedPoints(eqx.Module):
         return out
 
 
-def special_slots(problem, params, raw, size: int, kinds: tuple = KINDS):
+def special_slots(problem, params, raw, size: int, kinds: tuple | None = None):
     """The first ``size`` special points of a branch, located inside a traced program in padded
-    slots: its folds first (in branch order), then its period doublings, then its torus points
-    (``kinds``, a subset of KINDS in that order), so a branch with few folds has room for the
-    others without more slots (each slot is a lane of the vmapped locator, run to the slowest).
+    slots: its folds first (in branch order), then its period doublings, its torus points and
+    its branch points (``kinds``, a subset of KINDS in that order; default :func:`kinds_of`
+    the branch), so a branch with few folds has room for the others without more slots (each
+    slot is a lane of the vmapped locator, run to the slowest).
 
     A point is bracketed (:func:`bracket_mask`) between points k and k + 1 and located on that
     segment (:func:`locate`), against point k as the reference (``problem.with_reference``:
     with the integral phase condition, the reference point k + 1 was computed with). All slots
-    go through one vmapped locator (one compiled copy of its corrector, the kind a traced code
-    when there are several kinds). ``raw``: the branch's
+    go through one vmapped locator (one compiled copy of its corrector, the kind a
+    :class:`SlotKind` when there are several kinds). ``raw``: the branch's
     :class:`~wingrock_jax.continuation.RawBranch`.
 
     **Returns:** ``(slots, codes, solution, located, n_brackets)``: ``slots`` (size,) the bracket
@@ -352,6 +396,7 @@ def special_slots(problem, params, raw, size: int, kinds: tuple = KINDS):
     (a leading slot axis); ``located`` (size,) a used slot whose solve converged; ``n_brackets``
     {kind: all the branch's brackets of that kind (their sum may exceed ``size``)}.
     """
+    kinds = kinds_of(raw) if kinds is None else tuple(kinds)
     masks = [bracket_mask(kind, raw) for kind in kinds]
     n1 = masks[0].shape[0]
     flat, _ = first_brackets(jnp.concatenate(masks), size)  # kind by kind, each in branch order
@@ -362,12 +407,12 @@ def special_slots(problem, params, raw, size: int, kinds: tuple = KINDS):
     ks = jnp.maximum(slots, 0)
     f_a = jnp.stack([test_values(kind, raw) for kind in kinds])[which, ks]
     seg_a = jnp.where(used[:, None], raw.z[ks], jnp.nan)
-    static_kind = kinds[0] if len(kinds) == 1 else None
 
-    def one(code, z_a, t_a, z_b, f):
-        return locate(static_kind or code, problem.with_reference(z_a), z_a, params, segment=(t_a, z_b, f))
+    def one(position, z_a, t_a, z_b, f):
+        kind = kinds[0] if len(kinds) == 1 else SlotKind(position, kinds)
+        return locate(kind, problem.with_reference(z_a), z_a, params, segment=(t_a, z_b, f))
 
-    solution = jax.vmap(one)(codes, seg_a, raw.tangent[ks], raw.z[ks + 1], f_a)
+    solution = jax.vmap(one)(which, seg_a, raw.tangent[ks], raw.z[ks + 1], f_a)
     n_brackets = {kind: jnp.sum(mask) for kind, mask in zip(kinds, masks)}
     return slots, codes, solution, used & (solution.result == Status.CONVERGED), n_brackets
 

@@ -5,12 +5,14 @@ period doubling.
 transcritical crossing) the shooting Jacobian ∂G/∂z (m, m + 1) loses rank, so the bordered
 matrix [∂G/∂z; tᵀ] of the pseudo-arclength corrector (t the unit tangent) is singular there and
 its determinant changes sign; at a fold it does not (∂G/∂z keeps full rank). The monitor stores
-c = d·t̂, t̂ a unit null vector of ∂G/∂z and d = det([∂G/∂z; t̂ᵀ]) scaled to its geometric-mean
-pivot |d|^(1/(m+1)) (no overflow with many shooting segments): c does not depend on the sign of
-t̂, so ``t·c`` with the branch's oriented tangent t is the test function, bracketed like the
-others. :func:`branch_point_on_segment` locates its zero on the bracketing segment by regula
-falsi on the pseudo-arclength, with det([∂G/∂z(z(s)); t_aᵀ]) (the corrector's own matrix) as
-the scalar.
+c = d·t̂, t̂ a unit null vector of ∂G/∂z and d = det([∂G/∂z; t̂ᵀ]) over the product of the rows'
+norms (:func:`~wingrock_jax.linalg.scaled_det`: in [−1, 1], no overflow with many shooting
+segments): c does not depend on the sign of t̂, so ``t·c`` with the branch's oriented tangent t
+is the test function, bracketed like the others, and equals the segment test of
+:func:`~wingrock_jax.bifurcations.segment_test` at the point. The branch point is located on its
+bracketing segment by the same slots program as folds, period doublings and torus points
+(:func:`~wingrock_jax.bifurcations.special_slots`): regula falsi on the pseudo-arclength with
+the scaled det([∂G/∂z(z(s)); t_aᵀ]) (the corrector's own matrix) as the scalar.
 
 **Switching.** At a branch point the null space of ∂G/∂z is two-dimensional: the second tangent
 is its unit vector orthogonal to the branch's tangent (:func:`second_tangent`). A period
@@ -36,95 +38,19 @@ def branch_point_vector(jac):
     """c (m + 1,) with ``t·c`` the branch-point test at a point of tangent t; jac = ∂G/∂z (m, m+1)."""
     q, _ = linalg.qr_complete(jac.T)
     null = q[:, -1]
-    sign, logdet = linalg.slogdet(jnp.concatenate([jac, null[None, :]], axis=0))
-    return sign * jnp.exp(logdet / jac.shape[1]) * null
-
-
-def branch_point_test(tangents, vectors):
-    """The test function per point: t_k·c_k, (N,) from tangents (N, m+1) and monitor vectors."""
-    return np.einsum("ij,ij->i", np.asarray(tangents), np.asarray(vectors))
+    return linalg.scaled_det(jnp.concatenate([jac, null[None, :]], axis=0)) * null
 
 
 @eqx.filter_jit
 def residual_and_jacobian(problem, z, params):
     """``(G(z) (m,), ∂G/∂z (m, m + 1))`` of any shooting problem, jitted: the one compiled
-    program that branch-point location and switching evaluate, point after point."""
+    program that switching evaluates."""
     def full(w):
         g = problem.residual(w, params)
         return g, g
 
     jac, g = jax.jacfwd(full, has_aux=True)(z)
     return g, jac
-
-
-def _corrected(problem, params, w, row, value, tol, max_iter: int = 30):
-    """Newton on ``[G(w); row·w − value] = 0`` outside jit, over :func:`residual_and_jacobian`;
-    ``(w, jac, converged)``. Stops as failed when an update does not shrink."""
-    last = np.inf
-    for _ in range(max_iter):
-        g, jac = (np.asarray(a) for a in residual_and_jacobian(problem, jnp.asarray(w), params))
-        f = np.concatenate([g, [row @ w - value]])
-        try:
-            step = np.linalg.solve(np.vstack([jac, row]), f)
-        except np.linalg.LinAlgError:  # exactly at a branch point (a symmetric branch can hit it)
-            step = np.linalg.lstsq(np.vstack([jac, row]), f, rcond=None)[0]
-        size = float(np.max(np.abs(step)))
-        if not np.isfinite(size) or size > last:
-            return w, jac, False
-        w, last = w - step, size
-        if size < tol and np.max(np.abs(f)) < 10 * tol + 1e3 * size:
-            return w, jac, True
-    return w, jac, False
-
-
-def branch_point_on_segment(problem, params, z_a, t_a, z_b, *, tol: float = 1e-11, max_iter: int = 40):
-    """The branch point between consecutive branch points z_a, z_b (tangent t_a at z_a).
-
-    z(s) solves ``G(z) = 0, t_a·(z − z_a) = s``; the branch point is the zero of
-    det([∂G/∂z(z(s)); t_aᵀ]), found by Illinois regula falsi on s ∈ [0, t_a·(z_b − z_a)].
-    Runs in Python: each point by Newton over the jitted :func:`residual_and_jacobian`
-    (a few hundred small solves; the same compiled program as switching uses, no other).
-
-    **Returns:** ``(z (m + 1,), converged, bracket width in s)``.
-    """
-    z_a, t_a, z_b = (np.asarray(v, dtype=float) for v in (z_a, t_a, z_b))
-    base = float(t_a @ z_a)
-    s_b = float(t_a @ (z_b - z_a))
-
-    def value(s, guess):
-        w, jac, ok = _corrected(problem, params, np.asarray(guess, dtype=float), t_a, base + s, tol)
-        sign, logdet = np.linalg.slogdet(np.vstack([jac, t_a]))
-        return w, float(sign), float(logdet), ok
-
-    w0, sg0, ld0, ok0 = value(0.0, z_a)
-    w1, sg1, ld1, ok1 = value(s_b, z_b)
-    if not (ok0 and ok1) or sg0 * sg1 >= 0:
-        return z_a, False, abs(s_b)
-    ref = 0.5 * (ld0 + ld1)  # the scalar in units that stay near 1 (det can be 1e±100)
-    lo, f_lo, w_lo = 0.0, sg0 * np.exp(ld0 - ref), w0
-    hi, f_hi, w_hi = s_b, sg1 * np.exp(ld1 - ref), w1
-    for _ in range(max_iter):
-        if abs(hi - lo) <= tol:
-            break
-        s = hi - f_hi * (hi - lo) / (f_hi - f_lo)
-        if not min(lo, hi) < s < max(lo, hi):
-            s = 0.5 * (lo + hi)
-        guess = w_lo + (s - lo) / (hi - lo) * (w_hi - w_lo)
-        w, sg, ld, ok = value(s, guess)
-        if not ok:
-            break
-        f = sg * np.exp(ld - ref)
-        if f == 0.0:  # the corrector's matrix is singular: this is the branch point
-            return w, True, 0.0
-        if f * f_hi < 0:
-            lo, f_lo, w_lo = hi, f_hi, w_hi
-        else:
-            f_lo = 0.5 * f_lo  # Illinois: halve the end that stays
-        hi, f_hi, w_hi = s, f, w
-    width = abs(hi - lo)
-    theta = f_hi / (f_hi - f_lo) if f_hi != f_lo else 0.5
-    z_bp = w_hi + theta * (w_lo - w_hi)  # the zero of the scalar's chord between the last two
-    return z_bp, bool(width <= max(tol, 1e-7 * abs(s_b))), width
 
 
 def _null_space(jac, dim: int):
@@ -198,8 +124,6 @@ def period_doubling_start(problem, params, z_pd, t_branch):
 
 
 __all__ = [
-    "branch_point_on_segment",
-    "branch_point_test",
     "branch_point_vector",
     "double_point",
     "doubled_problem",

@@ -9,8 +9,8 @@ point with a multiple-shooting partition chosen from the growth of the flow ther
 (:func:`~wingrock_jax.multiple_shooting.partition`). Single shooting stays in use for as
 long as it is well conditioned; ``metadata["shooting"]`` records every stage. The stages are
 joined into one :class:`~wingrock_jax.branch.Branch` with its special points: fold, period
-doubling, torus (:func:`~wingrock_jax.periodic.raw_to_branch`) and branch points
-(:mod:`wingrock_jax.branch_points`).
+doubling, torus and branch points (the test of :mod:`wingrock_jax.branch_points`), all located
+by one compiled slots program (:func:`~wingrock_jax.periodic.raw_to_branch`).
 
 :func:`switch_branches` follows, to a given depth, the branch leaving every branch point
 (along the second tangent) and every period doubling (the period-doubled cycle); each child
@@ -24,16 +24,8 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from .bifurcations import brackets
 from .branch import Branch, SpecialPoint
-from .branch_points import (
-    branch_point_on_segment,
-    branch_point_test,
-    branch_point_vector,
-    doubled_problem,
-    period_doubling_start,
-    second_tangent,
-)
+from .branch_points import branch_point_vector, doubled_problem, period_doubling_start, second_tangent
 from .continuation import ContinuationOptions, continuation, dense_bordered_solve
 from .results import Status
 from .multiple_shooting import (
@@ -43,8 +35,8 @@ from .multiple_shooting import (
     segment_growth,
     to_single,
 )
-from .periodic import INTEGRATION_TOL, TRIVIAL_TOL, CycleArgs, PeriodicMonitor, raw_to_branch
-from .shooting import PeriodicOrbitProblem, peak_abs, refined
+from .periodic import INTEGRATION_TOL, CycleArgs, PeriodicMonitor, raw_to_branch
+from .shooting import PeriodicOrbitProblem, refined
 
 SWITCH_KINDS = ("branch_point", "period_doubling")
 RETURNED = "returned to its start amplitude"
@@ -98,11 +90,6 @@ def _stage(problem, params, z0, direction, options, stop):
     solve = problem.bordered_solve if isinstance(problem, MultipleShootingProblem) else dense_bordered_solve
     return continuation(problem.residual, z0, direction, params, options, ShootingMonitor(problem), stop,
                         linear_solve=solve)
-
-
-@eqx.filter_jit
-def _peaks(problem, z, params):
-    return peak_abs(problem.trajectory(z, params, 256))
 
 
 @dataclasses.dataclass
@@ -243,9 +230,6 @@ def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> Cy
         part = raw_to_branch(stage, params, raw, metadata={})
         z = np.asarray(raw.z[:count])
         t = np.asarray(raw.tangent[:count])
-        vectors = np.asarray(raw.monitor["bp_vector"][:count])
-        accuracy = np.asarray(part.metadata["integration_error"]), np.abs(part.multipliers[:, 0] - 1.0)
-        part.special_points += _branch_points(stage, params, z, t, vectors, *accuracy)
         for sp in part.special_points:
             sp.extra = {**sp.extra, "shooting_stage": i}
             sp.extra["z_stage"] = [float(v) for v in sp.z]
@@ -292,31 +276,6 @@ def _termination(raw, branch, max_growth, max_period) -> str:
     if _relative_error(raw, count - 1, branch.x0.shape[1]) > REFINE_AT:
         return UNDER_RESOLVED
     return RETURNED
-
-
-def _branch_points(stage, params, z, t, vectors, integration_error, trivial_error) -> list[SpecialPoint]:
-    """The branch points bracketed on one stage, located on their segments; with the accuracy
-    of the two points bracketing each (per point (N,): the relative integration error estimate
-    and |μ_trivial − 1|) in ``extra`` and status "inaccurate" above the tolerances, as
-    :func:`~wingrock_jax.periodic.raw_to_branch` gives the other special points."""
-    out = []
-    test = branch_point_test(t, vectors)
-    for k in brackets(test):
-        z_bp, ok, width = branch_point_on_segment(stage, params, z[k], t[k], z[k + 1])
-        z_bp = np.asarray(z_bp)
-        if not ok:
-            theta = test[k] / (test[k] - test[k + 1])
-            z_bp = z[k] + theta * (z[k + 1] - z[k])
-        x0, period, lam = (np.asarray(v) for v in stage.split(jnp.asarray(z_bp)))
-        e_int, e_triv = float(np.max(integration_error[k : k + 2])), float(np.max(trivial_error[k : k + 2]))
-        status = (Status.GUESS if not ok else Status.INACCURATE if e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL
-                  else Status.CONVERGED).label
-        out.append(SpecialPoint(kind="branch_point", index=int(k), lam=float(lam), period=float(period),
-                                x0=x0, peaks=np.asarray(_peaks(stage, jnp.asarray(z_bp), params)),
-                                status=status, residual=float(width), z=z_bp,
-                                extra={"tangent_stage": [float(v) for v in t[k]], "integration_error": e_int,
-                                       "trivial_multiplier_error": e_triv}))
-    return out
 
 
 def switch_start(cycle: CycleBranch, sp: SpecialPoint, params, ds: float):

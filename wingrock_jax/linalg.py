@@ -42,6 +42,15 @@ det = one_by_one(jnp.linalg.det)
 det.__doc__ = """Determinant of a (m, m) (``jnp.linalg.det``, one by one under ``vmap``)."""
 slogdet = one_by_one(jnp.linalg.slogdet)
 slogdet.__doc__ = """(sign, log|det|) of a (m, m) (``jnp.linalg.slogdet``, one by one under ``vmap``)."""
+
+
+def scaled_det(a):
+    """det(a) / Π‖a_i‖ of a square a (m, m), a_i its rows: in [−1, 1] by Hadamard's inequality,
+    so no overflow however large m (many shooting segments); the sign and zeros of det(a)."""
+    sign, logdet = slogdet(a)
+    return sign * jnp.exp(logdet - jnp.sum(jnp.log(jnp.linalg.norm(a, axis=1))))
+
+
 qr_complete = one_by_one(lambda a: jnp.linalg.qr(a, mode="complete"))
 qr_complete.__doc__ = """(q (k, k), r (k, l)) of a (k, l), the complete QR (``jnp.linalg.qr``), one by one under ``vmap``."""
 _eigvals_one_by_one = one_by_one(jnp.linalg.eigvals)

@@ -10,13 +10,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from .bifurcations import (
-    KINDS,
     LocatedPoints,
     bracket_mask,
     interpolate_guess,
     is_inside_bracket,
+    kinds_of,
     locate_jit,
     special_slots,
+    test_values,
 )
 from .branch import Branch, SpecialPoint
 from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector
@@ -248,7 +249,7 @@ def raw_to_branch(
     located by :func:`locate_in_slots` (one program for every kind), and only those beyond its
     ``SLOTS`` slots one by one.
     """
-    found = {kind: np.nonzero(np.asarray(bracket_mask(kind, raw)))[0] for kind in KINDS}
+    found = {kind: np.nonzero(np.asarray(bracket_mask(kind, raw)))[0] for kind in kinds_of(raw)}
     if located is None and locate_special and any(len(ks) for ks in found.values()):
         located = locate_in_slots(problem, params, raw, SLOTS)
     in_program = {} if located is None else located.by_bracket()
@@ -263,9 +264,9 @@ def raw_to_branch(
     integration_error = mon.get("integration_error", np.full(count, np.nan)) / (1.0 + np.max(np.abs(z[:, :n]), axis=1))
     trivial_error = np.abs(mu[:, 0] - 1.0)
     specials, unconfirmed = [], []
-    tests = {"fold": tangent_lam, "period_doubling": mon["pd_test"], "torus": mon["ns_test"]}
-    for kind, values in tests.items():
-        for k in found[kind]:
+    for kind, ks in found.items():
+        values = np.asarray(test_values(kind, raw))[:count]
+        for k in ks:
             against_k = problem.with_reference(z[k])
             point = None
             if (kind, k) in in_program:
