@@ -210,10 +210,10 @@ def segment_test(kind, problem: PeriodicOrbitProblem, jac, row):
     return torus_test(floquet_multipliers(monodromy))
 
 
-def _zero_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind: str, f_a, *, tol: float = 1e-12,
+def _zero_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind, f_a, *, tol: float = 1e-12,
                      max_iter: int = 40):
-    """The special point of ``kind`` (fold, period doubling, torus) on the branch between
-    consecutive points z_a and z_b; traceable.
+    """The special point of ``kind`` (fold, period doubling, torus, branch point; or a
+    :class:`SlotKind`) on the branch between consecutive points z_a and z_b; traceable.
 
     The branch is parametrised by pseudo-arclength s along the unit tangent ``t_a`` at z_a:
     z(s) solves ``G(z) = 0, t_a·(z − z_a) = s`` (Newton), and the point is the zero of the test

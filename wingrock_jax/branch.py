@@ -15,14 +15,15 @@ from .outputs import atomic_file, write_bytes, write_text
 class SpecialPoint:
     """A bifurcation on a branch.
 
-    ``kind``: "fold", "period_doubling", "torus" or "hopf"; ``index``: the branch point just
-    before it; ``lam``: parameter value (branch units); ``period``; ``x0``: phase point (n,);
-    ``peaks``: peak |x_i| over the orbit (n,); ``status``: the label of a
-    :class:`~wingrock_jax.results.Status`: "converged" (located: a root of the fold system, or
-    of the augmented system for the other kinds), "guess" (bracket only) or "inaccurate"
-    (located, but the integration error or |μ_trivial − 1| at its bracket is above tolerance);
-    ``residual``: at a fold |t_λ|, the λ-component of the unit tangent; else the max-norm
-    residual of the augmented system; ``z``: the located unknowns (n + 2,).
+    ``kind``: "fold", "period_doubling", "torus", "branch_point" or "hopf"; ``index``: the
+    point of the branch just before it; ``lam``: parameter value (branch units); ``period``;
+    ``x0``: phase point (n,); ``peaks``: peak |x_i| over the orbit (n,); ``status``: the label
+    of a :class:`~wingrock_jax.results.Status`: "converged" (located: its test function's zero
+    on the branch), "guess" (bracket only) or "inaccurate" (located, but the integration error
+    or |μ_trivial − 1| at its bracket is above tolerance); ``residual``: |test function| at the
+    located point (for a fold t_λ, the λ-component of the unit tangent), or the max-norm
+    residual of the augmented system when located from a point; ``z``: the located unknowns
+    (n + 2,).
     """
 
     kind: str
