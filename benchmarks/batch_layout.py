@@ -1,0 +1,113 @@
+"""The batch-layout lever of the batch-sweep issue, measured: the shooting residual and its full
+Jacobian (what every Newton iteration of a branch builds) for B wing-rock members, laid out
+three ways, side by side in one process:
+
+- **single**: one member, ``jit(jacfwd(G))``, called B times (what B separate branches cost);
+- **batch-major**: ``jit(vmap(jacfwd(G)))`` over (B, n + 2): the layout the sweep program uses
+  (``vmap`` puts the member axis first);
+- **batch-minor**: the same map written for states of shape (n, B) (the field evaluated on rows,
+  the member axis last and contiguous), the n + 2 forward tangents a ``vmap`` over the unit
+  directions: (n + 2, n + 1, B).
+
+All three give the same Jacobians (checked to 1e-12 relative). Prints µs per member for each B
+and the ratios; pin it to one core for the per-core figures (``taskset -c 0 python
+benchmarks/batch_layout.py``). Usage: ``python benchmarks/batch_layout.py [--sizes 1,16,64,256]``.
+"""
+
+import argparse
+import statistics
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from wingrock_jax.integrators import FixedStepRK
+from wingrock_jax.wingrock.models import get_model, wing_rock_params
+from wingrock_jax.wingrock.problem import wing_rock_problem
+
+N_REPEAT = 7
+
+
+def members(size: int):
+    """B orbits near the nominal branch's first fold (α ≈ 13.9 deg, T ≈ 2.64 s) and B values of
+    ω in [4.2, 5.2] (δ = 0.2, ε = 1, as benchmarks/sweep.py): the unknowns (B, n + 2), ω (B,)."""
+    problem = wing_rock_problem("augmented")
+    n = problem.n
+    rng = np.random.default_rng(0)
+    x0 = 0.05 * rng.standard_normal((size, n))
+    z = np.concatenate([x0, np.full((size, 1), 2.64), np.full((size, 1), 13.9)], axis=1)
+    return jnp.asarray(z), jnp.linspace(4.2, 5.2, size)
+
+
+def with_omega(omega):
+    """The parameters (δ = 0.2, ε = 1) with ω set to ``omega`` (a scalar, or (B,) for the
+    batch-minor layout: the field broadcasts it against states (n, B))."""
+    return eqx.tree_at(lambda p: p.omega, wing_rock_params(delta=0.2, eps=1.0), omega)
+
+
+def minor_residual(problem, field, zt, params):
+    """G for states laid out (n, B): zt (n + 2, B), ``params`` leaves (B,); returns (n + 1, B)."""
+    n = problem.n
+    x0, period, lam = zt[:n], zt[n], zt[n + 1]
+    p = problem.params_at(params, lam)
+    integrator = problem.integrator
+    h = 1.0 / integrator.n_steps
+
+    def rate(x):
+        return period * field(x, p)
+
+    end = jax.lax.fori_loop(0, integrator.n_steps, lambda _, x: integrator._step(rate, x, h), x0)
+    return jnp.concatenate([end - x0, x0[problem.phase_index][None]])
+
+
+def timed(fn, *args) -> float:
+    """Median wall time of ``fn(*args)`` over N_REPEAT calls after a first (compiling) one [s]."""
+    jax.block_until_ready(fn(*args))
+    runs = []
+    for _ in range(N_REPEAT):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        runs.append(time.perf_counter() - start)
+    return statistics.median(runs)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="1,16,64,256")
+    args = parser.parse_args(argv)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    problem = wing_rock_problem("augmented")
+    assert isinstance(problem.integrator, FixedStepRK)
+    field = get_model("augmented").vector_field
+
+    single = jax.jit(lambda z, omega: jax.jacfwd(problem.residual)(z, with_omega(omega)))
+    major = jax.jit(jax.vmap(lambda z, omega: jax.jacfwd(problem.residual)(z, with_omega(omega))))
+
+    @jax.jit
+    def minor(zt, omega):
+        params = with_omega(omega)
+        basis = jnp.eye(zt.shape[0])[:, :, None] * jnp.ones_like(zt)[None]  # (n + 2, n + 2, B)
+        return jax.vmap(lambda e: jax.jvp(lambda w: minor_residual(problem, field, w, params), (zt,), (e,))[1])(basis)
+
+    print(f"residual + Jacobian of the {problem.n}-state shooting map, {problem.integrator.n_steps} Dopri8 steps, "
+          f"jax {jax.__version__}, {jax.devices()[0].platform}")
+    print(f"{'B':>5} {'single [us/member]':>19} {'batch-major':>12} {'batch-minor':>12} "
+          f"{'single/major':>13} {'single/minor':>13} {'major/minor':>12}")
+    for size in sizes:
+        z, omega = members(size)
+        t_single = timed(single, z[0], omega[0])
+        t_major = timed(major, z, omega) / size
+        t_minor = timed(minor, z.T, omega) / size
+        jac_major = np.asarray(major(z, omega))  # (B, n + 1, n + 2)
+        jac_minor = np.transpose(np.asarray(minor(z.T, omega)), (2, 1, 0))
+        scale = np.max(np.abs(jac_major))
+        assert np.max(np.abs(jac_major - jac_minor)) <= 1e-12 * scale, "the layouts disagree"
+        assert np.max(np.abs(np.asarray(single(z[0], omega[0])) - jac_major[0])) <= 1e-12 * scale
+        print(f"{size:>5} {1e6 * t_single:>19.1f} {1e6 * t_major:>12.1f} {1e6 * t_minor:>12.1f} "
+              f"{t_single / t_major:>13.2f} {t_single / t_minor:>13.2f} {t_major / t_minor:>12.2f}")
+
+
+if __name__ == "__main__":
+    main()
