@@ -5,9 +5,10 @@ three ways, side by side in one process:
 - **single**: one member, ``jit(jacfwd(G))``, called B times (what B separate branches cost);
 - **batch-major**: ``jit(vmap(jacfwd(G)))`` over (B, n + 2): the layout the sweep program uses
   (``vmap`` puts the member axis first);
-- **batch-minor**: the same map written for states of shape (n, B) (the field evaluated on rows,
-  the member axis last and contiguous), the n + 2 forward tangents a ``vmap`` over the unit
-  directions: (n + 2, n + 1, B).
+- **batch-minor**: the same residual, ``PeriodicOrbitProblem.residual`` as it stands, called on
+  unknowns of shape (n + 2, B) (the component-wise field broadcasts over the member axis, last
+  and contiguous), the n + 2 forward tangents a ``vmap`` over the unit directions:
+  (n + 2, n + 1, B).
 
 All three give the same Jacobians (checked to 1e-12 relative). Prints µs per member for each B
 and the ratios; pin it to one core for the per-core figures (``taskset -c 0 python
@@ -24,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from wingrock_jax.integrators import FixedStepRK
-from wingrock_jax.wingrock.models import get_model, wing_rock_params
+from wingrock_jax.wingrock.models import wing_rock_params
 from wingrock_jax.wingrock.problem import wing_rock_problem
 
 N_REPEAT = 7
@@ -47,21 +48,6 @@ def with_omega(omega):
     return eqx.tree_at(lambda p: p.omega, wing_rock_params(delta=0.2, eps=1.0), omega)
 
 
-def minor_residual(problem, field, zt, params):
-    """G for states laid out (n, B): zt (n + 2, B), ``params`` leaves (B,); returns (n + 1, B)."""
-    n = problem.n
-    x0, period, lam = zt[:n], zt[n], zt[n + 1]
-    p = problem.params_at(params, lam)
-    integrator = problem.integrator
-    h = 1.0 / integrator.n_steps
-
-    def rate(x):
-        return period * field(x, p)
-
-    end = jax.lax.fori_loop(0, integrator.n_steps, lambda _, x: integrator._step(rate, x, h), x0)
-    return jnp.concatenate([end - x0, x0[problem.phase_index][None]])
-
-
 def timed(fn, *args) -> float:
     """Median wall time of ``fn(*args)`` over N_REPEAT calls after a first (compiling) one [s]."""
     jax.block_until_ready(fn(*args))
@@ -79,8 +65,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
     problem = wing_rock_problem("augmented")
-    assert isinstance(problem.integrator, FixedStepRK)
-    field = get_model("augmented").vector_field
+    assert isinstance(problem.integrator, FixedStepRK) and problem.phase == "component"
 
     single = jax.jit(lambda z, omega: jax.jacfwd(problem.residual)(z, with_omega(omega)))
     major = jax.jit(jax.vmap(lambda z, omega: jax.jacfwd(problem.residual)(z, with_omega(omega))))
@@ -89,7 +74,7 @@ def main(argv=None) -> None:
     def minor(zt, omega):
         params = with_omega(omega)
         basis = jnp.eye(zt.shape[0])[:, :, None] * jnp.ones_like(zt)[None]  # (n + 2, n + 2, B)
-        return jax.vmap(lambda e: jax.jvp(lambda w: minor_residual(problem, field, w, params), (zt,), (e,))[1])(basis)
+        return jax.vmap(lambda e: jax.jvp(lambda w: problem.residual(w, params), (zt,), (e,))[1])(basis)
 
     print(f"residual + Jacobian of the {problem.n}-state shooting map, {problem.integrator.n_steps} Dopri8 steps, "
           f"jax {jax.__version__}, {jax.devices()[0].platform}")

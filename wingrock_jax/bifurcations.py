@@ -37,8 +37,9 @@ from .results import MESSAGES, Status
 from .shooting import PeriodicOrbitProblem, floquet_multipliers, period_doubling_test, torus_test
 
 KINDS = ("fold", "period_doubling", "torus", "branch_point")
-REGULAR_KINDS = KINDS[:3]  # kinds whose extended system is regular at the point (an IFT derivative)
-CYCLE_KINDS = KINDS[:3]  # the kinds every cycle monitor records (branch points need "bp_vector")
+# kinds whose extended system is regular at the point (an IFT derivative); every cycle monitor
+# records their tests (a branch point's needs the monitor's "bp_vector")
+REGULAR_KINDS = KINDS[:3]
 
 
 class SlotKind(eqx.Module):
@@ -51,9 +52,9 @@ class SlotKind(eqx.Module):
 
 
 def kinds_of(raw) -> tuple:
-    """The special-point kinds a branch's monitor records (CYCLE_KINDS, and "branch_point" when
+    """The special-point kinds a branch's monitor records (REGULAR_KINDS, and "branch_point" when
     the monitor stores its vector), in KINDS order."""
-    return CYCLE_KINDS + (("branch_point",) if "bp_vector" in raw.monitor else ())
+    return REGULAR_KINDS + (("branch_point",) if "bp_vector" in raw.monitor else ())
 
 
 def _bordered_g(a, b, c):
