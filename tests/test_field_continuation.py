@@ -160,3 +160,17 @@ def test_probe_counts_unpacked_parameters_as_read():
     from .user_fields import from_namedtuple
 
     assert probe_field(from_namedtuple, "from_namedtuple", None, {"mu": 0.1, "a": -1.0}).tolist() == [0.0, 0.0]
+
+
+def test_a_field_file_is_imported_once_until_it_changes(tmp_path):
+    """The same unchanged file gives the same function (so a second ``run`` in one process
+    reuses the programs compiled for it); a changed one, even of the same size, is imported again."""
+    from wingrock_jax.commands.continue_ import load_field
+
+    file = tmp_path / "field.py"
+    file.write_text("def f(x, p):\n    return 1\n")
+    first = load_field(str(file), "f")
+    assert load_field(str(file), "f") is first
+    file.write_text("def f(x, p):\n    return 2\n")
+    again = load_field(str(file), "f")
+    assert again is not first and again(None, None) == 2

@@ -3,13 +3,16 @@
 Four systems with published answers run as the members of one ``field_sweep`` batch (one
 compiled program). Every field of the zoo is a polynomial of degree at most 3 in the state and
 affine in its continued parameter, so each is held as its coefficient tables: on the monomials
-m(y) = (1, y, y⊗y, y⊗y⊗y) (40 of them, y the 3-state), f = (A_s + λ B_s) m(y), with λ ∈ [0, 1]
+m(y) of degree ≤ 3 (20 of them, y the 3-state), f = (A_s + λ B_s) m(y), with λ ∈ [0, 1]
 spanning the member's range and y = x + e_s, e_s the equilibrium at the start of its range (so
 one ``x0`` serves all). The tables are fitted from the JAX fields themselves (planar systems get
 a decoupled third state z' = −z), and the fit is checked to reproduce each field. The batch's
-field is a gather and a small matrix product, where evaluating every member's own field under
-``jnp.where`` put four fields into every integrator stage; Langford's range ends at 2.2, before
-its cycles grow unstable enough to need a finer resolution (a second compile of the batch).
+field gathers its member's row of the tables and sums the monomials any member uses, written
+out as scalar products: a matrix product in every integrator stage made each shooting Jacobian
+ten times slower (XLA:CPU runs a dot as its own call; README, "Your own vector field"), where
+evaluating every member's own field under ``jnp.where`` put four fields into every stage.
+Langford's range ends at 2.2, before its cycles grow unstable enough to need a finer resolution
+(a second compile of the batch).
 
 Each answer is checked against its closed form or against AUTO-07p (NTST = 100, NCOL = 4,
 EPSL = EPSU = 1e-10; ``python benchmarks/auto_zoo.py``):
@@ -30,8 +33,8 @@ first doubling (branch switching) in ``python benchmarks/peers.py --switching ro
 """
 
 import functools
+import itertools
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -43,12 +46,6 @@ import pytest
 from wingrock_jax.field_sweep import field_pipeline, field_sweep
 from wingrock_jax.periodic import MAX_INTEGRATION_ERROR
 
-# Four programs (the batch, the period-doubling and torus locators, the peaks at a located
-# point), no refinement: 204 s of CPU time from an empty cache (README, "Tests"), still beyond
-# the suite's budget, so the module runs only when asked for.
-pytestmark = pytest.mark.skipif(os.environ.get("WINGROCK_ZOO") != "1", reason="set WINGROCK_ZOO=1 (slow: the "
-                                "generic batch program, compiled for the zoo's field)")
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import auto_zoo  # noqa: E402  (the fields and their sources, shared with the AUTO-07p side)
 
@@ -56,18 +53,19 @@ SYSTEMS = {s.name: s for s in auto_zoo.SYSTEMS}
 # name: range of the continued parameter
 MEMBERS = {"brusselator": (1.5, 3.0), "selkov": (0.2, 0.6), "rossler": (0.05, 0.45), "langford": (1.0, 2.2)}
 NAMES = tuple(MEMBERS)
-N_MONOMIALS = 1 + 3 + 9 + 27
 AUTO_ROSSLER_PD = 0.3348566224
 AUTO_LANGFORD_TR = 2.0000000001
 AUTO_LANGFORD_HB = 1.6833752096
 
 
+# The monomials of degree <= 3 in the 3-state, each a sorted tuple of state indices (() is 1).
+MONOMIALS = tuple(t for d in range(4) for t in itertools.combinations_with_replacement(range(3), d))
+
+
 def monomials(y):
-    """m(y) (40,): 1, y, y⊗y, y⊗y⊗y (with repeats; a cubic's coefficients on them are not
-    unique, any fit serves)."""
-    y2 = (y[..., :, None] * y[..., None, :]).reshape(*y.shape[:-1], 9)
-    y3 = (y2[..., :, None] * y[..., None, :]).reshape(*y.shape[:-1], 27)
-    return jnp.concatenate([jnp.ones((*y.shape[:-1], 1)), y, y2, y3], axis=-1)
+    """m(y) (..., 20): the MONOMIALS of y (..., 3)."""
+    return jnp.stack([functools.reduce(lambda a, k: a * y[..., k], t, jnp.ones(y.shape[:-1])) for t in MONOMIALS],
+                     axis=-1)
 
 
 def _start_state(name):
@@ -88,7 +86,7 @@ def member_field(name, lam):
 
 @jax.jit
 def _samples(points):
-    """m(y) (k, 40) at ``points`` (k, 3), and every member's field there at both ends of its
+    """m(y) (k, 20) at ``points`` (k, 3), and every member's field there at both ends of its
     range (members, 2, k, 3): one small program, not an eager call per operation."""
     fields = jnp.stack([jnp.stack([member_field(n, lam)(points) for lam in (0.0, 1.0)]) for n in NAMES])
     return monomials(points), fields
@@ -96,18 +94,26 @@ def _samples(points):
 
 @functools.cache
 def tables():
-    """(members, 2, 3, 40): A_s and B_s, fitted by least squares at 80 random points (call it
-    outside a trace first: it runs a program and reads its result)."""
+    """(members, 2, 3, 20): A_s and B_s, fitted by least squares at 80 random points and
+    rounded to zero below 1e-12 (call it outside a trace first: it runs a program and reads its
+    result)."""
     points = np.random.default_rng(11).uniform(-2.0, 2.0, size=(80, 3))
     a, f = (np.asarray(v) for v in _samples(jnp.asarray(points)))
     c = np.stack([[np.linalg.lstsq(a, f[i, j], rcond=None)[0].T for j in range(2)] for i in range(len(NAMES))])
+    c = np.where(np.abs(c) < 1e-12, 0.0, c)
     return np.stack([c[:, 0], c[:, 1] - c[:, 0]], axis=1)
 
 
 def zoo(x, p):
-    """Member ``p["system"]`` of NAMES at λ = ``p["lam"]``, in coordinates from its start state."""
+    """Member ``p["system"]`` of NAMES at λ = ``p["lam"]``, in coordinates from its start state:
+    for each component, the sum over the monomials some member uses there, written out as
+    scalar products (a matrix product per stage costs ten times the whole field on XLA:CPU)."""
     a, b = jnp.asarray(tables())[p["system"].astype(jnp.int32)]
-    return (a + p["lam"] * b) @ monomials(x + jnp.stack([p["e0"], p["e1"], p["e2"]]))
+    c = a + p["lam"] * b
+    y = x + jnp.stack([p["e0"], p["e1"], p["e2"]])
+    m = [functools.reduce(lambda v, k: v * y[k], t, jnp.ones(())) for t in MONOMIALS]
+    used = np.any(tables() != 0.0, axis=(0, 1))  # (3, 20)
+    return jnp.stack([sum(c[i, t] * m[t] for t in np.nonzero(used[i])[0]) for i in range(3)])
 
 
 def test_the_tables_are_the_fields():

@@ -128,6 +128,19 @@ class RawBranch(eqx.Module):
     ds: jax.Array
 
 
+def batched_zero(like):
+    """A float 0 that ``vmap`` batches as it batches ``like`` (and finite whatever ``like``
+    holds). Loop carries started from it are batched from the first iteration, so the
+    while loop's batching rule reaches its fixed point in one pass over its body instead of
+    two, a saving that nested loops multiply."""
+    return 0.0 * jnp.nan_to_num(jnp.ravel(like)[0])
+
+
+def _batched_like(tree, zero):
+    """Every leaf of ``tree`` plus ``zero`` (cast to the leaf's dtype): batched like ``zero``."""
+    return jax.tree.map(lambda leaf: jnp.asarray(leaf) + zero.astype(jnp.asarray(leaf).dtype), tree)
+
+
 def dense_bordered_solve(jac, row, rhs):
     """x with [jac; row] x = rhs, jac (m, m+1), row and rhs (m+1,): dense LU (:func:`linalg.solve`)."""
     return linalg.solve(jnp.concatenate([jac, row[None, :]], axis=0), rhs)
@@ -172,7 +185,8 @@ def newton_corrector(residual, w0, row, value, args, tol, max_iter, solve=dense_
 
     m = jax.eval_shape(residual, w0, args).shape[0]
     jac0 = jnp.full((m, w0.shape[0]), jnp.nan)
-    init = (w0, jac0, jnp.inf, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False))
+    zero = batched_zero(w0)
+    init = (w0, *_batched_like((jac0, jnp.inf, 0), zero), zero != 0, zero != 0)
     w, jac, _, k, done, failed = jax.lax.while_loop(cond, body, init)
     finite = jnp.all(jnp.isfinite(w))
     return w, done & ~failed, k, finite, jac
@@ -249,6 +263,7 @@ def continuation(
     # The first pass of the loop "steps" by ds = 0 from z0 along ``direction``: it corrects the
     # start, computes its tangent and monitor, and stores it as point 0, with the same code as
     # every later step (one copy of the corrector in the compiled program).
+    zero = batched_zero(z0)
     state = _LoopState(
         z_buf=nan_buf,
         t_buf=nan_buf,
@@ -263,6 +278,7 @@ def continuation(
         # Carried only when an update moves it (else a closed-over constant, as a fixed args is).
         args=() if update is _same_args else jax.tree.map(jnp.asarray, args),
     )
+    state = _batched_like(state, zero)
     e_lam = jnp.zeros_like(z0).at[-1].set(1.0)
 
     def cond(s: _LoopState):

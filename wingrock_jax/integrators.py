@@ -42,10 +42,11 @@ def _tableau_arrays(tableau):
 
 
 @functools.lru_cache(maxsize=64)
-def _traced_once(vector_field: Callable) -> Callable:
+def traced_once(vector_field: Callable) -> Callable:
     """``vector_field`` under ``jax.jit``: inside a trace, its 12 stage evaluations per step (and
     every transformed copy: jvp, vmap) reuse one traced jaxpr instead of tracing the model
-    again each time (measured: a cold single-branch program went from 45 s to 33 s)."""
+    again each time (measured: a cold single-branch program went from 45 s to 33 s). The same
+    object for the same field (cached), so that programs built from it stay one program."""
     return jax.jit(vector_field)
 
 
@@ -82,7 +83,7 @@ class FixedStepRK(eqx.Module):
     def flow(self, vector_field: Callable, x0, period, params):
         """x(1) for ``dx/ds = period·f(x, params)``, ``x(0) = x0``; shapes (n,) -> (n,)."""
         h = 1.0 / self.n_steps
-        field = _traced_once(vector_field)
+        field = traced_once(vector_field)
 
         def rate(x):
             return period * field(x, params)
@@ -93,7 +94,7 @@ class FixedStepRK(eqx.Module):
         """x(1) (n,) and the states at the start of every step, s = i/n_steps, (n_steps, n): one
         integration for the closing condition and an integral phase condition together."""
         h = 1.0 / self.n_steps
-        field = _traced_once(vector_field)
+        field = traced_once(vector_field)
 
         def rate(x):
             return period * field(x, params)
@@ -112,7 +113,7 @@ class FixedStepRK(eqx.Module):
         ``n_steps`` steps: ``n_samples`` times the steps per sample), ((n_samples, n), (n,))."""
         sub = max(1, -(-self.n_steps // n_samples))  # RK steps between samples, rounded up
         h = 1.0 / (n_samples * sub)
-        field = _traced_once(vector_field)
+        field = traced_once(vector_field)
 
         def rate(x):
             return period * field(x, params)

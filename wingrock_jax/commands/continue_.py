@@ -7,6 +7,8 @@ located, and the cycles born at each are continued until the range ends, the per
 ``--sweep`` runs every member of a grid of parameter sets as one vmapped batch.
 """
 
+import functools
+import hashlib
 import itertools
 import math
 import sys
@@ -125,7 +127,24 @@ def parse_inputs(args) -> dict:
 
 
 def load_field(path: str, func: str):
-    """The function ``func`` of the Python file ``path`` (imported as a module)."""
+    """The function ``func`` of the Python file ``path`` (imported as a module; a file imported
+    before and not changed since is not imported again, so that the same function, and with it
+    the programs compiled for it, serve every call of :func:`run` in one process)."""
+    try:
+        key = (str(Path(path).resolve()), hashlib.sha256(Path(path).read_bytes()).hexdigest())
+    except OSError:
+        key = (path, None)  # not a readable file: the import says why
+    module = _module(path, *key)
+    field = getattr(module, func, None)
+    if not callable(field):
+        raise ValueError(f"FILE.py:FUNC: {path!r} defines no function {func!r}")
+    return field
+
+
+@functools.lru_cache(maxsize=16)
+def _module(path: str, resolved: str, digest):
+    """The file ``path`` imported as a module, once per (``resolved`` path, ``digest`` of its
+    contents)."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location(f"wingrock_user_field_{Path(path).stem}", path)
@@ -136,10 +155,7 @@ def load_field(path: str, func: str):
         spec.loader.exec_module(module)
     except Exception as err:  # the user's file: any error is bad input
         raise ValueError(f"FILE.py:FUNC: importing {path!r} failed: {type(err).__name__}: {err}") from None
-    field = getattr(module, func, None)
-    if not callable(field):
-        raise ValueError(f"FILE.py:FUNC: {path!r} defines no function {func!r}")
-    return field
+    return module
 
 
 class _Recording(dict):
