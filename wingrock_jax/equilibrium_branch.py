@@ -28,6 +28,7 @@ from ._params_access import set_param
 from .bifurcations import first_sign_changes, special_slots
 from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector
 from .hopf import HopfPoint, locate_hopf
+from .integrators import traced_once
 
 COMPLEX_TOL = 1e-9  # |Im μ| above this counts as a complex eigenvalue
 
@@ -35,11 +36,13 @@ COMPLEX_TOL = 1e-9  # |Im μ| above this counts as a complex eigenvalue
 class EquilibriumProblem(eqx.Module):
     """Equilibria of ``vector_field(x, params)`` continued in the scalar leaf ``parameter``.
 
-    **Arguments:** ``vector_field`` (``f(x, params) -> dx/dt``, x of shape (n,)); ``n`` the
+    **Arguments:** ``vector_field`` (``f(x, params) -> dx/dt``, x of shape (n,); kept under
+    ``jit`` (:func:`~wingrock_jax.integrators.traced_once`), so that the nested derivatives of
+    the Hopf system and the Lyapunov coefficient reuse one traced jaxpr of it); ``n`` the
     state dimension; ``parameter`` the name of the continued leaf of ``params``.
     """
 
-    vector_field: Callable = eqx.field(static=True)
+    vector_field: Callable = eqx.field(static=True, converter=traced_once)
     n: int = eqx.field(static=True)
     parameter: str = eqx.field(static=True)
 

@@ -38,7 +38,7 @@ from .continuation import ContinuationOptions, RawBranch
 from .results import Status
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .hopf import HopfPoint
-from .integrators import FixedStepRK, traced_once
+from .integrators import FixedStepRK
 from .periodic import hopf_start, periodic_branch, raw_to_branch, special_points
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -124,8 +124,7 @@ def field_pipeline(
     cycles = PeriodicOrbitProblem(ShiftedField(vector_field), n, parameter, phase_index,
                                   integrator or FixedStepRK(DEFAULT_STEPS), phase=phase)
     return FieldPipeline(
-        # under jit, so that the nested derivatives of the Hopf system and l1 reuse one trace
-        equilibria=EquilibriumProblem(traced_once(vector_field), n, parameter),
+        equilibria=EquilibriumProblem(vector_field, n, parameter),
         cycles=cycles,
         eq_options=eq_options or equilibrium_options(lam_min, lam_max),
         cycle_options=options or cycle_options(lam_min, lam_max),
