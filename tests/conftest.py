@@ -41,21 +41,23 @@ def lateral_branch():
 # programs in one; the small fields of the generic tests, then the wing-rock derivative programs
 # (fold and Hopf systems, fold curves, tuning) in the other, which by then loads the branch
 # program the first group has compiled from the persistent cache and the program store
-# (`.jax_cache/`), and then the fields of the phase conditions and multiple shooting (placed
-# to balance the two groups' measured times: README, "Tests"). Within a worker, programs are
-# shared through JAX's in-memory caches. A module in neither group runs as its own unit after
-# them, on whichever worker is free.
+# (`.jax_cache/`), and then the fields of the phase conditions and multiple shooting; the
+# textbook zoo (a program of its own) ends the first group (placed to balance the two groups'
+# measured times: README, "Tests"). Within a worker, programs are shared through JAX's
+# in-memory caches. A module in neither group is a unit of its own, which xdist hands out at
+# the start with the groups (each worker is given two units when there are enough).
 GROUPS = {
     "branches": (
         "test_wing_rock", "test_sweep", "test_distributed", "test_stability_loss", "test_reproduce",
         "test_cli", "test_continuation", "test_readme", "test_notebooks", "test_interrupt",
         "test_output_paths", "test_value_ranges", "test_atomic_writes", "test_cache_corruption",
+        "test_textbook_zoo",
     ),
     "fields-then-derivatives": (
         "test_normal_forms", "test_field_continuation", "test_equilibrium_branch", "test_find_hopf",
         "test_generic_gradients", "test_sweep_batching", "test_api_failures", "test_shooting",
         "test_sensitivity", "test_fold_curve", "test_tuning", "test_notebook_03", "test_phase_conditions",
-        "test_unstable_cycles", "test_textbook_zoo",
+        "test_unstable_cycles",
     ),
 }
 MODULE_ORDER = GROUPS["branches"] + GROUPS["fields-then-derivatives"]
