@@ -114,3 +114,24 @@ def test_new_window_and_step_size_run_through_the_compiled_program():
     np.testing.assert_array_equal(np.asarray(second.z), np.asarray(fresh.z))
     assert int(second.count) == int(fresh.count) > int(first.count)  # the smaller steps took effect
     assert float(second.z[int(second.count) - 1, 1]) == -1.5  # ended on the new bound
+
+
+def test_a_batch_of_branches_equals_single_branches_and_a_nan_start_ends_at_once():
+    """``vmap`` of the continuation (its carries batched from the first pass,
+    ``continuation.batched_zero``) gives each member's single branch, and a member that starts
+    from NaN (an empty slot of a batch program) ends at once without touching the others."""
+    import jax
+
+    from wingrock_jax.results import Status
+
+    z0s = jnp.array([[-1.5, 1.0 - 1.5**2], [-1.5, 2.0 - 1.5**2], [jnp.nan, 0.0]])
+    args = jnp.array([1.0, 2.0, 1.0])
+    direction = jnp.array([1.0, 0.0])
+    batch = jax.vmap(lambda z, a: wr.continuation(parabola, z, direction, a, OPTIONS))(z0s, args)
+    for i in range(2):
+        single = wr.continuation(parabola, z0s[i], direction, args[i], OPTIONS)
+        count = int(single.count)
+        assert int(batch.count[i]) == count > 10
+        assert int(batch.status[i]) == int(single.status) == Status.PARAMETER_BOUND
+        np.testing.assert_allclose(batch.z[i, :count], single.z[:count], rtol=0, atol=1e-13)
+    assert int(batch.count[2]) == 0 and int(batch.status[2]) == Status.NON_FINITE

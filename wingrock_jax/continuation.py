@@ -129,11 +129,11 @@ class RawBranch(eqx.Module):
 
 
 def batched_zero(like):
-    """A float 0 that ``vmap`` batches as it batches ``like`` (and finite whatever ``like``
-    holds). Loop carries started from it are batched from the first iteration, so the
-    while loop's batching rule reaches its fixed point in one pass over its body instead of
-    two, a saving that nested loops multiply."""
-    return 0.0 * jnp.nan_to_num(jnp.ravel(like)[0])
+    """A float 0 that ``vmap`` batches as it batches ``like`` (finite whatever ``like`` holds,
+    and without a tangent). Loop carries started from it are batched from the first iteration,
+    so the while loop's batching rule reaches its fixed point in one pass over its body instead
+    of two, a saving that nested loops multiply."""
+    return 0.0 * jax.lax.stop_gradient(jnp.nan_to_num(jnp.ravel(like)[0]))
 
 
 def _batched_like(tree, zero):
