@@ -62,10 +62,14 @@ AUTO_LANGFORD_HB = 1.6833752096
 MONOMIALS = tuple(t for d in range(4) for t in itertools.combinations_with_replacement(range(3), d))
 
 
+def monomial_terms(y):
+    """The MONOMIALS of y (..., 3), a list of 20 arrays (...,)."""
+    return [functools.reduce(lambda a, k: a * y[..., k], t, jnp.ones(y.shape[:-1])) for t in MONOMIALS]
+
+
 def monomials(y):
     """m(y) (..., 20): the MONOMIALS of y (..., 3)."""
-    return jnp.stack([functools.reduce(lambda a, k: a * y[..., k], t, jnp.ones(y.shape[:-1])) for t in MONOMIALS],
-                     axis=-1)
+    return jnp.stack(monomial_terms(y), axis=-1)
 
 
 def _start_state(name):
@@ -111,7 +115,7 @@ def zoo(x, p):
     a, b = jnp.asarray(tables())[p["system"].astype(jnp.int32)]
     c = a + p["lam"] * b
     y = x + jnp.stack([p["e0"], p["e1"], p["e2"]])
-    m = [functools.reduce(lambda v, k: v * y[k], t, jnp.ones(())) for t in MONOMIALS]
+    m = monomial_terms(y)
     used = np.any(tables() != 0.0, axis=(0, 1))  # (3, 20)
     return jnp.stack([sum(c[i, t] * m[t] for t in np.nonzero(used[i])[0]) for i in range(3)])
 

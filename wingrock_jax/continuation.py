@@ -186,7 +186,7 @@ def newton_corrector(residual, w0, row, value, args, tol, max_iter, solve=dense_
     m = jax.eval_shape(residual, w0, args).shape[0]
     jac0 = jnp.full((m, w0.shape[0]), jnp.nan)
     zero = batched_zero(w0)
-    init = (w0, *_batched_like((jac0, jnp.inf, 0), zero), zero != 0, zero != 0)
+    init = (w0, *_batched_like((jac0, jnp.inf, 0, False, False), zero))
     w, jac, _, k, done, failed = jax.lax.while_loop(cond, body, init)
     finite = jnp.all(jnp.isfinite(w))
     return w, done & ~failed, k, finite, jac
