@@ -28,10 +28,9 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import auto_runner  # noqa: E402
+import jax  # noqa: E402
 import scipy_baseline  # noqa: E402
 from branch import fresh_process  # noqa: E402
-
-import jax  # noqa: E402
 
 import wingrock_jax as wr  # noqa: E402
 from wingrock_jax.wingrock.sweep import sweep  # noqa: E402
@@ -58,14 +57,19 @@ def compare_folds(report):
         if len(ours) != len(auto):
             raise SystemExit(f"fold count differs at omega={omega}: ours {len(ours)}, AUTO {len(auto)}")
         for sp, a in zip(sorted(ours, key=lambda s: s.lam), sorted(auto, key=lambda s: s["alpha_deg"])):
-            d = {"alpha": abs(sp.lam - a["alpha_deg"]), "period": abs(sp.period - a["period_s"]),
-                 "roll": abs(math.degrees(sp.peaks[1]) - a["peak_roll_deg"])}
+            d = {
+                "alpha": abs(sp.lam - a["alpha_deg"]),
+                "period": abs(sp.period - a["period_s"]),
+                "roll": abs(math.degrees(sp.peaks[1]) - a["peak_roll_deg"]),
+            }
             worst = {k: max(worst[k], d[k]) for k in worst}
             rows.append((omega, sp.lam, a["alpha_deg"], d["alpha"], sp.period, a["period_s"]))
     report["fold_alpha_max_abs_diff_deg"] = worst["alpha"]
     report["fold_period_max_abs_diff_s"] = worst["period"]
     report["fold_peak_roll_max_abs_diff_deg"] = worst["roll"]
-    print(f"{'omega':>6s} {'fold alpha ours':>17s} {'AUTO-07p':>15s} {'|diff| deg':>11s} {'T ours':>12s} {'T AUTO':>12s}")
+    print(
+        f"{'omega':>6s} {'fold alpha ours':>17s} {'AUTO-07p':>15s} {'|diff| deg':>11s} {'T ours':>12s} {'T AUTO':>12s}"
+    )
     for r in rows:
         print(f"{r[0]:6.2f} {r[1]:17.10f} {r[2]:15.9f} {r[3]:11.1e} {r[4]:12.9f} {r[5]:12.9f}")
 
@@ -90,8 +94,11 @@ def main() -> int:
     ours_warm, _ = median_time(lambda: wr.wing_rock_branch("augmented", 4.8))
     auto_times = [auto_runner.run_auto_branch("augmented", 4.8)["wall_s"] for _ in range(3)]
     auto_single = statistics.median(auto_times)
-    report.update(single_branch_auto_s=auto_single, single_branch_ours_warm_s=ours_warm,
-                  single_branch_ratio=auto_single / ours_warm)
+    report.update(
+        single_branch_auto_s=auto_single,
+        single_branch_ours_warm_s=ours_warm,
+        single_branch_ratio=auto_single / ours_warm,
+    )
     with tempfile.TemporaryDirectory() as cache:
         report["single_branch_ours_fresh_process_cold_s"] = fresh_process(cache)
         report["single_branch_ours_fresh_process_cache_warm_s"] = fresh_process(cache)
@@ -101,15 +108,22 @@ def main() -> int:
     scipy_result = scipy_baseline.run_scipy_branch(4.8)
     scipy_time = time.perf_counter() - t
     nominal = wr.wing_rock_branch("augmented", 4.8)
-    scipy_err = max(abs(a - b) for a, b in zip(sorted(f["alpha_deg"] for f in scipy_result["folds"]), sorted(sp.lam for sp in nominal.folds)))
-    report.update(scipy_branch_s=scipy_time, scipy_ratio=scipy_time / ours_warm, scipy_fold_alpha_max_abs_diff_deg=scipy_err)
+    scipy_err = max(
+        abs(a - b)
+        for a, b in zip(sorted(f["alpha_deg"] for f in scipy_result["folds"]), sorted(sp.lam for sp in nominal.folds))
+    )
+    report.update(
+        scipy_branch_s=scipy_time, scipy_ratio=scipy_time / ours_warm, scipy_fold_alpha_max_abs_diff_deg=scipy_err
+    )
 
     # sweep: 64 omegas in [4.2, 5.2]
     n = 16 if args.quick else 64
     omegas = np.linspace(4.2, 5.2, n)
     ours_sweep, _ = median_time(lambda: sweep(omegas), repeats=3)
     _, auto_sweep = auto_runner.run_auto_sweep(list(omegas))
-    report.update(sweep_size=n, sweep_auto_s=auto_sweep, sweep_ours_warm_s=ours_sweep, sweep_ratio=auto_sweep / ours_sweep)
+    report.update(
+        sweep_size=n, sweep_auto_s=auto_sweep, sweep_ours_warm_s=ours_sweep, sweep_ratio=auto_sweep / ours_sweep
+    )
 
     # fold curve (alpha, omega): Bautin -> 6.5
     import fold_curve as fc_bench
@@ -120,17 +134,31 @@ def main() -> int:
     fc = auto_runner.run_auto_fold_curve()
     label = min((c for c in fc["curves"] if "error" not in c), key=lambda c: c["start_alpha_deg"])["start_label"]
     auto_curve = sum(c["wall_s"] for c in fc["curves"] if c.get("start_label") == label and "error" not in c)
-    report.update(fold_curve_auto_s=auto_curve, fold_curve_ours_warm_s=ours_curve, fold_curve_ratio=auto_curve / ours_curve)
+    report.update(
+        fold_curve_auto_s=auto_curve, fold_curve_ours_warm_s=ours_curve, fold_curve_ratio=auto_curve / ours_curve
+    )
 
     print()
     print(f"{'work':42s} {'AUTO-07p [s]':>13s} {'ours [s]':>10s} {'ratio':>8s}")
-    print(f"{'nominal branch (Hopf -> 16.5 deg, folds)':42s} {auto_single:13.3f} {ours_warm:10.4f} {report['single_branch_ratio']:8.1f}")
-    print(f"{f'sweep, {n} branches, omega in [4.2, 5.2]':42s} {auto_sweep:13.3f} {ours_sweep:10.4f} {report['sweep_ratio']:8.1f}")
-    print(f"{'fold curve (alpha, omega), Bautin -> 6.5':42s} {auto_curve:13.3f} {ours_curve:10.4f} {report['fold_curve_ratio']:8.1f}")
-    print(f"{'SciPy solve_ivp + FD shooting, one branch':42s} {'':13s} {scipy_time:10.3f} {scipy_time / ours_warm:8.1f}  (SciPy / ours)")
-    print(f"fresh `wingrock branch` process: cold {report['single_branch_ours_fresh_process_cold_s']:.1f} s, "
-          f"cache warm {report['single_branch_ours_fresh_process_cache_warm_s']:.1f} s")
-    print(f"max |fold alpha| difference to AUTO-07p: {report['fold_alpha_max_abs_diff_deg']:.1e} deg; SciPy baseline: {scipy_err:.1e} deg")
+    print(
+        f"{'nominal branch (Hopf -> 16.5 deg, folds)':42s} {auto_single:13.3f} {ours_warm:10.4f} {report['single_branch_ratio']:8.1f}"
+    )
+    print(
+        f"{f'sweep, {n} branches, omega in [4.2, 5.2]':42s} {auto_sweep:13.3f} {ours_sweep:10.4f} {report['sweep_ratio']:8.1f}"
+    )
+    print(
+        f"{'fold curve (alpha, omega), Bautin -> 6.5':42s} {auto_curve:13.3f} {ours_curve:10.4f} {report['fold_curve_ratio']:8.1f}"
+    )
+    print(
+        f"{'SciPy solve_ivp + FD shooting, one branch':42s} {'':13s} {scipy_time:10.3f} {scipy_time / ours_warm:8.1f}  (SciPy / ours)"
+    )
+    print(
+        f"fresh `wingrock branch` process: cold {report['single_branch_ours_fresh_process_cold_s']:.1f} s, "
+        f"cache warm {report['single_branch_ours_fresh_process_cache_warm_s']:.1f} s"
+    )
+    print(
+        f"max |fold alpha| difference to AUTO-07p: {report['fold_alpha_max_abs_diff_deg']:.1e} deg; SciPy baseline: {scipy_err:.1e} deg"
+    )
     print(f"machine: {report['machine']}")
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n")

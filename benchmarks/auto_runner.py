@@ -55,8 +55,7 @@ DEFAULT_NCOL = 4
 TOLERANCES = dict(EPSL=1e-10, EPSU=1e-10, EPSS=1e-8)
 
 # AUTO's type codes (sign and the tens digit stripped), see AUTO-07p support.f90 ATYPES
-_TYPE_NAMES = {1: "BP", 2: "LP", 3: "HB", 4: "", -4: "UZ", 5: "LP", 6: "BP", 7: "PD",
-               8: "TR", 9: "EP", -9: "MX"}
+_TYPE_NAMES = {1: "BP", 2: "LP", 3: "HB", 4: "", -4: "UZ", 5: "LP", 6: "BP", 7: "PD", 8: "TR", 9: "EP", -9: "MX"}
 
 
 class AutoNotAvailable(RuntimeError):
@@ -71,6 +70,7 @@ class AutoRunError(RuntimeError):
 # Build
 # ----------------------------------------------------------------------------------------
 
+
 def _auto_objects() -> list[str]:
     lib = AUTO_DIR / "lib"
     if not lib.is_dir():
@@ -80,8 +80,7 @@ def _auto_objects() -> list[str]:
 
 def auto_available() -> bool:
     """True when gfortran and AUTO-07p's compiled library objects are present."""
-    return shutil.which("gfortran") is not None and len(_auto_objects()) > 0 \
-        and EQUATION_FILE.is_file()
+    return shutil.which("gfortran") is not None and len(_auto_objects()) > 0 and EQUATION_FILE.is_file()
 
 
 def _require_auto():
@@ -105,8 +104,7 @@ def build_executable(source: Path = EQUATION_FILE) -> tuple[Path, float]:
     key = hashlib.sha256(src + "\n".join(objs).encode()).hexdigest()[:16]
     if key in _BUILD_CACHE and _BUILD_CACHE[key].exists():
         return _BUILD_CACHE[key], 0.0
-    root = Path(os.environ.get("WINGROCK_AUTO_BUILD",
-                               Path(tempfile.gettempdir()) / "wingrock_auto07p_build"))
+    root = Path(os.environ.get("WINGROCK_AUTO_BUILD", Path(tempfile.gettempdir()) / "wingrock_auto07p_build"))
     bdir = root / key
     exe = bdir / "wingrock.exe"
     if exe.exists():
@@ -117,12 +115,13 @@ def build_executable(source: Path = EQUATION_FILE) -> tuple[Path, float]:
     t0 = time.perf_counter()
     # Same flags as AUTO's cmds.make (Debian build), minus the build-path mapping.
     fflags = ["-O2", "-fPIC", "-std=legacy", "-fopenmp"]
-    for cmd in (["gfortran", *fflags, "-c", "wingrock.f90", "-o", "wingrock.o"],
-                ["gfortran", *fflags, "wingrock.o", "-o", "wingrock.exe.tmp", *objs]):
+    for cmd in (
+        ["gfortran", *fflags, "-c", "wingrock.f90", "-o", "wingrock.o"],
+        ["gfortran", *fflags, "wingrock.o", "-o", "wingrock.exe.tmp", *objs],
+    ):
         r = subprocess.run(cmd, cwd=bdir, capture_output=True, text=True)
         if r.returncode != 0:
-            raise AutoRunError(f"compiling the AUTO equation file failed:\n{' '.join(cmd)}\n"
-                               f"{r.stdout}\n{r.stderr}")
+            raise AutoRunError(f"compiling the AUTO equation file failed:\n{' '.join(cmd)}\n{r.stdout}\n{r.stderr}")
     os.replace(bdir / "wingrock.exe.tmp", exe)
     dt = time.perf_counter() - t0
     _BUILD_CACHE[key] = exe
@@ -132,6 +131,7 @@ def build_executable(source: Path = EQUATION_FILE) -> tuple[Path, float]:
 # ----------------------------------------------------------------------------------------
 # Running AUTO and reading its output
 # ----------------------------------------------------------------------------------------
+
 
 def _fmt(v):
     if isinstance(v, str):
@@ -161,18 +161,20 @@ def _run_exe(exe: Path, constants: dict, fort3: str | None = None, keep_dir=None
         t0 = time.perf_counter()
         r = subprocess.run([str(exe)], cwd=d, capture_output=True, text=True, env=env)
         wall = time.perf_counter() - t0
-        out = {"stdout": r.stdout, "wall_s": wall,
-               "fort7": (d / "fort.7").read_text() if (d / "fort.7").exists() else "",
-               "fort8": (d / "fort.8").read_text() if (d / "fort.8").exists() else "",
-               "fort9": (d / "fort.9").read_text() if (d / "fort.9").exists() else ""}
+        out = {
+            "stdout": r.stdout,
+            "wall_s": wall,
+            "fort7": (d / "fort.7").read_text() if (d / "fort.7").exists() else "",
+            "fort8": (d / "fort.8").read_text() if (d / "fort.8").exists() else "",
+            "fort9": (d / "fort.9").read_text() if (d / "fort.9").exists() else "",
+        }
         if keep_dir is not None:
             Path(keep_dir).mkdir(parents=True, exist_ok=True)
             (Path(keep_dir) / "fort.2").write_text(constants_text(constants))
             for k in ("fort7", "fort8", "fort9"):
                 (Path(keep_dir) / k.replace("fort", "fort.")).write_text(out[k])
         if r.returncode != 0:
-            raise AutoRunError(f"AUTO exited with {r.returncode}:\n{r.stdout[-3000:]}\n"
-                               f"{r.stderr[-3000:]}")
+            raise AutoRunError(f"AUTO exited with {r.returncode}:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
     return out
 
 
@@ -204,8 +206,7 @@ def parse_fort7(text: str):
         vals = _floats(line)
         br, pt, ty, lab = (int(v) for v in vals[:4])
         data = vals[4:]
-        rows.append({"br": br, "pt": abs(pt), "stable": pt < 0, "ty": ty, "lab": lab,
-                     "cols": dict(zip(names, data))})
+        rows.append({"br": br, "pt": abs(pt), "stable": pt < 0, "ty": ty, "lab": lab, "cols": dict(zip(names, data))})
     return rows
 
 
@@ -220,18 +221,29 @@ def parse_fort8(text: str):
             continue
         h = [int(x) for x in lines[i].split()]
         ibr, ntot, itp, lab, nfpr, isw, ntpl, nar, nrowpr, ntst, ncol, npar = h[:12]
-        block = lines[i + 1:i + 1 + nrowpr]
+        block = lines[i + 1 : i + 1 + nrowpr]
         i += 1 + nrowpr
         nums = []
         for ln in block:
             nums.extend(_floats(ln))
         nums = np.array(nums)
-        sol = nums[:ntpl * nar].reshape(ntpl, nar)
-        icp = nums[ntpl * nar:ntpl * nar + nfpr].astype(int)
+        sol = nums[: ntpl * nar].reshape(ntpl, nar)
+        icp = nums[ntpl * nar : ntpl * nar + nfpr].astype(int)
         par = nums[-npar:]
-        sols[lab] = {"itp": itp, "br": ibr, "pt": ntot, "isw": isw, "ntst": ntst,
-                     "ncol": ncol, "t": sol[:, 0], "u": sol[:, 1:], "par": par, "icp": icp,
-                     "header": lines[i - 1 - nrowpr], "nrowpr": nrowpr}
+        sols[lab] = {
+            "itp": itp,
+            "br": ibr,
+            "pt": ntot,
+            "isw": isw,
+            "ntst": ntst,
+            "ncol": ncol,
+            "t": sol[:, 0],
+            "u": sol[:, 1:],
+            "par": par,
+            "icp": icp,
+            "header": lines[i - 1 - nrowpr],
+            "nrowpr": nrowpr,
+        }
     return sols
 
 
@@ -244,7 +256,7 @@ def _fort8_blocks(text: str) -> dict:
             continue
         h = [int(x) for x in lines[i].split()]
         nrowpr, lab = h[8], h[3]
-        out[lab] = "".join(lines[i:i + 1 + nrowpr])
+        out[lab] = "".join(lines[i : i + 1 + nrowpr])
         i += 1 + nrowpr
     return out
 
@@ -292,10 +304,33 @@ def peak_abs(sol: dict, comp: int) -> float:
 # The runs
 # ----------------------------------------------------------------------------------------
 
+
 def _base_constants(ndim, ntst, ncol, tol=None):
-    c = dict(NDIM=ndim, IPS=1, IRS=0, ILP=1, ICP=[1, 21], NTST=ntst, NCOL=ncol, IAD=3,
-             ISP=2, ISW=1, IPLT=0, NBC=0, NINT=0, NMX=400, NPR=100000, MXBF=0, IID=0,
-             ITMX=8, ITNW=7, NWTN=3, JAC=0, NPAR=25, IADS=1)
+    c = dict(
+        NDIM=ndim,
+        IPS=1,
+        IRS=0,
+        ILP=1,
+        ICP=[1, 21],
+        NTST=ntst,
+        NCOL=ncol,
+        IAD=3,
+        ISP=2,
+        ISW=1,
+        IPLT=0,
+        NBC=0,
+        NINT=0,
+        NMX=400,
+        NPR=100000,
+        MXBF=0,
+        IID=0,
+        ITMX=8,
+        ITNW=7,
+        NWTN=3,
+        JAC=0,
+        NPAR=25,
+        IADS=1,
+    )
     c.update(tol or TOLERANCES)
     return c
 
@@ -324,28 +359,44 @@ def _special(sols, types, name, comps=(1, 0)):
     return out
 
 
-def run_hopf(model="augmented", omega=4.8, delta=0.2, eps=1.0, ntst=DEFAULT_NTST,
-             ncol=DEFAULT_NCOL, tol=None):
+def run_hopf(model="augmented", omega=4.8, delta=0.2, eps=1.0, ntst=DEFAULT_NTST, ncol=DEFAULT_NCOL, tol=None):
     """Equilibrium continuation in alpha from 12 deg; returns (hopf dict, fort.8 text, wall)."""
     exe, _ = build_executable()
     ndim = _model_ndim(model)
     c = _base_constants(ndim, ntst, ncol, tol)
-    c.update(IPS=1, ISP=1, DS=0.002, DSMIN=1e-8, DSMAX=0.002, NMX=100,
-             PAR={2: omega, 3: delta, 4: eps}, UZSTOP={1: 16.5 * DEG2RAD})
+    c.update(
+        IPS=1,
+        ISP=1,
+        DS=0.002,
+        DSMIN=1e-8,
+        DSMAX=0.002,
+        NMX=100,
+        PAR={2: omega, 3: delta, 4: eps},
+        UZSTOP={1: 16.5 * DEG2RAD},
+    )
     r = _run_exe(exe, c)
     sols, types = parse_fort8(r["fort8"]), labelled_types(r["stdout"])
     hb = [lab for lab in sorted(sols) if types.get(lab) == "HB"]
     if not hb:
         raise AutoRunError("no Hopf point found on the equilibrium branch:\n" + r["stdout"])
     s = sols[hb[0]]
-    hopf = {"alpha_deg": s["par"][0] * RAD2DEG, "frequency_rad_s": 2 * math.pi / s["par"][10],
-            "label": hb[0]}
+    hopf = {"alpha_deg": s["par"][0] * RAD2DEG, "frequency_rad_s": 2 * math.pi / s["par"][10], "label": hb[0]}
     return hopf, r["fort8"], r["wall_s"]
 
 
-def run_auto_branch(model: str = "augmented", omega=4.8, delta=0.2, eps=1.0,
-                    alpha_max_deg=16.5, ntst=DEFAULT_NTST, ncol=DEFAULT_NCOL, tol=None,
-                    dsmax=0.01, nmx=3000, keep_fort8=False) -> dict:
+def run_auto_branch(
+    model: str = "augmented",
+    omega=4.8,
+    delta=0.2,
+    eps=1.0,
+    alpha_max_deg=16.5,
+    ntst=DEFAULT_NTST,
+    ncol=DEFAULT_NCOL,
+    tol=None,
+    dsmax=0.01,
+    nmx=3000,
+    keep_fort8=False,
+) -> dict:
     """Hopf point and periodic branch from it (alpha up to ``alpha_max_deg``) with AUTO-07p.
 
     **Returns** a dict: ``hopf`` {alpha_deg, frequency_rad_s}; ``folds``, ``period_doubling``,
@@ -358,15 +409,23 @@ def run_auto_branch(model: str = "augmented", omega=4.8, delta=0.2, eps=1.0,
     ndim = _model_ndim(model)
     hopf, f8, wall_h = run_hopf(model, omega, delta, eps, ntst, ncol, tol)
     c = _base_constants(ndim, ntst, ncol, tol)
-    c.update(IPS=2, IRS=hopf["label"], ICP=[1, 11, 21], ILP=1, ISP=2, DS=0.0005,
-             DSMIN=1e-8, DSMAX=dsmax, NMX=nmx,
-             PAR={2: omega, 3: delta, 4: eps},
-             UZSTOP={1: [12.0 * DEG2RAD, alpha_max_deg * DEG2RAD]})
+    c.update(
+        IPS=2,
+        IRS=hopf["label"],
+        ICP=[1, 11, 21],
+        ILP=1,
+        ISP=2,
+        DS=0.0005,
+        DSMIN=1e-8,
+        DSMAX=dsmax,
+        NMX=nmx,
+        PAR={2: omega, 3: delta, 4: eps},
+        UZSTOP={1: [12.0 * DEG2RAD, alpha_max_deg * DEG2RAD]},
+    )
     r = _run_exe(exe, c, fort3=f8)
     rows = parse_fort7(r["fort7"])
     sols, types = parse_fort8(r["fort8"]), labelled_types(r["stdout"])
-    pts = {"alpha_deg": [], "period_s": [], "max_beta_deg": [], "max_roll_deg": [],
-           "stable": []}
+    pts = {"alpha_deg": [], "period_s": [], "max_beta_deg": [], "max_roll_deg": [], "stable": []}
     for row in rows:
         cc = row["cols"]
         pts["alpha_deg"].append(cc["PAR(1)"] * RAD2DEG)
@@ -376,7 +435,10 @@ def run_auto_branch(model: str = "augmented", omega=4.8, delta=0.2, eps=1.0,
         pts["stable"].append(row["stable"])
     pts = {k: np.asarray(v) for k, v in pts.items()}
     res = {
-        "model": model, "omega": omega, "delta": delta, "eps": eps,
+        "model": model,
+        "omega": omega,
+        "delta": delta,
+        "eps": eps,
         "hopf": {k: hopf[k] for k in ("alpha_deg", "frequency_rad_s")},
         "folds": _special(sols, types, "LP"),
         "period_doubling": _special(sols, types, "PD"),
@@ -386,8 +448,7 @@ def run_auto_branch(model: str = "augmented", omega=4.8, delta=0.2, eps=1.0,
         "end": types.get(max(sols)) if sols else None,
         "wall_s": wall_h + r["wall_s"],
         "compile_s": compile_s,
-        "settings": {"NTST": ntst, "NCOL": ncol, "IAD": 3, **(tol or TOLERANCES),
-                     "DSMAX": dsmax, "NMX": nmx},
+        "settings": {"NTST": ntst, "NCOL": ncol, "IAD": 3, **(tol or TOLERANCES), "DSMAX": dsmax, "NMX": nmx},
     }
     if keep_fort8:
         res["_fort8"] = r["fort8"]
@@ -395,17 +456,29 @@ def run_auto_branch(model: str = "augmented", omega=4.8, delta=0.2, eps=1.0,
     return res
 
 
-def run_auto_cycle_at(model="basic", alpha_deg=14.3, omega=4.8, delta=0.2, eps=1.0,
-                      ntst=DEFAULT_NTST, ncol=DEFAULT_NCOL):
+def run_auto_cycle_at(
+    model="basic", alpha_deg=14.3, omega=4.8, delta=0.2, eps=1.0, ntst=DEFAULT_NTST, ncol=DEFAULT_NCOL
+):
     """The cycle at one alpha on the branch from the Hopf point (UZ label at ``alpha_deg``);
     for the basic model this is the stable wing-rock cycle."""
     exe, _ = build_executable()
     ndim = _model_ndim(model)
     hopf, f8, _ = run_hopf(model, omega, delta, eps, ntst, ncol)
     c = _base_constants(ndim, ntst, ncol)
-    c.update(IPS=2, IRS=hopf["label"], ICP=[1, 11, 21], ILP=1, ISP=2, DS=0.0005,
-             DSMIN=1e-8, DSMAX=0.01, NMX=3000, PAR={2: omega, 3: delta, 4: eps},
-             UZR={1: alpha_deg * DEG2RAD}, UZSTOP={1: [12.0 * DEG2RAD, 16.5 * DEG2RAD]})
+    c.update(
+        IPS=2,
+        IRS=hopf["label"],
+        ICP=[1, 11, 21],
+        ILP=1,
+        ISP=2,
+        DS=0.0005,
+        DSMIN=1e-8,
+        DSMAX=0.01,
+        NMX=3000,
+        PAR={2: omega, 3: delta, 4: eps},
+        UZR={1: alpha_deg * DEG2RAD},
+        UZSTOP={1: [12.0 * DEG2RAD, 16.5 * DEG2RAD]},
+    )
     r = _run_exe(exe, c, fort3=f8)
     sols, types = parse_fort8(r["fort8"]), labelled_types(r["stdout"])
     rows = {row["lab"]: row for row in parse_fort7(r["fort7"]) if row["lab"]}
@@ -434,9 +507,20 @@ def run_auto_hopf_line(omega_min=3.5, omega_max=6.5, delta=0.2, eps=1.0):
     ghs = []
     for ds in (0.002, -0.002):
         c = _base_constants(6, DEFAULT_NTST, DEFAULT_NCOL)
-        c.update(IPS=1, IRS=hopf["label"], ISW=2, ICP=[1, 2, 11], ISP=2, ILP=1, DS=ds,
-                 DSMIN=1e-8, DSMAX=0.01, NMX=2000, PAR={3: delta, 4: eps},
-                 UZSTOP={2: [omega_min, omega_max]})
+        c.update(
+            IPS=1,
+            IRS=hopf["label"],
+            ISW=2,
+            ICP=[1, 2, 11],
+            ISP=2,
+            ILP=1,
+            DS=ds,
+            DSMIN=1e-8,
+            DSMAX=0.01,
+            NMX=2000,
+            PAR={3: delta, 4: eps},
+            UZSTOP={2: [omega_min, omega_max]},
+        )
         r = _run_exe(exe, c, fort3=f8)
         wall += r["wall_s"]
         sols, types = parse_fort8(r["fort8"]), labelled_types(r["stdout"])
@@ -452,8 +536,16 @@ def run_auto_hopf_line(omega_min=3.5, omega_max=6.5, delta=0.2, eps=1.0):
     return {"gh": uniq, "wall_s": wall}
 
 
-def run_auto_fold_curve(omega_max=6.5, omega_min=3.5, delta=0.2, eps=1.0, ntst=DEFAULT_NTST,
-                        ncol=DEFAULT_NCOL, start_omega=4.8, amp_stop_deg=0.05) -> dict:
+def run_auto_fold_curve(
+    omega_max=6.5,
+    omega_min=3.5,
+    delta=0.2,
+    eps=1.0,
+    ntst=DEFAULT_NTST,
+    ncol=DEFAULT_NCOL,
+    start_omega=4.8,
+    amp_stop_deg=0.05,
+) -> dict:
     """Two-parameter continuation of the folds of cycles in (alpha, omega) with AUTO
     (IPS=2, ISW=2 from each LP label of the branch at ``start_omega``; ICP alpha, omega,
     period), in both directions, up to ``omega_max`` and down to where a fold curve meets
@@ -465,8 +557,7 @@ def run_auto_fold_curve(omega_max=6.5, omega_min=3.5, delta=0.2, eps=1.0, ntst=D
     "max_roll_deg", "end_type"}], "ends": [...], "gh": [...], "wall_s"}.
     """
     exe, _ = build_executable()
-    br = run_auto_branch("augmented", start_omega, delta, eps, ntst=ntst, ncol=ncol,
-                         keep_fort8=True)
+    br = run_auto_branch("augmented", start_omega, delta, eps, ntst=ntst, ncol=ncol, keep_fort8=True)
     wall = br["wall_s"]
     f8 = br["_fort8"]
     blocks = _fort8_blocks(f8)
@@ -477,11 +568,22 @@ def run_auto_fold_curve(omega_max=6.5, omega_min=3.5, delta=0.2, eps=1.0, ntst=D
     for lp in br["folds"]:
         for ds in (0.002, -0.002):
             c = _base_constants(6, ntst, ncol)
-            c.update(IPS=2, IRS=lp["label"], ISW=2, ICP=[1, 2, 11, 21], ILP=1, ISP=2,
-                     DS=ds, DSMIN=1e-8, DSMAX=0.02, NMX=3000, NPR=100000,
-                     PAR={3: delta, 4: eps},
-                     # the aerodynamic data are valid for alpha < 20 deg only
-                     UZSTOP={2: [omega_min, omega_max], 1: [12.0 * DEG2RAD, 20 * DEG2RAD]})
+            c.update(
+                IPS=2,
+                IRS=lp["label"],
+                ISW=2,
+                ICP=[1, 2, 11, 21],
+                ILP=1,
+                ISP=2,
+                DS=ds,
+                DSMIN=1e-8,
+                DSMAX=0.02,
+                NMX=3000,
+                NPR=100000,
+                PAR={3: delta, 4: eps},
+                # the aerodynamic data are valid for alpha < 20 deg only
+                UZSTOP={2: [omega_min, omega_max], 1: [12.0 * DEG2RAD, 20 * DEG2RAD]},
+            )
             try:
                 # AUTO-07p does fold-of-cycles continuation in two runs: from the LP
                 # label it first generates the extended system's starting data (null
@@ -493,8 +595,7 @@ def run_auto_fold_curve(omega_max=6.5, omega_min=3.5, delta=0.2, eps=1.0, ntst=D
                 c1 = dict(c, IRS=max(s0))
                 r = _run_exe(exe, c1, fort3=s0[max(s0)])
             except AutoRunError as e:  # keep going: report what we have
-                curves.append({"start_label": lp["label"], "direction": np.sign(ds),
-                               "error": str(e)[:500]})
+                curves.append({"start_label": lp["label"], "direction": np.sign(ds), "error": str(e)[:500]})
                 continue
             wall += r["wall_s"]
             rows = parse_fort7(r["fort7"])
@@ -512,26 +613,49 @@ def run_auto_fold_curve(omega_max=6.5, omega_min=3.5, delta=0.2, eps=1.0, ntst=D
                 end_type = f"amplitude->0 (Bautin), AUTO end {end_type}"
             elif len(a) and abs(a[-1] - hl_alpha) < 1e-3 and hl["gh"]:
                 g = min(hl["gh"], key=lambda g: abs(g["omega"] - w[-1]))
-                end_type = (f"at the Hopf line next to GH omega={g['omega']:.6f} "
-                            f"(d omega={w[-1] - g['omega']:.1e}), AUTO end {end_type}")
-            curve = {"start_label": lp["label"], "start_alpha_deg": lp["alpha_deg"],
-                     "direction": int(np.sign(ds)), "alpha_deg": a[:cut], "omega": w[:cut],
-                     "period_s": T[:cut], "max_roll_deg": amp[:cut], "end_type": end_type,
-                     "special": [(types[row["lab"]], row["cols"]["PAR(1)"] * RAD2DEG,
-                                  row["cols"]["PAR(2)"]) for row in rows
-                                 if row["lab"] and types.get(row["lab"]) not in (None, "EP")],
-                     "wall_s": r["wall_s"]}
+                end_type = (
+                    f"at the Hopf line next to GH omega={g['omega']:.6f} "
+                    f"(d omega={w[-1] - g['omega']:.1e}), AUTO end {end_type}"
+                )
+            curve = {
+                "start_label": lp["label"],
+                "start_alpha_deg": lp["alpha_deg"],
+                "direction": int(np.sign(ds)),
+                "alpha_deg": a[:cut],
+                "omega": w[:cut],
+                "period_s": T[:cut],
+                "max_roll_deg": amp[:cut],
+                "end_type": end_type,
+                "special": [
+                    (types[row["lab"]], row["cols"]["PAR(1)"] * RAD2DEG, row["cols"]["PAR(2)"])
+                    for row in rows
+                    if row["lab"] and types.get(row["lab"]) not in (None, "EP")
+                ],
+                "wall_s": r["wall_s"],
+            }
             curves.append(curve)
             if cut:
-                ends.append({"alpha_deg": float(a[cut - 1]), "omega": float(w[cut - 1]),
-                             "max_roll_deg": float(amp[cut - 1]), "end_type": end_type})
-    return {"curves": curves, "ends": ends, "gh": hl["gh"], "wall_s": wall,
-            "start_branch": {k: br[k] for k in ("hopf", "folds")}}
+                ends.append(
+                    {
+                        "alpha_deg": float(a[cut - 1]),
+                        "omega": float(w[cut - 1]),
+                        "max_roll_deg": float(amp[cut - 1]),
+                        "end_type": end_type,
+                    }
+                )
+    return {
+        "curves": curves,
+        "ends": ends,
+        "gh": hl["gh"],
+        "wall_s": wall,
+        "start_branch": {k: br[k] for k in ("hopf", "folds")},
+    }
 
 
 # ----------------------------------------------------------------------------------------
 # Script: the reference table
 # ----------------------------------------------------------------------------------------
+
 
 def _fmt_sp(d):
     s = f"alpha={d['alpha_deg']:.9f} deg  T={d['period_s']:.9f} s"
@@ -550,22 +674,28 @@ def main(argv=None):
 
     print("== basic (4-state) model ==")
     b = run_auto_branch("basic")
-    print(f"Hopf: alpha={b['hopf']['alpha_deg']:.9f} deg  "
-          f"omega_H={b['hopf']['frequency_rad_s']:.9f} rad/s   (AUTO {b['wall_s']:.3f} s)")
+    print(
+        f"Hopf: alpha={b['hopf']['alpha_deg']:.9f} deg  "
+        f"omega_H={b['hopf']['frequency_rad_s']:.9f} rad/s   (AUTO {b['wall_s']:.3f} s)"
+    )
     for name in ("folds", "period_doubling", "torus"):
         for d in b[name]:
             print(f"  {name}: {_fmt_sp(d)}")
     for d in run_auto_cycle_at("basic", 14.3):
-        print(f"  cycle at 14.3 deg: T={d['period_s']:.9f} s  peak beta={d['peak_beta_deg']:.6f}"
-              f" deg  peak roll={d['peak_roll_deg']:.6f} deg  stable={d['stable']}")
+        print(
+            f"  cycle at 14.3 deg: T={d['period_s']:.9f} s  peak beta={d['peak_beta_deg']:.6f}"
+            f" deg  peak roll={d['peak_roll_deg']:.6f} deg  stable={d['stable']}"
+        )
 
     print("\n== augmented (6-state) model, delta=0.2, eps=1.0 ==")
     for w in (4.2, 4.5, 4.8, 5.04):
         r = run_auto_branch("augmented", w)
-        print(f"omega={w}: Hopf alpha={r['hopf']['alpha_deg']:.9f} deg "
-              f"omega_H={r['hopf']['frequency_rad_s']:.9f} rad/s; {len(r['folds'])} LP, "
-              f"{len(r['period_doubling'])} PD, {len(r['torus'])} TR; end {r['end']}; "
-              f"AUTO wall {r['wall_s']:.3f} s")
+        print(
+            f"omega={w}: Hopf alpha={r['hopf']['alpha_deg']:.9f} deg "
+            f"omega_H={r['hopf']['frequency_rad_s']:.9f} rad/s; {len(r['folds'])} LP, "
+            f"{len(r['period_doubling'])} PD, {len(r['torus'])} TR; end {r['end']}; "
+            f"AUTO wall {r['wall_s']:.3f} s"
+        )
         for name in ("folds", "period_doubling", "torus"):
             for d in r[name]:
                 print(f"    {name[:4]}: {_fmt_sp(d)}")
@@ -576,19 +706,28 @@ def main(argv=None):
         r = run_auto_branch("augmented", 4.8, ntst=ntst)
         diffs = [abs(a["alpha_deg"] - c["alpha_deg"]) for a, c in zip(r["folds"], ref["folds"])]
         dT = [abs(a["period_s"] - c["period_s"]) for a, c in zip(r["folds"], ref["folds"])]
-        print(f"  NTST={ntst:4d} vs {2 * DEFAULT_NTST}: |d alpha_LP| = "
-              + ", ".join(f"{x:.2e}" for x in diffs) + " deg;  |d T_LP| = "
-              + ", ".join(f"{x:.2e}" for x in dT) + f" s   (wall {r['wall_s']:.3f} s)")
+        print(
+            f"  NTST={ntst:4d} vs {2 * DEFAULT_NTST}: |d alpha_LP| = "
+            + ", ".join(f"{x:.2e}" for x in diffs)
+            + " deg;  |d T_LP| = "
+            + ", ".join(f"{x:.2e}" for x in dT)
+            + f" s   (wall {r['wall_s']:.3f} s)"
+        )
     tight = run_auto_branch("augmented", 4.8, tol=dict(EPSL=1e-12, EPSU=1e-12, EPSS=1e-10))
     diffs = [abs(a["alpha_deg"] - c["alpha_deg"]) for a, c in zip(tight["folds"], ref["folds"])]
-    print("  NTST=%d, EPSL=EPSU=1e-12, EPSS=1e-10 vs NTST=%d: |d alpha_LP| = %s deg"
-          % (DEFAULT_NTST, 2 * DEFAULT_NTST, ", ".join(f"{x:.2e}" for x in diffs)))
+    print(
+        f"  NTST={DEFAULT_NTST}, EPSL=EPSU=1e-12, EPSS=1e-10 vs NTST={2 * DEFAULT_NTST}: |d alpha_LP| = "
+        + ", ".join(f"{x:.2e}" for x in diffs)
+        + " deg"
+    )
 
     print("\n== sweep, 64 omegas in [4.2, 5.2] ==")
     res, wall = run_auto_sweep(np.linspace(4.2, 5.2, 64))
     nf = [len(r["folds"]) for r in res]
-    print(f"  total {wall:.2f} s ({sum(r['wall_s'] for r in res):.2f} s inside AUTO), "
-          f"{wall / 64 * 1e3:.1f} ms per branch; fold counts: {nf}")
+    print(
+        f"  total {wall:.2f} s ({sum(r['wall_s'] for r in res):.2f} s inside AUTO), "
+        f"{wall / 64 * 1e3:.1f} ms per branch; fold counts: {nf}"
+    )
 
     print("\n== fold-of-cycles curve in (alpha, omega) ==")
     fc = run_auto_fold_curve()
@@ -596,15 +735,16 @@ def main(argv=None):
         if "error" in c:
             print(f"  from LP{c['start_label']} dir {c['direction']}: AUTO error")
             continue
-        print(f"  from LP{c['start_label']} (alpha={c['start_alpha_deg']:.6f}) dir "
-              f"{c['direction']:+d}: {len(c['omega'])} points, omega "
-              f"{c['omega'].min():.4f}..{c['omega'].max():.4f}, alpha "
-              f"{c['alpha_deg'].min():.4f}..{c['alpha_deg'].max():.4f} deg, "
-              f"end: {c['end_type']} at alpha={c['alpha_deg'][-1]:.6f} omega="
-              f"{c['omega'][-1]:.6f} (roll {c['max_roll_deg'][-1]:.3g} deg); {c['special']}")
+        print(
+            f"  from LP{c['start_label']} (alpha={c['start_alpha_deg']:.6f}) dir "
+            f"{c['direction']:+d}: {len(c['omega'])} points, omega "
+            f"{c['omega'].min():.4f}..{c['omega'].max():.4f}, alpha "
+            f"{c['alpha_deg'].min():.4f}..{c['alpha_deg'].max():.4f} deg, "
+            f"end: {c['end_type']} at alpha={c['alpha_deg'][-1]:.6f} omega="
+            f"{c['omega'][-1]:.6f} (roll {c['max_roll_deg'][-1]:.3g} deg); {c['special']}"
+        )
     for g in fc["gh"]:
-        print(f"  GH (Bautin) on the Hopf line: alpha={g['alpha_deg']:.9f} deg "
-              f"omega={g['omega']:.9f}")
+        print(f"  GH (Bautin) on the Hopf line: alpha={g['alpha_deg']:.9f} deg omega={g['omega']:.9f}")
     print(f"  fold curve wall (AUTO processes): {fc['wall_s']:.3f} s")
     return 0
 

@@ -76,10 +76,14 @@ def main(argv=None) -> None:
         basis = jnp.eye(zt.shape[0])[:, :, None] * jnp.ones_like(zt)[None]  # (n + 2, n + 2, B)
         return jax.vmap(lambda e: jax.jvp(lambda w: problem.residual(w, params), (zt,), (e,))[1])(basis)
 
-    print(f"residual + Jacobian of the {problem.n}-state shooting map, {problem.integrator.n_steps} Dopri8 steps, "
-          f"jax {jax.__version__}, {jax.devices()[0].platform}")
-    print(f"{'B':>5} {'single [us/member]':>19} {'batch-major':>12} {'batch-minor':>12} "
-          f"{'single/major':>13} {'single/minor':>13} {'major/minor':>12}")
+    print(
+        f"residual + Jacobian of the {problem.n}-state shooting map, {problem.integrator.n_steps} Dopri8 steps, "
+        f"jax {jax.__version__}, {jax.devices()[0].platform}"
+    )
+    print(
+        f"{'B':>5} {'single [us/member]':>19} {'batch-major':>12} {'batch-minor':>12} "
+        f"{'single/major':>13} {'single/minor':>13} {'major/minor':>12}"
+    )
     for size in sizes:
         z, omega = members(size)
         t_single = timed(single, z[0], omega[0])
@@ -90,8 +94,10 @@ def main(argv=None) -> None:
         scale = np.max(np.abs(jac_major))
         assert np.max(np.abs(jac_major - jac_minor)) <= 1e-12 * scale, "the layouts disagree"
         assert np.max(np.abs(np.asarray(single(z[0], omega[0])) - jac_major[0])) <= 1e-12 * scale
-        print(f"{size:>5} {1e6 * t_single:>19.1f} {1e6 * t_major:>12.1f} {1e6 * t_minor:>12.1f} "
-              f"{t_single / t_major:>13.2f} {t_single / t_minor:>13.2f} {t_major / t_minor:>12.2f}")
+        print(
+            f"{size:>5} {1e6 * t_single:>19.1f} {1e6 * t_major:>12.1f} {1e6 * t_minor:>12.1f} "
+            f"{t_single / t_major:>13.2f} {t_single / t_minor:>13.2f} {t_major / t_minor:>12.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -56,7 +56,9 @@ def fresh_process(cache_dir, *args):
     add the fold sensitivities) with the compilation cache in ``cache_dir``."""
     env = dict(os.environ, WINGROCK_JAX_CACHE=cache_dir)
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "wingrock_jax.cli", "branch", *args], env=env, check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "wingrock_jax.cli", "branch", *args], env=env, check=True, capture_output=True
+    )
     return time.perf_counter() - t
 
 
@@ -71,11 +73,19 @@ def main() -> None:
         cached = fresh_process(cache)
         cached_json = fresh_process(cache, "--json", os.devnull)  # compiles the sensitivities
         cached_json = fresh_process(cache, "--json", os.devnull)
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}, {jax.devices()[0].platform}")
-    print(f"nominal branch: {len(br)} points, folds at {[round(sp.lam, 9) for sp in br.folds]} deg "
-          f"(AUTO-07p {AUTO_FOLDS}; max |diff| {max(abs(a.lam - b) for a, b in zip(br.folds, AUTO_FOLDS)):.1e} deg)")
-    rows = [("fixed-step Dopri8 (ours), warm", warm), ("fresh process, cache warm", cached), ("fresh process, cold", cold),
-            ("fresh process --json (sensitivities), cache warm", cached_json)]
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}, {jax.devices()[0].platform}"
+    )
+    print(
+        f"nominal branch: {len(br)} points, folds at {[round(sp.lam, 9) for sp in br.folds]} deg "
+        f"(AUTO-07p {AUTO_FOLDS}; max |diff| {max(abs(a.lam - b) for a, b in zip(br.folds, AUTO_FOLDS)):.1e} deg)"
+    )
+    rows = [
+        ("fixed-step Dopri8 (ours), warm", warm),
+        ("fresh process, cache warm", cached),
+        ("fresh process, cold", cold),
+        ("fresh process --json (sensitivities), cache warm", cached_json),
+    ]
     if not args.skip_diffrax:
         t = time.perf_counter()
         dbr = diffrax_branch()

@@ -18,7 +18,9 @@ def main() -> None:
             br = wr.wing_rock_branch(n_steps=n_steps, options=wr.wingrock.problem.default_options(newton_tol=tol))
             rows.append((n_steps, tol, [(sp.lam, sp.period) for sp in br.folds]))
     ref = rows[-1][2]
-    print(f"{'steps':>5s} {'newton_tol':>10s} {'fold 1 alpha':>16s} {'fold 2 alpha':>16s} {'|dalpha| vs finest':>19s} {'|dT| vs finest':>15s} {'|dalpha| vs AUTO':>17s}")
+    print(
+        f"{'steps':>5s} {'newton_tol':>10s} {'fold 1 alpha':>16s} {'fold 2 alpha':>16s} {'|dalpha| vs finest':>19s} {'|dT| vs finest':>15s} {'|dalpha| vs AUTO':>17s}"
+    )
     for n, tol, folds in rows:
         da = max(abs(f[0] - r[0]) for f, r in zip(folds, ref))
         dt = max(abs(f[1] - r[1]) for f, r in zip(folds, ref))

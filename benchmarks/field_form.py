@@ -73,8 +73,9 @@ def measure(field):
         return jax.jacfwd(lambda w: problem.with_reference(z).residual(w, p))(z)
 
     rng = np.random.default_rng(0)
-    z = jnp.asarray(np.concatenate([rng.uniform(-1, 1, (BATCH, 3)), np.full((BATCH, 1), 5.9),
-                                    np.full((BATCH, 1), 0.3)], axis=1))
+    z = jnp.asarray(
+        np.concatenate([rng.uniform(-1, 1, (BATCH, 3)), np.full((BATCH, 1), 5.9), np.full((BATCH, 1), 0.3)], axis=1)
+    )
     params = {"a": jnp.linspace(0.25, 0.35, BATCH)}
     start = time.perf_counter()
     batch = jax.jit(jax.vmap(jacobian)).lower(z, params).compile()

@@ -62,8 +62,10 @@ def main() -> int:
         down, up = jax_curve(fold, params)
         times.append(time.perf_counter() - t0)
     t_jax = statistics.median(times)
-    print(f"wingrock-jax: {len(down) + len(up) - 1} points, ω {down.end['omega']:.9f} (Bautin) .. {up.p2[-1]:.6f}; "
-          f"first call (compile included) {first:.2f} s, warm median {t_jax * 1e3:.1f} ms")
+    print(
+        f"wingrock-jax: {len(down) + len(up) - 1} points, ω {down.end['omega']:.9f} (Bautin) .. {up.p2[-1]:.6f}; "
+        f"first call (compile included) {first:.2f} s, warm median {t_jax * 1e3:.1f} ms"
+    )
 
     if not auto_runner.auto_available():
         print(auto_runner.NOT_AVAILABLE_MESSAGE)
@@ -75,7 +77,9 @@ def main() -> int:
     n_auto = sum(len(c["omega"]) for c in curves)
     print(f"AUTO-07p:     {n_auto} points (NTST=100, NCOL=4), LP label {label}, both directions: {t_auto:.2f} s")
     for c in curves:
-        print(f"   direction {c['direction']:+d}: ω {c['omega'][0]:.4f} -> {c['omega'][-1]:.6f}, end {c['end_type'][:70]}")
+        print(
+            f"   direction {c['direction']:+d}: ω {c['omega'][0]:.4f} -> {c['omega'][-1]:.6f}, end {c['end_type'][:70]}"
+        )
     print(f"speed-up (AUTO / wingrock-jax, warm): {t_auto / t_jax:.1f}x")
 
     problem = wr.wing_rock_problem("augmented")
@@ -87,12 +91,16 @@ def main() -> int:
             d = abs(relocated_alpha(problem, down, up, float(w)) - a)
             diffs.append(d)
             worst = max(worst, (d, float(w)))
-    print(f"accuracy: max |Δα| at {len(diffs)} matching ω = {worst[0]:.2e} deg (at ω = {worst[1]:.4f}), "
-          f"median {np.median(diffs):.2e} deg")
+    print(
+        f"accuracy: max |Δα| at {len(diffs)} matching ω = {worst[0]:.2e} deg (at ω = {worst[1]:.4f}), "
+        f"median {np.median(diffs):.2e} deg"
+    )
     gh = min(fc["gh"], key=lambda g: abs(g["omega"] - down.end["omega"]))
-    print(f"Bautin point: wingrock-jax ω = {down.end['omega']:.9f}, AUTO GH ω = {gh['omega']:.9f}, "
-          f"|Δω| = {abs(down.end['omega'] - gh['omega']):.1e}; AUTO's fold curve itself stops at ω = "
-          f"{min(c['omega'][-1] for c in curves):.6f}, ours at {down.p2[-1]:.6f} (roll {down.peak_roll_deg[-1]:.2f} deg)")
+    print(
+        f"Bautin point: wingrock-jax ω = {down.end['omega']:.9f}, AUTO GH ω = {gh['omega']:.9f}, "
+        f"|Δω| = {abs(down.end['omega'] - gh['omega']):.1e}; AUTO's fold curve itself stops at ω = "
+        f"{min(c['omega'][-1] for c in curves):.6f}, ours at {down.p2[-1]:.6f} (roll {down.peak_roll_deg[-1]:.2f} deg)"
+    )
     return 0
 
 

@@ -30,17 +30,17 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import auto_zoo  # noqa: E402
 import equinox as eqx  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-
-import auto_zoo  # noqa: E402
 import peers  # noqa: E402
+
 from wingrock_jax.continuation import continuation  # noqa: E402
-from wingrock_jax.results import Status  # noqa: E402
 from wingrock_jax.field_sweep import SHIFT, field_pipeline, field_sweep  # noqa: E402
 from wingrock_jax.integrators import FixedStepRK  # noqa: E402
 from wingrock_jax.multiple_shooting import MAX_SEGMENT_GROWTH, partition  # noqa: E402
+from wingrock_jax.results import Status  # noqa: E402
 
 T_MAX = 30.0  # AUTO-07p's period bound in auto_zoo
 PERIODS = (3.37, 5.0, 8.0, 10.0, 13.0, 15.0, 20.0, 25.0)
@@ -112,14 +112,19 @@ def main(argv=None) -> int:
     steps_list = [int(a) for a in (argv if argv is not None else sys.argv[1:])] or [512, 1024]
     auto = auto_zoo.run_system(next(s for s in auto_zoo.SYSTEMS if s.name == "lorenz"))
     a_points = {p["type"]: p["param"] for p in auto["cycles"][0]}
-    print(f"AUTO-07p: LP at r = {a_points['LP']:.10f}, period bound {T_MAX:g} at r = {a_points['UZ']:.10f}; "
-          f"Sparrow (1982): r_h = 13.926557")
+    print(
+        f"AUTO-07p: LP at r = {a_points['LP']:.10f}, period bound {T_MAX:g} at r = {a_points['UZ']:.10f}; "
+        f"Sparrow (1982): r_h = 13.926557"
+    )
     for steps in steps_list:
         out = homoclinic_end(steps)
         print(f"\n{steps} Dopri8 steps per period ({out['seconds']:.0f} s, compiling included):")
         for m, count, r, t, why in out["stages"]:
-            print(f"  stage of {m} segments: {count} points, to r = {r:.12f}, T = {t:.6f}: {why}" if m else
-                  f"  ended at r = {r:.12f}, T = {t:.6f}: {why}")
+            print(
+                f"  stage of {m} segments: {count} points, to r = {r:.12f}, T = {t:.6f}: {why}"
+                if m
+                else f"  ended at r = {r:.12f}, T = {t:.6f}: {why}"
+            )
         for t, r in out["r_at"].items():
             print(f"  T >= {t:5.2f}: r = {r:.12f}  r - AUTO's LP = {r - a_points['LP']:+.1e}")
     return 0

@@ -91,9 +91,11 @@ def best_time(f, *args, repeat=20):
 
 
 def main():
-    print(f"{'field':>7} {'m':>3} {'mult':>6} | {'step block/dense':>16} {'solve block/dense':>17} | "
-          f"{'residual dense':>14} {'block':>9} | {'start err dense':>15} {'block':>9} | {'mult err dense':>14} {'block':>9} | "
-          f"{'backward dense':>14} {'block':>9}")
+    print(
+        f"{'field':>7} {'m':>3} {'mult':>6} | {'step block/dense':>16} {'solve block/dense':>17} | "
+        f"{'residual dense':>14} {'block':>9} | {'start err dense':>15} {'block':>9} | {'mult err dense':>14} {'block':>9} | "
+        f"{'backward dense':>14} {'block':>9}"
+    )
     for (field, (vector_field, rotation)), m in ((f, m) for f in FIELDS.items() for m in (8, 16, 32)):
         single = PeriodicOrbitProblem(vector_field, 3, "lam", phase_index=0, integrator=FixedStepRK(96))
         problem = multiple_shooting_problem(single, np.full(m, 1 / m))
@@ -117,12 +119,20 @@ def main():
                 a = np.vstack([np.asarray(jac), np.asarray(ROW_LAM(problem))])
                 x = np.asarray(solve_only(jac, b))
                 backward = np.max(np.abs(a @ x - np.asarray(b))) / (np.max(np.abs(a).sum(1)) * np.max(np.abs(x)))
-                out[name] = (best_time(step, z0, lam), best_time(solve_only, jac, f), residual, start_err,
-                             abs(mu / mu_exact - 1), backward)
+                out[name] = (
+                    best_time(step, z0, lam),
+                    best_time(solve_only, jac, f),
+                    residual,
+                    start_err,
+                    abs(mu / mu_exact - 1),
+                    backward,
+                )
             d, b = out["dense"], out["block"]
-            print(f"{field:>7} {m:>3} {target:>6.0e} | {b[0] / d[0]:>16.2f} {b[1] / d[1]:>17.2f} | {d[2]:>14.1e} {b[2]:>9.1e} | "
-                  f"{d[3]:>15.1e} {b[3]:>9.1e} | {d[4]:>14.1e} {b[4]:>9.1e} | {d[5]:>14.1e} {b[5]:>9.1e}   "
-                  f"(step {d[0] * 1e3:.2f}/{b[0] * 1e3:.2f} ms, solve {d[1] * 1e6:.0f}/{b[1] * 1e6:.0f} us)")
+            print(
+                f"{field:>7} {m:>3} {target:>6.0e} | {b[0] / d[0]:>16.2f} {b[1] / d[1]:>17.2f} | {d[2]:>14.1e} {b[2]:>9.1e} | "
+                f"{d[3]:>15.1e} {b[3]:>9.1e} | {d[4]:>14.1e} {b[4]:>9.1e} | {d[5]:>14.1e} {b[5]:>9.1e}   "
+                f"(step {d[0] * 1e3:.2f}/{b[0] * 1e3:.2f} ms, solve {d[1] * 1e6:.0f}/{b[1] * 1e6:.0f} us)"
+            )
 
 
 if __name__ == "__main__":

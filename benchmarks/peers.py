@@ -31,12 +31,13 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-import wingrock_jax  # noqa: E402,F401  (switches float64 on before auto_zoo builds its fields)
 import auto_runner as ar  # noqa: E402
 import auto_zoo  # noqa: E402
+
+import wingrock_jax  # noqa: E402,F401  (switches float64 on before auto_zoo builds its fields)
+from wingrock_jax.cycle_branches import PERIOD_BOUND  # noqa: E402
 from wingrock_jax.field_sweep import cycle_options, field_pipeline, field_sweep  # noqa: E402
 from wingrock_jax.field_switching import switched_cycles  # noqa: E402
-from wingrock_jax.cycle_branches import PERIOD_BOUND  # noqa: E402
 
 TOL = 1e-7  # parameter agreement required of every special point
 KINDS = {"LP": "fold", "PD": "period_doubling", "TR": "torus"}
@@ -57,8 +58,14 @@ def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
     unstable, the resolution raised where they need it; ``switched_cycles`` at depth 0)."""
     lo, hi = system.range
     steps = {} if system.max_step is None else {"ds_max": system.max_step}
-    pipeline = field_pipeline(system.field, system.ndim, system.parameter, lo, hi,
-                              options=cycle_options(lo, hi, max_points=system.max_points, **steps))
+    pipeline = field_pipeline(
+        system.field,
+        system.ndim,
+        system.parameter,
+        lo,
+        hi,
+        options=cycle_options(lo, hi, max_points=system.max_points, **steps),
+    )
     max_period = system.max_period or math.inf
     x0 = start_state(system)
     times = []
@@ -70,21 +77,37 @@ def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
     cycles = []
     for tree in trees:
         branch = tree[0].branch if tree else None
-        found = [] if branch is None else [
-            {"type": sp.kind, "param": float(sp.lam), "period": float(sp.period), "status": sp.status}
-            for sp in branch.special_points if sp.kind in KINDS.values()
-        ]
+        found = (
+            []
+            if branch is None
+            else [
+                {"type": sp.kind, "param": float(sp.lam), "period": float(sp.period), "status": sp.status}
+                for sp in branch.special_points
+                if sp.kind in KINDS.values()
+            ]
+        )
         # a point flagged "inaccurate" (its bracket's accuracy estimates above tolerance) makes no
         # claim: listed apart, not matched
         points = [p for p in found if p["status"] != "inaccurate"]
         if branch is not None and branch.termination == PERIOD_BOUND:
-            points.append({"type": HOMOCLINIC, "param": float(branch.lam[-1]), "period": float(branch.period[-1]),
-                           "status": PERIOD_BOUND})
-        cycles.append({"points": points, "termination": None if branch is None else branch.termination,
-                       "end": None if branch is None else branch_end(branch),
-                       "shooting": [] if branch is None else branch.metadata["shooting"],
-                       "inaccurate": [p for p in found if p["status"] == "inaccurate"],
-                       "unconfirmed": [] if branch is None else branch.metadata["unconfirmed"]})
+            points.append(
+                {
+                    "type": HOMOCLINIC,
+                    "param": float(branch.lam[-1]),
+                    "period": float(branch.period[-1]),
+                    "status": PERIOD_BOUND,
+                }
+            )
+        cycles.append(
+            {
+                "points": points,
+                "termination": None if branch is None else branch.termination,
+                "end": None if branch is None else branch_end(branch),
+                "shooting": [] if branch is None else branch.metadata["shooting"],
+                "inaccurate": [p for p in found if p["status"] == "inaccurate"],
+                "unconfirmed": [] if branch is None else branch.metadata["unconfirmed"],
+            }
+        )
     hopf = [{"param": float(h.lam), "period": 2 * math.pi / float(h.frequency)} for h in member.hopf]
     return {"hopf": hopf, "cycles": cycles}, times[0], times[1]
 
@@ -94,8 +117,11 @@ def auto_points(system: auto_zoo.System, points: list[dict]) -> list[dict]:
     the period bound, that end is the homoclinic one (``HOMOCLINIC``), and an LP at its
     parameter (within ``TOL``: the parameter constant to AUTO's digits while the period grows,
     its last digits turning over) is that end, not a fold: it is reported as the end."""
-    bound = [p for p in points if p["type"] == "UZ" and system.max_period
-             and abs(p["period"] - system.max_period) <= 1e-6 * system.max_period]
+    bound = [
+        p
+        for p in points
+        if p["type"] == "UZ" and system.max_period and abs(p["period"] - system.max_period) <= 1e-6 * system.max_period
+    ]
     out = []
     for p in points:
         if p["type"] == "LP" and any(abs(p["param"] - b["param"]) <= TOL for b in bound):
@@ -110,9 +136,12 @@ def auto_points(system: auto_zoo.System, points: list[dict]) -> list[dict]:
 def branch_end(branch) -> dict:
     """Where a cycle branch ended: ``{"param", "period", "max_multiplier", "limit"}``, ``limit``
     the parameter its period grows without bound towards (:func:`infinite_period_limit`), or None."""
-    return {"param": float(branch.lam[-1]), "period": float(branch.period[-1]),
-            "max_multiplier": float(np.abs(branch.multipliers[:, 1:]).max()),
-            "limit": infinite_period_limit(np.asarray(branch.period), np.asarray(branch.lam))}
+    return {
+        "param": float(branch.lam[-1]),
+        "period": float(branch.period[-1]),
+        "max_multiplier": float(np.abs(branch.multipliers[:, 1:]).max()),
+        "limit": infinite_period_limit(np.asarray(branch.period), np.asarray(branch.lam)),
+    }
 
 
 def infinite_period_limit(period, lam, kappas=np.geomspace(0.05, 50.0, 2000)):
@@ -197,35 +226,49 @@ def main(argv=None) -> int:
         result = compare(system, auto, ours)
         ok = not result["missed"] and not result["extra"] and result["worst"] <= TOL
         agree += ok
-        print(f"\n{system.name} ({system.parameter} in {system.range}): "
-              f"{'agrees' if ok else 'DISAGREES'} with AUTO-07p; worst |d{system.parameter}| = {result['worst']:.1e}")
-        print(f"  AUTO-07p {auto['wall_s']:.3f} s | wingrock-jax first call {first:.2f} s, "
-              f"second {second:.3f} s ({auto['wall_s'] / second:.1f}x AUTO's speed)")
+        print(
+            f"\n{system.name} ({system.parameter} in {system.range}): "
+            f"{'agrees' if ok else 'DISAGREES'} with AUTO-07p; worst |d{system.parameter}| = {result['worst']:.1e}"
+        )
+        print(
+            f"  AUTO-07p {auto['wall_s']:.3f} s | wingrock-jax first call {first:.2f} s, "
+            f"second {second:.3f} s ({auto['wall_s'] / second:.1f}x AUTO's speed)"
+        )
         for kind, a, o in result["matched"]:
-            print(f"  {kind:16s} AUTO {a['param']:.10f}  wingrock {o['param']:.10f}  "
-                  f"d = {o['param'] - a['param']:+.1e}  {o.get('status', '')}"
-                  + (f" (AUTO labels it {a['auto_label']}, at period {a['period']:.2f})" if "auto_label" in a else ""))
+            print(
+                f"  {kind:16s} AUTO {a['param']:.10f}  wingrock {o['param']:.10f}  "
+                f"d = {o['param'] - a['param']:+.1e}  {o.get('status', '')}"
+                + (f" (AUTO labels it {a['auto_label']}, at period {a['period']:.2f})" if "auto_label" in a else "")
+            )
         for a in result["missed"]:
             print(f"  {a['type']:16s} AUTO {a['param']:.10f}  not found by wingrock-jax")
         for o in result["extra"]:
             print(f"  {o['type']:16s} wingrock {o['param']:.10f} ({o['status']}): not found by AUTO-07p")
         for k, c in enumerate(ours["cycles"]):
             stages = " + ".join(f"{st['method']}({st['segments']})" for st in c["shooting"])
-            print(f"  cycles from Hopf point {k}: {c['termination']} (stages {stages}; "
-                  f"{len(c['unconfirmed'])} unconfirmed brackets)")
+            print(
+                f"  cycles from Hopf point {k}: {c['termination']} (stages {stages}; "
+                f"{len(c['unconfirmed'])} unconfirmed brackets)"
+            )
             for p in c["inaccurate"]:
-                print(f"    {p['type']} at {system.parameter} = {p['param']:.10f}, period {p['period']:.4f}: flagged "
-                      f"inaccurate (not a claim; not matched)")
+                print(
+                    f"    {p['type']} at {system.parameter} = {p['param']:.10f}, period {p['period']:.4f}: flagged "
+                    f"inaccurate (not a claim; not matched)"
+                )
             end = c["end"]
             if end is not None:
-                print(f"    last point {system.parameter} = {end['param']:.10f}, period {end['period']:.6f}, "
-                      f"max |mu| {end['max_multiplier']:.1e}")
+                print(
+                    f"    last point {system.parameter} = {end['param']:.10f}, period {end['period']:.6f}, "
+                    f"max |mu| {end['max_multiplier']:.1e}"
+                )
             if end is not None and end["limit"] is not None:
                 lim = end["limit"]
                 a_end = [p["param"] for p in auto["cycles"][k] if p["type"] == "UZ"] if k < len(auto["cycles"]) else []
                 versus = f"; AUTO's period bound at {a_end[-1]:.10f}" if a_end else ""
-                print(f"    period growing without bound towards {system.parameter} = {lim['param']:.10f} "
-                      f"(fit of exp(-{lim['kappa']:.3f} T), last-quarter spread {lim['spread']:.1e}){versus}")
+                print(
+                    f"    period growing without bound towards {system.parameter} = {lim['param']:.10f} "
+                    f"(fit of exp(-{lim['kappa']:.3f} T), last-quarter spread {lim['spread']:.1e}){versus}"
+                )
     print(f"\n{agree} of {len(systems)} systems agree with AUTO-07p within {TOL:g} in every special point")
     return 0
 
@@ -239,8 +282,11 @@ if __name__ == "__main__" and "--switching" not in sys.argv:
 # leaving their branch points and period doublings, against AUTO-07p's ISW=-1 restarts
 # (``auto_zoo.run_switching``). ``python benchmarks/peers.py --switching [NAME ...]``.
 SWITCH_KINDS = {"BP": "branch_point", "LP": "fold", "PD": "period_doubling", "TR": "torus"}
-SWITCHING = (("unstable_bautin", 0, ("BP", "PD")), ("symmetric_pitchfork", 1, ("BP", "PD")),
-             ("rossler", 3, ("PD",)))  # (system, depth, kinds switched at)
+SWITCHING = (
+    ("unstable_bautin", 0, ("BP", "PD")),
+    ("symmetric_pitchfork", 1, ("BP", "PD")),
+    ("rossler", 3, ("PD",)),
+)  # (system, depth, kinds switched at)
 
 
 def run_switched(system: auto_zoo.System, depth: int, kinds) -> tuple[list, float, dict]:
@@ -252,26 +298,43 @@ def run_switched(system: auto_zoo.System, depth: int, kinds) -> tuple[list, floa
     (member,) = field_sweep(pipeline, [dict(system.params)], start_state(system))
     trees = switched_cycles(pipeline, member, depth=depth, kinds=tuple(SWITCH_KINDS[k] for k in kinds))
     seconds = time.perf_counter() - t0
-    single = [{"points": [(sp.kind, float(sp.lam)) for sp in b.special_points], "termination": b.termination,
-               "last": float(b.lam[-1]), "max_multiplier": float(abs(b.multipliers[:, 1:]).max())}
-              for b in member.branches if b is not None]
+    single = [
+        {
+            "points": [(sp.kind, float(sp.lam)) for sp in b.special_points],
+            "termination": b.termination,
+            "last": float(b.lam[-1]),
+            "max_multiplier": float(abs(b.multipliers[:, 1:]).max()),
+        }
+        for b in member.branches
+        if b is not None
+    ]
     out = []
     for tree in trees:
         base = len(out)
         for cycle in tree:
             b = cycle.branch
             parent = b.metadata.get("parent")
-            out.append({"parent": None if parent is None else base + parent, "origin": b.metadata.get("origin"),
-                        "points": [{"type": sp.kind, "param": float(sp.lam), "period": float(sp.period),
-                                    "status": sp.status} for sp in b.special_points],
-                        "shooting": [(r["method"], r["segments"]) for r in b.metadata["shooting"]],
-                        "max_multiplier": float(abs(b.multipliers[:, 1:]).max()), "termination": b.termination})
+            out.append(
+                {
+                    "parent": None if parent is None else base + parent,
+                    "origin": b.metadata.get("origin"),
+                    "points": [
+                        {"type": sp.kind, "param": float(sp.lam), "period": float(sp.period), "status": sp.status}
+                        for sp in b.special_points
+                    ],
+                    "shooting": [(r["method"], r["segments"]) for r in b.metadata["shooting"]],
+                    "max_multiplier": float(abs(b.multipliers[:, 1:]).max()),
+                    "termination": b.termination,
+                }
+            )
     return out, seconds, single
 
 
 def compare_switched(auto_branches: list, ours: list) -> dict:
     """Every special point of every AUTO branch against ours (by type, nearest within 1e-3)."""
-    a_points = [p | {"type": SWITCH_KINDS[p["type"]]} for b in auto_branches for p in b["points"] if p["type"] in SWITCH_KINDS]
+    a_points = [
+        p | {"type": SWITCH_KINDS[p["type"]]} for b in auto_branches for p in b["points"] if p["type"] in SWITCH_KINDS
+    ]
     o_points = [p for b in ours for p in b["points"]]
     pairs = _pair(a_points, o_points, typed=True)
     matched = [(a["type"], a, o) for a, o in pairs if o is not None]
@@ -294,29 +357,45 @@ def main_switching(names) -> int:
         result = compare_switched(auto["branches"], ours)
         ok = not result["missed"] and not result["extra"] and result["worst"] <= TOL
         agree += ok
-        print(f"\n{name} ({system.parameter} in {system.range}, switching at {'/'.join(kinds)} to depth {depth}): "
-              f"{'agrees' if ok else 'DISAGREES'} with AUTO-07p; worst |d{system.parameter}| = {result['worst']:.1e}")
+        print(
+            f"\n{name} ({system.parameter} in {system.range}, switching at {'/'.join(kinds)} to depth {depth}): "
+            f"{'agrees' if ok else 'DISAGREES'} with AUTO-07p; worst |d{system.parameter}| = {result['worst']:.1e}"
+        )
         print(f"  AUTO-07p {auto['wall_s']:.3f} s | wingrock-jax {seconds:.1f} s (first call, compiling included)")
         for kind, a, o in result["matched"]:
-            print(f"  {kind:16s} AUTO {a['param']:.10f}  wingrock {o['param']:.10f}  d = {o['param'] - a['param']:+.1e}"
-                  f"  period {o['period']:.6f}  {o['status']}")
+            print(
+                f"  {kind:16s} AUTO {a['param']:.10f}  wingrock {o['param']:.10f}  d = {o['param'] - a['param']:+.1e}"
+                f"  period {o['period']:.6f}  {o['status']}"
+            )
         for a in result["missed"]:
             print(f"  {a['type']:16s} AUTO {a['param']:.10f}  not found by wingrock-jax")
         for o in result["extra"]:
             print(f"  {o['type']:16s} wingrock {o['param']:.10f} ({o['status']}): not found by AUTO-07p")
         for k, b in enumerate(ours):
-            came = "" if b["parent"] is None else f" from branch {b['parent']}'s {b['origin']['type']} at {b['origin']['param']:.8f}"
-            print(f"  branch {k}{came}: shooting {b['shooting']}, max |mu| {b['max_multiplier']:.1e}, {b['termination']}")
+            came = (
+                ""
+                if b["parent"] is None
+                else f" from branch {b['parent']}'s {b['origin']['type']} at {b['origin']['param']:.8f}"
+            )
+            print(
+                f"  branch {k}{came}: shooting {b['shooting']}, max |mu| {b['max_multiplier']:.1e}, {b['termination']}"
+            )
         for b in single:
-            print(f"  single shooting alone (the batch program): {b['points']}, {b['termination']} at "
-                  f"{system.parameter} = {b['last']:.6f}, max |mu| {b['max_multiplier']:.1e}")
+            print(
+                f"  single shooting alone (the batch program): {b['points']}, {b['termination']} at "
+                f"{system.parameter} = {b['last']:.6f}, max |mu| {b['max_multiplier']:.1e}"
+            )
         pds = sorted(o["param"] for _, _, o in result["matched"] if o["type"] == "period_doubling")
         if len(pds) >= 3:
             ratios = [(pds[i + 1] - pds[i]) / (pds[i + 2] - pds[i + 1]) for i in range(len(pds) - 2)]
             a_pds = sorted(a["param"] for _, a, _ in result["matched"] if a["type"] == "period_doubling")
             a_ratios = [(a_pds[i + 1] - a_pds[i]) / (a_pds[i + 2] - a_pds[i + 1]) for i in range(len(a_pds) - 2)]
-            print("  Feigenbaum ratios (4.669...): wingrock " + ", ".join(f"{r:.4f}" for r in ratios)
-                  + " | AUTO " + ", ".join(f"{r:.4f}" for r in a_ratios))
+            print(
+                "  Feigenbaum ratios (4.669...): wingrock "
+                + ", ".join(f"{r:.4f}" for r in ratios)
+                + " | AUTO "
+                + ", ".join(f"{r:.4f}" for r in a_ratios)
+            )
     print(f"\n{agree} of {len(runs)} switching runs agree with AUTO-07p within {TOL:g} in every special point")
     return 0
 

@@ -36,7 +36,7 @@ _m, _b, _S, _V, _rho, _g = 2154.0, 6.10, 40.18, 71.25, 1.2256, 9.81
 _ix, _iz, _ixz = 2182.0, 25430.0, 1615.0
 _k1 = _rho * _S * _V / _m
 _k2 = _k1 * _b / (2 * _V)
-_q = 0.5 * _rho * _V ** 2
+_q = 0.5 * _rho * _V**2
 _i1, _i2 = _ixz / _ix, _ixz / _iz
 _e = 1 - _i1 * _i2
 _k3 = _q * _S * _b / _e
@@ -48,19 +48,18 @@ RTOL = ATOL = 1e-10
 
 def coefficients(alpha):
     """Rows of F and the cubic coefficients at alpha (rad)."""
-    yp = 0.014 + 0.505 * alpha - 0.47 * alpha ** 2
+    yp = 0.014 + 0.505 * alpha - 0.47 * alpha**2
     l1, lp, lr = 0.0371 - 0.7367 * alpha, -0.132 + 0.08 * alpha, 0.006 + 0.54 * alpha
-    n1, np_, nr = 0.0657 + 0.3274 * alpha, 0.0125 * alpha - 0.938 * alpha ** 2, \
-        -0.351 - 0.089 * alpha
-    F = np.array([
-        [2 * _k1 * _y1, (_g / _V) * math.cos(alpha), 2 * _k2 * yp, -1 + 2 * _k2 * _yr],
-        [0.0, 0.0, 1.0, 0.0],
-        [(_k3 / _ix) * (l1 + _i2 * n1), 0.0, (_k4 / _ix) * (lp + _i2 * np_),
-         (_k4 / _ix) * (lr + _i2 * nr)],
-        [(_k3 / _iz) * (n1 + _i1 * l1), 0.0, (_k4 / _iz) * (np_ + _i1 * lp),
-         (_k4 / _iz) * (nr + _i1 * lr)]])
-    c3 = np.array([0.5 * _b * _k1 * _y3, 0.0, (_k3 / _ix) * (_l3 + _i2 * _n3),
-                   (_k3 / _iz) * (_n3 + _i1 * _l3)])
+    n1, np_, nr = 0.0657 + 0.3274 * alpha, 0.0125 * alpha - 0.938 * alpha**2, -0.351 - 0.089 * alpha
+    F = np.array(
+        [
+            [2 * _k1 * _y1, (_g / _V) * math.cos(alpha), 2 * _k2 * yp, -1 + 2 * _k2 * _yr],
+            [0.0, 0.0, 1.0, 0.0],
+            [(_k3 / _ix) * (l1 + _i2 * n1), 0.0, (_k4 / _ix) * (lp + _i2 * np_), (_k4 / _ix) * (lr + _i2 * nr)],
+            [(_k3 / _iz) * (n1 + _i1 * l1), 0.0, (_k4 / _iz) * (np_ + _i1 * lp), (_k4 / _iz) * (nr + _i1 * lr)],
+        ]
+    )
+    c3 = np.array([0.5 * _b * _k1 * _y3, 0.0, (_k3 / _ix) * (_l3 + _i2 * _n3), (_k3 / _iz) * (_n3 + _i1 * _l3)])
     return F, c3
 
 
@@ -73,12 +72,15 @@ def make_rhs(alpha, omega, delta, eps):
     def rhs(t, x):
         be, ph, p, r, t1, t2 = x
         b3 = be * be * be
-        return [a11 * be + a12 * ph + a13 * p + a14 * r + g1 * b3 + t1 * p,
-                p,
-                a31 * be + a33 * p + a34 * r + g3 * b3,
-                a41 * be + a43 * p + a44 * r + g4 * b3,
-                t2,
-                -delta * t2 - w2 * t1 - eps * be * p]
+        return [
+            a11 * be + a12 * ph + a13 * p + a14 * r + g1 * b3 + t1 * p,
+            p,
+            a31 * be + a33 * p + a34 * r + g3 * b3,
+            a41 * be + a43 * p + a44 * r + g4 * b3,
+            t2,
+            -delta * t2 - w2 * t1 - eps * be * p,
+        ]
+
     return rhs
 
 
@@ -91,8 +93,7 @@ def residual(z, omega, delta, eps):
     """z = (beta0, phi0, r0, tau1_0, tau2_0, T, alpha) -> x(T) - x(0) (6 components)."""
     y, alpha = z[:6], z[6]
     x0 = _x0(y)
-    sol = solve_ivp(make_rhs(alpha, omega, delta, eps), (0.0, y[5]), x0, method="DOP853",
-                    rtol=RTOL, atol=ATOL)
+    sol = solve_ivp(make_rhs(alpha, omega, delta, eps), (0.0, y[5]), x0, method="DOP853", rtol=RTOL, atol=ATOL)
     return sol.y[:, -1] - x0
 
 
@@ -142,8 +143,7 @@ def peaks(z, omega, delta, eps):
     def ev_bdot(t, x):
         return rhs(t, x)[0]
 
-    sol = solve_ivp(rhs, (0.0, y[5]), _x0(y), method="DOP853", rtol=RTOL, atol=ATOL,
-                    events=(ev_p, ev_bdot))
+    sol = solve_ivp(rhs, (0.0, y[5]), _x0(y), method="DOP853", rtol=RTOL, atol=ATOL, events=(ev_p, ev_bdot))
     ph = [abs(_x0(y)[1])] + [abs(x[1]) for x in sol.y_events[0]]
     be = [abs(x[0]) for x in sol.y_events[1]] or [0.0]
     return max(ph) / DEG, max(be) / DEG
@@ -157,6 +157,7 @@ def find_cycle(alpha_deg, omega, delta, eps, t_settle=600.0):
 
     def ev(t, x):
         return x[2]
+
     ev.direction = -1.0
     sol = solve_ivp(rhs, (0, 20.0), x, method="DOP853", rtol=RTOL, atol=ATOL, events=ev)
     t_e, x_e = sol.t_events[0], sol.y_events[0]
@@ -166,9 +167,20 @@ def find_cycle(alpha_deg, omega, delta, eps, t_settle=600.0):
     return np.array([xs[0], xs[1], xs[3], xs[4], xs[5], T, alpha_deg * DEG])
 
 
-def continue_branch(z0, direction, omega, delta, eps, alpha_min_deg=12.0,
-                    alpha_max_deg=16.5, min_roll_deg=1.0, ds0=0.01, ds_max=0.05,
-                    ds_min=1e-5, max_steps=400):
+def continue_branch(
+    z0,
+    direction,
+    omega,
+    delta,
+    eps,
+    alpha_min_deg=12.0,
+    alpha_max_deg=16.5,
+    min_roll_deg=1.0,
+    ds0=0.01,
+    ds_max=0.05,
+    ds_min=1e-5,
+    max_steps=400,
+):
     """Pseudo-arclength continuation from the cycle z0; direction = +1 (alpha up) or -1."""
     e_alpha = np.eye(7)[6]
     z, J, _ = correct(z0, z0, e_alpha, 0.0, omega, delta, eps)  # Newton at fixed alpha
@@ -226,12 +238,10 @@ def refine_fold(z, t, ds_hi, ta_hi, omega, delta, eps, tol=1e-10, maxit=20):
             break
     zf = best
     roll, beta = peaks(zf, omega, delta, eps)
-    return {"alpha_deg": zf[6] / DEG, "period_s": zf[5], "peak_roll_deg": roll,
-            "peak_beta_deg": beta}
+    return {"alpha_deg": zf[6] / DEG, "period_s": zf[5], "peak_roll_deg": roll, "peak_beta_deg": beta}
 
 
-def run_scipy_branch(omega=4.8, delta=0.2, eps=1.0, alpha_start_deg=14.3,
-                     alpha_max_deg=16.5) -> dict:
+def run_scipy_branch(omega=4.8, delta=0.2, eps=1.0, alpha_start_deg=14.3, alpha_max_deg=16.5) -> dict:
     """The augmented model's periodic branch through alpha_start_deg, both directions."""
     t0 = time.perf_counter()
     z0 = find_cycle(alpha_start_deg, omega, delta, eps)
@@ -241,24 +251,34 @@ def run_scipy_branch(omega=4.8, delta=0.2, eps=1.0, alpha_start_deg=14.3,
     wall = time.perf_counter() - t0
     folds = sorted(f_up + f_down, key=lambda f: f["alpha_deg"])
     pts = np.vstack([down[::-1], up[1:]])
-    return {"omega": omega, "delta": delta, "eps": eps, "folds": folds,
-            "points": {"alpha_deg": pts[:, 6] / DEG, "period_s": pts[:, 5],
-                       "phi0_deg": np.abs(pts[:, 1]) / DEG},
-            "end_down_alpha_deg": down[-1, 6] / DEG, "end_up_alpha_deg": up[-1, 6] / DEG,
-            "wall_s": wall, "start_s": t1 - t0}
+    return {
+        "omega": omega,
+        "delta": delta,
+        "eps": eps,
+        "folds": folds,
+        "points": {"alpha_deg": pts[:, 6] / DEG, "period_s": pts[:, 5], "phi0_deg": np.abs(pts[:, 1]) / DEG},
+        "end_down_alpha_deg": down[-1, 6] / DEG,
+        "end_up_alpha_deg": up[-1, 6] / DEG,
+        "wall_s": wall,
+        "start_s": t1 - t0,
+    }
 
 
 def main():
     for omega in [float(a) for a in sys.argv[1:]] or [4.8]:
         r = run_scipy_branch(omega)
-        print(f"SciPy baseline (DOP853 rtol=atol={RTOL:g}, FD Jacobian, pseudo-arclength), "
-              f"omega={omega}: {len(r['points']['alpha_deg'])} points, "
-              f"alpha {r['end_down_alpha_deg']:.4f} .. {r['end_up_alpha_deg']:.4f} deg, "
-              f"wall {r['wall_s']:.2f} s (of which start by simulation {r['start_s']:.2f} s)")
+        print(
+            f"SciPy baseline (DOP853 rtol=atol={RTOL:g}, FD Jacobian, pseudo-arclength), "
+            f"omega={omega}: {len(r['points']['alpha_deg'])} points, "
+            f"alpha {r['end_down_alpha_deg']:.4f} .. {r['end_up_alpha_deg']:.4f} deg, "
+            f"wall {r['wall_s']:.2f} s (of which start by simulation {r['start_s']:.2f} s)"
+        )
         for f in r["folds"]:
-            print(f"  LP: alpha={f['alpha_deg']:.9f} deg  T={f['period_s']:.9f} s  "
-                  f"peak roll={f['peak_roll_deg']:.6f} deg  peak beta={f['peak_beta_deg']:.6f}"
-                  " deg")
+            print(
+                f"  LP: alpha={f['alpha_deg']:.9f} deg  T={f['period_s']:.9f} s  "
+                f"peak roll={f['peak_roll_deg']:.6f} deg  peak beta={f['peak_beta_deg']:.6f}"
+                " deg"
+            )
 
 
 if __name__ == "__main__":

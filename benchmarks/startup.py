@@ -76,7 +76,9 @@ def notebook_fresh(cache: Path) -> float:
     nb = nbformat.read(ROOT / "notebooks" / "03_gradient_tuning.ipynb", as_version=4)
     os.environ["WINGROCK_JAX_CACHE"] = str(cache)
     t = time.perf_counter()
-    NotebookClient(nb, timeout=1800, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    NotebookClient(
+        nb, timeout=1800, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}
+    ).execute()
     return time.perf_counter() - t
 
 
@@ -107,17 +109,39 @@ def main(argv=None) -> int:
         ratio = wall / base if base else None
         limits = [g for g in (goal_ratio and base and goal_ratio * base, goal_s) if g]
         met = all(wall <= g for g in limits) and (goal_mb is None or mb <= goal_mb)
-        goal = " ".join(filter(None, [goal_ratio and f"<={goal_ratio:g}x AUTO", goal_s and f"<={goal_s:g} s",
-                                      goal_mb and f"<={goal_mb:g} MB"]))
-        rows.append({"what": what, "cache": cache, "wall_s": wall, "peak_mb": mb, "ratio_to_auto": ratio,
-                     "goal": goal, "met": met if goal else None})
-        print(f"{what:34s} {cache:5s} {wall:8.2f} s {mb:7.0f} MB  {'' if ratio is None else f'{ratio:7.2f}x'}"
-              f"  {goal:28s} {'' if not goal else ('met' if met else 'MISSED')}", flush=True)
+        goal = " ".join(
+            filter(
+                None,
+                [
+                    goal_ratio and f"<={goal_ratio:g}x AUTO",
+                    goal_s and f"<={goal_s:g} s",
+                    goal_mb and f"<={goal_mb:g} MB",
+                ],
+            )
+        )
+        rows.append(
+            {
+                "what": what,
+                "cache": cache,
+                "wall_s": wall,
+                "peak_mb": mb,
+                "ratio_to_auto": ratio,
+                "goal": goal,
+                "met": met if goal else None,
+            }
+        )
+        print(
+            f"{what:34s} {cache:5s} {wall:8.2f} s {mb:7.0f} MB  {'' if ratio is None else f'{ratio:7.2f}x'}"
+            f"  {goal:28s} {'' if not goal else ('met' if met else 'MISSED')}",
+            flush=True,
+        )
 
     print(f"=== startup.py {time.strftime('%Y-%m-%d %H:%M:%S')}; machine {platform.machine()}, {os.cpu_count()} cores")
     if auto:
-        print(f"AUTO-07p process, nominal branch: {auto['wall_s']:.3f} s (its Fortran model compiled in "
-              f"{auto['compile_s']:.2f} s{' earlier' if auto['compile_s'] == 0 else ''})")
+        print(
+            f"AUTO-07p process, nominal branch: {auto['wall_s']:.3f} s (its Fortran model compiled in "
+            f"{auto['compile_s']:.2f} s{' earlier' if auto['compile_s'] == 0 else ''})"
+        )
     print(f"{'what':34s} {'cache':5s} {'wall':>10s} {'peak':>10s}  {'/AUTO':>8s}  goal")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -130,8 +154,14 @@ def main(argv=None) -> int:
             cache = tmp / f"{name}-cache"
             for state in ("cold", "warm"):
                 wall, mb = wingrock(cmd, cache)
-                row(f"wingrock {' '.join(c for c in cmd if c != os.devnull)}", state, wall, mb,
-                    goal_ratio=15 if state == "cold" else 2, goal_mb=500 if name == "branch" else None)
+                row(
+                    f"wingrock {' '.join(c for c in cmd if c != os.devnull)}",
+                    state,
+                    wall,
+                    mb,
+                    goal_ratio=15 if state == "cold" else 2,
+                    goal_mb=500 if name == "branch" else None,
+                )
         if args.reproduce:
             cache = tmp / "reproduce-cache"
             for state, goal in (("cold", 45), ("warm", 8)):

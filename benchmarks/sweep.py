@@ -26,7 +26,14 @@ import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-GOALS = {"cli_256_s": 1.9, "vs_auto": 50.0, "b4096_s": 20.0, "peak_mb_256": 1024.0, "single_s": 0.02, "cpu_per_wall": 1.8}
+GOALS = {
+    "cli_256_s": 1.9,
+    "vs_auto": 50.0,
+    "b4096_s": 20.0,
+    "peak_mb_256": 1024.0,
+    "single_s": 0.02,
+    "cpu_per_wall": 1.8,
+}
 
 CHILD = r"""
 import json, os, resource, sys, time
@@ -64,8 +71,16 @@ def _scaling(sizes, devices: int, processes: int) -> list[dict]:
     env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_NUM_CPU_DEVICES=str(devices))
     env.pop("XLA_FLAGS", None)
     spec = {"sizes": sizes, "processes": processes, "address": f"127.0.0.1:{_free_port()}"}
-    procs = [subprocess.Popen([sys.executable, "-c", CHILD, json.dumps(dict(spec, rank=r))], env=env,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for r in range(processes)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", CHILD, json.dumps(dict(spec, rank=r))],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for r in range(processes)
+    ]
     rows = []
     for r, p in enumerate(procs):
         out, err = p.communicate()
@@ -137,32 +152,46 @@ def main() -> int:
     print(f"machine: {os.cpu_count()} CPU cores; load average {os.getloadavg()[0]:.2f} at the end")
     if auto is not None:
         print(f"AUTO-07p in-run time per branch: {auto:.3f} s ({args.auto} branches)")
-    print(f"warm single branch in-process: {single * 1e3:.1f} ms"
-          + (f" ({auto / single:.0f}x AUTO)" if auto else "")
-          + f"; goal <= {GOALS['single_s']} s: {_verdict(single <= GOALS['single_s'])}")
+    print(
+        f"warm single branch in-process: {single * 1e3:.1f} ms"
+        + (f" ({auto / single:.0f}x AUTO)" if auto else "")
+        + f"; goal <= {GOALS['single_s']} s: {_verdict(single <= GOALS['single_s'])}"
+    )
     print()
-    print("| B | devices x processes | first call [s] | warm [s] | per branch [ms] | CPU / wall | peak RSS [MB] | vs AUTO-07p |")
+    print(
+        "| B | devices x processes | first call [s] | warm [s] | per branch [ms] | CPU / wall | peak RSS [MB] | vs AUTO-07p |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         per = r["warm"] / r["B"]
         ratio = f"{auto / per:.0f}x" if auto else ""
         cpu = "" if r["cpu_over_wall"] is None else f"{r['cpu_over_wall']:.2f}"
-        print(f"| {r['B']} | {r['devices']} x {r['processes']} | {r['first']:.2f} | {r['warm']:.3f} | {per * 1e3:.1f} | {cpu} "
-              f"| {r['rss_mb']:.0f} | {ratio} |")
+        print(
+            f"| {r['B']} | {r['devices']} x {r['processes']} | {r['first']:.2f} | {r['warm']:.3f} | {per * 1e3:.1f} | {cpu} "
+            f"| {r['rss_mb']:.0f} | {ratio} |"
+        )
     print()
     vs = auto * 256 / cli_s if auto else float("nan")
-    print(f"fresh `wingrock sweep --omega 4.2:5.2:256` (every core): {cli_s:.2f} s, peak RSS {cli_mb:.0f} MB; "
-          f"{vs:.1f}x AUTO-07p's {auto * 256 if auto else float('nan'):.1f} s")
-    print(f"  goal <= {GOALS['cli_256_s']} s: {_verdict(cli_s <= GOALS['cli_256_s'])}; goal >= {GOALS['vs_auto']:.0f}x AUTO: "
-          f"{_verdict(vs >= GOALS['vs_auto'])}; goal <= {GOALS['peak_mb_256']:.0f} MB: {_verdict(cli_mb <= GOALS['peak_mb_256'])}")
+    print(
+        f"fresh `wingrock sweep --omega 4.2:5.2:256` (every core): {cli_s:.2f} s, peak RSS {cli_mb:.0f} MB; "
+        f"{vs:.1f}x AUTO-07p's {auto * 256 if auto else float('nan'):.1f} s"
+    )
+    print(
+        f"  goal <= {GOALS['cli_256_s']} s: {_verdict(cli_s <= GOALS['cli_256_s'])}; goal >= {GOALS['vs_auto']:.0f}x AUTO: "
+        f"{_verdict(vs >= GOALS['vs_auto'])}; goal <= {GOALS['peak_mb_256']:.0f} MB: {_verdict(cli_mb <= GOALS['peak_mb_256'])}"
+    )
     big = [r for r in rows if r["B"] == 4096 and r["processes"] == 1]
     if big:
         best = min(r["warm"] for r in big)
-        print(f"B = 4096, fastest one-process row: {best:.1f} s (goal <= {GOALS['b4096_s']} s: {_verdict(best <= GOALS['b4096_s'])})")
+        print(
+            f"B = 4096, fastest one-process row: {best:.1f} s (goal <= {GOALS['b4096_s']} s: {_verdict(best <= GOALS['b4096_s'])})"
+        )
     multi = [r for r in rows if r["B"] == 256 and r["devices"] > 1 and r["cpu_over_wall"] is not None]
     if multi:
         c = multi[0]["cpu_over_wall"]
-        print(f"CPU time / wall, B = 256 on {multi[0]['devices']} devices: {c:.2f} (goal >= {GOALS['cpu_per_wall']}: {_verdict(c >= GOALS['cpu_per_wall'])})")
+        print(
+            f"CPU time / wall, B = 256 on {multi[0]['devices']} devices: {c:.2f} (goal >= {GOALS['cpu_per_wall']}: {_verdict(c >= GOALS['cpu_per_wall'])})"
+        )
     return 0
 
 

@@ -336,14 +336,17 @@ def with_stable_ids(cells) -> list:
 
 def new_notebook(cells) -> nbformat.NotebookNode:
     """A notebook of ``cells`` (stable ids) for the Python 3 kernel."""
-    return nbformat.v4.new_notebook(cells=with_stable_ids(cells),
-                                    metadata={"kernelspec": KERNEL, "language_info": {"name": "python"}})
+    return nbformat.v4.new_notebook(
+        cells=with_stable_ids(cells), metadata={"kernelspec": KERNEL, "language_info": {"name": "python"}}
+    )
 
 
 def execute(nb: nbformat.NotebookNode, timeout: int = 900) -> None:
     """Run ``nb`` top to bottom in a fresh kernel, working directory the repository root. The
     cells' execution timestamps are dropped, so that a rebuild changes only outputs."""
-    NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(HERE.parent)}}).execute()
+    NotebookClient(
+        nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(HERE.parent)}}
+    ).execute()
     for cell in nb.cells:
         cell.metadata.pop("execution", None)
 

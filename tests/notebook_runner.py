@@ -85,8 +85,11 @@ def run_notebook(path: Path, cwd: Path) -> NotebookRun:
 def committed_cell_texts(path: Path) -> list[str]:
     """What each code cell of the committed notebook ``path`` printed (its stdout streams)."""
     nb = nbformat.read(path, as_version=4)
-    return ["".join(o.text for o in cell.outputs if o.output_type == "stream" and o.name == "stdout")
-            for cell in nb.cells if cell.cell_type == "code"]
+    return [
+        "".join(o.text for o in cell.outputs if o.output_type == "stream" and o.name == "stdout")
+        for cell in nb.cells
+        if cell.cell_type == "code"
+    ]
 
 
 NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")

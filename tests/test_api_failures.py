@@ -75,7 +75,9 @@ def test_a_failed_fold_solve_raises_with_throw(monkeypatch):
         _fold_alpha(jnp.asarray(1.0), throw=True)
 
 
-@pytest.mark.parametrize("values", [dict(omega=-4.8), dict(delta=-0.1), dict(eps=1e308), dict(omega=np.array([4.8, 0.0]))])
+@pytest.mark.parametrize(
+    "values", [dict(omega=-4.8), dict(delta=-0.1), dict(eps=1e308), dict(omega=np.array([4.8, 0.0]))]
+)
 def test_with_values_validates_like_the_cli(values):
     with pytest.raises(ValueError, match=next(iter(values))) as err:
         with_values(wing_rock_params(), **values)

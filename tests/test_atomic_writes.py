@@ -10,10 +10,10 @@ import pytest
 from matplotlib.figure import Figure
 
 from wingrock_jax import outputs
-from wingrock_jax.wingrock import reproduce as rp
 from wingrock_jax.cli import main
 from wingrock_jax.commands.common import write_json
 from wingrock_jax.commands.sweep import write_csv
+from wingrock_jax.wingrock import reproduce as rp
 
 from .fakes import fill_disk, replace_everywhere
 
@@ -50,8 +50,15 @@ def test_json_is_strict_and_whole(monkeypatch, tmp_path):
 
 
 def test_csv_on_a_full_disk(monkeypatch, tmp_path):
-    rec = {"params": {"omega": 4.8, "delta": 0.2, "eps": 1.0}, "folds": [], "hopf": None,
-           "hysteresis_width_deg": None, "jump": False, "jump_size_deg": None, "termination": "ok"}
+    rec = {
+        "params": {"omega": 4.8, "delta": 0.2, "eps": 1.0},
+        "folds": [],
+        "hopf": None,
+        "hysteresis_width_deg": None,
+        "jump": False,
+        "jump_size_deg": None,
+        "termination": "ok",
+    }
     target = tmp_path / "s.csv"
     write_csv([rec] * 50, target)
     whole = target.read_text()

@@ -15,8 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wingrock_jax.wingrock import branch_program as bp
 from wingrock_jax import program_store as ps
+from wingrock_jax.wingrock import branch_program as bp
 
 from .fakes import fill_disk
 
@@ -132,7 +132,9 @@ def _stub_hopf(calls):
     def wing_rock_hopf(model):
         calls.append(model)
         q = np.linspace(1.0, 2.0, N) * (1.0 + 0.5j)
-        return types.SimpleNamespace(point=types.SimpleNamespace(x=np.zeros(N), lam=np.float64(LAM), frequency=np.float64(2.313004027), q=q))
+        return types.SimpleNamespace(
+            point=types.SimpleNamespace(x=np.zeros(N), lam=np.float64(LAM), frequency=np.float64(2.313004027), q=q)
+        )
 
     return wing_rock_hopf
 
@@ -193,7 +195,12 @@ def test_a_flipped_guess_is_rebuilt(guess_store, caplog):
 def test_a_readable_guess_with_a_wrong_value_is_rebuilt(guess_store, caplog, values, reason):
     """Right key, right checksum, wrong content: the value check catches it before use."""
     file, first, calls = guess_store
-    good = {"x": np.asarray(first.x), "lam": np.asarray(first.lam), "omega": np.asarray(first.omega), "q": np.asarray(first.q)}
+    good = {
+        "x": np.asarray(first.x),
+        "lam": np.asarray(first.lam),
+        "omega": np.asarray(first.omega),
+        "q": np.asarray(first.q),
+    }
     buffer = io.BytesIO()
     np.savez(buffer, **(good | values))
     key = file.stem

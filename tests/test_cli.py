@@ -36,7 +36,10 @@ def test_bad_input_one_line_error(argv, names, capsys):
 
 def test_bad_input_in_fresh_process_has_no_traceback():
     proc = subprocess.run(
-        [sys.executable, "-m", "wingrock_jax.cli", "orbit", "--alpha", "21"], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "wingrock_jax.cli", "orbit", "--alpha", "21"],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "(-20, 20) deg" in proc.stderr
@@ -110,7 +113,9 @@ def test_orbit_perturbation_is_in_degrees(capsys, monkeypatch):
     import wingrock_jax.wingrock.orbit
 
     starts = []  # the command imports attracting_orbit when it runs: the stand-in records the start
-    monkeypatch.setattr(wingrock_jax.wingrock.orbit, "attracting_orbit", lambda problem, params, alpha, x: starts.append(x))
+    monkeypatch.setattr(
+        wingrock_jax.wingrock.orbit, "attracting_orbit", lambda problem, params, alpha, x: starts.append(x)
+    )
     assert main(["orbit", "--model", "lateral", "--alpha", "13.0", "--perturbation", "30", "--json", "-"]) == 0
     record = json.loads(capsys.readouterr().out)
     assert record["perturbation_deg"] == 30.0
@@ -140,12 +145,22 @@ def test_sweep_table_is_one_line_per_record_within_80_columns(capsys):
     from wingrock_jax.commands.sweep import _print_table
 
     def record(omega, delta, folds, width, jump_at):
-        return {"params": {"omega": omega, "delta": delta, "eps": 1.0}, "hopf": {"criticality": "supercritical"},
-                "folds": [{"alpha_deg": a} for a in folds], "hysteresis_width_deg": width, "jump": bool(jump_at),
-                "jump_at": jump_at, "jump_size_deg": 35.1 if width else 0.0, "termination": "parameter bound reached"}
+        return {
+            "params": {"omega": omega, "delta": delta, "eps": 1.0},
+            "hopf": {"criticality": "supercritical"},
+            "folds": [{"alpha_deg": a} for a in folds],
+            "hysteresis_width_deg": width,
+            "jump": bool(jump_at),
+            "jump_at": jump_at,
+            "jump_size_deg": 35.1 if width else 0.0,
+            "termination": "parameter bound reached",
+        }
 
-    records = [record(4.2, 0.2, [], 0.0, None), record(4.8, 0.2, [13.890320010, 13.075179883], 0.81514, "fold"),
-               record(5.0, 0.1, [14.869095], None, "fold")]
+    records = [
+        record(4.2, 0.2, [], 0.0, None),
+        record(4.8, 0.2, [13.890320010, 13.075179883], 0.81514, "fold"),
+        record(5.0, 0.1, [14.869095], None, "fold"),
+    ]
     _print_table(records)
     lines = capsys.readouterr().out.splitlines()
     assert max(len(line.rstrip()) for line in lines) <= 80

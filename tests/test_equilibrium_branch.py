@@ -19,7 +19,11 @@ CASES = [(1.0, 1.0, (1.0, 1.0)), (1.5, 1.0, (1.5, 0.5)), (1.0, 0.0, (2.0, 0.0))]
 
 @pytest.fixture(scope="module")
 def branches():
-    params = {"A": jnp.asarray([c[0] for c in CASES]), "B": jnp.ones(len(CASES)), "s": jnp.asarray([c[1] for c in CASES])}
+    params = {
+        "A": jnp.asarray([c[0] for c in CASES]),
+        "B": jnp.ones(len(CASES)),
+        "s": jnp.asarray([c[1] for c in CASES]),
+    }
     x0 = jnp.asarray([c[2] for c in CASES])
     run = eqx.filter_jit(jax.vmap(lambda p, x: wr.equilibrium_branch(PROBLEM, p, x, OPTIONS)))
     out = jax.tree.map(np.asarray, run(params, x0))

@@ -5,9 +5,9 @@ equilibrium at the origin or one that moves with the parameter), checked against
 """
 
 import json
+import math
 import subprocess
 import sys
-import math
 from pathlib import Path
 
 import numpy as np
@@ -26,9 +26,25 @@ MAX_PERIOD = 10.0
 def swept(tmp_path_factory):
     folder = tmp_path_factory.mktemp("continue")
     out = folder / "sweep.json"
-    argv = ["continue", f"{FIELDS}:moving_bautin", "--parameter", "mu", "--range=-1:0.5", "--param", f"b={B}",
-            "--sweep", "a=" + ",".join(map(str, A_VALUES)), "--sweep", "c=" + ",".join(map(str, C_VALUES)),
-            "--max-period", str(MAX_PERIOD), "--json", str(out), "--plot", str(folder / "diagram.png")]
+    argv = [
+        "continue",
+        f"{FIELDS}:moving_bautin",
+        "--parameter",
+        "mu",
+        "--range=-1:0.5",
+        "--param",
+        f"b={B}",
+        "--sweep",
+        "a=" + ",".join(map(str, A_VALUES)),
+        "--sweep",
+        "c=" + ",".join(map(str, C_VALUES)),
+        "--max-period",
+        str(MAX_PERIOD),
+        "--json",
+        str(out),
+        "--plot",
+        str(folder / "diagram.png"),
+    ]
     assert main(argv) == 0
     assert (folder / "diagram.png").stat().st_size > 10_000  # the bifurcation diagram, drawn
     return json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-finite {c} in the JSON"))
@@ -95,15 +111,19 @@ BAUTIN = ["user_fields.py:moving_bautin", "--parameter", "mu", "--range=0:1"]
     [
         (["missing.py:f", "--parameter", "mu", "--range=0:1"], "no such file 'missing.py'"),
         (["user_fields.py:nothing", "--parameter", "mu", "--range=0:1"], "defines no function 'nothing'"),
-        (["user_fields.py:wrong_shape", "--parameter", "mu", "--range=0:1", "--x0", "0,0"],
-         "state's shape (2,), got shape (3,)"),
+        (
+            ["user_fields.py:wrong_shape", "--parameter", "mu", "--range=0:1", "--x0", "0,0"],
+            "state's shape (2,), got shape (3,)",
+        ),
         (["user_fields.py:with_numpy", "--parameter", "mu", "--range=0:1", "--x0", "1,1"], "cannot be traced by JAX"),
         (["user_fields.py:not_finite", "--parameter", "mu", "--range=0:1", "--x0", "1,1"], "non-finite"),
         ([*BAUTIN, "--param", "a=nan", "--param", "b=0", "--param", "c=0"], "--param a must be finite"),
         (["user_fields.py:moving_bautin", "--parameter", "mu", "--range=1:1", *PARAMS], "LO < HI"),
         ([*BAUTIN, *PARAMS, "--param", "d=1"], "unknown parameter 'd'"),
-        (["user_fields.py:moving_bautin", "--parameter", "nu", "--range=0:1", *PARAMS, "--param", "mu=0"],
-         "unknown parameter 'nu'"),
+        (
+            ["user_fields.py:moving_bautin", "--parameter", "nu", "--range=0:1", *PARAMS, "--param", "mu=0"],
+            "unknown parameter 'nu'",
+        ),
         ([*BAUTIN, "--param", "b=0", "--param", "c=0", "--sweep", "a=1,x"], "--sweep a must be a number"),
         ([*BAUTIN, *PARAMS, "--x0", "0,inf"], "--x0 must be finite"),
         ([*BAUTIN, *PARAMS, "--max-period", "-1"], "--max-period must be > 0"),
@@ -119,8 +139,10 @@ def test_bad_input_one_line_exit_2(argv, words, capsys, monkeypatch):
 
 
 def test_help_does_not_import_jax():
-    code = ("import sys; from wingrock_jax.cli import main\n"
-            "try: main(['continue', '--help'])\nexcept SystemExit as e: print(e.code, 'jax' in sys.modules)")
+    code = (
+        "import sys; from wingrock_jax.cli import main\n"
+        "try: main(['continue', '--help'])\nexcept SystemExit as e: print(e.code, 'jax' in sys.modules)"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.stdout.strip().endswith("0 False") and "--max-period" in proc.stdout and "example:" in proc.stdout
 
@@ -129,9 +151,23 @@ def test_no_equilibrium_is_a_recorded_failure(swept, tmp_path, capsys):
     """Newton from far away fails (the same program: x0 is an argument): exit code 1, one line,
     and the JSON records why for every member."""
     out = tmp_path / "far.json"
-    argv = ["continue", f"{FIELDS}:moving_bautin", "--parameter", "mu", "--range=-1:0.5", "--param", f"b={B}",
-            "--sweep", "a=" + ",".join(map(str, A_VALUES)), "--sweep", "c=" + ",".join(map(str, C_VALUES)),
-            "--x0", "100,100", "--json", str(out)]
+    argv = [
+        "continue",
+        f"{FIELDS}:moving_bautin",
+        "--parameter",
+        "mu",
+        "--range=-1:0.5",
+        "--param",
+        f"b={B}",
+        "--sweep",
+        "a=" + ",".join(map(str, A_VALUES)),
+        "--sweep",
+        "c=" + ",".join(map(str, C_VALUES)),
+        "--x0",
+        "100,100",
+        "--json",
+        str(out),
+    ]
     assert main(argv) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith("wingrock continue: failed: no equilibrium converged") and "\n" not in err

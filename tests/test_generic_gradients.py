@@ -29,8 +29,9 @@ PARAMS = h.zoo_params(**h.BAUTIN)  # a1 = 1, a2 = −1, ω = 1: fold at μ = −
 def fold():
     """The fold from its closed form (x0 = (√ρ, 0, 0, 0): y(0) = 0, on the cycle's x-axis)."""
     z = np.array([math.sqrt(0.5), 0.0, 0.0, 0.0, 2 * math.pi, -0.25])
-    return SpecialPoint(kind="fold", index=0, lam=-0.25, period=2 * math.pi, x0=z[:4], peaks=np.abs(z[:4]),
-                        status="converged", z=z)
+    return SpecialPoint(
+        kind="fold", index=0, lam=-0.25, period=2 * math.pi, x0=z[:4], peaks=np.abs(z[:4]), status="converged", z=z
+    )
 
 
 @pytest.fixture(scope="module")

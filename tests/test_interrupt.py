@@ -97,8 +97,12 @@ def test_solver_errors_become_one_line(monkeypatch, capsys):
 def test_xla_runtime_errors_become_one_line(monkeypatch, capsys):
     import jax
 
-    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.problem", "wing_rock_hopf",
-                       _raise(jax.errors.JaxRuntimeError("INTERNAL: Failed to deserialize StableHLO\nmore")))
+    replace_everywhere(
+        monkeypatch,
+        "wingrock_jax.wingrock.problem",
+        "wing_rock_hopf",
+        _raise(jax.errors.JaxRuntimeError("INTERNAL: Failed to deserialize StableHLO\nmore")),
+    )
     assert main(["hopf"]) == 1
     assert capsys.readouterr().err == "wingrock hopf: solver failed: INTERNAL: Failed to deserialize StableHLO\n"
 
@@ -148,8 +152,9 @@ SCRIPT = textwrap.dedent(
 def test_sigint_to_a_running_command(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     target = tmp_path / "h.json"
-    proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(target)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", SCRIPT, str(target)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
     try:
         assert proc.stdout.readline().strip() == "ready"
         time.sleep(0.2)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
-from wingrock_jax.wingrock.orbit import attracting_orbit
 from wingrock_jax.periodic import continue_periodic, raw_to_branch, start_from_hopf
+from wingrock_jax.wingrock.orbit import attracting_orbit
 
 from . import helpers as h
 

@@ -50,7 +50,9 @@ def test_a_bad_csv_leaves_no_json_behind(monkeypatch, capsys, tmp_path, command)
 
 @pytest.mark.parametrize("command", ["branch", "sweep"])
 def test_an_unknown_figure_format_is_refused_first(monkeypatch, capsys, tmp_path, command):
-    err = _refused(monkeypatch, capsys, command, "--json", str(tmp_path / "o.json"), "--plot", str(tmp_path / "o.bogus"))
+    err = _refused(
+        monkeypatch, capsys, command, "--json", str(tmp_path / "o.json"), "--plot", str(tmp_path / "o.bogus")
+    )
     assert "--plot format must be one of" in err and "png" in err and "'" in err
     assert list(tmp_path.iterdir()) == []
 

@@ -81,7 +81,9 @@ def test_start_from_an_orbit_and_the_period_bound(snic_start):
     params, z0, direction = snic_start
     assert float(z0[2]) == pytest.approx(2 * math.pi / math.sqrt(3.0), rel=1e-10)
     assert float(z0[3]) == 2.0 and float(jnp.hypot(z0[0], z0[1])) == pytest.approx(1.0, abs=1e-10)
-    br = raw_to_branch(SNIC, params, continue_periodic(SNIC, params, z0, direction, SNIC_OPTIONS, None, max_period=30.0))
+    br = raw_to_branch(
+        SNIC, params, continue_periodic(SNIC, params, z0, direction, SNIC_OPTIONS, None, max_period=30.0)
+    )
     assert br.termination == "period bound reached"
     assert br.period[-1] > 30.0 > br.period[-2]
     assert np.all(np.diff(br.lam) < 0)
@@ -98,8 +100,7 @@ def test_start_from_an_orbit_and_the_period_bound(snic_start):
 
 def test_a_branch_that_loses_accuracy_ends_saying_so(snic_start):
     params, z0, direction = snic_start  # the same program: max_period is a runtime value
-    br = raw_to_branch(SNIC, params, continue_periodic(SNIC, params, z0, direction, SNIC_OPTIONS, None,
-                                                       max_period=1e4))
+    br = raw_to_branch(SNIC, params, continue_periodic(SNIC, params, z0, direction, SNIC_OPTIONS, None, max_period=1e4))
     assert br.termination.startswith("accuracy lost")
     error = np.array(br.metadata["integration_error"])
     assert error[-1] > 1e-6 > np.max(error[:-1])

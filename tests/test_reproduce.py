@@ -29,9 +29,17 @@ AUTO_FOLDS = {  # omega: [(alpha [deg], period [s], peak roll [deg]), ...] in br
 # Bautin points on the Hopf line at omega = 4.3426 and 4.5719: subcritical only between them.
 CRITICALITY = {4.2: "supercritical", 4.5: "subcritical", 4.8: "supercritical", 5.04: "supercritical"}
 FIGURES = [
-    "fig01_root_locus", "fig02_basic_peak_roll", "fig03_basic_frequency", "fig04_augmented_peak_roll",
-    "fig05_augmented_peak_tau1", "fig06_augmented_frequency", "fig07_orbit_p_beta", "fig08_orbit_p_tau1",
-    "fig09_detuning_peak_roll", "fig10_detuning_twice_frequency", "fig11_design_chart",
+    "fig01_root_locus",
+    "fig02_basic_peak_roll",
+    "fig03_basic_frequency",
+    "fig04_augmented_peak_roll",
+    "fig05_augmented_peak_tau1",
+    "fig06_augmented_frequency",
+    "fig07_orbit_p_beta",
+    "fig08_orbit_p_tau1",
+    "fig09_detuning_peak_roll",
+    "fig10_detuning_twice_frequency",
+    "fig11_design_chart",
 ]
 
 
@@ -113,11 +121,16 @@ def test_design_chart_jumps_past_torus_points_are_simulated(reproduced):
 def test_design_chart_folds_follow_their_family():
     """Where a fold has merged into the Hopf point, the remaining fold continues the family it
     belongs to (its peak roll), not 'fold 1' of the branch order."""
+
     def rec(omega, *folds):
         return {"params": {"omega": omega}, "folds": [{"alpha_deg": a, "peak_roll_deg": r} for a, r in folds]}
 
-    rows = [rec(4.4, (13.40, 22.0)), rec(4.5, (13.38, 20.3)), rec(4.6, (13.50, 3.0), (13.30, 27.0)),
-            rec(4.7, (13.70, 9.0), (13.20, 31.0))]
+    rows = [
+        rec(4.4, (13.40, 22.0)),
+        rec(4.5, (13.38, 20.3)),
+        rec(4.6, (13.50, 3.0), (13.30, 27.0)),
+        rec(4.7, (13.70, 9.0), (13.20, 31.0)),
+    ]
     small, large = sweep_plots.fold_families(rows)
     assert [w for w, _ in small] == [4.6, 4.7] and [f["alpha_deg"] for _, f in small] == [13.50, 13.70]
     assert [w for w, _ in large] == [4.4, 4.5, 4.6, 4.7]

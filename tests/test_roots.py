@@ -10,8 +10,8 @@ from jax.sharding import Mesh, PartitionSpec
 
 from wingrock_jax.bifurcations import locate
 from wingrock_jax.equilibrium_branch import EquilibriumProblem
-from wingrock_jax.roots import implicit_root, newton
 from wingrock_jax.results import Status
+from wingrock_jax.roots import implicit_root, newton
 
 
 def _system(y, args):
@@ -77,4 +77,7 @@ def test_failures_are_result_codes_with_nan_derivatives_or_one_line_errors():
         jax.block_until_ready(_root(4.0, 3.0, max_steps=1, throw=True).value)
     assert "\n" not in Status.MAX_STEPS.message
     assert [Status(c).label for c in (Status.CONVERGED, Status.GUESS, Status.INACCURATE)] == [
-        "converged", "guess", "inaccurate"]
+        "converged",
+        "guess",
+        "inaccurate",
+    ]

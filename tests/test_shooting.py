@@ -1,7 +1,7 @@
 """Shooting residual: jit, vmap, autodiff Jacobians against finite differences, integrators."""
 
-import equinox as eqx
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -16,7 +16,9 @@ def setup(nominal_branch):
     problem = wr.wing_rock_problem("augmented")
     params = wr.wing_rock_params(14.3)
     k = len(nominal_branch) - 10
-    z = jnp.concatenate([jnp.asarray(nominal_branch.x0[k]), jnp.asarray([nominal_branch.period[k], nominal_branch.lam[k]])])
+    z = jnp.concatenate(
+        [jnp.asarray(nominal_branch.x0[k]), jnp.asarray([nominal_branch.period[k], nominal_branch.lam[k]])]
+    )
     return problem, params, z
 
 
@@ -42,7 +44,14 @@ def test_jacfwd_matches_central_differences(setup):
     jac = np.asarray(jax.jacfwd(problem.residual)(z, params))
     h = 1e-6
     fd = np.stack(
-        [(np.asarray(problem.residual(z.at[i].add(h), params)) - np.asarray(problem.residual(z.at[i].add(-h), params))) / (2 * h) for i in range(z.shape[0])],
+        [
+            (
+                np.asarray(problem.residual(z.at[i].add(h), params))
+                - np.asarray(problem.residual(z.at[i].add(-h), params))
+            )
+            / (2 * h)
+            for i in range(z.shape[0])
+        ],
         axis=1,
     )
     np.testing.assert_allclose(jac, fd, atol=1e-7 * np.max(np.abs(jac)))
@@ -61,8 +70,14 @@ def test_trajectory_and_error_is_the_step_doubling_estimate(setup):
     problem, params, z = setup
     samples, error = problem.trajectory_and_error(z, params, 64)
     np.testing.assert_allclose(samples, problem.trajectory(z, params, 64), rtol=0, atol=1e-13)
-    fine = wr.PeriodicOrbitProblem(problem.vector_field, problem.n, problem.parameter, problem.phase_index,
-                                   refined(problem.integrator), problem.parameter_scale)
+    fine = wr.PeriodicOrbitProblem(
+        problem.vector_field,
+        problem.n,
+        problem.parameter,
+        problem.phase_index,
+        refined(problem.integrator),
+        problem.parameter_scale,
+    )
     doubling = float(jnp.max(jnp.abs(fine.flow(z, params) - problem.flow(z, params))))
     closing = float(jnp.max(jnp.abs(problem.residual(z, params))))
     assert doubling > 10 * closing  # the estimate is not just the residual
@@ -72,12 +87,16 @@ def test_trajectory_and_error_is_the_step_doubling_estimate(setup):
 def test_diffrax_integrator_agrees_with_fixed_step(setup):
     problem, params, z = setup
     fixed = problem.integrator.flow(problem.vector_field, z[:6], z[6], problem.params_at(params, z[7]))
-    general = wr.DiffraxIntegrator(rtol=1e-12, atol=1e-13).flow(problem.vector_field, z[:6], z[6], problem.params_at(params, z[7]))
+    general = wr.DiffraxIntegrator(rtol=1e-12, atol=1e-13).flow(
+        problem.vector_field, z[:6], z[6], problem.params_at(params, z[7])
+    )
     np.testing.assert_allclose(fixed, general, atol=1e-9)
     # and through forward-mode autodiff (the monodromy matrix)
     p = problem.params_at(params, z[7])
     m_fixed = jax.jacfwd(lambda x: problem.integrator.flow(problem.vector_field, x, z[6], p))(z[:6])
-    m_diffrax = jax.jacfwd(lambda x: wr.DiffraxIntegrator(rtol=1e-12, atol=1e-13).flow(problem.vector_field, x, z[6], p))(z[:6])
+    m_diffrax = jax.jacfwd(
+        lambda x: wr.DiffraxIntegrator(rtol=1e-12, atol=1e-13).flow(problem.vector_field, x, z[6], p)
+    )(z[:6])
     np.testing.assert_allclose(m_fixed, m_diffrax, atol=1e-8)
     # diffeqsolve with Dopri8 and the same constant steps is the same map, to rounding
     n = problem.integrator.n_steps

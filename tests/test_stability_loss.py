@@ -13,10 +13,10 @@ import pytest
 
 from wingrock_jax import FixedStepRK, PeriodicOrbitProblem
 from wingrock_jax.bifurcations import KINDS
-from wingrock_jax.wingrock.orbit import quasi_static_jumps
 from wingrock_jax.wingrock.models import wing_rock_params
-from wingrock_jax.wingrock.sweep import sweep
+from wingrock_jax.wingrock.orbit import quasi_static_jumps
 from wingrock_jax.wingrock.stability_loss import first_loss
+from wingrock_jax.wingrock.sweep import sweep
 
 from .helpers import BAUTIN, zoo, zoo_params
 
@@ -52,7 +52,11 @@ def test_no_loss_or_a_subcritical_start():
     assert first_loss(LAM, stable, subcritical=False, hopf_alpha_deg=13.46) is None
     unstable = _branch(lambda r: (1.5 + 0 * r, 0.4 + 0 * r))
     assert first_loss(LAM, unstable, subcritical=False, hopf_alpha_deg=13.46) is None
-    assert first_loss(LAM, stable, subcritical=True, hopf_alpha_deg=13.46) == {"type": "hopf", "alpha_deg": 13.46, "index": 0}
+    assert first_loss(LAM, stable, subcritical=True, hopf_alpha_deg=13.46) == {
+        "type": "hopf",
+        "alpha_deg": 13.46,
+        "index": 0,
+    }
 
 
 def test_padding_past_count_is_ignored():
@@ -67,8 +71,19 @@ def test_quasi_static_jumps_past_a_subcritical_hopf_point():
     one that stops before μ = 0 never leaves the stable rest state."""
     problem = PeriodicOrbitProblem(zoo, 4, "mu", phase_index=1, integrator=FixedStepRK(8))
     params = jax.tree.map(lambda a: np.full(2, a), zoo_params(mu=0.0, **BAUTIN))
-    out = quasi_static_jumps(problem, params, [-0.01, -0.03], np.array([[0.01, 0.0, 0.0, 0.0]] * 2), [0.01, 0.01],
-                             [0.1, -0.01], index=0, coarse_step=0.02, fine_step=0.005, t_settle=100.0, t_window=10.0)
+    out = quasi_static_jumps(
+        problem,
+        params,
+        [-0.01, -0.03],
+        np.array([[0.01, 0.0, 0.0, 0.0]] * 2),
+        [0.01, 0.01],
+        [0.1, -0.01],
+        index=0,
+        coarse_step=0.02,
+        fine_step=0.005,
+        t_settle=100.0,
+        t_window=10.0,
+    )
     lam = out["lam_jump"][0]
     assert 0.0 < lam <= 0.1  # never while the rest state attracts (μ < 0)
     assert round((lam + 0.01) / 0.005, 9).is_integer()  # on the fine grid from the start
@@ -118,13 +133,22 @@ def test_the_jump_past_a_torus_point_against_a_long_simulation(loss_sweep):
     for offset, jumps in ((-0.005, False), (0.0, True)):
         alphas = [rec["jump_alpha_deg"] + offset for rec in records]
         ks = [_small_cycle_below(loss_sweep, i, a) for i, a in zip((1, 2), alphas)]
-        out = quasi_static_jumps(loss_sweep.problem, params, alphas,
-                                 [raw.z[i][k, :n] for i, k in zip((1, 2), ks)],
-                                 [raw.monitor["peaks"][i][k, 1] for i, k in zip((1, 2), ks)],
-                                 [a + 10e-9 for a in alphas], index=1, coarse_step=1e-9, fine_step=1e-9)
+        out = quasi_static_jumps(
+            loss_sweep.problem,
+            params,
+            alphas,
+            [raw.z[i][k, :n] for i, k in zip((1, 2), ks)],
+            [raw.monitor["peaks"][i][k, 1] for i, k in zip((1, 2), ks)],
+            [a + 10e-9 for a in alphas],
+            index=1,
+            coarse_step=1e-9,
+            fine_step=1e-9,
+        )
         if jumps:
             np.testing.assert_allclose(out["lam_jump"], alphas, atol=1e-7)
-            np.testing.assert_allclose(np.degrees(out["peak_after"]), [r["upper_peak_roll_deg"] for r in records], atol=1e-3)
+            np.testing.assert_allclose(
+                np.degrees(out["peak_after"]), [r["upper_peak_roll_deg"] for r in records], atol=1e-3
+            )
         else:
             assert np.all(np.isnan(out["lam_jump"]))
 
@@ -132,7 +156,10 @@ def test_the_jump_past_a_torus_point_against_a_long_simulation(loss_sweep):
 def _small_cycle_below(result, i, alpha):
     """The last branch point of member ``i`` at or below ``alpha`` before its first fold."""
     lam = result.raw.z[i][:, -1]
-    fold_slots = [s for s in range(result.points.index.shape[1])
-                  if result.points.index[i, s] >= 0 and KINDS[int(result.points.kind[i, s])] == "fold"]
+    fold_slots = [
+        s
+        for s in range(result.points.index.shape[1])
+        if result.points.index[i, s] >= 0 and KINDS[int(result.points.kind[i, s])] == "fold"
+    ]
     first_fold = int(result.points.index[i, fold_slots[0]])
     return int(np.nonzero(lam[: first_fold + 1] <= alpha)[0][-1])

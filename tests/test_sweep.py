@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from wingrock_jax.results import Status
-from wingrock_jax.wingrock import sweep as sw
 from wingrock_jax.cli import main
 from wingrock_jax.commands.sweep import parse_values
+from wingrock_jax.results import Status
+from wingrock_jax.wingrock import sweep as sw
 
 # AUTO-07p (benchmarks/auto07p/reference_output.txt), δ = 0.2, ε = 1.
 AUTO_HOPF = 13.461465877
@@ -193,7 +193,9 @@ def test_cli_writes_json_csv_and_chart(tmp_path, records):
     assert [r["params"]["omega"] for r in doc["records"]] == [4.8, 4.5, 4.2]
     for got, want in zip(doc["records"], records[:3]):
         assert set(want) <= set(got)
-        assert got["jump"] == want["jump"] and got["hysteresis_width_deg"] == pytest.approx(want["hysteresis_width_deg"], abs=1e-12)
+        assert got["jump"] == want["jump"] and got["hysteresis_width_deg"] == pytest.approx(
+            want["hysteresis_width_deg"], abs=1e-12
+        )
     rows = table.read_text().strip().splitlines()
     assert len(rows) == 4 and rows[0].startswith("omega,delta,eps")
     assert chart.stat().st_size > 10_000
@@ -209,8 +211,14 @@ def test_design_chart_on_a_grid(tmp_path):
             folds = [] if w == 4.2 else [{"alpha_deg": 13.5 + w / 10}, {"alpha_deg": 13.0}]
             width = 0.0 if not folds else folds[0]["alpha_deg"] - 13.0
             recs.append(
-                {"params": {"omega": w, "delta": d, "eps": 1.0}, "folds": folds, "hysteresis_width_deg": width,
-                 "jump": bool(folds), "jump_size_deg": 30.0 * width, "hopf": {"alpha_deg": 13.46}}
+                {
+                    "params": {"omega": w, "delta": d, "eps": 1.0},
+                    "folds": folds,
+                    "hysteresis_width_deg": width,
+                    "jump": bool(folds),
+                    "jump_size_deg": 30.0 * width,
+                    "hopf": {"alpha_deg": 13.46},
+                }
             )
     fig = design_chart(recs)
     mesh = fig.axes[0].collections[0]

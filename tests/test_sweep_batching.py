@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from wingrock_jax import _jax_setup, linalg
-from wingrock_jax.wingrock import branch_program as bp
-from wingrock_jax.wingrock.models import wing_rock_params
 from wingrock_jax.cli import main
 from wingrock_jax.continuation import newton_corrector
+from wingrock_jax.wingrock import branch_program as bp
+from wingrock_jax.wingrock.models import wing_rock_params
 
 
 def _lapack_batch_dims(fn, *args) -> list[str]:
@@ -32,8 +32,9 @@ def test_batched_solves_equal_lapack_and_call_it_member_by_member():
     b = rng.normal(size=(16, 8))
     x = jax.vmap(linalg.solve)(a, b)
     np.testing.assert_allclose(x, np.linalg.solve(a, b[..., None])[..., 0], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(jax.vmap(jax.vmap(linalg.det))(np.stack([a, a])), np.stack([np.linalg.det(a)] * 2),
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        jax.vmap(jax.vmap(linalg.det))(np.stack([a, a])), np.stack([np.linalg.det(a)] * 2), rtol=1e-12
+    )
     dims = _lapack_batch_dims(jax.vmap(jax.vmap(linalg.solve)), np.stack([a, a]), np.stack([b, b]))
     assert dims and set(dims) == {"0"}  # one member's matrix per call
     assert set(_lapack_batch_dims(jax.vmap(jnp.linalg.solve), a, b)) == {"1"}  # what jnp.linalg does
@@ -74,8 +75,9 @@ def test_branch_program_at_32_members_has_no_batched_lapack_call():
     pool: benchmarks/lapack_deadlock.py). The batched branch program at that size, as the sweep
     lowers it, calls every LAPACK kernel on one member's matrix."""
     config, guess = bp.configure("augmented", "p", bp.N_STEPS, bp.default_options(), 2)
-    batch = jax.tree.map(lambda leaf: np.broadcast_to(np.asarray(leaf), (32,) + np.shape(leaf)).copy(),
-                         wing_rock_params(14.3))
+    batch = jax.tree.map(
+        lambda leaf: np.broadcast_to(np.asarray(leaf), (32,) + np.shape(leaf)).copy(), wing_rock_params(14.3)
+    )
     params = eqx.tree_at(lambda p: p.omega, batch, np.linspace(4.2, 5.2, 32))
     guesses = jax.tree.map(lambda a: np.broadcast_to(a, (32,) + np.shape(a)).copy(), guess)
     dims = _lapack_batch_dims(jax.vmap(functools.partial(bp.member, config)), params, guesses)
@@ -85,13 +87,19 @@ def test_branch_program_at_32_members_has_no_batched_lapack_call():
 def test_use_all_cores_sets_one_device_per_core():
     code = "import wingrock_jax as wr, jax; n = wr.use_all_cores(); print(n, len(jax.devices()), wr.use_all_cores(1))"
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}
-    out = subprocess.run([sys.executable, "-c", code], env=dict(env, JAX_PLATFORMS="cpu"), capture_output=True,
-                         text=True, check=True).stdout.split()
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=dict(env, JAX_PLATFORMS="cpu"), capture_output=True, text=True, check=True
+    ).stdout.split()
     cores = _jax_setup.core_count()
     # Once JAX's backend has started the process keeps its devices.
     assert out == [str(cores), str(cores), "0"]
-    chosen = subprocess.run([sys.executable, "-c", code], env=dict(env, JAX_PLATFORMS="cpu", JAX_NUM_CPU_DEVICES="3"),
-                            capture_output=True, text=True, check=True).stdout.split()
+    chosen = subprocess.run(
+        [sys.executable, "-c", code],
+        env=dict(env, JAX_PLATFORMS="cpu", JAX_NUM_CPU_DEVICES="3"),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     assert chosen == ["0", "3", "0"]  # the user's choice stands
 
 

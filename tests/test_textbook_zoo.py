@@ -158,8 +158,11 @@ def _param(name, lam):
 def test_hopf_points(results):
     a = 1.0
     b_selkov = math.sqrt((1 - 2 * 0.08 - math.sqrt(1 - 8 * 0.08)) / 2)
-    expected = {"brusselator": (1 + a**2, 2 * math.pi / a), "selkov": (b_selkov, None),
-                "langford": (AUTO_LANGFORD_HB, 8 * math.pi)}
+    expected = {
+        "brusselator": (1 + a**2, 2 * math.pi / a),
+        "selkov": (b_selkov, None),
+        "langford": (AUTO_LANGFORD_HB, 8 * math.pi),
+    }
     for name, (param, period) in expected.items():
         (hopf,) = results[name].hopf
         assert _param(name, float(hopf.lam)) == pytest.approx(param, abs=1e-9)
@@ -168,8 +171,12 @@ def test_hopf_points(results):
 
 
 def test_special_points_and_nothing_else(results):
-    found = {name: [(sp.kind, _param(name, sp.lam), sp.status) for b in r.branches if b is not None
-                    for sp in b.special_points] for name, r in results.items()}
+    found = {
+        name: [
+            (sp.kind, _param(name, sp.lam), sp.status) for b in r.branches if b is not None for sp in b.special_points
+        ]
+        for name, r in results.items()
+    }
     assert found["brusselator"] == found["selkov"] == []
     ((kind, a_pd, status),) = found["rossler"]
     assert kind == "period_doubling" and status == "converged"

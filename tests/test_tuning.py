@@ -30,7 +30,9 @@ def test_tune_finds_the_lower_bautin_point_and_verifies_it(tuned):
     assert beyond["folds_alpha_deg"] == [] and beyond["criticality"] == "supercritical"
     # the answer is where the fold curve of the large fold ends (same point, found directly)
     params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
-    assert locate_bautin("augmented", params, "omega", 4.4)["omega"] == pytest.approx(tuned["omega_critical"], abs=1e-10)
+    assert locate_bautin("augmented", params, "omega", 4.4)["omega"] == pytest.approx(
+        tuned["omega_critical"], abs=1e-10
+    )
 
 
 def test_tune_rejects_a_start_without_jump(nominal_branch):
@@ -70,5 +72,3 @@ def test_tune_command_json(tmp_path, tuned, capsys):
     bad = parser.parse_args(["tune", "--omega-start", "abc"])
     with pytest.raises(ValueError, match="omega-start must be a number"):
         bad.handler(bad)
-
-

@@ -17,7 +17,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from .helpers import PERIOD_DOUBLING, zoo, zoo_params
 from wingrock_jax.bifurcations import segment_test
 from wingrock_jax.branch_points import branch_point_vector, period_doubling_start, residual_and_jacobian
 from wingrock_jax.continuation import ContinuationOptions, continuation
@@ -25,6 +24,8 @@ from wingrock_jax.cycle_branches import ShootingMonitor, StageStop, continue_cyc
 from wingrock_jax.integrators import FixedStepRK
 from wingrock_jax.multiple_shooting import MAX_SEGMENT_GROWTH, MultipleShootingProblem, multiple_shooting_problem
 from wingrock_jax.shooting import PeriodicOrbitProblem, floquet_multipliers
+
+from .helpers import PERIOD_DOUBLING, zoo, zoo_params
 
 
 def oscillator(s, p):
@@ -177,8 +178,17 @@ def test_switch_depth_on_the_command_line_is_checked(capsys, monkeypatch):
     from wingrock_jax.cli import main
 
     monkeypatch.chdir(Path(__file__).resolve().parent.parent)
-    argv = ["continue", "examples/symmetric.py:oscillator", "--parameter", "L", "--range=-0.2:1",
-            "--param", "C=0.5", "--param", "NU=0.5"]
+    argv = [
+        "continue",
+        "examples/symmetric.py:oscillator",
+        "--parameter",
+        "L",
+        "--range=-0.2:1",
+        "--param",
+        "C=0.5",
+        "--param",
+        "NU=0.5",
+    ]
     for bad in ("-1", "x", "9"):
         assert main([*argv, "--switch", bad]) == 2
         err = capsys.readouterr().err.strip().splitlines()
@@ -195,8 +205,26 @@ def test_switch_on_the_command_line_follows_the_branch_point(tmp_path, monkeypat
 
     monkeypatch.chdir(Path(__file__).resolve().parent.parent)
     out = tmp_path / "s.json"
-    assert main(["continue", "examples/symmetric.py:oscillator", "--parameter", "L", "--range=-0.2:1",
-                 "--param", "C=0.5", "--param", "NU=0.5", "--switch", "1", "--json", str(out)]) == 0
+    assert (
+        main(
+            [
+                "continue",
+                "examples/symmetric.py:oscillator",
+                "--parameter",
+                "L",
+                "--range=-0.2:1",
+                "--param",
+                "C=0.5",
+                "--param",
+                "NU=0.5",
+                "--switch",
+                "1",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     root, child = json.loads(out.read_text())["periodic"]
     assert root["parent"] is None and root["from"] is None
     assert [(p["type"], p["status"]) for p in root["special_points"]] == [("branch_point", "converged")]
@@ -228,8 +256,15 @@ def batch():
 
 def _branch(problem, z0, p):
     direction = jnp.zeros_like(z0).at[-1].set(1.0)
-    return continuation(problem.residual, z0, direction, p, BATCH_OPTIONS, ShootingMonitor(problem),
-                        StageStop(problem.n, MAX_SEGMENT_GROWTH, math.inf))
+    return continuation(
+        problem.residual,
+        z0,
+        direction,
+        p,
+        BATCH_OPTIONS,
+        ShootingMonitor(problem),
+        StageStop(problem.n, MAX_SEGMENT_GROWTH, math.inf),
+    )
 
 
 def test_vmap_of_multiple_shooting_residual_and_jacobian_equals_loop(batch):

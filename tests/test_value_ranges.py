@@ -46,7 +46,10 @@ def no_computing(monkeypatch):
         (["orbit", "--alpha", "14.3", "--omega", "1e308"], "omega must lie in"),
         (["tune", "--omega-start", "4.8", "--omega-max", "1e308"], "omega-max must lie in [0.1, 20] rad/s"),
         (["tune", "--omega-start", "4.8", "--eps", "-1"], "eps must lie in"),
-        (["sweep", "--omega", "4:5:100000", "--delta", "0.1:0.4:100000"], "= 10000000000 parameter sets; at most 10000"),
+        (
+            ["sweep", "--omega", "4:5:100000", "--delta", "0.1:0.4:100000"],
+            "= 10000000000 parameter sets; at most 10000",
+        ),
         (["sweep", "--omega", "4:5:101", "--delta", "0.1:0.4:100"], "101 x 100 x 1 = 10100"),
         (["sweep", "--omega", "4.8,25"], "--omega must lie in [0.1, 20]"),
         (["reproduce", "--chunk-size", "0"], "chunk-size must be an integer >= 1"),
@@ -61,7 +64,9 @@ def test_out_of_range_values_are_refused(no_computing, capsys, tmp_path, monkeyp
 
 
 def test_reproduce_chunk_size_refused_before_the_cache_folder(no_computing, capsys, tmp_path):
-    assert main(["reproduce", "--chunk-size", "0", "--cache-dir", str(tmp_path / "c"), "--out", str(tmp_path / "o")]) == 2
+    assert (
+        main(["reproduce", "--chunk-size", "0", "--cache-dir", str(tmp_path / "c"), "--out", str(tmp_path / "o")]) == 2
+    )
     assert list(tmp_path.iterdir()) == []
 
 
@@ -76,8 +81,14 @@ def test_ranges_are_stated_in_help(command):
 
 
 @pytest.mark.parametrize(
-    "kw, name", [(dict(omega=-4.8), "omega"), (dict(omega=1e-300), "omega"), (dict(delta=11.0), "delta"),
-                 (dict(eps=1e308), "eps"), (dict(alpha_deg=20.0), "alpha")]
+    "kw, name",
+    [
+        (dict(omega=-4.8), "omega"),
+        (dict(omega=1e-300), "omega"),
+        (dict(delta=11.0), "delta"),
+        (dict(eps=1e308), "eps"),
+        (dict(alpha_deg=20.0), "alpha"),
+    ],
 )
 def test_python_parameters_are_checked_like_the_cli(kw, name):
     with pytest.raises(ValueError, match=name) as err:

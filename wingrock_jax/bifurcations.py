@@ -32,8 +32,8 @@ import numpy as np
 from . import linalg
 from .continuation import bordered_tangent, newton_corrector
 from .program_store import exportable
-from .roots import Solution, implicit_root, newton
 from .results import MESSAGES, Status
+from .roots import Solution, implicit_root, newton
 from .shooting import PeriodicOrbitProblem, floquet_multipliers, period_doubling_test, torus_test
 
 KINDS = ("fold", "period_doubling", "torus", "branch_point")
@@ -123,8 +123,18 @@ def _moved(problem, z, z_guess, max_move):
     return move > max_move
 
 
-def locate(kind, problem: PeriodicOrbitProblem, z_guess, params, *, segment=None, max_move: float | None = None,
-           tol: float = 1e-12, max_steps: int = 40, throw: bool = False) -> Solution:
+def locate(
+    kind,
+    problem: PeriodicOrbitProblem,
+    z_guess,
+    params,
+    *,
+    segment=None,
+    max_move: float | None = None,
+    tol: float = 1e-12,
+    max_steps: int = 40,
+    throw: bool = False,
+) -> Solution:
     """Locate a special point of ``kind`` (fold, period doubling, torus; branch point on a
     segment only) near ``z_guess`` (n + 2,), or on the branch segment from ``z_guess`` given by
     ``segment``. On a segment ``kind`` may be a :class:`SlotKind` (a traced choice among kinds),
@@ -161,8 +171,9 @@ def locate(kind, problem: PeriodicOrbitProblem, z_guess, params, *, segment=None
         sol = eqx.tree_at(lambda s: s.jacobian, sol, sol.jacobian[:-1])
     else:
         t_a, z_b, f_a = jax.lax.stop_gradient(segment)
-        w, ok, f_abs, jac, k = _zero_on_segment(problem, jax.lax.stop_gradient(params), z_guess, t_a, z_b, kind, f_a,
-                                                tol=tol, max_iter=max_steps)
+        w, ok, f_abs, jac, k = _zero_on_segment(
+            problem, jax.lax.stop_gradient(params), z_guess, t_a, z_b, kind, f_a, tol=tol, max_iter=max_steps
+        )
         finite = jnp.all(jnp.isfinite(w))
         result = jnp.where(ok, Status.CONVERGED, jnp.where(finite, Status.MAX_STEPS, Status.SOLVE_NON_FINITE))
         sol = Solution(_with_derivative(kind, problem, params, w), result.astype(jnp.int32), k, f_abs, jac)
@@ -211,8 +222,9 @@ def segment_test(kind, problem: PeriodicOrbitProblem, jac, row):
     return torus_test(floquet_multipliers(monodromy))
 
 
-def _zero_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind, f_a, *, tol: float = 1e-12,
-                     max_iter: int = 40):
+def _zero_on_segment(
+    problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind, f_a, *, tol: float = 1e-12, max_iter: int = 40
+):
     """The special point of ``kind`` (fold, period doubling, torus, branch point; or a
     :class:`SlotKind`) on the branch between consecutive points z_a and z_b; traceable.
 
@@ -253,8 +265,9 @@ def _zero_on_segment(problem: PeriodicOrbitProblem, params, z_a, t_a, z_b, kind,
         s0, f0, s1, f1, w, _, _, k, _ = c
         first = k == 0
         s = jnp.where(first, s_b, s1 - f1 * (s1 - s0) / (f1 - f0))
-        w_new, f, ok, jac = _point_and_jacobian(problem, params, jnp.where(first, z_b, w + (s - s1) * t_a), t_a,
-                                               base + s, tol, kind)
+        w_new, f, ok, jac = _point_and_jacobian(
+            problem, params, jnp.where(first, z_b, w + (s - s1) * t_a), t_a, base + s, tol, kind
+        )
         crossed = f * f1 < 0
         s0, f0 = jnp.where(crossed, s1, s0), jnp.where(crossed, f1, 0.5 * f0)  # Illinois
         return s0, f0, s, f, w_new, jac, ok, k + 1, jnp.where(first, jnp.inf, s - s1)
@@ -279,13 +292,14 @@ def point_on_branch(problem, params, w_guess, row, value, tol):
     return _point_and_jacobian(problem, params, w_guess, row, value, tol)[:3]
 
 
-
 def _sign_changes(values, count):
     """(len − 1,) whether the test function changes sign between points k and k + 1 (both
     finite, k + 1 < count); the one bracketing rule, traced or eager."""
     k = jnp.arange(values.shape[0] - 1)
     return (
-        jnp.isfinite(values[:-1]) & jnp.isfinite(values[1:]) & (k + 1 < count)
+        jnp.isfinite(values[:-1])
+        & jnp.isfinite(values[1:])
+        & (k + 1 < count)
         & (jnp.sign(values[:-1]) * jnp.sign(values[1:]) < 0)
     )
 
@@ -372,8 +386,13 @@ class LocatedPoints(eqx.Module):
             if k >= 0:
                 kind = KINDS[int(self.kind[s])]
                 extra = jax.tree.map(lambda a: float(a[s]), self.extra) if kind == "fold" else {}
-                out[(kind, k)] = (np.asarray(self.z[s]), bool(self.ok[s]), float(self.residual[s]),
-                                  np.asarray(self.peaks[s]), extra)
+                out[(kind, k)] = (
+                    np.asarray(self.z[s]),
+                    bool(self.ok[s]),
+                    float(self.residual[s]),
+                    np.asarray(self.peaks[s]),
+                    extra,
+                )
         return out
 
 

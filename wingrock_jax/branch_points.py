@@ -45,6 +45,7 @@ def branch_point_vector(jac):
 def residual_and_jacobian(problem, z, params):
     """``(G(z) (m,), ∂G/∂z (m, m + 1))`` of any shooting problem, jitted: the one compiled
     program that switching evaluates."""
+
     def full(w):
         g = problem.residual(w, params)
         return g, g

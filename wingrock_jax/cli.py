@@ -20,8 +20,7 @@ COMMANDS = ("hopf", "branch", "orbit", "reproduce", "sweep", "tune", "continue_"
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="wingrock",
-        description="Continuation of wing-rock limit cycles (Ananthkrishnan & Sudhakar, 1996). "
-        "Angles in degrees.",
+        description="Continuation of wing-rock limit cycles (Ananthkrishnan & Sudhakar, 1996). Angles in degrees.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:

@@ -43,8 +43,19 @@ def _runtime(value):
         return value
 
 
-_RUNTIME_FIELDS = ("ds", "ds_min", "ds_max", "lam_min", "lam_max", "newton_tol", "grow", "shrink", "max_turn_deg",
-                   "max_corrector_ratio", "max_rel_change")
+_RUNTIME_FIELDS = (
+    "ds",
+    "ds_min",
+    "ds_max",
+    "lam_min",
+    "lam_max",
+    "newton_tol",
+    "grow",
+    "shrink",
+    "max_turn_deg",
+    "max_corrector_ratio",
+    "max_rel_change",
+)
 
 
 class ContinuationOptions(eqx.Module):
@@ -90,9 +101,7 @@ class ContinuationOptions(eqx.Module):
             if not as_number(name, getattr(self, name)) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if not self.ds_min <= self.ds <= self.ds_max:
-            raise ValueError(
-                f"ds must lie in [ds_min, ds_max] = [{self.ds_min:g}, {self.ds_max:g}], got {self.ds:g}"
-            )
+            raise ValueError(f"ds must lie in [ds_min, ds_max] = [{self.ds_min:g}, {self.ds_max:g}], got {self.ds:g}")
         if int(self.max_points) < 2:
             raise ValueError(f"max_points must be >= 2, got {self.max_points}")
         if not float(self.lam_min) < float(self.lam_max):

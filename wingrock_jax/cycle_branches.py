@@ -27,7 +27,6 @@ import numpy as np
 from .branch import Branch, SpecialPoint
 from .branch_points import branch_point_vector, doubled_problem, period_doubling_start, second_tangent
 from .continuation import ContinuationOptions, continuation, dense_bordered_solve
-from .results import Status
 from .multiple_shooting import (
     MAX_SEGMENT_GROWTH,
     MultipleShootingProblem,
@@ -36,6 +35,7 @@ from .multiple_shooting import (
     to_single,
 )
 from .periodic import INTEGRATION_TOL, CycleArgs, PeriodicMonitor, raw_to_branch
+from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
 SWITCH_KINDS = ("branch_point", "period_doubling")
@@ -88,8 +88,9 @@ class StageStop(eqx.Module):
 @eqx.filter_jit
 def _stage(problem, params, z0, direction, options, stop):
     solve = problem.bordered_solve if isinstance(problem, MultipleShootingProblem) else dense_bordered_solve
-    return continuation(problem.residual, z0, direction, params, options, ShootingMonitor(problem), stop,
-                        linear_solve=solve)
+    return continuation(
+        problem.residual, z0, direction, params, options, ShootingMonitor(problem), stop, linear_solve=solve
+    )
 
 
 @dataclasses.dataclass
@@ -166,8 +167,13 @@ def continue_cycles(
         current, z, direction = _repartition(resolution, current, z, direction, params, max_growth)
     stages, raws = [], []
     for _ in range(max_stages):
-        stop = StageStop(problem.n, max_growth if switching else math.inf, float(max_period), amplitude_index,
-                         REFINE_AT if refine > 0 else math.inf)
+        stop = StageStop(
+            problem.n,
+            max_growth if switching else math.inf,
+            float(max_period),
+            amplitude_index,
+            REFINE_AT if refine > 0 else math.inf,
+        )
         raw = _stage(current, params, z, direction, options, stop)
         stages.append(current)
         raws.append(raw)
@@ -224,8 +230,16 @@ def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> Cy
         segments = stage.segments if isinstance(stage, MultipleShootingProblem) else 1
         ended = Status(int(raw.status)).message
         if count == 0:  # its start did not converge: the branch ends here, saying why
-            records.append({"method": method, "segments": segments, "first_point": None, "last_point": None,
-                            "max_growth": None, "ended": ended})
+            records.append(
+                {
+                    "method": method,
+                    "segments": segments,
+                    "first_point": None,
+                    "last_point": None,
+                    "max_growth": None,
+                    "ended": ended,
+                }
+            )
             continue
         part = raw_to_branch(stage, params, raw, metadata={})
         z = np.asarray(raw.z[:count])
@@ -244,8 +258,16 @@ def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> Cy
         ts += list(t[skip:])
         errors += part.metadata["integration_error"][skip:]
         unconfirmed += [{**u, "index": u["index"] + first} for u in part.metadata["unconfirmed"]]
-        records.append({"method": method, "segments": segments, "first_point": first, "last_point": first + count - 1,
-                        "max_growth": float(np.max(np.asarray(raw.monitor["growth"][:count]))), "ended": ended})
+        records.append(
+            {
+                "method": method,
+                "segments": segments,
+                "first_point": first,
+                "last_point": first + count - 1,
+                "max_growth": float(np.max(np.asarray(raw.monitor["growth"][:count]))),
+                "ended": ended,
+            }
+        )
         offset = first + count
     if not parts:
         branch = raw_to_branch(stages[0], params, raws[0], metadata={})
@@ -253,10 +275,20 @@ def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> Cy
         errors, unconfirmed = branch.metadata["integration_error"], branch.metadata["unconfirmed"]
     else:
         cat = lambda name: np.concatenate([getattr(p, name)[s:] for p, s in parts])  # noqa: E731
-        branch = Branch(lam=cat("lam"), period=cat("period"), x0=cat("x0"), peaks=cat("peaks"),
-                        multipliers=cat("multipliers"), stable=cat("stable"), tangent_lam=cat("tangent_lam"),
-                        special_points=sorted([sp for p, _ in parts for sp in p.special_points], key=lambda s: s.index),
-                        termination="", state_names=parts[0][0].state_names, problem=problem, params=params)
+        branch = Branch(
+            lam=cat("lam"),
+            period=cat("period"),
+            x0=cat("x0"),
+            peaks=cat("peaks"),
+            multipliers=cat("multipliers"),
+            stable=cat("stable"),
+            tangent_lam=cat("tangent_lam"),
+            special_points=sorted([sp for p, _ in parts for sp in p.special_points], key=lambda s: s.index),
+            termination="",
+            state_names=parts[0][0].state_names,
+            problem=problem,
+            params=params,
+        )
         termination = _termination(raws[-1], branch, max_growth, max_period)
     branch.termination = termination
     # as raw_to_branch records them: per point, and the brackets not confirmed (on the joined branch)
@@ -335,8 +367,16 @@ def switch_branches(
                     continue
                 base, start, z0, direction = switch_start(out[parent], sp, params, options.ds)
                 origin = {"type": sp.kind, "param": float(sp.lam), "period": float(sp.period), "index": int(sp.index)}
-                child = continue_cycles(base, params, z0, direction, options, start_problem=start,
-                                        metadata={"parent": parent, "origin": origin}, **kwargs)
+                child = continue_cycles(
+                    base,
+                    params,
+                    z0,
+                    direction,
+                    options,
+                    start_problem=start,
+                    metadata={"parent": parent, "origin": origin},
+                    **kwargs,
+                )
                 _drop_origin(child, sp)
                 out.append(child)
                 next_frontier.append(len(out) - 1)
@@ -350,7 +390,8 @@ def _drop_origin(child: CycleBranch, sp: SpecialPoint) -> None:
     itself), so that no point is reported twice."""
     kind = "branch_point"
     child.branch.special_points = [
-        p for p in child.branch.special_points
+        p
+        for p in child.branch.special_points
         if not (p.kind == kind and p.index == 0 and abs(p.lam - sp.lam) <= 1e-6 * (1 + abs(sp.lam)))
     ]
 

@@ -80,8 +80,15 @@ def equilibrium_options(lam_min: float, lam_max: float, **overrides) -> Continua
     """Continuation settings for an equilibrium branch over [lam_min, lam_max]: steps from 1/200
     to 1/20 of the range (in the norm of z = (x, λ)), 300 points, Newton up to 12 iterations."""
     width = float(lam_max) - float(lam_min)
-    settings = dict(ds=width / 200, ds_min=width * 1e-8, ds_max=width / 20, max_points=300, newton_max_iter=12,
-                    lam_min=float(lam_min), lam_max=float(lam_max))
+    settings = dict(
+        ds=width / 200,
+        ds_min=width * 1e-8,
+        ds_max=width / 20,
+        max_points=300,
+        newton_max_iter=12,
+        lam_min=float(lam_min),
+        lam_max=float(lam_max),
+    )
     settings.update(overrides)
     return ContinuationOptions(**settings)
 

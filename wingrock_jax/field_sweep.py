@@ -35,11 +35,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .continuation import ContinuationOptions, RawBranch
-from .results import Status
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
 from .periodic import hopf_start, periodic_branch, raw_to_branch, special_points
+from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
 # Key added to the cycles' parameter dict (traced, so one program serves every member and Hopf
@@ -62,8 +62,14 @@ def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOp
     """Continuation settings for the cycles over [lam_min, lam_max]: ds from 1e-7 to 0.05 of
     the norm of z = (y0, T, λ) (and at most 1/20 of the range), 300 points."""
     width = float(lam_max) - float(lam_min)
-    settings = dict(ds=min(0.01, width / 100), ds_min=1e-7, ds_max=min(0.05, width / 20), max_points=300,
-                    lam_min=float(lam_min), lam_max=float(lam_max))
+    settings = dict(
+        ds=min(0.01, width / 100),
+        ds_min=1e-7,
+        ds_max=min(0.05, width / 20),
+        max_points=300,
+        lam_min=float(lam_min),
+        lam_max=float(lam_max),
+    )
     settings.update(overrides)
     return ContinuationOptions(**settings)
 
@@ -84,7 +90,6 @@ class FieldPipeline(eqx.Module):
     max_hopf: int = eqx.field(static=True, default=2)
     max_folds: int = eqx.field(static=True, default=4)
     max_special: int = eqx.field(static=True, default=2)
-
 
 
 def field_pipeline(
@@ -121,8 +126,9 @@ def field_pipeline(
         raise ValueError(f"the range of {parameter} must have lam_min < lam_max, got [{lam_min}, {lam_max}]")
     if n < 2:
         raise ValueError(f"n must be >= 2 for cycles born at a Hopf point, got {n}")
-    cycles = PeriodicOrbitProblem(ShiftedField(vector_field), n, parameter, phase_index,
-                                  integrator or FixedStepRK(DEFAULT_STEPS), phase=phase)
+    cycles = PeriodicOrbitProblem(
+        ShiftedField(vector_field), n, parameter, phase_index, integrator or FixedStepRK(DEFAULT_STEPS), phase=phase
+    )
     return FieldPipeline(
         equilibria=EquilibriumProblem(vector_field, n, parameter),
         cycles=cycles,
@@ -188,11 +194,16 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
     n = pipeline.equilibria.n
     eq_folds = [
         {"param": float(eq.fold_z[i, n]), "x": [float(v) for v in eq.fold_z[i, :n]], "status": Status.CONVERGED.label}
-        if bool(eq.fold_ok[i]) else {"param": None, "x": None, "status": "not located"}
+        if bool(eq.fold_ok[i])
+        else {"param": None, "x": None, "status": "not located"}
         for i in range(min(int(eq.n_fold_brackets), eq.fold_ok.shape[0]))
     ]
-    equilibrium = {"count": int(eq.raw.count), "termination": Status(int(eq.raw.status)).message, "folds": eq_folds,
-                   "unlocated_folds": max(0, int(eq.n_fold_brackets) - len(eq_folds))}
+    equilibrium = {
+        "count": int(eq.raw.count),
+        "termination": Status(int(eq.raw.status)).message,
+        "folds": eq_folds,
+        "unlocated_folds": max(0, int(eq.n_fold_brackets) - len(eq_folds)),
+    }
     if int(eq.raw.count) == 0:
         equilibrium["termination"] = "no equilibrium converged from x0 at the start of the range"
     hopf, branches = [], []
@@ -201,8 +212,11 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
         cyc = jax.tree.map(lambda a: a[slot], out["cycles"])
         raw: RawBranch = cyc["raw"]
         cparams = {**{k: jnp.asarray(v) for k, v in params.items()}, SHIFT: point.x}
-        meta = {"hopf": hopf_metadata(point), "hopf_equilibrium": [float(v) for v in point.x],
-                "parameter": pipeline.equilibria.parameter}
+        meta = {
+            "hopf": hopf_metadata(point),
+            "hopf_equilibrium": [float(v) for v in point.x],
+            "parameter": pipeline.equilibria.parameter,
+        }
         if int(raw.count) == 0:
             branch = None
         else:
@@ -213,8 +227,9 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
     return FieldResult(dict(params), equilibrium, hopf, unlocated, branches)
 
 
-def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_period: float = math.inf,
-                refine: int = 2) -> list[FieldResult]:
+def field_sweep(
+    pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_period: float = math.inf, refine: int = 2
+) -> list[FieldResult]:
     """Run :func:`member` for every parameter dict of ``params_batch`` as one vmapped program.
 
     **Arguments:** ``pipeline`` (:func:`field_pipeline`); ``params_batch``: a list of dicts with
@@ -240,13 +255,17 @@ def field_sweep(pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_pe
         if not any(_lost_accuracy(b) for r in results for b in r.branches):
             break
         problem = pipeline.cycles
-        pipeline = dataclasses.replace(pipeline, cycles=dataclasses.replace(problem, integrator=refined(problem.integrator)))
+        pipeline = dataclasses.replace(
+            pipeline, cycles=dataclasses.replace(problem, integrator=refined(problem.integrator))
+        )
     return results
 
 
 def _lost_accuracy(branch) -> bool:
-    return branch is not None and (branch.termination == Status.INACCURATE.message
-                                   or any(sp.status == Status.INACCURATE.label for sp in branch.special_points))
+    return branch is not None and (
+        branch.termination == Status.INACCURATE.message
+        or any(sp.status == Status.INACCURATE.label for sp in branch.special_points)
+    )
 
 
 def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float) -> list[FieldResult]:

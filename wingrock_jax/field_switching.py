@@ -49,8 +49,15 @@ def on_section(problem, params, z):
     return jnp.asarray(z).at[:n].set(x0)
 
 
-def switched_cycles(pipeline: FieldPipeline, result: FieldResult, *, depth: int = 1, kinds: tuple = SWITCH_KINDS,
-                    max_period: float = math.inf, **kwargs) -> list[list[CycleBranch]]:
+def switched_cycles(
+    pipeline: FieldPipeline,
+    result: FieldResult,
+    *,
+    depth: int = 1,
+    kinds: tuple = SWITCH_KINDS,
+    max_period: float = math.inf,
+    **kwargs,
+) -> list[list[CycleBranch]]:
     """Per Hopf point of ``result`` (in its order), the list of branches: the cycles from that
     Hopf point first, then the switched ones (``branch.metadata["parent"]``: index in the same
     list; ``"origin"``: the special point left), switching at the special points of ``kinds``. An empty list where no small cycle converged.
@@ -65,13 +72,26 @@ def switched_cycles(pipeline: FieldPipeline, result: FieldResult, *, depth: int 
             continue
         params = {**{k: jnp.asarray(float(v)) for k, v in result.params.items()}, SHIFT: jnp.asarray(hopf.x)}
         problem = dataclasses.replace(pipeline.cycles, phase="component", reference=None)
-        z = [on_section(problem, params, jnp.asarray(np.concatenate([branch.x0[i], [branch.period[i], branch.lam[i]]])))
-             for i in (0, 1)]
-        root = continue_cycles(problem, params, z[0], z[1] - z[0],
-                               pipeline.cycle_options, amplitude_index=pipeline.amplitude_index,
-                               max_period=max_period, metadata=dict(branch.metadata), **kwargs)
-        out.append(switch_branches(root, params, pipeline.cycle_options, depth=depth, kinds=kinds, max_period=max_period,
-                                   **kwargs))
+        z = [
+            on_section(problem, params, jnp.asarray(np.concatenate([branch.x0[i], [branch.period[i], branch.lam[i]]])))
+            for i in (0, 1)
+        ]
+        root = continue_cycles(
+            problem,
+            params,
+            z[0],
+            z[1] - z[0],
+            pipeline.cycle_options,
+            amplitude_index=pipeline.amplitude_index,
+            max_period=max_period,
+            metadata=dict(branch.metadata),
+            **kwargs,
+        )
+        out.append(
+            switch_branches(
+                root, params, pipeline.cycle_options, depth=depth, kinds=kinds, max_period=max_period, **kwargs
+            )
+        )
     return out
 
 

@@ -27,21 +27,20 @@ Ends of a fold curve:
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from collections.abc import Callable
-
 from ._params_access import check_param_name, get_param, set_one_of, set_param
 from .bifurcations import bordering_vectors, extended_system
 from .branch import SpecialPoint
 from .continuation import ContinuationOptions, bordered_tangent, continuation, newton_corrector
-from .results import Status
 from .errors import SolverError
 from .hopf import HopfPoint
+from .results import Status
 from .sensitivity import hopf_point
 from .shooting import PeriodicOrbitProblem
 
@@ -195,7 +194,7 @@ def bautin_point(
     check_param_name(params, second)
     value = float(p2_guess)
     converged = False
-    for k in range(1, max_iter + 1):
+    for k in range(1, max_iter + 1):  # noqa: B007 (k is the iteration count returned)
         l1, slope, guess = l1_value_and_slope(vector_field, params, guess, second, jnp.asarray(value), parameter)
         step = float(l1) / float(slope)
         value -= step
@@ -207,8 +206,14 @@ def bautin_point(
     if not converged:
         raise SolverError(f"no Bautin point found near {second} = {p2_guess:g}: Newton on l1 = 0 did not converge")
     l1, slope, h = l1_value_and_slope(vector_field, params, guess, second, jnp.asarray(value), parameter)
-    return {second: value, "lam": float(h.lam), "frequency": float(h.frequency), "dl1_dp2": float(slope),
-            "iterations": k, "converged": True}
+    return {
+        second: value,
+        "lam": float(h.lam),
+        "frequency": float(h.frequency),
+        "dl1_dp2": float(slope),
+        "iterations": k,
+        "converged": True,
+    }
 
 
 @eqx.filter_jit
@@ -327,8 +332,15 @@ def fold_curve(
             ts.extend(seg_t[1 : k + 1])
             amps.extend(seg_amp[1 : k + 1])
             zc = np.asarray(zc)
-            cusps.append({second: float(zc[-1]), keys[0]: float(zc[n + 1]), keys[1]: float(zc[n]),
-                          keys[2]: amplitude(zc), "converged": bool(ok)})
+            cusps.append(
+                {
+                    second: float(zc[-1]),
+                    keys[0]: float(zc[n + 1]),
+                    keys[1]: float(zc[n]),
+                    keys[2]: amplitude(zc),
+                    "converged": bool(ok),
+                }
+            )
             zs.append(zc)
             ts.append(np.asarray(tc))
             amps.append(amplitude(zc))

@@ -22,9 +22,9 @@ import numpy as np
 
 from ._params_access import set_param
 from .equilibria import equilibria_along, jacobian, jacobian_jit
-from .roots import newton
 from .parameter_derivatives import growth_rate_gradient
 from .results import MESSAGES, Status
+from .roots import newton
 
 
 class HopfPoint(eqx.Module):
@@ -140,8 +140,18 @@ def crossing_speed(vector_field, x, params, parameter, q, p):
     return growth_rate_gradient(vector_field, x, params, q, p, (parameter,))[parameter]
 
 
-def solve_hopf_system(vector_field: Callable, params, parameter: str, x_guess, lam_guess, frequency_guess, q_guess,
-                      *, tol: float = 1e-13, max_steps: int = 40):
+def solve_hopf_system(
+    vector_field: Callable,
+    params,
+    parameter: str,
+    x_guess,
+    lam_guess,
+    frequency_guess,
+    q_guess,
+    *,
+    tol: float = 1e-13,
+    max_steps: int = 40,
+):
     """Newton on the extended Hopf system (module docstring) from a guess; differentiable in
     ``params`` (IFT). The normalisation c is the guess's Re q, held constant.
 
@@ -151,8 +161,14 @@ def solve_hopf_system(vector_field: Callable, params, parameter: str, x_guess, l
     n = x_guess.shape[0]
     c = jax.lax.stop_gradient(jnp.real(q_guess) / jnp.linalg.norm(jnp.real(q_guess)))
     q0 = q_guess / (c @ q_guess)
-    y0 = jnp.concatenate([x_guess, jnp.stack([jnp.asarray(lam_guess, float), jnp.asarray(frequency_guess, float)]),
-                          jnp.real(q0), jnp.imag(q0)])
+    y0 = jnp.concatenate(
+        [
+            x_guess,
+            jnp.stack([jnp.asarray(lam_guess, float), jnp.asarray(frequency_guess, float)]),
+            jnp.real(q0),
+            jnp.imag(q0),
+        ]
+    )
     sol = newton(hopf_system, y0, (vector_field, n, parameter, params, c), tol=tol, max_steps=max_steps)
     y = sol.value
     return y[:n], y[n], y[n + 1], y[n + 2 : 2 * n + 2] + 1j * y[2 * n + 2 :], sol
@@ -179,8 +195,9 @@ def locate_hopf(
     ``jit``) with the solve's message where Newton did not converge, instead of returning a
     :class:`HopfPoint` whose ``result`` says so.
     """
-    x, lam, frequency, q, sol = solve_hopf_system(vector_field, params, parameter, x_guess, lam_guess,
-                                                  frequency_guess, q_guess, tol=tol, max_steps=max_steps)
+    x, lam, frequency, q, sol = solve_hopf_system(
+        vector_field, params, parameter, x_guess, lam_guess, frequency_guess, q_guess, tol=tol, max_steps=max_steps
+    )
     if throw:
         lam = eqx.branched_error_if(lam, sol.result != Status.CONVERGED, sol.result, MESSAGES)
     p_at = set_param(params, parameter, lam)
@@ -232,7 +249,9 @@ def find_hopf(
     a = np.asarray(jacobian_jit(vector_field, jnp.asarray(x0), set_param(params, parameter, lam0)))
     w, v = np.linalg.eig(a)
     pick = np.argmin(np.where(w.imag > 1e-9, np.abs(w.real), np.inf))
-    return _locate_hopf_jit(vector_field, params, parameter, jnp.asarray(x0), lam0, w[pick].imag, jnp.asarray(v[:, pick]))
+    return _locate_hopf_jit(
+        vector_field, params, parameter, jnp.asarray(x0), lam0, w[pick].imag, jnp.asarray(v[:, pick])
+    )
 
 
 _locate_hopf_jit = eqx.filter_jit(locate_hopf)

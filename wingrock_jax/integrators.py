@@ -60,9 +60,7 @@ class FixedStepRK(eqx.Module):
 
     n_steps: int = eqx.field(static=True, default=32)
     # Stored as nested tuples of floats (hashable, so the integrator can be a jit-static field).
-    tableau: tuple = eqx.field(
-        static=True, default=diffrax.Dopri8.tableau, converter=lambda t: _tableau_arrays(t)
-    )
+    tableau: tuple = eqx.field(static=True, default=diffrax.Dopri8.tableau, converter=lambda t: _tableau_arrays(t))
 
     def __check_init__(self):
         if int(self.n_steps) < 1:
@@ -211,6 +209,4 @@ def choose_n_steps(
         fine = FixedStepRK(2 * n, tableau).flow(vector_field, x0, period, params)
         if float(jnp.max(jnp.abs(coarse - fine))) < tol:
             return n
-    raise ValueError(
-        f"no step count up to {ladder[-1]} reaches tol={tol:g}; use DiffraxIntegrator for this problem"
-    )
+    raise ValueError(f"no step count up to {ladder[-1]} reaches tol={tol:g}; use DiffraxIntegrator for this problem")

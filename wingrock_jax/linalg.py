@@ -28,8 +28,9 @@ def one_by_one(f):
         if not any(jax.tree.leaves(in_batched)):  # e.g. jacfwd: only the tangents carry the batch
             out = f(*args)
             return out, jax.tree.map(lambda _: False, out)
-        full = jax.tree.map(lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x)),
-                            list(args), list(in_batched))
+        full = jax.tree.map(
+            lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x)), list(args), list(in_batched)
+        )
         out = jax.lax.map(lambda a: g(*a), full)  # g again: an outer vmap comes back here
         return out, jax.tree.map(lambda _: True, out)
 
@@ -52,7 +53,9 @@ def scaled_det(a):
 
 
 qr_complete = one_by_one(lambda a: jnp.linalg.qr(a, mode="complete"))
-qr_complete.__doc__ = """(q (k, k), r (k, l)) of a (k, l), the complete QR (``jnp.linalg.qr``), one by one under ``vmap``."""
+qr_complete.__doc__ = (
+    """(q (k, k), r (k, l)) of a (k, l), the complete QR (``jnp.linalg.qr``), one by one under ``vmap``."""
+)
 _eigvals_one_by_one = one_by_one(jnp.linalg.eigvals)
 
 

@@ -82,7 +82,9 @@ class MultipleShootingProblem(eqx.Module):
                 f"phase_index must be in [0, {self.n - 1}] for a {self.n}-state system, got {self.phase_index}"
             )
         if jnp.ndim(self.fractions) != 1 or jnp.shape(self.fractions)[0] < 2:
-            raise ValueError(f"fractions must be a 1-D array of m >= 2 segment lengths, got shape {jnp.shape(self.fractions)}")
+            raise ValueError(
+                f"fractions must be a 1-D array of m >= 2 segment lengths, got shape {jnp.shape(self.fractions)}"
+            )
 
     @property
     def segments(self) -> int:
@@ -205,9 +207,12 @@ def _block_bordered_solve(problem, jac, row, rhs):
         p0, c, pw, h, b0, bc, bw, bh = carry
         q, r = jnp.linalg.qr(jnp.concatenate([c, blocks[i]]), mode="complete")  # (2n, 2n), (2n, n)
         zero = jnp.zeros((n, n))
-        rest = q.T @ jnp.concatenate([
-            jnp.concatenate([p0, zero, pw, h[:, None]], axis=1),
-            jnp.concatenate([zero, closing[i], border[i], g[i][:, None]], axis=1)])
+        rest = q.T @ jnp.concatenate(
+            [
+                jnp.concatenate([p0, zero, pw, h[:, None]], axis=1),
+                jnp.concatenate([zero, closing[i], border[i], g[i][:, None]], axis=1),
+            ]
+        )
         top, bottom = rest[:n], rest[n:]  # top: r_i x_i + [b_i, a_i, u_i] (x_0, x_{i+1}, w) = h_i
         v = jax.scipy.linalg.solve_triangular(r[:n], bc, trans="T")
         b0, bw, bh = b0 - v @ top[:, :n], bw - v @ top[:, 2 * n : 2 * n + 2], bh - v @ top[:, -1]
@@ -219,10 +224,13 @@ def _block_bordered_solve(problem, jac, row, rhs):
     (p0, c, pw, h, b0, bc, bw, bh), (rs, tops) = jax.lax.scan(eliminate, init, jnp.arange(1, m))
     # x_m is x_0: its coefficients join x_0's. Then n closing rows, the phase row, the last row.
     phase = jac[m * n]
-    small = jnp.concatenate([
-        jnp.concatenate([p0 + c, pw], axis=1),
-        jnp.concatenate([block(phase, 0), phase[w_cols]])[None, :],
-        jnp.concatenate([b0 + bc, bw])[None, :]])
+    small = jnp.concatenate(
+        [
+            jnp.concatenate([p0 + c, pw], axis=1),
+            jnp.concatenate([block(phase, 0), phase[w_cols]])[None, :],
+            jnp.concatenate([b0 + bc, bw])[None, :],
+        ]
+    )
     y = jnp.linalg.solve(small, jnp.concatenate([h, rhs[m * n, None], bh[None]]))
     x0, w = y[:n], y[n:]
 
@@ -278,8 +286,9 @@ def segment_growth(problem, jac):
     return jnp.linalg.norm(problem.monodromy_from_jacobian(jac))
 
 
-def multiple_shooting_problem(single: PeriodicOrbitProblem, fractions, steps_per_segment: int | None = None,
-                              newton_solve: str = "dense"):
+def multiple_shooting_problem(
+    single: PeriodicOrbitProblem, fractions, steps_per_segment: int | None = None, newton_solve: str = "dense"
+):
     """The multiple-shooting twin of a single-shooting problem (same field, parameter, phase
     condition, integrator kind), with the segments ``fractions`` (m,) and ``newton_solve``.
 
@@ -293,8 +302,16 @@ def multiple_shooting_problem(single: PeriodicOrbitProblem, fractions, steps_per
         need = int(integrator.n_steps) * float(fractions.max()) - 1e-9
         steps = steps_per_segment or max(8, 1 << max(0, math.ceil(math.log2(max(need, 1.0)))))
         integrator = FixedStepRK(steps, integrator.tableau)
-    return MultipleShootingProblem(single.vector_field, single.n, single.parameter, jnp.asarray(fractions),
-                                   single.phase_index, integrator, single.parameter_scale, newton_solve)
+    return MultipleShootingProblem(
+        single.vector_field,
+        single.n,
+        single.parameter,
+        jnp.asarray(fractions),
+        single.phase_index,
+        integrator,
+        single.parameter_scale,
+        newton_solve,
+    )
 
 
 def to_single(problem, z):
@@ -303,8 +320,15 @@ def to_single(problem, z):
     return jnp.concatenate([x0, jnp.stack([period, lam])])
 
 
-def partition(problem: PeriodicOrbitProblem, source, z, params, *, max_growth: float = MAX_SEGMENT_GROWTH,
-              probe_segments: int = PROBE_SEGMENTS):
+def partition(
+    problem: PeriodicOrbitProblem,
+    source,
+    z,
+    params,
+    *,
+    max_growth: float = MAX_SEGMENT_GROWTH,
+    probe_segments: int = PROBE_SEGMENTS,
+):
     """A multiple-shooting problem for the orbit z of ``source`` (``problem`` itself or a
     multiple-shooting twin of it), and z in its unknowns. Runs outside jit (NumPy).
 
@@ -325,8 +349,10 @@ def partition(problem: PeriodicOrbitProblem, source, z, params, *, max_growth: f
     need = math.ceil(total / (0.5 * math.log(max_growth)))
     m = next((k for k in SEGMENT_COUNTS if k >= need), None)
     if m is None:
-        raise ValueError(f"the flow grows by e^{total:.0f} over one period: more than {SEGMENT_COUNTS[-1]} "
-                         f"segments of growth <= sqrt({max_growth:g}) would be needed")
+        raise ValueError(
+            f"the flow grows by e^{total:.0f} over one period: more than {SEGMENT_COUNTS[-1]} "
+            f"segments of growth <= sqrt({max_growth:g}) would be needed"
+        )
     profile = np.concatenate([[0.0], np.cumsum(0.5 * logs / max(total, 1e-300) + 0.5 / probe_segments)])
     cuts = np.rint(np.interp(np.linspace(0.0, profile[-1], m + 1), profile, np.arange(probe_segments + 1))).astype(int)
     cuts = np.unique(cuts)  # at most m + 1 grid indices, 0 and probe_segments included

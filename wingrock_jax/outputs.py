@@ -58,7 +58,9 @@ def check_output(option: str, path, kind: str | None = None, *, allow_stdout: bo
         fmt = path.suffix.lstrip(".").lower()
         formats = figure_formats()
         if fmt not in formats:
-            raise ValueError(f"{option} format must be one of {', '.join(formats)} (from the suffix), got {str(path)!r}")
+            raise ValueError(
+                f"{option} format must be one of {', '.join(formats)} (from the suffix), got {str(path)!r}"
+            )
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise ValueError(f"{option} folder {str(folder)!r} does not exist (or is not a folder)")

@@ -21,9 +21,9 @@ from .bifurcations import (
 )
 from .branch import Branch, SpecialPoint
 from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector
-from .results import Status
 from .errors import SolverError
 from .hopf import HopfPoint, hopf_cycle_guess
+from .results import Status
 from .shooting import (
     PeriodicOrbitProblem,
     floquet_multipliers,
@@ -126,8 +126,16 @@ class CycleStop(eqx.Module):
         return code.astype(jnp.int32)
 
 
-def periodic_branch(problem: PeriodicOrbitProblem, params, z0, direction, options: ContinuationOptions,
-                    amplitude_index: int | None, max_period=jnp.inf, centre=None) -> RawBranch:
+def periodic_branch(
+    problem: PeriodicOrbitProblem,
+    params,
+    z0,
+    direction,
+    options: ContinuationOptions,
+    amplitude_index: int | None,
+    max_period=jnp.inf,
+    centre=None,
+) -> RawBranch:
     """Continue cycles from z0 (n + 2,) along ``direction``; traceable (jit, vmap).
 
     The monitor is :class:`PeriodicMonitor`, the stop :class:`CycleStop` (``centre`` (n,): the
@@ -136,12 +144,27 @@ def periodic_branch(problem: PeriodicOrbitProblem, params, z0, direction, option
     z0 = jnp.asarray(z0, dtype=jnp.float64)
     centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
     args = CycleArgs(params, z0, jnp.asarray(max_period, dtype=jnp.float64), centre)
-    return continuation(CycleResidual(problem), z0, direction, args, options, monitor=PeriodicMonitor(problem),
-                        stop=CycleStop(amplitude_index), update=next_reference)
+    return continuation(
+        CycleResidual(problem),
+        z0,
+        direction,
+        args,
+        options,
+        monitor=PeriodicMonitor(problem),
+        stop=CycleStop(amplitude_index),
+        update=next_reference,
+    )
 
 
-def start_from_hopf(problem: PeriodicOrbitProblem, params, hopf: HopfPoint, amplitude: float = 1e-3,
-                    *, tol: float = START_TOL, max_iter: int = 30):
+def start_from_hopf(
+    problem: PeriodicOrbitProblem,
+    params,
+    hopf: HopfPoint,
+    amplitude: float = 1e-3,
+    *,
+    tol: float = START_TOL,
+    max_iter: int = 30,
+):
     """A corrected small periodic orbit near the Hopf point, and the direction away from it.
 
     The guess comes from the critical eigenvector; Newton (``tol`` on the update and residual,
@@ -157,17 +180,29 @@ def start_from_hopf(problem: PeriodicOrbitProblem, params, hopf: HopfPoint, ampl
     z_guess = jnp.asarray(np.concatenate([x0, [period, lam_z]]))
     j = int(np.argmax(np.abs(x0 - np.asarray(hopf.x))))
     row = jnp.zeros(problem.n + 2).at[j].set(1.0)
-    z0, ok, _, _ = _start_newton(problem.with_reference(z_guess).residual, z_guess, row, z_guess[j], params,
-                                 float(tol), int(max_iter))
+    z0, ok, _, _ = _start_newton(
+        problem.with_reference(z_guess).residual, z_guess, row, z_guess[j], params, float(tol), int(max_iter)
+    )
     if not bool(ok):
-        raise SolverError(f"could not converge on a small cycle near the Hopf point to tol = {tol:g}; try another "
-                          "amplitude, a looser tol (adaptive integrators), or the integral phase condition")
+        raise SolverError(
+            f"could not converge on a small cycle near the Hopf point to tol = {tol:g}; try another "
+            "amplitude, a looser tol (adaptive integrators), or the integral phase condition"
+        )
     direction = row * jnp.sign(z0[j] - float(np.asarray(hopf.x)[j]))
     return z0, direction, j
 
 
-def start_from_orbit(problem: PeriodicOrbitProblem, params, x0, period, lam, *, direction: float = 1.0,
-                     tol: float = START_TOL, max_iter: int = 30):
+def start_from_orbit(
+    problem: PeriodicOrbitProblem,
+    params,
+    x0,
+    period,
+    lam,
+    *,
+    direction: float = 1.0,
+    tol: float = START_TOL,
+    max_iter: int = 30,
+):
     """A user's periodic orbit (x0 (n,), period T, λ in z units) corrected at that λ, and the
     direction to continue it in (λ increasing for ``direction`` > 0, decreasing for < 0).
 
@@ -186,11 +221,14 @@ def start_from_orbit(problem: PeriodicOrbitProblem, params, x0, period, lam, *, 
         raise ValueError("lam and x0 must be finite and direction nonzero")
     z_guess = jnp.asarray(np.concatenate([x0, [float(period), float(lam)]]))
     row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
-    z0, ok, _, _ = _start_newton(problem.with_reference(z_guess).residual, z_guess, row, z_guess[-1], params,
-                                 float(tol), int(max_iter))
+    z0, ok, _, _ = _start_newton(
+        problem.with_reference(z_guess).residual, z_guess, row, z_guess[-1], params, float(tol), int(max_iter)
+    )
     if not bool(ok):
-        raise SolverError(f"the orbit guess did not converge to a periodic orbit at lam = {lam:g} (tol = {tol:g}); "
-                          "give a point closer to the cycle or a better period")
+        raise SolverError(
+            f"the orbit guess did not converge to a periodic orbit at lam = {lam:g} (tol = {tol:g}); "
+            "give a point closer to the cycle or a better period"
+        )
     return z0, row * np.sign(direction)
 
 
@@ -199,8 +237,16 @@ def _start_newton(residual, z_guess, row, value, params, tol, max_iter):
     return newton_corrector(residual, z_guess, row, value, params, tol, max_iter)[:4]
 
 
-def continue_periodic(problem, params, z0, direction, options: ContinuationOptions, amplitude_index: int | None,
-                      max_period: float = np.inf, centre=None) -> RawBranch:
+def continue_periodic(
+    problem,
+    params,
+    z0,
+    direction,
+    options: ContinuationOptions,
+    amplitude_index: int | None,
+    max_period: float = np.inf,
+    centre=None,
+) -> RawBranch:
     """The jitted periodic continuation (:func:`periodic_branch`): multipliers, test functions,
     peaks and integration error at every point; stops at ``options``' bounds, at a period above
     ``max_period`` ("period bound reached"; a runtime value: changing it does not recompile) or
@@ -209,8 +255,7 @@ def continue_periodic(problem, params, z0, direction, options: ContinuationOptio
     if not max_period > 0:
         raise ValueError(f"max_period must be > 0, got {max_period}")
     centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
-    return _continue_periodic(problem, params, z0, direction, options, amplitude_index, jnp.asarray(max_period),
-                              centre)
+    return _continue_periodic(problem, params, z0, direction, options, amplitude_index, jnp.asarray(max_period), centre)
 
 
 @eqx.filter_jit
@@ -278,8 +323,14 @@ def raw_to_branch(
             elif np.linalg.norm(point.z - z[0]) <= 1e-9 * (1.0 + np.linalg.norm(z[0])):
                 reason = "at the start point"
             if reason:
-                unconfirmed.append({"kind": kind, "index": int(k), "lam": float(interpolate_guess(z, values, k)[n + 1]),
-                                    "reason": reason})
+                unconfirmed.append(
+                    {
+                        "kind": kind,
+                        "index": int(k),
+                        "lam": float(interpolate_guess(z, values, k)[n + 1]),
+                        "reason": reason,
+                    }
+                )
                 continue
             e_int, e_triv = float(np.max(integration_error[k : k + 2])), float(np.max(trivial_error[k : k + 2]))
             point.extra.update(integration_error=e_int, trivial_multiplier_error=e_triv)
@@ -329,9 +380,18 @@ def _located_point(kind, problem, k, z, z_point, converged, residual, peaks, ext
     z_point = np.asarray(z_point)
     if not (converged and np.all(np.isfinite(z_point)) and is_inside_bracket(z_point, z, k)):
         return None
-    return SpecialPoint(kind=kind, index=int(k), lam=float(z_point[-1]), period=float(z_point[n]),
-                        x0=z_point[:n], peaks=np.asarray(peaks), status=Status.CONVERGED.label,
-                        residual=float(residual), z=z_point, extra=dict(extra))
+    return SpecialPoint(
+        kind=kind,
+        index=int(k),
+        lam=float(z_point[-1]),
+        period=float(z_point[n]),
+        x0=z_point[:n],
+        peaks=np.asarray(peaks),
+        status=Status.CONVERGED.label,
+        residual=float(residual),
+        z=z_point,
+        extra=dict(extra),
+    )
 
 
 def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> SpecialPoint:
@@ -342,8 +402,13 @@ def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> 
     guess = interpolate_guess(z, values, k)
     status, residual, z_sp = Status.GUESS.label, float("nan"), guess
     if do_locate:
-        sol = locate_jit(kind, problem, jnp.asarray(z[k]), params,
-                         segment=(jnp.asarray(tangents[k]), jnp.asarray(z[k + 1]), jnp.asarray(values[k])))
+        sol = locate_jit(
+            kind,
+            problem,
+            jnp.asarray(z[k]),
+            params,
+            segment=(jnp.asarray(tangents[k]), jnp.asarray(z[k + 1]), jnp.asarray(values[k])),
+        )
         z_loc, ok, res = np.asarray(sol.value), int(sol.result) == Status.CONVERGED, sol.residual
         if ok and np.all(np.isfinite(z_loc)) and is_inside_bracket(z_loc, z, k):
             status, residual, z_sp = Status.CONVERGED.label, float(res), z_loc

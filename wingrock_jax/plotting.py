@@ -21,8 +21,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import MaxNLocator
 from matplotlib.text import Text
+from matplotlib.ticker import MaxNLocator
 
 from .branch import Branch
 
@@ -126,29 +126,46 @@ def draw_branch(
         if annotate_hopf:
             lo, hi = ax.get_xlim()
             right = (hi - hopf["lam"]) > LABEL_ROOM * (hi - lo)  # else left of the marker, inside the axes
-            ax.annotate(f"Hopf {hopf['lam']:.2f}{lam_unit}", (hopf["lam"], y_h), xytext=(7 if right else -7, -5),
-                        textcoords="offset points", fontsize=8, ha="left" if right else "right", va="top")
+            ax.annotate(
+                f"Hopf {hopf['lam']:.2f}{lam_unit}",
+                (hopf["lam"], y_h),
+                xytext=(7 if right else -7, -5),
+                textcoords="offset points",
+                fontsize=8,
+                ha="left" if right else "right",
+                va="top",
+            )
     for sp in branch.special_points:
         if sp.kind not in SPECIAL_STYLE:
             continue
         style = SPECIAL_STYLE[sp.kind]
         y_sp = quantity.of_point(sp.period, sp.peaks)
-        ax.plot(sp.lam, y_sp, marker=style["marker"], ms=7, mec=color, mfc=style["facecolor"], mew=1.6,
-                ls="none", zorder=6)
+        ax.plot(
+            sp.lam, y_sp, marker=style["marker"], ms=7, mec=color, mfc=style["facecolor"], mew=1.6, ls="none", zorder=6
+        )
         if annotate:
             # outside the turn: left of a fold where the branch turns back to larger λ, unless
             # the label would leave the axes there (then on the right)
             near = lam[max(sp.index - 2, 0) : sp.index + 3]
             lo, hi = ax.get_xlim()
             left = bool(np.mean(near) > sp.lam) and (sp.lam - lo) > LABEL_ROOM * (hi - lo)
-            ax.annotate(f"{style['label']} {sp.lam:.2f}{lam_unit}", (sp.lam, y_sp), xytext=(-8 if left else 8, -3),
-                        textcoords="offset points", fontsize=8, color=color, ha="right" if left else "left",
-                        va="center")
+            ax.annotate(
+                f"{style['label']} {sp.lam:.2f}{lam_unit}",
+                (sp.lam, y_sp),
+                xytext=(-8 if left else 8, -3),
+                textcoords="offset points",
+                fontsize=8,
+                color=color,
+                ha="right" if left else "left",
+                va="center",
+            )
     if jumps:
         _draw_jumps(ax, branch, quantity, y, color)
 
 
-def _stable_values_at(lam: np.ndarray, y: np.ndarray, stable: np.ndarray, at: float, exclude: int | None) -> list[float]:
+def _stable_values_at(
+    lam: np.ndarray, y: np.ndarray, stable: np.ndarray, at: float, exclude: int | None
+) -> list[float]:
     """Values of the stable parts of the curve at λ = ``at``, skipping the segments next to the
     point ``exclude`` (the fold the jump starts from; None: skip nothing)."""
     found = []
@@ -179,12 +196,24 @@ def _draw_jumps(ax, branch: Branch, quantity: Quantity, y: np.ndarray, color: st
         if not targets:
             continue
         y1 = min(targets, key=lambda v: abs(v - y0))
-        ax.annotate("", xy=(at, y1), xytext=(at, y0),
-                    arrowprops=dict(arrowstyle="-|>", color=color, lw=1.0, ls=":", shrinkA=4, shrinkB=2))
+        ax.annotate(
+            "",
+            xy=(at, y1),
+            xytext=(at, y0),
+            arrowprops=dict(arrowstyle="-|>", color=color, lw=1.0, ls=":", shrinkA=4, shrinkB=2),
+        )
 
 
-def legend_handles(curves=(), *, color: str = "black", stable: bool = True, unstable: bool = True,
-                   hopf: bool = True, folds: bool = True, jumps: bool = False) -> list[Line2D]:
+def legend_handles(
+    curves=(),
+    *,
+    color: str = "black",
+    stable: bool = True,
+    unstable: bool = True,
+    hopf: bool = True,
+    folds: bool = True,
+    jumps: bool = False,
+) -> list[Line2D]:
     """Legend entries: the labelled curves ((label, colour) pairs, drawn as solid lines), then the
     line styles and markers that the figure uses, in ``color`` (black, as the curves they
     explain): stable, unstable, Hopf point, fold, jump arrow, each only if asked for."""
@@ -204,12 +233,14 @@ def _draws_unstable(branch: Branch, quantity: Quantity) -> bool:
     """Whether :func:`draw_branch` draws anything dashed: unstable cycles, or the trivial state
     beyond the Hopf point."""
     return bool(np.any(~np.asarray(branch.stable))) or (
-        hopf_of(branch) is not None and quantity.at_equilibrium is not None)
+        hopf_of(branch) is not None and quantity.at_equilibrium is not None
+    )
 
 
 def _draws_stable(branch: Branch, quantity: Quantity) -> bool:
     return bool(np.any(np.asarray(branch.stable))) or (
-        hopf_of(branch) is not None and quantity.at_equilibrium is not None)
+        hopf_of(branch) is not None and quantity.at_equilibrium is not None
+    )
 
 
 def bifurcation_figure(
@@ -257,14 +288,16 @@ def bifurcation_figure(
         hopf = hopf_of(branch)
         fresh = hopf is not None and all(abs(hopf["lam"] - a) > 1e-6 for a in labelled_hopf)
         zoomed = zoom is not None and zoom[0] == k
-        draw_branch(ax, branch, quantity, color=color, jumps=jumps, annotate=not zoomed, annotate_hopf=fresh,
-                    lam_unit=lam_unit)
+        draw_branch(
+            ax, branch, quantity, color=color, jumps=jumps, annotate=not zoomed, annotate_hopf=fresh, lam_unit=lam_unit
+        )
         if fresh:
             labelled_hopf.append(hopf["lam"])
     for value, color, text in hlines:
         ax.axhline(value, color=color, lw=0.9, ls=":")
-        ax.annotate(text, (xlim[0], value), xytext=(4, 2), textcoords="offset points", fontsize=8, color=color,
-                    va="bottom")
+        ax.annotate(
+            text, (xlim[0], value), xytext=(4, 2), textcoords="offset points", fontsize=8, color=color, va="bottom"
+        )
     ax.set_xlim(*xlim)
     ax.margins(y=0.1)  # room for the labels under the Hopf marker
     ax.set_xlabel(xlabel)
@@ -272,8 +305,17 @@ def bifurcation_figure(
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
     if zoom is not None:
-        _zoom_panel(ax, zoom_ax, branches[zoom[0]], quantity, colors[zoom[0]], zoom[1], jumps, lam_unit,
-                    labels[zoom[0]] if labels else "")
+        _zoom_panel(
+            ax,
+            zoom_ax,
+            branches[zoom[0]],
+            quantity,
+            colors[zoom[0]],
+            zoom[1],
+            jumps,
+            lam_unit,
+            labels[zoom[0]] if labels else "",
+        )
     curves = list(zip(labels, colors)) if labels else []
     handles = legend_handles(
         curves,
@@ -290,8 +332,17 @@ def bifurcation_figure(
     return fig
 
 
-def _zoom_panel(ax, zoom_ax, branch: Branch, quantity: Quantity, color: str, window: tuple[float, float],
-                jumps: bool, lam_unit: str, label: str) -> None:
+def _zoom_panel(
+    ax,
+    zoom_ax,
+    branch: Branch,
+    quantity: Quantity,
+    color: str,
+    window: tuple[float, float],
+    jumps: bool,
+    lam_unit: str,
+    label: str,
+) -> None:
     """Draw ``branch`` alone on ``zoom_ax`` over λ in ``window``, its folds and Hopf point
     labelled there, and outline the zoomed region on the main axes ``ax``."""
     zoom_ax.set_xlim(*window)
@@ -336,8 +387,9 @@ def text_boxes(fig) -> list[tuple[str, object]]:
         texts += list(ax.texts)
         if ax.get_legend() is not None:
             legends.append(ax.get_legend())
-    boxes = [(t.get_text(), Text.get_window_extent(t, renderer)) for t in texts
-             if t.get_visible() and t.get_text().strip()]
+    boxes = [
+        (t.get_text(), Text.get_window_extent(t, renderer)) for t in texts if t.get_visible() and t.get_text().strip()
+    ]
     return boxes + [("legend", legend.get_window_extent(renderer)) for legend in legends]
 
 
@@ -346,4 +398,3 @@ def text_collisions(fig) -> list[tuple[str, str]]:
     text, or text or legend over a legend. Empty for a figure that reads cleanly."""
     boxes = [(name, box.expanded(1.0, 1.0).padded(-1.0)) for name, box in text_boxes(fig)]
     return [(a, b) for i, (a, box_a) in enumerate(boxes) for b, box_b in boxes[i + 1 :] if box_a.overlaps(box_b)]
-

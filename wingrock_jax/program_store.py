@@ -51,7 +51,7 @@ def read_entry(file: Path, key: str) -> bytes | None:
         raise BadEntry(f"unreadable: {err.strerror}") from None
     if not data.startswith(MAGIC):
         raise BadEntry("not a store entry (an older format, or damaged)")
-    line, sep, payload = data[len(MAGIC):].partition(b"\n")
+    line, sep, payload = data[len(MAGIC) :].partition(b"\n")
     try:
         header = json.loads(line)
         version, stored_key, size, checksum = header["format"], header["key"], header["size"], header["sha256"]
@@ -150,7 +150,9 @@ def stored_program(store: Path | None, name: str, key: str, fn: Callable, specs)
         exported = jax.export.export(jax.jit(fn))(*specs)
         payload = exported.serialize()
     except Exception as err:  # noqa: BLE001  (a program JAX cannot export or serialise: run it traced)
-        logger.warning("wingrock-jax: program %s not stored (%s); tracing it in every process", name, type(err).__name__)
+        logger.warning(
+            "wingrock-jax: program %s not stored (%s); tracing it in every process", name, type(err).__name__
+        )
         return jax.jit(fn)
     store_entry(file, key, payload)
     return exported.call

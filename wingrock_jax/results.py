@@ -61,7 +61,7 @@ _MESSAGES = {
     Status.MAX_STEPS: "Newton did not converge within max_steps iterations",
     Status.SOLVE_NON_FINITE: "Newton met a non-finite value (the integrator or a linear solve failed)",
     Status.MOVED: "the solve moved to another root (the orbit's size or period changed by more than max_move "
-                  "relative to the guess); step from a nearer point",
+    "relative to the guess); step from a nearer point",
     Status.GUESS: "bracketed only: its test function was not located",
     Status.HOPF_FAILED: "Hopf point not located from the shared guess",
     Status.START_FAILED: "no small cycle converged near the Hopf point",

@@ -26,8 +26,8 @@ from ._params_access import selected_values, set_params
 from .bifurcations import locate
 from .branch import SpecialPoint
 from .hopf import HopfPoint, locate_hopf
-from .roots import newton, value_and_jacfwd
 from .results import Status
+from .roots import newton, value_and_jacfwd
 from .shooting import PeriodicOrbitProblem
 
 MAX_MOVE = 0.3  # default trust region of fold_point: relative change of the orbit's size or period
@@ -80,8 +80,13 @@ def orbit_peak(problem: PeriodicOrbitProblem, z, params, index: int, n_samples: 
         x0, period, p_at = args
         return problem.vector_field(state_at(s[0], x0, period, p_at), p_at)[index, None]
 
-    sol = newton(slope, jnp.asarray(s0, dtype=jnp.float64)[None], jax.lax.stop_gradient((x0, period, p_at)),
-                 tol=1e-13, max_steps=20)
+    sol = newton(
+        slope,
+        jnp.asarray(s0, dtype=jnp.float64)[None],
+        jax.lax.stop_gradient((x0, period, p_at)),
+        tol=1e-13,
+        max_steps=20,
+    )
     s_star = jax.lax.stop_gradient(sol.value[0])
     return jnp.abs(state_at(s_star, x0, period, p_at)[index])
 
@@ -107,8 +112,15 @@ def to_python(tree):
     return jax.tree.map(lambda a: float(a) if np.ndim(a) == 0 else np.asarray(a).tolist(), tree)
 
 
-def fold_sensitivity(fold: SpecialPoint, problem: PeriodicOrbitProblem, params, leaves: tuple[str, ...],
-                     amplitude_index: int | None = None, *, quantities=fold_values) -> dict:
+def fold_sensitivity(
+    fold: SpecialPoint,
+    problem: PeriodicOrbitProblem,
+    params,
+    leaves: tuple[str, ...],
+    amplitude_index: int | None = None,
+    *,
+    quantities=fold_values,
+) -> dict:
     """Values and exact derivatives of any problem's located fold (:func:`fold_values`).
 
     **Arguments:** ``fold`` a converged fold :class:`SpecialPoint`; ``problem`` its shooting
@@ -154,8 +166,9 @@ def _hopf_jacobian(vector_field, params, guess, leaves, parameter, quantities_of
     return value_and_jacfwd(quantities, selected_values(params, leaves))
 
 
-def hopf_sensitivity(vector_field, params, parameter: str, guess: HopfPoint, leaves: tuple[str, ...], *,
-                     quantities=hopf_values) -> dict:
+def hopf_sensitivity(
+    vector_field, params, parameter: str, guess: HopfPoint, leaves: tuple[str, ...], *, quantities=hopf_values
+) -> dict:
     """Values and exact derivatives of any field's Hopf point (:func:`hopf_values`): ``{"value":
     {"lam", "frequency", "lyapunov"}, "jacobian": {quantity: {leaf: derivative}}}``.
 

@@ -72,8 +72,7 @@ class PeriodicOrbitProblem(eqx.Module):
             raise ValueError(f"phase must be one of {', '.join(PHASES)}, got {self.phase!r}")
         if not 0 <= self.phase_index < self.n:
             raise ValueError(
-                f"phase_index must be in [0, {self.n - 1}] for a {self.n}-state system, "
-                f"got {self.phase_index}"
+                f"phase_index must be in [0, {self.n - 1}] for a {self.n}-state system, got {self.phase_index}"
             )
 
     def params_at(self, params, lam):
@@ -124,8 +123,9 @@ class PeriodicOrbitProblem(eqx.Module):
         step-doubling difference x̂(1) − x(1), without integrating x(1) again (and it keeps
         counting whatever of the closing error Newton left)."""
         x0, period, lam = self.split(z)
-        samples, end = refined(self.integrator).trajectory_and_end(self.vector_field, x0, period,
-                                                                   self.params_at(params, lam), n_samples)
+        samples, end = refined(self.integrator).trajectory_and_end(
+            self.vector_field, x0, period, self.params_at(params, lam), n_samples
+        )
         return samples, jnp.max(jnp.abs(end - x0))
 
     def monodromy_from_jacobian(self, jac):
@@ -139,9 +139,7 @@ class PeriodicOrbitProblem(eqx.Module):
     def trajectory(self, z, params, n_samples: int = 128):
         """The orbit at ``n_samples`` equally spaced times over one period, shape (n_samples, n)."""
         x0, period, lam = self.split(z)
-        return self.integrator.trajectory(
-            self.vector_field, x0, period, self.params_at(params, lam), n_samples
-        )
+        return self.integrator.trajectory(self.vector_field, x0, period, self.params_at(params, lam), n_samples)
 
 
 def refined(integrator):
@@ -152,8 +150,9 @@ def refined(integrator):
     if isinstance(integrator, FixedStepRK):
         return dataclasses.replace(integrator, n_steps=2 * integrator.n_steps)
     if integrator.controller is None:
-        return dataclasses.replace(integrator, rtol=integrator.rtol / 100, atol=integrator.atol / 100,
-                                   max_steps=2 * integrator.max_steps)
+        return dataclasses.replace(
+            integrator, rtol=integrator.rtol / 100, atol=integrator.atol / 100, max_steps=2 * integrator.max_steps
+        )
     return dataclasses.replace(integrator, dt0=integrator.dt0 / 2, max_steps=2 * integrator.max_steps)
 
 

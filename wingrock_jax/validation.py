@@ -28,9 +28,7 @@ class ParameterRange:
         number = as_number(name, value)
         if not self.low <= number <= self.high:
             unit = f" {self.unit}" if self.unit else ""
-            raise ValueError(
-                f"{name} must lie in [{self.low:g}, {self.high:g}]{unit} ({self.meaning}), got {number:g}"
-            )
+            raise ValueError(f"{name} must lie in [{self.low:g}, {self.high:g}]{unit} ({self.meaning}), got {number:g}")
         return number
 
 

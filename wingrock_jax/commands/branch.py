@@ -26,9 +26,15 @@ def register(subparsers) -> None:
     parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")
     parser.add_argument("--phase", default="p", help="phase-condition state, zero at t=0 (default p; tau2 for Fig. 5)")
     add_json_arg(parser)
-    parser.add_argument("--csv", metavar="FILE", help="write every branch point as CSV (degrees, deg/s, seconds; the unit in each column name)")
+    parser.add_argument(
+        "--csv",
+        metavar="FILE",
+        help="write every branch point as CSV (degrees, deg/s, seconds; the unit in each column name)",
+    )
     parser.add_argument("--plot", metavar="FILE", help="draw peak roll against α (stable solid, unstable dashed)")
-    parser.add_argument("--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json")
+    parser.add_argument(
+        "--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json"
+    )
     parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
@@ -93,14 +99,22 @@ def run(args) -> int:
             f"Hopf point: α = {hopf['alpha_deg']:.9f} deg, ω_H = {hopf['frequency_rad_s']:.9f} rad/s, "
             f"l1 = {hopf['lyapunov_coefficient']:.6g} ({hopf['criticality']})"
         )
-        table = Table(title=f"Special points ({len(branch)} branch points; {branch.termination})",
-                      box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
+        table = Table(
+            title=f"Special points ({len(branch)} branch points; {branch.termination})",
+            box=box.SIMPLE_HEAD,
+            padding=(0, 1),
+            pad_edge=False,
+        )
         for col in ("type", "α [deg]", "period [s]", "peak roll [deg]", "peak β [deg]", "status"):
             table.add_column(escape(col), no_wrap=True)
         for sp in branch.special_points:
             table.add_row(
-                sp.kind, f"{sp.lam:.9f}", f"{sp.period:.9f}",
-                f"{math.degrees(sp.peaks[1]):.6f}", f"{math.degrees(sp.peaks[0]):.6f}", sp.status,
+                sp.kind,
+                f"{sp.lam:.9f}",
+                f"{sp.period:.9f}",
+                f"{math.degrees(sp.peaks[1]):.6f}",
+                f"{math.degrees(sp.peaks[0]):.6f}",
+                sp.status,
             )
         out.print(table)
     return 0

@@ -4,8 +4,8 @@ import argparse
 import sys
 import textwrap
 
-from ..wingrock.defaults import MODEL_NAMES, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..outputs import STDOUT, check_distinct, check_output, json_text, write_text
+from ..wingrock.defaults import MODEL_NAMES, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..wingrock.ranges import PARAMETER_RANGES, check_parameter
 
 
@@ -20,7 +20,9 @@ def command_help(description: str, example: str) -> dict:
 
 
 def add_model_args(parser: argparse.ArgumentParser, default_model: str = "augmented") -> None:
-    parser.add_argument("--model", default=default_model, help=f"one of {', '.join(MODEL_NAMES)} (default {default_model})")
+    parser.add_argument(
+        "--model", default=default_model, help=f"one of {', '.join(MODEL_NAMES)} (default {default_model})"
+    )
     for name, default in (("omega", NOMINAL_OMEGA), ("delta", NOMINAL_DELTA), ("eps", NOMINAL_EPS)):
         parser.add_argument(f"--{name}", default=default, help=f"{range_help(name)} (default {default})")
 

@@ -38,26 +38,61 @@ def register(subparsers) -> None:
     )
     parser.add_argument("field", metavar="FILE.py:FUNC", help="the Python file and the name of the vector field in it")
     parser.add_argument("--parameter", required=True, metavar="NAME", help="the key of p to continue in")
-    parser.add_argument("--range", required=True, metavar="LO:HI", help="the parameter range, LO < HI (write --range=-1:0.5 when LO is negative)")
-    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                        help="a fixed parameter value (repeatable); every key FUNC reads must be given")
-    parser.add_argument("--x0", metavar="V1,V2,...", help="guess of the equilibrium at LO (default zeros; its length "
-                        "is the state dimension, else found by calling FUNC on zero states)")
-    parser.add_argument("--max-period", metavar="T", help="stop a cycle branch when its period passes T (time units of "
-                        "FUNC), with the termination \"period bound reached\" (homoclinic approaches)")
-    parser.add_argument("--phase", choices=("integral", "component"), default="integral",  # shooting.PHASES
-                        help="phase condition of the cycles: 'integral' (default), AUTO-07p's integral condition against "
-                        "the last orbit; 'component', x_0(0) = x_H,0 (a fixed plane through the Hopf equilibrium)")
-    parser.add_argument("--sweep", action="append", default=[], metavar="NAME=LIST|START:STOP:N",
-                        help=f"sweep a parameter over a list a,b,c or START:STOP:N values (repeatable: the grid "
-                        f"product, at most {MAX_MEMBERS} sets), run as one batch")
-    parser.add_argument("--switch", metavar="DEPTH", help=f"continue the cycles again with the switch to multiple "
-                        f"shooting where they grow too unstable, detect their branch points, and follow the branches "
-                        f"leaving every branch point and period doubling, DEPTH levels deep (0 to {MAX_SWITCH_DEPTH}); "
-                        f"in the JSON each branch records its parent and the point it came from")
+    parser.add_argument(
+        "--range",
+        required=True,
+        metavar="LO:HI",
+        help="the parameter range, LO < HI (write --range=-1:0.5 when LO is negative)",
+    )
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a fixed parameter value (repeatable); every key FUNC reads must be given",
+    )
+    parser.add_argument(
+        "--x0",
+        metavar="V1,V2,...",
+        help="guess of the equilibrium at LO (default zeros; its length "
+        "is the state dimension, else found by calling FUNC on zero states)",
+    )
+    parser.add_argument(
+        "--max-period",
+        metavar="T",
+        help="stop a cycle branch when its period passes T (time units of "
+        'FUNC), with the termination "period bound reached" (homoclinic approaches)',
+    )
+    parser.add_argument(
+        "--phase",
+        choices=("integral", "component"),
+        default="integral",  # shooting.PHASES
+        help="phase condition of the cycles: 'integral' (default), AUTO-07p's integral condition against "
+        "the last orbit; 'component', x_0(0) = x_H,0 (a fixed plane through the Hopf equilibrium)",
+    )
+    parser.add_argument(
+        "--sweep",
+        action="append",
+        default=[],
+        metavar="NAME=LIST|START:STOP:N",
+        help=f"sweep a parameter over a list a,b,c or START:STOP:N values (repeatable: the grid "
+        f"product, at most {MAX_MEMBERS} sets), run as one batch",
+    )
+    parser.add_argument(
+        "--switch",
+        metavar="DEPTH",
+        help=f"continue the cycles again with the switch to multiple "
+        f"shooting where they grow too unstable, detect their branch points, and follow the branches "
+        f"leaving every branch point and period doubling, DEPTH levels deep (0 to {MAX_SWITCH_DEPTH}); "
+        f"in the JSON each branch records its parent and the point it came from",
+    )
     add_json_arg(parser)
-    parser.add_argument("--plot", metavar="FILE", help="draw the bifurcation diagram (max |x − x_H| against the "
-                        "parameter; stable solid, unstable dashed, special points marked)")
+    parser.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="draw the bifurcation diagram (max |x − x_H| against the "
+        "parameter; stable solid, unstable dashed, special points marked)",
+    )
     parser.set_defaults(handler=run, compile_bound=True)  # one program per process: see _jax_setup
 
 
@@ -99,7 +134,9 @@ def parse_inputs(args) -> dict:
         axes[name] = parse_list_or_range(f"--sweep {name}", values, MAX_MEMBERS)
     for name in (*params, *axes):
         if name == args.parameter:
-            raise ValueError(f"{name!r} is the continued --parameter: it takes the values of --range, not --param/--sweep")
+            raise ValueError(
+                f"{name!r} is the continued --parameter: it takes the values of --range, not --param/--sweep"
+            )
     both = set(params) & set(axes)
     if both:
         raise ValueError(f"{sorted(both)[0]!r} is given by both --param and --sweep")
@@ -122,8 +159,16 @@ def parse_inputs(args) -> dict:
     for option, target in outputs.items():
         check_output(option, target, "json" if option == "--json" else "figure", allow_stdout=option == "--json")
     check_distinct(**outputs)
-    return {"path": path, "func": func, "range": (lo, hi), "params": params, "axes": axes, "x0": x0,
-            "max_period": max_period, "switch": switch}
+    return {
+        "path": path,
+        "func": func,
+        "range": (lo, hi),
+        "params": params,
+        "axes": axes,
+        "x0": x0,
+        "max_period": max_period,
+        "switch": switch,
+    }
 
 
 def load_field(path: str, func: str):
@@ -203,7 +248,9 @@ def _call(field, name, x, params):
     try:
         out = field(x, p)
     except KeyError as err:
-        raise _MissingKey(f"{name} reads p[{err.args[0]!r}], which is not given: add --param {err.args[0]}=VALUE") from None
+        raise _MissingKey(
+            f"{name} reads p[{err.args[0]!r}], which is not given: add --param {err.args[0]}=VALUE"
+        ) from None
     return np.asarray(out), p.read
 
 
@@ -225,8 +272,10 @@ def probe_field(field, name: str, x0, params: dict):
                 x0 = [0.0] * n
                 break
         else:
-            raise ValueError(f"{name} does not return a state-shaped array for any zero state of size 1 to "
-                             f"{MAX_PROBE_STATES}: give --x0")
+            raise ValueError(
+                f"{name} does not return a state-shaped array for any zero state of size 1 to "
+                f"{MAX_PROBE_STATES}: give --x0"
+            )
     x = jnp.asarray(x0, dtype=jnp.float64)
     try:
         out, read = _call(field, name, x, params)
@@ -244,12 +293,16 @@ def probe_field(field, name: str, x0, params: dict):
         jax.eval_shape(field, x, {k: jnp.asarray(v, dtype=jnp.float64) for k, v in params.items()})
     except Exception as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else ""
-        raise ValueError(f"{name} cannot be traced by JAX (write it with jax.numpy, no Python branches on x or p): "
-                         f"{type(err).__name__}: {first}") from None
+        raise ValueError(
+            f"{name} cannot be traced by JAX (write it with jax.numpy, no Python branches on x or p): "
+            f"{type(err).__name__}: {first}"
+        ) from None
     unknown = sorted(set(params) - read)
     if unknown:
-        raise ValueError(f"unknown parameter {unknown[0]!r}: {name} reads only "
-                         f"{', '.join(repr(k) for k in sorted(read)) or 'no parameters'}")
+        raise ValueError(
+            f"unknown parameter {unknown[0]!r}: {name} reads only "
+            f"{', '.join(repr(k) for k in sorted(read)) or 'no parameters'}"
+        )
     return np.asarray(x0, dtype=float)
 
 
@@ -275,21 +328,35 @@ def periodic_record(branch, i: int) -> dict:
     import numpy as np
 
     if branch is None:
-        return {"from_hopf": i, "special_points": [], "points": [],
-                "termination": "no small cycle converged near the Hopf point"}
+        return {
+            "from_hopf": i,
+            "special_points": [],
+            "points": [],
+            "termination": "no small cycle converged near the Hopf point",
+        }
     nontrivial = np.abs(branch.multipliers[:, 1:]).max(axis=1)
     return {
         "from_hopf": i,
         "special_points": [
-            {"type": sp.kind, "param": _finite(sp.lam), "period": _finite(sp.period),
-             "amplitude": _finite(np.max(sp.peaks)), "status": sp.status,
-             "integration_error": _finite(sp.extra["integration_error"]),
-             "trivial_multiplier_error": _finite(sp.extra["trivial_multiplier_error"])}
+            {
+                "type": sp.kind,
+                "param": _finite(sp.lam),
+                "period": _finite(sp.period),
+                "amplitude": _finite(np.max(sp.peaks)),
+                "status": sp.status,
+                "integration_error": _finite(sp.extra["integration_error"]),
+                "trivial_multiplier_error": _finite(sp.extra["trivial_multiplier_error"]),
+            }
             for sp in branch.special_points
         ],
         "points": [
-            {"param": _finite(branch.lam[k]), "period": _finite(branch.period[k]), "stable": bool(branch.stable[k]),
-             "max_abs_multiplier": _finite(nontrivial[k]), "amplitude": _finite(np.max(branch.peaks[k]))}
+            {
+                "param": _finite(branch.lam[k]),
+                "period": _finite(branch.period[k]),
+                "stable": bool(branch.stable[k]),
+                "max_abs_multiplier": _finite(nontrivial[k]),
+                "amplitude": _finite(np.max(branch.peaks[k])),
+            }
             for k in range(len(branch))
         ],
         "max_trivial_multiplier_error": _finite(branch.trivial_multiplier_error.max()),
@@ -340,8 +407,16 @@ def figure(results, parameter: str, lam_range, title: str):
         return fig
     colors = [f"C{k % 10}" for k in range(len(branches))] if len(branches) > 1 else None
     labelled = 1 < len(branches) <= 10  # a legend entry per curve while it stays readable
-    return bifurcation_figure(branches, quantity, title=title, labels=labels if labelled else None,
-                              colors=colors, xlim=lam_range, xlabel=parameter, lam_unit="")
+    return bifurcation_figure(
+        branches,
+        quantity,
+        title=title,
+        labels=labels if labelled else None,
+        colors=colors,
+        xlim=lam_range,
+        xlabel=parameter,
+        lam_unit="",
+    )
 
 
 def run(args) -> int:
@@ -371,8 +446,10 @@ def run(args) -> int:
         if inputs["switch"] is not None:
             _print_switched(doc.get("members", [doc]), parameter)
     if all(r.equilibrium["count"] == 0 for r in results):  # valid input, but nothing to continue
-        print(f"wingrock continue: failed: no equilibrium converged from x0 = {list(x0)} at {parameter} = {lo:g}",
-              file=sys.stderr)
+        print(
+            f"wingrock continue: failed: no equilibrium converged from x0 = {list(x0)} at {parameter} = {lo:g}",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -385,8 +462,12 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
 
     from ..console import console
 
-    table = Table(title=f"Hopf points and special points of the cycles, in {parameter}",
-                  box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
+    table = Table(
+        title=f"Hopf points and special points of the cycles, in {parameter}",
+        box=box.SIMPLE_HEAD,
+        padding=(0, 1),
+        pad_edge=False,
+    )
     for col in ("params", "type", parameter, "period", "status / end"):
         table.add_column(escape(col), no_wrap=True)
     for r in results[:40]:
@@ -394,7 +475,9 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
         if not r.hopf:
             table.add_row(label, "-", "-", "-", f"no Hopf point ({r.equilibrium['termination']})")
         for h, b in zip(r.hopf, r.branches):
-            table.add_row(label, f"hopf ({h.criticality[:5]})", f"{float(h.lam):.9g}", f"{float(h.period):.9g}", "converged")
+            table.add_row(
+                label, f"hopf ({h.criticality[:5]})", f"{float(h.lam):.9g}", f"{float(h.period):.9g}", "converged"
+            )
             for sp in b.special_points if b is not None else ():
                 table.add_row(label, sp.kind, f"{sp.lam:.9g}", f"{sp.period:.9g}", sp.status)
             table.add_row(label, "end", "", "", b.termination if b is not None else "no start")
@@ -425,10 +508,15 @@ def switched_records(trees) -> list[dict]:
             record = periodic_record(b, i) if len(b) else {**periodic_record(None, i), "termination": b.termination}
             parent, origin = b.metadata.get("parent"), b.metadata.get("origin")
             record["parent"] = None if parent is None else base + parent
-            record["from"] = None if origin is None else {k: _finite(origin[k]) if k != "type" else origin[k]
-                                                          for k in ("type", "param", "period")}
-            record["shooting"] = [{k: st[k] for k in ("method", "segments", "first_point", "last_point", "ended")}
-                                  for st in b.metadata["shooting"]]
+            record["from"] = (
+                None
+                if origin is None
+                else {k: _finite(origin[k]) if k != "type" else origin[k] for k in ("type", "param", "period")}
+            )
+            record["shooting"] = [
+                {k: st[k] for k in ("method", "segments", "first_point", "last_point", "ended")}
+                for st in b.metadata["shooting"]
+            ]
             out.append(record)
     return out
 
@@ -441,10 +529,23 @@ def _print_switched(records, parameter: str) -> None:
 
     for m, member in enumerate(records):
         for k, rec in enumerate(member["periodic"]):
-            came = "from its Hopf point" if rec["from"] is None else (
-                f"from branch {rec['parent']}'s {rec['from']['type']} at {parameter} = {rec['from']['param']:.9g}")
-            points = ", ".join(f"{sp['type']} {sp['param']:.9g} ({sp['status']})" for sp in rec["special_points"] if sp["param"] is not None)
+            came = (
+                "from its Hopf point"
+                if rec["from"] is None
+                else (
+                    f"from branch {rec['parent']}'s {rec['from']['type']} at {parameter} = {rec['from']['param']:.9g}"
+                )
+            )
+            points = ", ".join(
+                f"{sp['type']} {sp['param']:.9g} ({sp['status']})"
+                for sp in rec["special_points"]
+                if sp["param"] is not None
+            )
             shooting = "+".join(f"{st['method']}({st['segments']})" for st in rec["shooting"])
             label = f"member {m} " if len(records) > 1 else ""
-            console().print(escape(f"{label}branch {k} {came}: {points or 'no special points'}; {shooting} shooting; "
-                                   f"{rec['termination']}"))
+            console().print(
+                escape(
+                    f"{label}branch {k} {came}: {points or 'no special points'}; {shooting} shooting; "
+                    f"{rec['termination']}"
+                )
+            )

@@ -27,8 +27,8 @@ def run(args) -> int:
 
     from ..console import console
     from ..wingrock.models import get_model
-    from ..wingrock.records import hopf_record
     from ..wingrock.problem import wing_rock_hopf
+    from ..wingrock.records import hopf_record
 
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)

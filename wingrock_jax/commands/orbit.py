@@ -21,15 +21,17 @@ def register(subparsers) -> None:
     parser.add_argument("--alpha", required=True, help="angle of attack [deg], below 20")
     low, high = PERTURBATION_RANGE_DEG
     parser.add_argument(
-        "--perturbation", default=0.5,
+        "--perturbation",
+        default=0.5,
         help=f"initial sideslip perturbation β(0) [deg], |value| in [{low:g}, {high:g}] (default 0.5)",
     )
     add_json_arg(parser)
     parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
-def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: float,
-                 perturbation_deg: float = 0.5) -> dict:
+def orbit_record(
+    model: str, alpha_deg: float, omega: float, delta: float, eps: float, perturbation_deg: float = 0.5
+) -> dict:
     """The orbit record, from rest with β(0) = ``perturbation_deg`` [deg]; period and peaks are
     None when the motion settles at rest.
 
@@ -42,9 +44,9 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
     import jax.numpy as jnp
     import numpy as np
 
+    from ..periodic import is_stable
     from ..wingrock.models import get_model, wing_rock_params
     from ..wingrock.orbit import attracting_orbit, orbit_properties
-    from ..periodic import is_stable
     from ..wingrock.problem import wing_rock_problem
 
     perturbation_deg = check_perturbation(perturbation_deg)
@@ -53,19 +55,33 @@ def orbit_record(model: str, alpha_deg: float, omega: float, delta: float, eps: 
     problem = wing_rock_problem(model)
     x_init = jnp.zeros(info.dim).at[info.beta_index].set(math.radians(perturbation_deg))
     z = attracting_orbit(problem, params, alpha_deg, x_init)
-    record = {"model": model, "alpha_deg": alpha_deg, "perturbation_deg": perturbation_deg,
-              "params": {"omega": omega, "delta": delta, "eps": eps}}
+    record = {
+        "model": model,
+        "alpha_deg": alpha_deg,
+        "perturbation_deg": perturbation_deg,
+        "params": {"omega": omega, "delta": delta, "eps": eps},
+    }
     if z is None:
         growth = rest_growth_rate(model, params)
-        rest = {"period_s": None, "peak_roll_deg": 0.0, "peak_beta_deg": 0.0, "floquet_abs": [],
-                "rest_growth_rate_1_s": growth}
+        rest = {
+            "period_s": None,
+            "peak_roll_deg": 0.0,
+            "peak_beta_deg": 0.0,
+            "floquet_abs": [],
+            "rest_growth_rate_1_s": growth,
+        }
         if growth < 0:
             return record | rest | {"attractor": "equilibrium", "stable": True, "status": "settled at rest"}
-        return record | rest | {
-            "attractor": None, "stable": False,
-            "status": f"the simulation ended near the rest state, which is unstable here (growth rate "
-                      f"{growth:.3g} 1/s): no attractor found; try a larger perturbation",
-        }
+        return (
+            record
+            | rest
+            | {
+                "attractor": None,
+                "stable": False,
+                "status": f"the simulation ended near the rest state, which is unstable here (growth rate "
+                f"{growth:.3g} 1/s): no attractor found; try a larger perturbation",
+            }
+        )
     mu, peaks = orbit_properties(problem, z, params)
     return record | {
         "attractor": "cycle",
@@ -95,7 +111,6 @@ def run(args) -> int:
     from rich.table import Table
 
     from ..console import console
-
     from ..wingrock.models import get_model
 
     get_model(args.model)

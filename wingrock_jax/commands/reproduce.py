@@ -19,7 +19,8 @@ def register(subparsers) -> None:
         ),
     )
     parser.add_argument(
-        "--out", default=DEFAULT_OUT,
+        "--out",
+        default=DEFAULT_OUT,
         help=f"output folder (default ./{DEFAULT_OUT}): new, empty, or from an earlier run (its set is replaced "
         "as a whole when the new one is complete)",
     )

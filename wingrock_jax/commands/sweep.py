@@ -8,9 +8,9 @@ import argparse
 import csv
 import math
 
+from ..validation import parse_list_or_range
 from ..wingrock.defaults import NOMINAL_DELTA, NOMINAL_EPS
 from ..wingrock.ranges import PARAMETER_RANGES, check_alpha_window, check_model_name
-from ..validation import parse_list_or_range
 from .common import add_json_arg, check_output_args, command_help, range_help, write_json
 
 MAX_RANGE_POINTS = 100_000
@@ -18,9 +18,22 @@ MAX_RANGE_POINTS = 100_000
 # (a few kB each), chunk after chunk.
 MAX_GRID_POINTS = 10_000
 CSV_FIELDS = (
-    "omega", "delta", "eps", "hopf_alpha_deg", "criticality", "n_folds", "fold1_alpha_deg", "fold2_alpha_deg",
-    "hysteresis_width_deg", "jump", "jump_alpha_deg", "jump_size_deg", "termination",
-    "first_loss", "first_loss_alpha_deg", "jump_from",
+    "omega",
+    "delta",
+    "eps",
+    "hopf_alpha_deg",
+    "criticality",
+    "n_folds",
+    "fold1_alpha_deg",
+    "fold2_alpha_deg",
+    "hysteresis_width_deg",
+    "jump",
+    "jump_alpha_deg",
+    "jump_size_deg",
+    "termination",
+    "first_loss",
+    "first_loss_alpha_deg",
+    "jump_from",
 )
 
 
@@ -37,20 +50,34 @@ def register(subparsers) -> None:
         ),
     )
     parser.add_argument("--omega", required=True, help=f"{range_help('omega')}: LIST or START:STOP:N")
-    parser.add_argument("--delta", default=str(NOMINAL_DELTA), help=f"{range_help('delta')}: LIST or START:STOP:N (default {NOMINAL_DELTA})")
-    parser.add_argument("--eps", default=str(NOMINAL_EPS), help=f"{range_help('eps')}: LIST or START:STOP:N (default {NOMINAL_EPS}); "
-                        f"at most {MAX_GRID_POINTS} parameter sets in all")
+    parser.add_argument(
+        "--delta",
+        default=str(NOMINAL_DELTA),
+        help=f"{range_help('delta')}: LIST or START:STOP:N (default {NOMINAL_DELTA})",
+    )
+    parser.add_argument(
+        "--eps",
+        default=str(NOMINAL_EPS),
+        help=f"{range_help('eps')}: LIST or START:STOP:N (default {NOMINAL_EPS}); "
+        f"at most {MAX_GRID_POINTS} parameter sets in all",
+    )
     parser.add_argument("--model", default="augmented", help="augmented (default) or lateral (ignores the oscillator)")
     parser.add_argument("--alpha-min", default=12.0, help="lower α bound of every branch [deg] (default 12)")
     parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")
     parser.add_argument(
-        "--simulate-jumps", action=argparse.BooleanOptionalAction, default=True,
+        "--simulate-jumps",
+        action=argparse.BooleanOptionalAction,
+        default=True,
         help="where the small cycle is lost at a torus or period-doubling point before its fold, find the jump "
         "by a quasi-static simulation (α raised in steps of 0.05, then 0.005 deg; all such parameter sets in "
         "one batch, about a second); the default. --no-simulate-jumps puts the jump at the fold, an upper bound",
     )
-    parser.add_argument("--devices", default=None, help="CPU devices to split the batch over (default: one per core; "
-                        "not when XLA_FLAGS or JAX_NUM_CPU_DEVICES choose)")
+    parser.add_argument(
+        "--devices",
+        default=None,
+        help="CPU devices to split the batch over (default: one per core; "
+        "not when XLA_FLAGS or JAX_NUM_CPU_DEVICES choose)",
+    )
     add_json_arg(parser)
     parser.add_argument("--csv", metavar="FILE", help="write one row per parameter set as CSV")
     parser.add_argument("--plot", metavar="FILE", help="draw the design chart (hysteresis width, jump size, fold α)")
@@ -76,7 +103,9 @@ def check_grid_size(*axes) -> int:
     size = math.prod(len(a) for a in axes)
     if size > MAX_GRID_POINTS:
         counts = " x ".join(str(len(a)) for a in axes)
-        raise ValueError(f"the grid of --omega, --delta, --eps has {counts} = {size} parameter sets; at most {MAX_GRID_POINTS}")
+        raise ValueError(
+            f"the grid of --omega, --delta, --eps has {counts} = {size} parameter sets; at most {MAX_GRID_POINTS}"
+        )
     return size
 
 
@@ -112,7 +141,9 @@ def write_csv(records, path) -> None:
                 "first_loss_alpha_deg": (rec.get("first_loss") or {}).get("alpha_deg"),
                 "jump_from": rec.get("jump_from"),
             }
-            w.writerow(["" if row[k] is None else (repr(row[k]) if isinstance(row[k], float) else row[k]) for k in CSV_FIELDS])
+            w.writerow(
+                ["" if row[k] is None else (repr(row[k]) if isinstance(row[k], float) else row[k]) for k in CSV_FIELDS]
+            )
 
 
 def run(args) -> int:
@@ -168,8 +199,7 @@ def _print_table(records) -> None:
         "jump [deg]": [_fmt(r["jump_size_deg"], 2) for r in shown],
         "end": [r["termination"] for r in shown],
     }
-    constant = {name: values[0] for name, values in columns.items()
-                if name in ("ε", "end") and len(set(values)) == 1}
+    constant = {name: values[0] for name, values in columns.items() if name in ("ε", "end") and len(set(values)) == 1}
     title = f"Detuning sweep: {len(records)} parameter sets" + (f", ε = {constant['ε']}" if "ε" in constant else "")
     caption = f"every branch ended: {constant['end']}" if "end" in constant else None
     table = Table(title=title, caption=caption, box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)

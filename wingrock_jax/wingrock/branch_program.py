@@ -57,12 +57,11 @@ from ..program_store import load_checked, store_entry, stored_program
 from ..results import Status
 from ..shooting import PeriodicOrbitProblem, peak_abs
 from .defaults import OSCILLATOR
-from .models import get_model, wing_rock_params
 from .jump import jump_alpha
+from .models import get_model, wing_rock_params
 from .problem import N_STEPS, default_options, wing_rock_hopf, wing_rock_problem
 from .ranges import ALPHA_MAX_DEG, ALPHA_MIN_DEG, check_alpha_window
 from .records import hopf_record_from_values
-
 
 
 class HopfGuess(eqx.Module):
@@ -74,8 +73,16 @@ class HopfGuess(eqx.Module):
     q: jax.Array
 
 
-def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, leaves: tuple[str, ...] = (), *,
-                tol: float = 1e-13, max_iter: int = 40):
+def hopf_newton(
+    vector_field,
+    params,
+    parameter: str,
+    guess: HopfGuess,
+    leaves: tuple[str, ...] = (),
+    *,
+    tol: float = 1e-13,
+    max_iter: int = 40,
+):
     """The Hopf point near ``guess`` (the core's :func:`~wingrock_jax.hopf.solve_hopf_system`),
     and dλ/dθ there for the parameter ``leaves`` (:func:`hopf_parameter_derivatives`, a dict).
 
@@ -83,8 +90,9 @@ def hopf_newton(vector_field, params, parameter: str, guess: HopfGuess, leaves: 
     member under ``vmap`` (:func:`wingrock_jax.linalg.one_by_one`: batched LAPACK calls
     deadlocked sharded sweeps).
     """
-    x, lam, frequency, q, sol = solve_hopf_system(vector_field, params, parameter, guess.x, guess.lam, guess.omega,
-                                                  guess.q, tol=tol, max_steps=max_iter)
+    x, lam, frequency, q, sol = solve_hopf_system(
+        vector_field, params, parameter, guess.x, guess.lam, guess.omega, guess.q, tol=tol, max_steps=max_iter
+    )
     p_at = set_param(params, parameter, lam)
 
     @linalg.one_by_one
@@ -119,7 +127,9 @@ def member(config: Config, params, guess: HopfGuess):
     problem, opts = config.problem, config.options
     n = problem.n
     cap = int(opts.max_points)
-    hopf, hopf_derivatives = hopf_newton(problem.vector_field, params, problem.parameter, guess, config.derivative_leaves)
+    hopf, hopf_derivatives = hopf_newton(
+        problem.vector_field, params, problem.parameter, guess, config.derivative_leaves
+    )
     hopf_ok = hopf.converged & jnp.isfinite(hopf.lam) & (jnp.abs(hopf.lam - guess.lam) < 1e-3)
     z_guess, direction, index_ok = hopf_start(problem, params, hopf, config.amplitude_index)
     z_guess = jnp.where(hopf_ok & index_ok, z_guess, jnp.nan)  # a failed start ends that branch at once
@@ -130,9 +140,14 @@ def member(config: Config, params, guess: HopfGuess):
     used = (slots >= 0) & (codes == KINDS.index("fold"))  # the fold slots, first
     ks = jnp.maximum(slots, 0)
     z_fold, fold_jac = points.value, points.jacobian
-    fold_derivatives = jax.vmap(linalg.one_by_one(  # an SVD per fold: see hopf_newton
-        lambda z, jac, params: fold_parameter_derivatives(problem.residual, z, jac, params, config.derivative_leaves)
-    ), in_axes=(0, 0, None))(z_fold, fold_jac, params)
+    fold_derivatives = jax.vmap(
+        linalg.one_by_one(  # an SVD per fold: see hopf_newton
+            lambda z, jac, params: fold_parameter_derivatives(
+                problem.residual, z, jac, params, config.derivative_leaves
+            )
+        ),
+        in_axes=(0, 0, None),
+    )(z_fold, fold_jac, params)
     hopf_derivatives = {k: d / problem.parameter_scale for k, d in hopf_derivatives.items()}
     n_folds = jnp.sum(used)
 
@@ -148,11 +163,7 @@ def member(config: Config, params, guess: HopfGuess):
     stable = is_stable(mu)
     idx = jnp.arange(cap - 1)
     cross = (
-        (idx >= last)
-        & (idx + 1 < raw.count)
-        & ((lam[:-1] - jump) * (lam[1:] - jump) <= 0)
-        & stable[:-1]
-        & stable[1:]
+        (idx >= last) & (idx + 1 < raw.count) & ((lam[:-1] - jump) * (lam[1:] - jump) <= 0) & stable[:-1] & stable[1:]
     )
     k_up = jnp.argmax(cross)
     up_found = jnp.any(cross) & has_jump
@@ -173,8 +184,9 @@ def member(config: Config, params, guess: HopfGuess):
         "outcome": outcome,
         "raw": raw,
         "n_fold_brackets": n_brackets["fold"],
-        "points": LocatedPoints(codes, slots, z_fold, located, points.residual, located_peaks[:-1],
-                                {"dlam_dparams": fold_derivatives}),
+        "points": LocatedPoints(
+            codes, slots, z_fold, located, points.residual, located_peaks[:-1], {"dlam_dparams": fold_derivatives}
+        ),
         "jump_alpha_deg": jump,
         "has_jump": has_jump,
         "upper_z": z_up,
@@ -195,6 +207,7 @@ def traced_program(static: Config, batched: bool):
     axis of params and guess; one ``runtime`` for all) under ``vmap``. A batch runs on the device
     its inputs are on; :mod:`wingrock_jax.wingrock.sweep` feeds every device its own batches
     (one thread per device), so no program spans devices."""
+
     def body(params, guess, runtime):
         return member(eqx.combine(runtime, static), params, guess)
 
@@ -203,12 +216,30 @@ def traced_program(static: Config, batched: bool):
 
 # The modules the program is built from: a stored program is reused only by their code.
 _PROGRAM_SOURCES = (
-    "_jax_setup.py", "_params_access.py", "bifurcations.py", "continuation.py", "equilibria.py",
-    "equilibrium_branch.py", "hopf.py",
-    "integrators.py", "linalg.py", "parameter_derivatives.py", "periodic.py", "program_store.py", "results.py",
-    "roots.py", "shooting.py",
-    "validation.py", "wingrock/branch_program.py", "wingrock/defaults.py", "wingrock/problem.py",
-    "wingrock/ranges.py", "wingrock/records.py", "wingrock/jump.py", "wingrock/models/__init__.py", "wingrock/models/params.py",
+    "_jax_setup.py",
+    "_params_access.py",
+    "bifurcations.py",
+    "continuation.py",
+    "equilibria.py",
+    "equilibrium_branch.py",
+    "hopf.py",
+    "integrators.py",
+    "linalg.py",
+    "parameter_derivatives.py",
+    "periodic.py",
+    "program_store.py",
+    "results.py",
+    "roots.py",
+    "shooting.py",
+    "validation.py",
+    "wingrock/branch_program.py",
+    "wingrock/defaults.py",
+    "wingrock/problem.py",
+    "wingrock/ranges.py",
+    "wingrock/records.py",
+    "wingrock/jump.py",
+    "wingrock/models/__init__.py",
+    "wingrock/models/params.py",
     "wingrock/models/equations.py",
 )
 
@@ -270,7 +301,7 @@ def _program(static: Config, key: str, batched: bool, in_tree, avals: tuple):
     return lambda leaves: call(*leaves)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def shared_guess(model: str) -> HopfGuess:
     """The trivial state's Hopf point at the nominal parameters (stored, per model and source;
     read once per process). Every parameter set starts its own Hopf Newton from it: the point
@@ -311,7 +342,9 @@ def check_guess(guess: HopfGuess, n: int) -> HopfGuess:
     if not all(np.all(np.isfinite(v)) for v in (x, lam, omega, q)):
         raise ValueError("Hopf guess holds non-finite values")
     if not (ALPHA_MIN_DEG < math.degrees(float(lam)) < ALPHA_MAX_DEG and float(omega) > 0 and np.any(q != 0)):
-        raise ValueError(f"Hopf guess out of range: alpha {math.degrees(float(lam)):g} deg, frequency {float(omega):g} rad/s")
+        raise ValueError(
+            f"Hopf guess out of range: alpha {math.degrees(float(lam)):g} deg, frequency {float(omega):g} rad/s"
+        )
     return HopfGuess(x.astype(np.float64), lam.astype(np.float64), omega.astype(np.float64), q.astype(np.complex128))
 
 
@@ -332,8 +365,9 @@ def configure(model: str, phase: str, n_steps: int, options: ContinuationOptions
 def branch_from_output(config: Config, params, out: dict, state_names, metadata: dict) -> Branch:
     """A :class:`Branch` from one program output: the special points it located (folds, period
     doublings, torus points), checked; a bracket beyond the slots located as usual."""
-    return raw_to_branch(config.problem, params, out["raw"], state_names=state_names, metadata=metadata,
-                         located=out["points"])
+    return raw_to_branch(
+        config.problem, params, out["raw"], state_names=state_names, metadata=metadata, located=out["points"]
+    )
 
 
 MAX_FOLDS = 4  # special-point slots of a single branch (folds first); more are located after the program
@@ -365,7 +399,9 @@ def wing_rock_branch(
     config, guess = configure(model, phase, n_steps, options, MAX_FOLDS)
     out = jax.tree.map(np.asarray, run(config, False, (params, guess)))
     if int(out["outcome"]) != Status.CONVERGED:
-        raise SolverError(f"{Status(int(out['outcome'])).message} (model {model}, omega {omega:g}, delta {delta:g}, eps {eps:g})")
+        raise SolverError(
+            f"{Status(int(out['outcome'])).message} (model {model}, omega {omega:g}, delta {delta:g}, eps {eps:g})"
+        )
     hopf = hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov"])
     meta = {
         "model": model,

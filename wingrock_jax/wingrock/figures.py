@@ -43,8 +43,15 @@ FREQUENCY = Quantity(r"cycle frequency $\omega_{LC}$ [rad/s]", lambda period, pe
 TWICE_FREQUENCY = Quantity(r"$2\,\omega_{LC}$ [rad/s]", lambda period, peaks: 4.0 * np.pi / period)
 
 
-def root_locus_figure(alpha_deg: np.ndarray, eigenvalues: np.ndarray, hopf_alpha_deg: float, hopf_omega: float,
-                      *, marked_deg=(0.0, 5.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0), title: str = ""):
+def root_locus_figure(
+    alpha_deg: np.ndarray,
+    eigenvalues: np.ndarray,
+    hopf_alpha_deg: float,
+    hopf_omega: float,
+    *,
+    marked_deg=(0.0, 5.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0),
+    title: str = "",
+):
     """Root locus of a complex pair: Re against Im of ``eigenvalues`` (k,) along ``alpha_deg`` (k,).
 
     Both members of the pair are drawn (the lower one mirrored); the α values ``marked_deg`` are
@@ -64,14 +71,28 @@ def root_locus_figure(alpha_deg: np.ndarray, eigenvalues: np.ndarray, hopf_alpha
         e = complex(np.interp(a, alpha_deg, ev.real), np.interp(a, alpha_deg, ev.imag))
         for s in (1, -1):
             ax.plot(e.real, s * e.imag, marker="o", ms=4, color="black")
-        ax.annotate(f"{a:g}°", (e.real, e.imag), xytext=(-6, 6), textcoords="offset points", fontsize=8,
-                    ha="right")
+        ax.annotate(f"{a:g}°", (e.real, e.imag), xytext=(-6, 6), textcoords="offset points", fontsize=8, ha="right")
     for s in (1, -1):
-        ax.plot(0.0, s * hopf_omega, marker="s", ms=8, mfc="white", mec="tab:red", mew=1.8, ls="none",
-                label="Hopf crossing" if s == 1 else None)
-    ax.annotate(f"crossing: α = {hopf_alpha_deg:.2f}°\nω = {hopf_omega:.3f} rad/s", (0.0, hopf_omega),
-                xytext=(12, -30), textcoords="offset points", fontsize=8, color="tab:red",
-                arrowprops=dict(arrowstyle="-", color="tab:red", lw=0.8))
+        ax.plot(
+            0.0,
+            s * hopf_omega,
+            marker="s",
+            ms=8,
+            mfc="white",
+            mec="tab:red",
+            mew=1.8,
+            ls="none",
+            label="Hopf crossing" if s == 1 else None,
+        )
+    ax.annotate(
+        f"crossing: α = {hopf_alpha_deg:.2f}°\nω = {hopf_omega:.3f} rad/s",
+        (0.0, hopf_omega),
+        xytext=(12, -30),
+        textcoords="offset points",
+        fontsize=8,
+        color="tab:red",
+        arrowprops=dict(arrowstyle="-", color="tab:red", lw=0.8),
+    )
     ax.set_xlabel("real part [1/s]")
     ax.set_ylabel("imaginary part [rad/s]")
     ax.set_title(title, fontsize=10)
@@ -80,8 +101,18 @@ def root_locus_figure(alpha_deg: np.ndarray, eigenvalues: np.ndarray, hopf_alpha
     return fig
 
 
-def orbit_figure(trajectory: np.ndarray, x_index: int, y_index: int, *, x_label: str, y_label: str, title: str,
-                 x_scale: float = 180.0 / math.pi, y_scale: float = 180.0 / math.pi, arrow: bool = True):
+def orbit_figure(
+    trajectory: np.ndarray,
+    x_index: int,
+    y_index: int,
+    *,
+    x_label: str,
+    y_label: str,
+    title: str,
+    x_scale: float = 180.0 / math.pi,
+    y_scale: float = 180.0 / math.pi,
+    arrow: bool = True,
+):
     """Phase-plane projection of a sampled closed orbit ``trajectory`` (n_samples, n).
 
     Coordinates are multiplied by ``x_scale`` / ``y_scale`` (default rad -> deg). The start (the
@@ -95,8 +126,12 @@ def orbit_figure(trajectory: np.ndarray, x_index: int, y_index: int, *, x_label:
     ax.plot(xs[0], ys[0], marker="o", ms=6, color="tab:red", ls="none", label="t = 0 (phase point)")
     if arrow:
         k = len(xs) // 8
-        ax.annotate("", xy=(xs[k + 1], ys[k + 1]), xytext=(xs[k], ys[k]),
-                    arrowprops=dict(arrowstyle="-|>", color="black", lw=1.2, mutation_scale=14))
+        ax.annotate(
+            "",
+            xy=(xs[k + 1], ys[k + 1]),
+            xytext=(xs[k], ys[k]),
+            arrowprops=dict(arrowstyle="-|>", color="black", lw=1.2, mutation_scale=14),
+        )
     ax.axhline(0.0, color="gray", lw=0.6)
     ax.axvline(0.0, color="gray", lw=0.6)
     ax.set_xlabel(x_label)

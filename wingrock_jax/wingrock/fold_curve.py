@@ -94,7 +94,10 @@ def wing_rock_fold_curve(
     info = get_model(model)
     check_param_name(params, second)
     curve = fold_curve(
-        fold, params, second, direction,
+        fold,
+        params,
+        second,
+        direction,
         problem=wing_rock_problem(model),
         options=options,
         bounds=bounds if bounds is not None else DEFAULT_BOUNDS.get(second),
@@ -132,8 +135,14 @@ def locate_bautin(
     if guess is None:
         guess = _hopf_at(model, params, second)(p2_guess)
     b = bautin_point(info.vector_field, params, "alpha", second, p2_guess, guess, tol=tol, max_iter=max_iter)
-    return {second: b[second], "alpha_deg": math.degrees(b["lam"]), "frequency_rad_s": b["frequency"],
-            "dl1_dp2": b["dl1_dp2"], "iterations": b["iterations"], "converged": True}
+    return {
+        second: b[second],
+        "alpha_deg": math.degrees(b["lam"]),
+        "frequency_rad_s": b["frequency"],
+        "dl1_dp2": b["dl1_dp2"],
+        "iterations": b["iterations"],
+        "converged": True,
+    }
 
 
 __all__ = [

@@ -26,12 +26,26 @@ def _simulate(vector_field: Callable, x_init, params, t_settle, t_window, n_save
     term = diffrax.ODETerm(lambda t, x, args: vector_field(x, args))
     controller = diffrax.PIDController(rtol=rtol, atol=rtol * 1e-2)
     settled = diffrax.diffeqsolve(
-        term, diffrax.Dopri8(), 0.0, t_settle, 0.01, x_init, args=params,
-        stepsize_controller=controller, max_steps=200_000,
+        term,
+        diffrax.Dopri8(),
+        0.0,
+        t_settle,
+        0.01,
+        x_init,
+        args=params,
+        stepsize_controller=controller,
+        max_steps=200_000,
     ).ys[-1]
     window = diffrax.diffeqsolve(
-        term, diffrax.Dopri8(), 0.0, t_window, 0.01, settled, args=params,
-        stepsize_controller=controller, max_steps=200_000,
+        term,
+        diffrax.Dopri8(),
+        0.0,
+        t_window,
+        0.01,
+        settled,
+        args=params,
+        stepsize_controller=controller,
+        max_steps=200_000,
         saveat=diffrax.SaveAt(ts=jnp.linspace(0.0, t_window, n_save), dense=True),
     )
     return window
@@ -95,8 +109,9 @@ def attracting_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init, 
     return np.asarray(z)
 
 
-def cycle_near_fold(problem: PeriodicOrbitProblem, params, lam: float, z_fold, z_far, index: int,
-                    tol: float = 1e-12, max_iter: int = 60):
+def cycle_near_fold(
+    problem: PeriodicOrbitProblem, params, lam: float, z_fold, z_far, index: int, tol: float = 1e-12, max_iter: int = 60
+):
     """The cycle at λ on the branch arc from a fold ``z_fold`` to a branch point ``z_far``.
 
     Just past a fold, Newton at fixed λ is nearly singular (at the Bautin point's neighbour
@@ -204,23 +219,37 @@ def quasi_static_jumps(
     step); "x_after" (B, n): its last state}``.
     """
     if not (coarse_step > 0 and fine_step > 0 and dt > 0 and t_settle > 0 and t_window > 0):
-        raise ValueError("coarse_step, fine_step, dt, t_settle and t_window must be > 0, got "
-                         f"{coarse_step}, {fine_step}, {dt}, {t_settle}, {t_window}")
+        raise ValueError(
+            "coarse_step, fine_step, dt, t_settle and t_window must be > 0, got "
+            f"{coarse_step}, {fine_step}, {dt}, {t_settle}, {t_window}"
+        )
     if int(n_land) < 1:
         raise ValueError(f"n_land must be >= 1, got {n_land}")
     x_start = np.atleast_2d(np.asarray(x_start, float))
     count = x_start.shape[0]
-    per_member = [np.asarray(a, float) for a in (np.broadcast_to(lam_start, (count,)), x_start,
-                                                 np.broadcast_to(reference_peak, (count,)),
-                                                 np.broadcast_to(lam_stop, (count,)))]
+    per_member = [
+        np.asarray(a, float)
+        for a in (
+            np.broadcast_to(lam_start, (count,)),
+            x_start,
+            np.broadcast_to(reference_peak, (count,)),
+            np.broadcast_to(lam_stop, (count,)),
+        )
+    ]
     steps = jnp.asarray([coarse_step, fine_step, factor, dt], jnp.float64)
     counts = (int(round(t_settle / dt)), int(round(t_window / dt)), int(n_land))
     pieces = []
     for lo in range(0, count, JUMP_CHUNK):  # one shape for every call: one compiled program
         members = np.arange(lo, min(lo + JUMP_CHUNK, count))
         pad = np.r_[members, np.full(JUMP_CHUNK - members.size, members[-1])]  # copies of the last
-        out = _quasi_static(problem, jax.tree.map(lambda a: np.asarray(a)[pad], params),
-                            *(a[pad] for a in per_member), steps, counts, index)
+        out = _quasi_static(
+            problem,
+            jax.tree.map(lambda a: np.asarray(a)[pad], params),
+            *(a[pad] for a in per_member),
+            steps,
+            counts,
+            index,
+        )
         pieces.append({k: np.asarray(v)[: members.size] for k, v in out.items()})
     return {k: np.concatenate([p[k] for p in pieces]) for k in pieces[0]}
 
@@ -263,7 +292,8 @@ def _quasi_static(problem, params, lam_start, x_start, reference_peak, lam_stop,
             new["lam_ok"] = jnp.where(quiet, lam, s["lam_ok"])
             new["x_ok"] = jnp.where(quiet & (phase == _COARSE), x, s["x_ok"])
             new["lam"] = jnp.select(
-                [coarse_on, to_fine, fine_on], [jnp.minimum(lam + coarse, stop), s["lam_ok"] + fine, lam + fine], lam)
+                [coarse_on, to_fine, fine_on], [jnp.minimum(lam + coarse, stop), s["lam_ok"] + fine, lam + fine], lam
+            )
             new["x"] = jnp.where(to_fine, s["x_ok"], x)
             new["lam_jump"] = jnp.where(to_land, lam, s["lam_jump"])
             landing = phase == _LAND
@@ -271,13 +301,20 @@ def _quasi_static(problem, params, lam_start, x_start, reference_peak, lam_stop,
             new["peak_after"] = jnp.where(landing, peak, s["peak_after"])
             done_land = landing & (s["landed"] + 1 >= n_land)
             no_jump = (quiet & (phase == _COARSE) & (lam >= stop)) | (fine_on & (lam + fine > stop + 0.5 * fine))
-            new["phase"] = jnp.select(
-                [to_fine, to_land, done_land, no_jump], [_FINE, _LAND, _JUMPED, _NO_JUMP], phase)
+            new["phase"] = jnp.select([to_fine, to_land, done_land, no_jump], [_FINE, _LAND, _JUMPED, _NO_JUMP], phase)
             return new
 
         nan = jnp.asarray(jnp.nan)
-        state = {"phase": jnp.asarray(_COARSE), "lam": lam0, "x": x0, "lam_ok": lam0 - fine, "x_ok": x0,
-                 "lam_jump": nan, "peak_after": nan, "landed": jnp.asarray(0)}
+        state = {
+            "phase": jnp.asarray(_COARSE),
+            "lam": lam0,
+            "x": x0,
+            "lam_ok": lam0 - fine,
+            "x_ok": x0,
+            "lam_jump": nan,
+            "peak_after": nan,
+            "landed": jnp.asarray(0),
+        }
         s = jax.lax.while_loop(cond, body, state)
         return {"lam_jump": s["lam_jump"], "peak_after": s["peak_after"], "x_after": s["x"]}
 

@@ -38,8 +38,14 @@ def hopf_record_from_values(alpha_deg, frequency, lyapunov) -> dict:
     ``"status"`` is "converged", or says what failed; a failed quantity is None (never NaN)."""
     values = [float(alpha_deg), float(frequency), float(lyapunov)]
     if not all(math.isfinite(v) for v in values) or values[1] <= 0:
-        return {"alpha_deg": None, "frequency_rad_s": None, "period_s": None, "lyapunov_coefficient": None,
-                "criticality": None, "status": "failed: the Hopf point was not located (non-finite result)"}
+        return {
+            "alpha_deg": None,
+            "frequency_rad_s": None,
+            "period_s": None,
+            "lyapunov_coefficient": None,
+            "criticality": None,
+            "status": "failed: the Hopf point was not located (non-finite result)",
+        }
     return {
         "alpha_deg": values[0],
         "frequency_rad_s": values[1],

@@ -32,10 +32,10 @@ from pathlib import Path
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-from rich.console import Console
-from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich import box
+from rich.console import Console
 from rich.markup import escape
+from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from ..bifurcations import point_on_branch
@@ -48,9 +48,9 @@ from ..shooting import PeriodicOrbitProblem, peak_abs
 from . import figures as aircraft_figures
 from . import sweep_plots
 from .branch_program import MAX_FOLDS, wing_rock_branch
+from .jump import hysteresis_window
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
 from .problem import DEG, wing_rock_hopf, wing_rock_problem
-from .jump import hysteresis_window
 from .records import hopf_record, special_record
 from .sweep import grid, sweep
 
@@ -73,8 +73,12 @@ REFERENCE = {
     "hopf_alpha_deg": 13.461465877,
     "hopf_frequency_rad_s": 2.313004027,
     "basic_cycle": {"period_s": 2.585232381, "peak_beta_deg": 4.908588, "peak_roll_deg": 34.258529},
-    "folds_alpha_deg": {4.2: [], 4.5: [13.380265043], 4.8: [13.890320011, 13.075179883],
-                        5.04: [14.773172629, 12.961074564]},
+    "folds_alpha_deg": {
+        4.2: [],
+        4.5: [13.380265043],
+        4.8: [13.890320011, 13.075179883],
+        5.04: [14.773172629, 12.961074564],
+    },
 }
 
 
@@ -123,8 +127,9 @@ def _orbit_samples(problem: PeriodicOrbitProblem, z, params, n_samples: int):
     return trajectory, peak_abs(trajectory), jnp.max(jnp.abs(problem.residual(z, params)))
 
 
-def cycle_on_branch(problem: PeriodicOrbitProblem, params, branch: Branch, alpha_deg: float,
-                    n_samples: int = 512) -> Cycle:
+def cycle_on_branch(
+    problem: PeriodicOrbitProblem, params, branch: Branch, alpha_deg: float, n_samples: int = 512
+) -> Cycle:
     """The stable cycle of ``branch`` at ``alpha_deg``: Newton at fixed α from the nearest stable
     branch point, then the orbit sampled at ``n_samples`` times. ``ValueError`` when the branch
     has no stable point within 0.5 deg of ``alpha_deg`` or Newton fails."""
@@ -233,14 +238,16 @@ def _stage(key: str, done: dict, settings: dict):
     if key == "root_locus":
         info = get_model("lateral")
         alpha_deg = np.linspace(*ROOT_LOCUS_DEG)
-        eigs = root_locus(info.vector_field, jnp.zeros(info.dim), wing_rock_params(ORBIT_ALPHA_DEG),
-                          "alpha", alpha_deg * DEG)
+        eigs = root_locus(
+            info.vector_field, jnp.zeros(info.dim), wing_rock_params(ORBIT_ALPHA_DEG), "alpha", alpha_deg * DEG
+        )
         return alpha_deg, eigs[:, -1], hopf_record(wing_rock_hopf("lateral"))
     if key == "lateral":
         return wing_rock_branch("lateral")
     if key == "basic_cycle":
-        return cycle_on_branch(wing_rock_problem("lateral"), wing_rock_params(ORBIT_ALPHA_DEG), done["lateral"],
-                               ORBIT_ALPHA_DEG)
+        return cycle_on_branch(
+            wing_rock_problem("lateral"), wing_rock_params(ORBIT_ALPHA_DEG), done["lateral"], ORBIT_ALPHA_DEG
+        )
     if key == "aug_4.8":
         return wing_rock_branch("augmented", NOMINAL_OMEGA, delta, eps)
     if key == "aug_cycle":
@@ -290,32 +297,59 @@ def figures(res: PaperResults) -> dict:
     detuned_colors = [OMEGA_COLORS[v] for v in DETUNING_OMEGAS]
     return {
         "fig01_root_locus": aircraft_figures.root_locus_figure(
-            res.root_locus_alpha_deg, res.root_locus_pair, res.lateral_hopf["alpha_deg"],
+            res.root_locus_alpha_deg,
+            res.root_locus_pair,
+            res.lateral_hopf["alpha_deg"],
             res.lateral_hopf["frequency_rad_s"],
-            title=r"Fig. 1  Root locus of the Dutch-roll poles (basic model), $\alpha$ = 0 to 20 deg"),
+            title=r"Fig. 1  Root locus of the Dutch-roll poles (basic model), $\alpha$ = 0 to 20 deg",
+        ),
         "fig02_basic_peak_roll": aircraft_figures.bifurcation_figure(
-            [res.lateral], ROLL, **win, title="Fig. 2  Basic model: peak roll amplitude (normal wing rock)"),
+            [res.lateral], ROLL, **win, title="Fig. 2  Basic model: peak roll amplitude (normal wing rock)"
+        ),
         "fig03_basic_frequency": aircraft_figures.bifurcation_figure(
-            [res.lateral], aircraft_figures.FREQUENCY, **win, title="Fig. 3  Basic model: limit-cycle frequency"),
+            [res.lateral], aircraft_figures.FREQUENCY, **win, title="Fig. 3  Basic model: limit-cycle frequency"
+        ),
         "fig04_augmented_peak_roll": aircraft_figures.bifurcation_figure(
-            [nominal], ROLL, jumps=True, **win,
-            title=f"Fig. 4  Augmented model (ω = {w}, δ = 0.2, ε = 1): peak roll amplitude"),
+            [nominal],
+            ROLL,
+            jumps=True,
+            **win,
+            title=f"Fig. 4  Augmented model (ω = {w}, δ = 0.2, ε = 1): peak roll amplitude",
+        ),
         "fig05_augmented_peak_tau1": aircraft_figures.bifurcation_figure(
-            [res.augmented_tau2], TAU1, **win,
-            title=rf"Fig. 5  Augmented model (ω = {w}): peak $\tau_1$, phase condition $\tau_2(0) = 0$"),
+            [res.augmented_tau2],
+            TAU1,
+            **win,
+            title=rf"Fig. 5  Augmented model (ω = {w}): peak $\tau_1$, phase condition $\tau_2(0) = 0$",
+        ),
         "fig06_augmented_frequency": aircraft_figures.bifurcation_figure(
-            [nominal], aircraft_figures.FREQUENCY, **win, hlines=[(w / 2, "tab:red", f"ω/2 = {w / 2:g} rad/s")],
-            title=f"Fig. 6  Augmented model (ω = {w}): limit-cycle frequency"),
+            [nominal],
+            aircraft_figures.FREQUENCY,
+            **win,
+            hlines=[(w / 2, "tab:red", f"ω/2 = {w / 2:g} rad/s")],
+            title=f"Fig. 6  Augmented model (ω = {w}): limit-cycle frequency",
+        ),
         "fig07_orbit_p_beta": _orbit(res.augmented_cycle, 0, r"sideslip $\beta$ [deg]", r"Fig. 7  $p$–$\beta$"),
         "fig08_orbit_p_tau1": _orbit(res.augmented_cycle, 4, r"oscillator $\tau_1$ [deg]", r"Fig. 8  $p$–$\tau_1$"),
         "fig09_detuning_peak_roll": aircraft_figures.bifurcation_figure(
-            detuned, ROLL, jumps=True, labels=detuned_labels, colors=detuned_colors, **win,
+            detuned,
+            ROLL,
+            jumps=True,
+            labels=detuned_labels,
+            colors=detuned_colors,
+            **win,
             zoom=(DETUNING_OMEGAS.index(4.5), ZOOM_OMEGA_45_DEG),
-            title="Fig. 9  Detuning the oscillator (δ = 0.2, ε = 1): peak roll amplitude"),
+            title="Fig. 9  Detuning the oscillator (δ = 0.2, ε = 1): peak roll amplitude",
+        ),
         "fig10_detuning_twice_frequency": aircraft_figures.bifurcation_figure(
-            detuned, aircraft_figures.TWICE_FREQUENCY, labels=detuned_labels, colors=detuned_colors, **win,
+            detuned,
+            aircraft_figures.TWICE_FREQUENCY,
+            labels=detuned_labels,
+            colors=detuned_colors,
+            **win,
             hlines=[(v, OMEGA_COLORS[v], f"ω = {v} rad/s") for v in DETUNING_OMEGAS],
-            title=r"Fig. 10  Detuning: twice the limit-cycle frequency $2\,\omega_{LC}$; dotted lines: each $\omega$"),
+            title=r"Fig. 10  Detuning: twice the limit-cycle frequency $2\,\omega_{LC}$; dotted lines: each $\omega$",
+        ),
         "fig11_design_chart": sweep_plots.design_chart(res.design_records, eps=NOMINAL_EPS),
     }
 
@@ -336,12 +370,18 @@ def _omega_label(omega: float, branch: Branch) -> str:
 def _orbit(cycle: Cycle, x_index: int, x_label: str, number: str):
     alpha, period = cycle.z[-1], cycle.z[-2]
     return aircraft_figures.orbit_figure(
-        cycle.trajectory, x_index, 2, x_label=x_label, y_label="roll rate $p$ [deg/s]",
+        cycle.trajectory,
+        x_index,
+        2,
+        x_label=x_label,
+        y_label="roll rate $p$ [deg/s]",
         title=f"{number} projection of the stable large cycle, augmented model\n"
-              f"(ω = {NOMINAL_OMEGA}, δ = 0.2, ε = 1) at α = {alpha:g} deg, period T = {period:.3f} s")
+        f"(ω = {NOMINAL_OMEGA}, δ = 0.2, ε = 1) at α = {alpha:g} deg, period T = {period:.3f} s",
+    )
 
 
 # --------------------------------------------------------------------------- summary
+
 
 def _maxima_per_period(signal: np.ndarray) -> int:
     """Number of local maxima of a periodic sampled signal over one period."""
@@ -369,15 +409,23 @@ def summary(res: PaperResults) -> dict:
     per_omega = []
     for w, branch in res.augmented.items():
         folds = [special_record(sp) | {"two_omega_lc_rad_s": 4.0 * math.pi / sp.period} for sp in branch.folds]
-        per_omega.append({
-            "omega": w, "delta": NOMINAL_DELTA, "eps": NOMINAL_EPS,
-            "hopf": branch.metadata["hopf"],
-            "folds": folds,
-            "n_folds": len(folds),
-            "hysteresis_deg": hysteresis_window(branch),
-            "branch": {"n_points": len(branch), "alpha_min_deg": float(branch.lam.min()),
-                       "alpha_max_deg": float(branch.lam.max()), "termination": branch.termination},
-        })
+        per_omega.append(
+            {
+                "omega": w,
+                "delta": NOMINAL_DELTA,
+                "eps": NOMINAL_EPS,
+                "hopf": branch.metadata["hopf"],
+                "folds": folds,
+                "n_folds": len(folds),
+                "hysteresis_deg": hysteresis_window(branch),
+                "branch": {
+                    "n_points": len(branch),
+                    "alpha_min_deg": float(branch.lam.min()),
+                    "alpha_max_deg": float(branch.lam.max()),
+                    "termination": branch.termination,
+                },
+            }
+        )
     nominal_folds = res.augmented[NOMINAL_OMEGA].folds
     tau2_folds = res.augmented_tau2.folds
     first = nominal_folds[0] if nominal_folds else None
@@ -388,14 +436,21 @@ def summary(res: PaperResults) -> dict:
         "basic_cycle": _cycle_record(res.basic_cycle, res.lateral.state_names),
         "augmented_cycle": _cycle_record(res.augmented_cycle, res.augmented[NOMINAL_OMEGA].state_names),
         "augmented": per_omega,
-        "first_fold_resonance": None if first is None else {
-            "omega": NOMINAL_OMEGA, "alpha_deg": first.lam, "two_omega_lc_rad_s": 4.0 * math.pi / first.period,
-            "ratio_to_omega": 4.0 * math.pi / first.period / NOMINAL_OMEGA},
+        "first_fold_resonance": None
+        if first is None
+        else {
+            "omega": NOMINAL_OMEGA,
+            "alpha_deg": first.lam,
+            "two_omega_lc_rad_s": 4.0 * math.pi / first.period,
+            "ratio_to_omega": 4.0 * math.pi / first.period / NOMINAL_OMEGA,
+        },
         "tau2_phase_branch": {
             "folds_alpha_deg": [sp.lam for sp in tau2_folds],
             "max_distance_from_p_phase_deg": (
                 max(abs(a.lam - b.lam) for a, b in zip(tau2_folds, nominal_folds))
-                if len(tau2_folds) == len(nominal_folds) and nominal_folds else None),
+                if len(tau2_folds) == len(nominal_folds) and nominal_folds
+                else None
+            ),
         },
         "design_sweep": {
             "eps": NOMINAL_EPS,
@@ -409,13 +464,18 @@ def _design_entry(rec: dict) -> dict:
     """A sweep record cut down for the summary: parameters, fold α, hysteresis and jump (and why
     they are missing, where they are)."""
     return {
-        "omega": rec["params"]["omega"], "delta": rec["params"]["delta"],
+        "omega": rec["params"]["omega"],
+        "delta": rec["params"]["delta"],
         "folds_alpha_deg": [f["alpha_deg"] for f in rec["folds"]],
         "criticality": (rec.get("hopf") or {}).get("criticality"),
-        "hysteresis_width_deg": rec["hysteresis_width_deg"], "jump": rec["jump"],
-        "jump_size_deg": rec["jump_size_deg"], "termination": rec["termination"],
-        "jump_alpha_deg": rec.get("jump_alpha_deg"), "jump_from": rec.get("jump_from"),
-        "first_loss": rec.get("first_loss"), "missing_reason": rec.get("missing_reason"),
+        "hysteresis_width_deg": rec["hysteresis_width_deg"],
+        "jump": rec["jump"],
+        "jump_size_deg": rec["jump_size_deg"],
+        "termination": rec["termination"],
+        "jump_alpha_deg": rec.get("jump_alpha_deg"),
+        "jump_from": rec.get("jump_from"),
+        "first_loss": rec.get("first_loss"),
+        "missing_reason": rec.get("missing_reason"),
     }
 
 
@@ -434,11 +494,16 @@ def print_table(record: dict, console: Console) -> None:
     h = record["hopf"]
     table.add_row("Hopf point α [deg]", f"{h['alpha_deg']:.6f}", f"{REFERENCE['hopf_alpha_deg']:.6f}")
     table.add_row("Hopf frequency [rad/s]", f"{h['frequency_rad_s']:.6f}", f"{REFERENCE['hopf_frequency_rad_s']:.6f}")
-    table.add_row("basic model, l1 / criticality", f"{h['lyapunov_coefficient']:.4g}  {h['criticality']}", "normal wing rock")
+    table.add_row(
+        "basic model, l1 / criticality", f"{h['lyapunov_coefficient']:.4g}  {h['criticality']}", "normal wing rock"
+    )
     c, ref = record["basic_cycle"], REFERENCE["basic_cycle"]
     table.add_row("basic cycle at 14.3°: T [s]", f"{c['period_s']:.6f}", f"{ref['period_s']:.6f} (paper 2.6)")
-    table.add_row("   peak β / peak φ [deg]", f"{c['peak_beta_deg']:.4f} / {c['peak_roll_deg']:.4f}",
-                  f"{ref['peak_beta_deg']:.4f} / {ref['peak_roll_deg']:.4f} (paper ~5 / ~35)")
+    table.add_row(
+        "   peak β / peak φ [deg]",
+        f"{c['peak_beta_deg']:.4f} / {c['peak_roll_deg']:.4f}",
+        f"{ref['peak_beta_deg']:.4f} / {ref['peak_roll_deg']:.4f} (paper ~5 / ~35)",
+    )
     for entry in record["augmented"]:
         w = entry["omega"]
         hh = entry["hopf"]
@@ -480,6 +545,8 @@ def reproduce(out, fmt: str = "png", console: Console | None = None, *, chunk_si
         record["timings_s"]["total"] = time.perf_counter() - start
         write_text(staging / "summary.json", json_text(record))
     print_table(record, console)
-    console.print(f"[bold]{len(paths)} figures and summary.json written to[/bold] {out.resolve()} "
-                  f"({record['timings_s']['total']:.1f} s)")
+    console.print(
+        f"[bold]{len(paths)} figures and summary.json written to[/bold] {out.resolve()} "
+        f"({record['timings_s']['total']:.1f} s)"
+    )
     return record

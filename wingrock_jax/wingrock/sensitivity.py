@@ -130,7 +130,9 @@ def hopf_jacobian(model: str = "augmented", params=None, leaves: tuple[str, ...]
     return hopf_sensitivity(info.vector_field, params, "alpha", guess, leaves, quantities=hopf_quantities)
 
 
-def hopf_sensitivities(model: str = "augmented", params=None, leaves: tuple[str, ...] = OSCILLATOR, quantity="alpha_deg"):
+def hopf_sensitivities(
+    model: str = "augmented", params=None, leaves: tuple[str, ...] = OSCILLATOR, quantity="alpha_deg"
+):
     """d(quantity)/d(leaf) of the Hopf point: degrees of α per unit parameter by default.
 
     For the wing-rock models the trivial state's Jacobian does not involve the oscillator's

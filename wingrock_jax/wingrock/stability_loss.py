@@ -61,8 +61,12 @@ def branch_first_loss(branch) -> dict | None:
     taken from the located special point of that type where the branch has one at that segment
     (``"located": True``), else interpolated (``"located": False``)."""
     hopf = branch.metadata["hopf"]
-    loss = first_loss(branch.lam, branch.multipliers, subcritical=hopf["criticality"] == "subcritical",
-                      hopf_alpha_deg=hopf["alpha_deg"])
+    loss = first_loss(
+        branch.lam,
+        branch.multipliers,
+        subcritical=hopf["criticality"] == "subcritical",
+        hopf_alpha_deg=hopf["alpha_deg"],
+    )
     if loss is None or loss["type"] == "hopf":
         return loss if loss is None else loss | {"located": True}
     for sp in branch.points_of(loss["type"]):

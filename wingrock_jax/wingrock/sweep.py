@@ -50,15 +50,12 @@ NO_LARGE_CYCLE = (
     "no stable large cycle at the jump α in the α window (the branch leaves the window before it "
     "turns stable)"
 )  # a record's missing_reason where hysteresis width and jump size are unknown
-NO_LOWER_FOLD = (
-    "no fold of the large cycles in the α window: they reach below its lower bound, and so does the hysteresis"
-)  # missing_reason of a simulated jump (its size is known) whose hysteresis width is not
+NO_LOWER_FOLD = "no fold of the large cycles in the α window: they reach below its lower bound, and so does the hysteresis"  # missing_reason of a simulated jump (its size is known) whose hysteresis width is not
 # Members per compiled call (a block). Small blocks of neighbouring parameter sets waste few lanes:
 # under vmap every member of a block runs until its longest branch ends.
 DEFAULT_CHUNK = 16
 JUMP_STEP_DEG = 0.005  # α step (resolution) of the quasi-static jump simulations
 JUMP_COARSE_STEP_DEG = 0.05  # their first, coarse pass
-
 
 
 def bucket_size(n: int, n_devices: int = 1) -> int:
@@ -154,8 +151,14 @@ class SweepResult:
         params = {"omega": float(self.omega[i]), "delta": float(self.delta[i]), "eps": float(self.eps[i])}
         rec = {"params": params, "termination": self.termination(i)}
         if int(d["outcome"][i]) != Status.CONVERGED:
-            rec.update(folds=[], hysteresis_width_deg=None, jump=None, jump_size_deg=None, hopf=None,
-                       missing_reason=rec["termination"])
+            rec.update(
+                folds=[],
+                hysteresis_width_deg=None,
+                jump=None,
+                jump_size_deg=None,
+                hopf=None,
+                missing_reason=rec["termination"],
+            )
             return rec, None
         n, slots = self.problem.n, d["points"]
         folds = []
@@ -180,12 +183,19 @@ class SweepResult:
         rec["jump_alpha_deg"] = jump_alpha
         rec["jump_at"] = "hopf" if subcritical else "fold"
         raw = d["raw"]
-        loss = first_loss(raw.z[i][:, -1], raw.monitor["multipliers"][i], subcritical=subcritical,
-                          hopf_alpha_deg=rec["hopf"]["alpha_deg"], count=int(raw.count[i]))
+        loss = first_loss(
+            raw.z[i][:, -1],
+            raw.monitor["multipliers"][i],
+            subcritical=subcritical,
+            hopf_alpha_deg=rec["hopf"]["alpha_deg"],
+            count=int(raw.count[i]),
+        )
         located = loss is not None and loss["type"] in ("hopf", "fold")  # else interpolated
         if loss is not None and loss["type"] == "fold" and folds:
             loss["alpha_deg"] = folds[0]["alpha_deg"]  # the located fold
-        rec["first_loss"] = None if loss is None else {"type": loss["type"], "alpha_deg": loss["alpha_deg"], "located": located}
+        rec["first_loss"] = (
+            None if loss is None else {"type": loss["type"], "alpha_deg": loss["alpha_deg"], "located": located}
+        )
         rec["jump_from"] = rec["jump_at"] if loss is None or loss["type"] in ("hopf", "fold") else "fold_upper_bound"
         if not bool(d["upper_ok"][i]) and subcritical and folds:
             self._large_cycle_near_fold(i, rec)
@@ -211,8 +221,9 @@ class SweepResult:
         slots, raw, n = self.data["points"], self.data["raw"], self.problem.n
         roll = get_model(self.model).roll_index
         alpha = rec["jump_alpha_deg"]
-        slot = max(s for s in range(self.max_folds)
-                   if int(slots.index[i, s]) >= 0 and KINDS[int(slots.kind[i, s])] == "fold")
+        slot = max(
+            s for s in range(self.max_folds) if int(slots.index[i, s]) >= 0 and KINDS[int(slots.kind[i, s])] == "fold"
+        )
         z_fold, k_fold = slots.z[i, slot], int(slots.index[i, slot])
         lam, count = raw.z[i][:, -1], int(raw.count[i])
         stable = is_stable(raw.monitor["multipliers"][i])
@@ -226,7 +237,8 @@ class SweepResult:
             rec["jump_size_deg"] = None
             rec["missing_reason"] = (
                 f"the stable large cycle at the jump α lies {alpha - z_fold[n + 1]:.2g} deg past its fold, "
-                "where it was not found (Newton with the roll pinned failed)")
+                "where it was not found (Newton with the roll pinned failed)"
+            )
             return
         rec["upper_peak_roll_deg"] = math.degrees(abs(float(z[roll])))  # p(0) = 0: φ(0) is the roll extremum
         rec["jump_size_deg"] = rec["upper_peak_roll_deg"]  # from rest
@@ -248,7 +260,9 @@ class SweepResult:
             [raw.z[i][k, :n] for i, k in zip(members, ks)],
             small,
             [rec["jump_alpha_deg"] + JUMP_STEP_DEG for _, rec, _ in todo],
-            index=roll, coarse_step=JUMP_COARSE_STEP_DEG, fine_step=JUMP_STEP_DEG,
+            index=roll,
+            coarse_step=JUMP_COARSE_STEP_DEG,
+            fine_step=JUMP_STEP_DEG,
         )
         for b, (_, rec, _) in enumerate(todo):  # b: position in the batch
             rec["jump_resolution_deg"] = JUMP_STEP_DEG
@@ -404,9 +418,22 @@ def sweep(
     **Returns:** a :class:`SweepResult` (``.records()`` gives the sweep records). For long sweeps
     :func:`sweep_chunks` gives the same members chunk by chunk.
     """
-    pieces = list(sweep_chunks(omega, delta, eps, model=model, alpha_min_deg=alpha_min_deg, alpha_max_deg=alpha_max_deg,
-                               options=options, n_steps=n_steps, max_folds=max_folds, devices=devices,
-                               chunk_size=chunk_size, progress=progress))
+    pieces = list(
+        sweep_chunks(
+            omega,
+            delta,
+            eps,
+            model=model,
+            alpha_min_deg=alpha_min_deg,
+            alpha_max_deg=alpha_max_deg,
+            options=options,
+            n_steps=n_steps,
+            max_folds=max_folds,
+            devices=devices,
+            chunk_size=chunk_size,
+            progress=progress,
+        )
+    )
     data = jax.tree.map(lambda *xs: np.concatenate(xs), *(p.data for p in pieces))
     omega, delta, eps = (np.concatenate([getattr(p, k) for p in pieces]) for k in ("omega", "delta", "eps"))
     return SweepResult(model=model, config=pieces[0].config, omega=omega, delta=delta, eps=eps, data=data)
@@ -488,7 +515,9 @@ def _chunks(config, guess, devices, model, omega, delta, eps, chunk_size, progre
             if n_proc > 1:
                 out = _allgather(out)
             out = jax.tree.map(lambda a: a[: hi - lo], out)
-            yield SweepResult(model=model, config=config, omega=omega[lo:hi], delta=delta[lo:hi], eps=eps[lo:hi], data=out)
+            yield SweepResult(
+                model=model, config=config, omega=omega[lo:hi], delta=delta[lo:hi], eps=eps[lo:hi], data=out
+            )
             if bar is not None:
                 bar[0].advance(bar[1])
     finally:

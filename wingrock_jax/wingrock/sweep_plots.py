@@ -67,8 +67,10 @@ def fold_families(rows) -> list[list[tuple[float, dict]]]:
         omega, folds = rec["params"]["omega"], rec["folds"]
         best, best_cost = {}, math.inf
         for assignment in itertools.permutations(previous + [None] * len(folds), len(folds)):
-            cost = sum(_fold_distance(families[f][-1][1], fold) if f is not None else NEW_FAMILY_COST
-                       for f, fold in zip(assignment, folds))
+            cost = sum(
+                _fold_distance(families[f][-1][1], fold) if f is not None else NEW_FAMILY_COST
+                for f, fold in zip(assignment, folds)
+            )
             if cost < best_cost:
                 best, best_cost = dict(enumerate(assignment)), cost
         current = []
@@ -117,8 +119,13 @@ def design_chart(records, eps: float | None = None) -> Figure:
     omegas, deltas, width, jump, chosen = _grid(records, eps)
     if not chosen:
         raise ValueError(f"eps = {eps:g} is not among the records' couplings")
-    reasons = sorted({r.get("missing_reason") or "no value" for r in chosen
-                      if r["hysteresis_width_deg"] is None or r["jump_size_deg"] is None})
+    reasons = sorted(
+        {
+            r.get("missing_reason") or "no value"
+            for r in chosen
+            if r["hysteresis_width_deg"] is None or r["jump_size_deg"] is None
+        }
+    )
     hatch_of = {reason: HATCHES[k % len(HATCHES)] for k, reason in enumerate(reasons)}
     fig = Figure(figsize=(13.5, 4.8), layout="constrained")
     axes = fig.subplots(1, 3)
@@ -134,9 +141,17 @@ def design_chart(records, eps: float | None = None) -> Figure:
                 if r[key] is None:
                     i = np.searchsorted(deltas, r["params"]["delta"])
                     j = np.searchsorted(omegas, r["params"]["omega"])
-                    ax.add_patch(Rectangle((w_edges[j], d_edges[i]), w_edges[j + 1] - w_edges[j],
-                                           d_edges[i + 1] - d_edges[i], fill=False, lw=0, ec="0.45",
-                                           hatch=hatch_of[r.get("missing_reason") or "no value"]))
+                    ax.add_patch(
+                        Rectangle(
+                            (w_edges[j], d_edges[i]),
+                            w_edges[j + 1] - w_edges[j],
+                            d_edges[i + 1] - d_edges[i],
+                            fill=False,
+                            lw=0,
+                            ec="0.45",
+                            hatch=hatch_of[r.get("missing_reason") or "no value"],
+                        )
+                    )
             ax.set_ylabel("oscillator damping δ [1/s]")
         else:
             for i, d in enumerate(deltas):
@@ -151,8 +166,14 @@ def design_chart(records, eps: float | None = None) -> Figure:
     for d in deltas:
         rows = sorted((r for r in chosen if r["params"]["delta"] == d), key=lambda r: r["params"]["omega"])
         for k, family in enumerate(fold_families(rows)):
-            ax.plot([w for w, _ in family], [f["alpha_deg"] for _, f in family], color=colors[d],
-                    ls=FAMILY_STYLES[k % len(FAMILY_STYLES)], marker=".", ms=4)
+            ax.plot(
+                [w for w, _ in family],
+                [f["alpha_deg"] for _, f in family],
+                color=colors[d],
+                ls=FAMILY_STYLES[k % len(FAMILY_STYLES)],
+                marker=".",
+                ms=4,
+            )
             n_families = max(n_families, k + 1)
         simulated = [(r["params"]["omega"], r["jump_alpha_deg"]) for r in rows if r.get("jump_from") == "simulation"]
         if simulated:  # the jump before the fold, where the small cycle is lost at a torus / PD point
@@ -164,15 +185,24 @@ def design_chart(records, eps: float | None = None) -> Figure:
     ax.set_ylabel("fold of cycles, jump α [deg]")
     ax.set_title(f"folds of cycles and jumps (ε = {eps:g})")
     handles = [Line2D([], [], color=colors[d], lw=1.8, label=f"δ = {d:g}") for d in deltas]
-    handles += [Line2D([0, 1], [0, 0], color="black", ls=FAMILY_STYLES[k % len(FAMILY_STYLES)],
-                       label=FAMILY_NAMES[k] if k < len(FAMILY_NAMES) else f"fold family {k + 1}")
-                for k in range(n_families)]
+    handles += [
+        Line2D(
+            [0, 1],
+            [0, 0],
+            color="black",
+            ls=FAMILY_STYLES[k % len(FAMILY_STYLES)],
+            label=FAMILY_NAMES[k] if k < len(FAMILY_NAMES) else f"fold family {k + 1}",
+        )
+        for k in range(n_families)
+    ]
     if hopf:
         handles.append(Line2D([0, 1], [0, 0], color="0.4", ls=":", lw=1, label="Hopf point"))
     if any(r.get("jump_from") == "simulation" for r in chosen):
         handles.append(Line2D([], [], color="black", ls="none", marker="v", ms=5, label="jump α (simulation)"))
-    handles += [Patch(facecolor="white", edgecolor="0.45", hatch=hatch_of[reason], label=f"no value: {reason}")
-                for reason in reasons]
+    handles += [
+        Patch(facecolor="white", edgecolor="0.45", hatch=hatch_of[reason], label=f"no value: {reason}")
+        for reason in reasons
+    ]
     fig.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=8, frameon=False)
     return fig
 

@@ -138,7 +138,9 @@ def tune(
         beyond = _branch_summary(model, p["omega"] + sign * verify_offset, delta, eps)
         before = _branch_summary(model, p["omega"] - sign * verify_offset, delta, eps)
         verified = (
-            not beyond["folds_alpha_deg"] and beyond["criticality"] == "supercritical" and bool(before["folds_alpha_deg"])
+            not beyond["folds_alpha_deg"]
+            and beyond["criticality"] == "supercritical"
+            and bool(before["folds_alpha_deg"])
         )
         if verified:
             record.update(
@@ -146,7 +148,10 @@ def tune(
                 alpha_deg=p["alpha_deg"],
                 direction="up" if sign > 0 else "down",
                 verified=True,
-                verification={k: {kk: v for kk, v in s.items() if kk != "branch"} for k, s in (("before", before), ("beyond", beyond))},
+                verification={
+                    k: {kk: v for kk, v in s.items() if kk != "branch"}
+                    for k, s in (("before", before), ("beyond", beyond))
+                },
                 branches={"before": before["branch"], "beyond": beyond["branch"]},
             )
             return record
@@ -197,8 +202,7 @@ def minimize(
     state = optimizer.init(x)
     value_and_grad = _value_and_grad(objective)
     history = []
-    k = 0
-    for k in range(1, steps + 1):
+    for _ in range(steps):
         value, grad = value_and_grad(params, x)
         history.append(float(value))
         updates, state = optimizer.update(grad, state, x)
@@ -212,7 +216,7 @@ def minimize(
         "values": {key: float(v) for key, v in x.items()},
         "objective": float(value),
         "gradient": {key: float(v) for key, v in grad.items()},
-        "iterations": k,
+        "iterations": len(history),
         "history": history,
         "params": set_params(params, x),
     }
@@ -247,4 +251,3 @@ def jump_objective(omega_target: float, weight: float, fold_guesses, problem) ->
 
 
 __all__ = ["VERIFY_OFFSET", "bautin_points", "jump_objective", "l1_scan", "minimize", "tune"]
-

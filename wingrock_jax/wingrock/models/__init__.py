@@ -34,15 +34,11 @@ class ModelInfo:
         try:
             return self.state_names.index(state)
         except ValueError:
-            raise ValueError(
-                f"state must be one of {', '.join(self.state_names)}, got {state!r}"
-            ) from None
+            raise ValueError(f"state must be one of {', '.join(self.state_names)}, got {state!r}") from None
 
 
 MODELS = {
-    "lateral": ModelInfo(
-        "lateral", lateral, ("beta", "phi", "p", "r"), ("rad", "rad", "rad/s", "rad/s")
-    ),
+    "lateral": ModelInfo("lateral", lateral, ("beta", "phi", "p", "r"), ("rad", "rad", "rad/s", "rad/s")),
     "augmented": ModelInfo(
         "augmented",
         augmented,

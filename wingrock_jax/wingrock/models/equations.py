@@ -37,12 +37,16 @@ def _lateral_rates(beta, phi, p, r, par: WingRockParams):
         + 0.5 * par.span * k1 * par.y3 * beta3
     )
     dphi = p
-    dp = (k3 / par.ix) * (l1 + i2 * n1) * beta + (k4 / par.ix) * (
-        (lp + i2 * np_) * p + (lr + i2 * nr) * r
-    ) + (k3 / par.ix) * (par.l3 + i2 * par.n3) * beta3
-    dr = (k3 / par.iz) * (n1 + i1 * l1) * beta + (k4 / par.iz) * (
-        (np_ + i1 * lp) * p + (nr + i1 * lr) * r
-    ) + (k3 / par.iz) * (par.n3 + i1 * par.l3) * beta3
+    dp = (
+        (k3 / par.ix) * (l1 + i2 * n1) * beta
+        + (k4 / par.ix) * ((lp + i2 * np_) * p + (lr + i2 * nr) * r)
+        + (k3 / par.ix) * (par.l3 + i2 * par.n3) * beta3
+    )
+    dr = (
+        (k3 / par.iz) * (n1 + i1 * l1) * beta
+        + (k4 / par.iz) * ((np_ + i1 * lp) * p + (nr + i1 * lr) * r)
+        + (k3 / par.iz) * (par.n3 + i1 * par.l3) * beta3
+    )
     return dbeta, dphi, dp, dr
 
 
