@@ -4,15 +4,25 @@ Each command module defines ``register(subparsers)``, which adds its parser and 
 ``handler=run`` with ``run(args) -> int``. Failures never show a traceback (README, "Failure
 behaviour"): bad input is a one-line error and exit code 2; a solver that fails (an equinox or
 XLA runtime error, a :class:`~wingrock_jax.errors.SolverError`) or a file that cannot be written (a full disk; the message names the file)
-is a one-line error and exit code 1; Ctrl-C prints "interrupted" and exits 130. Files are
-written atomically (:mod:`wingrock_jax.outputs`), so none of these leaves a half-written file.
+is a one-line error and exit code 1; Ctrl-C prints "interrupted" and exits 130, SIGTERM prints
+"terminated" and exits 143. Files are written atomically and a command's outputs together
+(:mod:`wingrock_jax.outputs`), so none of these leaves a half-written file, nor some of a
+command's new outputs without the others.
+
+A command computes in a worker thread while the main thread waits for it and takes the signals
+(:func:`run_command`): Python runs a signal handler only in the main thread and only between
+bytecodes, so a main thread blocked in an XLA compilation (which can last minutes) would answer
+Ctrl-C only when XLA returns. The main thread answers within :data:`POLL_S`.
 """
 
 import argparse
 import importlib
+import os
+import signal
 import sys
+import threading
 
-from . import _jax_setup
+from . import _jax_setup, outputs
 
 COMMANDS = ("hopf", "branch", "orbit", "reproduce", "sweep", "tune", "continue_")  # modules; continue_: "continue"
 
@@ -31,6 +41,64 @@ def build_parser() -> argparse.ArgumentParser:
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+POLL_S = 0.1  # how often the main thread looks whether the command's thread has ended [s]
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread as Ctrl-C raises KeyboardInterrupt."""
+
+
+def _terminate(signum, frame):
+    raise Terminated
+
+
+def run_command(handler, args) -> int:
+    """``handler(args)`` inside :func:`wingrock_jax.outputs.output_set`, in a daemon thread while
+    this (main) thread waits and takes SIGINT and SIGTERM; the handler's exception, if any, is
+    raised here. On a signal the command's temporaries are removed
+    (:func:`wingrock_jax.outputs.abandon`), one line "interrupted" (or "terminated") is printed
+    and the process exits at once with 130 (143), without waiting for the computation (an XLA
+    compilation cannot be stopped). Called from another thread, the handler runs in it."""
+
+    def work():
+        with outputs.output_set():
+            result["code"] = int(handler(args) or 0)
+
+    result = {}
+    if threading.current_thread() is not threading.main_thread():
+        work()
+        return result["code"]
+
+    def guarded():
+        try:
+            work()
+        except BaseException as err:
+            result["error"] = err
+
+    worker = threading.Thread(target=guarded, name=f"wingrock-{args.command}", daemon=True)
+    term = signal.getsignal(signal.SIGTERM)
+    if term is not signal.SIG_IGN:  # as a background job may have been started
+        signal.signal(signal.SIGTERM, _terminate)
+    try:
+        worker.start()
+        while worker.is_alive():
+            worker.join(POLL_S)
+    except (KeyboardInterrupt, Terminated) as sig:
+        outputs.abandon()
+        word, code = (
+            ("terminated", EXIT_TERMINATED) if isinstance(sig, Terminated) else ("interrupted", EXIT_INTERRUPTED)
+        )
+        print(f"wingrock {args.command}: {word}", file=sys.stderr)
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        os._exit(code)  # the worker may be inside XLA; no interpreter shutdown waits for it
+    finally:
+        if term is not signal.SIG_IGN:
+            signal.signal(signal.SIGTERM, term)
+    if "error" in result:
+        raise result["error"]
+    return result["code"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if getattr(args, "all_cores", False):  # before JAX starts: one CPU device per core (or --devices)
             _jax_setup.use_all_cores(args.devices)
-        return int(args.handler(args) or 0)
+        return run_command(args.handler, args)
     except KeyboardInterrupt:
         print(f"{prefix}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
