@@ -90,3 +90,64 @@ def test_with_values_accepts_good_and_traced_values():
     # a traced value cannot be checked (and need not be: it comes from a transformation)
     assert float(jax.jit(lambda w: with_values(params, omega=w).omega)(4.6)) == 4.6
     assert float(jax.grad(lambda w: with_values(params, omega=w).omega)(4.6)) == 1.0
+
+
+@pytest.mark.parametrize(
+    "values, says",
+    [
+        (dict(omega="4.8"), "omega must be a real number, got the text '4.8'"),
+        (dict(delta=0.2 + 0.1j), "delta must be a real number, got a complex number"),
+        (dict(eps=np.complex128(1.0)), "eps must be a real number, got a complex number"),
+        (dict(omega=True), "omega must be a real number, got bool"),
+        (dict(omega=None), "omega must be a real number, got NoneType"),
+        (dict(omega=np.array([4.8, 4.5])), "omega must have shape (), got an array of shape (2,)"),
+    ],
+)
+def test_with_values_refuses_what_is_not_a_real_number(values, says):
+    with pytest.raises(ValueError) as err:
+        with_values(wing_rock_params(), **values)
+    assert str(err.value).startswith(says) and "\n" not in str(err.value)
+
+
+def test_with_values_checks_the_type_of_any_leaf():
+    """A leaf without a physical range (here of a plain dict) is still refused as text or of
+    another shape, and accepted as a real number of its shape."""
+    params = {"mu": jnp.zeros(3)}
+    with pytest.raises(ValueError, match="mu must be a real number"):
+        with_values(params, mu="0,0,0")
+    with pytest.raises(ValueError, match=r"mu must have shape \(3,\)"):
+        with_values(params, mu=1.0)
+    np.testing.assert_array_equal(with_values(params, mu=np.arange(3.0))["mu"], [0.0, 1.0, 2.0])
+
+
+@pytest.mark.parametrize("name", ["omega", "delta", "eps", "alpha_deg"])
+def test_wing_rock_params_refuse_text(name):
+    with pytest.raises(ValueError, match=f"^{name} must be a real number"):
+        wing_rock_params(**{name: "1.0"})
+
+
+@pytest.mark.parametrize(
+    "kwargs, says",
+    [
+        (dict(devices=[]), "devices must name at least one"),
+        (dict(devices=()), "devices must name at least one"),
+        (dict(omega="4.8"), "omega must be a real number"),
+        (dict(omega=[4.8, 4.5], delta=[0.2 + 0.0j]), "delta must be a real number"),
+    ],
+)
+def test_sweep_refuses_bad_arguments_before_computing(monkeypatch, kwargs, says):
+    from wingrock_jax.wingrock import sweep as sw
+
+    def configure(*args, **kw):
+        raise AssertionError("the sweep was configured: the arguments passed")
+
+    monkeypatch.setattr(sw, "configure", configure)
+    with pytest.raises(ValueError, match=says):
+        sw.sweep(**({"omega": 4.8} | kwargs))
+
+
+@pytest.mark.parametrize("max_move", [float("nan"), -1.0, 0.0, float("inf"), "0.3", 0.3 + 0j])
+def test_max_move_must_be_a_positive_finite_number(monkeypatch, max_move):
+    _stub_newton(monkeypatch, converged=True, scale=1.5)
+    with pytest.raises(ValueError, match="^max_move must be a (positive finite|real) number"):
+        _fold_alpha(jnp.asarray(1.0), max_move=max_move)

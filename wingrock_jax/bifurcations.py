@@ -35,6 +35,7 @@ from .program_store import exportable
 from .results import MESSAGES, Status
 from .roots import Solution, implicit_root, newton
 from .shooting import PeriodicOrbitProblem, floquet_multipliers, period_doubling_test, torus_test
+from .validation import positive_number
 
 KINDS = ("fold", "period_doubling", "torus", "branch_point")
 # kinds whose extended system is regular at the point (an IFT derivative); every cycle monitor
@@ -150,7 +151,8 @@ def locate(
       z_guess (which, like the bordering vectors, carries no derivative).
     - ``max_move``: if given, a converged point whose orbit's size or period differs from the
       guess's by more than this (relative) is another root: result ``Status.MOVED`` (a Newton
-      solve can land on another fold family where the guess's no longer exists).
+      solve can land on another fold family where the guess's no longer exists). A positive
+      finite number (one-line ``ValueError`` otherwise: NaN would accept any root).
     - ``tol``, ``max_steps``: on the Newton update (or the segment's arclength step) and its
       iterations; ``throw``: raise (also under ``jit``) with the result's message instead.
 
@@ -164,6 +166,8 @@ def locate(
         raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
     if not isinstance(kind, str) and segment is None:
         raise ValueError("a traced kind code needs a segment (from a point, Newton's system is the kind's own)")
+    if max_move is not None:
+        max_move = positive_number("max_move", max_move)
     z_guess = jax.lax.stop_gradient(jnp.asarray(z_guess, dtype=jnp.float64))
     if segment is None:
         b, c = jax.lax.stop_gradient(bordering_vectors(kind, problem, z_guess, params))

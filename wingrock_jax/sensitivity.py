@@ -48,14 +48,14 @@ def fold_point(problem: PeriodicOrbitProblem, params, z_guess, *, max_move: floa
       fold of another family (README, "Gradients": an orbit 46 % larger). A step that really
       changes the fold by more (near a Bautin point,
       where the fold cycle shrinks to the Hopf point) is refused too: step in smaller
-      increments from the latest fold, or raise ``max_move``.
+      increments from the latest fold, or raise ``max_move``. A positive finite number.
     - ``throw``: raise (an ``EquinoxRuntimeError``, also under ``jit``) instead of returning NaN,
       with the result's message (Newton did not converge, or moved to another root).
 
     **Returns:** z* of shape (n + 2,), all NaN where the result is not ``Status.CONVERGED``, and
     then its derivatives are NaN too. Traceable under ``jit``/``vmap``/``grad``/``jacfwd``/``jacrev``.
     """
-    sol = locate("fold", problem, z_guess, params, max_move=float(max_move), throw=throw)
+    sol = locate("fold", problem, z_guess, params, max_move=max_move, throw=throw)
     # A factor, not a `where`: the derivative is NaN too (a `where` would give it zero).
     return sol.value * jnp.where(sol.result == Status.CONVERGED, 1.0, jnp.nan)
 

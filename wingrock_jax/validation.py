@@ -1,12 +1,17 @@
 """Generic checks of user input: one-line errors naming the parameter and its valid range.
 
 :class:`ParameterRange` states a closed interval with its meaning and unit; :func:`as_number`,
-:func:`parse_list_or_range` and :func:`round_significant` read numbers and command-line lists.
+:func:`parse_list_or_range` and :func:`round_significant` read numbers and command-line lists
+(text is read as a number there: it comes from a command line). The Python API checks types as
+the CLI checks values: :func:`as_real` refuses text, complex numbers, booleans and arrays of the
+wrong shape, and :func:`positive_number` a bound that must be a positive finite number.
 The physical ranges of a model's parameters belong with that model.
 """
 
 import dataclasses
 import math
+
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,6 +47,33 @@ def as_number(name: str, value) -> float:
         raise ValueError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(number):
         raise ValueError(f"{name} must be finite, got {value!r}")
+    return number
+
+
+def as_real(name: str, value, shape: tuple | None = None) -> np.ndarray:
+    """A concrete value given to the Python API as a float64 array of real numbers, or a one-line
+    ``ValueError`` naming ``name``: text (``"4.8"``), bytes, a boolean, a complex number, anything
+    not numeric, or (where ``shape`` is given) an array of another shape."""
+    if isinstance(value, (str, bytes)):
+        raise ValueError(f"{name} must be a real number, got the text {value!r}")
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.dtype.kind not in "iuf":
+        kind = "a complex number" if array is not None and array.dtype.kind == "c" else type(value).__name__
+        raise ValueError(f"{name} must be a real number, got {kind} ({value!r})")
+    if shape is not None and array.shape != tuple(shape):
+        raise ValueError(f"{name} must have shape {tuple(shape)}, got an array of shape {array.shape}")
+    return array.astype(float)
+
+
+def positive_number(name: str, value) -> float:
+    """``value`` as a positive finite float (a real number: :func:`as_real`), or a one-line
+    ``ValueError`` naming ``name``."""
+    number = float(as_real(name, value, ()))
+    if not (math.isfinite(number) and number > 0):
+        raise ValueError(f"{name} must be a positive finite number, got {number!r}")
     return number
 
 

@@ -19,7 +19,7 @@ At all eight corners of the (ω, δ, ε) box the branch continues to the α boun
 (``wingrock sweep --omega 0.1,20 --delta 0,10 --eps 0,100``, checked when the ranges were set).
 """
 
-from ..validation import ParameterRange, as_number
+from ..validation import ParameterRange, as_number, as_real
 from .defaults import MODEL_NAMES
 
 ALPHA_MAX_DEG = 20.0  # the aerodynamic data of Table 2 are valid for α < 20 deg
@@ -39,26 +39,27 @@ def check_parameter(parameter: str, value, name: str | None = None) -> float:
     return PARAMETER_RANGES[parameter].check(name or parameter, value)
 
 
-def check_parameter_values(values: dict) -> None:
-    """Check concrete values of named parameters (scalars or arrays, e.g. a batch) against
-    :data:`PARAMETER_RANGES`; names without a range and traced (abstract) values are skipped."""
+def check_parameter_values(values: dict, shapes: dict | None = None, ranges: bool = True) -> None:
+    """Check concrete values of named parameters given to the API (scalars or arrays, e.g. a
+    batch): real numbers (:func:`~wingrock_jax.validation.as_real`; of the shape in ``shapes``
+    where it names one), and (if ``ranges``) within :data:`PARAMETER_RANGES` where the name has
+    a range: the wing-rock oscillator's ω, δ, ε, not the leaves of another model. Traced
+    (abstract) values are skipped: they come from a transformation, not from the user."""
     for parameter, value in values.items():
-        if parameter not in PARAMETER_RANGES or _is_traced(value):
+        if _is_traced(value):
             continue
-        for v in _flat(value):
-            check_parameter(parameter, v)
+        array = as_real(parameter, value)
+        if ranges and parameter in PARAMETER_RANGES:
+            for v in array.ravel().tolist():
+                check_parameter(parameter, v)
+        if shapes is not None and parameter in shapes:
+            as_real(parameter, array, shapes[parameter])
 
 
 def _is_traced(value) -> bool:
     import jax
 
     return isinstance(value, jax.core.Tracer)
-
-
-def _flat(value):
-    import numpy as np
-
-    return np.ravel(np.asarray(value, dtype=float)).tolist()
 
 
 def check_model_name(name) -> str:

@@ -46,11 +46,13 @@ def with_values(params, **values):
     """A copy of ``params`` with the named leaves replaced (traceable): the way to make a
     located point a function of chosen parameters, e.g. ``with_values(params, omega=w)``.
 
-    For :class:`WingRockParams`, concrete values of ω, δ, ε are checked against their physical
-    ranges as the CLI checks them (one-line ``ValueError``); traced values pass unchecked."""
-    selected_values(params, tuple(values))
-    if isinstance(params, WingRockParams):
-        check_parameter_values(values)
+    Concrete values must be real numbers of the replaced leaf's shape (text such as ``"4.8"``, a
+    complex number or an array of another shape is refused), and for :class:`WingRockParams`
+    values of ω, δ, ε lie in their physical ranges, as the CLI checks them (one-line
+    ``ValueError`` naming the parameter); traced values pass unchecked."""
+    leaves = selected_values(params, tuple(values))
+    shapes = {k: jnp.shape(leaf) for k, leaf in leaves.items()}
+    check_parameter_values(values, shapes, ranges=isinstance(params, WingRockParams))
     return set_params(params, values)
 
 

@@ -31,7 +31,7 @@ from ..continuation import ContinuationOptions
 from ..periodic import is_stable
 from ..results import Status
 from ..shooting import PeriodicOrbitProblem
-from ..validation import round_significant
+from ..validation import as_real, round_significant
 from .branch_program import (
     Config,
     branch_from_output,
@@ -294,7 +294,7 @@ class SweepResult:
 
 
 def _validated_batch(omega, delta, eps):
-    arrays = [np.atleast_1d(np.asarray(v, dtype=float)) for v in (omega, delta, eps)]
+    arrays = [np.atleast_1d(as_real(name, v)) for name, v in (("omega", omega), ("delta", delta), ("eps", eps))]
     try:
         arrays = np.broadcast_arrays(*arrays)
     except ValueError:
@@ -315,7 +315,10 @@ def _stack_params(omega, delta, eps):
 
 def _local_devices(devices) -> tuple:
     """``devices`` (default: every device of this process), refused when one belongs to another
-    process: each process runs its share of a sweep on its own devices (see :func:`sweep_chunks`)."""
+    process: each process runs its share of a sweep on its own devices (see :func:`sweep_chunks`),
+    and an empty sequence (nothing to run on)."""
+    if devices is not None and len(devices) == 0:
+        raise ValueError("devices must name at least one of this process's devices (jax.local_devices()), got none")
     devices = tuple(devices or jax.local_devices())
     foreign = [d for d in devices if d.process_index != jax.process_index()]
     if foreign:

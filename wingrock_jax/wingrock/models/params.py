@@ -11,6 +11,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ...validation import as_real
 from ..defaults import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..ranges import check_alpha_deg, check_parameter
 
@@ -69,12 +70,12 @@ def wing_rock_params(
     """Validated parameters from user units (α in degrees).
 
     Raises ``ValueError`` with a one-line message naming the parameter and its valid range for a
-    non-numeric or non-finite value, α at or beyond ±20 deg (the data's validity limit), or ω,
+    value that is not a real number (text such as ``"4.8"``, a complex number, an array) or not finite, α at or beyond ±20 deg (the data's validity limit), or ω,
     δ, ε outside their physical ranges (:data:`wingrock_jax.wingrock.ranges.PARAMETER_RANGES`).
     """
     return WingRockParams(
-        alpha=math.radians(check_alpha_deg(alpha_deg)),
-        omega=check_parameter("omega", omega),
-        delta=check_parameter("delta", delta),
-        eps=check_parameter("eps", eps),
+        alpha=math.radians(check_alpha_deg(as_real("alpha_deg", alpha_deg, ()), "alpha_deg")),
+        omega=check_parameter("omega", as_real("omega", omega, ())),
+        delta=check_parameter("delta", as_real("delta", delta, ())),
+        eps=check_parameter("eps", as_real("eps", eps, ())),
     )
