@@ -6,9 +6,14 @@ guess is built by a stub, so nothing here compiles a wing-rock program.
 """
 
 import io
+import json
 import logging
 import math
+import os
+import subprocess
+import sys
 import types
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -22,6 +27,7 @@ from .fakes import fill_disk
 
 pytest.importorskip("flatbuffers")  # jax.export's serialisation needs it (a package dependency)
 
+PIPES = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
 SPECS = [jax.ShapeDtypeStruct((3,), np.float32)] * 2
 X = np.array([1.0, 2.0, 3.0], np.float32)
 Y = np.array([0.5, -1.0, 4.0], np.float32)
@@ -208,3 +214,52 @@ def test_a_readable_guess_with_a_wrong_value_is_rebuilt(guess_store, caplog, val
     assert _same(_guess_again(caplog), first)
     (warning,) = _dropped(caplog)
     assert reason in warning.getMessage()
+
+
+# --------------------------------------------------------------------------- a cache that cannot be written
+
+FULL_CACHE = """
+import errno, pathlib, sys
+import pytest
+from tests.fakes import fill_disk
+from wingrock_jax.cli import main
+
+cache = sys.argv[1]
+write_bytes = pathlib.Path.write_bytes
+
+def full(path, data):  # JAX's cache entries (jax._src.lru_cache writes them so)
+    if str(path).startswith(cache):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    return write_bytes(path, data)
+
+pathlib.Path.write_bytes = full
+fill_disk(pytest.MonkeyPatch(), room=0)  # the program store's entries (through wingrock_jax.outputs)
+sys.exit(main(["hopf", "--model", "lateral", "--json", "-"]))
+"""
+
+
+def test_a_cache_that_cannot_be_written_costs_one_line(tmp_path):
+    """A read-only cache folder (/proc: no file can be created in it, also as root, for whom
+    permission bits do not count) and a full one (every write of a cache entry fails with
+    ENOSPC: JAX's and the program store's writes are replaced, the disk is not really full):
+    one line on stderr each, and the Hopf point right. Both run at once (each compiles cold)."""
+    root = Path(__file__).resolve().parent.parent
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSISTENT_CACHE"))}
+    env["PYTHONPATH"] = os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])  # the cache: WINGROCK_JAX_CACHE
+    full = tmp_path / "full"
+    runs = {
+        "read-only": subprocess.Popen(
+            [sys.executable, "-m", "wingrock_jax.cli", "hopf", "--model", "lateral", "--json", "-"],
+            env=env | {"WINGROCK_JAX_CACHE": "/proc"},
+            **PIPES,
+        ),
+        "full": subprocess.Popen(
+            [sys.executable, "-c", FULL_CACHE, str(full)], env=env | {"WINGROCK_JAX_CACHE": str(full)}, **PIPES
+        ),
+    }
+    for name, proc in runs.items():
+        out, err = proc.communicate(timeout=600)
+        assert proc.returncode == 0, (name, err)
+        assert err.splitlines() == ["wingrock-jax: compilation cache not writable: running without it"], name
+        assert json.loads(out)["alpha_deg"] == pytest.approx(13.461465877, abs=1e-8), name
+    assert [p.name for p in full.rglob("*") if p.is_file()] == []  # nothing was written

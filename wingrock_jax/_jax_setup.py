@@ -6,6 +6,11 @@ earlier ones; its folder is ``$WINGROCK_JAX_CACHE`` (default ``~/.cache/wingrock
 ``WINGROCK_JAX_CACHE=off`` disables it. A cache folder the user configured in JAX already is
 left alone.
 
+A cache folder that cannot be written costs one line on stderr, :data:`NOT_WRITABLE`, and the
+run goes on without the cache (results do not depend on it): a folder that cannot be created or
+written to is found before JAX starts (a probe file), and a write that fails later (a full disk)
+turns the cache off at the first failure, instead of JAX's warning for every program.
+
 :func:`configure` runs when the package is imported. It does not import JAX: if JAX is not
 loaded yet it sets the environment variables JAX reads when it is (so ``wingrock --help`` and
 argument errors never wait for JAX); if JAX is loaded already it updates ``jax.config``.
@@ -13,8 +18,14 @@ argument errors never wait for JAX); if JAX is loaded already it updates ``jax.c
 
 import os
 import sys
+import tempfile
+import threading
+import warnings
 
 _OFF = {"off", "0", "false", "none"}
+NOT_WRITABLE = "compilation cache not writable: running without it"
+JAX_WRITE_ERROR = "Error writing persistent compilation cache entry"  # JAX's warning, one per program
+_said = threading.Lock()  # held once the line is printed: printed once, also from several threads
 
 
 def _default_cache_dir() -> str | None:
@@ -36,16 +47,58 @@ def _settings(path: str | None) -> dict:
     return settings
 
 
+def writable_folder(path) -> OSError | None:
+    """None if ``path`` is (or can be made) a folder this process can write a file in (tried by
+    creating and removing a probe file: permission bits do not tell for root or a read-only
+    mount), else the error."""
+    try:
+        os.makedirs(path, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".write-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        return err
+    return None
+
+
+def cache_not_writable() -> None:
+    """Print :data:`NOT_WRITABLE` (once per process) and turn JAX's persistent cache off for the
+    programs compiled from now on (with it the program store, which lives in the cache folder)."""
+    if _said.acquire(blocking=False):
+        print(f"wingrock-jax: {NOT_WRITABLE}", file=sys.stderr, flush=True)
+    jax = sys.modules.get("jax")
+    if jax is not None:  # else JAX is not configured with the folder (configure)
+        jax.config.update("jax_enable_compilation_cache", False)
+
+
+def _watch_cache_writes() -> None:
+    """Let JAX's warning of a failed cache write call :func:`cache_not_writable` instead of being
+    shown (one per program otherwise); every other warning is shown as before."""
+    shown = warnings.showwarning
+    if getattr(shown, "watches_cache_writes", False):
+        return
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if str(message).startswith(JAX_WRITE_ERROR):
+            cache_not_writable()
+            return
+        shown(message, category, filename, lineno, file, line)
+
+    show.watches_cache_writes = True
+    warnings.showwarning = show
+
+
 def configure() -> None:
     """float64 on, and the compilation cache in its folder (module docstring)."""
     path = _default_cache_dir()
-    if path is not None:
-        try:
-            os.makedirs(path, exist_ok=True)
-        except OSError:
-            path = None
     jax = sys.modules.get("jax")
     user_dir = os.environ.get("JAX_COMPILATION_CACHE_DIR") or (jax is not None and jax.config.jax_compilation_cache_dir)
+    if path is not None and not user_dir:
+        if writable_folder(path) is None:
+            _watch_cache_writes()
+        else:
+            cache_not_writable()
+            path = None
     settings = _settings(None if user_dir else path)
     if jax is None:
         for name, value in settings.items():
@@ -79,17 +132,18 @@ def favour_compile_time() -> bool:
 
 def use_cache_dir(path) -> str:
     """Point JAX's persistent compilation cache at ``path`` (created if missing) for the programs
-    compiled from now on; returns the resolved folder. ``ValueError`` if it cannot be created."""
+    compiled from now on; returns the resolved folder. ``ValueError`` if it cannot be created or
+    written to (the folder was chosen explicitly: ``--cache-dir``)."""
     import jax
     from jax.experimental.compilation_cache import compilation_cache
 
     path = os.path.abspath(os.path.expanduser(str(path)))
-    try:
-        os.makedirs(path, exist_ok=True)
-    except OSError as err:
+    err = writable_folder(path)
+    if err is not None:
         raise ValueError(f"cache-dir must be a writable directory, got {path!r} ({err.strerror})") from None
+    _watch_cache_writes()
     os.environ["WINGROCK_JAX_CACHE"] = path
-    for name, value in _settings(path).items():
+    for name, value in (_settings(path) | {"jax_enable_compilation_cache": True}).items():
         jax.config.update(name, value)
     compilation_cache.reset_cache()
     return path

@@ -256,10 +256,10 @@ def source_digest() -> str:
 
 def store_dir() -> Path | None:
     """Folder for exported programs and Hopf guesses: inside JAX's compilation cache (None when
-    the cache is off). Also with several processes: each runs its programs on its own devices, and
+    the cache is off, also when it was turned off as not writable). Also with several processes: each runs its programs on its own devices, and
     entries are written atomically, so processes sharing a folder read and write whole entries."""
     root = jax.config.jax_compilation_cache_dir
-    if not root:
+    if not root or not jax.config.jax_enable_compilation_cache:
         return None
     path = Path(root) / "wingrock-programs"
     try:
