@@ -3,6 +3,9 @@ gives one line naming the file and exit code 1, leaves the old file as it was an
 file; ``reproduce`` replaces its folder as a whole. Computations are stubbed: nothing compiles."""
 
 import json
+import os
+import stat
+import threading
 import types
 from pathlib import Path
 
@@ -15,6 +18,7 @@ from wingrock_jax.commands.common import write_json
 from wingrock_jax.commands.sweep import write_csv
 from wingrock_jax.wingrock import reproduce as rp
 
+from . import fakes
 from .fakes import fill_disk, replace_everywhere
 
 
@@ -160,3 +164,112 @@ def test_reproduce_on_a_full_disk(monkeypatch, capsys, tmp_path):
     assert "\n" not in err and "No space left on device" in err and "summary.json" in err
     assert {p.name: p.read_text() for p in out.iterdir()} == old
     assert _names(tmp_path) == ["out"]
+
+
+@pytest.mark.parametrize("after", [1, 2], ids=["old set moved aside", "new set in place"])
+def test_an_interrupt_inside_the_swap_keeps_one_whole_set(monkeypatch, tmp_path, after):
+    """Ctrl-C just after the first rename of the swap (the old set moved aside, the new one not
+    yet in place) or just after the second: a hook on os.replace makes it deterministic. One
+    complete set is left, old or new, and no hidden folder."""
+    out = tmp_path / "out"
+    old = _old_set(out)
+    _stub_reproduce(monkeypatch)
+    real_replace, calls = os.replace, []
+
+    def replace(src, dst):
+        real_replace(src, dst)
+        if "out" in (Path(src).name, Path(dst).name):  # a rename of the swap (not of a file in it)
+            calls.append((Path(src).name, Path(dst).name))
+            if len(calls) == after:
+                raise KeyboardInterrupt
+
+    monkeypatch.setattr(outputs.os, "replace", replace)
+    with pytest.raises(KeyboardInterrupt):
+        rp.reproduce(out)
+    kept = {p.name: p.read_text() for p in out.iterdir()}
+    if after == 1:
+        assert kept == old
+    else:
+        assert sorted(kept) == ["fig01_new.png", "fig02_new.png", "fig03_new.png", "summary.json"]
+    assert calls[0][0] == "out" and calls[-1][1] == "out"  # the window was entered (and the old set put back)
+    assert _names(tmp_path) == ["out"]
+
+
+def test_a_failure_between_outputs_leaves_none_of_the_new_ones(monkeypatch, capsys, tmp_path):
+    """A full disk at the CSV of ``sweep``, after its JSON is complete: neither new file appears
+    (the old JSON stays as it was), and the message names the user's CSV path."""
+    records = [
+        {
+            "params": {"omega": 4.8, "delta": 0.2, "eps": 1.0},
+            "folds": [],
+            "hopf": None,
+            "hysteresis_width_deg": None,
+            "jump": False,
+            "jump_size_deg": None,
+            "termination": "ok",
+        }
+    ]
+    chunk = types.SimpleNamespace(records=lambda simulate_jumps: records)
+    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.sweep", "sweep_chunks", lambda *a, **k: [chunk])
+    json_path, csv_path = tmp_path / "s.json", tmp_path / "s.csv"
+    json_path.write_text("old")
+
+    def open_full_for_csv(path, mode="r", **kw):
+        fh = open(path, mode, **kw)
+        return fh if ".s.csv." not in str(path) else fakes._FullFile(fh, 10)
+
+    monkeypatch.setattr(outputs, "open", open_full_for_csv, raising=False)
+    assert main(["sweep", "--omega", "4.8", "--json", str(json_path), "--csv", str(csv_path)]) == 1
+    assert capsys.readouterr().err.strip() == f"wingrock sweep: error: {csv_path}: No space left on device"
+    assert _names(tmp_path) == ["s.json"] and json_path.read_text() == "old"
+
+
+def test_a_full_disk_in_reproduce_names_the_users_path(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "out"
+    _stub_reproduce(monkeypatch)
+    fill_disk(monkeypatch, room=5)
+    assert main(["reproduce", "--out", str(out)]) == 1
+    assert (
+        capsys.readouterr().err.strip() == f"wingrock reproduce: error: {out / 'summary.json'}: No space left on device"
+    )
+    assert _names(tmp_path) == []
+
+
+def test_a_symlink_is_written_through(monkeypatch, capsys, tmp_path):
+    """``hopf --json link.json``: the link stays a link; the file it points to (in another
+    folder) gets the new content, atomically there (no temporary left in either folder)."""
+    _stub_hopf(monkeypatch)
+    (tmp_path / "data").mkdir()
+    real = tmp_path / "data" / "r.json"
+    real.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(real)
+    assert main(["hopf", "--json", str(link)]) == 0
+    assert link.is_symlink() and os.readlink(link) == str(real)
+    assert json.loads(real.read_text())["alpha_deg"] == pytest.approx(13.461465877)
+    assert _names(tmp_path) == ["data", "link.json"] and _names(tmp_path / "data") == ["r.json"]
+
+
+def test_a_fifo_gets_the_whole_json(monkeypatch, capsys, tmp_path):
+    """``hopf --json pipe.json`` with pipe.json a FIFO: written into, not renamed over; the
+    reader gets the whole record."""
+    _stub_hopf(monkeypatch)
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    got = {}
+    reader = threading.Thread(target=lambda: got.update(text=fifo.read_text()), daemon=True)
+    reader.start()
+    assert main(["hopf", "--json", str(fifo)]) == 0
+    reader.join(30)
+    assert json.loads(got["text"])["alpha_deg"] == pytest.approx(13.461465877)
+    assert stat.S_ISFIFO(fifo.lstat().st_mode) and _names(tmp_path) == ["pipe.json"]
+
+
+def test_a_character_device_is_written_directly(monkeypatch, capsys):
+    """``--json /dev/null`` (a character device, which a rename would replace, as root) and
+    ``/dev/stdout``: written in place, the device kept."""
+    _stub_hopf(monkeypatch)
+    assert main(["hopf", "--json", "/dev/null"]) == 0
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+    assert outputs.is_direct("/dev/stdout") and outputs.is_direct("/dev/null")
+    assert not outputs.is_direct("/proc/x.json")  # absent: the folder check refuses it

@@ -2,6 +2,9 @@
 exit code 2, and nothing written. The computations are replaced by stubs that fail the test if
 they are called, so nothing here compiles."""
 
+import os
+import time
+
 import pytest
 
 from wingrock_jax.cli import main
@@ -87,6 +90,35 @@ def test_reproduce_never_replaces_a_folder_of_other_files(monkeypatch, capsys, t
     err = _refused(monkeypatch, capsys, "reproduce", "--out", str(tmp_path))
     assert "notes.txt" in err and "new or empty folder" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "summary.json"]
+
+
+@pytest.mark.parametrize("content", [[], ["summary.json", "fig01_root_locus.png"]], ids=["empty", "an earlier set"])
+def test_reproduce_out_dot_is_refused_before_computing(monkeypatch, capsys, tmp_path, content):
+    """``reproduce --out .``: the current folder cannot be renamed (nor one above it: the shell
+    would be left in a removed folder), so it is refused at once, empty or holding a set."""
+    for name in content:
+        (tmp_path / name).write_text("old")
+    monkeypatch.chdir(tmp_path)
+    start = time.perf_counter()
+    for out in (".", str(tmp_path), ".."):
+        err = _refused(monkeypatch, capsys, "reproduce", "--out", out)
+        assert "is the current folder or one above it" in err and "new or empty folder" in err
+    assert time.perf_counter() - start < 2.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(content)
+
+
+def test_a_fifo_and_a_device_are_checked_as_themselves(tmp_path):
+    """A FIFO or a device is written in place, so its folder need not be writable (/dev), only
+    itself; a symlink is checked at its target's folder."""
+    fifo = tmp_path / "p.json"
+    os.mkfifo(fifo)
+    check_output("--json", fifo, "json")
+    check_output("--json", "/dev/null", "json")
+    check_output("--json", "/dev/stdout", "json")
+    link = tmp_path / "l.json"
+    link.symlink_to("/proc/x.json")
+    with pytest.raises(ValueError, match="--json folder '/proc' is not writable"):
+        check_output("--json", link, "json")
 
 
 def test_standard_output_and_plain_files_pass(tmp_path):
