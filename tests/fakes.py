@@ -4,10 +4,15 @@
 characters) and then fail with ``OSError(ENOSPC)``, as a real full disk does part-way through.
 :func:`replace_everywhere`: a function replaced in its defining module and in every command
 module that imported it by name (commands import lazily or at module level, both work).
+:func:`child_env`, :data:`FROM_A_TERMINAL` and :func:`wingrock_child`: a fresh ``wingrock`` process for the tests
+that send it signals or give it another cache folder.
 """
 
 import errno
 import importlib
+import os
+import sys
+from pathlib import Path
 
 from wingrock_jax import outputs
 
@@ -62,3 +67,36 @@ def forbid(monkeypatch, module: str, name: str) -> None:
         raise AssertionError(f"{module}.{name} was called: the computation started")
 
     replace_everywhere(monkeypatch, module, name, called)
+
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def child_env(**overrides) -> dict:
+    """The environment of a child process that imports this checkout, with the cache folder
+    chosen by ``WINGROCK_JAX_CACHE`` in ``overrides`` (or the suite's): the JAX settings the
+    parent's import of the package wrote to the environment are dropped, or the child would
+    take them for the user's own."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSISTENT_CACHE"))}
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])
+    return env | overrides
+
+
+# The first lines of a child that must take SIGINT and SIGTERM as one started from a terminal:
+# a suite started in the background (``pytest ... &``) hands its children SIGINT ignored, as
+# POSIX shells do for background jobs, and then Ctrl-C could not be tested. (Not a
+# ``preexec_fn``: that forks the multithreaded test process.)
+FROM_A_TERMINAL = (
+    "import signal; signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM}); "
+    "signal.signal(signal.SIGINT, signal.default_int_handler); signal.signal(signal.SIGTERM, signal.SIG_DFL)\n"
+)
+
+
+def wingrock_child(*argv) -> list[str]:
+    """The command line of a fresh ``wingrock *argv`` process, signals as from a terminal."""
+    return [
+        sys.executable,
+        "-c",
+        FROM_A_TERMINAL + "import sys; from wingrock_jax.cli import main; sys.exit(main(sys.argv[1:]))",
+        *argv,
+    ]

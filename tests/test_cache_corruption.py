@@ -9,11 +9,9 @@ import io
 import json
 import logging
 import math
-import os
 import subprocess
 import sys
 import types
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -23,7 +21,7 @@ import pytest
 from wingrock_jax import program_store as ps
 from wingrock_jax.wingrock import branch_program as bp
 
-from .fakes import fill_disk
+from .fakes import child_env, fill_disk
 
 pytest.importorskip("flatbuffers")  # jax.export's serialisation needs it (a package dependency)
 
@@ -243,18 +241,15 @@ def test_a_cache_that_cannot_be_written_costs_one_line(tmp_path):
     permission bits do not count) and a full one (every write of a cache entry fails with
     ENOSPC: JAX's and the program store's writes are replaced, the disk is not really full):
     one line on stderr each, and the Hopf point right. Both run at once (each compiles cold)."""
-    root = Path(__file__).resolve().parent.parent
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSISTENT_CACHE"))}
-    env["PYTHONPATH"] = os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])  # the cache: WINGROCK_JAX_CACHE
     full = tmp_path / "full"
     runs = {
         "read-only": subprocess.Popen(
             [sys.executable, "-m", "wingrock_jax.cli", "hopf", "--model", "lateral", "--json", "-"],
-            env=env | {"WINGROCK_JAX_CACHE": "/proc"},
+            env=child_env(WINGROCK_JAX_CACHE="/proc"),
             **PIPES,
         ),
         "full": subprocess.Popen(
-            [sys.executable, "-c", FULL_CACHE, str(full)], env=env | {"WINGROCK_JAX_CACHE": str(full)}, **PIPES
+            [sys.executable, "-c", FULL_CACHE, str(full)], env=child_env(WINGROCK_JAX_CACHE=str(full)), **PIPES
         ),
     }
     for name, proc in runs.items():

@@ -1,7 +1,8 @@
 """Ctrl-C during any command: one line "interrupted", exit code 130, no traceback, no
-half-written file. Solver errors escaping a command (equinox, XLA, a SolverError): one line,
-exit code 1. Computations are
-stubbed; one test sends a real SIGINT to a fresh process blocked inside a stubbed command."""
+half-written file; SIGTERM likewise, "terminated" and 143. Solver errors escaping a command
+(equinox, XLA, a SolverError): one line, exit code 1. Computations are stubbed, but for one:
+real signals go to fresh processes blocked inside a stubbed command, and one SIGINT to a cold
+``sweep`` while it compiles."""
 
 import os
 import signal
@@ -16,7 +17,7 @@ import pytest
 from wingrock_jax import outputs
 from wingrock_jax.cli import main
 
-from .fakes import replace_everywhere
+from .fakes import FROM_A_TERMINAL, child_env, replace_everywhere, wingrock_child
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -165,3 +166,75 @@ def test_sigint_to_a_running_command(tmp_path):
     assert proc.returncode == 130
     assert err == "wingrock hopf: interrupted\n"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_ctrl_c_while_xla_compiles(tmp_path):
+    """SIGINT 15 s into a cold ``sweep`` of 32 members (no cache: every program compiles, which
+    takes far longer): the command's thread is inside tracing or an XLA compilation, the main
+    thread answers. Exit 130 within 2 s, the one line, no file. The compile is not waited for."""
+    argv = ["sweep", "--omega", "4.2:5.2:32", "--json", "s.json", "--csv", "s.csv", "--plot", "s.png"]
+    proc = subprocess.Popen(
+        wingrock_child(*argv),
+        cwd=tmp_path,
+        env=child_env(WINGROCK_JAX_CACHE="off"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        time.sleep(15)
+        assert proc.poll() is None, proc.communicate()  # still computing: the test means something
+        sent = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        took = time.perf_counter() - sent
+    finally:
+        proc.kill()
+    assert proc.returncode == 130 and took < 2.0, (proc.returncode, took, err)
+    assert err.strip().splitlines()[-1] == "wingrock sweep: interrupted"
+    assert list(tmp_path.iterdir()) == []
+
+
+TERM_SCRIPT = textwrap.dedent(
+    """
+    import sys, time
+    from pathlib import Path
+    import wingrock_jax.wingrock.reproduce as rp
+    from wingrock_jax.cli import main
+
+    def write_figures(res, out, fmt):  # stopped inside the staging folder, one figure drawn
+        (Path(out) / f"fig01_new.{fmt}").write_text("new")
+        print("ready", flush=True)
+        time.sleep(600)
+
+    rp.compute = lambda console, chunk_size: None
+    rp.write_figures = write_figures
+    sys.exit(main(["reproduce", "--out", sys.argv[1]]))
+    """
+)
+
+
+def test_sigterm_while_reproduce_draws(tmp_path):
+    """SIGTERM to ``reproduce`` while it draws into its hidden staging folder (the computation
+    stubbed, the signal real): exit 143, one line "terminated", the old set whole and no hidden
+    folder left beside it."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("old")
+    proc = subprocess.Popen(
+        [sys.executable, "-c", FROM_A_TERMINAL + TERM_SCRIPT, str(out)],
+        env=child_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        assert len(list(tmp_path.iterdir())) == 2  # out and its staging folder
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143
+    assert err.strip().splitlines()[-1] == "wingrock reproduce: terminated"
+    assert [p.name for p in tmp_path.iterdir()] == ["out"] and (out / "summary.json").read_text() == "old"
