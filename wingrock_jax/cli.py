@@ -42,6 +42,7 @@ EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
 EXIT_TERMINATED = 143  # 128 + SIGTERM
+SHOW_CURSOR = "\x1b[?25h"
 POLL_S = 0.1  # how often the main thread looks whether the command's thread has ended [s]
 
 
@@ -85,12 +86,16 @@ def run_command(handler, args) -> int:
         while worker.is_alive():
             worker.join(POLL_S)
     except (KeyboardInterrupt, Terminated) as sig:
+        for other in (signal.SIGINT, signal.SIGTERM):  # a second Ctrl-C must not cut the clean-up short
+            signal.signal(other, signal.SIG_IGN)
         outputs.abandon()
         word, code = (
             ("terminated", EXIT_TERMINATED) if isinstance(sig, Terminated) else ("interrupted", EXIT_INTERRUPTED)
         )
         print(f"wingrock {args.command}: {word}", file=sys.stderr)
         for stream in (sys.stdout, sys.stderr):
+            if stream.isatty():  # a progress display hides the cursor, and cannot show it again
+                stream.write(SHOW_CURSOR)
             stream.flush()
         os._exit(code)  # the worker may be inside XLA; no interpreter shutdown waits for it
     finally:
