@@ -195,9 +195,10 @@ def output_set():
     """The outputs of one command, renamed into place together when the block ends without error.
 
     Files checked by :func:`check_output` inside the block are written to their temporaries as
-    usual, but renamed only at the end, one after the other under the lock (a rename does not
-    fail for want of space); on any exception every one of their temporaries is removed, and no
-    new output appears. An ``OSError`` of a rename names the user's path."""
+    usual, but renamed only at the end, one after the other under the lock; on any exception in
+    the block every one of their temporaries is removed, and no new output appears. The renames
+    write no data (a full disk fails the writes before them); should one fail all the same, those
+    before it stay done. An ``OSError`` of a rename names the user's path."""
     with _LOCK:
         _state["declared"], _state["pending"] = set(), []
     try:
