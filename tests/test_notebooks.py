@@ -81,7 +81,7 @@ def test_own_model_notebook_runs_and_matches_closed_form():
 def test_notebooks_extra_installs_what_running_and_opening_them_needs():
     """`pip install -e ".[notebooks]"` brings JupyterLab to open them and nbclient, nbformat and
     ipykernel to execute them, each with a tested version range; the versions installed here
-    (the test extra has the last three) lie in those ranges."""
+    (mkdocs-jupyter, in the docs extra the test extra includes, brings the last three) lie in those ranges."""
     import tomllib
     from importlib.metadata import PackageNotFoundError, version
 
