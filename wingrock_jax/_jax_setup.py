@@ -64,7 +64,7 @@ def favour_compile_time() -> bool:
     programs that pass hoists every parameter-dependent stage coefficient out of the integration
     loop as a separate loop-carried value: without it the whole-branch program compiles about
     20 % faster and its executable is 16 % smaller (faster to load from the cache), while a
-    branch runs about 25 % slower (measured: README, "Time to first answer"). So the library
+    branch runs about 25 % slower. So the library
     leaves the pass on, and the commands that compute a few branches switch it off.
 
     Returns whether the flag was set: not when the user's ``XLA_FLAGS`` name passes already, nor

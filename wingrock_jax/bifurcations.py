@@ -237,8 +237,7 @@ def _zero_on_segment(
     where the tangent has no λ-component; ``tests/test_normal_forms.py`` checks they agree),
     reached with first derivatives only (likewise period doublings and torus points). That
     traces and compiles several times faster than Newton on the augmented system, whose Jacobian
-    needs second-order forward derivatives through the integrator (measured: a fresh process
-    spent 17 of 35 s tracing Newton on it). Not differentiable: :func:`locate` gives the point its
+    needs second-order forward derivatives through the integrator. Not differentiable: :func:`locate` gives the point its
     derivative.
 
     **Arguments:** ``z_a`` (n + 2,), ``t_a`` (n + 2,) unit tangent at z_a; ``z_b`` (n + 2,);

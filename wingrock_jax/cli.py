@@ -1,8 +1,8 @@
 """The ``wingrock`` command line: one sub-command per module in :mod:`wingrock_jax.commands`.
 
 Each command module defines ``register(subparsers)``, which adds its parser and sets
-``handler=run`` with ``run(args) -> int``. Failures never show a traceback (README, "Failure
-behaviour"): bad input is a one-line error and exit code 2; a solver that fails (an equinox or
+``handler=run`` with ``run(args) -> int``. Failures never show a traceback (docs: "Status values and
+stop reasons"): bad input is a one-line error and exit code 2; a solver that fails (an equinox or
 XLA runtime error, a :class:`~wingrock_jax.errors.SolverError`) or a file that cannot be written (a full disk; the message names the file)
 is a one-line error and exit code 1; Ctrl-C prints "interrupted" and exits 130. Files are
 written atomically (:mod:`wingrock_jax.outputs`), so none of these leaves a half-written file.

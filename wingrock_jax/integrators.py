@@ -5,9 +5,8 @@ all shooting Jacobians come from ``jax.jacfwd`` through them, never finite diffe
 
 - :class:`FixedStepRK`: a fixed number of explicit Runge–Kutta steps with diffrax's Dopri8
   tableau, stages unrolled at trace time inside ``lax.fori_loop``. Hand-written because a fixed
-  step count makes the shooting map smooth (Newton converges quadratically to 1e-12), and on this
-  machine it is ~6x faster than ``diffeqsolve`` for the 6-state model (measured: Jacobian
-  0.1 ms versus 0.6 ms). The default hot path.
+  step count makes the shooting map smooth (Newton converges quadratically to 1e-12), and its
+  Jacobian is several times cheaper than through ``diffeqsolve``. The default hot path.
 - :class:`DiffraxIntegrator`: any diffrax solver and step-size controller through
   ``diffrax.diffeqsolve`` with ``adjoint=ForwardMode()``: the general path for stiff or strongly
   varying problems, and the independent check of the fixed-step path.
@@ -45,7 +44,7 @@ def _tableau_arrays(tableau):
 def traced_once(vector_field: Callable) -> Callable:
     """``vector_field`` under ``jax.jit``: inside a trace, its 12 stage evaluations per step (and
     every transformed copy: jvp, vmap) reuse one traced jaxpr instead of tracing the model
-    again each time (measured: a cold single-branch program went from 45 s to 33 s). The same
+    again each time. The same
     object for the same field (cached), so that programs built from it stay one program."""
     return jax.jit(vector_field)
 

@@ -4,14 +4,12 @@ Why not ``jnp.linalg`` as it is: under ``vmap`` its solves and eigenvalue calls 
 batched LAPACK kernels, which on JAX 0.10 split a large batch over XLA:CPU's intra-op thread
 pool and block until the pieces finish. With several host devices every pool thread can be such
 a kernel at once, and then nothing runs the pieces: the sweep deadlocked at 32 members per
-device (``benchmarks/lapack_deadlock.py``; README, "Benchmarks"). So here every call runs member
+device (``benchmarks/experiments/lapack_deadlock.py``). So here every call runs member
 by member under ``vmap`` (:func:`one_by_one`, a ``custom_vmap`` whose rule is ``lax.map``): a
 LAPACK call without a batch never splits, so never waits on the pool.
 
-Measured against a Gaussian elimination written in ``jax.numpy`` and unrolled over the columns
-(vectorised over the batch, no custom call): a block of 16 branches ran in the same time
-(0.880 against 0.873 s CPU), but its program compiled in 26.4 s instead of 41.3 s CPU, and the
-single-branch program in 24.4 instead of 35 s. Outside ``vmap`` these are ``jnp.linalg``'s.
+A Gaussian elimination written in ``jax.numpy`` and unrolled over the columns (vectorised over
+the batch, no custom call) runs a block as fast but compiles more slowly. Outside ``vmap`` these are ``jnp.linalg``'s.
 """
 
 import jax

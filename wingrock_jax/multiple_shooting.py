@@ -22,11 +22,10 @@ The Newton step and the tangent solve the bordered system [∂G/∂z; row] by
 with partial pivoting (``linalg.solve``, as for single shooting), or (``"block"``) the block
 elimination :func:`block_bordered_solve`, which uses the almost block-diagonal structure and never
 forms the monodromy product. Dense LU is the default because it measured better
-(``benchmarks/ms_newton_solve.py``, m = 8/16/32, multipliers 1e8 to 1e12, plain and rotated
+(``benchmarks/experiments/ms_newton_solve.py``, m = 8/16/32, multipliers 1e8 to 1e12, plain and rotated
 field): the same converged points, residuals and multipliers to rounding and backward errors of
 at most 3e-16 for both, while the block solve took 1.8 to 5 times as long (a sequential scan of
-(2n, n) QRs against one LAPACK LU of at most ~100 unknowns; README, "Unstable cycles and branch
-switching").
+(2n, n) QRs against one LAPACK LU of at most ~100 unknowns).
 
 The segment fractions are an array (traced), so a new partition with the same m does not
 recompile; m is static. :func:`partition` picks both from the growth of the flow along an

@@ -10,8 +10,7 @@ from the implicit function theorem at the converged root,
 
 never from differentiating Newton's iterations or a continuation history: ``jax.grad``,
 ``jax.jacfwd``, ``jax.jacrev`` and ``jax.vmap`` of user functions built on them work (second-order
-forward derivatives through the fixed-step integrator dominate their compile time: 20–60 s on 2
-shared cores).
+forward derivatives through the fixed-step integrator dominate their compile time).
 
 Units: those of the problem (λ in its branch units, the period in the field's time unit, the
 amplitude in state units); sensitivities are "per unit parameter" in the parameter's own units.
@@ -45,7 +44,7 @@ def fold_point(problem: PeriodicOrbitProblem, params, z_guess, *, max_move: floa
     - ``max_move``: the largest relative change of the orbit's size ‖x0‖ and of its period from
       the guess for the result to count as the same fold (continued by continuity). A Newton
       solve can land on another root: where the guess's fold family no longer exists, on the
-      fold of another family (README, "Gradients": an orbit 46 % larger). A step that really
+      fold of another family (from the wing-rock fold at ω = 4.8 to ω = 4.5: an orbit 46 % larger). A step that really
       changes the fold by more (near a Bautin point,
       where the fold cycle shrinks to the Hopf point) is refused too: step in smaller
       increments from the latest fold, or raise ``max_move``.

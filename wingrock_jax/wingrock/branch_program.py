@@ -23,8 +23,7 @@ single branches by construction.
 
 Why one program, exported: tracing and lowering these nested loops around the integrator and its
 forward derivatives takes seconds per program even when JAX's persistent cache holds the
-compiled code (measured: 11 s of a fresh ``wing_rock_branch`` with a warm cache, when it was
-five separately jitted stages). So each program is traced once, exported with ``jax.export``
+compiled code. So each program is traced once, exported with ``jax.export``
 and stored beside the compilation cache (:mod:`wingrock_jax.program_store`: jax.export's own
 serialisation, a header with key, format version and checksum), keyed by its configuration,
 shapes, devices and a hash of this package's source; a fresh process loads it and skips

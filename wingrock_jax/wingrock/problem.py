@@ -19,7 +19,7 @@ from ..shooting import PeriodicOrbitProblem
 from .models import get_model, wing_rock_params
 
 DEG = math.pi / 180.0
-N_STEPS = 24  # Dopri8 steps per period: fold α within 3e-9 deg of 96 steps (README)
+N_STEPS = 24  # Dopri8 steps per period: fold α within 3e-9 deg of 96 steps (benchmarks/experiments/convergence.py)
 HOPF_SCAN_DEG = (5.0, 19.9)
 
 

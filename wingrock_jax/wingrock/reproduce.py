@@ -56,7 +56,7 @@ from .sweep import grid, sweep
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
 # other stages compile anyway (as fast per member on a CPU as a batch, and no batch program to
-# compile: measured in the README's time-to-first-answer table).
+# compile).
 DEFAULT_CHUNK = 1
 
 FORMATS = ("png", "pdf", "svg")
@@ -161,8 +161,7 @@ STAGES = {  # key: description; a stage uses only results of earlier stages in i
 }
 # Two chains of stages of about equal cost, independent of each other: run side by side in two
 # threads, the XLA compilations (which release the GIL; most of a cold run) of one overlap the
-# other. Measured: two worker processes, which would also overlap the Python tracing, were no
-# faster on the 2-core machine (cold 92 s against 83 s, warm 40 s against 33 s).
+# other (two worker processes, which would also overlap the Python tracing, are not faster).
 CHAINS = (("root_locus", "lateral", "basic_cycle", "aug_tau2"), ("aug_4.8", "aug_cycle", "detuning", "design"))
 
 

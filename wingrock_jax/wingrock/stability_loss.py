@@ -5,8 +5,8 @@ loses stability where a Floquet multiplier leaves the unit circle: through +1 (a
 cycles), through −1 (a period doubling) or as a complex pair (a torus, Neimark–Sacker, point).
 Only at a fold does the small cycle itself disappear; past a torus or period-doubling point the
 motion may stay near it for a while (a small torus) before it jumps, so the fold α is then only
-an upper bound of the jump (issue 15: at ω = 5.1 the jump comes at α ≈ 14.9, the fold is at
-15.02). With a subcritical Hopf point the small attractor is the rest state, lost at the Hopf
+an upper bound of the jump (at ω = 5.1 the jump comes at α ≈ 14.9, the fold is at 15.02).
+With a subcritical Hopf point the small attractor is the rest state, lost at the Hopf
 point.
 
 Pure NumPy on a branch's arrays (no compiling).

@@ -13,7 +13,8 @@ batch size rarely recompiles.
 Several processes or hosts: start every process with ``jax.distributed.initialize()`` (on CPUs
 with ``jax_cpu_collectives_implementation = "gloo"``) before calling :func:`sweep`, with the same
 arguments in every process. Each process computes its share of every round of blocks on its own
-devices and the rounds are gathered to every process (README, "Batch detuning sweeps").
+devices and the rounds are gathered to every process (docs: "A detuning sweep on every core and
+across machines").
 """
 
 import collections
@@ -132,9 +133,7 @@ class SweepResult:
 
     def records(self, simulate_jumps: bool = True) -> list[dict]:
         """One sweep record per member, in input order (see :meth:`record`). The members that
-        need a jump simulation run through one batched program (the 64-member design grid has
-        ten: 0.2 s warm, about 3 s with its compilation, on 2 CPU cores; README, "Batch detuning
-        sweeps")."""
+        need a jump simulation run through one batched program."""
         return self._records(range(len(self)), simulate_jumps)
 
     def _records(self, members, simulate: bool) -> list[dict]:
