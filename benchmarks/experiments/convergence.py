@@ -1,6 +1,6 @@
 """Convergence study of the nominal folds: Dopri8 step count and Newton tolerance.
 
-    python benchmarks/convergence.py
+    python benchmarks/experiments/convergence.py
 
 Prints fold α [deg] and period [s] per setting, and their distance to the finest setting and to
 AUTO-07p (NTST=100, self-converged to ~1e-9 deg).

@@ -17,7 +17,7 @@ The staging is :func:`wingrock_jax.cycle_branches.continue_cycles`'s without its
 ladder, written out so that each run holds one resolution and its effect is measured
 (``peers.py lorenz`` runs ``continue_cycles`` itself).
 
-``python benchmarks/lorenz_homoclinic.py [STEPS ...]`` (default 512 1024).
+``python benchmarks/experiments/lorenz_homoclinic.py [STEPS ...]`` (default 512 1024).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))  # auto_zoo, peers
 
 import auto_zoo  # noqa: E402
 import equinox as eqx  # noqa: E402

@@ -12,23 +12,20 @@ three ways, side by side in one process:
 
 All three give the same Jacobians (checked to 1e-12 relative). Prints µs per member for each B
 and the ratios; pin it to one core for the per-core figures (``taskset -c 0 python
-benchmarks/batch_layout.py``). Usage: ``python benchmarks/batch_layout.py [--sizes 1,16,64,256]``.
+benchmarks/experiments/batch_layout.py``). Usage: ``python benchmarks/experiments/batch_layout.py [--sizes 1,16,64,256]``.
 """
 
 import argparse
-import statistics
-import time
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from timing import warm_time
 
 from wingrock_jax.integrators import FixedStepRK
 from wingrock_jax.wingrock.models import wing_rock_params
 from wingrock_jax.wingrock.problem import wing_rock_problem
-
-N_REPEAT = 7
 
 
 def members(size: int):
@@ -46,17 +43,6 @@ def with_omega(omega):
     """The parameters (δ = 0.2, ε = 1) with ω set to ``omega`` (a scalar, or (B,) for the
     batch-minor layout: the field broadcasts it against states (n, B))."""
     return eqx.tree_at(lambda p: p.omega, wing_rock_params(delta=0.2, eps=1.0), omega)
-
-
-def timed(fn, *args) -> float:
-    """Median wall time of ``fn(*args)`` over N_REPEAT calls after a first (compiling) one [s]."""
-    jax.block_until_ready(fn(*args))
-    runs = []
-    for _ in range(N_REPEAT):
-        start = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        runs.append(time.perf_counter() - start)
-    return statistics.median(runs)
 
 
 def main(argv=None) -> None:
@@ -86,9 +72,9 @@ def main(argv=None) -> None:
     )
     for size in sizes:
         z, omega = members(size)
-        t_single = timed(single, z[0], omega[0])
-        t_major = timed(major, z, omega) / size
-        t_minor = timed(minor, z.T, omega) / size
+        t_single = warm_time(single, z[0], omega[0])
+        t_major = warm_time(major, z, omega) / size
+        t_minor = warm_time(minor, z.T, omega) / size
         jac_major = np.asarray(major(z, omega))  # (B, n + 1, n + 2)
         jac_minor = np.transpose(np.asarray(minor(z.T, omega)), (2, 1, 0))
         scale = np.max(np.abs(jac_major))

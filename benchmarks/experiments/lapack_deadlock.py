@@ -23,7 +23,7 @@ reports "hung" when the process has used no CPU for 30 s. (The package no longer
 ``shard_map``: it feeds each device its own blocks from one thread per device; with
 ``jnp.linalg`` put back that layout finished here, 32 members per device, once.)
 Measured 2026-12-15 on 2 cores: ``--lapack`` hung (no CPU for 30 s after 42 s of CPU); the
-default finished in 27.7 s with its compilation. Usage: ``python benchmarks/lapack_deadlock.py [--lapack]``.
+default finished in 27.7 s with its compilation. Usage: ``python benchmarks/experiments/lapack_deadlock.py [--lapack]``.
 """
 
 import os

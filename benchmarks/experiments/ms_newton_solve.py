@@ -13,15 +13,15 @@ where that multiplier is 1e8, 1e10 and 1e12, with m = 8, 16, 32 equal segments:
   segment Jacobians at the converged point) against the closed form; and the solve's backward
   error ‖A x − b‖∞ / (‖A‖∞ ‖x‖∞) for a random b at the converged point.
 
-    python benchmarks/ms_newton_solve.py
+    python benchmarks/experiments/ms_newton_solve.py
 """
 
 import math
-import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from timing import warm_time
 
 from wingrock_jax.continuation import dense_bordered_solve
 from wingrock_jax.integrators import FixedStepRK
@@ -80,16 +80,6 @@ def make_step(problem, name):
     return step, solve_only
 
 
-def best_time(f, *args, repeat=20):
-    jax.block_until_ready(f(*args))
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        jax.block_until_ready(f(*args))
-        times.append(time.perf_counter() - t)
-    return min(times)
-
-
 def main():
     print(
         f"{'field':>7} {'m':>3} {'mult':>6} | {'step block/dense':>16} {'solve block/dense':>17} | "
@@ -120,8 +110,8 @@ def main():
                 x = np.asarray(solve_only(jac, b))
                 backward = np.max(np.abs(a @ x - np.asarray(b))) / (np.max(np.abs(a).sum(1)) * np.max(np.abs(x)))
                 out[name] = (
-                    best_time(step, z0, lam),
-                    best_time(solve_only, jac, f),
+                    warm_time(step, z0, lam, repeat=20, reduce=min),
+                    warm_time(solve_only, jac, f, repeat=20, reduce=min),
                     residual,
                     start_err,
                     abs(mu / mu_exact - 1),

@@ -12,21 +12,20 @@ Jacobian (``jacfwd`` through 64 Dopri8 steps, integral phase condition: what eve
 iteration of a cycle branch builds), for one member and for a ``vmap`` batch of 8, and the
 ratios, side by side in one process. The two forms' Jacobians agree to 1e-12 (checked).
 
-Usage: ``python benchmarks/field_form.py``.
+Usage: ``python benchmarks/experiments/field_form.py``.
 """
 
 import itertools
-import statistics
 import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from timing import warm_time
 
 from wingrock_jax.integrators import FixedStepRK
 from wingrock_jax.shooting import PeriodicOrbitProblem
 
-N_REPEAT = 7
 BATCH = 8
 MONOMIALS = tuple(t for d in range(4) for t in itertools.combinations_with_replacement(range(3), d))
 
@@ -55,16 +54,6 @@ def scalar_form(x, p):
     return jnp.stack([-x[1] - x[2], x[0] + p["a"] * x[1], 2.0 + x[2] * (x[0] - 4.0)])
 
 
-def _timed(fn, *args):
-    jax.block_until_ready(fn(*args))
-    times = []
-    for _ in range(N_REPEAT):
-        start = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
-
-
 def measure(field):
     """(compile s, one member s, batch of BATCH s, the batch's Jacobians (BATCH, 4, 5))."""
     problem = PeriodicOrbitProblem(field, 3, "a", 0, FixedStepRK(64), phase="integral")
@@ -81,13 +70,13 @@ def measure(field):
     batch = jax.jit(jax.vmap(jacobian)).lower(z, params).compile()
     compile_s = time.perf_counter() - start
     single = jax.jit(jacobian)
-    return compile_s, _timed(single, z[0], {"a": params["a"][0]}), _timed(batch, z, params), batch(z, params)
+    return compile_s, warm_time(single, z[0], {"a": params["a"][0]}), warm_time(batch, z, params), batch(z, params)
 
 
 def main() -> int:
     rows = {name: measure(field) for name, field in (("matrix", matrix_form), ("scalar", scalar_form))}
     np.testing.assert_allclose(rows["matrix"][3], rows["scalar"][3], rtol=1e-12, atol=1e-12)
-    print(f"residual + Jacobian, Rössler's field, 64 Dopri8 steps ({N_REPEAT} runs, median)")
+    print("residual + Jacobian, Rössler's field, 64 Dopri8 steps (7 warm runs, median)")
     print(f"{'form':8} {'compile [s]':>12} {'1 member [ms]':>14} {f'{BATCH} members [ms]':>15}")
     for name, (compile_s, one, batch, _) in rows.items():
         print(f"{name:8} {compile_s:12.2f} {one * 1e3:14.2f} {batch * 1e3:15.2f}")
