@@ -29,6 +29,7 @@ sys.path.insert(0, str(HERE))
 
 import auto_runner  # noqa: E402
 import jax  # noqa: E402
+import record  # noqa: E402
 import scipy_baseline  # noqa: E402
 from branch import fresh_process  # noqa: E402
 
@@ -67,6 +68,7 @@ def compare_folds(report):
     report["fold_alpha_max_abs_diff_deg"] = worst["alpha"]
     report["fold_period_max_abs_diff_s"] = worst["period"]
     report["fold_peak_roll_max_abs_diff_deg"] = worst["roll"]
+    report["fold_rows"] = rows
     print(
         f"{'omega':>6s} {'fold alpha ours':>17s} {'AUTO-07p':>15s} {'|diff| deg':>11s} {'T ours':>12s} {'T AUTO':>12s}"
     )
@@ -160,6 +162,57 @@ def main() -> int:
         f"max |fold alpha| difference to AUTO-07p: {report['fold_alpha_max_abs_diff_deg']:.1e} deg; SciPy baseline: {scipy_err:.1e} deg"
     )
     print(f"machine: {report['machine']}")
+    record.write(
+        "auto07p",
+        [
+            {
+                "title": "Folds against AUTO-07p (NTST = 100, NCOL = 4, tolerances 1e-10)",
+                "columns": [
+                    "ω [rad/s]",
+                    "fold α ours [deg]",
+                    "AUTO-07p [deg]",
+                    "|Δα| [deg]",
+                    "T ours [s]",
+                    "T AUTO-07p [s]",
+                ],
+                "rows": [
+                    [r[0], f"{r[1]:.10f}", f"{r[2]:.9f}", f"{r[3]:.1e}", f"{r[4]:.9f}", f"{r[5]:.9f}"]
+                    for r in report["fold_rows"]
+                ],
+            },
+            {
+                "title": "Time, side by side in one run (warm: compiled programs reused)",
+                "columns": ["work", "AUTO-07p [s]", "wingrock-jax [s]", "ratio"],
+                "rows": [
+                    [
+                        "nominal branch, Hopf → 16.5 deg, folds located",
+                        auto_single,
+                        ours_warm,
+                        f"{auto_single / ours_warm:.1f}×",
+                    ],
+                    [f"sweep, {n} branches, ω ∈ [4.2, 5.2]", auto_sweep, ours_sweep, f"{auto_sweep / ours_sweep:.1f}×"],
+                    [
+                        "fold curve (α, ω), Bautin point → ω = 6.5",
+                        auto_curve,
+                        ours_curve,
+                        f"{auto_curve / ours_curve:.1f}×",
+                    ],
+                    [
+                        "SciPy solve_ivp + finite-difference shooting, one branch",
+                        None,
+                        f"{scipy_time:.3f} (SciPy)",
+                        f"{scipy_time / ours_warm:.1f}× (SciPy / ours)",
+                    ],
+                ],
+            },
+        ],
+        [
+            f"Fresh `wingrock branch` process: cold {report['single_branch_ours_fresh_process_cold_s']:.1f} s, "
+            f"cache warm {report['single_branch_ours_fresh_process_cache_warm_s']:.1f} s.",
+            f"Largest fold α difference to AUTO-07p {report['fold_alpha_max_abs_diff_deg']:.1e} deg; "
+            f"the SciPy baseline's {scipy_err:.1e} deg.",
+        ],
+    )
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
     return 0

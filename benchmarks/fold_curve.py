@@ -26,6 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import auto_runner  # noqa: E402
+import record  # noqa: E402
 
 import wingrock_jax as wr  # noqa: E402
 from wingrock_jax.bifurcations import locate_jit  # noqa: E402
@@ -100,6 +101,31 @@ def main() -> int:
         f"Bautin point: wingrock-jax ω = {down.end['omega']:.9f}, AUTO GH ω = {gh['omega']:.9f}, "
         f"|Δω| = {abs(down.end['omega'] - gh['omega']):.1e}; AUTO's fold curve itself stops at ω = "
         f"{min(c['omega'][-1] for c in curves):.6f}, ours at {down.p2[-1]:.6f} (roll {down.peak_roll_deg[-1]:.2f} deg)"
+    )
+    record.write(
+        "fold_curve",
+        [
+            {
+                "title": "(α, ω) fold curve of the large fold, Bautin point → ω = 6.5, both directions from ω = 4.8",
+                "columns": ["", "points", "first call [s]", "warm [s]", "ratio (AUTO-07p / ours, warm)"],
+                "rows": [
+                    ["wingrock-jax", len(down) + len(up) - 1, first, t_jax, f"{t_auto / t_jax:.1f}×"],
+                    ["AUTO-07p (NTST = 100, NCOL = 4)", n_auto, None, t_auto, ""],
+                ],
+            },
+            {
+                "title": "Accuracy",
+                "columns": ["what", "value"],
+                "rows": [
+                    [f"our fold re-located at {len(diffs)} of AUTO-07p's ω, max |Δα|", f"{worst[0]:.1e} deg"],
+                    ["the same, median", f"{np.median(diffs):.1e} deg"],
+                    [
+                        "Bautin ω: ours against AUTO-07p's GH",
+                        f"{down.end['omega']:.9f} against {gh['omega']:.9f} ({abs(down.end['omega'] - gh['omega']):.0e})",
+                    ],
+                ],
+            },
+        ],
     )
     return 0
 

@@ -32,6 +32,7 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
 import auto_runner  # noqa: E402
+import record  # noqa: E402
 
 COMMANDS = ("continue", "hopf", "branch", "orbit", "reproduce", "sweep", "tune")
 # The commands timed cold and warm, with the arguments a user would give.
@@ -175,6 +176,27 @@ def main(argv=None) -> int:
         shutil.rmtree(tmp, ignore_errors=True)
     if args.json:
         Path(args.json).write_text(json.dumps({"auto": auto, "rows": rows}, indent=2) + "\n")
+    record.write(
+        "startup",
+        [
+            {
+                "title": "Time to first answer: every command as a fresh process; cold = empty compilation cache, "
+                "warm = its second run" + (f"; AUTO-07p computes the nominal branch in {base:.2f} s" if base else ""),
+                "columns": ["command", "cache", "wall [s]", "peak memory [MB]", "/ AUTO-07p", "goal"],
+                "rows": [
+                    [
+                        r["what"],
+                        r["cache"],
+                        r["wall_s"],
+                        None if r["peak_mb"] != r["peak_mb"] else r["peak_mb"],  # NaN: not measured
+                        None if r["ratio_to_auto"] is None else f"{r['ratio_to_auto']:.2f}×",
+                        r["goal"] and f"{r['goal']} ({'met' if r['met'] else 'missed'})",
+                    ]
+                    for r in rows
+                ],
+            }
+        ],
+    )
     return 0
 
 

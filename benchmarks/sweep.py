@@ -25,6 +25,8 @@ import statistics
 import subprocess
 import sys
 
+import record
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 GOALS = {
     "cli_256_s": 1.9,
@@ -192,6 +194,44 @@ def main() -> int:
         print(
             f"CPU time / wall, B = 256 on {multi[0]['devices']} devices: {c:.2f} (goal >= {GOALS['cpu_per_wall']}: {_verdict(c >= GOALS['cpu_per_wall'])})"
         )
+    record.write(
+        "sweep",
+        [
+            {
+                "title": "Batch sweeps over ω ∈ [4.2, 5.2] (δ = 0.2, ε = 1)"
+                + (f"; AUTO-07p {auto:.3f} s per branch in the same run" if auto else ""),
+                "columns": [
+                    "B",
+                    "devices × processes",
+                    "first call [s]",
+                    "warm [s]",
+                    "per branch [ms]",
+                    "CPU / wall",
+                    "peak RSS [MB]",
+                    "vs AUTO-07p",
+                ],
+                "rows": [
+                    [
+                        r["B"],
+                        f"{r['devices']} × {r['processes']}",
+                        r["first"],
+                        r["warm"],
+                        r["warm"] / r["B"] * 1e3,
+                        r["cpu_over_wall"],
+                        r["rss_mb"],
+                        f"{auto * r['B'] / r['warm']:.0f}×" if auto else None,
+                    ]
+                    for r in rows
+                ],
+            }
+        ],
+        [
+            f"Warm single branch in-process {single * 1e3:.0f} ms"
+            + (f" ({auto / single:.0f}× AUTO-07p)." if auto else "."),
+            f"A fresh `wingrock sweep --omega 4.2:5.2:256` (every core): {cli_s:.1f} s, peak RSS {cli_mb:.0f} MB"
+            + (f", {vs:.1f}× AUTO-07p's {auto * 256:.0f} s." if auto else "."),
+        ],
+    )
     return 0
 
 

@@ -72,7 +72,7 @@ def test_vmapped_newton_corrector_calls_lapack_member_by_member():
 
 def test_branch_program_at_32_members_has_no_batched_lapack_call():
     """32 members per device stalled (jaxlib's batched LAPACK kernels deadlocked the intra-op
-    pool: benchmarks/lapack_deadlock.py). The batched branch program at that size, as the sweep
+    pool: benchmarks/experiments/lapack_deadlock.py). The batched branch program at that size, as the sweep
     lowers it, calls every LAPACK kernel on one member's matrix."""
     config, guess = bp.configure("augmented", "p", bp.N_STEPS, bp.default_options(), 2)
     batch = jax.tree.map(
