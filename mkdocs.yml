@@ -3,9 +3,14 @@ site_description: Batched, differentiable continuation of periodic orbits in JAX
 repo_name: wingrock-jax
 docs_dir: docs
 strict: true
+hooks:
+  - docs/hooks.py
+exclude_docs: |
+  hooks.py
 
 theme:
   name: material
+  font: false  # no web fonts: the site reads offline
   features:
     - navigation.sections
     - navigation.top

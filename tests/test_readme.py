@@ -1,9 +1,17 @@
-"""The README's Python blocks marked ``<!-- tested -->`` run, and print what their comments say.
+"""Every code block of README.md and the docs pages runs, and prints what the page shows.
 
-A comment ``# -> TEXT`` on a line is the output of the statement it belongs to; a statement
-printing several lines (a loop) lists them as ``# -> LINE 1 / LINE 2``. Statements run one by
-one in one namespace, in a temporary working directory (the snippets write files). The module
-runs after the unit tests (conftest.py), so the snippets reuse the programs those compiled.
+A fenced ``python``, ``bash``, ``console``, ``sh`` or ``shell`` block follows an HTML comment that
+says what is done with it: ``<!-- tested -->`` (run here and compared), or ``<!-- not run: WHY -->``
+for a block that is not meant to run here, with the reason (it installs, it is run verbatim by
+``.ci/run``, another test runs the same code, or it needs a cluster). Other fences (``text``,
+``bibtex``) are displays: equations, file layouts, output.
+
+In a tested Python block a comment ``# -> TEXT`` on a line is the output of the statement it
+belongs to; a statement printing several lines (a loop) lists them as ``# -> LINE 1 / LINE 2``.
+Statements run one by one in one namespace per block, in a temporary working directory (the
+snippets write files). In a tested shell block a line ``$ COMMAND`` runs in that directory (with
+a copy of ``examples/``), and the lines up to the next ``$`` are its standard output and error.
+The module runs after the unit tests (conftest.py), so the blocks reuse the programs those compiled.
 """
 
 import ast
@@ -11,17 +19,35 @@ import contextlib
 import io
 import os
 import re
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
 
-README = Path(__file__).resolve().parent.parent / "README.md"
-TESTED = re.compile(r"<!-- tested -->\n```python\n(.*?)```", re.S)
+ROOT = Path(__file__).resolve().parent.parent
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+RUNNABLE = {"python", "bash", "console", "sh", "shell"}
+FENCE = re.compile(r"(?:<!--\s*(tested|not run:(?:(?!-->).)*?)\s*-->\n)?^```(\w*)\n(.*?)^```", re.S | re.M)
 EXPECTED = re.compile(r"#\s*->\s*(.*?)\s*$", re.M)
 
 
-def marked_blocks() -> list[str]:
-    return TESTED.findall(README.read_text())
+def blocks() -> list[tuple[str, str | None, str, str]]:
+    """(page and index, marker, language, source) of every runnable block of every page."""
+    found = []
+    for page in PAGES:
+        runnable = [m for m in FENCE.finditer(page.read_text()) if m.group(2) in RUNNABLE]
+        for index, match in enumerate(runnable):
+            found.append((f"{page.relative_to(ROOT)}:{index}", match.group(1), match.group(2), match.group(3)))
+    return found
+
+
+def tested(language: str) -> list[tuple[str, str]]:
+    return [
+        (name, source)
+        for name, marker, lang, source in blocks()
+        if marker == "tested" and (lang == "python") == (language == "python")
+    ]
 
 
 def expected_output(lines: list[str], first: int, last: int) -> list[str]:
@@ -34,7 +60,7 @@ def expected_output(lines: list[str], first: int, last: int) -> list[str]:
     return found
 
 
-def run_block(source: str, namespace: dict) -> list[tuple[str, list[str], list[str]]]:
+def run_block(source: str, namespace: dict, name: str) -> list[tuple[str, list[str], list[str]]]:
     """Run ``source`` statement by statement; (statement, printed lines, expected lines) for
     every statement with a ``# ->`` comment."""
     lines = source.splitlines()
@@ -42,28 +68,70 @@ def run_block(source: str, namespace: dict) -> list[tuple[str, list[str], list[s
     for node in ast.parse(source).body:
         out = io.StringIO()
         with contextlib.redirect_stdout(out):
-            exec(compile(ast.Module([node], []), str(README), "exec"), namespace)
+            exec(compile(ast.Module([node], []), name, "exec"), namespace)
         expected = expected_output(lines, node.lineno, node.end_lineno)
         if expected:
             checks.append((ast.get_source_segment(source, node), out.getvalue().splitlines(), expected))
     return checks
 
 
-def test_readme_has_marked_blocks_with_expected_output():
-    blocks = marked_blocks()
-    assert len(blocks) >= 2
-    assert all(EXPECTED.search(block) for block in blocks)
+def shell_session(source: str) -> list[tuple[str, list[str]]]:
+    """(command, expected output lines) for each ``$ COMMAND`` line of a shell block."""
+    session = []
+    for line in source.splitlines():
+        if line.startswith("$ "):
+            session.append((line[2:], []))
+        elif session:
+            session[-1][1].append(line.rstrip())
+    return session
 
 
-@pytest.mark.parametrize("index", range(len(marked_blocks())))
-def test_readme_block_prints_what_its_comments_say(index, nominal_branch, tmp_path):
+def test_every_runnable_block_says_whether_it_runs():
+    assert len(tested("python")) >= 5
+    for name, marker, _, source in blocks():
+        assert marker, f"{name}: mark it <!-- tested --> or <!-- not run: WHY -->"
+        if marker == "tested":
+            assert EXPECTED.search(source) or "$ " in source, f"{name}: a tested block shows its output"
+        else:
+            assert len(marker.removeprefix("not run:").strip()) >= 20, f"{name}: say why it is not run"
+
+
+def test_readme_is_one_screenful_and_its_test_command_is_what_ci_runs():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= 200
+    ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()[-1]
+    assert f"```bash\n{ci}\n```" in readme
+
+
+@pytest.mark.parametrize("name,source", tested("python"), ids=[n for n, _ in tested("python")])
+def test_python_block_prints_what_its_comments_say(name, source, nominal_branch, tmp_path):
     namespace: dict = {}
     previous = os.getcwd()
     os.chdir(tmp_path)
     try:
-        checks = run_block(marked_blocks()[index], namespace)
+        checks = run_block(source, namespace, name)
     finally:
         os.chdir(previous)
     assert checks
     for statement, printed, expected in checks:
         assert printed == expected, statement
+
+
+@pytest.mark.parametrize("name,source", tested("shell"), ids=[n for n, _ in tested("shell")])
+def test_shell_block_prints_what_the_page_shows(name, source, tmp_path):
+    shutil.copytree(ROOT / "examples", tmp_path / "examples")
+    env = dict(os.environ, COLUMNS="100", PYTHONPATH=os.environ.get("PYTHONPATH", str(ROOT)))
+    session = shell_session(source)
+    assert session
+    for command, expected in session:
+        run = subprocess.run(
+            ["bash", "-c", command],
+            cwd=tmp_path,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            timeout=300,
+        )
+        printed = [line.rstrip() for line in run.stdout.splitlines()]
+        assert printed == expected, command

@@ -1,0 +1,163 @@
+"""The documentation site: it builds strictly, documents every exported name, opens in a browser,
+and neither the pages nor the package's docstrings and comments record history.
+
+The site is built once per session into a temporary folder (``mkdocs build --strict``: a broken
+link, a missing reference or a docstring mkdocstrings cannot read fails it; the notebooks are
+rendered with their stored outputs, not executed). Headless Chromium (Debian's ``chromium``)
+then opens three pages as a reader would; each screenshot must show more than a blank page, and
+the page's DOM its heading. The code blocks of the pages are run by ``tests/test_readme.py``.
+"""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+import wingrock_jax
+
+ROOT = Path(__file__).resolve().parent.parent
+API_PAGE = ROOT / "docs" / "reference" / "api.md"
+DIRECTIVE = re.compile(r"^::: wingrock_jax\.([\w.]+)\.(\w+)$", re.M)
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--hide-scrollbars",
+    "--window-size=1280,900",
+]
+# (page, its heading): the home page, one how-to page, the API page
+PAGES = [
+    ("index.html", "wingrock-jax"),
+    ("how-to/sweep/index.html", "A detuning sweep, on every core and across machines"),
+    ("reference/api/index.html", "API reference"),
+]
+# History in prose: a date stamp, a machine-load figure, a tracker issue number.
+HISTORY = re.compile(
+    r"\b20\d\d-[01]\d-[0-3]\d\b"
+    r"|\bload(?: average)?(?: of)? \d"
+    r"|\b[Ii]ssues? #?\d+\b"
+    r"|(?<![\w&])#\d{1,4}\b"
+)
+
+
+@pytest.fixture(scope="session")
+def site(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("site")
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1", PYTHONPATH=os.environ.get("PYTHONPATH", str(ROOT)))
+    build = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert build.returncode == 0, build.stderr[-4000:]
+    return out
+
+
+def test_site_builds_strictly_with_every_page(site):
+    for page in ["index.html", "getting-started/index.html", "tutorials/02_your_own_model/index.html"]:
+        assert (site / page).stat().st_size > 1000, page
+    for page, _ in PAGES:
+        assert (site / page).exists(), page
+    tutorial = (site / "tutorials/02_your_own_model/index.html").read_text()
+    assert "76 points, mu in [-0.250, 0.300], end: parameter bound reached" in tutorial  # a stored output
+    cli = (site / "reference/cli/index.html").read_text()
+    assert cli.count("usage: wingrock") >= 8  # every command's generated --help
+
+
+def test_api_page_documents_exactly_the_exported_names(site):
+    documented = DIRECTIVE.findall(API_PAGE.read_text())
+    names = [name for _, name in documented]
+    assert len(names) == len(set(names))
+    assert set(names) == set(wingrock_jax.__all__)
+    exports = wingrock_jax._EXPORTS
+    for module, name in documented:
+        assert exports[name] == module, (name, module)  # under the module that defines it
+    aircraft_section = API_PAGE.read_text().split("## The aircraft layer")[1]
+    assert {n for _, n in DIRECTIVE.findall(aircraft_section)} == {
+        n for n, m in exports.items() if m.startswith("wingrock.")
+    }
+    html = (site / "reference/api/index.html").read_text()
+    for module, name in documented:
+        assert f'id="wingrock_jax.{module}.{name}"' in html, name  # rendered from its docstring
+
+
+def test_recorded_results_are_their_json_rendered():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import record
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    results = sorted(record.RESULTS.glob("*.json"))
+    assert len(results) >= 5
+    for path in results:
+        rec = json.loads(path.read_text())
+        assert {"benchmark", "command", "date", "machine", "versions", "tables"} <= set(rec), path.name
+        assert re.match(r"20\d\d-\d\d-\d\d", rec["date"]) and rec["versions"].get("jax"), path.name
+        assert path.with_suffix(".md").read_text() == record.render(rec), (
+            f"run python benchmarks/record.py ({path.name})"
+        )
+    docs = (ROOT / "docs" / "explanation" / "benchmarks.md").read_text()
+    for path in results:
+        assert f'--8<-- "{path.with_suffix(".md").name}"' in docs, path.name
+
+
+def history_lines() -> list[str]:
+    files = [ROOT / "README.md", *(ROOT / "docs").rglob("*.md"), *(ROOT / "wingrock_jax").rglob("*.py")]
+    found = []
+    for path in files:
+        for number, line in enumerate(path.read_text().splitlines(), 1):
+            if HISTORY.search(line):
+                found.append(f"{path.relative_to(ROOT)}:{number}: {line.strip()}")
+    return found
+
+
+def test_history_pattern_finds_what_it_should():
+    for line in ["measured 2026-12-15", "at load 3.5", "load average 1.3", "issue 15: at", "see #12"]:
+        assert HISTORY.search(line), line
+    for line in ["Eq. (1), 1996", "x[0] ** 2", "the load of the batch", "Table 2"]:
+        assert not HISTORY.search(line), line
+
+
+def test_no_dates_loads_or_issue_numbers_in_the_docs_or_the_package():
+    assert history_lines() == []
+
+
+def chromium(*args, user_data_dir: Path, timeout: int = 120) -> subprocess.CompletedProcess:
+    exe = shutil.which("chromium")
+    assert exe, "Debian's chromium is needed (.ci/run installs it)"
+    return subprocess.run(
+        [exe, *CHROMIUM_FLAGS, f"--user-data-dir={user_data_dir}", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.mark.parametrize("page,heading", PAGES, ids=[p for p, _ in PAGES])
+def test_page_opens_in_chromium_with_its_heading(page, heading, site, tmp_path):
+    url = (site / page).as_uri()
+    png = tmp_path / "page.png"
+    shot = chromium(f"--screenshot={png}", url, user_data_dir=tmp_path / "profile-shot")
+    assert png.exists(), shot.stderr[-2000:]
+    pixels = matplotlib.image.imread(png)[..., :3]
+    assert pixels.shape[:2] == (900, 1280)
+    assert pixels.std() > 0.05  # not a blank page
+    assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 50  # text and a header, not a flat fill
+    dom = chromium("--dump-dom", url, user_data_dir=tmp_path / "profile-dom").stdout
+    h1 = re.search(r"<h1[^>]*>(.*?)</h1>", dom, re.S)
+    assert h1, dom[:2000]
+    assert re.sub(r"<[^>]+>", "", h1.group(1)).strip().rstrip("¶") == heading  # ¶: the heading's permalink
