@@ -7,6 +7,11 @@ hooks:
   - docs/hooks.py
 exclude_docs: |
   hooks.py
+validation:  # strict turns each of these into an error
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
 
 theme:
   name: material

@@ -95,7 +95,7 @@ def render(record: dict) -> str:
     ]
     for table in record["tables"]:
         lines += ["", f"*{table['title']}*", ""] if table.get("title") else [""]
-        lines.append("| " + " | ".join(table["columns"]) + " |")
+        lines.append("| " + " | ".join(_cell(c) for c in table["columns"]) + " |")
         lines.append("|" + "---|" * len(table["columns"]))
         lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in table["rows"]]
     if record.get("notes"):

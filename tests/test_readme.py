@@ -6,8 +6,8 @@ for a block that is not meant to run here, with the reason (it installs, it is r
 ``.ci/run``, another test runs the same code, or it needs a cluster). Other fences (``text``,
 ``bibtex``) are displays: equations, file layouts, output.
 
-In a tested Python block a comment ``# -> TEXT`` on a line is the output of the statement it
-belongs to; a statement printing several lines (a loop) lists them as ``# -> LINE 1 / LINE 2``.
+In a tested Python block a comment ``# -> TEXT`` on a line of a statement, or on a comment line
+after it, is the output of that statement; a statement printing several lines (a loop) lists them as ``# -> LINE 1 / LINE 2``.
 Statements run one by one in one namespace per block, in a temporary working directory (the
 snippets write files). In a tested shell block a line ``$ COMMAND`` runs in that directory (with
 a copy of ``examples/``), and the lines up to the next ``$`` are its standard output and error.
@@ -65,11 +65,12 @@ def run_block(source: str, namespace: dict, name: str) -> list[tuple[str, list[s
     every statement with a ``# ->`` comment."""
     lines = source.splitlines()
     checks = []
-    for node in ast.parse(source).body:
+    body = ast.parse(source).body
+    for node, after in zip(body, [*(n.lineno - 1 for n in body[1:]), len(lines)]):
         out = io.StringIO()
         with contextlib.redirect_stdout(out):
             exec(compile(ast.Module([node], []), name, "exec"), namespace)
-        expected = expected_output(lines, node.lineno, node.end_lineno)
+        expected = expected_output(lines, node.lineno, after)  # its lines and the comments after it
         if expected:
             checks.append((ast.get_source_segment(source, node), out.getvalue().splitlines(), expected))
     return checks
@@ -101,6 +102,8 @@ def test_readme_is_one_screenful_and_its_test_command_is_what_ci_runs():
     assert len(readme.splitlines()) <= 200
     ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()[-1]
     assert f"```bash\n{ci}\n```" in readme
+    for target in re.findall(r"\]\(([^)#:]+)(?:#[^)]*)?\)", readme):  # its links to the docs and files
+        assert (ROOT / target).exists(), target
 
 
 @pytest.mark.parametrize("name,source", tested("python"), ids=[n for n, _ in tested("python")])

@@ -37,6 +37,7 @@ def fold_point(problem: PeriodicOrbitProblem, params, z_guess, *, max_move: floa
     :func:`~wingrock_jax.bifurcations.locate` ``("fold", ...)`` from a point, as an array.
 
     **Arguments:**
+
     - ``problem``: the shooting problem (its λ is the fold's parameter).
     - ``params``: parameter pytree; every float leaf may be traced and differentiated.
     - ``z_guess``: (n + 2,) guess (x0, T, λ), e.g. ``SpecialPoint.z`` of a located fold; held
@@ -44,15 +45,18 @@ def fold_point(problem: PeriodicOrbitProblem, params, z_guess, *, max_move: floa
     - ``max_move``: the largest relative change of the orbit's size ‖x0‖ and of its period from
       the guess for the result to count as the same fold (continued by continuity). A Newton
       solve can land on another root: where the guess's fold family no longer exists, on the
-      fold of another family (from the wing-rock fold at ω = 4.8 to ω = 4.5: an orbit 46 % larger). A step that really
-      changes the fold by more (near a Bautin point,
-      where the fold cycle shrinks to the Hopf point) is refused too: step in smaller
-      increments from the latest fold, or raise ``max_move``.
-    - ``throw``: raise (an ``EquinoxRuntimeError``, also under ``jit``) instead of returning NaN,
-      with the result's message (Newton did not converge, or moved to another root).
+      fold of another family (from the wing-rock fold at ω = 4.8 to ω = 4.5: an orbit 46 %
+      larger). A step that really changes the fold by more (near a Bautin point, where the fold
+      cycle shrinks to the Hopf point) is refused too: step in smaller increments from the
+      latest fold, or raise ``max_move``.
+    - ``throw``: raise instead of returning NaN.
 
-    **Returns:** z* of shape (n + 2,), all NaN where the result is not ``Status.CONVERGED``, and
-    then its derivatives are NaN too. Traceable under ``jit``/``vmap``/``grad``/``jacfwd``/``jacrev``.
+    **Returns:** z* of shape (n + 2,) (state, period, λ in the problem's units), all NaN where
+    the result is not ``Status.CONVERGED``, and then its derivatives are NaN too. Traceable under
+    ``jit``/``vmap``/``grad``/``jacfwd``/``jacrev``.
+
+    **Raises:** with ``throw=True``, an ``EquinoxRuntimeError`` (also under ``jit``) with the
+    result's message (Newton did not converge, or moved to another root).
     """
     sol = locate("fold", problem, z_guess, params, max_move=float(max_move), throw=throw)
     # A factor, not a `where`: the derivative is NaN too (a `where` would give it zero).

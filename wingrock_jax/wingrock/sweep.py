@@ -132,8 +132,15 @@ class SweepResult:
         return self._records([i], simulate_jump)[0]
 
     def records(self, simulate_jumps: bool = True) -> list[dict]:
-        """One sweep record per member, in input order (see :meth:`record`). The members that
-        need a jump simulation run through one batched program."""
+        """One sweep record per member, in input order (see :meth:`record`).
+
+        **Arguments:** ``simulate_jumps``: simulate the jump of the members whose small attractor
+        is lost at a torus or period-doubling point before its fold (all such members in one
+        batched program); False keeps the fold as an upper bound (``"fold_upper_bound"``).
+
+        **Returns:** a list of dicts, one per member, in degrees and seconds (the fields:
+        docs, "Outputs, field by field").
+        """
         return self._records(range(len(self)), simulate_jumps)
 
     def _records(self, members, simulate: bool) -> list[dict]:
