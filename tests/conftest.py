@@ -43,7 +43,7 @@ def lateral_branch():
 # program the first group has compiled from the persistent cache and the program store
 # (`.jax_cache/`), and then the fields of the phase conditions and multiple shooting; the
 # textbook zoo (a program of its own) ends the first group (placed to balance the two groups'
-# measured times: README, "Tests"). Within a worker, programs are shared through JAX's
+# measured times: CHANGELOG.md). Within a worker, programs are shared through JAX's
 # in-memory caches. A module in neither group is a unit of its own, which xdist hands out at
 # the start with the groups (each worker is given two units when there are enough).
 GROUPS = {

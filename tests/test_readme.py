@@ -42,7 +42,7 @@ def blocks() -> list[tuple[str, str | None, str, str]]:
     return found
 
 
-def tested(language: str) -> list[tuple[str, str]]:
+def runnable_blocks(language: str) -> list[tuple[str, str]]:
     return [
         (name, source)
         for name, marker, lang, source in blocks()
@@ -88,7 +88,7 @@ def shell_session(source: str) -> list[tuple[str, list[str]]]:
 
 
 def test_every_runnable_block_says_whether_it_runs():
-    assert len(tested("python")) >= 5
+    assert len(runnable_blocks("python")) >= 5
     for name, marker, _, source in blocks():
         assert marker, f"{name}: mark it <!-- tested --> or <!-- not run: WHY -->"
         if marker == "tested":
@@ -106,7 +106,7 @@ def test_readme_is_one_screenful_and_its_test_command_is_what_ci_runs():
         assert (ROOT / target).exists(), target
 
 
-@pytest.mark.parametrize("name,source", tested("python"), ids=[n for n, _ in tested("python")])
+@pytest.mark.parametrize("name,source", runnable_blocks("python"), ids=[n for n, _ in runnable_blocks("python")])
 def test_python_block_prints_what_its_comments_say(name, source, nominal_branch, tmp_path):
     namespace: dict = {}
     previous = os.getcwd()
@@ -120,7 +120,7 @@ def test_python_block_prints_what_its_comments_say(name, source, nominal_branch,
         assert printed == expected, statement
 
 
-@pytest.mark.parametrize("name,source", tested("shell"), ids=[n for n, _ in tested("shell")])
+@pytest.mark.parametrize("name,source", runnable_blocks("shell"), ids=[n for n, _ in runnable_blocks("shell")])
 def test_shell_block_prints_what_the_page_shows(name, source, tmp_path):
     shutil.copytree(ROOT / "examples", tmp_path / "examples")
     env = dict(os.environ, COLUMNS="100", PYTHONPATH=os.environ.get("PYTHONPATH", str(ROOT)))

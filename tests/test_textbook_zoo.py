@@ -9,7 +9,7 @@ one ``x0`` serves all). The tables are fitted from the JAX fields themselves (pl
 a decoupled third state z' = −z), and the fit is checked to reproduce each field. The batch's
 field gathers its member's row of the tables and sums the monomials any member uses, written
 out as scalar products: a matrix product in every integrator stage made each shooting Jacobian
-ten times slower (XLA:CPU runs a dot as its own call; README, "Your own vector field"), where
+ten times slower (XLA:CPU runs a dot as its own call; docs, "Your own vector field"), where
 evaluating every member's own field under ``jnp.where`` put four fields into every stage.
 Langford's range ends at 2.2, before its cycles grow unstable enough to need a finer resolution
 (a second compile of the batch).
