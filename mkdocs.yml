@@ -7,6 +7,7 @@ hooks:
   - docs/hooks.py
 exclude_docs: |
   hooks.py
+  griffe_lists.py
 validation:  # strict turns each of these into an error
   omitted_files: warn
   absolute_links: warn
@@ -45,6 +46,8 @@ plugins:
             members_order: source
             filters: ["!^_"]
             show_submodules: false
+            extensions:
+              - docs/griffe_lists.py:SeparateLists
 
 markdown_extensions:
   - admonition
