@@ -161,3 +161,19 @@ def test_page_opens_in_chromium_with_its_heading(page, heading, site, tmp_path):
     h1 = re.search(r"<h1[^>]*>(.*?)</h1>", dom, re.S)
     assert h1, dom[:2000]
     assert re.sub(r"<[^>]+>", "", h1.group(1)).strip().rstrip("¶") == heading  # ¶: the heading's permalink
+
+
+def test_a_benchmark_records_its_result_with_machine_date_and_versions(tmp_path, monkeypatch):
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import record
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    monkeypatch.setattr(record, "RESULTS", tmp_path)
+    table = {"title": "t", "columns": ["B", "ratio |x|"], "rows": [[1, 0.25], [16, None]]}
+    path = record.write("probe", [table], ["a note"], command="python benchmarks/probe.py")
+    rec = json.loads(path.read_text())
+    assert rec["machine"]["cores"] == os.cpu_count() and rec["versions"]["jax"]
+    assert re.fullmatch(r"20\d\d-\d\d-\d\dT\d\d:\d\d:\d\dZ", rec["date"])
+    md = (tmp_path / "probe.md").read_text()
+    assert "| B | ratio \\|x\\| |" in md and "| 1 | 0.25 |" in md and "| 16 |  |" in md and "- a note" in md
