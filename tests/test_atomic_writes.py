@@ -4,6 +4,7 @@ file; ``reproduce`` replaces its folder as a whole. Computations are stubbed: no
 
 import json
 import os
+import signal
 import stat
 import threading
 import types
@@ -273,3 +274,27 @@ def test_a_character_device_is_written_directly(monkeypatch, capsys):
     assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
     assert outputs.is_direct("/dev/stdout") and outputs.is_direct("/dev/null")
     assert not outputs.is_direct("/proc/x.json")  # absent: the folder check refuses it
+
+
+def test_a_real_sigint_inside_the_swap_waits_for_its_end(monkeypatch, tmp_path):
+    """A real SIGINT sent between the two renames of the swap (in the main thread, as from the
+    Python API) is held until the swap is done: the new set is in place, then Ctrl-C is raised."""
+    out = tmp_path / "out"
+    _old_set(out)
+    _stub_reproduce(monkeypatch)
+    real_replace = os.replace
+
+    def replace(src, dst):
+        real_replace(src, dst)
+        if Path(src).name == "out":  # the old set just moved aside
+            signal.raise_signal(signal.SIGINT)
+
+    monkeypatch.setattr(outputs.os, "replace", replace)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # also when the suite ignores it
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            rp.reproduce(out)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert _names(out) == ["fig01_new.png", "fig02_new.png", "fig03_new.png", "summary.json"]
+    assert _names(tmp_path) == ["out"]

@@ -370,7 +370,8 @@ def _signals_held():
         yield
         return
     noted = []
-    previous = {sig: signal.signal(sig, lambda signum, frame: noted.append(signum)) for sig in HELD_SIGNALS}
+    held = [sig for sig in HELD_SIGNALS if signal.getsignal(sig) is not None]  # None: a handler set outside Python
+    previous = {sig: signal.signal(sig, lambda signum, frame: noted.append(signum)) for sig in held}
     try:
         yield
     finally:
