@@ -67,6 +67,7 @@ GROUPS = {
     "fields-then-derivatives": (
         "test_normal_forms",
         "test_field_continuation",
+        "test_field_errors",
         "test_equilibrium_branch",
         "test_find_hopf",
         "test_generic_gradients",

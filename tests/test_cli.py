@@ -183,3 +183,21 @@ def test_sweep_simulates_jumps_unless_told_not_to(monkeypatch, capsys, flag, sim
     monkeypatch.setattr(sw, "sweep_chunks", lambda *args, **kwargs: iter([Result()]))
     assert main(["sweep", "--omega", "5.1", "--json", "-", *flag]) == 0
     assert seen == [simulate] and json.loads(capsys.readouterr().out)["records"] == []
+
+
+def test_branch_step_flags_are_runtime_values(tmp_path):
+    """--ds, --ds-max and --newton-tol of ``wingrock branch`` are inputs of its stored program:
+    a second run with new ones lowers no program, and finds the same folds."""
+    import jax.monitoring
+
+    first, second = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(["branch", "--json", str(first)]) == 0
+    lowered = []
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda event, duration, **kw: lowered.append(event) if event.endswith("jaxpr_to_mlir_module_duration") else None
+    )
+    assert main(["branch", "--ds", "0.004", "--ds-max", "0.05", "--newton-tol", "1e-11", "--json", str(second)]) == 0
+    assert lowered == []
+    a, b = (json.loads(f.read_text()) for f in (first, second))
+    assert len(b["points"]) > len(a["points"]) and b["termination"] == "parameter bound reached"
+    assert [f["alpha_deg"] for f in b["folds"]] == pytest.approx([f["alpha_deg"] for f in a["folds"]], abs=1e-7)

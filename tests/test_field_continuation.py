@@ -210,3 +210,99 @@ def test_a_field_file_is_imported_once_until_it_changes(tmp_path):
     file.write_text("def f(x, p):\n    return 2\n")
     again = load_field(str(file), "f")
     assert again is not first and again(None, None) == 2
+
+
+def _swept_argv(out, *extra):
+    """The ``swept`` fixture's command line (the same compiled program), writing ``out``."""
+    return [
+        "continue",
+        f"{FIELDS}:moving_bautin",
+        "--parameter",
+        "mu",
+        "--range",  # a negative LO after a space
+        "-1:0.5",
+        "--param",
+        f"b={B}",
+        "--sweep",
+        "a=" + ",".join(map(str, A_VALUES)),
+        "--sweep",
+        "c=" + ",".join(map(str, C_VALUES)),
+        "--max-period",
+        str(MAX_PERIOD),
+        "--json",
+        str(out),
+        *extra,
+    ]
+
+
+class _Lowerings:
+    """Counts the programs JAX lowers (traces and converts to MLIR): a jit cache hit lowers none."""
+
+    def __init__(self):
+        import jax.monitoring
+
+        self.count = 0
+        jax.monitoring.register_event_duration_secs_listener(self)
+
+    def __call__(self, event, duration, **kwargs):
+        if event == "/jax/core/compile/jaxpr_to_mlir_module_duration":
+            self.count += 1
+
+
+def test_step_flags_are_runtime_values(swept, tmp_path, capsys):
+    """--ds, --ds-min, --ds-max and --newton-tol change the run, not the program: nothing is
+    lowered again, and the branches still meet their closed forms."""
+    lowered = _Lowerings()
+    out = tmp_path / "steps.json"
+    steps = ["--ds", "0.004", "--ds-min", "1e-8", "--ds-max", "0.02", "--newton-tol", "1e-11"]
+    assert main(_swept_argv(out, *steps)) == 0
+    assert lowered.count == 0
+    members = json.loads(out.read_text())["members"]
+    assert swept["complete"] is True and swept["incomplete"] == [] and swept["no_cycles"] is None
+    for m, old in zip(members, swept["members"]):
+        a = m["params"]["a"]
+        (branch,) = m["periodic"]
+        assert len(branch["points"]) > len(old["periodic"][0]["points"])  # smaller steps: more points
+        for sp in branch["special_points"]:
+            assert sp["type"] == "fold" and sp["param"] == pytest.approx(-a * a / 4, abs=1e-8)
+        assert len(branch["special_points"]) == (1 if a > 0 else 0)
+
+
+def test_no_hopf_point_when_cycles_were_asked_for_exits_1(swept, tmp_path, capsys):
+    """--max-period asks for cycles; over [0.1, 0.5] there is no Hopf point (the same program: the
+    range is a runtime value): exit 1, "no cycles: ..." on stderr, and the JSON says why."""
+    out = tmp_path / "none.json"
+    argv = _swept_argv(out)
+    argv[argv.index("-1:0.5")] = "0.1:0.5"
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        "wingrock continue: no cycles: no Hopf point in [0.1, 0.5] (the equilibrium branch: parameter bound reached)"
+    )
+    record = json.loads(out.read_text())
+    assert record["no_cycles"] == err.split("no cycles: ")[1]
+    assert all(m["hopf"] == [] and m["periodic"] == [] for m in record["members"])
+    assert record["complete"] is True  # every branch computed covered its range
+
+
+def test_max_points_says_how_many_and_which_flag_at_the_top_level(swept, tmp_path, capsys):
+    """--max-points 12 ends every cycle branch early: its termination says how many points and
+    which flag raises the limit, and the record's top level lists every incomplete branch."""
+    out = tmp_path / "short.json"
+    assert main(_swept_argv(out, "--max-points", "12")) == 0
+    record = json.loads(out.read_text())
+    assert record["complete"] is False and record["no_cycles"] is None
+    ended = "maximum number of points reached (12 points; raise --max-points)"
+    assert record["incomplete"] == [
+        {
+            "member": m,
+            "branch": "periodic",
+            "index": 0,
+            "param": rec["periodic"][0]["points"][-1]["param"],
+            "termination": ended,
+        }
+        for m, rec in enumerate(record["members"])
+    ]
+    for m in record["members"]:
+        (branch,) = m["periodic"]
+        assert branch["termination"] == ended and len(branch["points"]) == 12

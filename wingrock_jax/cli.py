@@ -22,10 +22,25 @@ def build_parser() -> argparse.ArgumentParser:
         prog="wingrock",
         description="Continuation of wing-rock limit cycles (Ananthkrishnan & Sudhakar, 1996). Angles in degrees.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"wingrock_jax.commands.{name}").register(sub)
+    from .commands.common import accept_negative_values
+
+    for command in (parser, *sub.choices.values()):
+        accept_negative_values(command)
     return parser
+
+
+def _version() -> str:
+    """The installed package's version (its metadata: no import of the package's modules)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("wingrock-jax")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 EXIT_BAD_INPUT = 2

@@ -58,11 +58,11 @@ class ShiftedField(eqx.Module):
         return self.vector_field(y + p[SHIFT], {k: v for k, v in p.items() if k != SHIFT})
 
 
-def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
-    """Continuation settings for the cycles over [lam_min, lam_max]: ds from 1e-7 to 0.05 of
-    the norm of z = (y0, T, λ) (and at most 1/20 of the range), 300 points."""
+def cycle_settings(lam_min: float, lam_max: float) -> dict:
+    """The default continuation settings of the cycles over [lam_min, lam_max], as keywords of
+    :class:`~wingrock_jax.continuation.ContinuationOptions` (unchecked: see :func:`cycle_options`)."""
     width = float(lam_max) - float(lam_min)
-    settings = dict(
+    return dict(
         ds=min(0.01, width / 100),
         ds_min=1e-7,
         ds_max=min(0.05, width / 20),
@@ -70,8 +70,26 @@ def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOp
         lam_min=float(lam_min),
         lam_max=float(lam_max),
     )
-    settings.update(overrides)
-    return ContinuationOptions(**settings)
+
+
+def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
+    """Continuation settings for the cycles over [lam_min, lam_max]: ds from 1e-7 to 0.05 of
+    the norm of z = (y0, T, λ) (and at most 1/20 of the range), 300 points; ``overrides`` are
+    any other fields (``max_points``, ``ds``, ``ds_min``, ``ds_max``, ``newton_tol``, ...)."""
+    return ContinuationOptions(**{**cycle_settings(lam_min, lam_max), **overrides})
+
+
+def range_settings(lam_min: float, lam_max: float) -> dict:
+    """The equilibria's Newton tolerance and largest relative change per step over [lam_min,
+    lam_max]: the defaults (1e-10, 0.25) times s = max(1, max(|lam_min|, |lam_max|) / 1e3).
+
+    The equilibrium branch crosses the whole range, with steps of up to 1/20 of it. Beyond
+    |λ| ≈ 1e3 the pseudo-arclength equation, a sum of terms of size |λ|, cannot be solved to 1e-10
+    in float64, and a step limited to a quarter of |λ| + 1 shrinks geometrically as λ nears 0,
+    below the smallest step: either way a wide range ended before its Hopf points."""
+    scale = max(1.0, max(abs(float(lam_min)), abs(float(lam_max))) / 1e3)
+    default = ContinuationOptions()
+    return {"newton_tol": float(default.newton_tol) * scale, "max_rel_change": float(default.max_rel_change) * scale}
 
 
 class FieldPipeline(eqx.Module):
@@ -116,8 +134,11 @@ def field_pipeline(
     orbit) or ``"component"`` (x_k(0) = x_H,k, k = ``phase_index``);
     the small starting cycle pins component k + 1 mod n at amplitude 1e-3; ``integrator``
     (default :class:`~wingrock_jax.integrators.FixedStepRK` with ``DEFAULT_STEPS`` steps); ``eq_options``/``options``
-    continuation settings of equilibria and cycles (defaults :func:`equilibrium_options`,
-    :func:`cycle_options`); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch, and
+    continuation settings of equilibria and cycles (defaults :func:`equilibrium_options` with
+    :func:`range_settings`, and :func:`cycle_options`: pass
+    ``options=cycle_options(lam_min, lam_max, max_points=..., ds=..., ds_min=..., ds_max=...,
+    newton_tol=...)`` to set the cycles' steps; their floats are runtime values, so new ones reuse
+    the compiled program, while a new ``max_points`` compiles it again); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch, and
     ``max_special`` more on a cycle branch for its special points of any kind (folds first,
     then period doublings, then torus points, located inside the program; more are located
     afterwards, one by one).
@@ -132,7 +153,7 @@ def field_pipeline(
     return FieldPipeline(
         equilibria=EquilibriumProblem(vector_field, n, parameter),
         cycles=cycles,
-        eq_options=eq_options or equilibrium_options(lam_min, lam_max),
+        eq_options=eq_options or equilibrium_options(lam_min, lam_max, **range_settings(lam_min, lam_max)),
         cycle_options=options or cycle_options(lam_min, lam_max),
         amplitude_index=(phase_index + 1) % n,
         max_hopf=int(max_hopf),
@@ -268,14 +289,49 @@ def _lost_accuracy(branch) -> bool:
     )
 
 
+def check_batch(pipeline: FieldPipeline, params_batch: list[dict], x0) -> list[str]:
+    """The sorted keys of ``params_batch``, after checking it against ``pipeline``: at least one
+    member, every member a dict with the same keys and number values, every key the field reads
+    among them, and ``x0`` of the field's state shape (n,); one-line ``ValueError`` naming
+    what is wrong."""
+    if not params_batch:
+        raise ValueError("params_batch must hold at least one parameter set")
+    if not all(isinstance(p, dict) for p in params_batch):
+        raise ValueError("every member of params_batch must be a dict of scalars {name: value}")
+    keys = sorted(params_batch[0])
+    for i, p in enumerate(params_batch):
+        if sorted(p) != keys:
+            odd = sorted(set(p) ^ set(keys))[0]
+            raise ValueError(
+                f"every parameter set of params_batch must have the same keys: params_batch[{i}] "
+                f"{'lacks' if odd not in p else 'adds'} {odd!r} (params_batch[0] has {', '.join(map(repr, keys))})"
+            )
+        for k in keys:
+            if np.ndim(p[k]) != 0 or not np.issubdtype(np.asarray(p[k]).dtype, np.number):
+                raise ValueError(f"params_batch[{i}][{k!r}] must be a number, got {p[k]!r}")
+    n, parameter = pipeline.equilibria.n, pipeline.equilibria.parameter
+    if np.shape(x0) != (n,):
+        raise ValueError(f"x0 must have the pipeline's state shape ({n},) (its n), got shape {np.shape(x0)}")
+    point = {**{k: jnp.asarray(float(params_batch[0][k])) for k in keys}, parameter: jnp.asarray(0.0)}
+    try:
+        out = jax.eval_shape(pipeline.equilibria.vector_field, jnp.zeros(n), point)
+    except KeyError as err:
+        key = err.args[0] if err.args else None
+        if not isinstance(key, str) or key in point:
+            raise
+        raise ValueError(
+            f"the field reads the parameter {key!r}, which the members of params_batch do not hold "
+            f"(they hold {', '.join(map(repr, keys))}): add it to every member"
+        ) from None
+    if getattr(out, "shape", None) != (n,):
+        raise ValueError(f"the field must return an array of the state's shape ({n},) (the pipeline's n), got {out}")
+    return keys
+
+
 def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float) -> list[FieldResult]:
     if not max_period > 0:
         raise ValueError(f"max_period must be > 0, got {max_period}")
-    if not params_batch:
-        raise ValueError("params_batch must hold at least one parameter set")
-    keys = sorted(params_batch[0])
-    if any(sorted(p) != keys for p in params_batch):
-        raise ValueError("every parameter set of params_batch must have the same keys")
+    keys = check_batch(pipeline, params_batch, x0)
     size = len(params_batch)
     padded = 1 << (size - 1).bit_length()  # powers of two: few batch sizes, few compilations
     rows = list(params_batch) + [params_batch[-1]] * (padded - size)
@@ -290,7 +346,10 @@ __all__ = [
     "FieldResult",
     "ShiftedField",
     "cycle_options",
+    "cycle_settings",
     "field_pipeline",
+    "check_batch",
     "field_sweep",
     "member",
+    "range_settings",
 ]

@@ -3,7 +3,17 @@
 import math
 
 from ..wingrock.ranges import check_alpha_window
-from .common import add_json_arg, add_model_args, check_output_args, command_help, oscillator_values, write_json
+from .common import (
+    add_json_arg,
+    add_model_args,
+    add_step_args,
+    check_output_args,
+    command_help,
+    max_points_note,
+    oscillator_values,
+    step_settings,
+    write_json,
+)
 
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
 
@@ -35,6 +45,11 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json"
     )
+    add_step_args(
+        parser,
+        "the branch",
+        "defaults: 400 points, ds = 0.01, ds_min = 1e-7, ds_max = 0.1 (α in deg, in the norm of z)",
+    )
     parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
@@ -61,8 +76,19 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
 
     record["first_loss"] = branch_first_loss(branch)
     record["points"] = [point_record(branch, i) for i in range(len(branch))]
-    record["termination"] = branch.termination
+    record["termination"] = max_points_note(branch.termination, len(branch))
     return record
+
+
+def branch_options(args, lo: float, hi: float):
+    """The branch's continuation settings: :func:`~wingrock_jax.wingrock.problem.default_options`
+    over the α window [deg], with the step flags (:func:`~.common.step_settings`). Their floats
+    are inputs of the stored program, so new ones reuse it; a new ``--max-points`` builds another."""
+    from ..wingrock.problem import default_options
+
+    defaults = default_options(lo, hi)
+    settings = step_settings(args, {k: float(getattr(defaults, k)) for k in ("ds", "ds_min", "ds_max")})
+    return default_options(lo, hi, **settings)
 
 
 def run(args) -> int:
@@ -75,8 +101,9 @@ def run(args) -> int:
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
+    options = branch_options(args, lo, hi)
     check_output_args(args)
-    branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase)
+    branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase, options=options)
     record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
     write_json(record, args.json)
     if args.csv:
@@ -100,7 +127,7 @@ def run(args) -> int:
             f"l1 = {hopf['lyapunov_coefficient']:.6g} ({hopf['criticality']})"
         )
         table = Table(
-            title=f"Special points ({len(branch)} branch points; {branch.termination})",
+            title=f"Special points ({len(branch)} branch points; {record['termination']})",
             box=box.SIMPLE_HEAD,
             padding=(0, 1),
             pad_edge=False,

@@ -1,10 +1,14 @@
-"""Argument helpers shared by the sub-commands: model and oscillator options, output files."""
+"""Argument helpers shared by the sub-commands: model and oscillator options, continuation steps,
+negative values, output files."""
 
 import argparse
+import math
+import re
 import sys
 import textwrap
 
 from ..outputs import STDOUT, check_distinct, check_output, json_text, write_text
+from ..results import Status
 from ..wingrock.defaults import MODEL_NAMES, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..wingrock.ranges import PARAMETER_RANGES, check_parameter
 
@@ -17,6 +21,22 @@ def command_help(description: str, example: str) -> dict:
         "epilog": f"example:\n  {example}",
         "formatter_class": argparse.RawDescriptionHelpFormatter,
     }
+
+
+# A value that starts with "-" but is a number, range or list ("-1:0.5", "-1,0", "-1e-3", "-inf"):
+# argparse reads any other such word as an unknown option ("expected one argument").
+NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def accept_negative_values(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Let every option of ``parser`` take a value written with a leading minus sign
+    (``--range -1:0.5``, ``--x0 -1,0``, ``--alpha-min -1e-3``), as it takes ``--omega -1``.
+
+    argparse classifies a word as an option unless it matches its negative-number pattern, which
+    covers only plain decimals; no option of this CLI starts with a digit after one dash, so the
+    broader pattern cannot hide an option."""
+    parser._negative_number_matcher = NEGATIVE_VALUE
+    return parser
 
 
 def add_model_args(parser: argparse.ArgumentParser, default_model: str = "augmented") -> None:
@@ -35,6 +55,97 @@ def range_help(name: str) -> str:
 def oscillator_values(args) -> tuple[float, float, float]:
     """(ω, δ, ε) from parsed arguments, validated (one-line ValueError on bad input)."""
     return tuple(check_parameter(name, getattr(args, name)) for name in ("omega", "delta", "eps"))
+
+
+# The continuation-step flags, each a field of ContinuationOptions (ds, ds_min, ds_max in the
+# norm of the continued unknowns, newton_tol on the max-norm of a Newton update).
+MAX_POINTS_RANGE = (2, 100_000)  # a buffer of this many points per branch is allocated up front
+NEWTON_TOL_RANGE = (
+    1e-14,
+    1e-6,
+)  # float64 resolves 1e-14 on O(1) unknowns; looser gives no special point worth locating
+
+
+def add_step_args(parser: argparse.ArgumentParser, what: str, defaults: str) -> None:
+    """``--max-points``, ``--ds``, ``--ds-min``, ``--ds-max`` and ``--newton-tol`` for the
+    continuation of ``what``; ``defaults`` says what they are when not given."""
+    low, high = MAX_POINTS_RANGE
+    parser.add_argument("--max-points", metavar="N", help=f"most points of {what}, an integer in [{low}, {high}]")
+    parser.add_argument("--ds", metavar="DS", help=f"first step of {what}, in [--ds-min, --ds-max]")
+    parser.add_argument("--ds-min", metavar="DS", help="smallest step (> 0): a step halved below it ends the branch")
+    parser.add_argument("--ds-max", metavar="DS", help=f"largest step (> 0, at least --ds-min); {defaults}")
+    low, high = NEWTON_TOL_RANGE
+    parser.add_argument(
+        "--newton-tol",
+        metavar="TOL",
+        help=f"Newton tolerance on the max-norm of an update and of the residual, in [{low:g}, {high:g}] "
+        "(default 1e-10)",
+    )
+
+
+def step_settings(args, defaults: dict) -> dict:
+    """The :class:`~wingrock_jax.continuation.ContinuationOptions` settings ``max_points``,
+    ``ds``, ``ds_min``, ``ds_max``, ``newton_tol`` from the step flags of ``args`` over
+    ``defaults`` (a dict of those that are not fields' defaults: ``ds``, ``ds_min``, ``ds_max``
+    at least), checked with one-line ``ValueError`` naming the flag and its range.
+
+    A step limit that is not given follows those that are: ``--ds 0.2`` alone raises the default
+    ``ds_max`` to 0.2, ``--ds-max 1e-3`` alone lowers the default ``ds`` to it; limits given
+    together must be ordered."""
+    given = {}
+    if getattr(args, "max_points", None) is not None:
+        low, high = MAX_POINTS_RANGE
+        text = str(args.max_points).strip()
+        if not (text.isdigit() and low <= int(text) <= high):
+            raise ValueError(f"--max-points must be an integer in [{low}, {high}], got {args.max_points!r}")
+        given["max_points"] = int(text)
+    for key in ("ds", "ds_min", "ds_max"):
+        value = getattr(args, key, None)
+        if value is not None:
+            flag = "--" + key.replace("_", "-")
+            number = float("nan")
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                pass
+            if not (math.isfinite(number) and number > 0):
+                raise ValueError(f"{flag} must be a finite number > 0, got {value!r}")
+            given[key] = number
+    if getattr(args, "newton_tol", None) is not None:
+        low, high = NEWTON_TOL_RANGE
+        try:
+            tol = float(args.newton_tol)
+        except (TypeError, ValueError):
+            tol = float("nan")
+        if not low <= tol <= high:
+            raise ValueError(f"--newton-tol must be a number in [{low:g}, {high:g}], got {args.newton_tol!r}")
+        given["newton_tol"] = tol
+    if "ds_min" in given and "ds_max" in given and given["ds_min"] > given["ds_max"]:
+        raise ValueError(f"--ds-min must be <= --ds-max, got {given['ds_min']:g} > {given['ds_max']:g}")
+    settings = {**defaults, **given}
+    lo_key, hi_key = ("ds_min", "ds_max")
+    if "ds" in given:  # the limits not given make room for the step given
+        for key, inside in ((lo_key, given["ds"] >= settings[lo_key]), (hi_key, given["ds"] <= settings[hi_key])):
+            if not inside:
+                if key in given:
+                    raise ValueError(
+                        f"--ds must lie in [--ds-min, --ds-max] = [{settings[lo_key]:g}, {settings[hi_key]:g}], "
+                        f"got {given['ds']:g}"
+                    )
+                settings[key] = given["ds"]
+    else:
+        if settings[lo_key] > settings[hi_key]:  # one limit given past the other's default
+            settings[hi_key if lo_key in given else lo_key] = settings[lo_key if lo_key in given else hi_key]
+        settings["ds"] = min(max(settings["ds"], settings[lo_key]), settings[hi_key])
+    return settings
+
+
+def max_points_note(termination: str, count: int) -> str:
+    """``termination``, and when it is the point limit, how many points were used and the flag
+    that raises it ("maximum number of points reached (400 points; raise --max-points)")."""
+    if termination == Status.MAX_POINTS.message:
+        return f"{termination} ({count} points; raise --max-points)"
+    return termination
 
 
 OUTPUT_KINDS = {"json": "json", "csv": "csv", "plot": "figure"}

@@ -7,19 +7,30 @@ located, and the cycles born at each are continued until the range ends, the per
 ``--sweep`` runs every member of a grid of parameter sets as one vmapped batch.
 """
 
+import contextlib
 import functools
 import hashlib
 import itertools
 import math
 import sys
+import traceback
 from pathlib import Path
 
 from ..outputs import check_distinct, check_output
+from ..results import Status
 from ..validation import as_number, parse_list_or_range
-from .common import add_json_arg, command_help, write_json
+from .common import (
+    add_json_arg,
+    add_step_args,
+    command_help,
+    max_points_note,
+    step_settings,
+    write_json,
+)
 
 MAX_MEMBERS = 1024  # parameter sets per --sweep grid (each one whole equilibrium and cycle branch)
 MAX_PROBE_STATES = 64  # largest state dimension tried when --x0 is not given
+MAX_RANGE = 1e15  # largest |LO|, |HI| of --range
 MAX_SWITCH_DEPTH = 8  # levels of --switch (a period-doubling cascade doubles the period at each)
 
 
@@ -42,7 +53,7 @@ def register(subparsers) -> None:
         "--range",
         required=True,
         metavar="LO:HI",
-        help="the parameter range, LO < HI (write --range=-1:0.5 when LO is negative)",
+        help="the parameter range, LO < HI (--range -1:0.5 and --range=-1:0.5 alike)",
     )
     parser.add_argument(
         "--param",
@@ -86,6 +97,12 @@ def register(subparsers) -> None:
         f"leaving every branch point and period doubling, DEPTH levels deep (0 to {MAX_SWITCH_DEPTH}); "
         f"in the JSON each branch records its parent and the point it came from",
     )
+    add_step_args(
+        parser,
+        "each cycle branch",
+        "defaults: 300 points, ds = min(0.01, width/100), ds_min = 1e-7, ds_max = min(0.05, width/20) of "
+        "the range's width (the equilibria take steps of their own, 1/200 to 1/20 of it)",
+    )
     add_json_arg(parser)
     parser.add_argument(
         "--plot",
@@ -104,7 +121,39 @@ def parse_range(text: str) -> tuple[float, float]:
     lo, hi = (as_number("--range LO/HI", p) for p in parts)
     if not lo < hi:
         raise ValueError(f"--range must have LO < HI (a non-empty range), got {text!r}")
+    if max(abs(lo), abs(hi)) > MAX_RANGE:
+        raise ValueError(
+            f"--range LO and HI must lie in [{-MAX_RANGE:g}, {MAX_RANGE:g}] (beyond, float64 resolves the "
+            f"parameter to worse than 0.1: rescale it), got {text!r}"
+        )
     return lo, hi
+
+
+def step_options(args, lo: float, hi: float) -> dict:
+    """The cycles' continuation settings (:func:`~wingrock_jax.field_sweep.cycle_options` over
+    the range, then the step flags: :func:`~wingrock_jax.commands.common.step_settings`); a
+    range narrower than the step limits allow is refused naming ``--range``."""
+    from ..continuation import ContinuationOptions
+
+    width = hi - lo
+    defaults = cycle_defaults(lo, hi)
+    settings = step_settings(args, defaults)
+    ds_min = defaults["ds_min"] if args.ds_min is None else settings["ds_min"]
+    if width / 20 < ds_min:
+        flag = "the default --ds-min" if args.ds_min is None else "--ds-min"
+        raise ValueError(
+            f"--range {args.range} is too narrow for the step limits: its width {width:g} must be at least "
+            f"20 × the smallest step ({flag} {ds_min:g}), {20 * ds_min:g}; widen --range or lower --ds-min"
+        )
+    ContinuationOptions(**settings)  # the same checks the pipeline makes, already passed by the flags
+    return settings
+
+
+def cycle_defaults(lo: float, hi: float) -> dict:
+    """The default continuation settings of the cycles over [lo, hi], as a dict."""
+    from ..field_sweep import cycle_settings
+
+    return cycle_settings(lo, hi)
 
 
 def parse_assignment(option: str, text: str) -> tuple[str, str]:
@@ -125,6 +174,8 @@ def parse_inputs(args) -> dict:
     params = {}
     for text in args.param:
         name, value = parse_assignment("--param", text)
+        if name in params:
+            raise ValueError(f"--param {name} is given twice: give each parameter once")
         params[name] = as_number(f"--param {name}", value)
     axes = {}
     for text in args.sweep:
@@ -155,6 +206,7 @@ def parse_inputs(args) -> dict:
         if not text.isdigit() or not 0 <= int(text) <= MAX_SWITCH_DEPTH:
             raise ValueError(f"--switch must be an integer DEPTH from 0 to {MAX_SWITCH_DEPTH}, got {args.switch!r}")
         switch = int(text)
+    steps = step_options(args, lo, hi)
     outputs = {f"--{k}": getattr(args, k) for k in ("json", "plot") if getattr(args, k) is not None}
     for option, target in outputs.items():
         check_output(option, target, "json" if option == "--json" else "figure", allow_stdout=option == "--json")
@@ -168,18 +220,21 @@ def parse_inputs(args) -> dict:
         "x0": x0,
         "max_period": max_period,
         "switch": switch,
+        "steps": steps,
     }
 
 
 def load_field(path: str, func: str):
     """The function ``func`` of the Python file ``path`` (imported as a module; a file imported
     before and not changed since is not imported again, so that the same function, and with it
-    the programs compiled for it, serve every call of :func:`run` in one process)."""
+    the programs compiled for it, serve every call of :func:`run` in one process). What the file
+    prints while it is imported goes to stderr."""
     try:
         key = (str(Path(path).resolve()), hashlib.sha256(Path(path).read_bytes()).hexdigest())
     except OSError:
         key = (path, None)  # not a readable file: the import says why
-    module = _module(path, *key)
+    with contextlib.redirect_stdout(sys.stderr):
+        module = _module(path, *key)
     field = getattr(module, func, None)
     if not callable(field):
         raise ValueError(f"FILE.py:FUNC: {path!r} defines no function {func!r}")
@@ -198,22 +253,54 @@ def _module(path: str, resolved: str, digest):
     module = importlib.util.module_from_spec(spec)
     try:
         spec.loader.exec_module(module)
-    except Exception as err:  # the user's file: any error is bad input
-        raise ValueError(f"FILE.py:FUNC: importing {path!r} failed: {type(err).__name__}: {err}") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as err:  # the user's file: any error, SystemExit included, is bad input
+        raise ValueError(f"FILE.py:FUNC: importing {_where(err, path)} failed: {_described(err)}") from None
     return module
 
 
+def _where(err: BaseException, path: str, field=None) -> str:
+    """``"FILE.py:LINE"``: the last line of the user's file ``path`` in the traceback of ``err``
+    (else the line where ``field`` is defined, else the file alone)."""
+    target = Path(path).resolve()
+    line = None
+    for frame in traceback.extract_tb(err.__traceback__):
+        try:
+            if Path(frame.filename).resolve() == target:
+                line = frame.lineno
+        except OSError:
+            continue
+    if line is None and field is not None:
+        line = getattr(getattr(field, "__code__", None), "co_firstlineno", None)
+    return f"{Path(path).name}:{line}" if line is not None else Path(path).name
+
+
+def _described(err: BaseException) -> str:
+    """``"Type: first line of its message"`` (``SystemExit: 3``)."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    return f"{type(err).__name__}: {lines[0]}" if lines else type(err).__name__
+
+
 class _Recording(dict):
-    """A parameter dict that records the keys read from it; iterating over it (``**p``,
-    ``p.items()``) reads them all."""
+    """A parameter dict that records the keys read from it and those it did not hold; iterating
+    over it (``**p``, ``p.items()``) reads them all."""
 
     def __init__(self, values):
         super().__init__(values)
         self.read = set()
+        self.missing = []
 
     def __getitem__(self, key):
         self.read.add(key)
-        return super().__getitem__(key)
+        try:
+            return super().__getitem__(key)
+        except KeyError:
+            self.missing.append(key)
+            raise
+
+    def __getattr__(self, name):  # p.mu: the field treats p as an object
+        raise AttributeError(f"p is a dict of the parameters: read p[{name!r}], not p.{name}")
 
     def get(self, key, default=None):
         self.read.add(key)
@@ -236,66 +323,133 @@ class _Recording(dict):
         return super().values()
 
 
-class _MissingKey(ValueError):
+class _FieldError(ValueError):
+    """The user's field raised, or returned something that is not a state's derivative."""
+
+
+class _MissingKey(_FieldError):
     """The field read a parameter that is not given."""
 
 
-def _call(field, name, x, params):
-    """``field(x, params)`` as a NumPy array, and the keys it read; a missing key is bad input."""
-    import numpy as np
+class _Raised(_FieldError):
+    """The field raised an exception of its own (the message shows it, with its line)."""
 
+
+def _call(field, name, path, x, params):
+    """``field(x, params)`` and the keys it read. A missing key is blamed on ``--param`` only when
+    it is a parameter name the user could give (a string that is an identifier, looked up in p);
+    any other exception is the field's own, shown with its line in ``path``."""
     p = _Recording(params)
     try:
         out = field(x, p)
-    except KeyError as err:
-        raise _MissingKey(
-            f"{name} reads p[{err.args[0]!r}], which is not given: add --param {err.args[0]}=VALUE"
-        ) from None
-    return np.asarray(out), p.read
+    except KeyboardInterrupt:
+        raise
+    except BaseException as err:
+        key = err.args[0] if isinstance(err, KeyError) and err.args else None
+        if key is not None and any(key is k or key == k for k in p.missing):
+            if isinstance(key, str) and key.isidentifier():
+                raise _MissingKey(f"{name} reads p[{key!r}], which is not given: add --param {key}=VALUE") from None
+            raise _FieldError(
+                f"{_where(err, path, field)}: {name} reads p[{key!r}], but p holds the parameters by name "
+                f"(--param NAME=VALUE, --parameter NAME): its keys are strings such as {sorted(params)[0]!r}"
+            ) from None
+        raise _Raised(f"{_where(err, path, field)}: {name} raised {_described(err)}") from None
+    return out, p.read
 
 
-def probe_field(field, name: str, x0, params: dict):
-    """The state guess (n,) and a check of the field on it: it must run, return finite values
-    of the state's shape, and read every given parameter (one-line ValueErrors)."""
+def _check_output(out, name: str, shape: tuple | None, source: str) -> None:
+    """A one-line error unless ``out`` is a real floating-point array of ``shape`` (None: not yet
+    known, only the type is checked); ``source`` says where that shape comes from (the flag that
+    sets it)."""
+    import numpy as np
+
+    expected = f"a real floating-point array of the state's shape {shape or '(n,)'} ({source})"
+    if not hasattr(out, "shape") or not hasattr(out, "dtype"):
+        raise _FieldError(
+            f"{name} returned a {type(out).__name__}; it must return {expected}: build it with jnp.stack or jnp.array"
+        )
+    if not np.issubdtype(np.dtype(out.dtype), np.floating):
+        raise _FieldError(f"{name} returned an array of dtype {np.dtype(out.dtype).name}; it must return {expected}")
+    if shape is not None and tuple(out.shape) != shape:
+        hint = ""
+        if source == "the length of --x0" and len(out.shape) == 1:
+            hint = f": give --x0 with {out.shape[0]} values"
+        raise _FieldError(f"{name} returned shape {tuple(out.shape)}; it must return {expected}{hint}")
+
+
+def probe_field(field, name: str, x0, params: dict, path: str = "FILE.py"):
+    """The state guess (n,) and a check of the field on it: it must take (x, p), run, return
+    finite real values of the state's shape, be traceable and differentiable by JAX, and read
+    every given parameter (one-line ValueErrors naming the field's file and line, or the flag).
+    What the field prints goes to stderr."""
+    with contextlib.redirect_stdout(sys.stderr):
+        return _probe(field, name, x0, params, path)
+
+
+def _probe(field, name, x0, params, path):
+    import inspect
+
+    import jax
     import jax.numpy as jnp
     import numpy as np
 
+    try:
+        inspect.signature(field).bind(None, None)
+    except TypeError:
+        raise _FieldError(
+            f"{_where(TypeError(), path, field)}: {name}{inspect.signature(field)} must take two arguments, "
+            "(x, p): the state array and a dict of the parameters"
+        ) from None
+    except ValueError:  # a builtin without a signature: its call says what is wrong
+        pass
+    source = "the length of --x0"
     if x0 is None:  # the smallest zero state the field accepts and maps to its own shape
+        source = "found by calling it on zero states; give --x0 to set it"
+        own = None  # the field's own error at the largest size tried
         for n in range(1, MAX_PROBE_STATES + 1):
             try:
-                out, _ = _call(field, name, jnp.zeros(n), params)
-            except _MissingKey:
-                raise
-            except Exception:
+                out, _ = _call(field, name, path, jnp.zeros(n), params)
+            except _Raised as err:
+                own = err
                 continue
-            if out.shape == (n,):
+            if not hasattr(out, "shape"):  # a list or a number: wrong whatever the state's size
+                _check_output(out, name, None, source)
+            if tuple(out.shape) == (n,):
                 x0 = [0.0] * n
                 break
         else:
+            if own is not None:
+                raise ValueError(f"{own} (on zero states of size 1 to {MAX_PROBE_STATES}; give --x0)")
             raise ValueError(
                 f"{name} does not return a state-shaped array for any zero state of size 1 to "
                 f"{MAX_PROBE_STATES}: give --x0"
             )
     x = jnp.asarray(x0, dtype=jnp.float64)
-    try:
-        out, read = _call(field, name, x, params)
-    except _MissingKey:
-        raise
-    except Exception as err:
-        raise ValueError(f"{name} failed on x0 = {list(x0)}: {type(err).__name__}: {err}") from None
-    if out.shape != x.shape:
-        raise ValueError(f"{name} must return an array of the state's shape {tuple(x.shape)}, got shape {out.shape}")
-    if not np.all(np.isfinite(out)):
+    out, read = _call(field, name, path, x, params)
+    _check_output(out, name, tuple(x.shape), source)
+    if not np.all(np.isfinite(np.asarray(out))):
         raise ValueError(f"{name} returned non-finite values at x0 = {list(x0)}")
+    traced = {k: jnp.asarray(v, dtype=jnp.float64) for k, v in params.items()}
     try:  # the pipeline traces it: NumPy calls or Python branches on the state fail there
-        import jax
-
-        jax.eval_shape(field, x, {k: jnp.asarray(v, dtype=jnp.float64) for k, v in params.items()})
+        shape = jax.eval_shape(field, x, traced)
     except Exception as err:
-        first = str(err).strip().splitlines()[0] if str(err).strip() else ""
         raise ValueError(
-            f"{name} cannot be traced by JAX (write it with jax.numpy, no Python branches on x or p): "
-            f"{type(err).__name__}: {first}"
+            f"{_where(err, path, field)}: {name} cannot be traced by JAX (write it with jax.numpy, no Python "
+            f"branches on x or p): {_described(err)}"
+        ) from None
+    _check_output(shape, name, tuple(x.shape), source)
+    try:  # the pipeline differentiates it (Jacobians, Floquet multipliers) and batches it (vmap)
+        jax.eval_shape(jax.vmap(lambda y: jax.jvp(lambda v: field(v, traced), (y,), (y,))), x[None])
+    except Exception as err:
+        if "callback" in str(err).lower():
+            raise ValueError(
+                f"{_where(err, path, field)}: {name} calls jax.pure_callback (or another host callback), "
+                "which JAX cannot differentiate or batch: write the field in jax.numpy, or give the callback "
+                "a jax.custom_jvp and a vmap_method"
+            ) from None
+        raise ValueError(
+            f"{_where(err, path, field)}: {name} cannot be differentiated and batched by JAX (jax.jvp, "
+            f"jax.vmap): {_described(err)}"
         ) from None
     unknown = sorted(set(params) - read)
     if unknown:
@@ -362,7 +516,7 @@ def periodic_record(branch, i: int) -> dict:
         "max_trivial_multiplier_error": _finite(branch.trivial_multiplier_error.max()),
         "max_integration_error": _finite(np.nanmax(branch.metadata["integration_error"])),
         "unconfirmed": branch.metadata["unconfirmed"],
-        "termination": branch.termination,
+        "termination": max_points_note(branch.termination, len(branch)),
     }
 
 
@@ -383,6 +537,63 @@ def document(results, parameter: str, swept: bool) -> dict:
     if swept:
         return {"parameter": parameter, "members": members}
     return {"parameter": parameter, **members[0]}
+
+
+def _ended_complete(termination: str) -> bool:
+    """Whether a branch that ended so covered what it was asked to: its range, the period bound
+    (``--max-period``), or a return to its Hopf point."""
+    from ..cycle_branches import RETURNED
+
+    ends = (Status.PARAMETER_BOUND.message, Status.PERIOD_BOUND.message, Status.RETURNED.message, RETURNED)
+    return termination.startswith(ends)
+
+
+def incomplete_branches(members: list[dict]) -> list[dict]:
+    """Every branch of the member records that ended before its range: ``{"member", "branch"
+    ("equilibrium" or "periodic"), "index" (in the member's ``periodic``; None for the
+    equilibrium), "param" (where it ended; None if it never started), "termination"}``."""
+    out = []
+    for m, record in enumerate(members):
+        eq = record["equilibrium"]
+        if not _ended_complete(eq["termination"]):
+            out.append(
+                {"member": m, "branch": "equilibrium", "index": None, "param": None, "termination": eq["termination"]}
+            )
+        for k, rec in enumerate(record["periodic"]):
+            if not _ended_complete(rec["termination"]):
+                end = rec["points"][-1]["param"] if rec["points"] else None
+                out.append(
+                    {"member": m, "branch": "periodic", "index": k, "param": end, "termination": rec["termination"]}
+                )
+    return out
+
+
+def no_cycles(members: list[dict], lam_range, asked: bool) -> str | None:
+    """Why no cycle was computed, when cycles were asked for and none was; else None.
+
+    Cycles are asked for when a Hopf point was located (``continue`` follows the cycles born at
+    each) or when ``--max-period`` or ``--switch`` was given. Computed: any cycle branch with a
+    point, in any member."""
+    located = [rec for record in members for rec in record["periodic"]]
+    if any(rec["points"] for rec in located) or not (asked or located):
+        return None
+    if not located:
+        lo, hi = lam_range
+        ends = sorted({record["equilibrium"]["termination"] for record in members})
+        return f"no Hopf point in [{lo:g}, {hi:g}] (the equilibrium branch: {'; '.join(ends)})"
+    ends = sorted({rec["termination"] for rec in located})
+    return f"no cycle branch started from {len(located)} Hopf point(s): {'; '.join(ends)}"
+
+
+def summarise(doc: dict, lam_range, asked: bool) -> str | None:
+    """Add the top-level ``"complete"``, ``"incomplete"`` (:func:`incomplete_branches`) and
+    ``"no_cycles"`` (:func:`no_cycles`) to the document ``doc``; returns ``"no_cycles"``."""
+    members = doc.get("members", [doc])
+    incomplete = incomplete_branches(members)
+    doc["complete"] = not incomplete
+    doc["incomplete"] = incomplete
+    doc["no_cycles"] = no_cycles(members, lam_range, asked)
+    return doc["no_cycles"]
 
 
 def figure(results, parameter: str, lam_range, title: str):
@@ -421,21 +632,26 @@ def figure(results, parameter: str, lam_range, title: str):
 
 def run(args) -> int:
     inputs = parse_inputs(args)
-    field = load_field(inputs["path"], inputs["func"])
     name, parameter, (lo, hi) = inputs["func"], args.parameter, inputs["range"]
-    first = {**inputs["params"], **{k: v[0] for k, v in inputs["axes"].items()}}
-    x0 = probe_field(field, name, inputs["x0"], {**first, parameter: lo})
-    from ..field_sweep import field_pipeline, field_sweep
+    with contextlib.redirect_stdout(sys.stderr):  # the field prints when it is traced: never into --json -
+        field = load_field(inputs["path"], inputs["func"])
+        first = {**inputs["params"], **{k: v[0] for k, v in inputs["axes"].items()}}
+        x0 = probe_field(field, name, inputs["x0"], {**first, parameter: lo}, inputs["path"])
+        from ..continuation import ContinuationOptions
+        from ..field_sweep import field_pipeline, field_sweep
 
-    grid = [dict(zip(inputs["axes"], combo)) for combo in itertools.product(*inputs["axes"].values())] or [{}]
-    members = [{**inputs["params"], **g, parameter: lo} for g in grid]
-    pipeline = field_pipeline(field, len(x0), parameter, lo, hi, phase=args.phase)
-    results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
-    doc = document(results, parameter, bool(inputs["axes"]))
-    if inputs["switch"] is not None:
-        switched = _switch(pipeline, results, inputs["switch"], inputs["max_period"])
-        for record, trees in zip(doc.get("members", [doc]), switched):
-            record["periodic"] = switched_records(trees)
+        grid = [dict(zip(inputs["axes"], combo)) for combo in itertools.product(*inputs["axes"].values())] or [{}]
+        members = [{**inputs["params"], **g, parameter: lo} for g in grid]
+        options = ContinuationOptions(**inputs["steps"])
+        pipeline = field_pipeline(field, len(x0), parameter, lo, hi, phase=args.phase, options=options)
+        results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
+        doc = document(results, parameter, bool(inputs["axes"]))
+        if inputs["switch"] is not None:
+            switched = _switch(pipeline, results, inputs["switch"], inputs["max_period"])
+            for record, trees in zip(doc.get("members", [doc]), switched):
+                record["periodic"] = switched_records(trees)
+    asked = inputs["switch"] is not None or math.isfinite(inputs["max_period"])
+    why_none = summarise(doc, (lo, hi), asked)
     write_json(doc, args.json)
     if args.plot:
         from ..outputs import save_figure
@@ -450,6 +666,9 @@ def run(args) -> int:
             f"wingrock continue: failed: no equilibrium converged from x0 = {list(x0)} at {parameter} = {lo:g}",
             file=sys.stderr,
         )
+        return 1
+    if why_none is not None:
+        print(f"wingrock continue: no cycles: {why_none}", file=sys.stderr)
         return 1
     return 0
 
@@ -480,7 +699,8 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
             )
             for sp in b.special_points if b is not None else ():
                 table.add_row(label, sp.kind, f"{sp.lam:.9g}", f"{sp.period:.9g}", sp.status)
-            table.add_row(label, "end", "", "", b.termination if b is not None else "no start")
+            end = max_points_note(b.termination, len(b)) if b is not None else "no start"
+            table.add_row(label, "end", "", "", end)
     console().print(table)
     if len(results) > 40:
         console().print(f"... {len(results) - 40} more parameter sets (use --json for all)")
