@@ -113,7 +113,7 @@ BAUTIN = ["user_fields.py:moving_bautin", "--parameter", "mu", "--range=0:1"]
         (["user_fields.py:nothing", "--parameter", "mu", "--range=0:1"], "defines no function 'nothing'"),
         (
             ["user_fields.py:wrong_shape", "--parameter", "mu", "--range=0:1", "--x0", "0,0"],
-            "state's shape (2,), got shape (3,)",
+            "returned shape (3,); it must return a real floating-point array of the state's shape (2,)",
         ),
         (["user_fields.py:with_numpy", "--parameter", "mu", "--range=0:1", "--x0", "1,1"], "cannot be traced by JAX"),
         (["user_fields.py:not_finite", "--parameter", "mu", "--range=0:1", "--x0", "1,1"], "non-finite"),
@@ -269,15 +269,15 @@ def test_step_flags_are_runtime_values(swept, tmp_path, capsys):
 
 
 def test_no_hopf_point_when_cycles_were_asked_for_exits_1(swept, tmp_path, capsys):
-    """--max-period asks for cycles; over [0.1, 0.5] there is no Hopf point (the same program: the
+    """--max-period asks for cycles; over [−1, −0.5] there is no Hopf point (the same program: the
     range is a runtime value): exit 1, "no cycles: ..." on stderr, and the JSON says why."""
     out = tmp_path / "none.json"
     argv = _swept_argv(out)
-    argv[argv.index("-1:0.5")] = "0.1:0.5"
+    argv[argv.index("-1:0.5")] = "-1:-0.5"
     assert main(argv) == 1
     err = capsys.readouterr().err.strip()
     assert err == (
-        "wingrock continue: no cycles: no Hopf point in [0.1, 0.5] (the equilibrium branch: parameter bound reached)"
+        "wingrock continue: no cycles: no Hopf point in [-1, -0.5] (the equilibrium branch: parameter bound reached)"
     )
     record = json.loads(out.read_text())
     assert record["no_cycles"] == err.split("no cycles: ")[1]

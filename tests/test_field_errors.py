@@ -38,7 +38,7 @@ def one_line_error(capsys, argv, code=2):
         ("returns_list", [], ["returns_list returned a list", "real floating-point array", "--x0"]),
         ("returns_complex", ["--x0", "0,0"], ["dtype complex128", "shape (2,)", "the length of --x0"]),
         ("table_lookup", ["--x0", "0,0"], ["bad_fields.py:36:", "KeyError: 'missing_table_entry'"]),
-        ("reads_index", ["--x0", "0,0"], ["bad_fields.py:40:", "reads p[0]", "keys are strings"]),
+        ("reads_index", ["--x0", "0,0"], ["bad_fields.py:40:", "reads p[0]", "its keys are the strings 'mu'"]),
         ("with_callback", ["--x0", "1,1"], ["bad_fields.py:44:", "jax.pure_callback", "jax.custom_jvp"]),
         ("noisy_bautin", ["--param", "a=1", "--x0", "0"], ["returned shape (2,)", "--x0 with 2 values"]),
     ],
@@ -223,20 +223,22 @@ def test_field_sweep_names_a_missing_key_and_a_wrong_x0():
 
 
 def test_a_wide_range_finds_its_hopf_point_and_prints_go_to_stderr(capfd, monkeypatch):
-    """μ over [−1e10, 1e10]: the equilibria's Newton tolerance follows the range's size
-    and its step guard follow the range's size (field_sweep.range_settings), so the Hopf point at μ = 0 is found; the field prints at
+    """μ over [−1e10, 1e10]: the equilibria's Newton tolerance and step guard follow the range's
+    size (field_sweep.range_settings), so the Hopf point at μ = 0 is found; the field prints at
     import and whenever it is traced, all of it on stderr, and --json - stays valid JSON."""
     monkeypatch.chdir(HERE)
     argv = ["continue", "bad_fields.py:noisy_bautin", "--parameter", "mu", "--range=-1e10:1e10", "--param", "a=-1"]
-    assert main([*argv, "--max-period", "8", "--json", "-"]) == 0
+    assert main([*argv, "--json", "-"]) == 0
     out, err = capfd.readouterr()
     record = json.loads(out)
     assert "noisy_bautin: called" in err
     (hopf,) = record["hopf"]
     assert hopf["param"] == pytest.approx(0.0, abs=1e-9) and hopf["frequency"] == pytest.approx(1.0, rel=1e-9)
-    (branch,) = record["periodic"]  # supercritical (a < 0): r² = ρ with ρ² + ρ = μ, the period stays 2π
-    assert branch["termination"].startswith(("period bound reached", "parameter bound reached", "maximum"))
+    # supercritical (a < 0): cycles of radius² ρ with ρ² + ρ = μ; the amplitude is the largest of
+    # 256 samples of a component, within 1 − cos(π/256) = 7.5e-5 of the radius
+    (branch,) = record["periodic"]
+    assert branch["termination"] == "maximum number of points reached (300 points; raise --max-points)"
     mu = np.array([p["param"] for p in branch["points"]])
     rho = np.array([p["amplitude"] for p in branch["points"]]) ** 2
-    assert mu == pytest.approx(rho**2 + rho, abs=1e-8)
+    assert mu[-1] > 1.0 and mu == pytest.approx(rho**2 + rho, rel=3e-4)
     assert record["no_cycles"] is None and record["equilibrium"]["termination"] == "parameter bound reached"

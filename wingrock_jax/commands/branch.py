@@ -4,6 +4,7 @@ import math
 
 from ..wingrock.ranges import check_alpha_window
 from .common import (
+    WING_ROCK_STEPS,
     add_json_arg,
     add_model_args,
     add_step_args,
@@ -11,7 +12,7 @@ from .common import (
     command_help,
     max_points_note,
     oscillator_values,
-    step_settings,
+    wing_rock_options,
     write_json,
 )
 
@@ -45,11 +46,7 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json"
     )
-    add_step_args(
-        parser,
-        "the branch",
-        "defaults: 400 points, ds = 0.01, ds_min = 1e-7, ds_max = 0.1 (α in deg, in the norm of z)",
-    )
+    add_step_args(parser, "the branch", WING_ROCK_STEPS)
     parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
@@ -80,17 +77,6 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
     return record
 
 
-def branch_options(args, lo: float, hi: float):
-    """The branch's continuation settings: :func:`~wingrock_jax.wingrock.problem.default_options`
-    over the α window [deg], with the step flags (:func:`~.common.step_settings`). Their floats
-    are inputs of the stored program, so new ones reuse it; a new ``--max-points`` builds another."""
-    from ..wingrock.problem import default_options
-
-    defaults = default_options(lo, hi)
-    settings = step_settings(args, {k: float(getattr(defaults, k)) for k in ("ds", "ds_min", "ds_max")})
-    return default_options(lo, hi, **settings)
-
-
 def run(args) -> int:
     from rich.table import Table
 
@@ -101,7 +87,7 @@ def run(args) -> int:
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
-    options = branch_options(args, lo, hi)
+    options = wing_rock_options(args, lo, hi)
     check_output_args(args)
     branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase, options=options)
     record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)

@@ -54,7 +54,7 @@ def range_help(name: str) -> str:
 
 def oscillator_values(args) -> tuple[float, float, float]:
     """(ω, δ, ε) from parsed arguments, validated (one-line ValueError on bad input)."""
-    return tuple(check_parameter(name, getattr(args, name)) for name in ("omega", "delta", "eps"))
+    return tuple(check_parameter(name, getattr(args, name), f"--{name}") for name in ("omega", "delta", "eps"))
 
 
 # The continuation-step flags, each a field of ContinuationOptions (ds, ds_min, ds_max in the
@@ -138,6 +138,21 @@ def step_settings(args, defaults: dict) -> dict:
             settings[hi_key if lo_key in given else lo_key] = settings[lo_key if lo_key in given else hi_key]
         settings["ds"] = min(max(settings["ds"], settings[lo_key]), settings[hi_key])
     return settings
+
+
+WING_ROCK_STEPS = "defaults: 400 points, ds = 0.01, ds_min = 1e-7, ds_max = 0.1 (α in deg, in the norm of z)"
+
+
+def wing_rock_options(args, lo: float, hi: float):
+    """A wing-rock branch's continuation settings over the α window [lo, hi] deg:
+    :func:`~wingrock_jax.wingrock.problem.default_options` with the step flags
+    (:func:`step_settings`). Their floats are inputs of the stored branch program, so new ones
+    reuse it; a new ``--max-points`` builds another."""
+    from ..wingrock.problem import default_options
+
+    defaults = default_options(lo, hi)
+    settings = step_settings(args, {k: float(getattr(defaults, k)) for k in ("ds", "ds_min", "ds_max")})
+    return default_options(lo, hi, **settings)
 
 
 def max_points_note(termination: str, count: int) -> str:

@@ -130,13 +130,14 @@ def parse_range(text: str) -> tuple[float, float]:
 
 
 def step_options(args, lo: float, hi: float) -> dict:
-    """The cycles' continuation settings (:func:`~wingrock_jax.field_sweep.cycle_options` over
+    """The cycles' continuation settings (:func:`~wingrock_jax.field_sweep.cycle_settings` over
     the range, then the step flags: :func:`~wingrock_jax.commands.common.step_settings`); a
     range narrower than the step limits allow is refused naming ``--range``."""
     from ..continuation import ContinuationOptions
+    from ..field_sweep import cycle_settings
 
     width = hi - lo
-    defaults = cycle_defaults(lo, hi)
+    defaults = cycle_settings(lo, hi)
     settings = step_settings(args, defaults)
     ds_min = defaults["ds_min"] if args.ds_min is None else settings["ds_min"]
     if width / 20 < ds_min:
@@ -147,13 +148,6 @@ def step_options(args, lo: float, hi: float) -> dict:
         )
     ContinuationOptions(**settings)  # the same checks the pipeline makes, already passed by the flags
     return settings
-
-
-def cycle_defaults(lo: float, hi: float) -> dict:
-    """The default continuation settings of the cycles over [lo, hi], as a dict."""
-    from ..field_sweep import cycle_settings
-
-    return cycle_settings(lo, hi)
 
 
 def parse_assignment(option: str, text: str) -> tuple[str, str]:
@@ -260,12 +254,12 @@ def _module(path: str, resolved: str, digest):
     return module
 
 
-def _where(err: BaseException, path: str, field=None) -> str:
+def _where(err: BaseException | None, path: str, field=None) -> str:
     """``"FILE.py:LINE"``: the last line of the user's file ``path`` in the traceback of ``err``
     (else the line where ``field`` is defined, else the file alone)."""
     target = Path(path).resolve()
     line = None
-    for frame in traceback.extract_tb(err.__traceback__):
+    for frame in traceback.extract_tb(err.__traceback__) if err is not None else ():
         try:
             if Path(frame.filename).resolve() == target:
                 line = frame.lineno
@@ -351,7 +345,7 @@ def _call(field, name, path, x, params):
                 raise _MissingKey(f"{name} reads p[{key!r}], which is not given: add --param {key}=VALUE") from None
             raise _FieldError(
                 f"{_where(err, path, field)}: {name} reads p[{key!r}], but p holds the parameters by name "
-                f"(--param NAME=VALUE, --parameter NAME): its keys are strings such as {sorted(params)[0]!r}"
+                f"(--param NAME=VALUE, --parameter NAME): its keys are the strings {', '.join(map(repr, sorted(params)))}"
             ) from None
         raise _Raised(f"{_where(err, path, field)}: {name} raised {_described(err)}") from None
     return out, p.read
@@ -397,7 +391,7 @@ def _probe(field, name, x0, params, path):
         inspect.signature(field).bind(None, None)
     except TypeError:
         raise _FieldError(
-            f"{_where(TypeError(), path, field)}: {name}{inspect.signature(field)} must take two arguments, "
+            f"{_where(None, path, field)}: {name}{inspect.signature(field)} must take two arguments, "
             "(x, p): the state array and a dict of the parameters"
         ) from None
     except ValueError:  # a builtin without a signature: its call says what is wrong

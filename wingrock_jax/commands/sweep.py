@@ -11,7 +11,16 @@ import math
 from ..validation import parse_list_or_range
 from ..wingrock.defaults import NOMINAL_DELTA, NOMINAL_EPS
 from ..wingrock.ranges import PARAMETER_RANGES, check_alpha_window, check_model_name
-from .common import add_json_arg, check_output_args, command_help, range_help, write_json
+from .common import (
+    WING_ROCK_STEPS,
+    add_json_arg,
+    add_step_args,
+    check_output_args,
+    command_help,
+    range_help,
+    wing_rock_options,
+    write_json,
+)
 
 MAX_RANGE_POINTS = 100_000
 # Parameter sets per sweep (the product of the axes); the command keeps only their records
@@ -78,6 +87,7 @@ def register(subparsers) -> None:
         help="CPU devices to split the batch over (default: one per core; "
         "not when XLA_FLAGS or JAX_NUM_CPU_DEVICES choose)",
     )
+    add_step_args(parser, "every branch", WING_ROCK_STEPS)
     add_json_arg(parser)
     parser.add_argument("--csv", metavar="FILE", help="write one row per parameter set as CSV")
     parser.add_argument("--plot", metavar="FILE", help="draw the design chart (hysteresis width, jump size, fold α)")
@@ -151,13 +161,17 @@ def run(args) -> int:
     omega, delta, eps = (parse_values(name, getattr(args, name)) for name in ("omega", "delta", "eps"))
     check_grid_size(omega, delta, eps)
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
+    options = wing_rock_options(args, lo, hi)
     check_output_args(args)
     from ..wingrock.sweep import grid, sweep_chunks
 
     w, d, e = grid(omega, delta, eps)
     to_stdout = args.json == "-"
     records = []  # only the records are kept: each chunk's branch buffers are dropped (flat memory)
-    for chunk in sweep_chunks(w, d, e, model=args.model, alpha_min_deg=lo, alpha_max_deg=hi, progress=not to_stdout):
+    chunks = sweep_chunks(
+        w, d, e, model=args.model, alpha_min_deg=lo, alpha_max_deg=hi, options=options, progress=not to_stdout
+    )
+    for chunk in chunks:
         records.extend(chunk.records(simulate_jumps=args.simulate_jumps))
     write_json(sweep_record(records, args.model), args.json)
     if args.csv:
