@@ -167,6 +167,8 @@ def test_step_flags_follow_one_another():
     assert steps("--ds-max", "1e-3") == {"ds": 1e-3, "ds_min": 1e-7, "ds_max": 1e-3}
     assert steps("--ds-min", "0.5") == {"ds": 0.5, "ds_min": 0.5, "ds_max": 0.5}
     assert steps("--max-points", "900", "--newton-tol", "1e-12") == {**defaults, "max_points": 900, "newton_tol": 1e-12}
+    with pytest.raises(ValueError, match=r"--ds must lie in \[--ds-min, --ds-max\] = \[0.3, 0.3\], got 0.2"):
+        steps("--ds", "0.2", "--ds-min", "0.3")
 
 
 def test_branch_refuses_bad_step_flags(capsys):

@@ -60,10 +60,8 @@ def oscillator_values(args) -> tuple[float, float, float]:
 # The continuation-step flags, each a field of ContinuationOptions (ds, ds_min, ds_max in the
 # norm of the continued unknowns, newton_tol on the max-norm of a Newton update).
 MAX_POINTS_RANGE = (2, 100_000)  # a buffer of this many points per branch is allocated up front
-NEWTON_TOL_RANGE = (
-    1e-14,
-    1e-6,
-)  # float64 resolves 1e-14 on O(1) unknowns; looser gives no special point worth locating
+# float64 resolves 1e-14 on unknowns of size 1; a looser tolerance than 1e-6 locates no special point worth the name
+NEWTON_TOL_RANGE = (1e-14, 1e-6)
 
 
 def add_step_args(parser: argparse.ArgumentParser, what: str, defaults: str) -> None:
@@ -83,11 +81,18 @@ def add_step_args(parser: argparse.ArgumentParser, what: str, defaults: str) -> 
     )
 
 
+def _float_or_nan(value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def step_settings(args, defaults: dict) -> dict:
     """The :class:`~wingrock_jax.continuation.ContinuationOptions` settings ``max_points``,
     ``ds``, ``ds_min``, ``ds_max``, ``newton_tol`` from the step flags of ``args`` over
-    ``defaults`` (a dict of those that are not fields' defaults: ``ds``, ``ds_min``, ``ds_max``
-    at least), checked with one-line ``ValueError`` naming the flag and its range.
+    ``defaults`` (a dict holding ``ds``, ``ds_min`` and ``ds_max`` at least), checked with
+    one-line ``ValueError`` naming the flag and its range.
 
     A step limit that is not given follows those that are: ``--ds 0.2`` alone raises the default
     ``ds_max`` to 0.2, ``--ds-max 1e-3`` alone lowers the default ``ds`` to it; limits given
@@ -102,41 +107,30 @@ def step_settings(args, defaults: dict) -> dict:
     for key in ("ds", "ds_min", "ds_max"):
         value = getattr(args, key, None)
         if value is not None:
-            flag = "--" + key.replace("_", "-")
-            number = float("nan")
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                pass
-            if not (math.isfinite(number) and number > 0):
-                raise ValueError(f"{flag} must be a finite number > 0, got {value!r}")
-            given[key] = number
+            given[key] = _float_or_nan(value)
+            if not (math.isfinite(given[key]) and given[key] > 0):
+                raise ValueError(f"--{key.replace('_', '-')} must be a finite number > 0, got {value!r}")
     if getattr(args, "newton_tol", None) is not None:
         low, high = NEWTON_TOL_RANGE
-        try:
-            tol = float(args.newton_tol)
-        except (TypeError, ValueError):
-            tol = float("nan")
-        if not low <= tol <= high:
+        given["newton_tol"] = _float_or_nan(args.newton_tol)
+        if not low <= given["newton_tol"] <= high:
             raise ValueError(f"--newton-tol must be a number in [{low:g}, {high:g}], got {args.newton_tol!r}")
-        given["newton_tol"] = tol
-    if "ds_min" in given and "ds_max" in given and given["ds_min"] > given["ds_max"]:
-        raise ValueError(f"--ds-min must be <= --ds-max, got {given['ds_min']:g} > {given['ds_max']:g}")
     settings = {**defaults, **given}
-    lo_key, hi_key = ("ds_min", "ds_max")
-    if "ds" in given:  # the limits not given make room for the step given
-        for key, inside in ((lo_key, given["ds"] >= settings[lo_key]), (hi_key, given["ds"] <= settings[hi_key])):
-            if not inside:
-                if key in given:
-                    raise ValueError(
-                        f"--ds must lie in [--ds-min, --ds-max] = [{settings[lo_key]:g}, {settings[hi_key]:g}], "
-                        f"got {given['ds']:g}"
-                    )
-                settings[key] = given["ds"]
-    else:
-        if settings[lo_key] > settings[hi_key]:  # one limit given past the other's default
-            settings[hi_key if lo_key in given else lo_key] = settings[lo_key if lo_key in given else hi_key]
-        settings["ds"] = min(max(settings["ds"], settings[lo_key]), settings[hi_key])
+    if "ds_min" in given and "ds_max" in given and settings["ds_min"] > settings["ds_max"]:
+        raise ValueError(f"--ds-min must be <= --ds-max, got {settings['ds_min']:g} > {settings['ds_max']:g}")
+    # the limits not given make room for the values given
+    pinned = [settings[k] for k in ("ds", "ds_min", "ds_max") if k in given]
+    if "ds_min" not in given:
+        settings["ds_min"] = min([settings["ds_min"], *pinned])
+    if "ds_max" not in given:
+        settings["ds_max"] = max([settings["ds_max"], *pinned])
+    if "ds" not in given:
+        settings["ds"] = min(max(settings["ds"], settings["ds_min"]), settings["ds_max"])
+    elif not settings["ds_min"] <= settings["ds"] <= settings["ds_max"]:
+        raise ValueError(
+            f"--ds must lie in [--ds-min, --ds-max] = [{settings['ds_min']:g}, {settings['ds_max']:g}], "
+            f"got {settings['ds']:g}"
+        )
     return settings
 
 
