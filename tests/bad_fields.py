@@ -1,7 +1,8 @@
 """Vector fields that are wrong in one way each, for the errors of ``wingrock continue``
 (tests/test_field_errors.py): every message must speak of the field, its line, or the flag.
 
-``noisy_bautin`` is right, but prints: at import and whenever it is called or traced.
+``noisy_bautin`` is right, but prints: at import and whenever it is called or traced; and it is
+defined only inside a disc of a given size.
 """
 
 import jax
@@ -46,8 +47,10 @@ def with_callback(x, p):
 
 
 def noisy_bautin(x, p):
-    """The Bautin normal form r' = r(μ + a r² − r⁴), θ' = 1: a Hopf point at μ = 0."""
+    """The Bautin normal form r' = r(μ + a r² − r⁴), θ' = 1 (a Hopf point at μ = 0), defined only
+    inside the disc r² < p["shell"] (NaN outside): with shell below the first small cycle's r²
+    (1e-6), no cycle can start from the Hopf point."""
     print("noisy_bautin: called")
     rho = x[0] ** 2 + x[1] ** 2
     g = p["mu"] + p["a"] * rho - rho**2
-    return jnp.stack([x[0] * g - x[1], x[1] * g + x[0]])
+    return jnp.where(rho < p["shell"], jnp.stack([x[0] * g - x[1], x[1] * g + x[0]]), jnp.nan)

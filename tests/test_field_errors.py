@@ -19,6 +19,12 @@ HERE = Path(__file__).parent
 RANGE = ["--parameter", "mu", "--range", "-1:0.5"]  # a negative LO after a space
 
 
+def line_of(text: str) -> str:
+    """``"bad_fields.py:N:"``, N the first line of tests/bad_fields.py holding ``text``."""
+    lines = (HERE / "bad_fields.py").read_text().splitlines()
+    return f"bad_fields.py:{next(i for i, line in enumerate(lines, 1) if text in line)}:"
+
+
 def one_line_error(capsys, argv, code=2):
     assert main(["continue", *argv]) == code
     captured = capsys.readouterr()
@@ -31,16 +37,20 @@ def one_line_error(capsys, argv, code=2):
 @pytest.mark.parametrize(
     "func, extra, words",
     [
-        ("raises_own", [], ["bad_fields.py:16:", "raises_own raised ValueError: boom"]),
-        ("raises_own", ["--x0", "0,0"], ["bad_fields.py:16:", "ValueError: boom"]),
-        ("reads_attribute", ["--x0", "0,0"], ["bad_fields.py:20:", "AttributeError", "read p['mu'], not p.mu"]),
-        ("one_argument", [], ["bad_fields.py:23:", "one_argument(x) must take two arguments, (x, p)"]),
+        ("raises_own", [], [line_of('raise ValueError("boom")'), "raises_own raised ValueError: boom"]),
+        ("raises_own", ["--x0", "0,0"], [line_of('raise ValueError("boom")'), "ValueError: boom"]),
+        ("reads_attribute", ["--x0", "0,0"], [line_of("p.mu"), "AttributeError", "read p['mu'], not p.mu"]),
+        ("one_argument", [], [line_of("def one_argument"), "one_argument(x) must take two arguments, (x, p)"]),
         ("returns_list", [], ["returns_list returned a list", "real floating-point array", "--x0"]),
         ("returns_complex", ["--x0", "0,0"], ["dtype complex128", "shape (2,)", "the length of --x0"]),
-        ("table_lookup", ["--x0", "0,0"], ["bad_fields.py:36:", "KeyError: 'missing_table_entry'"]),
-        ("reads_index", ["--x0", "0,0"], ["bad_fields.py:40:", "reads p[0]", "its keys are the strings 'mu'"]),
-        ("with_callback", ["--x0", "1,1"], ["bad_fields.py:44:", "jax.pure_callback", "jax.custom_jvp"]),
-        ("noisy_bautin", ["--param", "a=1", "--x0", "0"], ["returned shape (2,)", "--x0 with 2 values"]),
+        ("table_lookup", ["--x0", "0,0"], [line_of("TABLE["), "KeyError: 'missing_table_entry'"]),
+        ("reads_index", ["--x0", "0,0"], [line_of("p[0]"), "reads p[0]", "its keys are the strings 'mu'"]),
+        ("with_callback", ["--x0", "1,1"], [line_of("pure_callback("), "jax.pure_callback", "jax.custom_jvp"]),
+        (
+            "noisy_bautin",
+            ["--param", "a=1", "--param", "shell=1", "--x0", "0"],
+            ["returned shape (2,)", "--x0 with 2 values"],
+        ),
     ],
 )
 def test_the_field_is_named(func, extra, words, capsys, monkeypatch):
@@ -218,10 +228,10 @@ def test_field_sweep_names_a_missing_key_and_a_wrong_x0():
     with pytest.raises(ValueError, match=r"params_batch\[0\]\['a'\] must be a number"):
         field_sweep(pipeline, [{"mu": 0.0, "a": "one"}], np.zeros(2))
     with pytest.raises(ValueError, match=r"x0 must have the pipeline's state shape \(2,\) \(its n\), got shape \(3,\)"):
-        field_sweep(pipeline, [{"mu": 0.0, "a": 1.0}], np.zeros(3))
+        field_sweep(pipeline, [{"mu": 0.0, "a": 1.0, "shell": 1.0}], np.zeros(3))
     wrong_n = field_pipeline(noisy_bautin, 3, "mu", -1.0, 0.5)
     with pytest.raises(ValueError, match=r"state's shape \(3,\)"):
-        field_sweep(wrong_n, [{"mu": 0.0, "a": 1.0}], np.zeros(3))
+        field_sweep(wrong_n, [{"mu": 0.0, "a": 1.0, "shell": 1.0}], np.zeros(3))
 
 
 def test_a_wide_range_finds_its_hopf_point_and_prints_go_to_stderr(capfd, monkeypatch):
@@ -230,7 +240,7 @@ def test_a_wide_range_finds_its_hopf_point_and_prints_go_to_stderr(capfd, monkey
     import and whenever it is traced, all of it on stderr, and --json - stays valid JSON."""
     monkeypatch.chdir(HERE)
     argv = ["continue", "bad_fields.py:noisy_bautin", "--parameter", "mu", "--range=-1e10:1e10", "--param", "a=-1"]
-    assert main([*argv, "--json", "-"]) == 0
+    assert main([*argv, "--param", "shell=1e300", "--json", "-"]) == 0
     out, err = capfd.readouterr()
     record = json.loads(out)
     assert "noisy_bautin: called" in err
@@ -244,3 +254,23 @@ def test_a_wide_range_finds_its_hopf_point_and_prints_go_to_stderr(capfd, monkey
     rho = np.array([p["amplitude"] for p in branch["points"]]) ** 2
     assert mu[-1] > 1.0 and mu == pytest.approx(rho**2 + rho, rel=3e-4)
     assert record["no_cycles"] is None and record["equilibrium"]["termination"] == "parameter bound reached"
+
+
+def test_a_hopf_point_whose_cycles_cannot_start_is_no_cycles(tmp_path, capsys, monkeypatch):
+    """The field is NaN beyond r² = 1e-8, inside the first small cycle (r² = 1e-6): its Hopf point
+    is found, no cycle starts, and the command exits 1 with "no cycles: ..." (the same program as
+    the test above: the range and the parameters are runtime values)."""
+    monkeypatch.chdir(HERE)
+    out = tmp_path / "none.json"
+    argv = ["continue", "bad_fields.py:noisy_bautin", *RANGE, "--param", "a=1", "--param", "shell=1e-8"]
+    assert main([*argv, "--json", str(out)]) == 1
+    why = "no cycle branch started from 1 Hopf point(s): no small cycle converged near the Hopf point"
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("wingrock")]
+    assert err == [f"wingrock continue: no cycles: {why}"]
+    record = json.loads(out.read_text())
+    (hopf,) = record["hopf"]
+    assert hopf["param"] == pytest.approx(0.0, abs=1e-10)
+    assert record["no_cycles"] == why and record["complete"] is False
+    assert record["incomplete"] == [
+        {"member": 0, "branch": "periodic", "index": 0, "param": None, "termination": why.split(": ")[1]}
+    ]
