@@ -1,10 +1,14 @@
-"""Argument helpers shared by the sub-commands: model and oscillator options, output files."""
+"""Argument helpers shared by the sub-commands: model and oscillator options, continuation steps,
+negative values, output files."""
 
 import argparse
+import math
+import re
 import sys
 import textwrap
 
 from ..outputs import STDOUT, check_distinct, check_output, json_text, write_text
+from ..results import Status
 from ..wingrock.defaults import MODEL_NAMES, NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..wingrock.ranges import PARAMETER_RANGES, check_parameter
 
@@ -17,6 +21,22 @@ def command_help(description: str, example: str) -> dict:
         "epilog": f"example:\n  {example}",
         "formatter_class": argparse.RawDescriptionHelpFormatter,
     }
+
+
+# A value that starts with "-" but is a number, range or list ("-1:0.5", "-1,0", "-1e-3", "-inf"):
+# argparse reads any other such word as an unknown option ("expected one argument").
+NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def accept_negative_values(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Let every option of ``parser`` take a value written with a leading minus sign
+    (``--range -1:0.5``, ``--x0 -1,0``, ``--alpha-min -1e-3``), as it takes ``--omega -1``.
+
+    argparse classifies a word as an option unless it matches its negative-number pattern, which
+    covers only plain decimals; no option of this CLI starts with a digit after one dash, so the
+    broader pattern cannot hide an option."""
+    parser._negative_number_matcher = NEGATIVE_VALUE
+    return parser
 
 
 def add_model_args(parser: argparse.ArgumentParser, default_model: str = "augmented") -> None:
@@ -34,7 +54,107 @@ def range_help(name: str) -> str:
 
 def oscillator_values(args) -> tuple[float, float, float]:
     """(ω, δ, ε) from parsed arguments, validated (one-line ValueError on bad input)."""
-    return tuple(check_parameter(name, getattr(args, name)) for name in ("omega", "delta", "eps"))
+    return tuple(check_parameter(name, getattr(args, name), f"--{name}") for name in ("omega", "delta", "eps"))
+
+
+# The continuation-step flags, each a field of ContinuationOptions (ds, ds_min, ds_max in the
+# norm of the continued unknowns, newton_tol on the max-norm of a Newton update).
+MAX_POINTS_RANGE = (2, 100_000)  # a buffer of this many points per branch is allocated up front
+# float64 resolves 1e-14 on unknowns of size 1; a looser tolerance than 1e-6 locates no special point worth the name
+NEWTON_TOL_RANGE = (1e-14, 1e-6)
+
+
+def add_step_args(parser: argparse.ArgumentParser, what: str, defaults: str) -> None:
+    """``--max-points``, ``--ds``, ``--ds-min``, ``--ds-max`` and ``--newton-tol`` for the
+    continuation of ``what``; ``defaults`` says what they are when not given."""
+    low, high = MAX_POINTS_RANGE
+    parser.add_argument("--max-points", metavar="N", help=f"most points of {what}, an integer in [{low}, {high}]")
+    parser.add_argument("--ds", metavar="DS", help=f"first step of {what}, in [--ds-min, --ds-max]")
+    parser.add_argument("--ds-min", metavar="DS", help="smallest step (> 0): a step halved below it ends the branch")
+    parser.add_argument("--ds-max", metavar="DS", help=f"largest step (> 0, at least --ds-min); {defaults}")
+    low, high = NEWTON_TOL_RANGE
+    parser.add_argument(
+        "--newton-tol",
+        metavar="TOL",
+        help=f"Newton tolerance on the max-norm of an update and of the residual, in [{low:g}, {high:g}] "
+        "(default 1e-10)",
+    )
+
+
+def _float_or_nan(value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def step_settings(args, defaults: dict) -> dict:
+    """The :class:`~wingrock_jax.continuation.ContinuationOptions` settings ``max_points``,
+    ``ds``, ``ds_min``, ``ds_max``, ``newton_tol`` from the step flags of ``args`` over
+    ``defaults`` (a dict holding ``ds``, ``ds_min`` and ``ds_max`` at least), checked with
+    one-line ``ValueError`` naming the flag and its range.
+
+    A step limit that is not given follows those that are: ``--ds 0.2`` alone raises the default
+    ``ds_max`` to 0.2, ``--ds-max 1e-3`` alone lowers the default ``ds`` to it; limits given
+    together must be ordered."""
+    given = {}
+    if getattr(args, "max_points", None) is not None:
+        low, high = MAX_POINTS_RANGE
+        text = str(args.max_points).strip()
+        if not (text.isdigit() and low <= int(text) <= high):
+            raise ValueError(f"--max-points must be an integer in [{low}, {high}], got {args.max_points!r}")
+        given["max_points"] = int(text)
+    for key in ("ds", "ds_min", "ds_max"):
+        value = getattr(args, key, None)
+        if value is not None:
+            given[key] = _float_or_nan(value)
+            if not (math.isfinite(given[key]) and given[key] > 0):
+                raise ValueError(f"--{key.replace('_', '-')} must be a finite number > 0, got {value!r}")
+    if getattr(args, "newton_tol", None) is not None:
+        low, high = NEWTON_TOL_RANGE
+        given["newton_tol"] = _float_or_nan(args.newton_tol)
+        if not low <= given["newton_tol"] <= high:
+            raise ValueError(f"--newton-tol must be a number in [{low:g}, {high:g}], got {args.newton_tol!r}")
+    settings = {**defaults, **given}
+    if "ds_min" in given and "ds_max" in given and settings["ds_min"] > settings["ds_max"]:
+        raise ValueError(f"--ds-min must be <= --ds-max, got {settings['ds_min']:g} > {settings['ds_max']:g}")
+    # the limits not given make room for the values given
+    pinned = [settings[k] for k in ("ds", "ds_min", "ds_max") if k in given]
+    if "ds_min" not in given:
+        settings["ds_min"] = min([settings["ds_min"], *pinned])
+    if "ds_max" not in given:
+        settings["ds_max"] = max([settings["ds_max"], *pinned])
+    if "ds" not in given:
+        settings["ds"] = min(max(settings["ds"], settings["ds_min"]), settings["ds_max"])
+    elif not settings["ds_min"] <= settings["ds"] <= settings["ds_max"]:
+        raise ValueError(
+            f"--ds must lie in [--ds-min, --ds-max] = [{settings['ds_min']:g}, {settings['ds_max']:g}], "
+            f"got {settings['ds']:g}"
+        )
+    return settings
+
+
+WING_ROCK_STEPS = "defaults: 400 points, ds = 0.01, ds_min = 1e-7, ds_max = 0.1 (α in deg, in the norm of z)"
+
+
+def wing_rock_options(args, lo: float, hi: float):
+    """A wing-rock branch's continuation settings over the α window [lo, hi] deg:
+    :func:`~wingrock_jax.wingrock.problem.default_options` with the step flags
+    (:func:`step_settings`). Their floats are inputs of the stored branch program, so new ones
+    reuse it; a new ``--max-points`` builds another."""
+    from ..wingrock.problem import default_options
+
+    defaults = default_options(lo, hi)
+    settings = step_settings(args, {k: float(getattr(defaults, k)) for k in ("ds", "ds_min", "ds_max")})
+    return default_options(lo, hi, **settings)
+
+
+def max_points_note(termination: str, count: int) -> str:
+    """``termination``, and when it is the point limit, how many points were used and the flag
+    that raises it ("maximum number of points reached (400 points; raise --max-points)")."""
+    if termination == Status.MAX_POINTS.message:
+        return f"{termination} ({count} points; raise --max-points)"
+    return termination
 
 
 OUTPUT_KINDS = {"json": "json", "csv": "csv", "plot": "figure"}
