@@ -80,6 +80,7 @@ nav:
       - Commands and flags: reference/cli.md
       - Outputs, field by field: reference/outputs.md
       - Status values and stop reasons: reference/status.md
+      - Failure behaviour: reference/failures.md
       - API: reference/api.md
       - The wing-rock models: model.md
   - Explanation:
