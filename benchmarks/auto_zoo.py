@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import sys
 import tempfile
 from pathlib import Path
@@ -24,6 +25,9 @@ sys.path.insert(0, str(HERE))
 
 import auto_runner as ar  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
+import peer_fields  # noqa: E402
+
+import wingrock_jax  # noqa: E402,F401  (float64 on before the start equilibria below are solved)
 
 TOLERANCES = dict(EPSL=1e-10, EPSU=1e-10, EPSS=1e-8)
 
@@ -442,3 +446,108 @@ def _switch_record(run: dict, parent, origin) -> dict:
         if origin is None or abs(p["param"] - origin["param"]) > 1e-6
     ]  # not the point it left
     return {"parent": parent, "origin": origin, "points": points}
+
+
+# Systems from the literature for ``benchmarks/peers.py``: their fields are the user files of
+# ``benchmarks/peer_fields.py`` (what ``wingrock continue`` runs), their Fortran is below.
+
+
+def _bisect(g, a: float, b: float) -> float:
+    """The root of ``g`` in [a, b] (a sign change) to rounding: the start equilibria below that
+    have no closed form."""
+    ga = g(a)
+    for _ in range(200):
+        m = 0.5 * (a + b)
+        if m in (a, b):
+            break
+        gm = g(m)
+        if (gm > 0) == (ga > 0):
+            a, ga = m, gm
+        else:
+            b = m
+    return 0.5 * (a + b)
+
+
+def _fortran_float(v: float) -> str:
+    """``v`` as a Fortran double literal that ``peers.start_state`` reads back exactly."""
+    return f"{v!r}d0"
+
+
+_CHUA = {"ALPHA": 6.0, "BETA": 14.3, "RK": 10.0, "A0": -1.0 / 7.0, "A1": 2.0 / 7.0}
+# the outer equilibrium (x*, 0, -x*) with h(x*) = 0, the same for every ALPHA
+_CHUA_X = _bisect(lambda v: float(peer_fields.chua(jnp.array([v, 0.0, -v]), _CHUA)[0]), 0.5, 3.0)
+_ML = {"I": 60.0, "PHI": 0.04}
+# the resting state at I = 60: v with w = w_inf(v) and zero current
+_ML_V = _bisect(
+    lambda v: float(peer_fields.morris_lecar(jnp.array([v, 0.5 * (1 + math.tanh((v - 2.0) / 30.0))]), _ML)[0]),
+    -80.0,
+    40.0,
+)
+
+LITERATURE = (
+    System(
+        "chua",
+        _wrap(
+            "F(1) = ALPHA*(U(2) - (A1*U(1) + 0.5d0*(A0 - A1)*((U(1) + 1.d0)*DATAN(RK*(U(1) + 1.d0))"
+            " - (U(1) - 1.d0)*DATAN(RK*(U(1) - 1.d0)))*2.d0/(4.d0*DATAN(1.d0))))"
+        )
+        + "\nF(2) = U(1) - U(2) + U(3)\nF(3) = -BETA*U(2)",
+        peer_fields.chua,
+        _CHUA,
+        (_fortran_float(_CHUA_X), "0.d0", _fortran_float(-_CHUA_X)),
+        (6.0, 15.0),
+        "Chua's circuit with a smooth nonlinearity, AUTO-07p demo chu (beta = 14.3, k = 10, "
+        "a0 = -1/7, a1 = 2/7; Khibnik, Roose & Chua, Int. J. Bifurcation and Chaos 3 (1993) 363): "
+        "the cycles of the outer equilibrium double their period, then fold again and again as "
+        "their period grows towards a Shil'nikov homoclinic orbit near alpha = 11.0784; they grow "
+        "across the equilibrium's coordinates",
+        ds=0.01,
+        dsmax=0.1,
+        max_period=20.0,
+    ),
+    System(
+        "predator_prey",
+        "F(1) = P2*U(1)*(1.d0 - U(1)) - U(1)*U(2) - Q*(1.d0 - EXP(-P3*U(1)))\nF(2) = -U(2) + P4*U(1)*U(2)",
+        peer_fields.predator_prey,
+        {"Q": 0.0, "P2": 3.0, "P3": 5.0, "P4": 3.0},
+        ("1.d0/P4", "P2*(1.d0 - 1.d0/P4) - Q*(1.d0 - EXP(-P3/P4))*P4"),
+        (0.0, 1.0),
+        "the predator-prey model of AUTO-07p demo pp2 (AUTO-07p manual, ch. 'Basic computations'), "
+        "on its coexistence equilibrium x0 = 1/P4: a Hopf point near Q = 0.6716 whose cycles end "
+        "at a homoclinic orbit; the demo stops them at period 36",
+        ds=0.02,
+        dsmax=0.06,
+        max_period=36.0,
+    ),
+    System(
+        "morris_lecar",
+        "F(1) = (I - 2.d0*(U(1) + 60.d0) - 4.4d0*0.5d0*(1.d0 + TANH((U(1) + 1.2d0)/18.d0))*(U(1) - 120.d0) &\n"
+        "    - 8.d0*U(2)*(U(1) + 84.d0))/20.d0\n"
+        "F(2) = PHI*(0.5d0*(1.d0 + TANH((U(1) - 2.d0)/30.d0)) - U(2))*COSH((U(1) - 2.d0)/60.d0)",
+        peer_fields.morris_lecar,
+        _ML,
+        (_fortran_float(_ML_V), _fortran_float(0.5 * (1 + math.tanh((_ML_V - 2.0) / 30.0)))),
+        (60.0, 120.0),
+        "the Morris-Lecar neuron with the Hopf parameter set of Rinzel & Ermentrout (Methods in "
+        "Neuronal Modeling, 2nd ed., 1998, ch. 7): a subcritical Hopf point near I = 93.86 "
+        "(period 78.8 ms); its unstable cycles fold near I = 88.29 at period 135, within 0.005 of a "
+        "turning of the period (a canard-like fold), then grow stable to the end of the range",
+        ds=0.5,
+        dsmax=0.5,
+    ),
+    System(
+        "shimizu_morioka",
+        "F(1) = U(2)\nF(2) = U(1) - L*U(2) - U(1)*U(3)\nF(3) = -A*U(3) + U(1)**2",
+        peer_fields.shimizu_morioka,
+        {"L": 0.5, "A": 0.375},
+        ("SQRT(A)", "0.d0", "1.d0"),
+        (0.5, 1.5),
+        "the Shimizu-Morioka system (Prog. Theor. Phys. 1980; Shil'nikov, Int. J. Bifurcation and "
+        "Chaos 3 (1993) 1123) at A = 0.375, on the equilibrium (sqrt(A), 0, 1): a Hopf point where "
+        "L (L + A) = 2 (L = 1.2391, period 9.22), a fold of its cycles, and their period growing "
+        "without bound towards a homoclinic orbit of the origin",
+        ds=0.01,
+        dsmax=0.05,
+        max_period=60.0,
+    ),
+)

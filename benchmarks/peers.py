@@ -47,7 +47,8 @@ HOMOCLINIC = "homoclinic_end"  # a branch of cycles ending on the period bound, 
 def start_state(system: auto_zoo.System) -> list[float]:
     """The equilibrium at the start of the range, from the Fortran expressions of ``x0``."""
     names = {k: float(v) for k, v in system.params.items()}
-    return [float(eval(e.replace("d0", "").replace("SQRT", "sqrt"), {"sqrt": math.sqrt}, names)) for e in system.x0]
+    functions = {"SQRT": math.sqrt, "EXP": math.exp}
+    return [float(eval(e.replace("d0", ""), functions, names)) for e in system.x0]
 
 
 def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
