@@ -91,21 +91,24 @@ def _require_auto():
 _BUILD_CACHE: dict[str, Path] = {}
 
 
-def build_executable(source: Path = EQUATION_FILE) -> tuple[Path, float]:
+def build_executable(source: Path = EQUATION_FILE, root: Path | None = None) -> tuple[Path, float]:
     """Compile ``source`` against AUTO's library once; return (executable, compile seconds).
 
     The executable is cached under ``$WINGROCK_AUTO_BUILD`` (default: a directory in the
     system temp dir) keyed on the hash of the source and of the library file list, so the
     compile time is paid once per source version (the second return value is then 0.0).
+    An explicit ``root`` folder is used instead, bypassing the in-process cache: an empty one
+    times AUTO's cold start (the compile a user pays first).
     """
     _require_auto()
     src = Path(source).read_bytes()
     objs = _auto_objects()
     key = hashlib.sha256(src + "\n".join(objs).encode()).hexdigest()[:16]
-    if key in _BUILD_CACHE and _BUILD_CACHE[key].exists():
+    if root is None and key in _BUILD_CACHE and _BUILD_CACHE[key].exists():
         return _BUILD_CACHE[key], 0.0
-    root = Path(os.environ.get("WINGROCK_AUTO_BUILD", Path(tempfile.gettempdir()) / "wingrock_auto07p_build"))
-    bdir = root / key
+    if root is None:
+        root = Path(os.environ.get("WINGROCK_AUTO_BUILD", Path(tempfile.gettempdir()) / "wingrock_auto07p_build"))
+    bdir = Path(root) / key
     exe = bdir / "wingrock.exe"
     if exe.exists():
         _BUILD_CACHE[key] = exe

@@ -213,13 +213,24 @@ END SUBROUTINE PVLS
 
 
 def _executable(system: System) -> Path:
+    return _build(system)[0]
+
+
+def _build(system: System, root: Path | None = None) -> tuple[Path, float]:
+    """(executable, compile seconds) of ``system``'s equation file (:func:`auto_runner.build_executable`)."""
     text = fortran_source(system)
     folder = Path(tempfile.gettempdir()) / "wingrock_auto_zoo"
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{system.name}-{hashlib.sha256(text.encode()).hexdigest()[:12]}.f90"
     if not path.exists():
         path.write_text(text)
-    return ar.build_executable(path)[0]
+    return ar.build_executable(path, root)
+
+
+def compile_seconds(system: System) -> float:
+    """gfortran's time to build ``system``'s AUTO-07p executable from nothing (AUTO's cold start)."""
+    with tempfile.TemporaryDirectory(prefix="wr_auto_build_") as root:
+        return _build(system, Path(root))[1]
 
 
 def _constants(system: System, **overrides) -> dict:
@@ -500,10 +511,12 @@ LITERATURE = (
         "a0 = -1/7, a1 = 2/7; Khibnik, Roose & Chua, Int. J. Bifurcation and Chaos 3 (1993) 363): "
         "the cycles of the outer equilibrium double their period, then fold again and again as "
         "their period grows towards a Shil'nikov homoclinic orbit near alpha = 11.0784; they grow "
-        "across the equilibrium's coordinates",
+        "across the equilibrium's coordinates. Stopped at period 9, before the folds that AUTO-07p "
+        "locates only to 1e-6 (NTST 100 against 200); DSMAX 0.02, since at 0.1 AUTO-07p steps over "
+        "the folds at alpha = 10.90 and 11.12",
         ds=0.01,
-        dsmax=0.1,
-        max_period=20.0,
+        dsmax=0.02,
+        max_period=9.0,
     ),
     System(
         "predator_prey",
@@ -531,9 +544,11 @@ LITERATURE = (
         "the Morris-Lecar neuron with the Hopf parameter set of Rinzel & Ermentrout (Methods in "
         "Neuronal Modeling, 2nd ed., 1998, ch. 7): a subcritical Hopf point near I = 93.86 "
         "(period 78.8 ms); its unstable cycles fold near I = 88.29 at period 135, within 0.005 of a "
-        "turning of the period (a canard-like fold), then grow stable to the end of the range",
+        "turning of the period (a canard-like fold), then grow stable to the end of the range. "
+        "NTST 200: at NTST 100 (DSMAX 0.5 or 0.25) AUTO-07p passes this fold without a label",
         ds=0.5,
         dsmax=0.5,
+        ntst=200,
     ),
     System(
         "shimizu_morioka",

@@ -21,8 +21,16 @@ included) and a second call of the same programs, in this process.
 
 from __future__ import annotations
 
+import dataclasses
+import datetime
+import importlib.metadata
+import json
 import math
+import os
+import platform
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -214,6 +222,50 @@ def _pair(a_points, o_points, typed=False):
     return out
 
 
+def print_comparison(system: auto_zoo.System, auto: dict, ours: dict, result: dict, ok: bool) -> None:
+    """The table of one system: matched points with their differences, what either side alone
+    found, and where each branch of cycles ended."""
+    print(
+        f"\n{system.name} ({system.parameter} in {system.range}): "
+        f"{'agrees' if ok else 'DISAGREES'} with AUTO-07p; worst |d{system.parameter}| = {result['worst']:.1e}"
+    )
+    for kind, a, o in result["matched"]:
+        print(
+            f"  {kind:16s} AUTO {a['param']:.10f}  wingrock {o['param']:.10f}  "
+            f"d = {o['param'] - a['param']:+.1e}  {o.get('status', '')}"
+            + (f" (AUTO labels it {a['auto_label']}, at period {a['period']:.2f})" if "auto_label" in a else "")
+        )
+    for a in result["missed"]:
+        print(f"  {a['type']:16s} AUTO {a['param']:.10f}  not found by wingrock-jax")
+    for o in result["extra"]:
+        print(f"  {o['type']:16s} wingrock {o['param']:.10f} ({o['status']}): not found by AUTO-07p")
+    for k, c in enumerate(ours["cycles"]):
+        stages = " + ".join(f"{st['method']}({st['segments']})" for st in c.get("shooting", ()))
+        print(
+            f"  cycles from Hopf point {k}: {c['termination']} (stages {stages}; "
+            f"{len(c['unconfirmed'])} unconfirmed brackets)"
+        )
+        for p in c["inaccurate"]:
+            print(
+                f"    {p['type']} at {system.parameter} = {p['param']:.10f}, period {p['period']:.4f}: flagged "
+                f"inaccurate (not a claim; not matched)"
+            )
+        end = c["end"]
+        if end is not None:
+            print(
+                f"    last point {system.parameter} = {end['param']:.10f}, period {end['period']:.6f}, "
+                f"max |mu| {end['max_multiplier']:.1e}"
+            )
+        if end is not None and end["limit"] is not None:
+            lim = end["limit"]
+            a_end = [p["param"] for p in auto["cycles"][k] if p["type"] == "UZ"] if k < len(auto["cycles"]) else []
+            versus = f"; AUTO's period bound at {a_end[-1]:.10f}" if a_end else ""
+            print(
+                f"    period growing without bound towards {system.parameter} = {lim['param']:.10f} "
+                f"(fit of exp(-{lim['kappa']:.3f} T), last-quarter spread {lim['spread']:.1e}){versus}"
+            )
+
+
 def main(argv=None) -> int:
     names = set(argv if argv is not None else sys.argv[1:])
     if not ar.auto_available():
@@ -227,55 +279,13 @@ def main(argv=None) -> int:
         result = compare(system, auto, ours)
         ok = not result["missed"] and not result["extra"] and result["worst"] <= TOL
         agree += ok
-        print(
-            f"\n{system.name} ({system.parameter} in {system.range}): "
-            f"{'agrees' if ok else 'DISAGREES'} with AUTO-07p; worst |d{system.parameter}| = {result['worst']:.1e}"
-        )
+        print_comparison(system, auto, ours, result, ok)
         print(
             f"  AUTO-07p {auto['wall_s']:.3f} s | wingrock-jax first call {first:.2f} s, "
             f"second {second:.3f} s ({auto['wall_s'] / second:.1f}x AUTO's speed)"
         )
-        for kind, a, o in result["matched"]:
-            print(
-                f"  {kind:16s} AUTO {a['param']:.10f}  wingrock {o['param']:.10f}  "
-                f"d = {o['param'] - a['param']:+.1e}  {o.get('status', '')}"
-                + (f" (AUTO labels it {a['auto_label']}, at period {a['period']:.2f})" if "auto_label" in a else "")
-            )
-        for a in result["missed"]:
-            print(f"  {a['type']:16s} AUTO {a['param']:.10f}  not found by wingrock-jax")
-        for o in result["extra"]:
-            print(f"  {o['type']:16s} wingrock {o['param']:.10f} ({o['status']}): not found by AUTO-07p")
-        for k, c in enumerate(ours["cycles"]):
-            stages = " + ".join(f"{st['method']}({st['segments']})" for st in c["shooting"])
-            print(
-                f"  cycles from Hopf point {k}: {c['termination']} (stages {stages}; "
-                f"{len(c['unconfirmed'])} unconfirmed brackets)"
-            )
-            for p in c["inaccurate"]:
-                print(
-                    f"    {p['type']} at {system.parameter} = {p['param']:.10f}, period {p['period']:.4f}: flagged "
-                    f"inaccurate (not a claim; not matched)"
-                )
-            end = c["end"]
-            if end is not None:
-                print(
-                    f"    last point {system.parameter} = {end['param']:.10f}, period {end['period']:.6f}, "
-                    f"max |mu| {end['max_multiplier']:.1e}"
-                )
-            if end is not None and end["limit"] is not None:
-                lim = end["limit"]
-                a_end = [p["param"] for p in auto["cycles"][k] if p["type"] == "UZ"] if k < len(auto["cycles"]) else []
-                versus = f"; AUTO's period bound at {a_end[-1]:.10f}" if a_end else ""
-                print(
-                    f"    period growing without bound towards {system.parameter} = {lim['param']:.10f} "
-                    f"(fit of exp(-{lim['kappa']:.3f} T), last-quarter spread {lim['spread']:.1e}){versus}"
-                )
     print(f"\n{agree} of {len(systems)} systems agree with AUTO-07p within {TOL:g} in every special point")
     return 0
-
-
-if __name__ == "__main__" and "--switching" not in sys.argv:
-    raise SystemExit(main())
 
 
 # Unstable cycles and branch switching: the cycles of every Hopf point continued with the switch
@@ -401,5 +411,335 @@ def main_switching(names) -> int:
     return 0
 
 
-if __name__ == "__main__" and "--switching" in sys.argv:
-    raise SystemExit(main_switching([a for a in sys.argv[1:] if a != "--switching"]))
+# Systems from the literature (``auto_zoo.LITERATURE``, their fields the user file
+# ``benchmarks/peer_fields.py``) through the command a user runs, ``wingrock continue
+# FILE.py:FUNC`` with its defaults (``--max-period`` where the system has one), each as a fresh
+# process: cold (an empty compilation cache) and warm (a second process on the cache the first
+# filled). AUTO-07p cold is gfortran's build of the equation file plus its runs; warm, its runs.
+# Where the two disagree (a point one side alone reports, or a parameter apart by more than
+# ``TOL``), AUTO-07p again at a finer discretisation (``FINE``: NTST doubled, DSMAX / 4) is the
+# third method. ``python benchmarks/peers.py --literature [NAME ...]`` prints the tables and
+# writes ``benchmarks/results/peers.json`` and ``peers.md``.
+FIELDS = HERE / "peer_fields.py"
+RESULTS = HERE / "results"
+CLI_TIMEOUT_S = 1800.0  # a cold run compiles for minutes on a loaded 2-core machine
+
+
+def cli_command(system: auto_zoo.System, json_path: Path) -> list[str]:
+    """``wingrock continue`` on ``system``'s field in ``peer_fields.py`` over its range, every
+    other parameter by ``--param``, its start equilibrium by ``--x0``."""
+    lo, hi = system.range
+    command = [
+        "wingrock",
+        "continue",
+        f"{FIELDS}:{system.field.__name__}",
+        "--parameter",
+        system.parameter,
+        f"--range={lo!r}:{hi!r}",
+    ]
+    for name, value in system.params.items():
+        if name != system.parameter:
+            command += ["--param", f"{name}={float(value)!r}"]
+    command += ["--x0", ",".join(repr(v) for v in start_state(system))]
+    if system.max_period is not None:
+        command += ["--max-period", repr(float(system.max_period))]
+    return command + ["--json", str(json_path)]
+
+
+def run_cli(system: auto_zoo.System, cache: Path) -> dict:
+    """One fresh ``wingrock continue`` process on the compilation cache folder ``cache``:
+    ``{"doc" (its JSON, or None), "seconds", "exit_code", "stderr" (the last lines)}``."""
+    with tempfile.TemporaryDirectory(prefix="wr_peers_") as folder:
+        out = Path(folder) / "result.json"
+        env = dict(os.environ, WINGROCK_JAX_CACHE=str(cache))
+        t0 = time.perf_counter()
+        run = subprocess.run(cli_command(system, out), capture_output=True, text=True, env=env, timeout=CLI_TIMEOUT_S)
+        seconds = time.perf_counter() - t0
+        doc = json.loads(out.read_text()) if out.exists() else None
+    return {"doc": doc, "seconds": seconds, "exit_code": run.returncode, "stderr": run.stderr[-2000:]}
+
+
+def cli_result(doc: dict | None) -> dict:
+    """``wingrock continue``'s JSON as :func:`compare` takes it (the form of :func:`run_wingrock`)."""
+    if doc is None:
+        return {"hopf": [], "cycles": []}
+    cycles = []
+    for record in doc["periodic"]:
+        found = [
+            {"type": sp["type"], "param": sp["param"], "period": sp["period"], "status": sp["status"]}
+            for sp in record["special_points"]
+            if sp["type"] in KINDS.values() and sp["param"] is not None
+        ]
+        points = [p for p in found if p["status"] != "inaccurate"]
+        rows = record["points"]
+        if record["termination"] == PERIOD_BOUND and rows:
+            points.append(
+                {"type": HOMOCLINIC, "param": rows[-1]["param"], "period": rows[-1]["period"], "status": PERIOD_BOUND}
+            )
+        end = None
+        if rows:
+            period = np.array([r["period"] for r in rows], dtype=float)
+            lam = np.array([r["param"] for r in rows], dtype=float)
+            end = {
+                "param": rows[-1]["param"],
+                "period": rows[-1]["period"],
+                "max_multiplier": max((r["max_abs_multiplier"] or math.inf) for r in rows),
+                "limit": infinite_period_limit(period, lam),
+            }
+        cycles.append(
+            {
+                "points": points,
+                "termination": record["termination"],
+                "end": end,
+                "inaccurate": [p for p in found if p["status"] == "inaccurate"],
+                "unconfirmed": record.get("unconfirmed", []),
+            }
+        )
+    hopf = [{"param": h["param"], "period": h["period"]} for h in doc["hopf"]]
+    return {"hopf": hopf, "cycles": cycles}
+
+
+def fine_system(system: auto_zoo.System) -> auto_zoo.System:
+    """``system`` for AUTO-07p at the finer discretisation of the third method."""
+    return dataclasses.replace(system, ntst=2 * system.ntst, dsmax=system.dsmax / 4, nmx=4 * system.nmx)
+
+
+def third_method(system: auto_zoo.System, result: dict, fine: dict) -> list[dict]:
+    """Each disagreement of ``result`` (missed, extra, or matched but apart by more than
+    ``TOL``) against the finer AUTO-07p run ``fine``: ``{"type", "param", "reported_by",
+    "fine_param" (the nearest point of its type there, within 1e-3, or None), "verdict"}``."""
+    fine_points = [{"type": "hopf", **h} for h in fine["hopf"]] + [
+        p for k in range(len(fine["hopf"])) for p in auto_points(system, fine["cycles"][k])
+    ]
+
+    def nearest(point):
+        same = [q for q in fine_points if q["type"] == point["type"] and abs(q["param"] - point["param"]) <= 1e-3]
+        return min(same, key=lambda q: abs(q["param"] - point["param"]), default=None)
+
+    out = []
+    cases = [(a, "AUTO-07p") for a in result["missed"]] + [(o, "wingrock-jax") for o in result["extra"]]
+    cases += [(o, "both, apart") for _, a, o in result["matched"] if abs(o["param"] - a["param"]) > TOL]
+    for point, side in cases:
+        q = nearest(point)
+        if q is None:
+            verdict = "absent from the finer AUTO-07p run"
+        elif abs(q["param"] - point["param"]) <= TOL:
+            verdict = "confirmed by the finer AUTO-07p run"
+        else:
+            verdict = f"the finer AUTO-07p run has it {q['param'] - point['param']:+.1e} away"
+        out.append(
+            {
+                "type": point["type"],
+                "param": point["param"],
+                "reported_by": side,
+                "fine_param": None if q is None else q["param"],
+                "verdict": verdict,
+            }
+        )
+    # what the finer run finds and neither side reported
+    reported = [a for _, a, _ in result["matched"]] + result["missed"] + result["extra"]
+    for q in fine_points:
+        if q["type"] != "hopf" and not any(
+            p["type"] == q["type"] and abs(p["param"] - q["param"]) <= 1e-3 for p in reported
+        ):
+            out.append(
+                {
+                    "type": q["type"],
+                    "param": q["param"],
+                    "reported_by": "neither",
+                    "fine_param": q["param"],
+                    "verdict": "found only by the finer AUTO-07p run",
+                }
+            )
+    return out
+
+
+def _json_point(p: dict) -> dict:
+    return {k: p[k] for k in ("type", "param", "period", "status", "auto_label") if k in p}
+
+
+def run_literature(system: auto_zoo.System) -> dict:
+    """One literature system both ways, compared; the record written to ``peers.json``."""
+    compile_s = auto_zoo.compile_seconds(system)
+    auto = auto_zoo.run_system(system)
+    auto_warm = auto_zoo.run_system(system)["wall_s"]
+    with tempfile.TemporaryDirectory(prefix="wr_peers_cache_") as cache:
+        cold = run_cli(system, Path(cache))
+        warm = run_cli(system, Path(cache))
+    ours = cli_result(cold["doc"])
+    result = compare(system, auto, ours)
+    ok = not result["missed"] and not result["extra"] and result["worst"] <= TOL and cold["exit_code"] == 0
+    fine = auto_zoo.run_system(fine_system(system))
+    verdicts = third_method(system, result, fine)
+    return {
+        "system": system.name,
+        "source": system.source,
+        "parameter": system.parameter,
+        "range": list(system.range),
+        "params": dict(system.params),
+        "max_period": system.max_period,
+        "command": " ".join(cli_command(system, Path("OUT.json"))).replace(str(HERE.parent) + "/", ""),
+        "auto_settings": {
+            "NTST": system.ntst,
+            "NCOL": 4,
+            "DS": system.ds,
+            "DSMAX": system.dsmax,
+            **auto_zoo.TOLERANCES,
+        },
+        "agrees": ok,
+        "worst": result["worst"],
+        "matched": [{"auto": _json_point(a), "ours": _json_point(o)} for _, a, o in result["matched"]],
+        "missed": [_json_point(a) for a in result["missed"]],
+        "extra": [_json_point(o) for o in result["extra"]],
+        "third_method": verdicts,
+        "cycles": [
+            {k: c[k] for k in ("termination", "end", "unconfirmed")}
+            | {"inaccurate": [_json_point(p) for p in c["inaccurate"]]}
+            for c in ours["cycles"]
+        ],
+        "exit_code": cold["exit_code"],
+        "stderr": cold["stderr"] if cold["exit_code"] else "",
+        "warm_result_identical": cold["doc"] == warm["doc"],
+        "seconds": {
+            "auto_cold": compile_s + auto["wall_s"],
+            "auto_warm": auto_warm,
+            "auto_compile": compile_s,
+            "ours_cold": cold["seconds"],
+            "ours_warm": warm["seconds"],
+        },
+        "_auto": auto,
+        "_ours": ours,
+        "_result": result,
+    }
+
+
+def environment() -> dict:
+    """Machine, date and package versions of a run."""
+    import jax
+
+    def version(package):
+        try:
+            return importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            return None
+
+    def dpkg(package):
+        run = subprocess.run(["dpkg-query", "-W", "-f", "${Version}", package], capture_output=True, text=True)
+        return run.stdout.strip() or None
+
+    return {
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.platform()}",
+        "load_average": list(os.getloadavg()),
+        "python": platform.python_version(),
+        "jax": jax.__version__,
+        "backend": jax.default_backend(),
+        "packages": {p: version(p) for p in ("wingrock-jax", "jaxlib", "diffrax", "equinox", "numpy")},
+        "auto-07p": dpkg("auto-07p"),
+        "gfortran": dpkg("gfortran"),
+        "tolerance": TOL,
+    }
+
+
+def markdown(doc: dict) -> str:
+    """``peers.md``: the summary table, then each system's points and the third method's verdicts."""
+    env = doc["environment"]
+    lines = [
+        "# wingrock-jax beside AUTO-07p: systems from the literature",
+        "",
+        "Generated by `python benchmarks/peers.py --literature`; do not edit. "
+        f"{env['date']}; {env['machine']}; load average {', '.join(f'{x:.1f}' for x in env['load_average'])}; "
+        f"jax {env['jax']} ({env['backend']}), wingrock-jax {env['packages']['wingrock-jax']}, "
+        f"AUTO-07p {env['auto-07p']}, gfortran {env['gfortran']}.",
+        "",
+        f"The bar: every special point AUTO-07p reports found to {doc['tolerance']:g} in the parameter, "
+        "nothing extra, exit code 0. Times in seconds: cold is a fresh process on an empty compilation "
+        "cache (AUTO-07p: gfortran's build plus its runs), warm a second fresh process (AUTO-07p: its runs).",
+        "",
+        "| system | agrees | worst |Δ| | matched | missed | extra | ours cold | ours warm | AUTO cold | AUTO warm |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in doc["systems"]:
+        t = r["seconds"]
+        lines.append(
+            f"| {r['system']} | {'yes' if r['agrees'] else 'NO'} | {r['worst']:.1e} | {len(r['matched'])} | "
+            f"{len(r['missed'])} | {len(r['extra'])} | {t['ours_cold']:.1f} | {t['ours_warm']:.1f} | "
+            f"{t['auto_cold']:.2f} | {t['auto_warm']:.2f} |"
+        )
+    for r in doc["systems"]:
+        lines += [
+            "",
+            f"## {r['system']}",
+            "",
+            r["source"] + ".",
+            "",
+            f"`{r['command']}` (exit code {r['exit_code']})",
+            "",
+        ]
+        lines += ["| point | AUTO-07p | wingrock-jax | Δ | status |", "|---|---|---|---|---|"]
+        for m in r["matched"]:
+            a, o = m["auto"], m["ours"]
+            lines.append(
+                f"| {a['type']} | {a['param']:.10f} | {o['param']:.10f} | {o['param'] - a['param']:+.1e} | "
+                f"{o.get('status', '')} |"
+            )
+        for a in r["missed"]:
+            lines.append(f"| {a['type']} | {a['param']:.10f} | not found | | |")
+        for o in r["extra"]:
+            lines.append(f"| {o['type']} | not found | {o['param']:.10f} | | {o['status']} |")
+        for k, c in enumerate(r["cycles"]):
+            end = c["end"] or {}
+            lines.append("")
+            lines.append(
+                f"Cycles from Hopf point {k}: {c['termination']}"
+                + (
+                    f"; last point {r['parameter']} = {end['param']:.10f}, period {end['period']:.4f}, "
+                    f"max |multiplier| {end['max_multiplier']:.1e}"
+                    if end
+                    else ""
+                )
+                + f"; {len(c['unconfirmed'])} unconfirmed, {len(c['inaccurate'])} inaccurate."
+            )
+        if r["third_method"]:
+            lines += ["", "Third method (AUTO-07p at NTST × 2, DSMAX / 4):", ""]
+            for v in r["third_method"]:
+                lines.append(f"- {v['type']} at {v['param']:.10f} (reported by {v['reported_by']}): {v['verdict']}")
+    return "\n".join(lines) + "\n"
+
+
+def main_literature(names) -> int:
+    if not ar.auto_available():
+        print(ar.NOT_AVAILABLE_MESSAGE)
+        return 0
+    systems = [s for s in auto_zoo.LITERATURE if not names or s.name in names]
+    records = []
+    for system in systems:
+        record = run_literature(system)
+        print_comparison(system, record["_auto"], record["_ours"], record["_result"], record["agrees"])
+        t = record["seconds"]
+        print(
+            f"  wingrock continue: exit code {record['exit_code']}, cold {t['ours_cold']:.1f} s, warm "
+            f"{t['ours_warm']:.1f} s | AUTO-07p cold {t['auto_cold']:.2f} s (gfortran {t['auto_compile']:.2f} s), "
+            f"warm {t['auto_warm']:.2f} s | warm result identical: {record['warm_result_identical']}"
+        )
+        for v in record["third_method"]:
+            print(f"  third method: {v['type']} at {v['param']:.10f} ({v['reported_by']}): {v['verdict']}")
+        records.append({k: v for k, v in record.items() if not k.startswith("_")})
+    doc = {"environment": environment(), "tolerance": TOL, "systems": records}
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "peers.json").write_text(json.dumps(doc, indent=1) + "\n")
+    (RESULTS / "peers.md").write_text(markdown(doc))
+    agree = sum(r["agrees"] for r in records)
+    print(f"\n{agree} of {len(records)} literature systems agree with AUTO-07p within {TOL:g} in every special point")
+    print(f"written: {RESULTS / 'peers.json'}, {RESULTS / 'peers.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    flags = {"--switching", "--literature"} & set(sys.argv[1:])
+    names = [a for a in sys.argv[1:] if a not in flags]
+    if "--switching" in flags:
+        raise SystemExit(main_switching(names))
+    if "--literature" in flags:
+        raise SystemExit(main_literature(names))
+    raise SystemExit(main(names))
