@@ -565,4 +565,21 @@ LITERATURE = (
         dsmax=0.05,
         max_period=60.0,
     ),
+    System(
+        "food_chain",
+        "F(1) = U(1)*(1.d0 - U(1)) - A1*U(1)*U(2)/(1.d0 + B1*U(1))\n"
+        "F(2) = A1*U(1)*U(2)/(1.d0 + B1*U(1)) - A2*U(2)*U(3)/(1.d0 + B2*U(2)) - D1*U(2)\n"
+        "F(3) = A2*U(2)*U(3)/(1.d0 + B2*U(2)) - D2*U(3)",
+        peer_fields.food_chain,
+        {"B1": 1.0, "A1": 5.0, "A2": 0.1, "B2": 2.0, "D1": 0.4, "D2": 0.013},
+        ("D1/(A1 - D1*B1)", "(1.d0 - D1/(A1 - D1*B1))*(1.d0 + B1*D1/(A1 - D1*B1))/A1", "0.d0"),
+        (1.0, 2.0),
+        "the food chain of Hastings & Powell (Ecology 72, 1991, 896) with their a1 = 5, a2 = 0.1, "
+        "b2 = 2, d1 = 0.4, and d2 = 0.013 (theirs 0.01, where the top predator invades already at "
+        "the equilibrium), from the predator-prey equilibrium without a top predator: its Hopf "
+        "point where 0.4 b1^2 - 4.6 b1 + 5 = 0 (b1 = 1.21541), and a branch point of its cycles "
+        "where the top predator's mean growth rate over the cycle, f2(y) - d2, averages to zero",
+        ds=0.01,
+        dsmax=0.05,
+    ),
 )

@@ -44,3 +44,15 @@ def shimizu_morioka(x, p):
     """The Shimizu–Morioka system (Shimizu & Morioka 1980), a Lorenz-like Z2-symmetric model:
     ``x' = y, y' = x − L y − x z, z' = −A z + x²``. States 3."""
     return jnp.stack([x[1], x[0] - p["L"] * x[1] - x[0] * x[2], -p["A"] * x[2] + x[0] ** 2])
+
+
+def food_chain(x, p):
+    """The three-species food chain of Hastings & Powell (1991): prey x0, predator x1, top
+    predator x2, Holling type II responses ``f_i(u) = A_i u / (1 + B_i u)``. The plane x2 = 0 is
+    invariant: its predator–prey cycles meet the cycles with a top predator at a branch point.
+    States 3."""
+    f1 = p["A1"] * x[0] / (1 + p["B1"] * x[0])
+    f2 = p["A2"] * x[1] / (1 + p["B2"] * x[1])
+    return jnp.stack(
+        [x[0] * (1 - x[0]) - f1 * x[1], f1 * x[1] - f2 * x[2] - p["D1"] * x[1], f2 * x[2] - p["D2"] * x[2]]
+    )

@@ -48,7 +48,7 @@ from wingrock_jax.field_sweep import cycle_options, field_pipeline, field_sweep 
 from wingrock_jax.field_switching import switched_cycles  # noqa: E402
 
 TOL = 1e-7  # parameter agreement required of every special point
-KINDS = {"LP": "fold", "PD": "period_doubling", "TR": "torus"}
+KINDS = {"LP": "fold", "PD": "period_doubling", "TR": "torus", "BP": "branch_point"}
 HOMOCLINIC = "homoclinic_end"  # a branch of cycles ending on the period bound, its parameter converged
 
 
@@ -440,7 +440,7 @@ def cli_command(system: auto_zoo.System, json_path: Path) -> list[str]:
     for name, value in system.params.items():
         if name != system.parameter:
             command += ["--param", f"{name}={float(value)!r}"]
-    command += ["--x0", ",".join(repr(v) for v in start_state(system))]
+    command.append("--x0=" + ",".join(repr(v) for v in start_state(system)))  # "=": a negative first value
     if system.max_period is not None:
         command += ["--max-period", repr(float(system.max_period))]
     return command + ["--json", str(json_path)]
