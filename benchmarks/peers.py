@@ -16,7 +16,11 @@ end: ours is its last point, AUTO's the LP it labels at the parameter of its own
 ``continue_cycles``). Times: AUTO's processes; wingrock-jax's first call (tracing and compiling
 included) and a second call of the same programs, in this process.
 
-``python benchmarks/peers.py [NAME ...]`` prints a table per system and a summary line.
+``python benchmarks/peers.py [NAME ...]`` prints a table per system and a summary line;
+``--switching`` runs the branch-switching comparison, ``--literature`` the systems from the
+literature (``auto_zoo.LITERATURE``) through the ``wingrock continue`` command, cold and warm,
+with a finer AUTO-07p run as the third method wherever the two disagree, and writes
+``benchmarks/results/peers.json`` and ``peers.md`` (sections at the end of this file).
 """
 
 from __future__ import annotations
