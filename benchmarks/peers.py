@@ -190,7 +190,7 @@ def infinite_period_limit(period, lam, kappas=np.geomspace(0.05, 50.0, 2000)):
 def compare(system: auto_zoo.System, auto: dict, ours: dict) -> dict:
     """Matched, missed (AUTO only) and extra (wingrock-jax only) points, and the worst |Δparam|."""
     pairs = [("hopf", a, o) for a, o in _pair(auto["hopf"], ours["hopf"])]
-    extra = [o for o in ours["hopf"] if not any(o is q for _, _, q in pairs)]
+    extra = [o | {"type": "hopf"} for o in ours["hopf"] if not any(o is q for _, _, q in pairs)]
     for k, a_hopf in enumerate(auto["hopf"]):
         j = _nearest(a_hopf, ours["hopf"])
         a_points = auto_points(system, auto["cycles"][k])
@@ -242,7 +242,7 @@ def print_comparison(system: auto_zoo.System, auto: dict, ours: dict, result: di
     for a in result["missed"]:
         print(f"  {a['type']:16s} AUTO {a['param']:.10f}  not found by wingrock-jax")
     for o in result["extra"]:
-        print(f"  {o['type']:16s} wingrock {o['param']:.10f} ({o['status']}): not found by AUTO-07p")
+        print(f"  {o['type']:16s} wingrock {o['param']:.10f} ({o.get('status', '')}): not found by AUTO-07p")
     for k, c in enumerate(ours["cycles"]):
         stages = " + ".join(f"{st['method']}({st['segments']})" for st in c.get("shooting", ()))
         print(
@@ -541,10 +541,11 @@ def third_method(system: auto_zoo.System, result: dict, fine: dict) -> list[dict
             }
         )
     # what the finer run finds and neither side reported
-    reported = [a for _, a, _ in result["matched"]] + result["missed"] + result["extra"]
+    reported = [(kind, a["param"]) for kind, a, _ in result["matched"]]
+    reported += [(p["type"], p["param"]) for p in result["missed"] + result["extra"]]
     for q in fine_points:
         if q["type"] != "hopf" and not any(
-            p["type"] == q["type"] and abs(p["param"] - q["param"]) <= 1e-3 for p in reported
+            kind == q["type"] and abs(param - q["param"]) <= 1e-3 for kind, param in reported
         ):
             out.append(
                 {
@@ -592,7 +593,7 @@ def run_literature(system: auto_zoo.System) -> dict:
         },
         "agrees": ok,
         "worst": result["worst"],
-        "matched": [{"auto": _json_point(a), "ours": _json_point(o)} for _, a, o in result["matched"]],
+        "matched": [{"type": kind, "auto": _json_point(a), "ours": _json_point(o)} for kind, a, o in result["matched"]],
         "missed": [_json_point(a) for a in result["missed"]],
         "extra": [_json_point(o) for o in result["extra"]],
         "third_method": verdicts,
@@ -684,13 +685,13 @@ def markdown(doc: dict) -> str:
         for m in r["matched"]:
             a, o = m["auto"], m["ours"]
             lines.append(
-                f"| {a['type']} | {a['param']:.10f} | {o['param']:.10f} | {o['param'] - a['param']:+.1e} | "
+                f"| {m['type']} | {a['param']:.10f} | {o['param']:.10f} | {o['param'] - a['param']:+.1e} | "
                 f"{o.get('status', '')} |"
             )
         for a in r["missed"]:
             lines.append(f"| {a['type']} | {a['param']:.10f} | not found | | |")
         for o in r["extra"]:
-            lines.append(f"| {o['type']} | not found | {o['param']:.10f} | | {o['status']} |")
+            lines.append(f"| {o['type']} | not found | {o['param']:.10f} | | {o.get('status', '')} |")
         for k, c in enumerate(r["cycles"]):
             end = c["end"] or {}
             lines.append("")
@@ -715,7 +716,8 @@ def main_literature(names) -> int:
     if not ar.auto_available():
         print(ar.NOT_AVAILABLE_MESSAGE)
         return 0
-    systems = [s for s in auto_zoo.LITERATURE if not names or s.name in names]
+    known = {s.name: s for s in auto_zoo.LITERATURE}
+    systems = [known[n] for n in names] if names else list(known.values())  # in the order given
     records = []
     for system in systems:
         record = run_literature(system)
@@ -726,13 +728,15 @@ def main_literature(names) -> int:
             f"{t['ours_warm']:.1f} s | AUTO-07p cold {t['auto_cold']:.2f} s (gfortran {t['auto_compile']:.2f} s), "
             f"warm {t['auto_warm']:.2f} s | warm result identical: {record['warm_result_identical']}"
         )
+        if record["exit_code"]:
+            print(f"  wingrock continue failed: {record['stderr'].strip().splitlines()[-1:]}")
         for v in record["third_method"]:
             print(f"  third method: {v['type']} at {v['param']:.10f} ({v['reported_by']}): {v['verdict']}")
         records.append({k: v for k, v in record.items() if not k.startswith("_")})
-    doc = {"environment": environment(), "tolerance": TOL, "systems": records}
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "peers.json").write_text(json.dumps(doc, indent=1) + "\n")
-    (RESULTS / "peers.md").write_text(markdown(doc))
+        doc = {"environment": environment(), "tolerance": TOL, "systems": records}
+        RESULTS.mkdir(exist_ok=True)  # written after each system: a long run keeps what it has
+        (RESULTS / "peers.json").write_text(json.dumps(doc, indent=1) + "\n")
+        (RESULTS / "peers.md").write_text(markdown(doc))
     agree = sum(r["agrees"] for r in records)
     print(f"\n{agree} of {len(records)} literature systems agree with AUTO-07p within {TOL:g} in every special point")
     print(f"written: {RESULTS / 'peers.json'}, {RESULTS / 'peers.md'}")
