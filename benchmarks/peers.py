@@ -99,25 +99,13 @@ def run_wingrock(system: auto_zoo.System) -> tuple[dict, float, float]:
                 if sp.kind in KINDS.values()
             ]
         )
-        # a point flagged "inaccurate" (its bracket's accuracy estimates above tolerance) makes no
-        # claim: listed apart, not matched
-        points = [p for p in found if p["status"] != "inaccurate"]
-        if branch is not None and branch.termination == PERIOD_BOUND:
-            points.append(
-                {
-                    "type": HOMOCLINIC,
-                    "param": float(branch.lam[-1]),
-                    "period": float(branch.period[-1]),
-                    "status": PERIOD_BOUND,
-                }
-            )
+        end = None
+        if branch is not None:
+            end = branch_end(branch.lam, branch.period, float(np.abs(branch.multipliers[:, 1:]).max()))
         cycles.append(
-            {
-                "points": points,
-                "termination": None if branch is None else branch.termination,
-                "end": None if branch is None else branch_end(branch),
+            cycle_record(found, None if branch is None else branch.termination, end)
+            | {
                 "shooting": [] if branch is None else branch.metadata["shooting"],
-                "inaccurate": [p for p in found if p["status"] == "inaccurate"],
                 "unconfirmed": [] if branch is None else branch.metadata["unconfirmed"],
             }
         )
@@ -146,14 +134,32 @@ def auto_points(system: auto_zoo.System, points: list[dict]) -> list[dict]:
     return out
 
 
-def branch_end(branch) -> dict:
-    """Where a cycle branch ended: ``{"param", "period", "max_multiplier", "limit"}``, ``limit``
-    the parameter its period grows without bound towards (:func:`infinite_period_limit`), or None."""
+def cycle_record(found: list[dict], termination: str | None, end: dict | None) -> dict:
+    """One branch of cycles as :func:`compare` takes it: ``{"points", "inaccurate",
+    "termination", "end"}``. A point flagged "inaccurate" (its bracket's accuracy estimates above
+    tolerance) makes no claim: listed apart, not matched. A branch that ended on the period bound
+    claims a homoclinic end (``HOMOCLINIC``) at its last point."""
+    points = [p for p in found if p["status"] != "inaccurate"]
+    if termination == PERIOD_BOUND and end is not None:
+        points.append({"type": HOMOCLINIC, "param": end["param"], "period": end["period"], "status": PERIOD_BOUND})
     return {
-        "param": float(branch.lam[-1]),
-        "period": float(branch.period[-1]),
-        "max_multiplier": float(np.abs(branch.multipliers[:, 1:]).max()),
-        "limit": infinite_period_limit(np.asarray(branch.period), np.asarray(branch.lam)),
+        "points": points,
+        "inaccurate": [p for p in found if p["status"] == "inaccurate"],
+        "termination": termination,
+        "end": end,
+    }
+
+
+def branch_end(lam, period, max_multiplier: float) -> dict:
+    """Where a cycle branch ended, from its parameters and periods (arrays along the branch):
+    ``{"param", "period", "max_multiplier", "limit"}``, ``limit`` the parameter its period grows
+    without bound towards (:func:`infinite_period_limit`), or None."""
+    lam, period = np.asarray(lam, dtype=float), np.asarray(period, dtype=float)
+    return {
+        "param": float(lam[-1]),
+        "period": float(period[-1]),
+        "max_multiplier": max_multiplier,
+        "limit": infinite_period_limit(period, lam),
     }
 
 
@@ -421,7 +427,7 @@ def main_switching(names) -> int:
 # process: cold (an empty compilation cache) and warm (a second process on the cache the first
 # filled). AUTO-07p cold is gfortran's build of the equation file plus its runs; warm, its runs.
 # Where the two disagree (a point one side alone reports, or a parameter apart by more than
-# ``TOL``), AUTO-07p again at a finer discretisation (``FINE``: NTST doubled, DSMAX / 4) is the
+# ``TOL``), AUTO-07p again at a finer discretisation (:func:`fine_system`: NTST doubled, DSMAX / 4) is the
 # third method. ``python benchmarks/peers.py --literature [NAME ...]`` prints the tables and
 # writes ``benchmarks/results/peers.json`` and ``peers.md``.
 FIELDS = HERE / "peer_fields.py"
@@ -474,31 +480,12 @@ def cli_result(doc: dict | None) -> dict:
             for sp in record["special_points"]
             if sp["type"] in KINDS.values() and sp["param"] is not None
         ]
-        points = [p for p in found if p["status"] != "inaccurate"]
         rows = record["points"]
-        if record["termination"] == PERIOD_BOUND and rows:
-            points.append(
-                {"type": HOMOCLINIC, "param": rows[-1]["param"], "period": rows[-1]["period"], "status": PERIOD_BOUND}
-            )
         end = None
         if rows:
-            period = np.array([r["period"] for r in rows], dtype=float)
-            lam = np.array([r["param"] for r in rows], dtype=float)
-            end = {
-                "param": rows[-1]["param"],
-                "period": rows[-1]["period"],
-                "max_multiplier": max((r["max_abs_multiplier"] or math.inf) for r in rows),
-                "limit": infinite_period_limit(period, lam),
-            }
-        cycles.append(
-            {
-                "points": points,
-                "termination": record["termination"],
-                "end": end,
-                "inaccurate": [p for p in found if p["status"] == "inaccurate"],
-                "unconfirmed": record.get("unconfirmed", []),
-            }
-        )
+            largest = max((r["max_abs_multiplier"] or math.inf) for r in rows)  # null: not finite
+            end = branch_end([r["param"] for r in rows], [r["period"] for r in rows], largest)
+        cycles.append(cycle_record(found, record["termination"], end) | {"unconfirmed": record.get("unconfirmed", [])})
     hopf = [{"param": h["param"], "period": h["period"]} for h in doc["hopf"]]
     return {"hopf": hopf, "cycles": cycles}
 
