@@ -275,16 +275,21 @@ def _points(sols: dict, types: dict, kinds) -> list[dict]:
         kind = types.get(lab)
         if kind in kinds:
             s = sols[lab]
-            out.append({"type": kind, "param": float(s["par"][0]), "period": float(s["par"][10]), "label": lab})
+            point = {"type": kind, "param": float(s["par"][0]), "period": float(s["par"][10]), "label": lab}
+            if s["ntst"] > 0:
+                point["x0"] = [float(v) for v in s["u"][0]]  # the orbit's point at t = 0
+            out.append(point)
     return out
 
 
-def run_system(system: System) -> dict:
+def run_system(system: System, periods: tuple = ()) -> dict:
     """Equilibria over the range, then the cycles from each Hopf point; every labelled point.
+    ``periods``: more labels (UZ) wherever the cycles pass one of these periods.
 
-    **Returns:** ``{"hopf": [{"param", "period"}], "cycles": [[{"type", "param", "period"}]],
-    "wall_s"}``: the period at a Hopf point is 2π/ω; types are AUTO's (LP, PD, TR, BP, and
-    UZ for the range ends and the period bound); ``wall_s`` counts AUTO's processes only.
+    **Returns:** ``{"hopf": [{"param", "period"}], "cycles": [[{"type", "param", "period",
+    "x0"}]], "wall_s"}``: the period at a Hopf point is 2π/ω; types are AUTO's (LP, PD, TR, BP,
+    and UZ for the range ends, the period bound and ``periods``); ``x0`` the orbit's point at
+    t = 0; ``wall_s`` counts AUTO's processes only.
     """
     exe = _executable(system)
     equilibria = ar._run_exe(exe, _constants(system))
@@ -292,13 +297,14 @@ def run_system(system: System) -> dict:
     hopf = _points(sols, types, ("HB",))
     wall = equilibria["wall_s"]
     cycles = []
+    labels = {"UZR": {11: list(periods)}} if periods else {}
     for hb in hopf:
         stop = {1: list(system.range)}
         if system.max_period is not None:
             stop[11] = system.max_period
         run = ar._run_exe(
             exe,
-            _constants(system, IPS=2, IRS=hb["label"], ICP=[1, 11], DS=abs(system.ds), UZSTOP=stop),
+            _constants(system, IPS=2, IRS=hb["label"], ICP=[1, 11], DS=abs(system.ds), UZSTOP=stop, **labels),
             fort3=equilibria["fort8"],
         )
         wall += run["wall_s"]

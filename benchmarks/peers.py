@@ -202,7 +202,7 @@ def compare(system: auto_zoo.System, auto: dict, ours: dict) -> dict:
         a_points = auto_points(system, auto["cycles"][k])
         o_points = ours["cycles"][j]["points"] if j is not None else []
         found = [(p["type"], p, q) for p, q in _pair(a_points, o_points, typed=True)]
-        extra += [q for q in o_points if not any(q is o for _, _, o in found)]
+        extra += [q | {"branch": k} for q in o_points if not any(q is o for _, _, o in found)]
         pairs += found
     matched = [(kind, a, o) for kind, a, o in pairs if o is not None]
     missed = [a | {"type": kind} for kind, a, o in pairs if o is None]
@@ -518,6 +518,9 @@ def third_method(system: auto_zoo.System, result: dict, fine: dict) -> list[dict
             verdict = "confirmed by the finer AUTO-07p run"
         else:
             verdict = f"the finer AUTO-07p run has it {q['param'] - point['param']:+.1e} away"
+        if q is None and "branch" in point:  # a point of ours alone: its multipliers decide
+            extra = integration_verdict(system, point, point["branch"])
+            verdict += f"; {extra}" if extra else ""
         out.append(
             {
                 "type": point["type"],
@@ -544,6 +547,67 @@ def third_method(system: auto_zoo.System, result: dict, fine: dict) -> list[dict
                 }
             )
     return out
+
+
+def multipliers(system: auto_zoo.System, lam: float, x0, period: float) -> np.ndarray:
+    """The nontrivial Floquet multipliers of the orbit through ``x0`` by long-time integration of
+    the variational equations (SciPy DOP853, rtol 1e-12; the field's Jacobian by ``jax.jacfwd``):
+    an integrator independent of both continuations. The trivial multiplier (nearest 1) is dropped."""
+    import jax
+    from scipy.integrate import solve_ivp
+
+    params = dict(system.params, **{system.parameter: lam})
+    n = system.ndim
+    field = jax.jit(lambda x: system.field(x, params))
+    jacobian = jax.jit(jax.jacfwd(lambda x: system.field(x, params)))
+
+    def rhs(_, z):
+        x, m = z[:n], z[n:].reshape(n, n)
+        return np.concatenate([np.asarray(field(x)), (np.asarray(jacobian(x)) @ m).ravel()])
+
+    z0 = np.concatenate([np.asarray(x0, dtype=float), np.eye(n).ravel()])
+    out = solve_ivp(rhs, (0.0, period), z0, method="DOP853", rtol=1e-12, atol=1e-13)
+    mu = np.linalg.eigvals(out.y[n:, -1].reshape(n, n))
+    return np.delete(mu, np.argmin(np.abs(mu - 1)))
+
+
+def _unstable_count(kind: str, mu: np.ndarray) -> int:
+    """How many multipliers lie beyond the crossing ``kind`` is about: below −1 on the real line
+    (period doubling), above +1 on it (fold, branch point), off it outside the unit circle (torus)."""
+    real = np.abs(mu.imag) <= 1e-9 * np.maximum(1.0, np.abs(mu))
+    if kind == "period_doubling":
+        return int(np.sum(real & (mu.real < -1)))
+    if kind == "torus":
+        return int(np.sum(~real & (np.abs(mu) > 1)))
+    return int(np.sum(real & (mu.real > 1)))
+
+
+def integration_verdict(system: auto_zoo.System, point: dict, k: int) -> str | None:
+    """Whether a special point of the cycles of Hopf point ``k`` is there, by long-time
+    integration: AUTO-07p's own orbits at periods 0.1 % either side of the point's (the UZ labels
+    nearest it in the parameter), their multipliers by :func:`multipliers`, and whether the
+    crossing of ``point["type"]`` lies between them. None for a kind without a multiplier crossing."""
+    if point["type"] not in ("period_doubling", "torus", "fold", "branch_point"):
+        return None
+    delta = 1e-3 * point["period"]
+    sides = (point["period"] - delta, point["period"] + delta)
+    run = auto_zoo.run_system(system, periods=sides)
+    labelled = [p for p in run["cycles"][k] if p["type"] == "UZ"] if k < len(run["cycles"]) else []
+    found = []
+    for t in sides:
+        near = [p for p in labelled if abs(p["period"] - t) <= 1e-6 * t]
+        if not near:
+            return "long-time integration: AUTO-07p has no orbit either side of the point to start from"
+        found.append(min(near, key=lambda p: abs(p["param"] - point["param"])))
+    mus = [multipliers(system, p["param"], p["x0"], p["period"]) for p in found]
+    counts = [_unstable_count(point["type"], mu) for mu in mus]
+    shown = "; ".join(
+        f"T = {p['period']:.6g} ({system.parameter} = {p['param']:.10g}): "
+        + ", ".join(f"{m:.4g}" if abs(m.imag) < 1e-9 else f"{m:.3g}" for m in mu)
+        for p, mu in zip(found, mus)
+    )
+    crossed = "crosses" if counts[0] != counts[1] else "does not cross"
+    return f"long-time integration: multipliers {shown}: the test {crossed} between them"
 
 
 def _json_point(p: dict) -> dict:
@@ -665,7 +729,9 @@ def markdown(doc: dict) -> str:
             "",
             r["source"] + ".",
             "",
-            f"`{r['command']}` (exit code {r['exit_code']})",
+            f"`{r['command']}` (exit code {r['exit_code']}; run {r.get('environment', env)['date']}, load average "
+            + ", ".join(f"{x:.1f}" for x in r.get("environment", env)["load_average"])
+            + ")",
             "",
         ]
         lines += ["| point | AUTO-07p | wingrock-jax | Δ | status |", "|---|---|---|---|---|"]
@@ -699,6 +765,20 @@ def markdown(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def write_results(records: list[dict]) -> None:
+    """``peers.json`` and ``peers.md`` with ``records`` in place of the same systems' earlier
+    records (a run of some systems keeps the others'; each record has its own environment)."""
+    path = RESULTS / "peers.json"
+    earlier = json.loads(path.read_text())["systems"] if path.exists() else []
+    by_name = {r["system"]: r for r in earlier} | {r["system"]: r for r in records}
+    order = [s.name for s in auto_zoo.LITERATURE]
+    systems = sorted(by_name.values(), key=lambda r: order.index(r["system"]) if r["system"] in order else len(order))
+    doc = {"environment": environment(), "tolerance": TOL, "systems": systems}
+    RESULTS.mkdir(exist_ok=True)
+    path.write_text(json.dumps(doc, indent=1) + "\n")
+    (RESULTS / "peers.md").write_text(markdown(doc))
+
+
 def main_literature(names) -> int:
     if not ar.auto_available():
         print(ar.NOT_AVAILABLE_MESSAGE)
@@ -719,11 +799,8 @@ def main_literature(names) -> int:
             print(f"  wingrock continue failed: {record['stderr'].strip().splitlines()[-1:]}")
         for v in record["third_method"]:
             print(f"  third method: {v['type']} at {v['param']:.10f} ({v['reported_by']}): {v['verdict']}")
-        records.append({k: v for k, v in record.items() if not k.startswith("_")})
-        doc = {"environment": environment(), "tolerance": TOL, "systems": records}
-        RESULTS.mkdir(exist_ok=True)  # written after each system: a long run keeps what it has
-        (RESULTS / "peers.json").write_text(json.dumps(doc, indent=1) + "\n")
-        (RESULTS / "peers.md").write_text(markdown(doc))
+        records.append({k: v for k, v in record.items() if not k.startswith("_")} | {"environment": environment()})
+        write_results(records)  # after each system: a long run keeps what it has
     agree = sum(r["agrees"] for r in records)
     print(f"\n{agree} of {len(records)} literature systems agree with AUTO-07p within {TOL:g} in every special point")
     print(f"written: {RESULTS / 'peers.json'}, {RESULTS / 'peers.md'}")
