@@ -219,7 +219,21 @@ def _no_monitor(z, jac, args):
     return ()
 
 
-def _never_stop(z, monitor, args, start):
+class Past(eqx.Module):
+    """The accepted points before the one a stop tests: ``z`` (cap, m+1) and ``monitor`` (a
+    pytree of (cap, ...)) buffers, NaN past ``count`` (the number of points accepted so far; the
+    start is ``z[0]``, the previous point ``z[count - 1]``)."""
+
+    z: jax.Array
+    monitor: object
+    count: jax.Array
+
+    def previous(self, tree):
+        """The previous accepted point's entry of a buffer pytree (``self.z``, ``self.monitor``)."""
+        return jax.tree.map(lambda b: b[jnp.maximum(self.count - 1, 0)], tree)
+
+
+def _never_stop(z, monitor, args, past):
     return jnp.asarray(False)
 
 
@@ -249,8 +263,10 @@ def continuation(
     - ``args``: pytree passed to ``residual`` (traced: vary it without recompiling, vmap over it).
     - ``options``: :class:`ContinuationOptions`.
     - ``monitor``: ``(z, jac, args) -> pytree`` stored at every accepted point (jac = ∂G/∂z).
-    - ``stop``: ``(z, monitor, args, z_start) -> bool``, True ends the branch with ``USER_STOP``;
-      or ``-> int``, a :class:`Status` code (``RUNNING`` to go on) that ends it with that reason.
+    - ``stop``: ``(z, monitor, args, past) -> bool``, True ends the branch with ``USER_STOP``;
+      or ``-> int``, a :class:`Status` code (``RUNNING`` to go on) that ends it with that reason;
+      ``past``: the points accepted before z (:class:`Past`; the start is ``past.z[0]``), so a
+      stop can ask for a condition over more than one point. Not called at the start.
     - ``update``: ``(z, args) -> args`` of the same structure, applied at every accepted point
       (the start included) before the next step: a reference that follows the branch, such as
       the reference orbit of an integral phase condition (the accepted z must still solve the updated
@@ -328,7 +344,7 @@ def continuation(
         ds_ok = jnp.where(first, o.ds, jnp.clip(s.ds * factor, o.ds_min, o.ds_max))
         count_ok = i + 1
         status_ok = jnp.where(at_bound, Status.PARAMETER_BOUND, Status.RUNNING)
-        code = stop(w, mon, a, z0)
+        code = stop(w, mon, a, Past(s.z_buf, s.mon_buf, s.count))
         if code.dtype == jnp.bool_:
             code = jnp.where(code, Status.USER_STOP, Status.RUNNING)
         status_ok = jnp.where((code != Status.RUNNING) & ~first, code, status_ok)

@@ -34,12 +34,12 @@ from .multiple_shooting import (
     segment_growth,
     to_single,
 )
-from .periodic import INTEGRATION_TOL, CycleArgs, PeriodicMonitor, raw_to_branch
+from .periodic import INTEGRATION_TOL, CycleArgs, PeriodicMonitor, raw_to_branch, returned_to_hopf
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
 SWITCH_KINDS = ("branch_point", "period_doubling")
-RETURNED = "returned to its start amplitude"
+RETURNED = Status.RETURNED.message
 PERIOD_BOUND = "period bound reached"
 CONDITIONING = "shooting conditioning bound reached"
 UNDER_RESOLVED = "integration error above tolerance (the stage limit)"
@@ -66,23 +66,20 @@ class ShootingMonitor(eqx.Module):
 class StageStop(eqx.Module):
     """Stop when the conditioning passes ``max_growth``, the period passes ``max_period``, the
     integration error estimate (relative to 1 + max|x0|) passes ``max_error`` (the stage is
-    refined), or (``amplitude_index`` >= 0) the component falls below half its starting value
-    (the branch is back at its Hopf point). The bounds are runtime values (float64 leaves: a new
+    refined), or (``from_hopf`` > 0, a stage that starts at a Hopf point) the orbit has shrunk
+    back to that Hopf point (:func:`~wingrock_jax.periodic.returned_to_hopf`). The bounds are runtime values (float64 leaves: a new
     bound does not recompile)."""
 
     n: int = eqx.field(static=True)
     max_growth: float = eqx.field(converter=np.float64)
     max_period: float = eqx.field(converter=np.float64)
-    amplitude_index: int = eqx.field(static=True, default=-1)
+    from_hopf: float = eqx.field(converter=np.float64, default=0.0)
     max_error: float = eqx.field(converter=np.float64, default=math.inf)
 
-    def __call__(self, z, monitor, params, z_start):
+    def __call__(self, z, monitor, params, past):
         error = monitor["integration_error"] / (1.0 + jnp.max(jnp.abs(z[: self.n])))
         stop = (monitor["growth"] > self.max_growth) | (z[self.n] > self.max_period) | (error > self.max_error)
-        if self.amplitude_index >= 0:
-            j = self.amplitude_index
-            stop = stop | (jnp.abs(z[j]) < 0.5 * jnp.abs(z_start[j]))
-        return stop
+        return stop | ((self.from_hopf > 0) & returned_to_hopf(z, monitor, past, self.n))
 
 
 @eqx.filter_jit
@@ -137,8 +134,8 @@ def continue_cycles(
     - ``problem``: the single-shooting problem; ``params``; ``z0`` and ``direction`` as
       :func:`~wingrock_jax.continuation.continuation` takes them, in ``start_problem``'s layout;
     - ``options``: continuation settings; ``max_points`` applies to each stage;
-    - ``amplitude_index``: stop when this component falls below half its start value (a branch
-      from a Hopf point returning to it); -1: never;
+    - ``amplitude_index``: >= 0 for a branch from a Hopf point (the component its start pins):
+      its first stage stops where the orbit shrinks back to that point; -1: never;
     - ``max_growth``: the conditioning bound of a stage (default 1e3); ``max_period``: a stop;
     - ``shooting``: ``"auto"`` (single shooting while ‖M‖ ≤ max_growth, then multiple shooting,
       re-partitioned whenever a segment passes the bound), ``"single"`` (never switch) or
@@ -171,7 +168,7 @@ def continue_cycles(
             problem.n,
             max_growth if switching else math.inf,
             float(max_period),
-            amplitude_index,
+            float(amplitude_index >= 0 and not stages),  # a later stage starts away from the Hopf point
             REFINE_AT if refine > 0 else math.inf,
         )
         raw = _stage(current, params, z, direction, options, stop)
@@ -299,7 +296,7 @@ def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> Cy
 def _termination(raw, branch, max_growth, max_period) -> str:
     status = Status(int(raw.status))
     if status != Status.USER_STOP:
-        return status.message
+        return status.ended(len(branch.lam))
     if branch.period[-1] > max_period:
         return PERIOD_BOUND
     count = int(raw.count)

@@ -82,7 +82,7 @@ class _CurveStop(eqx.Module):
 
     n: int = eqx.field(static=True)
 
-    def __call__(self, z, monitor, args, z_start):
+    def __call__(self, z, monitor, args, past):
         limits = args[4]
         lam = z[self.n + 1]
         return (

@@ -20,7 +20,7 @@ from .bifurcations import (
     test_values,
 )
 from .branch import Branch, SpecialPoint
-from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector
+from .continuation import ContinuationOptions, Past, RawBranch, continuation, newton_corrector
 from .errors import SolverError
 from .hopf import HopfPoint, hopf_cycle_guess
 from .results import Status
@@ -80,8 +80,10 @@ def next_reference(z, args: CycleArgs) -> CycleArgs:
 
 class PeriodicMonitor(eqx.Module):
     """What the continuation stores at every accepted periodic orbit: Floquet multipliers, the
-    test functions, peaks and an estimate of the integration error (both from one integration
-    at the refined resolution: the problem's ``trajectory_and_error``)."""
+    test functions, peaks, the orbit's ``amplitude`` (its peak Euclidean distance from
+    ``args.centre``, the Hopf equilibrium, over the samples) and an estimate of the integration
+    error (the samples and the estimate from one integration at the refined resolution: the
+    problem's ``trajectory_and_error``)."""
 
     problem: PeriodicOrbitProblem
     n_samples: int = eqx.field(static=True, default=64)
@@ -96,33 +98,52 @@ class PeriodicMonitor(eqx.Module):
             "pd_test": period_doubling_test(monodromy),
             "ns_test": torus_test(mu),
             "peaks": peak_abs(samples),
+            "amplitude": jnp.max(jnp.linalg.norm(samples - args.centre, axis=1)),
             "integration_error": error,
         }
+
+
+RETURN_BAND = 2.0  # near the Hopf point: an orbit amplitude below this many times the start's
+RETURN_PERIOD_TOL = 0.1  # ... and a period within this fraction of the start's (2π/ω_H)
+
+
+def returned_to_hopf(z, monitor, past: Past, n: int):
+    """Whether a branch from a Hopf point has come back to it: the orbit itself has shrunk
+    there, at z and at the previous point, after the branch had left.
+
+    "Near" is an orbit amplitude (the monitor's peak distance from the Hopf equilibrium over
+    the orbit) below RETURN_BAND times the start's, with the period within RETURN_PERIOD_TOL of
+    the start's; "left" an amplitude above twice that band at some earlier point. The phase
+    point alone cannot say it: under the integral phase condition it slides along the orbit,
+    and one of its components passes the equilibrium's on a large cycle. Traceable."""
+    amplitudes = past.monitor["amplitude"]
+    a0, t0 = amplitudes[0], past.z[0, n]
+
+    def near(amplitude, period):
+        return (amplitude < RETURN_BAND * a0) & (jnp.abs(period - t0) < RETURN_PERIOD_TOL * t0)
+
+    left = jnp.nanmax(amplitudes) > 2.0 * RETURN_BAND * a0
+    previous = near(past.previous(amplitudes), past.previous(past.z)[n])
+    return left & previous & near(monitor["amplitude"], z[n])
 
 
 class CycleStop(eqx.Module):
     """Ends a branch of cycles: ``Status.INACCURATE`` once the integration error estimate
     (relative to 1 + max|x0|) exceeds ``max_error`` (the point is kept: its special points are
     "inaccurate" above INTEGRATION_TOL already); ``Status.PERIOD_BOUND`` once the period passes
-    ``args.max_period``; ``Status.RETURNED`` when state component ``amplitude_index`` (of the
-    Hopf start), measured from ``args.centre``, falls below ``fraction`` of its starting value:
-    the branch has come back to its Hopf point, where it meets the trivial family (None: no such
-    test, for a start from an orbit)."""
+    ``args.max_period``; ``Status.RETURNED`` when the orbit has shrunk back to its Hopf point
+    (:func:`returned_to_hopf`; ``from_hopf`` False: no such test, for a start from an orbit)."""
 
-    amplitude_index: int | None = eqx.field(static=True, default=None)
-    fraction: float = eqx.field(static=True, default=0.5)
+    from_hopf: bool = eqx.field(static=True, default=False)
     max_error: float = eqx.field(static=True, default=MAX_INTEGRATION_ERROR)
 
-    def __call__(self, z, monitor, args: CycleArgs, z_start):
+    def __call__(self, z, monitor, args: CycleArgs, past: Past):
         n = z.shape[0] - 2
         error = monitor["integration_error"] / (1.0 + jnp.max(jnp.abs(z[:n])))
         code = jnp.where(z[-2] > args.max_period, Status.PERIOD_BOUND, Status.RUNNING)
         code = jnp.where(error > self.max_error, Status.INACCURATE, code)
-        if self.amplitude_index is not None:
-            j = self.amplitude_index
-            c = args.centre[j]
-            back = jnp.abs(z[j] - c) < self.fraction * jnp.abs(z_start[j] - c)
-            code = jnp.where(back, Status.RETURNED, code)
+        if self.from_hopf:
+            code = jnp.where(returned_to_hopf(z, monitor, past, n), Status.RETURNED, code)
         return code.astype(jnp.int32)
 
 
@@ -151,7 +172,7 @@ def periodic_branch(
         args,
         options,
         monitor=PeriodicMonitor(problem),
-        stop=CycleStop(amplitude_index),
+        stop=CycleStop(amplitude_index is not None),
         update=next_reference,
     )
 
@@ -349,7 +370,7 @@ def raw_to_branch(
         stable=stable,
         tangent_lam=tangent_lam,
         special_points=specials,
-        termination=Status(int(raw.status)).message,
+        termination=Status(int(raw.status)).ended(count),
         state_names=tuple(state_names or (f"x{i}" for i in range(n))),
         metadata=meta,
         problem=problem,

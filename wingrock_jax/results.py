@@ -39,6 +39,13 @@ class Status(enum.IntEnum):
     def message(self) -> str:
         return _MESSAGES[self]
 
+    def ended(self, points: int) -> str:
+        """The termination sentence of a branch of ``points`` accepted points: :attr:`message`,
+        with the number of points used where the capacity ended it."""
+        if self == Status.MAX_POINTS:
+            return f"{self.message} ({points} points used)"
+        return self.message
+
     @property
     def label(self) -> str:
         """The short name in records: e.g. "converged", "guess", "inaccurate"."""
@@ -55,7 +62,7 @@ _MESSAGES = {
     Status.NON_FINITE: "step size collapsed: non-finite residual (the integrator or a linear solve failed)",
     Status.MAX_ATTEMPTS: "maximum number of step attempts reached",
     Status.PERIOD_BOUND: "period bound reached",
-    Status.RETURNED: "returned to its Hopf point",
+    Status.RETURNED: "returned to its Hopf point: the orbit shrank back to its equilibrium, at the Hopf period",
     Status.INACCURATE: "accuracy lost: integration error above tolerance (raise the integrator's resolution)",
     Status.CONVERGED: "converged",
     Status.MAX_STEPS: "Newton did not converge within max_steps iterations",

@@ -1,0 +1,77 @@
+"""Stops that are true, on systems built for each defect class, with closed forms.
+
+The turning plane: the Hopf normal form r' = r(μ − r²), θ' = 1 in a plane that turns about the
+x0 axis from (x0, x1) to (x0, x2) as μ grows (a rotation by φ(μ) = (π/2)(1 − exp(−(μ/μ1)²)),
+with a strongly stable third direction). Its cycles are circles of radius √μ, period 2π, and
+under the integral phase condition their phase point is (0, √μ cos φ, √μ sin φ): its x1
+component passes the equilibrium's (0) on cycles of radius above 1.
+"""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from wingrock_jax.continuation import Past
+from wingrock_jax.field_sweep import field_pipeline, field_sweep
+from wingrock_jax.periodic import returned_to_hopf
+from wingrock_jax.results import Status
+
+MU1 = 0.5
+
+
+def _turn(mu):
+    return 0.5 * jnp.pi * (1.0 - jnp.exp(-((mu / MU1) ** 2)))
+
+
+def turning_plane(u, p):
+    mu = p["mu"]
+    c, s = jnp.cos(_turn(mu)), jnp.sin(_turn(mu))
+    rotation = jnp.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    v = rotation.T @ u
+    g = mu - v[0] ** 2 - v[1] ** 2
+    return rotation @ jnp.stack([v[0] * g - v[1], v[1] * g + v[0], -v[2]])
+
+
+@pytest.fixture(scope="module")
+def plane_branch():
+    pipeline = field_pipeline(turning_plane, 3, "mu", -0.5, 3.0)
+    (result,) = field_sweep(pipeline, [{"mu": 0.0}], jnp.zeros(3))
+    (branch,) = result.branches
+    return branch
+
+
+def test_a_phase_point_on_the_equilibrium_coordinate_is_no_return(plane_branch):
+    b = plane_branch
+    assert b.termination == Status.PARAMETER_BOUND.message
+    assert b.lam[-1] == pytest.approx(3.0, abs=1e-12)
+    # the defect's setting was met: the phase point's x1 passed the equilibrium's on a large cycle
+    assert np.min(np.abs(b.x0[:, 1])) < 1e-3
+    big = b.lam > 1.0
+    assert np.all(np.abs(b.x0[big, 1]) < 0.5 * np.sqrt(b.lam[big]))
+    # closed forms: radius √μ (the phase point's distance from the equilibrium), period 2π
+    assert np.linalg.norm(b.x0[big], axis=1) == pytest.approx(np.sqrt(b.lam[big]), rel=1e-7)
+    assert b.period[big] == pytest.approx(2 * np.pi, rel=1e-7)
+
+
+def _past(amplitudes, periods):
+    """A Past of len(amplitudes) accepted points of a 2-state branch (capacity one more)."""
+    count = len(amplitudes)
+    z = np.full((count + 1, 4), np.nan)
+    z[:count, 2] = periods
+    amp = np.full(count + 1, np.nan)
+    amp[:count] = amplitudes
+    return Past(jnp.asarray(z), {"amplitude": jnp.asarray(amp)}, jnp.asarray(count))
+
+
+@pytest.mark.parametrize(
+    "amplitudes, periods, now, expected",
+    [
+        ((1e-3, 0.05, 0.2, 1.5e-3), (6.3, 6.4, 6.6, 6.3), (1.2e-3, 6.3), True),  # shrank back, twice
+        ((1e-3, 0.05, 0.2, 0.1), (6.3, 6.4, 6.6, 6.3), (1.2e-3, 6.3), False),  # one small point only
+        ((1e-3, 0.05, 0.2, 1.5e-3), (6.3, 6.4, 6.6, 6.3), (1.2e-3, 9.0), False),  # another period
+        ((1e-3, 1.1e-3, 1.2e-3), (6.3, 6.3, 6.3), (1.3e-3, 6.3), False),  # has not left the start
+    ],
+)
+def test_returned_needs_the_orbit_small_at_the_hopf_period_over_two_points(amplitudes, periods, now, expected):
+    z = jnp.asarray([0.0, 0.0, now[1], 0.0])
+    assert bool(returned_to_hopf(z, {"amplitude": jnp.asarray(now[0])}, _past(amplitudes, periods), 2)) is expected
