@@ -252,6 +252,7 @@ def continuation(
     stop: Callable = _never_stop,
     update: Callable = _same_args,
     linear_solve: Callable = dense_bordered_solve,
+    weights=None,
 ) -> RawBranch:
     """Trace the solution curve of ``residual(z, args) = 0`` from ``z0``.
 
@@ -274,11 +275,27 @@ def continuation(
     - ``linear_solve``: ``(jac, row, rhs) -> x`` with [jac; row] x = rhs, for the Newton steps
       and tangents (default :func:`dense_bordered_solve`; e.g. a multiple-shooting problem's
       block solver).
+    - ``weights``: (m+1,) positive weights W of the step norm ‖v‖² = Σ W_i v_i² (traced), in
+      which ds, the pseudo-arclength constraint, the tangent's length, the turning and the
+      corrector-distance guards are measured, as AUTO-07p weighs the orbit, its period and
+      the parameter in its pseudo-arclength equation; None: the Euclidean norm of z. The
+      stored tangents are Euclidean unit vectors either way.
 
     **Returns:** a :class:`RawBranch`.
     """
     o = options
     z0 = jnp.asarray(z0, dtype=jnp.float64)
+    if weights is None:  # the Euclidean norm, written as such (the same program as without weights)
+        dual, norm = (lambda v: v), jnp.linalg.norm
+    else:
+        weights = jnp.asarray(weights, dtype=jnp.float64)
+
+        def dual(v):
+            return weights * v
+
+        def norm(v):
+            return jnp.sqrt(jnp.sum(weights * v * v))
+
     cap = int(o.max_points)
     cos_turn = jnp.cos(jnp.deg2rad(o.max_turn_deg))
     d0 = jnp.asarray(direction, dtype=jnp.float64)
@@ -296,7 +313,7 @@ def continuation(
         mon_buf=mon_buf,
         count=jnp.asarray(0),
         z=z0,
-        t=d0 / jnp.linalg.norm(d0),
+        t=d0 / norm(d0),
         ds=jnp.asarray(0.0),
         status=jnp.asarray(Status.RUNNING, dtype=jnp.int32),
         attempts=jnp.asarray(0),
@@ -325,15 +342,16 @@ def continuation(
         past_min = lam_pred < o.lam_min
         at_bound = past_max | past_min
         bound = jnp.where(past_max, o.lam_max, o.lam_min)
-        row = jnp.where(at_bound, e_lam, s.t)
-        value = jnp.where(at_bound, bound, s.t @ z_pred)
+        row = jnp.where(at_bound, e_lam, dual(s.t))
+        value = jnp.where(at_bound, bound, dual(s.t) @ z_pred)
         w, converged, iters, finite, jac = newton_corrector(
             residual, z_pred, row, value, a, o.newton_tol, o.newton_max_iter, linear_solve
         )
         first = s.count == 0
-        t_new = bordered_tangent(jac, s.t, linear_solve)
-        turn_ok = ((t_new @ s.t) > cos_turn) | first
-        near_ok = (jnp.linalg.norm(w - z_pred) <= o.max_corrector_ratio * s.ds) | first
+        t_unit = bordered_tangent(jac, dual(s.t), linear_solve)
+        t_new = t_unit if weights is None else t_unit / norm(t_unit)
+        turn_ok = ((t_new @ dual(s.t)) > cos_turn) | first
+        near_ok = (norm(w - z_pred) <= o.max_corrector_ratio * s.ds) | first
         change_ok = jnp.max(jnp.abs(w - s.z) / (jnp.abs(s.z) + 1.0)) <= o.max_rel_change
         accept = converged & turn_ok & near_ok & change_ok & jnp.all(jnp.isfinite(t_new))
 
@@ -366,7 +384,7 @@ def continuation(
         idx = jnp.where(accept, i, cap)  # out-of-range index: the write is dropped
         return _LoopState(
             z_buf=s.z_buf.at[idx].set(w, mode="drop"),
-            t_buf=s.t_buf.at[idx].set(t_new, mode="drop"),
+            t_buf=s.t_buf.at[idx].set(t_unit, mode="drop"),
             it_buf=s.it_buf.at[idx].set(iters.astype(jnp.int32), mode="drop"),
             mon_buf=jax.tree.map(lambda b, m: b.at[idx].set(m, mode="drop"), s.mon_buf, mon),
             count=jnp.where(accept, count_ok, s.count),

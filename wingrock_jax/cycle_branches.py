@@ -34,7 +34,7 @@ from .multiple_shooting import (
     segment_growth,
     to_single,
 )
-from .periodic import INTEGRATION_TOL, CycleArgs, PeriodicMonitor, raw_to_branch, returned_to_hopf
+from .periodic import INTEGRATION_TOL, CycleArgs, PeriodicMonitor, cycle_weights, raw_to_branch, returned_to_hopf
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -83,10 +83,18 @@ class StageStop(eqx.Module):
 
 
 @eqx.filter_jit
-def _stage(problem, params, z0, direction, options, stop):
+def _stage(problem, params, z0, direction, options, stop, weights):
     solve = problem.bordered_solve if isinstance(problem, MultipleShootingProblem) else dense_bordered_solve
     return continuation(
-        problem.residual, z0, direction, params, options, ShootingMonitor(problem), stop, linear_solve=solve
+        problem.residual,
+        z0,
+        direction,
+        params,
+        options,
+        ShootingMonitor(problem),
+        stop,
+        linear_solve=solve,
+        weights=weights,
     )
 
 
@@ -126,6 +134,7 @@ def continue_cycles(
     shooting: str = "auto",
     refine: int = 4,
     max_stages: int = 12,
+    weighted: bool = False,
     metadata: dict | None = None,
 ) -> CycleBranch:
     """Continue cycles from ``z0`` (a point of ``start_problem``, default ``problem``).
@@ -145,7 +154,10 @@ def continue_cycles(
       passes ``REFINE_AT`` (a quarter of the "inaccurate" tolerance, so that the points kept
       stay below it): a branch whose period grows keeps its accuracy; past the last rung it
       goes on, and its points say "inaccurate" where they are;
-    - ``max_stages``: at most this many stages.
+    - ``max_stages``: at most this many stages;
+    - ``weighted``: measure the steps in the weighted norm of
+      :func:`~wingrock_jax.periodic.cycle_weights` (``options`` in its units, as
+      :func:`~wingrock_jax.field_sweep.cycle_options`), else in the Euclidean norm of z.
 
     **Returns:** a :class:`CycleBranch`.
     """
@@ -171,7 +183,8 @@ def continue_cycles(
             float(amplitude_index >= 0 and not stages),  # a later stage starts away from the Hopf point
             REFINE_AT if refine > 0 else math.inf,
         )
-        raw = _stage(current, params, z, direction, options, stop)
+        weights = cycle_weights(z, problem.n, options.lam_max - options.lam_min) if weighted else None
+        raw = _stage(current, params, z, direction, options, stop, weights)
         stages.append(current)
         raws.append(raw)
         count = int(raw.count)

@@ -38,7 +38,7 @@ from .continuation import ContinuationOptions, RawBranch
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
-from .periodic import hopf_start, periodic_branch, raw_to_branch, special_points
+from .periodic import cycle_weights, hopf_start, periodic_branch, raw_to_branch, special_points
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -59,13 +59,14 @@ class ShiftedField(eqx.Module):
 
 
 def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
-    """Continuation settings for the cycles over [lam_min, lam_max]: ds from 1e-7 to 0.05 of
-    the norm of z = (y0, T, λ) (and at most 1/20 of the range), 300 points."""
-    width = float(lam_max) - float(lam_min)
+    """Continuation settings for the cycles over [lam_min, lam_max]: ds from 1e-7 to 0.05, 300
+    points, in the weighted norm of :func:`~wingrock_jax.periodic.cycle_weights` (λ in units of
+    the range: a step of 0.05 along λ is 1/20 of it; the orbit's phase point in its own units;
+    the period relative to the start's)."""
     settings = dict(
-        ds=min(0.01, width / 100),
+        ds=0.01,
         ds_min=1e-7,
-        ds_max=min(0.05, width / 20),
+        ds_max=0.05,
         max_points=300,
         lam_min=float(lam_min),
         lam_max=float(lam_max),
@@ -148,7 +149,10 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
     at_origin = eqx.tree_at(lambda h: h.x, hopf, jnp.zeros_like(hopf.x))
     z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
-    raw = periodic_branch(problem, cparams, z_guess, direction, opts, pipeline.amplitude_index, max_period)
+    weights = cycle_weights(z_guess, problem.n, opts.lam_max - opts.lam_min)
+    raw = periodic_branch(
+        problem, cparams, z_guess, direction, opts, pipeline.amplitude_index, max_period, weights=weights
+    )
     return {"raw": raw, "special": special_points(problem, cparams, raw, pipeline.max_folds + pipeline.max_special)}
 
 
@@ -263,7 +267,7 @@ def field_sweep(
 
 def _lost_accuracy(branch) -> bool:
     return branch is not None and (
-        branch.termination == Status.INACCURATE.message
+        branch.termination in (Status.INACCURATE.message, Status.INACCURATE_MULTIPLIER.message)
         or any(sp.status == Status.INACCURATE.label for sp in branch.special_points)
     )
 

@@ -84,12 +84,20 @@ def switched_cycles(
             pipeline.cycle_options,
             amplitude_index=pipeline.amplitude_index,
             max_period=max_period,
+            weighted=True,
             metadata=dict(branch.metadata),
             **kwargs,
         )
         out.append(
             switch_branches(
-                root, params, pipeline.cycle_options, depth=depth, kinds=kinds, max_period=max_period, **kwargs
+                root,
+                params,
+                pipeline.cycle_options,
+                depth=depth,
+                kinds=kinds,
+                max_period=max_period,
+                weighted=True,
+                **kwargs,
             )
         )
     return out

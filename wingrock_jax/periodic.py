@@ -47,6 +47,8 @@ def is_stable(multipliers):
 TRIVIAL_TOL = 1e-6  # |μ_trivial − 1| above this at a special point's bracket: status "inaccurate"
 INTEGRATION_TOL = 1e-8  # step-doubling estimate of the flow's error, relative to 1 + max|x0|: the same
 MAX_INTEGRATION_ERROR = 1e-6  # that estimate above this ends a branch (Status.INACCURATE)
+MAX_TRIVIAL_ERROR = 1e-4  # |μ_trivial − 1| above this ends a branch (Status.INACCURATE_MULTIPLIER): the
+# monodromy, hence every multiplier and test function, is no longer accurate, whatever the closing error says
 START_TOL = 1e-10  # Newton tolerance of the first orbit (start_from_hopf, start_from_orbit), as newton_tol
 # of the continuation (an absolute bound: 1e-12 sat at the round-off of a state of size 3 near a
 # Hopf point, where the λ column of the Jacobian is as small as the cycle)
@@ -129,22 +131,45 @@ def returned_to_hopf(z, monitor, past: Past, n: int):
 
 class CycleStop(eqx.Module):
     """Ends a branch of cycles: ``Status.INACCURATE`` once the integration error estimate
-    (relative to 1 + max|x0|) exceeds ``max_error`` (the point is kept: its special points are
-    "inaccurate" above INTEGRATION_TOL already); ``Status.PERIOD_BOUND`` once the period passes
+    (relative to 1 + max|x0|) exceeds ``max_error``, ``Status.INACCURATE_MULTIPLIER`` once the
+    trivial multiplier's error |μ_0 − 1| exceeds ``max_trivial_error`` (the point is kept either
+    way: its special points are "inaccurate" above INTEGRATION_TOL and TRIVIAL_TOL already);
+    ``Status.PERIOD_BOUND`` once the period passes
     ``args.max_period``; ``Status.RETURNED`` when the orbit has shrunk back to its Hopf point
     (:func:`returned_to_hopf`; ``from_hopf`` False: no such test, for a start from an orbit)."""
 
     from_hopf: bool = eqx.field(static=True, default=False)
     max_error: float = eqx.field(static=True, default=MAX_INTEGRATION_ERROR)
+    max_trivial_error: float = eqx.field(static=True, default=MAX_TRIVIAL_ERROR)
 
     def __call__(self, z, monitor, args: CycleArgs, past: Past):
         n = z.shape[0] - 2
         error = monitor["integration_error"] / (1.0 + jnp.max(jnp.abs(z[:n])))
         code = jnp.where(z[-2] > args.max_period, Status.PERIOD_BOUND, Status.RUNNING)
         code = jnp.where(error > self.max_error, Status.INACCURATE, code)
+        trivial_error = jnp.abs(monitor["multipliers"][0] - 1.0)
+        code = jnp.where(trivial_error > self.max_trivial_error, Status.INACCURATE_MULTIPLIER, code)
         if self.from_hopf:
             code = jnp.where(returned_to_hopf(z, monitor, past, n), Status.RETURNED, code)
         return code.astype(jnp.int32)
+
+
+def cycle_weights(z0, n: int, width):
+    """The step norm's weights of a cycle branch from z0 = (phase point(s), T0, λ0); traceable.
+
+    The states weigh n / (their number), so that the phase points of any number of shooting
+    segments weigh as one orbit; the period weighs 1/T0² (a step counts its relative change);
+    λ weighs 1/width², ``width`` the length of the parameter range (a step counts its fraction
+    of the range). As AUTO-07p's weighted norm of the whole orbit, the norm weighs the orbit's
+    size and period against the parameter: a branch whose amplitude or period grows several
+    times over over a small parameter interval (a canard, an approach to a homoclinic orbit)
+    takes steps of the orbit's own size there, instead of steps of the parameter range's."""
+    size = z0.shape[0]
+    period = jnp.abs(z0[-2])
+    period = jnp.where(jnp.isfinite(period) & (period > 0), period, 1.0)
+    width = jnp.where(jnp.isfinite(width) & (width > 0), width, 1.0)
+    weights = jnp.full(size, n / (size - 2))
+    return weights.at[-2].set(1.0 / period**2).at[-1].set(1.0 / width**2)
 
 
 def periodic_branch(
@@ -156,12 +181,14 @@ def periodic_branch(
     amplitude_index: int | None,
     max_period=jnp.inf,
     centre=None,
+    weights=None,
 ) -> RawBranch:
     """Continue cycles from z0 (n + 2,) along ``direction``; traceable (jit, vmap).
 
     The monitor is :class:`PeriodicMonitor`, the stop :class:`CycleStop` (``centre`` (n,): the
     Hopf equilibrium, default the origin); the integral phase condition's reference moves to
-    every accepted orbit (:func:`next_reference`), starting from z0 itself."""
+    every accepted orbit (:func:`next_reference`), starting from z0 itself. ``weights``: the
+    step norm's (:func:`cycle_weights`, with ``options``' ds in that norm; None: Euclidean in z)."""
     z0 = jnp.asarray(z0, dtype=jnp.float64)
     centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
     args = CycleArgs(params, z0, jnp.asarray(max_period, dtype=jnp.float64), centre)
@@ -174,6 +201,7 @@ def periodic_branch(
         monitor=PeriodicMonitor(problem),
         stop=CycleStop(amplitude_index is not None),
         update=next_reference,
+        weights=weights,
     )
 
 
@@ -314,6 +342,9 @@ def raw_to_branch(
     those brackets are not located again (unless that failed). Without it the brackets are
     located by :func:`locate_in_slots` (one program for every kind), and only those beyond its
     ``SLOTS`` slots one by one.
+
+    A parameter that turns between accepted points without a fold bracket is a fold
+    candidate too (:func:`_turning_folds`): located, or listed as unconfirmed.
     """
     found = {kind: np.nonzero(np.asarray(bracket_mask(kind, raw)))[0] for kind in kinds_of(raw)}
     if located is None and locate_special and any(len(ks) for ks in found.values()):
@@ -353,11 +384,11 @@ def raw_to_branch(
                     }
                 )
                 continue
-            e_int, e_triv = float(np.max(integration_error[k : k + 2])), float(np.max(trivial_error[k : k + 2]))
-            point.extra.update(integration_error=e_int, trivial_multiplier_error=e_triv)
-            if point.status == Status.CONVERGED.label and (e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL):
-                point.status = Status.INACCURATE.label
-            specials.append(point)
+            specials.append(_with_accuracy(point, k, integration_error, trivial_error))
+    if locate_special and count > 2:
+        turned, missed = _turning_folds(problem, params, z, found.get("fold", ()))
+        specials += [_with_accuracy(point, point.index, integration_error, trivial_error) for point in turned]
+        unconfirmed += missed
     specials.sort(key=lambda sp: sp.index)
     meta = dict(metadata or {})
     meta.update(integration_error=[float(e) for e in integration_error], unconfirmed=unconfirmed)
@@ -376,6 +407,70 @@ def raw_to_branch(
         problem=problem,
         params=params,
     )
+
+
+def _with_accuracy(point: SpecialPoint, k: int, integration_error, trivial_error) -> SpecialPoint:
+    """``point`` (bracketed by points k, k + 1) with the accuracy estimates of those two orbits
+    in its ``extra``, and status "inaccurate" where either passes its tolerance."""
+    e_int, e_triv = float(np.max(integration_error[k : k + 2])), float(np.max(trivial_error[k : k + 2]))
+    point.extra.update(integration_error=e_int, trivial_multiplier_error=e_triv)
+    if point.status == Status.CONVERGED.label and (e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL):
+        point.status = Status.INACCURATE.label
+    return point
+
+
+TURN_MAX_MOVE = 0.25  # a fold located from a turning point may move this far (relative size, period)
+
+
+def _turning_folds(problem, params, z, fold_brackets):
+    """Folds where the parameter turns between accepted points k − 1, k, k + 1 although the
+    tangent's λ-component does not change sign on either segment (a tangent inaccurate where
+    the multipliers are large, or two folds within one step): the second fold trigger.
+
+    Each is located from point k by Newton on the fold's extended system
+    (:func:`~wingrock_jax.bifurcations.locate`); one that converges onto either segment is a
+    fold (``extra["trigger"]`` "parameter turn"), the others are listed as unconfirmed.
+    Returns ``(points, unconfirmed records)``."""
+    n = problem.n
+    lam = z[:, -1]
+    step = np.diff(lam)
+    turns = np.nonzero(step[:-1] * step[1:] < 0)[0] + 1
+    bracketed = set(int(k) for k in fold_brackets)
+    points, missed = [], []
+    for k in (int(k) for k in turns):
+        if k - 1 in bracketed or k in bracketed:
+            continue
+        sol = locate_jit("fold", problem.with_reference(z[k]), jnp.asarray(z[k]), params, max_move=TURN_MAX_MOVE)
+        z_loc = np.asarray(sol.value)
+        located = int(sol.result) == Status.CONVERGED and np.all(np.isfinite(z_loc))
+        inside = [j for j in (k - 1, k) if located and is_inside_bracket(z_loc, z, j)]
+        if not inside:
+            missed.append(
+                {
+                    "kind": "fold",
+                    "index": k - 1,
+                    "lam": float(lam[k]),
+                    "reason": "the parameter turns between points "
+                    f"{k - 1} and {k + 1}, but the tangent does not change sign and the fold was not "
+                    "located there",
+                }
+            )
+            continue
+        points.append(
+            SpecialPoint(
+                kind="fold",
+                index=inside[0],
+                lam=float(z_loc[-1]),
+                period=float(z_loc[n]),
+                x0=z_loc[:n],
+                peaks=np.asarray(_peaks_at(problem, jnp.asarray(z_loc), params)),
+                status=Status.CONVERGED.label,
+                residual=float(sol.residual),
+                z=z_loc,
+                extra={"trigger": "parameter turn"},
+            )
+        )
+    return points, missed
 
 
 SLOTS = 8  # special-point slots of a finished cycle branch (folds first, then the other kinds)

@@ -34,6 +34,8 @@ class Status(enum.IntEnum):
     # a whole branch computation from a Hopf guess
     HOPF_FAILED = 16
     START_FAILED = 17
+    # a continuation's termination, added after the others (codes are stored in programs)
+    INACCURATE_MULTIPLIER = 18
 
     @property
     def message(self) -> str:
@@ -72,6 +74,8 @@ _MESSAGES = {
     Status.GUESS: "bracketed only: its test function was not located",
     Status.HOPF_FAILED: "Hopf point not located from the shared guess",
     Status.START_FAILED: "no small cycle converged near the Hopf point",
+    Status.INACCURATE_MULTIPLIER: "accuracy lost: the trivial Floquet multiplier is off 1 by more than its "
+    "tolerance (the monodromy matrix is inaccurate; raise the integrator's resolution)",
 }
 
 MESSAGES = tuple(Status(i).message for i in range(len(Status)))  # by code, for eqx.branched_error_if
