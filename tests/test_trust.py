@@ -5,6 +5,11 @@ x0 axis from (x0, x1) to (x0, x2) as μ grows (a rotation by φ(μ) = (π/2)(1 �
 with a strongly stable third direction). Its cycles are circles of radius √μ, period 2π, and
 under the integral phase condition their phase point is (0, √μ cos φ, √μ sin φ): its x1
 component passes the equilibrium's (0) on cycles of radius above 1.
+
+The stiff Bautin field: r' = r·K(μ − ε(ρ² − bρ)), θ' = 1/(1 + βρ), ρ = r². Its cycles have
+μ = ε(ρ² − bρ) and period 2π(1 + βρ); a fold at ρ = b/2, μ = −εb²/4 (0.0025 below the Hopf
+point), with nontrivial multiplier exp(−2TKερ(2ρ − b)) (up to 5e2 on the unstable side); over
+μ ∈ [−0.0025, 0.0075] the amplitude grows from 0 to 1.22.
 """
 
 import jax.numpy as jnp
@@ -30,6 +35,42 @@ def turning_plane(u, p):
     v = rotation.T @ u
     g = mu - v[0] ** 2 - v[1] ** 2
     return rotation @ jnp.stack([v[0] * g - v[1], v[1] * g + v[0], -v[2]])
+
+
+STIFF = dict(K=350.0, eps=0.01, b=1.0, beta=0.5)
+STIFF_RANGE = (-0.01, 0.0075)
+
+
+def stiff_bautin(u, p):
+    x, y = u
+    rho = x * x + y * y
+    g = p["K"] * (p["mu"] - p["eps"] * (rho**2 - p["b"] * rho))
+    w = 1.0 / (1.0 + p["beta"] * rho)
+    return jnp.stack([x * g - w * y, y * g + w * x])
+
+
+@pytest.fixture(scope="module")
+def stiff_branch():
+    pipeline = field_pipeline(stiff_bautin, 2, "mu", *STIFF_RANGE)
+    (result,) = field_sweep(pipeline, [{"mu": 0.0, **STIFF}], jnp.zeros(2))
+    (branch,) = result.branches
+    return pipeline, result, branch
+
+
+def test_a_fold_next_to_large_multipliers_within_the_default_points(stiff_branch):
+    _, _, b = stiff_branch
+    assert b.termination == Status.PARAMETER_BOUND.message, b.termination
+    assert len(b.lam) <= 300 and b.lam[-1] == pytest.approx(STIFF_RANGE[1], abs=1e-12)
+    (fold,) = [sp for sp in b.special_points if sp.kind == "fold"]
+    assert fold.status == Status.CONVERGED.label
+    eps, beta = STIFF["eps"], STIFF["beta"]
+    assert fold.lam == pytest.approx(-eps / 4, abs=1e-9)
+    assert fold.period == pytest.approx(2 * np.pi * (1 + beta / 2), rel=1e-7)
+    assert b.metadata["unconfirmed"] == []
+    assert np.max(np.abs(b.multipliers[:, 1])) > 1e2  # the fold sits next to large multipliers
+    rho = np.sum(b.x0**2, axis=1)
+    assert b.lam == pytest.approx(eps * (rho**2 - rho), abs=5e-9)
+    assert b.period == pytest.approx(2 * np.pi * (1 + beta * rho), rel=1e-7)
 
 
 @pytest.fixture(scope="module")
