@@ -10,6 +10,11 @@ The stiff Bautin field: r' = r·K(μ − ε(ρ² − bρ)), θ' = 1/(1 + βρ), 
 μ = ε(ρ² − bρ) and period 2π(1 + βρ); a fold at ρ = b/2, μ = −εb²/4 (0.0025 below the Hopf
 point), with nontrivial multiplier exp(−2TKερ(2ρ − b)) (up to 5e2 on the unstable side); over
 μ ∈ [−0.0025, 0.0075] the amplitude grows from 0 to 1.22.
+
+The Z2 pitchfork of cycles: the Hopf normal form in (x, y), ρ = x² + y², with a third state
+w' = (ρ − ρ_bp)w − w³ (symmetric under w -> −w). On the cycles ρ = μ, w = 0 its multiplier
+is exp(2π(μ − ρ_bp)): a branch point of cycles at μ = ρ_bp exactly, where the cycles with
+w = ±sqrt(μ − ρ_bp) branch off; at the equilibrium w's eigenvalue is −ρ_bp (no bifurcation).
 """
 
 import jax.numpy as jnp
@@ -71,6 +76,29 @@ def test_a_fold_next_to_large_multipliers_within_the_default_points(stiff_branch
     rho = np.sum(b.x0**2, axis=1)
     assert b.lam == pytest.approx(eps * (rho**2 - rho), abs=5e-9)
     assert b.period == pytest.approx(2 * np.pi * (1 + beta * rho), rel=1e-7)
+
+
+RHO_BP = 0.5
+
+
+def z2_pitchfork(u, p):
+    x, y, w = u
+    rho = x * x + y * y
+    g = p["mu"] - rho
+    return jnp.stack([x * g - y, y * g + x, (rho - RHO_BP) * w - w**3])
+
+
+def test_a_branch_point_of_cycles_found_by_default():
+    pipeline = field_pipeline(z2_pitchfork, 3, "mu", -0.5, 1.0)
+    (result,) = field_sweep(pipeline, [{"mu": 0.0}], jnp.zeros(3))
+    (b,) = result.branches
+    assert b.termination == Status.PARAMETER_BOUND.message
+    (bp,) = [sp for sp in b.special_points if sp.kind == "branch_point"]
+    assert bp.status == Status.CONVERGED.label
+    assert bp.lam == pytest.approx(RHO_BP, abs=1e-7)
+    assert bp.period == pytest.approx(2 * np.pi, rel=1e-7)
+    assert [sp.kind for sp in b.special_points] == ["branch_point"]
+    assert b.metadata["unconfirmed"] == []
 
 
 @pytest.fixture(scope="module")

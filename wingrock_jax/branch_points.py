@@ -6,7 +6,7 @@ transcritical crossing) the shooting Jacobian ∂G/∂z (m, m + 1) loses rank, s
 matrix [∂G/∂z; tᵀ] of the pseudo-arclength corrector (t the unit tangent) is singular there and
 its determinant changes sign; at a fold it does not (∂G/∂z keeps full rank). The monitor stores
 c = d·t̂, t̂ a unit null vector of ∂G/∂z and d = det([∂G/∂z; t̂ᵀ]) over the product of the rows'
-norms (:func:`~wingrock_jax.linalg.scaled_det`: in [−1, 1], no overflow with many shooting
+norms, smoothed (:func:`~wingrock_jax.linalg.scaled_det`: in [−1, 1], no overflow with many shooting
 segments): c does not depend on the sign of t̂, so ``t·c`` with the branch's oriented tangent t
 is the test function, bracketed like the others, and equals the segment test of
 :func:`~wingrock_jax.bifurcations.segment_test` at the point. The branch point is located on its

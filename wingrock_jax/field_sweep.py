@@ -9,7 +9,7 @@ For one parameter set (a dict of scalars) the program :func:`member`
    (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the integral phase
    condition against the last accepted orbit) until λ leaves the range, the period
    passes ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
-3. locates the folds, period doublings and torus points of cycles (``max_folds`` +
+3. locates the folds, period doublings, torus points and branch points of cycles (``max_folds`` +
    ``max_special`` padded slots per branch, folds first) on their bracketing segments
    (:func:`~wingrock_jax.bifurcations.special_slots`).
 
@@ -151,7 +151,15 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
     weights = cycle_weights(z_guess, problem.n, opts.lam_max - opts.lam_min)
     raw = periodic_branch(
-        problem, cparams, z_guess, direction, opts, pipeline.amplitude_index, max_period, weights=weights
+        problem,
+        cparams,
+        z_guess,
+        direction,
+        opts,
+        pipeline.amplitude_index,
+        max_period,
+        weights=weights,
+        branch_points=True,
     )
     return {"raw": raw, "special": special_points(problem, cparams, raw, pipeline.max_folds + pipeline.max_special)}
 

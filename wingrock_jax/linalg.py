@@ -46,10 +46,15 @@ slogdet.__doc__ = """(sign, log|det|) of a (m, m) (``jnp.linalg.slogdet``, one b
 
 
 def scaled_det(a):
-    """det(a) / Π‖a_i‖ of a square a (m, m), a_i its rows: in [−1, 1] by Hadamard's inequality,
-    so no overflow however large m (many shooting segments); the sign and zeros of det(a)."""
+    """det(a) / Π s_i of a square a (m, m), s_i = sqrt(‖a_i‖² + mean_j ‖a_j‖²), a_i its rows:
+    in [−1, 1] by Hadamard's inequality (s_i ≥ ‖a_i‖), so no overflow however large m (many
+    shooting segments); the sign and zeros of det(a). The mean term keeps the scale smooth
+    where a row itself vanishes (a decoupled direction whose multiplier passes 1): dividing by
+    that row's norm alone would turn the zero of det(a) into a jump of its sign."""
     sign, logdet = slogdet(a)
-    return sign * jnp.exp(logdet - jnp.sum(jnp.log(jnp.linalg.norm(a, axis=1))))
+    squares = jnp.sum(a * a, axis=1)
+    scales = 0.5 * jnp.log(squares + jnp.mean(squares))
+    return sign * jnp.exp(logdet - jnp.sum(scales))
 
 
 qr_complete = one_by_one(lambda a: jnp.linalg.qr(a, mode="complete"))

@@ -20,6 +20,7 @@ from .bifurcations import (
     test_values,
 )
 from .branch import Branch, SpecialPoint
+from .branch_points import branch_point_vector
 from .continuation import ContinuationOptions, Past, RawBranch, continuation, newton_corrector
 from .errors import SolverError
 from .hopf import HopfPoint, hopf_cycle_guess
@@ -85,10 +86,13 @@ class PeriodicMonitor(eqx.Module):
     test functions, peaks, the orbit's ``amplitude`` (its peak Euclidean distance from
     ``args.centre``, the Hopf equilibrium, over the samples) and an estimate of the integration
     error (the samples and the estimate from one integration at the refined resolution: the
-    problem's ``trajectory_and_error``)."""
+    problem's ``trajectory_and_error``); with ``branch_points``, the branch-point test's vector
+    (:func:`~wingrock_jax.branch_points.branch_point_vector`), so that the branch is tested for
+    branch points of cycles too."""
 
     problem: PeriodicOrbitProblem
     n_samples: int = eqx.field(static=True, default=64)
+    branch_points: bool = eqx.field(static=True, default=False)
 
     def __call__(self, z, jac, args: CycleArgs):
         params = args.params
@@ -102,7 +106,7 @@ class PeriodicMonitor(eqx.Module):
             "peaks": peak_abs(samples),
             "amplitude": jnp.max(jnp.linalg.norm(samples - args.centre, axis=1)),
             "integration_error": error,
-        }
+        } | ({"bp_vector": branch_point_vector(jac)} if self.branch_points else {})
 
 
 RETURN_BAND = 2.0  # near the Hopf point: an orbit amplitude below this many times the start's
@@ -182,13 +186,15 @@ def periodic_branch(
     max_period=jnp.inf,
     centre=None,
     weights=None,
+    branch_points: bool = False,
 ) -> RawBranch:
     """Continue cycles from z0 (n + 2,) along ``direction``; traceable (jit, vmap).
 
     The monitor is :class:`PeriodicMonitor`, the stop :class:`CycleStop` (``centre`` (n,): the
     Hopf equilibrium, default the origin); the integral phase condition's reference moves to
     every accepted orbit (:func:`next_reference`), starting from z0 itself. ``weights``: the
-    step norm's (:func:`cycle_weights`, with ``options``' ds in that norm; None: Euclidean in z)."""
+    step norm's (:func:`cycle_weights`, with ``options``' ds in that norm; None: Euclidean in z);
+    ``branch_points``: test for branch points of cycles as well (:class:`PeriodicMonitor`)."""
     z0 = jnp.asarray(z0, dtype=jnp.float64)
     centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
     args = CycleArgs(params, z0, jnp.asarray(max_period, dtype=jnp.float64), centre)
@@ -198,7 +204,7 @@ def periodic_branch(
         direction,
         args,
         options,
-        monitor=PeriodicMonitor(problem),
+        monitor=PeriodicMonitor(problem, branch_points=branch_points),
         stop=CycleStop(amplitude_index is not None),
         update=next_reference,
         weights=weights,
