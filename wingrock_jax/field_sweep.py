@@ -252,7 +252,8 @@ def field_sweep(
     run again with the cycles' integrator at twice the resolution
     (:func:`~wingrock_jax.shooting.refined`) while a branch lost accuracy (it ended "accuracy
     lost" or has an "inaccurate" special point); each rung compiles its program once, only
-    when it is needed. ``metadata["refinements"]`` of every branch says how many were used.
+    when it is needed. ``metadata["refinements"]`` of every branch says how many were used; a
+    branch that still ends "accuracy lost" at the last rung says so in its termination.
 
     **Returns:** a list of :class:`FieldResult`, one per parameter set, in order.
     """
@@ -265,6 +266,11 @@ def field_sweep(
                 if b is not None:
                     b.metadata["refinements"] = rung
         if not any(_lost_accuracy(b) for r in results for b in r.branches):
+            break
+        if rung == refine:  # the last rung: what still ends inaccurate says that refining did not help
+            for b in (b for r in results for b in r.branches):
+                if _lost_accuracy(b) and b.termination.startswith("accuracy lost"):
+                    b.termination += f" (after {rung} doublings of the resolution)"
             break
         problem = pipeline.cycles
         pipeline = dataclasses.replace(
