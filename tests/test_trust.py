@@ -23,7 +23,7 @@ import pytest
 
 from wingrock_jax.continuation import Past
 from wingrock_jax.field_sweep import field_pipeline, field_sweep
-from wingrock_jax.periodic import returned_to_hopf
+from wingrock_jax.periodic import _turning_folds, returned_to_hopf
 from wingrock_jax.results import Status
 
 MU1 = 0.5
@@ -144,3 +144,18 @@ def _past(amplitudes, periods):
 def test_returned_needs_the_orbit_small_at_the_hopf_period_over_two_points(amplitudes, periods, now, expected):
     z = jnp.asarray([0.0, 0.0, now[1], 0.0])
     assert bool(returned_to_hopf(z, {"amplitude": jnp.asarray(now[0])}, _past(amplitudes, periods), 2)) is expected
+
+
+def test_a_parameter_turn_without_a_tangent_bracket_is_still_a_fold(stiff_branch):
+    """The second fold trigger on the stiff branch, its tangent brackets withheld: the turn of
+    the parameter alone finds the fold, located from the turning point to the closed form."""
+    _, _, b = stiff_branch
+    z = np.column_stack([b.x0, b.period, b.lam])
+    (fold,) = [sp for sp in b.special_points if sp.kind == "fold"]
+    points, missed = _turning_folds(b.problem, b.params, z, ())
+    assert missed == []
+    (point,) = points
+    assert point.index in (fold.index - 1, fold.index, fold.index + 1)
+    assert point.extra["trigger"] == "parameter turn"
+    assert point.lam == pytest.approx(-STIFF["eps"] / 4, abs=1e-9)
+    assert point.period == pytest.approx(2 * np.pi * (1 + STIFF["beta"] / 2), rel=1e-7)
