@@ -21,7 +21,15 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
-from wingrock_jax.periodic import INTEGRATION_TOL, continue_periodic, raw_to_branch, start_from_hopf, start_from_orbit
+from wingrock_jax.periodic import (
+    INTEGRATION_TOL,
+    MAX_INTEGRATION_ERROR,
+    MAX_TRIVIAL_ERROR,
+    continue_periodic,
+    raw_to_branch,
+    start_from_hopf,
+    start_from_orbit,
+)
 
 from .user_fields import moving_bautin
 
@@ -103,7 +111,10 @@ def test_a_branch_that_loses_accuracy_ends_saying_so(snic_start):
     br = raw_to_branch(SNIC, params, continue_periodic(SNIC, params, z0, direction, SNIC_OPTIONS, None, max_period=1e4))
     assert br.termination.startswith("accuracy lost")
     error = np.array(br.metadata["integration_error"])
-    assert error[-1] > 1e-6 > np.max(error[:-1])
+    trivial = np.abs(br.multipliers[:, 0] - 1.0)
+    # the last point passed one of the two tolerances (the flow's error, the trivial multiplier's)
+    assert (error[-1] > MAX_INTEGRATION_ERROR) or (trivial[-1] > MAX_TRIVIAL_ERROR)
+    assert np.max(error[:-1]) <= MAX_INTEGRATION_ERROR and np.max(trivial[:-1]) <= MAX_TRIVIAL_ERROR
     exact = 2 * math.pi / np.sqrt(br.lam**2 - 1.0)
     assert np.all(np.abs(br.period - exact)[:-1] / exact[:-1] < 1e-5)  # every point kept is right to 1e-5
     assert br.period[-1] > 30.0
