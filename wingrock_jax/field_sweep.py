@@ -212,7 +212,7 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
     ]
     equilibrium = {
         "count": int(eq.raw.count),
-        "termination": Status(int(eq.raw.status)).message,
+        "termination": Status(int(eq.raw.status)).ended(int(eq.raw.count)),
         "folds": eq_folds,
         "unlocated_folds": max(0, int(eq.n_fold_brackets) - len(eq_folds)),
     }
