@@ -292,7 +292,7 @@ def test_max_points_says_how_many_and_which_flag_at_the_top_level(swept, tmp_pat
     assert main(_swept_argv(out, "--max-points", "12")) == 0
     record = json.loads(out.read_text())
     assert record["complete"] is False and record["no_cycles"] is None
-    ended = "maximum number of points reached (12 points; raise --max-points)"
+    ended = "maximum number of points reached (12 points used; raise --max-points)"
     assert record["incomplete"] == [
         {
             "member": m,

@@ -9,7 +9,7 @@ For one parameter set (a dict of scalars) the program :func:`member`
    (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the integral phase
    condition against the last accepted orbit) until λ leaves the range, the period
    passes ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
-3. locates the folds, period doublings and torus points of cycles (``max_folds`` +
+3. locates the folds, period doublings, torus points and branch points of cycles (``max_folds`` +
    ``max_special`` padded slots per branch, folds first) on their bracketing segments
    (:func:`~wingrock_jax.bifurcations.special_slots`).
 
@@ -38,7 +38,7 @@ from .continuation import ContinuationOptions, RawBranch
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
-from .periodic import hopf_start, periodic_branch, raw_to_branch, special_points
+from .periodic import cycle_weights, hopf_start, periodic_branch, raw_to_branch, special_points
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -60,12 +60,14 @@ class ShiftedField(eqx.Module):
 
 def cycle_settings(lam_min: float, lam_max: float) -> dict:
     """The default continuation settings of the cycles over [lam_min, lam_max], as keywords of
-    :class:`~wingrock_jax.continuation.ContinuationOptions` (unchecked: see :func:`cycle_options`)."""
-    width = float(lam_max) - float(lam_min)
+    :class:`~wingrock_jax.continuation.ContinuationOptions` (unchecked: see :func:`cycle_options`):
+    ds from 1e-7 to 0.05, 300 points, in the weighted norm of
+    :func:`~wingrock_jax.periodic.cycle_weights` (λ in units of the range: a step of 0.05 along λ
+    is 1/20 of it; the orbit's phase point in its own units; the period relative to the start's)."""
     return dict(
-        ds=min(0.01, width / 100),
+        ds=0.01,
         ds_min=1e-7,
-        ds_max=min(0.05, width / 20),
+        ds_max=0.05,
         max_points=300,
         lam_min=float(lam_min),
         lam_max=float(lam_max),
@@ -73,9 +75,8 @@ def cycle_settings(lam_min: float, lam_max: float) -> dict:
 
 
 def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
-    """Continuation settings for the cycles over [lam_min, lam_max]: ds from 1e-7 to 0.05 of
-    the norm of z = (y0, T, λ) (and at most 1/20 of the range), 300 points; ``overrides`` are
-    any other fields (``max_points``, ``ds``, ``ds_min``, ``ds_max``, ``newton_tol``, ...)."""
+    """Continuation settings for the cycles over [lam_min, lam_max]: :func:`cycle_settings`, with
+    ``overrides`` of any other fields (``max_points``, ``ds``, ``ds_min``, ``ds_max``, ``newton_tol``, ...)."""
     return ContinuationOptions(**{**cycle_settings(lam_min, lam_max), **overrides})
 
 
@@ -169,7 +170,18 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
     at_origin = eqx.tree_at(lambda h: h.x, hopf, jnp.zeros_like(hopf.x))
     z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
-    raw = periodic_branch(problem, cparams, z_guess, direction, opts, pipeline.amplitude_index, max_period)
+    weights = cycle_weights(z_guess, problem.n, opts.lam_max - opts.lam_min)
+    raw = periodic_branch(
+        problem,
+        cparams,
+        z_guess,
+        direction,
+        opts,
+        pipeline.amplitude_index,
+        max_period,
+        weights=weights,
+        branch_points=True,
+    )
     return {"raw": raw, "special": special_points(problem, cparams, raw, pipeline.max_folds + pipeline.max_special)}
 
 
@@ -221,7 +233,7 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
     ]
     equilibrium = {
         "count": int(eq.raw.count),
-        "termination": Status(int(eq.raw.status)).message,
+        "termination": Status(int(eq.raw.status)).ended(int(eq.raw.count)),
         "folds": eq_folds,
         "unlocated_folds": max(0, int(eq.n_fold_brackets) - len(eq_folds)),
     }
@@ -261,7 +273,8 @@ def field_sweep(
     run again with the cycles' integrator at twice the resolution
     (:func:`~wingrock_jax.shooting.refined`) while a branch lost accuracy (it ended "accuracy
     lost" or has an "inaccurate" special point); each rung compiles its program once, only
-    when it is needed. ``metadata["refinements"]`` of every branch says how many were used.
+    when it is needed. ``metadata["refinements"]`` of every branch says how many were used; a
+    branch that still ends "accuracy lost" at the last rung says so in its termination.
 
     **Returns:** a list of :class:`FieldResult`, one per parameter set, in order.
     """
@@ -275,6 +288,11 @@ def field_sweep(
                     b.metadata["refinements"] = rung
         if not any(_lost_accuracy(b) for r in results for b in r.branches):
             break
+        if rung == refine:  # the last rung: what still ends inaccurate says that refining did not help
+            for b in (b for r in results for b in r.branches):
+                if _lost_accuracy(b) and b.termination.startswith("accuracy lost"):
+                    b.termination += f" (after {rung} doublings of the resolution)"
+            break
         problem = pipeline.cycles
         pipeline = dataclasses.replace(
             pipeline, cycles=dataclasses.replace(problem, integrator=refined(problem.integrator))
@@ -284,7 +302,7 @@ def field_sweep(
 
 def _lost_accuracy(branch) -> bool:
     return branch is not None and (
-        branch.termination == Status.INACCURATE.message
+        branch.termination in (Status.INACCURATE.message, Status.INACCURATE_MULTIPLIER.message)
         or any(sp.status == Status.INACCURATE.label for sp in branch.special_points)
     )
 
