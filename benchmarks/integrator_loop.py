@@ -8,8 +8,9 @@ The program measured is what every Newton iteration of the corrector builds: ``G
 
 - **wingrock**: the 6-state augmented wing-rock model at α = 14.3 deg, ω = 4.8, 24 Dopri8 steps,
   phase condition p(0) = 0 (what ``wingrock branch`` corrects);
-- **langford**: Langford's 3-state cubic field in scalar arithmetic at a = 0.95, 64 steps (the
-  default of a user's field), phase condition x(0) = 0.
+- **langford**: Langford's 3-state cubic field of the textbook zoo (``auto_zoo.py``, scalar
+  arithmetic) at λ = 1.9, on its cycle's scale (T = 25), 64 steps (the default of a user's
+  field), phase condition x(0) = 0.
 
 Variants of the loop (same tableau, same arithmetic order within a stage):
 
@@ -44,6 +45,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import auto_zoo  # noqa: E402
 import record  # noqa: E402
 
 from wingrock_jax.integrators import FixedStepRK, traced_once  # noqa: E402
@@ -96,24 +98,11 @@ class LoopVariant(eqx.Module):
         return end
 
 
-def langford(x, p):
-    """Langford's field (a cubic in z, a Hopf–Neimark–Sacker scenario), scalar arithmetic."""
-    u, v, w = x[0], x[1], x[2]
-    r2 = u * u + v * v
-    return jnp.stack(
-        [
-            (w - 0.7) * u - 3.5 * v,
-            3.5 * u + (w - 0.7) * v,
-            0.6 + p["a"] * w - w * w * w / 3.0 - r2 * (1.0 + 0.25 * w) + 0.1 * w * u * u * u,
-        ]
-    )
-
-
 def systems():
     """name -> (field, n, parameter, phase index, steps, parameter scale, z (n + 2,), params)."""
     info = get_model("augmented")
     x_wr = jnp.asarray([0.05, 0.1, 0.0, 0.02, 0.01, -0.01])
-    x_lf = jnp.asarray([0.0, 0.3, 0.5])
+    lf = next(s for s in auto_zoo.SYSTEMS if s.name == "langford")
     return {
         "wingrock": (
             info.vector_field,
@@ -125,7 +114,7 @@ def systems():
             jnp.concatenate([x_wr, jnp.asarray([1.6, 14.3])]),
             wing_rock_params(14.3, 4.8),
         ),
-        "langford": (langford, 3, "a", 0, 64, 1.0, jnp.concatenate([x_lf, jnp.asarray([1.8, 0.95])]), {"a": 0.95}),
+        "langford": (lf.field, 3, "L", 0, 64, 1.0, jnp.asarray([0.0, 0.5, 1.5, 25.0, 1.9]), {"L": 1.9}),
     }
 
 
@@ -196,7 +185,9 @@ def main(argv=None) -> int:
                 *timing, out = measure_once(table[s], *v, args.calls)
                 samples[(s, v)].append(timing)
                 results.setdefault((s, v), out)
-                print(f"round {r + 1} {s:9s} {variant_name(*v):22s} " + " ".join(f"{t:9.3f}" for t in timing), flush=True)
+                print(
+                    f"round {r + 1} {s:9s} {variant_name(*v):22s} " + " ".join(f"{t:9.3f}" for t in timing), flush=True
+                )
     load_after = os.getloadavg()
     rows = []
     for s in names:

@@ -1,6 +1,6 @@
 """Time to first answer: fresh ``wingrock`` processes against one AUTO-07p process, in one run.
 
-    python benchmarks/startup.py [--quick] [--reproduce] [--notebook] [--suite] [--json FILE]
+    python benchmarks/startup.py [--quick] [--reproduce] [--notebook] [--suite] [--json FILE] [--check]
 
 Every wingrock-jax process is started fresh (``python -m wingrock_jax.cli ...``) with its own
 compilation-cache folder (``WINGROCK_JAX_CACHE``): "cold" is an empty folder, "warm" the same
@@ -14,6 +14,15 @@ row says whether the goal of the time-to-first-answer issue is met.
 notebook 03 in a fresh Jupyter kernel (cold cache), ``--suite`` runs the test suite in a fresh
 clone with an empty cache (``python -m pytest -q``; minutes). ``--quick`` measures only the
 ``--help`` rows and ``branch``.
+
+The compile budget: every command of ``ANSWERS`` and ``wingrock continue`` of
+``examples/bautin.py`` runs once more, fresh with an empty cache, under
+``compile_profile.py``, which lists each program it compiles with its trace seconds, XLA compile
+CPU seconds and executable MB (programs under ``SMALL_S`` of trace and compile are summed in one
+row). ``--check`` compares these against the last recorded ``results/startup.json``
+(``startup_quick.json`` with ``--quick``: a quick run is recorded apart), prints every
+program (and every command's total) that grew by more than ``GROWTH`` (and by more than the
+noise floor ``FLOOR``), exits 1 if one did, and records nothing.
 """
 
 import argparse
@@ -34,6 +43,11 @@ sys.path.insert(0, str(HERE))
 import auto_runner  # noqa: E402
 import record  # noqa: E402
 
+PROFILE_TITLE = "Compile cost per program"
+GROWTH = 0.20  # --check flags a program whose cost grew by more than this fraction
+FLOOR = {"trace [s]": 0.2, "XLA compile CPU [s]": 0.2, "executable [MB]": 0.1}  # and by more than this
+SMALL_S = 0.1  # programs with less trace + compile CPU are summed in one row per command
+
 COMMANDS = ("continue", "hopf", "branch", "orbit", "reproduce", "sweep", "tune")
 # The commands timed cold and warm, with the arguments a user would give.
 ANSWERS = {
@@ -41,6 +55,23 @@ ANSWERS = {
     "hopf": ["hopf", "--json", os.devnull],
     "orbit": ["orbit", "--alpha", "14.3", "--json", os.devnull],
     "tune": ["tune", "--omega-start", "4.8", "--json", os.devnull],
+}
+
+
+# The commands profiled program by program: ANSWERS and a user's field.
+PROFILED = {
+    **ANSWERS,
+    "continue": [
+        "continue",
+        f"{ROOT / 'examples' / 'bautin.py'}:bautin",
+        "--parameter",
+        "mu",
+        "--range=-1:0.5",
+        "--param",
+        "a=1",
+        "--json",
+        os.devnull,
+    ],
 }
 
 
@@ -60,6 +91,69 @@ def measure(cmd: list[str], env: dict | None = None, cwd: Path | None = None) ->
 def wingrock(args: list[str], cache: Path) -> tuple[float, float]:
     env = dict(os.environ, WINGROCK_JAX_CACHE=str(cache))
     return measure([sys.executable, "-m", "wingrock_jax.cli", *args], env)
+
+
+def profile(args: list[str], work: Path) -> list[dict]:
+    """The programs one fresh ``wingrock`` process compiles, empty cache (compile_profile.py)."""
+    out = work / "profile.json"
+    env = dict(os.environ, WINGROCK_JAX_CACHE=str(work / "cache"))
+    measure([sys.executable, str(HERE / "compile_profile.py"), "--out", str(out), "--", *args], env)
+    return json.loads(out.read_text())
+
+
+def profile_rows(command: str, programs: list[dict]) -> list[list]:
+    """Table rows [command, program, count, trace s, compile CPU s, MB]: the programs above
+    SMALL_S one by one, the rest in one row, and the command's total."""
+    rows, small = [], []
+    for p in programs:
+        if p["trace_s"] + p["compile_cpu_s"] >= SMALL_S:
+            rows.append([command, p["name"], p["count"], p["trace_s"], p["compile_cpu_s"], p["mb"]])
+        else:
+            small.append(p)
+    if small:
+        rows.append(
+            [
+                command,
+                f"{len(small)} small programs",
+                sum(p["count"] for p in small),
+                sum(p["trace_s"] for p in small),
+                sum(p["compile_cpu_s"] for p in small),
+                sum(p["mb"] for p in small),
+            ]
+        )
+    totals = [sum(p[k] for p in programs) for k in ("count", "trace_s", "compile_cpu_s", "mb")]
+    return rows + [[command, "total", *totals]]
+
+
+def grown(old_rows: list[list], new_rows: list[list], columns: list[str]) -> list[str]:
+    """One line for each (command, program) of ``new_rows`` whose trace, compile or MB grew by
+    more than GROWTH against ``old_rows`` (and by more than FLOOR); rows of a program missing
+    from the other table are not compared (a new program shows in its command's total)."""
+    old = {(r[0], r[1]): r for r in old_rows}
+    lines = []
+    for row in new_rows:
+        before = old.get((row[0], row[1]))
+        if before is None or "small programs" in str(row[1]):
+            continue
+        for col, floor in FLOOR.items():
+            i = columns.index(col)
+            a, b = before[i], row[i]
+            if a is not None and b is not None and b > (1 + GROWTH) * a and b - a > floor:
+                lines.append(
+                    f"{row[0]} {row[1]}: {col} {a:.3g} -> {b:.3g} (+{100 * (b / a - 1) if a else float('inf'):.0f} %)"
+                )
+    return lines
+
+
+def recorded_profile(name: str) -> tuple[list[str], list[list]] | None:
+    """(columns, rows) of the compile profile last recorded as ``results/NAME.json``, or None."""
+    path = record.RESULTS / f"{name}.json"
+    if not path.exists():
+        return None
+    for table in json.loads(path.read_text()).get("tables", []):
+        if table.get("title", "").startswith(PROFILE_TITLE):
+            return table["columns"], table["rows"]
+    return None
 
 
 def auto_process() -> dict:
@@ -98,7 +192,16 @@ def main(argv=None) -> int:
     parser.add_argument("--notebook", action="store_true", help="also notebook 03 in a fresh kernel")
     parser.add_argument("--suite", action="store_true", help="also the test suite from a fresh clone")
     parser.add_argument("--json", metavar="FILE", help="write the rows as JSON")
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help=f"compare the compile profile with the last record; exit 1 if a program grew by > {GROWTH:.0%}",
+    )
     args = parser.parse_args(argv)
+    record_name = "startup_quick" if args.quick else "startup"  # a quick run keeps the full record
+    baseline = recorded_profile(record_name) if args.check else None
+    if args.check and baseline is None:
+        raise SystemExit(f"--check needs a recorded compile profile in {record.RESULTS / record_name}.json")
 
     auto = auto_process() if auto_runner.auto_available() else None
     if auto is None:
@@ -173,11 +276,27 @@ def main(argv=None) -> int:
         if args.suite:
             wall, mb = suite_fresh(tmp)
             row("test suite, fresh clone", "cold", wall, mb, goal_s=240, goal_mb=3000)
+        profile_table = []
+        print(f"{'command':9s} {'program':44s} {'n':>4s} {'trace':>8s} {'compile':>8s} {'MB':>7s}")
+        for name, cmd in PROFILED.items():
+            if args.quick and name != "branch":
+                continue
+            (tmp / f"profile-{name}").mkdir()
+            for r in profile_rows(name, profile(cmd, tmp / f"profile-{name}")):
+                profile_table.append(r)
+                print(f"{r[0]:9s} {r[1]:44s} {r[2]:4d} {r[3]:8.2f} {r[4]:8.2f} {r[5]:7.2f}", flush=True)
         shutil.rmtree(tmp, ignore_errors=True)
+    profile_columns = ["command", "program", "count", "trace [s]", "XLA compile CPU [s]", "executable [MB]"]
     if args.json:
-        Path(args.json).write_text(json.dumps({"auto": auto, "rows": rows}, indent=2) + "\n")
+        Path(args.json).write_text(
+            json.dumps({"auto": auto, "rows": rows, "profile": [profile_columns, *profile_table]}, indent=2) + "\n"
+        )
+    if args.check:
+        lines = grown(baseline[1], profile_table, baseline[0])
+        print("\n".join(lines) or f"no program grew by more than {GROWTH:.0%} against the record")
+        return 1 if lines else 0
     record.write(
-        "startup",
+        record_name,
         [
             {
                 "title": "Time to first answer: every command as a fresh process; cold = empty compilation cache, "
@@ -194,8 +313,16 @@ def main(argv=None) -> int:
                     ]
                     for r in rows
                 ],
-            }
+            },
+            {
+                "title": f"{PROFILE_TITLE}: each command fresh with an empty cache; trace = its jaxpr traces, "
+                "compile = XLA's CPU seconds (all threads), executable = the serialized CPU executable; "
+                f"programs under {SMALL_S:g} s summed in one row",
+                "columns": profile_columns,
+                "rows": profile_table,
+            },
         ],
+        [f"Load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores."],
     )
     return 0
 
