@@ -1,0 +1,46 @@
+"""The compile-budget profile of ``benchmarks/startup.py``: a compile of a tiny jitted function
+is read into (name, trace s, compile s, MB), and ``--check``'s comparison flags a program that
+grew by more than 20 % and only such a program."""
+
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import compile_profile  # noqa: E402
+import startup  # noqa: E402
+
+
+def test_a_compile_is_read_into_name_trace_compile_and_size():
+    def tiny_profiled_cubic(x):
+        return jnp.sum(x**3 - 2.0 * x)
+
+    original = compile_profile.compiler.compile_or_get_cached
+    with compile_profile.CompileProfile() as profile:
+        value = jax.jit(tiny_profiled_cubic)(jnp.arange(4.0))
+    assert float(value) == sum(v**3 - 2 * v for v in range(4))
+    rows = {r["name"]: r for r in profile.programs()}
+    row = rows["jit_tiny_profiled_cubic"]
+    assert row["count"] == 1
+    assert row["trace_s"] > 0 and row["compile_cpu_s"] > 0 and row["compile_wall_s"] > 0
+    assert 0 < row["mb"] < 1  # a serialized CPU executable of a few kB
+    # Uninstalled: a later compile is not counted, and JAX's compile step is JAX's own again.
+    jax.jit(lambda x: x * 3.0)(jnp.ones(2))
+    assert {r["name"] for r in profile.programs()} == set(rows)
+    assert compile_profile.compiler.compile_or_get_cached is original
+
+
+def test_check_flags_growth_over_20_percent_above_the_noise_floor():
+    columns = ["command", "program", "count", "trace [s]", "XLA compile CPU [s]", "executable [MB]"]
+    old = [["branch", "jit_loop", 1, 1.0, 10.0, 4.0], ["branch", "jit_small", 1, 0.01, 0.05, 0.01]]
+    assert startup.grown(old, old, columns) == []
+    same_within_noise = [["branch", "jit_loop", 1, 1.1, 11.5, 4.7], ["branch", "jit_small", 1, 0.02, 0.1, 0.02]]
+    assert startup.grown(old, same_within_noise, columns) == []  # +15 %, and doubled under the floor
+    lines = startup.grown(old, [["branch", "jit_loop", 1, 1.0, 12.5, 5.0]], columns)
+    assert lines == [
+        "branch jit_loop: XLA compile CPU [s] 10 -> 12.5 (+25 %)",
+        "branch jit_loop: executable [MB] 4 -> 5 (+25 %)",
+    ]
+    assert startup.grown(old, [["hopf", "jit_loop", 1, 9.0, 99.0, 9.0]], columns) == []  # not recorded
