@@ -19,10 +19,10 @@ The compile budget: every command of ``ANSWERS`` and ``wingrock continue`` of
 ``examples/bautin.py`` runs once more, fresh with an empty cache, under
 ``compile_profile.py``, which lists each program it compiles with its trace seconds, XLA compile
 CPU seconds and executable MB (programs under ``SMALL_S`` of trace and compile are summed in one
-row). ``--check`` compares these against the last recorded ``results/startup.json``
-(``startup_quick.json`` with ``--quick``: a quick run is recorded apart), prints every
-program (and every command's total) that grew by more than ``GROWTH`` (and by more than the
-noise floor ``FLOOR``), exits 1 if one did, and records nothing.
+row). ``--check`` measures only these and compares them against the last recorded
+``results/startup.json`` (``startup_quick.json`` with ``--quick``: a quick run is recorded
+apart), prints every program (and every command's total) that grew by more than ``GROWTH``
+(and by more than the noise floor ``FLOOR``), exits 1 if one did, and records nothing.
 """
 
 import argparse
@@ -46,6 +46,7 @@ import record  # noqa: E402
 PROFILE_TITLE = "Compile cost per program"
 GROWTH = 0.20  # --check flags a program whose cost grew by more than this fraction
 FLOOR = {"trace [s]": 0.2, "XLA compile CPU [s]": 0.2, "executable [MB]": 0.1}  # and by more than this
+PROFILE_COLUMNS = ("command", "program", "count", "trace [s]", "XLA compile CPU [s]", "executable [MB]")
 SMALL_S = 0.1  # programs with less trace + compile CPU are summed in one row per command
 
 COMMANDS = ("continue", "hopf", "branch", "orbit", "reproduce", "sweep", "tune")
@@ -145,6 +146,22 @@ def grown(old_rows: list[list], new_rows: list[list], columns: list[str]) -> lis
     return lines
 
 
+def compile_budget(quick: bool) -> list[list]:
+    """The profile table (PROFILE_COLUMNS) of every PROFILED command (``branch`` if ``quick``),
+    each in a fresh process with an empty cache; printed as it goes."""
+    table = []
+    print(f"{'command':9s} {'program':44s} {'n':>4s} {'trace':>8s} {'compile':>8s} {'MB':>7s}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, cmd in PROFILED.items():
+            if quick and name != "branch":
+                continue
+            (Path(tmp) / name).mkdir()
+            for r in profile_rows(name, profile(cmd, Path(tmp) / name)):
+                table.append(r)
+                print(f"{r[0]:9s} {r[1]:44s} {r[2]:4d} {r[3]:8.2f} {r[4]:8.2f} {r[5]:7.2f}", flush=True)
+    return table
+
+
 def recorded_profile(name: str) -> tuple[list[str], list[list]] | None:
     """(columns, rows) of the compile profile last recorded as ``results/NAME.json``, or None."""
     path = record.RESULTS / f"{name}.json"
@@ -202,6 +219,10 @@ def main(argv=None) -> int:
     baseline = recorded_profile(record_name) if args.check else None
     if args.check and baseline is None:
         raise SystemExit(f"--check needs a recorded compile profile in {record.RESULTS / record_name}.json")
+    if args.check:
+        lines = grown(baseline[1], compile_budget(args.quick), baseline[0])
+        print("\n".join(lines) or f"no program grew by more than {GROWTH:.0%} against the record")
+        return 1 if lines else 0
 
     auto = auto_process() if auto_runner.auto_available() else None
     if auto is None:
@@ -276,25 +297,12 @@ def main(argv=None) -> int:
         if args.suite:
             wall, mb = suite_fresh(tmp)
             row("test suite, fresh clone", "cold", wall, mb, goal_s=240, goal_mb=3000)
-        profile_table = []
-        print(f"{'command':9s} {'program':44s} {'n':>4s} {'trace':>8s} {'compile':>8s} {'MB':>7s}")
-        for name, cmd in PROFILED.items():
-            if args.quick and name != "branch":
-                continue
-            (tmp / f"profile-{name}").mkdir()
-            for r in profile_rows(name, profile(cmd, tmp / f"profile-{name}")):
-                profile_table.append(r)
-                print(f"{r[0]:9s} {r[1]:44s} {r[2]:4d} {r[3]:8.2f} {r[4]:8.2f} {r[5]:7.2f}", flush=True)
         shutil.rmtree(tmp, ignore_errors=True)
-    profile_columns = ["command", "program", "count", "trace [s]", "XLA compile CPU [s]", "executable [MB]"]
+    profile_table = compile_budget(args.quick)
     if args.json:
         Path(args.json).write_text(
-            json.dumps({"auto": auto, "rows": rows, "profile": [profile_columns, *profile_table]}, indent=2) + "\n"
+            json.dumps({"auto": auto, "rows": rows, "profile": [PROFILE_COLUMNS, *profile_table]}, indent=2) + "\n"
         )
-    if args.check:
-        lines = grown(baseline[1], profile_table, baseline[0])
-        print("\n".join(lines) or f"no program grew by more than {GROWTH:.0%} against the record")
-        return 1 if lines else 0
     record.write(
         record_name,
         [
@@ -318,7 +326,7 @@ def main(argv=None) -> int:
                 "title": f"{PROFILE_TITLE}: each command fresh with an empty cache; trace = its jaxpr traces, "
                 "compile = XLA's CPU seconds (all threads), executable = the serialized CPU executable; "
                 f"programs under {SMALL_S:g} s summed in one row",
-                "columns": profile_columns,
+                "columns": list(PROFILE_COLUMNS),
                 "rows": profile_table,
             },
         ],
