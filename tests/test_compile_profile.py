@@ -14,18 +14,29 @@ import startup  # noqa: E402
 
 
 def test_a_compile_is_read_into_name_trace_compile_and_size():
+    @jax.jit
+    def nested_cube(x):
+        return x**3
+
     def tiny_profiled_cubic(x):
-        return jnp.sum(x**3 - 2.0 * x)
+        return jnp.sum(nested_cube(x) - 2.0 * x)
+
+    def tiny_exported_double(x):
+        return 2.0 * x
 
     original = compile_profile.compiler.compile_or_get_cached
     with compile_profile.CompileProfile() as profile:
         value = jax.jit(tiny_profiled_cubic)(jnp.arange(4.0))
+        jax.export.export(jax.jit(tiny_exported_double))(jnp.ones(2))  # traced, not compiled
     assert float(value) == sum(v**3 - 2 * v for v in range(4))
     rows = {r["name"]: r for r in profile.programs()}
     row = rows["jit_tiny_profiled_cubic"]
     assert row["count"] == 1
     assert row["trace_s"] > 0 and row["compile_cpu_s"] > 0 and row["compile_wall_s"] > 0
     assert 0 < row["mb"] < 1  # a serialized CPU executable of a few kB
+    assert "nested_cube" not in rows and "jit_nested_cube" not in rows  # its trace is inside the outer one
+    exported = rows["tiny_exported_double"]
+    assert exported["count"] == 0 and exported["trace_s"] > 0 and exported["mb"] == 0
     # Uninstalled: a later compile is not counted, and JAX's compile step is JAX's own again.
     jax.jit(lambda x: x * 3.0)(jnp.ones(2))
     assert {r["name"] for r in profile.programs()} == set(rows)
