@@ -18,7 +18,8 @@ Variants of the loop (same tableau, same arithmetic order within a stage):
   time (:class:`~wingrock_jax.integrators.FixedStepRK` today);
 - ``scan, unroll=k``: ``lax.scan`` over the steps with ``unroll`` = k, stages written out;
 - ``stage loop``: ``fori_loop`` over the steps and, inside each, a ``fori_loop`` over the 12
-  stages reading rows of the coefficient matrix (one field evaluation in the program).
+  stages reading rows of the coefficient matrix (one field evaluation in the program):
+  ``FixedStepRK(loop="stages")``.
 
 Per variant: trace s (``jax.jit(f).trace``), lowering s (``.lower()``), XLA compile s
 (``.compile()``), executable MB (``Compiled.runtime_executable().serialize()``: the CPU object
@@ -41,7 +42,6 @@ os.environ["WINGROCK_JAX_CACHE"] = "off"  # before the package sets up JAX: ever
 import equinox as eqx  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -67,20 +67,6 @@ class LoopVariant(eqx.Module):
     loop: str = eqx.field(static=True)
     unroll: int = eqx.field(static=True, default=1)
 
-    def _stage_loop_step(self, rate, x, h):
-        a, b = self.rk.tableau
-        s = len(b)
-        coeffs = np.zeros((s, s))
-        for i, row in enumerate(a):
-            coeffs[i, : len(row)] = row
-        coeffs, weights = jnp.asarray(coeffs), jnp.asarray(b)
-
-        def stage(i, k):
-            return k.at[i].set(rate(x + h * (coeffs[i] @ k)))
-
-        k = jax.lax.fori_loop(0, s, stage, jnp.zeros((s, x.shape[0]), x.dtype))
-        return x + h * (weights @ k)
-
     def flow(self, vector_field, x0, period, params):
         h = 1.0 / self.rk.n_steps
         field = traced_once(vector_field)
@@ -91,7 +77,7 @@ class LoopVariant(eqx.Module):
         if self.loop == "fori":
             return self.rk.flow(vector_field, x0, period, params)
         if self.loop == "stages":
-            return jax.lax.fori_loop(0, self.rk.n_steps, lambda _, x: self._stage_loop_step(rate, x, h), x0)
+            return FixedStepRK(self.rk.n_steps, self.rk.tableau, loop="stages").flow(vector_field, x0, period, params)
         end, _ = jax.lax.scan(
             lambda x, _: (self.rk._step(rate, x, h), None), x0, None, length=self.rk.n_steps, unroll=self.unroll
         )

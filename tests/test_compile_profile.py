@@ -7,6 +7,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import compile_profile  # noqa: E402
@@ -55,3 +56,28 @@ def test_check_flags_growth_over_20_percent_above_the_noise_floor():
         "branch jit_loop: executable [MB] 4 -> 5 (+25 %)",
     ]
     assert startup.grown(old, [["hopf", "jit_loop", 1, 9.0, 99.0, 9.0]], columns) == []  # not recorded
+
+
+def test_the_stage_loop_gives_the_unrolled_residual_and_jacobian():
+    from wingrock_jax.integrators import FixedStepRK
+    from wingrock_jax.shooting import PeriodicOrbitProblem
+
+    def hopf_normal_form(x, p):  # r' = r(mu - r²), θ' = 1: the cycle r = √mu, period 2π
+        g = p["mu"] - x[0] ** 2 - x[1] ** 2
+        return jnp.stack([x[0] * g - x[1], x[1] * g + x[0]])
+
+    z = jnp.asarray([0.0, 0.5, 2 * jnp.pi, 0.25])  # on the cycle: G(z) = 0 to the integration error
+    params = {"mu": 0.25}
+    out = {}
+    for loop in ("unrolled", "stages"):
+        problem = PeriodicOrbitProblem(hopf_normal_form, 2, "mu", 0, FixedStepRK(8, loop=loop), phase="integral")
+        problem = problem.with_reference(z)
+        out[loop] = jax.jit(lambda w, p, problem=problem: (problem.residual(w, p), jax.jacfwd(problem.residual)(w, p)))(
+            z, params
+        )
+    (g0, j0), (g1, j1) = out["unrolled"], out["stages"]
+    assert float(jnp.max(jnp.abs(g0))) < 1e-6  # a cycle indeed, so the comparison is of a real Jacobian
+    assert float(jnp.max(jnp.abs(j0))) > 0.1
+    assert float(jnp.max(jnp.abs(g1 - g0))) < 1e-12 and float(jnp.max(jnp.abs(j1 - j0))) < 1e-12
+    with pytest.raises(ValueError, match="loop must be one of unrolled, stages, got 'scan'"):
+        FixedStepRK(8, loop="scan")

@@ -49,23 +49,50 @@ def traced_once(vector_field: Callable) -> Callable:
     return jax.jit(vector_field)
 
 
+LOOPS = ("unrolled", "stages")
+
+
 class FixedStepRK(eqx.Module):
     """``n_steps`` explicit RK steps of equal size over s ∈ [0, 1] (Dopri8 tableau by default).
 
     **Arguments:**
     - ``n_steps``: number of steps per period; choose it with :func:`choose_n_steps`.
     - ``tableau``: any explicit ``diffrax.ButcherTableau``.
+    - ``loop``: how a step's stages are looped, one of ``LOOPS``: ``"unrolled"`` writes every
+      stage out at trace time (the fastest run); ``"stages"`` loops over the stages with rows of
+      the coefficient matrix, one field evaluation in the program (about a third of the XLA
+      compile time and executable, at a slower run per step:
+      ``benchmarks/results/integrator_loop.md``). The same result to rounding.
     """
 
     n_steps: int = eqx.field(static=True, default=32)
     # Stored as nested tuples of floats (hashable, so the integrator can be a jit-static field).
     tableau: tuple = eqx.field(static=True, default=diffrax.Dopri8.tableau, converter=lambda t: _tableau_arrays(t))
+    loop: str = eqx.field(static=True, default="unrolled")
 
     def __check_init__(self):
         if int(self.n_steps) < 1:
             raise ValueError(f"n_steps must be >= 1, got {self.n_steps}")
+        if self.loop not in LOOPS:
+            raise ValueError(f"loop must be one of {', '.join(LOOPS)}, got {self.loop!r}")
+
+    def _stage_loop_step(self, rate, x, h):
+        a, b = self.tableau
+        s = len(b)
+        coeffs = np.zeros((s, s))
+        for i, row in enumerate(a):
+            coeffs[i, : len(row)] = row
+        coeffs, weights = jnp.asarray(coeffs), jnp.asarray(b)
+
+        def stage(i, k):
+            return k.at[i].set(rate(x + h * (coeffs[i] @ k)))
+
+        k = jax.lax.fori_loop(0, s, stage, jnp.zeros((s, x.shape[0]), x.dtype))
+        return x + h * (weights @ k)
 
     def _step(self, rate, x, h):
+        if self.loop == "stages":
+            return self._stage_loop_step(rate, x, h)
         a, b = self.tableau
         stages = []
         for row in a:
