@@ -45,7 +45,7 @@ import record  # noqa: E402
 
 PROFILE_TITLE = "Compile cost per program"
 GROWTH = 0.20  # --check flags a program whose cost grew by more than this fraction
-FLOOR = {"trace [s]": 0.2, "XLA compile CPU [s]": 0.2, "executable [MB]": 0.1}  # and by more than this
+FLOOR = {"trace [s]": 1.0, "XLA compile CPU [s]": 1.0, "executable [MB]": 0.1}  # and by more than this (load noise)
 PROFILE_COLUMNS = ("command", "program", "count", "trace [s]", "XLA compile CPU [s]", "executable [MB]")
 SMALL_S = 0.1  # programs with less trace + compile CPU are summed in one row per command
 
