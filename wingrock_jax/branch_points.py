@@ -80,7 +80,7 @@ def doubled_problem(problem):
         return dataclasses.replace(problem, fractions=jnp.concatenate([half, half]))
     integrator = problem.integrator
     if isinstance(integrator, FixedStepRK):
-        integrator = FixedStepRK(2 * int(integrator.n_steps), integrator.tableau)
+        integrator = dataclasses.replace(integrator, n_steps=2 * int(integrator.n_steps))
     return dataclasses.replace(problem, integrator=integrator)
 
 

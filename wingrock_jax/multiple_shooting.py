@@ -300,7 +300,7 @@ def multiple_shooting_problem(
     if isinstance(integrator, FixedStepRK):
         need = int(integrator.n_steps) * float(fractions.max()) - 1e-9
         steps = steps_per_segment or max(8, 1 << max(0, math.ceil(math.log2(max(need, 1.0)))))
-        integrator = FixedStepRK(steps, integrator.tableau)
+        integrator = dataclasses.replace(integrator, n_steps=steps)
     return MultipleShootingProblem(
         single.vector_field,
         single.n,
