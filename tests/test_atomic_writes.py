@@ -22,6 +22,17 @@ from wingrock_jax.wingrock import reproduce as rp
 from . import fakes
 from .fakes import fill_disk, replace_everywhere
 
+# one record of ``wingrock sweep`` (no fold found), for the writers' tests
+SWEEP_RECORD = {
+    "params": {"omega": 4.8, "delta": 0.2, "eps": 1.0},
+    "folds": [],
+    "hopf": None,
+    "hysteresis_width_deg": None,
+    "jump": False,
+    "jump_size_deg": None,
+    "termination": "ok",
+}
+
 
 def _stub_hopf(monkeypatch, lam_deg=13.461465877):
     hopf = types.SimpleNamespace(alpha_deg=lam_deg, frequency_rad_s=2.313004027, lyapunov=-0.1042)
@@ -55,15 +66,7 @@ def test_json_is_strict_and_whole(monkeypatch, tmp_path):
 
 
 def test_csv_on_a_full_disk(monkeypatch, tmp_path):
-    rec = {
-        "params": {"omega": 4.8, "delta": 0.2, "eps": 1.0},
-        "folds": [],
-        "hopf": None,
-        "hysteresis_width_deg": None,
-        "jump": False,
-        "jump_size_deg": None,
-        "termination": "ok",
-    }
+    rec = dict(SWEEP_RECORD)
     target = tmp_path / "s.csv"
     write_csv([rec] * 50, target)
     whole = target.read_text()
@@ -199,17 +202,7 @@ def test_an_interrupt_inside_the_swap_keeps_one_whole_set(monkeypatch, tmp_path,
 def test_a_failure_between_outputs_leaves_none_of_the_new_ones(monkeypatch, capsys, tmp_path):
     """A full disk at the CSV of ``sweep``, after its JSON is complete: neither new file appears
     (the old JSON stays as it was), and the message names the user's CSV path."""
-    records = [
-        {
-            "params": {"omega": 4.8, "delta": 0.2, "eps": 1.0},
-            "folds": [],
-            "hopf": None,
-            "hysteresis_width_deg": None,
-            "jump": False,
-            "jump_size_deg": None,
-            "termination": "ok",
-        }
-    ]
+    records = [dict(SWEEP_RECORD)]
     chunk = types.SimpleNamespace(records=lambda simulate_jumps: records)
     replace_everywhere(monkeypatch, "wingrock_jax.wingrock.sweep", "sweep_chunks", lambda *a, **k: [chunk])
     json_path, csv_path = tmp_path / "s.json", tmp_path / "s.csv"

@@ -26,25 +26,7 @@ MAX_PERIOD = 10.0
 def swept(tmp_path_factory):
     folder = tmp_path_factory.mktemp("continue")
     out = folder / "sweep.json"
-    argv = [
-        "continue",
-        f"{FIELDS}:moving_bautin",
-        "--parameter",
-        "mu",
-        "--range=-1:0.5",
-        "--param",
-        f"b={B}",
-        "--sweep",
-        "a=" + ",".join(map(str, A_VALUES)),
-        "--sweep",
-        "c=" + ",".join(map(str, C_VALUES)),
-        "--max-period",
-        str(MAX_PERIOD),
-        "--json",
-        str(out),
-        "--plot",
-        str(folder / "diagram.png"),
-    ]
+    argv = _swept_argv(out, "--plot", str(folder / "diagram.png"))
     assert main(argv) == 0
     assert (folder / "diagram.png").stat().st_size > 10_000  # the bifurcation diagram, drawn
     return json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-finite {c} in the JSON"))
