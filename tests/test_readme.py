@@ -1,7 +1,9 @@
 """Every code block of README.md and the docs pages runs, and prints what the page shows.
 
 A fenced ``python``, ``bash``, ``console``, ``sh`` or ``shell`` block follows an HTML comment that
-says what is done with it: ``<!-- tested -->`` (run here and compared), or ``<!-- not run: WHY -->``
+says what is done with it: ``<!-- tested -->`` (run here and compared), ``<!-- tested in a fresh
+process -->`` (run and compared in a Python process of its own: a block that must come before JAX
+starts), or ``<!-- not run: WHY -->``
 for a block that is not meant to run here, with the reason (it installs, it is run verbatim by
 ``.ci/run``, another test runs the same code, or it needs a cluster). Other fences (``text``,
 ``bibtex``) are displays: equations, file layouts, output.
@@ -17,10 +19,12 @@ The module runs after the unit tests (conftest.py), so the blocks reuse the prog
 import ast
 import contextlib
 import io
+import json
 import os
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -28,7 +32,10 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 RUNNABLE = {"python", "bash", "console", "sh", "shell"}
-FENCE = re.compile(r"(?:<!--\s*(tested|not run:(?:(?!-->).)*?)\s*-->\n)?^```(\w*)\n(.*?)^```", re.S | re.M)
+FENCE = re.compile(
+    r"(?:<!--\s*(tested(?: in a fresh process)?|not run:(?:(?!-->).)*?)\s*-->\n)?^```(\w*)\n(.*?)^```", re.S | re.M
+)
+FRESH = "tested in a fresh process"
 EXPECTED = re.compile(r"#\s*->\s*(.*?)\s*$", re.M)
 
 
@@ -46,8 +53,13 @@ def runnable_blocks(language: str) -> list[tuple[str, str]]:
     return [
         (name, source)
         for name, marker, lang, source in blocks()
-        if marker == "tested" and (lang == "python") == (language == "python")
+        if marker and marker.startswith("tested") and (lang == "python") == (language == "python")
     ]
+
+
+def fresh_blocks() -> set[str]:
+    """The names of the blocks marked to run in a fresh process."""
+    return {name for name, marker, _, _ in blocks() if marker == FRESH}
 
 
 def expected_output(lines: list[str], first: int, last: int) -> list[str]:
@@ -76,6 +88,27 @@ def run_block(source: str, namespace: dict, name: str) -> list[tuple[str, list[s
     return checks
 
 
+def run_fresh(source: str, name: str, cwd: Path) -> list[tuple[str, list[str], list[str]]]:
+    """``run_block`` in a new Python process without a device count chosen (the test process's
+    JAX backend started long before)."""
+    driver = (
+        "import json, sys; sys.path.insert(0, sys.argv[1]); from test_readme import run_block; "
+        "print(json.dumps(run_block(sys.stdin.read(), {}, sys.argv[2])))"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}
+    run = subprocess.run(
+        [sys.executable, "-c", driver, str(ROOT / "tests"), name],
+        input=source,
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
+    return [tuple(check) for check in json.loads(run.stdout.splitlines()[-1])]
+
+
 def shell_session(source: str) -> list[tuple[str, list[str]]]:
     """(command, expected output lines) for each ``$ COMMAND`` line of a shell block."""
     session = []
@@ -91,7 +124,7 @@ def test_every_runnable_block_says_whether_it_runs():
     assert len(runnable_blocks("python")) >= 5
     for name, marker, _, source in blocks():
         assert marker, f"{name}: mark it <!-- tested --> or <!-- not run: WHY -->"
-        if marker == "tested":
+        if marker.startswith("tested"):
             assert EXPECTED.search(source) or "$ " in source, f"{name}: a tested block shows its output"
         else:
             assert len(marker.removeprefix("not run:").strip()) >= 20, f"{name}: say why it is not run"
@@ -108,13 +141,15 @@ def test_readme_is_one_screenful_and_its_test_command_is_what_ci_runs():
 
 @pytest.mark.parametrize("name,source", runnable_blocks("python"), ids=[n for n, _ in runnable_blocks("python")])
 def test_python_block_prints_what_its_comments_say(name, source, nominal_branch, tmp_path):
-    namespace: dict = {}
-    previous = os.getcwd()
-    os.chdir(tmp_path)
-    try:
-        checks = run_block(source, namespace, name)
-    finally:
-        os.chdir(previous)
+    if name in fresh_blocks():
+        checks = run_fresh(source, name, tmp_path)
+    else:
+        previous = os.getcwd()
+        os.chdir(tmp_path)
+        try:
+            checks = run_block(source, {}, name)
+        finally:
+            os.chdir(previous)
     assert checks
     for statement, printed, expected in checks:
         assert printed == expected, statement
