@@ -20,18 +20,16 @@ included) and a second call of the same programs, in this process.
 ``--switching`` runs the branch-switching comparison, ``--literature`` the systems from the
 literature (``auto_zoo.LITERATURE``) through the ``wingrock continue`` command, cold and warm,
 with a finer AUTO-07p run as the third method wherever the two disagree, and writes
-``benchmarks/results/peers.json`` and ``peers.md`` (sections at the end of this file).
+``benchmarks/results/peers_literature.json`` and ``.md`` (sections at the end of this file).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import datetime
-import importlib.metadata
 import json
 import math
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -45,6 +43,7 @@ sys.path.insert(0, str(HERE))
 
 import auto_runner as ar  # noqa: E402
 import auto_zoo  # noqa: E402
+import record  # noqa: E402
 
 import wingrock_jax  # noqa: E402,F401  (switches float64 on before auto_zoo builds its fields)
 from wingrock_jax.cycle_branches import PERIOD_BOUND  # noqa: E402
@@ -429,7 +428,7 @@ def main_switching(names) -> int:
 # Where the two disagree (a point one side alone reports, or a parameter apart by more than
 # ``TOL``), AUTO-07p again at a finer discretisation (:func:`fine_system`: NTST doubled, DSMAX / 4) is the
 # third method. ``python benchmarks/peers.py --literature [NAME ...]`` prints the tables and
-# writes ``benchmarks/results/peers.json`` and ``peers.md``.
+# writes ``benchmarks/results/peers_literature.json`` and ``.md`` through ``record.write``.
 FIELDS = HERE / "peer_fields.py"
 RESULTS = HERE / "results"
 CLI_TIMEOUT_S = 1800.0  # a cold run compiles for minutes on a loaded 2-core machine
@@ -474,18 +473,18 @@ def cli_result(doc: dict | None) -> dict:
     if doc is None:
         return {"hopf": [], "cycles": []}
     cycles = []
-    for record in doc["periodic"]:
+    for branch in doc["periodic"]:
         found = [
             {"type": sp["type"], "param": sp["param"], "period": sp["period"], "status": sp["status"]}
-            for sp in record["special_points"]
+            for sp in branch["special_points"]
             if sp["type"] in KINDS.values() and sp["param"] is not None
         ]
-        rows = record["points"]
+        rows = branch["points"]
         end = None
         if rows:
             largest = max((r["max_abs_multiplier"] or math.inf) for r in rows)  # null: not finite
             end = branch_end([r["param"] for r in rows], [r["period"] for r in rows], largest)
-        cycles.append(cycle_record(found, record["termination"], end) | {"unconfirmed": record.get("unconfirmed", [])})
+        cycles.append(cycle_record(found, branch["termination"], end) | {"unconfirmed": branch.get("unconfirmed", [])})
     hopf = [{"param": h["param"], "period": h["period"]} for h in doc["hopf"]]
     return {"hopf": hopf, "cycles": cycles}
 
@@ -498,7 +497,8 @@ def fine_system(system: auto_zoo.System) -> auto_zoo.System:
 def third_method(system: auto_zoo.System, result: dict, fine: dict) -> list[dict]:
     """Each disagreement of ``result`` (missed, extra, or matched but apart by more than
     ``TOL``) against the finer AUTO-07p run ``fine``: ``{"type", "param", "reported_by",
-    "fine_param" (the nearest point of its type there, within 1e-3, or None), "verdict"}``."""
+    "fine_param" (the nearest point of its type there, within 1e-3, or None), "verdict", "real"
+    (for a point of ours alone, whether long-time integration shows its crossing; else None)}``."""
     fine_points = [{"type": "hopf", **h} for h in fine["hopf"]] + [
         p for k in range(len(fine["hopf"])) for p in auto_points(system, fine["cycles"][k])
     ]
@@ -518,8 +518,9 @@ def third_method(system: auto_zoo.System, result: dict, fine: dict) -> list[dict
             verdict = "confirmed by the finer AUTO-07p run"
         else:
             verdict = f"the finer AUTO-07p run has it {q['param'] - point['param']:+.1e} away"
+        real = None
         if q is None and "branch" in point:  # a point of ours alone: its multipliers decide
-            extra = integration_verdict(system, point, point["branch"])
+            extra, real = integration_verdict(system, point, point["branch"])
             verdict += f"; {extra}" if extra else ""
         out.append(
             {
@@ -528,6 +529,7 @@ def third_method(system: auto_zoo.System, result: dict, fine: dict) -> list[dict
                 "reported_by": side,
                 "fine_param": None if q is None else q["param"],
                 "verdict": verdict,
+                "real": real,
             }
         )
     # what the finer run finds and neither side reported
@@ -544,6 +546,7 @@ def third_method(system: auto_zoo.System, result: dict, fine: dict) -> list[dict
                     "reported_by": "neither",
                     "fine_param": q["param"],
                     "verdict": "found only by the finer AUTO-07p run",
+                    "real": None,
                 }
             )
     return out
@@ -582,13 +585,14 @@ def _unstable_count(kind: str, mu: np.ndarray) -> int:
     return int(np.sum(real & (mu.real > 1)))
 
 
-def integration_verdict(system: auto_zoo.System, point: dict, k: int) -> str | None:
+def integration_verdict(system: auto_zoo.System, point: dict, k: int) -> tuple[str | None, bool | None]:
     """Whether a special point of the cycles of Hopf point ``k`` is there, by long-time
     integration: AUTO-07p's own orbits at periods 0.1 % either side of the point's (the UZ labels
     nearest it in the parameter), their multipliers by :func:`multipliers`, and whether the
-    crossing of ``point["type"]`` lies between them. None for a kind without a multiplier crossing."""
+    crossing of ``point["type"]`` lies between them: ``(what it found, crossed)``; ``(None, None)``
+    for a kind without a multiplier crossing, crossed None where there is no orbit to start from."""
     if point["type"] not in ("period_doubling", "torus", "fold", "branch_point"):
-        return None
+        return None, None
     delta = 1e-3 * point["period"]
     sides = (point["period"] - delta, point["period"] + delta)
     run = auto_zoo.run_system(system, periods=sides)
@@ -597,7 +601,7 @@ def integration_verdict(system: auto_zoo.System, point: dict, k: int) -> str | N
     for t in sides:
         near = [p for p in labelled if abs(p["period"] - t) <= 1e-6 * t]
         if not near:
-            return "long-time integration: AUTO-07p has no orbit either side of the point to start from"
+            return "long-time integration: AUTO-07p has no orbit either side of the point to start from", None
         found.append(min(near, key=lambda p: abs(p["param"] - point["param"])))
     mus = [multipliers(system, p["param"], p["x0"], p["period"]) for p in found]
     counts = [_unstable_count(point["type"], mu) for mu in mus]
@@ -606,8 +610,11 @@ def integration_verdict(system: auto_zoo.System, point: dict, k: int) -> str | N
         + ", ".join(f"{m:.4g}" if abs(m.imag) < 1e-9 else f"{m:.3g}" for m in mu)
         for p, mu in zip(found, mus)
     )
-    crossed = "crosses" if counts[0] != counts[1] else "does not cross"
-    return f"long-time integration: multipliers {shown}: the test {crossed} between them"
+    crossed = counts[0] != counts[1]
+    return (
+        f"long-time integration: multipliers {shown}: the test {'crosses' if crossed else 'does not cross'} between them",
+        crossed,
+    )
 
 
 def _json_point(p: dict) -> dict:
@@ -615,7 +622,7 @@ def _json_point(p: dict) -> dict:
 
 
 def run_literature(system: auto_zoo.System) -> dict:
-    """One literature system both ways, compared; the record written to ``peers.json``."""
+    """One literature system both ways, compared; its record kept in ``peers_literature.json``."""
     compile_s = auto_zoo.compile_seconds(system)
     auto = auto_zoo.run_system(system)
     auto_warm = auto_zoo.run_system(system)["wall_s"]
@@ -624,7 +631,6 @@ def run_literature(system: auto_zoo.System) -> dict:
         warm = run_cli(system, Path(cache))
     ours = cli_result(cold["doc"])
     result = compare(system, auto, ours)
-    ok = not result["missed"] and not result["extra"] and result["worst"] <= TOL and cold["exit_code"] == 0
     fine = auto_zoo.run_system(fine_system(system))
     verdicts = third_method(system, result, fine)
     return {
@@ -642,7 +648,6 @@ def run_literature(system: auto_zoo.System) -> dict:
             "DSMAX": system.dsmax,
             **auto_zoo.TOLERANCES,
         },
-        "agrees": ok,
         "worst": result["worst"],
         "matched": [{"type": kind, "auto": _json_point(a), "ours": _json_point(o)} for kind, a, o in result["matched"]],
         "missed": [_json_point(a) for a in result["missed"]],
@@ -670,113 +675,209 @@ def run_literature(system: auto_zoo.System) -> dict:
 
 
 def environment() -> dict:
-    """Machine, date and package versions of a run."""
-    import jax
-
-    def version(package):
-        try:
-            return importlib.metadata.version(package)
-        except importlib.metadata.PackageNotFoundError:
-            return None
+    """What a system's record needs beyond the run's machine and versions (``record.write``): its
+    own date and load (a run of some systems keeps the others' records), the code's commit and
+    AUTO-07p's and gfortran's Debian versions."""
 
     def dpkg(package):
         run = subprocess.run(["dpkg-query", "-W", "-f", "${Version}", package], capture_output=True, text=True)
         return run.stdout.strip() or None
 
+    commit = subprocess.run(["git", "-C", str(HERE), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
     return {
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.platform()}",
         "load_average": list(os.getloadavg()),
-        "python": platform.python_version(),
-        "jax": jax.__version__,
-        "backend": jax.default_backend(),
-        "packages": {p: version(p) for p in ("wingrock-jax", "jaxlib", "diffrax", "equinox", "numpy")},
+        "commit": commit.stdout.strip() or None,
         "auto-07p": dpkg("auto-07p"),
         "gfortran": dpkg("gfortran"),
-        "tolerance": TOL,
     }
 
 
-def markdown(doc: dict) -> str:
-    """``peers.md``: the summary table, then each system's points and the third method's verdicts."""
-    env = doc["environment"]
-    lines = [
-        "# wingrock-jax beside AUTO-07p: systems from the literature",
-        "",
-        "Generated by `python benchmarks/peers.py --literature`; do not edit. "
-        f"{env['date']}; {env['machine']}; load average {', '.join(f'{x:.1f}' for x in env['load_average'])}; "
-        f"jax {env['jax']} ({env['backend']}), wingrock-jax {env['packages']['wingrock-jax']}, "
-        f"AUTO-07p {env['auto-07p']}, gfortran {env['gfortran']}.",
-        "",
-        f"The bar: every special point AUTO-07p reports found to {doc['tolerance']:g} in the parameter, "
-        "nothing extra, exit code 0. Times in seconds: cold is a fresh process on an empty compilation "
-        "cache (AUTO-07p: gfortran's build plus its runs), warm a second fresh process (AUTO-07p: its runs).",
-        "",
-        "| system | agrees | worst |Δ| | matched | missed | extra | ours cold | ours warm | AUTO cold | AUTO warm |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in doc["systems"]:
-        t = r["seconds"]
-        lines.append(
-            f"| {r['system']} | {'yes' if r['agrees'] else 'NO'} | {r['worst']:.1e} | {len(r['matched'])} | "
-            f"{len(r['missed'])} | {len(r['extra'])} | {t['ours_cold']:.1f} | {t['ours_warm']:.1f} | "
-            f"{t['auto_cold']:.2f} | {t['auto_warm']:.2f} |"
+LABELS = {"hopf": "HB", HOMOCLINIC: "end"} | {kind: label for label, kind in KINDS.items()}
+LITERATURE_RESULT = "peers_literature"
+LITERATURE_COMMAND = "python benchmarks/peers.py --literature"
+
+
+def _label(point: dict) -> str:
+    return f"{LABELS.get(point['type'], point['type'])} {point['param']:.10g}"
+
+
+def bar_met(r: dict) -> bool:
+    """The bar: every AUTO-07p point found within ``TOL``, exit code 0, and nothing extra but the
+    points long-time integration shows real."""
+    real = {(v["type"], v["param"]) for v in r["third_method"] if v.get("real")}
+    return (
+        not r["missed"]
+        and r["worst"] <= TOL
+        and r["exit_code"] == 0
+        and all((o["type"], o["param"]) in real for o in r["extra"])
+    )
+
+
+def _third_summary(r: dict) -> str:
+    """The third method's verdicts of one system in a few words (in full in the notes)."""
+    parts = []
+    for side, name in (("AUTO-07p", "AUTO-07p only"), ("wingrock-jax", "ours only"), ("neither", "finer run only")):
+        found = [v for v in r["third_method"] if v["reported_by"] == side]
+        if found:
+            confirmed = sum(v["verdict"].startswith("confirmed") for v in found)
+            real = sum(bool(v.get("real")) for v in found)
+            parts.append(
+                f"{name}: {confirmed} of {len(found)} confirmed by the finer AUTO-07p run"
+                + (f", {real} shown real by long-time integration" if side == "wingrock-jax" else "")
+            )
+    apart = [v for v in r["third_method"] if v["reported_by"] == "both, apart"]
+    if apart:
+        parts.append(f"apart by more than {TOL:g}: {len(apart)}")
+    return "; ".join(parts) or "no disagreement"
+
+
+def literature_tables(systems: list[dict]) -> list[dict]:
+    """The summary per system and every compared point, as ``record.write`` takes them."""
+    summary = []
+    for r in systems:
+        t, env = r["seconds"], r["environment"]
+        summary.append(
+            [
+                r["system"],
+                "yes" if bar_met(r) else "no",
+                len(r["matched"]),
+                f"{r['worst']:.1e}",
+                ", ".join(_label(a) for a in r["missed"]) or "-",
+                ", ".join(_label(o) for o in r["extra"]) or "-",
+                _third_summary(r),
+                r["exit_code"],
+                round(t["ours_cold"], 1),
+                round(t["ours_warm"], 1),
+                round(t["auto_cold"], 2),
+                round(t["auto_warm"], 2),
+                round(t["ours_cold"] / t["auto_cold"]),
+                round(t["ours_warm"] / t["auto_warm"]),
+                f"{env['date'][:16].replace('T', ' ')}, load {env['load_average'][0]:.1f}",
+            ]
         )
-    for r in doc["systems"]:
-        lines += [
-            "",
-            f"## {r['system']}",
-            "",
-            r["source"] + ".",
-            "",
-            f"`{r['command']}` (exit code {r['exit_code']}; run {r.get('environment', env)['date']}, load average "
-            + ", ".join(f"{x:.1f}" for x in r.get("environment", env)["load_average"])
-            + ")",
-            "",
-        ]
-        lines += ["| point | AUTO-07p | wingrock-jax | Δ | status |", "|---|---|---|---|---|"]
+    points = []
+    for r in systems:
         for m in r["matched"]:
             a, o = m["auto"], m["ours"]
-            lines.append(
-                f"| {m['type']} | {a['param']:.10f} | {o['param']:.10f} | {o['param'] - a['param']:+.1e} | "
-                f"{o.get('status', '')} |"
+            points.append(
+                [
+                    r["system"],
+                    LABELS.get(m["type"], m["type"]),
+                    f"{a['param']:.10f}",
+                    f"{o['param']:.10f}",
+                    f"{o['param'] - a['param']:+.1e}",
+                    f"{a['period']:.6g}",
+                    o.get("status"),
+                ]
             )
         for a in r["missed"]:
-            lines.append(f"| {a['type']} | {a['param']:.10f} | not found | | |")
+            points.append(
+                [
+                    r["system"],
+                    LABELS.get(a["type"], a["type"]),
+                    f"{a['param']:.10f}",
+                    "not found",
+                    None,
+                    f"{a['period']:.6g}",
+                    None,
+                ]
+            )
         for o in r["extra"]:
-            lines.append(f"| {o['type']} | not found | {o['param']:.10f} | | {o.get('status', '')} |")
+            points.append(
+                [
+                    r["system"],
+                    LABELS.get(o["type"], o["type"]),
+                    "not found",
+                    f"{o['param']:.10f}",
+                    None,
+                    f"{o['period']:.6g}",
+                    o.get("status"),
+                ]
+            )
+    return [
+        {
+            "title": f"Per system: the bar is every AUTO-07p point within {TOL:g}, nothing extra but points "
+            "long-time integration shows real, exit code 0. Times in seconds; ratios ours / AUTO-07p",
+            "columns": [
+                "system",
+                "bar met",
+                "matched",
+                "worst |Δ|",
+                "AUTO-07p only",
+                "wingrock-jax only",
+                "third method",
+                "exit code",
+                "ours cold",
+                "ours warm",
+                "AUTO cold",
+                "AUTO warm",
+                "cold ratio",
+                "warm ratio",
+                "run (UTC)",
+            ],
+            "rows": summary,
+        },
+        {
+            "title": "Every compared point (end: a branch ending on the period bound, its last point; "
+            "Δ = ours − AUTO-07p in the parameter; the period AUTO-07p's, ours for a point of ours alone)",
+            "columns": ["system", "point", "AUTO-07p", "wingrock-jax", "Δ", "period", "status"],
+            "rows": points,
+        },
+    ]
+
+
+def literature_notes(systems: list[dict], history: list[str]) -> list[str]:
+    """How the times were taken, each system's branch ends and its third method's verdicts in
+    full, then ``history`` (summaries of earlier runs, kept across runs)."""
+    notes = [
+        "Cold: a fresh `wingrock continue` process on an empty compilation cache (AUTO-07p: gfortran's "
+        "build of the equation file plus its runs); warm: a second fresh process on the cache the first "
+        "filled (AUTO-07p: its runs). Third method: AUTO-07p at NTST × 2, DSMAX / 4; for a point of ours "
+        "alone, also the multipliers of AUTO-07p's orbits 0.1 % either side of its period by long-time "
+        "integration (SciPy DOP853, rtol 1e-12). `--literature NAME ...` replaces only those systems' "
+        "records; each row carries its own run date, load and commit.",
+    ]
+    for r in systems:
+        ends = []
         for k, c in enumerate(r["cycles"]):
             end = c["end"] or {}
-            lines.append("")
-            lines.append(
-                f"Cycles from Hopf point {k}: {c['termination']}"
+            ends.append(
+                f"cycles from Hopf point {k}: {c['termination']}"
                 + (
-                    f"; last point {r['parameter']} = {end['param']:.10f}, period {end['period']:.4f}, "
-                    f"max |multiplier| {end['max_multiplier']:.1e}"
+                    f", last point {r['parameter']} = {end['param']:.10g}, period {end['period']:.6g}, "
+                    f"max |multiplier| {end['max_multiplier']:.2g}"
                     if end
                     else ""
                 )
-                + f"; {len(c['unconfirmed'])} unconfirmed, {len(c['inaccurate'])} inaccurate."
+                + f", {len(c['unconfirmed'])} unconfirmed, {len(c['inaccurate'])} inaccurate"
             )
-        if r["third_method"]:
-            lines += ["", "Third method (AUTO-07p at NTST × 2, DSMAX / 4):", ""]
-            for v in r["third_method"]:
-                lines.append(f"- {v['type']} at {v['param']:.10f} (reported by {v['reported_by']}): {v['verdict']}")
-    return "\n".join(lines) + "\n"
+        notes.append(
+            f"{r['system']} (commit {r['environment'].get('commit') or 'unknown'}, exit code {r['exit_code']}, "
+            f"warm JSON identical: {r['warm_result_identical']}): " + "; ".join(ends or ["no cycles"]) + "."
+        )
+        for v in r["third_method"]:
+            notes.append(f"{r['system']}, {_label(v)} (reported by {v['reported_by']}): {v['verdict']}.")
+    return notes + list(history)
 
 
-def write_results(records: list[dict]) -> None:
-    """``peers.json`` and ``peers.md`` with ``records`` in place of the same systems' earlier
-    records (a run of some systems keeps the others'; each record has its own environment)."""
-    path = RESULTS / "peers.json"
-    earlier = json.loads(path.read_text())["systems"] if path.exists() else []
-    by_name = {r["system"]: r for r in earlier} | {r["system"]: r for r in records}
+def write_results(records: list[dict], history: list[str] | None = None) -> Path:
+    """``results/peers_literature.json`` and ``.md`` through ``record.write``, with ``records`` in
+    place of the same systems' earlier records (kept raw under ``systems``; the tables are
+    rendered from them). ``history`` replaces the kept notes on earlier runs (None: keep them)."""
+    path = RESULTS / f"{LITERATURE_RESULT}.json"
+    earlier = json.loads(path.read_text()) if path.exists() else {}
+    by_name = {r["system"]: r for r in earlier.get("systems", [])} | {r["system"]: r for r in records}
     order = [s.name for s in auto_zoo.LITERATURE]
     systems = sorted(by_name.values(), key=lambda r: order.index(r["system"]) if r["system"] in order else len(order))
-    doc = {"environment": environment(), "tolerance": TOL, "systems": systems}
-    RESULTS.mkdir(exist_ok=True)
-    path.write_text(json.dumps(doc, indent=1) + "\n")
-    (RESULTS / "peers.md").write_text(markdown(doc))
+    kept = earlier.get("history", []) if history is None else history
+    return record.write(
+        LITERATURE_RESULT,
+        literature_tables(systems),
+        literature_notes(systems, kept),
+        command=LITERATURE_COMMAND,
+        extra={"tolerance": TOL, "systems": systems, "history": kept},
+    )
 
 
 def main_literature(names) -> int:
@@ -787,23 +888,26 @@ def main_literature(names) -> int:
     systems = [known[n] for n in names] if names else list(known.values())  # in the order given
     records = []
     for system in systems:
-        record = run_literature(system)
-        print_comparison(system, record["_auto"], record["_ours"], record["_result"], record["agrees"])
-        t = record["seconds"]
+        run = run_literature(system)
+        print_comparison(system, run["_auto"], run["_ours"], run["_result"], bar_met(run))
+        t = run["seconds"]
         print(
-            f"  wingrock continue: exit code {record['exit_code']}, cold {t['ours_cold']:.1f} s, warm "
+            f"  wingrock continue: exit code {run['exit_code']}, cold {t['ours_cold']:.1f} s, warm "
             f"{t['ours_warm']:.1f} s | AUTO-07p cold {t['auto_cold']:.2f} s (gfortran {t['auto_compile']:.2f} s), "
-            f"warm {t['auto_warm']:.2f} s | warm result identical: {record['warm_result_identical']}"
+            f"warm {t['auto_warm']:.2f} s | warm result identical: {run['warm_result_identical']}"
         )
-        if record["exit_code"]:
-            print(f"  wingrock continue failed: {record['stderr'].strip().splitlines()[-1:]}")
-        for v in record["third_method"]:
+        if run["exit_code"]:
+            print(f"  wingrock continue failed: {run['stderr'].strip().splitlines()[-1:]}")
+        for v in run["third_method"]:
             print(f"  third method: {v['type']} at {v['param']:.10f} ({v['reported_by']}): {v['verdict']}")
-        records.append({k: v for k, v in record.items() if not k.startswith("_")} | {"environment": environment()})
-        write_results(records)  # after each system: a long run keeps what it has
-    agree = sum(r["agrees"] for r in records)
-    print(f"\n{agree} of {len(records)} literature systems agree with AUTO-07p within {TOL:g} in every special point")
-    print(f"written: {RESULTS / 'peers.json'}, {RESULTS / 'peers.md'}")
+        records.append({k: v for k, v in run.items() if not k.startswith("_")} | {"environment": environment()})
+        path = write_results(records)  # after each system: a long run keeps what it has
+    met = sum(bar_met(r) for r in records)
+    print(
+        f"\n{met} of {len(records)} literature systems meet the bar (every AUTO-07p point within {TOL:g}, nothing extra"
+    )
+    print("but points long-time integration shows real, exit code 0)")
+    print(f"written: {path}, {path.with_suffix('.md')}")
     return 0
 
 

@@ -8,7 +8,8 @@ checks that each ``.md`` is what its ``.json`` renders to.
 
 The JSON: ``{"benchmark", "command", "date" (UTC, ISO 8601), "machine", "versions",
 "tables": [{"title", "columns", "rows"}], "notes": [str]}``; a cell is a string or a number,
-``null`` for an empty one.
+``null`` for an empty one. A benchmark may keep its raw data under further keys (``extra``), which
+the rendering does not read: ``peers.py --literature`` merges its per-system records there.
 """
 
 import datetime
@@ -53,9 +54,15 @@ def versions() -> dict:
     return found
 
 
-def write(name: str, tables: list[dict], notes: list[str] = (), command: str | None = None) -> Path:
+def write(
+    name: str, tables: list[dict], notes: list[str] = (), command: str | None = None, extra: dict | None = None
+) -> Path:
     """Store one run's ``tables`` ([{"title", "columns", "rows"}]) as ``results/NAME.json`` with
-    machine, date and versions, and render ``results/NAME.md``; returns the JSON's path."""
+    machine, date and versions, and render ``results/NAME.md``; returns the JSON's path. ``extra``:
+    further top-level keys of raw data, stored and not rendered."""
+    clash = set(extra or {}) & {"benchmark", "command", "date", "machine", "versions", "tables", "notes"}
+    if clash:
+        raise ValueError(f"extra must not hold the record's own keys, got {sorted(clash)}")
     record = {
         "benchmark": name,
         "command": command or "python " + " ".join([f"benchmarks/{Path(sys.argv[0]).name}", *sys.argv[1:]]),
@@ -64,6 +71,7 @@ def write(name: str, tables: list[dict], notes: list[str] = (), command: str | N
         "versions": versions(),
         "tables": [{"title": t.get("title", ""), "columns": list(t["columns"]), "rows": t["rows"]} for t in tables],
         "notes": list(notes),
+        **(extra or {}),
     }
     RESULTS.mkdir(exist_ok=True)
     path = RESULTS / f"{name}.json"
