@@ -34,10 +34,20 @@ class Status(enum.IntEnum):
     # a whole branch computation from a Hopf guess
     HOPF_FAILED = 16
     START_FAILED = 17
+    # a continuation's termination, added after the others (codes are stored in programs)
+    INACCURATE_MULTIPLIER = 18
 
     @property
     def message(self) -> str:
         return _MESSAGES[self]
+
+    def ended(self, points: int, flag: str | None = None) -> str:
+        """The termination sentence of a branch of ``points`` accepted points: :attr:`message`,
+        with the number of points used where the capacity ended it (and ``flag``, the option
+        that raises the capacity, where one is given)."""
+        if self == Status.MAX_POINTS:
+            return f"{self.message} ({points} points used{f'; raise {flag}' if flag else ''})"
+        return self.message
 
     @property
     def label(self) -> str:
@@ -55,7 +65,7 @@ _MESSAGES = {
     Status.NON_FINITE: "step size collapsed: non-finite residual (the integrator or a linear solve failed)",
     Status.MAX_ATTEMPTS: "maximum number of step attempts reached",
     Status.PERIOD_BOUND: "period bound reached",
-    Status.RETURNED: "returned to its Hopf point",
+    Status.RETURNED: "returned to its Hopf point: the orbit shrank back to its equilibrium, at the Hopf period",
     Status.INACCURATE: "accuracy lost: integration error above tolerance (raise the integrator's resolution)",
     Status.CONVERGED: "converged",
     Status.MAX_STEPS: "Newton did not converge within max_steps iterations",
@@ -65,6 +75,8 @@ _MESSAGES = {
     Status.GUESS: "bracketed only: its test function was not located",
     Status.HOPF_FAILED: "Hopf point not located from the shared guess",
     Status.START_FAILED: "no small cycle converged near the Hopf point",
+    Status.INACCURATE_MULTIPLIER: "accuracy lost: the trivial Floquet multiplier is off 1 by more than its "
+    "tolerance (the monodromy matrix is inaccurate; raise the integrator's resolution)",
 }
 
 MESSAGES = tuple(Status(i).message for i in range(len(Status)))  # by code, for eqx.branched_error_if

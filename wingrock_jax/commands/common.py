@@ -151,9 +151,9 @@ def wing_rock_options(args, lo: float, hi: float):
 
 def max_points_note(termination: str, count: int) -> str:
     """``termination``, and when it is the point limit, how many points were used and the flag
-    that raises it ("maximum number of points reached (400 points; raise --max-points)")."""
-    if termination == Status.MAX_POINTS.message:
-        return f"{termination} ({count} points; raise --max-points)"
+    that raises it ("maximum number of points reached (400 points used; raise --max-points)")."""
+    if termination.startswith(Status.MAX_POINTS.message):
+        return Status.MAX_POINTS.ended(count, "--max-points")
     return termination
 
 
