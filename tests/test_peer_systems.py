@@ -11,6 +11,7 @@ form have a pure imaginary pair of eigenvalues there, checked on the field's own
   x* = D1 / (A1 − D1 B1) equals (B1 − 1) / (2 B1), i.e. 0.4 B1² − 4.6 B1 + 5 = 0 at these values.
 """
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -65,3 +66,64 @@ def test_food_chain_hopf_closed_form():
     eig = _imaginary_pair(system, lam, [xs, ys, 0.0])
     pair = eig[np.abs(eig.imag) > 1e-6]
     assert pair.size == 2 and np.max(np.abs(pair.real)) < 1e-12
+
+
+def _record(name, *, missed=(), extra=(), real=(), exit_code=0, worst=1e-10):
+    """A per-system record of ``peers.run_literature``'s form, with what the bar reads."""
+    third = [
+        {
+            "type": p["type"],
+            "param": p["param"],
+            "reported_by": "wingrock-jax",
+            "fine_param": None,
+            "verdict": "v",
+            "real": (p["type"], p["param"]) in real,
+        }
+        for p in extra
+    ]
+    return {
+        "system": name,
+        "parameter": "P",
+        "worst": worst,
+        "exit_code": exit_code,
+        "warm_result_identical": True,
+        "matched": [
+            {"type": "hopf", "auto": {"param": 1.0, "period": 6.0}, "ours": {"param": 1.0 + worst, "period": 6.0}}
+        ],
+        "missed": list(missed),
+        "extra": list(extra),
+        "third_method": third,
+        "cycles": [{"termination": "parameter bound reached", "end": None, "unconfirmed": [], "inaccurate": []}],
+        "seconds": {"ours_cold": 10.0, "ours_warm": 2.0, "auto_cold": 0.5, "auto_warm": 0.1},
+        "environment": {"date": "2000-01-01T00:00:00+00:00", "load_average": [1.0, 1.0, 1.0], "commit": "abc"},
+    }
+
+
+def test_bar_counts_only_extra_points_shown_real():
+    pd = {"type": "period_doubling", "param": 2.0, "period": 7.0}
+    assert peers.bar_met(_record("a"))
+    assert peers.bar_met(_record("a", extra=[pd], real={("period_doubling", 2.0)}))
+    assert not peers.bar_met(_record("a", extra=[pd]))
+    assert not peers.bar_met(_record("a", missed=[{"type": "fold", "param": 3.0, "period": 8.0}]))
+    assert not peers.bar_met(_record("a", worst=2 * peers.TOL))
+    assert not peers.bar_met(_record("a", exit_code=1))
+
+
+def test_literature_results_merge_by_system(tmp_path, monkeypatch):
+    """A run of one system replaces its record only; the history notes are kept; the JSON renders to
+    its Markdown as ``record.py`` checks."""
+    import record
+
+    monkeypatch.setattr(peers, "RESULTS", tmp_path)
+    monkeypatch.setattr(record, "RESULTS", tmp_path)
+    names = [s.name for s in auto_zoo.LITERATURE]
+    peers.write_results([_record(names[1]), _record(names[0])], history=["an earlier run"])
+    path = peers.write_results([_record(names[1], exit_code=3)])
+    doc = json.loads(path.read_text())
+    assert [r["system"] for r in doc["systems"]] == names[:2]
+    assert [r["exit_code"] for r in doc["systems"]] == [0, 3]
+    summary = doc["tables"][0]
+    assert [row[0] for row in summary["rows"]] == names[:2]
+    assert [row[summary["columns"].index("bar met")] for row in summary["rows"]] == ["yes", "no"]
+    assert doc["notes"][-1] == "an earlier run" and doc["history"] == ["an earlier run"]
+    assert path.with_suffix(".md").read_text() == record.render(doc)
