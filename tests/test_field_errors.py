@@ -113,7 +113,9 @@ def test_a_smaller_ds_min_admits_a_narrow_range():
         ["continue", "f.py:f", "--parameter", "mu", "--range=-1e-9:1e-9", "--ds-min=1e-12"]
     )
     steps = step_options(args, -1e-9, 1e-9)
-    assert steps["ds_min"] == 1e-12 and steps["ds_max"] == pytest.approx(1e-10) and steps["ds"] == pytest.approx(2e-11)
+    # the cycles' steps are measured in the weighted norm (λ as a fraction of the range): their
+    # defaults do not depend on the range's width
+    assert steps["ds_min"] == 1e-12 and steps["ds_max"] == pytest.approx(0.05) and steps["ds"] == pytest.approx(0.01)
 
 
 @pytest.mark.parametrize(
