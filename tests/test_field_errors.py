@@ -250,8 +250,10 @@ def test_a_wide_range_finds_its_hopf_point_and_prints_go_to_stderr(capfd, monkey
     assert hopf["param"] == pytest.approx(0.0, abs=1e-9) and hopf["frequency"] == pytest.approx(1.0, rel=1e-9)
     # supercritical (a < 0): cycles of radius² ρ with ρ² + ρ = μ; the amplitude is the largest of
     # 256 samples of a component, within 1 − cos(π/256) = 7.5e-5 of the radius
+    # In the weighted step norm the cycles grow with the orbit's own size, until their amplitude
+    # outgrows the resolution: the branch ends there, saying so, with its points kept.
     (branch,) = record["periodic"]
-    assert branch["termination"] == "maximum number of points reached (300 points used; raise --max-points)"
+    assert branch["termination"].startswith("accuracy lost") and "doublings of the resolution" in branch["termination"]
     mu = np.array([p["param"] for p in branch["points"]])
     rho = np.array([p["amplitude"] for p in branch["points"]]) ** 2
     assert mu[-1] > 1.0 and mu == pytest.approx(rho**2 + rho, rel=3e-4)
