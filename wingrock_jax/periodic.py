@@ -462,18 +462,10 @@ def _turning_folds(problem, params, z, fold_brackets):
                 }
             )
             continue
+        peaks = _peaks_at(problem, jnp.asarray(z_loc), params)
         points.append(
-            SpecialPoint(
-                kind="fold",
-                index=inside[0],
-                lam=float(z_loc[-1]),
-                period=float(z_loc[n]),
-                x0=z_loc[:n],
-                peaks=np.asarray(_peaks_at(problem, jnp.asarray(z_loc), params)),
-                status=Status.CONVERGED.label,
-                residual=float(sol.residual),
-                z=z_loc,
-                extra={"trigger": "parameter turn"},
+            _point(
+                "fold", inside[0], n, z_loc, peaks, Status.CONVERGED.label, sol.residual, {"trigger": "parameter turn"}
             )
         )
     return points, missed
@@ -502,6 +494,12 @@ def _located_point(kind, problem, k, z, z_point, converged, residual, peaks, ext
     z_point = np.asarray(z_point)
     if not (converged and np.all(np.isfinite(z_point)) and is_inside_bracket(z_point, z, k)):
         return None
+    return _point(kind, k, n, z_point, peaks, Status.CONVERGED.label, residual, extra)
+
+
+def _point(kind, k, n, z_point, peaks, status, residual, extra=None) -> SpecialPoint:
+    """The :class:`SpecialPoint` of ``kind`` at z_point (n + 2,) of bracket k, with its orbit's
+    ``peaks`` (n,): the one place a branch's special point is assembled."""
     return SpecialPoint(
         kind=kind,
         index=int(k),
@@ -509,10 +507,10 @@ def _located_point(kind, problem, k, z, z_point, converged, residual, peaks, ext
         period=float(z_point[n]),
         x0=z_point[:n],
         peaks=np.asarray(peaks),
-        status=Status.CONVERGED.label,
+        status=status,
         residual=float(residual),
         z=z_point,
-        extra=dict(extra),
+        extra=dict(extra or {}),
     )
 
 
@@ -534,18 +532,8 @@ def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> 
         z_loc, ok, res = np.asarray(sol.value), int(sol.result) == Status.CONVERGED, sol.residual
         if ok and np.all(np.isfinite(z_loc)) and is_inside_bracket(z_loc, z, k):
             status, residual, z_sp = Status.CONVERGED.label, float(res), z_loc
-    peaks = np.asarray(_peaks_at(problem, jnp.asarray(z_sp), params))
-    return SpecialPoint(
-        kind=kind,
-        index=int(k),
-        lam=float(z_sp[-1]),
-        period=float(z_sp[n]),
-        x0=z_sp[:n],
-        peaks=peaks,
-        status=status,
-        residual=residual,
-        z=z_sp,
-    )
+    peaks = _peaks_at(problem, jnp.asarray(z_sp), params)
+    return _point(kind, k, n, z_sp, peaks, status, residual)
 
 
 @eqx.filter_jit
