@@ -174,21 +174,25 @@ def test_period_doubling_start_is_the_eigenvector_of_minus_one_at_twice_the_peri
     assert np.linalg.norm(direction[2:4]) == pytest.approx(1.0, abs=1e-9)
 
 
+# `wingrock continue` of the symmetric oscillator (examples/symmetric.py), as both command-line tests run it
+SYMMETRIC_ARGV = [
+    "continue",
+    "examples/symmetric.py:oscillator",
+    "--parameter",
+    "L",
+    "--range=-0.2:1",
+    "--param",
+    "C=0.5",
+    "--param",
+    "NU=0.5",
+]
+
+
 def test_switch_depth_on_the_command_line_is_checked(capsys, monkeypatch):
     from wingrock_jax.cli import main
 
     monkeypatch.chdir(Path(__file__).resolve().parent.parent)
-    argv = [
-        "continue",
-        "examples/symmetric.py:oscillator",
-        "--parameter",
-        "L",
-        "--range=-0.2:1",
-        "--param",
-        "C=0.5",
-        "--param",
-        "NU=0.5",
-    ]
+    argv = SYMMETRIC_ARGV
     for bad in ("-1", "x", "9"):
         assert main([*argv, "--switch", bad]) == 2
         err = capsys.readouterr().err.strip().splitlines()
@@ -208,15 +212,7 @@ def test_switch_on_the_command_line_follows_the_branch_point(tmp_path, monkeypat
     assert (
         main(
             [
-                "continue",
-                "examples/symmetric.py:oscillator",
-                "--parameter",
-                "L",
-                "--range=-0.2:1",
-                "--param",
-                "C=0.5",
-                "--param",
-                "NU=0.5",
+                *SYMMETRIC_ARGV,
                 "--switch",
                 "1",
                 "--json",
