@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
-from wingrock_jax.bifurcations import brackets
+from wingrock_jax.continuation import ORDINARY, unlocated_code
 
 
 def parabola(z, args):
@@ -23,17 +23,57 @@ def broken(z, args):
 OPTIONS = wr.ContinuationOptions(ds=0.05, ds_max=0.1, max_points=200, lam_min=-2.0, lam_max=2.0)
 
 
-def test_fold_of_equilibria_detected_and_bound_hit_exactly():
+def fold_test(z, tangent, monitor, args):
+    return tangent[-1:]
+
+
+def fold_and_level_test(z, tangent, monitor, args):
+    """The fold's test and x − 0.5 (a zero that is no bifurcation: any smooth test is located)."""
+    return jnp.stack([tangent[-1], z[0] - 0.5])
+
+
+def fold_and_blind_test(z, tangent, monitor, args):
+    """The fold's test and x − 0.5, undefined (NaN) within 0.005 of its zero: it cannot be located."""
+    return jnp.stack([tangent[-1], jnp.where(jnp.abs(z[0] - 0.5) < 0.005, jnp.nan, z[0] - 0.5)])
+
+
+def run(tests):
     z0 = jnp.array([-1.5, 1.0 - 1.5**2])
-    raw = wr.continuation(parabola, z0, jnp.array([1.0, 0.0]), jnp.asarray(1.0), OPTIONS)
+    raw = wr.continuation(parabola, z0, jnp.array([1.0, 0.0]), jnp.asarray(1.0), OPTIONS, tests=tests)
     count = int(raw.count)
-    z = np.asarray(raw.z[:count])
+    return raw, np.asarray(raw.z[:count]), np.asarray(raw.special[:count])
+
+
+def test_fold_of_equilibria_located_as_a_point_and_bound_hit_exactly():
+    raw, z, special = run(fold_test)
     assert wr.Status(int(raw.status)) is wr.Status.PARAMETER_BOUND
     assert z[-1, 1] == pytest.approx(-2.0, abs=1e-12)
     np.testing.assert_allclose(z[:, 0] ** 2 + z[:, 1] - 1.0, 0.0, atol=1e-10)
-    k = brackets(np.asarray(raw.tangent[:count, 1]))
-    assert len(k) == 1 and z[k[0], 0] < 0 < z[k[0] + 1, 0]
-    assert np.all(np.isnan(np.asarray(raw.z[count:])))  # NaN padding past the count
+    (i,) = np.nonzero(special == 0)[0]  # the fold, once
+    assert np.all(special[np.arange(len(special)) != i] == ORDINARY)
+    assert abs(z[i, 0]) < 1e-9 and z[i, 1] == pytest.approx(1.0, abs=1e-14)  # x = 0, λ = 1
+    assert np.all(np.diff(z[:, 0]) > 0)  # stored in branch order, the branch going on past it
+    assert abs(float(raw.tangent[i, 1])) < 1e-9  # the tangent's λ-component vanishes there
+    assert int(raw.special_index[0]) == i and int(raw.special_index[1]) == -1
+    jac = np.asarray(raw.special_jacobian[0])  # ∂G/∂z at the fold: (2x, 1)
+    np.testing.assert_allclose(jac, [[2.0 * z[i, 0], 1.0]], atol=1e-8)
+    assert np.all(np.isnan(np.asarray(raw.z[len(z) :])))  # NaN padding past the count
+
+
+def test_zeros_of_two_tests_located_in_branch_order():
+    _, z, special = run(fold_and_level_test)
+    (fold,) = np.nonzero(special == 0)[0]
+    (level,) = np.nonzero(special == 1)[0]
+    assert fold < level and z[level, 0] == pytest.approx(0.5, abs=1e-10)
+    assert np.all(np.diff(z[:, 0]) > 0)
+
+
+def test_a_zero_that_cannot_be_located_is_recorded_and_the_branch_goes_on():
+    raw, z, special = run(fold_and_blind_test)
+    assert wr.Status(int(raw.status)) is wr.Status.PARAMETER_BOUND
+    assert np.count_nonzero(special == 0) == 1 and np.count_nonzero(special == 1) == 0
+    (k,) = np.nonzero(special == unlocated_code(1))[0]  # on the segment k − 1 .. k
+    assert z[k - 1, 0] < 0.5 < z[k, 0]
 
 
 def test_newton_failure_keeps_points_and_says_why():

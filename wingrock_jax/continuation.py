@@ -55,6 +55,7 @@ _RUNTIME_FIELDS = (
     "max_turn_deg",
     "max_corrector_ratio",
     "max_rel_change",
+    "locate_tol",
 )
 
 
@@ -72,7 +73,9 @@ class ContinuationOptions(eqx.Module):
     below this many iterations ds grows by ``grow``, above ``hard_iter`` it shrinks by ``shrink``;
     ``max_turn_deg``: largest angle between consecutive tangents; ``max_corrector_ratio``: the
     corrected point must lie within this fraction of ds from the predictor; ``max_rel_change``:
-    largest change of any component per step, relative to (|z_i| + 1) (periods, amplitudes).
+    largest change of any component per step, relative to (|z_i| + 1) (periods, amplitudes);
+    ``locate_tol``: a special point is located once the regula-falsi step in arclength is below
+    this fraction of its bracket's length; ``locate_max_iter``: steps allowed per bracket.
     """
 
     ds: float = eqx.field(converter=_runtime, default=0.02)
@@ -91,6 +94,8 @@ class ContinuationOptions(eqx.Module):
     max_turn_deg: float = eqx.field(converter=_runtime, default=20.0)
     max_corrector_ratio: float = eqx.field(converter=_runtime, default=0.5)
     max_rel_change: float = eqx.field(converter=_runtime, default=0.25)
+    locate_tol: float = eqx.field(converter=_runtime, default=1e-10)
+    locate_max_iter: int = eqx.field(static=True, default=16)
 
     def __check_init__(self):
         for name in _RUNTIME_FIELDS:
@@ -110,13 +115,22 @@ class ContinuationOptions(eqx.Module):
             raise ValueError(f"max_turn_deg must be in (0, 90), got {self.max_turn_deg}")
         if not 0.0 < float(self.shrink) < 1.0 <= float(self.grow):
             raise ValueError("shrink must be in (0, 1) and grow >= 1")
-        for name in ("max_corrector_ratio", "max_rel_change"):
+        for name in ("max_corrector_ratio", "max_rel_change", "locate_tol"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
     @property
     def attempts(self) -> int:
         return int(self.max_attempts) or 4 * int(self.max_points)
+
+
+ORDINARY = -1  # RawBranch.special of a point that is no special point
+
+
+def unlocated_code(test):
+    """RawBranch.special of a point whose segment from the previous point holds a sign change
+    of test ``test`` that could not be located (−2 − test)."""
+    return -2 - test
 
 
 @exportable  # stored (exported) programs return it
@@ -126,6 +140,11 @@ class RawBranch(eqx.Module):
     ``z``: (cap, m+1) points; ``tangent``: (cap, m+1) unit tangents; ``newton_iters``: (cap,);
     ``monitor``: pytree of (cap, ...) arrays from the user's monitor; ``count``: number of
     accepted points (the start included); ``status``: a :class:`Status` code; ``ds``: last step.
+    ``special`` (cap,): :data:`ORDINARY`, k ≥ 0 where the point is the located zero of test k
+    (:func:`continuation`'s ``tests``), or :func:`unlocated_code` (k) where test k changed sign
+    on the segment from the previous point but was not located; ``special_index`` (S,) and
+    ``special_jacobian`` (S, m, m+1): the first S located points' indices (−1: unused) and
+    ∂G/∂z there (the corrector's last Jacobian: their IFT derivatives need no other).
     """
 
     z: jax.Array
@@ -135,6 +154,9 @@ class RawBranch(eqx.Module):
     count: jax.Array
     status: jax.Array
     ds: jax.Array
+    special: jax.Array
+    special_index: jax.Array
+    special_jacobian: jax.Array
 
 
 def batched_zero(like):
@@ -206,6 +228,7 @@ class _LoopState(eqx.Module):
     t_buf: jax.Array
     it_buf: jax.Array
     mon_buf: object
+    sp_buf: jax.Array
     count: jax.Array
     z: jax.Array
     t: jax.Array
@@ -213,6 +236,39 @@ class _LoopState(eqx.Module):
     status: jax.Array
     attempts: jax.Array
     args: object
+    located: "_Locating"
+
+
+class _Locating(eqx.Module):
+    """The location of a test function's zero in progress (the loop's second mode).
+
+    ``f_prev`` (k,): the tests at the last stored point (at a located point, the located test's
+    value on the far side, so that its zero is not bracketed again); ``active``: locating; ``test``:
+    which; ``s0, f0`` the bracket end, ``s1, f1`` the latest iterate (arclength from the last
+    stored point along its tangent, and the test's value); ``far`` (m+1,) the point past the
+    zero that opened the bracket, ``f_far`` (k,) its tests, ``s_far`` its arclength; ``iters``
+    this bracket's steps, ``total`` all location steps; ``suppress`` (k,) tests not to bracket
+    at the next point (a location failed), ``pending`` the code that point is stored with;
+    ``jac`` (S, m, m+1), ``index`` (S,), ``found`` the located points' Jacobians, indices, number.
+    """
+
+    f_prev: jax.Array
+    active: jax.Array
+    test: jax.Array
+    s0: jax.Array
+    f0: jax.Array
+    s1: jax.Array
+    f1: jax.Array
+    far: jax.Array
+    f_far: jax.Array
+    s_far: jax.Array
+    iters: jax.Array
+    total: jax.Array
+    suppress: jax.Array
+    pending: jax.Array
+    jac: jax.Array
+    index: jax.Array
+    found: jax.Array
 
 
 def _no_monitor(z, jac, args):
@@ -241,6 +297,10 @@ def _same_args(z, args):
     return args
 
 
+def _no_tests(z, tangent, monitor, args):
+    return jnp.zeros(0)
+
+
 @eqx.filter_jit
 def continuation(
     residual: Callable,
@@ -253,8 +313,11 @@ def continuation(
     update: Callable = _same_args,
     linear_solve: Callable = dense_bordered_solve,
     weights=None,
+    tests: Callable = _no_tests,
+    max_located: int = 8,
 ) -> RawBranch:
-    """Trace the solution curve of ``residual(z, args) = 0`` from ``z0``.
+    """Trace the solution curve of ``residual(z, args) = 0`` from ``z0``, locating the zeros of
+    its test functions on the way.
 
     **Arguments:**
     - ``residual``: ``G(z, args) -> (m,)``, z of shape (m+1,), λ = z[-1].
@@ -280,6 +343,15 @@ def continuation(
       corrector-distance guards are measured, as AUTO-07p weighs the orbit, its period and
       the parameter in its pseudo-arclength equation; None: the Euclidean norm of z. The
       stored tangents are Euclidean unit vectors either way.
+    - ``tests``: ``(z, tangent, monitor, args) -> (k,)`` test functions at a corrected point
+      (``tangent`` its Euclidean unit tangent; NaN where a test is not defined there). When one
+      changes sign between the last stored point and the next, that point is not stored: the
+      next steps are regula-falsi (Illinois) steps in arclength along the last tangent onto the
+      zero, each corrected by the same corrector (``[G(w); tᵀw − s] = 0``), and the zero is
+      stored as a point of the branch (``RawBranch.special``), from which the branch goes on.
+      A zero not located within ``options.locate_max_iter`` steps is recorded as unlocated on
+      the segment of the point that bracketed it (which is then stored).
+    - ``max_located``: how many located points keep their Jacobian (static).
 
     **Returns:** a :class:`RawBranch`.
     """
@@ -299,9 +371,13 @@ def continuation(
     cap = int(o.max_points)
     cos_turn = jnp.cos(jnp.deg2rad(o.max_turn_deg))
     d0 = jnp.asarray(direction, dtype=jnp.float64)
-    mon_shape = jax.eval_shape(monitor, z0, jax.eval_shape(jax.jacfwd(residual), z0, args), args)
+    jac_shape = jax.eval_shape(jax.jacfwd(residual), z0, args)
+    mon_shape = jax.eval_shape(monitor, z0, jac_shape, args)
     mon_buf = jax.tree.map(lambda leaf: jnp.full((cap,) + leaf.shape, jnp.nan, dtype=leaf.dtype), mon_shape)
+    n_tests = jax.eval_shape(tests, z0, z0, mon_shape, args).shape[0]
+    n_slots = int(max_located) if n_tests else 0
     nan_buf = jnp.full((cap, z0.shape[0]), jnp.nan)
+    no_tests = jnp.full(n_tests, jnp.nan)
     # The first pass of the loop "steps" by ds = 0 from z0 along ``direction``: it corrects the
     # start, computes its tangent and monitor, and stores it as point 0, with the same code as
     # every later step (one copy of the corrector in the compiled program).
@@ -311,6 +387,7 @@ def continuation(
         t_buf=nan_buf,
         it_buf=jnp.zeros(cap, dtype=jnp.int32),
         mon_buf=mon_buf,
+        sp_buf=jnp.full(cap, ORDINARY, dtype=jnp.int32),
         count=jnp.asarray(0),
         z=z0,
         t=d0 / norm(d0),
@@ -319,6 +396,25 @@ def continuation(
         attempts=jnp.asarray(0),
         # Carried only when an update moves it (else a closed-over constant, as a fixed args is).
         args=() if update is _same_args else jax.tree.map(jnp.asarray, args),
+        located=_Locating(
+            f_prev=no_tests,
+            active=jnp.asarray(False),
+            test=jnp.asarray(0),
+            s0=jnp.asarray(0.0),
+            f0=jnp.asarray(0.0),
+            s1=jnp.asarray(0.0),
+            f1=jnp.asarray(0.0),
+            far=jnp.zeros_like(z0),
+            f_far=no_tests,
+            s_far=jnp.asarray(0.0),
+            iters=jnp.asarray(0),
+            total=jnp.asarray(0),
+            suppress=jnp.zeros(n_tests, dtype=bool),
+            pending=jnp.asarray(ORDINARY, dtype=jnp.int32),
+            jac=jnp.full((n_slots,) + jac_shape.shape, jnp.nan),
+            index=jnp.full(n_slots, -1, dtype=jnp.int32),
+            found=jnp.asarray(0),
+        ),
     )
     state = _batched_like(state, zero)
     e_lam = jnp.zeros_like(z0).at[-1].set(1.0)
@@ -335,15 +431,21 @@ def continuation(
         return jax.tree.map(lambda new, old: jnp.where(accept, new, old), update(w, s.args), s.args)
 
     def body(s: _LoopState):
-        a = current_args(s)
-        z_pred = s.z + s.ds * s.t
+        a, loc = current_args(s), s.located
+        locating = loc.active
+        # The predictor: a tangent step, or (locating) the regula-falsi arclength s_try on the
+        # chord from the last stored point to the far point, at that arclength.
+        s_try = loc.s1 - loc.f1 * (loc.s1 - loc.s0) / (loc.f1 - loc.f0)
+        s_try = jnp.where(jnp.isfinite(s_try), s_try, 0.5 * (loc.s0 + loc.s1))
+        z_chord = s.z + (s_try / loc.s_far) * (loc.far - s.z)
+        z_pred = jnp.where(locating, z_chord, s.z + s.ds * s.t)
         lam_pred = z_pred[-1]
-        past_max = lam_pred > o.lam_max
-        past_min = lam_pred < o.lam_min
+        past_max = (lam_pred > o.lam_max) & ~locating
+        past_min = (lam_pred < o.lam_min) & ~locating
         at_bound = past_max | past_min
         bound = jnp.where(past_max, o.lam_max, o.lam_min)
         row = jnp.where(at_bound, e_lam, dual(s.t))
-        value = jnp.where(at_bound, bound, dual(s.t) @ z_pred)
+        value = jnp.where(at_bound, bound, jnp.where(locating, dual(s.t) @ s.z + s_try, dual(s.t) @ z_pred))
         w, converged, iters, finite, jac = newton_corrector(
             residual, z_pred, row, value, a, o.newton_tol, o.newton_max_iter, linear_solve
         )
@@ -353,13 +455,35 @@ def continuation(
         turn_ok = ((t_new @ dual(s.t)) > cos_turn) | first
         near_ok = (norm(w - z_pred) <= o.max_corrector_ratio * s.ds) | first
         change_ok = jnp.max(jnp.abs(w - s.z) / (jnp.abs(s.z) + 1.0)) <= o.max_rel_change
-        accept = converged & turn_ok & near_ok & change_ok & jnp.all(jnp.isfinite(t_new))
-
-        # Accepted step: store the point and adapt ds from the Newton effort.
+        t_ok = jnp.all(jnp.isfinite(t_new))
+        accept_step = converged & turn_ok & near_ok & change_ok & t_ok
         i = s.count
         mon = monitor(w, jac, a)
+        f_all = jnp.asarray(tests(w, t_unit, mon, a), dtype=jnp.float64)
+
+        # Location: one Illinois step on the bracket; located once the step is small.
+        f = f_all[loc.test] if n_tests else jnp.asarray(0.0)
+        loc_ok = converged & t_ok & jnp.isfinite(f)
+        crossed = f * loc.f1 < 0
+        located = loc_ok & ((jnp.abs(s_try - loc.s1) <= o.locate_tol * jnp.abs(loc.s_far)) | (f == 0))
+        give_up = ~located & (~loc_ok | (loc.iters + 1 >= o.locate_max_iter))
+
+        # A point that would be stored (an accepted step, or a located zero) opens a bracket
+        # where a test other than the one just located changed sign since the last stored point.
+        would_store = jnp.where(locating, located, accept_step)
+        just_located = jax.nn.one_hot(loc.test, n_tests, dtype=bool) & locating
+        signs_differ = jnp.sign(f_all) * jnp.sign(loc.f_prev) < 0
+        opens = jnp.isfinite(f_all) & jnp.isfinite(loc.f_prev) & signs_differ & ~loc.suppress & ~just_located
+        opens = opens & would_store & ~first
+        opening = jnp.any(opens)
+        theta = jnp.where(opens, loc.f_prev / (loc.f_prev - f_all), jnp.inf)
+        new_test = jnp.argmin(theta) if n_tests else jnp.asarray(0)
+        store = would_store & ~opening
+        store_located = store & locating
+
+        # A stored point: its buffers, the step size from the Newton effort, the stop tests.
         factor = jnp.where(iters <= o.easy_iter, o.grow, jnp.where(iters > o.hard_iter, o.shrink, 1.0))
-        ds_ok = jnp.where(first, o.ds, jnp.clip(s.ds * factor, o.ds_min, o.ds_max))
+        ds_ok = jnp.where(first, o.ds, jnp.where(locating, s.ds, jnp.clip(s.ds * factor, o.ds_min, o.ds_max)))
         count_ok = i + 1
         status_ok = jnp.where(at_bound, Status.PARAMETER_BOUND, Status.RUNNING)
         code = stop(w, mon, a, Past(s.z_buf, s.mon_buf, s.count))
@@ -367,9 +491,10 @@ def continuation(
             code = jnp.where(code, Status.USER_STOP, Status.RUNNING)
         status_ok = jnp.where((code != Status.RUNNING) & ~first, code, status_ok)
         status_ok = jnp.where(count_ok >= cap, Status.MAX_POINTS, status_ok)
+        special = jnp.where(store_located, loc.test, loc.pending).astype(jnp.int32)
 
-        # Rejected step: halve ds; give up below ds_min, saying why the last attempt failed.
-        # (A start point that does not converge ends the branch at once: ds is 0 there.)
+        # A rejected step (not while locating): halve ds; give up below ds_min, saying why the
+        # last attempt failed. (A start point that does not converge ends the branch at once.)
         ds_bad = s.ds * o.shrink
         reason = jnp.where(
             ~finite,
@@ -377,23 +502,54 @@ def continuation(
             jnp.where(converged & ~turn_ok, Status.STEP_COLLAPSE_TURN, Status.STEP_COLLAPSE_NEWTON),
         )
         status_bad = jnp.where(ds_bad < o.ds_min, reason, Status.RUNNING)
+        rejected = ~locating & ~accept_step
 
-        attempts = s.attempts + 1
-        status = jnp.where(accept, status_ok, status_bad)
-        status = jnp.where((status == Status.RUNNING) & (attempts >= o.attempts), Status.MAX_ATTEMPTS, status)
-        idx = jnp.where(accept, i, cap)  # out-of-range index: the write is dropped
+        attempts = s.attempts + jnp.where(locating, 0, 1)
+        total = loc.total + jnp.where(locating, 1, 0)
+        status = jnp.where(store, status_ok, jnp.where(rejected, status_bad, Status.RUNNING))
+        over = (attempts >= o.attempts) | (total >= o.attempts)
+        status = jnp.where((status == Status.RUNNING) & over, Status.MAX_ATTEMPTS, status)
+        idx = jnp.where(store, i, cap)  # out-of-range index: the write is dropped
+        slot = jnp.where(store_located, loc.found, n_slots)
+        # The next mode: a new bracket [last stored point, w]; the same bracket narrowed; or none.
+        go_on = locating & ~located & ~give_up
+        f_new = f_all[new_test] if n_tests else jnp.asarray(0.0)
+        f_prev_new = jnp.where(just_located, loc.f_far, f_all)
+        nxt = _Locating(
+            f_prev=jnp.where(store, f_prev_new, loc.f_prev),
+            active=opening | go_on,
+            test=jnp.where(opening, new_test, loc.test),
+            s0=jnp.where(opening, 0.0, jnp.where(crossed, loc.s1, loc.s0)),
+            f0=jnp.where(opening, loc.f_prev[new_test] if n_tests else 0.0, jnp.where(crossed, loc.f1, 0.5 * loc.f0)),
+            s1=jnp.where(opening, dual(s.t) @ (w - s.z), s_try),
+            f1=jnp.where(opening, f_new, f),
+            far=jnp.where(opening, w, loc.far),
+            f_far=jnp.where(opening, f_all, loc.f_far),
+            s_far=jnp.where(opening, dual(s.t) @ (w - s.z), loc.s_far),
+            iters=jnp.where(opening, 0, loc.iters + 1),
+            total=total,
+            suppress=jnp.where(store & ~locating, False, loc.suppress | (just_located & give_up)),
+            pending=jnp.where(
+                store & ~locating, ORDINARY, jnp.where(locating & give_up, unlocated_code(loc.test), loc.pending)
+            ).astype(jnp.int32),
+            jac=loc.jac.at[slot].set(jac, mode="drop") if n_slots else loc.jac,
+            index=loc.index.at[slot].set(i.astype(jnp.int32), mode="drop") if n_slots else loc.index,
+            found=loc.found + jnp.where(store_located, 1, 0),
+        )
         return _LoopState(
             z_buf=s.z_buf.at[idx].set(w, mode="drop"),
             t_buf=s.t_buf.at[idx].set(t_unit, mode="drop"),
             it_buf=s.it_buf.at[idx].set(iters.astype(jnp.int32), mode="drop"),
             mon_buf=jax.tree.map(lambda b, m: b.at[idx].set(m, mode="drop"), s.mon_buf, mon),
-            count=jnp.where(accept, count_ok, s.count),
-            z=jnp.where(accept, w, s.z),
-            t=jnp.where(accept, t_new, s.t),
-            ds=jnp.where(accept, ds_ok, ds_bad),
+            sp_buf=s.sp_buf.at[idx].set(special, mode="drop"),
+            count=jnp.where(store, count_ok, s.count),
+            z=jnp.where(store, w, s.z),
+            t=jnp.where(store, t_new, s.t),
+            ds=jnp.where(store, ds_ok, jnp.where(rejected, ds_bad, s.ds)),
             status=status.astype(jnp.int32),
             attempts=attempts,
-            args=next_args(s, w, accept),
+            args=next_args(s, w, store),
+            located=nxt,
         )
 
     s = jax.lax.while_loop(cond, body, state)
@@ -405,4 +561,7 @@ def continuation(
         count=s.count,
         status=s.status,
         ds=s.ds,
+        special=s.sp_buf,
+        special_index=s.located.index,
+        special_jacobian=s.located.jac,
     )

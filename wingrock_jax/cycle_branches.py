@@ -10,7 +10,7 @@ point with a multiple-shooting partition chosen from the growth of the flow ther
 long as it is well conditioned; ``metadata["shooting"]`` records every stage. The stages are
 joined into one :class:`~wingrock_jax.branch.Branch` with its special points: fold, period
 doubling, torus and branch points (the test of :mod:`wingrock_jax.branch_points`), all located
-by one compiled slots program (:func:`~wingrock_jax.periodic.raw_to_branch`).
+by the continuation's own corrector (:class:`~wingrock_jax.periodic.CycleTests`).
 
 :func:`switch_branches` follows, to a given depth, the branch leaving every branch point
 (along the second tangent) and every period doubling (the period-doubled cycle); each child
@@ -34,7 +34,15 @@ from .multiple_shooting import (
     segment_growth,
     to_single,
 )
-from .periodic import INTEGRATION_TOL, CycleArgs, PeriodicMonitor, cycle_weights, raw_to_branch, returned_to_hopf
+from .periodic import (
+    INTEGRATION_TOL,
+    CycleArgs,
+    CycleTests,
+    PeriodicMonitor,
+    cycle_weights,
+    raw_to_branch,
+    returned_to_hopf,
+)
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -95,6 +103,7 @@ def _stage(problem, params, z0, direction, options, stop, weights):
         stop,
         linear_solve=solve,
         weights=weights,
+        tests=CycleTests(branch_points=True),
     )
 
 

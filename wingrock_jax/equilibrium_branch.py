@@ -4,14 +4,14 @@ The equilibria of ``dx/dt = f(x, params)`` form the solution curve of ``G(z) = f
 z = (x, λ) of shape (n + 1,), traced by the core's pseudo-arclength
 :func:`~wingrock_jax.continuation.continuation` from a start corrected by Newton with λ pinned.
 At every point the monitor stores the eigenvalues of ∂f/∂x and the Hopf test function
-(the largest real part of a complex eigenvalue pair). Then, all traceable (jit / vmap):
+(the largest real part of a complex eigenvalue pair). The continuation locates the zeros of two
+tests as points of the branch (:class:`EquilibriumTests`), all traceable (jit / vmap):
 
-- **Hopf points**: sign changes of the Hopf test between consecutive points, a complex pair on
-  both sides; each refined by Newton on the extended Hopf system
-  (:func:`wingrock_jax.hopf.locate_hopf`) from the interpolated point and its eigenvector, which
-  also gives its frequency and first Lyapunov coefficient.
-- **Folds** (limit points): sign changes of the λ-component of the tangent, each located on its
-  bracketing segment as a root of [G; t_λ] (:func:`wingrock_jax.bifurcations.locate`).
+- **Folds** (limit points): the λ-component of the tangent;
+- **Hopf points**: the Hopf test, a complex pair on both sides; each then refined by Newton on
+  the extended Hopf system (:func:`wingrock_jax.hopf.locate_hopf`) from the located equilibrium
+  and its eigenvector, which also gives its frequency and first Lyapunov coefficient (and its
+  derivative in the parameters).
 
 Both go into fixed, padded slots (``max_hopf``, ``max_folds``), so a whole branch with its special
 points is one fixed-shape program: :mod:`wingrock_jax.field_sweep` runs it under ``vmap``. Unlike
@@ -25,8 +25,7 @@ import jax
 import jax.numpy as jnp
 
 from ._params_access import set_param
-from .bifurcations import first_sign_changes, special_slots
-from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector
+from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector, unlocated_code
 from .hopf import HopfPoint, locate_hopf
 from .integrators import traced_once
 
@@ -76,6 +75,24 @@ class EquilibriumMonitor(eqx.Module):
         return {"eigenvalues": eig, "hopf_test": hopf_test(eig)}
 
 
+FOLD, HOPF = 0, 1  # the tests of an equilibrium branch (RawBranch.special codes)
+
+
+class EquilibriumTests(eqx.Module):
+    """The test functions of an equilibrium branch at a point: the λ-component of the unit
+    tangent (fold) and the monitor's Hopf test."""
+
+    def __call__(self, z, tangent, monitor, params):
+        return jnp.stack([tangent[-1], monitor["hopf_test"]])
+
+
+def first_located(raw: RawBranch, test: int, size: int):
+    """The indices of the first ``size`` points located as zeros of ``test`` (padded with −1),
+    and how many sign changes of it the branch had (located or not); traceable."""
+    index = jnp.nonzero(raw.special == test, size=size, fill_value=-1)[0]
+    return index, jnp.sum((raw.special == test) | (raw.special == unlocated_code(test)))
+
+
 def equilibrium_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
     """Continuation settings for an equilibrium branch over [lam_min, lam_max]: steps from 1/200
     to 1/20 of the range (in the norm of z = (x, λ)), 300 points, Newton up to 12 iterations."""
@@ -113,21 +130,17 @@ class EquilibriumBranch(eqx.Module):
     n_fold_brackets: jax.Array
 
 
-def _hopf_in_bracket(problem: EquilibriumProblem, params, z_a, z_b, h_a, h_b):
-    """The Hopf point bracketed by equilibria z_a, z_b (Hopf tests h_a, h_b), by Newton from the
-    linear interpolation and the eigenvector there; and whether it converged inside the bracket."""
+def _hopf_at(problem: EquilibriumProblem, params, z):
+    """The Hopf point at the located equilibrium z (x, λ) (n + 1,), by Newton on the Hopf system
+    from z and the eigenvector of its critical pair; and whether it converged there."""
     n = problem.n
-    theta = jnp.clip(h_a / (h_a - h_b), 0.0, 1.0)
-    z = z_a + theta * (z_b - z_a)
     a = jax.jacfwd(problem.vector_field)(z[:n], problem.params_at(params, z[n]))
     w, v = jnp.linalg.eig(a)
     pick = jnp.argmin(jnp.where(jnp.imag(w) > COMPLEX_TOL, jnp.abs(jnp.real(w)), jnp.inf))
     hopf = locate_hopf(problem.vector_field, params, problem.parameter, z[:n], z[n], jnp.imag(w[pick]), v[:, pick])
-    low, high = jnp.minimum(z_a[n], z_b[n]), jnp.maximum(z_a[n], z_b[n])
-    slack = 0.5 * (high - low) + 1e-12
-    inside = (hopf.lam >= low - slack) & (hopf.lam <= high + slack) & (hopf.frequency > 0)
+    near = jnp.abs(hopf.lam - z[n]) <= 1e-6 * (1.0 + jnp.abs(z[n]))
     finite = jnp.isfinite(hopf.lam) & jnp.isfinite(hopf.lyapunov)
-    return hopf, hopf.converged & inside & finite
+    return hopf, hopf.converged & near & (hopf.frequency > 0) & finite
 
 
 def equilibrium_branch(
@@ -158,18 +171,15 @@ def equilibrium_branch(
     # rejects a corrected point farther than max_rel_change from its guess: a user's x0 may be far.
     z0, ok, _, _, _ = newton_corrector(problem.residual, z0, direction, lam0, params, options.newton_tol, 40)
     z0 = jnp.where(ok, z0, jnp.nan)  # no equilibrium found: the branch ends at once (count 0)
-    raw = continuation(problem.residual, z0, direction, params, options, monitor=EquilibriumMonitor(n))
-
-    test = raw.monitor["hopf_test"]
-    slots, n_hopf = first_sign_changes(test, raw.count, max_hopf)
-    ks = jnp.maximum(slots, 0)
-    hopf, ok = jax.vmap(lambda za, zb, ha, hb: _hopf_in_bracket(problem, params, za, zb, ha, hb))(
-        raw.z[ks], raw.z[ks + 1], test[ks], test[ks + 1]
+    raw = continuation(
+        problem.residual, z0, direction, params, options, monitor=EquilibriumMonitor(n), tests=EquilibriumTests()
     )
-    hopf_ok = (slots >= 0) & ok
-
-    _, _, folds, fold_ok, n_folds = special_slots(problem, params, raw, max_folds, kinds=("fold",))
-    return EquilibriumBranch(raw, hopf, hopf_ok, n_hopf, folds.value, fold_ok, n_folds["fold"])
+    slots, n_hopf = first_located(raw, HOPF, max_hopf)
+    hopf, ok = jax.vmap(lambda z: _hopf_at(problem, params, z))(raw.z[jnp.maximum(slots, 0)])
+    folds, n_folds = first_located(raw, FOLD, max_folds)
+    fold_ok = folds >= 0
+    fold_z = jnp.where(fold_ok[:, None], raw.z[jnp.maximum(folds, 0)], jnp.nan)
+    return EquilibriumBranch(raw, hopf, (slots >= 0) & ok, n_hopf, fold_z, fold_ok, n_folds)
 
 
 equilibrium_branch_jit = eqx.filter_jit(equilibrium_branch)
@@ -178,6 +188,7 @@ __all__ = [
     "EquilibriumBranch",
     "EquilibriumMonitor",
     "EquilibriumProblem",
+    "EquilibriumTests",
     "equilibrium_branch",
     "equilibrium_branch_jit",
     "equilibrium_options",

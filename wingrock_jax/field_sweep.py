@@ -8,16 +8,16 @@ For one parameter set (a dict of scalars) the program :func:`member`
    (:func:`wingrock_jax.periodic.hopf_start`) and continues the cycles
    (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the integral phase
    condition against the last accepted orbit) until λ leaves the range, the period
-   passes ``max_period``, the branch returns to its Hopf point, or it stops with its reason;
-3. locates the folds, period doublings, torus points and branch points of cycles (``max_folds`` +
-   ``max_special`` padded slots per branch, folds first) on their bracketing segments
-   (:func:`~wingrock_jax.bifurcations.special_slots`).
+   passes ``max_period``, the branch returns to its Hopf point, or it stops with its reason,
+   locating on the way its folds, period doublings, torus points and branch points of cycles;
+3. integrates the orbits of the first ``max_folds`` + ``max_special`` of them (folds first)
+   for their peaks (:func:`~wingrock_jax.periodic.located_points`).
 
 :func:`field_sweep` runs it under ``jax.vmap`` over a batch of parameter sets (one compiled program
 for every batch of the same padded size: sizes are rounded up to powers of two) and turns each
 member into a :class:`FieldResult`, where :func:`~wingrock_jax.periodic.raw_to_branch` adds the
-stability of every cycle and checks the located points (a bracket beyond the slots is located
-there, one by one).
+stability of every cycle and reports the located points (the peaks of those beyond the slots
+are integrated there).
 
 Cycles are computed in coordinates y = x − x_H relative to their Hopf equilibrium
 (:class:`ShiftedField`): their peaks are amplitudes about it, and the optional phase condition
@@ -38,7 +38,7 @@ from .continuation import ContinuationOptions, RawBranch
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
-from .periodic import cycle_weights, hopf_start, periodic_branch, raw_to_branch, special_points
+from .periodic import cycle_weights, hopf_start, located_points, periodic_branch, raw_to_branch
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -182,7 +182,7 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
         weights=weights,
         branch_points=True,
     )
-    return {"raw": raw, "special": special_points(problem, cparams, raw, pipeline.max_folds + pipeline.max_special)}
+    return {"raw": raw, "special": located_points(problem, cparams, raw, pipeline.max_folds + pipeline.max_special)}
 
 
 def member(pipeline: FieldPipeline, params: dict, x0, max_period):

@@ -9,19 +9,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .bifurcations import (
-    LocatedPoints,
-    bracket_mask,
-    interpolate_guess,
-    is_inside_bracket,
-    kinds_of,
-    locate_jit,
-    special_slots,
-    test_values,
-)
+from .bifurcations import KINDS, LocatedPoints, complex_critical, interpolate_guess, is_inside_bracket, locate_jit
 from .branch import Branch, SpecialPoint
 from .branch_points import branch_point_vector
-from .continuation import ContinuationOptions, Past, RawBranch, continuation, newton_corrector
+from .continuation import ORDINARY, ContinuationOptions, Past, RawBranch, continuation, newton_corrector
 from .errors import SolverError
 from .hopf import HopfPoint, hopf_cycle_guess
 from .results import Status
@@ -107,6 +98,28 @@ class PeriodicMonitor(eqx.Module):
             "amplitude": jnp.max(jnp.linalg.norm(samples - args.centre, axis=1)),
             "integration_error": error,
         } | ({"bp_vector": branch_point_vector(jac)} if self.branch_points else {})
+
+
+class CycleTests(eqx.Module):
+    """The test functions of a cycle branch at a point, in :data:`~wingrock_jax.bifurcations.KINDS`
+    order: the λ-component of the unit tangent (fold), det(M + I) (period doubling), Π(μ_i μ_j − 1)
+    (torus: NaN unless the nontrivial multiplier nearest the unit circle is complex, so that a
+    real pair with μ_i μ_j = 1 is no bracket) and, with ``branch_points``, the tangent dotted
+    with the monitor's ``bp_vector`` (branch point). The continuation locates their zeros."""
+
+    branch_points: bool = eqx.field(static=True, default=False)
+
+    def __call__(self, z, tangent, monitor, args):
+        torus = jnp.where(complex_critical(monitor["multipliers"]), monitor["ns_test"], jnp.nan)
+        values = [tangent[-1], monitor["pd_test"], torus]
+        if self.branch_points:
+            values.append(tangent @ monitor["bp_vector"])
+        return jnp.stack(values)
+
+
+def kinds_of(raw: RawBranch) -> tuple:
+    """The special-point kinds whose tests a cycle branch ran (:class:`CycleTests`), KINDS order."""
+    return KINDS if "bp_vector" in raw.monitor else KINDS[:3]
 
 
 RETURN_BAND = 2.0  # near the Hopf point: an orbit amplitude below this many times the start's
@@ -208,6 +221,7 @@ def periodic_branch(
         stop=CycleStop(amplitude_index is not None),
         update=next_reference,
         weights=weights,
+        tests=CycleTests(branch_points),
     )
 
 
@@ -324,41 +338,34 @@ def raw_to_branch(
     raw: RawBranch,
     *,
     state_names=None,
-    locate_special: bool = True,
     metadata: dict | None = None,
     located: LocatedPoints | None = None,
 ) -> Branch:
-    """Trim a :class:`RawBranch`, classify stability, detect, locate and check special points.
+    """Trim a :class:`RawBranch`, classify stability, and report its special points.
 
-    A bracketed sign change becomes a special point only once its test function is located
-    (status "converged"), inside its bracket and away from the start point; the others (with
-    ``locate_special``) are listed in ``metadata["unconfirmed"]`` (``kind``, ``index``, the
-    interpolated ``lam``, ``reason``), never reported as points. Each point's ``extra`` holds
-    the accuracy estimates of the two orbits bracketing it: ``integration_error`` (step
-    doubling, relative to 1 + max|x0|) and ``trivial_multiplier_error`` (|μ_trivial − 1|); its
-    status is "inaccurate" where either exceeds INTEGRATION_TOL or TRIVIAL_TOL.
-    ``metadata["integration_error"]`` holds the first estimate at every point.
+    The special points are the zeros of the test functions that the continuation located as
+    points of the branch (``raw.special``; :class:`CycleTests`): each becomes a
+    :class:`~wingrock_jax.branch.SpecialPoint` at its own index, with status "converged" (or
+    "inaccurate", below). A sign change that the continuation could not locate, or a zero at
+    the start point, is listed in ``metadata["unconfirmed"]`` (``kind``, ``index`` of the
+    segment's first point, the interpolated ``lam``, ``reason``), never reported as a point.
+    Each point's ``extra`` holds the accuracy estimates of the orbits on either side of it:
+    ``integration_error`` (step doubling, relative to 1 + max|x0|) and
+    ``trivial_multiplier_error`` (|μ_trivial − 1|); its status is "inaccurate" where either
+    exceeds INTEGRATION_TOL or TRIVIAL_TOL. ``metadata["integration_error"]`` holds the first
+    estimate at every point.
 
-    With the integral phase condition, each bracket k is located against point k, the
-    reference point k + 1 was computed with.
+    ``located``: the peaks (and ``extra``) of the located points computed inside a compiled
+    branch program (:func:`located_points`); without it each point's orbit is integrated here.
 
-    Brackets are found by one rule, :func:`~wingrock_jax.bifurcations.bracket_mask` (a torus
-    bracket needs a complex pair on both sides). ``located``: special points located inside a
-    compiled branch program (:class:`~wingrock_jax.bifurcations.LocatedPoints` of this branch);
-    those brackets are not located again (unless that failed). Without it the brackets are
-    located by :func:`locate_in_slots` (one program for every kind), and only those beyond its
-    ``SLOTS`` slots one by one.
-
-    A parameter that turns between accepted points without a fold bracket is a fold
-    candidate too (:func:`_turning_folds`): located, or listed as unconfirmed.
+    A parameter that turns between stored points without a fold there is a fold candidate too
+    (:func:`_turning_folds`): located, or listed as unconfirmed.
     """
-    found = {kind: np.nonzero(np.asarray(bracket_mask(kind, raw)))[0] for kind in kinds_of(raw)}
-    if located is None and locate_special and any(len(ks) for ks in found.values()):
-        located = locate_in_slots(problem, params, raw, SLOTS)
-    in_program = {} if located is None else located.by_bracket()
+    in_program = {} if located is None else located.by_index()
     count = int(raw.count)
     z = np.asarray(raw.z[:count])
     mon = jax.tree.map(lambda a: np.asarray(a[:count]), raw.monitor)
+    codes = np.asarray(raw.special[:count])
     mu = mon["multipliers"]
     stable = is_stable(mu)
     tangents = np.asarray(raw.tangent[:count])
@@ -366,33 +373,29 @@ def raw_to_branch(
     n = problem.n
     integration_error = mon.get("integration_error", np.full(count, np.nan)) / (1.0 + np.max(np.abs(z[:, :n]), axis=1))
     trivial_error = np.abs(mu[:, 0] - 1.0)
-    specials, unconfirmed = [], []
-    for kind, ks in found.items():
-        values = np.asarray(test_values(kind, raw))[:count]
-        for k in ks:
-            against_k = problem.with_reference(z[k])
-            point = None
-            if (kind, k) in in_program:
-                point = _located_point(kind, problem, k, z, *in_program[(kind, k)])
-            point = point or _special_point(kind, k, against_k, params, z, tangents, values, locate_special)
-            reason = None
-            if locate_special and point.status != Status.CONVERGED.label:
-                reason = "its test function was not located inside the bracket"
-            elif np.linalg.norm(point.z - z[0]) <= 1e-9 * (1.0 + np.linalg.norm(z[0])):
-                reason = "at the start point"
-            if reason:
-                unconfirmed.append(
-                    {
-                        "kind": kind,
-                        "index": int(k),
-                        "lam": float(interpolate_guess(z, values, k)[n + 1]),
-                        "reason": reason,
-                    }
-                )
-                continue
-            specials.append(_with_accuracy(point, k, integration_error, trivial_error))
-    if locate_special and count > 2:
-        turned, missed = _turning_folds(problem, params, z, found.get("fold", ()))
+    tests = np.asarray(jax.vmap(CycleTests("bp_vector" in mon))(z, tangents, mon, None)) if count else None
+    specials, unconfirmed, fold_at = [], [], []
+    for i in np.nonzero(codes != ORDINARY)[0]:
+        test = int(codes[i]) if codes[i] >= 0 else -2 - int(codes[i])
+        kind = KINDS[test]
+        if kind == "fold":
+            fold_at.append(int(i))
+        reason = None
+        if codes[i] < 0:
+            reason = "its test function changed sign on this segment but was not located there"
+        elif np.linalg.norm(z[i] - z[0]) <= 1e-9 * (1.0 + np.linalg.norm(z[0])):
+            reason = "at the start point"
+        if reason:
+            k = max(int(i) - 1, 0)
+            lam = interpolate_guess(z, tests[:, test], k)[n + 1] if codes[i] < 0 else z[i, -1]
+            unconfirmed.append({"kind": kind, "index": k, "lam": float(lam), "reason": reason})
+            continue
+        peaks, extra = in_program.get(int(i), (None, {}))
+        peaks = _peaks_at(problem, jnp.asarray(z[i]), params) if peaks is None else peaks
+        point = _point(kind, i, n, z[i], peaks, Status.CONVERGED.label, abs(tests[i, test]), extra)
+        specials.append(_with_accuracy(point, i, integration_error, trivial_error))
+    if count > 2:
+        turned, missed = _turning_folds(problem, params, z, fold_at)
         specials += [_with_accuracy(point, point.index, integration_error, trivial_error) for point in turned]
         unconfirmed += missed
     specials.sort(key=lambda sp: sp.index)
@@ -416,9 +419,10 @@ def raw_to_branch(
 
 
 def _with_accuracy(point: SpecialPoint, k: int, integration_error, trivial_error) -> SpecialPoint:
-    """``point`` (bracketed by points k, k + 1) with the accuracy estimates of those two orbits
-    in its ``extra``, and status "inaccurate" where either passes its tolerance."""
-    e_int, e_triv = float(np.max(integration_error[k : k + 2])), float(np.max(trivial_error[k : k + 2]))
+    """``point`` (at or next to branch point k) with the accuracy estimates of the orbits k − 1
+    to k + 1 in its ``extra``, and status "inaccurate" where either passes its tolerance."""
+    near = slice(max(k - 1, 0), k + 2)
+    e_int, e_triv = float(np.max(integration_error[near])), float(np.max(trivial_error[near]))
     point.extra.update(integration_error=e_int, trivial_multiplier_error=e_triv)
     if point.status == Status.CONVERGED.label and (e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL):
         point.status = Status.INACCURATE.label
@@ -428,23 +432,23 @@ def _with_accuracy(point: SpecialPoint, k: int, integration_error, trivial_error
 TURN_MAX_MOVE = 0.25  # a fold located from a turning point may move this far (relative size, period)
 
 
-def _turning_folds(problem, params, z, fold_brackets):
-    """Folds where the parameter turns between accepted points k − 1, k, k + 1 although the
-    tangent's λ-component does not change sign on either segment (a tangent inaccurate where
-    the multipliers are large, or two folds within one step): the second fold trigger.
+def _turning_folds(problem, params, z, fold_at):
+    """Folds where the parameter turns at a stored point k (between k − 1 and k + 1) with no
+    fold of the continuation's at k − 1, k or k + 1 (a tangent inaccurate where the
+    multipliers are large, or two folds within one step): the second fold trigger.
 
     Each is located from point k by Newton on the fold's extended system
     (:func:`~wingrock_jax.bifurcations.locate`); one that converges onto either segment is a
     fold (``extra["trigger"]`` "parameter turn"), the others are listed as unconfirmed.
-    Returns ``(points, unconfirmed records)``."""
+    ``fold_at``: the indices of the branch's folds (located or not). Returns ``(points,
+    unconfirmed records)``."""
     n = problem.n
     lam = z[:, -1]
     step = np.diff(lam)
     turns = np.nonzero(step[:-1] * step[1:] < 0)[0] + 1
-    bracketed = set(int(k) for k in fold_brackets)
     points, missed = [], []
     for k in (int(k) for k in turns):
-        if k - 1 in bracketed or k in bracketed:
+        if any(abs(k - i) <= 1 for i in fold_at):
             continue
         sol = locate_jit("fold", problem.with_reference(z[k]), jnp.asarray(z[k]), params, max_move=TURN_MAX_MOVE)
         z_loc = np.asarray(sol.value)
@@ -471,35 +475,36 @@ def _turning_folds(problem, params, z, fold_brackets):
     return points, missed
 
 
-SLOTS = 8  # special-point slots of a finished cycle branch (folds first, then the other kinds)
 PEAK_SAMPLES = 256  # samples per period for the peaks of a located point's orbit
 
 
-def special_points(problem, params, raw: RawBranch, size: int) -> LocatedPoints:
-    """The first ``size`` special points of a branch located in padded slots, folds first
-    (:func:`~wingrock_jax.bifurcations.special_slots`), with the peaks of their orbits; traceable."""
-    slots, codes, solution, located, _ = special_slots(problem, params, raw, size)
-    peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, params, PEAK_SAMPLES)))(solution.value)
-    return LocatedPoints(codes, slots, solution.value, located, solution.residual, peaks, {})
+def located_points(problem, params, raw: RawBranch, size: int) -> LocatedPoints:
+    """The first ``size`` special points that the continuation located on a branch, in padded
+    slots: its folds first (in branch order), then its period doublings, torus points and
+    branch points, with the peaks of their orbits (one vmapped integration of
+    ``PEAK_SAMPLES`` samples); traceable. Unused slots have ``index`` −1 and NaN values."""
+    cap = raw.special.shape[0]
+    index = jnp.arange(cap)
+    found = raw.special >= 0
+    order = jnp.argsort(jnp.where(found, raw.special * cap + index, jnp.iinfo(jnp.int32).max))[:size]
+    used = found[order]
+    z = jnp.where(used[:, None], raw.z[order], jnp.nan)
+    peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, params, PEAK_SAMPLES)))(z)
+    codes = jnp.where(used, raw.special[order], 0)
+    return LocatedPoints(codes, jnp.where(used, order, -1), z, used, peaks, {})
 
 
-# Jitted for a finished branch: one compiled program for every kind of special point.
-locate_in_slots = eqx.filter_jit(special_points)
-
-
-def _located_point(kind, problem, k, z, z_point, converged, residual, peaks, extra) -> SpecialPoint | None:
-    """The point of ``kind`` located inside a program at bracket k, or None when that failed or
-    it left its bracket."""
-    n = problem.n
-    z_point = np.asarray(z_point)
-    if not (converged and np.all(np.isfinite(z_point)) and is_inside_bracket(z_point, z, k)):
-        return None
-    return _point(kind, k, n, z_point, peaks, Status.CONVERGED.label, residual, extra)
+def located_jacobians(raw: RawBranch, index):
+    """∂G/∂z (k, m, m+1) at the located points ``index`` (k,) of a branch, from the
+    continuation's Jacobian slots (NaN where a point has none); traceable."""
+    match = raw.special_index[None, :] == index[:, None]
+    jac = raw.special_jacobian[jnp.argmax(match, axis=1)]
+    return jnp.where(jnp.any(match, axis=1)[:, None, None], jac, jnp.nan)
 
 
 def _point(kind, k, n, z_point, peaks, status, residual, extra=None) -> SpecialPoint:
-    """The :class:`SpecialPoint` of ``kind`` at z_point (n + 2,) of bracket k, with its orbit's
-    ``peaks`` (n,): the one place a branch's special point is assembled."""
+    """The :class:`SpecialPoint` of ``kind`` at z_point (n + 2,), branch index k, with its
+    orbit's ``peaks`` (n,): the one place a branch's special point is assembled."""
     return SpecialPoint(
         kind=kind,
         index=int(k),
@@ -512,28 +517,6 @@ def _point(kind, k, n, z_point, peaks, status, residual, extra=None) -> SpecialP
         z=z_point,
         extra=dict(extra or {}),
     )
-
-
-def _special_point(kind, k, problem, params, z, tangents, values, do_locate) -> SpecialPoint:
-    """The special point bracketed by points k, k + 1: located on their segment
-    (:func:`~wingrock_jax.bifurcations.locate` on its segment) or, if that fails or is not asked for,
-    the linear-interpolation guess with status "guess"."""
-    n = problem.n
-    guess = interpolate_guess(z, values, k)
-    status, residual, z_sp = Status.GUESS.label, float("nan"), guess
-    if do_locate:
-        sol = locate_jit(
-            kind,
-            problem,
-            jnp.asarray(z[k]),
-            params,
-            segment=(jnp.asarray(tangents[k]), jnp.asarray(z[k + 1]), jnp.asarray(values[k])),
-        )
-        z_loc, ok, res = np.asarray(sol.value), int(sol.result) == Status.CONVERGED, sol.residual
-        if ok and np.all(np.isfinite(z_loc)) and is_inside_bracket(z_loc, z, k):
-            status, residual, z_sp = Status.CONVERGED.label, float(res), z_loc
-    peaks = _peaks_at(problem, jnp.asarray(z_sp), params)
-    return _point(kind, k, n, z_sp, peaks, status, residual)
 
 
 @eqx.filter_jit

@@ -9,10 +9,9 @@ For one oscillator parameter set (ω, δ, ε) the program
    :func:`~wingrock_jax.periodic.start_from_hopf`);
 3. continues the periodic branch (:func:`~wingrock_jax.periodic.continue_periodic`, adaptive
    steps);
-4. brackets its special points into ``max_folds`` padded slots, folds first (sign changes of
-   the λ-component of the tangent), then period doublings and torus points, and locates each on
-   its bracketing segment (:func:`~wingrock_jax.bifurcations.special_slots`: one locator for
-   every kind);
+   locating its special points on the way (folds, period doublings, torus points: zeros of
+   their test functions, found by the continuation's own corrector), and gathers the first
+   ``max_folds`` into padded slots, folds first (:func:`~wingrock_jax.periodic.located_points`);
 5. finds the jump: the α where the small-amplitude attractor disappears with α increasing (the
    Hopf point when it is subcritical, else the first fold) and the stable large cycle at that α
    on the branch after the last fold, corrected by Newton with α pinned.
@@ -45,13 +44,22 @@ import numpy as np
 
 from .. import linalg
 from .._params_access import set_param
-from ..bifurcations import KINDS, LocatedPoints, point_on_branch, special_slots
+from ..bifurcations import KINDS, point_on_branch
 from ..branch import Branch
-from ..continuation import ContinuationOptions
+from ..continuation import ContinuationOptions, unlocated_code
 from ..errors import SolverError
 from ..hopf import HopfPoint, lyapunov_coefficient, solve_hopf_system
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
-from ..periodic import PEAK_SAMPLES, amplitude_index, continue_periodic, hopf_start, is_stable, raw_to_branch
+from ..periodic import (
+    PEAK_SAMPLES,
+    amplitude_index,
+    continue_periodic,
+    hopf_start,
+    is_stable,
+    located_jacobians,
+    located_points,
+    raw_to_branch,
+)
 from ..program_store import load_checked, store_entry, stored_program
 from ..results import Status
 from ..shooting import PeriodicOrbitProblem, peak_abs
@@ -135,10 +143,10 @@ def member(config: Config, params, guess: HopfGuess):
     raw = continue_periodic(problem, params, z_guess, direction, opts, config.amplitude_index)
     start_ok = hopf_ok & index_ok & (raw.count > 0)
 
-    slots, codes, points, located, n_brackets = special_slots(problem, params, raw, config.max_folds)
-    used = (slots >= 0) & (codes == KINDS.index("fold"))  # the fold slots, first
-    ks = jnp.maximum(slots, 0)
-    z_fold, fold_jac = points.value, points.jacobian
+    points = located_points(problem, params, raw, config.max_folds)
+    fold = KINDS.index("fold")
+    used = points.ok & (points.kind == fold)  # the fold slots, first
+    z_fold = points.z
     fold_derivatives = jax.vmap(
         linalg.one_by_one(  # an SVD per fold: see hopf_newton
             lambda z, jac, params: fold_parameter_derivatives(
@@ -146,9 +154,10 @@ def member(config: Config, params, guess: HopfGuess):
             )
         ),
         in_axes=(0, 0, None),
-    )(z_fold, fold_jac, params)
+    )(z_fold, located_jacobians(raw, points.index), params)
     hopf_derivatives = {k: d / problem.parameter_scale for k, d in hopf_derivatives.items()}
     n_folds = jnp.sum(used)
+    n_fold_brackets = jnp.sum((raw.special == fold) | (raw.special == unlocated_code(fold)))
 
     # The jump: where the small attractor disappears as α increases, and the stable large
     # cycle at that α on the branch after the last fold.
@@ -156,7 +165,7 @@ def member(config: Config, params, guess: HopfGuess):
     alpha_h = hopf.lam / problem.parameter_scale
     jump, has_jump = jump_alpha(subcritical, alpha_h, z_fold[0, -1], n_folds)
     has_jump = start_ok & has_jump
-    last = jnp.where(n_folds > 0, ks[jnp.maximum(n_folds - 1, 0)] + 1, 0)
+    last = jnp.where(n_folds > 0, points.index[jnp.maximum(n_folds - 1, 0)], 0)
     lam = raw.z[:, -1]
     mu = raw.monitor["multipliers"]
     stable = is_stable(mu)
@@ -171,8 +180,7 @@ def member(config: Config, params, guess: HopfGuess):
     e_lam = jnp.zeros(n + 2).at[-1].set(1.0)
     z_up, _, up_conv = point_on_branch(problem, params, up_guess, e_lam, jump, 1e-12)
     up_ok = up_found & up_conv
-    # Peaks of every located point (special points, upper cycle) through one vmapped integration.
-    located_peaks = jax.vmap(lambda z: _peaks(problem, z, params))(jnp.concatenate([points.value, z_up[None]]))
+    upper_peaks = _peaks(problem, z_up, params)
     # A member's outcome (``SweepResult.outcome``): a Status code.
     outcome = jnp.where(~hopf_ok, Status.HOPF_FAILED, jnp.where(~start_ok, Status.START_FAILED, Status.CONVERGED))
     return {
@@ -182,15 +190,13 @@ def member(config: Config, params, guess: HopfGuess):
         "hopf_derivatives": hopf_derivatives,
         "outcome": outcome,
         "raw": raw,
-        "n_fold_brackets": n_brackets["fold"],
-        "points": LocatedPoints(
-            codes, slots, z_fold, located, points.residual, located_peaks[:-1], {"dlam_dparams": fold_derivatives}
-        ),
+        "n_fold_brackets": n_fold_brackets,
+        "points": eqx.tree_at(lambda p: p.extra, points, {"dlam_dparams": fold_derivatives}),
         "jump_alpha_deg": jump,
         "has_jump": has_jump,
         "upper_z": z_up,
         "upper_ok": up_ok,
-        "upper_peaks": located_peaks[-1],
+        "upper_peaks": upper_peaks,
     }
 
 
