@@ -49,22 +49,18 @@ def test_under_shard_map_as_under_vmap():
     np.testing.assert_allclose(sharded(a)[:, 0], jnp.sqrt(a), rtol=1e-15)
 
 
-def test_a_fold_on_a_segment_and_from_a_point_has_the_same_ift_derivative():
-    """The one fold locator, both ways, on the fold of x' = μ + a − x² (at x = 0, μ = −a: dμ/da = −1)."""
+def test_a_fold_located_from_a_point_has_its_ift_derivative():
+    """The fold locator on the fold of x' = μ + a − x² (at x = 0, μ = −a: dμ/da = −1)."""
     problem = EquilibriumProblem(lambda x, p: p["mu"] + p["a"] - x**2, 1, "mu")
 
-    def fold(a, on_segment):
-        lam = 0.01 - a  # the branch μ = x² − a at x = ±0.1
-        z_a, z_b = jnp.stack([-0.1, lam]), jnp.stack([0.1, lam])
-        t_a = jnp.array([1.0, -0.2]) / jnp.sqrt(1.04)
-        sol = locate("fold", problem, z_a, {"mu": 0.0, "a": a}, segment=(t_a, z_b, t_a[-1]) if on_segment else None)
+    def fold(a):
+        sol = locate("fold", problem, jnp.stack([-0.1, 0.01 - a]), {"mu": 0.0, "a": a})
         return sol.value, sol.result
 
-    for on_segment in (True, False):
-        z, result = fold(0.5, on_segment)
-        assert int(result) == Status.CONVERGED
-        np.testing.assert_allclose(z, [0.0, -0.5], atol=1e-10)
-        np.testing.assert_allclose(jax.jacfwd(lambda a: fold(a, on_segment)[0])(0.5), [0.0, -1.0], atol=1e-8)
+    z, result = fold(0.5)
+    assert int(result) == Status.CONVERGED
+    np.testing.assert_allclose(z, [0.0, -0.5], atol=1e-10)
+    np.testing.assert_allclose(jax.jacfwd(lambda a: fold(a)[0])(0.5), [0.0, -1.0], atol=1e-8)
 
 
 def test_failures_are_result_codes_with_nan_derivatives_or_one_line_errors():

@@ -17,11 +17,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wingrock_jax.bifurcations import segment_test
 from wingrock_jax.branch_points import branch_point_vector, period_doubling_start, residual_and_jacobian
 from wingrock_jax.continuation import ContinuationOptions, continuation
 from wingrock_jax.cycle_branches import ShootingMonitor, StageStop, continue_cycles, switch_branches
 from wingrock_jax.integrators import FixedStepRK
+from wingrock_jax.linalg import scaled_det
 from wingrock_jax.multiple_shooting import MAX_SEGMENT_GROWTH, MultipleShootingProblem, multiple_shooting_problem
 from wingrock_jax.shooting import PeriodicOrbitProblem, floquet_multipliers
 
@@ -128,9 +128,8 @@ def test_branch_point_is_located_and_the_switched_branch_has_its_fold(symmetric)
 
 
 def test_branch_point_test_is_the_located_scalar_and_changes_sign_only_at_the_point(symmetric):
-    """The monitor's t·c at a point equals the scalar the slots program locates on a segment
-    (the scaled det([∂G/∂z; tᵀ]) of `segment_test`), on both sides of the branch point, and the
-    test changes sign only across λ = 1/2."""
+    """The monitor's t·c at a point, the test the continuation locates, equals the scaled
+    det([∂G/∂z; tᵀ]) on both sides of the branch point, and changes sign only across λ = 1/2."""
     p, (root, _) = symmetric
     lam = np.array([float(z[-1]) for z in root.z])
     ks = [int(np.argmin(np.abs(lam - target))) for target in (0.3, 0.7)]
@@ -140,7 +139,7 @@ def test_branch_point_test_is_the_located_scalar_and_changes_sign_only_at_the_po
         z, t = jnp.asarray(root.z[k]), jnp.asarray(root.tangent[k])
         _, jac = residual_and_jacobian(stage, z, p)
         monitored = float(t @ branch_point_vector(jac))
-        assert monitored == pytest.approx(float(segment_test("branch_point", stage, jac, t)), rel=1e-6)
+        assert monitored == pytest.approx(float(scaled_det(jnp.concatenate([jac, t[None]]))), rel=1e-6)
         assert 1e-8 < abs(monitored) <= 1.0  # Hadamard's bound
         values.append(monitored)
     assert values[0] * values[1] < 0

@@ -85,27 +85,31 @@ def test_nominal_branch_two_folds_match_auto(nominal_branch):
         assert sp.lam == pytest.approx(alpha, abs=1e-6)
         assert sp.period == pytest.approx(period, abs=1e-7)
         assert math.degrees(sp.peaks[1]) == pytest.approx(roll, abs=1e-4)
-    # stable - unstable - stable, and the first fold sits where 2·ω_LC ≈ ω
+    # stable - unstable - stable between the folds, which are points of the branch where a
+    # second multiplier sits at 1; and the first fold sits where 2·ω_LC ≈ ω
     upper, lower = folds
-    assert br.stable[: upper.index + 1].all()
-    assert not br.stable[upper.index + 1 : lower.index + 1].any()
+    assert br.stable[: upper.index].all()
+    assert not br.stable[upper.index + 1 : lower.index].any()
     assert br.stable[lower.index + 1 :].all()
+    for sp in folds:
+        assert br.lam[sp.index] == sp.lam
+        assert np.sort(np.abs(br.multipliers[sp.index] - 1.0))[1] < 1e-6
     assert 2 * (2 * math.pi / upper.period) == pytest.approx(4.8, rel=0.02)
     # the orbit closes and the trivial multiplier sits at 1 along the whole branch
     assert np.max(br.trivial_multiplier_error) < 1e-9
 
 
 def test_folds_are_roots_of_the_minimally_augmented_system(nominal_branch):
-    """The folds located on their segments (tangent λ-component = 0, first derivatives) are
+    """The folds the continuation located (tangent λ-component = 0, first derivatives) are
     the roots of Newton on the minimally augmented fold system [G; g] (second derivatives),
-    started from the bracket's interpolation guess: two methods, one point."""
-    from wingrock_jax.bifurcations import interpolate_guess, locate_jit
+    started from the midpoint of the fold's neighbours on the branch: two methods, one point."""
+    from wingrock_jax.bifurcations import locate_jit
 
     problem = wr.wing_rock_problem("augmented")
     params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
     z = np.concatenate([nominal_branch.x0, nominal_branch.period[:, None], nominal_branch.lam[:, None]], axis=1)
     for sp in nominal_branch.folds:
-        guess = interpolate_guess(z, nominal_branch.tangent_lam, sp.index)
+        guess = 0.5 * (z[sp.index - 1] + z[sp.index + 1])
         sol = locate_jit("fold", problem, jnp.asarray(guess), params)
         assert int(sol.result) == wr.Status.CONVERGED and float(sol.residual) < 1e-10
         np.testing.assert_allclose(np.asarray(sol.value), sp.z, rtol=0, atol=1e-9)

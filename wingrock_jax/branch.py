@@ -11,6 +11,25 @@ import numpy as np
 from .outputs import atomic_file, write_bytes, write_text
 
 
+def trivial_multiplier_error(multipliers, double=False):
+    """|μ_trivial − 1|: how far the trivial multiplier is from 1, the accuracy check of a cycle
+    (0 for an exact monodromy). Where ``double`` (a fold of cycles, whose monodromy has the double
+    multiplier 1 in a Jordan block, which round-off splits into 1 ± O(√ε)): |the mean of the two
+    multipliers nearest 1 − 1|, the same check for the pair.
+
+    **Arguments:** ``multipliers`` (..., n), the trivial one first (:func:`floquet_multipliers`);
+    ``double``: bool, or bool (...).
+
+    **Returns:** (...) float. NumPy in, NumPy out.
+    """
+    mu = np.asarray(multipliers)
+    if mu.shape[-1] < 2:
+        return np.abs(mu[..., 0] - 1.0)
+    nearest = np.take_along_axis(mu, np.argsort(np.abs(mu - 1.0), axis=-1)[..., :2], axis=-1)
+    return np.where(double, np.abs(nearest.mean(axis=-1) - 1.0), np.abs(mu[..., 0] - 1.0))
+
+
+
 @dataclasses.dataclass
 class SpecialPoint:
     """A bifurcation on a branch.
@@ -111,8 +130,14 @@ class Branch:
 
     @property
     def trivial_multiplier_error(self) -> np.ndarray:
-        """|μ_trivial − 1| per point: an accuracy diagnostic (exactly 0 for an exact orbit)."""
-        return np.abs(self.multipliers[:, 0] - 1.0)
+        """|μ_trivial − 1| per point (N,): an accuracy diagnostic (exactly 0 for an exact orbit);
+        at a fold that is a point of the branch, the same check for its double multiplier 1
+        (:func:`trivial_multiplier_error`)."""
+        at_fold = np.zeros(len(self), dtype=bool)
+        for sp in self.folds:
+            if 0 <= sp.index < len(self) and self.lam[sp.index] == sp.lam:
+                at_fold[sp.index] = True
+        return trivial_multiplier_error(self.multipliers, at_fold)
 
     def points_of(self, kind: str) -> list[SpecialPoint]:
         return [sp for sp in self.special_points if sp.kind == kind]

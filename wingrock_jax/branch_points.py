@@ -8,11 +8,9 @@ its determinant changes sign; at a fold it does not (∂G/∂z keeps full rank).
 c = d·t̂, t̂ a unit null vector of ∂G/∂z and d = det([∂G/∂z; t̂ᵀ]) over the product of the rows'
 norms, smoothed (:func:`~wingrock_jax.linalg.scaled_det`: in [−1, 1], no overflow with many shooting
 segments): c does not depend on the sign of t̂, so ``t·c`` with the branch's oriented tangent t
-is the test function, bracketed like the others, and equals the segment test of
-:func:`~wingrock_jax.bifurcations.segment_test` at the point. The branch point is located on its
-bracketing segment by the same slots program as folds, period doublings and torus points
-(:func:`~wingrock_jax.bifurcations.special_slots`): regula falsi on the pseudo-arclength with
-the scaled det([∂G/∂z(z(s)); t_aᵀ]) (the corrector's own matrix) as the scalar.
+is the test function (:class:`~wingrock_jax.periodic.CycleTests`), located by the
+continuation like the others: regula-falsi steps in arclength, each corrected by the loop's own
+corrector, onto its zero.
 
 **Switching.** At a branch point the null space of ∂G/∂z is two-dimensional: the second tangent
 is its unit vector orthogonal to the branch's tangent (:func:`second_tangent`). A period

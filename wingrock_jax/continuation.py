@@ -75,7 +75,8 @@ class ContinuationOptions(eqx.Module):
     corrected point must lie within this fraction of ds from the predictor; ``max_rel_change``:
     largest change of any component per step, relative to (|z_i| + 1) (periods, amplitudes);
     ``locate_tol``: a special point is located once the regula-falsi step in arclength is below
-    this fraction of its bracket's length; ``locate_max_iter``: steps allowed per bracket.
+    this fraction of its bracket's length, or its test below this fraction of the test at the
+    bracket's ends; ``locate_max_iter``: steps allowed per bracket.
     """
 
     ds: float = eqx.field(converter=_runtime, default=0.02)
@@ -94,7 +95,7 @@ class ContinuationOptions(eqx.Module):
     max_turn_deg: float = eqx.field(converter=_runtime, default=20.0)
     max_corrector_ratio: float = eqx.field(converter=_runtime, default=0.5)
     max_rel_change: float = eqx.field(converter=_runtime, default=0.25)
-    locate_tol: float = eqx.field(converter=_runtime, default=1e-10)
+    locate_tol: float = eqx.field(converter=_runtime, default=1e-9)
     locate_max_iter: int = eqx.field(static=True, default=16)
 
     def __check_init__(self):
@@ -124,6 +125,7 @@ class ContinuationOptions(eqx.Module):
         return int(self.max_attempts) or 4 * int(self.max_points)
 
 
+LOCATE_NEWTON_ITER = 30  # Newton iterations allowed for each location step
 ORDINARY = -1  # RawBranch.special of a point that is no special point
 
 
@@ -246,7 +248,8 @@ class _Locating(eqx.Module):
     value on the far side, so that its zero is not bracketed again); ``active``: locating; ``test``:
     which; ``s0, f0`` the bracket end, ``s1, f1`` the latest iterate (arclength from the last
     stored point along its tangent, and the test's value); ``far`` (m+1,) the point past the
-    zero that opened the bracket, ``f_far`` (k,) its tests, ``s_far`` its arclength; ``iters``
+    zero that opened the bracket, ``f_far`` (k,) its tests, ``f_scale`` the larger |test| at the
+    bracket's ends, ``s_far`` its arclength; ``iters``
     this bracket's steps, ``total`` all location steps; ``suppress`` (k,) tests not to bracket
     at the next point (a location failed), ``pending`` the code that point is stored with;
     ``jac`` (S, m, m+1), ``index`` (S,), ``found`` the located points' Jacobians, indices, number.
@@ -261,6 +264,7 @@ class _Locating(eqx.Module):
     f1: jax.Array
     far: jax.Array
     f_far: jax.Array
+    f_scale: jax.Array
     s_far: jax.Array
     iters: jax.Array
     total: jax.Array
@@ -406,6 +410,7 @@ def continuation(
             f1=jnp.asarray(0.0),
             far=jnp.zeros_like(z0),
             f_far=no_tests,
+            f_scale=jnp.asarray(0.0),
             s_far=jnp.asarray(0.0),
             iters=jnp.asarray(0),
             total=jnp.asarray(0),
@@ -446,8 +451,11 @@ def continuation(
         bound = jnp.where(past_max, o.lam_max, o.lam_min)
         row = jnp.where(at_bound, e_lam, dual(s.t))
         value = jnp.where(at_bound, bound, jnp.where(locating, dual(s.t) @ s.z + s_try, dual(s.t) @ z_pred))
+        # Locating, Newton may take more iterations: at a branch point the bordered matrix itself
+        # is singular, and Newton converges there only linearly.
+        max_iter = jnp.where(locating, jnp.maximum(o.newton_max_iter, LOCATE_NEWTON_ITER), o.newton_max_iter)
         w, converged, iters, finite, jac = newton_corrector(
-            residual, z_pred, row, value, a, o.newton_tol, o.newton_max_iter, linear_solve
+            residual, z_pred, row, value, a, o.newton_tol, max_iter, linear_solve
         )
         first = s.count == 0
         t_unit = bordered_tangent(jac, dual(s.t), linear_solve)
@@ -465,7 +473,8 @@ def continuation(
         f = f_all[loc.test] if n_tests else jnp.asarray(0.0)
         loc_ok = converged & t_ok & jnp.isfinite(f)
         crossed = f * loc.f1 < 0
-        located = loc_ok & ((jnp.abs(s_try - loc.s1) <= o.locate_tol * jnp.abs(loc.s_far)) | (f == 0))
+        small_step = jnp.abs(s_try - loc.s1) <= o.locate_tol * jnp.abs(loc.s_far)
+        located = loc_ok & (small_step | (jnp.abs(f) <= o.locate_tol * loc.f_scale))
         give_up = ~located & (~loc_ok | (loc.iters + 1 >= o.locate_max_iter))
 
         # A point that would be stored (an accepted step, or a located zero) opens a bracket
@@ -525,6 +534,9 @@ def continuation(
             f1=jnp.where(opening, f_new, f),
             far=jnp.where(opening, w, loc.far),
             f_far=jnp.where(opening, f_all, loc.f_far),
+            f_scale=jnp.where(opening, jnp.maximum(jnp.abs(f_new), jnp.abs(loc.f_prev[new_test])), loc.f_scale)
+            if n_tests
+            else loc.f_scale,
             s_far=jnp.where(opening, dual(s.t) @ (w - s.z), loc.s_far),
             iters=jnp.where(opening, 0, loc.iters + 1),
             total=total,

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .bifurcations import KINDS, LocatedPoints, complex_critical, interpolate_guess, is_inside_bracket, locate_jit
-from .branch import Branch, SpecialPoint
+from .branch import Branch, SpecialPoint, trivial_multiplier_error
 from .branch_points import branch_point_vector
 from .continuation import ORDINARY, ContinuationOptions, Past, RawBranch, continuation, newton_corrector
 from .errors import SolverError
@@ -372,7 +372,7 @@ def raw_to_branch(
     tangent_lam = tangents[:, -1]
     n = problem.n
     integration_error = mon.get("integration_error", np.full(count, np.nan)) / (1.0 + np.max(np.abs(z[:, :n]), axis=1))
-    trivial_error = np.abs(mu[:, 0] - 1.0)
+    trivial_error = trivial_multiplier_error(mu, codes == KINDS.index("fold"))
     tests = np.asarray(jax.vmap(CycleTests("bp_vector" in mon))(z, tangents, mon, None)) if count else None
     specials, unconfirmed, fold_at = [], [], []
     for i in np.nonzero(codes != ORDINARY)[0]:
