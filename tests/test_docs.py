@@ -8,12 +8,17 @@ then opens three pages as a reader would; each screenshot must show more than a 
 the page's DOM its heading. The code blocks of the pages are run by ``tests/test_readme.py``.
 """
 
+import ast
+import dataclasses
+import enum
+import inspect
 import json
 import os
 import re
 import shutil
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import matplotlib.image
@@ -93,6 +98,130 @@ def test_api_page_documents_exactly_the_exported_names(site):
     html = (site / "reference/api/index.html").read_text()
     for module, name in documented:
         assert f'id="wingrock_jax.{module}.{name}"' in html, name  # rendered from its docstring
+
+
+# Modules whose docstrings are not yet in the form below (being rewritten elsewhere, or not yet
+# reached): not held to it. Empty this set as each lands.
+DOCSTRING_FORM_PENDING = {
+    "continuation",
+    "bifurcations",
+    "periodic",
+    "equilibrium_branch",
+    "branch_points",
+    "wingrock.branch_program",
+    # not yet reached
+    "equilibria",
+    "hopf",
+    "integrators",
+    "shooting",
+    "multiple_shooting",
+    "cycle_branches",
+    "field_switching",
+    "field_sweep",
+    "branch",
+    "sensitivity",
+    "fold_curve",
+    "roots",
+    "results",
+    "_jax_setup",
+    "wingrock.models",
+    "wingrock.problem",
+    "wingrock.sweep",
+    "wingrock.sweep_plots",
+    "wingrock.orbit",
+    "wingrock.sensitivity",
+    "wingrock.fold_curve",
+    "wingrock.tuning",
+    "wingrock.reproduce",
+}
+
+
+def returns_a_value(function) -> bool:
+    """Whether ``function``'s own body (not a nested function's) returns or yields a value."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
+    stack, found = list(ast.iter_child_nodes(tree.body[0])), False
+    while stack:
+        node = stack.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef)):
+            continue
+        found |= isinstance(node, (ast.Yield, ast.YieldFrom))
+        found |= isinstance(node, ast.Return) and not (
+            node.value is None or (isinstance(node.value, ast.Constant) and node.value.value is None)
+        )
+        stack.extend(ast.iter_child_nodes(node))
+    return found
+
+
+def docstring_form_faults(name: str, obj) -> list[str]:
+    """What the docstring of ``obj`` (a function, method or class rendered on the API page) lacks:
+    ``**Arguments:**`` when it takes arguments (a result class may list its fields as
+    ``**Attributes:**`` instead), ``**Returns:**`` when a function returns a value. Public methods
+    of a class are checked too; properties read as attributes and are not."""
+    doc = inspect.getdoc(obj) or ""
+    if not doc:
+        return [f"{name}: no docstring"]
+    faults = []
+    if inspect.isclass(obj):
+        if issubclass(obj, (enum.Enum, Exception)):
+            fields = []
+        else:
+            fields = [f.name for f in dataclasses.fields(obj)] if dataclasses.is_dataclass(obj) else []
+        if fields and "**Arguments:**" not in doc and "**Attributes:**" not in doc:
+            faults.append(f"{name}: no **Arguments:** (or **Attributes:**) for {fields}")
+        for member, value in vars(obj).items():
+            if member.startswith("_") or isinstance(value, property):
+                continue
+            function = value.__func__ if isinstance(value, (classmethod, staticmethod)) else value
+            if inspect.isfunction(function):
+                faults += docstring_form_faults(f"{name}.{member}", function)
+        return faults
+    if not callable(obj):
+        return []  # a constant (MODELS): its docstring says what it holds
+    function = inspect.unwrap(obj)
+    params = [p for p in inspect.signature(function).parameters if p not in ("self", "cls")]
+    if params and "**Arguments:**" not in doc:
+        faults.append(f"{name}: no **Arguments:** for {params}")
+    if returns_a_value(function) and "**Returns:**" not in doc:
+        faults.append(f"{name}: no **Returns:**")
+    return faults
+
+
+def test_docstring_form_check_finds_what_it_should():
+    def documented(x, y):
+        """Sum.
+
+        **Arguments:**
+        - `x`, `y`: numbers.
+
+        **Returns:** their sum."""
+        return x + y
+
+    def silent(x):
+        """Nothing to say."""
+
+        def inner():
+            return x
+
+        inner()
+
+    def returning(x):
+        """Half of it."""
+        return x / 2
+
+    assert docstring_form_faults("documented", documented) == []
+    assert docstring_form_faults("silent", silent) == ["silent: no **Arguments:** for ['x']"]
+    assert docstring_form_faults("returning", returning) == [
+        "returning: no **Arguments:** for ['x']",
+        "returning: no **Returns:**",
+    ]
+
+
+def test_every_rendered_docstring_has_arguments_and_returns():
+    faults = []
+    for module, name in DIRECTIVE.findall(API_PAGE.read_text()):
+        if module not in DOCSTRING_FORM_PENDING:
+            faults += docstring_form_faults(f"{module}.{name}", getattr(wingrock_jax, name))
+    assert faults == []
 
 
 def test_recorded_results_are_their_json_rendered():
