@@ -110,8 +110,6 @@ DOCSTRING_FORM_PENDING = {
     "branch_points",
     "wingrock.branch_program",
     # not yet reached
-    "equilibria",
-    "hopf",
     "integrators",
     "shooting",
     "multiple_shooting",

@@ -12,25 +12,54 @@ from .roots import newton
 
 
 def jacobian(vector_field: Callable, x, params):
-    """∂f/∂x at (x, params) by forward-mode autodiff, shape (n, n)."""
+    """The Jacobian ∂f/∂x of the field at a state, by forward-mode autodiff.
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``x``: (n,) the state, in the field's units.
+    - ``params``: the field's parameters (a pytree).
+
+    **Returns:** ∂f/∂x, shape (n, n), float64.
+    """
     return jax.jacfwd(vector_field)(jnp.asarray(x, dtype=jnp.float64), params)
 
 
 def equilibrium(vector_field: Callable, x_guess, params, *, tol: float = 1e-12, max_steps: int = 50):
-    """An equilibrium f(x, params) = 0 near ``x_guess`` by Newton (:func:`wingrock_jax.roots.newton`,
-    ``tol`` on the max-norm of the update), shape (n,); differentiable in ``params``. Raises
-    where Newton does not converge."""
+    """An equilibrium f(x, params) = 0 near a guess, by Newton.
+
+    Solved by :func:`wingrock_jax.roots.newton`, so the equilibrium is differentiable in
+    ``params`` by the implicit function theorem.
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``x_guess``: (n,) the starting guess.
+    - ``params``: the field's parameters (a pytree).
+    - ``tol``: Newton stops when the max-norm of its update is at most ``tol``.
+    - ``max_steps``: the most Newton iterations.
+
+    **Returns:** the equilibrium, shape (n,).
+
+    **Raises:** ``EquinoxRuntimeError`` with the solve's message where Newton does not converge
+    (also under ``jit``).
+    """
     return newton(vector_field, x_guess, params, tol=tol, max_steps=max_steps, throw=True).value
 
 
 def root_locus(vector_field: Callable, x_eq, params, parameter: str, values):
     """Eigenvalues of the Jacobian along the equilibrium through ``x_eq``, per parameter value.
 
-    ``values``: (k,) increasing parameter values in the units of ``params`` (radians for α).
-    ``x_eq``: an equilibrium, or a guess of it, at ``values[0]``; it is followed from value to
-    value (:func:`equilibria_along`), so an equilibrium that moves with the parameter is
-    tracked. Returns (k, n) complex, each row sorted by increasing imaginary part; NaN rows
-    where the equilibrium was lost (no convergence from the previous one).
+    The equilibrium is followed from value to value by Newton from the previous one
+    (:func:`equilibria_along`), so an equilibrium that moves with the parameter is tracked.
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``x_eq``: (n,) an equilibrium, or a guess of it, at ``values[0]``.
+    - ``params``: the field's parameters (a pytree).
+    - ``parameter``: the name of the scalar leaf of ``params`` that varies.
+    - ``values``: (k,) increasing parameter values, in the units of ``params`` (radians for α).
+
+    **Returns:** NumPy (k, n) complex eigenvalues, each row sorted by increasing imaginary part;
+    NaN rows where the equilibrium was lost (no convergence from the previous one).
     """
     _, eigs = equilibria_along(vector_field, x_eq, params, parameter, values)
     return np.take_along_axis(eigs, np.argsort(eigs.imag, axis=1), axis=1)

@@ -28,13 +28,20 @@ from .roots import newton
 
 
 class HopfPoint(eqx.Module):
-    """A located Hopf point.
+    """A located Hopf point, from :func:`locate_hopf` or :func:`find_hopf`.
 
-    ``x`` (n,) equilibrium; ``lam`` parameter value (units of ``params``); ``frequency``
-    [rad/time]; ``q`` (n,) complex critical eigenvector, ⟨q, q⟩ = 1; ``p`` (n,) adjoint
-    eigenvector, ⟨p, q⟩ = 1; ``lyapunov`` first Lyapunov coefficient l1 (< 0 supercritical);
-    ``crossing_speed`` d Re λ/dλ; ``result`` the Newton solve's
-    :class:`~wingrock_jax.results.Status` code.
+    Its period is ``2π / frequency``; ``criticality`` is ``"supercritical"`` where l1 < 0 (stable
+    cycles are born), else ``"subcritical"``.
+
+    **Attributes:**
+    - ``x``: (n,) the equilibrium.
+    - ``lam``: the parameter value, in the units of ``params``.
+    - ``frequency``: ω [rad per time unit of the field].
+    - ``q``: (n,) complex critical eigenvector (A q = iω q), ⟨q, q⟩ = 1.
+    - ``p``: (n,) complex adjoint eigenvector (Aᵀ p = −iω p), ⟨p, q⟩ = 1.
+    - ``lyapunov``: the first Lyapunov coefficient l1 (< 0 supercritical).
+    - ``crossing_speed``: d Re μ/dλ of the critical eigenvalue μ.
+    - ``result``: int32 :class:`~wingrock_jax.results.Status` code of the Newton solve.
     """
 
     x: jax.Array
@@ -53,10 +60,12 @@ class HopfPoint(eqx.Module):
 
     @property
     def period(self):
+        """2π / ``frequency``, in the field's time unit."""
         return 2.0 * jnp.pi / self.frequency
 
     @property
     def criticality(self) -> str:
+        """``"supercritical"`` where l1 < 0, else ``"subcritical"``."""
         return "supercritical" if float(self.lyapunov) < 0 else "subcritical"
 
 
@@ -112,9 +121,18 @@ def _adjoint_eigenvector(a, frequency, q):
 def lyapunov_coefficient(vector_field: Callable, x, params, frequency, q):
     """First Lyapunov coefficient l1 at a Hopf point (Kuznetsov's normalisation).
 
-    ``q``: (n,) complex with A q = iω q. Returns ``(l1, q, p)`` with q rescaled to ⟨q, q⟩ = 1 and
-    p the adjoint eigenvector (Aᵀ p = −iω p) with ⟨p, q⟩ = 1, where ⟨u, v⟩ = Σ conj(u_i) v_i.
-    l1 < 0: supercritical (stable cycles born); l1 > 0: subcritical.
+    l1 < 0: supercritical (stable cycles born); l1 > 0: subcritical. The second and third
+    derivatives of f come from nested forward-mode autodiff.
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``x``: (n,) the equilibrium at the Hopf point.
+    - ``params``: the parameters at the Hopf point.
+    - ``frequency``: ω [rad per time unit].
+    - ``q``: (n,) complex with A q = iω q (A = ∂f/∂x), any scale.
+
+    **Returns:** ``(l1, q, p)``: l1 a scalar, q rescaled to ⟨q, q⟩ = 1, and p (n,) the adjoint
+    eigenvector (Aᵀ p = −iω p) with ⟨p, q⟩ = 1, where ⟨u, v⟩ = Σ conj(u_i) v_i.
     """
     a = jacobian(vector_field, x, params)
     n = a.shape[0]
@@ -187,13 +205,28 @@ def locate_hopf(
     max_steps: int = 40,
     throw: bool = False,
 ) -> HopfPoint:
-    """The Hopf point near a guess (:func:`solve_hopf_system`), its l1 and crossing speed;
-    differentiable in ``params`` (IFT).
+    """The Hopf point near a guess, with its l1 and crossing speed.
 
-    ``q_guess``: (n,) complex approximate eigenvector for i·frequency_guess. Traceable: may be
-    called under ``jit``/``vmap``/``grad`` with ``params`` traced. ``throw``: raise (also under
-    ``jit``) with the solve's message where Newton did not converge, instead of returning a
-    :class:`HopfPoint` whose ``result`` says so.
+    Newton on the extended Hopf system (module docstring), so the point is differentiable in
+    ``params`` by the implicit function theorem; traceable under ``jit``, ``vmap`` and ``grad``.
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``params``: the field's parameters (a pytree).
+    - ``parameter``: the name of the scalar leaf of ``params`` that varies.
+    - ``x_guess``: (n,) guess of the equilibrium.
+    - ``lam_guess``: guess of the parameter value, in the units of ``params``.
+    - ``frequency_guess``: guess of ω [rad per time unit].
+    - ``q_guess``: (n,) complex approximate eigenvector for i·``frequency_guess``.
+    - ``tol``: Newton's tolerance on the max-norm of its update.
+    - ``max_steps``: the most Newton iterations.
+    - ``throw``: raise (also under ``jit``) where Newton did not converge, instead of returning
+      a point whose ``result`` says so.
+
+    **Returns:** a :class:`HopfPoint`.
+
+    **Raises:** with ``throw=True``, ``EquinoxRuntimeError`` with the solve's message where Newton
+    did not converge.
     """
     x, lam, frequency, q, sol = solve_hopf_system(
         vector_field, params, parameter, x_guess, lam_guess, frequency_guess, q_guess, tol=tol, max_steps=max_steps
@@ -218,13 +251,25 @@ def find_hopf(
 ) -> HopfPoint:
     """The first Hopf point of the equilibrium through ``x_eq`` with λ increasing in [lam_min, lam_max].
 
-    ``x_eq``: the equilibrium (or a guess of it) at ``lam_min``. The equilibrium is followed
-    over ``n_scan`` values (:func:`~wingrock_jax.equilibria.equilibria_along`, so it may move
-    with the parameter), the first complex pair whose real part changes sign between two
-    values where the pair exists is bracketed, and the crossing is refined by
-    :func:`locate_hopf`. ``ValueError`` if there is none. For a whole equilibrium branch with
-    folds, and every Hopf point on it, see
+    The equilibrium is followed over ``n_scan`` values
+    (:func:`~wingrock_jax.equilibria.equilibria_along`, so it may move with the parameter), the
+    first complex pair whose real part changes sign between two values where the pair exists is
+    bracketed, and the crossing is refined by :func:`locate_hopf`. For a whole equilibrium
+    branch with folds, and every Hopf point on it, see
     :func:`wingrock_jax.equilibrium_branch.equilibrium_branch`.
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``x_eq``: (n,) the equilibrium (or a guess of it) at ``lam_min``.
+    - ``params``: the field's parameters (a pytree).
+    - ``parameter``: the name of the scalar leaf of ``params`` that varies.
+    - ``lam_min``, ``lam_max``: the scanned interval, in the units of ``params``.
+    - ``n_scan``: the number of equally spaced scan values.
+
+    **Returns:** the located :class:`HopfPoint` (its ``result`` says whether Newton converged).
+
+    **Raises:** ``ValueError`` where there is no equilibrium near ``x_eq`` at ``lam_min``, or no
+    complex pair crosses the imaginary axis in the interval.
     """
     values = np.linspace(lam_min, lam_max, n_scan)
     xs, eigs = equilibria_along(vector_field, x_eq, params, parameter, values)
