@@ -110,8 +110,6 @@ DOCSTRING_FORM_PENDING = {
     "branch_points",
     "wingrock.branch_program",
     # not yet reached
-    "integrators",
-    "shooting",
     "multiple_shooting",
     "cycle_branches",
     "field_switching",

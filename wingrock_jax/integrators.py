@@ -105,7 +105,16 @@ class FixedStepRK(eqx.Module):
         return x + h * increment
 
     def flow(self, vector_field: Callable, x0, period, params):
-        """x(1) for ``dx/ds = period·f(x, params)``, ``x(0) = x0``; shapes (n,) -> (n,)."""
+        """The state after one period: x(1) for ``dx/ds = period·f(x, params)``, ``x(0) = x0``.
+
+        **Arguments:**
+        - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+        - ``x0``: (n,) the state at s = 0.
+        - ``period``: T, in the field's time unit (the flow is over one period, s ∈ [0, 1]).
+        - ``params``: the field's parameters (a pytree).
+
+        **Returns:** x(1), shape (n,).
+        """
         h = 1.0 / self.n_steps
         field = traced_once(vector_field)
 
@@ -115,8 +124,18 @@ class FixedStepRK(eqx.Module):
         return jax.lax.fori_loop(0, self.n_steps, lambda _, x: self._step(rate, x, h), x0)
 
     def flow_and_samples(self, vector_field: Callable, x0, period, params):
-        """x(1) (n,) and the states at the start of every step, s = i/n_steps, (n_steps, n): one
-        integration for the closing condition and an integral phase condition together."""
+        """The state after one period and the states at the start of every step.
+
+        One integration for the closing condition and an integral phase condition together.
+
+        **Arguments:**
+        - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+        - ``x0``: (n,) the state at s = 0.
+        - ``period``: T, in the field's time unit (the flow is over one period, s ∈ [0, 1]).
+        - ``params``: the field's parameters (a pytree).
+
+        **Returns:** ``(x(1) (n,), states at s = i/n_steps (n_steps, n))``.
+        """
         h = 1.0 / self.n_steps
         field = traced_once(vector_field)
 
@@ -129,12 +148,33 @@ class FixedStepRK(eqx.Module):
         return jax.lax.scan(step, x0, None, length=self.n_steps)
 
     def trajectory(self, vector_field: Callable, x0, period, params, n_samples: int):
-        """States at ``n_samples`` equally spaced s ∈ [0, 1) (extra steps if needed), (n_samples, n)."""
+        """States at ``n_samples`` equally spaced s ∈ [0, 1) (extra steps where needed).
+
+        **Arguments:**
+        - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+        - ``x0``: (n,) the state at s = 0.
+        - ``period``: T, in the field's time unit (the flow is over one period, s ∈ [0, 1]).
+        - ``params``: the field's parameters (a pytree).
+        - ``n_samples``: the number of equally spaced samples over s ∈ [0, 1).
+
+        **Returns:** the states, shape (n_samples, n).
+        """
         return self.trajectory_and_end(vector_field, x0, period, params, n_samples)[0]
 
     def trajectory_and_end(self, vector_field: Callable, x0, period, params, n_samples: int):
-        """:meth:`trajectory` and the state at s = 1 from the same integration (at least
-        ``n_steps`` steps: ``n_samples`` times the steps per sample), ((n_samples, n), (n,))."""
+        """:meth:`trajectory` and the state at s = 1, from the same integration.
+
+        It takes at least ``n_steps`` steps: ``n_samples`` times the steps per sample, rounded up.
+
+        **Arguments:**
+        - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+        - ``x0``: (n,) the state at s = 0.
+        - ``period``: T, in the field's time unit (the flow is over one period, s ∈ [0, 1]).
+        - ``params``: the field's parameters (a pytree).
+        - ``n_samples``: the number of equally spaced samples over s ∈ [0, 1).
+
+        **Returns:** ``(states (n_samples, n), x(1) (n,))``.
+        """
         sub = max(1, -(-self.n_steps // n_samples))  # RK steps between samples, rounded up
         h = 1.0 / (n_samples * sub)
         field = traced_once(vector_field)
@@ -157,11 +197,17 @@ class DiffraxIntegrator(eqx.Module):
     ``RecursiveCheckpointAdjoint`` is reverse-only). With an adaptive controller the shooting map
     is only piecewise smooth, so do not ask Newton for much more than the tolerances.
 
-    **Arguments:** ``solver``; ``rtol``, ``atol`` of the default ``PIDController``;
-    ``controller``: any other step-size controller (e.g. ``diffrax.ConstantStepSize()`` with
-    ``dt0 = 1 / n_steps``, the same map as :class:`FixedStepRK`); ``max_steps`` (a solve that
-    needs more gives NaN states, which a continuation records as its stop reason); ``dt0``, the
-    first step in s ∈ [0, 1].
+    **Arguments:**
+    - ``solver``: any diffrax solver (default ``diffrax.Dopri8()``).
+    - ``rtol``, ``atol``: the tolerances of the default ``PIDController``.
+    - ``max_steps``: the most solver steps; a solve that needs more gives NaN states, which a
+      continuation records as its stop reason.
+    - ``dt0``: the first step in s ∈ [0, 1].
+    - ``controller``: any other step-size controller (``diffrax.ConstantStepSize()`` with
+      ``dt0 = 1 / n_steps`` is the same map as :class:`FixedStepRK`); ``None`` for the PID one.
+
+    A failed solve (``max_steps`` reached, a non-finite step) gives NaN states rather than an
+    error, so a jitted continuation ends with a recorded reason.
     """
 
     solver: diffrax.AbstractSolver = eqx.field(static=True, default=diffrax.Dopri8())
@@ -196,20 +242,60 @@ class DiffraxIntegrator(eqx.Module):
         return jnp.where(sol.result == diffrax.RESULTS.successful, sol.ys, jnp.nan)
 
     def flow(self, vector_field: Callable, x0, period, params):
+        """The state after one period: x(1) for ``dx/ds = period·f(x, params)``, ``x(0) = x0``.
+
+        **Arguments:**
+        - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+        - ``x0``: (n,) the state at s = 0.
+        - ``period``: T, in the field's time unit (the flow is over one period, s ∈ [0, 1]).
+        - ``params``: the field's parameters (a pytree).
+
+        **Returns:** x(1), shape (n,); NaN where the solve failed.
+        """
         return self._states(vector_field, x0, period, params, diffrax.SaveAt(t1=True))[-1]
 
     def flow_and_samples(self, vector_field: Callable, x0, period, params):
-        """x(1) (n,) and the states at s = i/m, m = round(1/dt0), (m, n), from one solve."""
+        """The state after one period and the states at s = i/m, m = max(8, round(1/dt0)), from one solve.
+
+        **Arguments:**
+        - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+        - ``x0``: (n,) the state at s = 0.
+        - ``period``: T, in the field's time unit (the flow is over one period, s ∈ [0, 1]).
+        - ``params``: the field's parameters (a pytree).
+
+        **Returns:** ``(x(1) (n,), states (m, n))``; NaN where the solve failed.
+        """
         m = max(8, round(1.0 / self.dt0))
         ys = self._states(vector_field, x0, period, params, diffrax.SaveAt(ts=jnp.arange(m) / m, t1=True))
         return ys[-1], ys[:-1]
 
     def trajectory(self, vector_field: Callable, x0, period, params, n_samples: int):
+        """States at ``n_samples`` equally spaced s ∈ [0, 1).
+
+        **Arguments:**
+        - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+        - ``x0``: (n,) the state at s = 0.
+        - ``period``: T, in the field's time unit (the flow is over one period, s ∈ [0, 1]).
+        - ``params``: the field's parameters (a pytree).
+        - ``n_samples``: the number of equally spaced samples over s ∈ [0, 1).
+
+        **Returns:** the states, shape (n_samples, n); NaN where the solve failed.
+        """
         ts = jnp.arange(n_samples) / n_samples
         return self._states(vector_field, x0, period, params, diffrax.SaveAt(ts=ts))
 
     def trajectory_and_end(self, vector_field: Callable, x0, period, params, n_samples: int):
-        """:meth:`trajectory` and the state at s = 1, from one solve."""
+        """:meth:`trajectory` and the state at s = 1, from one solve.
+
+        **Arguments:**
+        - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+        - ``x0``: (n,) the state at s = 0.
+        - ``period``: T, in the field's time unit (the flow is over one period, s ∈ [0, 1]).
+        - ``params``: the field's parameters (a pytree).
+        - ``n_samples``: the number of equally spaced samples over s ∈ [0, 1).
+
+        **Returns:** ``(states (n_samples, n), x(1) (n,))``; NaN where the solve failed.
+        """
         ts = jnp.arange(n_samples) / n_samples
         ys = self._states(vector_field, x0, period, params, diffrax.SaveAt(ts=ts, t1=True))
         return ys[:-1], ys[-1]
@@ -226,8 +312,21 @@ def choose_n_steps(
 ) -> int:
     """The smallest step count in ``ladder`` whose end state differs from twice the steps by < tol.
 
-    Runs outside jit (an accuracy check, once per branch). ``tol`` is an absolute bound on the
-    max-norm error of x(1); the result is the step count whose error estimate meets it.
+    An accuracy check outside jit, once per branch: the error estimate of x(1) with n steps is
+    its max-norm difference from x(1) with 2n steps.
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``x0``: (n,) a state on the orbit.
+    - ``period``: T, in the field's time unit.
+    - ``params``: the field's parameters (a pytree).
+    - ``tol``: absolute bound on the max-norm error of x(1).
+    - ``ladder``: the step counts tried, increasing.
+    - ``tableau``: the explicit ``diffrax.ButcherTableau`` (Dopri8 by default).
+
+    **Returns:** the step count (an ``int`` of ``ladder``).
+
+    **Raises:** ``ValueError`` where no step count of ``ladder`` meets ``tol``.
     """
     x0 = jnp.asarray(x0, dtype=jnp.float64)
     for n in ladder:
