@@ -76,21 +76,47 @@ class PeriodicOrbitProblem(eqx.Module):
             )
 
     def params_at(self, params, lam):
-        """``params`` with the continuation parameter set to λ (in z units)."""
+        """``params`` with the continuation parameter set to λ.
+
+        **Arguments:**
+        - ``params``: the field's parameters (a pytree).
+        - ``lam``: λ in z units (the leaf is set to ``lam * parameter_scale``).
+
+        **Returns:** a pytree like ``params``.
+        """
         return set_param(params, self.parameter, lam * self.parameter_scale)
 
     def split(self, z):
-        """(x0, T, λ) from z of shape (n + 2,)."""
+        """The unknowns' parts.
+
+        **Arguments:**
+        - ``z``: (n + 2,) the unknowns (x0, T, λ), λ in z units (``param / parameter_scale``).
+
+        **Returns:** ``(x0 (n,), T, λ)``.
+        """
         return z[: self.n], z[self.n], z[self.n + 1]
 
     def flow(self, z, params):
-        """x(1; x0, T, λ), shape (n,)."""
+        """The state after one period, x(1; x0, T, λ).
+
+        **Arguments:**
+        - ``z``: (n + 2,) the unknowns (x0, T, λ), λ in z units (``param / parameter_scale``).
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+
+        **Returns:** x(1), shape (n,).
+        """
         x0, period, lam = self.split(z)
         return self.integrator.flow(self.vector_field, x0, period, self.params_at(params, lam))
 
     def with_reference(self, z_ref):
-        """This problem with the orbit z_ref (n + 2,) as the reference of its integral phase
-        condition (traceable); the problem itself for ``"component"``, which has no reference."""
+        """This problem with an orbit as the reference of its integral phase condition (traceable).
+
+        **Arguments:**
+        - ``z_ref``: (n + 2,) the reference orbit (x_r(0), T_r, λ_r).
+
+        **Returns:** a :class:`PeriodicOrbitProblem`; the problem itself for ``"component"``,
+        which has no reference.
+        """
         if self.phase == "component":
             return self
         return dataclasses.replace(self, reference=jnp.asarray(z_ref, dtype=jnp.float64))
@@ -100,7 +126,17 @@ class PeriodicOrbitProblem(eqx.Module):
         return self.integrator.flow_and_samples(self.vector_field, x0, period, self.params_at(params, lam))
 
     def residual(self, z, params):
-        """G(z), shape (n + 1,): closing error and phase condition φ (module docstring)."""
+        """The shooting residual G(z): the closing error and the phase condition φ (module docstring).
+
+        **Arguments:**
+        - ``z``: (n + 2,) the unknowns (x0, T, λ), λ in z units (``param / parameter_scale``).
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+
+        **Returns:** G(z), shape (n + 1,).
+
+        **Raises:** ``ValueError`` for the ``"integral"`` phase condition without a reference
+        (set it with :meth:`with_reference`).
+        """
         x0 = z[: self.n]
         if self.phase == "component":
             return jnp.concatenate([self.flow(z, params) - x0, x0[self.phase_index, None]])
@@ -116,12 +152,20 @@ class PeriodicOrbitProblem(eqx.Module):
         return jnp.concatenate([end - x0, phase[None]])
 
     def trajectory_and_error(self, z, params, n_samples: int):
-        """The orbit at ``n_samples`` equally spaced times over one period (n_samples, n), and an
-        estimate of the max-norm error of x(1; z) (a scalar, state units), from one integration
-        at (at least) the :func:`refined` resolution, x̂: the estimate is the closing error
-        max|x̂(1) − x0|. At a solution of G = 0, x(1) = x0 to Newton's tolerance, so that is the
-        step-doubling difference x̂(1) − x(1), without integrating x(1) again (and it keeps
-        counting whatever of the closing error Newton left)."""
+        """The orbit sampled over one period, and an estimate of the error of x(1; z).
+
+        One integration at (at least) the :func:`refined` resolution, x̂: the estimate is its
+        closing error max|x̂(1) − x0|. At a solution of G = 0, x(1) = x0 to Newton's tolerance,
+        so that is the step-doubling difference x̂(1) − x(1), without integrating x(1) again (and
+        it keeps counting whatever of the closing error Newton left).
+
+        **Arguments:**
+        - ``z``: (n + 2,) the unknowns (x0, T, λ), λ in z units (``param / parameter_scale``).
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+        - ``n_samples``: the number of equally spaced times over one period.
+
+        **Returns:** ``(samples (n_samples, n), error)``, the error a scalar in state units.
+        """
         x0, period, lam = self.split(z)
         samples, end = refined(self.integrator).trajectory_and_end(
             self.vector_field, x0, period, self.params_at(params, lam), n_samples
@@ -129,15 +173,36 @@ class PeriodicOrbitProblem(eqx.Module):
         return samples, jnp.max(jnp.abs(end - x0))
 
     def monodromy_from_jacobian(self, jac):
-        """Monodromy matrix (n, n) from the residual Jacobian ∂G/∂z (n + 1, n + 2)."""
+        """The monodromy matrix ∂x(1)/∂x0 read off the residual's Jacobian.
+
+        **Arguments:**
+        - ``jac``: ∂G/∂z, shape (n + 1, n + 2).
+
+        **Returns:** the monodromy matrix, shape (n, n).
+        """
         return jac[: self.n, : self.n] + jnp.eye(self.n)
 
     def monodromy(self, z, params):
-        """∂x(1)/∂x0 at z, shape (n, n), by forward-mode autodiff through the integrator."""
+        """The monodromy matrix ∂x(1)/∂x0 at z, by forward-mode autodiff through the integrator.
+
+        **Arguments:**
+        - ``z``: (n + 2,) the unknowns (x0, T, λ), λ in z units (``param / parameter_scale``).
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+
+        **Returns:** the monodromy matrix, shape (n, n).
+        """
         return self.monodromy_from_jacobian(jax.jacfwd(self.residual)(z, params))
 
     def trajectory(self, z, params, n_samples: int = 128):
-        """The orbit at ``n_samples`` equally spaced times over one period, shape (n_samples, n)."""
+        """The orbit at equally spaced times over one period.
+
+        **Arguments:**
+        - ``z``: (n + 2,) the unknowns (x0, T, λ), λ in z units (``param / parameter_scale``).
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+        - ``n_samples``: the number of samples.
+
+        **Returns:** the states, shape (n_samples, n).
+        """
         x0, period, lam = self.split(z)
         return self.integrator.trajectory(self.vector_field, x0, period, self.params_at(params, lam), n_samples)
 
@@ -159,7 +224,12 @@ def refined(integrator):
 def floquet_multipliers(monodromy):
     """Eigenvalues of the monodromy matrix, the trivial one (closest to 1) first.
 
-    The others follow in decreasing modulus. Shape (n,), complex.
+    The others follow in decreasing modulus, so ``[1]`` is the one that decides stability.
+
+    **Arguments:**
+    - ``monodromy``: (n, n) the monodromy matrix.
+
+    **Returns:** the Floquet multipliers, shape (n,), complex.
     """
     mu = linalg.eigvals(monodromy)
     trivial = jnp.argmin(jnp.abs(mu - 1.0))
