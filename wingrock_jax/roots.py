@@ -11,8 +11,8 @@ solves are :func:`wingrock_jax.linalg.solve` (no batched LAPACK call under ``vma
 ``jit``, ``vmap``, ``grad``, ``jacfwd`` and ``jacrev`` of functions built on it work: the tangent
 is a matrix product and a solve, which JAX transposes). When args carry tangents, every Newton
 iteration forms one forward-mode Jacobian over (y, the differentiated leaves of args) together,
-so the Newton matrix and the IFT's right-hand side come from one compiled derivative (compiling
-them apart tripled the compile time of the fold sensitivities). Where the solve did not converge
+so the Newton matrix and the IFT's right-hand side come from one compiled derivative, not two.
+Where the solve did not converge
 there is no root to differentiate: the tangent is NaN. The initial guess carries no derivative.
 
 :func:`implicit_root` gives the same derivative to a root found by another method (a fold
@@ -33,11 +33,14 @@ from .results import MESSAGES, Status
 class Solution(eqx.Module):
     """The outcome of :func:`newton`.
 
-    ``value`` (m,) the last iterate; ``result`` int32 :class:`~wingrock_jax.results.Status`
-    (``CONVERGED``, ``MAX_STEPS`` or ``SOLVE_NON_FINITE``); ``iterations`` int32; ``residual``
-    max|F| at ``value``; ``jacobian`` ∂F/∂y (m, m) at the last iterate where it was formed (the
-    one before ``value``, whose update was at most ``tol``), held constant under
-    differentiation.
+    **Attributes:**
+    - ``value``: (m,) the last iterate.
+    - ``result``: int32 :class:`~wingrock_jax.results.Status` (``CONVERGED``, ``MAX_STEPS`` or
+      ``SOLVE_NON_FINITE``).
+    - ``iterations``: int32, the Newton iterations taken.
+    - ``residual``: max|F| at ``value``.
+    - ``jacobian``: (m, m) ∂F/∂y at the last iterate where it was formed (the one before
+      ``value``, whose update was at most ``tol``), held constant under differentiation.
     """
 
     value: jax.Array
@@ -130,14 +133,22 @@ def _newton_jvp(primals, tangents, *, fn, tol, max_steps):
 def newton(fn: Callable, y0, args, *, tol: float = 1e-12, max_steps: int = 30, throw: bool = False) -> Solution:
     """Solve ``fn(y, args) = 0`` by Newton from ``y0``; differentiable in ``args`` (IFT).
 
-    **Arguments:** ``fn(y (m,), args) -> (m,)``, smooth in y and args (it must not close over
-    traced values it should be differentiated by: pass them in ``args``); ``y0`` (m,) guess (no
-    derivative flows into it); ``args`` any pytree (arrays are differentiated, other leaves are
-    static); ``tol`` on the max-norm of the Newton update; ``max_steps``; ``throw``: raise (an
-    ``EquinoxRuntimeError``, also under ``jit``) with the result's message instead of returning
-    a failed result.
+    Traceable under ``jit``, ``vmap`` and ``shard_map``; the root's derivative comes from the
+    implicit function theorem at the root, never through the iterations (module docstring).
 
-    **Returns:** a :class:`Solution`. Traceable under ``jit``/``vmap``/``shard_map``.
+    **Arguments:**
+    - ``fn``: ``fn(y (m,), args) -> (m,)``, smooth in y and args; it must not close over traced
+      values it should be differentiated by (pass them in ``args``).
+    - ``y0``: (m,) the guess (no derivative flows into it).
+    - ``args``: any pytree (arrays are differentiated, other leaves are static).
+    - ``tol``: Newton stops when the max-norm of its update is at most ``tol``.
+    - ``max_steps``: the most Newton iterations.
+    - ``throw``: raise with the result's message instead of returning a failed result.
+
+    **Returns:** a :class:`Solution`.
+
+    **Raises:** with ``throw=True``, ``EquinoxRuntimeError`` (also under ``jit``) with the
+    result's message where Newton did not converge.
     """
     y0 = jax.lax.stop_gradient(jnp.asarray(y0, dtype=jnp.float64))
     value, result, k, residual, jac = _newton(y0, args, fn=fn, tol=float(tol), max_steps=int(max_steps))
@@ -161,9 +172,18 @@ def _implicit_root_jvp(primals, tangents, *, fn):
 
 
 def implicit_root(fn: Callable, y, args):
-    """``y`` (m,), a root of ``fn(y, args) = 0`` found by any method, as a function of ``args``
-    by the IFT at y (the derivative :func:`newton` gives its roots). Its primal is ``y`` itself:
-    nothing more is traced unless it is differentiated."""
+    """A root found by any method, as a function of ``args`` by the implicit function theorem.
+
+    The derivative is the one :func:`newton` gives its roots. The primal is ``y`` itself:
+    nothing more is traced unless it is differentiated.
+
+    **Arguments:**
+    - ``fn``: ``fn(y (m,), args) -> (m,)``, the system y solves.
+    - ``y``: (m,) a root of ``fn(y, args) = 0``.
+    - ``args``: any pytree (arrays are differentiated, other leaves are static).
+
+    **Returns:** ``y`` (m,), carrying dy/d(args) = −(∂F/∂y)⁻¹ ∂F/∂args.
+    """
     return _implicit_root(jax.lax.stop_gradient(y), args, fn=fn)
 
 
