@@ -11,7 +11,13 @@ import enum
 
 
 class Status(enum.IntEnum):
-    """Why a branch ended, how a solve ended, or what a special point is."""
+    """Why a branch ended, how a solve ended, or what a special point is.
+
+    An ``IntEnum``: compiled programs carry it as an int32 array, ``Status(code)`` reads it
+    back. ``message`` is the sentence reported to users, ``label`` the short string of JSON
+    records (``"converged"``, ``"guess"``); the table of every value is on the status reference
+    page.
+    """
 
     # a continuation's termination (RawBranch.status)
     RUNNING = 0
@@ -39,12 +45,20 @@ class Status(enum.IntEnum):
 
     @property
     def message(self) -> str:
+        """The sentence reported to users, e.g. "parameter bound reached"."""
         return _MESSAGES[self]
 
     def ended(self, points: int, flag: str | None = None) -> str:
-        """The termination sentence of a branch of ``points`` accepted points: :attr:`message`,
-        with the number of points used where the capacity ended it (and ``flag``, the option
-        that raises the capacity, where one is given)."""
+        """The termination sentence of a branch: :attr:`message`, with the number of points used
+        where the capacity ended it.
+
+        **Arguments:**
+        - ``points``: the number of accepted points of the branch.
+        - ``flag``: the option that raises the capacity (e.g. ``"--max-points"``), named in the
+          sentence where the capacity ended the branch; ``None`` for none.
+
+        **Returns:** the sentence (a ``str``).
+        """
         if self == Status.MAX_POINTS:
             return f"{self.message} ({points} points used{f'; raise {flag}' if flag else ''})"
         return self.message
