@@ -159,17 +159,25 @@ def core_count() -> int:
 
 def use_all_cores(n: int | None = None) -> int:
     """One JAX CPU device per core (or ``n`` devices), so that a batched sweep shards its batch
-    over every core: XLA:CPU runs one device's program on about one core.
+    over every core.
 
-    The one line for a script or notebook, before its first JAX computation::
+    XLA:CPU runs one device's program on about one core. The one line for a script or notebook,
+    before its first JAX computation::
 
         import wingrock_jax; wingrock_jax.use_all_cores()
 
-    Sets JAX's ``jax_num_cpu_devices`` (through the environment when JAX is not imported yet).
-    Returns the device count set; 0 when nothing was changed: the user chose already
-    (``--xla_force_host_platform_device_count`` in ``XLA_FLAGS``, or ``JAX_NUM_CPU_DEVICES``), or
-    JAX's backend has started (the process holds the devices it has). ``n`` may be a string (the
-    CLI's ``--devices``); a one-line ``ValueError`` unless it is an integer in [1, 4096].
+    It sets JAX's ``jax_num_cpu_devices`` (through the environment when JAX is not imported
+    yet).
+
+    **Arguments:**
+    - ``n``: the number of devices, an integer in [1, 4096] (a string such as the CLI's
+      ``--devices`` is read as one); ``None`` for one per core.
+
+    **Returns:** the device count set; 0 when nothing was changed: the user chose already
+    (``--xla_force_host_platform_device_count`` in ``XLA_FLAGS``, or ``JAX_NUM_CPU_DEVICES``),
+    or JAX's backend has started (the process holds the devices it has).
+
+    **Raises:** ``ValueError`` (one line) unless ``n`` is an integer in [1, 4096].
     """
     count = core_count() if n is None else _device_count(n)
     if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", "") or "JAX_NUM_CPU_DEVICES" in os.environ:
