@@ -110,7 +110,6 @@ DOCSTRING_FORM_PENDING = {
     "branch_points",
     "wingrock.branch_program",
     # not yet reached
-    "multiple_shooting",
     "cycle_branches",
     "field_switching",
     "field_sweep",

@@ -21,11 +21,9 @@ The Newton step and the tangent solve the bordered system [∂G/∂z; row] by
 :meth:`MultipleShootingProblem.bordered_solve`: by default (``newton_solve="dense"``) dense LU
 with partial pivoting (``linalg.solve``, as for single shooting), or (``"block"``) the block
 elimination :func:`block_bordered_solve`, which uses the almost block-diagonal structure and never
-forms the monodromy product. Dense LU is the default because it measured better
-(``benchmarks/experiments/ms_newton_solve.py``, m = 8/16/32, multipliers 1e8 to 1e12, plain and rotated
-field): the same converged points, residuals and multipliers to rounding and backward errors of
-at most 3e-16 for both, while the block solve took 1.8 to 5 times as long (a sequential scan of
-(2n, n) QRs against one LAPACK LU of at most ~100 unknowns).
+forms the monodromy product. Dense LU is the default: both give the same converged points,
+residuals and multipliers to rounding, and one LAPACK LU of at most ~100 unknowns is faster than
+the block solve's sequential scan of (2n, n) QRs (``benchmarks/experiments/ms_newton_solve.py``).
 
 The segment fractions are an array (traced), so a new partition with the same m does not
 recompile; m is static. :func:`partition` picks both from the growth of the flow along an
@@ -55,13 +53,23 @@ PROBE_SEGMENTS = 256  # pieces over which the growth of the flow is measured (4 
 class MultipleShootingProblem(eqx.Module):
     """Multiple-shooting formulation of periodic orbits of ``dx/dt = vector_field(x, params)``.
 
-    **Arguments:** as :class:`~wingrock_jax.shooting.PeriodicOrbitProblem` (``vector_field``,
-    ``n``, ``parameter``, ``phase_index``, ``parameter_scale``), and
-    - ``fractions``: (m,) positive segment lengths Δ_i in rescaled time, summing to 1;
-    - ``integrator``: integrates each segment (a :class:`FixedStepRK` takes its ``n_steps`` steps
-      per segment);
+    Build it from a single-shooting problem with :func:`multiple_shooting_problem`. Its phase
+    condition is the component one, x_0[phase_index] = 0.
+
+    **Arguments:**
+    - ``vector_field``: pure function ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``n``: state dimension.
+    - ``parameter``: name of the scalar leaf of ``params`` to continue in.
+    - ``fractions``: (m,) positive segment lengths Δ_i in rescaled time, summing to 1 (m ≥ 2).
+    - ``phase_index``: component k with the phase condition x_0,k = 0, in [0, n − 1].
+    - ``integrator``: integrates each segment (a :class:`FixedStepRK` takes its ``n_steps``
+      steps per segment).
+    - ``parameter_scale``: λ in z is ``params.parameter / parameter_scale``.
     - ``newton_solve``: the bordered solve of the Newton step and tangent, ``"dense"`` (LU) or
       ``"block"`` (:func:`block_bordered_solve`).
+
+    **Raises:** ``ValueError`` for a ``newton_solve``, ``phase_index`` or ``fractions`` out of
+    its range.
     """
 
     vector_field: Callable = eqx.field(static=True)
@@ -91,28 +99,69 @@ class MultipleShootingProblem(eqx.Module):
         return int(jnp.shape(self.fractions)[0])
 
     def with_reference(self, z_ref):
-        """The problem itself: its phase condition (the component one) has no reference orbit
-        (the locators ask every problem for one, as single shooting's integral condition has)."""
+        """The problem itself: its phase condition (the component one) has no reference orbit.
+
+        The locators ask every problem for one, as single shooting's integral condition has.
+
+        **Arguments:**
+        - ``z_ref``: (m·n + 2,) an orbit, unused.
+
+        **Returns:** this problem.
+        """
         return self
 
     def params_at(self, params, lam):
-        """``params`` with the continuation parameter set to λ (in z units)."""
+        """``params`` with the continuation parameter set to λ.
+
+        **Arguments:**
+        - ``params``: the field's parameters (a pytree).
+        - ``lam``: λ in z units (the leaf is set to ``lam * parameter_scale``).
+
+        **Returns:** a pytree like ``params``.
+        """
         return set_param(params, self.parameter, lam * self.parameter_scale)
 
     def split(self, z):
-        """(x_0, T, λ) from z of shape (m·n + 2,)."""
+        """The phase point, period and parameter of z, as single shooting has them.
+
+        **Arguments:**
+        - ``z``: (m·n + 2,) the unknowns (x_0, T, x_1, ..., x_{m-1}, λ), λ in z units.
+
+        **Returns:** ``(x_0 (n,), T, λ)``.
+        """
         return z[: self.n], z[self.n], z[-1]
 
     def starts(self, z):
-        """The segment starts (m, n): x_0, x_1, ..., x_{m-1}."""
+        """The segment starts x_0, x_1, ..., x_{m-1}.
+
+        **Arguments:**
+        - ``z``: (m·n + 2,) the unknowns (x_0, T, x_1, ..., x_{m-1}, λ), λ in z units.
+
+        **Returns:** the starts, shape (m, n).
+        """
         return jnp.concatenate([z[: self.n], z[self.n + 1 : -1]]).reshape(self.segments, self.n)
 
     def pack(self, starts, period, lam):
-        """z (m·n + 2,) from the segment starts (m, n), the period and λ."""
+        """The unknowns z from their parts (the inverse of :meth:`starts` and :meth:`split`).
+
+        **Arguments:**
+        - ``starts``: (m, n) the segment starts.
+        - ``period``: T, in the field's time unit.
+        - ``lam``: λ in z units.
+
+        **Returns:** z, shape (m·n + 2,).
+        """
         return jnp.concatenate([starts[0], jnp.stack([period]), starts[1:].ravel(), jnp.stack([lam])])
 
     def segment_ends(self, z, params):
-        """φ(x_i, Δ_i T) for every segment, (m, n) (one vmapped integrator)."""
+        """The end of every segment, φ(x_i, Δ_i T), from one vmapped integrator.
+
+        **Arguments:**
+        - ``z``: (m·n + 2,) the unknowns (x_0, T, x_1, ..., x_{m-1}, λ), λ in z units.
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+
+        **Returns:** the segment ends, shape (m, n).
+        """
         _, period, lam = self.split(z)
         p = self.params_at(params, lam)
         return jax.vmap(lambda x, d: self.integrator.flow(self.vector_field, x, period * d, p))(
@@ -120,48 +169,100 @@ class MultipleShootingProblem(eqx.Module):
         )
 
     def integration_error(self, z, params):
-        """Estimate of the max-norm error of the segment ends φ(x_i, Δ_i T): their difference from
-        the same flows at twice the resolution (:func:`~wingrock_jax.shooting.refined`); a scalar
-        (state units), as single shooting's over the whole period."""
+        """An estimate of the max-norm error of the segment ends φ(x_i, Δ_i T).
+
+        Their difference from the same flows at twice the resolution
+        (:func:`~wingrock_jax.shooting.refined`), as single shooting's over the whole period.
+
+        **Arguments:**
+        - ``z``: (m·n + 2,) the unknowns (x_0, T, x_1, ..., x_{m-1}, λ), λ in z units.
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+
+        **Returns:** the estimate, a scalar in state units.
+        """
         fine = dataclasses.replace(self, integrator=refined(self.integrator))
         return jnp.max(jnp.abs(fine.segment_ends(z, params) - self.segment_ends(z, params)))
 
     def trajectory_and_error(self, z, params, n_samples: int):
-        """:meth:`trajectory` and :meth:`integration_error` (the monitor's pair, as single
-        shooting's :meth:`~wingrock_jax.shooting.PeriodicOrbitProblem.trajectory_and_error`)."""
+        """:meth:`trajectory` and :meth:`integration_error` together.
+
+        The monitor's pair, as single shooting's
+        :meth:`~wingrock_jax.shooting.PeriodicOrbitProblem.trajectory_and_error`.
+
+        **Arguments:**
+        - ``z``: (m·n + 2,) the unknowns (x_0, T, x_1, ..., x_{m-1}, λ), λ in z units.
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+        - ``n_samples``: the number of equally spaced times over one period.
+
+        **Returns:** ``(samples (n_samples, n), error)``, the error a scalar in state units.
+        """
         return self.trajectory(z, params, n_samples), self.integration_error(z, params)
 
     def residual(self, z, params):
-        """G(z), shape (m·n + 1,): the matching errors of the segments and the phase condition."""
+        """The residual G(z): the matching errors of the segments and the phase condition.
+
+        **Arguments:**
+        - ``z``: (m·n + 2,) the unknowns (x_0, T, x_1, ..., x_{m-1}, λ), λ in z units.
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+
+        **Returns:** G(z), shape (m·n + 1,).
+        """
         xs = self.starts(z)
         gaps = self.segment_ends(z, params) - jnp.roll(xs, -1, axis=0)
         return jnp.concatenate([gaps.ravel(), xs[0, self.phase_index, None]])
 
     def bordered_solve(self, jac, row, rhs):
-        """x (m·n + 2,) with [∂G/∂z; row] x = rhs: the Newton step's and the tangent's system.
+        """The solution x of [∂G/∂z; row] x = rhs: the Newton step's and the tangent's system.
 
         By :func:`block_bordered_solve` when ``newton_solve`` is ``"block"``, else by dense LU
-        with partial pivoting (:func:`wingrock_jax.linalg.solve`)."""
+        with partial pivoting (:func:`wingrock_jax.linalg.solve`).
+
+        **Arguments:**
+        - ``jac``: ∂G/∂z, shape (m·n + 1, m·n + 2).
+        - ``row``: (m·n + 2,) the bordering row.
+        - ``rhs``: (m·n + 2,) the right-hand side.
+
+        **Returns:** x, shape (m·n + 2,).
+        """
         if self.newton_solve == "block":
             return block_bordered_solve(self, jac, row, rhs)
         return linalg.solve(jnp.concatenate([jac, row[None, :]], axis=0), rhs)
 
     def segment_jacobians(self, jac):
-        """J_i = ∂φ(x_i)/∂x_i (m, n, n) from the residual Jacobian ∂G/∂z (m·n + 1, m·n + 2)."""
+        """The segments' flow Jacobians J_i = ∂φ(x_i)/∂x_i, read off the residual's Jacobian.
+
+        **Arguments:**
+        - ``jac``: ∂G/∂z, shape (m·n + 1, m·n + 2).
+
+        **Returns:** the J_i, shape (m, n, n).
+        """
         n = self.n
         cols = [0] + [n + 1 + (i - 1) * n for i in range(1, self.segments)]
         return jnp.stack([jac[i * n : (i + 1) * n, c : c + n] for i, c in enumerate(cols)])
 
     def monodromy_from_jacobian(self, jac):
-        """Monodromy matrix J_{m-1} ⋯ J_0 (n, n) from ∂G/∂z."""
+        """The monodromy matrix J_{m-1} ⋯ J_0 from the residual's Jacobian.
+
+        **Arguments:**
+        - ``jac``: ∂G/∂z, shape (m·n + 1, m·n + 2).
+
+        **Returns:** the monodromy matrix, shape (n, n).
+        """
         blocks = self.segment_jacobians(jac)
         return jax.lax.fori_loop(1, self.segments, lambda i, m: blocks[i] @ m, blocks[0])
 
     def period_doubling_test(self, jac):
-        """det(M + I) up to a constant sign, as |det B₊|^(1/(m·n)) with its sign: B₊ is the block
-        part ∂G/∂(x_0, ..., x_{m-1}) with the closing block −I made +I, whose determinant is
-        ±det(J_{m-1} ⋯ J_0 + I) without forming the product (whose rounding, at multipliers of
-        1e12 and more, would decide the sign of det(M + I) at random)."""
+        """The period-doubling test function det(M + I) up to a constant sign, without forming M.
+
+        It is |det B₊|^(1/(m·n)) with its sign: B₊ is the block part ∂G/∂(x_0, ..., x_{m-1})
+        with the closing block −I made +I, whose determinant is ±det(J_{m-1} ⋯ J_0 + I). The
+        product's rounding, at multipliers of 1e12 and more, would decide the sign at random.
+
+        **Arguments:**
+        - ``jac``: ∂G/∂z, shape (m·n + 1, m·n + 2).
+
+        **Returns:** the test value, a scalar; it changes sign where a multiplier crosses −1.
+        """
         n, m = self.n, self.segments
         cols = jnp.concatenate([jnp.arange(n), n + 1 + jnp.arange((m - 1) * n)])
         blocks = jac[: m * n][:, cols]
@@ -170,16 +271,38 @@ class MultipleShootingProblem(eqx.Module):
         return sign * jnp.exp(logdet / (m * n))
 
     def monodromy(self, z, params):
-        """∂x(1)/∂x_0 at z, (n, n), by forward-mode autodiff through the segments."""
+        """The monodromy matrix ∂x(1)/∂x_0 at z, by forward-mode autodiff through the segments.
+
+        **Arguments:**
+        - ``z``: (m·n + 2,) the unknowns (x_0, T, x_1, ..., x_{m-1}, λ), λ in z units.
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+
+        **Returns:** the monodromy matrix, shape (n, n).
+        """
         return self.monodromy_from_jacobian(jax.jacfwd(self.residual)(z, params))
 
     def segment_growth(self, jac):
-        """max_i ‖J_i‖_F, the conditioning of the worst segment (re-partition above 1e3)."""
+        """max_i ‖J_i‖_F, the conditioning of the worst segment (re-partition above 1e3).
+
+        **Arguments:**
+        - ``jac``: ∂G/∂z, shape (m·n + 1, m·n + 2).
+
+        **Returns:** the largest Frobenius norm, a scalar.
+        """
         return jnp.max(jnp.linalg.norm(self.segment_jacobians(jac), axis=(1, 2)))
 
     def trajectory(self, z, params, n_samples: int = 128):
-        """The orbit at ``n_samples`` equally spaced times over one period, (n_samples, n): each
-        sample integrated from the start of its segment (never across the whole period)."""
+        """The orbit at equally spaced times over one period.
+
+        Each sample is integrated from the start of its segment, never across the whole period.
+
+        **Arguments:**
+        - ``z``: (m·n + 2,) the unknowns (x_0, T, x_1, ..., x_{m-1}, λ), λ in z units.
+        - ``params``: the field's parameters (a pytree); the continuation parameter is taken from ``z``.
+        - ``n_samples``: the number of samples.
+
+        **Returns:** the states, shape (n_samples, n).
+        """
         return orbit_states(self, z, params, jnp.arange(n_samples) / n_samples)
 
 
@@ -288,13 +411,25 @@ def segment_growth(problem, jac):
 def multiple_shooting_problem(
     single: PeriodicOrbitProblem, fractions, steps_per_segment: int | None = None, newton_solve: str = "dense"
 ):
-    """The multiple-shooting twin of a single-shooting problem (same field, parameter, phase
-    condition, integrator kind), with the segments ``fractions`` (m,) and ``newton_solve``.
+    """The multiple-shooting twin of a single-shooting problem: same field, parameter, phase
+    index and integrator kind.
 
     A :class:`FixedStepRK` integrator keeps at least its step size on the longest segment:
-    ``n_steps · max Δ_i`` steps per segment rounded up to a power of two, at least 8
-    (``steps_per_segment`` overrides): the step count is static, so a new partition with the
-    same m and a similar longest segment is the same program."""
+    ``n_steps · max Δ_i`` steps per segment rounded up to a power of two, at least 8. The step
+    count is static, so a new partition with the same m and a similar longest segment is the
+    same program.
+
+    **Arguments:**
+    - ``single``: the :class:`~wingrock_jax.shooting.PeriodicOrbitProblem`.
+    - ``fractions``: (m,) positive segment lengths in rescaled time, summing to 1 (m ≥ 2).
+    - ``steps_per_segment``: a :class:`FixedStepRK`'s steps per segment, overriding the rule
+      above; ``None`` for the rule.
+    - ``newton_solve``: ``"dense"`` (LU) or ``"block"`` (:func:`block_bordered_solve`).
+
+    **Returns:** a :class:`MultipleShootingProblem`.
+
+    **Raises:** ``ValueError`` for ``newton_solve`` or ``fractions`` out of range.
+    """
     fractions = np.asarray(fractions, dtype=float)
     integrator = single.integrator
     if isinstance(integrator, FixedStepRK):
