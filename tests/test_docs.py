@@ -113,7 +113,6 @@ DOCSTRING_FORM_PENDING = {
     "cycle_branches",
     "field_switching",
     "field_sweep",
-    "branch",
     "sensitivity",
     "fold_curve",
     "wingrock.models",

@@ -15,15 +15,24 @@ from .outputs import atomic_file, write_bytes, write_text
 class SpecialPoint:
     """A bifurcation on a branch.
 
-    ``kind``: "fold", "period_doubling", "torus", "branch_point" or "hopf"; ``index``: the
-    point of the branch just before it; ``lam``: parameter value (branch units); ``period``;
-    ``x0``: phase point (n,); ``peaks``: peak |x_i| over the orbit (n,); ``status``: the label
-    of a :class:`~wingrock_jax.results.Status`: "converged" (located: its test function's zero
-    on the branch), "guess" (bracket only) or "inaccurate" (located, but the integration error
-    or |μ_trivial − 1| at its bracket is above tolerance); ``residual``: |test function| at the
-    located point (for a fold t_λ, the λ-component of the unit tangent), or the max-norm
-    residual of the augmented system when located from a point; ``z``: the located unknowns
-    (n + 2,).
+    Saved with its branch (:meth:`Branch.save`) as the dict of :meth:`to_dict`.
+
+    **Attributes:**
+    - ``kind``: ``"fold"``, ``"period_doubling"``, ``"torus"``, ``"branch_point"`` or ``"hopf"``.
+    - ``index``: the point of the branch just before it.
+    - ``lam``: the parameter value, in branch units.
+    - ``period``: the period, in the field's time unit (s for the wing-rock models).
+    - ``x0``: (n,) the phase point.
+    - ``peaks``: (n,) peak |x_i| over the orbit.
+    - ``status``: the label of a :class:`~wingrock_jax.results.Status`: ``"converged"``
+      (located: its test function's zero on the branch), ``"guess"`` (bracket only) or
+      ``"inaccurate"`` (located, but the integration error or |μ_trivial − 1| at its bracket is
+      above tolerance).
+    - ``residual``: |test function| at the located point (for a fold t_λ, the λ-component of
+      the unit tangent), or the max-norm residual of the augmented system when located from a
+      point; NaN where not located.
+    - ``z``: (n + 2,) the located unknowns (x0, T, λ), or ``None``.
+    - ``extra``: a JSON-ready dict of further facts (e.g. the integration error at its bracket).
     """
 
     kind: str
@@ -38,6 +47,10 @@ class SpecialPoint:
     extra: dict = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """The point as JSON-ready values.
+
+        **Returns:** a dict of the attributes, arrays as lists of floats.
+        """
         return {
             "kind": self.kind,
             "index": int(self.index),
@@ -53,6 +66,13 @@ class SpecialPoint:
 
     @classmethod
     def from_dict(cls, d: dict) -> "SpecialPoint":
+        """The point back from :meth:`to_dict`'s dict.
+
+        **Arguments:**
+        - ``d``: the dict; ``residual``, ``z`` and ``extra`` may be missing.
+
+        **Returns:** a :class:`SpecialPoint`.
+        """
         return cls(
             kind=d["kind"],
             index=d["index"],
@@ -71,13 +91,25 @@ class SpecialPoint:
 class Branch:
     """A branch of periodic orbits (N accepted points, n states).
 
-    ``lam`` (N,) parameter values in branch units (the problem's λ divided by its scale);
-    ``period`` (N,) [s]; ``x0`` (N, n) phase points; ``peaks`` (N, n) peak |x_i|;
-    ``multipliers`` (N, n) complex Floquet multipliers, trivial first; ``stable`` (N,) bool;
-    ``special_points``; ``termination`` (why the branch ended); ``metadata`` (model, params, ...);
-    ``problem`` and ``params``: the problem (with its λ in branch units times its scale) and the
-    parameter pytree the branch was computed with, for the code that works on it further (orbits,
-    sensitivities, switching); not saved: a loaded branch has None (:meth:`computed_with`).
+    ``len(branch)`` is N; ``frequency`` (N,) is 2π/T, ``trivial_multiplier_error`` (N,)
+    |μ_trivial − 1|, ``folds`` its special points of kind ``"fold"``. Saved with :meth:`save`,
+    read back with :meth:`load`.
+
+    **Attributes:**
+    - ``lam``: (N,) parameter values in branch units (the problem's λ divided by its scale).
+    - ``period``: (N,) periods, in the field's time unit (s for the wing-rock models).
+    - ``x0``: (N, n) phase points.
+    - ``peaks``: (N, n) peak |x_i| over each orbit.
+    - ``multipliers``: (N, n) complex Floquet multipliers, the trivial one first.
+    - ``stable``: (N,) bool, the orbit is stable (its nontrivial multipliers inside the unit circle).
+    - ``tangent_lam``: (N,) the λ-component of the unit tangent (its sign changes at folds).
+    - ``special_points``: the located :class:`SpecialPoint` s, in branch order.
+    - ``termination``: why the branch ended (a :class:`~wingrock_jax.results.Status` message).
+    - ``state_names``: (n,) the names of the states.
+    - ``metadata``: a JSON-ready dict (model, parameters, the Hopf point, ...).
+    - ``problem``, ``params``: the problem (with its λ in branch units times its scale) and the
+      parameter pytree the branch was computed with, for the code that works on it further
+      (orbits, sensitivities, switching); not saved: a loaded branch has ``None``.
     """
 
     lam: np.ndarray
@@ -95,8 +127,13 @@ class Branch:
     params: object = dataclasses.field(default=None, repr=False, compare=False)
 
     def computed_with(self) -> tuple:
-        """``(problem, params)`` of the branch; ``ValueError`` for a branch that carries none (one
-        loaded from files: pass the problem and parameters explicitly)."""
+        """The problem and parameters the branch was computed with.
+
+        **Returns:** ``(problem, params)``.
+
+        **Raises:** ``ValueError`` for a branch that carries none (one loaded from files: pass
+        the problem and parameters explicitly).
+        """
         if self.problem is None or self.params is None:
             raise ValueError("branch carries no problem and params (a branch loaded from files): pass them explicitly")
         return self.problem, self.params
@@ -115,16 +152,28 @@ class Branch:
         return np.abs(self.multipliers[:, 0] - 1.0)
 
     def points_of(self, kind: str) -> list[SpecialPoint]:
+        """The special points of one kind.
+
+        **Arguments:**
+        - ``kind``: ``"fold"``, ``"period_doubling"``, ``"torus"``, ``"branch_point"`` or
+          ``"hopf"``.
+
+        **Returns:** a list of :class:`SpecialPoint`, in branch order.
+        """
         return [sp for sp in self.special_points if sp.kind == kind]
 
     @property
     def folds(self) -> list[SpecialPoint]:
+        """The folds of cycles, in branch order."""
         return self.points_of("fold")
 
     def attractor_ends(self) -> list[tuple[float, SpecialPoint | None]]:
-        """Where a stable state ends as λ moves, so that a slow sweep jumps: ``(λ, fold)`` for each
-        fold between a stable and an unstable part of the branch, then ``(λ_H, None)`` for a
-        subcritical Hopf point (from ``metadata["hopf"]``: its ``lam`` and ``criticality``)."""
+        """Where a stable state ends as λ moves, so that a slow sweep jumps.
+
+        **Returns:** a list of ``(λ, fold)`` for each fold between a stable and an unstable part
+        of the branch, then ``(λ_H, None)`` for a subcritical Hopf point (from
+        ``metadata["hopf"]``: its ``lam`` and ``criticality``); λ in branch units.
+        """
         last = len(self.stable) - 1
         ends = [(sp.lam, sp) for sp in self.folds if self.stable[sp.index] != self.stable[min(sp.index + 1, last)]]
         hopf = self.metadata.get("hopf")
@@ -133,8 +182,14 @@ class Branch:
         return ends
 
     def save(self, path) -> None:
-        """Write ``path`` (.npz arrays) and ``path`` with suffix .json (metadata, special points),
-        each atomically (:mod:`wingrock_jax.outputs`)."""
+        """Write the branch to two files, each atomically (:mod:`wingrock_jax.outputs`).
+
+        ``problem`` and ``params`` are not saved.
+
+        **Arguments:**
+        - ``path``: the path; the arrays go to it with suffix ``.npz``, the metadata and special
+          points to it with suffix ``.json``.
+        """
         path = Path(path)
         buffer = io.BytesIO()
         np.savez(
@@ -158,6 +213,13 @@ class Branch:
 
     @classmethod
     def load(cls, path) -> "Branch":
+        """A branch written by :meth:`save`.
+
+        **Arguments:**
+        - ``path``: the path given to :meth:`save` (its ``.npz`` and ``.json`` are read).
+
+        **Returns:** the :class:`Branch`, with ``problem`` and ``params`` ``None``.
+        """
         path = Path(path)
         arrays = np.load(path.with_suffix(".npz"))
         meta = json.loads(path.with_suffix(".json").read_text())
@@ -170,8 +232,16 @@ class Branch:
         )
 
     def to_csv(self, path, lam_name: str = "lam") -> None:
-        """One row per point: parameter, period, phase point, peaks, |multipliers|, stability
-        (written atomically: :func:`wingrock_jax.outputs.atomic_file`)."""
+        """Write one CSV row per point: parameter, period, phase point, peaks, |multipliers|, stability.
+
+        Written atomically (:func:`wingrock_jax.outputs.atomic_file`). The columns: ``lam_name``,
+        ``period``, ``NAME_0`` and ``peak_NAME`` for each state, ``floquet_abs_i`` for each
+        multiplier, ``stable`` (0 or 1).
+
+        **Arguments:**
+        - ``path``: the CSV file.
+        - ``lam_name``: the header of the parameter column.
+        """
         n = self.x0.shape[1]
         header = (
             [lam_name, "period"]
