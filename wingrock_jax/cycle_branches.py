@@ -100,16 +100,19 @@ def _stage(problem, params, z0, direction, options, stop, weights):
 
 @dataclasses.dataclass
 class CycleBranch:
-    """A branch from :func:`continue_cycles`.
+    """A branch from :func:`continue_cycles`: the joined branch and the stages it was computed in.
 
-    ``branch``: the :class:`~wingrock_jax.branch.Branch` (all stages joined; ``metadata``:
-    ``"shooting"`` (one record per stage: ``method`` "single" or "multiple", ``segments``,
-    ``first_point``/``last_point`` on the joined branch (None if its start failed),
-    ``max_growth`` (the largest conditioning met), ``ended`` (why the stage stopped)),
-    ``"parent"`` and ``"origin"`` for a switched branch); ``problem``: the
-    single-shooting problem it belongs to (for a period-doubled branch, the doubled one);
-    ``stages``: the problem of each stage; ``stage_of``: (N,) stage index of each point;
-    ``z``/``tangent``: (N, ·) each point's unknowns and tangent in its stage's layout.
+    **Attributes:**
+    - ``branch``: the :class:`~wingrock_jax.branch.Branch`, all stages joined. Its ``metadata``
+      holds ``"shooting"``: one record per stage (``method`` ``"single"`` or ``"multiple"``,
+      ``segments``, ``first_point``/``last_point`` on the joined branch (``None`` if its start
+      failed), ``max_growth`` (the largest conditioning met), ``ended`` (why the stage
+      stopped)); and ``"parent"`` and ``"origin"`` for a switched branch.
+    - ``problem``: the single-shooting problem it belongs to (for a period-doubled branch, the
+      doubled one).
+    - ``stages``: the problem of each stage.
+    - ``stage_of``: (N,) the stage index of each point.
+    - ``z``, ``tangent``: N arrays, each point's unknowns and tangent in its stage's layout.
     """
 
     branch: Branch
@@ -140,9 +143,13 @@ def continue_cycles(
     """Continue cycles from ``z0`` (a point of ``start_problem``, default ``problem``).
 
     **Arguments:**
-    - ``problem``: the single-shooting problem; ``params``; ``z0`` and ``direction`` as
+    - ``problem``: the single-shooting problem.
+    - ``params``: the field's parameters (a pytree).
+    - ``z0``, ``direction``: the first point and the direction of the first step, as
       :func:`~wingrock_jax.continuation.continuation` takes them, in ``start_problem``'s layout;
     - ``options``: continuation settings; ``max_points`` applies to each stage;
+    - ``start_problem``: the problem ``z0`` belongs to (a multiple-shooting or period-doubled
+      one); ``None`` for ``problem``;
     - ``amplitude_index``: >= 0 for a branch from a Hopf point (the component its start pins):
       its first stage stops where the orbit shrinks back to that point; -1: never;
     - ``max_growth``: the conditioning bound of a stage (default 1e3); ``max_period``: a stop;
@@ -157,9 +164,13 @@ def continue_cycles(
     - ``max_stages``: at most this many stages;
     - ``weighted``: measure the steps in the weighted norm of
       :func:`~wingrock_jax.periodic.cycle_weights` (``options`` in its units, as
-      :func:`~wingrock_jax.field_sweep.cycle_options`), else in the Euclidean norm of z.
+      :func:`~wingrock_jax.field_sweep.cycle_options`), else in the Euclidean norm of z;
+    - ``metadata``: entries added to the branch's ``metadata``.
 
     **Returns:** a :class:`CycleBranch`.
+
+    **Raises:** ``ValueError`` for a ``shooting`` not among the three, ``max_growth`` ≤ 1, or
+    ``refine`` not an integer in [0, 6].
     """
     if shooting not in ("auto", "single", "multiple"):
         raise ValueError(f"shooting must be 'auto', 'single' or 'multiple', got {shooting!r}")
@@ -357,10 +368,23 @@ def switch_branches(
 
     Each child's ``branch.metadata`` holds ``"parent"`` (its parent's index in the returned
     list) and ``"origin"`` (``{"type", "param", "period", "index"}`` of the special point it
-    left, ``index`` the point on the parent's branch). A child starts at the special point
-    one step of ``options.ds`` away from it (:func:`switch_start`); ``kwargs`` go to
-    :func:`continue_cycles` (``max_growth``, ``max_period``, ``shooting``). Only special points
-    located ("converged") are switched at.
+    left, ``index`` the point on the parent's branch). A child starts one step of
+    ``options.ds`` away from the special point (:func:`switch_start`). Only special points
+    located (``"converged"``) are switched at.
+
+    **Arguments:**
+    - ``root``: the :class:`CycleBranch` to switch from.
+    - ``params``: the field's parameters (a pytree), as ``root`` was computed with.
+    - ``options``: the continuation settings of every child.
+    - ``depth``: how many levels of children, ≥ 0.
+    - ``kinds``: the special points switched at, among ``"branch_point"`` and
+      ``"period_doubling"``.
+    - ``kwargs``: passed to :func:`continue_cycles` (``max_growth``, ``max_period``,
+      ``shooting``).
+
+    **Returns:** a list of :class:`CycleBranch`, ``root`` first, then the children breadth first.
+
+    **Raises:** ``ValueError`` for a negative ``depth`` or an unknown kind in ``kinds``.
     """
     if depth < 0:
         raise ValueError(f"depth must be >= 0, got {depth}")
