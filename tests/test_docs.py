@@ -110,8 +110,6 @@ DOCSTRING_FORM_PENDING = {
     "branch_points",
     "wingrock.branch_program",
     # not yet reached
-    "cycle_branches",
-    "field_switching",
     "field_sweep",
     "sensitivity",
     "fold_curve",

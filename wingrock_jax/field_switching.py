@@ -58,11 +58,32 @@ def switched_cycles(
     max_period: float = math.inf,
     **kwargs,
 ) -> list[list[CycleBranch]]:
-    """Per Hopf point of ``result`` (in its order), the list of branches: the cycles from that
-    Hopf point first, then the switched ones (``branch.metadata["parent"]``: index in the same
-    list; ``"origin"``: the special point left), switching at the special points of ``kinds``. An empty list where no small cycle converged.
-    ``kwargs`` go to :func:`~wingrock_jax.cycle_branches.continue_cycles` (``max_growth``,
-    ``shooting``)."""
+    """The cycles of one sweep member continued again in stages, and the branches switched from them.
+
+    For each Hopf point of ``result``, its cycles restart from the first corrected cycle with
+    :func:`~wingrock_jax.cycle_branches.continue_cycles` (moved onto the component phase
+    condition's section first), then :func:`~wingrock_jax.cycle_branches.switch_branches`
+    follows the branches leaving them. One member at a time, outside the batch.
+
+    **Arguments:**
+    - ``pipeline``: the :func:`~wingrock_jax.field_sweep.field_pipeline` that computed
+      ``result``.
+    - ``result``: one member's :class:`~wingrock_jax.field_sweep.FieldResult`.
+    - ``depth``: how many levels of switched branches, ≥ 0.
+    - ``kinds``: the special points switched at, among ``"branch_point"`` and
+      ``"period_doubling"``.
+    - ``max_period``: a stop, in the field's time unit.
+    - ``kwargs``: passed to :func:`~wingrock_jax.cycle_branches.continue_cycles`
+      (``max_growth``, ``shooting``).
+
+    **Returns:** per Hopf point of ``result`` (in its order), a list of
+    :class:`~wingrock_jax.cycle_branches.CycleBranch`: the cycles from that Hopf point first,
+    then the switched ones (``branch.metadata["parent"]``: index in the same list;
+    ``"origin"``: the special point left); an empty list where no small cycle converged.
+
+    **Raises:** ``ValueError`` for a negative ``depth``, or a cycle that never crosses the
+    section x_k = 0.
+    """
     if depth < 0:
         raise ValueError(f"depth must be >= 0, got {depth}")
     out = []
