@@ -129,20 +129,35 @@ def field_pipeline(
 ) -> FieldPipeline:
     """The configuration of the generic program for ``vector_field(x, p)``, p a dict of scalars.
 
-    **Arguments:** ``n`` state dimension; ``parameter`` the continued key of p; [``lam_min``,
-    ``lam_max``] its range; ``phase`` the phase condition of the cycles
-    (:mod:`wingrock_jax.shooting`): ``"integral"`` (default; AUTO-07p's, against the last
-    orbit) or ``"component"`` (x_k(0) = x_H,k, k = ``phase_index``);
-    the small starting cycle pins component k + 1 mod n at amplitude 1e-3; ``integrator``
-    (default :class:`~wingrock_jax.integrators.FixedStepRK` with ``DEFAULT_STEPS`` steps); ``eq_options``/``options``
-    continuation settings of equilibria and cycles (defaults :func:`equilibrium_options` with
-    :func:`range_settings`, and :func:`cycle_options`: pass
-    ``options=cycle_options(lam_min, lam_max, max_points=..., ds=..., ds_min=..., ds_max=...,
-    newton_tol=...)`` to set the cycles' steps; their floats are runtime values, so new ones reuse
-    the compiled program, while a new ``max_points`` compiles it again); ``max_hopf``/``max_folds`` slots per equilibrium / cycle branch, and
-    ``max_special`` more on a cycle branch for its special points of any kind (folds first,
-    then period doublings, then torus points, located inside the program; more are located
-    afterwards, one by one).
+    One compiled program per pipeline, whatever the float settings of its options: new step
+    sizes, range or tolerances reuse it, while a new ``max_points`` or slot count compiles it
+    again. Run it with :func:`field_sweep`.
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, p) -> dx/dt``, x of shape (n,), p a dict of scalars.
+    - ``n``: state dimension, ≥ 2.
+    - ``parameter``: the continued key of p.
+    - ``lam_min``, ``lam_max``: its range, in the units of p, ``lam_min < lam_max``.
+    - ``phase``: the phase condition of the cycles (:mod:`wingrock_jax.shooting`):
+      ``"integral"`` (AUTO-07p's, against the last orbit) or ``"component"`` (x_k(0) = x_H,k,
+      k = ``phase_index``).
+    - ``phase_index``: k; the small starting cycle pins component k + 1 mod n at amplitude 1e-3.
+    - ``integrator``: the cycles' integrator; ``None`` for
+      :class:`~wingrock_jax.integrators.FixedStepRK` with ``DEFAULT_STEPS`` steps.
+    - ``eq_options``: continuation settings of the equilibria; ``None`` for
+      :func:`equilibrium_options` with :func:`range_settings`.
+    - ``options``: continuation settings of the cycles; ``None`` for :func:`cycle_options`
+      (pass ``cycle_options(lam_min, lam_max, max_points=..., ds=..., ds_min=..., ds_max=...,
+      newton_tol=...)`` to set the cycles' steps).
+    - ``max_hopf``: Hopf slots on the equilibrium branch.
+    - ``max_folds``: fold slots per equilibrium and cycle branch.
+    - ``max_special``: more slots on a cycle branch for its special points of any kind (folds
+      first, then period doublings, then torus points, located inside the program; more are
+      located afterwards, one by one).
+
+    **Returns:** a ``FieldPipeline``, the configuration :func:`field_sweep` runs.
+
+    **Raises:** ``ValueError`` unless ``lam_min < lam_max`` and ``n ≥ 2``.
     """
     if not float(lam_min) < float(lam_max):
         raise ValueError(f"the range of {parameter} must have lam_min < lam_max, got [{lam_min}, {lam_max}]")
@@ -204,13 +219,16 @@ def _batch(pipeline: FieldPipeline, params: dict, x0, max_period):
 class FieldResult:
     """One member of :func:`field_sweep`.
 
-    ``params``: its parameter dict (floats); ``equilibrium``: ``{"count", "termination",
-    "folds": [{"param", "x", "status"}]}``; ``hopf``: the located Hopf points
-    (:class:`~wingrock_jax.hopf.HopfPoint` of concrete arrays), in the order met with λ
-    increasing; ``hopf_unlocated``: Hopf brackets beyond the slots or not located;
-    ``branches``: one :class:`~wingrock_jax.branch.Branch` of cycles per entry of ``hopf``
-    (None where no small cycle converged next to it; λ in the units of ``params``; ``x0`` and
-    ``peaks`` relative to that Hopf equilibrium, ``metadata["hopf_equilibrium"]``).
+    **Attributes:**
+    - ``params``: its parameter dict (floats).
+    - ``equilibrium``: ``{"count", "termination", "folds": [{"param", "x", "status"}]}`` of its
+      equilibrium branch.
+    - ``hopf``: the located Hopf points (:class:`~wingrock_jax.hopf.HopfPoint` of concrete
+      arrays), in the order met with λ increasing.
+    - ``hopf_unlocated``: the number of Hopf brackets beyond the slots or not located.
+    - ``branches``: one :class:`~wingrock_jax.branch.Branch` of cycles per entry of ``hopf``
+      (``None`` where no small cycle converged next to it); λ in the units of ``params``; ``x0``
+      and ``peaks`` relative to that Hopf equilibrium, ``metadata["hopf_equilibrium"]``.
     """
 
     params: dict
@@ -265,18 +283,24 @@ def field_sweep(
 ) -> list[FieldResult]:
     """Run :func:`member` for every parameter dict of ``params_batch`` as one vmapped program.
 
-    **Arguments:** ``pipeline`` (:func:`field_pipeline`); ``params_batch``: a list of dicts with
-    the same keys, float values (the continued parameter's value is ignored: it runs over the
-    range); ``x0`` (n,) the guess of the equilibrium at the start of the range, shared;
-    ``max_period``: stop a cycle branch once its period passes this (time units of the field; a
-    runtime value: changing it does not recompile); ``refine``: how many times the batch may be
-    run again with the cycles' integrator at twice the resolution
-    (:func:`~wingrock_jax.shooting.refined`) while a branch lost accuracy (it ended "accuracy
-    lost" or has an "inaccurate" special point); each rung compiles its program once, only
-    when it is needed. ``metadata["refinements"]`` of every branch says how many were used; a
-    branch that still ends "accuracy lost" at the last rung says so in its termination.
+    ``metadata["refinements"]`` of every branch says how many doublings of the resolution were
+    used; a branch that still ends "accuracy lost" at the last rung says so in its termination.
+
+    **Arguments:**
+    - ``pipeline``: the configuration, from :func:`field_pipeline`.
+    - ``params_batch``: a list of dicts with the same keys, float values (the continued
+      parameter's value is ignored: it runs over the range).
+    - ``x0``: (n,) the guess of the equilibrium at the start of the range, shared.
+    - ``max_period``: stop a cycle branch once its period passes this, in the field's time unit
+      (a runtime value: changing it does not recompile).
+    - ``refine``: how many times, in [0, 4], the batch may be run again with the cycles'
+      integrator at twice the resolution (:func:`~wingrock_jax.shooting.refined`) while a
+      branch lost accuracy (it ended "accuracy lost" or has an "inaccurate" special point);
+      each rung compiles its program once, only when it is needed.
 
     **Returns:** a list of :class:`FieldResult`, one per parameter set, in order.
+
+    **Raises:** ``ValueError`` unless ``refine`` is an integer in [0, 4].
     """
     if not (isinstance(refine, int) and 0 <= refine <= 4):
         raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")
