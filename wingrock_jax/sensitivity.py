@@ -64,12 +64,21 @@ def fold_point(problem: PeriodicOrbitProblem, params, z_guess, *, max_move: floa
 
 
 def orbit_peak(problem: PeriodicOrbitProblem, z, params, index: int, n_samples: int = 64):
-    """Exact peak |x_index| over the periodic orbit z (units of the state), differentiable.
+    """Exact peak |x_index| over the periodic orbit z, differentiable.
 
     The sampled maximum is refined by Newton on dx_index/dt = 0 (an extremum of x_index); the
     refined time s* is held constant under differentiation, which is exact because
     dx_index/ds vanishes at s* (envelope theorem). Where the phase condition pins the rate of
     x_index to zero at s = 0, s* = 0.
+
+    **Arguments:**
+    - ``problem``: the :class:`~wingrock_jax.shooting.PeriodicOrbitProblem`.
+    - ``z``: (n + 2,) the orbit (x0, T, λ).
+    - ``params``: the field's parameters (a pytree); any float leaf may be differentiated.
+    - ``index``: the state component k.
+    - ``n_samples``: the samples over one period whose largest starts Newton.
+
+    **Returns:** the peak |x_k|, a scalar in state units.
     """
     x0, period, lam = problem.split(z)
     p_at = problem.params_at(params, lam)
@@ -95,8 +104,19 @@ def orbit_peak(problem: PeriodicOrbitProblem, z, params, index: int, n_samples: 
 
 
 def fold_values(problem: PeriodicOrbitProblem, params, z_guess, amplitude_index: int) -> dict:
-    """λ (problem units), period and the exact peak |x_k| over the cycle (state units) of the
-    fold near ``z_guess``, for any problem; differentiable in ``params`` (any leaf)."""
+    """λ, period and the exact peak |x_k| of the fold of cycles near ``z_guess``, for any problem.
+
+    Differentiable in ``params`` (any leaf), through :func:`fold_point` and :func:`orbit_peak`.
+
+    **Arguments:**
+    - ``problem``: the :class:`~wingrock_jax.shooting.PeriodicOrbitProblem`.
+    - ``params``: the field's parameters (a pytree).
+    - ``z_guess``: (n + 2,) the guess (x0, T, λ), e.g. ``SpecialPoint.z`` of a located fold.
+    - ``amplitude_index``: the state component k of the amplitude.
+
+    **Returns:** ``{"lam", "period", "amplitude"}``: λ in the problem's units, the period in the
+    field's time unit, the amplitude in state units (NaN where the fold was not located).
+    """
     z = fold_point(problem, params, z_guess)
     n = problem.n
     return {"lam": z[n + 1], "period": z[n], "amplitude": orbit_peak(problem, z, params, amplitude_index)}
@@ -126,14 +146,24 @@ def fold_sensitivity(
 ) -> dict:
     """Values and exact derivatives of any problem's located fold (:func:`fold_values`).
 
-    **Arguments:** ``fold`` a converged fold :class:`SpecialPoint`; ``problem`` its shooting
-    problem; ``params`` (any pytree); ``leaves`` names of scalar (or array) leaves;
-    ``amplitude_index`` the component k of the amplitude (default: the fold's largest component
-    of x0); ``quantities``: ``(problem, params, z_guess, k) -> {name: value}`` of the fold, a
-    module-level function (it keys the compiled program), :func:`fold_values` by default.
+    One compiled program per problem, leaves and ``quantities``, from forward-mode derivatives
+    through the implicit function theorem at the fold.
+
+    **Arguments:**
+    - ``fold``: a converged fold :class:`~wingrock_jax.branch.SpecialPoint` (with its ``z``).
+    - ``problem``: its shooting problem.
+    - ``params``: the field's parameters (any pytree).
+    - ``leaves``: names of the scalar (or array) leaves to differentiate by.
+    - ``amplitude_index``: the state component k of the amplitude; ``None`` for the fold's
+      largest component of x0.
+    - ``quantities``: ``(problem, params, z_guess, k) -> {name: value}`` of the fold, a
+      module-level function (it keys the compiled program), :func:`fold_values` by default.
 
     **Returns:** ``{"value": {"lam", "period", "amplitude"}, "jacobian": {quantity: {leaf:
-    derivative}}}`` (the keys of ``quantities``) in the problem's units per unit parameter.
+    derivative}}}`` (the keys of ``quantities``) as Python floats and lists, in the problem's
+    units per unit parameter.
+
+    **Raises:** ``ValueError`` unless ``fold`` is converged and carries its ``z``.
     """
     if fold.z is None or fold.status != Status.CONVERGED.label:
         raise ValueError(f"fold must be a converged SpecialPoint, got status {fold.status!r}")
@@ -143,7 +173,17 @@ def fold_sensitivity(
 
 
 def hopf_point(vector_field, params, guess: HopfPoint, parameter: str) -> HopfPoint:
-    """The Hopf point near ``guess``, re-located with ``params`` traced (differentiable, IFT)."""
+    """The Hopf point near ``guess``, located again with ``params`` (differentiable, IFT).
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``params``: the field's parameters (a pytree); any float leaf may be traced.
+    - ``guess``: a located :class:`~wingrock_jax.hopf.HopfPoint`; held constant (no derivative
+      flows into it).
+    - ``parameter``: the leaf the Hopf point lies in.
+
+    **Returns:** the :class:`~wingrock_jax.hopf.HopfPoint`.
+    """
     return locate_hopf(
         vector_field,
         params,
@@ -156,7 +196,17 @@ def hopf_point(vector_field, params, guess: HopfPoint, parameter: str) -> HopfPo
 
 
 def hopf_values(vector_field, params, guess: HopfPoint, parameter: str) -> dict:
-    """λ (units of ``params``), frequency and l1 of the Hopf point near ``guess``, any field."""
+    """λ, frequency and l1 of the Hopf point near ``guess``, for any field.
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``params``: the field's parameters (a pytree).
+    - ``guess``: a located :class:`~wingrock_jax.hopf.HopfPoint`.
+    - ``parameter``: the leaf the Hopf point lies in.
+
+    **Returns:** ``{"lam", "frequency", "lyapunov"}``: λ in the units of ``params``, the
+    frequency in rad per time unit, the first Lyapunov coefficient.
+    """
     h = hopf_point(vector_field, params, guess, parameter)
     return {"lam": h.lam, "frequency": h.frequency, "lyapunov": h.lyapunov}
 
@@ -172,13 +222,20 @@ def _hopf_jacobian(vector_field, params, guess, leaves, parameter, quantities_of
 def hopf_sensitivity(
     vector_field, params, parameter: str, guess: HopfPoint, leaves: tuple[str, ...], *, quantities=hopf_values
 ) -> dict:
-    """Values and exact derivatives of any field's Hopf point (:func:`hopf_values`): ``{"value":
-    {"lam", "frequency", "lyapunov"}, "jacobian": {quantity: {leaf: derivative}}}``.
+    """Values and exact derivatives of any field's Hopf point (:func:`hopf_values`).
 
-    ``parameter``: the leaf the Hopf point lies in; ``guess``: a located
-    :class:`~wingrock_jax.hopf.HopfPoint` for these ``params``; ``leaves``: the leaves to
-    differentiate by (not ``parameter`` itself); ``quantities``: ``(vector_field, params, guess,
-    parameter) -> {name: value}``, a module-level function, :func:`hopf_values` by default."""
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``params``: the field's parameters (a pytree).
+    - ``parameter``: the leaf the Hopf point lies in.
+    - ``guess``: a located :class:`~wingrock_jax.hopf.HopfPoint` for these ``params``.
+    - ``leaves``: the leaves to differentiate by (not ``parameter`` itself).
+    - ``quantities``: ``(vector_field, params, guess, parameter) -> {name: value}``, a
+      module-level function (it keys the compiled program), :func:`hopf_values` by default.
+
+    **Returns:** ``{"value": {"lam", "frequency", "lyapunov"}, "jacobian": {quantity: {leaf:
+    derivative}}}`` as Python floats and lists, per unit parameter.
+    """
     value, jac = _hopf_jacobian(vector_field, params, guess, tuple(leaves), parameter, quantities)
     return {"value": to_python(value), "jacobian": to_python(jac)}
 
