@@ -96,15 +96,22 @@ class _CurveStop(eqx.Module):
 
 @dataclasses.dataclass
 class FoldCurve:
-    """A traced fold curve (N points) in (λ, p2).
+    """A traced fold curve (N points) in (λ, p2), from :func:`fold_curve`; ``len(curve)`` is N.
 
-    ``second``: the name of p2; ``lam``, ``p2``, ``period``, ``amplitude``: (N,) (λ in branch
-    units, the period, and the amplitude |x_k(0)| times the amplitude scale); ``x0``: (N, n)
-    phase points; ``tangent_p2``: (N,) dp2/ds; ``end``: how and where the curve ends (``{"kind":
-    "bautin" | "cusp" | "lam_bound" | "parameter_bound" | "failed", ...}``, for a Bautin point
-    also its located ``p2`` and ``lam`` (when a Hopf guess was given) and the curve's
-    extrapolated ``p2_extrapolated``); ``cusps``: located cusp points; ``termination``:
-    continuation message; ``segments``: continuation calls made.
+    **Attributes:**
+    - ``second``: the name of p2.
+    - ``lam``: (N,) λ in branch units.
+    - ``p2``: (N,) the second parameter, in the units of ``params``.
+    - ``period``: (N,) the fold cycle's period, in the field's time unit.
+    - ``amplitude``: (N,) |x_k(0)| times the amplitude scale.
+    - ``x0``: (N, n) phase points.
+    - ``tangent_p2``: (N,) dp2/ds.
+    - ``end``: how and where the curve ends: ``{"kind": "bautin" | "cusp" | "lam_bound" |
+      "parameter_bound" | "failed", ...}``, for a Bautin point also its located ``p2`` and
+      ``lam`` (when a Hopf guess was given) and the curve's extrapolated ``p2_extrapolated``.
+    - ``cusps``: the located cusp points.
+    - ``termination``: the continuation's message.
+    - ``segments``: the number of continuation calls made.
     """
 
     second: str
@@ -181,15 +188,27 @@ def bautin_point(
     """A Bautin (generalised Hopf) point of any field: the root of l1(p2) = 0 on the Hopf line.
 
     Newton on the first Lyapunov coefficient of the Hopf point (in the leaf ``parameter``)
-    re-located at every value of the leaf ``second``, with the exact derivative dl1/dp2 (autodiff
-    through the implicit-function-theorem Hopf point). ``guess``: a located Hopf point near it.
+    located again at every value of the leaf ``second``, with the exact derivative dl1/dp2
+    (autodiff through the implicit-function-theorem Hopf point). A Python loop over the jitted
+    :func:`l1_value_and_slope` rather than :func:`~wingrock_jax.roots.newton`: the l1 scan that
+    brackets the point (``wr.tune``) runs the same compiled program, so the Newton costs no
+    compilation of its own.
+
+    **Arguments:**
+    - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).
+    - ``params``: the field's parameters (a pytree).
+    - ``parameter``: the leaf the Hopf point lies in.
+    - ``second``: the leaf p2 along the Hopf line.
+    - ``p2_guess``: the first value of p2, in the units of ``params``.
+    - ``guess``: a located :class:`~wingrock_jax.hopf.HopfPoint` near the Bautin point.
+    - ``tol``: Newton stops when its step is at most ``tol · max(1, |p2|)``.
+    - ``max_iter``: the most Newton iterations.
 
     **Returns:** ``{second: p2, "lam" (the Hopf parameter, units of params), "frequency",
-    "dl1_dp2", "iterations", "converged"}``; ``SolverError`` if Newton does not converge.
+    "dl1_dp2", "iterations", "converged"}``.
 
-    A Python loop over the jitted :func:`l1_value_and_slope` rather than
-    :func:`~wingrock_jax.roots.newton`: the l1 scan that brackets the point (``wr.tune``) runs the
-    same compiled program, so the Newton costs no compilation of its own.
+    **Raises:** ``SolverError`` if Newton does not converge; ``ValueError`` if ``second`` is not
+    a leaf of ``params``.
     """
     check_param_name(params, second)
     value = float(p2_guess)
@@ -229,9 +248,17 @@ def l1_value_and_slope(vector_field, params, guess, second, value, parameter):
 
 
 def curve_options(**overrides) -> ContinuationOptions:
-    """Continuation settings for fold curves: segments of 40 points (each one call of the
-    jitted continuation), ds in the norm of z = (x0, T, λ, p2). No λ bounds: the p2 window is
-    traced (see :func:`fold_curve`), so one compiled program serves all."""
+    """Continuation settings for fold curves: segments of 40 points, ds in the norm of z = (x0, T, λ, p2).
+
+    Each segment is one call of the jitted continuation. No λ bounds: the p2 window is traced
+    (see :func:`fold_curve`), so one compiled program serves all.
+
+    **Arguments:**
+    - ``overrides``: any field of :class:`~wingrock_jax.continuation.ContinuationOptions`
+      (defaults ``ds=0.01``, ``ds_min=1e-6``, ``ds_max=0.05``, ``max_points=40``).
+
+    **Returns:** the :class:`~wingrock_jax.continuation.ContinuationOptions`.
+    """
     settings = dict(ds=0.01, ds_min=1e-6, ds_max=0.05, max_points=40)
     settings.update(overrides)
     return ContinuationOptions(**settings)
@@ -278,6 +305,9 @@ def fold_curve(
       a traced index; default ``(second,)``).
 
     **Returns:** a :class:`FoldCurve`.
+
+    **Raises:** ``ValueError`` for a ``direction`` other than ±1, a fold that is not converged,
+    a ``second`` that is not a leaf of ``params``, or an ``amplitude_stop`` ≤ 0.
     """
     if direction not in (1, -1):
         raise ValueError(f"direction must be +1 or -1, got {direction!r}")
