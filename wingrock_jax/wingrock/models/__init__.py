@@ -37,6 +37,7 @@ class ModelInfo:
             raise ValueError(f"state must be one of {', '.join(self.state_names)}, got {state!r}") from None
 
 
+# The two models by name: each a ModelInfo (vector field, state names and units, indices).
 MODELS = {
     "lateral": ModelInfo("lateral", lateral, ("beta", "phi", "p", "r"), ("rad", "rad", "rad/s", "rad/s")),
     "augmented": ModelInfo(
@@ -49,7 +50,16 @@ MODELS = {
 
 
 def get_model(name: str) -> ModelInfo:
-    """The model called ``name``, or a one-line ``ValueError`` listing the valid names."""
+    """The model called ``name``, with its field, state names and units.
+
+    **Arguments:**
+    - ``name``: ``"lateral"`` (the basic 4-state model) or ``"augmented"`` (6 states).
+
+    **Returns:** its ``ModelInfo`` (``name``, ``vector_field``, ``state_names``, ``state_units``,
+    ``roll_index``, ``beta_index``, ``phase_index``, ``dim``).
+
+    **Raises:** ``ValueError`` (one line, listing the valid names) for another name.
+    """
     return MODELS[check_model_name(name)]
 
 

@@ -51,15 +51,29 @@ def _lateral_rates(beta, phi, p, r, par: WingRockParams):
 
 
 def lateral(x: Float[Array, "4"], params: WingRockParams) -> Float[Array, "4"]:
-    """Basic model, Eq. (1). State x = (β, φ, p, r) in (rad, rad, rad/s, rad/s); returns dx/dt."""
+    """The basic wing-rock model, Eq. (1): sideslip, roll and yaw with cubic aerodynamics in β.
+
+    **Arguments:**
+    - ``x``: (4,) the state (β, φ, p, r) in (rad, rad, rad/s, rad/s).
+    - ``params``: :class:`~wingrock_jax.wingrock.models.WingRockParams` (``omega``, ``delta``,
+      ``eps`` unused).
+
+    **Returns:** dx/dt, shape (4,), in the state's units per second.
+    """
     return jnp.stack(_lateral_rates(x[0], x[1], x[2], x[3], params))
 
 
 def augmented(x: Float[Array, "6"], params: WingRockParams) -> Float[Array, "6"]:
-    """Augmented model, Eqs. (6)-(9). State (β, φ, p, r, τ1, τ2); returns dx/dt.
+    """The augmented wing-rock model, Eqs. (6)-(9): the basic model with an oscillator.
 
     The oscillator τ̈ + δτ̇ + ω²τ = −εβp parametrically excites the sideslip equation
     through the term τ1·p.
+
+    **Arguments:**
+    - ``x``: (6,) the state (β, φ, p, r, τ1, τ2) in (rad, rad, rad/s, rad/s, rad, rad/s).
+    - ``params``: :class:`~wingrock_jax.wingrock.models.WingRockParams`.
+
+    **Returns:** dx/dt, shape (6,), in the state's units per second.
     """
     beta, phi, p, r, tau1, tau2 = x
     dbeta, dphi, dp, dr = _lateral_rates(beta, phi, p, r, params)

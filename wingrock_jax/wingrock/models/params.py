@@ -27,11 +27,22 @@ def _field(default):
 class WingRockParams(eqx.Module):
     """All parameters of the basic (``lateral``) and ``augmented`` models.
 
-    Units: SI, angles in radians. ``alpha`` is the angle of attack measured from zero lift;
-    ``omega`` [rad/s], ``delta`` [1/s] and ``eps`` [1/(rad·s)] belong to the oscillator of
-    Eqs. (6)-(7) and are ignored by the basic model. The inertias are the paper's values at
-    α = 14.3 deg, held fixed. The aerodynamic polynomials in α are stored as coefficient triples
-    (c0, c1, c2) meaning c0 + c1·α + c2·α².
+    Table 2 of Ananthkrishnan & Sudhakar (1996); every field is a float64 leaf, so any of them
+    can be vmapped over and differentiated. Build it in user units with
+    :func:`wing_rock_params`. The inertias are the paper's values at α = 14.3 deg, held fixed.
+
+    **Arguments:** (SI units, angles in radians)
+    - ``alpha``: angle of attack measured from zero lift [rad].
+    - ``omega`` [rad/s], ``delta`` [1/s], ``eps`` [1/(rad·s)]: the oscillator of Eqs. (6)-(7),
+      ignored by the basic model.
+    - ``mass`` [kg], ``span`` b [m], ``area`` S [m²], ``speed`` V [m/s], ``rho`` air density
+      [kg/m³], ``gravity`` g [m/s²].
+    - ``ix``, ``iz``, ``ixz``: moments and product of inertia [kg·m²].
+    - ``y1``, ``yp``, ``yr``, ``l1``, ``lp``, ``lr``, ``n1``, ``np_``, ``nr``: the side-force,
+      rolling- and yawing-moment derivatives (in β, p, r), each a (3,) coefficient triple
+      (c0, c1, c2) meaning c0 + c1·α + c2·α² (α in rad).
+    - ``y3``, ``l3``, ``n3``: the cubic-in-β coefficients of side force, rolling and yawing
+      moment.
     """
 
     alpha: Float[Array, ""] = _field(math.radians(14.3))
@@ -69,9 +80,18 @@ def wing_rock_params(
 ) -> WingRockParams:
     """Validated parameters from user units (α in degrees).
 
-    Raises ``ValueError`` with a one-line message naming the parameter and its valid range for a
-    value that is not a real number (text such as ``"4.8"``, a complex number, an array) or not finite, α at or beyond ±20 deg (the data's validity limit), or ω,
-    δ, ε outside their physical ranges (:data:`wingrock_jax.wingrock.ranges.PARAMETER_RANGES`).
+    **Arguments:**
+    - ``alpha_deg``: angle of attack [deg], in (−20, 20) (the data's validity limit).
+    - ``omega``: oscillator frequency ω [rad/s], in [0.1, 20].
+    - ``delta``: oscillator damping δ [1/s], in [0, 10].
+    - ``eps``: coupling ε [1/(rad·s)], in [0, 100].
+
+    **Returns:** :class:`WingRockParams` with α in radians and the aircraft data of Table 2.
+
+    **Raises:** ``ValueError`` with a one-line message naming the parameter and its valid range
+    for a value that is not a real number (text such as ``"4.8"``, a complex number, an array)
+    or not finite, or is outside its range
+    (:data:`wingrock_jax.wingrock.ranges.PARAMETER_RANGES`).
     """
     return WingRockParams(
         alpha=math.radians(check_alpha_deg(as_real("alpha_deg", alpha_deg, ()), "alpha_deg")),
