@@ -67,20 +67,28 @@ def bucket_size(n: int, n_devices: int = 1) -> int:
 
 @dataclasses.dataclass
 class SweepResult:
-    """Results of :func:`sweep` for B members (NumPy arrays, leading axis B).
+    """Results of :func:`sweep` for B members (NumPy arrays, leading axis B); ``len(result)`` is B.
 
-    ``omega``, ``delta``, ``eps`` (B,) the parameter sets; ``hopf_alpha_deg``, ``hopf_frequency``
-    [rad/s], ``lyapunov`` (B,); ``outcome`` (B,) a :class:`~wingrock_jax.results.Status` code
-    (``CONVERGED``, ``HOPF_FAILED``, ``START_FAILED``); ``raw``: the
-    batched :class:`~wingrock_jax.continuation.RawBranch` (``z`` (B, cap, n + 2) with λ = α [deg],
-    ``tangent``, ``monitor``, ``count``, ``status``); ``points``: the batched
-    :class:`~wingrock_jax.bifurcations.LocatedPoints` (B, max_folds, ...), padded special-point
-    slots, the folds first in branch order (``kind`` the slot's kind code, ``index`` -1 when
-    unused, ``ok`` located and inside its bracket); ``n_fold_brackets`` (B,) folds detected (more
-    than ``max_folds`` means some were dropped);
-    ``jump_alpha_deg``, ``has_jump``, ``upper_z``, ``upper_ok``, ``upper_peaks`` [rad]: the stable
-    large cycle at the jump α. ``model`` and ``config`` (problem, options, fold slots) describe
-    the run.
+    Read it member by member with :meth:`records` (JSON-ready records in degrees and seconds) or
+    :meth:`branch` (a full :class:`~wingrock_jax.branch.Branch`). Every key of ``data`` reads as
+    an attribute too (``result.hopf_alpha_deg``); ``problem`` and ``max_folds`` are the
+    config's.
+
+    **Attributes:**
+    - ``model``: the model's name.
+    - ``config``: the run's problem, continuation options and fold slots.
+    - ``omega``, ``delta``, ``eps``: (B,) the parameter sets [rad/s, 1/s, 1/(rad·s)].
+    - ``data``: the batched outputs: ``hopf_alpha_deg``, ``hopf_frequency`` [rad/s],
+      ``lyapunov`` (B,); ``outcome`` (B,) a :class:`~wingrock_jax.results.Status` code
+      (``CONVERGED``, ``HOPF_FAILED``, ``START_FAILED``); ``raw``: the batched
+      :class:`~wingrock_jax.continuation.RawBranch` (``z`` (B, cap, n + 2) with λ = α [deg],
+      ``tangent``, ``monitor``, ``count``, ``status``); ``points``: the batched
+      :class:`~wingrock_jax.bifurcations.LocatedPoints` (B, max_folds, ...), padded
+      special-point slots, the folds first in branch order (``kind`` the slot's kind code,
+      ``index`` -1 when unused, ``ok`` located and inside its bracket); ``n_fold_brackets`` (B,)
+      folds detected (more than ``max_folds`` means some were dropped); ``jump_alpha_deg``,
+      ``has_jump``, ``upper_z``, ``upper_ok``, ``upper_peaks`` [rad]: the stable large cycle at
+      the jump α.
     """
 
     model: str
@@ -92,10 +100,12 @@ class SweepResult:
 
     @property
     def problem(self) -> PeriodicOrbitProblem:
+        """The shooting problem every member was computed with."""
         return self.config.problem
 
     @property
     def max_folds(self) -> int:
+        """The number of special-point slots per member."""
         return self.config.max_folds
 
     def __len__(self) -> int:
@@ -108,18 +118,25 @@ class SweepResult:
         raise AttributeError(name)
 
     def termination(self, i: int) -> str:
-        """Why member ``i`` ended: the start failure, or the continuation's Status message."""
+        """Why member ``i`` ended.
+
+        **Arguments:**
+        - ``i``: the member's index, in input order.
+
+        **Returns:** the start failure's or the continuation's
+        :class:`~wingrock_jax.results.Status` message.
+        """
         outcome = Status(int(self.data["outcome"][i]))
         if outcome != Status.CONVERGED:
             return outcome.message
         return Status(int(self.data["raw"].status[i])).message
 
     def record(self, i: int, simulate_jump: bool = True) -> dict:
-        """The sweep record of member ``i`` (degrees, seconds). Where the hysteresis width or
-        jump size is None, ``missing_reason`` says why (the start failure, :data:`NO_LARGE_CYCLE`,
-        :data:`NO_LOWER_FOLD`, or a large cycle next to its fold that was not found).
+        """The sweep record of member ``i``, in degrees and seconds.
 
-        ``"first_loss"``: where the small attractor first loses stability, and of which type
+        Where the hysteresis width or jump size is None, ``missing_reason`` says why (the start
+        failure, :data:`NO_LARGE_CYCLE`, :data:`NO_LOWER_FOLD`, or a large cycle next to its fold
+        that was not found). ``"first_loss"``: where the small attractor first loses stability, and of which type
         (:func:`wingrock_jax.wingrock.stability_loss.first_loss`; a torus or period-doubling α is
         interpolated between branch points, ``"located": false``, about 0.002 deg off).
         ``"jump_from"`` says where ``jump_alpha_deg`` comes from: "hopf" or "fold" when the small
@@ -128,15 +145,24 @@ class SweepResult:
         "simulation": a quasi-static simulation (:func:`wingrock_jax.wingrock.orbit.quasi_static_jumps`,
         final steps of ``JUMP_STEP_DEG``, ``"jump_resolution_deg"``) gives the jump α, the large
         cycle's peak roll, the jump size and the hysteresis width; with ``simulate_jump=False``
-        the fold instead, "fold_upper_bound"."""
+        the fold instead, "fold_upper_bound".
+
+        **Arguments:**
+        - ``i``: the member's index, in input order.
+        - ``simulate_jump``: simulate the jump where the small attractor is lost before its fold;
+          ``False`` keeps the fold as an upper bound.
+
+        **Returns:** the record, a JSON-ready dict (the fields: docs, "Outputs, field by field").
+        """
         return self._records([i], simulate_jump)[0]
 
     def records(self, simulate_jumps: bool = True) -> list[dict]:
         """One sweep record per member, in input order (see :meth:`record`).
 
-        **Arguments:** ``simulate_jumps``: simulate the jump of the members whose small attractor
-        is lost at a torus or period-doubling point before its fold (all such members in one
-        batched program); False keeps the fold as an upper bound (``"fold_upper_bound"``).
+        **Arguments:**
+        - ``simulate_jumps``: simulate the jump of the members whose small attractor is lost at a
+          torus or period-doubling point before its fold (all such members in one batched
+          program); ``False`` keeps the fold as an upper bound (``"fold_upper_bound"``).
 
         **Returns:** a list of dicts, one per member, in degrees and seconds (the fields:
         docs, "Outputs, field by field").
@@ -290,8 +316,14 @@ class SweepResult:
                 rec["hysteresis_width_deg"] = hysteresis_width(alpha, [f["alpha_deg"] for f in rec["folds"]])
 
     def branch(self, i: int):
-        """Member ``i``'s branch as a :class:`~wingrock_jax.branch.Branch`, its folds located
-        (the same object :func:`~wingrock_jax.wingrock.branch_program.wing_rock_branch` returns)."""
+        """Member ``i``'s branch, its folds located.
+
+        **Arguments:**
+        - ``i``: the member's index, in input order.
+
+        **Returns:** a :class:`~wingrock_jax.branch.Branch` (the same object
+        :func:`~wingrock_jax.wingrock.branch_program.wing_rock_branch` returns), λ = α [deg].
+        """
         out = jax.tree.map(lambda a: a[i], self.data)
         params = wing_rock_params(14.3, self.omega[i], self.delta[i], self.eps[i])
         record = self.record(i, simulate_jump=False)
@@ -412,7 +444,8 @@ def sweep(
     - ``alpha_min_deg``, ``alpha_max_deg``: the α window [deg] of every branch.
     - ``options``: continuation settings (default: :func:`wingrock_jax.wingrock.problem.default_options`,
       the single-branch settings, so members equal :func:`~wingrock_jax.wingrock.branch_program.wing_rock_branch`).
-    - ``max_folds``: fold slots per member (folds beyond it are counted, not located).
+    - ``n_steps``: Dopri8 steps per period of the shooting integrator.
+    - ``max_folds``: fold slots per member, ≥ 1 (folds beyond it are counted, not located).
     - ``devices``: this process's devices to run blocks on, one block per device at a time
       (default ``jax.local_devices()``; on a CPU one per core with
       :func:`wingrock_jax.use_all_cores`). With several processes (``jax.distributed.initialize``)
@@ -426,6 +459,9 @@ def sweep(
 
     **Returns:** a :class:`SweepResult` (``.records()`` gives the sweep records). For long sweeps
     :func:`sweep_chunks` gives the same members chunk by chunk.
+
+    **Raises:** ``ValueError`` (one line) for parameters that are not real, of different
+    lengths or out of their ranges, an unknown model, ``max_folds`` < 1 or ``chunk_size`` < 1.
     """
     pieces = list(
         sweep_chunks(
@@ -554,6 +590,14 @@ def grid(omega, delta=(0.2,), eps=(1.0,)):
     gives the grid back). Values are rounded to 12 significant digits
     (:func:`~wingrock_jax.validation.round_significant`), so a ``numpy.linspace`` grid gives
     records without float noise.
+
+    **Arguments:**
+    - ``omega``: ω values [rad/s] (a scalar or a sequence).
+    - ``delta``: δ values [1/s].
+    - ``eps``: ε values [1/(rad·s)].
+
+    **Returns:** ``(omega, delta, eps)``, three flat NumPy arrays of length
+    ``len(omega) · len(delta) · len(eps)``, for :func:`sweep`.
     """
     tidy = [np.array([round_significant(v) for v in np.atleast_1d(values)]) for values in (eps, delta, omega)]
     e, d, w = np.meshgrid(*tidy, indexing="ij")
