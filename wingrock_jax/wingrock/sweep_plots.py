@@ -100,17 +100,24 @@ HATCHES = ("///", "\\\\\\", "xxx", "...")
 
 
 def design_chart(records, eps: float | None = None) -> Figure:
-    """The design chart as a :class:`matplotlib.figure.Figure`.
-
-    **Arguments:** ``records``: sweep records (dicts with ``params``, ``folds``,
-    ``hysteresis_width_deg``, ``jump``, ``jump_size_deg`` and, where those are None,
-    ``missing_reason``); ``eps``: the coupling ε of the slice to draw (default: the first
-    record's).
+    """The design chart of a sweep: hysteresis width, jump size and fold curves over (ω, δ).
 
     Cells without a value are hatched, one hatch per reason, explained in the legend. Fold
     curves follow :func:`fold_families`: colour per δ, line style per family; a triangle marks a
     jump α from a quasi-static simulation (``"jump_from": "simulation"``: the small cycle is
     lost at a torus or period-doubling point before its fold).
+
+    **Arguments:**
+    - ``records``: sweep records (dicts with ``params``, ``folds``, ``hysteresis_width_deg``,
+      ``jump``, ``jump_size_deg`` and, where those are None, ``missing_reason``), as
+      :meth:`~wingrock_jax.wingrock.sweep.SweepResult.records` gives them.
+    - ``eps``: the coupling ε [1/(rad·s)] of the slice to draw; ``None`` for the first
+      record's.
+
+    **Returns:** a :class:`matplotlib.figure.Figure`.
+
+    **Raises:** ``ValueError`` for no records, or an ``eps`` that is not among the records'
+    couplings.
     """
     records = list(records)
     if not records:
