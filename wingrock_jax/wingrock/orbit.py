@@ -92,10 +92,20 @@ def simulate_cycle(
 
 
 def attracting_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init, **simulate_kw):
-    """The attracting cycle at λ (branch units): simulation, then shooting Newton at fixed λ.
+    """The attracting cycle at λ: a long simulation (:func:`simulate_cycle`), then shooting Newton at fixed λ.
 
-    Returns the corrected z = (x0, T, λ) as NumPy, or ``None`` when the simulation settles on
-    an equilibrium. ``ValueError`` if Newton does not converge from the simulated cycle.
+    **Arguments:**
+    - ``problem``: the :class:`~wingrock_jax.shooting.PeriodicOrbitProblem`.
+    - ``params``: the field's parameters (a pytree).
+    - ``lam``: λ in branch units (α [deg] for the wing-rock problem).
+    - ``x_init``: (n,) the initial state of the simulation.
+    - ``simulate_kw``: passed to :func:`simulate_cycle` (``t_settle``, ``t_window``, ``n_save``,
+      ``rtol``; times in the field's time unit).
+
+    **Returns:** the corrected z = (x0, T, λ), a NumPy (n + 2,) array, or ``None`` when the
+    simulation settles on an equilibrium.
+
+    **Raises:** ``SolverError`` if Newton does not converge from the simulated cycle.
     """
     p = problem.params_at(params, lam)
     x0, period, _ = simulate_cycle(problem.vector_field, x_init, p, problem.phase_index, **simulate_kw)
