@@ -43,13 +43,23 @@ def hopf_quantities(vector_field, params, guess: HopfPoint, parameter: str = "al
 
 
 def with_values(params, **values):
-    """A copy of ``params`` with the named leaves replaced (traceable): the way to make a
-    located point a function of chosen parameters, e.g. ``with_values(params, omega=w)``.
+    """A copy of ``params`` with the named leaves replaced (traceable).
 
-    Concrete values must be real numbers of the replaced leaf's shape (text such as ``"4.8"``, a
-    complex number or an array of another shape is refused), and for :class:`WingRockParams`
-    values of ω, δ, ε lie in their physical ranges, as the CLI checks them (one-line
-    ``ValueError`` naming the parameter); traced values pass unchecked."""
+    The way to make a located point a function of chosen parameters, e.g.
+    ``with_values(params, omega=w)``. Traced values pass unchecked.
+
+    **Arguments:**
+    - ``params``: the parameter pytree (a :class:`WingRockParams` or any other).
+    - ``values``: the new leaves by name, real numbers of the replaced leaf's shape; for
+      :class:`WingRockParams`, ω [rad/s] in [0.1, 20], δ [1/s] in [0, 10], ε [1/(rad·s)] in
+      [0, 100], as the CLI checks them.
+
+    **Returns:** a pytree like ``params``.
+
+    **Raises:** ``ValueError`` (one line, naming the parameter) for a concrete value that is not
+    a real number of the leaf's shape (text such as ``"4.8"``, a complex number, an array of
+    another shape) or out of its range.
+    """
     leaves = selected_values(params, tuple(values))
     shapes = {k: jnp.shape(leaf) for k, leaf in leaves.items()}
     check_parameter_values(values, shapes, ranges=isinstance(params, WingRockParams))
@@ -65,9 +75,18 @@ def fold_jacobian(
 ) -> dict:
     """Values and exact derivatives of a located fold's α, period and peak roll.
 
+    **Arguments:**
+    - ``fold``: a converged fold :class:`~wingrock_jax.branch.SpecialPoint`.
+    - ``problem``: its shooting problem (:func:`~wingrock_jax.wingrock.problem.wing_rock_problem`).
+    - ``params``: :class:`WingRockParams` of the branch.
+    - ``leaves``: parameter names to differentiate by (default ω, δ, ε).
+    - ``roll_index``: the state component of the roll angle φ.
+
     **Returns:** ``{"value": {"alpha_deg", "period_s", "peak_roll_deg"}, "jacobian":
     {quantity: {leaf: d quantity / d leaf}}}``, floats for scalar leaves and lists for vector
     leaves (e.g. the aircraft polynomial triples), in degrees / seconds per unit parameter.
+
+    **Raises:** ``ValueError`` unless ``fold`` is converged.
     """
     return fold_sensitivity(fold, problem, params, leaves, roll_index, quantities=fold_quantities)
 
@@ -100,6 +119,9 @@ def fold_sensitivities(
 
     **Returns:** for a fold, ``{leaf: derivative}``; for a branch, a list with one such dict per
     fold (``None`` for a fold that is only a bracket guess), in the branch's fold order.
+
+    **Raises:** ``ValueError`` for another ``quantity``, a fold without ``params``, or a branch
+    that carries no problem (one loaded from files).
     """
     if quantity not in ("alpha_deg", "period_s", "peak_roll_deg"):
         raise ValueError(f"quantity must be one of alpha_deg, period_s, peak_roll_deg, got {quantity!r}")
@@ -119,11 +141,17 @@ def fold_sensitivities(
 
 
 def hopf_jacobian(model: str = "augmented", params=None, leaves: tuple[str, ...] = OSCILLATOR, guess=None) -> dict:
-    """Values and exact derivatives of the Hopf point's α [deg], frequency and l1.
+    """Values and exact derivatives of the Hopf point's α [deg], frequency [rad/s] and l1.
 
-    ``params`` default: the nominal ω = 4.8, δ = 0.2, ε = 1. ``guess``: a located
-    :class:`HopfPoint` for these params (computed if omitted).
-    **Returns:** ``{"value": {...}, "jacobian": {quantity: {leaf: derivative}}}``.
+    **Arguments:**
+    - ``model``: ``"augmented"`` or ``"lateral"``.
+    - ``params``: :class:`WingRockParams`; ``None`` for the nominal ω = 4.8, δ = 0.2, ε = 1.
+    - ``leaves``: parameter names to differentiate by (default ω, δ, ε).
+    - ``guess``: a located :class:`~wingrock_jax.hopf.HopfPoint` for these params; ``None`` to
+      locate it (:func:`~wingrock_jax.wingrock.problem.wing_rock_hopf`).
+
+    **Returns:** ``{"value": {"alpha_deg", "frequency_rad_s", "lyapunov"}, "jacobian":
+    {quantity: {leaf: derivative}}}``, per unit parameter.
     """
     info = get_model(model)
     params = params if params is not None else wing_rock_params()
@@ -139,7 +167,17 @@ def hopf_sensitivities(
 
     For the wing-rock models the trivial state's Jacobian does not involve the oscillator's
     ω, δ, ε (the coupling is quadratic), so the Hopf α and frequency have zero derivative
-    with respect to them; l1 ("lyapunov") does not.
+    with respect to them; l1 (``"lyapunov"``) does not.
+
+    **Arguments:**
+    - ``model``: ``"augmented"`` or ``"lateral"``.
+    - ``params``: :class:`WingRockParams`; ``None`` for the nominal ω = 4.8, δ = 0.2, ε = 1.
+    - ``leaves``: parameter names to differentiate by (default ω, δ, ε).
+    - ``quantity``: ``"alpha_deg"``, ``"frequency_rad_s"`` or ``"lyapunov"``.
+
+    **Returns:** ``{leaf: derivative}``, per unit parameter.
+
+    **Raises:** ``ValueError`` for another ``quantity``.
     """
     if quantity not in ("alpha_deg", "frequency_rad_s", "lyapunov"):
         raise ValueError(f"quantity must be one of alpha_deg, frequency_rad_s, lyapunov, got {quantity!r}")
