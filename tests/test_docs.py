@@ -110,7 +110,6 @@ DOCSTRING_FORM_PENDING = {
     "branch_points",
     "wingrock.branch_program",
     # not yet reached
-    "wingrock.fold_curve",
     "wingrock.tuning",
     "wingrock.reproduce",
 }

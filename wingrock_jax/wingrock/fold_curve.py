@@ -43,20 +43,30 @@ def _in_aircraft_units(record: dict) -> dict:
 
 @dataclasses.dataclass
 class WingRockFoldCurve(FoldCurve):
-    """A :class:`~wingrock_jax.fold_curve.FoldCurve` in the aircraft's units: ``alpha_deg`` (λ),
-    ``period_s`` and ``peak_roll_deg`` (the amplitude), and ``end``/``cusps`` records with
-    those keys."""
+    """A :class:`~wingrock_jax.fold_curve.FoldCurve` in the aircraft's units.
+
+    ``alpha_deg`` (λ), ``period_s`` and ``peak_roll_deg`` (the amplitude) read its arrays under
+    the aircraft's names; its ``end`` and ``cusps`` records carry those keys, and an end on the
+    α window is ``"alpha_bound"``.
+
+    **Attributes:** those of :class:`~wingrock_jax.fold_curve.FoldCurve`: ``second``, ``lam``
+    (α [deg]), ``p2``, ``period`` [s], ``amplitude`` (peak roll [deg]), ``x0``, ``tangent_p2``,
+    ``end``, ``cusps``, ``termination``, ``segments``.
+    """
 
     @property
     def alpha_deg(self):
+        """(N,) α of the fold [deg]."""
         return self.lam
 
     @property
     def period_s(self):
+        """(N,) the fold cycle's period [s]."""
         return self.period
 
     @property
     def peak_roll_deg(self):
+        """(N,) the fold cycle's peak roll [deg]."""
         return self.amplitude
 
 
@@ -83,13 +93,31 @@ def wing_rock_fold_curve(
     amplitude_stop_deg: float = 1.0,
     max_points: int = 600,
 ) -> WingRockFoldCurve:
-    """Continue a located fold of a wing-rock branch in (α, ``second``) (:func:`fold_curve`).
+    """Continue a located fold of a wing-rock branch in (α, ``second``) (:func:`~wingrock_jax.fold_curve.fold_curve`).
 
-    ``second``: any scalar leaf of :class:`WingRockParams` (ω, δ, ε share one program);
-    ``bounds``: its window (default :data:`DEFAULT_BOUNDS`, unbounded for other leaves);
-    ``alpha_window_deg``: the α window (default (5, 20) deg, the data's range);
-    ``amplitude_stop_deg``: the peak roll [deg] below which the curve is taken to reach a Bautin
-    point, located on the Hopf line (:func:`locate_bautin`).
+    ω, δ and ε share one compiled program (:data:`CANDIDATES`). A Bautin end is located on the
+    Hopf line, with the Hopf point found again at each p2.
+
+    **Arguments:**
+    - ``fold``: a converged fold :class:`~wingrock_jax.branch.SpecialPoint` of the branch.
+    - ``params``: :class:`~wingrock_jax.wingrock.models.WingRockParams` of the branch.
+    - ``second``: any scalar leaf of ``params`` (``"omega"`` [rad/s], ``"delta"`` [1/s],
+      ``"eps"`` [1/(rad·s)], ...).
+    - ``direction``: +1 to start with ``second`` increasing, −1 decreasing.
+    - ``model``: ``"augmented"`` or ``"lateral"``.
+    - ``options``: :func:`~wingrock_jax.fold_curve.curve_options` (its ``max_points`` is the
+      segment length); ``None`` for the defaults.
+    - ``bounds``: the window of ``second``; ``None`` for :data:`DEFAULT_BOUNDS` (unbounded for
+      other leaves).
+    - ``alpha_window_deg``: the α window [deg] (default (5, 20), the data's range).
+    - ``amplitude_stop_deg``: the peak roll [deg] below which the curve is taken to reach a
+      Bautin point.
+    - ``max_points``: cap on the curve's points.
+
+    **Returns:** a :class:`WingRockFoldCurve`.
+
+    **Raises:** ``ValueError`` for an unknown model, a ``second`` that is not a leaf of
+    ``params``, a ``direction`` other than ±1 or a fold that is not converged.
     """
     info = get_model(model)
     check_param_name(params, second)
@@ -125,10 +153,25 @@ def locate_bautin(
     tol: float = 1e-12,
     max_iter: int = 30,
 ) -> dict:
-    """The Bautin point of a wing-rock model (:func:`bautin_point` in α, in the aircraft's units).
+    """The Bautin point of a wing-rock model: l1 = 0 on its Hopf line, in the aircraft's units.
+
+    :func:`~wingrock_jax.fold_curve.bautin_point` with the Hopf point in α.
+
+    **Arguments:**
+    - ``model``: ``"augmented"`` or ``"lateral"``.
+    - ``params``: :class:`~wingrock_jax.wingrock.models.WingRockParams`.
+    - ``second``: the leaf p2 along the Hopf line (``"omega"``, ``"delta"``, ``"eps"``, ...).
+    - ``p2_guess``: the first value of p2, in its units (ω [rad/s] by default).
+    - ``guess``: a located :class:`~wingrock_jax.hopf.HopfPoint` near the Bautin point;
+      ``None`` to locate it at ``p2_guess``.
+    - ``tol``: Newton stops when its step is at most ``tol · max(1, |p2|)``.
+    - ``max_iter``: the most Newton iterations.
 
     **Returns:** ``{second: p2, "alpha_deg", "frequency_rad_s", "dl1_dp2", "iterations",
-    "converged"}``; ``ValueError`` if Newton does not converge.
+    "converged"}``.
+
+    **Raises:** ``SolverError`` if Newton does not converge; ``ValueError`` for an unknown
+    model or a ``second`` that is not a leaf of ``params``.
     """
     info = get_model(model)
     check_param_name(params, second)
