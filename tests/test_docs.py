@@ -110,7 +110,6 @@ DOCSTRING_FORM_PENDING = {
     "branch_points",
     "wingrock.branch_program",
     # not yet reached
-    "wingrock.tuning",
     "wingrock.reproduce",
 }
 

@@ -93,10 +93,12 @@ def tune(
     """The detuning nearest to ``omega_start`` that suppresses the jump.
 
     **Arguments:**
-    - ``omega_start`` [rad/s], ``delta``, ``eps``: the oscillator; the jump must be present at
-      the start (else ``ValueError``).
-    - ``omega_min``, ``omega_max``: the ω range searched (default start ± 1.5 rad/s, within
-      [0.5, 20]); every ω, δ, ε must lie in its physical range (:mod:`wingrock_jax.validation`).
+    - ``omega_start`` [rad/s], ``delta`` [1/s], ``eps`` [1/(rad·s)]: the oscillator; the jump
+      must be present at the start.
+    - ``model``: ``"augmented"`` or ``"lateral"``.
+    - ``omega_min``, ``omega_max``: the ω range searched [rad/s] (default start ± 1.5 rad/s,
+      within [0.5, 20]); every ω, δ, ε must lie in its physical range
+      (:data:`~wingrock_jax.wingrock.ranges.PARAMETER_RANGES`).
     - ``n_scan``: grid points bracketing the roots of l1 before Newton.
     - ``verify_offset``: ω distance of the verification branches from the answer.
 
@@ -104,6 +106,9 @@ def tune(
     "bautin_points": [{"omega", "alpha_deg", "dl1_domega"}, ...], "verified", "iterations"
     (Newton steps on l1 = 0), "verification": {"before": {...}, "beyond": {...}}}``; the
     verification records give ω, the fold α values [deg] and the Hopf criticality.
+
+    **Raises:** ``ValueError`` (one line) for a parameter out of its range, an ``omega_start``
+    outside (``omega_min``, ``omega_max``), or a start without a jump.
     """
     omega_start = check_parameter("omega", omega_start, "omega-start")
     delta = check_parameter("delta", delta)
@@ -186,6 +191,9 @@ def minimize(
 
     **Returns:** ``{"values": {leaf: value}, "objective", "gradient": {leaf: ...},
     "iterations", "history": [objective per step], "params"}``.
+
+    **Raises:** ``ValueError`` for a leaf without bounds, or bounds that are not numbers with
+    low < high.
     """
     default = {"omega": (0.5, 10.0), "delta": (0.0, 2.0), "eps": (0.0, 3.0)}
     bounds = {k: v for k, v in {**default, **(bounds or {})}.items() if k in leaves}
@@ -231,11 +239,23 @@ def _value_and_grad(objective):
 
 
 def jump_objective(omega_target: float, weight: float, fold_guesses, problem) -> Callable:
-    """An example objective: hysteresis width α_fold,1 − α_fold,2 [deg] (the α interval over
-    which the jump can happen) plus ``weight``·(ω − ``omega_target``)², a detuning penalty.
+    """An example objective for :func:`minimize`: the hysteresis width plus a detuning penalty.
 
-    ``fold_guesses``: the two folds' ``z`` (n + 2,) from a branch (held constant; each fold is
-    re-located at the objective's parameters by :func:`~wingrock_jax.sensitivity.fold_point`).
+    The objective is |α_fold,1 − α_fold,2| [deg] (the α interval over which the jump can
+    happen) plus ``weight``·(ω − ``omega_target``)²; each fold is located again at the
+    objective's parameters by :func:`~wingrock_jax.sensitivity.fold_point`, so it is
+    differentiable in every leaf.
+
+    **Arguments:**
+    - ``omega_target``: the ω the penalty pulls towards [rad/s].
+    - ``weight``: the penalty's weight [deg/(rad/s)²].
+    - ``fold_guesses``: the two folds' ``z`` (n + 2,) from a branch, e.g.
+      ``[sp.z for sp in branch.folds]`` (held constant: no derivative flows into them).
+    - ``problem``: the branch's shooting problem
+      (:func:`~wingrock_jax.wingrock.problem.wing_rock_problem`).
+
+    **Returns:** ``objective(params) -> scalar``, params a
+    :class:`~wingrock_jax.wingrock.models.WingRockParams`.
     """
     from ..sensitivity import fold_point
 
