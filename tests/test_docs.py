@@ -100,8 +100,8 @@ def test_api_page_documents_exactly_the_exported_names(site):
         assert f'id="wingrock_jax.{module}.{name}"' in html, name  # rendered from its docstring
 
 
-# Modules whose docstrings are not yet in the form below (being rewritten elsewhere, or not yet
-# reached): not held to it. Empty this set as each lands.
+# Modules whose docstrings are being rewritten in another branch: not yet held to the form below.
+# Empty this set as each lands.
 DOCSTRING_FORM_PENDING = {
     "continuation",
     "bifurcations",
@@ -109,8 +109,6 @@ DOCSTRING_FORM_PENDING = {
     "equilibrium_branch",
     "branch_points",
     "wingrock.branch_program",
-    # not yet reached
-    "wingrock.reproduce",
 }
 
 

@@ -517,15 +517,28 @@ def print_table(record: dict, console: Console) -> None:
 
 
 def reproduce(out, fmt: str = "png", console: Console | None = None, *, chunk_size: int = DEFAULT_CHUNK) -> dict:
-    """Compute everything, write the eleven figures and ``summary.json`` into ``out``, print the
-    table and where the files are. ``chunk_size``: see :func:`compute`. Returns the summary dict.
+    """Reproduce the paper: compute everything, write the eleven figures and ``summary.json``.
 
-    Everything is checked before computing (one-line ``ValueError``): the format, the chunk
-    size, that ``out``'s parent folder exists and is writable, and that ``out`` is new, empty or
-    holds only outputs of an earlier run (:func:`is_output`). The new set is drawn into a
-    temporary folder beside ``out`` that then replaces ``out`` as a whole
-    (:func:`wingrock_jax.outputs.staged_folder`): an interrupted or failed run leaves the old
-    set whole, and no temporary folder."""
+    It prints the table of key numbers next to AUTO-07p's and where the files are. Everything
+    is checked before computing. The new set is drawn into a temporary folder beside ``out``
+    that then replaces ``out`` as a whole (:func:`wingrock_jax.outputs.staged_folder`): an
+    interrupted or failed run leaves the old set whole, and no temporary folder.
+
+    **Arguments:**
+    - ``out``: the output folder: new, empty, or holding only outputs of an earlier run
+      (:func:`is_output`), in a parent folder that exists and is writable.
+    - ``fmt``: the figures' format, ``"png"``, ``"pdf"`` or ``"svg"``.
+    - ``console``: the ``rich`` console for the progress and the table; ``None`` for one that
+      stays wide when piped.
+    - ``chunk_size``: members per compiled call of the design-chart sweep, an integer ≥ 1 (see
+      :func:`compute`).
+
+    **Returns:** the summary dict written to ``summary.json`` (with ``figures``, the file
+    names, and ``timings_s``, the stage times of this run in seconds).
+
+    **Raises:** ``ValueError`` (one line) for another format, a ``chunk_size`` < 1, or an
+    ``out`` that cannot be written or holds other files.
+    """
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     check_chunk_size(chunk_size)
