@@ -207,8 +207,9 @@ def locate_hopf(
 ) -> HopfPoint:
     """The Hopf point near a guess, with its l1 and crossing speed.
 
-    Newton on the extended Hopf system (module docstring), so the point is differentiable in
-    ``params`` by the implicit function theorem; traceable under ``jit``, ``vmap`` and ``grad``.
+    Newton on the extended system f(x, λ) = 0, A q = iω q, c·q = 1 (unknowns x, λ, ω and the
+    real and imaginary parts of q), so the point is differentiable in ``params`` by the implicit
+    function theorem; traceable under ``jit``, ``vmap`` and ``grad``.
 
     **Arguments:**
     - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).

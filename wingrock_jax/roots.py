@@ -134,7 +134,8 @@ def newton(fn: Callable, y0, args, *, tol: float = 1e-12, max_steps: int = 30, t
     """Solve ``fn(y, args) = 0`` by Newton from ``y0``; differentiable in ``args`` (IFT).
 
     Traceable under ``jit``, ``vmap`` and ``shard_map``; the root's derivative comes from the
-    implicit function theorem at the root, never through the iterations (module docstring).
+    implicit function theorem at the root, dy* = −(∂F/∂y)⁻¹ (∂F/∂args)·d args, never through
+    the iterations.
 
     **Arguments:**
     - ``fn``: ``fn(y (m,), args) -> (m,)``, smooth in y and args; it must not close over traced

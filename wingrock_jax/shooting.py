@@ -126,7 +126,7 @@ class PeriodicOrbitProblem(eqx.Module):
         return self.integrator.flow_and_samples(self.vector_field, x0, period, self.params_at(params, lam))
 
     def residual(self, z, params):
-        """The shooting residual G(z): the closing error and the phase condition φ (module docstring).
+        """The shooting residual G(z) = (x(1) − x0, φ): the closing error and the phase condition.
 
         **Arguments:**
         - ``z``: (n + 2,) the unknowns (x0, T, λ), λ in z units (``param / parameter_scale``).
