@@ -29,7 +29,6 @@ def trivial_multiplier_error(multipliers, double=False):
     return np.where(double, np.abs(nearest.mean(axis=-1) - 1.0), np.abs(mu[..., 0] - 1.0))
 
 
-
 @dataclasses.dataclass
 class SpecialPoint:
     """A bifurcation on a branch.
