@@ -475,9 +475,9 @@ def cli_result(doc: dict | None) -> dict:
     cycles = []
     for branch in doc["periodic"]:
         found = [
-            {"type": sp["type"], "param": sp["param"], "period": sp["period"], "status": sp["status"]}
+            {"type": sp["kind"], "param": sp["param"], "period": sp["period"], "status": sp["status"]}
             for sp in branch["special_points"]
-            if sp["type"] in KINDS.values() and sp["param"] is not None
+            if sp["kind"] in KINDS.values() and sp["param"] is not None
         ]
         rows = branch["points"]
         end = None

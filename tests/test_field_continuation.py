@@ -51,8 +51,8 @@ def test_fold_of_cycles_at_minus_a_squared_over_four(swept):
     for m in swept["members"]:
         a = m["params"]["a"]
         (branch,) = m["periodic"]
-        folds = [sp for sp in branch["special_points"] if sp["type"] == "fold"]
-        others = [sp for sp in branch["special_points"] if sp["type"] != "fold"]
+        folds = [sp for sp in branch["special_points"] if sp["kind"] == "fold"]
+        others = [sp for sp in branch["special_points"] if sp["kind"] != "fold"]
         assert others == []  # a planar field has no period doubling or torus
         if a < 0:
             assert folds == []
@@ -246,7 +246,7 @@ def test_step_flags_are_runtime_values(swept, tmp_path, capsys):
         (branch,) = m["periodic"]
         assert len(branch["points"]) > len(old["periodic"][0]["points"])  # smaller steps: more points
         for sp in branch["special_points"]:
-            assert sp["type"] == "fold" and sp["param"] == pytest.approx(-a * a / 4, abs=1e-8)
+            assert sp["kind"] == "fold" and sp["param"] == pytest.approx(-a * a / 4, abs=1e-8)
         assert len(branch["special_points"]) == (1 if a > 0 else 0)
 
 

@@ -223,11 +223,11 @@ def test_switch_on_the_command_line_follows_the_branch_point(tmp_path, monkeypat
     )
     root, child = json.loads(out.read_text())["periodic"]
     assert root["parent"] is None and root["from"] is None
-    assert [(p["type"], p["status"]) for p in root["special_points"]] == [("branch_point", "converged")]
+    assert [(p["kind"], p["status"]) for p in root["special_points"]] == [("branch_point", "converged")]
     assert root["special_points"][0]["param"] == pytest.approx(0.5, abs=1e-9)
-    assert child["parent"] == 0 and child["from"]["type"] == "branch_point"
+    assert child["parent"] == 0 and child["from"]["kind"] == "branch_point"
     assert child["from"]["param"] == pytest.approx(0.5, abs=1e-9)
-    folds = [p for p in child["special_points"] if p["type"] == "fold"]
+    folds = [p for p in child["special_points"] if p["kind"] == "fold"]
     assert len(folds) == 1 and folds[0]["status"] == "converged"
     assert folds[0]["param"] == pytest.approx(0.4375, abs=1e-9)
 

@@ -40,9 +40,7 @@ from .shooting import PeriodicOrbitProblem, refined
 
 SWITCH_KINDS = ("branch_point", "period_doubling")
 RETURNED = Status.RETURNED.message
-PERIOD_BOUND = "period bound reached"
-CONDITIONING = "shooting conditioning bound reached"
-UNDER_RESOLVED = "integration error above tolerance (the stage limit)"
+PERIOD_BOUND = Status.PERIOD_BOUND.message
 REFINE_AT = INTEGRATION_TOL / 4  # a stage's relative error estimate above this: refine its integrator
 
 
@@ -314,9 +312,9 @@ def _termination(raw, branch, max_growth, max_period) -> str:
         return PERIOD_BOUND
     count = int(raw.count)
     if float(raw.monitor["growth"][count - 1]) > max_growth:
-        return CONDITIONING + " (no finer partition of the period, or the stage limit)"
+        return Status.CONDITIONING_BOUND.message
     if _relative_error(raw, count - 1, branch.x0.shape[1]) > REFINE_AT:
-        return UNDER_RESOLVED
+        return Status.UNDER_RESOLVED.message
     return RETURNED
 
 

@@ -238,7 +238,7 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
         "unlocated_folds": max(0, int(eq.n_fold_brackets) - len(eq_folds)),
     }
     if int(eq.raw.count) == 0:
-        equilibrium["termination"] = "no equilibrium converged from x0 at the start of the range"
+        equilibrium["termination"] = Status.NO_EQUILIBRIUM.message
     hopf, branches = [], []
     for slot in np.nonzero(np.asarray(eq.hopf_ok))[0]:
         point = jax.tree.map(lambda a: a[slot], eq.hopf)

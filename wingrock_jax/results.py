@@ -36,6 +36,11 @@ class Status(enum.IntEnum):
     START_FAILED = 17
     # a continuation's termination, added after the others (codes are stored in programs)
     INACCURATE_MULTIPLIER = 18
+    # how a cycle branch of several shooting stages ended (:mod:`wingrock_jax.cycle_branches`),
+    # and an equilibrium branch that never started
+    CONDITIONING_BOUND = 19
+    UNDER_RESOLVED = 20
+    NO_EQUILIBRIUM = 21
 
     @property
     def message(self) -> str:
@@ -53,6 +58,17 @@ class Status(enum.IntEnum):
     def label(self) -> str:
         """The short name in records: e.g. "converged", "guess", "inaccurate"."""
         return self.name.lower()
+
+    @classmethod
+    def of(cls, text: str) -> "Status":
+        """The Status whose :attr:`message` ``text`` is, or starts (a termination sentence with
+        a note after it: "maximum number of points reached (400 points used)"); the longest
+        message wins. ``ValueError`` for a sentence that is no Status: every stop reason the
+        package reports is one."""
+        matches = [s for s in cls if text.startswith(s.message)]
+        if not matches:
+            raise ValueError(f"text must start with a Status message, got {text!r}")
+        return max(matches, key=lambda s: len(s.message))
 
 
 _MESSAGES = {
@@ -77,6 +93,10 @@ _MESSAGES = {
     Status.START_FAILED: "no small cycle converged near the Hopf point",
     Status.INACCURATE_MULTIPLIER: "accuracy lost: the trivial Floquet multiplier is off 1 by more than its "
     "tolerance (the monodromy matrix is inaccurate; raise the integrator's resolution)",
+    Status.CONDITIONING_BOUND: "shooting conditioning bound reached (no finer partition of the period, or the "
+    "stage limit)",
+    Status.UNDER_RESOLVED: "integration error above tolerance (the stage limit)",
+    Status.NO_EQUILIBRIUM: "no equilibrium converged from x0 at the start of the range",
 }
 
 MESSAGES = tuple(Status(i).message for i in range(len(Status)))  # by code, for eqx.branched_error_if

@@ -54,26 +54,44 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
     """The branch JSON record, with the small attractor's ``"first_loss"`` of stability
     (:func:`wingrock_jax.wingrock.stability_loss.branch_first_loss`); with ``sensitivity``, each fold and the Hopf record carry
     ``"sensitivity": {"omega", "delta", "eps"}`` in degrees of α per unit parameter (exact, by
-    the implicit function theorem: :mod:`wingrock_jax.sensitivity`)."""
-    from ..wingrock.records import branch_sensitivities, point_record, special_record
+    the implicit function theorem: :mod:`wingrock_jax.sensitivity`).
 
+    The records of ``wingrock continue``'s cycle branches, in degrees and seconds
+    (:mod:`wingrock_jax.records`): ``parameter`` (``"alpha_deg"``), ``special_points`` (each
+    with its ``kind``), ``points`` (each with ``param``, ``period``, ``max_abs_multiplier``),
+    ``max_trivial_multiplier_error``, ``termination`` and ``termination_status``; the wing-rock
+    views ``folds``, ``torus``, ``period_doubling`` beside them."""
+    from ..records import ending, finite, max_abs_multipliers
+    from ..wingrock.records import (
+        branch_sensitivities,
+        loss_record,
+        point_record,
+        special_point_record,
+        special_record,
+    )
+
+    model = branch.metadata["model"]
     record = {
-        "model": branch.metadata["model"],
+        "model": model,
+        "parameter": "alpha_deg",
         "params": branch.metadata["params"],
         "hopf": dict(branch.metadata["hopf"]),
     }
     for kind, key in KINDS.items():
-        record[key] = [special_record(sp, branch.metadata["model"]) for sp in branch.points_of(kind)]
-    if sensitivity and branch.metadata["model"] == "augmented":
+        record[key] = [special_record(sp, model) for sp in branch.points_of(kind)]
+    if sensitivity and model == "augmented":
         sens = branch_sensitivities(branch)
         record["hopf"]["sensitivity"] = sens["hopf"]
         for fold, fold_sens in zip(record["folds"], sens["folds"]):
             fold["sensitivity"] = fold_sens
     from ..wingrock.stability_loss import branch_first_loss
 
-    record["first_loss"] = branch_first_loss(branch)
-    record["points"] = [point_record(branch, i) for i in range(len(branch))]
-    record["termination"] = max_points_note(branch.termination, len(branch))
+    record["first_loss"] = loss_record(branch_first_loss(branch))
+    record["special_points"] = [special_point_record(sp, model) for sp in branch.special_points]
+    nontrivial = max_abs_multipliers(branch)
+    record["points"] = [point_record(branch, i, nontrivial) for i in range(len(branch))]
+    record["max_trivial_multiplier_error"] = finite(branch.trivial_multiplier_error.max()) if len(branch) else None
+    record.update(ending(max_points_note(branch.termination, len(branch))))
     return record
 
 
@@ -118,7 +136,7 @@ def run(args) -> int:
             padding=(0, 1),
             pad_edge=False,
         )
-        for col in ("type", "α [deg]", "period [s]", "peak roll [deg]", "peak β [deg]", "status"):
+        for col in ("kind", "α [deg]", "period [s]", "peak roll [deg]", "peak β [deg]", "status"):
             table.add_column(escape(col), no_wrap=True)
         for sp in branch.special_points:
             table.add_row(

@@ -16,7 +16,17 @@ import sys
 import traceback
 from pathlib import Path
 
+import numpy as np
+
 from ..outputs import check_distinct, check_output
+from ..records import (
+    ending,
+    finite,
+    hopf_point_record,
+    max_abs_multipliers,
+    point_record,
+    special_point_record,
+)
 from ..results import Status
 from ..validation import as_number, parse_list_or_range
 from .common import (
@@ -454,71 +464,40 @@ def _probe(field, name, x0, params, path):
     return np.asarray(x0, dtype=float)
 
 
-def _finite(value):
-    value = float(value)
-    return value if math.isfinite(value) else None
-
-
 def hopf_record(point) -> dict:
-    """The JSON record of a located Hopf point (λ in the units of the parameter)."""
-    return {
-        "param": _finite(point.lam),
-        "x": [_finite(v) for v in point.x],
-        "period": _finite(point.period),
-        "frequency": _finite(point.frequency),
-        "lyapunov_coefficient": _finite(point.lyapunov),
-        "criticality": point.criticality,
-        "status": "converged",
-    }
+    """The JSON record of a located Hopf point (λ in the units of the parameter):
+    :func:`wingrock_jax.records.hopf_point_record` with the equilibrium ``x`` there."""
+    return hopf_point_record(point.lam, point.period, point.frequency, point.lyapunov, x=point.x)
 
 
 def periodic_record(branch, i: int) -> dict:
-    import numpy as np
-
+    """The record of the cycle branch ``branch`` born at Hopf point ``i`` (None: no small cycle
+    converged there): its special points, points and end (:mod:`wingrock_jax.records`)."""
     if branch is None:
         return {
             "from_hopf": i,
             "special_points": [],
             "points": [],
-            "termination": "no small cycle converged near the Hopf point",
+            **ending(Status.START_FAILED.message),
         }
-    nontrivial = np.abs(branch.multipliers[:, 1:]).max(axis=1)
+    nontrivial = max_abs_multipliers(branch)
     return {
         "from_hopf": i,
-        "special_points": [
-            {
-                "type": sp.kind,
-                "param": _finite(sp.lam),
-                "period": _finite(sp.period),
-                "amplitude": _finite(np.max(sp.peaks)),
-                "status": sp.status,
-                "integration_error": _finite(sp.extra["integration_error"]),
-                "trivial_multiplier_error": _finite(sp.extra["trivial_multiplier_error"]),
-            }
-            for sp in branch.special_points
-        ],
-        "points": [
-            {
-                "param": _finite(branch.lam[k]),
-                "period": _finite(branch.period[k]),
-                "stable": bool(branch.stable[k]),
-                "max_abs_multiplier": _finite(nontrivial[k]),
-                "amplitude": _finite(np.max(branch.peaks[k])),
-            }
-            for k in range(len(branch))
-        ],
-        "max_trivial_multiplier_error": _finite(branch.trivial_multiplier_error.max()),
-        "max_integration_error": _finite(np.nanmax(branch.metadata["integration_error"])),
+        "special_points": [special_point_record(sp) for sp in branch.special_points],
+        "points": [point_record(branch, k, nontrivial) for k in range(len(branch))],
+        "max_trivial_multiplier_error": finite(branch.trivial_multiplier_error.max()),
+        "max_integration_error": finite(np.nanmax(branch.metadata["integration_error"])),
         "unconfirmed": branch.metadata["unconfirmed"],
-        "termination": max_points_note(branch.termination, len(branch)),
+        **ending(max_points_note(branch.termination, len(branch))),
     }
 
 
 def member_record(result, parameter: str) -> dict:
-    """``{"params", "equilibrium", "hopf", "periodic"}`` of one :class:`FieldResult`."""
+    """``{"params", "equilibrium", "hopf", "hopf_not_located", "periodic"}`` of one
+    :class:`FieldResult`."""
     return {
         "params": {k: v for k, v in result.params.items() if k != parameter},
-        "equilibrium": result.equilibrium,
+        "equilibrium": {**result.equilibrium, **ending(result.equilibrium["termination"])},
         "hopf": [hopf_record(h) for h in result.hopf],
         "hopf_not_located": result.hopf_unlocated,
         "periodic": [periodic_record(b, i) for i, b in enumerate(result.branches)],
@@ -526,20 +505,19 @@ def member_record(result, parameter: str) -> dict:
 
 
 def document(results, parameter: str, swept: bool) -> dict:
-    """The JSON document: one member's record, or ``{"members": [...]}`` with ``--sweep``."""
+    """The JSON document ``{"parameter", "members": [member record, ...]}``, one member per
+    parameter set (one without ``--sweep``, whose record's keys are also at the top level, where
+    scripts read them)."""
     members = [member_record(r, parameter) for r in results]
     if swept:
         return {"parameter": parameter, "members": members}
-    return {"parameter": parameter, **members[0]}
+    return {"parameter": parameter, **members[0], "members": members}
 
 
 def _ended_complete(termination: str) -> bool:
     """Whether a branch that ended so covered what it was asked to: its range, the period bound
     (``--max-period``), or a return to its Hopf point."""
-    from ..cycle_branches import RETURNED
-
-    ends = (Status.PARAMETER_BOUND.message, Status.PERIOD_BOUND.message, Status.RETURNED.message, RETURNED)
-    return termination.startswith(ends)
+    return Status.of(termination) in (Status.PARAMETER_BOUND, Status.PERIOD_BOUND, Status.RETURNED)
 
 
 def incomplete_branches(members: list[dict]) -> list[dict]:
@@ -681,7 +659,7 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
         padding=(0, 1),
         pad_edge=False,
     )
-    for col in ("params", "type", parameter, "period", "status / end"):
+    for col in ("params", "kind", parameter, "period", "status / end"):
         table.add_column(escape(col), no_wrap=True)
     for r in results[:40]:
         label = ", ".join(f"{k}={r.params[k]:g}" for k in swept) or "-"
@@ -710,7 +688,7 @@ def _switch(pipeline, results, depth: int, max_period: float) -> list:
 def switched_records(trees) -> list[dict]:
     """The ``periodic`` records with ``--switch``: per Hopf point its cycles, then every branch
     switched from them, each with ``parent`` (index in this list; None for the cycles of a Hopf
-    point), ``from`` (``{"type", "param", "period"}`` of the point it left) and ``shooting``
+    point), ``from`` (``{"kind", "param", "period"}`` of the point it left) and ``shooting``
     (one ``{"method", "segments", "first_point", "last_point", "ended"}`` per stage)."""
     out = []
     for i, tree in enumerate(trees):
@@ -719,13 +697,13 @@ def switched_records(trees) -> list[dict]:
         base = len(out)
         for cycle in tree:
             b = cycle.branch
-            record = periodic_record(b, i) if len(b) else {**periodic_record(None, i), "termination": b.termination}
+            record = periodic_record(b, i) if len(b) else {**periodic_record(None, i), **ending(b.termination)}
             parent, origin = b.metadata.get("parent"), b.metadata.get("origin")
             record["parent"] = None if parent is None else base + parent
             record["from"] = (
                 None
                 if origin is None
-                else {k: _finite(origin[k]) if k != "type" else origin[k] for k in ("type", "param", "period")}
+                else {"kind": origin["type"], "param": finite(origin["param"]), "period": finite(origin["period"])}
             )
             record["shooting"] = [
                 {k: st[k] for k in ("method", "segments", "first_point", "last_point", "ended")}
@@ -747,11 +725,11 @@ def _print_switched(records, parameter: str) -> None:
                 "from its Hopf point"
                 if rec["from"] is None
                 else (
-                    f"from branch {rec['parent']}'s {rec['from']['type']} at {parameter} = {rec['from']['param']:.9g}"
+                    f"from branch {rec['parent']}'s {rec['from']['kind']} at {parameter} = {rec['from']['param']:.9g}"
                 )
             )
             points = ", ".join(
-                f"{sp['type']} {sp['param']:.9g} ({sp['status']})"
+                f"{sp['kind']} {sp['param']:.9g} ({sp['status']})"
                 for sp in rec["special_points"]
                 if sp["param"] is not None
             )

@@ -12,6 +12,9 @@ import math
 import numpy as np
 
 from ..branch import Branch
+from ..records import hopf_point_record
+from ..records import point_record as common_point_record
+from ..records import special_point_record as common_special_point_record
 from .defaults import OSCILLATOR
 from .models import get_model
 from .problem import WingRockHopf
@@ -33,26 +36,20 @@ def hopf_record(hopf: WingRockHopf) -> dict:
 
 def hopf_record_from_values(alpha_deg, frequency, lyapunov) -> dict:
     """The JSON record of a Hopf point at α [deg] with frequency [rad/s] and first
-    Lyapunov coefficient (supercritical when negative, as :class:`HopfPoint`).
+    Lyapunov coefficient (supercritical when negative, as :class:`HopfPoint`): the common Hopf
+    record (:func:`wingrock_jax.records.hopf_point_record`: ``param`` = α [deg], ``period`` [s],
+    ``frequency`` [rad/s]) with the wing-rock names ``alpha_deg``, ``frequency_rad_s`` and
+    ``period_s`` beside them.
 
     ``"status"`` is "converged", or says what failed; a failed quantity is None (never NaN)."""
-    values = [float(alpha_deg), float(frequency), float(lyapunov)]
-    if not all(math.isfinite(v) for v in values) or values[1] <= 0:
-        return {
-            "alpha_deg": None,
-            "frequency_rad_s": None,
-            "period_s": None,
-            "lyapunov_coefficient": None,
-            "criticality": None,
-            "status": "failed: the Hopf point was not located (non-finite result)",
-        }
+    frequency = float(frequency)
+    period = 2.0 * math.pi / frequency if frequency > 0 else math.nan
+    common = hopf_point_record(alpha_deg, period, frequency, lyapunov)
     return {
-        "alpha_deg": values[0],
-        "frequency_rad_s": values[1],
-        "period_s": 2.0 * math.pi / values[1],
-        "lyapunov_coefficient": values[2],
-        "criticality": "supercritical" if values[2] < 0 else "subcritical",
-        "status": "converged",
+        "alpha_deg": common["param"],
+        "frequency_rad_s": common["frequency"],
+        "period_s": common["period"],
+        **common,
     }
 
 
@@ -68,12 +65,15 @@ def cycle_record(alpha_deg, period_s, peaks, model: str = "augmented") -> dict:
     }
 
 
-def point_record(branch: Branch, i: int) -> dict:
-    """The per-point JSON record (degrees and seconds)."""
+def point_record(branch: Branch, i: int, nontrivial: np.ndarray) -> dict:
+    """The per-point JSON record (degrees and seconds): :func:`cycle_record` with ``stable`` and
+    ``floquet_abs``, and the common point record's ``param`` (α [deg]), ``period`` [s] and
+    ``max_abs_multiplier`` (``nontrivial[i]``: :func:`wingrock_jax.records.max_abs_multipliers`)."""
     return {
         **cycle_record(branch.lam[i], branch.period[i], branch.peaks[i], branch.metadata.get("model", "augmented")),
         "stable": bool(branch.stable[i]),
         "floquet_abs": [float(v) for v in np.abs(branch.multipliers[i])],
+        **common_point_record(branch, i, nontrivial, amplitude=False),
     }
 
 
@@ -102,6 +102,20 @@ def branch_sensitivities(branch: Branch, leaves: tuple[str, ...] = OSCILLATOR) -
 def special_record(sp, model: str = "augmented") -> dict:
     """The fold-like JSON record of a special point (:func:`cycle_record` and its ``status``)."""
     return {**cycle_record(sp.lam, sp.period, sp.peaks, model), "status": sp.status}
+
+
+def loss_record(loss: dict | None) -> dict | None:
+    """The JSON record of a first loss of stability (:func:`~wingrock_jax.wingrock.stability_loss.first_loss`):
+    its ``kind``, the name of every special point's kind in JSON, beside ``type``, which
+    documented scripts read."""
+    return None if loss is None else {**loss, "kind": loss["type"]}
+
+
+def special_point_record(sp, model: str = "augmented") -> dict:
+    """A special point as the common record of ``special_points[]``
+    (:func:`wingrock_jax.records.special_point_record`: ``kind``, ``param`` = α [deg], ``period``
+    [s], ``status``), with the wing-rock names of :func:`special_record` beside them."""
+    return {**common_special_point_record(sp, amplitude=False), **special_record(sp, model)}
 
 
 # Column unit suffix of a state in the unit it is written in (radians are written as degrees).

@@ -30,6 +30,7 @@ import numpy as np
 from ..bifurcations import KINDS
 from ..continuation import ContinuationOptions
 from ..periodic import is_stable
+from ..records import ending
 from ..results import Status
 from ..shooting import PeriodicOrbitProblem
 from ..validation import as_real, round_significant
@@ -44,7 +45,7 @@ from .models import get_model, wing_rock_params
 from .orbit import cycle_near_fold, quasi_static_jumps
 from .problem import N_STEPS, default_options
 from .ranges import check_alpha_window, check_parameter_values
-from .records import cycle_record, hopf_record_from_values
+from .records import cycle_record, hopf_record_from_values, loss_record
 from .stability_loss import first_loss
 
 NO_LARGE_CYCLE = (
@@ -155,7 +156,7 @@ class SweepResult:
         of stability (with the branch index ``"index"`` of the last stable point before it)."""
         d = self.data
         params = {"omega": float(self.omega[i]), "delta": float(self.delta[i]), "eps": float(self.eps[i])}
-        rec = {"params": params, "termination": self.termination(i)}
+        rec = {"params": params, **ending(self.termination(i))}
         if int(d["outcome"][i]) != Status.CONVERGED:
             rec.update(
                 folds=[],
@@ -199,7 +200,7 @@ class SweepResult:
         located = loss is not None and loss["type"] in ("hopf", "fold")  # else interpolated
         if loss is not None and loss["type"] == "fold" and folds:
             loss["alpha_deg"] = folds[0]["alpha_deg"]  # the located fold
-        rec["first_loss"] = (
+        rec["first_loss"] = loss_record(
             None if loss is None else {"type": loss["type"], "alpha_deg": loss["alpha_deg"], "located": located}
         )
         rec["jump_from"] = rec["jump_at"] if loss is None or loss["type"] in ("hopf", "fold") else "fold_upper_bound"
