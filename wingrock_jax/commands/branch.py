@@ -98,7 +98,7 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
 def run(args) -> int:
     from rich.table import Table
 
-    from ..console import console
+    from ..console import FIRST_RUN, console, progress
     from ..wingrock.branch_program import wing_rock_branch
     from ..wingrock.models import get_model
 
@@ -107,8 +107,9 @@ def run(args) -> int:
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
     options = wing_rock_options(args, lo, hi)
     check_output_args(args)
-    branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase, options=options)
-    record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
+    with progress(f"wingrock branch: continuing the cycles over α in [{lo:g}, {hi:g}] deg{FIRST_RUN}", args.progress):
+        branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase, options=options)
+        record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
     write_json(record, args.json)
     if args.csv:
         from ..wingrock.records import write_branch_csv

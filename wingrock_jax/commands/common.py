@@ -169,6 +169,18 @@ def check_output_args(args) -> None:
     check_distinct(**given)
 
 
+def add_progress_arg(parser: argparse.ArgumentParser) -> None:
+    """``--progress`` / ``--no-progress``: the progress line on stderr
+    (:func:`wingrock_jax.console.progress`), by default shown only where stderr is a terminal."""
+    parser.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="show a progress line on stderr (with the time elapsed, tracing and compiling included) also where "
+        "stderr is not a terminal, as plain lines; --no-progress hides it (default: shown on a terminal only)",
+    )
+
+
 def add_json_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE ('-' for standard output)")
 

@@ -53,7 +53,7 @@ def register(subparsers) -> None:
             "scalars; defined in FILE.py) over a parameter range, locate its Hopf points, and continue the "
             "cycles born at each, with their Floquet stability and their folds, period doublings and torus "
             "points. --sweep repeats it for every parameter set of a grid, as one batch. Prints a table; "
-            "--json writes every result, --plot the bifurcation diagram.",
+            "--json writes every result, --csv every cycle's point, --plot the bifurcation diagram.",
             "wingrock continue bautin.py:field --parameter mu --range=-1:0.5 --sweep a=0.5,1 --json -",
         ),
     )
@@ -114,6 +114,13 @@ def register(subparsers) -> None:
         "the range's width (the equilibria take steps of their own, 1/200 to 1/20 of it)",
     )
     add_json_arg(parser)
+    parser.add_argument(
+        "--csv",
+        metavar="FILE",
+        help="write the points of every cycle branch as CSV, one row per point, under the JSON's names and in "
+        "the field's units (member, its parameters p_NAME, branch, from_hopf, param, period, stable, "
+        "max_abs_multiplier, amplitude)",
+    )
     parser.add_argument(
         "--plot",
         metavar="FILE",
@@ -211,9 +218,10 @@ def parse_inputs(args) -> dict:
             raise ValueError(f"--switch must be an integer DEPTH from 0 to {MAX_SWITCH_DEPTH}, got {args.switch!r}")
         switch = int(text)
     steps = step_options(args, lo, hi)
-    outputs = {f"--{k}": getattr(args, k) for k in ("json", "plot") if getattr(args, k) is not None}
+    kinds = {"json": "json", "csv": "csv", "plot": "figure"}
+    outputs = {f"--{k}": getattr(args, k) for k in kinds if getattr(args, k, None) is not None}
     for option, target in outputs.items():
-        check_output(option, target, "json" if option == "--json" else "figure", allow_stdout=option == "--json")
+        check_output(option, target, kinds[option[2:]], allow_stdout=option == "--json")
     check_distinct(**outputs)
     return {
         "path": path,
@@ -514,6 +522,43 @@ def document(results, parameter: str, swept: bool) -> dict:
     return {"parameter": parameter, **members[0], "members": members}
 
 
+POINT_COLUMNS = ("param", "period", "stable", "max_abs_multiplier", "amplitude")  # of a periodic record's points
+
+
+def csv_columns(members: list[dict]) -> list[str]:
+    """The columns of :func:`write_points_csv`: ``member`` (its index in ``members``), its
+    parameters ``p_NAME`` (the JSON's ``params``), ``branch`` (the index in its ``periodic``),
+    ``from_hopf``, then the point's keys (:data:`POINT_COLUMNS`)."""
+    names = list(members[0]["params"]) if members else []
+    return ["member", *(f"p_{k}" for k in names), "branch", "from_hopf", *POINT_COLUMNS]
+
+
+def write_points_csv(members: list[dict], path) -> None:
+    """One row per point of every cycle branch of the member records (:func:`member_record`),
+    in the JSON's values and the field's units: ``stable`` 1 or 0, an empty cell for null.
+    Written atomically, with the command's other outputs or not at all."""
+    import csv
+
+    from ..outputs import atomic_file
+
+    def cell(value):
+        if value is None:
+            return ""
+        if isinstance(value, bool):
+            return int(value)
+        return repr(float(value)) if isinstance(value, float) else value
+
+    with atomic_file(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(csv_columns(members))
+        for m, record in enumerate(members):
+            fixed = list(record["params"].values())
+            for k, branch in enumerate(record["periodic"]):
+                for point in branch["points"]:
+                    row = [m, *fixed, k, branch["from_hopf"], *(point[c] for c in POINT_COLUMNS)]
+                    writer.writerow([cell(v) for v in row])
+
+
 def _ended_complete(termination: str) -> bool:
     """Whether a branch that ended so covered what it was asked to: its range, the period bound
     (``--max-period``), or a return to its Hopf point."""
@@ -560,7 +605,7 @@ def no_cycles(members: list[dict], lam_range, asked: bool) -> str | None:
 def summarise(doc: dict, lam_range, asked: bool) -> str | None:
     """Add the top-level ``"complete"``, ``"incomplete"`` (:func:`incomplete_branches`) and
     ``"no_cycles"`` (:func:`no_cycles`) to the document ``doc``; returns ``"no_cycles"``."""
-    members = doc.get("members", [doc])
+    members = doc["members"]
     incomplete = incomplete_branches(members)
     doc["complete"] = not incomplete
     doc["incomplete"] = incomplete
@@ -609,22 +654,29 @@ def run(args) -> int:
         field = load_field(inputs["path"], inputs["func"])
         first = {**inputs["params"], **{k: v[0] for k, v in inputs["axes"].items()}}
         x0 = probe_field(field, name, inputs["x0"], {**first, parameter: lo}, inputs["path"])
+        from ..console import FIRST_RUN, progress
         from ..continuation import ContinuationOptions
         from ..field_sweep import field_pipeline, field_sweep
 
         grid = [dict(zip(inputs["axes"], combo)) for combo in itertools.product(*inputs["axes"].values())] or [{}]
         members = [{**inputs["params"], **g, parameter: lo} for g in grid]
         options = ContinuationOptions(**inputs["steps"])
-        pipeline = field_pipeline(field, len(x0), parameter, lo, hi, phase=args.phase, options=options)
-        results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
-        doc = document(results, parameter, bool(inputs["axes"]))
-        if inputs["switch"] is not None:
-            switched = _switch(pipeline, results, inputs["switch"], inputs["max_period"])
-            for record, trees in zip(doc.get("members", [doc]), switched):
-                record["periodic"] = switched_records(trees)
+        sets = f" for {len(members)} parameter sets" if len(members) > 1 else ""
+        with progress(f"wingrock continue: equilibria, Hopf points and cycles{sets}{FIRST_RUN}", args.progress):
+            pipeline = field_pipeline(field, len(x0), parameter, lo, hi, phase=args.phase, options=options)
+            results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
+            doc = document(results, parameter, bool(inputs["axes"]))
+            if inputs["switch"] is not None:
+                switched = _switch(pipeline, results, inputs["switch"], inputs["max_period"])
+                for record, trees in zip(doc["members"], switched):
+                    record["periodic"] = switched_records(trees)
+                if not inputs["axes"]:  # the top level's view of the one member
+                    doc["periodic"] = doc["members"][0]["periodic"]
     asked = inputs["switch"] is not None or math.isfinite(inputs["max_period"])
     why_none = summarise(doc, (lo, hi), asked)
     write_json(doc, args.json)
+    if args.csv:
+        write_points_csv(doc["members"], args.csv)
     if args.plot:
         from ..outputs import save_figure
 
@@ -632,7 +684,7 @@ def run(args) -> int:
     if args.json != "-":
         _print_table(results, parameter, tuple(inputs["axes"]))
         if inputs["switch"] is not None:
-            _print_switched(doc.get("members", [doc]), parameter)
+            _print_switched(doc["members"], parameter)
     if all(r.equilibrium["count"] == 0 for r in results):  # valid input, but nothing to continue
         print(
             f"wingrock continue: failed: no equilibrium converged from x0 = {list(x0)} at {parameter} = {lo:g}",

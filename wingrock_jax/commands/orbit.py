@@ -110,7 +110,7 @@ def rest_growth_rate(model: str, params) -> float:
 def run(args) -> int:
     from rich.table import Table
 
-    from ..console import console
+    from ..console import FIRST_RUN, console, progress
     from ..wingrock.models import get_model
 
     get_model(args.model)
@@ -118,7 +118,10 @@ def run(args) -> int:
     alpha = check_alpha_deg(args.alpha)
     perturbation = check_perturbation(args.perturbation)
     check_output_args(args)
-    record = orbit_record(args.model, alpha, omega, delta, eps, perturbation)
+    with progress(
+        f"wingrock orbit: simulating and converging the cycle at α = {alpha:g} deg{FIRST_RUN}", args.progress
+    ):
+        record = orbit_record(args.model, alpha, omega, delta, eps, perturbation)
     write_json(record, args.json)
     if args.json != "-":
         table = Table(title=f"Attracting motion at α = {alpha:g} deg, {args.model} model")

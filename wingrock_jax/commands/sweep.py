@@ -163,13 +163,15 @@ def run(args) -> int:
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
     options = wing_rock_options(args, lo, hi)
     check_output_args(args)
+    from ..console import progress_shown
     from ..wingrock.sweep import grid, sweep_chunks
 
     w, d, e = grid(omega, delta, eps)
     to_stdout = args.json == "-"
     records = []  # only the records are kept: each chunk's branch buffers are dropped (flat memory)
+    shown = progress_shown(args.progress)
     chunks = sweep_chunks(
-        w, d, e, model=args.model, alpha_min_deg=lo, alpha_max_deg=hi, options=options, progress=not to_stdout
+        w, d, e, model=args.model, alpha_min_deg=lo, alpha_max_deg=hi, options=options, progress=shown
     )
     for chunk in chunks:
         records.extend(chunk.records(simulate_jumps=args.simulate_jumps))

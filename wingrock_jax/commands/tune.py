@@ -35,10 +35,11 @@ def run(args) -> int:
     check_output_args(args)
     from rich.table import Table
 
-    from ..console import console
+    from ..console import FIRST_RUN, console, progress
     from ..wingrock.tuning import tune
 
-    result = tune(omega_start, delta, eps, omega_min=lo, omega_max=hi)
+    with progress(f"wingrock tune: Bautin points and verification branches{FIRST_RUN}", args.progress):
+        result = tune(omega_start, delta, eps, omega_min=lo, omega_max=hi)
     record = {
         "omega_critical": result["omega_critical"],
         "direction": result["direction"],

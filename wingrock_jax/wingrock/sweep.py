@@ -19,6 +19,7 @@ across machines").
 
 import collections
 import concurrent.futures
+import contextlib
 import dataclasses
 import math
 import queue
@@ -28,6 +29,7 @@ import jax
 import numpy as np
 
 from ..bifurcations import KINDS
+from ..console import progress as show_progress
 from ..continuation import ContinuationOptions
 from ..periodic import is_stable
 from ..records import ending
@@ -501,7 +503,10 @@ def _chunks(config, guess, devices, model, omega, delta, eps, chunk_size, progre
     # block per round, in order, as the devices finish them).
     per_process = block * (len(devices) if n_proc > 1 else 1)
     rounds = range(0, total, per_process * n_proc)
-    bar = _progress(progress and len(rounds) > 1, len(rounds))
+    bar = contextlib.ExitStack()  # the progress line over the rounds, closed with the generator
+    advance = bar.enter_context(
+        show_progress("wingrock sweep: chunks of branches", forced=progress and len(rounds) > 1, total=len(rounds))
+    )
 
     def end(lo):  # one past the last member of the round starting at ``lo``
         return min(lo + per_process * n_proc, total)
@@ -528,24 +533,10 @@ def _chunks(config, guess, devices, model, omega, delta, eps, chunk_size, progre
             yield SweepResult(
                 model=model, config=config, omega=omega[lo:hi], delta=delta[lo:hi], eps=eps[lo:hi], data=out
             )
-            if bar is not None:
-                bar[0].advance(bar[1])
+            advance()
     finally:
         outputs.close()
-        if bar is not None:
-            bar[0].stop()
-
-
-def _progress(enabled: bool, total: int):
-    if not enabled:
-        return None
-    from rich.console import Console
-    from rich.progress import Progress
-
-    bar = Progress(console=Console(stderr=True), transient=True)
-    task = bar.add_task("sweep chunks", total=total)
-    bar.start()
-    return bar, task
+        bar.close()
 
 
 def grid(omega, delta=(0.2,), eps=(1.0,)):
