@@ -36,10 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"wingrock_jax.commands.{name}").register(sub)
-    from .commands.common import accept_negative_values, add_progress_arg
+    from .commands.common import accept_negative_values
 
-    for command in sub.choices.values():
-        add_progress_arg(command)
     for command in (parser, *sub.choices.values()):
         accept_negative_values(command)
     return parser

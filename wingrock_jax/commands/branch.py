@@ -7,6 +7,7 @@ from .common import (
     WING_ROCK_STEPS,
     add_json_arg,
     add_model_args,
+    add_progress_arg,
     add_step_args,
     check_output_args,
     command_help,
@@ -47,6 +48,7 @@ def register(subparsers) -> None:
         "--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json"
     )
     add_step_args(parser, "the branch", WING_ROCK_STEPS)
+    add_progress_arg(parser)
     parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 

@@ -31,6 +31,7 @@ from ..results import Status
 from ..validation import as_number, parse_list_or_range
 from .common import (
     add_json_arg,
+    add_progress_arg,
     add_step_args,
     command_help,
     max_points_note,
@@ -127,6 +128,7 @@ def register(subparsers) -> None:
         help="draw the bifurcation diagram (max |x − x_H| against the "
         "parameter; stable solid, unstable dashed, special points marked)",
     )
+    add_progress_arg(parser)
     parser.set_defaults(handler=run, compile_bound=True)  # one program per process: see _jax_setup
 
 

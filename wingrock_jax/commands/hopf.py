@@ -2,7 +2,15 @@
 
 import sys
 
-from .common import add_json_arg, add_model_args, check_output_args, command_help, oscillator_values, write_json
+from .common import (
+    add_json_arg,
+    add_model_args,
+    add_progress_arg,
+    check_output_args,
+    command_help,
+    oscillator_values,
+    write_json,
+)
 
 
 def register(subparsers) -> None:
@@ -19,6 +27,7 @@ def register(subparsers) -> None:
     )
     add_model_args(parser)
     add_json_arg(parser)
+    add_progress_arg(parser)
     parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 

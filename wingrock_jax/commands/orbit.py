@@ -3,7 +3,15 @@
 import math
 
 from ..wingrock.ranges import PERTURBATION_RANGE_DEG, check_alpha_deg, check_perturbation
-from .common import add_json_arg, add_model_args, check_output_args, command_help, oscillator_values, write_json
+from .common import (
+    add_json_arg,
+    add_model_args,
+    add_progress_arg,
+    check_output_args,
+    command_help,
+    oscillator_values,
+    write_json,
+)
 
 
 def register(subparsers) -> None:
@@ -26,6 +34,7 @@ def register(subparsers) -> None:
         help=f"initial sideslip perturbation β(0) [deg], |value| in [{low:g}, {high:g}] (default 0.5)",
     )
     add_json_arg(parser)
+    add_progress_arg(parser)
     parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 

@@ -14,6 +14,7 @@ from ..wingrock.ranges import PARAMETER_RANGES, check_alpha_window, check_model_
 from .common import (
     WING_ROCK_STEPS,
     add_json_arg,
+    add_progress_arg,
     add_step_args,
     check_output_args,
     command_help,
@@ -91,6 +92,7 @@ def register(subparsers) -> None:
     add_json_arg(parser)
     parser.add_argument("--csv", metavar="FILE", help="write one row per parameter set as CSV")
     parser.add_argument("--plot", metavar="FILE", help="draw the design chart (hysteresis width, jump size, fold α)")
+    add_progress_arg(parser)
     parser.set_defaults(handler=run, all_cores=True)
 
 

@@ -2,7 +2,7 @@
 
 from ..wingrock.defaults import NOMINAL_DELTA, NOMINAL_EPS
 from ..wingrock.ranges import check_parameter
-from .common import add_json_arg, check_output_args, command_help, range_help, write_json
+from .common import add_json_arg, add_progress_arg, check_output_args, command_help, range_help, write_json
 
 
 def register(subparsers) -> None:
@@ -23,6 +23,7 @@ def register(subparsers) -> None:
     parser.add_argument("--omega-min", default=None, help="lowest ω searched (default start − 1.5, at least 0.5)")
     parser.add_argument("--omega-max", default=None, help="highest ω searched (default start + 1.5, at most 20)")
     add_json_arg(parser)
+    add_progress_arg(parser)
     parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
