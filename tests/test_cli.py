@@ -1,5 +1,6 @@
 """The ``wingrock`` command line: JSON contract and one-line errors for bad input."""
 
+import copy
 import csv
 import json
 import math
@@ -7,10 +8,14 @@ import re
 import subprocess
 import sys
 
+import jsonschema
 import numpy as np
 import pytest
 
+from wingrock_jax import schemas
 from wingrock_jax.cli import main
+from wingrock_jax.periodic import STABILITY_TOL
+from wingrock_jax.results import Status
 
 
 @pytest.mark.parametrize(
@@ -46,9 +51,20 @@ def test_bad_input_in_fresh_process_has_no_traceback():
 
 
 def test_hopf_json_contract(capsys):
-    assert main(["hopf", "--omega", "4.5", "--json", "-"]) == 0
-    record = json.loads(capsys.readouterr().out)
+    """With ``--json -`` and ``--progress`` (forced: capsys's stderr is no terminal), stdout is
+    the JSON record alone and the progress lines go to stderr."""
+    assert main(["hopf", "--omega", "4.5", "--json", "-", "--progress"]) == 0
+    captured = capsys.readouterr()
+    record = json.loads(captured.out)
+    assert "wingrock hopf: locating the Hopf point of the augmented model" in captured.err
+    assert re.search(r"done in \d+\.\d s", captured.err)
+    schemas.validator("hopf").validate(record)
     assert {"alpha_deg", "frequency_rad_s", "period_s", "lyapunov_coefficient", "criticality"} <= set(record)
+    assert (record["param"], record["period"], record["frequency"]) == (
+        record["alpha_deg"],
+        record["period_s"],
+        record["frequency_rad_s"],
+    )
     assert record["criticality"] == "subcritical"
     assert record["alpha_deg"] == pytest.approx(13.461465877, abs=1e-8)
 
@@ -65,6 +81,7 @@ def test_branch_json_csv_contract(tmp_path, capsys, monkeypatch):
     assert figures[0].axes[0].get_xlim() == (12.0, 16.5)
     assert plotting.text_collisions(figures[0]) == []
     record = json.loads(out.read_text())
+    _check_branch_record(record)
     assert {"model", "params", "hopf", "folds", "points", "termination", "torus", "period_doubling"} <= set(record)
     assert len(record["folds"]) == 2
     assert {"alpha_deg", "period_s", "peak_roll_deg", "peak_beta_deg"} <= set(record["folds"][0])
@@ -85,6 +102,33 @@ def test_branch_json_csv_contract(tmp_path, capsys, monkeypatch):
     assert 50.0 < float(rows[-1]["peak_roll_deg"]) < 90.0  # degrees at 16.5 deg (1.24 in radians)
 
 
+def _check_branch_record(record: dict) -> None:
+    """``branch --json`` validates against its schema, fails it with a special point's ``kind``
+    renamed, and its common records say what its wing-rock views say."""
+    validator = schemas.validator("branch")
+    validator.validate(record)
+    renamed = copy.deepcopy(record)
+    renamed["special_points"][0]["type"] = renamed["special_points"][0].pop("kind")
+    with pytest.raises(jsonschema.ValidationError):
+        validator.validate(renamed)
+    hopf = record["hopf"]
+    assert (hopf["param"], hopf["period"], hopf["frequency"]) == (
+        hopf["alpha_deg"],
+        hopf["period_s"],
+        hopf["frequency_rad_s"],
+    )
+    for kind, view in (("fold", "folds"), ("torus", "torus"), ("period_doubling", "period_doubling")):
+        common = [sp for sp in record["special_points"] if sp["kind"] == kind]
+        assert [sp["param"] for sp in common] == [sp["alpha_deg"] for sp in record[view]]
+        assert [sp["period"] for sp in common] == [sp["period_s"] for sp in record[view]]
+    for point in record["points"]:
+        assert (point["param"], point["period"]) == (point["alpha_deg"], point["period_s"])
+        assert point["max_abs_multiplier"] == max(point["floquet_abs"][1:])
+        assert point["stable"] == (point["max_abs_multiplier"] < 1 + STABILITY_TOL)
+    assert record["first_loss"]["kind"] == record["first_loss"]["type"]
+    assert record["termination_status"] == Status.of(record["termination"]).label
+
+
 def test_sweep_values_carry_no_float_noise():
     """A range's values are rounded to 12 significant digits, a list's are echoed as written, and
     grid() of a linspace gives the numbers a user would write: JSON without 0.30000000000000004."""
@@ -101,7 +145,10 @@ def test_sweep_values_carry_no_float_noise():
 
 def test_orbit_json(capsys):
     assert main(["orbit", "--model", "lateral", "--alpha", "14.3", "--json", "-"]) == 0
-    record = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    assert captured.err == ""  # stderr is no terminal and --progress is not given: no progress line
+    record = json.loads(captured.out)
+    schemas.validator("orbit").validate(record)
     assert record["period_s"] == pytest.approx(2.585232381, abs=1e-8)
     assert record["peak_roll_deg"] == pytest.approx(34.258529, abs=1e-4)
     assert record["stable"] is True and abs(record["floquet_abs"][0] - 1) < 1e-9
@@ -125,6 +172,7 @@ def test_orbit_perturbation_is_in_degrees(capsys, monkeypatch):
 def test_orbit_below_hopf_settles_at_rest(capsys):
     assert main(["orbit", "--model", "lateral", "--alpha", "13.0", "--json", "-"]) == 0
     record = json.loads(capsys.readouterr().out)
+    schemas.validator("orbit").validate(record)
     assert record["attractor"] == "equilibrium" and record["period_s"] is None
 
 

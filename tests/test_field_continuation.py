@@ -4,6 +4,7 @@ One compiled program serves the module: a sweep over a (fold of cycles or none) 
 equilibrium at the origin or one that moves with the parameter), checked against closed forms.
 """
 
+import csv
 import json
 import math
 import subprocess
@@ -13,7 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wingrock_jax import schemas
 from wingrock_jax.cli import main
+from wingrock_jax.commands.continue_ import POINT_COLUMNS
 
 FIELDS = Path(__file__).with_name("user_fields.py")
 A_VALUES = (0.5, 1.0, -0.5)
@@ -23,13 +26,47 @@ MAX_PERIOD = 10.0
 
 
 @pytest.fixture(scope="module")
-def swept(tmp_path_factory):
+def swept_files(tmp_path_factory):
+    """The sweep's JSON and CSV files, written by one run (with the bifurcation diagram)."""
     folder = tmp_path_factory.mktemp("continue")
-    out = folder / "sweep.json"
-    argv = _swept_argv(out, "--plot", str(folder / "diagram.png"))
+    out, table = folder / "sweep.json", folder / "points.csv"
+    argv = _swept_argv(out, "--csv", str(table), "--plot", str(folder / "diagram.png"))
     assert main(argv) == 0
     assert (folder / "diagram.png").stat().st_size > 10_000  # the bifurcation diagram, drawn
+    return out, table
+
+
+@pytest.fixture(scope="module")
+def swept(swept_files):
+    out, _ = swept_files
     return json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-finite {c} in the JSON"))
+
+
+def test_sweep_json_validates_against_its_schema(swept):
+    """--sweep: the same member records as a single run, under ``members`` alone."""
+    schemas.validator("continue").validate(swept)
+    assert "periodic" not in swept and len(swept["members"]) == len(A_VALUES) * len(C_VALUES)
+
+
+def test_csv_holds_every_point_of_the_json(swept, swept_files):
+    """One row per point of every cycle branch, in the JSON's values (floats to the last bit)."""
+    _, table = swept_files
+    rows = list(csv.DictReader(table.open()))
+    assert list(rows[0]) == ["member", "p_b", "p_a", "p_c", "branch", "from_hopf", *POINT_COLUMNS]
+    expected = [
+        (m, k, point)
+        for m, member in enumerate(swept["members"])
+        for k, branch in enumerate(member["periodic"])
+        for point in branch["points"]
+    ]
+    assert len(rows) == len(expected) > 0
+    for row, (m, k, point) in zip(rows, expected):
+        params = swept["members"][m]["params"]
+        assert (int(row["member"]), int(row["branch"]), int(row["from_hopf"])) == (m, k, 0)
+        assert [float(row[f"p_{name}"]) for name in ("a", "b", "c")] == [params[n] for n in ("a", "b", "c")]
+        assert int(row["stable"]) == point["stable"]
+        for key in ("param", "period", "max_abs_multiplier", "amplitude"):
+            assert float(row[key]) == point[key]
 
 
 def test_sweep_members_grid_and_hopf(swept):

@@ -13,7 +13,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from wingrock_jax import cli, plotting
+from wingrock_jax import cli, plotting, schemas
 from wingrock_jax.wingrock import figures, sweep_plots
 from wingrock_jax.wingrock import reproduce as rp
 from wingrock_jax.wingrock.sweep import NO_LARGE_CYCLE, NO_LOWER_FOLD
@@ -147,6 +147,11 @@ def test_writes_eleven_nonblank_png_figures(reproduced):
         pixels = matplotlib.image.imread(out / f"{name}.png")[..., :3]
         ink = np.mean(np.any(pixels < 0.6, axis=-1))  # dark pixels: curves, text, axes
         assert 0.01 < ink < 0.5, (name, ink)
+
+
+def test_summary_validates_against_its_schema(reproduced):
+    _, summary = reproduced
+    schemas.validator("summary").validate(summary)
 
 
 def test_hopf_point_matches_auto(reproduced):

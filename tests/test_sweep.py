@@ -10,8 +10,10 @@ import math
 import numpy as np
 import pytest
 
+from wingrock_jax import schemas
 from wingrock_jax.cli import main
-from wingrock_jax.commands.sweep import parse_values
+from wingrock_jax.commands.sweep import parse_values, sweep_record
+from wingrock_jax.outputs import json_text
 from wingrock_jax.results import Status
 from wingrock_jax.wingrock import sweep as sw
 
@@ -190,6 +192,8 @@ def test_cli_writes_json_csv_and_chart(tmp_path, records):
     argv = ["sweep", "--omega", "4.8,4.5,4.2", "--json", str(out), "--csv", str(table), "--plot", str(chart)]
     assert main(argv) == 0
     doc = json.loads(out.read_text())
+    schemas.validator("sweep").validate(doc)
+    schemas.validator("sweep").validate(json.loads(json_text(sweep_record(records, "augmented"))))  # the failed member
     assert [r["params"]["omega"] for r in doc["records"]] == [4.8, 4.5, 4.2]
     for got, want in zip(doc["records"], records[:3]):
         assert set(want) <= set(got)

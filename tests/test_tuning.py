@@ -7,6 +7,7 @@ import json
 import pytest
 
 import wingrock_jax as wr
+from wingrock_jax import schemas
 from wingrock_jax.commands import tune as tune_command
 from wingrock_jax.wingrock.fold_curve import locate_bautin
 from wingrock_jax.wingrock.tuning import minimize, tune
@@ -65,6 +66,7 @@ def test_tune_command_json(tmp_path, tuned, capsys):
     args = parser.parse_args(["tune", "--omega-start", "4.8", "--json", str(out)])
     assert args.handler(args) == 0
     record = json.loads(out.read_text())
+    schemas.validator("tune").validate(record)
     assert {"omega_critical", "direction", "bautin_points", "verified", "iterations"} <= set(record)
     assert record["omega_critical"] == pytest.approx(tuned["omega_critical"], abs=1e-12)
     assert record["bautin_points"][0].keys() == {"omega", "alpha_deg"}

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from wingrock_jax import schemas
 from wingrock_jax.bifurcations import segment_test
 from wingrock_jax.branch_points import branch_point_vector, period_doubling_start, residual_and_jacobian
 from wingrock_jax.continuation import ContinuationOptions, continuation
@@ -221,7 +222,10 @@ def test_switch_on_the_command_line_follows_the_branch_point(tmp_path, monkeypat
         )
         == 0
     )
-    root, child = json.loads(out.read_text())["periodic"]
+    doc = json.loads(out.read_text())
+    schemas.validator("continue").validate(doc)  # one parameter set: its record at the top level and in members
+    assert doc["members"] == [{k: doc[k] for k in ("params", "equilibrium", "hopf", "hopf_not_located", "periodic")}]
+    root, child = doc["periodic"]
     assert root["parent"] is None and root["from"] is None
     assert [(p["kind"], p["status"]) for p in root["special_points"]] == [("branch_point", "converged")]
     assert root["special_points"][0]["param"] == pytest.approx(0.5, abs=1e-9)
