@@ -174,6 +174,7 @@ def test_orbit_below_hopf_settles_at_rest(capsys):
     record = json.loads(capsys.readouterr().out)
     schemas.validator("orbit").validate(record)
     assert record["attractor"] == "equilibrium" and record["period_s"] is None
+    assert Status.of(record["status"]) is Status.AT_REST
 
 
 @pytest.mark.parametrize("command", ["hopf", "branch", "orbit", "reproduce", "sweep", "tune"])

@@ -59,6 +59,7 @@ def test_a_renamed_key_fails_validation():
         validator.validate(dropped)
     failed = {"model": "lateral", **hopf_record_from_values(float("nan"), float("nan"), float("nan"))}
     validator.validate(failed)  # a failed point: every value null, the status says why
+    assert Status.of(failed["status"]) is Status.HOPF_NOT_LOCATED
 
 
 def test_unknown_schema_name_is_refused():

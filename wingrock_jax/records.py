@@ -15,8 +15,6 @@ import numpy as np
 
 from .results import Status
 
-NOT_LOCATED = "failed: the Hopf point was not located (non-finite result)"
-
 
 def finite(value) -> float | None:
     """``value`` as a float, or None where it is not finite."""
@@ -33,7 +31,7 @@ def hopf_point_record(param, period, frequency, lyapunov, x=None) -> dict:
     values = [float(param), float(period), float(frequency), float(lyapunov)]
     if not all(math.isfinite(v) for v in values) or values[2] <= 0:
         record = dict.fromkeys(("param", "period", "frequency", "lyapunov_coefficient", "criticality"))
-        return record | ({} if x is None else {"x": None}) | {"status": NOT_LOCATED}
+        return record | ({} if x is None else {"x": None}) | {"status": Status.HOPF_NOT_LOCATED.message}
     return {
         "param": values[0],
         **({} if x is None else {"x": [finite(v) for v in x]}),

@@ -41,6 +41,11 @@ class Status(enum.IntEnum):
     CONDITIONING_BOUND = 19
     UNDER_RESOLVED = 20
     NO_EQUILIBRIUM = 21
+    # where a simulation from rest ended (``wingrock orbit``)
+    AT_REST = 22
+    NO_ATTRACTOR = 23
+    # a Hopf point computed in one program whose result is not finite (a record's status)
+    HOPF_NOT_LOCATED = 24
 
     @property
     def message(self) -> str:
@@ -97,6 +102,10 @@ _MESSAGES = {
     "stage limit)",
     Status.UNDER_RESOLVED: "integration error above tolerance (the stage limit)",
     Status.NO_EQUILIBRIUM: "no equilibrium converged from x0 at the start of the range",
+    Status.AT_REST: "settled at rest",
+    Status.NO_ATTRACTOR: "the simulation ended near the rest state, which is unstable here: no attractor found; "
+    "try a larger perturbation",
+    Status.HOPF_NOT_LOCATED: "failed: the Hopf point was not located (non-finite result)",
 }
 
 MESSAGES = tuple(Status(i).message for i in range(len(Status)))  # by code, for eqx.branched_error_if

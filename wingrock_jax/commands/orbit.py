@@ -2,6 +2,7 @@
 
 import math
 
+from ..results import Status
 from ..wingrock.ranges import PERTURBATION_RANGE_DEG, check_alpha_deg, check_perturbation
 from .common import (
     add_json_arg,
@@ -80,17 +81,9 @@ def orbit_record(
             "rest_growth_rate_1_s": growth,
         }
         if growth < 0:
-            return record | rest | {"attractor": "equilibrium", "stable": True, "status": "settled at rest"}
-        return (
-            record
-            | rest
-            | {
-                "attractor": None,
-                "stable": False,
-                "status": f"the simulation ended near the rest state, which is unstable here (growth rate "
-                f"{growth:.3g} 1/s): no attractor found; try a larger perturbation",
-            }
-        )
+            return record | rest | {"attractor": "equilibrium", "stable": True, "status": Status.AT_REST.message}
+        why = f"{Status.NO_ATTRACTOR.message} (growth rate {growth:.3g} 1/s)"
+        return record | rest | {"attractor": None, "stable": False, "status": why}
     mu, peaks = orbit_properties(problem, z, params)
     return record | {
         "attractor": "cycle",
@@ -100,7 +93,7 @@ def orbit_record(
         "stable": bool(is_stable(mu)),
         "floquet_abs": [float(v) for v in np.abs(mu)],
         "trivial_multiplier_error": float(abs(mu[0] - 1.0)),
-        "status": "converged",
+        "status": Status.CONVERGED.message,
     }
 
 
