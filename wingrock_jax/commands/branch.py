@@ -139,7 +139,7 @@ def run(args) -> int:
             padding=(0, 1),
             pad_edge=False,
         )
-        for col in ("kind", "α [deg]", "period [s]", "peak roll [deg]", "peak β [deg]", "status"):
+        for col in ("type", "α [deg]", "period [s]", "peak roll [deg]", "peak β [deg]", "status"):
             table.add_column(escape(col), no_wrap=True)
         for sp in branch.special_points:
             table.add_row(

@@ -713,7 +713,7 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
         padding=(0, 1),
         pad_edge=False,
     )
-    for col in ("params", "kind", parameter, "period", "status / end"):
+    for col in ("params", "type", parameter, "period", "status / end"):
         table.add_column(escape(col), no_wrap=True)
     for r in results[:40]:
         label = ", ".join(f"{k}={r.params[k]:g}" for k in swept) or "-"
