@@ -7,6 +7,7 @@ from .common import (
     WING_ROCK_STEPS,
     add_json_arg,
     add_model_args,
+    add_progress_arg,
     add_step_args,
     check_output_args,
     command_help,
@@ -47,6 +48,7 @@ def register(subparsers) -> None:
         "--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json"
     )
     add_step_args(parser, "the branch", WING_ROCK_STEPS)
+    add_progress_arg(parser)
     parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
@@ -54,33 +56,51 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
     """The branch JSON record, with the small attractor's ``"first_loss"`` of stability
     (:func:`wingrock_jax.wingrock.stability_loss.branch_first_loss`); with ``sensitivity``, each fold and the Hopf record carry
     ``"sensitivity": {"omega", "delta", "eps"}`` in degrees of α per unit parameter (exact, by
-    the implicit function theorem: :mod:`wingrock_jax.sensitivity`)."""
-    from ..wingrock.records import branch_sensitivities, point_record, special_record
+    the implicit function theorem: :mod:`wingrock_jax.sensitivity`).
 
+    The records of ``wingrock continue``'s cycle branches, in degrees and seconds
+    (:mod:`wingrock_jax.records`): ``parameter`` (``"alpha_deg"``), ``special_points`` (each
+    with its ``kind``), ``points`` (each with ``param``, ``period``, ``max_abs_multiplier``),
+    ``max_trivial_multiplier_error``, ``termination`` and ``termination_status``; the wing-rock
+    views ``folds``, ``torus``, ``period_doubling`` beside them."""
+    from ..records import ending, finite, max_abs_multipliers
+    from ..wingrock.records import (
+        branch_sensitivities,
+        loss_record,
+        point_record,
+        special_point_record,
+        special_record,
+    )
+
+    model = branch.metadata["model"]
     record = {
-        "model": branch.metadata["model"],
+        "model": model,
+        "parameter": "alpha_deg",
         "params": branch.metadata["params"],
         "hopf": dict(branch.metadata["hopf"]),
     }
     for kind, key in KINDS.items():
-        record[key] = [special_record(sp, branch.metadata["model"]) for sp in branch.points_of(kind)]
-    if sensitivity and branch.metadata["model"] == "augmented":
+        record[key] = [special_record(sp, model) for sp in branch.points_of(kind)]
+    if sensitivity and model == "augmented":
         sens = branch_sensitivities(branch)
         record["hopf"]["sensitivity"] = sens["hopf"]
         for fold, fold_sens in zip(record["folds"], sens["folds"]):
             fold["sensitivity"] = fold_sens
     from ..wingrock.stability_loss import branch_first_loss
 
-    record["first_loss"] = branch_first_loss(branch)
-    record["points"] = [point_record(branch, i) for i in range(len(branch))]
-    record["termination"] = max_points_note(branch.termination, len(branch))
+    record["first_loss"] = loss_record(branch_first_loss(branch))
+    record["special_points"] = [special_point_record(sp, model) for sp in branch.special_points]
+    nontrivial = max_abs_multipliers(branch)
+    record["points"] = [point_record(branch, i, nontrivial) for i in range(len(branch))]
+    record["max_trivial_multiplier_error"] = finite(branch.trivial_multiplier_error.max()) if len(branch) else None
+    record.update(ending(max_points_note(branch.termination, len(branch))))
     return record
 
 
 def run(args) -> int:
     from rich.table import Table
 
-    from ..console import console
+    from ..console import FIRST_RUN, console, progress
     from ..wingrock.branch_program import wing_rock_branch
     from ..wingrock.models import get_model
 
@@ -89,8 +109,9 @@ def run(args) -> int:
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
     options = wing_rock_options(args, lo, hi)
     check_output_args(args)
-    branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase, options=options)
-    record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
+    with progress(f"wingrock branch: continuing the cycles over α in [{lo:g}, {hi:g}] deg{FIRST_RUN}", args.progress):
+        branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase, options=options)
+        record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
     write_json(record, args.json)
     if args.csv:
         from ..wingrock.records import write_branch_csv

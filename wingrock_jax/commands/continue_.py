@@ -16,11 +16,22 @@ import sys
 import traceback
 from pathlib import Path
 
+import numpy as np
+
 from ..outputs import check_distinct, check_output
+from ..records import (
+    ending,
+    finite,
+    hopf_point_record,
+    max_abs_multipliers,
+    point_record,
+    special_point_record,
+)
 from ..results import Status
 from ..validation import as_number, parse_list_or_range
 from .common import (
     add_json_arg,
+    add_progress_arg,
     add_step_args,
     command_help,
     max_points_note,
@@ -43,7 +54,7 @@ def register(subparsers) -> None:
             "scalars; defined in FILE.py) over a parameter range, locate its Hopf points, and continue the "
             "cycles born at each, with their Floquet stability and their folds, period doublings and torus "
             "points. --sweep repeats it for every parameter set of a grid, as one batch. Prints a table; "
-            "--json writes every result, --plot the bifurcation diagram.",
+            "--json writes every result, --csv every cycle's point, --plot the bifurcation diagram.",
             "wingrock continue bautin.py:field --parameter mu --range=-1:0.5 --sweep a=0.5,1 --json -",
         ),
     )
@@ -105,11 +116,19 @@ def register(subparsers) -> None:
     )
     add_json_arg(parser)
     parser.add_argument(
+        "--csv",
+        metavar="FILE",
+        help="write the points of every cycle branch as CSV, one row per point, under the JSON's names and in "
+        "the field's units (member, its parameters p_NAME, branch, from_hopf, param, period, stable, "
+        "max_abs_multiplier, amplitude)",
+    )
+    parser.add_argument(
         "--plot",
         metavar="FILE",
         help="draw the bifurcation diagram (max |x − x_H| against the "
         "parameter; stable solid, unstable dashed, special points marked)",
     )
+    add_progress_arg(parser)
     parser.set_defaults(handler=run, compile_bound=True)  # one program per process: see _jax_setup
 
 
@@ -201,9 +220,10 @@ def parse_inputs(args) -> dict:
             raise ValueError(f"--switch must be an integer DEPTH from 0 to {MAX_SWITCH_DEPTH}, got {args.switch!r}")
         switch = int(text)
     steps = step_options(args, lo, hi)
-    outputs = {f"--{k}": getattr(args, k) for k in ("json", "plot") if getattr(args, k) is not None}
+    kinds = {"json": "json", "csv": "csv", "plot": "figure"}
+    outputs = {f"--{k}": getattr(args, k) for k in kinds if getattr(args, k, None) is not None}
     for option, target in outputs.items():
-        check_output(option, target, "json" if option == "--json" else "figure", allow_stdout=option == "--json")
+        check_output(option, target, kinds[option[2:]], allow_stdout=option == "--json")
     check_distinct(**outputs)
     return {
         "path": path,
@@ -454,71 +474,40 @@ def _probe(field, name, x0, params, path):
     return np.asarray(x0, dtype=float)
 
 
-def _finite(value):
-    value = float(value)
-    return value if math.isfinite(value) else None
-
-
 def hopf_record(point) -> dict:
-    """The JSON record of a located Hopf point (λ in the units of the parameter)."""
-    return {
-        "param": _finite(point.lam),
-        "x": [_finite(v) for v in point.x],
-        "period": _finite(point.period),
-        "frequency": _finite(point.frequency),
-        "lyapunov_coefficient": _finite(point.lyapunov),
-        "criticality": point.criticality,
-        "status": "converged",
-    }
+    """The JSON record of a located Hopf point (λ in the units of the parameter):
+    :func:`wingrock_jax.records.hopf_point_record` with the equilibrium ``x`` there."""
+    return hopf_point_record(point.lam, point.period, point.frequency, point.lyapunov, x=point.x)
 
 
 def periodic_record(branch, i: int) -> dict:
-    import numpy as np
-
+    """The record of the cycle branch ``branch`` born at Hopf point ``i`` (None: no small cycle
+    converged there): its special points, points and end (:mod:`wingrock_jax.records`)."""
     if branch is None:
         return {
             "from_hopf": i,
             "special_points": [],
             "points": [],
-            "termination": "no small cycle converged near the Hopf point",
+            **ending(Status.START_FAILED.message),
         }
-    nontrivial = np.abs(branch.multipliers[:, 1:]).max(axis=1)
+    nontrivial = max_abs_multipliers(branch)
     return {
         "from_hopf": i,
-        "special_points": [
-            {
-                "type": sp.kind,
-                "param": _finite(sp.lam),
-                "period": _finite(sp.period),
-                "amplitude": _finite(np.max(sp.peaks)),
-                "status": sp.status,
-                "integration_error": _finite(sp.extra["integration_error"]),
-                "trivial_multiplier_error": _finite(sp.extra["trivial_multiplier_error"]),
-            }
-            for sp in branch.special_points
-        ],
-        "points": [
-            {
-                "param": _finite(branch.lam[k]),
-                "period": _finite(branch.period[k]),
-                "stable": bool(branch.stable[k]),
-                "max_abs_multiplier": _finite(nontrivial[k]),
-                "amplitude": _finite(np.max(branch.peaks[k])),
-            }
-            for k in range(len(branch))
-        ],
-        "max_trivial_multiplier_error": _finite(branch.trivial_multiplier_error.max()),
-        "max_integration_error": _finite(np.nanmax(branch.metadata["integration_error"])),
+        "special_points": [special_point_record(sp) for sp in branch.special_points],
+        "points": [point_record(branch, k, nontrivial) for k in range(len(branch))],
+        "max_trivial_multiplier_error": finite(branch.trivial_multiplier_error.max()),
+        "max_integration_error": finite(np.nanmax(branch.metadata["integration_error"])),
         "unconfirmed": branch.metadata["unconfirmed"],
-        "termination": max_points_note(branch.termination, len(branch)),
+        **ending(max_points_note(branch.termination, len(branch))),
     }
 
 
 def member_record(result, parameter: str) -> dict:
-    """``{"params", "equilibrium", "hopf", "periodic"}`` of one :class:`FieldResult`."""
+    """``{"params", "equilibrium", "hopf", "hopf_not_located", "periodic"}`` of one
+    :class:`FieldResult`."""
     return {
         "params": {k: v for k, v in result.params.items() if k != parameter},
-        "equilibrium": result.equilibrium,
+        "equilibrium": {**result.equilibrium, **ending(result.equilibrium["termination"])},
         "hopf": [hopf_record(h) for h in result.hopf],
         "hopf_not_located": result.hopf_unlocated,
         "periodic": [periodic_record(b, i) for i, b in enumerate(result.branches)],
@@ -526,20 +515,56 @@ def member_record(result, parameter: str) -> dict:
 
 
 def document(results, parameter: str, swept: bool) -> dict:
-    """The JSON document: one member's record, or ``{"members": [...]}`` with ``--sweep``."""
+    """The JSON document ``{"parameter", "members": [member record, ...]}``, one member per
+    parameter set (one without ``--sweep``, whose record's keys are also at the top level, where
+    scripts read them)."""
     members = [member_record(r, parameter) for r in results]
     if swept:
         return {"parameter": parameter, "members": members}
-    return {"parameter": parameter, **members[0]}
+    return {"parameter": parameter, **members[0], "members": members}
+
+
+POINT_COLUMNS = ("param", "period", "stable", "max_abs_multiplier", "amplitude")  # of a periodic record's points
+
+
+def csv_columns(members: list[dict]) -> list[str]:
+    """The columns of :func:`write_points_csv`: ``member`` (its index in ``members``), its
+    parameters ``p_NAME`` (the JSON's ``params``), ``branch`` (the index in its ``periodic``),
+    ``from_hopf``, then the point's keys (:data:`POINT_COLUMNS`)."""
+    names = list(members[0]["params"]) if members else []
+    return ["member", *(f"p_{k}" for k in names), "branch", "from_hopf", *POINT_COLUMNS]
+
+
+def write_points_csv(members: list[dict], path) -> None:
+    """One row per point of every cycle branch of the member records (:func:`member_record`),
+    in the JSON's values and the field's units: ``stable`` 1 or 0, an empty cell for null.
+    Written atomically, with the command's other outputs or not at all."""
+    import csv
+
+    from ..outputs import atomic_file
+
+    def cell(value):
+        if value is None:
+            return ""
+        if isinstance(value, bool):
+            return int(value)
+        return repr(float(value)) if isinstance(value, float) else value
+
+    with atomic_file(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(csv_columns(members))
+        for m, record in enumerate(members):
+            fixed = list(record["params"].values())
+            for k, branch in enumerate(record["periodic"]):
+                for point in branch["points"]:
+                    row = [m, *fixed, k, branch["from_hopf"], *(point[c] for c in POINT_COLUMNS)]
+                    writer.writerow([cell(v) for v in row])
 
 
 def _ended_complete(termination: str) -> bool:
     """Whether a branch that ended so covered what it was asked to: its range, the period bound
     (``--max-period``), or a return to its Hopf point."""
-    from ..cycle_branches import RETURNED
-
-    ends = (Status.PARAMETER_BOUND.message, Status.PERIOD_BOUND.message, Status.RETURNED.message, RETURNED)
-    return termination.startswith(ends)
+    return Status.of(termination) in (Status.PARAMETER_BOUND, Status.PERIOD_BOUND, Status.RETURNED)
 
 
 def incomplete_branches(members: list[dict]) -> list[dict]:
@@ -582,7 +607,7 @@ def no_cycles(members: list[dict], lam_range, asked: bool) -> str | None:
 def summarise(doc: dict, lam_range, asked: bool) -> str | None:
     """Add the top-level ``"complete"``, ``"incomplete"`` (:func:`incomplete_branches`) and
     ``"no_cycles"`` (:func:`no_cycles`) to the document ``doc``; returns ``"no_cycles"``."""
-    members = doc.get("members", [doc])
+    members = doc["members"]
     incomplete = incomplete_branches(members)
     doc["complete"] = not incomplete
     doc["incomplete"] = incomplete
@@ -631,22 +656,29 @@ def run(args) -> int:
         field = load_field(inputs["path"], inputs["func"])
         first = {**inputs["params"], **{k: v[0] for k, v in inputs["axes"].items()}}
         x0 = probe_field(field, name, inputs["x0"], {**first, parameter: lo}, inputs["path"])
+        from ..console import FIRST_RUN, progress
         from ..continuation import ContinuationOptions
         from ..field_sweep import field_pipeline, field_sweep
 
         grid = [dict(zip(inputs["axes"], combo)) for combo in itertools.product(*inputs["axes"].values())] or [{}]
         members = [{**inputs["params"], **g, parameter: lo} for g in grid]
         options = ContinuationOptions(**inputs["steps"])
-        pipeline = field_pipeline(field, len(x0), parameter, lo, hi, phase=args.phase, options=options)
-        results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
-        doc = document(results, parameter, bool(inputs["axes"]))
-        if inputs["switch"] is not None:
-            switched = _switch(pipeline, results, inputs["switch"], inputs["max_period"])
-            for record, trees in zip(doc.get("members", [doc]), switched):
-                record["periodic"] = switched_records(trees)
+        sets = f" for {len(members)} parameter sets" if len(members) > 1 else ""
+        with progress(f"wingrock continue: equilibria, Hopf points and cycles{sets}{FIRST_RUN}", args.progress):
+            pipeline = field_pipeline(field, len(x0), parameter, lo, hi, phase=args.phase, options=options)
+            results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
+            doc = document(results, parameter, bool(inputs["axes"]))
+            if inputs["switch"] is not None:
+                switched = _switch(pipeline, results, inputs["switch"], inputs["max_period"])
+                for record, trees in zip(doc["members"], switched):
+                    record["periodic"] = switched_records(trees)
+                if not inputs["axes"]:  # the top level's view of the one member
+                    doc["periodic"] = doc["members"][0]["periodic"]
     asked = inputs["switch"] is not None or math.isfinite(inputs["max_period"])
     why_none = summarise(doc, (lo, hi), asked)
     write_json(doc, args.json)
+    if args.csv:
+        write_points_csv(doc["members"], args.csv)
     if args.plot:
         from ..outputs import save_figure
 
@@ -654,7 +686,7 @@ def run(args) -> int:
     if args.json != "-":
         _print_table(results, parameter, tuple(inputs["axes"]))
         if inputs["switch"] is not None:
-            _print_switched(doc.get("members", [doc]), parameter)
+            _print_switched(doc["members"], parameter)
     if all(r.equilibrium["count"] == 0 for r in results):  # valid input, but nothing to continue
         print(
             f"wingrock continue: failed: no equilibrium converged from x0 = {list(x0)} at {parameter} = {lo:g}",
@@ -710,7 +742,7 @@ def _switch(pipeline, results, depth: int, max_period: float) -> list:
 def switched_records(trees) -> list[dict]:
     """The ``periodic`` records with ``--switch``: per Hopf point its cycles, then every branch
     switched from them, each with ``parent`` (index in this list; None for the cycles of a Hopf
-    point), ``from`` (``{"type", "param", "period"}`` of the point it left) and ``shooting``
+    point), ``from`` (``{"kind", "param", "period"}`` of the point it left) and ``shooting``
     (one ``{"method", "segments", "first_point", "last_point", "ended"}`` per stage)."""
     out = []
     for i, tree in enumerate(trees):
@@ -719,13 +751,13 @@ def switched_records(trees) -> list[dict]:
         base = len(out)
         for cycle in tree:
             b = cycle.branch
-            record = periodic_record(b, i) if len(b) else {**periodic_record(None, i), "termination": b.termination}
+            record = periodic_record(b, i) if len(b) else {**periodic_record(None, i), **ending(b.termination)}
             parent, origin = b.metadata.get("parent"), b.metadata.get("origin")
             record["parent"] = None if parent is None else base + parent
             record["from"] = (
                 None
                 if origin is None
-                else {k: _finite(origin[k]) if k != "type" else origin[k] for k in ("type", "param", "period")}
+                else {"kind": origin["type"], "param": finite(origin["param"]), "period": finite(origin["period"])}
             )
             record["shooting"] = [
                 {k: st[k] for k in ("method", "segments", "first_point", "last_point", "ended")}
@@ -747,11 +779,11 @@ def _print_switched(records, parameter: str) -> None:
                 "from its Hopf point"
                 if rec["from"] is None
                 else (
-                    f"from branch {rec['parent']}'s {rec['from']['type']} at {parameter} = {rec['from']['param']:.9g}"
+                    f"from branch {rec['parent']}'s {rec['from']['kind']} at {parameter} = {rec['from']['param']:.9g}"
                 )
             )
             points = ", ".join(
-                f"{sp['type']} {sp['param']:.9g} ({sp['status']})"
+                f"{sp['kind']} {sp['param']:.9g} ({sp['status']})"
                 for sp in rec["special_points"]
                 if sp["param"] is not None
             )

@@ -2,8 +2,17 @@
 
 import math
 
+from ..results import Status
 from ..wingrock.ranges import PERTURBATION_RANGE_DEG, check_alpha_deg, check_perturbation
-from .common import add_json_arg, add_model_args, check_output_args, command_help, oscillator_values, write_json
+from .common import (
+    add_json_arg,
+    add_model_args,
+    add_progress_arg,
+    check_output_args,
+    command_help,
+    oscillator_values,
+    write_json,
+)
 
 
 def register(subparsers) -> None:
@@ -26,6 +35,7 @@ def register(subparsers) -> None:
         help=f"initial sideslip perturbation β(0) [deg], |value| in [{low:g}, {high:g}] (default 0.5)",
     )
     add_json_arg(parser)
+    add_progress_arg(parser)
     parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
 
 
@@ -71,17 +81,9 @@ def orbit_record(
             "rest_growth_rate_1_s": growth,
         }
         if growth < 0:
-            return record | rest | {"attractor": "equilibrium", "stable": True, "status": "settled at rest"}
-        return (
-            record
-            | rest
-            | {
-                "attractor": None,
-                "stable": False,
-                "status": f"the simulation ended near the rest state, which is unstable here (growth rate "
-                f"{growth:.3g} 1/s): no attractor found; try a larger perturbation",
-            }
-        )
+            return record | rest | {"attractor": "equilibrium", "stable": True, "status": Status.AT_REST.message}
+        why = f"{Status.NO_ATTRACTOR.message} (growth rate {growth:.3g} 1/s)"
+        return record | rest | {"attractor": None, "stable": False, "status": why}
     mu, peaks = orbit_properties(problem, z, params)
     return record | {
         "attractor": "cycle",
@@ -91,7 +93,7 @@ def orbit_record(
         "stable": bool(is_stable(mu)),
         "floquet_abs": [float(v) for v in np.abs(mu)],
         "trivial_multiplier_error": float(abs(mu[0] - 1.0)),
-        "status": "converged",
+        "status": Status.CONVERGED.message,
     }
 
 
@@ -110,7 +112,7 @@ def rest_growth_rate(model: str, params) -> float:
 def run(args) -> int:
     from rich.table import Table
 
-    from ..console import console
+    from ..console import FIRST_RUN, console, progress
     from ..wingrock.models import get_model
 
     get_model(args.model)
@@ -118,7 +120,10 @@ def run(args) -> int:
     alpha = check_alpha_deg(args.alpha)
     perturbation = check_perturbation(args.perturbation)
     check_output_args(args)
-    record = orbit_record(args.model, alpha, omega, delta, eps, perturbation)
+    with progress(
+        f"wingrock orbit: simulating and converging the cycle at α = {alpha:g} deg{FIRST_RUN}", args.progress
+    ):
+        record = orbit_record(args.model, alpha, omega, delta, eps, perturbation)
     write_json(record, args.json)
     if args.json != "-":
         table = Table(title=f"Attracting motion at α = {alpha:g} deg, {args.model} model")

@@ -14,6 +14,7 @@ from ..wingrock.ranges import PARAMETER_RANGES, check_alpha_window, check_model_
 from .common import (
     WING_ROCK_STEPS,
     add_json_arg,
+    add_progress_arg,
     add_step_args,
     check_output_args,
     command_help,
@@ -91,6 +92,7 @@ def register(subparsers) -> None:
     add_json_arg(parser)
     parser.add_argument("--csv", metavar="FILE", help="write one row per parameter set as CSV")
     parser.add_argument("--plot", metavar="FILE", help="draw the design chart (hysteresis width, jump size, fold α)")
+    add_progress_arg(parser)
     parser.set_defaults(handler=run, all_cores=True)
 
 
@@ -163,13 +165,15 @@ def run(args) -> int:
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
     options = wing_rock_options(args, lo, hi)
     check_output_args(args)
+    from ..console import progress_shown
     from ..wingrock.sweep import grid, sweep_chunks
 
     w, d, e = grid(omega, delta, eps)
     to_stdout = args.json == "-"
     records = []  # only the records are kept: each chunk's branch buffers are dropped (flat memory)
+    shown = progress_shown(args.progress)
     chunks = sweep_chunks(
-        w, d, e, model=args.model, alpha_min_deg=lo, alpha_max_deg=hi, options=options, progress=not to_stdout
+        w, d, e, model=args.model, alpha_min_deg=lo, alpha_max_deg=hi, options=options, progress=shown
     )
     for chunk in chunks:
         records.extend(chunk.records(simulate_jumps=args.simulate_jumps))

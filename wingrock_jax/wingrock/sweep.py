@@ -19,6 +19,7 @@ across machines").
 
 import collections
 import concurrent.futures
+import contextlib
 import dataclasses
 import math
 import queue
@@ -28,8 +29,10 @@ import jax
 import numpy as np
 
 from ..bifurcations import KINDS
+from ..console import progress as show_progress
 from ..continuation import ContinuationOptions
 from ..periodic import is_stable
+from ..records import ending
 from ..results import Status
 from ..shooting import PeriodicOrbitProblem
 from ..validation import as_real, round_significant
@@ -44,7 +47,7 @@ from .models import get_model, wing_rock_params
 from .orbit import cycle_near_fold, quasi_static_jumps
 from .problem import N_STEPS, default_options
 from .ranges import check_alpha_window, check_parameter_values
-from .records import cycle_record, hopf_record_from_values
+from .records import cycle_record, hopf_record_from_values, loss_record
 from .stability_loss import first_loss
 
 NO_LARGE_CYCLE = (
@@ -181,7 +184,7 @@ class SweepResult:
         of stability (with the branch index ``"index"`` of the last stable point before it)."""
         d = self.data
         params = {"omega": float(self.omega[i]), "delta": float(self.delta[i]), "eps": float(self.eps[i])}
-        rec = {"params": params, "termination": self.termination(i)}
+        rec = {"params": params, **ending(self.termination(i))}
         if int(d["outcome"][i]) != Status.CONVERGED:
             rec.update(
                 folds=[],
@@ -225,7 +228,7 @@ class SweepResult:
         located = loss is not None and loss["type"] in ("hopf", "fold")  # else interpolated
         if loss is not None and loss["type"] == "fold" and folds:
             loss["alpha_deg"] = folds[0]["alpha_deg"]  # the located fold
-        rec["first_loss"] = (
+        rec["first_loss"] = loss_record(
             None if loss is None else {"type": loss["type"], "alpha_deg": loss["alpha_deg"], "located": located}
         )
         rec["jump_from"] = rec["jump_at"] if loss is None or loss["type"] in ("hopf", "fold") else "fold_upper_bound"
@@ -536,7 +539,10 @@ def _chunks(config, guess, devices, model, omega, delta, eps, chunk_size, progre
     # block per round, in order, as the devices finish them).
     per_process = block * (len(devices) if n_proc > 1 else 1)
     rounds = range(0, total, per_process * n_proc)
-    bar = _progress(progress and len(rounds) > 1, len(rounds))
+    bar = contextlib.ExitStack()  # the progress line over the rounds, closed with the generator
+    advance = bar.enter_context(
+        show_progress("wingrock sweep: chunks of branches", forced=progress and len(rounds) > 1, total=len(rounds))
+    )
 
     def end(lo):  # one past the last member of the round starting at ``lo``
         return min(lo + per_process * n_proc, total)
@@ -563,24 +569,10 @@ def _chunks(config, guess, devices, model, omega, delta, eps, chunk_size, progre
             yield SweepResult(
                 model=model, config=config, omega=omega[lo:hi], delta=delta[lo:hi], eps=eps[lo:hi], data=out
             )
-            if bar is not None:
-                bar[0].advance(bar[1])
+            advance()
     finally:
         outputs.close()
-        if bar is not None:
-            bar[0].stop()
-
-
-def _progress(enabled: bool, total: int):
-    if not enabled:
-        return None
-    from rich.console import Console
-    from rich.progress import Progress
-
-    bar = Progress(console=Console(stderr=True), transient=True)
-    task = bar.add_task("sweep chunks", total=total)
-    bar.start()
-    return bar, task
+        bar.close()
 
 
 def grid(omega, delta=(0.2,), eps=(1.0,)):
