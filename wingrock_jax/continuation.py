@@ -147,6 +147,8 @@ class RawBranch(eqx.Module):
     on the segment from the previous point but was not located; ``special_index`` (S,) and
     ``special_jacobian`` (S, m, m+1): the first S located points' indices (−1: unused) and
     ∂G/∂z there (the corrector's last Jacobian: their IFT derivatives need no other).
+    ``final`` (m+1,) and ``final_converged``: the solve that :func:`continuation`'s ``finish``
+    asked for once the branch had ended (NaN and False without one).
     """
 
     z: jax.Array
@@ -159,6 +161,8 @@ class RawBranch(eqx.Module):
     special: jax.Array
     special_index: jax.Array
     special_jacobian: jax.Array
+    final: jax.Array
+    final_converged: jax.Array
 
 
 def batched_zero(like):
@@ -239,6 +243,10 @@ class _LoopState(eqx.Module):
     attempts: jax.Array
     args: object
     located: "_Locating"
+    finishing: jax.Array
+    ended: jax.Array
+    final: jax.Array
+    final_ok: jax.Array
 
 
 class _Locating(eqx.Module):
@@ -280,12 +288,14 @@ def _no_monitor(z, jac, args):
 
 
 class Past(eqx.Module):
-    """The accepted points before the one a stop tests: ``z`` (cap, m+1) and ``monitor`` (a
-    pytree of (cap, ...)) buffers, NaN past ``count`` (the number of points accepted so far; the
-    start is ``z[0]``, the previous point ``z[count - 1]``)."""
+    """The accepted points before the one a stop tests: ``z`` (cap, m+1), ``monitor`` (a
+    pytree of (cap, ...)) and ``special`` (cap,) (:attr:`RawBranch.special`) buffers, NaN past
+    ``count`` (the number of points accepted so far; the start is ``z[0]``, the previous point
+    ``z[count - 1]``)."""
 
     z: jax.Array
     monitor: object
+    special: jax.Array
     count: jax.Array
 
     def previous(self, tree):
@@ -319,6 +329,7 @@ def continuation(
     weights=None,
     tests: Callable = _no_tests,
     max_located: int = 8,
+    finish: Callable | None = None,
 ) -> RawBranch:
     """Trace the solution curve of ``residual(z, args) = 0`` from ``z0``, locating the zeros of
     its test functions on the way.
@@ -356,6 +367,10 @@ def continuation(
       A zero not located within ``options.locate_max_iter`` steps is recorded as unlocated on
       the segment of the point that bracketed it (which is then stored).
     - ``max_located``: how many located points keep their Jacobian (static).
+    - ``finish``: ``(past, args) -> (z_guess, row, value)``, called once the branch has ended
+      (``past`` the whole branch, a :class:`Past`): one more solve of ``[G(w); row·w − value] = 0``
+      from z_guess by the same corrector (e.g. a point of the branch at a parameter value that
+      depends on its special points), returned as ``RawBranch.final``; a NaN guess fails at once.
 
     **Returns:** a :class:`RawBranch`.
     """
@@ -420,6 +435,10 @@ def continuation(
             index=jnp.full(n_slots, -1, dtype=jnp.int32),
             found=jnp.asarray(0),
         ),
+        finishing=jnp.asarray(False),
+        ended=jnp.asarray(Status.RUNNING, dtype=jnp.int32),
+        final=jnp.full_like(z0, jnp.nan),
+        final_ok=jnp.asarray(False),
     )
     state = _batched_like(state, zero)
     e_lam = jnp.zeros_like(z0).at[-1].set(1.0)
@@ -451,9 +470,15 @@ def continuation(
         bound = jnp.where(past_max, o.lam_max, o.lam_min)
         row = jnp.where(at_bound, e_lam, dual(s.t))
         value = jnp.where(at_bound, bound, jnp.where(locating, dual(s.t) @ s.z + s_try, dual(s.t) @ z_pred))
-        # Locating, Newton may take more iterations: at a branch point the bordered matrix itself
-        # is singular, and Newton converges there only linearly.
-        max_iter = jnp.where(locating, jnp.maximum(o.newton_max_iter, LOCATE_NEWTON_ITER), o.newton_max_iter)
+        if finish is not None:  # the branch has ended: the one solve it asks for
+            f_guess, f_row, f_value = finish(Past(s.z_buf, s.mon_buf, s.sp_buf, s.count), a)
+            z_pred = jnp.where(s.finishing, f_guess, z_pred)
+            row = jnp.where(s.finishing, f_row, row)
+            value = jnp.where(s.finishing, f_value, value)
+        # Locating (or finishing), Newton may take more iterations: at a branch point the
+        # bordered matrix itself is singular, and Newton converges there only linearly.
+        slow = locating | s.finishing
+        max_iter = jnp.where(slow, jnp.maximum(o.newton_max_iter, LOCATE_NEWTON_ITER), o.newton_max_iter)
         w, converged, iters, finite, jac = newton_corrector(
             residual, z_pred, row, value, a, o.newton_tol, max_iter, linear_solve
         )
@@ -479,7 +504,7 @@ def continuation(
 
         # A point that would be stored (an accepted step, or a located zero) opens a bracket
         # where a test other than the one just located changed sign since the last stored point.
-        would_store = jnp.where(locating, located, accept_step)
+        would_store = jnp.where(locating, located, accept_step) & ~s.finishing
         just_located = jax.nn.one_hot(loc.test, n_tests, dtype=bool) & locating
         signs_differ = jnp.sign(f_all) * jnp.sign(loc.f_prev) < 0
         opens = jnp.isfinite(f_all) & jnp.isfinite(loc.f_prev) & signs_differ & ~loc.suppress & ~just_located
@@ -495,7 +520,7 @@ def continuation(
         ds_ok = jnp.where(first, o.ds, jnp.where(locating, s.ds, jnp.clip(s.ds * factor, o.ds_min, o.ds_max)))
         count_ok = i + 1
         status_ok = jnp.where(at_bound, Status.PARAMETER_BOUND, Status.RUNNING)
-        code = stop(w, mon, a, Past(s.z_buf, s.mon_buf, s.count))
+        code = stop(w, mon, a, Past(s.z_buf, s.mon_buf, s.sp_buf, s.count))
         if code.dtype == jnp.bool_:
             code = jnp.where(code, Status.USER_STOP, Status.RUNNING)
         status_ok = jnp.where((code != Status.RUNNING) & ~first, code, status_ok)
@@ -511,13 +536,17 @@ def continuation(
             jnp.where(converged & ~turn_ok, Status.STEP_COLLAPSE_TURN, Status.STEP_COLLAPSE_NEWTON),
         )
         status_bad = jnp.where(ds_bad < o.ds_min, reason, Status.RUNNING)
-        rejected = ~locating & ~accept_step
+        rejected = ~locating & ~accept_step & ~s.finishing
 
         attempts = s.attempts + jnp.where(locating, 0, 1)
         total = loc.total + jnp.where(locating, 1, 0)
         status = jnp.where(store, status_ok, jnp.where(rejected, status_bad, Status.RUNNING))
         over = (attempts >= o.attempts) | (total >= o.attempts)
         status = jnp.where((status == Status.RUNNING) & over, Status.MAX_ATTEMPTS, status)
+        # An ending branch with a ``finish`` runs once more, for that solve, and then ends.
+        ending = (status != Status.RUNNING) & ~s.finishing & (finish is not None)
+        ended = jnp.where(ending, status, s.ended)
+        status = jnp.where(s.finishing, s.ended, jnp.where(ending, Status.RUNNING, status))
         idx = jnp.where(store, i, cap)  # out-of-range index: the write is dropped
         slot = jnp.where(store_located, loc.found, n_slots)
         # The next mode: a new bracket [last stored point, w]; the same bracket narrowed; or none.
@@ -562,6 +591,10 @@ def continuation(
             attempts=attempts,
             args=next_args(s, w, store),
             located=nxt,
+            finishing=ending,
+            ended=ended.astype(jnp.int32),
+            final=jnp.where(s.finishing, w, s.final),
+            final_ok=jnp.where(s.finishing, converged & finite, s.final_ok),
         )
 
     s = jax.lax.while_loop(cond, body, state)
@@ -576,4 +609,6 @@ def continuation(
         special=s.sp_buf,
         special_index=s.located.index,
         special_jacobian=s.located.jac,
+        final=s.final,
+        final_converged=s.final_ok,
     )

@@ -200,6 +200,7 @@ def periodic_branch(
     centre=None,
     weights=None,
     branch_points: bool = False,
+    finish=None,
 ) -> RawBranch:
     """Continue cycles from z0 (n + 2,) along ``direction``; traceable (jit, vmap).
 
@@ -207,7 +208,8 @@ def periodic_branch(
     Hopf equilibrium, default the origin); the integral phase condition's reference moves to
     every accepted orbit (:func:`next_reference`), starting from z0 itself. ``weights``: the
     step norm's (:func:`cycle_weights`, with ``options``' ds in that norm; None: Euclidean in z);
-    ``branch_points``: test for branch points of cycles as well (:class:`PeriodicMonitor`)."""
+    ``branch_points``: test for branch points of cycles as well (:class:`PeriodicMonitor`);
+    ``finish``: the continuation's final solve (:func:`~wingrock_jax.continuation.continuation`)."""
     z0 = jnp.asarray(z0, dtype=jnp.float64)
     centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
     args = CycleArgs(params, z0, jnp.asarray(max_period, dtype=jnp.float64), centre)
@@ -222,6 +224,7 @@ def periodic_branch(
         update=next_reference,
         weights=weights,
         tests=CycleTests(branch_points),
+        finish=finish,
     )
 
 

@@ -14,7 +14,9 @@ For one oscillator parameter set (ω, δ, ε) the program
    ``max_folds`` into padded slots, folds first (:func:`~wingrock_jax.periodic.located_points`);
 5. finds the jump: the α where the small-amplitude attractor disappears with α increasing (the
    Hopf point when it is subcritical, else the first fold) and the stable large cycle at that α
-   on the branch after the last fold, corrected by Newton with α pinned.
+   on the branch after the last fold, corrected with α pinned by the continuation's own
+   corrector once the branch has ended (:class:`UpperCycle`: one copy of the corrector and its
+   Jacobian in the program).
 
 :func:`wing_rock_branch` runs it for one parameter set; :mod:`wingrock_jax.wingrock.sweep` runs it under
 ``jax.vmap`` for batches, one batch per device at a time. One program for both means batch members equal
@@ -44,20 +46,20 @@ import numpy as np
 
 from .. import linalg
 from .._params_access import set_param
-from ..bifurcations import KINDS, point_on_branch
+from ..bifurcations import KINDS
 from ..branch import Branch
-from ..continuation import ContinuationOptions, unlocated_code
+from ..continuation import ContinuationOptions, Past, unlocated_code
 from ..errors import SolverError
 from ..hopf import HopfPoint, lyapunov_coefficient, solve_hopf_system
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
 from ..periodic import (
     PEAK_SAMPLES,
     amplitude_index,
-    continue_periodic,
     hopf_start,
     is_stable,
     located_jacobians,
     located_points,
+    periodic_branch,
     raw_to_branch,
 )
 from ..program_store import load_checked, store_entry, stored_program
@@ -129,23 +131,57 @@ def _peaks(problem, z, params):
     return peak_abs(problem.trajectory(z, params, PEAK_SAMPLES))
 
 
+class UpperCycle(eqx.Module):
+    """The jump of a branch from its Hopf point (``subcritical``: its first Lyapunov coefficient
+    is positive; ``hopf_alpha`` [deg]), as the continuation's ``finish``: the guess of the stable
+    large cycle at the jump α on the branch after its last fold, and the row pinning α there."""
+
+    subcritical: jax.Array
+    hopf_alpha: jax.Array
+
+    def jump(self, past: Past):
+        """``(jump α [deg], has_jump, found, guess (n + 2,))``: the jump α (:func:`jump_alpha`),
+        whether there is one, whether a stable segment after the last fold crosses it, and the
+        interpolated point there. Traceable."""
+        cap = past.special.shape[0]
+        index = jnp.arange(cap)
+        is_fold = (past.special == KINDS.index("fold")) & (index < past.count)
+        n_folds = jnp.sum(is_fold)
+        first, last = jnp.argmax(is_fold), cap - 1 - jnp.argmax(is_fold[::-1])
+        jump, has_jump = jump_alpha(self.subcritical, self.hopf_alpha, past.z[first, -1], n_folds)
+        last = jnp.where(n_folds > 0, last, 0)
+        lam = past.z[:, -1]
+        stable = is_stable(past.monitor["multipliers"])
+        k = index[:-1]
+        cross = (k >= last) & (k + 1 < past.count) & ((lam[:-1] - jump) * (lam[1:] - jump) <= 0)
+        cross = cross & stable[:-1] & stable[1:]
+        k_up = jnp.argmax(cross)
+        s = jnp.clip((jump - lam[k_up]) / (lam[k_up + 1] - lam[k_up]), 0.0, 1.0)
+        return jump, has_jump, jnp.any(cross), past.z[k_up] + s * (past.z[k_up + 1] - past.z[k_up])
+
+    def __call__(self, past: Past, args):
+        jump, has_jump, found, guess = self.jump(past)
+        e_lam = jnp.zeros(guess.shape[0]).at[-1].set(1.0)
+        return jnp.where(has_jump & found, guess, jnp.nan), e_lam, jump
+
+
 def member(config: Config, params, guess: HopfGuess):
     """The whole computation for one parameter set (module docstring); a dict of arrays."""
     problem, opts = config.problem, config.options
-    n = problem.n
-    cap = int(opts.max_points)
     hopf, hopf_derivatives = hopf_newton(
         problem.vector_field, params, problem.parameter, guess, config.derivative_leaves
     )
     hopf_ok = hopf.converged & jnp.isfinite(hopf.lam) & (jnp.abs(hopf.lam - guess.lam) < 1e-3)
     z_guess, direction, index_ok = hopf_start(problem, params, hopf, config.amplitude_index)
     z_guess = jnp.where(hopf_ok & index_ok, z_guess, jnp.nan)  # a failed start ends that branch at once
-    raw = continue_periodic(problem, params, z_guess, direction, opts, config.amplitude_index)
+    subcritical = hopf.lyapunov > 0
+    alpha_h = hopf.lam / problem.parameter_scale
+    upper = UpperCycle(subcritical, alpha_h)
+    raw = periodic_branch(problem, params, z_guess, direction, opts, config.amplitude_index, finish=upper)
     start_ok = hopf_ok & index_ok & (raw.count > 0)
 
     points = located_points(problem, params, raw, config.max_folds)
     fold = KINDS.index("fold")
-    used = points.ok & (points.kind == fold)  # the fold slots, first
     z_fold = points.z
     fold_derivatives = jax.vmap(
         linalg.one_by_one(  # an SVD per fold: see hopf_newton
@@ -156,30 +192,14 @@ def member(config: Config, params, guess: HopfGuess):
         in_axes=(0, 0, None),
     )(z_fold, located_jacobians(raw, points.index), params)
     hopf_derivatives = {k: d / problem.parameter_scale for k, d in hopf_derivatives.items()}
-    n_folds = jnp.sum(used)
     n_fold_brackets = jnp.sum((raw.special == fold) | (raw.special == unlocated_code(fold)))
 
     # The jump: where the small attractor disappears as α increases, and the stable large
-    # cycle at that α on the branch after the last fold.
-    subcritical = hopf.lyapunov > 0
-    alpha_h = hopf.lam / problem.parameter_scale
-    jump, has_jump = jump_alpha(subcritical, alpha_h, z_fold[0, -1], n_folds)
+    # cycle at that α on the branch after the last fold (the continuation's final solve).
+    jump, has_jump, up_found, _ = upper.jump(Past(raw.z, raw.monitor, raw.special, raw.count))
     has_jump = start_ok & has_jump
-    last = jnp.where(n_folds > 0, points.index[jnp.maximum(n_folds - 1, 0)], 0)
-    lam = raw.z[:, -1]
-    mu = raw.monitor["multipliers"]
-    stable = is_stable(mu)
-    idx = jnp.arange(cap - 1)
-    cross = (
-        (idx >= last) & (idx + 1 < raw.count) & ((lam[:-1] - jump) * (lam[1:] - jump) <= 0) & stable[:-1] & stable[1:]
-    )
-    k_up = jnp.argmax(cross)
-    up_found = jnp.any(cross) & has_jump
-    s = (jump - lam[k_up]) / (lam[k_up + 1] - lam[k_up])
-    up_guess = raw.z[k_up] + jnp.clip(s, 0.0, 1.0) * (raw.z[k_up + 1] - raw.z[k_up])
-    e_lam = jnp.zeros(n + 2).at[-1].set(1.0)
-    z_up, _, up_conv = point_on_branch(problem, params, up_guess, e_lam, jump, 1e-12)
-    up_ok = up_found & up_conv
+    z_up = raw.final
+    up_ok = has_jump & up_found & raw.final_converged
     upper_peaks = _peaks(problem, z_up, params)
     # A member's outcome (``SweepResult.outcome``): a Status code.
     outcome = jnp.where(~hopf_ok, Status.HOPF_FAILED, jnp.where(~start_ok, Status.START_FAILED, Status.CONVERGED))
