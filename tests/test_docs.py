@@ -100,18 +100,6 @@ def test_api_page_documents_exactly_the_exported_names(site):
         assert f'id="wingrock_jax.{module}.{name}"' in html, name  # rendered from its docstring
 
 
-# Modules whose docstrings are being rewritten in another branch: not yet held to the form below.
-# Empty this set as each lands.
-DOCSTRING_FORM_PENDING = {
-    "continuation",
-    "bifurcations",
-    "periodic",
-    "equilibrium_branch",
-    "branch_points",
-    "wingrock.branch_program",
-}
-
-
 def returns_a_value(function) -> bool:
     """Whether ``function``'s own body (not a nested function's) returns or yields a value."""
     tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
@@ -195,8 +183,7 @@ def test_docstring_form_check_finds_what_it_should():
 def test_every_rendered_docstring_has_arguments_and_returns():
     faults = []
     for module, name in DIRECTIVE.findall(API_PAGE.read_text()):
-        if module not in DOCSTRING_FORM_PENDING:
-            faults += docstring_form_faults(f"{module}.{name}", getattr(wingrock_jax, name))
+        faults += docstring_form_faults(f"{module}.{name}", getattr(wingrock_jax, name))
     assert faults == []
 
 

@@ -66,17 +66,25 @@ class ContinuationOptions(eqx.Module):
     ``jit``/``filter_jit``, so a new step size, parameter window or tolerance reuses the
     compiled program); the integer settings fix shapes or loop structure and are static.
 
-    **Fields:** ``ds`` initial step, ``ds_min``/``ds_max`` clamps (units of the norm of z);
-    ``max_points`` buffer capacity; ``max_attempts`` cap on all step attempts (default
-    4·max_points); ``lam_min``/``lam_max`` parameter bounds (z units); ``newton_tol`` on the
-    max-norm of the Newton update and the residual; ``newton_max_iter``; ``easy_iter``: at or
-    below this many iterations ds grows by ``grow``, above ``hard_iter`` it shrinks by ``shrink``;
-    ``max_turn_deg``: largest angle between consecutive tangents; ``max_corrector_ratio``: the
-    corrected point must lie within this fraction of ds from the predictor; ``max_rel_change``:
-    largest change of any component per step, relative to (|z_i| + 1) (periods, amplitudes);
-    ``locate_tol``: a special point is located once the regula-falsi step in arclength is below
-    this fraction of its bracket's length, or its test below this fraction of the test at the
-    bracket's ends; ``locate_max_iter``: steps allowed per bracket.
+    **Arguments:**
+    - ``ds``: the initial step; ``ds_min``, ``ds_max``: its clamps (units of the step norm).
+    - ``max_points``: buffer capacity (static); ``max_attempts``: cap on all step attempts
+      (static; default 4·max_points).
+    - ``lam_min``, ``lam_max``: parameter bounds (units of z's last component).
+    - ``newton_tol``: on the max-norm of the Newton update and the residual;
+      ``newton_max_iter`` (static).
+    - ``easy_iter``, ``hard_iter`` (static): at or below ``easy_iter`` Newton iterations ds grows
+      by ``grow``, above ``hard_iter`` it shrinks by ``shrink``.
+    - ``max_turn_deg``: largest angle between consecutive tangents [deg].
+    - ``max_corrector_ratio``: the corrected point must lie within this fraction of ds from the
+      predictor.
+    - ``max_rel_change``: largest change of any component per step, relative to (|z_i| + 1)
+      (periods, amplitudes).
+    - ``locate_tol``: a special point is located once the regula-falsi step in arclength is
+      below this fraction of its bracket's length, or its test below this fraction of the test
+      at the bracket's ends; ``locate_max_iter`` (static): steps allowed per bracket.
+
+    **Raises:** ``ValueError`` (one line, naming the setting) for a value out of its range.
     """
 
     ds: float = eqx.field(converter=_runtime, default=0.02)
@@ -139,16 +147,19 @@ def unlocated_code(test):
 class RawBranch(eqx.Module):
     """Fixed-capacity result of :func:`continuation` (arrays padded with NaN past ``count``).
 
-    ``z``: (cap, m+1) points; ``tangent``: (cap, m+1) unit tangents; ``newton_iters``: (cap,);
-    ``monitor``: pytree of (cap, ...) arrays from the user's monitor; ``count``: number of
-    accepted points (the start included); ``status``: a :class:`Status` code; ``ds``: last step.
-    ``special`` (cap,): :data:`ORDINARY`, k ≥ 0 where the point is the located zero of test k
-    (:func:`continuation`'s ``tests``), or :func:`unlocated_code` (k) where test k changed sign
-    on the segment from the previous point but was not located; ``special_index`` (S,) and
-    ``special_jacobian`` (S, m, m+1): the first S located points' indices (−1: unused) and
-    ∂G/∂z there (the corrector's last Jacobian: their IFT derivatives need no other).
-    ``final`` (m+1,) and ``final_converged``: the solve that :func:`continuation`'s ``finish``
-    asked for once the branch had ended (NaN and False without one).
+    **Attributes:**
+    - ``z``: (cap, m+1) points; ``tangent``: (cap, m+1) unit tangents; ``newton_iters``: (cap,).
+    - ``monitor``: pytree of (cap, ...) arrays from the caller's monitor.
+    - ``count``: number of accepted points (the start included); ``status``: a :class:`Status`
+      code; ``ds``: the last step.
+    - ``special`` (cap,): :data:`ORDINARY`, k ≥ 0 where the point is the located zero of test k
+      (:func:`continuation`'s ``tests``), or :func:`unlocated_code` (k) where test k changed
+      sign on the segment from the previous point but was not located.
+    - ``special_index`` (S,), ``special_jacobian`` (S, m, m+1): the first S located points'
+      indices (−1: unused) and ∂G/∂z there (the corrector's last Jacobian: their IFT
+      derivatives need no other).
+    - ``final`` (m+1,), ``final_converged``: the solve that :func:`continuation`'s ``finish``
+      asked for once the branch had ended (NaN and False without one).
     """
 
     z: jax.Array

@@ -46,15 +46,28 @@ class EquilibriumProblem(eqx.Module):
     parameter: str = eqx.field(static=True)
 
     def params_at(self, params, lam):
+        """``params`` with the continued leaf set to λ.
+
+        **Arguments:** ``params`` the parameter pytree; ``lam`` the value (scalar).
+
+        **Returns:** the parameter pytree."""
         return set_param(params, self.parameter, lam)
 
     def residual(self, z, params):
-        """f(x, params(λ)), shape (n,), for z = (x, λ) of shape (n + 1,)."""
+        """G(z) = f(x, params(λ)).
+
+        **Arguments:** ``z`` = (x, λ) of shape (n + 1,); ``params`` the parameter pytree.
+
+        **Returns:** (n,) the vector field there."""
         return self.vector_field(z[: self.n], self.params_at(params, z[self.n]))
 
     def with_reference(self, z_ref):
         """The problem itself: equilibria have no phase condition (the locators ask every
-        problem for its reference, as the periodic ones have)."""
+        problem for its reference, as the periodic ones have).
+
+        **Arguments:** ``z_ref`` (n + 1,), ignored.
+
+        **Returns:** this problem."""
         return self
 
 
@@ -94,8 +107,15 @@ def first_located(raw: RawBranch, test: int, size: int):
 
 
 def equilibrium_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
-    """Continuation settings for an equilibrium branch over [lam_min, lam_max]: steps from 1/200
-    to 1/20 of the range (in the norm of z = (x, λ)), 300 points, Newton up to 12 iterations."""
+    """Continuation settings for an equilibrium branch over [lam_min, lam_max].
+
+    Steps from 1/200 to 1/20 of the range (in the norm of z = (x, λ)), 300 points, Newton up to
+    12 iterations.
+
+    **Arguments:** ``lam_min``, ``lam_max``: the parameter range; ``overrides``: any other
+    :class:`~wingrock_jax.continuation.ContinuationOptions` field.
+
+    **Returns:** the :class:`~wingrock_jax.continuation.ContinuationOptions`."""
     width = float(lam_max) - float(lam_min)
     settings = dict(
         ds=width / 200,

@@ -239,11 +239,22 @@ def start_from_hopf(
 ):
     """A corrected small periodic orbit near the Hopf point, and the direction away from it.
 
-    The guess comes from the critical eigenvector; Newton (``tol`` on the update and residual,
-    at most ``max_iter`` iterations: loosen ``tol`` to about the tolerances of an adaptive
-    integrator) then solves the shooting system with λ free and the largest state component of
-    x0 pinned at its guess (an integral phase condition's reference is the guess).
-    Returns ``(z0, direction, amplitude_index)``; ``SolverError`` if Newton fails.
+    The guess comes from the critical eigenvector; Newton then solves the shooting system with
+    λ free and the largest state component of x0 pinned at its guess (an integral phase
+    condition's reference is the guess).
+
+    **Arguments:**
+    - ``problem``: the :class:`~wingrock_jax.shooting.PeriodicOrbitProblem`; ``params``: its
+      parameter pytree.
+    - ``hopf``: the :class:`~wingrock_jax.hopf.HopfPoint`.
+    - ``amplitude``: the guess's largest state component (state units).
+    - ``tol``, ``max_iter``: Newton's tolerance on the update and residual, and its iterations
+      (loosen ``tol`` to about the tolerances of an adaptive integrator).
+
+    **Returns:** ``(z0 (n + 2,), direction (n + 2,), amplitude_index)`` for
+    :func:`continue_periodic`.
+
+    **Raises:** :class:`~wingrock_jax.errors.SolverError` if Newton fails.
     """
     x0, period, lam = hopf_cycle_guess(hopf, amplitude, problem.phase_index)
     lam_z = lam / problem.parameter_scale
@@ -319,11 +330,29 @@ def continue_periodic(
     max_period: float = np.inf,
     centre=None,
 ) -> RawBranch:
-    """The jitted periodic continuation (:func:`periodic_branch`): multipliers, test functions,
-    peaks and integration error at every point; stops at ``options``' bounds, at a period above
-    ``max_period`` ("period bound reached"; a runtime value: changing it does not recompile) or
-    back at the Hopf point (equilibrium ``centre``, default the origin) for the
-    ``amplitude_index`` of :func:`start_from_hopf` (None for a start from an orbit)."""
+    """Continue a branch of cycles: the jitted :func:`periodic_branch`.
+
+    Stores multipliers, test functions, peaks and the integration error at every point, and
+    locates the folds, period doublings and torus points on the way (:class:`CycleTests`).
+
+    **Arguments:**
+    - ``problem``: a :class:`~wingrock_jax.shooting.PeriodicOrbitProblem`; ``params``: its
+      parameter pytree.
+    - ``z0`` (n + 2,), ``direction`` (n + 2,): the start and the sense of travel
+      (:func:`start_from_hopf` or :func:`start_from_orbit`).
+    - ``options``: :class:`~wingrock_jax.continuation.ContinuationOptions` (its bounds end the
+      branch).
+    - ``amplitude_index``: the pinned component of :func:`start_from_hopf` (the branch may then
+      end back at its Hopf point), or None for a start from an orbit.
+    - ``max_period``: the branch ends once the period passes it ("period bound reached"; a
+      runtime value: changing it does not recompile).
+    - ``centre`` (n,): the Hopf equilibrium (default the origin).
+
+    **Returns:** a :class:`~wingrock_jax.continuation.RawBranch` (:func:`raw_to_branch` turns it
+    into a :class:`~wingrock_jax.branch.Branch`).
+
+    **Raises:** ``ValueError`` when ``max_period`` is not positive.
+    """
     if not max_period > 0:
         raise ValueError(f"max_period must be > 0, got {max_period}")
     centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
@@ -352,17 +381,23 @@ def raw_to_branch(
     "inaccurate", below). A sign change that the continuation could not locate, or a zero at
     the start point, is listed in ``metadata["unconfirmed"]`` (``kind``, ``index`` of the
     segment's first point, the interpolated ``lam``, ``reason``), never reported as a point.
-    Each point's ``extra`` holds the accuracy estimates of the orbits on either side of it:
-    ``integration_error`` (step doubling, relative to 1 + max|x0|) and
-    ``trivial_multiplier_error`` (|μ_trivial − 1|); its status is "inaccurate" where either
-    exceeds INTEGRATION_TOL or TRIVIAL_TOL. ``metadata["integration_error"]`` holds the first
-    estimate at every point.
-
-    ``located``: the peaks (and ``extra``) of the located points computed inside a compiled
-    branch program (:func:`located_points`); without it each point's orbit is integrated here.
-
-    A parameter that turns between stored points without a fold there is a fold candidate too
+    Each point's ``extra`` holds the accuracy estimates of its orbit and the orbits on either
+    side: ``integration_error`` (step doubling, relative to 1 + max|x0|) and
+    ``trivial_multiplier_error`` (|μ_trivial − 1|, at a fold for its double multiplier); its
+    status is "inaccurate" where either exceeds INTEGRATION_TOL or TRIVIAL_TOL. A parameter
+    that turns between stored points without a fold there is a fold candidate too
     (:func:`_turning_folds`): located, or listed as unconfirmed.
+
+    **Arguments:**
+    - ``problem``, ``params``: the branch's problem and parameters.
+    - ``raw``: the :class:`RawBranch` of :func:`continue_periodic` (or a compiled program).
+    - ``state_names``: names of the state components (default ``x0``, ``x1``, ...).
+    - ``metadata``: a dict copied into the branch's ``metadata``.
+    - ``located``: the peaks (and ``extra``) of the located points computed inside a compiled
+      branch program (:func:`located_points`); without it each point's orbit is integrated here.
+
+    **Returns:** a :class:`~wingrock_jax.branch.Branch`; ``metadata["integration_error"]`` holds
+    the first estimate at every point.
     """
     in_program = {} if located is None else located.by_index()
     count = int(raw.count)

@@ -80,10 +80,15 @@ class Status(enum.IntEnum):
 
     @classmethod
     def of(cls, text: str) -> "Status":
-        """The Status whose :attr:`message` ``text`` is, or starts (a termination sentence with
-        a note after it: "maximum number of points reached (400 points used)"); the longest
-        message wins. ``ValueError`` for a sentence that is no Status: every stop reason the
-        package reports is one."""
+        """The Status whose :attr:`message` ``text`` is, or starts; the longest message wins.
+
+        **Arguments:** ``text``: a termination sentence, perhaps with a note after it
+        ("maximum number of points reached (400 points used)").
+
+        **Returns:** the :class:`Status`.
+
+        **Raises:** ``ValueError`` for a sentence that is no Status (every stop reason the
+        package reports is one)."""
         matches = [s for s in cls if text.startswith(s.message)]
         if not matches:
             raise ValueError(f"text must start with a Status message, got {text!r}")

@@ -412,10 +412,22 @@ def wing_rock_branch(
 ) -> Branch:
     """The periodic branch born at the Hopf point, continued in α within the window.
 
-    Returns a :class:`Branch` with ``lam`` = α [deg], periods [s], peaks [rad], Floquet
-    multipliers, stability and located folds / period doublings / torus points; its metadata
-    holds the Hopf record and, under ``"jump"``, where the small attractor disappears.
-    ``ValueError`` (one line) for bad input or when no small cycle converges at the Hopf point.
+    **Arguments:**
+    - ``model``: "augmented" (6 states) or "lateral" (4 states).
+    - ``omega`` [rad/s], ``delta``, ``eps``: the oscillator's frequency, damping and coupling.
+    - ``alpha_min_deg``, ``alpha_max_deg``: the α window [deg]; it must contain the Hopf point.
+    - ``phase``: the phase condition's state ("p": p(0) = 0, the paper's).
+    - ``n_steps``: the integrator's fixed steps per period.
+    - ``options``: :class:`~wingrock_jax.continuation.ContinuationOptions` (default
+      :func:`~wingrock_jax.wingrock.problem.default_options` of the window).
+
+    **Returns:** a :class:`~wingrock_jax.branch.Branch` with ``lam`` = α [deg], periods [s],
+    peaks [rad], Floquet multipliers, stability and its located folds, period doublings and
+    torus points (points of the branch); its metadata holds the Hopf record.
+
+    **Raises:** ``ValueError`` (one line) for bad input;
+    :class:`~wingrock_jax.errors.SolverError` when the Hopf point or the first small cycle
+    does not converge.
     """
     alpha_min_deg, alpha_max_deg = check_alpha_window(alpha_min_deg, alpha_max_deg)
     info = get_model(model)
