@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wingrock_jax.continuation import Past
+from wingrock_jax.continuation import ORDINARY, Past
 from wingrock_jax.field_sweep import field_pipeline, field_sweep
 from wingrock_jax.periodic import _turning_folds, returned_to_hopf
 from wingrock_jax.results import Status
@@ -129,7 +129,8 @@ def _past(amplitudes, periods):
     z[:count, 2] = periods
     amp = np.full(count + 1, np.nan)
     amp[:count] = amplitudes
-    return Past(jnp.asarray(z), {"amplitude": jnp.asarray(amp)}, jnp.asarray(count))
+    special = jnp.full(count + 1, ORDINARY)
+    return Past(jnp.asarray(z), {"amplitude": jnp.asarray(amp)}, special, jnp.asarray(count))
 
 
 @pytest.mark.parametrize(
