@@ -35,15 +35,14 @@ def run(args) -> int:
     from rich.table import Table
 
     from ..console import FIRST_RUN, console, progress
+    from ..wingrock.branch_program import wing_rock_hopf_record
     from ..wingrock.models import get_model
-    from ..wingrock.problem import wing_rock_hopf
-    from ..wingrock.records import hopf_record
 
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     check_output_args(args)
     with progress(f"wingrock hopf: locating the Hopf point of the {args.model} model{FIRST_RUN}", args.progress):
-        record = {"model": args.model, **hopf_record(wing_rock_hopf(args.model, omega, delta, eps))}
+        record = {"model": args.model, **wing_rock_hopf_record(args.model, omega, delta, eps)}
     write_json(record, args.json)
     if record["status"] != "converged":
         print(f"wingrock hopf: {record['status']}", file=sys.stderr)

@@ -32,6 +32,7 @@ tracing. A damaged or mismatched entry is dropped with a warning and rebuilt; a 
 cannot be written falls back to tracing.
 """
 
+import dataclasses
 import functools
 import hashlib
 import io
@@ -125,6 +126,7 @@ class Config(eqx.Module):
     amplitude_index: int = eqx.field(static=True)
     max_folds: int = eqx.field(static=True)
     derivative_leaves: tuple = eqx.field(static=True, default=OSCILLATOR)  # dλ/dθ of folds and Hopf
+    part: str = eqx.field(static=True, default="branch")  # the whole branch, or "hopf": its Hopf point
 
 
 def _peaks(problem, z, params):
@@ -165,13 +167,32 @@ class UpperCycle(eqx.Module):
         return jnp.where(has_jump & found, guess, jnp.nan), e_lam, jump
 
 
+def _hopf(config: Config, params, guess: HopfGuess):
+    """The Hopf point from the shared guess, its dλ/dθ in degrees, and whether it converged
+    next to the guess."""
+    problem = config.problem
+    hopf, derivatives = hopf_newton(problem.vector_field, params, problem.parameter, guess, config.derivative_leaves)
+    ok = hopf.converged & jnp.isfinite(hopf.lam) & (jnp.abs(hopf.lam - guess.lam) < 1e-3)
+    return hopf, {k: d / problem.parameter_scale for k, d in derivatives.items()}, ok
+
+
+def hopf_member(config: Config, params, guess: HopfGuess):
+    """The Hopf point alone, the branch program's first step (``Config.part`` "hopf", for
+    ``wingrock hopf``): a dict of arrays."""
+    hopf, hopf_derivatives, ok = _hopf(config, params, guess)
+    return {
+        "hopf_alpha_deg": hopf.lam / config.problem.parameter_scale,
+        "hopf_frequency": hopf.frequency,
+        "lyapunov": hopf.lyapunov,
+        "hopf_derivatives": hopf_derivatives,
+        "outcome": jnp.where(ok, Status.CONVERGED, Status.HOPF_FAILED),
+    }
+
+
 def member(config: Config, params, guess: HopfGuess):
     """The whole computation for one parameter set (module docstring); a dict of arrays."""
     problem, opts = config.problem, config.options
-    hopf, hopf_derivatives = hopf_newton(
-        problem.vector_field, params, problem.parameter, guess, config.derivative_leaves
-    )
-    hopf_ok = hopf.converged & jnp.isfinite(hopf.lam) & (jnp.abs(hopf.lam - guess.lam) < 1e-3)
+    hopf, hopf_derivatives, hopf_ok = _hopf(config, params, guess)
     z_guess, direction, index_ok = hopf_start(problem, params, hopf, config.amplitude_index)
     z_guess = jnp.where(hopf_ok & index_ok, z_guess, jnp.nan)  # a failed start ends that branch at once
     subcritical = hopf.lyapunov > 0
@@ -191,7 +212,6 @@ def member(config: Config, params, guess: HopfGuess):
         ),
         in_axes=(0, 0, None),
     )(z_fold, located_jacobians(raw, points.index), params)
-    hopf_derivatives = {k: d / problem.parameter_scale for k, d in hopf_derivatives.items()}
     n_fold_brackets = jnp.sum((raw.special == fold) | (raw.special == unlocated_code(fold)))
 
     # The jump: where the small attractor disappears as α increases, and the stable large
@@ -233,8 +253,10 @@ def traced_program(static: Config, batched: bool):
     its inputs are on; :mod:`wingrock_jax.wingrock.sweep` feeds every device its own batches
     (one thread per device), so no program spans devices."""
 
+    part = hopf_member if static.part == "hopf" else member
+
     def body(params, guess, runtime):
-        return member(eqx.combine(runtime, static), params, guess)
+        return part(eqx.combine(runtime, static), params, guess)
 
     return jax.jit(jax.vmap(body, in_axes=(0, 0, None)) if batched else body)
 
@@ -322,7 +344,7 @@ def _program(static: Config, key: str, batched: bool, in_tree, avals: tuple):
         return traced(*jax.tree.unflatten(in_tree, leaves))
 
     specs = [jax.ShapeDtypeStruct(shape, np.dtype(dtype)) for shape, dtype in avals]
-    call = stored_program(store_dir(), "branch", key, flat, specs)
+    call = stored_program(store_dir(), static.part, key, flat, specs)
     return lambda leaves: call(*leaves)
 
 
@@ -395,7 +417,28 @@ def branch_from_output(config: Config, params, out: dict, state_names, metadata:
     )
 
 
-MAX_FOLDS = 4  # special-point slots of a single branch (folds first); more are located after the program
+MAX_FOLDS = 4  # special-point slots of a single branch (folds first); the peaks of more are integrated after it
+
+
+def wing_rock_hopf_record(model: str = "augmented", omega: float = 4.8, delta: float = 0.2, eps: float = 1.0) -> dict:
+    """The Hopf point of the trivial state of a wing-rock model as its JSON record, from the
+    stored Hopf program (the branch program's first step: in a fresh process nothing is traced).
+
+    **Arguments:** ``model`` ("augmented" or "lateral"); ``omega`` [rad/s], ``delta``, ``eps``:
+    the oscillator's frequency, damping and coupling (their ranges as
+    :func:`~wingrock_jax.wingrock.models.wing_rock_params`).
+
+    **Returns:** the record of :func:`~wingrock_jax.wingrock.records.hopf_record_from_values`
+    (α [deg], frequency [rad/s], period [s], l1, criticality, status).
+
+    **Raises:** ``ValueError`` (one line) for an unknown model or a parameter out of its range.
+    """
+    get_model(model)
+    params = wing_rock_params(14.3, omega, delta, eps)
+    config, guess = configure(model, "p", N_STEPS, default_options(), MAX_FOLDS)
+    config = dataclasses.replace(config, part="hopf")
+    out = jax.tree.map(np.asarray, run(config, False, (params, guess)))
+    return hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov"])
 
 
 def wing_rock_branch(
