@@ -171,9 +171,29 @@ class Branch:
         (:func:`trivial_multiplier_error`)."""
         at_fold = np.zeros(len(self), dtype=bool)
         for sp in self.folds:
-            if 0 <= sp.index < len(self) and self.lam[sp.index] == sp.lam:
+            if self.is_point(sp):
                 at_fold[sp.index] = True
         return trivial_multiplier_error(self.multipliers, at_fold)
+
+    def is_point(self, sp: SpecialPoint) -> bool:
+        """Whether ``sp`` is a point of the branch (located by the continuation, at its own
+        ``index``), rather than a point between ``index`` and ``index + 1`` (a fold of the
+        parameter-turn trigger).
+
+        **Arguments:** ``sp``: one of this branch's special points.
+
+        **Returns:** bool."""
+        return 0 <= sp.index < len(self) and self.lam[sp.index] == sp.lam
+
+    def sides(self, sp: SpecialPoint) -> tuple[int, int]:
+        """The indices of the branch points just before and just after ``sp``.
+
+        **Arguments:** ``sp``: one of this branch's special points.
+
+        **Returns:** ``(before, after)``, clipped to the branch."""
+        last = len(self) - 1
+        before = sp.index - 1 if self.is_point(sp) else sp.index
+        return max(before, 0), min(sp.index + 1, last)
 
     def points_of(self, kind: str) -> list[SpecialPoint]:
         """The special points of one kind.
@@ -198,8 +218,7 @@ class Branch:
         of the branch, then ``(λ_H, None)`` for a subcritical Hopf point (from
         ``metadata["hopf"]``: its ``lam`` and ``criticality``); λ in branch units.
         """
-        last = len(self.stable) - 1
-        ends = [(sp.lam, sp) for sp in self.folds if self.stable[sp.index] != self.stable[min(sp.index + 1, last)]]
+        ends = [(sp.lam, sp) for sp in self.folds if self.stable[self.sides(sp)[0]] != self.stable[self.sides(sp)[1]]]
         hopf = self.metadata.get("hopf")
         if hopf is not None and hopf["criticality"] == "subcritical":
             ends.append((hopf["lam"], None))

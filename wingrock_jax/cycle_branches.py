@@ -350,9 +350,12 @@ def switch_start(cycle: CycleBranch, sp: SpecialPoint, params, ds: float):
         raise ValueError(f"switching needs a special point of kind {' or '.join(SWITCH_KINDS)}, got {sp.kind!r}")
     stage = cycle.stages[sp.extra["shooting_stage"]]
     z_sp = jnp.asarray(sp.extra["z_stage"])
-    t_branch = cycle.tangent[min(sp.index, len(cycle.tangent) - 1)]
-    if cycle.stage_of[min(sp.index, len(cycle.stage_of) - 1)] != sp.extra["shooting_stage"]:
-        t_branch = cycle.tangent[min(sp.index + 1, len(cycle.tangent) - 1)]
+    # the branch's tangent next to the point (at a branch point itself the bordered matrix that
+    # gives the tangent is singular), in the point's own shooting stage
+    before, after = cycle.branch.sides(sp)
+    t_branch = cycle.tangent[before]
+    if cycle.stage_of[before] != sp.extra["shooting_stage"]:
+        t_branch = cycle.tangent[after]
     if sp.kind == "branch_point":
         direction = jnp.asarray(second_tangent(stage, params, z_sp, t_branch))
         return cycle.problem, stage, z_sp + ds * direction, direction
