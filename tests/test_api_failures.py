@@ -41,6 +41,7 @@ def _fold_alpha(a, **kwargs):
     return S.fold_point(PROBLEM, {"a": a, "mu": jnp.asarray(0.25)}, Z, **kwargs)[-1]
 
 
+@pytest.mark.slow
 def test_a_failed_fold_solve_has_a_nan_gradient(monkeypatch):
     _stub_newton(monkeypatch, converged=False)
     value, grad = jax.value_and_grad(_fold_alpha)(jnp.asarray(1.0))
@@ -54,6 +55,7 @@ def test_a_converged_fold_solve_keeps_its_gradient(monkeypatch):
     assert value == pytest.approx(0.25) and grad == pytest.approx(-1.0)  # -(I)^-1 · 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scale, moved", [(1.25, False), (1.5, True), (0.5, True)])
 def test_a_fold_solve_that_moves_to_another_root_is_refused(monkeypatch, scale, moved):
     """A converged solve whose orbit is more than max_move = 30 % larger or smaller than the

@@ -236,6 +236,7 @@ sys.exit(main(["hopf", "--model", "lateral", "--json", "-"]))
 """
 
 
+@pytest.mark.slow
 def test_a_cache_that_cannot_be_written_costs_one_line(tmp_path):
     """A read-only cache folder (/proc: no file can be created in it, also as root, for whom
     permission bits do not count) and a full one (every write of a cache entry fails with

@@ -34,6 +34,7 @@ def test_bad_input_one_line_error(argv, names, capsys):
     assert len(err) == 1 and names in err[0] and "Traceback" not in err[0]
 
 
+@pytest.mark.slow
 def test_bad_input_in_fresh_process_has_no_traceback():
     proc = subprocess.run(
         [sys.executable, "-m", "wingrock_jax.cli", "orbit", "--alpha", "21"],
@@ -53,6 +54,7 @@ def test_hopf_json_contract(capsys):
     assert record["alpha_deg"] == pytest.approx(13.461465877, abs=1e-8)
 
 
+@pytest.mark.slow
 def test_branch_json_csv_contract(tmp_path, capsys, monkeypatch):
     from wingrock_jax import outputs, plotting
 
@@ -99,6 +101,7 @@ def test_sweep_values_carry_no_float_noise():
     assert sorted(set(d)) == [0.1, 0.2, 0.3, 0.4]
 
 
+@pytest.mark.slow
 def test_orbit_json(capsys):
     assert main(["orbit", "--model", "lateral", "--alpha", "14.3", "--json", "-"]) == 0
     record = json.loads(capsys.readouterr().out)
@@ -108,6 +111,7 @@ def test_orbit_json(capsys):
     assert record["perturbation_deg"] == 0.5  # degrees, the default
 
 
+@pytest.mark.slow
 def test_orbit_perturbation_is_in_degrees(capsys, monkeypatch):
     """--perturbation 30 starts the simulation from β(0) = 30 deg (0.5236 rad)."""
     import wingrock_jax.wingrock.orbit
@@ -122,6 +126,7 @@ def test_orbit_perturbation_is_in_degrees(capsys, monkeypatch):
     assert float(starts[0][0]) == pytest.approx(math.radians(30.0), rel=1e-15)
 
 
+@pytest.mark.slow
 def test_orbit_below_hopf_settles_at_rest(capsys):
     assert main(["orbit", "--model", "lateral", "--alpha", "13.0", "--json", "-"]) == 0
     record = json.loads(capsys.readouterr().out)

@@ -58,6 +58,7 @@ def test_check_flags_growth_over_20_percent_above_the_noise_floor():
     assert startup.grown(old, [["hopf", "jit_loop", 1, 9.0, 99.0, 9.0]], columns) == []  # not recorded
 
 
+@pytest.mark.slow
 def test_the_stage_loop_gives_the_unrolled_residual_and_jacobian():
     from wingrock_jax.integrators import FixedStepRK
     from wingrock_jax.shooting import PeriodicOrbitProblem

@@ -76,6 +76,7 @@ def test_a_zero_that_cannot_be_located_is_recorded_and_the_branch_goes_on():
     assert z[k - 1, 0] < 0.5 < z[k, 0]
 
 
+@pytest.mark.slow
 def test_newton_failure_keeps_points_and_says_why():
     z0 = jnp.array([-1.5, 1.0 - 1.5**2])
     raw = wr.continuation(broken, z0, jnp.array([1.0, 0.0]), None, OPTIONS)
@@ -156,6 +157,7 @@ def test_new_window_and_step_size_run_through_the_compiled_program():
     assert float(second.z[int(second.count) - 1, 1]) == -1.5  # ended on the new bound
 
 
+@pytest.mark.slow
 def test_a_batch_of_branches_equals_single_branches_and_a_nan_start_ends_at_once():
     """``vmap`` of the continuation (its carries batched from the first pass,
     ``continuation.batched_zero``) gives each member's single branch, and a member that starts

@@ -59,6 +59,7 @@ def _assert_same(a, b, where=""):
         assert a == b, where
 
 
+@pytest.mark.slow
 def test_two_processes_equal_one():
     address = f"127.0.0.1:{_free_port()}"
     env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_NUM_CPU_DEVICES="2")

@@ -67,6 +67,7 @@ def site(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_site_builds_strictly_with_every_page(site):
     for page in ["index.html", "getting-started/index.html", "tutorials/02_your_own_model/index.html"]:
         assert (site / page).stat().st_size > 1000, page
@@ -147,6 +148,7 @@ def chromium(*args, user_data_dir: Path, timeout: int = 120) -> subprocess.Compl
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page,heading", PAGES, ids=[p for p, _ in PAGES])
 def test_page_opens_in_chromium_with_its_heading(page, heading, site, tmp_path):
     url = (site / page).as_uri()

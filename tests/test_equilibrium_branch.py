@@ -30,6 +30,7 @@ def branches():
     return [jax.tree.map(lambda a: a[i], out) for i in range(len(CASES))]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("k", [0, 1])
 def test_brusselator_moving_equilibrium_and_hopf(branches, k):
     a = CASES[k][0]

@@ -32,6 +32,7 @@ def swept(tmp_path_factory):
     return json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-finite {c} in the JSON"))
 
 
+@pytest.mark.slow
 def test_sweep_members_grid_and_hopf(swept):
     members = swept["members"]
     assert swept["parameter"] == "mu"
@@ -267,6 +268,7 @@ def test_no_hopf_point_when_cycles_were_asked_for_exits_1(swept, tmp_path, capsy
     assert record["complete"] is True  # every branch computed covered its range
 
 
+@pytest.mark.slow
 def test_max_points_says_how_many_and_which_flag_at_the_top_level(swept, tmp_path, capsys):
     """--max-points 12 ends every cycle branch early: its termination says how many points and
     which flag raises the limit, and the record's top level lists every incomplete branch."""

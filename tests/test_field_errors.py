@@ -34,6 +34,7 @@ def one_line_error(capsys, argv, code=2):
     return err[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "func, extra, words",
     [
@@ -133,6 +134,7 @@ def test_anything_raised_at_import_is_one_line_naming_the_file(text, error, tmp_
     assert error in err, err
 
 
+@pytest.mark.slow
 def test_a_bad_file_in_a_fresh_process_exits_2_without_traceback(tmp_path):
     file = tmp_path / "bad.py"
     file.write_text("import sys\nsys.exit(3)\n")
@@ -236,6 +238,7 @@ def test_field_sweep_names_a_missing_key_and_a_wrong_x0():
         field_sweep(wrong_n, [{"mu": 0.0, "a": 1.0, "shell": 1.0}], np.zeros(3))
 
 
+@pytest.mark.slow
 def test_a_wide_range_finds_its_hopf_point_and_prints_go_to_stderr(capfd, monkeypatch):
     """μ over [−1e10, 1e10]: the equilibria's Newton tolerance and step guard follow the range's
     size (field_sweep.range_settings), so the Hopf point at μ = 0 is found; the field prints at

@@ -10,6 +10,7 @@ import wingrock_jax as wr
 from .user_fields import moving_bautin
 
 
+@pytest.mark.slow
 def test_hopf_of_an_equilibrium_that_moves_with_the_parameter():
     """e(μ) = (1 + μ, μ²): from the equilibrium at μ = −0.5 the scan follows it to the Hopf point
     at μ = 0, x = (1, 0), frequency 1, l1 = 2a (the translated Bautin normal form)."""
@@ -29,6 +30,7 @@ def _spiral(x, p):
     return jnp.stack([x[1], -x[0] + p["mu"] * x[1] - x[0] ** 2 * x[1]])
 
 
+@pytest.mark.slow
 def test_a_pair_born_from_real_eigenvalues_is_not_a_hopf_point():
     params = {"mu": jnp.asarray(0.0)}
     hopf = wr.find_hopf(_spiral, jnp.zeros(2), params, "mu", -1.0, 3.0)  # the real crossing, at 0
@@ -37,6 +39,7 @@ def test_a_pair_born_from_real_eigenvalues_is_not_a_hopf_point():
         wr.find_hopf(_spiral, jnp.zeros(2), params, "mu", 1.0, 3.0)  # only the pair's birth at 2
 
 
+@pytest.mark.slow
 def test_no_equilibrium_near_the_guess_is_refused():
     params = {"mu": jnp.asarray(0.0)}
     with pytest.raises(ValueError, match="no equilibrium near x_eq"):

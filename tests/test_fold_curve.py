@@ -25,6 +25,7 @@ def curves_down(nominal_branch, params):
     return [wing_rock_fold_curve(sp, params, "omega", -1) for sp in nominal_branch.folds]
 
 
+@pytest.mark.slow
 def test_bautin_points_on_the_hopf_line(params):
     for expected, guess in zip(AUTO_BAUTIN, (4.3, 4.6)):
         b = locate_bautin("augmented", params, "omega", guess)
@@ -33,6 +34,7 @@ def test_bautin_points_on_the_hopf_line(params):
         assert b["iterations"] <= 8  # Newton with the exact derivative: quadratic convergence
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("k, bautin", [(0, AUTO_BAUTIN[1]), (1, AUTO_BAUTIN[0])])
 def test_fold_curves_end_at_bautin_points(curves_down, k, bautin):
     curve = curves_down[k]
@@ -47,6 +49,7 @@ def test_fold_curves_end_at_bautin_points(curves_down, k, bautin):
     assert np.all(np.diff(curve.peak_roll_deg[-8:]) < 0)
 
 
+@pytest.mark.slow
 def test_curve_points_are_one_parameter_folds(curves_down, params):
     """Every few points: the fold located at fixed ω from the curve point is that point."""
     problem = wr.wing_rock_problem("augmented")
@@ -59,6 +62,7 @@ def test_curve_points_are_one_parameter_folds(curves_down, params):
         np.testing.assert_allclose(np.asarray(sol.value), z, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_large_fold_curve_up_to_omega_6_5_matches_auto(nominal_branch, params):
     curve = wing_rock_fold_curve(nominal_branch.folds[1], params, "omega", +1)
     assert curve.end["kind"] == "parameter_bound"  # the default ω window is [1, 6.5]
@@ -86,6 +90,7 @@ def test_bad_input_is_one_line_value_error(nominal_branch, params):
         wing_rock_fold_curve(nominal_branch.folds[0], params, "speedx", 1)
 
 
+@pytest.mark.slow
 def test_alpha_eps_fold_curves_meet_at_one_cusp(nominal_branch, params):
     """Lowering the coupling ε at ω = 4.8: the two folds approach each other and annihilate in
     a cusp (ε turns along the curve); followed from either fold, the same point is located."""

@@ -39,6 +39,7 @@ def hopf():
     return wr.find_hopf(h.zoo, jnp.zeros(4), PARAMS, "mu", -0.5, 0.5)
 
 
+@pytest.mark.slow
 def test_fold_curve_in_a1_down_to_the_bautin_point(fold, hopf):
     curve = fold_curve(fold, PARAMS, "a1", -1, problem=PROBLEM, hopf_guess=hopf)
     a1 = curve.p2
@@ -55,6 +56,7 @@ def test_fold_curve_in_a1_down_to_the_bautin_point(fold, hopf):
     assert end["p2_extrapolated"] == pytest.approx(0.0, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_fold_sensitivity_closed_form(fold):
     s = fold_sensitivity(fold, PROBLEM, PARAMS, ("a1", "a2", "omega"))
     value, jac = s["value"], s["jacobian"]
@@ -72,6 +74,7 @@ def test_fold_sensitivity_closed_form(fold):
     assert jac["amplitude"]["a2"] == pytest.approx(math.sqrt(2) / 4, abs=1e-7)
 
 
+@pytest.mark.slow
 def test_vmap_of_grad_of_the_located_fold(fold):
     """``jax.vmap(jax.value_and_grad)`` through the fold locator (its derivative from the implicit
     function theorem, a custom JVP transposed by ``grad``), over a batch of a1 from one guess:
@@ -86,6 +89,7 @@ def test_vmap_of_grad_of_the_located_fold(fold):
     np.testing.assert_allclose(grads, -a1 / 2, rtol=0, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_hopf_sensitivity_closed_form(hopf):
     s = hopf_sensitivity(h.zoo, PARAMS, "mu", hopf, ("a1", "omega"))
     assert s["value"]["lam"] == pytest.approx(0.0, abs=1e-12)

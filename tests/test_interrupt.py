@@ -150,6 +150,7 @@ SCRIPT = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_sigint_to_a_running_command(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     target = tmp_path / "h.json"
@@ -168,6 +169,7 @@ def test_sigint_to_a_running_command(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_xla_compiles(tmp_path):
     """SIGINT 15 s into a cold ``sweep`` of 32 members (no cache: every program compiles, which
     takes far longer): the command's thread is inside tracing or an XLA compilation, the main
@@ -214,6 +216,7 @@ TERM_SCRIPT = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_sigterm_while_reproduce_draws(tmp_path):
     """SIGTERM to ``reproduce`` while it draws into its hidden staging folder (the computation
     stubbed, the signal real): exit 143, one line "terminated", the old set whole and no hidden

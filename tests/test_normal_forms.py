@@ -33,6 +33,7 @@ def hopf_nf():
     return zoo_branch(h.HOPF)
 
 
+@pytest.mark.slow
 def test_hopf_normal_form_radius_period_and_lyapunov(hopf_nf):
     hopf, br = hopf_nf
     assert abs(float(hopf.lam)) < 1e-12
@@ -50,6 +51,7 @@ def test_hopf_normal_form_radius_period_and_lyapunov(hopf_nf):
     assert np.max(br.trivial_multiplier_error) < 1e-9
 
 
+@pytest.mark.slow
 def test_bautin_fold_of_cycles():
     hopf, br = zoo_branch(h.BAUTIN)
     assert hopf.criticality == "subcritical"
@@ -106,6 +108,7 @@ def vdp_start():
     return problem, params, jnp.asarray(z0)
 
 
+@pytest.mark.slow
 def test_van_der_pol_from_simulation_period_and_amplitude(vdp_start):
     """vdP's Hopf point is degenerate (a linear centre at μ = 0), so its branch is started from
     the simulated attracting cycle at μ = 1 and continued down towards μ = 0."""
@@ -124,6 +127,7 @@ def test_van_der_pol_from_simulation_period_and_amplitude(vdp_start):
     assert float(np.max(br.trivial_multiplier_error)) < 1e-8
 
 
+@pytest.mark.slow
 def test_integrator_failure_ends_the_branch_and_keeps_its_points(vdp_start):
     """An adaptive solve that runs out of steps (van der Pol needs ~150 Tsit5 steps a period at
     μ = 1 and ~290 at μ = 2 for rtol 1e-8) ends the branch with its reason; the points before it

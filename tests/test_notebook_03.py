@@ -38,6 +38,7 @@ def test_committed_notebook_matches_generator_and_has_outputs():
     assert sum("image/png" in o.get("data", {}) for c in code for o in c.outputs) == 2
 
 
+@pytest.mark.slow
 def test_notebook_executes_with_the_right_numbers(nominal_branch):
     run = run_notebook(NOTEBOOK, ROOT)
     assert sum("image/png" in d for d in run.displays) == 2

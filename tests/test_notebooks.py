@@ -56,6 +56,7 @@ def test_committed_notebook_matches_generator_and_has_outputs(name):
     assert n_images == IMAGES[name]
 
 
+@pytest.mark.slow
 def test_paper_notebook_runs(nominal_branch, branch_omega_45, branch_omega_42, lateral_branch):
     text = _execute("01_reproduce_paper.ipynb")
     assert "Hopf point: alpha = 13.461466 deg, omega = 2.313004 rad/s" in text
@@ -66,6 +67,7 @@ def test_paper_notebook_runs(nominal_branch, branch_omega_45, branch_omega_42, l
     assert "omega = 4.5: Hopf subcritical   folds at alpha = 13.3803 deg" in text
 
 
+@pytest.mark.slow
 def test_own_model_notebook_runs_and_matches_closed_form():
     text = _execute("02_your_own_model.ipynb")
     errors = {name.strip(): float(v) for name, v in re.findall(r"^(.{40}) +(-?[0-9.]+e[-+][0-9]+)$", text, re.M)}

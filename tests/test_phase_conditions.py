@@ -60,6 +60,7 @@ def bautin_branch(shift):
     return hopf, raw_to_branch(BAUTIN, params, raw)
 
 
+@pytest.mark.slow
 def test_a_translated_state_gives_the_same_branch_and_fold():
     shift = np.array([3.0, -2.0])
     _, plain = bautin_branch((0.0, 0.0))
@@ -85,6 +86,7 @@ def snic_start():
     return params, z0, direction
 
 
+@pytest.mark.slow
 def test_start_from_an_orbit_and_the_period_bound(snic_start):
     params, z0, direction = snic_start
     assert float(z0[2]) == pytest.approx(2 * math.pi / math.sqrt(3.0), rel=1e-10)

@@ -139,6 +139,7 @@ def test_readme_is_one_screenful_and_its_test_command_is_what_ci_runs():
         assert (ROOT / target).exists(), target
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,source", runnable_blocks("python"), ids=[n for n, _ in runnable_blocks("python")])
 def test_python_block_prints_what_its_comments_say(name, source, nominal_branch, tmp_path):
     if name in fresh_blocks():
@@ -155,6 +156,7 @@ def test_python_block_prints_what_its_comments_say(name, source, nominal_branch,
         assert printed == expected, statement
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,source", runnable_blocks("shell"), ids=[n for n, _ in runnable_blocks("shell")])
 def test_shell_block_prints_what_the_page_shows(name, source, tmp_path):
     shutil.copytree(ROOT / "examples", tmp_path / "examples")

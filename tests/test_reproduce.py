@@ -62,6 +62,7 @@ def reproduced(reproduced_with_figures):
     return out, summary
 
 
+@pytest.mark.slow
 def test_no_text_overlaps_another_or_a_legend(reproduced_with_figures):
     """Every figure, as matplotlib's Agg renderer lays it out: no label, tick label, title or
     annotation overlaps another, and none overlaps a legend."""

@@ -23,6 +23,7 @@ def _root(a, b, **kwargs):
     return newton(_system, jnp.array([1.0, 1.0]), {"a": a, "b": b, "name": "static"}, **kwargs)
 
 
+@pytest.mark.slow
 def test_root_and_its_derivatives_match_the_closed_form():
     sol = jax.jit(_root)(4.0, 3.0)
     assert int(sol.result) == Status.CONVERGED and float(sol.residual) < 1e-14
@@ -37,6 +38,7 @@ def test_root_and_its_derivatives_match_the_closed_form():
     assert float(jax.grad(lambda a: implicit_root(_system, found, {"a": a, "b": 3.0})[1])(4.0)) == pytest.approx(0.75)
 
 
+@pytest.mark.slow
 def test_under_shard_map_as_under_vmap():
     """The reason for a hand-written Newton: it traces inside shard_map (optimistix/lineax did not).
     Without the varying-axes check: the loop's initial carry does not carry the batch axis."""
@@ -63,6 +65,7 @@ def test_a_fold_located_from_a_point_has_its_ift_derivative():
     np.testing.assert_allclose(jax.jacfwd(lambda a: fold(a)[0])(0.5), [0.0, -1.0], atol=1e-8)
 
 
+@pytest.mark.slow
 def test_failures_are_result_codes_with_nan_derivatives_or_one_line_errors():
     sol = _root(-1.0, 1.0, max_steps=5)
     assert int(sol.result) in (Status.MAX_STEPS, Status.SOLVE_NON_FINITE)

@@ -29,6 +29,7 @@ def setting(nominal_branch):
     return wr.wing_rock_problem("augmented"), wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("k", [0, 1])
 def test_fold_sensitivities_match_central_differences(nominal_branch, setting, k):
     problem, params = setting
@@ -58,6 +59,7 @@ def test_branch_sensitivities_record(nominal_branch):
     assert sens["folds"][1]["omega"] < 0
 
 
+@pytest.mark.slow
 def test_hopf_sensitivities_match_central_differences():
     params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
     leaves = ("omega", "delta", "eps", "lp")
@@ -78,6 +80,7 @@ def test_hopf_sensitivities_match_central_differences():
     assert exact["jacobian"]["lyapunov"]["omega"] > 0
 
 
+@pytest.mark.slow
 def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
     """dl1/dω by vmap(grad) over a batch of ω equals a Python loop of grads."""
     info = wr.get_model("augmented")

@@ -22,6 +22,7 @@ def setup(nominal_branch):
     return problem, params, z
 
 
+@pytest.mark.slow
 def test_orbit_closes_and_jit_matches_eager(setup):
     problem, params, z = setup
     r_jit = jax.jit(problem.residual)(z, params)
@@ -29,6 +30,7 @@ def test_orbit_closes_and_jit_matches_eager(setup):
     np.testing.assert_allclose(problem.residual(z, params), r_jit, atol=1e-14)
 
 
+@pytest.mark.slow
 def test_vmap_of_residual_equals_loop(setup):
     problem, params, z = setup
     zs = z + 1e-3 * jnp.arange(5)[:, None] * jnp.ones_like(z)
@@ -39,6 +41,7 @@ def test_vmap_of_residual_equals_loop(setup):
         np.testing.assert_allclose(batch[i], problem.residual(zs[i], p_i), atol=1e-13)
 
 
+@pytest.mark.slow
 def test_jacfwd_matches_central_differences(setup):
     problem, params, z = setup
     jac = np.asarray(jax.jacfwd(problem.residual)(z, params))
@@ -57,12 +60,14 @@ def test_jacfwd_matches_central_differences(setup):
     np.testing.assert_allclose(jac, fd, atol=1e-7 * np.max(np.abs(jac)))
 
 
+@pytest.mark.slow
 def test_trivial_multiplier_at_one(setup):
     problem, params, z = setup
     mu = wr.floquet_multipliers(problem.monodromy(z, params))
     assert abs(complex(mu[0]) - 1.0) < 1e-9
 
 
+@pytest.mark.slow
 def test_trajectory_and_error_is_the_step_doubling_estimate(setup):
     """The monitor's one refined integration: the same samples as the trajectory, and a closing
     error equal to the step-doubling difference |x̂(1) − x(1)| up to the orbit's residual and the
@@ -84,6 +89,7 @@ def test_trajectory_and_error_is_the_step_doubling_estimate(setup):
     assert abs(float(error) - doubling) <= closing + 0.02 * doubling
 
 
+@pytest.mark.slow
 def test_diffrax_integrator_agrees_with_fixed_step(setup):
     problem, params, z = setup
     fixed = problem.integrator.flow(problem.vector_field, z[:6], z[6], problem.params_at(params, z[7]))
@@ -104,6 +110,7 @@ def test_diffrax_integrator_agrees_with_fixed_step(setup):
     np.testing.assert_allclose(constant.flow(problem.vector_field, z[:6], z[6], p), fixed, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_choose_n_steps_meets_tolerance(setup):
     """The chosen step count meets the tolerance against a tight adaptive solve, and the next
     smaller one on the ladder does not (it is the smallest); the default 24 steps close this large

@@ -66,6 +66,7 @@ def test_padding_past_count_is_ignored():
     assert first_loss(LAM, mu, subcritical=False, hopf_alpha_deg=13.46, count=10) is None
 
 
+@pytest.mark.slow
 def test_quasi_static_jumps_past_a_subcritical_hopf_point():
     """Two members in one batch: one ramped across μ = 0 lands on the large cycle (closed form),
     one that stops before μ = 0 never leaves the stable rest state."""
@@ -99,6 +100,7 @@ def loss_sweep():
     return sweep([4.345, 5.1, 5.2], 0.2, 1.0, chunk_size=1)
 
 
+@pytest.mark.slow
 def test_just_past_the_bautin_point_the_jump_lands_next_to_the_fold(loss_sweep):
     """The rest state is lost at the subcritical Hopf point; the stable large cycle there lies
     1.7e-5 deg past its fold. By the Bautin normal form ρ(μ + l1ρ + l2ρ²) (ρ = r²) the fold's
@@ -112,6 +114,7 @@ def test_just_past_the_bautin_point_the_jump_lands_next_to_the_fold(loss_sweep):
     assert rec["jump_size_deg"] / fold["peak_roll_deg"] == pytest.approx(math.sqrt(2), rel=1e-3)
 
 
+@pytest.mark.slow
 def test_the_jump_past_a_torus_point_against_a_long_simulation(loss_sweep):
     """The records' simulated jump α against the issue's long simulations (ω = 5.1: on the large
     cycle by 14.934 deg, fold 15.0205; ω = 5.2: a small torus up to about 15.02, the jump by

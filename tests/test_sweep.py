@@ -44,6 +44,7 @@ def _single(request, omega):
     return request.getfixturevalue(name)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("i, omega", [(0, 4.8), (1, 4.5), (2, 4.2)])
 def test_batch_members_equal_single_branches(request, batch, records, i, omega):
     single = _single(request, omega)
@@ -185,6 +186,7 @@ def test_bad_ranges_refused_with_one_line(capsys, option, text, fragment):
     assert "\n" not in err and fragment in err and option.rstrip("=") in err, err
 
 
+@pytest.mark.slow
 def test_cli_writes_json_csv_and_chart(tmp_path, records):
     out, table, chart = tmp_path / "s.json", tmp_path / "s.csv", tmp_path / "s.png"
     argv = ["sweep", "--omega", "4.8,4.5,4.2", "--json", str(out), "--csv", str(table), "--plot", str(chart)]
@@ -201,6 +203,7 @@ def test_cli_writes_json_csv_and_chart(tmp_path, records):
     assert chart.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_design_chart_on_a_grid(tmp_path):
     """The chart from synthetic records on a 2 x 3 (δ, ω) grid: heat maps and fold curves."""
     from wingrock_jax.wingrock.sweep_plots import design_chart, plot_design_chart

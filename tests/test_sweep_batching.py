@@ -26,6 +26,7 @@ def _lapack_batch_dims(fn, *args) -> list[str]:
     return [c.split('num_batch_dims = "')[1].split('"')[0] for c in calls]
 
 
+@pytest.mark.slow
 def test_batched_solves_equal_lapack_and_call_it_member_by_member():
     rng = np.random.default_rng(3)
     a = rng.normal(size=(16, 8, 8)) + 3 * np.eye(8)
@@ -40,6 +41,7 @@ def test_batched_solves_equal_lapack_and_call_it_member_by_member():
     assert set(_lapack_batch_dims(jax.vmap(jnp.linalg.solve), a, b)) == {"1"}  # what jnp.linalg does
 
 
+@pytest.mark.slow
 def test_eigvals_one_member_at_a_time_under_nested_vmap():
     rng = np.random.default_rng(4)
     a = rng.normal(size=(3, 2, 6, 6))
@@ -53,6 +55,7 @@ def test_eigvals_one_member_at_a_time_under_nested_vmap():
     np.testing.assert_allclose(jax.jacfwd(f)(a[0, 0]), np.linalg.det(a[0, 0]) * np.linalg.inv(a[0, 0]).T, rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_vmapped_newton_corrector_calls_lapack_member_by_member():
     def residual(z, c):
         return jnp.stack([z[0] ** 2 + z[1] - c, z[0] - z[1] ** 3])
@@ -70,6 +73,7 @@ def test_vmapped_newton_corrector_calls_lapack_member_by_member():
     np.testing.assert_allclose(jax.vmap(residual)(w, cs), 0.0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_branch_program_at_32_members_has_no_batched_lapack_call():
     """32 members per device stalled (jaxlib's batched LAPACK kernels deadlocked the intra-op
     pool: benchmarks/experiments/lapack_deadlock.py). The batched branch program at that size, as the sweep
@@ -84,6 +88,7 @@ def test_branch_program_at_32_members_has_no_batched_lapack_call():
     assert len(dims) >= 3 and set(dims) == {"0"}  # solves, determinants and eigenvalues
 
 
+@pytest.mark.slow
 def test_use_all_cores_sets_one_device_per_core():
     code = "import wingrock_jax as wr, jax; n = wr.use_all_cores(); print(n, len(jax.devices()), wr.use_all_cores(1))"
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}

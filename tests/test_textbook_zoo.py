@@ -120,6 +120,7 @@ def zoo(x, p):
     return jnp.stack([sum(c[i, t] * m[t] for t in np.nonzero(used[i])[0]) for i in range(3)])
 
 
+@pytest.mark.slow
 def test_the_tables_are_the_fields():
     """Each member's tables reproduce its own field at points not fitted, at both ends of its
     range and in between (the fields are cubic, and affine in the parameter)."""
@@ -155,6 +156,7 @@ def _param(name, lam):
     return lo + (hi - lo) * lam
 
 
+@pytest.mark.slow
 def test_hopf_points(results):
     a = 1.0
     b_selkov = math.sqrt((1 - 2 * 0.08 - math.sqrt(1 - 8 * 0.08)) / 2)

@@ -62,6 +62,7 @@ def stiff_branch():
     return pipeline, result, branch
 
 
+@pytest.mark.slow
 def test_a_fold_next_to_large_multipliers_within_the_default_points(stiff_branch):
     _, _, b = stiff_branch
     assert b.termination == Status.PARAMETER_BOUND.message, b.termination
@@ -88,6 +89,7 @@ def z2_pitchfork(u, p):
     return jnp.stack([x * g - y, y * g + x, (rho - RHO_BP) * w - w**3])
 
 
+@pytest.mark.slow
 def test_a_branch_point_of_cycles_found_by_default():
     pipeline = field_pipeline(z2_pitchfork, 3, "mu", -0.5, 1.0)
     (result,) = field_sweep(pipeline, [{"mu": 0.0}], jnp.zeros(3))
@@ -109,6 +111,7 @@ def plane_branch():
     return branch
 
 
+@pytest.mark.slow
 def test_a_phase_point_on_the_equilibrium_coordinate_is_no_return(plane_branch):
     b = plane_branch
     assert b.termination == Status.PARAMETER_BOUND.message
@@ -132,6 +135,7 @@ def _past(amplitudes, periods):
     return Past(jnp.asarray(z), {"amplitude": jnp.asarray(amp)}, jnp.asarray(count))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "amplitudes, periods, now, expected",
     [
@@ -146,6 +150,7 @@ def test_returned_needs_the_orbit_small_at_the_hopf_period_over_two_points(ampli
     assert bool(returned_to_hopf(z, {"amplitude": jnp.asarray(now[0])}, _past(amplitudes, periods), 2)) is expected
 
 
+@pytest.mark.slow
 def test_a_parameter_turn_without_a_tangent_bracket_is_still_a_fold(stiff_branch):
     """The second fold trigger on the stiff branch, its tangent brackets withheld: the turn of
     the parameter alone finds the fold, located from the turning point to the closed form."""

@@ -42,6 +42,7 @@ def test_tune_rejects_a_start_without_jump(nominal_branch):
         tune(-1.0)
 
 
+@pytest.mark.slow
 def test_minimize_respects_bounds_and_converges():
     params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
 

@@ -65,6 +65,7 @@ def symmetric():
     return p, switch_branches(root, p, OPTIONS, depth=1)
 
 
+@pytest.mark.slow
 def test_switch_to_multiple_shooting_is_automatic_and_recorded(unstable):
     _, cycle = unstable
     b = cycle.branch
@@ -94,6 +95,7 @@ def test_multipliers_up_to_1e10_match_the_closed_form(unstable):
     np.testing.assert_allclose(b.period, 2 * math.pi, rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_multiple_and_single_shooting_give_the_same_multipliers(unstable):
     """At the first multiple-shooting points (‖M‖ from 1e3 to 1e5, where single shooting still
     works), single shooting's residual and monodromy at the same orbit (x0, T, λ)."""
@@ -110,6 +112,7 @@ def test_multiple_and_single_shooting_give_the_same_multipliers(unstable):
         np.testing.assert_allclose(np.sort(np.abs(b.multipliers[k])), mu_single, rtol=1e-8)
 
 
+@pytest.mark.slow
 def test_branch_point_is_located_and_the_switched_branch_has_its_fold(symmetric):
     _, (root, child) = symmetric
     (bp,) = [sp for sp in root.branch.special_points if sp.kind == "branch_point"]
@@ -155,6 +158,7 @@ def test_bad_switching_arguments_are_refused(symmetric):
         continue_cycles(PROBLEM, p, *start(), OPTIONS, shooting="double")
 
 
+@pytest.mark.slow
 def test_period_doubling_start_is_the_eigenvector_of_minus_one_at_twice_the_period():
     """The zoo's period doubling at μ = 1/2 (tests/helpers.py: the multiplier −1 lives in the
     transverse w-plane): the doubled problem's start is the T-cycle traversed twice, a zero of
@@ -198,6 +202,7 @@ def test_switch_depth_on_the_command_line_is_checked(capsys, monkeypatch):
         assert len(err) == 1 and "--switch must be an integer DEPTH from 0 to 8" in err[0], err
 
 
+@pytest.mark.slow
 def test_switch_on_the_command_line_follows_the_branch_point(tmp_path, monkeypatch):
     """`wingrock continue --switch 1` end to end (examples/symmetric.py): the cycles of the Hopf
     point have the branch point at L = NU = 0.5, and the branch switched there (its parent and
@@ -262,6 +267,7 @@ def _branch(problem, z0, p):
     )
 
 
+@pytest.mark.slow
 def test_vmap_of_multiple_shooting_residual_and_jacobian_equals_loop(batch):
     problem, z0, members, stacked = batch
     zs = z0 + 1e-3 * jnp.arange(3)[:, None] * jnp.ones_like(z0)
@@ -273,6 +279,7 @@ def test_vmap_of_multiple_shooting_residual_and_jacobian_equals_loop(batch):
     assert float(jnp.max(jnp.abs(residual_and_jacobian(problem, z0, members[0])[0]))) < 1e-8  # a cycle
 
 
+@pytest.mark.slow
 def test_vmap_of_a_multiple_shooting_branch_equals_loop(batch):
     """One continuation (Newton, tangents, the whole monitor: multipliers, branch-point vector,
     period-doubling test) vmapped over the parameters is each member's branch, to 1e-12."""
@@ -291,6 +298,7 @@ def test_vmap_of_a_multiple_shooting_branch_equals_loop(batch):
         np.testing.assert_allclose(single.z[:, 3], 2 * math.pi, rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_block_bordered_solve_equals_dense_lu(batch):
     """The block elimination solves the bordered Newton system as dense LU does, at the start and
     where the transverse multiplier is 1e10 (λ = 1.055), vmapped over rows as member by member."""

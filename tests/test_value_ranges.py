@@ -116,6 +116,7 @@ def test_a_failed_hopf_command_writes_null_and_exits_1(monkeypatch, capsys, tmp_
     assert record["alpha_deg"] is None and record["status"].startswith("failed")
 
 
+@pytest.mark.slow
 def test_orbit_never_calls_an_unstable_rest_state_stable(monkeypatch):
     """At α = 14.3 deg, past the Hopf point at 13.46 deg, the rest state is unstable: a simulation
     that ends at rest (here forced by a stub) must not be reported as a stable equilibrium."""

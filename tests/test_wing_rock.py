@@ -17,6 +17,7 @@ HOPF_ALPHA = 13.461465877
 HOPF_OMEGA = 2.313004027
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["lateral", "augmented"])
 def test_hopf_point_same_for_both_models(model):
     hopf = wr.wing_rock_hopf(model)
@@ -41,6 +42,7 @@ def test_lyapunov_sign_gives_paper_criticality():
     assert wr.wing_rock_hopf("lateral").criticality == "supercritical"
 
 
+@pytest.mark.slow
 def test_lateral_cycle_at_14_3_matches_paper_and_long_integration(lateral_branch):
     # Newton at fixed α = 14.3 from the nearest branch point: the shooting solution there.
     problem = wr.wing_rock_problem("lateral")
@@ -77,6 +79,7 @@ def test_lateral_branch_grows_gradually(lateral_branch):
     assert br.termination == "parameter bound reached" and br.lam[-1] == pytest.approx(16.5)
 
 
+@pytest.mark.slow
 def test_nominal_branch_two_folds_match_auto(nominal_branch):
     br = nominal_branch
     folds = br.folds
@@ -99,6 +102,7 @@ def test_nominal_branch_two_folds_match_auto(nominal_branch):
     assert np.max(br.trivial_multiplier_error) < 1e-9
 
 
+@pytest.mark.slow
 def test_folds_are_roots_of_the_minimally_augmented_system(nominal_branch):
     """The folds the continuation located (tangent λ-component = 0, first derivatives) are
     the roots of Newton on the minimally augmented fold system [G; g] (second derivatives),
@@ -150,6 +154,7 @@ def test_new_alpha_window_reuses_the_branch_program(nominal_branch, monkeypatch)
     assert [sp.lam for sp in narrow.folds] == [sp.lam for sp in nominal_branch.folds]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("side, expect_large", [(-0.005, False), (0.005, True)])
 def test_upper_fold_confirmed_by_simulation(nominal_branch, side, expect_large):
     """Just below the first fold a small stable cycle attracts a small perturbation; just above
