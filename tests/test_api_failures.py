@@ -49,6 +49,7 @@ def test_a_failed_fold_solve_has_a_nan_gradient(monkeypatch):
     assert np.all(np.isnan(jax.jacfwd(_fold_alpha)(jnp.asarray(1.0))))
 
 
+@pytest.mark.slow
 def test_a_converged_fold_solve_keeps_its_gradient(monkeypatch):
     _stub_newton(monkeypatch, converged=True)
     value, grad = jax.value_and_grad(_fold_alpha)(jnp.asarray(1.0))
@@ -71,6 +72,7 @@ def test_a_fold_solve_that_moves_to_another_root_is_refused(monkeypatch, scale, 
         assert _fold_alpha(jnp.asarray(1.0), throw=True) == pytest.approx(0.25)
 
 
+@pytest.mark.slow
 def test_a_failed_fold_solve_raises_with_throw(monkeypatch):
     _stub_newton(monkeypatch, converged=False)
     with pytest.raises(Exception, match="did not converge"):

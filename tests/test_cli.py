@@ -190,6 +190,7 @@ def test_sweep_simulates_jumps_unless_told_not_to(monkeypatch, capsys, flag, sim
     assert seen == [simulate] and json.loads(capsys.readouterr().out)["records"] == []
 
 
+@pytest.mark.slow
 def test_branch_step_flags_are_runtime_values(tmp_path):
     """--ds, --ds-max and --newton-tol of ``wingrock branch`` are inputs of its stored program:
     a second run with new ones lowers no program, and finds the same folds."""

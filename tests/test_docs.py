@@ -79,6 +79,7 @@ def test_site_builds_strictly_with_every_page(site):
     assert cli.count("usage: wingrock") >= 8  # every command's generated --help
 
 
+@pytest.mark.slow
 def test_api_page_documents_exactly_the_exported_names(site):
     documented = DIRECTIVE.findall(API_PAGE.read_text())
     names = [name for _, name in documented]

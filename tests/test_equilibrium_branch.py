@@ -48,6 +48,7 @@ def test_brusselator_moving_equilibrium_and_hopf(branches, k):
     assert not br.fold_ok.any() and int(br.n_fold_brackets) == 0
 
 
+@pytest.mark.slow
 def test_fold_of_equilibria(branches):
     br = branches[2]
     assert int(br.n_fold_brackets) == 1 and br.fold_ok.tolist() == [True, False]

@@ -48,6 +48,7 @@ def test_sweep_members_grid_and_hopf(swept):
         assert m["equilibrium"]["termination"] == "parameter bound reached"
 
 
+@pytest.mark.slow
 def test_fold_of_cycles_at_minus_a_squared_over_four(swept):
     for m in swept["members"]:
         a = m["params"]["a"]
@@ -64,6 +65,7 @@ def test_fold_of_cycles_at_minus_a_squared_over_four(swept):
         assert fold["period"] == pytest.approx(2 * math.pi / (1 + B * a / 2), rel=1e-8)
 
 
+@pytest.mark.slow
 def test_cycle_points_stability_and_termination(swept):
     for m in swept["members"]:
         a = m["params"]["a"]
@@ -130,6 +132,7 @@ def test_help_does_not_import_jax():
     assert proc.stdout.strip().endswith("0 False") and "--max-period" in proc.stdout and "example:" in proc.stdout
 
 
+@pytest.mark.slow
 def test_no_equilibrium_is_a_recorded_failure(swept, tmp_path, capsys):
     """Newton from far away fails (the same program: x0 is an argument): exit code 1, one line,
     and the JSON records why for every member."""
@@ -232,6 +235,7 @@ class _Lowerings:
             self.count += 1
 
 
+@pytest.mark.slow
 def test_step_flags_are_runtime_values(swept, tmp_path, capsys):
     """--ds, --ds-min, --ds-max and --newton-tol change the run, not the program: nothing is
     lowered again, and the branches still meet their closed forms."""
@@ -251,6 +255,7 @@ def test_step_flags_are_runtime_values(swept, tmp_path, capsys):
         assert len(branch["special_points"]) == (1 if a > 0 else 0)
 
 
+@pytest.mark.slow
 def test_no_hopf_point_when_cycles_were_asked_for_exits_1(swept, tmp_path, capsys):
     """--max-period asks for cycles; over [−1, −0.5] there is no Hopf point (the same program: the
     range is a runtime value): exit 1, "no cycles: ..." on stderr, and the JSON says why."""

@@ -263,6 +263,7 @@ def test_a_wide_range_finds_its_hopf_point_and_prints_go_to_stderr(capfd, monkey
     assert record["no_cycles"] is None and record["equilibrium"]["termination"] == "parameter bound reached"
 
 
+@pytest.mark.slow
 def test_a_hopf_point_whose_cycles_cannot_start_is_no_cycles(tmp_path, capsys, monkeypatch):
     """The field is NaN beyond r² = 1e-8, inside the first small cycle (r² = 1e-6): its Hopf point
     is found, no cycle starts, and the command exits 1 with "no cycles: ..." (the same program as

@@ -76,6 +76,7 @@ def test_large_fold_curve_up_to_omega_6_5_matches_auto(nominal_branch, params):
     assert not curve.cusps
 
 
+@pytest.mark.slow
 def test_small_fold_curve_leaves_the_data_range_where_auto_does(nominal_branch, params):
     curve = wing_rock_fold_curve(nominal_branch.folds[0], params, "omega", +1)
     assert curve.end["kind"] == "alpha_bound"

@@ -65,6 +65,7 @@ def test_bautin_fold_of_cycles():
     assert br.stable[folds[0].index + 2 :].all()
 
 
+@pytest.mark.slow
 def test_two_folds_only_002_apart_are_both_found():
     mu1, mu2 = h.h_two_folds(h.RHO1), h.h_two_folds(h.RHO2)
     assert mu1 - mu2 == pytest.approx(0.02, rel=1e-12)

@@ -108,6 +108,7 @@ def test_start_from_an_orbit_and_the_period_bound(snic_start):
     assert br.special_points == [] and np.all(br.stable)
 
 
+@pytest.mark.slow
 def test_a_branch_that_loses_accuracy_ends_saying_so(snic_start):
     params, z0, direction = snic_start  # the same program: max_period is a runtime value
     br = raw_to_branch(SNIC, params, continue_periodic(SNIC, params, z0, direction, SNIC_OPTIONS, None, max_period=1e4))

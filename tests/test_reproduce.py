@@ -84,6 +84,7 @@ def test_overlap_check_sees_an_overlap():
     assert plotting.text_collisions(fig) == [("fold 13.08°", "fold 13.38°"), ("under the legend", "legend")]
 
 
+@pytest.mark.slow
 def test_design_chart_hatches_blank_cells_and_says_why(reproduced_with_figures):
     """Fig. 11: δ = 0.1, ω >= 4.8 has no width (the large cycles' fold lies below the α window):
     at ω = 4.8 the branch leaves the window before they turn stable, so no large cycle is found
@@ -103,6 +104,7 @@ def test_design_chart_hatches_blank_cells_and_says_why(reproduced_with_figures):
     assert {f"no value: {NO_LARGE_CYCLE}", f"no value: {NO_LOWER_FOLD}", "jump α (simulation)"} <= set(labels)
 
 
+@pytest.mark.slow
 def test_design_chart_jumps_past_torus_points_are_simulated(reproduced):
     """Fig. 11: where the small cycle is lost at a torus point (δ = 0.2, ω >= 5.067; δ = 0.1,
     ω >= 4.867), the jump α comes from the quasi-static simulation, between the loss and the
@@ -137,6 +139,7 @@ def test_design_chart_folds_follow_their_family():
     assert [w for w, _ in large] == [4.4, 4.5, 4.6, 4.7]
 
 
+@pytest.mark.slow
 def test_writes_eleven_nonblank_png_figures(reproduced):
     out, summary = reproduced
     assert summary["figures"] == [f"{name}.png" for name in FIGURES]
@@ -150,6 +153,7 @@ def test_writes_eleven_nonblank_png_figures(reproduced):
         assert 0.01 < ink < 0.5, (name, ink)
 
 
+@pytest.mark.slow
 def test_hopf_point_matches_auto(reproduced):
     _, summary = reproduced
     assert summary["hopf"]["alpha_deg"] == pytest.approx(HOPF_ALPHA, abs=1e-7)
@@ -159,6 +163,7 @@ def test_hopf_point_matches_auto(reproduced):
         assert entry["hopf"]["alpha_deg"] == pytest.approx(HOPF_ALPHA, abs=1e-7)
 
 
+@pytest.mark.slow
 def test_criticality_and_folds_per_omega_match_auto(reproduced):
     _, summary = reproduced
     by_omega = {entry["omega"]: entry for entry in summary["augmented"]}
@@ -175,6 +180,7 @@ def test_criticality_and_folds_per_omega_match_auto(reproduced):
             assert fold["peak_roll_deg"] == pytest.approx(roll, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_jump_and_hysteresis(reproduced):
     """Fig. 4: two folds and hysteresis at 4.8; Fig. 9: subcritical at 4.5, normal at 4.2."""
     _, summary = reproduced
@@ -188,6 +194,7 @@ def test_jump_and_hysteresis(reproduced):
     assert by_omega[5.04]["n_folds"] == 2
 
 
+@pytest.mark.slow
 def test_first_fold_is_at_resonance(reproduced):
     """Fig. 6/10: the first fold with increasing α has 2·ω_LC close to ω = 4.8."""
     _, summary = reproduced
@@ -196,6 +203,7 @@ def test_first_fold_is_at_resonance(reproduced):
     assert first["two_omega_lc_rad_s"] == pytest.approx(4.8, rel=0.01)
 
 
+@pytest.mark.slow
 def test_basic_cycle_at_14_3_deg_matches_auto_and_paper(reproduced):
     _, summary = reproduced
     cycle = summary["basic_cycle"]
@@ -207,6 +215,7 @@ def test_basic_cycle_at_14_3_deg_matches_auto_and_paper(reproduced):
     assert cycle["shooting_residual"] < 1e-10
 
 
+@pytest.mark.slow
 def test_augmented_orbit_of_figs_7_8(reproduced):
     """Fig. 7 one loop in p–β, Fig. 8 two loops in p–τ1: τ1 runs at twice the cycle frequency."""
     _, summary = reproduced
@@ -217,6 +226,7 @@ def test_augmented_orbit_of_figs_7_8(reproduced):
     assert cycle["maxima_per_period"]["tau1"] == 2
 
 
+@pytest.mark.slow
 def test_tau2_phase_branch_has_the_same_folds(reproduced):
     """Fig. 5's branch (τ2(0) = 0) is the same family of cycles with another phase point: its
     folds, located independently, sit at the same α as those of the p(0) = 0 branch."""
@@ -257,6 +267,7 @@ def test_hysteresis_jumps_drawn(nominal_branch, branch_omega_45, branch_omega_42
     assert _jump_arrows(branch_omega_42) == []
 
 
+@pytest.mark.slow
 def test_design_chart_sweep_matches_branches_and_bautin_point(reproduced):
     """Fig. 11's sweep at δ = 0.2: ω = 4.8 has AUTO-07p's folds and hysteresis width; the jump
     appears between ω = 4.333 and 4.400, where the Bautin point ω = 4.3426 (AUTO-07p's GH)

@@ -51,6 +51,7 @@ def test_under_shard_map_as_under_vmap():
     np.testing.assert_allclose(sharded(a)[:, 0], jnp.sqrt(a), rtol=1e-15)
 
 
+@pytest.mark.slow
 def test_a_fold_located_from_a_point_has_its_ift_derivative():
     """The fold locator on the fold of x' = μ + a − x² (at x = 0, μ = −a: dμ/da = −1)."""
     problem = EquilibriumProblem(lambda x, p: p["mu"] + p["a"] - x**2, 1, "mu")

@@ -66,6 +66,7 @@ def test_batch_members_equal_single_branches(request, batch, records, i, omega):
     assert abs(rec["hopf"]["lyapunov_coefficient"] - single.metadata["hopf"]["lyapunov_coefficient"]) < 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("i, omega", [(0, 4.8), (1, 4.5), (2, 4.2)])
 def test_folds_and_hysteresis_match_auto07p(records, i, omega):
     rec = records[i]
@@ -80,6 +81,7 @@ def test_folds_and_hysteresis_match_auto07p(records, i, omega):
     assert abs(rec["hysteresis_width_deg"] - expected_width) < 1e-8
 
 
+@pytest.mark.slow
 def test_jump_flags_agree_with_the_paper(records):
     """Paper, Figs. 7-9: ω = 4.2 no jump; 4.5 jump at the subcritical Hopf point; 4.8 jump at
     the fold where the small cycle disappears."""
@@ -95,6 +97,7 @@ def test_jump_flags_agree_with_the_paper(records):
     assert 20.0 < r45["jump_size_deg"] < 40.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("i, omega", [(0, 4.8), (1, 4.5)])
 def test_jump_target_lies_on_the_stable_upper_branch(request, records, i, omega):
     """The pinned-α Newton point equals interpolation of the single branch's last stable
@@ -119,6 +122,7 @@ def test_jump_target_lies_on_the_stable_upper_branch(request, records, i, omega)
     assert abs(rec["jump_size_deg"] - (rec["upper_peak_roll_deg"] - small)) < 1e-12
 
 
+@pytest.mark.slow
 def test_failing_member_does_not_spoil_the_others(batch, records):
     bad = records[3]
     assert bad["params"]["omega"] == BAD_OMEGA

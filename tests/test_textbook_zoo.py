@@ -172,6 +172,7 @@ def test_hopf_points(results):
             assert float(hopf.period) == pytest.approx(period, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_special_points_and_nothing_else(results):
     found = {
         name: [
@@ -188,6 +189,7 @@ def test_special_points_and_nothing_else(results):
     assert l_tr == pytest.approx(AUTO_LANGFORD_TR, abs=1e-7)
 
 
+@pytest.mark.slow
 def test_branches_end_where_auto_says(results):
     """Every branch reaches the end of its range, accurate throughout at the default resolution
     (no refinement, so no second program)."""

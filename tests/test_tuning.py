@@ -19,6 +19,7 @@ def tuned(nominal_branch):
     return tune(4.8, 0.2, 1.0)
 
 
+@pytest.mark.slow
 def test_tune_finds_the_lower_bautin_point_and_verifies_it(tuned):
     assert tuned["omega_critical"] == pytest.approx(AUTO_BAUTIN[0], abs=1e-6)
     assert tuned["direction"] == "down"
@@ -59,6 +60,7 @@ def test_minimize_respects_bounds_and_converges():
         minimize(objective, params, bounds={"omega": (5.0, 4.0)})
 
 
+@pytest.mark.slow
 def test_tune_command_json(tmp_path, tuned, capsys):
     parser = argparse.ArgumentParser()
     tune_command.register(parser.add_subparsers(dest="command"))

@@ -81,6 +81,7 @@ def test_switch_to_multiple_shooting_is_automatic_and_recorded(unstable):
     assert b.termination == "parameter bound reached" and b.lam[-1] == pytest.approx(OPTIONS.lam_max, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_multipliers_up_to_1e10_match_the_closed_form(unstable):
     p, cycle = unstable
     b = cycle.branch
@@ -130,6 +131,7 @@ def test_branch_point_is_located_and_the_switched_branch_has_its_fold(symmetric)
     assert b.trivial_multiplier_error.max() < 1e-9
 
 
+@pytest.mark.slow
 def test_branch_point_test_is_the_located_scalar_and_changes_sign_only_at_the_point(symmetric):
     """The monitor's t·c at a point, the test the continuation locates, equals the scaled
     det([∂G/∂z; tᵀ]) on both sides of the branch point, and changes sign only across λ = 1/2."""
@@ -148,6 +150,7 @@ def test_branch_point_test_is_the_located_scalar_and_changes_sign_only_at_the_po
     assert values[0] * values[1] < 0
 
 
+@pytest.mark.slow
 def test_bad_switching_arguments_are_refused(symmetric):
     p, (root, _) = symmetric
     with pytest.raises(ValueError, match="depth must be >= 0"):

@@ -36,6 +36,7 @@ def test_hopf_point_independent_of_oscillator(omega, delta, eps):
     assert not hasattr(hopf, "lam")  # one name per quantity at the surface: alpha_deg
 
 
+@pytest.mark.slow
 def test_lyapunov_sign_gives_paper_criticality():
     assert float(wr.wing_rock_hopf("augmented", 4.8).lyapunov) < 0
     assert wr.wing_rock_hopf("augmented", 4.5).criticality == "subcritical"
@@ -71,6 +72,7 @@ def test_lateral_cycle_at_14_3_matches_paper_and_long_integration(lateral_branch
     np.testing.assert_allclose(x_sim, x_shoot, atol=1e-7 * np.max(np.abs(x_sim)))
 
 
+@pytest.mark.slow
 def test_lateral_branch_grows_gradually(lateral_branch):
     br = lateral_branch
     assert br.folds == [] and np.all(br.stable)
