@@ -75,6 +75,7 @@ def test_two_folds_only_002_apart_are_both_found():
     np.testing.assert_allclose(folds, [mu2, mu1], atol=1e-10)
 
 
+@pytest.mark.slow
 def test_period_doubling_located_at_closed_form():
     _, br = zoo_branch(h.PERIOD_DOUBLING)
     pds = br.points_of("period_doubling")
@@ -89,6 +90,7 @@ def test_period_doubling_located_at_closed_form():
     assert leaving.real < -1 and abs(leaving.imag) < 1e-9
 
 
+@pytest.mark.slow
 def test_torus_located_at_closed_form():
     _, br = zoo_branch(h.TORUS)
     tr = br.points_of("torus")

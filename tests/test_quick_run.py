@@ -1,9 +1,10 @@
 """The developers' quick run, ``pytest -m "not slow"``, still reaches every module of the package.
 
 A static scan (no JAX): a test module counts when at least one of its tests is not marked
-``slow``; the package modules it names (imports, ``wr.<public name>``, command-line commands
-given to :func:`wingrock_jax.cli.main`) and everything those import when they load must cover
-the package. The package loads its public names on first use, so the closure is not everything.
+``slow``; the package modules it names (imports, ``wr.<public name>``, dotted names in strings,
+the commands of command lines in a module that uses :mod:`wingrock_jax.cli`) and everything
+those import when they load must cover the package. The package loads its public names on first
+use, so the closure is not everything.
 """
 
 import ast
@@ -74,6 +75,7 @@ def named_by(tree: ast.Module, modules: set[str]) -> set[str]:
     """The package modules a test module names directly."""
     exports = wingrock_jax._EXPORTS
     commands = {m.removeprefix("commands.").rstrip("_"): m for m in modules if m.startswith("commands.")}
+    cli = "wingrock_jax.cli" in ast.unparse(tree)
     found = set()
     for node in ast.walk(tree):
         dotted = []
@@ -92,11 +94,11 @@ def named_by(tree: ast.Module, modules: set[str]) -> set[str]:
             dotted.append(f"wingrock_jax.{node.attr}")
         elif isinstance(node, ast.Attribute):
             dotted = [ast.unparse(node)]
-        elif isinstance(node, ast.Call) and ast.unparse(node.func).endswith("main") and node.args:
-            first = node.args[0]
-            if isinstance(first, ast.List) and first.elts and isinstance(first.elts[0], ast.Constant):
-                if first.elts[0].value in commands:
-                    found.add(commands[first.elts[0].value])
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            dotted = [node.value]  # a monkeypatch target, a module run with -m
+        elif isinstance(node, ast.List | ast.Tuple) and node.elts and cli and isinstance(node.elts[0], ast.Constant):
+            if node.elts[0].value in commands:  # a command line: ["tune", "--omega-start", ...]
+                found.add(commands[node.elts[0].value])
         for name in dotted:
             if name.startswith("wingrock_jax."):
                 hit = resolve(name.removeprefix("wingrock_jax."), modules)

@@ -48,6 +48,7 @@ def test_fold_sensitivities_match_central_differences(nominal_branch, setting, k
             assert abs(d - fd) <= REL * abs(fd), (k, leaf, quantity, d, fd)
 
 
+@pytest.mark.slow
 def test_branch_sensitivities_record(nominal_branch):
     sens = wr.wingrock.records.branch_sensitivities(nominal_branch)
     assert set(sens["hopf"]) == {"omega", "delta", "eps"}
@@ -96,6 +97,7 @@ def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
     np.testing.assert_allclose(np.asarray(batched), looped, rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_bad_input_is_one_line_value_error(nominal_branch):
     with pytest.raises(ValueError, match="quantity must be one of"):
         S.fold_sensitivities(nominal_branch, quantity="speed")

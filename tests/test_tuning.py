@@ -36,6 +36,7 @@ def test_tune_finds_the_lower_bautin_point_and_verifies_it(tuned):
     )
 
 
+@pytest.mark.slow
 def test_tune_rejects_a_start_without_jump(nominal_branch):
     with pytest.raises(ValueError, match="no jump already"):
         tune(4.2)
@@ -43,7 +44,6 @@ def test_tune_rejects_a_start_without_jump(nominal_branch):
         tune(-1.0)
 
 
-@pytest.mark.slow
 def test_minimize_respects_bounds_and_converges():
     params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
 
