@@ -84,6 +84,7 @@ def test_small_fold_curve_leaves_the_data_range_where_auto_does(nominal_branch, 
     assert curve.p2[-1] == pytest.approx(6.1471259793, abs=1e-8)  # AUTO-07p's UZ at α = 20 deg
 
 
+@pytest.mark.slow
 def test_bad_input_is_one_line_value_error(nominal_branch, params):
     with pytest.raises(ValueError, match="direction must be"):
         wing_rock_fold_curve(nominal_branch.folds[0], params, "omega", 0)

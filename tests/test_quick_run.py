@@ -142,3 +142,26 @@ def test_the_scan_follows_imports_and_names():
 @pytest.mark.parametrize("module", sorted(package_modules()))
 def test_every_module_is_reached_by_a_test_that_is_not_slow(module):
     assert module in quick_run_reaches(), f"only slow tests reach wingrock_jax.{module}: give it a quick test"
+
+
+def test_only_the_first_group_compiles_the_wing_rock_branches_in_the_quick_run():
+    """A quick test of the second xdist group that reads a wing-rock branch fixture would compile
+    the branch program on both workers at once: in the whole suite the first group has stored it
+    by then, in the quick run it has not."""
+    from .conftest import GROUPS
+
+    branches = {"nominal_branch", "branch_omega_45", "branch_omega_42", "lateral_branch"}
+    readers = []
+    for name in GROUPS["fields-then-derivatives"]:
+        tree = ast.parse((TESTS / f"{name}.py").read_text())
+        args = {n.name: {a.arg for a in n.args.args} for n in tree.body if isinstance(n, ast.FunctionDef)}
+
+        def reads(function, seen=()):
+            own = args.get(function, set())
+            return bool(own & branches) or any(reads(a, (*seen, a)) for a in own - set(seen) if a in args)
+
+        for node in tree.body:
+            if isinstance(node, ast.FunctionDef) and node.name.startswith("test_"):
+                if not is_slow(node.decorator_list) and reads(node.name):
+                    readers.append(f"{name}::{node.name}")
+    assert readers == [], f"quick tests of the second group that read a wing-rock branch (mark them slow): {readers}"
