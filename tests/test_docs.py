@@ -72,6 +72,7 @@ def site(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_site_builds_strictly_with_every_page(site):
     for page in ["index.html", "getting-started/index.html", "tutorials/02_your_own_model/index.html"]:
         assert (site / page).stat().st_size > 1000, page
@@ -83,6 +84,7 @@ def test_site_builds_strictly_with_every_page(site):
     assert cli.count("usage: wingrock") >= 8  # every command's generated --help
 
 
+@pytest.mark.slow
 def test_api_page_documents_exactly_the_exported_names(site):
     documented = DIRECTIVE.findall(API_PAGE.read_text())
     names = [name for _, name in documented]
@@ -239,6 +241,7 @@ def chromium(*args, user_data_dir: Path, timeout: int = 120) -> subprocess.Compl
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page,heading", PAGES, ids=[p for p, _ in PAGES])
 def test_page_opens_in_chromium_with_its_heading(page, heading, site, tmp_path):
     url = (site / page).as_uri()

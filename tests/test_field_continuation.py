@@ -42,12 +42,14 @@ def swept(swept_files):
     return json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-finite {c} in the JSON"))
 
 
+@pytest.mark.slow
 def test_sweep_json_validates_against_its_schema(swept):
     """--sweep: the same member records as a single run, under ``members`` alone."""
     schemas.validator("continue").validate(swept)
     assert "periodic" not in swept and len(swept["members"]) == len(A_VALUES) * len(C_VALUES)
 
 
+@pytest.mark.slow
 def test_csv_holds_every_point_of_the_json(swept, swept_files):
     """One row per point of every cycle branch, in the JSON's values (floats to the last bit)."""
     _, table = swept_files
@@ -69,6 +71,7 @@ def test_csv_holds_every_point_of_the_json(swept, swept_files):
             assert float(row[key]) == point[key]
 
 
+@pytest.mark.slow
 def test_sweep_members_grid_and_hopf(swept):
     members = swept["members"]
     assert swept["parameter"] == "mu"
@@ -84,6 +87,7 @@ def test_sweep_members_grid_and_hopf(swept):
         assert m["equilibrium"]["termination"] == "parameter bound reached"
 
 
+@pytest.mark.slow
 def test_fold_of_cycles_at_minus_a_squared_over_four(swept):
     for m in swept["members"]:
         a = m["params"]["a"]
@@ -100,6 +104,7 @@ def test_fold_of_cycles_at_minus_a_squared_over_four(swept):
         assert fold["period"] == pytest.approx(2 * math.pi / (1 + B * a / 2), rel=1e-8)
 
 
+@pytest.mark.slow
 def test_cycle_points_stability_and_termination(swept):
     for m in swept["members"]:
         a = m["params"]["a"]
@@ -166,6 +171,7 @@ def test_help_does_not_import_jax():
     assert proc.stdout.strip().endswith("0 False") and "--max-period" in proc.stdout and "example:" in proc.stdout
 
 
+@pytest.mark.slow
 def test_no_equilibrium_is_a_recorded_failure(swept, tmp_path, capsys):
     """Newton from far away fails (the same program: x0 is an argument): exit code 1, one line,
     and the JSON records why for every member."""
@@ -268,6 +274,7 @@ class _Lowerings:
             self.count += 1
 
 
+@pytest.mark.slow
 def test_step_flags_are_runtime_values(swept, tmp_path, capsys):
     """--ds, --ds-min, --ds-max and --newton-tol change the run, not the program: nothing is
     lowered again, and the branches still meet their closed forms."""
@@ -287,6 +294,7 @@ def test_step_flags_are_runtime_values(swept, tmp_path, capsys):
         assert len(branch["special_points"]) == (1 if a > 0 else 0)
 
 
+@pytest.mark.slow
 def test_no_hopf_point_when_cycles_were_asked_for_exits_1(swept, tmp_path, capsys):
     """--max-period asks for cycles; over [−1, −0.5] there is no Hopf point (the same program: the
     range is a runtime value): exit 1, "no cycles: ..." on stderr, and the JSON says why."""
@@ -304,6 +312,7 @@ def test_no_hopf_point_when_cycles_were_asked_for_exits_1(swept, tmp_path, capsy
     assert record["complete"] is True  # every branch computed covered its range
 
 
+@pytest.mark.slow
 def test_max_points_says_how_many_and_which_flag_at_the_top_level(swept, tmp_path, capsys):
     """--max-points 12 ends every cycle branch early: its termination says how many points and
     which flag raises the limit, and the record's top level lists every incomplete branch."""

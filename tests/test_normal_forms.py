@@ -33,6 +33,7 @@ def hopf_nf():
     return zoo_branch(h.HOPF)
 
 
+@pytest.mark.slow
 def test_hopf_normal_form_radius_period_and_lyapunov(hopf_nf):
     hopf, br = hopf_nf
     assert abs(float(hopf.lam)) < 1e-12
@@ -50,6 +51,7 @@ def test_hopf_normal_form_radius_period_and_lyapunov(hopf_nf):
     assert np.max(br.trivial_multiplier_error) < 1e-9
 
 
+@pytest.mark.slow
 def test_bautin_fold_of_cycles():
     hopf, br = zoo_branch(h.BAUTIN)
     assert hopf.criticality == "subcritical"
@@ -63,6 +65,7 @@ def test_bautin_fold_of_cycles():
     assert br.stable[folds[0].index + 2 :].all()
 
 
+@pytest.mark.slow
 def test_two_folds_only_002_apart_are_both_found():
     mu1, mu2 = h.h_two_folds(h.RHO1), h.h_two_folds(h.RHO2)
     assert mu1 - mu2 == pytest.approx(0.02, rel=1e-12)
@@ -72,6 +75,7 @@ def test_two_folds_only_002_apart_are_both_found():
     np.testing.assert_allclose(folds, [mu2, mu1], atol=1e-10)
 
 
+@pytest.mark.slow
 def test_period_doubling_located_at_closed_form():
     _, br = zoo_branch(h.PERIOD_DOUBLING)
     pds = br.points_of("period_doubling")
@@ -86,6 +90,7 @@ def test_period_doubling_located_at_closed_form():
     assert leaving.real < -1 and abs(leaving.imag) < 1e-9
 
 
+@pytest.mark.slow
 def test_torus_located_at_closed_form():
     _, br = zoo_branch(h.TORUS)
     tr = br.points_of("torus")
@@ -106,6 +111,7 @@ def vdp_start():
     return problem, params, jnp.asarray(z0)
 
 
+@pytest.mark.slow
 def test_van_der_pol_from_simulation_period_and_amplitude(vdp_start):
     """vdP's Hopf point is degenerate (a linear centre at μ = 0), so its branch is started from
     the simulated attracting cycle at μ = 1 and continued down towards μ = 0."""
@@ -124,6 +130,7 @@ def test_van_der_pol_from_simulation_period_and_amplitude(vdp_start):
     assert float(np.max(br.trivial_multiplier_error)) < 1e-8
 
 
+@pytest.mark.slow
 def test_integrator_failure_ends_the_branch_and_keeps_its_points(vdp_start):
     """An adaptive solve that runs out of steps (van der Pol needs ~150 Tsit5 steps a period at
     μ = 1 and ~290 at μ = 2 for rtol 1e-8) ends the branch with its reason; the points before it

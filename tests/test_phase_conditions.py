@@ -60,6 +60,7 @@ def bautin_branch(shift):
     return hopf, raw_to_branch(BAUTIN, params, raw)
 
 
+@pytest.mark.slow
 def test_a_translated_state_gives_the_same_branch_and_fold():
     shift = np.array([3.0, -2.0])
     _, plain = bautin_branch((0.0, 0.0))
@@ -85,6 +86,7 @@ def snic_start():
     return params, z0, direction
 
 
+@pytest.mark.slow
 def test_start_from_an_orbit_and_the_period_bound(snic_start):
     params, z0, direction = snic_start
     assert float(z0[2]) == pytest.approx(2 * math.pi / math.sqrt(3.0), rel=1e-10)
@@ -106,6 +108,7 @@ def test_start_from_an_orbit_and_the_period_bound(snic_start):
     assert br.special_points == [] and np.all(br.stable)
 
 
+@pytest.mark.slow
 def test_a_branch_that_loses_accuracy_ends_saying_so(snic_start):
     params, z0, direction = snic_start  # the same program: max_period is a runtime value
     br = raw_to_branch(SNIC, params, continue_periodic(SNIC, params, z0, direction, SNIC_OPTIONS, None, max_period=1e4))

@@ -29,6 +29,7 @@ def setting(nominal_branch):
     return wr.wing_rock_problem("augmented"), wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("k", [0, 1])
 def test_fold_sensitivities_match_central_differences(nominal_branch, setting, k):
     problem, params = setting
@@ -47,6 +48,7 @@ def test_fold_sensitivities_match_central_differences(nominal_branch, setting, k
             assert abs(d - fd) <= REL * abs(fd), (k, leaf, quantity, d, fd)
 
 
+@pytest.mark.slow
 def test_branch_sensitivities_record(nominal_branch):
     sens = wr.wingrock.records.branch_sensitivities(nominal_branch)
     assert set(sens["hopf"]) == {"omega", "delta", "eps"}
@@ -58,6 +60,7 @@ def test_branch_sensitivities_record(nominal_branch):
     assert sens["folds"][1]["omega"] < 0
 
 
+@pytest.mark.slow
 def test_hopf_sensitivities_match_central_differences():
     params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
     leaves = ("omega", "delta", "eps", "lp")
@@ -78,6 +81,7 @@ def test_hopf_sensitivities_match_central_differences():
     assert exact["jacobian"]["lyapunov"]["omega"] > 0
 
 
+@pytest.mark.slow
 def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
     """dl1/dω by vmap(grad) over a batch of ω equals a Python loop of grads."""
     info = wr.get_model("augmented")
@@ -93,6 +97,7 @@ def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
     np.testing.assert_allclose(np.asarray(batched), looped, rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_bad_input_is_one_line_value_error(nominal_branch):
     with pytest.raises(ValueError, match="quantity must be one of"):
         S.fold_sensitivities(nominal_branch, quantity="speed")

@@ -46,6 +46,7 @@ def _single(request, omega):
     return request.getfixturevalue(name)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("i, omega", [(0, 4.8), (1, 4.5), (2, 4.2)])
 def test_batch_members_equal_single_branches(request, batch, records, i, omega):
     single = _single(request, omega)
@@ -67,6 +68,7 @@ def test_batch_members_equal_single_branches(request, batch, records, i, omega):
     assert abs(rec["hopf"]["lyapunov_coefficient"] - single.metadata["hopf"]["lyapunov_coefficient"]) < 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("i, omega", [(0, 4.8), (1, 4.5), (2, 4.2)])
 def test_folds_and_hysteresis_match_auto07p(records, i, omega):
     rec = records[i]
@@ -81,6 +83,7 @@ def test_folds_and_hysteresis_match_auto07p(records, i, omega):
     assert abs(rec["hysteresis_width_deg"] - expected_width) < 1e-8
 
 
+@pytest.mark.slow
 def test_jump_flags_agree_with_the_paper(records):
     """Paper, Figs. 7-9: ω = 4.2 no jump; 4.5 jump at the subcritical Hopf point; 4.8 jump at
     the fold where the small cycle disappears."""
@@ -96,6 +99,7 @@ def test_jump_flags_agree_with_the_paper(records):
     assert 20.0 < r45["jump_size_deg"] < 40.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("i, omega", [(0, 4.8), (1, 4.5)])
 def test_jump_target_lies_on_the_stable_upper_branch(request, records, i, omega):
     """The pinned-α Newton point equals interpolation of the single branch's last stable
@@ -120,6 +124,7 @@ def test_jump_target_lies_on_the_stable_upper_branch(request, records, i, omega)
     assert abs(rec["jump_size_deg"] - (rec["upper_peak_roll_deg"] - small)) < 1e-12
 
 
+@pytest.mark.slow
 def test_failing_member_does_not_spoil_the_others(batch, records):
     bad = records[3]
     assert bad["params"]["omega"] == BAD_OMEGA
@@ -187,6 +192,7 @@ def test_bad_ranges_refused_with_one_line(capsys, option, text, fragment):
     assert "\n" not in err and fragment in err and option.rstrip("=") in err, err
 
 
+@pytest.mark.slow
 def test_cli_writes_json_csv_and_chart(tmp_path, records):
     out, table, chart = tmp_path / "s.json", tmp_path / "s.csv", tmp_path / "s.png"
     argv = ["sweep", "--omega", "4.8,4.5,4.2", "--json", str(out), "--csv", str(table), "--plot", str(chart)]
@@ -205,6 +211,7 @@ def test_cli_writes_json_csv_and_chart(tmp_path, records):
     assert chart.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_design_chart_on_a_grid(tmp_path):
     """The chart from synthetic records on a 2 x 3 (δ, ω) grid: heat maps and fold curves."""
     from wingrock_jax.wingrock.sweep_plots import design_chart, plot_design_chart

@@ -120,6 +120,7 @@ def zoo(x, p):
     return jnp.stack([sum(c[i, t] * m[t] for t in np.nonzero(used[i])[0]) for i in range(3)])
 
 
+@pytest.mark.slow
 def test_the_tables_are_the_fields():
     """Each member's tables reproduce its own field at points not fitted, at both ends of its
     range and in between (the fields are cubic, and affine in the parameter)."""
@@ -155,6 +156,7 @@ def _param(name, lam):
     return lo + (hi - lo) * lam
 
 
+@pytest.mark.slow
 def test_hopf_points(results):
     a = 1.0
     b_selkov = math.sqrt((1 - 2 * 0.08 - math.sqrt(1 - 8 * 0.08)) / 2)
@@ -170,6 +172,7 @@ def test_hopf_points(results):
             assert float(hopf.period) == pytest.approx(period, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_special_points_and_nothing_else(results):
     found = {
         name: [
@@ -186,6 +189,7 @@ def test_special_points_and_nothing_else(results):
     assert l_tr == pytest.approx(AUTO_LANGFORD_TR, abs=1e-7)
 
 
+@pytest.mark.slow
 def test_branches_end_where_auto_says(results):
     """Every branch reaches the end of its range, accurate throughout at the default resolution
     (no refinement, so no second program)."""
