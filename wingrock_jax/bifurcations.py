@@ -168,10 +168,11 @@ def point_on_branch(problem, params, w_guess, row, value, tol):
 def complex_critical(mu):
     """Whether the nontrivial multiplier nearest the unit circle is complex (a torus point can
     be bracketed there; else μ_i μ_j = 1 is a real pair). ``mu`` (..., n) multipliers, the trivial
-    one first; -> bool (...); traceable."""
+    one first; -> bool (...); traceable, and NumPy in, NumPy out."""
+    xp = np if isinstance(mu, np.ndarray) else jnp
     rest = mu[..., 1:]
-    pick = jnp.argmin(jnp.abs(jnp.abs(rest) - 1.0), axis=-1)
-    return jnp.abs(jnp.take_along_axis(rest, pick[..., None], axis=-1)[..., 0].imag) > 1e-8
+    pick = xp.argmin(xp.abs(xp.abs(rest) - 1.0), axis=-1)
+    return xp.abs(xp.take_along_axis(rest, pick[..., None], axis=-1)[..., 0].imag) > 1e-8
 
 
 @exportable

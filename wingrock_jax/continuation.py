@@ -103,7 +103,7 @@ class ContinuationOptions(eqx.Module):
     max_turn_deg: float = eqx.field(converter=_runtime, default=20.0)
     max_corrector_ratio: float = eqx.field(converter=_runtime, default=0.5)
     max_rel_change: float = eqx.field(converter=_runtime, default=0.25)
-    locate_tol: float = eqx.field(converter=_runtime, default=1e-9)
+    locate_tol: float = eqx.field(converter=_runtime, default=1e-12)
     locate_max_iter: int = eqx.field(static=True, default=16)
 
     def __check_init__(self):
@@ -134,6 +134,8 @@ class ContinuationOptions(eqx.Module):
 
 
 LOCATE_NEWTON_ITER = 30  # Newton iterations allowed for each location step
+LOCATE_NEWTON_TOL = 1e-12  # the corrector's tolerance for them (and for a final solve)
+LOCATE_FALLBACK = 1e-8  # a bracket's best iterate within this fraction of its test's scale is located
 ORDINARY = -1  # RawBranch.special of a point that is no special point
 
 
@@ -271,6 +273,8 @@ class _Locating(eqx.Module):
     bracket's ends, ``s_far`` its arclength; ``iters``
     this bracket's steps, ``total`` all location steps; ``suppress`` (k,) tests not to bracket
     at the next point (a location failed), ``pending`` the code that point is stored with;
+    ``best_*``: the iterate of smallest |test| in this bracket (its point, tangents, Newton
+    iterations, Jacobian, tests and monitor record);
     ``jac`` (S, m, m+1), ``index`` (S,), ``found`` the located points' Jacobians, indices, number.
     """
 
@@ -289,6 +293,14 @@ class _Locating(eqx.Module):
     total: jax.Array
     suppress: jax.Array
     pending: jax.Array
+    best_f: jax.Array
+    best_w: jax.Array
+    best_t: jax.Array
+    best_t_step: jax.Array
+    best_iters: jax.Array
+    best_jac: jax.Array
+    best_f_all: jax.Array
+    best_mon: object
     jac: jax.Array
     index: jax.Array
     found: jax.Array
@@ -442,6 +454,14 @@ def continuation(
             total=jnp.asarray(0),
             suppress=jnp.zeros(n_tests, dtype=bool),
             pending=jnp.asarray(ORDINARY, dtype=jnp.int32),
+            best_f=jnp.asarray(jnp.inf),
+            best_w=jnp.full_like(z0, jnp.nan),
+            best_t=jnp.full_like(z0, jnp.nan),
+            best_t_step=jnp.full_like(z0, jnp.nan),
+            best_iters=jnp.asarray(0),
+            best_jac=jnp.full(jac_shape.shape, jnp.nan),
+            best_f_all=no_tests,
+            best_mon=jax.tree.map(lambda leaf: jnp.full(leaf.shape, jnp.nan, dtype=leaf.dtype), mon_shape),
             jac=jnp.full((n_slots,) + jac_shape.shape, jnp.nan),
             index=jnp.full(n_slots, -1, dtype=jnp.int32),
             found=jnp.asarray(0),
@@ -488,10 +508,13 @@ def continuation(
             value = jnp.where(s.finishing, f_value, value)
         # Locating (or finishing), Newton may take more iterations: at a branch point the
         # bordered matrix itself is singular, and Newton converges there only linearly.
+        # Their tolerance is tighter too: the tests are computed from the Jacobian of the
+        # iterate before the last update, as the tangent is.
         slow = locating | s.finishing
         max_iter = jnp.where(slow, jnp.maximum(o.newton_max_iter, LOCATE_NEWTON_ITER), o.newton_max_iter)
+        tol = jnp.where(slow, jnp.minimum(o.newton_tol, LOCATE_NEWTON_TOL), o.newton_tol)
         w, converged, iters, finite, jac = newton_corrector(
-            residual, z_pred, row, value, a, o.newton_tol, max_iter, linear_solve
+            residual, z_pred, row, value, a, tol, max_iter, linear_solve
         )
         first = s.count == 0
         t_unit = bordered_tangent(jac, dual(s.t), linear_solve)
@@ -512,6 +535,26 @@ def continuation(
         small_step = jnp.abs(s_try - loc.s1) <= o.locate_tol * jnp.abs(loc.s_far)
         located = loc_ok & (small_step | (jnp.abs(f) <= o.locate_tol * loc.f_scale))
         give_up = ~located & (~loc_ok | (loc.iters + 1 >= o.locate_max_iter))
+        # The best iterate so far (smallest |test|) is kept: where the corrector fails next to
+        # the zero (at a branch point its own matrix is singular) or the steps run out, a best
+        # iterate within LOCATE_FALLBACK of the bracket's scale is the located point.
+        better = locating & loc_ok & (jnp.abs(f) < jnp.abs(loc.best_f))
+        use_best = locating & give_up & (jnp.abs(loc.best_f) <= LOCATE_FALLBACK * loc.f_scale)
+        current = (w, t_unit, t_new, iters, jac, f_all, f, mon)
+        best = (
+            loc.best_w,
+            loc.best_t,
+            loc.best_t_step,
+            loc.best_iters,
+            loc.best_jac,
+            loc.best_f_all,
+            loc.best_f,
+            loc.best_mon,
+        )
+        w, t_unit, t_new, iters, jac, f_all, f, mon = jax.tree.map(
+            lambda c, b: jnp.where(use_best, b, c), current, best
+        )
+        located, give_up = located | use_best, give_up & ~use_best
 
         # A point that would be stored (an accepted step, or a located zero) opens a bracket
         # where a test other than the one just located changed sign since the last stored point.
@@ -584,6 +627,13 @@ def continuation(
             pending=jnp.where(
                 store & ~locating, ORDINARY, jnp.where(locating & give_up, unlocated_code(loc.test), loc.pending)
             ).astype(jnp.int32),
+            best_f=jnp.where(opening, jnp.inf, jnp.where(better, current[6], loc.best_f)),
+            **dict(
+                zip(
+                    ("best_w", "best_t", "best_t_step", "best_iters", "best_jac", "best_f_all", "best_mon"),
+                    jax.tree.map(lambda c, b: jnp.where(better, c, b), current[:6] + current[7:], best[:6] + best[7:]),
+                )
+            ),
             jac=loc.jac.at[slot].set(jac, mode="drop") if n_slots else loc.jac,
             index=loc.index.at[slot].set(i.astype(jnp.int32), mode="drop") if n_slots else loc.index,
             found=loc.found + jnp.where(store_located, 1, 0),

@@ -105,16 +105,19 @@ class CycleTests(eqx.Module):
     order: the λ-component of the unit tangent (fold), det(M + I) (period doubling), Π(μ_i μ_j − 1)
     (torus: NaN unless the nontrivial multiplier nearest the unit circle is complex, so that a
     real pair with μ_i μ_j = 1 is no bracket) and, with ``branch_points``, the tangent dotted
-    with the monitor's ``bp_vector`` (branch point). The continuation locates their zeros."""
+    with the monitor's ``bp_vector`` (branch point). The continuation locates their zeros.
+    Traced, or on NumPy arrays of a whole branch (a leading point axis on every argument): the
+    test values of a finished branch without compiling anything."""
 
     branch_points: bool = eqx.field(static=True, default=False)
 
     def __call__(self, z, tangent, monitor, args):
-        torus = jnp.where(complex_critical(monitor["multipliers"]), monitor["ns_test"], jnp.nan)
-        values = [tangent[-1], monitor["pd_test"], torus]
+        xp = np if isinstance(tangent, np.ndarray) else jnp
+        torus = xp.where(complex_critical(monitor["multipliers"]), monitor["ns_test"], np.nan)
+        values = [tangent[..., -1], monitor["pd_test"], torus]
         if self.branch_points:
-            values.append(tangent @ monitor["bp_vector"])
-        return jnp.stack(values)
+            values.append(xp.sum(tangent * monitor["bp_vector"], axis=-1))
+        return xp.stack(values, axis=-1)
 
 
 def kinds_of(raw: RawBranch) -> tuple:
@@ -411,7 +414,7 @@ def raw_to_branch(
     n = problem.n
     integration_error = mon.get("integration_error", np.full(count, np.nan)) / (1.0 + np.max(np.abs(z[:, :n]), axis=1))
     trivial_error = trivial_multiplier_error(mu, codes == KINDS.index("fold"))
-    tests = np.asarray(jax.vmap(CycleTests("bp_vector" in mon))(z, tangents, mon, None)) if count else None
+    tests = CycleTests("bp_vector" in mon)(z, tangents, mon, None)
     specials, unconfirmed, fold_at = [], [], []
     for i in np.nonzero(codes != ORDINARY)[0]:
         test = int(codes[i]) if codes[i] >= 0 else -2 - int(codes[i])
