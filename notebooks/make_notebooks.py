@@ -297,7 +297,8 @@ errors = {
 }
 for name, value in errors.items():
     print(f"{name:40s} {value: .2e}")
-print("stability as predicted (stable iff r^2 > 1/2):", bool(np.all(branch.stable == (r**2 > 0.5 + 1e-9))))
+away = np.abs(r**2 - 0.5) > 1e-9  # at the fold itself a multiplier sits at 1: stability is marginal
+print("stability as predicted (stable iff r^2 > 1/2):", bool(np.all(branch.stable[away] == (r[away] ** 2 > 0.5))))
 """),
     code("""
 radius = plotting.Quantity("cycle radius r", lambda period, peaks: peaks[..., 0], at_equilibrium=0.0)
