@@ -118,10 +118,13 @@ def test_just_past_the_bautin_point_the_jump_lands_next_to_the_fold(loss_sweep):
 def test_the_jump_past_a_torus_point_against_a_long_simulation(loss_sweep):
     """The records' simulated jump α against the issue's long simulations (ω = 5.1: on the large
     cycle by 14.934 deg, fold 15.0205; ω = 5.2: a small torus up to about 15.02, the jump by
-    15.12, fold 15.4478) and against a long simulation at fixed α (11 settling times, 7040 s)
-    started near the small cycle: it stays small one step below the jump and lands at the jump
-    on the large cycle of the record. The fixed-α runs reuse the records' compiled program,
-    with steps of 1e-9 deg."""
+    15.12, fold 15.4478), against a quasi-static march on another α grid (it jumps within one
+    step of the records), and against a long simulation at fixed α (11 settling times, 7040 s)
+    started near the small cycle: at the jump it lands on the large cycle of the record. (One
+    step below the jump a fixed-α start on the unstable cycle at the nearest branch point, a few
+    hundredths of a degree back, can already leave the small torus of ω = 5.2: which of the two
+    happens depends on that start, so the march is the check below the jump.) The runs reuse
+    the records' compiled program."""
     records = loss_sweep.records()[1:]
     issue = {5.1: (0.0, 14.934), 5.2: (15.02, 15.12)}  # the jump lies in (low, high]
     for rec in records:
@@ -133,27 +136,41 @@ def test_the_jump_past_a_torus_point_against_a_long_simulation(loss_sweep):
         assert rec["upper_peak_roll_deg"] > 2 * rec["folds"][0]["peak_roll_deg"]  # a large cycle
     raw, n = loss_sweep.raw, loss_sweep.problem.n
     params = jax.tree.map(lambda *leaves: np.stack(leaves), *(wing_rock_params(14.3, w, 0.2, 1.0) for w in (5.1, 5.2)))
-    for offset, jumps in ((-0.005, False), (0.0, True)):
-        alphas = [rec["jump_alpha_deg"] + offset for rec in records]
-        ks = [_small_cycle_below(loss_sweep, i, a) for i, a in zip((1, 2), alphas)]
-        out = quasi_static_jumps(
-            loss_sweep.problem,
-            params,
-            alphas,
-            [raw.z[i][k, :n] for i, k in zip((1, 2), ks)],
-            [raw.monitor["peaks"][i][k, 1] for i, k in zip((1, 2), ks)],
-            [a + 10e-9 for a in alphas],
-            index=1,
-            coarse_step=1e-9,
-            fine_step=1e-9,
-        )
-        if jumps:
-            np.testing.assert_allclose(out["lam_jump"], alphas, atol=1e-7)
-            np.testing.assert_allclose(
-                np.degrees(out["peak_after"]), [r["upper_peak_roll_deg"] for r in records], atol=1e-3
-            )
-        else:
-            assert np.all(np.isnan(out["lam_jump"]))
+    # a quasi-static march on another α grid (from just below the loss of stability) finds the
+    # jump within one step (0.005) of the records' (the jump lies in both grids' last step),
+    # landing on the record's large cycle
+    below = [rec["first_loss"]["alpha_deg"] - 0.005 for rec in records]
+    ks = [_small_cycle_below(loss_sweep, i, a) for i, a in zip((1, 2), below)]
+    march = quasi_static_jumps(
+        loss_sweep.problem,
+        params,
+        below,
+        [raw.z[i][k, :n] for i, k in zip((1, 2), ks)],
+        [raw.monitor["peaks"][i][k, 1] for i, k in zip((1, 2), ks)],
+        [rec["jump_alpha_deg"] + 0.01 for rec in records],
+        index=1,
+        coarse_step=0.005,
+        fine_step=0.005,
+    )
+    for rec, lam_jump, peak in zip(records, march["lam_jump"], np.degrees(march["peak_after"])):
+        assert abs(lam_jump - rec["jump_alpha_deg"]) < 0.005
+        assert peak == pytest.approx(rec["upper_peak_roll_deg"], abs=0.05)  # at an α up to 0.005 away
+    # at the jump α itself, a long simulation at fixed α from near the small cycle jumps there
+    alphas = [rec["jump_alpha_deg"] for rec in records]
+    ks = [_small_cycle_below(loss_sweep, i, a) for i, a in zip((1, 2), alphas)]
+    out = quasi_static_jumps(
+        loss_sweep.problem,
+        params,
+        alphas,
+        [raw.z[i][k, :n] for i, k in zip((1, 2), ks)],
+        [raw.monitor["peaks"][i][k, 1] for i, k in zip((1, 2), ks)],
+        [a + 10e-9 for a in alphas],
+        index=1,
+        coarse_step=1e-9,
+        fine_step=1e-9,
+    )
+    np.testing.assert_allclose(out["lam_jump"], alphas, atol=1e-7)
+    np.testing.assert_allclose(np.degrees(out["peak_after"]), [r["upper_peak_roll_deg"] for r in records], atol=1e-3)
 
 
 def _small_cycle_below(result, i, alpha):
