@@ -8,7 +8,6 @@ hooks:
 exclude_docs: |
   hooks.py
   griffe_lists.py
-  /notes-*.md
 validation:  # strict turns each of these into an error
   omitted_files: warn
   absolute_links: warn
@@ -80,6 +79,7 @@ nav:
   - Reference:
       - Commands and flags: reference/cli.md
       - Outputs, field by field: reference/outputs.md
+      - Record schemas, CSV and progress: reference/schemas.md
       - Status values and stop reasons: reference/status.md
       - Failure behaviour: reference/failures.md
       - API: reference/api.md
