@@ -136,39 +136,28 @@ def test_the_jump_past_a_torus_point_against_a_long_simulation(loss_sweep):
         assert rec["upper_peak_roll_deg"] > 2 * rec["folds"][0]["peak_roll_deg"]  # a large cycle
     raw, n = loss_sweep.raw, loss_sweep.problem.n
     params = jax.tree.map(lambda *leaves: np.stack(leaves), *(wing_rock_params(14.3, w, 0.2, 1.0) for w in (5.1, 5.2)))
+
+    def simulate(starts, stops, step):
+        """Quasi-static runs of both members from the small cycle at the last branch point below
+        each start α, up to each stop α in steps of ``step``."""
+        ks = [_small_cycle_below(loss_sweep, i, a) for i, a in zip((1, 2), starts)]
+        x0 = [raw.z[i][k, :n] for i, k in zip((1, 2), ks)]
+        peaks = [raw.monitor["peaks"][i][k, 1] for i, k in zip((1, 2), ks)]
+        return quasi_static_jumps(
+            loss_sweep.problem, params, starts, x0, peaks, stops, index=1, coarse_step=step, fine_step=step
+        )
+
     # a quasi-static march on another α grid (from just below the loss of stability) finds the
     # jump within one step (0.005) of the records' (the jump lies in both grids' last step),
     # landing on the record's large cycle
     below = [rec["first_loss"]["alpha_deg"] - 0.005 for rec in records]
-    ks = [_small_cycle_below(loss_sweep, i, a) for i, a in zip((1, 2), below)]
-    march = quasi_static_jumps(
-        loss_sweep.problem,
-        params,
-        below,
-        [raw.z[i][k, :n] for i, k in zip((1, 2), ks)],
-        [raw.monitor["peaks"][i][k, 1] for i, k in zip((1, 2), ks)],
-        [rec["jump_alpha_deg"] + 0.01 for rec in records],
-        index=1,
-        coarse_step=0.005,
-        fine_step=0.005,
-    )
+    march = simulate(below, [rec["jump_alpha_deg"] + 0.01 for rec in records], 0.005)
     for rec, lam_jump, peak in zip(records, march["lam_jump"], np.degrees(march["peak_after"])):
         assert abs(lam_jump - rec["jump_alpha_deg"]) < 0.005
         assert peak == pytest.approx(rec["upper_peak_roll_deg"], abs=0.05)  # at an α up to 0.005 away
     # at the jump α itself, a long simulation at fixed α from near the small cycle jumps there
     alphas = [rec["jump_alpha_deg"] for rec in records]
-    ks = [_small_cycle_below(loss_sweep, i, a) for i, a in zip((1, 2), alphas)]
-    out = quasi_static_jumps(
-        loss_sweep.problem,
-        params,
-        alphas,
-        [raw.z[i][k, :n] for i, k in zip((1, 2), ks)],
-        [raw.monitor["peaks"][i][k, 1] for i, k in zip((1, 2), ks)],
-        [a + 10e-9 for a in alphas],
-        index=1,
-        coarse_step=1e-9,
-        fine_step=1e-9,
-    )
+    out = simulate(alphas, [a + 10e-9 for a in alphas], 1e-9)
     np.testing.assert_allclose(out["lam_jump"], alphas, atol=1e-7)
     np.testing.assert_allclose(np.degrees(out["peak_after"]), [r["upper_peak_roll_deg"] for r in records], atol=1e-3)
 
