@@ -88,8 +88,9 @@ class SweepResult:
       ``tangent``, ``monitor``, ``count``, ``status``); ``points``: the batched
       :class:`~wingrock_jax.bifurcations.LocatedPoints` (B, max_folds, ...), padded
       special-point slots, the folds first in branch order (``kind`` the slot's kind code,
-      ``index`` -1 when unused, ``ok`` located and inside its bracket); ``n_fold_brackets`` (B,)
-      folds detected (more than ``max_folds`` means some were dropped); ``jump_alpha_deg``,
+      ``index`` the point's index on the branch, -1 when unused, ``ok`` a used slot);
+      ``n_fold_brackets`` (B,) folds detected, located or not (more than ``max_folds`` means
+      some were dropped); ``jump_alpha_deg``,
       ``has_jump``, ``upper_z``, ``upper_ok``, ``upper_peaks`` [rad]: the stable large cycle at
       the jump α.
     """
