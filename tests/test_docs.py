@@ -79,7 +79,7 @@ def test_site_builds_strictly_with_every_page(site):
     for page, _ in PAGES:
         assert (site / page).exists(), page
     tutorial = (site / "tutorials/02_your_own_model/index.html").read_text()
-    assert "76 points, mu in [-0.250, 0.300], end: parameter bound reached" in tutorial  # a stored output
+    assert "77 points, mu in [-0.250, 0.300], end: parameter bound reached" in tutorial  # a stored output
     cli = (site / "reference/cli/index.html").read_text()
     assert cli.count("usage: wingrock") >= 8  # every command's generated --help
 

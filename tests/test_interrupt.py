@@ -32,7 +32,7 @@ def _raise(error):
 @pytest.mark.parametrize(
     "argv, module, name",
     [
-        (["hopf"], "wingrock_jax.wingrock.problem", "wing_rock_hopf"),
+        (["hopf"], "wingrock_jax.wingrock.branch_program", "wing_rock_hopf_record"),
         (["branch"], "wingrock_jax.wingrock.branch_program", "wing_rock_branch"),
         (["sweep", "--omega", "4.8"], "wingrock_jax.wingrock.sweep", "sweep_chunks"),
         (["tune", "--omega-start", "4.8"], "wingrock_jax.wingrock.tuning", "tune"),
@@ -49,10 +49,13 @@ def test_ctrl_c_in_any_command(monkeypatch, capsys, tmp_path, argv, module, name
 
 
 def test_ctrl_c_while_writing_leaves_no_file(monkeypatch, capsys, tmp_path):
-    import types
 
-    hopf = types.SimpleNamespace(alpha_deg=13.46, frequency_rad_s=2.313, lyapunov=-0.1)
-    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.problem", "wing_rock_hopf", lambda *a, **k: hopf)
+    from wingrock_jax.wingrock.records import hopf_record_from_values
+
+    record = hopf_record_from_values(13.46, 2.313, -0.1)
+    replace_everywhere(
+        monkeypatch, "wingrock_jax.wingrock.branch_program", "wing_rock_hopf_record", lambda *a, **k: record
+    )
     real_open = open
 
     class Interrupted:
@@ -100,8 +103,8 @@ def test_xla_runtime_errors_become_one_line(monkeypatch, capsys):
 
     replace_everywhere(
         monkeypatch,
-        "wingrock_jax.wingrock.problem",
-        "wing_rock_hopf",
+        "wingrock_jax.wingrock.branch_program",
+        "wing_rock_hopf_record",
         _raise(jax.errors.JaxRuntimeError("INTERNAL: Failed to deserialize StableHLO\nmore")),
     )
     assert main(["hopf"]) == 1
@@ -118,7 +121,9 @@ def test_a_solve_that_does_not_converge_is_exit_1(monkeypatch, capsys):
 
 
 def test_other_bugs_still_show_their_traceback(monkeypatch):
-    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.problem", "wing_rock_hopf", _raise(ZeroDivisionError("bug")))
+    replace_everywhere(
+        monkeypatch, "wingrock_jax.wingrock.branch_program", "wing_rock_hopf_record", _raise(ZeroDivisionError("bug"))
+    )
     with pytest.raises(ZeroDivisionError):
         main(["hopf"])
 
@@ -131,8 +136,7 @@ SCRIPT = textwrap.dedent(
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     signal.signal(signal.SIGINT, signal.default_int_handler)
     from wingrock_jax import outputs
-    import wingrock_jax.wingrock.problem as wr
-    import wingrock_jax.commands.hopf as cmd
+    import wingrock_jax.wingrock.branch_program as program
     from wingrock_jax.cli import main
 
     def blocked(*args, **kwargs):
@@ -142,9 +146,7 @@ SCRIPT = textwrap.dedent(
             for _ in range(1200):  # short sleeps: a SIGINT taken by one of JAX's threads is
                 time.sleep(0.05)   # handled at the next bytecode, not after one long sleep
 
-    wr.wing_rock_hopf = blocked
-    if hasattr(cmd, "wing_rock_hopf"):
-        cmd.wing_rock_hopf = blocked
+    program.wing_rock_hopf_record = blocked
     sys.exit(main(["hopf", "--json", sys.argv[1]]))
     """
 )

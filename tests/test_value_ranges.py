@@ -14,7 +14,7 @@ from wingrock_jax.wingrock.records import hopf_record_from_values
 from .fakes import forbid, replace_everywhere
 
 COMPUTE = [
-    ("wingrock_jax.wingrock.problem", "wing_rock_hopf"),
+    ("wingrock_jax.wingrock.branch_program", "wing_rock_hopf_record"),
     ("wingrock_jax.wingrock.branch_program", "wing_rock_branch"),
     ("wingrock_jax.wingrock.orbit", "attracting_orbit"),
     ("wingrock_jax.wingrock.sweep", "sweep"),
@@ -105,10 +105,11 @@ def test_a_failed_hopf_point_is_null_with_a_status():
 
 def test_a_failed_hopf_command_writes_null_and_exits_1(monkeypatch, capsys, tmp_path):
     import json
-    import types
 
-    nan = types.SimpleNamespace(alpha_deg=float("nan"), frequency_rad_s=float("nan"), lyapunov=float("nan"))
-    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.problem", "wing_rock_hopf", lambda *a, **k: nan)
+    nan = hopf_record_from_values(float("nan"), float("nan"), float("nan"))
+    replace_everywhere(
+        monkeypatch, "wingrock_jax.wingrock.branch_program", "wing_rock_hopf_record", lambda *a, **k: nan
+    )
     target = tmp_path / "h.json"
     assert main(["hopf", "--json", str(target)]) == 1
     assert capsys.readouterr().err.strip().startswith("wingrock hopf: failed")
