@@ -12,6 +12,14 @@ component (period, amplitude) by too much, or the tangent turns by more than ``m
 all guards against jumping to another branch. ds grows after
 easy convergence and is clamped to [ds_min, ds_max].
 
+The loop has two more modes, both through the same corrector call (one copy of the residual
+and its Jacobian in a compiled program; only the bordering row changes). *Locating*: where a
+test function of the caller's changes sign between the last stored point and the next, Illinois
+steps in arclength along the last tangent (row c = t, v = t·z + s) move onto its zero, which is
+stored as a point of the branch; the branch then goes on from it, as AUTO-07p's does.
+*Finishing*: once the branch has ended, one more solve that the caller asks for (a row pinning
+λ at a value found from the branch's special points, say).
+
 The Newton corrector is written out here rather than taken from optimistix: the step control
 needs the iteration count, a contraction test on every iteration, and the Jacobian at the
 converged point for the next tangent. Its small solves are :func:`wingrock_jax.linalg.solve`
