@@ -218,7 +218,11 @@ class Branch:
         of the branch, then ``(λ_H, None)`` for a subcritical Hopf point (from
         ``metadata["hopf"]``: its ``lam`` and ``criticality``); λ in branch units.
         """
-        ends = [(sp.lam, sp) for sp in self.folds if self.stable[self.sides(sp)[0]] != self.stable[self.sides(sp)[1]]]
+        ends = []
+        for sp in self.folds:
+            before, after = self.sides(sp)
+            if self.stable[before] != self.stable[after]:
+                ends.append((sp.lam, sp))
         hopf = self.metadata.get("hopf")
         if hopf is not None and hopf["criticality"] == "subcritical":
             ends.append((hopf["lam"], None))

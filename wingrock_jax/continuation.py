@@ -153,6 +153,15 @@ def unlocated_code(test):
     return -2 - test
 
 
+def sign_changes(raw: "RawBranch", test: int):
+    """How many sign changes of test ``test`` a branch had, located or not; traceable.
+
+    **Arguments:** ``raw``: the branch; ``test``: the test's index.
+
+    **Returns:** an integer scalar."""
+    return jnp.sum((raw.special == test) | (raw.special == unlocated_code(test)))
+
+
 @exportable  # stored (exported) programs return it
 class RawBranch(eqx.Module):
     """Fixed-capacity result of :func:`continuation` (arrays padded with NaN past ``count``).
@@ -270,6 +279,20 @@ class _LoopState(eqx.Module):
     final_ok: jax.Array
 
 
+class _Iterate(eqx.Module):
+    """A corrected point with what storing it needs: ``w``, its Euclidean and step-norm unit
+    tangents, Newton iterations, ∂G/∂z, all tests, the located test's value ``f``, the monitor."""
+
+    w: jax.Array
+    t_unit: jax.Array
+    t_new: jax.Array
+    iters: jax.Array
+    jac: jax.Array
+    f_all: jax.Array
+    f: jax.Array
+    mon: object
+
+
 class _Locating(eqx.Module):
     """The location of a test function's zero in progress (the loop's second mode).
 
@@ -281,8 +304,7 @@ class _Locating(eqx.Module):
     bracket's ends, ``s_far`` its arclength; ``iters``
     this bracket's steps, ``total`` all location steps; ``suppress`` (k,) tests not to bracket
     at the next point (a location failed), ``pending`` the code that point is stored with;
-    ``best_*``: the iterate of smallest |test| in this bracket (its point, tangents, Newton
-    iterations, Jacobian, tests and monitor record);
+    ``best``: the iterate of smallest |test| in this bracket;
     ``jac`` (S, m, m+1), ``index`` (S,), ``found`` the located points' Jacobians, indices, number.
     """
 
@@ -301,14 +323,7 @@ class _Locating(eqx.Module):
     total: jax.Array
     suppress: jax.Array
     pending: jax.Array
-    best_f: jax.Array
-    best_w: jax.Array
-    best_t: jax.Array
-    best_t_step: jax.Array
-    best_iters: jax.Array
-    best_jac: jax.Array
-    best_f_all: jax.Array
-    best_mon: object
+    best: "_Iterate"
     jac: jax.Array
     index: jax.Array
     found: jax.Array
@@ -462,14 +477,16 @@ def continuation(
             total=jnp.asarray(0),
             suppress=jnp.zeros(n_tests, dtype=bool),
             pending=jnp.asarray(ORDINARY, dtype=jnp.int32),
-            best_f=jnp.asarray(jnp.inf),
-            best_w=jnp.full_like(z0, jnp.nan),
-            best_t=jnp.full_like(z0, jnp.nan),
-            best_t_step=jnp.full_like(z0, jnp.nan),
-            best_iters=jnp.asarray(0),
-            best_jac=jnp.full(jac_shape.shape, jnp.nan),
-            best_f_all=no_tests,
-            best_mon=jax.tree.map(lambda leaf: jnp.full(leaf.shape, jnp.nan, dtype=leaf.dtype), mon_shape),
+            best=_Iterate(
+                w=jnp.full_like(z0, jnp.nan),
+                t_unit=jnp.full_like(z0, jnp.nan),
+                t_new=jnp.full_like(z0, jnp.nan),
+                iters=jnp.asarray(0),
+                jac=jnp.full(jac_shape.shape, jnp.nan),
+                f_all=no_tests,
+                f=jnp.asarray(jnp.inf),
+                mon=jax.tree.map(lambda leaf: jnp.full(leaf.shape, jnp.nan, dtype=leaf.dtype), mon_shape),
+            ),
             jac=jnp.full((n_slots,) + jac_shape.shape, jnp.nan),
             index=jnp.full(n_slots, -1, dtype=jnp.int32),
             found=jnp.asarray(0),
@@ -546,22 +563,13 @@ def continuation(
         # The best iterate so far (smallest |test|) is kept: where the corrector fails next to
         # the zero (at a branch point its own matrix is singular) or the steps run out, a best
         # iterate within LOCATE_FALLBACK of the bracket's scale is the located point.
-        better = locating & loc_ok & (jnp.abs(f) < jnp.abs(loc.best_f))
-        use_best = locating & give_up & (jnp.abs(loc.best_f) <= LOCATE_FALLBACK * loc.f_scale)
-        current = (w, t_unit, t_new, iters, jac, f_all, f, mon)
-        best = (
-            loc.best_w,
-            loc.best_t,
-            loc.best_t_step,
-            loc.best_iters,
-            loc.best_jac,
-            loc.best_f_all,
-            loc.best_f,
-            loc.best_mon,
-        )
-        w, t_unit, t_new, iters, jac, f_all, f, mon = jax.tree.map(
-            lambda c, b: jnp.where(use_best, b, c), current, best
-        )
+        better = locating & loc_ok & (jnp.abs(f) < jnp.abs(loc.best.f))
+        use_best = locating & give_up & (jnp.abs(loc.best.f) <= LOCATE_FALLBACK * loc.f_scale)
+        current = _Iterate(w, t_unit, t_new, iters, jac, f_all, f, mon)
+        best = jax.tree.map(lambda c, b: jnp.where(better, c, b), current, loc.best)
+        chosen = jax.tree.map(lambda c, b: jnp.where(use_best, b, c), current, loc.best)
+        w, t_unit, t_new, iters = chosen.w, chosen.t_unit, chosen.t_new, chosen.iters
+        jac, f_all, f, mon = chosen.jac, chosen.f_all, chosen.f, chosen.mon
         located, give_up = located | use_best, give_up & ~use_best
 
         # A point that would be stored (an accepted step, or a located zero) opens a bracket
@@ -635,13 +643,7 @@ def continuation(
             pending=jnp.where(
                 store & ~locating, ORDINARY, jnp.where(locating & give_up, unlocated_code(loc.test), loc.pending)
             ).astype(jnp.int32),
-            best_f=jnp.where(opening, jnp.inf, jnp.where(better, current[6], loc.best_f)),
-            **dict(
-                zip(
-                    ("best_w", "best_t", "best_t_step", "best_iters", "best_jac", "best_f_all", "best_mon"),
-                    jax.tree.map(lambda c, b: jnp.where(better, c, b), current[:6] + current[7:], best[:6] + best[7:]),
-                )
-            ),
+            best=eqx.tree_at(lambda b: b.f, best, jnp.where(opening, jnp.inf, best.f)),
             jac=loc.jac.at[slot].set(jac, mode="drop") if n_slots else loc.jac,
             index=loc.index.at[slot].set(i.astype(jnp.int32), mode="drop") if n_slots else loc.index,
             found=loc.found + jnp.where(store_located, 1, 0),

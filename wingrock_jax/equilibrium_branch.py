@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 
 from ._params_access import set_param
-from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector, unlocated_code
+from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector, sign_changes
 from .hopf import HopfPoint, locate_hopf
 from .integrators import traced_once
 
@@ -103,7 +103,7 @@ def first_located(raw: RawBranch, test: int, size: int):
     """The indices of the first ``size`` points located as zeros of ``test`` (padded with −1),
     and how many sign changes of it the branch had (located or not); traceable."""
     index = jnp.nonzero(raw.special == test, size=size, fill_value=-1)[0]
-    return index, jnp.sum((raw.special == test) | (raw.special == unlocated_code(test)))
+    return index, sign_changes(raw, test)
 
 
 def equilibrium_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:

@@ -120,11 +120,6 @@ class CycleTests(eqx.Module):
         return xp.stack(values, axis=-1)
 
 
-def kinds_of(raw: RawBranch) -> tuple:
-    """The special-point kinds whose tests a cycle branch ran (:class:`CycleTests`), KINDS order."""
-    return KINDS if "bp_vector" in raw.monitor else KINDS[:3]
-
-
 RETURN_BAND = 2.0  # near the Hopf point: an orbit amplitude below this many times the start's
 RETURN_PERIOD_TOL = 0.1  # ... and a period within this fraction of the start's (2π/ω_H)
 
@@ -519,20 +514,38 @@ def _turning_folds(problem, params, z, fold_at):
 PEAK_SAMPLES = 256  # samples per period for the peaks of a located point's orbit
 
 
-def located_points(problem, params, raw: RawBranch, size: int) -> LocatedPoints:
-    """The first ``size`` special points that the continuation located on a branch, in padded
-    slots: its folds first (in branch order), then its period doublings, torus points and
-    branch points, with the peaks of their orbits (one vmapped integration of
-    ``PEAK_SAMPLES`` samples); traceable. Unused slots have ``index`` −1 and NaN values."""
+def located_slots(raw: RawBranch, size: int):
+    """The first ``size`` points that the continuation located on a branch, folds first (in
+    branch order), then period doublings, torus points and branch points; traceable.
+
+    **Arguments:** ``raw``: the branch; ``size``: the number of slots (static).
+
+    **Returns:** ``(codes (size,), index (size,) (−1: unused), z (size, n + 2) (NaN: unused),
+    used (size,))``."""
     cap = raw.special.shape[0]
-    index = jnp.arange(cap)
     found = raw.special >= 0
-    order = jnp.argsort(jnp.where(found, raw.special * cap + index, jnp.iinfo(jnp.int32).max))[:size]
+    order = jnp.argsort(jnp.where(found, raw.special * cap + jnp.arange(cap), jnp.iinfo(jnp.int32).max))[:size]
     used = found[order]
     z = jnp.where(used[:, None], raw.z[order], jnp.nan)
-    peaks = jax.vmap(lambda z: peak_abs(problem.trajectory(z, params, PEAK_SAMPLES)))(z)
-    codes = jnp.where(used, raw.special[order], 0)
-    return LocatedPoints(codes, jnp.where(used, order, -1), z, used, peaks, {})
+    return jnp.where(used, raw.special[order], 0), jnp.where(used, order, -1), z, used
+
+
+def orbit_peaks(problem, params, z):
+    """Peak |x_i| (k, n) of the orbits z (k, n + 2), ``PEAK_SAMPLES`` samples each: one vmapped
+    integration; traceable."""
+    return jax.vmap(lambda z: peak_abs(problem.trajectory(z, params, PEAK_SAMPLES)))(z)
+
+
+def located_points(problem, params, raw: RawBranch, size: int) -> LocatedPoints:
+    """The first ``size`` special points that the continuation located on a branch, in padded
+    slots (:func:`located_slots`), with the peaks of their orbits (:func:`orbit_peaks`);
+    traceable. Unused slots have ``index`` −1 and NaN values.
+
+    **Arguments:** ``problem``, ``params``: the branch's; ``raw``: the branch; ``size``: slots.
+
+    **Returns:** a :class:`~wingrock_jax.bifurcations.LocatedPoints`."""
+    codes, index, z, used = located_slots(raw, size)
+    return LocatedPoints(codes, index, z, used, orbit_peaks(problem, params, z), {})
 
 
 def located_jacobians(raw: RawBranch, index):

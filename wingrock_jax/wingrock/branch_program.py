@@ -47,25 +47,25 @@ import numpy as np
 
 from .. import linalg
 from .._params_access import set_param
-from ..bifurcations import KINDS
+from ..bifurcations import KINDS, LocatedPoints
 from ..branch import Branch
-from ..continuation import ContinuationOptions, Past, unlocated_code
+from ..continuation import ContinuationOptions, Past, sign_changes
 from ..errors import SolverError
 from ..hopf import HopfPoint, lyapunov_coefficient, solve_hopf_system
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
 from ..periodic import (
-    PEAK_SAMPLES,
     amplitude_index,
     hopf_start,
     is_stable,
     located_jacobians,
-    located_points,
+    located_slots,
+    orbit_peaks,
     periodic_branch,
     raw_to_branch,
 )
 from ..program_store import load_checked, store_entry, stored_program
 from ..results import Status
-from ..shooting import PeriodicOrbitProblem, peak_abs
+from ..shooting import PeriodicOrbitProblem
 from .defaults import OSCILLATOR
 from .jump import jump_alpha
 from .models import get_model, wing_rock_params
@@ -127,10 +127,6 @@ class Config(eqx.Module):
     max_folds: int = eqx.field(static=True)
     derivative_leaves: tuple = eqx.field(static=True, default=OSCILLATOR)  # dλ/dθ of folds and Hopf
     part: str = eqx.field(static=True, default="branch")  # the whole branch, or "hopf": its Hopf point
-
-
-def _peaks(problem, z, params):
-    return peak_abs(problem.trajectory(z, params, PEAK_SAMPLES))
 
 
 class UpperCycle(eqx.Module):
@@ -201,9 +197,8 @@ def member(config: Config, params, guess: HopfGuess):
     raw = periodic_branch(problem, params, z_guess, direction, opts, config.amplitude_index, finish=upper)
     start_ok = hopf_ok & index_ok & (raw.count > 0)
 
-    points = located_points(problem, params, raw, config.max_folds)
+    codes, index, z_fold, used = located_slots(raw, config.max_folds)
     fold = KINDS.index("fold")
-    z_fold = points.z
     fold_derivatives = jax.vmap(
         linalg.one_by_one(  # an SVD per fold: see hopf_newton
             lambda z, jac, params: fold_parameter_derivatives(
@@ -211,8 +206,7 @@ def member(config: Config, params, guess: HopfGuess):
             )
         ),
         in_axes=(0, 0, None),
-    )(z_fold, located_jacobians(raw, points.index), params)
-    n_fold_brackets = jnp.sum((raw.special == fold) | (raw.special == unlocated_code(fold)))
+    )(z_fold, located_jacobians(raw, index), params)
 
     # The jump: where the small attractor disappears as α increases, and the stable large
     # cycle at that α on the branch after the last fold (the continuation's final solve).
@@ -220,7 +214,8 @@ def member(config: Config, params, guess: HopfGuess):
     has_jump = start_ok & has_jump
     z_up = raw.final
     up_ok = has_jump & up_found & raw.final_converged
-    upper_peaks = _peaks(problem, z_up, params)
+    # the peaks of the located points and of the upper cycle: one vmapped integration
+    peaks = orbit_peaks(problem, params, jnp.concatenate([z_fold, z_up[None]]))
     # A member's outcome (``SweepResult.outcome``): a Status code.
     outcome = jnp.where(~hopf_ok, Status.HOPF_FAILED, jnp.where(~start_ok, Status.START_FAILED, Status.CONVERGED))
     return {
@@ -230,13 +225,13 @@ def member(config: Config, params, guess: HopfGuess):
         "hopf_derivatives": hopf_derivatives,
         "outcome": outcome,
         "raw": raw,
-        "n_fold_brackets": n_fold_brackets,
-        "points": eqx.tree_at(lambda p: p.extra, points, {"dlam_dparams": fold_derivatives}),
+        "n_fold_brackets": sign_changes(raw, fold),
+        "points": LocatedPoints(codes, index, z_fold, used, peaks[:-1], {"dlam_dparams": fold_derivatives}),
         "jump_alpha_deg": jump,
         "has_jump": has_jump,
         "upper_z": z_up,
         "upper_ok": up_ok,
-        "upper_peaks": upper_peaks,
+        "upper_peaks": peaks[-1],
     }
 
 
