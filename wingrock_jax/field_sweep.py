@@ -34,7 +34,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .continuation import ContinuationOptions, RawBranch
+from .bifurcations import LocatedPoints
+from .continuation import ORDINARY, ContinuationOptions, RawBranch
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
@@ -186,13 +187,20 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
     z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
     weights = cycle_weights(z_guess, problem.n, opts.lam_max - opts.lam_min)
+    return _cycles(pipeline, cparams, z_guess, direction, weights, max_period, pipeline.amplitude_index)
+
+
+def _cycles(pipeline: FieldPipeline, cparams, z0, direction, weights, max_period, amplitude_index):
+    """A branch of cycles from z0 along ``direction`` (a Hopf start, or a point of a branch to go
+    on from), its located points in padded slots; traceable."""
+    problem = pipeline.cycles
     raw = periodic_branch(
         problem,
         cparams,
-        z_guess,
+        z0,
         direction,
-        opts,
-        pipeline.amplitude_index,
+        pipeline.cycle_options,
+        amplitude_index,
         max_period,
         weights=weights,
         branch_points=True,
@@ -238,7 +246,9 @@ class FieldResult:
     branches: list
 
 
-def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
+def _member_result(pipeline: FieldPipeline, params: dict, out) -> tuple[FieldResult, list]:
+    """The :class:`FieldResult` of one member's program output, and per branch what going on
+    from one of its points needs (:class:`_Part`; None where no branch started)."""
     from .plotting import hopf_metadata  # the Hopf record the figures read (imports matplotlib)
 
     eq = out["equilibria"]
@@ -257,7 +267,7 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
     }
     if int(eq.raw.count) == 0:
         equilibrium["termination"] = Status.NO_EQUILIBRIUM.message
-    hopf, branches = [], []
+    hopf, branches, parts = [], [], []
     for slot in np.nonzero(np.asarray(eq.hopf_ok))[0]:
         point = jax.tree.map(lambda a: a[slot], eq.hopf)
         cyc = jax.tree.map(lambda a: a[slot], out["cycles"])
@@ -269,13 +279,27 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> FieldResult:
             "parameter": pipeline.equilibria.parameter,
         }
         if int(raw.count) == 0:
-            branch = None
+            branch, part = None, None
         else:
             branch = raw_to_branch(pipeline.cycles, cparams, raw, located=cyc["special"], metadata=meta)
+            branch.metadata.update(refinements=0, refined_from=[])
+            part = _Part(raw, cyc["special"], cparams, meta)
         hopf.append(point)
         branches.append(branch)
+        parts.append(part)
     unlocated = int(eq.n_hopf_brackets) - len(hopf)
-    return FieldResult(dict(params), equilibrium, hopf, unlocated, branches)
+    return FieldResult(dict(params), equilibrium, hopf, unlocated, branches), parts
+
+
+@dataclasses.dataclass
+class _Part:
+    """What a branch of cycles was made from (concrete arrays): the continuation's ``raw``, its
+    ``located`` points' slots, the cycles' parameters and the branch's first metadata."""
+
+    raw: RawBranch
+    located: object
+    cparams: dict
+    meta: dict
 
 
 def field_sweep(
@@ -283,8 +307,14 @@ def field_sweep(
 ) -> list[FieldResult]:
     """Run :func:`member` for every parameter dict of ``params_batch`` as one vmapped program.
 
-    ``metadata["refinements"]`` of every branch says how many doublings of the resolution were
-    used; a branch that still ends "accuracy lost" at the last rung says so in its termination.
+    A branch that lost accuracy (it ended "accuracy lost", or has an "inaccurate" special
+    point) goes on from its last accurate point with the cycles' integrator at twice the
+    resolution (:func:`~wingrock_jax.shooting.refined`), up to ``refine`` times: the points
+    before that point are kept with their special points, the rest of the branch is computed
+    again at the finer resolution (:func:`_go_on`). ``metadata["refinements"]`` of every branch
+    says how many doublings were used, ``metadata["refined_from"]`` the index at which each one
+    took over; a branch that still ends "accuracy lost" at the last rung says so in its
+    termination, "(after N doublings of the resolution)".
 
     **Arguments:**
     - ``pipeline``: the configuration, from :func:`field_pipeline`.
@@ -293,10 +323,9 @@ def field_sweep(
     - ``x0``: (n,) the guess of the equilibrium at the start of the range, shared.
     - ``max_period``: stop a cycle branch once its period passes this, in the field's time unit
       (a runtime value: changing it does not recompile).
-    - ``refine``: how many times, in [0, 4], the batch may be run again with the cycles'
-      integrator at twice the resolution (:func:`~wingrock_jax.shooting.refined`) while a
-      branch lost accuracy (it ended "accuracy lost" or has an "inaccurate" special point);
-      each rung compiles its program once, only when it is needed.
+    - ``refine``: how many times, in [0, 4], a branch that lost accuracy may go on at twice the
+      resolution; each rung compiles one program (the cycles alone, for every branch that needs
+      it at once), only when it is needed.
 
     **Returns:** a list of :class:`FieldResult`, one per parameter set, in order.
 
@@ -304,23 +333,20 @@ def field_sweep(
     """
     if not (isinstance(refine, int) and 0 <= refine <= 4):
         raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")
-    for rung in range(refine + 1):
-        results = _sweep_once(pipeline, params_batch, x0, max_period)
-        for r in results:
-            for b in r.branches:
-                if b is not None:
-                    b.metadata["refinements"] = rung
-        if not any(_lost_accuracy(b) for r in results for b in r.branches):
-            break
-        if rung == refine:  # the last rung: what still ends inaccurate says that refining did not help
-            for b in (b for r in results for b in r.branches):
-                if _lost_accuracy(b) and b.termination.startswith("accuracy lost"):
-                    b.termination += f" (after {rung} doublings of the resolution)"
+    results, parts = _sweep_once(pipeline, params_batch, x0, max_period)
+    for rung in range(1, refine + 1):
+        lost = [(i, j) for i, r in enumerate(results) for j, b in enumerate(r.branches) if _lost_accuracy(b)]
+        if not lost:
             break
         problem = pipeline.cycles
         pipeline = dataclasses.replace(
             pipeline, cycles=dataclasses.replace(problem, integrator=refined(problem.integrator))
         )
+        _go_on(pipeline, results, parts, lost, max_period, rung)
+    for b in (b for r in results for b in r.branches):
+        if _lost_accuracy(b) and b.termination.startswith("accuracy lost"):
+            rungs = b.metadata["refinements"]
+            b.termination += f" (after {rungs} doubling{'' if rungs == 1 else 's'} of the resolution)"
     return results
 
 
@@ -328,6 +354,122 @@ def _lost_accuracy(branch) -> bool:
     return branch is not None and (
         branch.termination in (Status.INACCURATE.message, Status.INACCURATE_MULTIPLIER.message)
         or any(sp.status == Status.INACCURATE.label for sp in branch.special_points)
+    )
+
+
+def _join_index(branch, raw: RawBranch) -> int:
+    """The last accurate point of a branch that lost accuracy, the one to go on from: the point
+    before an "accuracy lost" stop (the last within the stop's tolerances), and before the orbits
+    that make the first "inaccurate" special point so (its point and the ones on either side),
+    stepped back past located points (a zero of a test is no start for locating it again)."""
+    count = len(branch)
+    join = count - 2 if branch.termination.startswith("accuracy lost") else count - 1
+    for sp in branch.special_points:
+        if sp.status == Status.INACCURATE.label:
+            join = min(join, sp.index - 2)
+    join = max(join, 0)
+    codes = np.asarray(raw.special)
+    while join > 0 and codes[join] != ORDINARY:
+        join -= 1
+    return join
+
+
+def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_period: float, rung: int) -> None:
+    """Every branch ``lost`` ((member, branch) pairs) goes on from its last accurate point
+    (:func:`_join_index`) with ``pipeline``'s cycles (the finer resolution), all of them in one
+    vmapped program; each joined branch replaces its old one in ``results`` and ``parts``.
+
+    The joined branch holds the points before the join, then the new ones (the join point
+    corrected again at the finer resolution first), at most ``max_points`` in all; its special
+    points are found on the whole of it again (those before the join are the same points)."""
+    opts = pipeline.cycle_options
+    joins = [_join_index(results[i].branches[j], parts[i][j].raw) for i, j in lost]
+    raws = [parts[i][j].raw for i, j in lost]
+    padded = 1 << (len(lost) - 1).bit_length()
+    rows = list(range(len(lost))) + [len(lost) - 1] * (padded - len(lost))
+    stack = lambda leaves: jnp.asarray(np.stack([np.asarray(leaves[k]) for k in rows]))  # noqa: E731
+    cparams = jax.tree.map(lambda *leaves: stack(leaves), *[parts[i][j].cparams for i, j in lost])
+    z0 = stack([raw.z[c] for raw, c in zip(raws, joins)])
+    direction = stack([raw.tangent[c] for raw, c in zip(raws, joins)])
+    start = stack([raw.z[0] for raw in raws])
+    out = _segments(pipeline, cparams, z0, direction, start, jnp.asarray(float(max_period)))
+    out = jax.tree.map(np.asarray, out)
+    for k, ((i, j), c) in enumerate(zip(lost, joins)):
+        segment = jax.tree.map(lambda a: a[k], out)
+        if int(segment["raw"].count) == 0:  # the join point did not converge at the finer resolution
+            continue
+        part = parts[i][j]
+        raw = _joined(part.raw, c, segment["raw"], int(opts.max_points))
+        located = _joined_located(part.located, c, segment["special"], int(raw.count))
+        old = results[i].branches[j].metadata
+        branch = raw_to_branch(pipeline.cycles, part.cparams, raw, located=located, metadata=part.meta)
+        branch.metadata.update(refinements=rung, refined_from=[*old["refined_from"], c])
+        results[i].branches[j] = branch
+        parts[i][j] = _Part(raw, located, part.cparams, part.meta)
+
+
+@eqx.filter_jit
+def _segments(pipeline: FieldPipeline, cparams, z0, direction, start, max_period):
+    """:func:`_cycles` from the points z0 (k, n + 2) along ``direction`` (k, n + 2), vmapped,
+    with the step norm of the branches that began at ``start`` (k, n + 2); a branch that goes on
+    from a point of another does not test for a return to its Hopf point."""
+    opts = pipeline.cycle_options
+
+    def one(p, z, d, z_start):
+        weights = cycle_weights(z_start, pipeline.cycles.n, opts.lam_max - opts.lam_min)
+        return _cycles(pipeline, p, z, d, weights, max_period, None)
+
+    return jax.vmap(one)(cparams, z0, direction, start)
+
+
+def _joined(raw: RawBranch, join: int, segment: RawBranch, cap: int) -> RawBranch:
+    """``raw``'s points before ``join``, then ``segment``'s (its first one at ``join``), at most
+    ``cap`` points (then ending with ``Status.MAX_POINTS``); NumPy arrays of the joined count."""
+    count = min(join + int(segment.count), cap)
+    take = count - join
+
+    def cat(before, after):
+        return np.concatenate([np.asarray(before)[:join], np.asarray(after)[:take]])
+
+    status = Status.MAX_POINTS if join + int(segment.count) > cap else Status(int(segment.status))
+    index = np.concatenate(
+        [np.where(raw.special_index < join, raw.special_index, -1), _shifted(segment.special_index, join, count)]
+    )
+    return RawBranch(
+        z=cat(raw.z, segment.z),
+        tangent=cat(raw.tangent, segment.tangent),
+        newton_iters=cat(raw.newton_iters, segment.newton_iters),
+        monitor=jax.tree.map(cat, raw.monitor, segment.monitor),
+        count=np.asarray(count),
+        status=np.asarray(int(status), dtype=np.int32),
+        ds=np.asarray(segment.ds),
+        special=cat(raw.special, segment.special),
+        special_index=index.astype(np.int32),
+        special_jacobian=np.concatenate([np.asarray(raw.special_jacobian), np.asarray(segment.special_jacobian)]),
+        final=np.asarray(segment.final),
+        final_converged=np.asarray(segment.final_converged),
+    )
+
+
+def _shifted(index, join: int, count: int):
+    """Indices of a segment's points on the joined branch (−1: unused or past ``count``)."""
+    index = np.asarray(index)
+    moved = index + join
+    return np.where((index >= 0) & (moved < count), moved, -1)
+
+
+def _joined_located(located: LocatedPoints, join: int, segment: LocatedPoints, count: int) -> LocatedPoints:
+    """The located points' slots of :func:`_joined`'s branch: ``located``'s before ``join``, then
+    ``segment``'s, moved to their indices on the joined branch."""
+    index = np.concatenate([np.where(located.index < join, located.index, -1), _shifted(segment.index, join, count)])
+    cat = lambda a, b: np.concatenate([np.asarray(a), np.asarray(b)])  # noqa: E731
+    return LocatedPoints(
+        cat(located.kind, segment.kind),
+        index,
+        cat(located.z, segment.z),
+        index >= 0,
+        cat(located.peaks, segment.peaks),
+        jax.tree.map(cat, located.extra, segment.extra),
     )
 
 
@@ -370,7 +512,7 @@ def check_batch(pipeline: FieldPipeline, params_batch: list[dict], x0) -> list[s
     return keys
 
 
-def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float) -> list[FieldResult]:
+def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float) -> tuple[list, list]:
     if not max_period > 0:
         raise ValueError(f"max_period must be > 0, got {max_period}")
     keys = check_batch(pipeline, params_batch, x0)
@@ -380,7 +522,8 @@ def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_perio
     stacked = {k: jnp.asarray([float(p[k]) for p in rows], dtype=jnp.float64) for k in keys}
     out = _batch(pipeline, stacked, jnp.asarray(x0, dtype=jnp.float64), jnp.asarray(float(max_period)))
     out = jax.tree.map(np.asarray, out)
-    return [_member_result(pipeline, params_batch[i], jax.tree.map(lambda a: a[i], out)) for i in range(size)]
+    members = [_member_result(pipeline, params_batch[i], jax.tree.map(lambda a: a[i], out)) for i in range(size)]
+    return [r for r, _ in members], [p for _, p in members]
 
 
 __all__ = [
