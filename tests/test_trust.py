@@ -15,6 +15,11 @@ The Z2 pitchfork of cycles: the Hopf normal form in (x, y), ρ = x² + y², with
 w' = (ρ − ρ_bp)w − w³ (symmetric under w -> −w). On the cycles ρ = μ, w = 0 its multiplier
 is exp(2π(μ − ρ_bp)): a branch point of cycles at μ = ρ_bp exactly, where the cycles with
 w = ±sqrt(μ − ρ_bp) branch off; at the equilibrium w's eigenvalue is −ρ_bp (no bifurcation).
+
+The cycles towards a SNIC: r' = r(μ − r²), θ' = 1 − b·x. Its cycles are circles of radius √μ
+with θ' = 1 − b√μ cos θ, period 2π / sqrt(1 − b²μ), which grows without bound as μ → 1/b²
+(a saddle-node on the cycle): the orbit's slow and fast parts outgrow a fixed step count, and a
+coarse integrator loses accuracy on the way.
 """
 
 import jax.numpy as jnp
@@ -22,7 +27,8 @@ import numpy as np
 import pytest
 
 from wingrock_jax.continuation import ORDINARY, Past
-from wingrock_jax.field_sweep import field_pipeline, field_sweep
+from wingrock_jax.field_sweep import cycle_options, field_pipeline, field_sweep
+from wingrock_jax.integrators import FixedStepRK
 from wingrock_jax.periodic import _turning_folds, returned_to_hopf
 from wingrock_jax.results import Status
 
@@ -165,3 +171,51 @@ def test_a_parameter_turn_without_a_tangent_bracket_is_still_a_fold(stiff_branch
     assert point.extra["trigger"] == "parameter turn"
     assert point.lam == pytest.approx(-STIFF["eps"] / 4, abs=1e-9)
     assert point.period == pytest.approx(2 * np.pi * (1 + STIFF["beta"] / 2), rel=1e-7)
+
+
+def towards_snic(u, p):
+    x, y = u
+    g = p["mu"] - x * x - y * y
+    w = 1.0 - p["b"] * x
+    return jnp.stack([x * g - w * y, y * g + w * x])
+
+
+@pytest.mark.slow
+def test_accuracy_lost_goes_on_from_the_last_accurate_point_at_a_finer_resolution():
+    """At 16 steps per period the cycles towards the SNIC lose accuracy (the trivial multiplier)
+    mid-way; with one rung the branch goes on from its last accurate point at 32 steps: the
+    points before are the coarse run's, the join is continuous, the points after close at the
+    finer resolution and their trivial multiplier is back within 1e-6 of 1, and the branch
+    reaches further, to where the finer resolution fails too (its termination says so)."""
+    pipeline = field_pipeline(
+        towards_snic, 2, "mu", -0.5, 1.0, integrator=FixedStepRK(16), options=cycle_options(-0.5, 1.0, max_points=150)
+    )
+    member = [{"mu": 0.0, "b": 1.0}]
+    (coarse,), (joined,) = [field_sweep(pipeline, member, jnp.zeros(2), refine=k)[0].branches for k in (0, 1)]
+    assert Status.of(coarse.termination) is Status.INACCURATE_MULTIPLIER
+    assert coarse.termination.endswith("(after 0 doublings of the resolution)")
+    assert coarse.metadata["refinements"] == 0 and coarse.metadata["refined_from"] == []
+    assert Status.of(joined.termination) in (Status.INACCURATE, Status.INACCURATE_MULTIPLIER)
+    assert joined.termination.endswith("(after 1 doubling of the resolution)")
+    assert joined.metadata["refinements"] == 1
+    (join,) = joined.metadata["refined_from"]
+    assert 0 < join < len(coarse) - 1
+    # the points before the join are the coarse run's
+    assert joined.lam[:join] == pytest.approx(coarse.lam[:join], abs=0)
+    assert joined.period[:join] == pytest.approx(coarse.period[:join], abs=0)
+    # continuous: the parameter keeps growing, by no more across the join than along the branch
+    step = np.diff(joined.lam)
+    assert np.all(step > 0) and step[join - 1] <= np.max(step[: join - 1])
+    assert abs(joined.lam[join] - coarse.lam[join]) < 1e-6
+    # the points after the join solve the finer problem, and their monodromy is accurate again
+    assert joined.problem.integrator.n_steps == 32
+    for k in range(join, len(joined)):
+        z = jnp.asarray(np.r_[joined.x0[k], joined.period[k], joined.lam[k]])
+        assert np.max(np.abs(joined.problem.with_reference(z).residual(z, joined.params))) < 1e-8
+    assert np.all(coarse.trivial_multiplier_error[join : join + 2] > 1e-6)
+    assert np.all(joined.trivial_multiplier_error[join : join + 5] < 1e-6)
+    # further than the first rung alone, on the closed form throughout
+    assert joined.lam[-1] > coarse.lam[-1] + 0.05 and len(joined) > len(coarse)
+    rho = np.sum(joined.x0**2, axis=1)
+    assert rho[1:] == pytest.approx(joined.lam[1:], rel=1e-6)
+    assert joined.period == pytest.approx(2 * np.pi / np.sqrt(1 - joined.lam), rel=1e-6)
