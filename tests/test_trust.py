@@ -22,15 +22,21 @@ with θ' = 1 − b√μ cos θ, period 2π / sqrt(1 − b²μ), which grows with
 coarse integrator loses accuracy on the way.
 """
 
+import json
+from pathlib import Path
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from wingrock_jax.cli import main
 from wingrock_jax.continuation import ORDINARY, Past
 from wingrock_jax.field_sweep import cycle_options, field_pipeline, field_sweep
 from wingrock_jax.integrators import FixedStepRK
 from wingrock_jax.periodic import _turning_folds, returned_to_hopf
 from wingrock_jax.results import Status
+
+from .user_fields import slow_fast
 
 MU1 = 0.5
 
@@ -203,19 +209,65 @@ def test_accuracy_lost_goes_on_from_the_last_accurate_point_at_a_finer_resolutio
     # the points before the join are the coarse run's
     assert joined.lam[:join] == pytest.approx(coarse.lam[:join], abs=0)
     assert joined.period[:join] == pytest.approx(coarse.period[:join], abs=0)
-    # continuous: the parameter keeps growing, by no more across the join than along the branch
+    # continuous: the parameter keeps growing, across the join by no more than a step may grow
     step = np.diff(joined.lam)
-    assert np.all(step > 0) and step[join - 1] <= np.max(step[: join - 1])
+    assert np.all(step > 0) and step[join - 1] <= 1.5 * step[join - 2]
     assert abs(joined.lam[join] - coarse.lam[join]) < 1e-6
     # the points after the join solve the finer problem, and their monodromy is accurate again
     assert joined.problem.integrator.n_steps == 32
     for k in range(join, len(joined)):
         z = jnp.asarray(np.r_[joined.x0[k], joined.period[k], joined.lam[k]])
         assert np.max(np.abs(joined.problem.with_reference(z).residual(z, joined.params))) < 1e-8
-    assert np.all(coarse.trivial_multiplier_error[join : join + 2] > 1e-6)
-    assert np.all(joined.trivial_multiplier_error[join : join + 5] < 1e-6)
+    # the join is the coarse run's last accurate point; the finer one is accurate over the whole
+    # stretch that the coarse run covered after it
+    coarse_error = np.asarray(coarse.metadata["integration_error"])
+    assert coarse_error[join] <= 1e-8 and coarse.trivial_multiplier_error[join] <= 1e-6
+    assert coarse_error[join + 1] > 1e-8 or coarse.trivial_multiplier_error[join + 1] > 1e-6
+    stretch = slice(join, len(coarse))
+    assert np.all(np.asarray(joined.metadata["integration_error"])[stretch] < 1e-8)
+    assert np.all(joined.trivial_multiplier_error[stretch] < 1e-6)
     # further than the first rung alone, on the closed form throughout
     assert joined.lam[-1] > coarse.lam[-1] + 0.05 and len(joined) > len(coarse)
     rho = np.sum(joined.x0**2, axis=1)
     assert rho[1:] == pytest.approx(joined.lam[1:], rel=1e-6)
     assert joined.period == pytest.approx(2 * np.pi / np.sqrt(1 - joined.lam), rel=1e-6)
+
+
+SLOW_FAST = {"eps": 0.01, "k": 10.0}
+SLOW_FAST_X0 = [-0.8274977984715801, -0.6549955969431602, -0.03274977984715801]  # the equilibrium at a = 0.5
+
+
+def _started_slow_fast(period_h, periods, count):
+    """The slow–fast cycles started next to their Hopf point (period 2π/ω_H ≥ 50) and went on."""
+    assert period_h > 50
+    assert periods[0] == pytest.approx(period_h, rel=1e-2)
+    assert count > 10
+
+
+@pytest.mark.slow
+def test_a_slow_fast_hopf_cycle_of_period_above_50_starts_and_continues():
+    """At the default 64 steps per period no first cycle converges (the fast state's step is
+    h·10 ≈ 10); the start goes again at the resolution that the period and the stiffness ask
+    for (h·max|λ| ≤ 2: three doublings, 512 steps) and the branch continues from there."""
+    pipeline = field_pipeline(slow_fast, 3, "a", 0.5, 1.5)
+    (result,) = field_sweep(pipeline, [{"a": 0.5, **SLOW_FAST}], np.asarray(SLOW_FAST_X0))
+    (hopf,), (b,) = result.hopf, result.branches
+    assert b is not None and b.metadata["start"]["doublings"] == 3
+    assert b.problem.integrator.n_steps == 512
+    _started_slow_fast(2 * np.pi / float(hopf.frequency), b.period, len(b))
+    assert b.lam[0] == pytest.approx(float(hopf.lam), abs=1e-4)
+
+
+@pytest.mark.slow
+def test_wingrock_continue_starts_the_slow_fast_cycles(tmp_path, monkeypatch):
+    monkeypatch.chdir(Path(__file__).parent)
+    out = tmp_path / "slow_fast.json"
+    params = [arg for k, v in SLOW_FAST.items() for arg in ("--param", f"{k}={v}")]
+    x0 = ",".join(repr(v) for v in SLOW_FAST_X0)
+    argv = ["continue", "user_fields.py:slow_fast", "--parameter", "a", "--range=0.5:1.5", *params, f"--x0={x0}"]
+    assert main([*argv, "--json", str(out)]) == 0
+    record = json.loads(out.read_text())
+    (hopf,), (branch,) = record["hopf"], record["periodic"]
+    assert record["no_cycles"] is None
+    periods = [p["period"] for p in branch["points"]]
+    _started_slow_fast(hopf["period"], periods, len(periods))

@@ -56,3 +56,13 @@ def from_namedtuple(x, p):
     """Reads its parameters by unpacking the dict (``**p``), as a user with a NamedTuple would."""
     c = Constants(**p)
     return jnp.stack([c.mu * x[0] - x[1], x[0] + c.a * x[1]])
+
+
+def slow_fast(x, p):
+    """A FitzHugh–Nagumo-type slow–fast system with a fast third state: v' = v − v³/3 − w + u/2,
+    w' = ε(v + a − w/2), u' = −k·u + v + a. With ε = 0.01 and k = 10 its Hopf point (a ≈ 0.681)
+    has ω_H ≈ 0.0996 (period 63) next to the eigenvalue −10: 64 fixed steps per period cannot
+    follow the fast state."""
+    v, w, u = x
+    a = p["a"]
+    return jnp.stack([v - v**3 / 3 - w + 0.5 * u, p["eps"] * (v + a - 0.5 * w), -p["k"] * u + v + a])

@@ -39,7 +39,18 @@ from .continuation import ORDINARY, ContinuationOptions, RawBranch
 from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
-from .periodic import cycle_weights, hopf_start, located_points, periodic_branch, raw_to_branch
+from .periodic import (
+    INTEGRATION_TOL,
+    START_AMPLITUDE,
+    START_AMPLITUDES,
+    TRIVIAL_TOL,
+    cycle_weights,
+    hopf_start,
+    located_points,
+    periodic_branch,
+    raw_to_branch,
+    start_doublings,
+)
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -179,12 +190,13 @@ def field_pipeline(
     )
 
 
-def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, hopf_ok):
-    """The cycles from one Hopf point, their special points in padded slots; traceable."""
+def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, hopf_ok, amplitude=START_AMPLITUDE):
+    """The cycles from one Hopf point (the first one of ``amplitude``), their special points in
+    padded slots; traceable."""
     problem, opts = pipeline.cycles, pipeline.cycle_options
     cparams = {**params, SHIFT: hopf.x}
     at_origin = eqx.tree_at(lambda h: h.x, hopf, jnp.zeros_like(hopf.x))
-    z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index)
+    z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index, amplitude)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
     weights = cycle_weights(z_guess, problem.n, opts.lam_max - opts.lam_min)
     return _cycles(pipeline, cparams, z_guess, direction, weights, max_period, pipeline.amplitude_index)
@@ -277,15 +289,13 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> tuple[FieldRes
             "hopf": hopf_metadata(point),
             "hopf_equilibrium": [float(v) for v in point.x],
             "parameter": pipeline.equilibria.parameter,
+            "start": {"doublings": 0, "amplitude": START_AMPLITUDE},
+            "refinements": 0,
+            "refined_from": [],
         }
-        if int(raw.count) == 0:
-            branch, part = None, None
-        else:
-            branch = raw_to_branch(pipeline.cycles, cparams, raw, located=cyc["special"], metadata=meta)
-            branch.metadata.update(refinements=0, refined_from=[])
-            part = _Part(raw, cyc["special"], cparams, meta)
+        part = _Part(pipeline.cycles, raw, cyc["special"], cparams, meta)
         hopf.append(point)
-        branches.append(branch)
+        branches.append(_branch(part))
         parts.append(part)
     unlocated = int(eq.n_hopf_brackets) - len(hopf)
     return FieldResult(dict(params), equilibrium, hopf, unlocated, branches), parts
@@ -293,13 +303,22 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> tuple[FieldRes
 
 @dataclasses.dataclass
 class _Part:
-    """What a branch of cycles was made from (concrete arrays): the continuation's ``raw``, its
+    """What a branch of cycles from a Hopf point was made from (concrete arrays): the cycles'
+    ``problem`` (at the resolution reached), the continuation's ``raw`` (count 0: no start), its
     ``located`` points' slots, the cycles' parameters and the branch's first metadata."""
 
+    problem: object
     raw: RawBranch
     located: object
     cparams: dict
     meta: dict
+
+
+def _branch(part: _Part):
+    """The :class:`~wingrock_jax.branch.Branch` of ``part`` (None where no cycle started)."""
+    if int(part.raw.count) == 0:
+        return None
+    return raw_to_branch(part.problem, part.cparams, part.raw, located=part.located, metadata=part.meta)
 
 
 def field_sweep(
@@ -307,14 +326,20 @@ def field_sweep(
 ) -> list[FieldResult]:
     """Run :func:`member` for every parameter dict of ``params_batch`` as one vmapped program.
 
+    Where no small cycle converged next to a Hopf point, the start is tried again
+    (:func:`_start_again`) at the resolution that the cycle's period and the stiffness of the
+    flow there ask for (:func:`~wingrock_jax.periodic.start_doublings`), with first cycles of
+    the amplitudes :data:`~wingrock_jax.periodic.START_AMPLITUDES` in turn;
+    ``metadata["start"]`` records the doublings and the amplitude that started the branch.
+
     A branch that lost accuracy (it ended "accuracy lost", or has an "inaccurate" special
-    point) goes on from its last accurate point with the cycles' integrator at twice the
-    resolution (:func:`~wingrock_jax.shooting.refined`), up to ``refine`` times: the points
-    before that point are kept with their special points, the rest of the branch is computed
-    again at the finer resolution (:func:`_go_on`). ``metadata["refinements"]`` of every branch
-    says how many doublings were used, ``metadata["refined_from"]`` the index at which each one
-    took over; a branch that still ends "accuracy lost" at the last rung says so in its
-    termination, "(after N doublings of the resolution)".
+    point) goes on from its last accurate point with its integrator at twice the resolution
+    (:func:`~wingrock_jax.shooting.refined`), up to ``refine`` times: the points before that
+    point are kept with their special points, the rest of the branch is computed again at the
+    finer resolution (:func:`_go_on`). ``metadata["refinements"]`` of every branch says how many
+    doublings were used, ``metadata["refined_from"]`` the index at which each one took over; a
+    branch that still ends "accuracy lost" at the last rung says so in its termination,
+    "(after N doublings of the resolution)".
 
     **Arguments:**
     - ``pipeline``: the configuration, from :func:`field_pipeline`.
@@ -324,8 +349,8 @@ def field_sweep(
     - ``max_period``: stop a cycle branch once its period passes this, in the field's time unit
       (a runtime value: changing it does not recompile).
     - ``refine``: how many times, in [0, 4], a branch that lost accuracy may go on at twice the
-      resolution; each rung compiles one program (the cycles alone, for every branch that needs
-      it at once), only when it is needed.
+      resolution; each rung compiles one program (the cycles alone, for every branch at that
+      resolution at once), only when it is needed.
 
     **Returns:** a list of :class:`FieldResult`, one per parameter set, in order.
 
@@ -334,15 +359,12 @@ def field_sweep(
     if not (isinstance(refine, int) and 0 <= refine <= 4):
         raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")
     results, parts = _sweep_once(pipeline, params_batch, x0, max_period)
-    for rung in range(1, refine + 1):
+    _start_again(pipeline, results, parts, max_period)
+    for _ in range(refine):
         lost = [(i, j) for i, r in enumerate(results) for j, b in enumerate(r.branches) if _lost_accuracy(b)]
         if not lost:
             break
-        problem = pipeline.cycles
-        pipeline = dataclasses.replace(
-            pipeline, cycles=dataclasses.replace(problem, integrator=refined(problem.integrator))
-        )
-        _go_on(pipeline, results, parts, lost, max_period, rung)
+        _go_on(pipeline, results, parts, lost, max_period)
     for b in (b for r in results for b in r.branches):
         if _lost_accuracy(b) and b.termination.startswith("accuracy lost"):
             rungs = b.metadata["refinements"]
@@ -357,55 +379,133 @@ def _lost_accuracy(branch) -> bool:
     )
 
 
+def _at(pipeline: FieldPipeline, problem) -> FieldPipeline:
+    """``pipeline`` with ``problem`` as its cycles' problem (another resolution)."""
+    return dataclasses.replace(pipeline, cycles=problem)
+
+
+def _by_resolution(pairs: list, resolution) -> list:
+    """``pairs`` ((member, branch) indices) grouped by ``resolution(i, j)`` (a problem):
+    ``[(problem, [pairs]), ...]``, one program for each group."""
+    groups = []
+    for i, j in pairs:
+        problem = resolution(i, j)
+        group = next((g for p, g in groups if p == problem), None)
+        if group is None:
+            groups.append((problem, group := []))
+        group.append((i, j))
+    return groups
+
+
+def _refined(problem, doublings: int):
+    """``problem`` with its integrator refined ``doublings`` times (:func:`~wingrock_jax.shooting.refined`)."""
+    for _ in range(doublings):
+        problem = dataclasses.replace(problem, integrator=refined(problem.integrator))
+    return problem
+
+
+def _stacked(trees: list):
+    """The pytrees ``trees`` stacked along a new first axis, padded to a power of two (few batch
+    sizes, few compilations) with copies of the last."""
+    padded = 1 << (len(trees) - 1).bit_length()
+    rows = list(trees) + [trees[-1]] * (padded - len(trees))
+    return jax.tree.map(lambda *leaves: jnp.asarray(np.stack([np.asarray(a) for a in leaves])), *rows)
+
+
+def _start_again(pipeline: FieldPipeline, results: list, parts: list, max_period: float) -> None:
+    """Every Hopf point whose first small cycle did not converge: started again with its
+    integrator doubled :func:`~wingrock_jax.periodic.start_doublings` times, from a first cycle
+    of each amplitude of :data:`~wingrock_jax.periodic.START_AMPLITUDES` in turn (a runtime
+    value: one program per resolution), until one starts; the branch is then continued at that
+    resolution. Replaces the entries of ``results`` and ``parts`` in place."""
+    failed = [(i, j) for i, r in enumerate(results) for j, b in enumerate(r.branches) if b is None]
+    doublings = {}
+    for i, j in failed:
+        hopf = results[i].hopf[j]
+        at_origin = eqx.tree_at(lambda h: h.x, hopf, jnp.zeros_like(hopf.x))
+        doublings[i, j] = start_doublings(pipeline.cycles, parts[i][j].cparams, at_origin)
+    for problem, pairs in _by_resolution(failed, lambda i, j: _refined(pipeline.cycles, doublings[i, j])):
+        for amplitude in START_AMPLITUDES:
+            if not pairs:
+                break
+            cparams = _stacked([parts[i][j].cparams for i, j in pairs])
+            hopf = _stacked([results[i].hopf[j] for i, j in pairs])
+            amplitudes = jnp.full(hopf.lam.shape, amplitude)
+            out = _starts(_at(pipeline, problem), cparams, hopf, amplitudes, jnp.asarray(float(max_period)))
+            out = jax.tree.map(np.asarray, out)
+            still = []
+            for k, (i, j) in enumerate(pairs):
+                cycles = jax.tree.map(lambda a: a[k], out)
+                if int(cycles["raw"].count) == 0:
+                    still.append((i, j))
+                    continue
+                old = parts[i][j]
+                meta = {**old.meta, "start": {"doublings": doublings[i, j], "amplitude": amplitude}}
+                parts[i][j] = _Part(problem, cycles["raw"], cycles["special"], old.cparams, meta)
+                results[i].branches[j] = _branch(parts[i][j])
+            pairs = still
+
+
+@eqx.filter_jit
+def _starts(pipeline: FieldPipeline, cparams, hopf: HopfPoint, amplitude, max_period):
+    """:func:`_cycle_branch` from the Hopf points ``hopf`` (a batch) with first cycles of
+    ``amplitude`` (k,), vmapped."""
+    return jax.vmap(lambda p, h, a: _cycle_branch(pipeline, p, max_period, h, True, a))(cparams, hopf, amplitude)
+
+
 def _join_index(branch, raw: RawBranch) -> int:
-    """The last accurate point of a branch that lost accuracy, the one to go on from: the point
-    before an "accuracy lost" stop (the last within the stop's tolerances), and before the orbits
-    that make the first "inaccurate" special point so (its point and the ones on either side),
-    stepped back past located points (a zero of a test is no start for locating it again)."""
-    count = len(branch)
-    join = count - 2 if branch.termination.startswith("accuracy lost") else count - 1
+    """The last accurate point of a branch that lost accuracy, the one to go on from: before an
+    "accuracy lost" stop, and before the orbits that make the first "inaccurate" special point
+    so (its point and the ones on either side), the last point within the accuracy a special
+    point needs (relative integration error at most INTEGRATION_TOL, trivial multiplier within
+    TRIVIAL_TOL of 1), and no located point (a zero of a test is no start for locating it again)."""
+    join = len(branch) - (2 if branch.termination.startswith("accuracy lost") else 1)
     for sp in branch.special_points:
         if sp.status == Status.INACCURATE.label:
             join = min(join, sp.index - 2)
-    join = max(join, 0)
+    error, trivial = np.asarray(branch.metadata["integration_error"]), branch.trivial_multiplier_error
     codes = np.asarray(raw.special)
-    while join > 0 and codes[join] != ORDINARY:
+    while join > 0 and (error[join] > INTEGRATION_TOL or trivial[join] > TRIVIAL_TOL or codes[join] != ORDINARY):
         join -= 1
-    return join
+    return max(join, 0)
 
 
-def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_period: float, rung: int) -> None:
+def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_period: float) -> None:
     """Every branch ``lost`` ((member, branch) pairs) goes on from its last accurate point
-    (:func:`_join_index`) with ``pipeline``'s cycles (the finer resolution), all of them in one
-    vmapped program; each joined branch replaces its old one in ``results`` and ``parts``.
+    (:func:`_join_index`) with its integrator at twice the resolution, the branches of one
+    resolution in one vmapped program; each joined branch replaces its old one in ``results``
+    and ``parts``.
 
     The joined branch holds the points before the join, then the new ones (the join point
     corrected again at the finer resolution first), at most ``max_points`` in all; its special
     points are found on the whole of it again (those before the join are the same points)."""
-    opts = pipeline.cycle_options
-    joins = [_join_index(results[i].branches[j], parts[i][j].raw) for i, j in lost]
-    raws = [parts[i][j].raw for i, j in lost]
-    padded = 1 << (len(lost) - 1).bit_length()
-    rows = list(range(len(lost))) + [len(lost) - 1] * (padded - len(lost))
-    stack = lambda leaves: jnp.asarray(np.stack([np.asarray(leaves[k]) for k in rows]))  # noqa: E731
-    cparams = jax.tree.map(lambda *leaves: stack(leaves), *[parts[i][j].cparams for i, j in lost])
-    z0 = stack([raw.z[c] for raw, c in zip(raws, joins)])
-    direction = stack([raw.tangent[c] for raw, c in zip(raws, joins)])
-    start = stack([raw.z[0] for raw in raws])
-    out = _segments(pipeline, cparams, z0, direction, start, jnp.asarray(float(max_period)))
-    out = jax.tree.map(np.asarray, out)
-    for k, ((i, j), c) in enumerate(zip(lost, joins)):
-        segment = jax.tree.map(lambda a: a[k], out)
-        if int(segment["raw"].count) == 0:  # the join point did not converge at the finer resolution
-            continue
-        part = parts[i][j]
-        raw = _joined(part.raw, c, segment["raw"], int(opts.max_points))
-        located = _joined_located(part.located, c, segment["special"], int(raw.count))
-        old = results[i].branches[j].metadata
-        branch = raw_to_branch(pipeline.cycles, part.cparams, raw, located=located, metadata=part.meta)
-        branch.metadata.update(refinements=rung, refined_from=[*old["refined_from"], c])
-        results[i].branches[j] = branch
-        parts[i][j] = _Part(raw, located, part.cparams, part.meta)
+    cap = int(pipeline.cycle_options.max_points)
+    for problem, pairs in _by_resolution(lost, lambda i, j: _refined(parts[i][j].problem, 1)):
+        joins = [_join_index(results[i].branches[j], parts[i][j].raw) for i, j in pairs]
+        raws = [parts[i][j].raw for i, j in pairs]
+        out = _segments(
+            _at(pipeline, problem),
+            _stacked([parts[i][j].cparams for i, j in pairs]),
+            _stacked([raw.z[c] for raw, c in zip(raws, joins)]),
+            _stacked([raw.tangent[c] for raw, c in zip(raws, joins)]),
+            _stacked([raw.z[0] for raw in raws]),
+            jnp.asarray(float(max_period)),
+        )
+        out = jax.tree.map(np.asarray, out)
+        for k, ((i, j), c) in enumerate(zip(pairs, joins)):
+            segment = jax.tree.map(lambda a: a[k], out)
+            if int(segment["raw"].count) == 0:  # the join point did not converge at the finer resolution
+                continue
+            old = parts[i][j]
+            raw = _joined(old.raw, c, segment["raw"], cap)
+            located = _joined_located(old.located, c, segment["special"], int(raw.count))
+            meta = {
+                **old.meta,
+                "refinements": old.meta["refinements"] + 1,
+                "refined_from": [*old.meta["refined_from"], c],
+            }
+            parts[i][j] = _Part(problem, raw, located, old.cparams, meta)
+            results[i].branches[j] = _branch(parts[i][j])
 
 
 @eqx.filter_jit

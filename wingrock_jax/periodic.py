@@ -15,6 +15,7 @@ from .branch_points import branch_point_vector
 from .continuation import ORDINARY, ContinuationOptions, Past, RawBranch, continuation, newton_corrector
 from .errors import SolverError
 from .hopf import HopfPoint, hopf_cycle_guess
+from .integrators import FixedStepRK
 from .results import Status
 from .shooting import (
     PeriodicOrbitProblem,
@@ -605,6 +606,39 @@ def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int
     z_guess = jnp.concatenate([x0, jnp.stack([2.0 * jnp.pi / hopf.frequency, lam_z])])
     direction = jnp.zeros(problem.n + 2).at[j].set(1.0)
     return z_guess, direction, index_ok
+
+
+STIFF_STEP = 2.0  # a first cycle's step (in time) times the largest |eigenvalue| at its Hopf point: at most this
+MAX_START_DOUBLINGS = 4  # ... reached by at most this many doublings of the resolution
+START_AMPLITUDES = (START_AMPLITUDE, START_AMPLITUDE / 10, START_AMPLITUDE / 100)  # the first cycle's, tried in turn
+
+
+def start_doublings(problem: PeriodicOrbitProblem, params, hopf: HopfPoint) -> int:
+    """How many doublings of the resolution (:func:`~wingrock_jax.shooting.refined`) the first
+    cycle from ``hopf`` needs, from the cycle's period and the stiffness of the flow there.
+
+    A fixed step h = T_H / n_steps (T_H = 2π/ω_H) must resolve the fastest direction of the
+    flow too: the fewest doublings, at least one, with h·max|λ_i| ≤ :data:`STIFF_STEP`, λ_i the
+    eigenvalues of the Jacobian at the Hopf equilibrium (a slow–fast system: ω_H small against
+    its fast eigenvalues), at most :data:`MAX_START_DOUBLINGS`; one for an integrator without a
+    fixed step count.
+
+    **Arguments:** ``problem``: the cycles' problem (its field's state relative to
+    ``hopf.x`` where ``params`` says so); ``params``: its parameters; ``hopf``: the Hopf point,
+    ``hopf.x`` in ``problem``'s coordinates.
+
+    **Returns:** the number of doublings, an ``int`` in [1, MAX_START_DOUBLINGS].
+    """
+    integrator = problem.integrator
+    if not isinstance(integrator, FixedStepRK):
+        return 1
+    at = problem.params_at(params, jnp.asarray(hopf.lam) / problem.parameter_scale)
+    jac = jax.jacfwd(problem.vector_field)(jnp.asarray(hopf.x), at)
+    fastest = float(np.max(np.abs(np.linalg.eigvals(np.asarray(jac)))))
+    steps = 2.0 * np.pi / float(hopf.frequency) * fastest / STIFF_STEP / integrator.n_steps
+    if not np.isfinite(steps):
+        return 1
+    return int(np.clip(np.ceil(np.log2(max(steps, 1.0))), 1, MAX_START_DOUBLINGS))
 
 
 def cycle_shape(q, phase_index: int):
