@@ -48,8 +48,8 @@ def with_callback(x, p):
 
 def noisy_bautin(x, p):
     """The Bautin normal form r' = r(μ + a r² − r⁴), θ' = 1 (a Hopf point at μ = 0), defined only
-    inside the disc r² < p["shell"] (NaN outside): with shell below the first small cycle's r²
-    (1e-6), no cycle can start from the Hopf point."""
+    inside the disc r² < p["shell"] (NaN outside): with shell below the smallest first cycle's r²
+    (1e-10), no cycle can start from the Hopf point."""
     print("noisy_bautin: called")
     rho = x[0] ** 2 + x[1] ** 2
     g = p["mu"] + p["a"] * rho - rho**2

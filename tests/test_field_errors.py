@@ -265,12 +265,13 @@ def test_a_wide_range_finds_its_hopf_point_and_prints_go_to_stderr(capfd, monkey
 
 @pytest.mark.slow
 def test_a_hopf_point_whose_cycles_cannot_start_is_no_cycles(tmp_path, capsys, monkeypatch):
-    """The field is NaN beyond r² = 1e-8, inside the first small cycle (r² = 1e-6): its Hopf point
+    """The field is NaN beyond r² = 1e-12, inside the smallest first cycle that a start tries
+    (r² = 1e-10, periodic.START_AMPLITUDES, at a finer resolution too): its Hopf point
     is found, no cycle starts, and the command exits 1 with "no cycles: ..." (the same program as
     the test above: the range and the parameters are runtime values)."""
     monkeypatch.chdir(HERE)
     out = tmp_path / "none.json"
-    argv = ["continue", "bad_fields.py:noisy_bautin", *RANGE, "--param", "a=1", "--param", "shell=1e-8"]
+    argv = ["continue", "bad_fields.py:noisy_bautin", *RANGE, "--param", "a=1", "--param", "shell=1e-12"]
     assert main([*argv, "--json", str(out)]) == 1
     why = "no cycle branch started from 1 Hopf point(s): no small cycle converged near the Hopf point"
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("wingrock")]

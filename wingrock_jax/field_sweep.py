@@ -399,9 +399,7 @@ def _by_resolution(pairs: list, resolution) -> list:
 
 def _refined(problem, doublings: int):
     """``problem`` with its integrator refined ``doublings`` times (:func:`~wingrock_jax.shooting.refined`)."""
-    for _ in range(doublings):
-        problem = dataclasses.replace(problem, integrator=refined(problem.integrator))
-    return problem
+    return dataclasses.replace(problem, integrator=refined(problem.integrator, doublings))
 
 
 def _stacked(trees: list):

@@ -23,6 +23,7 @@ import numpy as np
 from .cycle_branches import SWITCH_KINDS, CycleBranch, continue_cycles, switch_branches
 from .field_sweep import SHIFT, FieldPipeline, FieldResult
 from .multiple_shooting import orbit_states
+from .shooting import refined
 
 SECTION_SAMPLES = 256  # samples of the orbit searched for the section's crossing
 
@@ -92,7 +93,9 @@ def switched_cycles(
             out.append([])
             continue
         params = {**{k: jnp.asarray(float(v)) for k, v in result.params.items()}, SHIFT: jnp.asarray(hopf.x)}
-        problem = dataclasses.replace(pipeline.cycles, phase="component", reference=None)
+        # at the resolution that started the branch (field_sweep's start may have refined it)
+        integrator = refined(pipeline.cycles.integrator, branch.metadata.get("start", {}).get("doublings", 0))
+        problem = dataclasses.replace(pipeline.cycles, integrator=integrator, phase="component", reference=None)
         z = [
             on_section(problem, params, jnp.asarray(np.concatenate([branch.x0[i], [branch.period[i], branch.lam[i]]])))
             for i in (0, 1)

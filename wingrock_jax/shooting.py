@@ -207,11 +207,17 @@ class PeriodicOrbitProblem(eqx.Module):
         return self.integrator.trajectory(self.vector_field, x0, period, self.params_at(params, lam), n_samples)
 
 
-def refined(integrator):
-    """The same integrator at twice the resolution, for step-doubling error estimates: twice the
-    steps of a :class:`FixedStepRK`; for a :class:`DiffraxIntegrator` tolerances 100 times
-    tighter (adaptive controller) or half the first step (``ConstantStepSize``), and twice
-    ``max_steps``."""
+def refined(integrator, times: int = 1):
+    """The same integrator at twice the resolution (``times`` times over), for step-doubling
+    error estimates: twice the steps of a :class:`FixedStepRK`; for a :class:`DiffraxIntegrator`
+    tolerances 100 times tighter (adaptive controller) or half the first step
+    (``ConstantStepSize``), and twice ``max_steps``."""
+    for _ in range(times):
+        integrator = _refined_once(integrator)
+    return integrator
+
+
+def _refined_once(integrator):
     if isinstance(integrator, FixedStepRK):
         return dataclasses.replace(integrator, n_steps=2 * integrator.n_steps)
     if integrator.controller is None:
