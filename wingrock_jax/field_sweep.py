@@ -259,8 +259,8 @@ class FieldResult:
 
 
 def _member_result(pipeline: FieldPipeline, params: dict, out) -> tuple[FieldResult, list]:
-    """The :class:`FieldResult` of one member's program output, and per branch what going on
-    from one of its points needs (:class:`_Part`; None where no branch started)."""
+    """The :class:`FieldResult` of one member's program output, and per Hopf point what starting
+    again or going on from one of its points needs (:class:`_Part`)."""
     from .plotting import hopf_metadata  # the Hopf record the figures read (imports matplotlib)
 
     eq = out["equilibria"]
