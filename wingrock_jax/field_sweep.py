@@ -248,7 +248,10 @@ class FieldResult:
     - ``hopf_unlocated``: the number of Hopf brackets beyond the slots or not located.
     - ``branches``: one :class:`~wingrock_jax.branch.Branch` of cycles per entry of ``hopf``
       (``None`` where no small cycle converged next to it); λ in the units of ``params``; ``x0``
-      and ``peaks`` relative to that Hopf equilibrium, ``metadata["hopf_equilibrium"]``.
+      and ``peaks`` relative to that Hopf equilibrium, ``metadata["hopf_equilibrium"]``;
+      ``metadata["start"]`` ``{"doublings", "amplitude"}`` of the start that held,
+      ``metadata["refinements"]`` and ``["refined_from"]`` the doublings of the resolution that
+      carried it on and the point where each took over (:func:`field_sweep`).
     """
 
     params: dict
