@@ -164,6 +164,24 @@ def test_returned_needs_the_orbit_small_at_the_hopf_period_over_two_points(ampli
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize(
+    "amplitudes, periods, now, expected",
+    [
+        ((0.2, 0.1, 1.5e-3), (6.6, 6.4, 6.3), (1.2e-3, 6.3), True),  # back at the branch's first cycle
+        ((0.2, 0.1, 0.05), (6.6, 6.4, 6.3), (1.2e-3, 6.3), False),  # one small point only
+    ],
+)
+def test_a_branch_that_goes_on_from_a_later_point_returns_against_its_first_cycle(amplitudes, periods, now, expected):
+    """A continuation from a point of a branch (its first cycle far from the Hopf point) tests
+    the return against the whole branch's first cycle, ``origin`` = (amplitude 1e-3, period 6.3)."""
+    z = jnp.asarray([0.0, 0.0, now[1], 0.0])
+    origin = jnp.asarray([1e-3, 6.3])
+    past = _past(amplitudes, periods)
+    assert bool(returned_to_hopf(z, {"amplitude": jnp.asarray(now[0])}, past, 2, origin)) is expected
+    assert not bool(returned_to_hopf(z, {"amplitude": jnp.asarray(now[0])}, past, 2))  # against its own start
+
+
+@pytest.mark.slow
 def test_a_parameter_turn_without_a_tangent_bracket_is_still_a_fold(stiff_branch):
     """The second fold trigger on the stiff branch, its tangent brackets withheld: the turn of
     the parameter alone finds the fold, located from the turning point to the closed form."""

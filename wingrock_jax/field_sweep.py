@@ -199,12 +199,13 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
     z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index, amplitude)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
     weights = cycle_weights(z_guess, problem.n, opts.lam_max - opts.lam_min)
-    return _cycles(pipeline, cparams, z_guess, direction, weights, max_period, pipeline.amplitude_index)
+    return _cycles(pipeline, cparams, z_guess, direction, weights, max_period)
 
 
-def _cycles(pipeline: FieldPipeline, cparams, z0, direction, weights, max_period, amplitude_index):
+def _cycles(pipeline: FieldPipeline, cparams, z0, direction, weights, max_period, origin=None):
     """A branch of cycles from z0 along ``direction`` (a Hopf start, or a point of a branch to go
-    on from), its located points in padded slots; traceable."""
+    on from, whose first cycle's (amplitude, period) is ``origin``), its located points in padded
+    slots; traceable."""
     problem = pipeline.cycles
     raw = periodic_branch(
         problem,
@@ -212,10 +213,11 @@ def _cycles(pipeline: FieldPipeline, cparams, z0, direction, weights, max_period
         z0,
         direction,
         pipeline.cycle_options,
-        amplitude_index,
+        pipeline.amplitude_index,
         max_period,
         weights=weights,
         branch_points=True,
+        origin=origin,
     )
     return {"raw": raw, "special": located_points(problem, cparams, raw, pipeline.max_folds + pipeline.max_special)}
 
@@ -490,6 +492,7 @@ def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_
             _stacked([raw.z[c] for raw, c in zip(raws, joins)]),
             _stacked([raw.tangent[c] for raw, c in zip(raws, joins)]),
             _stacked([raw.z[0] for raw in raws]),
+            _stacked([np.array([raw.monitor["amplitude"][0], raw.z[0, -2]]) for raw in raws]),
             jnp.asarray(float(max_period)),
         )
         out = jax.tree.map(np.asarray, out)
@@ -510,17 +513,18 @@ def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_
 
 
 @eqx.filter_jit
-def _segments(pipeline: FieldPipeline, cparams, z0, direction, start, max_period):
+def _segments(pipeline: FieldPipeline, cparams, z0, direction, start, origin, max_period):
     """:func:`_cycles` from the points z0 (k, n + 2) along ``direction`` (k, n + 2), vmapped,
-    with the step norm of the branches that began at ``start`` (k, n + 2); a branch that goes on
-    from a point of another does not test for a return to its Hopf point."""
+    with the step norm of the branches that began at ``start`` (k, n + 2) and their first
+    cycles' (amplitude, period) ``origin`` (k, 2) (the return to the Hopf point is tested
+    against them)."""
     opts = pipeline.cycle_options
 
-    def one(p, z, d, z_start):
+    def one(p, z, d, z_start, first):
         weights = cycle_weights(z_start, pipeline.cycles.n, opts.lam_max - opts.lam_min)
-        return _cycles(pipeline, p, z, d, weights, max_period, None)
+        return _cycles(pipeline, p, z, d, weights, max_period, first)
 
-    return jax.vmap(one)(cparams, z0, direction, start)
+    return jax.vmap(one)(cparams, z0, direction, start, origin)
 
 
 def _joined(raw: RawBranch, join: int, segment: RawBranch, cap: int) -> RawBranch:

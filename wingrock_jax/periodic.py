@@ -125,7 +125,7 @@ RETURN_BAND = 2.0  # near the Hopf point: an orbit amplitude below this many tim
 RETURN_PERIOD_TOL = 0.1  # ... and a period within this fraction of the start's (2π/ω_H)
 
 
-def returned_to_hopf(z, monitor, past: Past, n: int):
+def returned_to_hopf(z, monitor, past: Past, n: int, origin=None):
     """Whether a branch from a Hopf point has come back to it: the orbit itself has shrunk
     there, at z and at the previous point, after the branch had left.
 
@@ -133,9 +133,11 @@ def returned_to_hopf(z, monitor, past: Past, n: int):
     the orbit) below RETURN_BAND times the start's, with the period within RETURN_PERIOD_TOL of
     the start's; "left" an amplitude above twice that band at some earlier point. The phase
     point alone cannot say it: under the integral phase condition it slides along the orbit,
-    and one of its components passes the equilibrium's on a large cycle. Traceable."""
+    and one of its components passes the equilibrium's on a large cycle. ``origin``: the
+    (amplitude, period) of the branch's first cycle, for a continuation that goes on from a
+    later point of the branch (None: its own first point). Traceable."""
     amplitudes = past.monitor["amplitude"]
-    a0, t0 = amplitudes[0], past.z[0, n]
+    a0, t0 = (amplitudes[0], past.z[0, n]) if origin is None else (origin[0], origin[1])
 
     def near(amplitude, period):
         return (amplitude < RETURN_BAND * a0) & (jnp.abs(period - t0) < RETURN_PERIOD_TOL * t0)
@@ -157,6 +159,7 @@ class CycleStop(eqx.Module):
     from_hopf: bool = eqx.field(static=True, default=False)
     max_error: float = eqx.field(static=True, default=MAX_INTEGRATION_ERROR)
     max_trivial_error: float = eqx.field(static=True, default=MAX_TRIVIAL_ERROR)
+    origin: jax.Array | None = None  # (2,) the first cycle's (amplitude, period): returned_to_hopf
 
     def __call__(self, z, monitor, args: CycleArgs, past: Past):
         n = z.shape[0] - 2
@@ -166,7 +169,7 @@ class CycleStop(eqx.Module):
         trivial_error = jnp.abs(monitor["multipliers"][0] - 1.0)
         code = jnp.where(trivial_error > self.max_trivial_error, Status.INACCURATE_MULTIPLIER, code)
         if self.from_hopf:
-            code = jnp.where(returned_to_hopf(z, monitor, past, n), Status.RETURNED, code)
+            code = jnp.where(returned_to_hopf(z, monitor, past, n, self.origin), Status.RETURNED, code)
         return code.astype(jnp.int32)
 
 
@@ -200,6 +203,7 @@ def periodic_branch(
     weights=None,
     branch_points: bool = False,
     finish=None,
+    origin=None,
 ) -> RawBranch:
     """Continue cycles from z0 (n + 2,) along ``direction``; traceable (jit, vmap).
 
@@ -208,7 +212,9 @@ def periodic_branch(
     every accepted orbit (:func:`next_reference`), starting from z0 itself. ``weights``: the
     step norm's (:func:`cycle_weights`, with ``options``' ds in that norm; None: Euclidean in z);
     ``branch_points``: test for branch points of cycles as well (:class:`PeriodicMonitor`);
-    ``finish``: the continuation's final solve (:func:`~wingrock_jax.continuation.continuation`)."""
+    ``finish``: the continuation's final solve (:func:`~wingrock_jax.continuation.continuation`);
+    ``origin`` (2,): the (amplitude, period) of the branch's first cycle, where z0 is a later
+    point of a branch from a Hopf point (:func:`returned_to_hopf`; None: z0 is its first)."""
     z0 = jnp.asarray(z0, dtype=jnp.float64)
     centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
     args = CycleArgs(params, z0, jnp.asarray(max_period, dtype=jnp.float64), centre)
@@ -219,7 +225,7 @@ def periodic_branch(
         args,
         options,
         monitor=PeriodicMonitor(problem, branch_points=branch_points),
-        stop=CycleStop(amplitude_index is not None),
+        stop=CycleStop(amplitude_index is not None, origin=origin),
         update=next_reference,
         weights=weights,
         tests=CycleTests(branch_points),
