@@ -54,6 +54,7 @@ GROUPS = {
         "test_stability_loss",
         "test_reproduce",
         "test_cli",
+        "test_program_store",
         "test_continuation",
         "test_readme",
         "test_notebooks",

@@ -163,10 +163,8 @@ def test_orbit_perturbation_is_in_degrees(capsys, monkeypatch):
     """--perturbation 30 starts the simulation from β(0) = 30 deg (0.5236 rad)."""
     import wingrock_jax.wingrock.orbit
 
-    starts = []  # the command imports attracting_orbit when it runs: the stand-in records the start
-    monkeypatch.setattr(
-        wingrock_jax.wingrock.orbit, "attracting_orbit", lambda problem, params, alpha, x: starts.append(x)
-    )
+    starts = []  # the command imports stored_orbit when it runs: the stand-in records the start
+    monkeypatch.setattr(wingrock_jax.wingrock.orbit, "stored_orbit", lambda problem, params, alpha, x: starts.append(x))
     assert main(["orbit", "--model", "lateral", "--alpha", "13.0", "--perturbation", "30", "--json", "-"]) == 0
     record = json.loads(capsys.readouterr().out)
     assert record["perturbation_deg"] == 30.0

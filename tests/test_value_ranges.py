@@ -16,7 +16,7 @@ from .fakes import forbid, replace_everywhere
 COMPUTE = [
     ("wingrock_jax.wingrock.branch_program", "wing_rock_hopf_record"),
     ("wingrock_jax.wingrock.branch_program", "wing_rock_branch"),
-    ("wingrock_jax.wingrock.orbit", "attracting_orbit"),
+    ("wingrock_jax.wingrock.orbit", "stored_orbit"),
     ("wingrock_jax.wingrock.sweep", "sweep"),
     ("wingrock_jax.wingrock.sweep", "grid"),
     ("wingrock_jax.wingrock.tuning", "tune"),
@@ -123,7 +123,7 @@ def test_orbit_never_calls_an_unstable_rest_state_stable(monkeypatch):
     that ends at rest (here forced by a stub) must not be reported as a stable equilibrium."""
     from wingrock_jax.commands.orbit import orbit_record
 
-    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.orbit", "attracting_orbit", lambda *a, **k: None)
+    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.orbit", "stored_orbit", lambda *a, **k: None)
     record = orbit_record("augmented", 14.3, 4.8, 0.2, 1.0, perturbation_deg=0.5)
     assert record["attractor"] is None and record["stable"] is False and "unstable" in record["status"]
     assert record["rest_growth_rate_1_s"] > 0

@@ -49,12 +49,13 @@ def test_lateral_cycle_at_14_3_matches_paper_and_long_integration(lateral_branch
     problem = wr.wing_rock_problem("lateral")
     params = wr.wing_rock_params(14.3)
     k = int(np.argmin(np.abs(lateral_branch.lam - 14.3)))
-    from wingrock_jax.wingrock.orbit import _fixed_lam_newton, orbit_properties
+    from wingrock_jax.shooting import peak_abs
+    from wingrock_jax.wingrock.orbit import _fixed_lam_newton
 
     z_guess = jnp.concatenate([jnp.asarray(lateral_branch.x0[k]), jnp.asarray([lateral_branch.period[k], 14.3])])
     z, ok, _, _ = _fixed_lam_newton(problem.residual, z_guess, jnp.zeros(6).at[-1].set(1.0), 14.3, params)
     assert bool(ok)
-    _, peaks = orbit_properties(problem, z, params)
+    peaks = np.asarray(peak_abs(problem.trajectory(z, params, 256)))
     period = float(z[4])
     # the paper: about 5 deg sideslip, 35 deg roll, period 2.6 s
     assert math.degrees(peaks[0]) == pytest.approx(5.0, abs=0.15)
@@ -141,11 +142,11 @@ def test_new_alpha_window_reuses_the_branch_program(nominal_branch, monkeypatch)
     """The α window is an input of the stored branch program, not part of its key: a narrower
     window gets no new program, and its branch is the nominal one up to the new bound, where it
     ends exactly."""
-    from wingrock_jax.wingrock import branch_program as bp
+    from wingrock_jax import program_store
 
     built = []
-    stored_program = bp.stored_program
-    monkeypatch.setattr(bp, "stored_program", lambda *args: built.append(args[2]) or stored_program(*args))
+    stored_program = program_store.stored_program
+    monkeypatch.setattr(program_store, "stored_program", lambda *args: built.append(args[2]) or stored_program(*args))
     narrow = wr.wing_rock_branch("augmented", 4.8, 0.2, 1.0, 12.5, 16.0)
     assert built == []
     k = len(narrow) - 1

@@ -28,6 +28,7 @@ from ._params_access import set_param
 from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector, sign_changes
 from .hopf import HopfPoint, locate_hopf
 from .integrators import traced_once
+from .program_store import exportable
 
 COMPLEX_TOL = 1e-9  # |Im μ| above this counts as a complex eigenvalue
 
@@ -130,6 +131,7 @@ def equilibrium_options(lam_min: float, lam_max: float, **overrides) -> Continua
     return ContinuationOptions(**settings)
 
 
+@exportable  # stored (exported) programs return it
 class EquilibriumBranch(eqx.Module):
     """Result of :func:`equilibrium_branch` (fixed shapes; slots padded, ``*_ok`` False there).
 

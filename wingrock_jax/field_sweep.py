@@ -39,6 +39,7 @@ from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibr
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
 from .periodic import cycle_weights, hopf_start, located_points, periodic_branch, raw_to_branch
+from .program_store import package_digest, stored_call
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -109,6 +110,7 @@ class FieldPipeline(eqx.Module):
     max_hopf: int = eqx.field(static=True, default=2)
     max_folds: int = eqx.field(static=True, default=4)
     max_special: int = eqx.field(static=True, default=2)
+    store_key: str | None = eqx.field(static=True, default=None)
 
 
 def field_pipeline(
@@ -126,6 +128,7 @@ def field_pipeline(
     max_hopf: int = 2,
     max_folds: int = 4,
     max_special: int = 2,
+    store_key: str | None = None,
 ) -> FieldPipeline:
     """The configuration of the generic program for ``vector_field(x, p)``, p a dict of scalars.
 
@@ -154,6 +157,10 @@ def field_pipeline(
     - ``max_special``: more slots on a cycle branch for its special points of any kind (folds
       first, then period doublings, then torus points, located inside the program; more are
       located afterwards, one by one).
+    - ``store_key``: a string that identifies the code of ``vector_field`` (``wingrock continue``
+      gives a hash of the field's file and the function's name), or None. With a key the
+      program is exported and stored beside the compilation cache, and a fresh process with
+      the same key loads it instead of tracing it; a field whose code changes needs a new key.
 
     **Returns:** a ``FieldPipeline``, the configuration :func:`field_sweep` runs.
 
@@ -175,6 +182,7 @@ def field_pipeline(
         max_hopf=int(max_hopf),
         max_folds=int(max_folds),
         max_special=int(max_special),
+        store_key=store_key,
     )
 
 
@@ -210,9 +218,20 @@ def member(pipeline: FieldPipeline, params: dict, x0, max_period):
     return {"equilibria": eq, "cycles": cycles}
 
 
-@eqx.filter_jit
-def _batch(pipeline: FieldPipeline, params: dict, x0, max_period):
+def _members(pipeline: FieldPipeline, params: dict, x0, max_period):
     return jax.vmap(functools.partial(member, pipeline), in_axes=(0, None, None))(params, x0, max_period)
+
+
+def _batch(pipeline: FieldPipeline, params: dict, x0, max_period):
+    """:func:`member` over the batch ``params`` (dict of (batch,) arrays): the stored program
+    when the pipeline has a ``store_key``, else traced in this process."""
+    if pipeline.store_key is None:
+        return _traced_members(pipeline, params, x0, max_period)
+    fingerprint = f"{pipeline.store_key} {package_digest()}"
+    return stored_call("field", fingerprint, _members, (pipeline, params, x0, max_period))
+
+
+_traced_members = eqx.filter_jit(_members)
 
 
 @dataclasses.dataclass

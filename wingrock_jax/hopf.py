@@ -23,10 +23,12 @@ import numpy as np
 from ._params_access import set_param
 from .equilibria import equilibria_along, jacobian, jacobian_jit
 from .parameter_derivatives import growth_rate_gradient
+from .program_store import exportable
 from .results import MESSAGES, Status
 from .roots import newton
 
 
+@exportable  # stored (exported) programs return it
 class HopfPoint(eqx.Module):
     """A located Hopf point, from :func:`locate_hopf` or :func:`find_hopf`.
 

@@ -15,9 +15,11 @@ part of the serialised program. Inputs are flat arrays, so the caller flattens c
 (equinox Modules) before the call.
 """
 
+import functools
 import hashlib
 import json
 import logging
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -26,6 +28,8 @@ from .outputs import write_bytes
 FORMAT_VERSION = 1
 MAGIC = b"wingrock-jax store entry\n"
 logger = logging.getLogger(__name__)
+_ADDRESS = re.compile(r" at 0x[0-9a-fA-F]+")  # object addresses in reprs: different in every process
+_CALLS: dict = {}  # (store, name, key) -> the program, once per process
 
 
 class BadEntry(Exception):
@@ -156,3 +160,69 @@ def stored_program(store: Path | None, name: str, key: str, fn: Callable, specs)
         return jax.jit(fn)
     store_entry(file, key, payload)
     return exported.call
+
+
+def store_dir() -> Path | None:
+    """Folder for stored programs and small entries: ``wingrock-programs`` inside JAX's
+    compilation cache (None when the cache is off, also when it was turned off as not writable).
+    Processes sharing it read and write whole entries (they are written atomically)."""
+    import jax
+
+    root = jax.config.jax_compilation_cache_dir
+    if not root or not jax.config.jax_enable_compilation_cache:
+        return None
+    path = Path(root) / "wingrock-programs"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return path
+
+
+@functools.cache
+def package_digest() -> str:
+    """Hash of JAX's version, the backend and every source file of this package: a stored
+    program of the generic core is rebuilt after any change to the code."""
+    import jax
+
+    digest = hashlib.sha256(f"{jax.__version__} {jax.default_backend()}".encode())
+    root = Path(__file__).resolve().parent
+    for file in sorted(root.rglob("*.py")):
+        digest.update(str(file.relative_to(root)).encode() + file.read_bytes())
+    return digest.hexdigest()[:24]
+
+
+def stored_call(name: str, fingerprint: str, fn: Callable, args: tuple, store: Path | None = None, place=None):
+    """``fn(*args)`` run by the stored program of ``fn`` (:func:`stored_program`) for these
+    arguments' tree and shapes; the program is looked up once per process.
+
+    **Arguments:**
+    - ``name``: file-name prefix of the entry.
+    - ``fingerprint``: everything ``fn`` depends on beyond its arguments' tree, shapes and
+      dtypes (the caller vouches: a different computation must give a different fingerprint).
+    - ``fn``: traceable; its non-array inputs are static parts of ``args``' tree (equinox
+      Modules' static fields), which enter the key through the tree's description, object
+      addresses removed.
+    - ``args``: a tuple, a pytree of arrays and Modules.
+    - ``store``: the folder; None for :func:`store_dir`.
+    - ``place``: a function putting the flat list of leaves on a device, or None.
+
+    **Returns:** ``fn(*args)``'s output tree.
+    """
+    import jax
+    import numpy as np
+
+    store = store_dir() if store is None else store
+    leaves, in_tree = jax.tree.flatten(args)
+    avals = tuple((np.shape(x), np.asarray(x).dtype.str) for x in leaves)
+    described = _ADDRESS.sub("", str(in_tree))
+    key = hashlib.sha256(repr((fingerprint, described, avals)).encode()).hexdigest()[:32]
+    call = _CALLS.get((store, name, key))
+    if call is None:
+
+        def flat(*flat_leaves):
+            return fn(*jax.tree.unflatten(in_tree, flat_leaves))
+
+        specs = [jax.ShapeDtypeStruct(shape, np.dtype(dtype)) for shape, dtype in avals]
+        call = _CALLS[(store, name, key)] = stored_program(store, name, key, flat, specs)
+    return call(*(leaves if place is None else place(leaves)))

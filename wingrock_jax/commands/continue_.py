@@ -255,6 +255,16 @@ def load_field(path: str, func: str):
     return field
 
 
+def field_store_key(path: str, func: str) -> str | None:
+    """The key of the field's stored program (:func:`~wingrock_jax.field_sweep.field_pipeline`'s
+    ``store_key``): the SHA-256 of the file's content and the function's name; None when the
+    file cannot be read."""
+    try:
+        return f"{hashlib.sha256(Path(path).read_bytes()).hexdigest()}:{func}"
+    except OSError:
+        return None
+
+
 @functools.lru_cache(maxsize=16)
 def _module(path: str, resolved: str, digest):
     """The file ``path`` imported as a module, once per (``resolved`` path, ``digest`` of its
@@ -665,7 +675,16 @@ def run(args) -> int:
         options = ContinuationOptions(**inputs["steps"])
         sets = f" for {len(members)} parameter sets" if len(members) > 1 else ""
         with progress(f"wingrock continue: equilibria, Hopf points and cycles{sets}{FIRST_RUN}", args.progress):
-            pipeline = field_pipeline(field, len(x0), parameter, lo, hi, phase=args.phase, options=options)
+            pipeline = field_pipeline(
+                field,
+                len(x0),
+                parameter,
+                lo,
+                hi,
+                phase=args.phase,
+                options=options,
+                store_key=field_store_key(inputs["path"], inputs["func"]),
+            )
             results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
             doc = document(results, parameter, bool(inputs["axes"]))
             if inputs["switch"] is not None:

@@ -56,7 +56,7 @@ def orbit_record(
 
     from ..periodic import is_stable
     from ..wingrock.models import get_model, wing_rock_params
-    from ..wingrock.orbit import attracting_orbit, orbit_properties
+    from ..wingrock.orbit import stored_orbit
     from ..wingrock.problem import wing_rock_problem
 
     perturbation_deg = check_perturbation(perturbation_deg)
@@ -64,14 +64,14 @@ def orbit_record(
     params = wing_rock_params(alpha_deg, omega, delta, eps)
     problem = wing_rock_problem(model)
     x_init = jnp.zeros(info.dim).at[info.beta_index].set(math.radians(perturbation_deg))
-    z = attracting_orbit(problem, params, alpha_deg, x_init)
+    cycle = stored_orbit(problem, params, alpha_deg, x_init)
     record = {
         "model": model,
         "alpha_deg": alpha_deg,
         "perturbation_deg": perturbation_deg,
         "params": {"omega": omega, "delta": delta, "eps": eps},
     }
-    if z is None:
+    if cycle is None:
         growth = rest_growth_rate(model, params)
         rest = {
             "period_s": None,
@@ -84,7 +84,7 @@ def orbit_record(
             return record | rest | {"attractor": "equilibrium", "stable": True, "status": Status.AT_REST.message}
         why = f"{Status.NO_ATTRACTOR.message} (growth rate {growth:.3g} 1/s)"
         return record | rest | {"attractor": None, "stable": False, "status": why}
-    mu, peaks = orbit_properties(problem, z, params)
+    z, mu, peaks = cycle
     return record | {
         "attractor": "cycle",
         "period_s": float(z[info.dim]),

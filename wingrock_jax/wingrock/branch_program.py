@@ -34,11 +34,9 @@ cannot be written falls back to tracing.
 
 import dataclasses
 import functools
-import hashlib
 import io
 import math
 import zipfile
-from pathlib import Path
 
 import equinox as eqx
 import jax
@@ -63,7 +61,7 @@ from ..periodic import (
     periodic_branch,
     raw_to_branch,
 )
-from ..program_store import load_checked, store_entry, stored_program
+from ..program_store import load_checked, package_digest, store_dir, store_entry, stored_call
 from ..results import Status
 from ..shooting import PeriodicOrbitProblem
 from .defaults import OSCILLATOR
@@ -256,91 +254,15 @@ def traced_program(static: Config, batched: bool):
     return jax.jit(jax.vmap(body, in_axes=(0, 0, None)) if batched else body)
 
 
-# The modules the program is built from: a stored program is reused only by their code.
-_PROGRAM_SOURCES = (
-    "_jax_setup.py",
-    "_params_access.py",
-    "bifurcations.py",
-    "continuation.py",
-    "equilibria.py",
-    "equilibrium_branch.py",
-    "hopf.py",
-    "integrators.py",
-    "linalg.py",
-    "parameter_derivatives.py",
-    "periodic.py",
-    "program_store.py",
-    "results.py",
-    "roots.py",
-    "shooting.py",
-    "validation.py",
-    "wingrock/branch_program.py",
-    "wingrock/defaults.py",
-    "wingrock/problem.py",
-    "wingrock/ranges.py",
-    "wingrock/records.py",
-    "wingrock/jump.py",
-    "wingrock/models/__init__.py",
-    "wingrock/models/params.py",
-    "wingrock/models/equations.py",
-)
-
-
-@functools.lru_cache(maxsize=1)
-def source_digest() -> str:
-    """Hash of JAX's version, the backend and the program's source modules."""
-    digest = hashlib.sha256(f"{jax.__version__} {jax.default_backend()}".encode())
-    root = Path(__file__).resolve().parent.parent  # the package
-    for name in _PROGRAM_SOURCES:
-        digest.update((root / name).read_bytes())
-    return digest.hexdigest()[:24]
-
-
-def store_dir() -> Path | None:
-    """Folder for exported programs and Hopf guesses: inside JAX's compilation cache (None when
-    the cache is off, also when it was turned off as not writable). Also with several processes: each runs its programs on its own devices, and
-    entries are written atomically, so processes sharing a folder read and write whole entries."""
-    root = jax.config.jax_compilation_cache_dir
-    if not root or not jax.config.jax_enable_compilation_cache:
-        return None
-    path = Path(root) / "wingrock-programs"
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return None
-    return path
-
-
 def run(config: Config, batched: bool, args, place=lambda leaves: leaves):
-    """Run the program on ``args = (params, guess)`` (batched along a leading axis when
-    ``batched``) and the runtime part of ``config``; ``place`` puts the flat leaves on a device.
-    Returns the output tree."""
+    """Run the program (:func:`traced_program`) on ``args = (params, guess)`` (batched along a
+    leading axis when ``batched``) and the runtime part of ``config``; ``place`` puts the flat
+    leaves on a device. Returns the output tree. The program is loaded from the store when it is
+    there (module docstring), else traced and stored; the entry does not depend on the device
+    (every device and process loads the same one), nor on the runtime values."""
     static, runtime = split(config)
-    leaves, in_tree = jax.tree.flatten((*args, runtime))
-    avals = tuple((np.shape(x), np.asarray(x).dtype.str) for x in leaves)
-    return program(static, batched, in_tree, avals)(place(leaves))
-
-
-def program(static: Config, batched: bool, in_tree, avals: tuple):
-    """The program (see :func:`traced_program`) on flat leaves ``(params leaves..., guess
-    leaves..., runtime config leaves...)``, returning the output tree; loaded from the store
-    when it is there (module docstring), else traced and stored. ``avals``: ((shape, dtype
-    string), ...) of the leaves. The entry does not depend on the device (every device and
-    process loads the same one), nor on the runtime values."""
-    key = hashlib.sha256(repr((static, avals, bool(batched), source_digest())).encode()).hexdigest()[:32]
-    return _program(static, key, bool(batched), in_tree, avals)
-
-
-@functools.lru_cache(maxsize=64)
-def _program(static: Config, key: str, batched: bool, in_tree, avals: tuple):
-    traced = traced_program(static, batched)
-
-    def flat(*leaves):
-        return traced(*jax.tree.unflatten(in_tree, leaves))
-
-    specs = [jax.ShapeDtypeStruct(shape, np.dtype(dtype)) for shape, dtype in avals]
-    call = stored_program(store_dir(), static.part, key, flat, specs)
-    return lambda leaves: call(*leaves)
+    fingerprint = repr((static, bool(batched), package_digest()))
+    return stored_call(static.part, fingerprint, traced_program(static, batched), (*args, runtime), store_dir(), place)
 
 
 @functools.cache
@@ -351,7 +273,7 @@ def shared_guess(model: str) -> HopfGuess:
     and :func:`check_guess`; else it is dropped with a warning and rebuilt."""
     info = get_model(model)
     store = store_dir()
-    key = f"hopf-{model}-{source_digest()}"
+    key = f"hopf-{model}-{package_digest()}"
     file = None if store is None else store / f"{key}.npz"
     if file is not None:
         guess = load_checked(file, key, lambda payload: check_guess(_guess_from_npz(payload), info.dim))

@@ -7,6 +7,7 @@ tight tolerance, with the period measured between successive upward zero crossin
 component (refined by Newton on the dense output).
 """
 
+import functools
 from collections.abc import Callable
 
 import diffrax
@@ -18,37 +19,87 @@ import numpy as np
 from ..continuation import newton_corrector
 from ..errors import SolverError
 from ..integrators import FixedStepRK
+from ..program_store import exportable, package_digest, stored_call
 from ..shooting import PeriodicOrbitProblem, floquet_multipliers, peak_abs
 
 
-@eqx.filter_jit
-def _simulate(vector_field: Callable, x_init, params, t_settle, t_window, n_save, rtol):
+def _simulate(vector_field: Callable, x_init, params, t_settle, t_window, n_save: int, rtol):
+    """Settle for ``t_settle``, then integrate ``t_window`` more with dense output (traceable).
+    Returns the window's diffrax solution, its ``n_save`` sample times (n_save,) and states
+    (n_save, n), and whether both integrations succeeded. The samples are read off the dense
+    output (not ``SaveAt(ts=...)``, whose argument checks would call back to the host)."""
     term = diffrax.ODETerm(lambda t, x, args: vector_field(x, args))
     controller = diffrax.PIDController(rtol=rtol, atol=rtol * 1e-2)
-    settled = diffrax.diffeqsolve(
+    solve = functools.partial(
+        diffrax.diffeqsolve,
         term,
         diffrax.Dopri8(),
-        0.0,
-        t_settle,
-        0.01,
-        x_init,
+        t0=0.0,
+        dt0=0.01,
         args=params,
         stepsize_controller=controller,
         max_steps=200_000,
-    ).ys[-1]
-    window = diffrax.diffeqsolve(
-        term,
-        diffrax.Dopri8(),
-        0.0,
-        t_window,
-        0.01,
-        settled,
-        args=params,
-        stepsize_controller=controller,
-        max_steps=200_000,
-        saveat=diffrax.SaveAt(ts=jnp.linspace(0.0, t_window, n_save), dense=True),
+        adjoint=diffrax.ForwardMode(),  # a plain while loop: nothing is differentiated in reverse
+        throw=False,  # the result is returned, not raised: no host callback, so the program is cacheable
     )
-    return window
+    settled = solve(t1=t_settle, y0=x_init, saveat=diffrax.SaveAt(t1=True))
+    window = solve(t1=t_window, y0=settled.ys[-1], saveat=diffrax.SaveAt(dense=True))
+    ok = (settled.result == diffrax.RESULTS.successful) & (window.result == diffrax.RESULTS.successful)
+    ts = jnp.linspace(0.0, t_window, n_save)
+    return window, ts, jax.vmap(window.evaluate)(ts), ok
+
+
+@exportable  # the orbit command's stored program returns it
+class SettledCycle(eqx.Module):
+    """Where a long simulation settled (:func:`settle`).
+
+    **Attributes:**
+    - ``found``: a cycle was seen: two upward zero crossings of the phase component in the
+      window, and an amplitude that is neither tiny nor still decaying.
+    - ``x0``: (n,) the state at the last upward crossing (x0[phase_index] = 0).
+    - ``period``: the time between the last two upward crossings.
+    - ``peaks``: (n,) max |x_i| over the window.
+    - ``integrated``: both integrations reached their end time.
+    """
+
+    found: jax.Array
+    x0: jax.Array
+    period: jax.Array
+    peaks: jax.Array
+    integrated: jax.Array
+
+
+def settle(vector_field: Callable, x_init, params, phase_index: int, t_settle, t_window, n_save: int, rtol):
+    """The cycle a long simulation from ``x_init`` settles on, measured from the dense output of
+    its last window (traceable; :func:`simulate_cycle` describes the arguments). Each crossing
+    time is the linear estimate between samples, refined by Newton on the dense interpolant,
+    x_k(t) = 0. Returns a :class:`SettledCycle`."""
+    window, ts, ys, integrated = _simulate(vector_field, x_init, params, t_settle, t_window, n_save, rtol)
+    peaks = jnp.max(jnp.abs(ys), axis=0)
+    c = ys[:, phase_index]
+    index = jnp.arange(n_save - 1)
+    up = (c[:-1] < 0) & (c[1:] >= 0)
+    last = jnp.max(jnp.where(up, index, -1))
+    before = jnp.max(jnp.where(up & (index < last), index, -1))
+    quarter = n_save // 4
+    decaying = jnp.max(jnp.abs(ys[-quarter:])) < 0.999 * jnp.max(jnp.abs(ys[:quarter]))
+    found = integrated & (before >= 0) & (jnp.max(peaks) >= 1e-8) & ~decaying
+
+    def crossing(i):
+        i = jnp.maximum(i, 0)
+        t = ts[i] - c[i] * (ts[i + 1] - ts[i]) / (c[i + 1] - c[i])
+
+        def newton(_, t):
+            x = window.evaluate(t)
+            return t - x[phase_index] / vector_field(x, params)[phase_index]
+
+        return jax.lax.fori_loop(0, 8, newton, t)
+
+    t1, t2 = crossing(before), crossing(last)
+    return SettledCycle(found, window.evaluate(t2), t2 - t1, peaks, integrated)
+
+
+_settle = eqx.filter_jit(settle)
 
 
 def simulate_cycle(
@@ -69,26 +120,54 @@ def simulate_cycle(
     the last two upward crossings, and the max |x_i| per state seen in the window, (n,).
     Returns ``(None, None, peaks)`` when the motion settles on an equilibrium: no two
     crossings, or an amplitude still decaying over the window. Units: the vector field's time unit.
+
+    **Raises:** ``SolverError`` when an integration does not reach its end time (200 000 steps).
     """
-    sol = _simulate(vector_field, jnp.asarray(x_init, jnp.float64), params, t_settle, t_window, n_save, rtol)
-    ts, ys = np.asarray(sol.ts), np.asarray(sol.ys)
-    peaks = np.max(np.abs(ys), axis=0)
-    c = ys[:, phase_index]
-    up = np.nonzero((c[:-1] < 0) & (c[1:] >= 0))[0]
-    quarter = len(ts) // 4
-    decaying = np.max(np.abs(ys[-quarter:])) < 0.999 * np.max(np.abs(ys[:quarter]))
-    if up.size < 2 or np.max(peaks) < 1e-8 or decaying:
+    s = _settle(vector_field, jnp.asarray(x_init, jnp.float64), params, phase_index, t_settle, t_window, n_save, rtol)
+    if not bool(s.integrated):
+        raise SolverError("the simulation did not reach its end time in 200000 steps")
+    peaks = np.asarray(s.peaks)
+    if not bool(s.found):
         return None, None, peaks
+    return np.asarray(s.x0), float(s.period), peaks
 
-    def crossing(i):
-        t = ts[i] - c[i] * (ts[i + 1] - ts[i]) / (c[i + 1] - c[i])
-        for _ in range(8):  # Newton on the dense interpolant: x_k(t) = 0
-            x = np.asarray(sol.evaluate(t))
-            t -= x[phase_index] / float(np.asarray(vector_field(jnp.asarray(x), params))[phase_index])
-        return t
 
-    t1, t2 = crossing(up[-2]), crossing(up[-1])
-    return np.asarray(sol.evaluate(t2)), t2 - t1, peaks
+@exportable
+class AttractingCycle(eqx.Module):
+    """The attracting cycle at one λ (:func:`attracting_cycle`).
+
+    **Attributes:**
+    - ``settled``: the simulation's :class:`SettledCycle` (``found`` False: it came to rest).
+    - ``z``: (n + 2,) the corrected (x0, T, λ).
+    - ``converged``: the shooting Newton converged from the simulated cycle.
+    - ``multipliers``: (n,) complex Floquet multipliers, the trivial one first, from the
+      corrector's own Jacobian.
+    - ``peaks``: (n,) max |x_i| over the corrected orbit.
+    """
+
+    settled: SettledCycle
+    z: jax.Array
+    converged: jax.Array
+    multipliers: jax.Array
+    peaks: jax.Array
+
+
+def attracting_cycle(problem: PeriodicOrbitProblem, params, lam, x_init, n_samples: int = 256, **simulate_kw):
+    """The attracting cycle at λ, traceable: :func:`settle`, then the shooting Newton at fixed λ
+    from the simulated cycle, its multipliers and peaks. ``lam`` a scalar array in branch units;
+    ``simulate_kw`` as for :func:`simulate_cycle`. Returns an :class:`AttractingCycle`."""
+    kw = {"t_settle": 400.0, "t_window": 40.0, "n_save": 4000, "rtol": 1e-12} | simulate_kw
+    p = problem.params_at(params, lam)
+    settled = settle(problem.vector_field, x_init, p, problem.phase_index, **kw)
+    z_guess = jnp.concatenate([settled.x0, jnp.stack([settled.period, lam])])
+    row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
+    z, converged, _, _, jac = newton_corrector(problem.residual, z_guess, row, lam, params, 1e-12, 30)
+    multipliers = floquet_multipliers(problem.monodromy_from_jacobian(jac))
+    peaks = peak_abs(problem.trajectory(z, params, n_samples))
+    return AttractingCycle(settled, z, converged & settled.found, multipliers, peaks)
+
+
+_attracting_cycle = eqx.filter_jit(attracting_cycle)
 
 
 def attracting_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init, **simulate_kw):
@@ -105,18 +184,40 @@ def attracting_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init, 
     **Returns:** the corrected z = (x0, T, λ), a NumPy (n + 2,) array, or ``None`` when the
     simulation settles on an equilibrium.
 
-    **Raises:** ``SolverError`` if Newton does not converge from the simulated cycle.
+    **Raises:** ``SolverError`` if an integration fails or Newton does not converge from the
+    simulated cycle.
     """
-    p = problem.params_at(params, lam)
-    x0, period, _ = simulate_cycle(problem.vector_field, x_init, p, problem.phase_index, **simulate_kw)
-    if x0 is None:
+    cycle = _attracting_cycle(problem, params, jnp.asarray(float(lam)), jnp.asarray(x_init, jnp.float64), **simulate_kw)
+    return checked_cycle(cycle, lam)
+
+
+def stored_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init):
+    """:func:`attracting_orbit` with the default simulation settings, run by a stored program
+    (:func:`~wingrock_jax.program_store.stored_call`: traced once per version of this package,
+    then loaded by every process); for the problems of this package, whose code the package's
+    digest covers.
+
+    **Returns:** ``(z, multipliers, peaks)`` as NumPy ((n + 2,), (n,) complex with the trivial one
+    first, (n,) max |x_i| over the orbit), or None when the simulation settles on an equilibrium.
+
+    **Raises:** ``SolverError`` as :func:`attracting_orbit`.
+    """
+    args = (problem, params, jnp.asarray(float(lam)), jnp.asarray(x_init, jnp.float64))
+    cycle = stored_call("orbit", package_digest(), attracting_cycle, args)
+    z = checked_cycle(cycle, lam)
+    return None if z is None else (z, np.asarray(cycle.multipliers), np.asarray(cycle.peaks))
+
+
+def checked_cycle(cycle: AttractingCycle, lam: float):
+    """``cycle.z`` as NumPy, None when the simulation came to rest; ``SolverError`` when an
+    integration or the Newton solve failed."""
+    if not bool(cycle.settled.integrated):
+        raise SolverError(f"the simulation at parameter {lam:g} did not reach its end time in 200000 steps")
+    if not bool(cycle.settled.found):
         return None
-    z_guess = jnp.asarray(np.concatenate([x0, [period, lam]]))
-    row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
-    z, ok, _, _ = _fixed_lam_newton(problem.residual, z_guess, row, jnp.asarray(float(lam)), params)
-    if not bool(ok):
+    if not bool(cycle.converged):
         raise SolverError(f"shooting Newton did not converge from the simulated cycle at parameter {lam:g}")
-    return np.asarray(z)
+    return np.asarray(cycle.z)
 
 
 def cycle_near_fold(
@@ -167,13 +268,6 @@ def cycle_near_fold(
 @eqx.filter_jit
 def _fixed_lam_newton(residual, z_guess, row, value, params):  # value: an array (a float would be static)
     return newton_corrector(residual, z_guess, row, value, params, 1e-12, 30)[:4]
-
-
-def orbit_properties(problem: PeriodicOrbitProblem, z, params, n_samples: int = 256):
-    """Multipliers (trivial first) and peak |x_i| of the orbit z, as NumPy."""
-    mu = floquet_multipliers(problem.monodromy(jnp.asarray(z), params))
-    peaks = peak_abs(problem.trajectory(jnp.asarray(z), params, n_samples))
-    return np.asarray(mu), np.asarray(peaks)
 
 
 JUMP_CHUNK = 16  # members per call of the quasi-static program (the design chart needs about ten)
