@@ -61,8 +61,17 @@ def root_locus(vector_field: Callable, x_eq, params, parameter: str, values):
     **Returns:** NumPy (k, n) complex eigenvalues, each row sorted by increasing imaginary part;
     NaN rows where the equilibrium was lost (no convergence from the previous one).
     """
-    _, eigs = equilibria_along(vector_field, x_eq, params, parameter, values)
-    return np.take_along_axis(eigs, np.argsort(eigs.imag, axis=1), axis=1)
+    values = jnp.asarray(values, dtype=jnp.float64)
+    return np.asarray(
+        _sorted_eigenvalues(vector_field, jnp.asarray(x_eq, dtype=jnp.float64), params, parameter, values)
+    )
+
+
+def sorted_eigenvalues(vector_field: Callable, x_eq, params, parameter: str, values):
+    """:func:`root_locus`, traceable: ``values`` (k,) and ``x_eq`` (n,) arrays; returns the
+    (k, n) complex eigenvalues, each row sorted by increasing imaginary part."""
+    _, eigs = _along(vector_field, x_eq, params, parameter, values, 1e-10)
+    return jnp.take_along_axis(eigs, jnp.argsort(eigs.imag, axis=1), axis=1)
 
 
 def equilibria_along(vector_field: Callable, x_guess, params, parameter: str, values, *, tol: float = 1e-10):
@@ -78,8 +87,7 @@ def equilibria_along(vector_field: Callable, x_guess, params, parameter: str, va
     return np.asarray(xs), np.asarray(eigs)
 
 
-@eqx.filter_jit
-def _equilibria_along(vector_field, x_guess, params, parameter, values, tol):
+def _along(vector_field, x_guess, params, parameter, values, tol):
     def at(x_prev, value):
         p = set_param(params, parameter, value)
         x = newton(vector_field, x_prev, p, tol=tol, max_steps=20).value
@@ -92,4 +100,6 @@ def _equilibria_along(vector_field, x_guess, params, parameter, values, tol):
     return xs, eigs
 
 
+_equilibria_along = eqx.filter_jit(_along)
+_sorted_eigenvalues = eqx.filter_jit(sorted_eigenvalues)
 jacobian_jit = eqx.filter_jit(jacobian)

@@ -194,34 +194,38 @@ def package_digest() -> str:
 
 def stored_call(name: str, fingerprint: str, fn: Callable, args: tuple, store: Path | None = None, place=None):
     """``fn(*args)`` run by the stored program of ``fn`` (:func:`stored_program`) for these
-    arguments' tree and shapes; the program is looked up once per process.
+    arguments; the program is looked up once per process. As with ``equinox.filter_jit``, the
+    array leaves of ``args`` are the program's inputs and everything else (Python numbers and
+    strings, functions, Modules' static fields) is static: part of the key.
 
     **Arguments:**
     - ``name``: file-name prefix of the entry.
-    - ``fingerprint``: everything ``fn`` depends on beyond its arguments' tree, shapes and
-      dtypes (the caller vouches: a different computation must give a different fingerprint).
-    - ``fn``: traceable; its non-array inputs are static parts of ``args``' tree (equinox
-      Modules' static fields), which enter the key through the tree's description, object
-      addresses removed.
-    - ``args``: a tuple, a pytree of arrays and Modules.
+    - ``fingerprint``: everything ``fn`` and the static parts of ``args`` depend on that their
+      descriptions do not show (the code of the functions among them: the caller vouches, a
+      different computation must give a different fingerprint).
+    - ``fn``: traceable.
+    - ``args``: a tuple, a pytree of arrays, Modules and static values. The static part enters
+      the key by its description (``repr``, object addresses removed), the arrays by shape and dtype.
     - ``store``: the folder; None for :func:`store_dir`.
-    - ``place``: a function putting the flat list of leaves on a device, or None.
+    - ``place``: a function putting the flat list of array leaves on a device, or None.
 
     **Returns:** ``fn(*args)``'s output tree.
     """
+    import equinox as eqx
     import jax
     import numpy as np
 
     store = store_dir() if store is None else store
-    leaves, in_tree = jax.tree.flatten(args)
+    dynamic, static = eqx.partition(args, eqx.is_array)
+    leaves, in_tree = jax.tree.flatten(dynamic)
     avals = tuple((np.shape(x), np.asarray(x).dtype.str) for x in leaves)
-    described = _ADDRESS.sub("", str(in_tree))
+    described = _ADDRESS.sub("", repr((in_tree, jax.tree.flatten(static))))
     key = hashlib.sha256(repr((fingerprint, described, avals)).encode()).hexdigest()[:32]
     call = _CALLS.get((store, name, key))
     if call is None:
 
         def flat(*flat_leaves):
-            return fn(*jax.tree.unflatten(in_tree, flat_leaves))
+            return fn(*eqx.combine(jax.tree.unflatten(in_tree, flat_leaves), static))
 
         specs = [jax.ShapeDtypeStruct(shape, np.dtype(dtype)) for shape, dtype in avals]
         call = _CALLS[(store, name, key)] = stored_program(store, name, key, flat, specs)

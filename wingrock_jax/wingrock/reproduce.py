@@ -41,17 +41,18 @@ from rich.table import Table
 from ..bifurcations import point_on_branch
 from ..branch import Branch
 from ..console import console as wide_when_piped
-from ..equilibria import root_locus
+from ..equilibria import sorted_eigenvalues
 from ..errors import SolverError
 from ..outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
+from ..program_store import package_digest, stored_call
 from ..shooting import PeriodicOrbitProblem, peak_abs
 from . import figures as aircraft_figures
 from . import sweep_plots
-from .branch_program import MAX_FOLDS, wing_rock_branch
+from .branch_program import MAX_FOLDS, wing_rock_branch, wing_rock_hopf_record
 from .jump import hysteresis_window
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
-from .problem import DEG, wing_rock_hopf, wing_rock_problem
-from .records import hopf_record, special_record
+from .problem import DEG, wing_rock_problem
+from .records import special_record
 from .sweep import grid, sweep
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
@@ -237,10 +238,9 @@ def _stage(key: str, done: dict, settings: dict):
     if key == "root_locus":
         info = get_model("lateral")
         alpha_deg = np.linspace(*ROOT_LOCUS_DEG)
-        eigs = root_locus(
-            info.vector_field, jnp.zeros(info.dim), wing_rock_params(ORBIT_ALPHA_DEG), "alpha", alpha_deg * DEG
-        )
-        return alpha_deg, eigs[:, -1], hopf_record(wing_rock_hopf("lateral"))
+        args = (info.vector_field, jnp.zeros(info.dim), wing_rock_params(ORBIT_ALPHA_DEG), "alpha", alpha_deg * DEG)
+        eigs = stored_call("root_locus", package_digest(), sorted_eigenvalues, args)  # the package's model
+        return alpha_deg, np.asarray(eigs)[:, -1], wing_rock_hopf_record("lateral")
     if key == "lateral":
         return wing_rock_branch("lateral")
     if key == "basic_cycle":
