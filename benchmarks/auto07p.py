@@ -34,7 +34,7 @@ import scipy_baseline  # noqa: E402
 from branch import fresh_process  # noqa: E402
 
 import wingrock_jax as wr  # noqa: E402
-from wingrock_jax.wingrock.sweep import sweep  # noqa: E402
+from wingrock_jax.wingrock import sweep  # noqa: E402
 
 OMEGAS = (4.5, 4.8, 5.04, 5.2)
 

@@ -5,7 +5,7 @@ What is timed:
 - AUTO-07p: the two ISW=2 runs from the LP label at ω = 4.8 (down to its MX end next to the
   Bautin point, and up to the UZ stop at ω = 6.5), wall time of the AUTO processes
   (``run_auto_fold_curve`` per-curve ``wall_s``).
-- wingrock-jax: :func:`wingrock_jax.fold_curve.fold_curve` from the located fold at ω = 4.8, in
+- wingrock-jax: :func:`wingrock_jax.fold_curve` from the located fold at ω = 4.8, in
   both directions, the lower end located at the Bautin point by Newton on l1(ω) = 0; compiled
   programs warm (the compile time is printed separately), median of 3.
 

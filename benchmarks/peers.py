@@ -2,7 +2,7 @@
 
 For every system: AUTO-07p's Hopf points and the special points of their cycles (LP, PD, TR)
 against wingrock-jax by the path a user takes, ``wingrock continue --switch 0``: the generic
-pipeline (:func:`wingrock_jax.field_sweep.field_sweep`: the equilibrium continued over the
+pipeline (:func:`wingrock_jax.field_sweep`: the equilibrium continued over the
 range, its Hopf points, the cycles from each, with its defaults: the integral phase condition,
 64 Dopri8 steps refined where a branch loses accuracy), then each Hopf point's cycles continued
 again by :func:`wingrock_jax.field_switching.switched_cycles` (single shooting while it is well
@@ -46,8 +46,9 @@ import auto_zoo  # noqa: E402
 import record  # noqa: E402
 
 import wingrock_jax  # noqa: E402,F401  (switches float64 on before auto_zoo builds its fields)
+from wingrock_jax import field_pipeline, field_sweep  # noqa: E402
+from wingrock_jax._field_sweep import cycle_options  # noqa: E402
 from wingrock_jax.cycle_branches import PERIOD_BOUND  # noqa: E402
-from wingrock_jax.field_sweep import cycle_options, field_pipeline, field_sweep  # noqa: E402
 from wingrock_jax.field_switching import switched_cycles  # noqa: E402
 
 TOL = 1e-7  # parameter agreement required of every special point

@@ -4,7 +4,7 @@ Prints, from one invocation on this machine:
 - AUTO-07p's in-run time per branch (``auto_runner.run_auto_sweep`` over ``--auto`` values of ω:
   the AUTO processes' wall time, its compilation excluded);
 - a warm single branch in-process (``wing_rock_branch``, median of 9);
-- the scaling table: ``wingrock_jax.wingrock.sweep.sweep`` of B = ``--sizes`` values of ω in [4.2, 5.2]
+- the scaling table: ``wingrock_jax.wingrock.sweep`` of B = ``--sizes`` values of ω in [4.2, 5.2]
   (δ = 0.2, ε = 1) on 1 and 2 CPU devices (``--devices``) and on 2 processes of 1 device each
   joined by ``jax.distributed.initialize`` on localhost (``--processes``), each configuration in
   fresh processes: first call (program loaded or compiled), warm call, per branch, CPU time over
@@ -46,11 +46,11 @@ if args["processes"] > 1:
     jax.distributed.initialize(coordinator_address=args["address"], num_processes=args["processes"],
                                process_id=args["rank"])
 import numpy as np, jax
-from wingrock_jax.wingrock import sweep as sw
+from wingrock_jax.wingrock import sweep
 def timed(b):
     w = np.linspace(4.2, 5.2, b)
     t, c = time.perf_counter(), sum(os.times()[:2])
-    sw.sweep(w)
+    sweep(w)
     return time.perf_counter() - t, sum(os.times()[:2]) - c
 for b in args["sizes"]:
     first, _ = timed(b)

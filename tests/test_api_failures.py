@@ -140,7 +140,7 @@ def test_wing_rock_params_refuse_text(name):
     ],
 )
 def test_sweep_refuses_bad_arguments_before_computing(monkeypatch, kwargs, says):
-    from wingrock_jax.wingrock import sweep as sw
+    from wingrock_jax.wingrock import _sweep as sw
 
     def configure(*args, **kw):
         raise AssertionError("the sweep was configured: the arguments passed")

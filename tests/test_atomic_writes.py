@@ -17,7 +17,7 @@ from wingrock_jax import outputs
 from wingrock_jax.cli import main
 from wingrock_jax.commands.common import write_json
 from wingrock_jax.commands.sweep import write_csv
-from wingrock_jax.wingrock import reproduce as rp
+from wingrock_jax.wingrock import _reproduce as rp
 
 from . import fakes
 from .fakes import fill_disk, replace_everywhere
@@ -204,7 +204,7 @@ def test_a_failure_between_outputs_leaves_none_of_the_new_ones(monkeypatch, caps
     (the old JSON stays as it was), and the message names the user's CSV path."""
     records = [dict(SWEEP_RECORD)]
     chunk = types.SimpleNamespace(records=lambda simulate_jumps: records)
-    replace_everywhere(monkeypatch, "wingrock_jax.wingrock.sweep", "sweep_chunks", lambda *a, **k: [chunk])
+    replace_everywhere(monkeypatch, "wingrock_jax.wingrock._sweep", "sweep_chunks", lambda *a, **k: [chunk])
     json_path, csv_path = tmp_path / "s.json", tmp_path / "s.csv"
     json_path.write_text("old")
 

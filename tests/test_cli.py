@@ -135,7 +135,7 @@ def test_sweep_values_carry_no_float_noise():
     """A range's values are rounded to 12 significant digits, a list's are echoed as written, and
     grid() of a linspace gives the numbers a user would write: JSON without 0.30000000000000004."""
     from wingrock_jax.commands.sweep import parse_values
-    from wingrock_jax.wingrock.sweep import grid
+    from wingrock_jax.wingrock import grid
 
     assert list(parse_values("delta", "0.1:0.4:4")) == [0.1, 0.2, 0.3, 0.4]
     assert list(parse_values("omega", "4.2,4.35,5.04")) == [4.2, 4.35, 5.04]
@@ -225,7 +225,7 @@ def test_sweep_table_is_one_line_per_record_within_80_columns(capsys):
 
 @pytest.mark.parametrize("flag, simulate", [([], True), (["--simulate-jumps"], True), (["--no-simulate-jumps"], False)])
 def test_sweep_simulates_jumps_unless_told_not_to(monkeypatch, capsys, flag, simulate):
-    import wingrock_jax.wingrock.sweep as sw
+    import wingrock_jax.wingrock._sweep as sw
 
     seen = []
 

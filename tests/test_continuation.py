@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
-from wingrock_jax.continuation import ORDINARY, unlocated_code
+from wingrock_jax._continuation import ORDINARY, unlocated_code
 
 
 def parabola(z, args):

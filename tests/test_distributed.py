@@ -17,7 +17,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from wingrock_jax.wingrock import sweep as sw
+from wingrock_jax.wingrock import sweep
 
 # None loses its small cycle at a torus point (ω >= 5.07 does): no jump simulation to compile in
 # three processes; the records of simulated jumps are tested in test_stability_loss.py.
@@ -29,8 +29,8 @@ CHILD = textwrap.dedent(
     import jax
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(coordinator_address=sys.argv[1], num_processes=2, process_id=int(sys.argv[2]))
-    from wingrock_jax.wingrock import sweep as sw
-    res = sw.sweep(json.loads(sys.argv[3]), chunk_size=8)
+    from wingrock_jax.wingrock import sweep
+    res = sweep(json.loads(sys.argv[3]), chunk_size=8)
     assert jax.process_count() == 2 and len(jax.local_devices()) == 2
     json.dump({"process": jax.process_index(), "devices": len(jax.devices()), "records": res.records(),
                "count": res.raw.count.tolist()}, sys.stdout)
@@ -85,7 +85,7 @@ def test_two_processes_equal_one():
             if p.poll() is None:
                 p.kill()
     # The single-process sweep, in chunks of the same 4-member program.
-    want = sw.sweep(MEMBERS, chunk_size=4)
+    want = sweep(MEMBERS, chunk_size=4)
     want_records = json.loads(json.dumps(want.records(), default=float))
     for out in outs:
         assert out["devices"] == 4  # each process sees all four devices, computes on its own two

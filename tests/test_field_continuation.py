@@ -202,7 +202,7 @@ def test_no_equilibrium_is_a_recorded_failure(swept, tmp_path, capsys):
 
 
 def test_python_api_refuses_bad_arguments():
-    from wingrock_jax.field_sweep import field_pipeline, field_sweep
+    from wingrock_jax import field_pipeline, field_sweep
 
     from .user_fields import moving_bautin
 

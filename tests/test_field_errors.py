@@ -220,7 +220,7 @@ def test_what_ended_early_and_why_no_cycles():
 
 
 def test_field_sweep_names_a_missing_key_and_a_wrong_x0():
-    from wingrock_jax.field_sweep import field_pipeline, field_sweep
+    from wingrock_jax import field_pipeline, field_sweep
 
     from .bad_fields import noisy_bautin
 

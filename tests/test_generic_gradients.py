@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
+from wingrock_jax import fold_curve
 from wingrock_jax.branch import SpecialPoint
-from wingrock_jax.fold_curve import fold_curve
 from wingrock_jax.sensitivity import fold_point, fold_sensitivity, hopf_sensitivity
 
 from . import helpers as h

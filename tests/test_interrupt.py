@@ -34,10 +34,10 @@ def _raise(error):
     [
         (["hopf"], "wingrock_jax.wingrock.branch_program", "wing_rock_hopf_record"),
         (["branch"], "wingrock_jax.wingrock.branch_program", "wing_rock_branch"),
-        (["sweep", "--omega", "4.8"], "wingrock_jax.wingrock.sweep", "sweep_chunks"),
+        (["sweep", "--omega", "4.8"], "wingrock_jax.wingrock._sweep", "sweep_chunks"),
         (["tune", "--omega-start", "4.8"], "wingrock_jax.wingrock.tuning", "tune"),
         (["orbit", "--alpha", "14.3"], "wingrock_jax.commands.orbit", "orbit_record"),
-        (["reproduce"], "wingrock_jax.wingrock.reproduce", "compute"),
+        (["reproduce"], "wingrock_jax.wingrock._reproduce", "compute"),
     ],
 )
 def test_ctrl_c_in_any_command(monkeypatch, capsys, tmp_path, argv, module, name):
@@ -203,7 +203,7 @@ TERM_SCRIPT = textwrap.dedent(
     """
     import sys, time
     from pathlib import Path
-    import wingrock_jax.wingrock.reproduce as rp
+    import wingrock_jax.wingrock._reproduce as rp
     from wingrock_jax.cli import main
 
     def write_figures(res, out, fmt):  # stopped inside the staging folder, one figure drawn

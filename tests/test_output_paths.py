@@ -16,9 +16,9 @@ COMPUTE = {
     "branch": ("wingrock_jax.wingrock.branch_program", "wing_rock_branch"),
     "hopf": ("wingrock_jax.wingrock.problem", "wing_rock_hopf"),
     "orbit": ("wingrock_jax.commands.orbit", "orbit_record"),
-    "sweep": ("wingrock_jax.wingrock.sweep", "sweep_chunks"),
+    "sweep": ("wingrock_jax.wingrock._sweep", "sweep_chunks"),
     "tune": ("wingrock_jax.wingrock.tuning", "tune"),
-    "reproduce": ("wingrock_jax.wingrock.reproduce", "compute"),
+    "reproduce": ("wingrock_jax.wingrock._reproduce", "compute"),
 }
 REQUIRED = {"orbit": ["--alpha", "14.3"], "sweep": ["--omega", "4.8"], "tune": ["--omega-start", "4.8"]}
 

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from wingrock_jax import cli, plotting, schemas
+from wingrock_jax.wingrock import _reproduce as rp
 from wingrock_jax.wingrock import figures, sweep_plots
-from wingrock_jax.wingrock import reproduce as rp
-from wingrock_jax.wingrock.sweep import NO_LARGE_CYCLE, NO_LOWER_FOLD
+from wingrock_jax.wingrock._sweep import NO_LARGE_CYCLE, NO_LOWER_FOLD
 
 HOPF_ALPHA = 13.461465877
 HOPF_FREQUENCY = 2.313004027

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from jax.sharding import Mesh, PartitionSpec
 
+from wingrock_jax import EquilibriumProblem
 from wingrock_jax.bifurcations import locate
-from wingrock_jax.equilibrium_branch import EquilibriumProblem
 from wingrock_jax.results import Status
 from wingrock_jax.roots import implicit_root, newton
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
-from wingrock_jax.fold_curve import l1_value_and_slope
+from wingrock_jax._fold_curve import l1_value_and_slope
 from wingrock_jax.sensitivity import hopf_point
 from wingrock_jax.wingrock import sensitivity as S
 from wingrock_jax.wingrock.defaults import OSCILLATOR

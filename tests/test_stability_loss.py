@@ -13,10 +13,10 @@ import pytest
 
 from wingrock_jax import FixedStepRK, PeriodicOrbitProblem
 from wingrock_jax.bifurcations import KINDS
+from wingrock_jax.wingrock import sweep
 from wingrock_jax.wingrock.models import wing_rock_params
 from wingrock_jax.wingrock.orbit import quasi_static_jumps
 from wingrock_jax.wingrock.stability_loss import first_loss
-from wingrock_jax.wingrock.sweep import sweep
 
 from .helpers import BAUTIN, zoo, zoo_params
 

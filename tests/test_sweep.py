@@ -15,7 +15,7 @@ from wingrock_jax.cli import main
 from wingrock_jax.commands.sweep import parse_values, sweep_record
 from wingrock_jax.outputs import json_text
 from wingrock_jax.results import Status
-from wingrock_jax.wingrock import sweep as sw
+from wingrock_jax.wingrock import _sweep as sw
 
 # AUTO-07p (benchmarks/auto07p/reference_output.txt), δ = 0.2, ε = 1.
 AUTO_HOPF = 13.461465877

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from wingrock_jax import _jax_setup, linalg
+from wingrock_jax._continuation import newton_corrector
 from wingrock_jax.cli import main
-from wingrock_jax.continuation import newton_corrector
 from wingrock_jax.wingrock import branch_program as bp
 from wingrock_jax.wingrock.models import wing_rock_params
 

@@ -43,7 +43,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wingrock_jax.field_sweep import field_pipeline, field_sweep
+from wingrock_jax import field_pipeline, field_sweep
 from wingrock_jax.periodic import MAX_INTEGRATION_ERROR
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))

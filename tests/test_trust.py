@@ -21,8 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wingrock_jax.continuation import ORDINARY, Past
-from wingrock_jax.field_sweep import field_pipeline, field_sweep
+from wingrock_jax import field_pipeline, field_sweep
+from wingrock_jax._continuation import ORDINARY, Past
 from wingrock_jax.periodic import _turning_folds, returned_to_hopf
 from wingrock_jax.results import Status
 

@@ -17,9 +17,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wingrock_jax import schemas
+from wingrock_jax import ContinuationOptions, continuation, schemas
 from wingrock_jax.branch_points import branch_point_vector, period_doubling_start, residual_and_jacobian
-from wingrock_jax.continuation import ContinuationOptions, continuation
 from wingrock_jax.cycle_branches import ShootingMonitor, StageStop, continue_cycles, switch_branches
 from wingrock_jax.integrators import FixedStepRK
 from wingrock_jax.linalg import scaled_det

@@ -17,10 +17,10 @@ COMPUTE = [
     ("wingrock_jax.wingrock.branch_program", "wing_rock_hopf_record"),
     ("wingrock_jax.wingrock.branch_program", "wing_rock_branch"),
     ("wingrock_jax.wingrock.orbit", "attracting_orbit"),
-    ("wingrock_jax.wingrock.sweep", "sweep"),
-    ("wingrock_jax.wingrock.sweep", "grid"),
+    ("wingrock_jax.wingrock._sweep", "sweep"),
+    ("wingrock_jax.wingrock._sweep", "grid"),
     ("wingrock_jax.wingrock.tuning", "tune"),
-    ("wingrock_jax.wingrock.reproduce", "compute"),
+    ("wingrock_jax.wingrock._reproduce", "compute"),
 ]
 
 

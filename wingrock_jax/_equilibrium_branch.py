@@ -2,7 +2,7 @@
 
 The equilibria of ``dx/dt = f(x, params)`` form the solution curve of ``G(z) = f(x, params(λ))``,
 z = (x, λ) of shape (n + 1,), traced by the core's pseudo-arclength
-:func:`~wingrock_jax.continuation.continuation` from a start corrected by Newton with λ pinned.
+:func:`~wingrock_jax.continuation` from a start corrected by Newton with λ pinned.
 At every point the monitor stores the eigenvalues of ∂f/∂x and the Hopf test function
 (the largest real part of a complex eigenvalue pair). The continuation locates the zeros of two
 tests as points of the branch (:class:`EquilibriumTests`), all traceable (jit / vmap):
@@ -14,7 +14,7 @@ tests as points of the branch (:class:`EquilibriumTests`), all traceable (jit / 
   derivative in the parameters).
 
 Both go into fixed, padded slots (``max_hopf``, ``max_folds``), so a whole branch with its special
-points is one fixed-shape program: :mod:`wingrock_jax.field_sweep` runs it under ``vmap``. Unlike
+points is one fixed-shape program: :mod:`wingrock_jax._field_sweep` runs it under ``vmap``. Unlike
 :func:`~wingrock_jax.hopf.find_hopf`, the equilibrium may move with the parameter.
 """
 
@@ -24,8 +24,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from ._continuation import ContinuationOptions, RawBranch, continuation, newton_corrector, sign_changes
 from ._params_access import set_param
-from .continuation import ContinuationOptions, RawBranch, continuation, newton_corrector, sign_changes
 from .hopf import HopfPoint, locate_hopf
 from .integrators import traced_once
 
@@ -113,9 +113,9 @@ def equilibrium_options(lam_min: float, lam_max: float, **overrides) -> Continua
     12 iterations.
 
     **Arguments:** ``lam_min``, ``lam_max``: the parameter range; ``overrides``: any other
-    :class:`~wingrock_jax.continuation.ContinuationOptions` field.
+    :class:`~wingrock_jax.ContinuationOptions` field.
 
-    **Returns:** the :class:`~wingrock_jax.continuation.ContinuationOptions`."""
+    **Returns:** the :class:`~wingrock_jax.ContinuationOptions`."""
     width = float(lam_max) - float(lam_min)
     settings = dict(
         ds=width / 200,
@@ -133,7 +133,7 @@ def equilibrium_options(lam_min: float, lam_max: float, **overrides) -> Continua
 class EquilibriumBranch(eqx.Module):
     """Result of :func:`equilibrium_branch` (fixed shapes; slots padded, ``*_ok`` False there).
 
-    ``raw``: the :class:`~wingrock_jax.continuation.RawBranch` (monitor: ``eigenvalues`` (cap, n),
+    ``raw``: the :class:`~wingrock_jax.RawBranch` (monitor: ``eigenvalues`` (cap, n),
     ``hopf_test`` (cap,)); ``hopf``: a :class:`~wingrock_jax.hopf.HopfPoint` with a leading slot
     axis (max_hopf,); ``hopf_ok`` (max_hopf,): located, converged and inside its bracket;
     ``n_hopf_brackets``: how many brackets there were (more than the slots: the rest are not

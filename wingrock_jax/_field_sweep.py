@@ -3,7 +3,7 @@
 For one parameter set (a dict of scalars) the program :func:`member`
 
 1. corrects the equilibrium near ``x0`` at λ = lam_min and continues it over [lam_min, lam_max],
-   its Hopf points and folds located (:func:`wingrock_jax.equilibrium_branch.equilibrium_branch`);
+   its Hopf points and folds located (:func:`wingrock_jax.equilibrium_branch`);
 2. from each located Hopf point (``max_hopf`` slots, under ``vmap``) builds a small cycle
    (:func:`wingrock_jax.periodic.hopf_start`) and continues the cycles
    (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the integral phase
@@ -34,8 +34,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .continuation import ContinuationOptions, RawBranch
-from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
+from ._continuation import ContinuationOptions, RawBranch
+from ._equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
 from .periodic import cycle_weights, hopf_start, located_points, periodic_branch, raw_to_branch
@@ -60,7 +60,7 @@ class ShiftedField(eqx.Module):
 
 def cycle_settings(lam_min: float, lam_max: float) -> dict:
     """The default continuation settings of the cycles over [lam_min, lam_max], as keywords of
-    :class:`~wingrock_jax.continuation.ContinuationOptions` (unchecked: see :func:`cycle_options`):
+    :class:`~wingrock_jax.ContinuationOptions` (unchecked: see :func:`cycle_options`):
     ds from 1e-7 to 0.05, 300 points, in the weighted norm of
     :func:`~wingrock_jax.periodic.cycle_weights` (λ in units of the range: a step of 0.05 along λ
     is 1/20 of it; the orbit's phase point in its own units; the period relative to the start's)."""
@@ -96,7 +96,7 @@ def range_settings(lam_min: float, lam_max: float) -> dict:
 class FieldPipeline(eqx.Module):
     """The configuration of :func:`member`: one compiled program per pipeline, whatever the
     float settings of its options (step sizes, range, tolerances: traced, see
-    :class:`~wingrock_jax.continuation.ContinuationOptions`).
+    :class:`~wingrock_jax.ContinuationOptions`).
 
     Build it with :func:`field_pipeline`.
     """

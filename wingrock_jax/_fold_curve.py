@@ -7,7 +7,7 @@ minimally augmented fold system
 
 G the shooting residual (closing error and phase condition) and g the bordered fold test of
 :mod:`wingrock_jax.bifurcations` (g = 0 exactly where ∂G/∂(x0, T) is singular). It is traced by
-the core's generic jitted :func:`~wingrock_jax.continuation.continuation` with p2 as its
+the core's generic jitted :func:`~wingrock_jax.continuation` with p2 as its
 parameter, in segments: the bordering vectors (b, c) are refreshed from the singular vectors at
 the start of each segment, so that the bordered matrix stays well conditioned along the curve
 (what AUTO and MatCont do between steps).
@@ -34,10 +34,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._continuation import ContinuationOptions, bordered_tangent, continuation, newton_corrector
 from ._params_access import check_param_name, get_param, set_one_of, set_param
 from .bifurcations import bordering_vectors, extended_system
 from .branch import SpecialPoint
-from .continuation import ContinuationOptions, bordered_tangent, continuation, newton_corrector
 from .errors import SolverError
 from .hopf import HopfPoint
 from .results import Status
@@ -254,10 +254,10 @@ def curve_options(**overrides) -> ContinuationOptions:
     (see :func:`fold_curve`), so one compiled program serves all.
 
     **Arguments:**
-    - ``overrides``: any field of :class:`~wingrock_jax.continuation.ContinuationOptions`
+    - ``overrides``: any field of :class:`~wingrock_jax.ContinuationOptions`
       (defaults ``ds=0.01``, ``ds_min=1e-6``, ``ds_max=0.05``, ``max_points=40``).
 
-    **Returns:** the :class:`~wingrock_jax.continuation.ContinuationOptions`.
+    **Returns:** the :class:`~wingrock_jax.ContinuationOptions`.
     """
     settings = dict(ds=0.01, ds_min=1e-6, ds_max=0.05, max_points=40)
     settings.update(overrides)

@@ -7,7 +7,7 @@ and, on branches whose monitor stores it (:mod:`wingrock_jax.branch_points`), th
 of the corrector's bordered matrix [∂G/∂z; tᵀ] (branch point of cycles, where ∂G/∂z loses rank).
 
 Detection and location happen inside the continuation itself
-(:func:`~wingrock_jax.continuation.continuation`'s ``tests``): a sign change between two points
+(:func:`~wingrock_jax.continuation`'s ``tests``): a sign change between two points
 is followed by regula-falsi steps in arclength onto the zero, each corrected by the
 continuation's own corrector, and the zero is stored as a point of the branch (first
 derivatives only: one copy of the corrector and its Jacobian per program). This module holds
@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .continuation import bordered_tangent, newton_corrector
+from ._continuation import bordered_tangent, newton_corrector
 from .program_store import exportable
 from .results import MESSAGES, Status
 from .roots import Solution, newton

@@ -24,9 +24,9 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from ._continuation import ContinuationOptions, continuation, dense_bordered_solve
 from .branch import Branch, SpecialPoint
 from .branch_points import branch_point_vector, doubled_problem, period_doubling_start, second_tangent
-from .continuation import ContinuationOptions, continuation, dense_bordered_solve
 from .multiple_shooting import (
     MAX_SEGMENT_GROWTH,
     MultipleShootingProblem,
@@ -153,7 +153,7 @@ def continue_cycles(
     - ``problem``: the single-shooting problem.
     - ``params``: the field's parameters (a pytree).
     - ``z0``, ``direction``: the first point and the direction of the first step, as
-      :func:`~wingrock_jax.continuation.continuation` takes them, in ``start_problem``'s layout;
+      :func:`~wingrock_jax.continuation` takes them, in ``start_problem``'s layout;
     - ``options``: continuation settings; ``max_points`` applies to each stage;
     - ``start_problem``: the problem ``z0`` belongs to (a multiple-shooting or period-doubled
       one); ``None`` for ``problem``;
@@ -171,7 +171,7 @@ def continue_cycles(
     - ``max_stages``: at most this many stages;
     - ``weighted``: measure the steps in the weighted norm of
       :func:`~wingrock_jax.periodic.cycle_weights` (``options`` in its units, as
-      :func:`~wingrock_jax.field_sweep.cycle_options`), else in the Euclidean norm of z;
+      :func:`~wingrock_jax._field_sweep.cycle_options`), else in the Euclidean norm of z;
     - ``metadata``: entries added to the branch's ``metadata``.
 
     **Returns:** a :class:`CycleBranch`.

@@ -71,7 +71,7 @@ def equilibria_along(vector_field: Callable, x_guess, params, parameter: str, va
     Returns NumPy ``(xs (k, n), eigenvalues (k, n) complex)``; from the first value at which
     Newton does not reach ``tol`` (max-norm of f, relative to 1 + |x|) both are NaN. A natural
     continuation: fine for scanning (the scan's steps are small); for folds of equilibria use
-    :func:`wingrock_jax.equilibrium_branch.equilibrium_branch`.
+    :func:`wingrock_jax.equilibrium_branch`.
     """
     values = jnp.asarray(values, dtype=jnp.float64)
     xs, eigs = _equilibria_along(vector_field, jnp.asarray(x_guess, dtype=jnp.float64), params, parameter, values, tol)

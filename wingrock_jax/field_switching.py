@@ -1,7 +1,7 @@
-"""The cycles of a :func:`~wingrock_jax.field_sweep.field_sweep` member continued again with the
+"""The cycles of a :func:`~wingrock_jax.field_sweep` member continued again with the
 switch to multiple shooting and branch points, and the branches switched from them.
 
-The batch program of :mod:`wingrock_jax.field_sweep` continues every member's cycles by single
+The batch program of :mod:`wingrock_jax._field_sweep` continues every member's cycles by single
 shooting. :func:`switched_cycles` takes one member's result and, for each Hopf point, restarts
 its cycles from the first corrected cycle with :func:`~wingrock_jax.cycle_branches.continue_cycles`
 (multiple shooting where the cycles become too unstable; branch points detected), then follows
@@ -20,8 +20,8 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from ._field_sweep import SHIFT, FieldPipeline, FieldResult
 from .cycle_branches import SWITCH_KINDS, CycleBranch, continue_cycles, switch_branches
-from .field_sweep import SHIFT, FieldPipeline, FieldResult
 from .multiple_shooting import orbit_states
 
 SECTION_SAMPLES = 256  # samples of the orbit searched for the section's crossing
@@ -66,9 +66,9 @@ def switched_cycles(
     follows the branches leaving them. One member at a time, outside the batch.
 
     **Arguments:**
-    - ``pipeline``: the :func:`~wingrock_jax.field_sweep.field_pipeline` that computed
+    - ``pipeline``: the :func:`~wingrock_jax.field_pipeline` that computed
       ``result``.
-    - ``result``: one member's :class:`~wingrock_jax.field_sweep.FieldResult`.
+    - ``result``: one member's :class:`~wingrock_jax.FieldResult`.
     - ``depth``: how many levels of switched branches, ≥ 0.
     - ``kinds``: the special points switched at, among ``"branch_point"`` and
       ``"period_doubling"``.

@@ -257,7 +257,7 @@ def find_hopf(
     first complex pair whose real part changes sign between two values where the pair exists is
     bracketed, and the crossing is refined by :func:`locate_hopf`. For a whole equilibrium
     branch with folds, and every Hopf point on it, see
-    :func:`wingrock_jax.equilibrium_branch.equilibrium_branch`.
+    :func:`wingrock_jax.equilibrium_branch`.
 
     **Arguments:**
     - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).

@@ -1,7 +1,7 @@
 """Periodic branches: start at a Hopf point, continue, detect and locate bifurcations.
 
 The core, :func:`continue_periodic`, is a pure jitted function of (problem, params, start), so a
-batch of branches is ``jax.vmap`` of it over ``params`` (see :mod:`wingrock_jax.field_sweep`).
+batch of branches is ``jax.vmap`` of it over ``params`` (see :mod:`wingrock_jax._field_sweep`).
 """
 
 import equinox as eqx
@@ -9,10 +9,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._continuation import ORDINARY, ContinuationOptions, Past, RawBranch, continuation, newton_corrector
 from .bifurcations import KINDS, LocatedPoints, complex_critical, interpolate_guess, is_inside_bracket, locate_jit
 from .branch import Branch, SpecialPoint, trivial_multiplier_error
 from .branch_points import branch_point_vector
-from .continuation import ORDINARY, ContinuationOptions, Past, RawBranch, continuation, newton_corrector
 from .errors import SolverError
 from .hopf import HopfPoint, hopf_cycle_guess
 from .results import Status
@@ -207,7 +207,7 @@ def periodic_branch(
     every accepted orbit (:func:`next_reference`), starting from z0 itself. ``weights``: the
     step norm's (:func:`cycle_weights`, with ``options``' ds in that norm; None: Euclidean in z);
     ``branch_points``: test for branch points of cycles as well (:class:`PeriodicMonitor`);
-    ``finish``: the continuation's final solve (:func:`~wingrock_jax.continuation.continuation`)."""
+    ``finish``: the continuation's final solve (:func:`~wingrock_jax.continuation`)."""
     z0 = jnp.asarray(z0, dtype=jnp.float64)
     centre = jnp.zeros(problem.n) if centre is None else jnp.asarray(centre, dtype=jnp.float64)
     args = CycleArgs(params, z0, jnp.asarray(max_period, dtype=jnp.float64), centre)
@@ -338,7 +338,7 @@ def continue_periodic(
       parameter pytree.
     - ``z0`` (n + 2,), ``direction`` (n + 2,): the start and the sense of travel
       (:func:`start_from_hopf` or :func:`start_from_orbit`).
-    - ``options``: :class:`~wingrock_jax.continuation.ContinuationOptions` (its bounds end the
+    - ``options``: :class:`~wingrock_jax.ContinuationOptions` (its bounds end the
       branch).
     - ``amplitude_index``: the pinned component of :func:`start_from_hopf` (the branch may then
       end back at its Hopf point), or None for a start from an orbit.
@@ -346,7 +346,7 @@ def continue_periodic(
       runtime value: changing it does not recompile).
     - ``centre`` (n,): the Hopf equilibrium (default the origin).
 
-    **Returns:** a :class:`~wingrock_jax.continuation.RawBranch` (:func:`raw_to_branch` turns it
+    **Returns:** a :class:`~wingrock_jax.RawBranch` (:func:`raw_to_branch` turns it
     into a :class:`~wingrock_jax.branch.Branch`).
 
     **Raises:** ``ValueError`` when ``max_period`` is not positive.

@@ -8,7 +8,7 @@ Equations, 1982). Single shooting stops near T = 3.4 (|μ| ≈ 1.6e4: ``peers.py
 (``field_sweep``, component phase condition) to 300 points, then stages of
 :class:`~wingrock_jax.multiple_shooting.MultipleShootingProblem` partitioned by
 :func:`~wingrock_jax.multiple_shooting.partition` whenever a segment's ‖J_i‖ passes 1e3, each
-stage one :func:`~wingrock_jax.continuation.continuation`, until the period passes ``T_MAX`` or
+stage one :func:`~wingrock_jax.continuation`, until the period passes ``T_MAX`` or
 no partition of at most 64 segments meets the bound. It prints r where the period first passes
 each of ``PERIODS``, for each integrator resolution given (Dopri8 steps per period), so that the
 resolution's effect is measured, not assumed.
@@ -36,8 +36,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import peers  # noqa: E402
 
-from wingrock_jax.continuation import continuation  # noqa: E402
-from wingrock_jax.field_sweep import SHIFT, field_pipeline, field_sweep  # noqa: E402
+from wingrock_jax import continuation, field_pipeline, field_sweep  # noqa: E402
+from wingrock_jax._field_sweep import SHIFT  # noqa: E402
 from wingrock_jax.integrators import FixedStepRK  # noqa: E402
 from wingrock_jax.multiple_shooting import MAX_SEGMENT_GROWTH, partition  # noqa: E402
 from wingrock_jax.results import Status  # noqa: E402

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 from timing import warm_time
 
-from wingrock_jax.continuation import dense_bordered_solve
+from wingrock_jax._continuation import dense_bordered_solve
 from wingrock_jax.integrators import FixedStepRK
 from wingrock_jax.multiple_shooting import block_bordered_solve, multiple_shooting_problem
 from wingrock_jax.shooting import PeriodicOrbitProblem, floquet_multipliers

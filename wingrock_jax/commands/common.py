@@ -89,7 +89,7 @@ def _float_or_nan(value) -> float:
 
 
 def step_settings(args, defaults: dict) -> dict:
-    """The :class:`~wingrock_jax.continuation.ContinuationOptions` settings ``max_points``,
+    """The :class:`~wingrock_jax.ContinuationOptions` settings ``max_points``,
     ``ds``, ``ds_min``, ``ds_max``, ``newton_tol`` from the step flags of ``args`` over
     ``defaults`` (a dict holding ``ds``, ``ds_min`` and ``ds_max`` at least), checked with
     one-line ``ValueError`` naming the flag and its range.

@@ -3,7 +3,7 @@
 ``FUNC(x, p)`` returns dx/dt for a state array x and a dict p of scalars. The equilibrium near
 ``--x0`` is corrected at the start of ``--range`` and continued over it; its Hopf points are
 located, and the cycles born at each are continued until the range ends, the period passes
-``--max-period``, or the branch stops with its reason (:mod:`wingrock_jax.field_sweep`).
+``--max-period``, or the branch stops with its reason (:mod:`wingrock_jax._field_sweep`).
 ``--sweep`` runs every member of a grid of parameter sets as one vmapped batch.
 """
 
@@ -149,11 +149,11 @@ def parse_range(text: str) -> tuple[float, float]:
 
 
 def step_options(args, lo: float, hi: float) -> dict:
-    """The cycles' continuation settings (:func:`~wingrock_jax.field_sweep.cycle_settings` over
+    """The cycles' continuation settings (:func:`~wingrock_jax._field_sweep.cycle_settings` over
     the range, then the step flags: :func:`~wingrock_jax.commands.common.step_settings`); a
     range narrower than the step limits allow is refused naming ``--range``."""
-    from ..continuation import ContinuationOptions
-    from ..field_sweep import cycle_settings
+    from .._continuation import ContinuationOptions
+    from .._field_sweep import cycle_settings
 
     width = hi - lo
     defaults = cycle_settings(lo, hi)
@@ -656,9 +656,9 @@ def run(args) -> int:
         field = load_field(inputs["path"], inputs["func"])
         first = {**inputs["params"], **{k: v[0] for k, v in inputs["axes"].items()}}
         x0 = probe_field(field, name, inputs["x0"], {**first, parameter: lo}, inputs["path"])
+        from .._continuation import ContinuationOptions
+        from .._field_sweep import field_pipeline, field_sweep
         from ..console import FIRST_RUN, progress
-        from ..continuation import ContinuationOptions
-        from ..field_sweep import field_pipeline, field_sweep
 
         grid = [dict(zip(inputs["axes"], combo)) for combo in itertools.product(*inputs["axes"].values())] or [{}]
         members = [{**inputs["params"], **g, parameter: lo} for g in grid]

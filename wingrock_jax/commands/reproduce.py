@@ -41,7 +41,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from .._jax_setup import use_cache_dir
-    from ..wingrock.reproduce import check_chunk_size, reproduce
+    from ..wingrock._reproduce import check_chunk_size, reproduce
 
     check_chunk_size(args.chunk_size)  # before anything is created (the cache folder, the output folder)
     if args.cache_dir is not None:

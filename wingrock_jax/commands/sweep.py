@@ -166,7 +166,7 @@ def run(args) -> int:
     options = wing_rock_options(args, lo, hi)
     check_output_args(args)
     from ..console import progress_shown
-    from ..wingrock.sweep import grid, sweep_chunks
+    from ..wingrock._sweep import grid, sweep_chunks
 
     w, d, e = grid(omega, delta, eps)
     to_stdout = args.json == "-"

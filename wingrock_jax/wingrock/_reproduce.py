@@ -16,7 +16,7 @@ Branches (α window 12 to 16.5 deg, δ = 0.2, ε = 1.0):
   distance).
 
 Beyond the paper, Fig. 11 is the design chart of a batch detuning sweep over (ω, δ) at ε = 1
-(:mod:`wingrock_jax.wingrock.sweep`, :mod:`wingrock_jax.wingrock.sweep_plots`): hysteresis width, jump size and
+(:mod:`wingrock_jax.wingrock._sweep`, :mod:`wingrock_jax.wingrock.sweep_plots`): hysteresis width, jump size and
 fold α from 64 whole branches; where the small cycle is lost at a torus point before its fold
 (ω ≳ 5.06 at δ = 0.2, ω ≳ 4.87 at δ = 0.1) the jump comes from one batched quasi-static
 simulation of those members (:func:`wingrock_jax.wingrock.orbit.quasi_static_jumps`).
@@ -47,12 +47,12 @@ from ..outputs import check_output, check_replaceable_folder, json_text, save_fi
 from ..shooting import PeriodicOrbitProblem, peak_abs
 from . import figures as aircraft_figures
 from . import sweep_plots
+from ._sweep import grid, sweep
 from .branch_program import MAX_FOLDS, wing_rock_branch
 from .jump import hysteresis_window
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
 from .problem import DEG, wing_rock_hopf, wing_rock_problem
 from .records import hopf_record, special_record
-from .sweep import grid, sweep
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
 # other stages compile anyway (as fast per member on a CPU as a batch, and no batch program to
@@ -177,7 +177,7 @@ def compute(console: Console | None = None, *, threads: bool = True, chunk_size:
 
     ``threads``: run the two chains of stages (basic model and τ2 branch; augmented model) in two
     threads (default), else one after the other. ``chunk_size``: members per compiled call of the
-    design-chart sweep (:func:`wingrock_jax.wingrock.sweep.sweep`; 1, the default, reuses the
+    design-chart sweep (:func:`wingrock_jax.wingrock.sweep`; 1, the default, reuses the
     single-branch program; a larger batch compiles its own program, and needs more memory).
     """
     check_chunk_size(chunk_size)

@@ -28,9 +28,9 @@ import equinox as eqx
 import jax
 import numpy as np
 
+from .._continuation import ContinuationOptions
 from ..bifurcations import KINDS
 from ..console import progress as show_progress
-from ..continuation import ContinuationOptions
 from ..periodic import is_stable
 from ..records import ending
 from ..results import Status
@@ -84,7 +84,7 @@ class SweepResult:
     - ``data``: the batched outputs: ``hopf_alpha_deg``, ``hopf_frequency`` [rad/s],
       ``lyapunov`` (B,); ``outcome`` (B,) a :class:`~wingrock_jax.results.Status` code
       (``CONVERGED``, ``HOPF_FAILED``, ``START_FAILED``); ``raw``: the batched
-      :class:`~wingrock_jax.continuation.RawBranch` (``z`` (B, cap, n + 2) with λ = α [deg],
+      :class:`~wingrock_jax.RawBranch` (``z`` (B, cap, n + 2) with λ = α [deg],
       ``tangent``, ``monitor``, ``count``, ``status``); ``points``: the batched
       :class:`~wingrock_jax.bifurcations.LocatedPoints` (B, max_folds, ...), padded
       special-point slots, the folds first in branch order (``kind`` the slot's kind code,

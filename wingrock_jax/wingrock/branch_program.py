@@ -18,7 +18,7 @@ For one oscillator parameter set (ω, δ, ε) the program
    corrector once the branch has ended (:class:`UpperCycle`: one copy of the corrector and its
    Jacobian in the program).
 
-:func:`wing_rock_branch` runs it for one parameter set; :mod:`wingrock_jax.wingrock.sweep` runs it under
+:func:`wing_rock_branch` runs it for one parameter set; :mod:`wingrock_jax.wingrock._sweep` runs it under
 ``jax.vmap`` for batches, one batch per device at a time. One program for both means batch members equal
 single branches by construction.
 
@@ -46,10 +46,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import linalg
+from .._continuation import ContinuationOptions, Past, sign_changes
 from .._params_access import set_param
 from ..bifurcations import KINDS, LocatedPoints
 from ..branch import Branch
-from ..continuation import ContinuationOptions, Past, sign_changes
 from ..errors import SolverError
 from ..hopf import HopfPoint, lyapunov_coefficient, solve_hopf_system
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
@@ -245,7 +245,7 @@ def split(config: Config) -> tuple[Config, Config]:
 def traced_program(static: Config, batched: bool):
     """The jitted program on ``(params, guess, runtime)``: one parameter set, or a batch (leading
     axis of params and guess; one ``runtime`` for all) under ``vmap``. A batch runs on the device
-    its inputs are on; :mod:`wingrock_jax.wingrock.sweep` feeds every device its own batches
+    its inputs are on; :mod:`wingrock_jax.wingrock._sweep` feeds every device its own batches
     (one thread per device), so no program spans devices."""
 
     part = hopf_member if static.part == "hopf" else member
@@ -261,9 +261,9 @@ _PROGRAM_SOURCES = (
     "_jax_setup.py",
     "_params_access.py",
     "bifurcations.py",
-    "continuation.py",
+    "_continuation.py",
     "equilibria.py",
-    "equilibrium_branch.py",
+    "_equilibrium_branch.py",
     "hopf.py",
     "integrators.py",
     "linalg.py",
@@ -456,7 +456,7 @@ def wing_rock_branch(
     - ``alpha_min_deg``, ``alpha_max_deg``: the α window [deg]; it must contain the Hopf point.
     - ``phase``: the phase condition's state ("p": p(0) = 0, the paper's).
     - ``n_steps``: the integrator's fixed steps per period.
-    - ``options``: :class:`~wingrock_jax.continuation.ContinuationOptions` (default
+    - ``options``: :class:`~wingrock_jax.ContinuationOptions` (default
       :func:`~wingrock_jax.wingrock.problem.default_options` of the window).
 
     **Returns:** a :class:`~wingrock_jax.branch.Branch` with ``lam`` = α [deg], periods [s],

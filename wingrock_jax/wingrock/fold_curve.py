@@ -1,6 +1,6 @@
 """Fold curves and Bautin points of the wing-rock models, in the aircraft's units.
 
-The generic :func:`wingrock_jax.fold_curve.fold_curve` with the aircraft's choices: the problem
+The generic :func:`wingrock_jax.fold_curve` with the aircraft's choices: the problem
 with phase p(0) = 0, the roll amplitude in degrees, the α window of the aerodynamic data, the
 p2 windows :data:`DEFAULT_BOUNDS` of the oscillator's leaves and one compiled program for all
 three (:data:`CANDIDATES`); its records carry ``alpha_deg``, ``period_s``, ``peak_roll_deg``
@@ -10,10 +10,10 @@ and ``frequency_rad_s``, and a curve that reaches the α window ends as ``"alpha
 import dataclasses
 import math
 
+from .._continuation import ContinuationOptions
+from .._fold_curve import FoldCurve, bautin_point, fold_curve
 from .._params_access import check_param_name, set_param
 from ..branch import SpecialPoint
-from ..continuation import ContinuationOptions
-from ..fold_curve import FoldCurve, bautin_point, fold_curve
 from ..hopf import HopfPoint
 from .defaults import OSCILLATOR
 from .models import get_model
@@ -43,13 +43,13 @@ def _in_aircraft_units(record: dict) -> dict:
 
 @dataclasses.dataclass
 class WingRockFoldCurve(FoldCurve):
-    """A :class:`~wingrock_jax.fold_curve.FoldCurve` in the aircraft's units.
+    """A :class:`~wingrock_jax.FoldCurve` in the aircraft's units.
 
     ``alpha_deg`` (λ), ``period_s`` and ``peak_roll_deg`` (the amplitude) read its arrays under
     the aircraft's names; its ``end`` and ``cusps`` records carry those keys, and an end on the
     α window is ``"alpha_bound"``.
 
-    **Attributes:** those of :class:`~wingrock_jax.fold_curve.FoldCurve`: ``second``, ``lam``
+    **Attributes:** those of :class:`~wingrock_jax.FoldCurve`: ``second``, ``lam``
     (α [deg]), ``p2``, ``period`` [s], ``amplitude`` (peak roll [deg]), ``x0``, ``tangent_p2``,
     ``end``, ``cusps``, ``termination``, ``segments``.
     """
@@ -93,7 +93,7 @@ def wing_rock_fold_curve(
     amplitude_stop_deg: float = 1.0,
     max_points: int = 600,
 ) -> WingRockFoldCurve:
-    """Continue a located fold of a wing-rock branch in (α, ``second``) (:func:`~wingrock_jax.fold_curve.fold_curve`).
+    """Continue a located fold of a wing-rock branch in (α, ``second``) (:func:`~wingrock_jax.fold_curve`).
 
     ω, δ and ε share one compiled program (:data:`CANDIDATES`). A Bautin end is located on the
     Hopf line, with the Hopf point found again at each p2.
@@ -105,7 +105,7 @@ def wing_rock_fold_curve(
       ``"eps"`` [1/(rad·s)], ...).
     - ``direction``: +1 to start with ``second`` increasing, −1 decreasing.
     - ``model``: ``"augmented"`` or ``"lateral"``.
-    - ``options``: :func:`~wingrock_jax.fold_curve.curve_options` (its ``max_points`` is the
+    - ``options``: :func:`~wingrock_jax.curve_options` (its ``max_points`` is the
       segment length); ``None`` for the defaults.
     - ``bounds``: the window of ``second``; ``None`` for :data:`DEFAULT_BOUNDS` (unbounded for
       other leaves).
@@ -155,7 +155,7 @@ def locate_bautin(
 ) -> dict:
     """The Bautin point of a wing-rock model: l1 = 0 on its Hopf line, in the aircraft's units.
 
-    :func:`~wingrock_jax.fold_curve.bautin_point` with the Hopf point in α.
+    :func:`~wingrock_jax.bautin_point` with the Hopf point in α.
 
     **Arguments:**
     - ``model``: ``"augmented"`` or ``"lateral"``.

@@ -9,7 +9,7 @@ decreases down to that last fold: the **hysteresis** is [last fold α, jump α].
 Used by the branch program (:func:`jump_alpha`, traced), the sweep records
 (:func:`hysteresis_width`) and the paper's summary (:func:`hysteresis_window`). Where the
 small attractor is lost earlier (a torus or period-doubling point), the sweep records replace
-the jump α by a simulation's (:mod:`wingrock_jax.wingrock.sweep`).
+the jump α by a simulation's (:mod:`wingrock_jax.wingrock._sweep`).
 """
 
 import jax.numpy as jnp

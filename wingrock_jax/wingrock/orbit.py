@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..continuation import newton_corrector
+from .._continuation import newton_corrector
 from ..errors import SolverError
 from ..integrators import FixedStepRK
 from ..shooting import PeriodicOrbitProblem, floquet_multipliers, peak_abs

@@ -12,7 +12,7 @@ import math
 
 import jax.numpy as jnp
 
-from ..continuation import ContinuationOptions
+from .._continuation import ContinuationOptions
 from ..hopf import HopfPoint, find_hopf
 from ..integrators import FixedStepRK
 from ..shooting import PeriodicOrbitProblem
@@ -126,13 +126,13 @@ def default_options(alpha_min_deg: float = 12.0, alpha_max_deg: float = 16.5, **
 
     **Arguments:**
     - ``alpha_min_deg``, ``alpha_max_deg``: the α window [deg], ``alpha_min_deg < alpha_max_deg``.
-    - ``overrides``: any other field of :class:`~wingrock_jax.continuation.ContinuationOptions`
+    - ``overrides``: any other field of :class:`~wingrock_jax.ContinuationOptions`
       (defaults ``ds=0.01``, ``ds_min=1e-7``, ``ds_max=0.1``, ``max_points=400``).
 
-    **Returns:** the :class:`~wingrock_jax.continuation.ContinuationOptions`.
+    **Returns:** the :class:`~wingrock_jax.ContinuationOptions`.
 
     **Raises:** ``ValueError`` (one line) for a setting out of its range (see
-    :class:`~wingrock_jax.continuation.ContinuationOptions`).
+    :class:`~wingrock_jax.ContinuationOptions`).
     """
     settings = dict(ds=0.01, ds_min=1e-7, ds_max=0.1, max_points=400, lam_min=alpha_min_deg, lam_max=alpha_max_deg)
     settings.update(overrides)

@@ -1,6 +1,6 @@
 """Design chart of a detuning sweep: where wing rock jumps, and by how much.
 
-Drawn from sweep records (:meth:`wingrock_jax.wingrock.sweep.SweepResult.records` or the ``records`` of
+Drawn from sweep records (:meth:`wingrock_jax.wingrock.SweepResult.records` or the ``records`` of
 ``wingrock sweep --json``), never recomputing. Panels:
 
 - hysteresis width [deg] as a heat map over (ω, δ) at one ε (0 where there is no jump; cells
@@ -110,7 +110,7 @@ def design_chart(records, eps: float | None = None) -> Figure:
     **Arguments:**
     - ``records``: sweep records (dicts with ``params``, ``folds``, ``hysteresis_width_deg``,
       ``jump``, ``jump_size_deg`` and, where those are None, ``missing_reason``), as
-      :meth:`~wingrock_jax.wingrock.sweep.SweepResult.records` gives them.
+      :meth:`~wingrock_jax.wingrock.SweepResult.records` gives them.
     - ``eps``: the coupling ε [1/(rad·s)] of the slice to draw; ``None`` for the first
       record's.
 

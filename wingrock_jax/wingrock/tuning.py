@@ -5,7 +5,7 @@ curve can only be born or die at a Bautin point on the Hopf line (l1 = 0; the fo
 zero amplitude there) or at a cusp. :func:`tune` therefore works on the smooth condition
 l1(ω) = 0: it brackets the sign changes of l1 on a coarse ω grid (each l1 from the located Hopf
 point), polishes each root by Newton with the exact derivative dl1/dω (autodiff through the
-implicit-function-theorem Hopf point, :func:`~wingrock_jax.wingrock.fold_curve.locate_bautin`), keeps the
+implicit-function-theorem Hopf point, :func:`~wingrock_jax.wingrock.locate_bautin`), keeps the
 Bautin points beyond which the Hopf point is supercritical (l1 < 0 on the far side), and verifies
 the nearest one by recomputing the periodic branch just beyond it (no fold, supercritical) and
 just before it (a fold).
@@ -23,8 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .._fold_curve import l1_value_and_slope
 from .._params_access import selected_values, set_params
-from ..fold_curve import l1_value_and_slope
 from ..validation import as_number
 from .branch_program import wing_rock_branch
 from .fold_curve import locate_bautin
