@@ -33,8 +33,11 @@ import record  # noqa: E402
 import scipy_baseline  # noqa: E402
 from branch import fresh_process  # noqa: E402
 
-import wingrock_jax as wr  # noqa: E402
-from wingrock_jax.wingrock import sweep  # noqa: E402
+from wingrock_jax.wingrock import (  # noqa: E402
+    sweep,  # noqa: E402
+    wing_rock_branch,
+    wing_rock_params,
+)
 
 OMEGAS = (4.5, 4.8, 5.04, 5.2)
 
@@ -53,7 +56,7 @@ def compare_folds(report):
     worst = {"alpha": 0.0, "period": 0.0, "roll": 0.0}
     rows = []
     for omega in OMEGAS:
-        ours = wr.wing_rock_branch("augmented", omega).folds
+        ours = wing_rock_branch("augmented", omega).folds
         auto = auto_runner.run_auto_branch("augmented", omega)["folds"]
         if len(ours) != len(auto):
             raise SystemExit(f"fold count differs at omega={omega}: ours {len(ours)}, AUTO {len(auto)}")
@@ -93,7 +96,7 @@ def main() -> int:
     compare_folds(report)
 
     # single branch: Hopf -> 16.5 deg, folds located
-    ours_warm, _ = median_time(lambda: wr.wing_rock_branch("augmented", 4.8))
+    ours_warm, _ = median_time(lambda: wing_rock_branch("augmented", 4.8))
     auto_times = [auto_runner.run_auto_branch("augmented", 4.8)["wall_s"] for _ in range(3)]
     auto_single = statistics.median(auto_times)
     report.update(
@@ -109,7 +112,7 @@ def main() -> int:
     t = time.perf_counter()
     scipy_result = scipy_baseline.run_scipy_branch(4.8)
     scipy_time = time.perf_counter() - t
-    nominal = wr.wing_rock_branch("augmented", 4.8)
+    nominal = wing_rock_branch("augmented", 4.8)
     scipy_err = max(
         abs(a - b)
         for a, b in zip(sorted(f["alpha_deg"] for f in scipy_result["folds"]), sorted(sp.lam for sp in nominal.folds))
@@ -130,7 +133,7 @@ def main() -> int:
     # fold curve (alpha, omega): Bautin -> 6.5
     import fold_curve as fc_bench
 
-    params = wr.wing_rock_params(14.3)
+    params = wing_rock_params(14.3)
     fold = min(nominal.folds, key=lambda sp: sp.lam)
     ours_curve, _ = median_time(lambda: fc_bench.jax_curve(fold, params), repeats=3)
     fc = auto_runner.run_auto_fold_curve()

@@ -23,6 +23,7 @@ import jax
 
 import wingrock_jax as wr
 from wingrock_jax.periodic import continue_periodic, raw_to_branch, start_from_hopf
+from wingrock_jax.wingrock import augmented, wing_rock_branch, wing_rock_hopf, wing_rock_params
 
 AUTO_FOLDS = (13.890320011, 13.075179883)
 
@@ -33,9 +34,9 @@ def diffrax_branch():
     controller makes the shooting map only piecewise smooth, and Newton's 1e-12 start
     tolerance then fails)."""
     integrator = wr.DiffraxIntegrator(controller=diffrax.ConstantStepSize(), dt0=1.0 / wr.wingrock.problem.N_STEPS)
-    problem = wr.PeriodicOrbitProblem(wr.augmented, 6, "alpha", 2, integrator, math.pi / 180)
-    params = wr.wing_rock_params(14.3)
-    hopf = wr.wing_rock_hopf().point
+    problem = wr.PeriodicOrbitProblem(augmented, 6, "alpha", 2, integrator, math.pi / 180)
+    params = wing_rock_params(14.3)
+    hopf = wing_rock_hopf().point
     z0, d, j = start_from_hopf(problem, params, hopf)
     raw = continue_periodic(problem, params, z0, d, wr.wingrock.problem.default_options(), j)
     return raw_to_branch(problem, params, raw)
@@ -67,7 +68,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--skip-diffrax", action="store_true", help="skip the (slow to compile) diffeqsolve baseline")
     args = parser.parse_args()
-    warm, br = timed(lambda: wr.wing_rock_branch(), args.repeats)
+    warm, br = timed(lambda: wing_rock_branch(), args.repeats)
     with tempfile.TemporaryDirectory() as cache:
         cold = fresh_process(cache)
         cached = fresh_process(cache)

@@ -30,6 +30,7 @@ import record  # noqa: E402
 
 import wingrock_jax as wr  # noqa: E402
 from wingrock_jax.bifurcations import locate_jit  # noqa: E402
+from wingrock_jax.wingrock import wing_rock_branch, wing_rock_params, wing_rock_problem  # noqa: E402
 from wingrock_jax.wingrock.fold_curve import wing_rock_fold_curve  # noqa: E402
 
 
@@ -46,13 +47,13 @@ def relocated_alpha(problem, down, up, omega):
         [np.c_[down.x0, down.period_s, down.alpha_deg][::-1], np.c_[up.x0, up.period_s, up.alpha_deg][1:]]
     )
     guess = np.array([np.interp(omega, p2, zs[:, j]) for j in range(zs.shape[1])])
-    sol = locate_jit("fold", problem, jnp.asarray(guess), wr.wing_rock_params(14.3, omega, 0.2, 1.0))
+    sol = locate_jit("fold", problem, jnp.asarray(guess), wing_rock_params(14.3, omega, 0.2, 1.0))
     return float(sol.value[-1]) if int(sol.result) == wr.Status.CONVERGED else float("nan")
 
 
 def main() -> int:
-    branch = wr.wing_rock_branch("augmented", 4.8, 0.2, 1.0)
-    params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    branch = wing_rock_branch("augmented", 4.8, 0.2, 1.0)
+    params = wing_rock_params(14.3, 4.8, 0.2, 1.0)
     fold = min(branch.folds, key=lambda sp: sp.lam)  # the large-amplitude fold, 13.075 deg
     t0 = time.perf_counter()
     down, up = jax_curve(fold, params)
@@ -83,7 +84,7 @@ def main() -> int:
         )
     print(f"speed-up (AUTO / wingrock-jax, warm): {t_auto / t_jax:.1f}x")
 
-    problem = wr.wing_rock_problem("augmented")
+    problem = wing_rock_problem("augmented")
     diffs, worst = [], (0.0, 0.0)
     for c in curves:
         for w, a in zip(c["omega"][::4], c["alpha_deg"][::4]):

@@ -122,8 +122,8 @@ def _auto_per_branch(count: int):
 
 def _single_branch() -> float:
     code = (
-        "import statistics, time\nimport wingrock_jax as wr\nwr.wing_rock_branch('augmented', 4.8)\nts = []\n"
-        "for _ in range(9):\n    t = time.perf_counter(); wr.wing_rock_branch('augmented', 4.8); ts.append(time.perf_counter() - t)\n"
+        "import statistics, time\nfrom wingrock_jax.wingrock import wing_rock_branch\nwing_rock_branch('augmented', 4.8)\nts = []\n"
+        "for _ in range(9):\n    t = time.perf_counter(); wing_rock_branch('augmented', 4.8); ts.append(time.perf_counter() - t)\n"
         "print(statistics.median(ts))\n"
     )
     return float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)

@@ -41,16 +41,16 @@ import numpy as np
 import optax
 from matplotlib.figure import Figure
 
-import wingrock_jax as wr
+from wingrock_jax.wingrock import (
+    fold_jacobian, hopf_jacobian, jump_objective, locate_bautin, minimize, tune, wing_rock_branch,
+    wing_rock_fold_curve, wing_rock_params, wing_rock_problem,
+)
 from wingrock_jax.wingrock import figures
-from wingrock_jax.wingrock.fold_curve import locate_bautin, wing_rock_fold_curve
 from wingrock_jax.wingrock.defaults import OSCILLATOR
-from wingrock_jax.wingrock.sensitivity import fold_jacobian, hopf_jacobian
-from wingrock_jax.wingrock.tuning import jump_objective, minimize, tune
 
-params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
-problem = wr.wing_rock_problem("augmented")
-branch = wr.wing_rock_branch("augmented", 4.8, 0.2, 1.0)
+params = wing_rock_params(14.3, 4.8, 0.2, 1.0)
+problem = wing_rock_problem("augmented")
+branch = wing_rock_branch("augmented", 4.8, 0.2, 1.0)
 for sp in branch.folds:
     print(f"fold ({sp.status}): alpha = {sp.lam:.9f} deg, T = {sp.period:.6f} s")
 """),
@@ -67,7 +67,7 @@ NOMINAL = {"omega": 4.8, "delta": 0.2, "eps": 1.0}
 
 
 def shifted(leaf, h):
-    return wr.wing_rock_params(14.3, **{**NOMINAL, leaf: NOMINAL[leaf] + h})
+    return wing_rock_params(14.3, **{**NOMINAL, leaf: NOMINAL[leaf] + h})
 
 
 print(f"{'fold':>10} {'quantity':>14} {'leaf':>6} {'exact':>14} {'central diff':>14} {'rel. diff':>9}")

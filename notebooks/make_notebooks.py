@@ -50,8 +50,10 @@ import jax.numpy as jnp
 import numpy as np
 
 import wingrock_jax as wr
+from wingrock_jax.wingrock import (
+    cycle_on_branch, get_model, wing_rock_branch, wing_rock_hopf, wing_rock_params, wing_rock_problem,
+)
 from wingrock_jax.wingrock import figures
-from wingrock_jax.wingrock.reproduce import cycle_on_branch
 
 ROLL = figures.peak_deg(1, r"roll $\\varphi$")
 TAU1 = figures.peak_deg(4, r"$\\tau_1$")
@@ -64,8 +66,8 @@ Four states x = (β, φ, p, r), ẋ = F(α)x + g(x, α), with the aircraft data 
 state is an equilibrium for every α; its Jacobian comes from `jax.jacfwd`.
 """),
     code("""
-lateral = wr.get_model("lateral")
-params = wr.wing_rock_params(14.3)  # α = 14.3 deg, the paper's reference condition
+lateral = get_model("lateral")
+params = wing_rock_params(14.3)  # α = 14.3 deg, the paper's reference condition
 print("states:", ", ".join(f"{n} [{u}]" for n, u in zip(lateral.state_names, lateral.state_units)))
 eigs = np.linalg.eigvals(np.asarray(wr.jacobian(lateral.vector_field, jnp.zeros(4), params)))
 print("eigenvalues at 14.3 deg:", np.round(np.sort_complex(eigs), 4))
@@ -83,7 +85,7 @@ l1 from autodiff'd second and third derivatives (l1 < 0: supercritical, a gradua
     code("""
 alpha_deg = np.linspace(0.0, 20.0, 201)
 locus = wr.root_locus(lateral.vector_field, jnp.zeros(4), params, "alpha", np.radians(alpha_deg))
-hopf = wr.wing_rock_hopf("lateral")
+hopf = wing_rock_hopf("lateral")
 alpha_h = hopf.alpha_deg
 print(f"Hopf point: alpha = {alpha_h:.6f} deg, omega = {hopf.frequency_rad_s:.6f} rad/s, "
       f"l1 = {float(hopf.lyapunov):.4g} ({hopf.criticality})")
@@ -100,7 +102,7 @@ pseudo-arclength continuation in α from the Hopf point, Floquet multipliers fro
 matrix (forward-mode autodiff through the integrator). One call:
 """),
     code("""
-basic = wr.wing_rock_branch("lateral")
+basic = wing_rock_branch("lateral")
 print(f"{len(basic)} points, alpha {basic.lam.min():.3f} to {basic.lam.max():.3f} deg, "
       f"all stable: {bool(basic.stable.all())}, folds: {len(basic.folds)}, end: {basic.termination}")
 """),
@@ -109,7 +111,7 @@ The paper quotes, at α = 14.3 deg, "nearly 5 deg in sideslip and about 35 deg i
 period of 2.6 s". Newton at fixed α from the nearest branch point:
 """),
     code("""
-cycle = cycle_on_branch(wr.wing_rock_problem("lateral"), params, basic, 14.3)
+cycle = cycle_on_branch(wing_rock_problem("lateral"), params, basic, 14.3)
 print(f"T = {cycle.z[-2]:.6f} s, peak beta = {math.degrees(cycle.peaks[0]):.4f} deg, "
       f"peak roll = {math.degrees(cycle.peaks[1]):.4f} deg, stable: {cycle.stable}")
 print("AUTO-07p: T = 2.585232 s, peak beta = 4.9086 deg, peak roll = 34.2585 deg")
@@ -132,7 +134,7 @@ A damped oscillator τ̈1 + δτ̇1 + ω²τ1 = −εβp parametrically excites 
 τ1·p (Eqs. 6 to 9; ω = 4.8, δ = 0.2, ε = 1). The trivial state and its Hopf point are unchanged.
 """),
     code("""
-aug = wr.wing_rock_branch("augmented", 4.8, 0.2, 1.0)
+aug = wing_rock_branch("augmented", 4.8, 0.2, 1.0)
 print("Hopf:", aug.metadata["hopf"]["criticality"], f"l1 = {aug.metadata['hopf']['lyapunov_coefficient']:.4g}")
 for sp in aug.folds:
     print(f"fold ({sp.status}): alpha = {sp.lam:.9f} deg, T = {sp.period:.6f} s, "
@@ -170,7 +172,7 @@ The stable large cycle at 14.3 deg: one loop in the p–β plane, two in p–τ1
 twice the cycle frequency).
 """),
     code("""
-big = cycle_on_branch(wr.wing_rock_problem("augmented"), wr.wing_rock_params(14.3, 4.8, 0.2, 1.0), aug, 14.3)
+big = cycle_on_branch(wing_rock_problem("augmented"), wing_rock_params(14.3, 4.8, 0.2, 1.0), aug, 14.3)
 print(f"T = {big.z[-2]:.4f} s, peak roll = {math.degrees(big.peaks[1]):.2f} deg, stable: {big.stable}")
 figures.orbit_figure(big.trajectory, 0, 2, x_label=r"sideslip $\\beta$ [deg]", y_label="roll rate $p$ [deg/s]",
                       title="Fig. 7  p–β projection, stable large cycle at 14.3 deg")
@@ -186,8 +188,8 @@ The oscillator parameters are array leaves of the parameter pytree, so ω = 4.5 
 compiled continuation of ω = 4.8 (each branch then takes about a second).
 """),
     code("""
-branches = {4.2: wr.wing_rock_branch("augmented", 4.2, 0.2, 1.0),
-            4.5: wr.wing_rock_branch("augmented", 4.5, 0.2, 1.0),
+branches = {4.2: wing_rock_branch("augmented", 4.2, 0.2, 1.0),
+            4.5: wing_rock_branch("augmented", 4.5, 0.2, 1.0),
             4.8: aug}
 for w, b in branches.items():
     folds = ", ".join(f"{sp.lam:.4f}" for sp in b.folds) or "none"

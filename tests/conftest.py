@@ -10,29 +10,29 @@ os.environ.setdefault("WINGROCK_JAX_CACHE", str(Path(__file__).resolve().parent.
 
 import pytest  # noqa: E402
 
-import wingrock_jax as wr  # noqa: E402
+from wingrock_jax.wingrock import wing_rock_branch  # noqa: E402
 
 
 @pytest.fixture(scope="session")
 def nominal_branch():
     """Augmented model, ω = 4.8, δ = 0.2, ε = 1.0, α window 12 to 16.5 deg."""
-    return wr.wing_rock_branch("augmented", 4.8, 0.2, 1.0)
+    return wing_rock_branch("augmented", 4.8, 0.2, 1.0)
 
 
 @pytest.fixture(scope="session")
 def branch_omega_45():
-    return wr.wing_rock_branch("augmented", 4.5, 0.2, 1.0)
+    return wing_rock_branch("augmented", 4.5, 0.2, 1.0)
 
 
 @pytest.fixture(scope="session")
 def branch_omega_42():
-    return wr.wing_rock_branch("augmented", 4.2, 0.2, 1.0)
+    return wing_rock_branch("augmented", 4.2, 0.2, 1.0)
 
 
 @pytest.fixture(scope="session")
 def lateral_branch():
     """Basic (4-state) model, α window 12 to 16.5 deg."""
-    return wr.wing_rock_branch("lateral")
+    return wing_rock_branch("lateral")
 
 
 # Two xdist workers (`-n 2 --dist loadgroup`), each running one fixed group of modules in order.

@@ -8,11 +8,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wingrock_jax import PeriodicOrbitProblem, wing_rock_params
+from wingrock_jax import PeriodicOrbitProblem
 from wingrock_jax import bifurcations as B
 from wingrock_jax import roots as N
 from wingrock_jax import sensitivity as S
 from wingrock_jax.results import Status
+from wingrock_jax.wingrock import wing_rock_params
 from wingrock_jax.wingrock.sensitivity import with_values
 
 

@@ -26,10 +26,12 @@ import numpy as np
 import pytest
 
 import wingrock_jax
+import wingrock_jax.wingrock
 
 ROOT = Path(__file__).resolve().parent.parent
 API_PAGE = ROOT / "docs" / "reference" / "api.md"
-DIRECTIVE = re.compile(r"^::: wingrock_jax\.([\w.]+)\.(\w+)$", re.M)
+DIRECTIVE = re.compile(r"^::: (wingrock_jax(?:\.wingrock)?)\.(\w+)$", re.M)  # (namespace, name)
+NAMESPACES = (wingrock_jax, wingrock_jax.wingrock)
 CHROMIUM_FLAGS = [
     "--headless",
     "--no-sandbox",
@@ -84,22 +86,27 @@ def test_site_builds_strictly_with_every_page(site):
     assert cli.count("usage: wingrock") >= 8  # every command's generated --help
 
 
+def test_api_page_documents_exactly_the_exported_names_each_where_it_is_imported_from():
+    text = API_PAGE.read_text()
+    documented = DIRECTIVE.findall(text)
+    assert len(documented) == len(set(documented))
+    assert len(documented) == text.count("\n::: ")  # no entry the pattern misses
+    exported = [(ns.__name__, name) for ns in NAMESPACES for name in ns.__all__]
+    assert sorted(documented) == sorted(exported)
+    core, aircraft = text.split("## The aircraft layer")
+    assert {ns for ns, _ in DIRECTIVE.findall(core)} == {"wingrock_jax"}
+    assert {ns for ns, _ in DIRECTIVE.findall(aircraft)} == {"wingrock_jax.wingrock"}
+    for namespace, name in documented:  # `from <namespace> import <name>`, as a reader writes it
+        scope = {}
+        exec(f"from {namespace} import {name}", scope)
+        assert scope[name] is getattr(sys.modules[namespace], name)
+
+
 @pytest.mark.slow
-def test_api_page_documents_exactly_the_exported_names(site):
-    documented = DIRECTIVE.findall(API_PAGE.read_text())
-    names = [name for _, name in documented]
-    assert len(names) == len(set(names))
-    assert set(names) == set(wingrock_jax.__all__)
-    exports = wingrock_jax._EXPORTS
-    for module, name in documented:
-        assert exports[name] == module, (name, module)  # under the module that defines it
-    aircraft_section = API_PAGE.read_text().split("## The aircraft layer")[1]
-    assert {n for _, n in DIRECTIVE.findall(aircraft_section)} == {
-        n for n, m in exports.items() if m.startswith("wingrock.")
-    }
+def test_api_page_renders_every_documented_name_from_its_docstring(site):
     html = (site / "reference/api/index.html").read_text()
-    for module, name in documented:
-        assert f'id="wingrock_jax.{module}.{name}"' in html, name  # rendered from its docstring
+    for namespace, name in DIRECTIVE.findall(API_PAGE.read_text()):
+        assert f'id="{namespace}.{name}"' in html, name
 
 
 def returns_a_value(function) -> bool:
@@ -184,8 +191,8 @@ def test_docstring_form_check_finds_what_it_should():
 
 def test_every_rendered_docstring_has_arguments_and_returns():
     faults = []
-    for module, name in DIRECTIVE.findall(API_PAGE.read_text()):
-        faults += docstring_form_faults(f"{module}.{name}", getattr(wingrock_jax, name))
+    for namespace, name in DIRECTIVE.findall(API_PAGE.read_text()):
+        faults += docstring_form_faults(f"{namespace}.{name}", getattr(sys.modules[namespace], name))
     assert faults == []
 
 

@@ -5,9 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import wingrock_jax as wr
 from wingrock_jax.bifurcations import locate_jit
 from wingrock_jax.results import Status
+from wingrock_jax.wingrock import wing_rock_params, wing_rock_problem
 from wingrock_jax.wingrock.fold_curve import locate_bautin, wing_rock_fold_curve
 
 AUTO_BAUTIN = (4.342632998, 4.571883314)
@@ -16,7 +16,7 @@ AUTO_HOPF_DEG = 13.461465877
 
 @pytest.fixture(scope="module")
 def params():
-    return wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    return wing_rock_params(14.3, 4.8, 0.2, 1.0)
 
 
 @pytest.fixture(scope="module")
@@ -52,10 +52,10 @@ def test_fold_curves_end_at_bautin_points(curves_down, k, bautin):
 @pytest.mark.slow
 def test_curve_points_are_one_parameter_folds(curves_down, params):
     """Every few points: the fold located at fixed ω from the curve point is that point."""
-    problem = wr.wing_rock_problem("augmented")
+    problem = wing_rock_problem("augmented")
     curve = curves_down[1]
     for i in range(0, len(curve) - 3, 6):
-        p = wr.wing_rock_params(14.3, float(curve.p2[i]), 0.2, 1.0)
+        p = wing_rock_params(14.3, float(curve.p2[i]), 0.2, 1.0)
         z = np.concatenate([curve.x0[i], [curve.period_s[i], curve.alpha_deg[i]]])
         sol = locate_jit("fold", problem, jnp.asarray(z), p)
         assert int(sol.result) == Status.CONVERGED

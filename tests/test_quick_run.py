@@ -14,6 +14,8 @@ from pathlib import Path
 import pytest
 
 import wingrock_jax
+import wingrock_jax.wingrock
+from wingrock_jax._lazy import exports
 
 PACKAGE = Path(wingrock_jax.__file__).resolve().parent
 TESTS = Path(__file__).resolve().parent
@@ -73,7 +75,10 @@ def is_slow(decorators) -> bool:
 
 def named_by(tree: ast.Module, modules: set[str]) -> set[str]:
     """The package modules a test module names directly."""
-    exports = wingrock_jax._EXPORTS
+    homes = {  # a namespace -> {public name: its defining module, dotted}
+        namespace.__name__: exports(namespace.__name__, namespace.__file__)
+        for namespace in (wingrock_jax, wingrock_jax.wingrock)
+    }
     commands = {m.removeprefix("commands.").rstrip("_"): m for m in modules if m.startswith("commands.")}
     cli = "wingrock_jax.cli" in ast.unparse(tree)
     found = set()
@@ -83,14 +88,10 @@ def named_by(tree: ast.Module, modules: set[str]) -> set[str]:
             dotted = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("wingrock_jax"):
             dotted = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
-            dotted += [
-                f"wingrock_jax.{exports[a.name]}"
-                for a in node.names
-                if node.module == "wingrock_jax" and a.name in exports
-            ]
+            dotted += [homes[node.module][a.name] for a in node.names if a.name in homes.get(node.module, {})]
         elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "wr":
-            if node.attr in exports:
-                dotted = [f"wingrock_jax.{exports[node.attr]}"]
+            if node.attr in homes["wingrock_jax"]:
+                dotted = [homes["wingrock_jax"][node.attr]]
             dotted.append(f"wingrock_jax.{node.attr}")
         elif isinstance(node, ast.Attribute):
             dotted = [ast.unparse(node)]

@@ -11,6 +11,7 @@ import pytest
 import wingrock_jax as wr
 from wingrock_jax._fold_curve import l1_value_and_slope
 from wingrock_jax.sensitivity import hopf_point
+from wingrock_jax.wingrock import get_model, wing_rock_hopf, wing_rock_params, wing_rock_problem
 from wingrock_jax.wingrock import sensitivity as S
 from wingrock_jax.wingrock.defaults import OSCILLATOR
 
@@ -26,7 +27,7 @@ def _shifted(params, leaf, h):
 
 @pytest.fixture(scope="module")
 def setting(nominal_branch):
-    return wr.wing_rock_problem("augmented"), wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    return wing_rock_problem("augmented"), wing_rock_params(14.3, 4.8, 0.2, 1.0)
 
 
 @pytest.mark.slow
@@ -62,9 +63,9 @@ def test_branch_sensitivities_record(nominal_branch):
 
 @pytest.mark.slow
 def test_hopf_sensitivities_match_central_differences():
-    params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    params = wing_rock_params(14.3, 4.8, 0.2, 1.0)
     leaves = ("omega", "delta", "eps", "lp")
-    guess = wr.wing_rock_hopf("augmented", 4.8, 0.2, 1.0).point
+    guess = wing_rock_hopf("augmented", 4.8, 0.2, 1.0).point
     exact = S.hopf_jacobian("augmented", params, leaves, guess)
     for leaf in leaves:
         size = np.size(getattr(params, leaf))
@@ -84,9 +85,9 @@ def test_hopf_sensitivities_match_central_differences():
 @pytest.mark.slow
 def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
     """dl1/dω by vmap(grad) over a batch of ω equals a Python loop of grads."""
-    info = wr.get_model("augmented")
-    params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
-    guess = wr.wing_rock_hopf("augmented", 4.8, 0.2, 1.0).point
+    info = get_model("augmented")
+    params = wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    guess = wing_rock_hopf("augmented", 4.8, 0.2, 1.0).point
     omegas = jnp.array([4.3, 4.6, 4.9, 5.2])
 
     def l1(w):

@@ -9,12 +9,13 @@ import pytest
 
 import wingrock_jax as wr
 from wingrock_jax.shooting import refined
+from wingrock_jax.wingrock import WingRockParams, wing_rock_params, wing_rock_problem
 
 
 @pytest.fixture(scope="module")
 def setup(nominal_branch):
-    problem = wr.wing_rock_problem("augmented")
-    params = wr.wing_rock_params(14.3)
+    problem = wing_rock_problem("augmented")
+    params = wing_rock_params(14.3)
     k = len(nominal_branch) - 10
     z = jnp.concatenate(
         [jnp.asarray(nominal_branch.x0[k]), jnp.asarray([nominal_branch.period[k], nominal_branch.lam[k]])]
@@ -37,7 +38,7 @@ def test_vmap_of_residual_equals_loop(setup):
     omegas = jnp.linspace(4.2, 5.2, 5)
     batch = jax.vmap(lambda zz, om: problem.residual(zz, eqx.tree_at(lambda p: p.omega, params, om)))(zs, omegas)
     for i in range(5):
-        p_i = wr.wing_rock_params(14.3, float(omegas[i]))
+        p_i = wing_rock_params(14.3, float(omegas[i]))
         np.testing.assert_allclose(batch[i], problem.residual(zs[i], p_i), atol=1e-13)
 
 
@@ -130,5 +131,5 @@ def test_choose_n_steps_meets_tolerance(setup):
 
 
 def test_float32_inputs_are_converted():
-    params = wr.WingRockParams(alpha=np.float32(0.25), omega=np.float32(4.8))
+    params = WingRockParams(alpha=np.float32(0.25), omega=np.float32(4.8))
     assert params.alpha.dtype == jnp.float64 and params.omega.dtype == jnp.float64

@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-import wingrock_jax as wr
 from wingrock_jax import schemas
 from wingrock_jax.commands import tune as tune_command
+from wingrock_jax.wingrock import wing_rock_params
 from wingrock_jax.wingrock.fold_curve import locate_bautin
 from wingrock_jax.wingrock.tuning import minimize, tune
 
@@ -31,7 +31,7 @@ def test_tune_finds_the_lower_bautin_point_and_verifies_it(tuned):
     assert len(before["folds_alpha_deg"]) == 1 and before["criticality"] == "subcritical"
     assert beyond["folds_alpha_deg"] == [] and beyond["criticality"] == "supercritical"
     # the answer is where the fold curve of the large fold ends (same point, found directly)
-    params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    params = wing_rock_params(14.3, 4.8, 0.2, 1.0)
     assert locate_bautin("augmented", params, "omega", 4.4)["omega"] == pytest.approx(
         tuned["omega_critical"], abs=1e-10
     )
@@ -46,7 +46,7 @@ def test_tune_rejects_a_start_without_jump(nominal_branch):
 
 
 def test_minimize_respects_bounds_and_converges():
-    params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    params = wing_rock_params(14.3, 4.8, 0.2, 1.0)
 
     def objective(p):
         return (p.omega - 4.5) ** 2 + (p.delta - 0.05) ** 2 + 0.1 * (p.eps - 1.2) ** 2

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from wingrock_jax import wing_rock_params
 from wingrock_jax.cli import build_parser, main
+from wingrock_jax.wingrock import wing_rock_params
 from wingrock_jax.wingrock.records import hopf_record_from_values
 
 from .fakes import forbid, replace_everywhere

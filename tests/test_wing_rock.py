@@ -7,6 +7,14 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
+from wingrock_jax.wingrock import (
+    augmented,
+    lateral,
+    wing_rock_branch,
+    wing_rock_hopf,
+    wing_rock_params,
+    wing_rock_problem,
+)
 from wingrock_jax.wingrock.orbit import simulate_cycle
 
 # AUTO-07p, NTST=100, NCOL=4, EPSL=EPSU=1e-10 (benchmarks/auto07p/reference_output.txt); it is
@@ -20,7 +28,7 @@ HOPF_OMEGA = 2.313004027
 @pytest.mark.slow
 @pytest.mark.parametrize("model", ["lateral", "augmented"])
 def test_hopf_point_same_for_both_models(model):
-    hopf = wr.wing_rock_hopf(model)
+    hopf = wing_rock_hopf(model)
     assert bool(hopf.converged)
     assert hopf.alpha_deg == pytest.approx(HOPF_ALPHA, abs=1e-8)  # the surface: degrees
     assert math.degrees(float(hopf.point.lam)) == pytest.approx(HOPF_ALPHA, abs=1e-8)  # the core: radians
@@ -30,7 +38,7 @@ def test_hopf_point_same_for_both_models(model):
 
 @pytest.mark.parametrize("omega, delta, eps", [(4.2, 0.2, 1.0), (5.0, 0.5, 2.0), (4.8, 0.05, 0.3)])
 def test_hopf_point_independent_of_oscillator(omega, delta, eps):
-    hopf = wr.wing_rock_hopf("augmented", omega, delta, eps)
+    hopf = wing_rock_hopf("augmented", omega, delta, eps)
     assert hopf.alpha_deg == pytest.approx(HOPF_ALPHA, abs=1e-8)
     assert hopf.frequency_rad_s == pytest.approx(HOPF_OMEGA, abs=1e-8)
     assert not hasattr(hopf, "lam")  # one name per quantity at the surface: alpha_deg
@@ -38,16 +46,16 @@ def test_hopf_point_independent_of_oscillator(omega, delta, eps):
 
 @pytest.mark.slow
 def test_lyapunov_sign_gives_paper_criticality():
-    assert float(wr.wing_rock_hopf("augmented", 4.8).lyapunov) < 0
-    assert wr.wing_rock_hopf("augmented", 4.5).criticality == "subcritical"
-    assert wr.wing_rock_hopf("lateral").criticality == "supercritical"
+    assert float(wing_rock_hopf("augmented", 4.8).lyapunov) < 0
+    assert wing_rock_hopf("augmented", 4.5).criticality == "subcritical"
+    assert wing_rock_hopf("lateral").criticality == "supercritical"
 
 
 @pytest.mark.slow
 def test_lateral_cycle_at_14_3_matches_paper_and_long_integration(lateral_branch):
     # Newton at fixed α = 14.3 from the nearest branch point: the shooting solution there.
-    problem = wr.wing_rock_problem("lateral")
-    params = wr.wing_rock_params(14.3)
+    problem = wing_rock_problem("lateral")
+    params = wing_rock_params(14.3)
     k = int(np.argmin(np.abs(lateral_branch.lam - 14.3)))
     from wingrock_jax.wingrock.orbit import _fixed_lam_newton, orbit_properties
 
@@ -65,7 +73,7 @@ def test_lateral_cycle_at_14_3_matches_paper_and_long_integration(lateral_branch
     assert math.degrees(peaks[1]) == pytest.approx(34.258529, abs=2e-6)
     assert period == pytest.approx(2.585232381, abs=1e-9)
     # independent: long-time adaptive integration (Dopri8, rtol 1e-12), period between crossings
-    x_sim, period_sim, _ = simulate_cycle(wr.lateral, jnp.array([0.01, 0.0, 0.0, 0.0]), params, 2)
+    x_sim, period_sim, _ = simulate_cycle(lateral, jnp.array([0.01, 0.0, 0.0, 0.0]), params, 2)
     assert abs(period_sim - period) / period < 1e-7
     # the simulation picks the upward p-crossing: the same orbit up to the symmetry x -> -x
     x_shoot = np.asarray(z[:4]) * np.sign(x_sim[1] * float(z[1]))
@@ -111,8 +119,8 @@ def test_folds_are_roots_of_the_minimally_augmented_system(nominal_branch):
     started from the midpoint of the fold's neighbours on the branch: two methods, one point."""
     from wingrock_jax.bifurcations import locate_jit
 
-    problem = wr.wing_rock_problem("augmented")
-    params = wr.wing_rock_params(14.3, 4.8, 0.2, 1.0)
+    problem = wing_rock_problem("augmented")
+    params = wing_rock_params(14.3, 4.8, 0.2, 1.0)
     z = np.concatenate([nominal_branch.x0, nominal_branch.period[:, None], nominal_branch.lam[:, None]], axis=1)
     for sp in nominal_branch.folds:
         guess = 0.5 * (z[sp.index - 1] + z[sp.index + 1])
@@ -132,7 +140,7 @@ def test_detuned_branches(branch_omega_45, branch_omega_42):
 
 
 def test_five_percent_above_nominal_keeps_folds():
-    br = wr.wing_rock_branch("augmented", 5.04)
+    br = wing_rock_branch("augmented", 5.04)
     lams = sorted(sp.lam for sp in br.folds)
     np.testing.assert_allclose(lams, [12.961074564, 14.773172629], atol=1e-6)
 
@@ -146,7 +154,7 @@ def test_new_alpha_window_reuses_the_branch_program(nominal_branch, monkeypatch)
     built = []
     stored_program = bp.stored_program
     monkeypatch.setattr(bp, "stored_program", lambda *args: built.append(args[2]) or stored_program(*args))
-    narrow = wr.wing_rock_branch("augmented", 4.8, 0.2, 1.0, 12.5, 16.0)
+    narrow = wing_rock_branch("augmented", 4.8, 0.2, 1.0, 12.5, 16.0)
     assert built == []
     k = len(narrow) - 1
     assert narrow.lam[k] == 16.0 and narrow.termination == "parameter bound reached"
@@ -162,9 +170,9 @@ def test_upper_fold_confirmed_by_simulation(nominal_branch, side, expect_large):
     """Just below the first fold a small stable cycle attracts a small perturbation; just above
     it the motion jumps to the large cycle."""
     alpha = nominal_branch.folds[0].lam + side
-    params = wr.wing_rock_params(alpha)
+    params = wing_rock_params(alpha)
     x_init = jnp.zeros(6).at[0].set(0.01)
-    _, _, peaks = simulate_cycle(wr.augmented, x_init, params, 2, t_settle=1500.0, rtol=1e-10)
+    _, _, peaks = simulate_cycle(augmented, x_init, params, 2, t_settle=1500.0, rtol=1e-10)
     roll_peak = math.degrees(peaks[1])
     fold_roll = math.degrees(nominal_branch.folds[0].peaks[1])
     assert (roll_peak > 2 * fold_roll) == expect_large

@@ -57,6 +57,7 @@ if TYPE_CHECKING:
     from .periodic import continue_periodic as continue_periodic
     from .periodic import raw_to_branch as raw_to_branch
     from .periodic import start_from_hopf as start_from_hopf
+    from .periodic import start_from_orbit as start_from_orbit
     from .results import Status as Status
     from .roots import Solution as Solution
     from .roots import implicit_root as implicit_root

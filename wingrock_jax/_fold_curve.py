@@ -191,7 +191,7 @@ def bautin_point(
     located again at every value of the leaf ``second``, with the exact derivative dl1/dp2
     (autodiff through the implicit-function-theorem Hopf point). A Python loop over the jitted
     :func:`l1_value_and_slope` rather than :func:`~wingrock_jax.roots.newton`: the l1 scan that
-    brackets the point (``wr.tune``) runs the same compiled program, so the Newton costs no
+    brackets the point (:func:`wingrock_jax.wingrock.tune`) runs the same compiled program, so the Newton costs no
     compilation of its own.
 
     **Arguments:**

@@ -284,14 +284,26 @@ def start_from_orbit(
     tol: float = START_TOL,
     max_iter: int = 30,
 ):
-    """A user's periodic orbit (x0 (n,), period T, λ in z units) corrected at that λ, and the
-    direction to continue it in (λ increasing for ``direction`` > 0, decreasing for < 0).
+    """A user's periodic orbit corrected at its λ, and the direction to continue it in.
 
     Newton solves the shooting system with λ pinned; the integral phase condition's reference
-    is the guess. The guess may be rough (a point of a long simulation once on
-    its cycle and a period estimate). Returns ``(z0 (n + 2,), direction (n + 2,))``, for
-    :func:`continue_periodic` with ``amplitude_index=None``; ``SolverError`` if Newton fails,
-    ``ValueError`` for a guess of the wrong shape or a period that is not positive.
+    is the guess. The guess may be rough (a point of a long simulation once on its cycle and a
+    period estimate).
+
+    **Arguments:**
+    - ``problem``: the :class:`~wingrock_jax.PeriodicOrbitProblem`.
+    - ``params``: the parameter pytree.
+    - ``x0``: a point on the orbit, (n,).
+    - ``period``: its period T (> 0, in the field's time unit).
+    - ``lam``: the continuation parameter's value, in z units.
+    - ``direction``: > 0 to continue towards increasing λ, < 0 towards decreasing λ.
+    - ``tol``, ``max_iter``: Newton's tolerance and iteration cap.
+
+    **Returns:** ``(z0 (n + 2,), direction (n + 2,))``, for :func:`continue_periodic` with
+    ``amplitude_index=None``.
+
+    **Raises:** ``SolverError`` if Newton fails; ``ValueError`` for a guess of the wrong shape, a
+    period that is not positive or a zero ``direction``.
     """
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (problem.n,):

@@ -7,6 +7,7 @@ AUTO-07p (NTST=100, self-converged to ~1e-9 deg).
 """
 
 import wingrock_jax as wr
+from wingrock_jax.wingrock import wing_rock_branch
 
 AUTO = ((13.890320011, 2.638071013), (13.075179883, 2.546532012))
 
@@ -15,7 +16,7 @@ def main() -> None:
     rows = []
     for n_steps in (16, 24, 32, 48, 64, 96):
         for tol in (1e-8, 1e-10):
-            br = wr.wing_rock_branch(n_steps=n_steps, options=wr.wingrock.problem.default_options(newton_tol=tol))
+            br = wing_rock_branch(n_steps=n_steps, options=wr.wingrock.problem.default_options(newton_tol=tol))
             rows.append((n_steps, tol, [(sp.lam, sp.period) for sp in br.folds]))
     ref = rows[-1][2]
     print(

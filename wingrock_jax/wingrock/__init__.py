@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     from .problem import default_options as default_options
     from .problem import wing_rock_hopf as wing_rock_hopf
     from .problem import wing_rock_problem as wing_rock_problem
+    from .records import special_record as special_record
     from .sensitivity import fold_jacobian as fold_jacobian
     from .sensitivity import fold_sensitivities as fold_sensitivities
     from .sensitivity import hopf_jacobian as hopf_jacobian

@@ -84,9 +84,16 @@ REFERENCE = {
 
 @dataclasses.dataclass
 class Cycle:
-    """One periodic orbit: ``z`` = (x0 (n), T [s], α [deg]); ``trajectory`` (n_samples, n) over one
-    period from x0; ``peaks`` (n,) peak |x_i| [rad]; ``stable``: all branch points next to it
-    (the nearest one and its two neighbours) are stable; ``residual``: max-norm shooting residual."""
+    """One periodic orbit of a wing-rock branch (:func:`cycle_on_branch`).
+
+    **Attributes:**
+    - ``z``: (x0 (n), T [s], α [deg]), (n + 2,).
+    - ``trajectory``: the states over one period from x0, (n_samples, n), radians.
+    - ``peaks``: the peak |x_i| over the period, (n,) [rad].
+    - ``stable``: whether all branch points next to it (the nearest one and its two neighbours)
+      are stable.
+    - ``converged``: whether Newton converged.
+    - ``residual``: the max-norm shooting residual."""
 
     z: np.ndarray
     trajectory: np.ndarray
@@ -131,8 +138,19 @@ def cycle_on_branch(
     problem: PeriodicOrbitProblem, params, branch: Branch, alpha_deg: float, n_samples: int = 512
 ) -> Cycle:
     """The stable cycle of ``branch`` at ``alpha_deg``: Newton at fixed α from the nearest stable
-    branch point, then the orbit sampled at ``n_samples`` times. ``ValueError`` when the branch
-    has no stable point within 0.5 deg of ``alpha_deg`` or Newton fails."""
+    branch point, then the orbit sampled at ``n_samples`` times.
+
+    **Arguments:**
+    - ``problem``: the branch's shooting problem (:func:`wing_rock_problem`).
+    - ``params``: the aircraft's parameters (:func:`wing_rock_params`).
+    - ``branch``: a wing-rock :class:`~wingrock_jax.Branch` (λ = α [deg]).
+    - ``alpha_deg``: the angle of attack [deg], within 0.5 deg of a stable part of the branch.
+    - ``n_samples``: the number of samples over one period.
+
+    **Returns:** the :class:`Cycle`.
+
+    **Raises:** ``ValueError`` when the branch has no stable point within 0.5 deg of
+    ``alpha_deg``; ``SolverError`` when Newton fails."""
     candidates = np.nonzero(branch.stable & (np.abs(branch.lam - alpha_deg) < 0.5))[0]
     if candidates.size == 0:
         raise ValueError(f"alpha_deg must lie within 0.5 deg of a stable part of the branch, got {alpha_deg:g}")

@@ -100,7 +100,14 @@ def branch_sensitivities(branch: Branch, leaves: tuple[str, ...] = OSCILLATOR) -
 
 
 def special_record(sp, model: str = "augmented") -> dict:
-    """The fold-like JSON record of a special point (:func:`cycle_record` and its ``status``)."""
+    """The JSON record of a special point of a wing-rock branch, in degrees and seconds.
+
+    **Arguments:**
+    - ``sp``: a :class:`~wingrock_jax.SpecialPoint` of the branch (``lam`` = α [deg]).
+    - ``model``: the model the branch belongs to (``"augmented"`` or ``"lateral"``).
+
+    **Returns:** ``{"alpha_deg", "period_s", "peak_roll_deg", "peak_beta_deg", "status"}``: α
+    [deg], the period [s], the peak roll and sideslip angles [deg] and the point's status."""
     return {**cycle_record(sp.lam, sp.period, sp.peaks, model), "status": sp.status}
 
 
