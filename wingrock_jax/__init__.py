@@ -71,5 +71,5 @@ if TYPE_CHECKING:
     from .sensitivity import orbit_peak as orbit_peak
     from .shooting import PeriodicOrbitProblem as PeriodicOrbitProblem
     from .shooting import floquet_multipliers as floquet_multipliers
-
-__getattr__, __dir__ = _lazy.attach(__name__, __file__)
+else:  # type checkers see the names above, and no __getattr__ that would let any name pass
+    __getattr__, __dir__ = _lazy.attach(__name__, __file__)

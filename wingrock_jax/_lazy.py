@@ -5,7 +5,9 @@ inside an ``if TYPE_CHECKING:`` block of its ``__init__.py``: type checkers and 
 there, while at run time nothing is imported until a name is used (PEP 562), so importing the
 package and the command line's ``--help`` do not wait for JAX. :func:`attach` gives the package its
 module ``__getattr__`` and ``__dir__``, whose table is that block, read from the source on the
-first use of a name, ``__all__`` or ``dir()``.
+first use of a name, ``__all__`` or ``dir()``. The package calls it in the block's ``else:``, so
+that type checkers, which take the block as run, see no module ``__getattr__`` (with one, any
+attribute would pass) and flag a name the package does not export.
 """
 
 import functools

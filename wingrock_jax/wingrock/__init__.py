@@ -50,5 +50,5 @@ if TYPE_CHECKING:
     from .tuning import jump_objective as jump_objective
     from .tuning import minimize as minimize
     from .tuning import tune as tune
-
-__getattr__, __dir__ = _lazy.attach(__name__, __file__)
+else:  # type checkers see the names above, and no __getattr__ that would let any name pass
+    __getattr__, __dir__ = _lazy.attach(__name__, __file__)
