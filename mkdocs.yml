@@ -8,6 +8,7 @@ hooks:
 exclude_docs: |
   hooks.py
   griffe_lists.py
+  /notes-*.md
 validation:  # strict turns each of these into an error
   omitted_files: warn
   absolute_links: warn
