@@ -33,11 +33,7 @@ import record  # noqa: E402
 import scipy_baseline  # noqa: E402
 from branch import fresh_process  # noqa: E402
 
-from wingrock_jax.wingrock import (  # noqa: E402
-    sweep,  # noqa: E402
-    wing_rock_branch,
-    wing_rock_params,
-)
+from wingrock_jax.wingrock import sweep, wing_rock_branch, wing_rock_params  # noqa: E402
 
 OMEGAS = (4.5, 4.8, 5.04, 5.2)
 

@@ -23,7 +23,7 @@ import jax
 
 import wingrock_jax as wr
 from wingrock_jax.periodic import continue_periodic, raw_to_branch, start_from_hopf
-from wingrock_jax.wingrock import augmented, wing_rock_branch, wing_rock_hopf, wing_rock_params
+from wingrock_jax.wingrock import augmented, default_options, wing_rock_branch, wing_rock_hopf, wing_rock_params
 
 AUTO_FOLDS = (13.890320011, 13.075179883)
 
@@ -38,7 +38,7 @@ def diffrax_branch():
     params = wing_rock_params(14.3)
     hopf = wing_rock_hopf().point
     z0, d, j = start_from_hopf(problem, params, hopf)
-    raw = continue_periodic(problem, params, z0, d, wr.wingrock.problem.default_options(), j)
+    raw = continue_periodic(problem, params, z0, d, default_options(), j)
     return raw_to_branch(problem, params, raw)
 
 
