@@ -85,6 +85,7 @@ def test_a_submodule_is_still_an_attribute_and_a_missing_name_says_so():
     assert wingrock_jax.wingrock.models is sys.modules["wingrock_jax.wingrock.models"]
     with pytest.raises(AttributeError, match="module 'wingrock_jax.wingrock' has no attribute 'nonexistent'"):
         wingrock_jax.wingrock.nonexistent  # noqa: B018
+    assert not hasattr(wingrock_jax, "__wrapped__")  # as inspect.unwrap asks
 
 
 def test_importing_the_namespaces_and_listing_their_names_waits_for_no_jax():

@@ -64,6 +64,8 @@ def attach(package: str, init_file: str):
     def __getattr__(name: str):
         if name == "__all__":
             value = sorted(table())
+        elif name.startswith("__"):  # a tool's probe (``__wrapped__``, ``__version__``): no submodule
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
         elif name in table():
             value = getattr(importlib.import_module(table()[name]), name)
         else:
