@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from wingrock_jax import wing_rock_params
 from wingrock_jax.cli import build_parser, main
+from wingrock_jax.wingrock import wing_rock_params
 from wingrock_jax.wingrock.records import hopf_record_from_values
 
 from .fakes import forbid, replace_everywhere
@@ -17,10 +17,10 @@ COMPUTE = [
     ("wingrock_jax.wingrock.branch_program", "wing_rock_hopf_record"),
     ("wingrock_jax.wingrock.branch_program", "wing_rock_branch"),
     ("wingrock_jax.wingrock.orbit", "stored_orbit"),
-    ("wingrock_jax.wingrock.sweep", "sweep"),
-    ("wingrock_jax.wingrock.sweep", "grid"),
+    ("wingrock_jax.wingrock._sweep", "sweep"),
+    ("wingrock_jax.wingrock._sweep", "grid"),
     ("wingrock_jax.wingrock.tuning", "tune"),
-    ("wingrock_jax.wingrock.reproduce", "compute"),
+    ("wingrock_jax.wingrock._reproduce", "compute"),
 ]
 
 

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..continuation import newton_corrector
+from .._continuation import newton_corrector
 from ..errors import SolverError
 from ..integrators import FixedStepRK
 from ..program_store import exportable, package_digest, stored_call

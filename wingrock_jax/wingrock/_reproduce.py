@@ -16,7 +16,7 @@ Branches (α window 12 to 16.5 deg, δ = 0.2, ε = 1.0):
   distance).
 
 Beyond the paper, Fig. 11 is the design chart of a batch detuning sweep over (ω, δ) at ε = 1
-(:mod:`wingrock_jax.wingrock.sweep`, :mod:`wingrock_jax.wingrock.sweep_plots`): hysteresis width, jump size and
+(:mod:`wingrock_jax.wingrock._sweep`, :mod:`wingrock_jax.wingrock.sweep_plots`): hysteresis width, jump size and
 fold α from 64 whole branches; where the small cycle is lost at a torus point before its fold
 (ω ≳ 5.06 at δ = 0.2, ω ≳ 4.87 at δ = 0.1) the jump comes from one batched quasi-static
 simulation of those members (:func:`wingrock_jax.wingrock.orbit.quasi_static_jumps`).
@@ -48,12 +48,12 @@ from ..program_store import package_digest, stored_call
 from ..shooting import PeriodicOrbitProblem, peak_abs
 from . import figures as aircraft_figures
 from . import sweep_plots
+from ._sweep import grid, sweep
 from .branch_program import MAX_FOLDS, wing_rock_branch, wing_rock_hopf_record
 from .jump import hysteresis_window
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
 from .problem import DEG, wing_rock_problem
 from .records import special_record
-from .sweep import grid, sweep
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
 # other stages compile anyway (as fast per member on a CPU as a batch, and no batch program to
@@ -85,9 +85,16 @@ REFERENCE = {
 
 @dataclasses.dataclass
 class Cycle:
-    """One periodic orbit: ``z`` = (x0 (n), T [s], α [deg]); ``trajectory`` (n_samples, n) over one
-    period from x0; ``peaks`` (n,) peak |x_i| [rad]; ``stable``: all branch points next to it
-    (the nearest one and its two neighbours) are stable; ``residual``: max-norm shooting residual."""
+    """One periodic orbit of a wing-rock branch (:func:`cycle_on_branch`).
+
+    **Attributes:**
+    - ``z``: (x0 (n), T [s], α [deg]), (n + 2,).
+    - ``trajectory``: the states over one period from x0, (n_samples, n), radians.
+    - ``peaks``: the peak |x_i| over the period, (n,) [rad].
+    - ``stable``: whether all branch points next to it (the nearest one and its two neighbours)
+      are stable.
+    - ``converged``: whether Newton converged.
+    - ``residual``: the max-norm shooting residual."""
 
     z: np.ndarray
     trajectory: np.ndarray
@@ -132,8 +139,19 @@ def cycle_on_branch(
     problem: PeriodicOrbitProblem, params, branch: Branch, alpha_deg: float, n_samples: int = 512
 ) -> Cycle:
     """The stable cycle of ``branch`` at ``alpha_deg``: Newton at fixed α from the nearest stable
-    branch point, then the orbit sampled at ``n_samples`` times. ``ValueError`` when the branch
-    has no stable point within 0.5 deg of ``alpha_deg`` or Newton fails."""
+    branch point, then the orbit sampled at ``n_samples`` times.
+
+    **Arguments:**
+    - ``problem``: the branch's shooting problem (:func:`wing_rock_problem`).
+    - ``params``: the aircraft's parameters (:func:`wing_rock_params`).
+    - ``branch``: a wing-rock :class:`~wingrock_jax.Branch` (λ = α [deg]).
+    - ``alpha_deg``: the angle of attack [deg], within 0.5 deg of a stable part of the branch.
+    - ``n_samples``: the number of samples over one period.
+
+    **Returns:** the :class:`Cycle`.
+
+    **Raises:** ``ValueError`` when the branch has no stable point within 0.5 deg of
+    ``alpha_deg``; ``SolverError`` when Newton fails."""
     candidates = np.nonzero(branch.stable & (np.abs(branch.lam - alpha_deg) < 0.5))[0]
     if candidates.size == 0:
         raise ValueError(f"alpha_deg must lie within 0.5 deg of a stable part of the branch, got {alpha_deg:g}")
@@ -178,7 +196,7 @@ def compute(console: Console | None = None, *, threads: bool = True, chunk_size:
 
     ``threads``: run the two chains of stages (basic model and τ2 branch; augmented model) in two
     threads (default), else one after the other. ``chunk_size``: members per compiled call of the
-    design-chart sweep (:func:`wingrock_jax.wingrock.sweep.sweep`; 1, the default, reuses the
+    design-chart sweep (:func:`wingrock_jax.wingrock.sweep`; 1, the default, reuses the
     single-branch program; a larger batch compiles its own program, and needs more memory).
     """
     check_chunk_size(chunk_size)
