@@ -52,7 +52,7 @@ from ._sweep import grid, sweep
 from .branch_program import MAX_FOLDS, wing_rock_branch, wing_rock_hopf_record
 from .jump import hysteresis_window
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
-from .problem import DEG, wing_rock_problem
+from .problem import DEG, model_program, wing_rock_problem
 from .records import special_record
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
@@ -128,11 +128,15 @@ class PaperResults:
     timings: dict[str, float]
 
 
-@eqx.filter_jit
-def _orbit_samples(problem: PeriodicOrbitProblem, z, params, n_samples: int):
-    """(trajectory (n_samples, n), peaks (n,), max-norm residual) of the orbit z."""
+def _cycle_at(problem: PeriodicOrbitProblem, params, z_guess, row, n_samples: int):
+    """Newton with ``row · z = row · z_guess`` pinned (:func:`~wingrock_jax.bifurcations.point_on_branch`),
+    then the orbit: (z, converged, trajectory (n_samples, n), peaks (n,), max-norm residual)."""
+    z, _, ok = point_on_branch(problem, params, z_guess, row, row @ z_guess, 1e-12)
     trajectory = problem.trajectory(z, params, n_samples)
-    return trajectory, peak_abs(trajectory), jnp.max(jnp.abs(problem.residual(z, params)))
+    return z, ok, trajectory, peak_abs(trajectory), jnp.max(jnp.abs(problem.residual(z, params)))
+
+
+_cycle_at_jit = eqx.filter_jit(_cycle_at)
 
 
 def cycle_on_branch(
@@ -160,10 +164,11 @@ def cycle_on_branch(
     row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
     # Newton on the shooting system with α pinned (row and value are array arguments: one
     # compiled corrector per problem serves every α).
-    z, _, ok = point_on_branch(problem, params, z_guess, row, z_guess[-1], 1e-12)
+    z, ok, traj, peaks, residual = model_program(
+        "cycle-on-branch", _cycle_at, _cycle_at_jit, problem, params, z_guess, row, n_samples
+    )
     if not bool(ok):
         raise SolverError(f"shooting Newton did not converge at alpha_deg = {alpha_deg:g}")
-    traj, peaks, residual = _orbit_samples(problem, z, params, n_samples)
     stable = bool(np.all(branch.stable[max(k - 1, 0) : k + 2]))
     return Cycle(np.asarray(z), np.asarray(traj), np.asarray(peaks), stable, bool(ok), float(residual))
 

@@ -19,8 +19,9 @@ import numpy as np
 from .._continuation import newton_corrector
 from ..errors import SolverError
 from ..integrators import FixedStepRK
-from ..program_store import exportable, package_digest, stored_call
+from ..program_store import exportable
 from ..shooting import PeriodicOrbitProblem, floquet_multipliers, peak_abs
+from .problem import model_program
 
 
 def _simulate(vector_field: Callable, x_init, params, t_settle, t_window, n_save: int, rtol):
@@ -192,18 +193,18 @@ def attracting_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init, 
 
 
 def stored_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init):
-    """:func:`attracting_orbit` with the default simulation settings, run by a stored program
-    (:func:`~wingrock_jax.program_store.stored_call`: traced once per version of this package,
-    then loaded by every process); for the problems of this package, whose code the package's
-    digest covers.
+    """:func:`attracting_orbit` with the default simulation settings, as a stored program for
+    this package's models (:func:`~wingrock_jax.wingrock.problem.model_program`).
+
+    **Arguments:** as :func:`attracting_orbit`.
 
     **Returns:** ``(z, multipliers, peaks)`` as NumPy ((n + 2,), (n,) complex with the trivial one
     first, (n,) max |x_i| over the orbit), or None when the simulation settles on an equilibrium.
 
     **Raises:** ``SolverError`` as :func:`attracting_orbit`.
     """
-    args = (problem, params, jnp.asarray(float(lam)), jnp.asarray(x_init, jnp.float64))
-    cycle = stored_call("orbit", package_digest(), attracting_cycle, args)
+    args = (params, jnp.asarray(float(lam)), jnp.asarray(x_init, jnp.float64))
+    cycle = model_program("orbit", attracting_cycle, _attracting_cycle, problem, *args)
     z = checked_cycle(cycle, lam)
     return None if z is None else (z, np.asarray(cycle.multipliers), np.asarray(cycle.peaks))
 
@@ -346,7 +347,10 @@ def quasi_static_jumps(
     for lo in range(0, count, JUMP_CHUNK):  # one shape for every call: one compiled program
         members = np.arange(lo, min(lo + JUMP_CHUNK, count))
         pad = np.r_[members, np.full(JUMP_CHUNK - members.size, members[-1])]  # copies of the last
-        out = _quasi_static(
+        out = model_program(
+            "quasi-static",
+            _quasi_static,
+            _quasi_static_jit,
             problem,
             jax.tree.map(lambda a: np.asarray(a)[pad], params),
             *(a[pad] for a in per_member),
@@ -358,7 +362,6 @@ def quasi_static_jumps(
     return {k: np.concatenate([p[k] for p in pieces]) for k in pieces[0]}
 
 
-@eqx.filter_jit
 def _quasi_static(problem, params, lam_start, x_start, reference_peak, lam_stop, steps, counts, index):
     n_settle, n_window, n_land = counts
     coarse, fine, factor, dt = steps[0], steps[1], steps[2], steps[3]
@@ -423,3 +426,6 @@ def _quasi_static(problem, params, lam_start, x_start, reference_peak, lam_stop,
         return {"lam_jump": s["lam_jump"], "peak_after": s["peak_after"], "x_after": s["x"]}
 
     return jax.vmap(member)(params, lam_start, x_start, reference_peak, lam_stop)
+
+
+_quasi_static_jit = eqx.filter_jit(_quasi_static)

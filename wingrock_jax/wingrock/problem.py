@@ -15,8 +15,9 @@ import jax.numpy as jnp
 from .._continuation import ContinuationOptions
 from ..hopf import HopfPoint, find_hopf
 from ..integrators import FixedStepRK
+from ..program_store import package_digest, stored_call
 from ..shooting import PeriodicOrbitProblem
-from .models import get_model, wing_rock_params
+from .models import MODELS, get_model, wing_rock_params
 
 DEG = math.pi / 180.0
 N_STEPS = 24  # Dopri8 steps per period: fold α within 3e-9 deg of 96 steps (benchmarks/experiments/convergence.py)
@@ -119,6 +120,26 @@ def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 
     lo, hi = (v * DEG for v in HOPF_SCAN_DEG)
     point = find_hopf(info.vector_field, jnp.zeros(info.dim), params, "alpha", lo, hi)
     return WingRockHopf(point)
+
+
+def model_program(name: str, fn, jitted, problem: PeriodicOrbitProblem, *args):
+    """``fn(problem, *args)``: a stored program (:func:`~wingrock_jax.program_store.stored_call`,
+    traced once per version of this package, then loaded by every process) when ``problem``'s
+    vector field is one of this package's models, whose code the package's digest covers; else
+    ``jitted(problem, *args)``, traced in this process (a field of the user's own).
+
+    **Arguments:**
+    - ``name``: the stored entry's name.
+    - ``fn``: the traceable function.
+    - ``jitted``: ``fn`` jitted (``equinox.filter_jit``), for other fields.
+    - ``problem``: a :class:`~wingrock_jax.shooting.PeriodicOrbitProblem`.
+    - ``args``: the rest of ``fn``'s arguments.
+
+    **Returns:** ``fn``'s output.
+    """
+    if any(problem.vector_field is info.vector_field for info in MODELS.values()):
+        return stored_call(name, package_digest(), fn, (problem, *args))
+    return jitted(problem, *args)
 
 
 def default_options(alpha_min_deg: float = 12.0, alpha_max_deg: float = 16.5, **overrides) -> ContinuationOptions:
