@@ -23,10 +23,12 @@ import numpy as np
 from ._params_access import set_param
 from .equilibria import equilibria_along, jacobian, jacobian_jit
 from .parameter_derivatives import growth_rate_gradient
+from .program_store import exportable
 from .results import MESSAGES, Status
 from .roots import newton
 
 
+@exportable  # stored (exported) programs return it
 class HopfPoint(eqx.Module):
     """A located Hopf point, from :func:`locate_hopf` or :func:`find_hopf`.
 
@@ -257,7 +259,7 @@ def find_hopf(
     first complex pair whose real part changes sign between two values where the pair exists is
     bracketed, and the crossing is refined by :func:`locate_hopf`. For a whole equilibrium
     branch with folds, and every Hopf point on it, see
-    :func:`wingrock_jax.equilibrium_branch.equilibrium_branch`.
+    :func:`wingrock_jax.equilibrium_branch`.
 
     **Arguments:**
     - ``vector_field``: ``f(x, params) -> dx/dt``, x of shape (n,).

@@ -12,11 +12,12 @@ import math
 
 import jax.numpy as jnp
 
-from ..continuation import ContinuationOptions
+from .._continuation import ContinuationOptions
 from ..hopf import HopfPoint, find_hopf
 from ..integrators import FixedStepRK
+from ..program_store import package_digest, stored_call
 from ..shooting import PeriodicOrbitProblem
-from .models import get_model, wing_rock_params
+from .models import MODELS, get_model, wing_rock_params
 
 DEG = math.pi / 180.0
 N_STEPS = 24  # Dopri8 steps per period: fold α within 3e-9 deg of 96 steps (benchmarks/experiments/convergence.py)
@@ -121,18 +122,38 @@ def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 
     return WingRockHopf(point)
 
 
+def model_program(name: str, fn, jitted, problem: PeriodicOrbitProblem, *args):
+    """``fn(problem, *args)``: a stored program (:func:`~wingrock_jax.program_store.stored_call`,
+    traced once per version of this package, then loaded by every process) when ``problem``'s
+    vector field is one of this package's models, whose code the package's digest covers; else
+    ``jitted(problem, *args)``, traced in this process (a field of the user's own).
+
+    **Arguments:**
+    - ``name``: the stored entry's name.
+    - ``fn``: the traceable function.
+    - ``jitted``: ``fn`` jitted (``equinox.filter_jit``), for other fields.
+    - ``problem``: a :class:`~wingrock_jax.shooting.PeriodicOrbitProblem`.
+    - ``args``: the rest of ``fn``'s arguments.
+
+    **Returns:** ``fn``'s output.
+    """
+    if any(problem.vector_field is info.vector_field for info in MODELS.values()):
+        return stored_call(name, package_digest(), fn, (problem, *args))
+    return jitted(problem, *args)
+
+
 def default_options(alpha_min_deg: float = 12.0, alpha_max_deg: float = 16.5, **overrides) -> ContinuationOptions:
     """Continuation settings used for the wing-rock branches (ds in the norm of z = (x0, T, α [deg])).
 
     **Arguments:**
     - ``alpha_min_deg``, ``alpha_max_deg``: the α window [deg], ``alpha_min_deg < alpha_max_deg``.
-    - ``overrides``: any other field of :class:`~wingrock_jax.continuation.ContinuationOptions`
+    - ``overrides``: any other field of :class:`~wingrock_jax.ContinuationOptions`
       (defaults ``ds=0.01``, ``ds_min=1e-7``, ``ds_max=0.1``, ``max_points=400``).
 
-    **Returns:** the :class:`~wingrock_jax.continuation.ContinuationOptions`.
+    **Returns:** the :class:`~wingrock_jax.ContinuationOptions`.
 
     **Raises:** ``ValueError`` (one line) for a setting out of its range (see
-    :class:`~wingrock_jax.continuation.ContinuationOptions`).
+    :class:`~wingrock_jax.ContinuationOptions`).
     """
     settings = dict(ds=0.01, ds_min=1e-7, ds_max=0.1, max_points=400, lam_min=alpha_min_deg, lam_max=alpha_max_deg)
     settings.update(overrides)

@@ -16,7 +16,7 @@ Branches (α window 12 to 16.5 deg, δ = 0.2, ε = 1.0):
   distance).
 
 Beyond the paper, Fig. 11 is the design chart of a batch detuning sweep over (ω, δ) at ε = 1
-(:mod:`wingrock_jax.wingrock.sweep`, :mod:`wingrock_jax.wingrock.sweep_plots`): hysteresis width, jump size and
+(:mod:`wingrock_jax.wingrock._sweep`, :mod:`wingrock_jax.wingrock.sweep_plots`): hysteresis width, jump size and
 fold α from 64 whole branches; where the small cycle is lost at a torus point before its fold
 (ω ≳ 5.06 at δ = 0.2, ω ≳ 4.87 at δ = 0.1) the jump comes from one batched quasi-static
 simulation of those members (:func:`wingrock_jax.wingrock.orbit.quasi_static_jumps`).
@@ -41,18 +41,19 @@ from rich.table import Table
 from ..bifurcations import point_on_branch
 from ..branch import Branch
 from ..console import console as wide_when_piped
-from ..equilibria import root_locus
+from ..equilibria import sorted_eigenvalues
 from ..errors import SolverError
 from ..outputs import check_output, check_replaceable_folder, json_text, save_figure, staged_folder, write_text
+from ..program_store import package_digest, stored_call
 from ..shooting import PeriodicOrbitProblem, peak_abs
 from . import figures as aircraft_figures
 from . import sweep_plots
-from .branch_program import MAX_FOLDS, wing_rock_branch
+from ._sweep import grid, sweep
+from .branch_program import MAX_FOLDS, wing_rock_branch, wing_rock_hopf_record
 from .jump import hysteresis_window
 from .models import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA, get_model, wing_rock_params
-from .problem import DEG, wing_rock_hopf, wing_rock_problem
-from .records import hopf_record, special_record
-from .sweep import grid, sweep
+from .problem import DEG, model_program, wing_rock_problem
+from .records import special_record
 
 # Design-chart members per compiled call: 1 runs them through the single-branch program that the
 # other stages compile anyway (as fast per member on a CPU as a batch, and no batch program to
@@ -84,9 +85,16 @@ REFERENCE = {
 
 @dataclasses.dataclass
 class Cycle:
-    """One periodic orbit: ``z`` = (x0 (n), T [s], α [deg]); ``trajectory`` (n_samples, n) over one
-    period from x0; ``peaks`` (n,) peak |x_i| [rad]; ``stable``: all branch points next to it
-    (the nearest one and its two neighbours) are stable; ``residual``: max-norm shooting residual."""
+    """One periodic orbit of a wing-rock branch (:func:`cycle_on_branch`).
+
+    **Attributes:**
+    - ``z``: (x0 (n), T [s], α [deg]), (n + 2,).
+    - ``trajectory``: the states over one period from x0, (n_samples, n), radians.
+    - ``peaks``: the peak |x_i| over the period, (n,) [rad].
+    - ``stable``: whether all branch points next to it (the nearest one and its two neighbours)
+      are stable.
+    - ``converged``: whether Newton converged.
+    - ``residual``: the max-norm shooting residual."""
 
     z: np.ndarray
     trajectory: np.ndarray
@@ -120,19 +128,34 @@ class PaperResults:
     timings: dict[str, float]
 
 
-@eqx.filter_jit
-def _orbit_samples(problem: PeriodicOrbitProblem, z, params, n_samples: int):
-    """(trajectory (n_samples, n), peaks (n,), max-norm residual) of the orbit z."""
+def _cycle_at(problem: PeriodicOrbitProblem, params, z_guess, row, n_samples: int):
+    """Newton with ``row · z = row · z_guess`` pinned (:func:`~wingrock_jax.bifurcations.point_on_branch`),
+    then the orbit: (z, converged, trajectory (n_samples, n), peaks (n,), max-norm residual)."""
+    z, _, ok = point_on_branch(problem, params, z_guess, row, row @ z_guess, 1e-12)
     trajectory = problem.trajectory(z, params, n_samples)
-    return trajectory, peak_abs(trajectory), jnp.max(jnp.abs(problem.residual(z, params)))
+    return z, ok, trajectory, peak_abs(trajectory), jnp.max(jnp.abs(problem.residual(z, params)))
+
+
+_cycle_at_jit = eqx.filter_jit(_cycle_at)
 
 
 def cycle_on_branch(
     problem: PeriodicOrbitProblem, params, branch: Branch, alpha_deg: float, n_samples: int = 512
 ) -> Cycle:
     """The stable cycle of ``branch`` at ``alpha_deg``: Newton at fixed α from the nearest stable
-    branch point, then the orbit sampled at ``n_samples`` times. ``ValueError`` when the branch
-    has no stable point within 0.5 deg of ``alpha_deg`` or Newton fails."""
+    branch point, then the orbit sampled at ``n_samples`` times.
+
+    **Arguments:**
+    - ``problem``: the branch's shooting problem (:func:`wing_rock_problem`).
+    - ``params``: the aircraft's parameters (:func:`wing_rock_params`).
+    - ``branch``: a wing-rock :class:`~wingrock_jax.Branch` (λ = α [deg]).
+    - ``alpha_deg``: the angle of attack [deg], within 0.5 deg of a stable part of the branch.
+    - ``n_samples``: the number of samples over one period.
+
+    **Returns:** the :class:`Cycle`.
+
+    **Raises:** ``ValueError`` when the branch has no stable point within 0.5 deg of
+    ``alpha_deg``; ``SolverError`` when Newton fails."""
     candidates = np.nonzero(branch.stable & (np.abs(branch.lam - alpha_deg) < 0.5))[0]
     if candidates.size == 0:
         raise ValueError(f"alpha_deg must lie within 0.5 deg of a stable part of the branch, got {alpha_deg:g}")
@@ -141,10 +164,11 @@ def cycle_on_branch(
     row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
     # Newton on the shooting system with α pinned (row and value are array arguments: one
     # compiled corrector per problem serves every α).
-    z, _, ok = point_on_branch(problem, params, z_guess, row, z_guess[-1], 1e-12)
+    z, ok, traj, peaks, residual = model_program(
+        "cycle-on-branch", _cycle_at, _cycle_at_jit, problem, params, z_guess, row, n_samples
+    )
     if not bool(ok):
         raise SolverError(f"shooting Newton did not converge at alpha_deg = {alpha_deg:g}")
-    traj, peaks, residual = _orbit_samples(problem, z, params, n_samples)
     stable = bool(np.all(branch.stable[max(k - 1, 0) : k + 2]))
     return Cycle(np.asarray(z), np.asarray(traj), np.asarray(peaks), stable, bool(ok), float(residual))
 
@@ -177,7 +201,7 @@ def compute(console: Console | None = None, *, threads: bool = True, chunk_size:
 
     ``threads``: run the two chains of stages (basic model and τ2 branch; augmented model) in two
     threads (default), else one after the other. ``chunk_size``: members per compiled call of the
-    design-chart sweep (:func:`wingrock_jax.wingrock.sweep.sweep`; 1, the default, reuses the
+    design-chart sweep (:func:`wingrock_jax.wingrock.sweep`; 1, the default, reuses the
     single-branch program; a larger batch compiles its own program, and needs more memory).
     """
     check_chunk_size(chunk_size)
@@ -237,10 +261,9 @@ def _stage(key: str, done: dict, settings: dict):
     if key == "root_locus":
         info = get_model("lateral")
         alpha_deg = np.linspace(*ROOT_LOCUS_DEG)
-        eigs = root_locus(
-            info.vector_field, jnp.zeros(info.dim), wing_rock_params(ORBIT_ALPHA_DEG), "alpha", alpha_deg * DEG
-        )
-        return alpha_deg, eigs[:, -1], hopf_record(wing_rock_hopf("lateral"))
+        args = (info.vector_field, jnp.zeros(info.dim), wing_rock_params(ORBIT_ALPHA_DEG), "alpha", alpha_deg * DEG)
+        eigs = stored_call("root_locus", package_digest(), sorted_eigenvalues, args)  # the package's model
+        return alpha_deg, np.asarray(eigs)[:, -1], wing_rock_hopf_record("lateral")
     if key == "lateral":
         return wing_rock_branch("lateral")
     if key == "basic_cycle":

@@ -3,7 +3,7 @@
 For one parameter set (a dict of scalars) the program :func:`member`
 
 1. corrects the equilibrium near ``x0`` at λ = lam_min and continues it over [lam_min, lam_max],
-   its Hopf points and folds located (:func:`wingrock_jax.equilibrium_branch.equilibrium_branch`);
+   its Hopf points and folds located (:func:`wingrock_jax.equilibrium_branch`);
 2. from each located Hopf point (``max_hopf`` slots, under ``vmap``) builds a small cycle
    (:func:`wingrock_jax.periodic.hopf_start`) and continues the cycles
    (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the integral phase
@@ -34,9 +34,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._continuation import ORDINARY, ContinuationOptions, RawBranch
+from ._equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .bifurcations import LocatedPoints
-from .continuation import ORDINARY, ContinuationOptions, RawBranch
-from .equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
 from .periodic import (
@@ -51,6 +51,7 @@ from .periodic import (
     raw_to_branch,
     start_doublings,
 )
+from .program_store import package_digest, stored_call
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -72,7 +73,7 @@ class ShiftedField(eqx.Module):
 
 def cycle_settings(lam_min: float, lam_max: float) -> dict:
     """The default continuation settings of the cycles over [lam_min, lam_max], as keywords of
-    :class:`~wingrock_jax.continuation.ContinuationOptions` (unchecked: see :func:`cycle_options`):
+    :class:`~wingrock_jax.ContinuationOptions` (unchecked: see :func:`cycle_options`):
     ds from 1e-7 to 0.05, 300 points, in the weighted norm of
     :func:`~wingrock_jax.periodic.cycle_weights` (λ in units of the range: a step of 0.05 along λ
     is 1/20 of it; the orbit's phase point in its own units; the period relative to the start's)."""
@@ -108,7 +109,7 @@ def range_settings(lam_min: float, lam_max: float) -> dict:
 class FieldPipeline(eqx.Module):
     """The configuration of :func:`member`: one compiled program per pipeline, whatever the
     float settings of its options (step sizes, range, tolerances: traced, see
-    :class:`~wingrock_jax.continuation.ContinuationOptions`).
+    :class:`~wingrock_jax.ContinuationOptions`).
 
     Build it with :func:`field_pipeline`.
     """
@@ -121,6 +122,7 @@ class FieldPipeline(eqx.Module):
     max_hopf: int = eqx.field(static=True, default=2)
     max_folds: int = eqx.field(static=True, default=4)
     max_special: int = eqx.field(static=True, default=2)
+    store_key: str | None = eqx.field(static=True, default=None)
 
 
 def field_pipeline(
@@ -138,6 +140,7 @@ def field_pipeline(
     max_hopf: int = 2,
     max_folds: int = 4,
     max_special: int = 2,
+    store_key: str | None = None,
 ) -> FieldPipeline:
     """The configuration of the generic program for ``vector_field(x, p)``, p a dict of scalars.
 
@@ -166,6 +169,10 @@ def field_pipeline(
     - ``max_special``: more slots on a cycle branch for its special points of any kind (folds
       first, then period doublings, then torus points, located inside the program; more are
       located afterwards, one by one).
+    - ``store_key``: a string that identifies the code of ``vector_field`` (``wingrock continue``
+      gives a hash of the field's file and the function's name), or None. With a key the
+      program is exported and stored beside the compilation cache, and a fresh process with
+      the same key loads it instead of tracing it; a field whose code changes needs a new key.
 
     **Returns:** a ``FieldPipeline``, the configuration :func:`field_sweep` runs.
 
@@ -187,6 +194,7 @@ def field_pipeline(
         max_hopf=int(max_hopf),
         max_folds=int(max_folds),
         max_special=int(max_special),
+        store_key=store_key,
     )
 
 
@@ -232,9 +240,24 @@ def member(pipeline: FieldPipeline, params: dict, x0, max_period):
     return {"equilibria": eq, "cycles": cycles}
 
 
-@eqx.filter_jit
-def _batch(pipeline: FieldPipeline, params: dict, x0, max_period):
+def _members(pipeline: FieldPipeline, params: dict, x0, max_period):
     return jax.vmap(functools.partial(member, pipeline), in_axes=(0, None, None))(params, x0, max_period)
+
+
+def _run(name: str, fn, pipeline: FieldPipeline, *args):
+    """``fn(pipeline, *args)``: the stored program when the pipeline has a ``store_key``, else
+    jitted and traced in this process (``equinox.filter_jit``'s cache: once per process)."""
+    if pipeline.store_key is None:
+        return _JITTED.setdefault(fn, eqx.filter_jit(fn))(pipeline, *args)
+    return stored_call(name, f"{pipeline.store_key} {package_digest()}", fn, (pipeline, *args))
+
+
+_JITTED: dict = {}  # fn -> its filter_jit wrapper
+
+
+def _batch(pipeline: FieldPipeline, params: dict, x0, max_period):
+    """:func:`member` over the batch ``params`` (dict of (batch,) arrays)."""
+    return _run("field", _members, pipeline, params, x0, max_period)
 
 
 @dataclasses.dataclass
@@ -434,7 +457,15 @@ def _start_again(pipeline: FieldPipeline, results: list, parts: list, max_period
             cparams = _stacked([parts[i][j].cparams for i, j in pairs])
             hopf = _stacked([results[i].hopf[j] for i, j in pairs])
             amplitudes = jnp.full(hopf.lam.shape, amplitude)
-            out = _starts(_at(pipeline, problem), cparams, hopf, amplitudes, jnp.asarray(float(max_period)))
+            out = _run(
+                "field-start",
+                _starts,
+                _at(pipeline, problem),
+                cparams,
+                hopf,
+                amplitudes,
+                jnp.asarray(float(max_period)),
+            )
             out = jax.tree.map(np.asarray, out)
             still = []
             for k, (i, j) in enumerate(pairs):
@@ -449,7 +480,6 @@ def _start_again(pipeline: FieldPipeline, results: list, parts: list, max_period
             pairs = still
 
 
-@eqx.filter_jit
 def _starts(pipeline: FieldPipeline, cparams, hopf: HopfPoint, amplitude, max_period):
     """:func:`_cycle_branch` from the Hopf points ``hopf`` (a batch) with first cycles of
     ``amplitude`` (k,), vmapped."""
@@ -486,7 +516,9 @@ def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_
     for problem, pairs in _by_resolution(lost, lambda i, j: _refined(parts[i][j].problem, 1)):
         joins = [_join_index(results[i].branches[j], parts[i][j].raw) for i, j in pairs]
         raws = [parts[i][j].raw for i, j in pairs]
-        out = _segments(
+        out = _run(
+            "field-segments",
+            _segments,
             _at(pipeline, problem),
             _stacked([parts[i][j].cparams for i, j in pairs]),
             _stacked([raw.z[c] for raw, c in zip(raws, joins)]),
@@ -512,7 +544,6 @@ def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_
             results[i].branches[j] = _branch(parts[i][j])
 
 
-@eqx.filter_jit
 def _segments(pipeline: FieldPipeline, cparams, z0, direction, start, origin, max_period):
     """:func:`_cycles` from the points z0 (k, n + 2) along ``direction`` (k, n + 2), vmapped,
     with the step norm of the branches that began at ``start`` (k, n + 2) and their first
