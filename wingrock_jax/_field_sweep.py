@@ -1,9 +1,13 @@
-"""Any vector field from its equilibrium to its cycles as one program, and batches of it (vmap).
+"""Any vector field from its equilibrium to its cycles in two programs, and batches of it (vmap).
 
-For one parameter set (a dict of scalars) the program :func:`member`
+For a batch of parameter sets (dicts of scalars), vmapped over its members, the equilibria's
+program (:func:`_equilibria_of`)
 
 1. corrects the equilibrium near ``x0`` at λ = lam_min and continues it over [lam_min, lam_max],
    its Hopf points and folds located (:func:`wingrock_jax.equilibrium_branch`);
+
+and the cycles' program (:func:`_cycles_of`)
+
 2. from each located Hopf point (``max_hopf`` slots, under ``vmap``) builds a small cycle
    (:func:`wingrock_jax.periodic.hopf_start`) and continues the cycles
    (:func:`~wingrock_jax.periodic.periodic_branch`: by default with the integral phase
@@ -13,9 +17,9 @@ For one parameter set (a dict of scalars) the program :func:`member`
 3. integrates the orbits of the first ``max_folds`` + ``max_special`` of them (folds first)
    for their peaks (:func:`~wingrock_jax.periodic.located_points`).
 
-:func:`field_sweep` runs it under ``jax.vmap`` over a batch of parameter sets (one compiled program
-for every batch of the same padded size: sizes are rounded up to powers of two) and turns each
-member into a :class:`FieldResult`, where :func:`~wingrock_jax.periodic.raw_to_branch` adds the
+:func:`field_sweep` runs the two (one compiled pair for every batch of the same padded size:
+sizes are rounded up to powers of two; each program's key holds only its own settings, so a new
+``max_points`` of the cycles compiles the cycles' program alone) and turns each member into a :class:`FieldResult`, where :func:`~wingrock_jax.periodic.raw_to_branch` adds the
 stability of every cycle and reports the located points (the peaks of those beyond the slots
 are integrated there).
 
@@ -25,7 +29,6 @@ y_k(0) = 0 puts its section through the equilibrium the cycles surround.
 """
 
 import dataclasses
-import functools
 import math
 from collections.abc import Callable
 
@@ -107,7 +110,7 @@ def range_settings(lam_min: float, lam_max: float) -> dict:
 
 
 class FieldPipeline(eqx.Module):
-    """The configuration of :func:`member`: one compiled program per pipeline, whatever the
+    """The configuration of the pipeline's programs: one compiled pair per pipeline, whatever the
     float settings of its options (step sizes, range, tolerances: traced, see
     :class:`~wingrock_jax.ContinuationOptions`).
 
@@ -230,18 +233,24 @@ def _cycles(pipeline: FieldPipeline, cparams, z0, direction, weights, max_period
     return {"raw": raw, "special": located_points(problem, cparams, raw, pipeline.max_folds + pipeline.max_special)}
 
 
-def member(pipeline: FieldPipeline, params: dict, x0, max_period):
-    """The whole computation for one parameter set (module docstring); a pytree of arrays.
+def _equilibria_of(pipeline: FieldPipeline, params: dict, x0):
+    """The equilibrium branch of every member of the batch ``params`` (dict of (b,) arrays) from
+    ``x0`` (n,), with its Hopf points and folds: an :class:`EquilibriumBranch` of (b, ...) arrays."""
 
-    ``params``: dict of scalars; ``x0`` (n,) guess of the equilibrium at lam_min; ``max_period``
-    the cycles' period bound (a scalar, may be inf)."""
-    eq = equilibrium_branch(pipeline.equilibria, params, x0, pipeline.eq_options, max_hopf=pipeline.max_hopf)
-    cycles = jax.vmap(lambda h, ok: _cycle_branch(pipeline, params, max_period, h, ok))(eq.hopf, eq.hopf_ok)
-    return {"equilibria": eq, "cycles": cycles}
+    def one(p):
+        return equilibrium_branch(pipeline.equilibria, p, x0, pipeline.eq_options, max_hopf=pipeline.max_hopf)
+
+    return jax.vmap(one)(params)
 
 
-def _members(pipeline: FieldPipeline, params: dict, x0, max_period):
-    return jax.vmap(functools.partial(member, pipeline), in_axes=(0, None, None))(params, x0, max_period)
+def _cycles_of(pipeline: FieldPipeline, params: dict, hopf: HopfPoint, hopf_ok, max_period):
+    """The cycles from every Hopf slot of every member: ``hopf`` and ``hopf_ok`` (b, max_hopf, ...)
+    from :func:`_equilibria_of`; ``{"raw", "special"}`` of (b, max_hopf, ...) arrays."""
+
+    def one(p, h, ok):
+        return jax.vmap(lambda h1, ok1: _cycle_branch(pipeline, p, max_period, h1, ok1))(h, ok)
+
+    return jax.vmap(one)(params, hopf, hopf_ok)
 
 
 def _run(name: str, fn, pipeline: FieldPipeline, *args):
@@ -256,8 +265,15 @@ _JITTED: dict = {}  # fn -> its filter_jit wrapper
 
 
 def _batch(pipeline: FieldPipeline, params: dict, x0, max_period):
-    """:func:`member` over the batch ``params`` (dict of (batch,) arrays)."""
-    return _run("field", _members, pipeline, params, x0, max_period)
+    """The equilibria, then the cycles, of the batch ``params`` (dict of (b,) arrays). Each
+    program gets the pipeline without the other's settings, so that its key holds only its own."""
+    equilibria = dataclasses.replace(pipeline, cycles=None, cycle_options=None)
+    eq = _run("field-equilibria", _equilibria_of, equilibria, params, x0)
+    cycles = dataclasses.replace(pipeline, equilibria=None, eq_options=None)
+    return {
+        "equilibria": eq,
+        "cycles": _run("field-cycles", _cycles_of, cycles, params, eq.hopf, eq.hopf_ok, max_period),
+    }
 
 
 @dataclasses.dataclass
@@ -352,7 +368,7 @@ def _branch(part: _Part):
 def field_sweep(
     pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_period: float = math.inf, refine: int = 2
 ) -> list[FieldResult]:
-    """Run :func:`member` for every parameter dict of ``params_batch`` as one vmapped program.
+    """Run the pipeline for every parameter dict of ``params_batch``, vmapped (module docstring).
 
     Where no small cycle converged next to a Hopf point, the start is tried again
     (:func:`_start_again`) at the resolution that the cycle's period and the stiffness of the
@@ -671,6 +687,5 @@ __all__ = [
     "field_pipeline",
     "check_batch",
     "field_sweep",
-    "member",
     "range_settings",
 ]
