@@ -145,11 +145,12 @@ def field_pipeline(
     max_special: int = 2,
     store_key: str | None = None,
 ) -> FieldPipeline:
-    """The configuration of the generic program for ``vector_field(x, p)``, p a dict of scalars.
+    """The configuration of the generic programs for ``vector_field(x, p)``, p a dict of scalars.
 
-    One compiled program per pipeline, whatever the float settings of its options: new step
-    sizes, range or tolerances reuse it, while a new ``max_points`` or slot count compiles it
-    again. Run it with :func:`field_sweep`.
+    One compiled pair of programs (the equilibria's, the cycles') per pipeline, whatever the
+    float settings of its options: new step sizes, range or tolerances reuse them; a new
+    ``max_points`` of the cycles compiles the cycles' program again, a new slot count both. Run
+    it with :func:`field_sweep`.
 
     **Arguments:**
     - ``vector_field``: ``f(x, p) -> dx/dt``, x of shape (n,), p a dict of scalars.
