@@ -1,6 +1,6 @@
 """Time to first answer: fresh ``wingrock`` processes against one AUTO-07p process, in one run.
 
-    python benchmarks/startup.py [--quick] [--reproduce] [--notebook] [--suite] [--json FILE] [--check]
+    python benchmarks/startup.py [--quick] [--reproduce] [--notebook] [--json FILE] [--check]
 
 Every wingrock-jax process is started fresh (``python -m wingrock_jax.cli ...``) with its own
 compilation-cache folder (``WINGROCK_JAX_CACHE``): "cold" is an empty folder, "warm" the same
@@ -11,9 +11,8 @@ the periodic branch to 16.5 deg with its folds), with its Fortran model already 
 row says whether the goal of the time-to-first-answer issue is met.
 
 ``--reproduce`` adds ``wingrock reproduce`` (cold and warm; minutes), ``--notebook`` executes
-notebook 03 in a fresh Jupyter kernel (cold cache), ``--suite`` runs the test suite in a fresh
-clone with an empty cache (``python -m pytest -q``; minutes). ``--quick`` measures only the
-``--help`` rows and ``branch``.
+notebook 03 in a fresh Jupyter kernel (cold cache); the test suite's time is
+``benchmarks/suite.py``'s. ``--quick`` measures only the ``--help`` rows and ``branch``.
 
 The compile budget: every command of ``ANSWERS`` and ``wingrock continue`` of
 ``examples/bautin.py`` runs once more, fresh with an empty cache, under
@@ -194,20 +193,11 @@ def notebook_fresh(cache: Path) -> float:
     return time.perf_counter() - t
 
 
-def suite_fresh(work: Path) -> tuple[float, float]:
-    """(wall seconds, peak MB) of the test suite in a fresh clone of HEAD with an empty cache."""
-    clone = work / "clone"
-    subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
-    env = dict(os.environ, WINGROCK_JAX_CACHE=str(work / "suite-cache"), PYTHONPATH=str(clone))
-    return measure([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"], env, cwd=clone)
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="only the --help rows and branch")
     parser.add_argument("--reproduce", action="store_true", help="also `wingrock reproduce`, cold and warm")
     parser.add_argument("--notebook", action="store_true", help="also notebook 03 in a fresh kernel")
-    parser.add_argument("--suite", action="store_true", help="also the test suite from a fresh clone")
     parser.add_argument("--json", metavar="FILE", help="write the rows as JSON")
     parser.add_argument(
         "--check",
@@ -294,9 +284,6 @@ def main(argv=None) -> int:
                 row("wingrock reproduce", state, wall, mb, goal_s=goal, goal_mb=1200)
         if args.notebook:
             row("notebook 03, fresh kernel", "cold", notebook_fresh(tmp / "nb-cache"), float("nan"), goal_s=60)
-        if args.suite:
-            wall, mb = suite_fresh(tmp)
-            row("test suite, fresh clone", "cold", wall, mb, goal_s=240, goal_mb=3000)
         shutil.rmtree(tmp, ignore_errors=True)
     profile_table = compile_budget(args.quick)
     if args.json:

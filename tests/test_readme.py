@@ -130,6 +130,19 @@ def test_every_runnable_block_says_whether_it_runs():
             assert len(marker.removeprefix("not run:").strip()) >= 20, f"{name}: say why it is not run"
 
 
+def test_readme_states_the_recorded_suite_times():
+    """The README's suite figures are those ``benchmarks/suite.py`` recorded, for the command the
+    README gives."""
+    readme = (ROOT / "README.md").read_text()
+    rows = json.loads((ROOT / "benchmarks" / "results" / "suite.json").read_text())["tables"][0]["rows"]
+    recorded = {"not slow" in command: wall for command, wall, *_ in rows}
+    whole = re.search(r"the whole suite took (\d+) s", readme)
+    quick = re.search(r"the `not slow` subset (\d+) s", readme)
+    assert whole and quick, "README.md states both suite figures"
+    assert int(whole.group(1)) == round(recorded[False]) and int(quick.group(1)) == round(recorded[True])
+    assert all(command.startswith("python -m pytest -q -n 2 --dist loadgroup") for command, *_ in rows)
+
+
 def test_readme_is_one_screenful_and_its_test_command_is_what_ci_runs():
     readme = (ROOT / "README.md").read_text()
     assert len(readme.splitlines()) <= 200
