@@ -43,6 +43,7 @@ from .periodic import (
     raw_to_branch,
     returned_to_hopf,
 )
+from .program_store import package_digest, stored_call
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -88,7 +89,6 @@ class StageStop(eqx.Module):
         return stop | ((self.from_hopf > 0) & returned_to_hopf(z, monitor, past, self.n))
 
 
-@eqx.filter_jit
 def _stage(problem, params, z0, direction, options, stop, weights):
     solve = problem.bordered_solve if isinstance(problem, MultipleShootingProblem) else dense_bordered_solve
     return continuation(
@@ -103,6 +103,16 @@ def _stage(problem, params, z0, direction, options, stop, weights):
         weights=weights,
         tests=CycleTests(branch_points=True),
     )
+
+
+_stage_jit = eqx.filter_jit(_stage)
+
+
+def _run_stage(store_key: str | None, *args):
+    """:func:`_stage`: the stored program under the field's ``store_key``, else traced here."""
+    if store_key is None:
+        return _stage_jit(*args)
+    return stored_call("cycle-stage", f"{store_key} {package_digest()}", _stage, args)
 
 
 @dataclasses.dataclass
@@ -146,6 +156,7 @@ def continue_cycles(
     max_stages: int = 12,
     weighted: bool = False,
     metadata: dict | None = None,
+    store_key: str | None = None,
 ) -> CycleBranch:
     """Continue cycles from ``z0`` (a point of ``start_problem``, default ``problem``).
 
@@ -173,6 +184,8 @@ def continue_cycles(
       :func:`~wingrock_jax.periodic.cycle_weights` (``options`` in its units, as
       :func:`~wingrock_jax._field_sweep.cycle_options`), else in the Euclidean norm of z;
     - ``metadata``: entries added to the branch's ``metadata``.
+    - ``store_key``: the field's code key, as for :func:`~wingrock_jax.field_pipeline`: with
+      one, each stage's program is stored and a fresh process loads it; None: traced here.
 
     **Returns:** a :class:`CycleBranch`.
 
@@ -202,7 +215,7 @@ def continue_cycles(
             REFINE_AT if refine > 0 else math.inf,
         )
         weights = cycle_weights(z, problem.n, options.lam_max - options.lam_min) if weighted else None
-        raw = _stage(current, params, z, direction, options, stop, weights)
+        raw = _run_stage(store_key, current, params, z, direction, options, stop, weights)
         stages.append(current)
         raws.append(raw)
         count = int(raw.count)

@@ -110,6 +110,7 @@ def switched_cycles(
             max_period=max_period,
             weighted=True,
             metadata=dict(branch.metadata),
+            store_key=pipeline.store_key,
             **kwargs,
         )
         out.append(
@@ -121,6 +122,7 @@ def switched_cycles(
                 kinds=kinds,
                 max_period=max_period,
                 weighted=True,
+                store_key=pipeline.store_key,
                 **kwargs,
             )
         )
