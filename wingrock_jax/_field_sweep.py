@@ -54,7 +54,7 @@ from .periodic import (
     raw_to_branch,
     start_doublings,
 )
-from .program_store import package_digest, stored_call
+from .program_store import keyed_call
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -254,26 +254,17 @@ def _cycles_of(pipeline: FieldPipeline, params: dict, hopf: HopfPoint, hopf_ok, 
     return jax.vmap(one)(params, hopf, hopf_ok)
 
 
-def _run(name: str, fn, pipeline: FieldPipeline, *args):
-    """``fn(pipeline, *args)``: the stored program when the pipeline has a ``store_key``, else
-    jitted and traced in this process (``equinox.filter_jit``'s cache: once per process)."""
-    if pipeline.store_key is None:
-        return _JITTED.setdefault(fn, eqx.filter_jit(fn))(pipeline, *args)
-    return stored_call(name, f"{pipeline.store_key} {package_digest()}", fn, (pipeline, *args))
-
-
-_JITTED: dict = {}  # fn -> its filter_jit wrapper
-
-
 def _batch(pipeline: FieldPipeline, params: dict, x0, max_period):
     """The equilibria, then the cycles, of the batch ``params`` (dict of (b,) arrays). Each
     program gets the pipeline without the other's settings, so that its key holds only its own."""
     equilibria = dataclasses.replace(pipeline, cycles=None, cycle_options=None)
-    eq = _run("field-equilibria", _equilibria_of, equilibria, params, x0)
+    eq = keyed_call("field-equilibria", pipeline.store_key, _equilibria_of, (equilibria, params, x0))
     cycles = dataclasses.replace(pipeline, equilibria=None, eq_options=None)
     return {
         "equilibria": eq,
-        "cycles": _run("field-cycles", _cycles_of, cycles, params, eq.hopf, eq.hopf_ok, max_period),
+        "cycles": keyed_call(
+            "field-cycles", pipeline.store_key, _cycles_of, (cycles, params, eq.hopf, eq.hopf_ok, max_period)
+        ),
     }
 
 
@@ -474,15 +465,8 @@ def _start_again(pipeline: FieldPipeline, results: list, parts: list, max_period
             cparams = _stacked([parts[i][j].cparams for i, j in pairs])
             hopf = _stacked([results[i].hopf[j] for i, j in pairs])
             amplitudes = jnp.full(hopf.lam.shape, amplitude)
-            out = _run(
-                "field-start",
-                _starts,
-                _at(pipeline, problem),
-                cparams,
-                hopf,
-                amplitudes,
-                jnp.asarray(float(max_period)),
-            )
+            args = (_at(pipeline, problem), cparams, hopf, amplitudes, jnp.asarray(float(max_period)))
+            out = keyed_call("field-start", pipeline.store_key, _starts, args)
             out = jax.tree.map(np.asarray, out)
             still = []
             for k, (i, j) in enumerate(pairs):
@@ -533,9 +517,7 @@ def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_
     for problem, pairs in _by_resolution(lost, lambda i, j: _refined(parts[i][j].problem, 1)):
         joins = [_join_index(results[i].branches[j], parts[i][j].raw) for i, j in pairs]
         raws = [parts[i][j].raw for i, j in pairs]
-        out = _run(
-            "field-segments",
-            _segments,
+        args = (
             _at(pipeline, problem),
             _stacked([parts[i][j].cparams for i, j in pairs]),
             _stacked([raw.z[c] for raw, c in zip(raws, joins)]),
@@ -544,6 +526,7 @@ def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_
             _stacked([np.array([raw.monitor["amplitude"][0], raw.z[0, -2]]) for raw in raws]),
             jnp.asarray(float(max_period)),
         )
+        out = keyed_call("field-segments", pipeline.store_key, _segments, args)
         out = jax.tree.map(np.asarray, out)
         for k, ((i, j), c) in enumerate(zip(pairs, joins)):
             segment = jax.tree.map(lambda a: a[k], out)

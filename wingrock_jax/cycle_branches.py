@@ -43,7 +43,7 @@ from .periodic import (
     raw_to_branch,
     returned_to_hopf,
 )
-from .program_store import package_digest, stored_call
+from .program_store import keyed_call
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -103,16 +103,6 @@ def _stage(problem, params, z0, direction, options, stop, weights):
         weights=weights,
         tests=CycleTests(branch_points=True),
     )
-
-
-_stage_jit = eqx.filter_jit(_stage)
-
-
-def _run_stage(store_key: str | None, *args):
-    """:func:`_stage`: the stored program under the field's ``store_key``, else traced here."""
-    if store_key is None:
-        return _stage_jit(*args)
-    return stored_call("cycle-stage", f"{store_key} {package_digest()}", _stage, args)
 
 
 @dataclasses.dataclass
@@ -215,7 +205,7 @@ def continue_cycles(
             REFINE_AT if refine > 0 else math.inf,
         )
         weights = cycle_weights(z, problem.n, options.lam_max - options.lam_min) if weighted else None
-        raw = _run_stage(store_key, current, params, z, direction, options, stop, weights)
+        raw = keyed_call("cycle-stage", store_key, _stage, (current, params, z, direction, options, stop, weights))
         stages.append(current)
         raws.append(raw)
         count = int(raw.count)

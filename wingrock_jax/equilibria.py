@@ -61,17 +61,21 @@ def root_locus(vector_field: Callable, x_eq, params, parameter: str, values):
     **Returns:** NumPy (k, n) complex eigenvalues, each row sorted by increasing imaginary part;
     NaN rows where the equilibrium was lost (no convergence from the previous one).
     """
-    values = jnp.asarray(values, dtype=jnp.float64)
-    return np.asarray(
-        _sorted_eigenvalues(vector_field, jnp.asarray(x_eq, dtype=jnp.float64), params, parameter, values)
-    )
+    _, eigs = equilibria_along(vector_field, x_eq, params, parameter, values)
+    return _by_imaginary_part(eigs)
 
 
 def sorted_eigenvalues(vector_field: Callable, x_eq, params, parameter: str, values):
     """:func:`root_locus`, traceable: ``values`` (k,) and ``x_eq`` (n,) arrays; returns the
     (k, n) complex eigenvalues, each row sorted by increasing imaginary part."""
     _, eigs = _along(vector_field, x_eq, params, parameter, values, 1e-10)
-    return jnp.take_along_axis(eigs, jnp.argsort(eigs.imag, axis=1), axis=1)
+    return _by_imaginary_part(eigs)
+
+
+def _by_imaginary_part(eigs):
+    """Each row of ``eigs`` (k, n) sorted by increasing imaginary part; NumPy in, NumPy out."""
+    xp = np if isinstance(eigs, np.ndarray) else jnp
+    return xp.take_along_axis(eigs, xp.argsort(eigs.imag, axis=1), axis=1)
 
 
 def equilibria_along(vector_field: Callable, x_guess, params, parameter: str, values, *, tol: float = 1e-10):
@@ -101,5 +105,4 @@ def _along(vector_field, x_guess, params, parameter, values, tol):
 
 
 _equilibria_along = eqx.filter_jit(_along)
-_sorted_eigenvalues = eqx.filter_jit(sorted_eigenvalues)
 jacobian_jit = eqx.filter_jit(jacobian)

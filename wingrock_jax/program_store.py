@@ -192,6 +192,32 @@ def package_digest() -> str:
     return digest.hexdigest()[:24]
 
 
+def keyed_call(name: str, key: str | None, fn: Callable, args: tuple):
+    """``fn(*args)``: the stored program of :func:`stored_call` under a code ``key`` (the
+    fingerprint is the key and :func:`package_digest`), or, with ``key`` None, ``fn`` under
+    ``equinox.filter_jit``, traced in this process (once per function: the wrapper is kept).
+
+    **Arguments:**
+    - ``name``: file-name prefix of the entry.
+    - ``key``: a string naming the code of the functions among ``args`` that the package's
+      digest does not cover (a user's field: the hash of its file), or None.
+    - ``fn``: traceable.
+    - ``args``: a tuple, as :func:`stored_call` takes it.
+
+    **Returns:** ``fn(*args)``'s output tree.
+    """
+    if key is None:
+        return _jitted(fn)(*args)
+    return stored_call(name, f"{key} {package_digest()}", fn, args)
+
+
+@functools.cache
+def _jitted(fn: Callable):
+    import equinox as eqx
+
+    return eqx.filter_jit(fn)
+
+
 def stored_call(name: str, fingerprint: str, fn: Callable, args: tuple, store: Path | None = None, place=None):
     """``fn(*args)`` run by the stored program of ``fn`` (:func:`stored_program`) for these
     arguments; the program is looked up once per process. As with ``equinox.filter_jit``, the

@@ -29,7 +29,6 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 from rich import box
@@ -136,9 +135,6 @@ def _cycle_at(problem: PeriodicOrbitProblem, params, z_guess, row, n_samples: in
     return z, ok, trajectory, peak_abs(trajectory), jnp.max(jnp.abs(problem.residual(z, params)))
 
 
-_cycle_at_jit = eqx.filter_jit(_cycle_at)
-
-
 def cycle_on_branch(
     problem: PeriodicOrbitProblem, params, branch: Branch, alpha_deg: float, n_samples: int = 512
 ) -> Cycle:
@@ -164,9 +160,7 @@ def cycle_on_branch(
     row = jnp.zeros(problem.n + 2).at[-1].set(1.0)
     # Newton on the shooting system with α pinned (row and value are array arguments: one
     # compiled corrector per problem serves every α).
-    z, ok, traj, peaks, residual = model_program(
-        "cycle-on-branch", _cycle_at, _cycle_at_jit, problem, params, z_guess, row, n_samples
-    )
+    z, ok, traj, peaks, residual = model_program("cycle-on-branch", _cycle_at, problem, params, z_guess, row, n_samples)
     if not bool(ok):
         raise SolverError(f"shooting Newton did not converge at alpha_deg = {alpha_deg:g}")
     stable = bool(np.all(branch.stable[max(k - 1, 0) : k + 2]))

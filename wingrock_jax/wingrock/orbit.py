@@ -23,6 +23,11 @@ from ..program_store import exportable
 from ..shooting import PeriodicOrbitProblem, floquet_multipliers, peak_abs
 from .problem import model_program
 
+# The long simulation's defaults: settling time and window (the field's time unit), samples in
+# the window, relative tolerance.
+SIMULATION = {"t_settle": 400.0, "t_window": 40.0, "n_save": 4000, "rtol": 1e-12}
+MAX_STEPS = 200_000  # adaptive steps per integration
+
 
 def _simulate(vector_field: Callable, x_init, params, t_settle, t_window, n_save: int, rtol):
     """Settle for ``t_settle``, then integrate ``t_window`` more with dense output (traceable).
@@ -39,7 +44,7 @@ def _simulate(vector_field: Callable, x_init, params, t_settle, t_window, n_save
         dt0=0.01,
         args=params,
         stepsize_controller=controller,
-        max_steps=200_000,
+        max_steps=MAX_STEPS,
         adjoint=diffrax.ForwardMode(),  # a plain while loop: nothing is differentiated in reverse
         throw=False,  # the result is returned, not raised: no host callback, so the program is cacheable
     )
@@ -109,10 +114,10 @@ def simulate_cycle(
     params,
     phase_index: int,
     *,
-    t_settle: float = 400.0,
-    t_window: float = 40.0,
-    n_save: int = 4000,
-    rtol: float = 1e-12,
+    t_settle: float = SIMULATION["t_settle"],
+    t_window: float = SIMULATION["t_window"],
+    n_save: int = SIMULATION["n_save"],
+    rtol: float = SIMULATION["rtol"],
 ):
     """Settle by long-time integration, then measure the cycle from the dense output.
 
@@ -126,7 +131,7 @@ def simulate_cycle(
     """
     s = _settle(vector_field, jnp.asarray(x_init, jnp.float64), params, phase_index, t_settle, t_window, n_save, rtol)
     if not bool(s.integrated):
-        raise SolverError("the simulation did not reach its end time in 200000 steps")
+        raise SolverError(f"the simulation did not reach its end time in {MAX_STEPS} steps")
     peaks = np.asarray(s.peaks)
     if not bool(s.found):
         return None, None, peaks
@@ -157,7 +162,7 @@ def attracting_cycle(problem: PeriodicOrbitProblem, params, lam, x_init, n_sampl
     """The attracting cycle at λ, traceable: :func:`settle`, then the shooting Newton at fixed λ
     from the simulated cycle, its multipliers and peaks. ``lam`` a scalar array in branch units;
     ``simulate_kw`` as for :func:`simulate_cycle`. Returns an :class:`AttractingCycle`."""
-    kw = {"t_settle": 400.0, "t_window": 40.0, "n_save": 4000, "rtol": 1e-12} | simulate_kw
+    kw = SIMULATION | simulate_kw
     p = problem.params_at(params, lam)
     settled = settle(problem.vector_field, x_init, p, problem.phase_index, **kw)
     z_guess = jnp.concatenate([settled.x0, jnp.stack([settled.period, lam])])
@@ -204,7 +209,7 @@ def stored_orbit(problem: PeriodicOrbitProblem, params, lam: float, x_init):
     **Raises:** ``SolverError`` as :func:`attracting_orbit`.
     """
     args = (params, jnp.asarray(float(lam)), jnp.asarray(x_init, jnp.float64))
-    cycle = model_program("orbit", attracting_cycle, _attracting_cycle, problem, *args)
+    cycle = model_program("orbit", attracting_cycle, problem, *args)
     z = checked_cycle(cycle, lam)
     return None if z is None else (z, np.asarray(cycle.multipliers), np.asarray(cycle.peaks))
 
@@ -213,7 +218,7 @@ def checked_cycle(cycle: AttractingCycle, lam: float):
     """``cycle.z`` as NumPy, None when the simulation came to rest; ``SolverError`` when an
     integration or the Newton solve failed."""
     if not bool(cycle.settled.integrated):
-        raise SolverError(f"the simulation at parameter {lam:g} did not reach its end time in 200000 steps")
+        raise SolverError(f"the simulation at parameter {lam:g} did not reach its end time in {MAX_STEPS} steps")
     if not bool(cycle.settled.found):
         return None
     if not bool(cycle.converged):
@@ -350,7 +355,6 @@ def quasi_static_jumps(
         out = model_program(
             "quasi-static",
             _quasi_static,
-            _quasi_static_jit,
             problem,
             jax.tree.map(lambda a: np.asarray(a)[pad], params),
             *(a[pad] for a in per_member),
@@ -426,6 +430,3 @@ def _quasi_static(problem, params, lam_start, x_start, reference_peak, lam_stop,
         return {"lam_jump": s["lam_jump"], "peak_after": s["peak_after"], "x_after": s["x"]}
 
     return jax.vmap(member)(params, lam_start, x_start, reference_peak, lam_stop)
-
-
-_quasi_static_jit = eqx.filter_jit(_quasi_static)

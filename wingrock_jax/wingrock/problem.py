@@ -15,7 +15,7 @@ import jax.numpy as jnp
 from .._continuation import ContinuationOptions
 from ..hopf import HopfPoint, find_hopf
 from ..integrators import FixedStepRK
-from ..program_store import package_digest, stored_call
+from ..program_store import keyed_call
 from ..shooting import PeriodicOrbitProblem
 from .models import MODELS, get_model, wing_rock_params
 
@@ -122,24 +122,25 @@ def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 
     return WingRockHopf(point)
 
 
-def model_program(name: str, fn, jitted, problem: PeriodicOrbitProblem, *args):
-    """``fn(problem, *args)``: a stored program (:func:`~wingrock_jax.program_store.stored_call`,
+MODELS_KEY = "wingrock-models"  # the stored programs' key of the package's own models
+
+
+def model_program(name: str, fn, problem: PeriodicOrbitProblem, *args):
+    """``fn(problem, *args)``: a stored program (:func:`~wingrock_jax.program_store.keyed_call`,
     traced once per version of this package, then loaded by every process) when ``problem``'s
     vector field is one of this package's models, whose code the package's digest covers; else
-    ``jitted(problem, *args)``, traced in this process (a field of the user's own).
+    jitted and traced in this process (a field of the user's own).
 
     **Arguments:**
     - ``name``: the stored entry's name.
     - ``fn``: the traceable function.
-    - ``jitted``: ``fn`` jitted (``equinox.filter_jit``), for other fields.
     - ``problem``: a :class:`~wingrock_jax.shooting.PeriodicOrbitProblem`.
     - ``args``: the rest of ``fn``'s arguments.
 
     **Returns:** ``fn``'s output.
     """
-    if any(problem.vector_field is info.vector_field for info in MODELS.values()):
-        return stored_call(name, package_digest(), fn, (problem, *args))
-    return jitted(problem, *args)
+    ours = any(problem.vector_field is info.vector_field for info in MODELS.values())
+    return keyed_call(name, MODELS_KEY if ours else None, fn, (problem, *args))
 
 
 def default_options(alpha_min_deg: float = 12.0, alpha_max_deg: float = 16.5, **overrides) -> ContinuationOptions:
