@@ -225,8 +225,8 @@ def newton_corrector(residual, w0, row, value, args, tol, max_iter, solve=dense_
     Returns ``(w, converged, iterations, finite, jac)``, ``jac`` = ∂G/∂z (m, m+1) at the last
     iterate before the final update (within the tolerance of the solution): callers use it for
     the tangent and the monitor at w, which saves one Jacobian (one compiled copy of the
-    integrator's derivatives) per use. Stops as failed as soon as an update is not smaller than
-    the previous one (the iterate is leaving the basin). ``solve(jac, row, rhs)`` solves the
+    integrator's derivatives) per use. Stops as failed as soon as an update is larger than the
+    previous one while the residual has not halved (the iterate is leaving the basin). ``solve(jac, row, rhs)`` solves the
     bordered system (:func:`dense_bordered_solve`, or a structured solver of the problem's).
     """
 
@@ -235,26 +235,31 @@ def newton_corrector(residual, w0, row, value, args, tol, max_iter, solve=dense_
         return g, g
 
     def cond(state):
-        _, _, _, k, done, failed = state
+        *_, k, done, failed = state
         return (~done) & (~failed) & (k < max_iter)
 
     def body(state):
-        w, _, last_step, k, _, _ = state
+        w, _, last_step, last_size, k, _, _ = state
         jac, g = jax.jacfwd(full, has_aux=True)(w)
         f = jnp.concatenate([g, (row @ w - value)[None]])
         dw = solve(jac, row, f)
         step = jnp.max(jnp.abs(dw))
+        size = jnp.max(jnp.abs(f))
         w_new = w - dw
         finite = jnp.all(jnp.isfinite(w_new))
-        failed = (~finite) | ((k > 0) & (step > last_step))
-        done = (step < tol) & (jnp.max(jnp.abs(f)) < 10.0 * tol + 1e3 * step)
-        return w_new, jac, step, k + 1, done & finite, failed
+        # Leaving the basin: the update grows while the residual does not halve. A growing
+        # update alone is no sign: where the Jacobian varies fast (a long period, a stiff
+        # flow) the second update of a converging solve can exceed the first while the
+        # residual falls a hundredfold.
+        failed = (~finite) | ((k > 0) & (step > last_step) & (size > 0.5 * last_size))
+        done = (step < tol) & (size < 10.0 * tol + 1e3 * step)
+        return w_new, jac, step, size, k + 1, done & finite, failed
 
     m = jax.eval_shape(residual, w0, args).shape[0]
     jac0 = jnp.full((m, w0.shape[0]), jnp.nan)
     zero = batched_zero(w0)
-    init = (w0, *_batched_like((jac0, jnp.inf, 0, False, False), zero))
-    w, jac, _, k, done, failed = jax.lax.while_loop(cond, body, init)
+    init = (w0, *_batched_like((jac0, jnp.inf, jnp.inf, 0, False, False), zero))
+    w, jac, _, _, k, done, failed = jax.lax.while_loop(cond, body, init)
     finite = jnp.all(jnp.isfinite(w))
     return w, done & ~failed, k, finite, jac
 

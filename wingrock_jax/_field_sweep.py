@@ -210,7 +210,7 @@ def _cycle_branch(pipeline: FieldPipeline, params, max_period, hopf: HopfPoint, 
     at_origin = eqx.tree_at(lambda h: h.x, hopf, jnp.zeros_like(hopf.x))
     z_guess, direction, _ = hopf_start(problem, cparams, at_origin, pipeline.amplitude_index, amplitude)
     z_guess = jnp.where(hopf_ok, z_guess, jnp.nan)  # no Hopf point in this slot: ends at once
-    weights = cycle_weights(z_guess, problem.n, opts.lam_max - opts.lam_min)
+    weights = cycle_weights(z_guess, problem.n, opts.lam_max - opts.lam_min, hopf.x)
     return _cycles(pipeline, cparams, z_guess, direction, weights, max_period)
 
 
@@ -552,7 +552,7 @@ def _segments(pipeline: FieldPipeline, cparams, z0, direction, start, origin, ma
     opts = pipeline.cycle_options
 
     def one(p, z, d, z_start, first):
-        weights = cycle_weights(z_start, pipeline.cycles.n, opts.lam_max - opts.lam_min)
+        weights = cycle_weights(z_start, pipeline.cycles.n, opts.lam_max - opts.lam_min, p[SHIFT])
         return _cycles(pipeline, p, z, d, weights, max_period, first)
 
     return jax.vmap(one)(cparams, z0, direction, start, origin)

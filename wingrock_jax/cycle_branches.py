@@ -21,6 +21,7 @@ import dataclasses
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -60,6 +61,7 @@ class ShootingMonitor(eqx.Module):
     (:meth:`~wingrock_jax.multiple_shooting.MultipleShootingProblem.period_doubling_test`)."""
 
     problem: PeriodicOrbitProblem | MultipleShootingProblem
+    scale: jax.Array | None = None  # (n,) the states' units of ``growth`` (traced; None: 1)
 
     def __call__(self, z, jac, params):
         # PeriodicMonitor reads only ``params`` from its CycleArgs (the rest is for its stop).
@@ -67,7 +69,7 @@ class ShootingMonitor(eqx.Module):
         out = PeriodicMonitor(self.problem)(z, jac, args)
         if isinstance(self.problem, MultipleShootingProblem):
             out["pd_test"] = self.problem.period_doubling_test(jac)
-        return {**out, "growth": segment_growth(self.problem, jac), "bp_vector": branch_point_vector(jac)}
+        return {**out, "growth": segment_growth(self.problem, jac, self.scale), "bp_vector": branch_point_vector(jac)}
 
 
 class StageStop(eqx.Module):
@@ -89,7 +91,7 @@ class StageStop(eqx.Module):
         return stop | ((self.from_hopf > 0) & returned_to_hopf(z, monitor, past, self.n))
 
 
-def _stage(problem, params, z0, direction, options, stop, weights):
+def _stage(problem, params, z0, direction, options, stop, weights, scale):
     solve = problem.bordered_solve if isinstance(problem, MultipleShootingProblem) else dense_bordered_solve
     return continuation(
         problem.residual,
@@ -97,7 +99,7 @@ def _stage(problem, params, z0, direction, options, stop, weights):
         direction,
         params,
         options,
-        ShootingMonitor(problem),
+        ShootingMonitor(problem, scale),
         stop,
         linear_solve=solve,
         weights=weights,
@@ -145,6 +147,7 @@ def continue_cycles(
     refine: int = 4,
     max_stages: int = 12,
     weighted: bool = False,
+    centre=None,
     metadata: dict | None = None,
     store_key: str | None = None,
 ) -> CycleBranch:
@@ -173,6 +176,8 @@ def continue_cycles(
     - ``weighted``: measure the steps in the weighted norm of
       :func:`~wingrock_jax.periodic.cycle_weights` (``options`` in its units, as
       :func:`~wingrock_jax._field_sweep.cycle_options`), else in the Euclidean norm of z;
+      ``centre`` (n,): the equilibrium the cycles are born at, whose size (1 + |centre_i|) sets
+      the states' units in that norm and in the conditioning of the shooting map (None: 1);
     - ``metadata``: entries added to the branch's ``metadata``.
     - ``store_key``: the field's code key, as for :func:`~wingrock_jax.field_pipeline`: with
       one, each stage's program is stored and a fresh process loads it; None: traced here.
@@ -188,13 +193,14 @@ def continue_cycles(
         raise ValueError(f"max_growth must be > 1, got {max_growth}")
     if not (isinstance(refine, int) and 0 <= refine <= 6):
         raise ValueError(f"refine must be an integer in [0, 6], got {refine!r}")
+    scale = None if centre is None else 1.0 + jnp.abs(jnp.asarray(centre, dtype=jnp.float64))
     current = start_problem or problem
     resolution = problem  # the single-shooting problem at the resolution reached (partitions take its steps)
     z = jnp.asarray(z0, dtype=jnp.float64)
     direction = jnp.asarray(direction, dtype=jnp.float64)
     switching = shooting != "single"
     if shooting == "multiple" and not isinstance(current, MultipleShootingProblem):
-        current, z, direction = _repartition(resolution, current, z, direction, params, max_growth)
+        current, z, direction = _repartition(resolution, current, z, direction, params, max_growth, scale)
     stages, raws = [], []
     for _ in range(max_stages):
         stop = StageStop(
@@ -204,8 +210,9 @@ def continue_cycles(
             float(amplitude_index >= 0 and not stages),  # a later stage starts away from the Hopf point
             REFINE_AT if refine > 0 else math.inf,
         )
-        weights = cycle_weights(z, problem.n, options.lam_max - options.lam_min) if weighted else None
-        raw = keyed_call("cycle-stage", store_key, _stage, (current, params, z, direction, options, stop, weights))
+        weights = cycle_weights(z, problem.n, options.lam_max - options.lam_min, centre) if weighted else None
+        stage_args = (current, params, z, direction, options, stop, weights, scale)
+        raw = keyed_call("cycle-stage", store_key, _stage, stage_args)
         stages.append(current)
         raws.append(raw)
         count = int(raw.count)
@@ -225,7 +232,7 @@ def continue_cycles(
             resolution = dataclasses.replace(resolution, integrator=refined(resolution.integrator))
         try:
             if grown or isinstance(current, MultipleShootingProblem):
-                current, z, direction = _repartition(resolution, current, z_last, t_last, params, max_growth)
+                current, z, direction = _repartition(resolution, current, z_last, t_last, params, max_growth, scale)
             else:
                 current, z, direction = dataclasses.replace(current, integrator=resolution.integrator), z_last, t_last
         except ValueError:
@@ -241,10 +248,11 @@ def _relative_error(raw, k, n) -> float:
     return float(raw.monitor["integration_error"][k]) / (1.0 + float(np.max(np.abs(np.asarray(raw.z[k, :n])))))
 
 
-def _repartition(resolution, current, z, direction, params, max_growth):
+def _repartition(resolution, current, z, direction, params, max_growth, scale):
     """The multiple-shooting problem for the orbit z of ``current`` at the step size of
-    ``resolution`` (a single-shooting problem), z and direction in it."""
-    target, z_new = partition(resolution, current, z, params, max_growth=max_growth)
+    ``resolution`` (a single-shooting problem), z and direction in it; ``scale``: the states'
+    units of the growth (:func:`~wingrock_jax.multiple_shooting.in_units`)."""
+    target, z_new = partition(resolution, current, z, params, max_growth=max_growth, scale=scale)
     n = resolution.n
     direction = jnp.asarray(direction)
     x0_dir, _, lam_dir = current.split(direction)

@@ -109,6 +109,7 @@ def switched_cycles(
             amplitude_index=pipeline.amplitude_index,
             max_period=max_period,
             weighted=True,
+            centre=hopf.x,
             metadata=dict(branch.metadata),
             store_key=pipeline.store_key,
             **kwargs,
@@ -122,6 +123,7 @@ def switched_cycles(
                 kinds=kinds,
                 max_period=max_period,
                 weighted=True,
+                centre=hopf.x,
                 store_key=pipeline.store_key,
                 **kwargs,
             )

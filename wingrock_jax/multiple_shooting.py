@@ -281,15 +281,16 @@ class MultipleShootingProblem(eqx.Module):
         """
         return self.monodromy_from_jacobian(jax.jacfwd(self.residual)(z, params))
 
-    def segment_growth(self, jac):
+    def segment_growth(self, jac, scale=None):
         """max_i ‖J_i‖_F, the conditioning of the worst segment (re-partition above 1e3).
 
         **Arguments:**
         - ``jac``: ∂G/∂z, shape (m·n + 1, m·n + 2).
+        - ``scale``: (n,) the states' units (None: 1): the norm of D⁻¹ J_i D, D = diag(scale).
 
         **Returns:** the largest Frobenius norm, a scalar.
         """
-        return jnp.max(jnp.linalg.norm(self.segment_jacobians(jac), axis=(1, 2)))
+        return jnp.max(jnp.linalg.norm(in_units(self.segment_jacobians(jac), scale), axis=(-2, -1)))
 
     def trajectory(self, z, params, n_samples: int = 128):
         """The orbit at equally spaced times over one period.
@@ -399,13 +400,23 @@ def orbit_states(problem, z, params, s, integrator=None):
     return jax.vmap(lambda x, d: integrator.flow(problem.vector_field, x, period * d, p))(starts, offsets)
 
 
-def segment_growth(problem, jac):
+def in_units(jacobians, scale=None):
+    """The flow's Jacobians (..., n, n) in the states' units ``scale`` (n,): D⁻¹ J D, D =
+    diag(scale); None: unchanged. A growth measured so does not depend on the units the field
+    is written in (a fast state in millivolts beside a slow gate between 0 and 1)."""
+    if scale is None:
+        return jacobians
+    scale = jnp.asarray(scale, dtype=jnp.float64)
+    return jacobians * scale[None, :] / scale[:, None]
+
+
+def segment_growth(problem, jac, scale=None):
     """The conditioning of ``problem``'s shooting map at a point: ‖M‖_F for single shooting (one
     segment over the whole period), the worst segment's ‖J_i‖_F for multiple shooting (Frobenius
-    norms: no SVD inside the monitor)."""
+    norms: no SVD inside the monitor), in the states' units ``scale`` (:func:`in_units`)."""
     if isinstance(problem, MultipleShootingProblem):
-        return problem.segment_growth(jac)
-    return jnp.linalg.norm(problem.monodromy_from_jacobian(jac))
+        return problem.segment_growth(jac, scale)
+    return jnp.linalg.norm(in_units(problem.monodromy_from_jacobian(jac), scale))
 
 
 def multiple_shooting_problem(
@@ -462,44 +473,67 @@ def partition(
     *,
     max_growth: float = MAX_SEGMENT_GROWTH,
     probe_segments: int = PROBE_SEGMENTS,
+    scale=None,
 ):
     """A multiple-shooting problem for the orbit z of ``source`` (``problem`` itself or a
     multiple-shooting twin of it), and z in its unknowns. Runs outside jit (NumPy).
 
     The flow along the orbit is probed over ``probe_segments`` equal pieces (each integrated
-    from the nearest start of ``source``): log ‖J_k‖₂ summed along the orbit is its growth
-    profile. m is the smallest of :data:`SEGMENT_COUNTS` for which an equal share of the total is
-    at most ``sqrt(max_growth)`` (headroom for the branch to grow more unstable before it is
-    partitioned again); the cuts, on the probe's grid, divide the profile (mixed half and half
-    with time, so that no segment is empty) into m equal shares, and the new segment starts are
-    the probe's own states there.
+    from the nearest start of ``source``), each piece's Jacobian J_k. Segments are cut greedily:
+    a segment grows piece by piece while ‖J_k ⋯ J_a‖₂ stays at most ``sqrt(max_growth)``
+    (headroom for the branch to grow more unstable before it is partitioned again). The product,
+    not the pieces' norms, is what a segment's Newton sees: on a non-normal flow (a fast state
+    in millivolts beside a slow gate, say) every piece's norm is large while the flow over the
+    period grows little. m is the smallest of :data:`SEGMENT_COUNTS` at least the greedy count;
+    the longest segments are halved until there are m; the segment starts are the probe's own
+    states there. ``scale`` (n,): the states' units the norms are taken in (:func:`in_units`).
 
     **Returns:** ``(MultipleShootingProblem, z (m·n + 2,))``; ``ValueError`` if even
     ``SEGMENT_COUNTS[-1]`` segments cannot meet the bound.
     """
-    starts, norms = _probe(source, jnp.asarray(z), params, probe_segments, _probe_integrator(source, probe_segments))
-    logs = np.log(np.maximum(np.asarray(norms), 1.0))
-    total = float(logs.sum())
-    need = math.ceil(total / (0.5 * math.log(max_growth)))
-    m = next((k for k in SEGMENT_COUNTS if k >= need), None)
-    if m is None:
-        raise ValueError(
-            f"the flow grows by e^{total:.0f} over one period: more than {SEGMENT_COUNTS[-1]} "
-            f"segments of growth <= sqrt({max_growth:g}) would be needed"
-        )
-    profile = np.concatenate([[0.0], np.cumsum(0.5 * logs / max(total, 1e-300) + 0.5 / probe_segments)])
-    cuts = np.rint(np.interp(np.linspace(0.0, profile[-1], m + 1), profile, np.arange(probe_segments + 1))).astype(int)
-    cuts = np.unique(cuts)  # at most m + 1 grid indices, 0 and probe_segments included
+    starts, jacobians = _probe(
+        source, jnp.asarray(z), params, probe_segments, _probe_integrator(source, probe_segments)
+    )
+    cuts = segment_cuts(np.asarray(in_units(jacobians, scale)), math.sqrt(max_growth), SEGMENT_COUNTS)
     target = multiple_shooting_problem(problem, np.diff(cuts) / probe_segments)
     _, period, lam = source.split(jnp.asarray(z))
     return target, target.pack(starts[cuts[:-1]], period, lam)
 
 
+def segment_cuts(jacobians: np.ndarray, bound: float, counts=SEGMENT_COUNTS) -> np.ndarray:
+    """Cuts (m + 1,) on the grid of ``jacobians`` (K, n, n), the flow's Jacobians over K
+    consecutive pieces of the period: 0, the segments' first pieces, K. Each segment is as long
+    as the norm of its pieces' product stays at most ``bound`` (a single piece past it is a
+    segment of its own); m is the smallest of ``counts`` at least their number, reached by
+    halving the longest segments. ``ValueError`` where more than ``counts[-1]`` are needed."""
+    pieces, n = jacobians.shape[0], jacobians.shape[1]
+    cuts, product = [0], np.eye(n)
+    for k in range(pieces):
+        grown = jacobians[k] @ product
+        if k > cuts[-1] and np.linalg.norm(grown, 2) > bound:
+            cuts.append(k)
+            grown = jacobians[k]
+        product = grown
+    cuts.append(pieces)
+    m = next((c for c in counts if c >= len(cuts) - 1), None)
+    if m is None:
+        raise ValueError(
+            f"the flow along the orbit needs {len(cuts) - 1} segments of growth <= {bound:.3g}: more than {counts[-1]}"
+        )
+    while len(cuts) - 1 < m:
+        widths = np.diff(cuts)
+        i = int(np.argmax(widths))
+        if widths[i] < 2:
+            break
+        cuts.insert(i + 1, cuts[i] + widths[i] // 2)
+    return np.asarray(cuts)
+
+
 @eqx.filter_jit
 def _probe(source, z, params, pieces: int, stepper):
-    """States at ``pieces`` equally spaced times along the orbit (pieces, n) and ‖J_k‖₂ of the
-    flow over each piece (pieces,), by classical RK4 (a third of Dopri8's stages to compile; the
-    states are a guess that Newton corrects, the norms an estimate)."""
+    """States at ``pieces`` equally spaced times along the orbit (pieces, n) and the Jacobian of
+    the flow over each piece (pieces, n, n), by classical RK4 (a third of Dopri8's stages to
+    compile; the states are a guess that Newton corrects, the Jacobians an estimate)."""
     _, period, lam = source.split(z)
     p = source.params_at(params, lam)
     s = jnp.arange(pieces) / pieces
@@ -509,7 +543,7 @@ def _probe(source, z, params, pieces: int, stepper):
     def jac(x):
         return jax.jacfwd(lambda y: piece.flow(source.vector_field, y, period / pieces, p))(x)
 
-    return starts, jnp.linalg.norm(jax.vmap(jac)(starts), ord=2, axis=(1, 2))
+    return starts, jax.vmap(jac)(starts)
 
 
 RK4 = (((), (0.5,), (0.0, 0.5), (0.0, 0.0, 1.0)), (1 / 6, 1 / 3, 1 / 3, 1 / 6))  # classical RK4 (a, b)
@@ -529,9 +563,11 @@ __all__ = [
     "MultipleShootingProblem",
     "NEWTON_SOLVES",
     "block_bordered_solve",
+    "in_units",
     "multiple_shooting_problem",
     "orbit_states",
     "partition",
+    "segment_cuts",
     "segment_growth",
     "to_single",
 ]

@@ -173,11 +173,14 @@ class CycleStop(eqx.Module):
         return code.astype(jnp.int32)
 
 
-def cycle_weights(z0, n: int, width):
+def cycle_weights(z0, n: int, width, centre=None):
     """The step norm's weights of a cycle branch from z0 = (phase point(s), T0, λ0); traceable.
 
-    The states weigh n / (their number), so that the phase points of any number of shooting
-    segments weigh as one orbit; the period weighs 1/T0² (a step counts its relative change);
+    The states weigh n / (their number) / (1 + |centre_i|)², so that the phase points of any
+    number of shooting segments weigh as one orbit, each state in units of its equilibrium's size
+    (``centre`` (n,), the equilibrium the cycles are born at; None: units of 1), as AUTO-07p
+    measures its corrections, ``|δu| / (1 + |u|)``: a field in millivolts steps by millivolts, not
+    by 1/20 of one; the period weighs 1/T0² (a step counts its relative change);
     λ weighs 1/width², ``width`` the length of the parameter range (a step counts its fraction
     of the range). As AUTO-07p's weighted norm of the whole orbit, the norm weighs the orbit's
     size and period against the parameter: a branch whose amplitude or period grows several
@@ -187,8 +190,9 @@ def cycle_weights(z0, n: int, width):
     period = jnp.abs(z0[-2])
     period = jnp.where(jnp.isfinite(period) & (period > 0), period, 1.0)
     width = jnp.where(jnp.isfinite(width) & (width > 0), width, 1.0)
-    weights = jnp.full(size, n / (size - 2))
-    return weights.at[-2].set(1.0 / period**2).at[-1].set(1.0 / width**2)
+    scale = jnp.ones(n) if centre is None else 1.0 + jnp.abs(jnp.asarray(centre, dtype=jnp.float64))
+    weights = (n / (size - 2)) / jnp.tile(scale, (size - 2) // n) ** 2
+    return jnp.concatenate([weights, jnp.stack([1.0 / period**2, 1.0 / width**2])])
 
 
 def periodic_branch(
