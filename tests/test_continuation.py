@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import wingrock_jax as wr
-from wingrock_jax._continuation import ORDINARY, unlocated_code
+from wingrock_jax._continuation import ORDINARY, newton_corrector, unlocated_code
 
 
 def parabola(z, args):
@@ -77,6 +77,32 @@ def test_a_zero_that_cannot_be_located_is_recorded_and_the_branch_goes_on():
 
 
 @pytest.mark.slow
+def cubic(z, args):
+    """x/4 − 5x²/2 + 11x³ = 0 (its one real root x = 0); Newton from x = 0.18 updates by 0.067, then
+    by 0.115 while the residual falls from 0.028 to 0.012, then converges quadratically."""
+    x = z[0]
+    return jnp.stack([0.25 * x - 2.5 * x**2 + 11.0 * x**3])
+
+
+def arctan(z, args):
+    """arctan x = 0: Newton from x = 1.5 diverges, its updates and residuals both growing."""
+    return jnp.stack([jnp.arctan(z[0])])
+
+
+@pytest.mark.parametrize(
+    "residual, x0, converges",
+    [(cubic, 0.18, True), (arctan, 1.5, False)],
+)
+def test_a_growing_update_fails_newton_only_while_the_residual_does_not_fall(residual, x0, converges):
+    row = jnp.array([0.0, 1.0])  # λ held at 0
+    w, converged, iterations, finite, _ = newton_corrector(residual, jnp.array([x0, 0.0]), row, 0.0, None, 1e-12, 12)
+    assert bool(converged) is converges and bool(finite)
+    if converges:
+        assert abs(float(w[0])) < 1e-12 and int(iterations) <= 8
+    else:  # stopped at the second update, not run to the iteration limit
+        assert int(iterations) == 2
+
+
 def test_newton_failure_keeps_points_and_says_why():
     z0 = jnp.array([-1.5, 1.0 - 1.5**2])
     raw = wr.continuation(broken, z0, jnp.array([1.0, 0.0]), None, OPTIONS)

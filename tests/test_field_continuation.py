@@ -189,7 +189,7 @@ def test_no_equilibrium_is_a_recorded_failure(swept, tmp_path, capsys):
         "--sweep",
         "c=" + ",".join(map(str, C_VALUES)),
         "--x0",
-        "100,100",
+        "1e6,1e6",
         "--json",
         str(out),
     ]

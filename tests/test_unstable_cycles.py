@@ -22,7 +22,13 @@ from wingrock_jax.branch_points import branch_point_vector, period_doubling_star
 from wingrock_jax.cycle_branches import ShootingMonitor, StageStop, continue_cycles, switch_branches
 from wingrock_jax.integrators import FixedStepRK
 from wingrock_jax.linalg import scaled_det
-from wingrock_jax.multiple_shooting import MAX_SEGMENT_GROWTH, MultipleShootingProblem, multiple_shooting_problem
+from wingrock_jax.multiple_shooting import (
+    MAX_SEGMENT_GROWTH,
+    MultipleShootingProblem,
+    in_units,
+    multiple_shooting_problem,
+    segment_cuts,
+)
 from wingrock_jax.shooting import PeriodicOrbitProblem, floquet_multipliers
 
 from .helpers import PERIOD_DOUBLING, zoo, zoo_params
@@ -321,3 +327,37 @@ def test_block_bordered_solve_equals_dense_lu(batch):
             dense = problem.bordered_solve(jac, rows[i], rhs)
             np.testing.assert_allclose(block.bordered_solve(jac, rows[i], rhs), dense, rtol=1e-10, atol=1e-12)
             np.testing.assert_allclose(batched[i], dense, rtol=1e-10, atol=1e-12)
+
+
+def _rotation(angle):
+    return np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+
+
+def test_segments_are_cut_by_the_growth_of_the_flow_not_of_its_pieces():
+    """A flow that only rotates, written in units 30 to 1 (S R S⁻¹ per piece): every piece's norm
+    is 1.43, so a partition by the pieces' norms (their product e^92 over the period) would need
+    27 segments; the flow itself grows at most 30 over the period, so the fewest segments serve,
+    and in the states' own units the pieces are rotations."""
+    pieces = 256
+    scale = np.array([30.0, 1.0])
+    piece = np.diag(scale) @ _rotation(2 * math.pi / pieces) @ np.diag(1 / scale)
+    jacobians = np.stack([piece] * pieces)
+    assert pieces * math.log(np.linalg.norm(piece, 2)) > 92
+    cuts = segment_cuts(jacobians, math.sqrt(MAX_SEGMENT_GROWTH))
+    np.testing.assert_array_equal(cuts, np.arange(0, pieces + 1, 32))  # 8 equal segments
+    np.testing.assert_allclose(
+        np.asarray(in_units(jnp.asarray(piece), jnp.asarray(scale))), _rotation(2 * math.pi / pieces)
+    )
+
+
+def test_each_segment_of_a_growing_flow_keeps_its_growth_under_the_bound():
+    """A flow that stretches by 1.1 per piece: a segment may hold 36 pieces (1.1^36 = 31 <= sqrt(1e3)),
+    so 256 pieces need 8 segments; past 64 segments' worth the partition is refused, naming the count."""
+    bound = math.sqrt(MAX_SEGMENT_GROWTH)
+    jacobians = np.stack([np.diag([1.1, 0.9])] * 256)
+    cuts = segment_cuts(jacobians, bound)
+    assert len(cuts) == 9 and cuts[0] == 0 and cuts[-1] == 256
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        assert 1.1 ** (b - a) <= bound
+    with pytest.raises(ValueError, match="needs 128 segments of growth <= 31.6: more than 64"):
+        segment_cuts(np.stack([np.diag([4.0, 1.0])] * 256), bound)
