@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wingrock_jax import schemas
 from wingrock_jax.cli import main
 
 HERE = Path(__file__).parent
@@ -248,18 +249,23 @@ def test_a_wide_range_finds_its_hopf_point_and_prints_go_to_stderr(capfd, monkey
     assert main([*argv, "--param", "shell=1e300", "--json", "-"]) == 0
     out, err = capfd.readouterr()
     record = json.loads(out)
+    schemas.validator("continue").validate(record)
     assert "noisy_bautin: called" in err
     (hopf,) = record["hopf"]
     assert hopf["param"] == pytest.approx(0.0, abs=1e-9) and hopf["frequency"] == pytest.approx(1.0, rel=1e-9)
     # supercritical (a < 0): cycles of radius² ρ with ρ² + ρ = μ; the amplitude is the largest of
     # 256 samples of a component, within 1 − cos(π/256) = 7.5e-5 of the radius
     # In the weighted step norm the cycles grow with the orbit's own size, until their amplitude
-    # outgrows the resolution: the branch ends there, saying so, with its points kept.
+    # outgrows single shooting's resolution, doubled twice: the branch is computed again by the
+    # shooting stages (the resolution raised where a point needs it, then multiple shooting),
+    # which carry it on, and it ends where they fail too, saying so, with its points kept.
     (branch,) = record["periodic"]
-    assert branch["termination"].startswith("accuracy lost") and "doublings of the resolution" in branch["termination"]
+    assert "multiple" in [stage["method"] for stage in branch["shooting"]]
     mu = np.array([p["param"] for p in branch["points"]])
     rho = np.array([p["amplitude"] for p in branch["points"]]) ** 2
-    assert mu[-1] > 1.0 and mu == pytest.approx(rho**2 + rho, rel=3e-4)
+    assert mu[-1] > 100.0 and mu == pytest.approx(rho**2 + rho, rel=3e-4)
+    (incomplete,) = record["incomplete"]
+    assert incomplete["termination"] == branch["termination"] and incomplete["param"] == mu[-1]
     assert record["no_cycles"] is None and record["equilibrium"]["termination"] == "parameter bound reached"
 
 

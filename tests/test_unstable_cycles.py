@@ -42,6 +42,9 @@ def oscillator(s, p):
 
 
 PROBLEM = PeriodicOrbitProblem(oscillator, 3, "lam", phase_index=0, integrator=FixedStepRK(48))
+PROBLEM_4 = PeriodicOrbitProblem(
+    lambda s, p: -s, 4, "lam", integrator=FixedStepRK(8)
+)  # a 4-state layout, never integrated
 OPTIONS = ContinuationOptions(ds=0.02, ds_max=0.05, max_points=60, lam_min=0.05, lam_max=1.1)
 LAM0 = 0.1
 
@@ -361,3 +364,29 @@ def test_each_segment_of_a_growing_flow_keeps_its_growth_under_the_bound():
         assert 1.1 ** (b - a) <= bound
     with pytest.raises(ValueError, match="needs 128 segments of growth <= 31.6: more than 64"):
         segment_cuts(np.stack([np.diag([4.0, 1.0])] * 256), bound)
+
+
+def test_multipliers_from_the_segments_keep_the_trivial_one_at_a_multiplier_of_1e12():
+    """Eight segment Jacobians R_{i+1} D R_iᵀ (R_i random rotations, R_8 = R_0) whose product has
+    the multipliers 1e12, 1 and a pair at −0.25: the product's eigenvalues put the trivial one
+    off 1 by rounding times 1e12; the lifted matrix's roots keep it to 1e-12, and the pair at
+    −0.25 (a real negative multiplier, twice) is found once per copy."""
+    m, n = 8, 4
+    rng = np.random.default_rng(3)
+    rotations = [np.linalg.qr(rng.normal(size=(n, n)))[0] for _ in range(m)]
+    angle = math.pi / m
+    d = np.zeros((n, n))
+    d[0, 0], d[1, 1] = 1e12 ** (1 / m), 1.0
+    d[2:, 2:] = 0.25 ** (1 / m) * np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    blocks = [rotations[(i + 1) % m] @ d @ rotations[i].T for i in range(m)]
+    problem = multiple_shooting_problem(PROBLEM_4, np.full(m, 1 / m))
+    jac = np.zeros((m * n + 1, m * n + 2))
+    cols = [0] + [n + 1 + (i - 1) * n for i in range(1, m)]
+    for i, c in enumerate(cols):
+        jac[i * n : (i + 1) * n, c : c + n] = blocks[i]
+    mu = np.asarray(problem.multipliers_from_jacobian(jnp.asarray(jac)))
+    assert abs(mu[0] - 1) < 1e-12
+    np.testing.assert_allclose(mu[1], 1e12, rtol=1e-12)
+    np.testing.assert_allclose(mu[2:], [-0.25, -0.25], atol=1e-13)
+    by_product = np.asarray(floquet_multipliers(problem.monodromy_from_jacobian(jnp.asarray(jac))))
+    assert abs(by_product[0] - 1) > 1e-6  # what the product's rounding leaves

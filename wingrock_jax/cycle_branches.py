@@ -37,6 +37,7 @@ from .multiple_shooting import (
 )
 from .periodic import (
     INTEGRATION_TOL,
+    TRIVIAL_TOL,
     CycleArgs,
     CycleTests,
     PeriodicMonitor,
@@ -52,6 +53,7 @@ SWITCH_KINDS = ("branch_point", "period_doubling")
 RETURNED = Status.RETURNED.message
 PERIOD_BOUND = Status.PERIOD_BOUND.message
 REFINE_AT = INTEGRATION_TOL / 4  # a stage's relative error estimate above this: refine its integrator
+REFINE_TRIVIAL_AT = TRIVIAL_TOL / 4  # or its trivial multiplier's error |μ_0 − 1| above this
 
 
 class ShootingMonitor(eqx.Module):
@@ -74,8 +76,9 @@ class ShootingMonitor(eqx.Module):
 
 class StageStop(eqx.Module):
     """Stop when the conditioning passes ``max_growth``, the period passes ``max_period``, the
-    integration error estimate (relative to 1 + max|x0|) passes ``max_error`` (the stage is
-    refined), or (``from_hopf`` > 0, a stage that starts at a Hopf point) the orbit has shrunk
+    integration error estimate (relative to 1 + max|x0|) passes ``max_error`` or the trivial
+    multiplier's error |μ_0 − 1| passes ``max_trivial`` (the stage is refined: an inaccurate
+    monodromy matrix, on a strongly unstable cycle, though the orbit closes), or (``from_hopf`` > 0, a stage that starts at a Hopf point) the orbit has shrunk
     back to that Hopf point (:func:`~wingrock_jax.periodic.returned_to_hopf`). The bounds are runtime values (float64 leaves: a new
     bound does not recompile)."""
 
@@ -84,10 +87,13 @@ class StageStop(eqx.Module):
     max_period: float = eqx.field(converter=np.float64)
     from_hopf: float = eqx.field(converter=np.float64, default=0.0)
     max_error: float = eqx.field(converter=np.float64, default=math.inf)
+    max_trivial: float = eqx.field(converter=np.float64, default=math.inf)
 
     def __call__(self, z, monitor, params, past):
         error = monitor["integration_error"] / (1.0 + jnp.max(jnp.abs(z[: self.n])))
+        trivial = jnp.abs(monitor["multipliers"][0] - 1.0)
         stop = (monitor["growth"] > self.max_growth) | (z[self.n] > self.max_period) | (error > self.max_error)
+        stop = stop | (trivial > self.max_trivial)
         return stop | ((self.from_hopf > 0) & returned_to_hopf(z, monitor, past, self.n))
 
 
@@ -209,6 +215,7 @@ def continue_cycles(
             float(max_period),
             float(amplitude_index >= 0 and not stages),  # a later stage starts away from the Hopf point
             REFINE_AT if refine > 0 else math.inf,
+            REFINE_TRIVIAL_AT if refine > 0 else math.inf,
         )
         weights = cycle_weights(z, problem.n, options.lam_max - options.lam_min, centre) if weighted else None
         stage_args = (current, params, z, direction, options, stop, weights, scale)
@@ -224,7 +231,8 @@ def continue_cycles(
         last = count - 1
         z_last, t_last = raw.z[last], raw.tangent[last]
         grown = switching and float(raw.monitor["growth"][last]) > max_growth
-        coarse = refine > 0 and _relative_error(raw, last, problem.n) > REFINE_AT
+        trivial = abs(complex(raw.monitor["multipliers"][last][0]) - 1.0)
+        coarse = refine > 0 and (_relative_error(raw, last, problem.n) > REFINE_AT or trivial > REFINE_TRIVIAL_AT)
         if float(z_last[problem.n]) > max_period or not (grown or coarse):
             break
         if coarse:

@@ -42,7 +42,7 @@ import numpy as np
 from . import linalg
 from ._params_access import set_param
 from .integrators import DiffraxIntegrator, FixedStepRK
-from .shooting import PeriodicOrbitProblem, refined
+from .shooting import PeriodicOrbitProblem, floquet_order, refined
 
 MAX_SEGMENT_GROWTH = 1e3  # largest ‖J_i‖ a segment may reach before the branch is re-partitioned
 SEGMENT_COUNTS = (8, 16, 32, 64)  # m is one of these: few distinct programs to compile
@@ -250,6 +250,33 @@ class MultipleShootingProblem(eqx.Module):
         """
         blocks = self.segment_jacobians(jac)
         return jax.lax.fori_loop(1, self.segments, lambda i, m: blocks[i] @ m, blocks[0])
+
+    def multipliers_from_jacobian(self, jac):
+        """The Floquet multipliers from the segment Jacobians, without forming their product.
+
+        The lifted matrix L, J_i in its block (i + 1, i) and J_{m-1} in block (0, m − 1), has the
+        eigenvalues σ with σ^m = μ for each multiplier μ of J_{m-1} ⋯ J_0; each μ has exactly one
+        root in a sector of angle 2π/m (turned by a little, so that a real negative μ has one
+        there, not two), and μ = σ^m. The product's eigenvalues carry an error of rounding times
+        ‖M‖: at a multiplier of 1e8, the trivial one would be off 1 by 1e-8 and more; the lifted
+        matrix's, rounding times max ‖J_i‖.
+
+        **Arguments:**
+        - ``jac``: ∂G/∂z, shape (m·n + 1, m·n + 2).
+
+        **Returns:** the multipliers, shape (n,), complex, the trivial one first (as
+        :func:`~wingrock_jax.shooting.floquet_multipliers` orders them).
+        """
+        m, n = self.segments, self.n
+        blocks = self.segment_jacobians(jac)
+        lifted = jnp.zeros((m * n, m * n), dtype=blocks.dtype)
+        for i in range(m):
+            row = ((i + 1) % m) * n
+            lifted = lifted.at[row : row + n, i * n : (i + 1) * n].set(blocks[i])
+        sigma = linalg.eigvals(lifted)
+        turn = jnp.exp(-1j * (1e-3 / m))  # the sector (−π/m, π/m] turned by 1e-3/m rad
+        principal = sigma[jnp.argsort(jnp.abs(jnp.angle(sigma * turn)))[:n]]
+        return floquet_order(principal**m)
 
     def period_doubling_test(self, jac):
         """The period-doubling test function det(M + I) up to a constant sign, without forming M.

@@ -19,7 +19,6 @@ from .integrators import FixedStepRK
 from .results import Status
 from .shooting import (
     PeriodicOrbitProblem,
-    floquet_multipliers,
     peak_abs,
     period_doubling_test,
     torus_test,
@@ -89,7 +88,7 @@ class PeriodicMonitor(eqx.Module):
     def __call__(self, z, jac, args: CycleArgs):
         params = args.params
         monodromy = self.problem.monodromy_from_jacobian(jac)
-        mu = floquet_multipliers(monodromy)
+        mu = self.problem.multipliers_from_jacobian(jac)
         samples, error = self.problem.trajectory_and_error(z, params, self.n_samples)
         return {
             "multipliers": mu,

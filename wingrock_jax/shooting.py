@@ -182,6 +182,11 @@ class PeriodicOrbitProblem(eqx.Module):
         """
         return jac[: self.n, : self.n] + jnp.eye(self.n)
 
+    def multipliers_from_jacobian(self, jac):
+        """The Floquet multipliers (:func:`floquet_multipliers`) of the monodromy matrix read off
+        the residual's Jacobian ``jac`` (n + 1, n + 2); shape (n,), complex, the trivial one first."""
+        return floquet_multipliers(self.monodromy_from_jacobian(jac))
+
     def monodromy(self, z, params):
         """The monodromy matrix ∂x(1)/∂x0 at z, by forward-mode autodiff through the integrator.
 
@@ -237,7 +242,12 @@ def floquet_multipliers(monodromy):
 
     **Returns:** the Floquet multipliers, shape (n,), complex.
     """
-    mu = linalg.eigvals(monodromy)
+    return floquet_order(linalg.eigvals(monodromy))
+
+
+def floquet_order(mu):
+    """The multipliers ``mu`` (n,) reordered: the trivial one (closest to 1) first, the others
+    in decreasing modulus."""
     trivial = jnp.argmin(jnp.abs(mu - 1.0))
     rest = jnp.where(jnp.arange(mu.shape[0]) == trivial, jnp.inf, -jnp.abs(mu))
     order = jnp.concatenate([trivial[None], jnp.argsort(rest)[:-1]])

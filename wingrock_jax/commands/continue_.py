@@ -687,7 +687,9 @@ def run(args) -> int:
             )
             results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
             doc = document(results, parameter, bool(inputs["axes"]))
-            if inputs["switch"] is not None:
+            if inputs["switch"] is None:
+                _by_multiple_shooting_where_lost(pipeline, results, doc["members"], inputs["max_period"])
+            else:
                 switched = _switch(pipeline, results, inputs["switch"], inputs["max_period"])
                 for record, trees in zip(doc["members"], switched):
                     record["periodic"] = switched_records(trees)
@@ -749,6 +751,30 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
     console().print(table)
     if len(results) > 40:
         console().print(f"... {len(results) - 40} more parameter sets (use --json for all)")
+
+
+LOST = (Status.INACCURATE, Status.INACCURATE_MULTIPLIER)  # a branch that lost accuracy at its last resolution
+
+
+def _by_multiple_shooting_where_lost(pipeline, results, members: list[dict], max_period: float) -> None:
+    """Every cycle branch that lost accuracy by single shooting, after its doublings of the
+    resolution, continued again from its Hopf point by
+    :func:`~wingrock_jax.field_switching.switched_cycles` at depth 0 (single shooting while the
+    shooting map is well conditioned, then multiple shooting, the resolution raised where a point
+    needs it): its branch in ``results`` and its record in ``members`` replaced, the record with
+    its ``shooting`` stages (as ``--switch 0`` writes it)."""
+    from ..field_switching import switched_cycles
+
+    for record, result in zip(members, results):
+        lost = [i for i, b in enumerate(result.branches) if b is not None and Status.of(b.termination) in LOST]
+        if not lost:
+            continue
+        trees = switched_cycles(pipeline, result, depth=0, max_period=max_period)
+        records = switched_records(trees)  # depth 0: one record per Hopf point, in order
+        for i in lost:
+            if trees[i]:
+                record["periodic"][i] = records[i]
+                result.branches[i] = trees[i][0].branch
 
 
 def _switch(pipeline, results, depth: int, max_period: float) -> list:
