@@ -121,7 +121,9 @@ def test_cycle_points_stability_and_termination(swept):
         clear = np.abs(a - 2 * rho) > 1e-6  # away from the fold, where the multiplier is 1
         assert np.array_equal(stable[clear], (2 * rho > a)[clear])
         if a > 0:
-            assert branch["termination"] == "period bound reached" and period[-1] > MAX_PERIOD > period[-2]
+            # the bound hit exactly, as λ's are: the last cycle has the period MAX_PERIOD
+            assert branch["termination"] == "period bound reached" and MAX_PERIOD > period[-2]
+            assert period[-1] == pytest.approx(MAX_PERIOD, rel=1e-12)
         else:
             assert branch["termination"] == "parameter bound reached" and mu[-1] == pytest.approx(0.5, abs=1e-12)
 

@@ -95,7 +95,7 @@ def test_start_from_an_orbit_and_the_period_bound(snic_start):
         SNIC, params, continue_periodic(SNIC, params, z0, direction, SNIC_OPTIONS, None, max_period=30.0)
     )
     assert br.termination == "period bound reached"
-    assert br.period[-1] > 30.0 > br.period[-2]
+    assert br.period[-1] == pytest.approx(30.0, rel=1e-12) and br.period[-2] < 30.0  # the bound hit exactly
     assert np.all(np.diff(br.lam) < 0)
     exact = 2 * math.pi / np.sqrt(br.lam**2 - 1.0)
     error = np.array(br.metadata["integration_error"])

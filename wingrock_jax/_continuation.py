@@ -381,6 +381,7 @@ def continuation(
     tests: Callable = _no_tests,
     max_located: int = 8,
     finish: Callable | None = None,
+    bound: Callable | None = None,
 ) -> RawBranch:
     """Trace the solution curve of ``residual(z, args) = 0`` from ``z0``, locating the zeros of
     its test functions on the way.
@@ -422,6 +423,10 @@ def continuation(
       (``past`` the whole branch, a :class:`Past`): one more solve of ``[G(w); row·w − value] = 0``
       from z_guess by the same corrector (e.g. a point of the branch at a parameter value that
       depends on its special points), returned as ``RawBranch.final``; a NaN guess fails at once.
+    - ``bound``: ``(z, args) -> (passed, row, value, code)``, a bound of the branch besides λ's
+      (e.g. a period bound): where a step's predictor z passes it, the step is corrected onto
+      ``row·w = value`` instead, as at λ's bounds, and the branch ends on it with the
+      :class:`Status` ``code``; None: none.
 
     **Returns:** a :class:`RawBranch`.
     """
@@ -528,9 +533,15 @@ def continuation(
         past_max = (lam_pred > o.lam_max) & ~locating
         past_min = (lam_pred < o.lam_min) & ~locating
         at_bound = past_max | past_min
-        bound = jnp.where(past_max, o.lam_max, o.lam_min)
+        lam_bound = jnp.where(past_max, o.lam_max, o.lam_min)
         row = jnp.where(at_bound, e_lam, dual(s.t))
-        value = jnp.where(at_bound, bound, jnp.where(locating, dual(s.t) @ s.z + s_try, dual(s.t) @ z_pred))
+        value = jnp.where(at_bound, lam_bound, jnp.where(locating, dual(s.t) @ s.z + s_try, dual(s.t) @ z_pred))
+        other_bound = jnp.asarray(False)
+        if bound is not None:  # the other bound, hit exactly where the step passes it (not at the start)
+            passed, b_row, b_value, b_code = bound(z_pred, a)
+            other_bound = passed & ~locating & ~at_bound & (s.count > 0)
+            row = jnp.where(other_bound, b_row, row)
+            value = jnp.where(other_bound, b_value, value)
         if finish is not None:  # the branch has ended: the one solve it asks for
             f_guess, f_row, f_value = finish(Past(s.z_buf, s.mon_buf, s.sp_buf, s.count), a)
             z_pred = jnp.where(s.finishing, f_guess, z_pred)
@@ -595,6 +606,8 @@ def continuation(
         ds_ok = jnp.where(first, o.ds, jnp.where(locating, s.ds, jnp.clip(s.ds * factor, o.ds_min, o.ds_max)))
         count_ok = i + 1
         status_ok = jnp.where(at_bound, Status.PARAMETER_BOUND, Status.RUNNING)
+        if bound is not None:
+            status_ok = jnp.where(other_bound, b_code, status_ok)
         code = stop(w, mon, a, Past(s.z_buf, s.mon_buf, s.sp_buf, s.count))
         if code.dtype == jnp.bool_:
             code = jnp.where(code, Status.USER_STOP, Status.RUNNING)

@@ -40,6 +40,7 @@ from .periodic import (
     TRIVIAL_TOL,
     CycleArgs,
     CycleTests,
+    PeriodBound,
     PeriodicMonitor,
     cycle_weights,
     raw_to_branch,
@@ -110,6 +111,7 @@ def _stage(problem, params, z0, direction, options, stop, weights, scale):
         linear_solve=solve,
         weights=weights,
         tests=CycleTests(branch_points=True),
+        bound=PeriodBound(problem.n, stop.max_period),
     )
 
 
@@ -226,7 +228,7 @@ def continue_cycles(
         # Past a bound at its last point (the start included: a stage that cannot leave an
         # ill-conditioned or under-resolved start ends there), unless it ended on the range or
         # its capacity.
-        if count == 0 or Status(int(raw.status)) in (Status.PARAMETER_BOUND, Status.MAX_POINTS):
+        if count == 0 or Status(int(raw.status)) in (Status.PARAMETER_BOUND, Status.PERIOD_BOUND, Status.MAX_POINTS):
             break
         last = count - 1
         z_last, t_last = raw.z[last], raw.tangent[last]
@@ -354,6 +356,8 @@ def _termination(raw, branch, max_growth, max_period) -> str:
         return Status.CONDITIONING_BOUND.message
     if _relative_error(raw, count - 1, branch.x0.shape[1]) > REFINE_AT:
         return Status.UNDER_RESOLVED.message
+    if abs(complex(raw.monitor["multipliers"][count - 1][0]) - 1.0) > REFINE_TRIVIAL_AT:
+        return Status.INACCURATE_MULTIPLIER.message
     return RETURNED
 
 

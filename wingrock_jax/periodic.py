@@ -233,7 +233,26 @@ def periodic_branch(
         weights=weights,
         tests=CycleTests(branch_points),
         finish=finish,
+        bound=PeriodBound(problem.n),
     )
+
+
+class PeriodBound(eqx.Module):
+    """The period bound of a cycle branch as a bound of its continuation: a step whose predictor
+    passes T = ``max_period`` is corrected onto it, and the branch ends there with
+    ``Status.PERIOD_BOUND``, its last orbit of that period exactly (as AUTO-07p's user zero of
+    the period): a branch approaching a homoclinic orbit ends at the parameter of that period,
+    not one step past it. ``index``: where T sits in z (n, for single and multiple shooting);
+    ``max_period``: the bound (None: the continuation's ``args.max_period``, a
+    :class:`CycleArgs`)."""
+
+    index: int = eqx.field(static=True)
+    max_period: jax.Array | None = None
+
+    def __call__(self, z, args):
+        bound = args.max_period if self.max_period is None else self.max_period
+        row = jnp.zeros_like(z).at[self.index].set(1.0)
+        return z[self.index] > bound, row, bound, jnp.asarray(Status.PERIOD_BOUND, dtype=jnp.int32)
 
 
 def start_from_hopf(
