@@ -184,7 +184,13 @@ class PeriodicOrbitProblem(eqx.Module):
 
     def multipliers_from_jacobian(self, jac):
         """The Floquet multipliers (:func:`floquet_multipliers`) of the monodromy matrix read off
-        the residual's Jacobian ``jac`` (n + 1, n + 2); shape (n,), complex, the trivial one first."""
+        the residual's Jacobian.
+
+        **Arguments:**
+        - ``jac``: ∂G/∂z, shape (n + 1, n + 2).
+
+        **Returns:** the multipliers, shape (n,), complex, the trivial one first.
+        """
         return floquet_multipliers(self.monodromy_from_jacobian(jac))
 
     def monodromy(self, z, params):
