@@ -290,3 +290,6 @@ def test_wingrock_continue_starts_the_slow_fast_cycles(tmp_path, monkeypatch):
     assert record["no_cycles"] is None
     periods = [p["period"] for p in branch["points"]]
     _started_slow_fast(hopf["period"], periods, len(periods))
+    # the record says how the start held: three doublings of the batch's resolution
+    assert branch["start"] == {"doublings": 3, "amplitude": 1e-3}
+    assert branch["refinements"] == len(branch["refined_from"])

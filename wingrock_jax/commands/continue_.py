@@ -501,15 +501,21 @@ def periodic_record(branch, i: int) -> dict:
             **ending(Status.START_FAILED.message),
         }
     nontrivial = max_abs_multipliers(branch)
-    return {
+    meta = branch.metadata
+    record = {
         "from_hopf": i,
         "special_points": [special_point_record(sp) for sp in branch.special_points],
         "points": [point_record(branch, k, nontrivial) for k in range(len(branch))],
         "max_trivial_multiplier_error": finite(branch.trivial_multiplier_error.max()),
-        "max_integration_error": finite(np.nanmax(branch.metadata["integration_error"])),
-        "unconfirmed": branch.metadata["unconfirmed"],
+        "max_integration_error": finite(np.nanmax(meta["integration_error"])),
+        "unconfirmed": meta["unconfirmed"],
         **ending(max_points_note(branch.termination, len(branch))),
     }
+    if "shooting" not in meta:  # a branch of the batch; the shooting stages' record says how they ran
+        record["start"] = dict(meta["start"])
+        record["refinements"] = int(meta["refinements"])
+        record["refined_from"] = [int(k) for k in meta["refined_from"]]
+    return record
 
 
 def member_record(result, parameter: str) -> dict:
