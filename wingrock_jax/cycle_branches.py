@@ -232,9 +232,16 @@ def continue_cycles(
             break
         last = count - 1
         z_last, t_last = raw.z[last], raw.tangent[last]
-        grown = switching and float(raw.monitor["growth"][last]) > max_growth
+        growth = float(raw.monitor["growth"][last])
+        grown = switching and growth > max_growth
         trivial = abs(complex(raw.monitor["multipliers"][last][0]) - 1.0)
-        coarse = refine > 0 and (_relative_error(raw, last, problem.n) > REFINE_AT or trivial > REFINE_TRIVIAL_AT)
+        under_resolved = _relative_error(raw, last, problem.n) > REFINE_AT
+        # A trivial multiplier off 1 on an accurate orbit whose single-shooting map is already
+        # ill-conditioned (past the square root of the bound) is the product's amplification of
+        # the flow's error: segments, not a finer step, cure it, and keep the rungs for later.
+        if switching and not under_resolved and trivial > REFINE_TRIVIAL_AT and growth > math.sqrt(max_growth):
+            grown = grown or not isinstance(current, MultipleShootingProblem)
+        coarse = refine > 0 and (under_resolved or (trivial > REFINE_TRIVIAL_AT and not grown))
         if float(z_last[problem.n]) > max_period or not (grown or coarse):
             break
         if coarse:
