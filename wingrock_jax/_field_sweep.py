@@ -402,16 +402,23 @@ def field_sweep(
             break
         _go_on(pipeline, results, parts, lost, max_period)
     for b in (b for r in results for b in r.branches):
-        if _lost_accuracy(b) and b.termination.startswith("accuracy lost"):
+        if ended_inaccurate(b):
             rungs = b.metadata["refinements"]
             b.termination += f" (after {rungs} doubling{'' if rungs == 1 else 's'} of the resolution)"
     return results
 
 
+ACCURACY_LOST = (Status.INACCURATE, Status.INACCURATE_MULTIPLIER)  # the stops that say "accuracy lost"
+
+
+def ended_inaccurate(branch) -> bool:
+    """Whether the cycle branch ``branch`` (None: no branch) ended "accuracy lost"."""
+    return branch is not None and Status.of(branch.termination) in ACCURACY_LOST
+
+
 def _lost_accuracy(branch) -> bool:
-    return branch is not None and (
-        branch.termination in (Status.INACCURATE.message, Status.INACCURATE_MULTIPLIER.message)
-        or any(sp.status == Status.INACCURATE.label for sp in branch.special_points)
+    return ended_inaccurate(branch) or (
+        branch is not None and any(sp.status == Status.INACCURATE.label for sp in branch.special_points)
     )
 
 

@@ -45,6 +45,7 @@ from .periodic import (
     cycle_weights,
     raw_to_branch,
     returned_to_hopf,
+    state_scale,
 )
 from .program_store import keyed_call
 from .results import Status
@@ -201,7 +202,7 @@ def continue_cycles(
         raise ValueError(f"max_growth must be > 1, got {max_growth}")
     if not (isinstance(refine, int) and 0 <= refine <= 6):
         raise ValueError(f"refine must be an integer in [0, 6], got {refine!r}")
-    scale = None if centre is None else 1.0 + jnp.abs(jnp.asarray(centre, dtype=jnp.float64))
+    scale = state_scale(centre)
     current = start_problem or problem
     resolution = problem  # the single-shooting problem at the resolution reached (partitions take its steps)
     z = jnp.asarray(z0, dtype=jnp.float64)
@@ -234,7 +235,7 @@ def continue_cycles(
         z_last, t_last = raw.z[last], raw.tangent[last]
         growth = float(raw.monitor["growth"][last])
         grown = switching and growth > max_growth
-        trivial = abs(complex(raw.monitor["multipliers"][last][0]) - 1.0)
+        trivial = _trivial_error(raw, last)
         under_resolved = _relative_error(raw, last, problem.n) > REFINE_AT
         # A trivial multiplier off 1 on an accurate orbit whose single-shooting map is already
         # ill-conditioned (past the square root of the bound) is the product's amplification of
@@ -258,6 +259,11 @@ def continue_cycles(
             stages.pop()
             raws.pop()
     return _join(problem, params, stages, raws, max_growth, max_period, metadata or {})
+
+
+def _trivial_error(raw, k) -> float:
+    """Point k's trivial multiplier error |μ_0 − 1| (as the stop reads it)."""
+    return abs(complex(raw.monitor["multipliers"][k][0]) - 1.0)
 
 
 def _relative_error(raw, k, n) -> float:
@@ -363,7 +369,7 @@ def _termination(raw, branch, max_growth, max_period) -> str:
         return Status.CONDITIONING_BOUND.message
     if _relative_error(raw, count - 1, branch.x0.shape[1]) > REFINE_AT:
         return Status.UNDER_RESOLVED.message
-    if abs(complex(raw.monitor["multipliers"][count - 1][0]) - 1.0) > REFINE_TRIVIAL_AT:
+    if _trivial_error(raw, count - 1) > REFINE_TRIVIAL_AT:
         return Status.INACCURATE_MULTIPLIER.message
     return RETURNED
 

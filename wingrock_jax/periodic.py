@@ -172,6 +172,12 @@ class CycleStop(eqx.Module):
         return code.astype(jnp.int32)
 
 
+def state_scale(centre):
+    """The states' units (n,) of a cycle branch born at the equilibrium ``centre`` (n,): 1 + |centre_i|
+    (AUTO-07p's |δu| / (1 + |u|)); None for ``centre`` None (units of 1)."""
+    return None if centre is None else 1.0 + jnp.abs(jnp.asarray(centre, dtype=jnp.float64))
+
+
 def cycle_weights(z0, n: int, width, centre=None):
     """The step norm's weights of a cycle branch from z0 = (phase point(s), T0, λ0); traceable.
 
@@ -189,7 +195,8 @@ def cycle_weights(z0, n: int, width, centre=None):
     period = jnp.abs(z0[-2])
     period = jnp.where(jnp.isfinite(period) & (period > 0), period, 1.0)
     width = jnp.where(jnp.isfinite(width) & (width > 0), width, 1.0)
-    scale = jnp.ones(n) if centre is None else 1.0 + jnp.abs(jnp.asarray(centre, dtype=jnp.float64))
+    scale = state_scale(centre)
+    scale = jnp.ones(n) if scale is None else scale
     weights = (n / (size - 2)) / jnp.tile(scale, (size - 2) // n) ** 2
     return jnp.concatenate([weights, jnp.stack([1.0 / period**2, 1.0 / width**2])])
 

@@ -759,23 +759,27 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
         console().print(f"... {len(results) - 40} more parameter sets (use --json for all)")
 
 
-LOST = (Status.INACCURATE, Status.INACCURATE_MULTIPLIER)  # a branch that lost accuracy at its last resolution
-
-
 def _by_multiple_shooting_where_lost(pipeline, results, members: list[dict], max_period: float) -> None:
     """Every cycle branch that lost accuracy by single shooting, after its doublings of the
     resolution, continued again from its Hopf point by
     :func:`~wingrock_jax.field_switching.switched_cycles` at depth 0 (single shooting while the
     shooting map is well conditioned, then multiple shooting, the resolution raised where a point
     needs it): its branch in ``results`` and its record in ``members`` replaced, the record with
-    its ``shooting`` stages (as ``--switch 0`` writes it)."""
+    its ``shooting`` stages (as ``--switch 0`` writes it). The other branches are not computed
+    again."""
+    import dataclasses
+
+    from .._field_sweep import ended_inaccurate
     from ..field_switching import switched_cycles
 
     for record, result in zip(members, results):
-        lost = [i for i, b in enumerate(result.branches) if b is not None and Status.of(b.termination) in LOST]
+        lost = [i for i, b in enumerate(result.branches) if ended_inaccurate(b)]
         if not lost:
             continue
-        trees = switched_cycles(pipeline, result, depth=0, max_period=max_period)
+        only_lost = dataclasses.replace(
+            result, branches=[b if i in lost else None for i, b in enumerate(result.branches)]
+        )
+        trees = switched_cycles(pipeline, only_lost, depth=0, max_period=max_period)
         records = switched_records(trees)  # depth 0: one record per Hopf point, in order
         for i in lost:
             if trees[i]:
