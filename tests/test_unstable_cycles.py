@@ -18,8 +18,11 @@ import numpy as np
 import pytest
 
 from wingrock_jax import ContinuationOptions, continuation, schemas
+from wingrock_jax._continuation import ORDINARY
+from wingrock_jax._field_sweep import needs_multiple_shooting
+from wingrock_jax.branch import Branch, SpecialPoint
 from wingrock_jax.branch_points import branch_point_vector, period_doubling_start, residual_and_jacobian
-from wingrock_jax.cycle_branches import ShootingMonitor, StageStop, continue_cycles, switch_branches
+from wingrock_jax.cycle_branches import ShootingMonitor, StageStop, _restart_index, continue_cycles, switch_branches
 from wingrock_jax.integrators import FixedStepRK
 from wingrock_jax.linalg import scaled_det
 from wingrock_jax.multiple_shooting import (
@@ -29,6 +32,8 @@ from wingrock_jax.multiple_shooting import (
     multiple_shooting_problem,
     segment_cuts,
 )
+from wingrock_jax.periodic import _with_accuracy, cycle_weights
+from wingrock_jax.results import Status
 from wingrock_jax.shooting import PeriodicOrbitProblem, floquet_multipliers
 
 from .helpers import PERIOD_DOUBLING, zoo, zoo_params
@@ -390,3 +395,112 @@ def test_multipliers_from_the_segments_keep_the_trivial_one_at_a_multiplier_of_1
     np.testing.assert_allclose(mu[2:], [-0.25, -0.25], atol=1e-13)
     by_product = np.asarray(floquet_multipliers(problem.monodromy_from_jacobian(jnp.asarray(jac))))
     assert abs(by_product[0] - 1) > 1e-6  # what the product's rounding leaves
+
+
+def test_the_step_norm_weighs_the_period_and_the_orbit_alike_in_either_layout():
+    """The same orbit in single shooting (x_0, T, λ) and in three segments (x_0, T, x_1, x_2, λ):
+    a step of the period alone, of λ alone, or of every phase point by the same δ has the same
+    length in both layouts (T weighs 1/T0², wherever its layout puts it; the segments' states
+    weigh as one orbit). A weight read from the end of z would take x_2's last state for T."""
+    n, period, width = 2, 80.0, 60.0
+    centre = jnp.array([-27.0, 0.2])
+    x = [np.array([1.0, 0.03]), np.array([-3.0, 0.05]), np.array([2.0, -0.04])]
+    single = jnp.asarray(np.concatenate([x[0], [period, 90.0]]))
+    multiple = jnp.asarray(np.concatenate([x[0], [period], x[1], x[2], [90.0]]))
+    w1 = np.asarray(cycle_weights(single, n, width, centre))
+    w3 = np.asarray(cycle_weights(multiple, n, width, centre))
+
+    def length(w, dz):
+        return math.sqrt(float(np.sum(w * dz**2)))
+
+    delta = np.array([0.5, 0.01])
+    steps = {
+        "period": (np.r_[0, 0, 2.0, 0], np.r_[0, 0, 2.0, 0, 0, 0, 0, 0]),
+        "parameter": (np.r_[0, 0, 0, 0.3], np.r_[0, 0, 0, 0, 0, 0, 0, 0.3]),
+        "orbit": (np.r_[delta, 0, 0], np.r_[delta, 0, delta, delta, 0]),
+    }
+    for name, (d1, d3) in steps.items():
+        assert length(w1, d1) == pytest.approx(length(w3, d3), rel=1e-14), name
+    assert length(w1, steps["period"][0]) == pytest.approx(2.0 / period, rel=1e-14)
+    assert length(w1, steps["parameter"][0]) == pytest.approx(0.3 / width, rel=1e-14)
+
+
+def _ended(termination: str, largest: float) -> Branch:
+    """A two-point cycle branch that ended with ``termination``, its last nontrivial multiplier ``largest``."""
+    multipliers = np.array([[1.0, 0.5], [1.0, largest]], dtype=complex)
+    two = np.zeros(2)
+    return Branch(
+        two,
+        two + 6.0,
+        np.zeros((2, 2)),
+        np.ones((2, 2)),
+        multipliers,
+        np.zeros(2, bool),
+        two,
+        [],
+        termination,
+        ("x", "y"),
+    )
+
+
+def test_single_shooting_hands_over_where_it_runs_out_of_steps_on_an_ill_conditioned_map():
+    """A branch goes on by multiple shooting where it lost accuracy, or where it ran out of points
+    or steps with its largest multiplier past the segments' bound; not where it reached an end,
+    nor where it ran out of points on a well-conditioned map (there more points are the cure)."""
+    past, within = 2 * MAX_SEGMENT_GROWTH, 0.5 * MAX_SEGMENT_GROWTH
+    for status in (Status.MAX_POINTS, Status.MAX_ATTEMPTS, Status.STEP_COLLAPSE_NEWTON, Status.STEP_COLLAPSE_TURN):
+        assert needs_multiple_shooting(_ended(status.message, past)), status
+        assert not needs_multiple_shooting(_ended(status.message, within)), status
+    for status in (Status.INACCURATE, Status.INACCURATE_MULTIPLIER):
+        assert needs_multiple_shooting(_ended(status.message, within)), status
+    for status in (Status.PARAMETER_BOUND, Status.PERIOD_BOUND, Status.RETURNED):
+        assert not needs_multiple_shooting(_ended(status.message, past)), status
+    assert not needs_multiple_shooting(None)
+
+
+def test_a_fold_is_checked_by_the_better_conditioned_of_its_two_trivial_multiplier_checks():
+    """A fold located at point 5: its own double multiplier reads 1.1e-6 (a Jordan pair next to a
+    multiplier of 1e5), its neighbours' trivial multipliers 4e-8: converged, with the better
+    estimate recorded. Where both read above 1e-6 the monodromy is inaccurate whichever is read,
+    and a period doubling (a simple multiplier) still reads its whole window."""
+    integration = np.full(10, 1e-12)
+    trivial = np.full(10, 1e-9)
+    trivial[4], trivial[5], trivial[6] = 4e-8, 1.1e-6, 2e-8
+
+    def checked(kind, errors, fold_point):
+        point = SpecialPoint(kind, 5, 1.0, 3.0, np.zeros(4), np.ones(2), Status.CONVERGED.label, 0.0)
+        return _with_accuracy(point, 5, integration, errors, fold_point=fold_point)
+
+    fold = checked("fold", trivial, True)
+    assert fold.status == Status.CONVERGED.label and fold.extra["trivial_multiplier_error"] == 4e-8
+    assert checked("fold", trivial, False).status == Status.INACCURATE.label  # the window's worst
+    both = trivial.copy()
+    both[4] = 2e-6
+    assert checked("fold", both, True).status == Status.INACCURATE.label
+    assert checked("period_doubling", trivial, False).extra["trivial_multiplier_error"] == 1.1e-6
+
+
+class _Stage:
+    """A stage's points as :func:`_restart_index` reads them: their special-point codes."""
+
+    def __init__(self, codes):
+        self.special = np.asarray(codes)
+
+
+def test_a_stage_refined_next_to_a_special_point_goes_on_from_before_it():
+    """A stage that stops at point 9 to be refined goes on from point 9 where no special point is
+    near; where one lies at point 8 or 9 (its accuracy window holds the coarse orbit of the
+    stop) it goes on from the last ordinary point before, point 7, so that the finer stage
+    locates it again; a special point further back stays where it was."""
+    ordinary = [ORDINARY] * 10
+    assert _restart_index(_Stage(ordinary), 9) == 9
+    for at in (8, 9):
+        codes = list(ordinary)
+        codes[at] = 1
+        assert _restart_index(_Stage(codes), 9) == at - 1
+    codes = list(ordinary)
+    codes[6] = 0
+    assert _restart_index(_Stage(codes), 9) == 9
+    codes[8] = 1
+    assert _restart_index(_Stage(codes), 9) == 5  # points 6 and 8 are both located again
+    assert _restart_index(_Stage([ORDINARY, 2]), 1) == 0

@@ -42,6 +42,7 @@ from ._equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilib
 from .bifurcations import LocatedPoints
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
+from .multiple_shooting import MAX_SEGMENT_GROWTH
 from .periodic import (
     INTEGRATION_TOL,
     START_AMPLITUDE,
@@ -55,6 +56,7 @@ from .periodic import (
     start_doublings,
 )
 from .program_store import keyed_call
+from .records import max_abs_multipliers
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
 
@@ -414,6 +416,24 @@ ACCURACY_LOST = (Status.INACCURATE, Status.INACCURATE_MULTIPLIER)  # the stops t
 def ended_inaccurate(branch) -> bool:
     """Whether the cycle branch ``branch`` (None: no branch) ended "accuracy lost"."""
     return branch is not None and Status.of(branch.termination) in ACCURACY_LOST
+
+
+# The stops of a branch that ran out of points or of steps, rather than reaching an end
+OUT_OF_STEPS = (Status.MAX_POINTS, Status.MAX_ATTEMPTS, Status.STEP_COLLAPSE_NEWTON, Status.STEP_COLLAPSE_TURN)
+
+
+def needs_multiple_shooting(branch) -> bool:
+    """Whether single shooting could not carry the cycle branch ``branch`` (None: no branch) on:
+    it ended "accuracy lost", or it ran out of points or steps where its largest multiplier
+    had passed ``MAX_SEGMENT_GROWTH``. There the shooting map is ill conditioned: Newton's
+    basin shrinks with it, the corrector needs more iterations and the steps stay short,
+    where the segments of multiple shooting keep each map well conditioned."""
+    if branch is None:
+        return False
+    if ended_inaccurate(branch):
+        return True
+    ill_conditioned = len(branch) > 0 and float(max_abs_multipliers(branch)[-1]) > MAX_SEGMENT_GROWTH
+    return Status.of(branch.termination) in OUT_OF_STEPS and ill_conditioned
 
 
 def _lost_accuracy(branch) -> bool:

@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._continuation import ContinuationOptions, continuation, dense_bordered_solve
+from ._continuation import ORDINARY, ContinuationOptions, continuation, dense_bordered_solve
 from .branch import Branch, SpecialPoint
 from .branch_points import branch_point_vector, doubled_problem, period_doubling_start, second_tangent
 from .multiple_shooting import (
@@ -248,6 +248,9 @@ def continue_cycles(
         if coarse:
             refine -= 1
             resolution = dataclasses.replace(resolution, integrator=refined(resolution.integrator))
+            last = _restart_index(raw, last)
+            raws[-1] = eqx.tree_at(lambda r: r.count, raw, jnp.asarray(last + 1, dtype=raw.count.dtype))
+            z_last, t_last = raw.z[last], raw.tangent[last]
         try:
             if grown or isinstance(current, MultipleShootingProblem):
                 current, z, direction = _repartition(resolution, current, z_last, t_last, params, max_growth, scale)
@@ -255,10 +258,22 @@ def continue_cycles(
                 current, z, direction = dataclasses.replace(current, integrator=resolution.integrator), z_last, t_last
         except ValueError:
             break
-        if count == 1:  # the start itself was past a bound: start again from it
+        if last == 0:  # the start itself was past a bound (or is where to refine from): start again from it
             stages.pop()
             raws.pop()
     return _join(problem, params, stages, raws, max_growth, max_period, metadata or {})
+
+
+def _restart_index(raw, last: int) -> int:
+    """Where a stage that stops at point ``last`` to be refined goes on from: ``last``, unless a
+    special point lies within one point of it. Such a point's accuracy window (its orbit and
+    its neighbours') holds the stop's under-resolved orbit, so the finer stage goes on from the
+    last ordinary point before it and locates it again; the coarse points after that are dropped."""
+    codes = np.asarray(raw.special)
+    k = last
+    while k > 0 and (codes[k] != ORDINARY or codes[k - 1] != ORDINARY):
+        k -= 1
+    return k
 
 
 def _trivial_error(raw, k) -> float:

@@ -179,7 +179,10 @@ def state_scale(centre):
 
 
 def cycle_weights(z0, n: int, width, centre=None):
-    """The step norm's weights of a cycle branch from z0 = (phase point(s), T0, λ0); traceable.
+    """The step norm's weights of a cycle branch from z0; traceable.
+
+    z0 in either layout of the shooting problems, T at index n, λ last: (x_0, T, λ) for single
+    shooting, (x_0, T, x_1, ..., x_{m-1}, λ) for multiple shooting.
 
     The states weigh n / (their number) / (1 + |centre_i|)², so that the phase points of any
     number of shooting segments weigh as one orbit, each state in units of its equilibrium's size
@@ -192,13 +195,13 @@ def cycle_weights(z0, n: int, width, centre=None):
     times over over a small parameter interval (a canard, an approach to a homoclinic orbit)
     takes steps of the orbit's own size there, instead of steps of the parameter range's."""
     size = z0.shape[0]
-    period = jnp.abs(z0[-2])
+    period = jnp.abs(z0[n])
     period = jnp.where(jnp.isfinite(period) & (period > 0), period, 1.0)
     width = jnp.where(jnp.isfinite(width) & (width > 0), width, 1.0)
     scale = state_scale(centre)
     scale = jnp.ones(n) if scale is None else scale
-    weights = (n / (size - 2)) / jnp.tile(scale, (size - 2) // n) ** 2
-    return jnp.concatenate([weights, jnp.stack([1.0 / period**2, 1.0 / width**2])])
+    states = (n / (size - 2)) / jnp.tile(scale, (size - 2) // n) ** 2
+    return jnp.concatenate([states[:n], (1.0 / period**2)[None], states[n:], (1.0 / width**2)[None]])
 
 
 def periodic_branch(
@@ -477,7 +480,7 @@ def raw_to_branch(
         peaks, extra = in_program.get(int(i), (None, {}))
         peaks = _peaks_at(problem, jnp.asarray(z[i]), params) if peaks is None else peaks
         point = _point(kind, i, n, z[i], peaks, Status.CONVERGED.label, abs(tests[i, test]), extra)
-        specials.append(_with_accuracy(point, i, integration_error, trivial_error))
+        specials.append(_with_accuracy(point, i, integration_error, trivial_error, fold_point=kind == "fold"))
     if count > 2:
         turned, missed = _turning_folds(problem, params, z, fold_at)
         specials += [_with_accuracy(point, point.index, integration_error, trivial_error) for point in turned]
@@ -502,11 +505,23 @@ def raw_to_branch(
     )
 
 
-def _with_accuracy(point: SpecialPoint, k: int, integration_error, trivial_error) -> SpecialPoint:
+def _with_accuracy(point: SpecialPoint, k: int, integration_error, trivial_error, fold_point=False) -> SpecialPoint:
     """``point`` (at or next to branch point k) with the accuracy estimates of the orbits k − 1
-    to k + 1 in its ``extra``, and status "inaccurate" where either passes its tolerance."""
+    to k + 1 in its ``extra``, and status "inaccurate" where either passes its tolerance.
+
+    ``fold_point``: the point is a fold located at branch point k, whose trivial-multiplier
+    check is the better of two: its own double multiplier's, or its neighbours' |μ_0 − 1|. Each
+    is the same monodromy's error plus its own round-off: the double multiplier's pair is a
+    Jordan block, whose eigenvalues a large multiplier elsewhere in M makes ill conditioned (a
+    fold next to |μ| = 1e5 reads 1e-6 where its neighbours read 1e-8), and a neighbour's μ_0
+    is ill conditioned where the fold's multiplier passes within √ε of it; the better one bounds
+    the error."""
     near = slice(max(k - 1, 0), k + 2)
-    e_int, e_triv = float(np.max(integration_error[near])), float(np.max(trivial_error[near]))
+    e_int = float(np.max(integration_error[near]))
+    e_triv = float(np.max(trivial_error[near]))
+    sides = [j for j in (k - 1, k + 1) if 0 <= j < len(trivial_error)]
+    if fold_point and sides:
+        e_triv = min(float(trivial_error[k]), float(np.max(trivial_error[sides])))
     point.extra.update(integration_error=e_int, trivial_multiplier_error=e_triv)
     if point.status == Status.CONVERGED.label and (e_int > INTEGRATION_TOL or e_triv > TRIVIAL_TOL):
         point.status = Status.INACCURATE.label

@@ -760,20 +760,21 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
 
 
 def _by_multiple_shooting_where_lost(pipeline, results, members: list[dict], max_period: float) -> None:
-    """Every cycle branch that lost accuracy by single shooting, after its doublings of the
-    resolution, continued again from its Hopf point by
-    :func:`~wingrock_jax.field_switching.switched_cycles` at depth 0 (single shooting while the
-    shooting map is well conditioned, then multiple shooting, the resolution raised where a point
-    needs it): its branch in ``results`` and its record in ``members`` replaced, the record with
-    its ``shooting`` stages (as ``--switch 0`` writes it). The other branches are not computed
-    again."""
+    """Every cycle branch that single shooting could not carry on (it lost accuracy after its
+    doublings of the resolution, or ran out of points or steps on an ill-conditioned shooting
+    map: :func:`~wingrock_jax._field_sweep.needs_multiple_shooting`), continued again from its
+    Hopf point by :func:`~wingrock_jax.field_switching.switched_cycles` at depth 0 (single
+    shooting while the shooting map is well conditioned, then multiple shooting, the resolution
+    raised where a point needs it): its branch in ``results`` and its record in ``members``
+    replaced, the record with its ``shooting`` stages (as ``--switch 0`` writes it). The other
+    branches are not computed again."""
     import dataclasses
 
-    from .._field_sweep import ended_inaccurate
+    from .._field_sweep import needs_multiple_shooting
     from ..field_switching import switched_cycles
 
     for record, result in zip(members, results):
-        lost = [i for i, b in enumerate(result.branches) if ended_inaccurate(b)]
+        lost = [i for i, b in enumerate(result.branches) if needs_multiple_shooting(b)]
         if not lost:
             continue
         only_lost = dataclasses.replace(
