@@ -17,6 +17,9 @@ import pytest
 from wingrock_jax import schemas
 from wingrock_jax.cli import main
 from wingrock_jax.commands.continue_ import POINT_COLUMNS
+from wingrock_jax.commands.continue_restart import find_label
+
+from .fakes import child_env, wingrock_child
 
 FIELDS = Path(__file__).with_name("user_fields.py")
 A_VALUES = (0.5, 1.0, -0.5)
@@ -336,3 +339,150 @@ def test_max_points_says_how_many_and_which_flag_at_the_top_level(swept, tmp_pat
     for m in record["members"]:
         (branch,) = m["periodic"]
         assert branch["termination"] == ended and len(branch["points"]) == 12
+
+
+def _fold_label(doc: dict, a: float, c: float):
+    """The label, member and branch record of the fold of the member (a, c) in a sweep's JSON."""
+    for member in doc["members"]:
+        if member["params"]["a"] == a and member["params"]["c"] == c:
+            (record,) = member["periodic"]
+            (fold,) = record["special_points"]
+            return fold["label"], member, record
+    raise AssertionError(f"no member a={a}, c={c}")
+
+
+@pytest.mark.slow
+def test_every_special_point_is_labelled_and_restartable(swept):
+    """Labels run 1, 2, ... over the members' special points; each record holds its cycle's point
+    x0 in the field's coordinates and the unit tangent there, and the inputs name the field."""
+    labels = [sp["label"] for m in swept["members"] for r in m["periodic"] for sp in r["special_points"]]
+    assert labels == list(range(1, len(labels) + 1)) and len(labels) == 4  # a > 0: one fold per member
+    _, member, record = _fold_label(swept, 1.0, 0.5)
+    fold = record["special_points"][0]
+    mu = fold["param"]
+    centre = np.array([0.5 * (1 + mu), 0.5 * mu**2])  # the equilibrium moves with μ (c = 0.5)
+    assert np.linalg.norm(np.array(fold["x0"]) - centre) == pytest.approx(math.sqrt(0.5), rel=1e-8)  # r² = a/2
+    assert len(fold["tangent"]) == 4 and np.all(np.isfinite(fold["tangent"])) and np.any(fold["tangent"])
+    inputs = swept["inputs"]
+    assert inputs["field"] == f"{FIELDS.resolve()}:moving_bautin" and inputs["range"] == [-1.0, 0.5]
+    assert inputs["params"] == {"b": B} and inputs["sweep"] == {"a": list(A_VALUES), "c": list(C_VALUES)}
+    assert inputs["max_period"] == MAX_PERIOD and inputs["steps"]["max_points"] == 300
+
+
+@pytest.mark.slow
+def test_restart_from_a_saved_fold_in_a_fresh_process_is_the_restart_in_memory(swept, swept_files, tmp_path):
+    """From the fold of the member a = 1, c = 0.5 over a wider range and to a longer period: in Python from the
+    document in memory (:func:`wingrock_jax.restart_cycles`), and by ``--from FILE.json:LABEL``
+    in a fresh process that reads the document from disk. The two branches agree to 1e-12; the
+    branch goes on from the fold (μ = −a²/4) the way it went, on the large cycles
+    r² = (a + √(a² + 4μ))/2 of period 2π/(1 + b r²), to the new range's end."""
+    import wingrock_jax as wr
+    from wingrock_jax.commands.continue_ import field_store_key
+
+    from .user_fields import moving_bautin
+
+    label, member, record = _fold_label(swept, 1.0, 0.5)
+    fold = record["special_points"][0]
+    inputs = swept["inputs"]
+    hopf_x = member["hopf"][record["from_hopf"]]["x"]
+    pipeline = wr.field_pipeline(
+        moving_bautin,
+        2,
+        "mu",
+        -1.0,
+        1.0,
+        options=wr.cycle_options(-1.0, 1.0, **inputs["steps"]),
+        store_key=field_store_key(str(FIELDS), "moving_bautin"),
+    )
+    z = [x - h for x, h in zip(fold["x0"], hopf_x)] + [fold["period"], fold["param"]]
+    first = record["points"][0]
+    branch = wr.restart_cycles(
+        pipeline,
+        member["params"],
+        hopf_x,
+        z,
+        fold["tangent"],
+        (first["amplitude"], first["period"]),
+        max_period=40.0,  # the branch's period reaches 32.9 at μ = 1
+        doublings=record["start"]["doublings"] + record["refinements"],
+    )
+    out, _ = swept_files
+    saved = tmp_path / "restart.json"
+    child = subprocess.run(
+        wingrock_child(
+            "continue", "--from", f"{out}:{label}", "--range=-1:1", "--max-period", "40", "--json", str(saved)
+        ),
+        capture_output=True,
+        text=True,
+        env=child_env(),
+        timeout=600,
+    )
+    assert child.returncode == 0, child.stderr
+    doc = json.loads(saved.read_text())
+    schemas.validator("continue").validate(doc)
+    assert doc["restarted_from"] == {
+        "file": f"{out}",
+        "label": label,
+        **{k: fold[k] for k in ("kind", "param", "period")},
+    }
+    (restarted,) = doc["periodic"]
+    assert restarted["termination"] == "parameter bound reached" and doc["complete"] is True
+    points = restarted["points"]
+    assert len(points) == len(branch)
+    np.testing.assert_allclose([p["param"] for p in points], branch.lam, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([p["period"] for p in points], branch.period, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([p["amplitude"] for p in points], branch.peaks.max(axis=1), rtol=0, atol=1e-12)
+    mu = branch.lam
+    assert mu[0] == pytest.approx(-0.25, abs=1e-9) and mu[-1] == pytest.approx(1.0, abs=1e-12)
+    steps = np.diff(mu)
+    assert steps[0] >= -1e-12 and np.all(
+        steps[1:] > 0
+    )  # on from the fold (its first step along it), onto the large cycles
+    rho = (1.0 + np.sqrt(1.0 + 4.0 * mu)) / 2.0
+    np.testing.assert_allclose(branch.period, 2 * np.pi / (1.0 + B * rho), rtol=1e-8)
+    assert doc["inputs"]["range"] == [-1.0, 1.0] and doc["inputs"]["params"] == member["params"]
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        ([":7"], "has no special point labelled 7: its labels are 1 to 4"),
+        ([":x"], "--from must be FILE.json:LABEL"),
+        ([":1", "--param", "a=2"], "--from restarts the saved run's field and parameters: drop --param"),
+        ([":1", "user_fields.py:moving_bautin"], "drop FILE.py:FUNC"),
+        ([":1", "--range=1:0"], "LO < HI"),
+    ],
+)
+@pytest.mark.slow
+def test_a_bad_restart_is_one_line_exit_2(swept_files, extra, words, capsys):
+    out, _ = swept_files
+    target, *rest = extra
+    argv = ["continue", *[a for a in rest if a.endswith(".py:moving_bautin")], "--from", f"{out}{target}"]
+    argv += [a for a in rest if not a.endswith(".py:moving_bautin")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("wingrock continue: error:") and words in err[0], err
+
+
+def test_a_restart_needs_a_continue_document(tmp_path, capsys):
+    """A file that is not a ``wingrock continue --json`` document, or none at all, is refused in one line."""
+    other = tmp_path / "other.json"
+    other.write_text('{"alpha_deg": 14.3}')
+    for path, words in ((other, "holds no 'inputs'"), (tmp_path / "none.json", "cannot read")):
+        assert main(["continue", "--from", f"{path}:1"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+    assert main(["continue", "--parameter", "mu"]) == 2
+    assert "FILE.py:FUNC, --range required" in capsys.readouterr().err
+
+
+def test_a_label_is_found_in_any_member_and_branch():
+    """Labels number the special points across members and branches; a label not there is None."""
+    doc = {
+        "members": [
+            {"periodic": [{"special_points": [{"label": 1}]}, {"special_points": []}]},
+            {"periodic": [{"special_points": [{"label": 2}, {"label": 3, "kind": "fold"}]}]},
+        ]
+    }
+    assert find_label(doc, 3) == (1, 0, {"label": 3, "kind": "fold"})
+    assert find_label(doc, 1)[:2] == (0, 0) and find_label(doc, 4) is None

@@ -27,8 +27,10 @@ if TYPE_CHECKING:
     from ._equilibrium_branch import equilibrium_branch as equilibrium_branch
     from ._equilibrium_branch import equilibrium_options as equilibrium_options
     from ._field_sweep import FieldResult as FieldResult
+    from ._field_sweep import cycle_options as cycle_options
     from ._field_sweep import field_pipeline as field_pipeline
     from ._field_sweep import field_sweep as field_sweep
+    from ._field_sweep import restart_cycles as restart_cycles
     from ._fold_curve import FoldCurve as FoldCurve
     from ._fold_curve import bautin_point as bautin_point
     from ._fold_curve import curve_options as curve_options

@@ -94,7 +94,18 @@ def cycle_settings(lam_min: float, lam_max: float) -> dict:
 
 def cycle_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
     """Continuation settings for the cycles over [lam_min, lam_max]: :func:`cycle_settings`, with
-    ``overrides`` of any other fields (``max_points``, ``ds``, ``ds_min``, ``ds_max``, ``newton_tol``, ...)."""
+    ``overrides`` of any other fields.
+
+    **Arguments:**
+    - ``lam_min``, ``lam_max``: the parameter's range, in its own units.
+    - ``overrides``: any field of :class:`~wingrock_jax.ContinuationOptions` (``max_points``,
+      ``ds``, ``ds_min``, ``ds_max``, ``newton_tol``, ...), the steps in the weighted norm of
+      :func:`~wingrock_jax.periodic.cycle_weights`.
+
+    **Returns:** a :class:`~wingrock_jax.ContinuationOptions`.
+
+    **Raises:** ``ValueError`` for settings that :class:`~wingrock_jax.ContinuationOptions` refuses.
+    """
     return ContinuationOptions(**{**cycle_settings(lam_min, lam_max), **overrides})
 
 
@@ -398,6 +409,14 @@ def field_sweep(
         raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")
     results, parts = _sweep_once(pipeline, params_batch, x0, max_period)
     _start_again(pipeline, results, parts, max_period)
+    _refine(pipeline, results, parts, max_period, refine)
+    return results
+
+
+def _refine(pipeline: FieldPipeline, results: list, parts: list, max_period: float, refine: int) -> None:
+    """Every branch of ``results`` that lost accuracy goes on at twice the resolution
+    (:func:`_go_on`), up to ``refine`` times; one that still ends "accuracy lost" says after
+    how many doublings. In place."""
     for _ in range(refine):
         lost = [(i, j) for i, r in enumerate(results) for j, b in enumerate(r.branches) if _lost_accuracy(b)]
         if not lost:
@@ -407,7 +426,6 @@ def field_sweep(
         if ended_inaccurate(b):
             rungs = b.metadata["refinements"]
             b.termination += f" (after {rungs} doubling{'' if rungs == 1 else 's'} of the resolution)"
-    return results
 
 
 ACCURACY_LOST = (Status.INACCURATE, Status.INACCURATE_MULTIPLIER)  # the stops that say "accuracy lost"
@@ -700,3 +718,81 @@ __all__ = [
     "field_sweep",
     "range_settings",
 ]
+
+
+def restart_cycles(
+    pipeline: FieldPipeline,
+    params: dict,
+    hopf_x,
+    z,
+    tangent,
+    origin,
+    *,
+    max_period: float = math.inf,
+    doublings: int = 0,
+    refine: int = 2,
+):
+    """The cycles of a branch continued again from one of its cycles, as AUTO-07p restarts from a
+    labelled solution: typically a special point of a saved branch, with other settings (a wider
+    range, more points, other steps: ``pipeline``'s cycle options; another period bound).
+
+    The continuation is the one that carries a branch on at a finer resolution
+    (:func:`field_sweep`'s refinement): single shooting under the pipeline's phase condition,
+    the same step norm, and the same special points located on the way; where it loses
+    accuracy it goes on at twice the resolution, up to ``refine`` times, as there.
+
+    **Arguments:**
+    - ``pipeline``: the :func:`field_pipeline` of the field.
+    - ``params``: the member's parameters (a dict of floats; the continued one is ignored).
+    - ``hopf_x``: (n,) the equilibrium at the Hopf point the branch was born at: its states are
+      measured from it (as a :func:`field_sweep` branch's ``x0`` and ``peaks`` are).
+    - ``z``: (n + 2,) the cycle (x0 − x_H, T, λ): a special point's ``z``.
+    - ``tangent``: (n + 2,) the branch's tangent there (a special point's ``extra["tangent"]``):
+      the first step goes along it, so that the branch goes on the way it went.
+    - ``origin``: (2,) the (amplitude, period) of the branch's first cycle, for its test of a
+      return to the Hopf point (amplitude: max_i |x_i − x_H,i| over the cycle).
+    - ``max_period``: a stop, in the field's time unit.
+    - ``doublings``: the doublings of the pipeline's resolution to continue at (the branch's
+      ``metadata["refinements"]`` plus its ``["start"]["doublings"]``: the resolution it ended at).
+    - ``refine``: how many more times it may double the resolution, in [0, 4].
+
+    **Returns:** the :class:`~wingrock_jax.branch.Branch` of cycles, its first point the restart
+    point corrected again; or None where that cycle does not converge.
+
+    **Raises:** ``ValueError`` for ``z``, ``tangent`` or ``origin`` of the wrong shape or not
+    finite, or a zero tangent.
+    """
+    n = pipeline.cycles.n
+    values = {"z": np.asarray(z, float), "tangent": np.asarray(tangent, float), "origin": np.asarray(origin, float)}
+    for name, value in values.items():
+        size = 2 if name == "origin" else n + 2
+        if value.shape != (size,) or not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} must be {size} finite numbers, got {value.tolist()}")
+    if not np.any(values["tangent"]):
+        raise ValueError("tangent must not be zero")
+    if not (isinstance(refine, int) and 0 <= refine <= 4):
+        raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")
+    problem = _refined(pipeline.cycles, int(doublings))
+    cparams = {**{k: jnp.asarray(float(v)) for k, v in params.items()}, SHIFT: jnp.asarray(hopf_x, dtype=jnp.float64)}
+    one = {k: jnp.asarray(v)[None] for k, v in values.items()}
+    args = (
+        _at(pipeline, problem),
+        jax.tree.map(lambda v: v[None], cparams),
+        one["z"],
+        one["tangent"],
+        one["z"],
+        one["origin"],
+        jnp.asarray(float(max_period)),
+    )
+    out = jax.tree.map(lambda a: np.asarray(a)[0], keyed_call("field-segments", pipeline.store_key, _segments, args))
+    meta = {
+        "hopf_equilibrium": [float(v) for v in np.asarray(hopf_x)],
+        "parameter": pipeline.cycles.parameter,
+        "refinements": 0,
+        "refined_from": [],
+    }
+    part = _Part(problem, out["raw"], out["special"], cparams, meta)
+    result = FieldResult(dict(params), {}, [], 0, [_branch(part)])
+    if result.branches[0] is not None:
+        _refine(pipeline, [result], [[part]], max_period, refine)
+    return result.branches[0]

@@ -30,7 +30,8 @@ COMMANDS = ("hopf", "branch", "orbit", "reproduce", "sweep", "tune", "continue_"
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="wingrock",
-        description="Continuation of wing-rock limit cycles (Ananthkrishnan & Sudhakar, 1996). Angles in degrees.",
+        description="Continuation of wing-rock limit cycles (Ananthkrishnan & Sudhakar, 1996), and of the cycles of "
+        "your own vector field (continue). Wing-rock angles in degrees; continue works in your field's units.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

@@ -325,6 +325,8 @@ def _join(problem, params, stages, raws, max_growth, max_period, metadata) -> Cy
             sp.extra = {**sp.extra, "shooting_stage": i}
             sp.extra["z_stage"] = [float(v) for v in sp.z]
             sp.z = np.asarray(to_single(stage, jnp.asarray(sp.z)))
+            if "tangent" in sp.extra:  # in single shooting's layout, as z
+                sp.extra["tangent"] = [float(v) for v in to_single(stage, jnp.asarray(sp.extra["tangent"]))]
         skip = 1 if parts else 0  # a later stage starts at the last point of the one before
         first = offset - skip if parts else 0
         for sp in part.special_points:

@@ -432,7 +432,9 @@ def raw_to_branch(
     segment's first point, the interpolated ``lam``, ``reason``), never reported as a point.
     Each point's ``extra`` holds the accuracy estimates of its orbit and the orbits on either
     side: ``integration_error`` (step doubling, relative to 1 + max|x0|) and
-    ``trivial_multiplier_error`` (|μ_trivial − 1|, at a fold for its double multiplier); its
+    ``trivial_multiplier_error`` (|μ_trivial − 1|, at a fold for its double multiplier), and
+    ``tangent``, the branch's unit tangent there in the layout of z (where a restart goes on:
+    :func:`~wingrock_jax.restart_cycles`); its
     status is "inaccurate" where either exceeds INTEGRATION_TOL or TRIVIAL_TOL. A parameter
     that turns between stored points without a fold there is a fold candidate too
     (:func:`_turning_folds`): located, or listed as unconfirmed.
@@ -479,10 +481,13 @@ def raw_to_branch(
             continue
         peaks, extra = in_program.get(int(i), (None, {}))
         peaks = _peaks_at(problem, jnp.asarray(z[i]), params) if peaks is None else peaks
+        extra = {**extra, "tangent": [float(v) for v in tangents[i]]}  # where a restart goes on
         point = _point(kind, i, n, z[i], peaks, Status.CONVERGED.label, abs(tests[i, test]), extra)
         specials.append(_with_accuracy(point, i, integration_error, trivial_error, fold_point=kind == "fold"))
     if count > 2:
         turned, missed = _turning_folds(problem, params, z, fold_at)
+        for point in turned:  # between points k and k + 1: the tangent at k
+            point.extra.setdefault("tangent", [float(v) for v in tangents[point.index]])
         specials += [_with_accuracy(point, point.index, integration_error, trivial_error) for point in turned]
         unconfirmed += missed
     specials.sort(key=lambda sp: sp.index)

@@ -55,16 +55,27 @@ def register(subparsers) -> None:
             "cycles born at each, with their Floquet stability and their folds, period doublings and torus "
             "points. --sweep repeats it for every parameter set of a grid, as one batch. Prints a table; "
             "--json writes every result, --csv every cycle's point, --plot the bifurcation diagram.",
-            "wingrock continue bautin.py:field --parameter mu --range=-1:0.5 --sweep a=0.5,1 --json -",
+            "wingrock continue examples/bautin.py:bautin --parameter mu --range=-1:0.5 --sweep a=0.5,1 --json b.json\n"
+            "  wingrock continue --from b.json:1 --range=-1:1   (on from the special point labelled 1)",
         ),
     )
-    parser.add_argument("field", metavar="FILE.py:FUNC", help="the Python file and the name of the vector field in it")
-    parser.add_argument("--parameter", required=True, metavar="NAME", help="the key of p to continue in")
+    parser.add_argument(
+        "field", nargs="?", metavar="FILE.py:FUNC", help="the Python file and the name of the vector field in it"
+    )
+    parser.add_argument("--parameter", metavar="NAME", help="the key of p to continue in (required)")
     parser.add_argument(
         "--range",
-        required=True,
         metavar="LO:HI",
-        help="the parameter range, LO < HI (--range -1:0.5 and --range=-1:0.5 alike)",
+        help="the parameter range, LO < HI (--range -1:0.5 and --range=-1:0.5 alike; required, but "
+        "with --from, whose default is the saved run's)",
+    )
+    parser.add_argument(
+        "--from",
+        dest="from_",
+        metavar="FILE.json:LABEL",
+        help="restart from the special point LABEL of a saved --json (its 'label'), as AUTO-07p's IRS: the "
+        "cycle branch goes on from there the way it went, with the saved run's field and parameters; "
+        "--range, --max-period and the step flags may be given anew",
     )
     parser.add_argument(
         "--param",
@@ -87,8 +98,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--phase",
-        choices=("integral", "component"),
-        default="integral",  # shooting.PHASES
+        choices=("integral", "component"),  # shooting.PHASES; default "integral" (parse_inputs)
         help="phase condition of the cycles: 'integral' (default), AUTO-07p's integral condition against "
         "the last orbit; 'component', x_0(0) = x_H,0 (a fixed plane through the Hopf equilibrium)",
     )
@@ -148,15 +158,19 @@ def parse_range(text: str) -> tuple[float, float]:
     return lo, hi
 
 
-def step_options(args, lo: float, hi: float) -> dict:
+STEP_KEYS = ("max_points", "ds", "ds_min", "ds_max", "newton_tol")  # the step settings a JSON's inputs keep
+
+
+def step_options(args, lo: float, hi: float, saved: dict | None = None) -> dict:
     """The cycles' continuation settings (:func:`~wingrock_jax._field_sweep.cycle_settings` over
-    the range, then the step flags: :func:`~wingrock_jax.commands.common.step_settings`); a
-    range narrower than the step limits allow is refused naming ``--range``."""
+    the range, then ``saved`` (a restart's saved steps, :data:`STEP_KEYS`), then the step flags:
+    :func:`~wingrock_jax.commands.common.step_settings`); a range narrower than the step limits
+    allow is refused naming ``--range``."""
     from .._continuation import ContinuationOptions
     from .._field_sweep import cycle_settings
 
     width = hi - lo
-    defaults = cycle_settings(lo, hi)
+    defaults = {**cycle_settings(lo, hi), **(saved or {})}
     settings = step_settings(args, defaults)
     ds_min = defaults["ds_min"] if args.ds_min is None else settings["ds_min"]
     if width / 20 < ds_min:
@@ -177,7 +191,21 @@ def parse_assignment(option: str, text: str) -> tuple[str, str]:
 
 
 def parse_inputs(args) -> dict:
-    """Every option checked before anything is loaded or computed (one-line ValueErrors)."""
+    """Every option checked before anything is loaded or computed (one-line ValueErrors); with
+    ``--from``, the saved run's (:func:`~wingrock_jax.commands.continue_restart.restart_inputs`)."""
+    if args.from_ is not None:
+        from .continue_restart import restart_inputs
+
+        return restart_inputs(args)
+    missing = [
+        flag
+        for flag, v in (("FILE.py:FUNC", args.field), ("--parameter", args.parameter), ("--range", args.range))
+        if v is None
+    ]
+    if missing:
+        raise ValueError(
+            f"{', '.join(missing)} required (or --from FILE.json:LABEL, to restart from a saved run's point)"
+        )
     path, sep, func = str(args.field).rpartition(":")
     if not sep or not path or not func:
         raise ValueError(f"FILE.py:FUNC must name a file and a function, got {args.field!r}")
@@ -220,22 +248,67 @@ def parse_inputs(args) -> dict:
             raise ValueError(f"--switch must be an integer DEPTH from 0 to {MAX_SWITCH_DEPTH}, got {args.switch!r}")
         switch = int(text)
     steps = step_options(args, lo, hi)
+    check_outputs(args)
+    return {
+        "path": path,
+        "func": func,
+        "parameter": args.parameter,
+        "range": (lo, hi),
+        "params": params,
+        "axes": axes,
+        "x0": x0,
+        "phase": args.phase or "integral",
+        "max_period": max_period,
+        "switch": switch,
+        "steps": steps,
+    }
+
+
+def check_outputs(args) -> None:
+    """``--json``, ``--csv`` and ``--plot`` checked before anything is computed (one-line ValueErrors)."""
     kinds = {"json": "json", "csv": "csv", "plot": "figure"}
     outputs = {f"--{k}": getattr(args, k) for k in kinds if getattr(args, k, None) is not None}
     for option, target in outputs.items():
         check_output(option, target, kinds[option[2:]], allow_stdout=option == "--json")
     check_distinct(**outputs)
+
+
+def saved_inputs(inputs: dict, x0) -> dict:
+    """The document's ``inputs``: what a restart (``--from``) needs to run the same field again,
+    in the field's units: ``field`` (the file's absolute path and the function), ``parameter``,
+    ``range``, ``params`` (the fixed ones), ``sweep``, ``x0`` (the equilibrium guess used),
+    ``phase``, ``max_period`` (null: none) and ``steps`` (:data:`STEP_KEYS`)."""
     return {
-        "path": path,
-        "func": func,
-        "range": (lo, hi),
-        "params": params,
-        "axes": axes,
-        "x0": x0,
-        "max_period": max_period,
-        "switch": switch,
-        "steps": steps,
+        "field": f"{Path(inputs['path']).resolve()}:{inputs['func']}",
+        "parameter": inputs["parameter"],
+        "range": list(inputs["range"]),
+        "params": dict(inputs["params"]),
+        "sweep": {k: list(v) for k, v in inputs["axes"].items()},
+        "x0": [float(v) for v in x0],
+        "phase": inputs["phase"],
+        "max_period": finite(inputs["max_period"]),
+        "steps": _effective_steps(inputs["steps"]),
     }
+
+
+def _effective_steps(settings: dict) -> dict:
+    """The :data:`STEP_KEYS` values of the cycles' options that ``settings`` make (its defaults included)."""
+    from .._continuation import ContinuationOptions
+
+    options = ContinuationOptions(**settings)
+    return {k: int(getattr(options, k)) if k == "max_points" else float(getattr(options, k)) for k in STEP_KEYS}
+
+
+def label_points(doc: dict) -> None:
+    """Number every special point of the document's cycle branches 1, 2, ... in the order of
+    the members, their branches and the branch (its ``label``, which ``--from FILE.json:LABEL``
+    names), as AUTO-07p labels its solutions."""
+    label = 0
+    for member in doc["members"]:
+        for record in member["periodic"]:
+            for sp in record["special_points"]:
+                label += 1
+                sp["label"] = label
 
 
 def load_field(path: str, func: str):
@@ -490,9 +563,22 @@ def hopf_record(point) -> dict:
     return hopf_point_record(point.lam, point.period, point.frequency, point.lyapunov, x=point.x)
 
 
-def periodic_record(branch, i: int) -> dict:
+def restartable_record(sp, hopf_x) -> dict:
+    """A special point's record (:func:`wingrock_jax.records.special_point_record`) with what a
+    restart from it needs, in the field's coordinates: ``x0`` (n,), its cycle's point at t = 0,
+    and ``tangent`` (n + 2,), the branch's unit tangent there (dx0, dT, dλ), in the step norm's
+    units. ``label`` follows once the document is whole (:func:`label_points`)."""
+    record = special_point_record(sp)
+    record["x0"] = [finite(float(v) + float(h)) for v, h in zip(sp.x0, hopf_x)]
+    record["tangent"] = [finite(v) for v in sp.extra["tangent"]] if "tangent" in sp.extra else None
+    return record
+
+
+def periodic_record(branch, i: int, hopf_x=None) -> dict:
     """The record of the cycle branch ``branch`` born at Hopf point ``i`` (None: no small cycle
-    converged there): its special points, points and end (:mod:`wingrock_jax.records`)."""
+    converged there): its special points, points and end (:mod:`wingrock_jax.records`);
+    ``hopf_x``: the equilibrium its states are measured from (None: the branch's
+    ``metadata["hopf_equilibrium"]``)."""
     if branch is None:
         return {
             "from_hopf": i,
@@ -504,7 +590,10 @@ def periodic_record(branch, i: int) -> dict:
     meta = branch.metadata
     record = {
         "from_hopf": i,
-        "special_points": [special_point_record(sp) for sp in branch.special_points],
+        "special_points": [
+            restartable_record(sp, meta["hopf_equilibrium"] if hopf_x is None else hopf_x)
+            for sp in branch.special_points
+        ],
         "points": [point_record(branch, k, nontrivial) for k in range(len(branch))],
         "max_trivial_multiplier_error": finite(branch.trivial_multiplier_error.max()),
         "max_integration_error": finite(np.nanmax(meta["integration_error"])),
@@ -512,7 +601,8 @@ def periodic_record(branch, i: int) -> dict:
         **ending(max_points_note(branch.termination, len(branch))),
     }
     if "shooting" not in meta:  # a branch of the batch; the shooting stages' record says how they ran
-        record["start"] = dict(meta["start"])
+        if "start" in meta:  # not for a restart (--from), which starts from a cycle of a branch
+            record["start"] = dict(meta["start"])
         record["refinements"] = int(meta["refinements"])
         record["refined_from"] = [int(k) for k in meta["refined_from"]]
     return record
@@ -667,7 +757,11 @@ def figure(results, parameter: str, lam_range, title: str):
 
 def run(args) -> int:
     inputs = parse_inputs(args)
-    name, parameter, (lo, hi) = inputs["func"], args.parameter, inputs["range"]
+    if "restart" in inputs:
+        from .continue_restart import run_restart
+
+        return run_restart(args, inputs)
+    name, parameter, (lo, hi) = inputs["func"], inputs["parameter"], inputs["range"]
     with contextlib.redirect_stdout(sys.stderr):  # the field prints when it is traced: never into --json -
         field = load_field(inputs["path"], inputs["func"])
         first = {**inputs["params"], **{k: v[0] for k, v in inputs["axes"].items()}}
@@ -687,7 +781,7 @@ def run(args) -> int:
                 parameter,
                 lo,
                 hi,
-                phase=args.phase,
+                phase=inputs["phase"],
                 options=options,
                 store_key=field_store_key(inputs["path"], inputs["func"]),
             )
@@ -703,6 +797,8 @@ def run(args) -> int:
                     doc["periodic"] = doc["members"][0]["periodic"]
     asked = inputs["switch"] is not None or math.isfinite(inputs["max_period"])
     why_none = summarise(doc, (lo, hi), asked)
+    label_points(doc)
+    doc["inputs"] = saved_inputs(inputs, x0)
     write_json(doc, args.json)
     if args.csv:
         write_points_csv(doc["members"], args.csv)
@@ -711,7 +807,7 @@ def run(args) -> int:
 
         save_figure(figure(results, parameter, (lo, hi), f"{Path(inputs['path']).name}:{name}"), args.plot)
     if args.json != "-":
-        _print_table(results, parameter, tuple(inputs["axes"]))
+        _print_table(results, parameter, tuple(inputs["axes"]), doc["members"])
         if inputs["switch"] is not None:
             _print_switched(doc["members"], parameter)
     if all(r.equilibrium["count"] == 0 for r in results):  # valid input, but nothing to continue
@@ -726,8 +822,10 @@ def run(args) -> int:
     return 0
 
 
-def _print_table(results, parameter: str, swept: tuple) -> None:
-    """Hopf and special points, one row each, labelled by the swept parameters' values."""
+def _print_table(results, parameter: str, swept: tuple, members: list[dict]) -> None:
+    """Hopf and special points, one row each, labelled by the swept parameters' values, each
+    special point with its ``label`` in the document ``members`` where the records are the
+    branches of ``results`` (with ``--switch`` the switched lines that follow give them)."""
     from rich import box
     from rich.markup import escape
     from rich.table import Table
@@ -740,20 +838,23 @@ def _print_table(results, parameter: str, swept: tuple) -> None:
         padding=(0, 1),
         pad_edge=False,
     )
-    for col in ("params", "type", parameter, "period", "status / end"):
+    for col in ("params", "label", "type", parameter, "period", "status / end"):
         table.add_column(escape(col), no_wrap=True)
-    for r in results[:40]:
+    for r, member in list(zip(results, members))[:40]:
         label = ", ".join(f"{k}={r.params[k]:g}" for k in swept) or "-"
         if not r.hopf:
-            table.add_row(label, "-", "-", "-", f"no Hopf point ({r.equilibrium['termination']})")
-        for h, b in zip(r.hopf, r.branches):
+            table.add_row(label, "", "-", "-", "-", f"no Hopf point ({r.equilibrium['termination']})")
+        for j, (h, b) in enumerate(zip(r.hopf, r.branches)):
             table.add_row(
-                label, f"hopf ({h.criticality[:5]})", f"{float(h.lam):.9g}", f"{float(h.period):.9g}", "converged"
+                label, "", f"hopf ({h.criticality[:5]})", f"{float(h.lam):.9g}", f"{float(h.period):.9g}", "converged"
             )
-            for sp in b.special_points if b is not None else ():
-                table.add_row(label, sp.kind, f"{sp.lam:.9g}", f"{sp.period:.9g}", sp.status)
+            saved = member["periodic"][j]["special_points"] if j < len(member["periodic"]) else []
+            points = b.special_points if b is not None else []
+            labels = [str(sp["label"]) for sp in saved] if len(saved) == len(points) else [""] * len(points)
+            for sp, number in zip(points, labels):
+                table.add_row(label, number, sp.kind, f"{sp.lam:.9g}", f"{sp.period:.9g}", sp.status)
             end = max_points_note(b.termination, len(b)) if b is not None else "no start"
-            table.add_row(label, "end", "", "", end)
+            table.add_row(label, "", "end", "", "", end)
     console().print(table)
     if len(results) > 40:
         console().print(f"... {len(results) - 40} more parameter sets (use --json for all)")
@@ -807,7 +908,8 @@ def switched_records(trees) -> list[dict]:
         base = len(out)
         for cycle in tree:
             b = cycle.branch
-            record = periodic_record(b, i) if len(b) else {**periodic_record(None, i), **ending(b.termination)}
+            hopf_x = tree[0].branch.metadata["hopf_equilibrium"]  # the root's, which its children share
+            record = periodic_record(b, i, hopf_x) if len(b) else {**periodic_record(None, i), **ending(b.termination)}
             parent, origin = b.metadata.get("parent"), b.metadata.get("origin")
             record["parent"] = None if parent is None else base + parent
             record["from"] = (
@@ -839,7 +941,7 @@ def _print_switched(records, parameter: str) -> None:
                 )
             )
             points = ", ".join(
-                f"{sp['kind']} {sp['param']:.9g} ({sp['status']})"
+                f"[{sp['label']}] {sp['kind']} {sp['param']:.9g} ({sp['status']})"
                 for sp in rec["special_points"]
                 if sp["param"] is not None
             )

@@ -1,0 +1,200 @@
+"""``wingrock continue --from FILE.json:LABEL``: a saved run's cycle branch continued again from
+one of its labelled special points, as AUTO-07p restarts from a labelled solution (IRS).
+
+The saved document's ``inputs`` name the field, its parameter and parameters, the phase
+condition and the steps; the labelled point's record holds its cycle (``x0``, ``period``,
+``param``) and the branch's ``tangent`` there. ``--range``, ``--max-period`` and the step flags
+may be given anew. The computation is :func:`~wingrock_jax.restart_cycles`.
+"""
+
+import contextlib
+import json
+import math
+import sys
+from pathlib import Path
+
+from ..validation import as_number
+from .common import write_json
+
+# flags that name the field and its parameters: a restart takes them from the saved run
+_SAVED = (("FILE.py:FUNC", "field"), ("--parameter", "parameter"), ("--x0", "x0"), ("--phase", "phase"))
+_SAVED_LISTS = (("--param", "param"), ("--sweep", "sweep"), ("--switch", "switch"))
+
+
+def find_label(doc: dict, label: int):
+    """``(member index, periodic record index, special point record)`` of the special point
+    labelled ``label`` in a ``wingrock continue`` document, or None."""
+    for m, member in enumerate(doc.get("members", [])):
+        for j, record in enumerate(member.get("periodic", [])):
+            for sp in record.get("special_points", []):
+                if sp.get("label") == label:
+                    return m, j, sp
+    return None
+
+
+def _read(path: str) -> dict:
+    try:
+        doc = json.loads(Path(path).read_text())
+    except OSError as err:
+        raise ValueError(f"--from: cannot read {path!r}: {err.strerror or err}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"--from: {path!r} is not a JSON file: {err}") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("inputs"), dict):
+        raise ValueError(f"--from: {path!r} holds no 'inputs': give a document written by wingrock continue --json")
+    return doc
+
+
+def restart_inputs(args) -> dict:
+    """The inputs of a restart, checked before anything is loaded or computed (one-line
+    ValueErrors naming the flag): :func:`~wingrock_jax.commands.continue_.parse_inputs`'s keys
+    from the saved run, with ``--range``, ``--max-period`` and the step flags given anew over
+    the saved ones, and ``"restart"``: ``{"file", "label", "member", "record", "point", "hopf_x",
+    "z", "tangent", "origin", "doublings"}``."""
+    from .continue_ import check_outputs, parse_range, step_options
+
+    given = [flag for flag, key in _SAVED if getattr(args, key, None) is not None]
+    given += [flag for flag, key in _SAVED_LISTS if getattr(args, key, None)]
+    if given:
+        raise ValueError(f"--from restarts the saved run's field and parameters: drop {', '.join(given)}")
+    path, sep, text = str(args.from_).rpartition(":")
+    if not sep or not path or not text.strip().isdigit():
+        raise ValueError(
+            f"--from must be FILE.json:LABEL, LABEL a special point's 'label' (an integer), got {args.from_!r}"
+        )
+    label = int(text)
+    doc = _read(path)
+    found = find_label(doc, label)
+    if found is None:
+        count = sum(len(r.get("special_points", [])) for mem in doc.get("members", []) for r in mem.get("periodic", []))
+        labels = f"its labels are 1 to {count}" if count else "it has no labelled special point"
+        raise ValueError(f"--from: {path!r} has no special point labelled {label}: {labels}")
+    m, j, point = found
+    saved = doc["inputs"]
+    member, record = doc["members"][m], doc["members"][m]["periodic"][j]
+    field_path, _, func = str(saved["field"]).rpartition(":")
+    if not Path(field_path).is_file():
+        raise ValueError(f"--from: the saved run's field file {field_path!r} is gone: restore it to restart")
+    if point.get("tangent") is None or not record.get("points"):
+        raise ValueError(f"--from: the point labelled {label} holds no tangent to go on along: compute it again")
+    lo, hi = parse_range(args.range) if args.range is not None else tuple(saved["range"])
+    max_period = math.inf if saved["max_period"] is None else float(saved["max_period"])
+    if args.max_period is not None:
+        max_period = as_number("--max-period", args.max_period)
+        if not max_period > 0:
+            raise ValueError(f"--max-period must be > 0, got {args.max_period!r}")
+    steps = step_options(args, lo, hi, saved=saved["steps"])
+    check_outputs(args)
+    hopf_x = [float(v) for v in member["hopf"][record["from_hopf"]]["x"]]
+    z = [x - h for x, h in zip(point["x0"], hopf_x)] + [float(point["period"]), float(point["param"])]
+    first = record["points"][0]
+    doublings = int(record.get("start", {}).get("doublings", 0)) + int(record.get("refinements", 0))
+    return {
+        "path": field_path,
+        "func": func,
+        "parameter": saved["parameter"],
+        "range": (lo, hi),
+        "params": {k: float(v) for k, v in member["params"].items()},
+        "axes": {},
+        "x0": saved["x0"],
+        "phase": saved["phase"],
+        "max_period": max_period,
+        "switch": None,
+        "steps": steps,
+        "restart": {
+            "file": path,
+            "label": label,
+            "member": m,
+            "record": j,
+            "point": {k: point[k] for k in ("kind", "param", "period")},
+            "hopf_x": hopf_x,
+            "z": z,
+            "tangent": [float(v) for v in point["tangent"]],
+            "origin": [float(first["amplitude"]), float(first["period"])],
+            "doublings": doublings,
+            "source": doc,
+        },
+    }
+
+
+def run_restart(args, inputs: dict) -> int:
+    """Continue the saved branch from its labelled point, write the document (the same shape as
+    ``wingrock continue``'s, one member, its one cycle branch the restarted one, the saved
+    member's equilibria and Hopf points; ``restarted_from`` says from where) and print its table."""
+    from .._continuation import ContinuationOptions
+    from .._field_sweep import field_pipeline, restart_cycles
+    from ..console import FIRST_RUN, progress
+    from .continue_ import (
+        field_store_key,
+        label_points,
+        load_field,
+        periodic_record,
+        probe_field,
+        saved_inputs,
+        summarise,
+    )
+
+    restart, parameter, (lo, hi) = inputs["restart"], inputs["parameter"], inputs["range"]
+    name = inputs["func"]
+    with contextlib.redirect_stdout(sys.stderr):  # the field prints when it is traced: never into --json -
+        field = load_field(inputs["path"], name)
+        x0 = probe_field(field, name, inputs["x0"], {**inputs["params"], parameter: lo}, inputs["path"])
+        what = f"wingrock continue: cycles from the point labelled {restart['label']}{FIRST_RUN}"
+        with progress(what, args.progress):
+            pipeline = field_pipeline(
+                field,
+                len(x0),
+                parameter,
+                lo,
+                hi,
+                phase=inputs["phase"],
+                options=ContinuationOptions(**inputs["steps"]),
+                store_key=field_store_key(inputs["path"], name),
+            )
+            branch = restart_cycles(
+                pipeline,
+                inputs["params"],
+                restart["hopf_x"],
+                restart["z"],
+                restart["tangent"],
+                restart["origin"],
+                max_period=inputs["max_period"],
+                doublings=restart["doublings"],
+            )
+    source = restart["source"]["members"][restart["member"]]
+    record = periodic_record(branch, source["periodic"][restart["record"]]["from_hopf"])
+    member = {**{k: source[k] for k in ("params", "equilibrium", "hopf", "hopf_not_located")}, "periodic": [record]}
+    doc = {"parameter": parameter, **member, "members": [member]}
+    summarise(doc, (lo, hi), True)
+    label_points(doc)
+    doc["restarted_from"] = {"file": restart["file"], "label": restart["label"], **restart["point"]}
+    doc["inputs"] = saved_inputs(inputs, x0)
+    write_json(doc, args.json)
+    if args.json != "-":
+        _print_restart(record, parameter, restart)
+    if not record["points"]:
+        print(f"wingrock continue: failed: {record['termination']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _print_restart(record: dict, parameter: str, restart: dict) -> None:
+    """The restarted branch's special points (with their labels) and its end, one row each."""
+    from rich import box
+    from rich.markup import escape
+    from rich.table import Table
+
+    from ..console import console
+
+    point = restart["point"]
+    table = Table(
+        title=f"cycles from label {restart['label']} ({point['kind']} at {parameter} = {point['param']:.9g}), in {parameter}",
+        box=box.SIMPLE_HEAD,
+        padding=(0, 1),
+        pad_edge=False,
+    )
+    for col in ("label", "type", parameter, "period", "status / end"):
+        table.add_column(escape(col), no_wrap=True)
+    for sp in record["special_points"]:
+        table.add_row(str(sp["label"]), sp["kind"], f"{sp['param']:.9g}", f"{sp['period']:.9g}", sp["status"])
+    table.add_row("", "end", "", "", record["termination"])
+    console().print(table)
