@@ -9,6 +9,7 @@ passes +1 at λ = 1/2: a symmetry-breaking branch point (w → −w), from which
 r² = λ − c w², λ = 1/2 − (1 − c) w² + w⁴ leave, with a fold at λ = 1/2 − (1 − c)²/4.
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -504,3 +505,27 @@ def test_a_stage_refined_next_to_a_special_point_goes_on_from_before_it():
     codes[8] = 1
     assert _restart_index(_Stage(codes), 9) == 5  # points 6 and 8 are both located again
     assert _restart_index(_Stage([ORDINARY, 2]), 1) == 0
+
+
+@pytest.mark.slow
+def test_max_points_bounds_the_joined_branch_whatever_its_stages(unstable, monkeypatch):
+    """A budget of points smaller than the unstable branch's: the branch stops at that many
+    points in all, single and multiple shooting together, saying so, and its points are the
+    first ones of the whole branch. (Each stage runs the module's compiled program, whose
+    capacity is OPTIONS'; only the budget that joins them is smaller.)"""
+    import wingrock_jax.cycle_branches as cycle_branches
+
+    p, whole = unstable
+    stages = whole.branch.metadata["shooting"]
+    budget = stages[0]["last_point"] + 4  # four points into the multiple-shooting stage
+    real = cycle_branches.keyed_call
+
+    def with_the_compiled_capacity(name, key, fn, args):
+        return real(name, key, fn, (*args[:4], OPTIONS, *args[5:]))
+
+    monkeypatch.setattr(cycle_branches, "keyed_call", with_the_compiled_capacity)
+    b = continue_cycles(PROBLEM, p, *start(), dataclasses.replace(OPTIONS, max_points=budget)).branch
+    assert len(b) == budget and b.termination == f"maximum number of points reached ({budget} points used)"
+    assert [s["method"] for s in b.metadata["shooting"]] == ["single", "multiple"]
+    np.testing.assert_array_equal(b.lam, whole.branch.lam[:budget])
+    np.testing.assert_array_equal(b.period, whole.branch.period[:budget])

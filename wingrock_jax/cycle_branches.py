@@ -167,7 +167,8 @@ def continue_cycles(
     - ``params``: the field's parameters (a pytree).
     - ``z0``, ``direction``: the first point and the direction of the first step, as
       :func:`~wingrock_jax.continuation` takes them, in ``start_problem``'s layout;
-    - ``options``: continuation settings; ``max_points`` applies to each stage;
+    - ``options``: continuation settings; ``max_points`` bounds the joined branch, all its
+      stages together;
     - ``start_problem``: the problem ``z0`` belongs to (a multiple-shooting or period-doubled
       one); ``None`` for ``problem``;
     - ``amplitude_index``: >= 0 for a branch from a Hopf point (the component its start pins):
@@ -223,6 +224,13 @@ def continue_cycles(
         weights = cycle_weights(z, problem.n, options.lam_max - options.lam_min, centre) if weighted else None
         stage_args = (current, params, z, direction, options, stop, weights, scale)
         raw = keyed_call("cycle-stage", store_key, _stage, stage_args)
+        # max_points bounds the joined branch, whatever its stages (a later stage's first point
+        # is the last one of the stage before)
+        used = sum(int(r.count) for r in raws) - max(len(raws) - 1, 0)
+        room = int(options.max_points) - used + (1 if raws else 0)
+        if int(raw.count) > room:
+            ended = (jnp.asarray(room, dtype=raw.count.dtype), jnp.asarray(Status.MAX_POINTS, dtype=raw.status.dtype))
+            raw = eqx.tree_at(lambda r: (r.count, r.status), raw, ended)
         stages.append(current)
         raws.append(raw)
         count = int(raw.count)
