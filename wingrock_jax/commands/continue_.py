@@ -755,6 +755,25 @@ def figure(results, parameter: str, lam_range, title: str):
     )
 
 
+def pipeline_of(inputs: dict, field, n: int):
+    """The :func:`~wingrock_jax.field_pipeline` of the checked ``inputs`` (:func:`parse_inputs`)
+    for ``field`` of ``n`` states, its programs stored under the field file's key."""
+    from .._continuation import ContinuationOptions
+    from .._field_sweep import field_pipeline
+
+    lo, hi = inputs["range"]
+    return field_pipeline(
+        field,
+        n,
+        inputs["parameter"],
+        lo,
+        hi,
+        phase=inputs["phase"],
+        options=ContinuationOptions(**inputs["steps"]),
+        store_key=field_store_key(inputs["path"], inputs["func"]),
+    )
+
+
 def run(args) -> int:
     inputs = parse_inputs(args)
     if "restart" in inputs:
@@ -766,25 +785,14 @@ def run(args) -> int:
         field = load_field(inputs["path"], inputs["func"])
         first = {**inputs["params"], **{k: v[0] for k, v in inputs["axes"].items()}}
         x0 = probe_field(field, name, inputs["x0"], {**first, parameter: lo}, inputs["path"])
-        from .._continuation import ContinuationOptions
-        from .._field_sweep import field_pipeline, field_sweep
+        from .._field_sweep import field_sweep
         from ..console import FIRST_RUN, progress
 
         grid = [dict(zip(inputs["axes"], combo)) for combo in itertools.product(*inputs["axes"].values())] or [{}]
         members = [{**inputs["params"], **g, parameter: lo} for g in grid]
-        options = ContinuationOptions(**inputs["steps"])
         sets = f" for {len(members)} parameter sets" if len(members) > 1 else ""
         with progress(f"wingrock continue: equilibria, Hopf points and cycles{sets}{FIRST_RUN}", args.progress):
-            pipeline = field_pipeline(
-                field,
-                len(x0),
-                parameter,
-                lo,
-                hi,
-                phase=inputs["phase"],
-                options=options,
-                store_key=field_store_key(inputs["path"], inputs["func"]),
-            )
+            pipeline = pipeline_of(inputs, field, len(x0))
             results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
             doc = document(results, parameter, bool(inputs["axes"]))
             if inputs["switch"] is None:

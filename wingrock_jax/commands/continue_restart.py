@@ -120,14 +120,13 @@ def run_restart(args, inputs: dict) -> int:
     """Continue the saved branch from its labelled point, write the document (the same shape as
     ``wingrock continue``'s, one member, its one cycle branch the restarted one, the saved
     member's equilibria and Hopf points; ``restarted_from`` says from where) and print its table."""
-    from .._continuation import ContinuationOptions
-    from .._field_sweep import field_pipeline, restart_cycles
+    from .._field_sweep import restart_cycles
     from ..console import FIRST_RUN, progress
     from .continue_ import (
-        field_store_key,
         label_points,
         load_field,
         periodic_record,
+        pipeline_of,
         probe_field,
         saved_inputs,
         summarise,
@@ -140,16 +139,7 @@ def run_restart(args, inputs: dict) -> int:
         x0 = probe_field(field, name, inputs["x0"], {**inputs["params"], parameter: lo}, inputs["path"])
         what = f"wingrock continue: cycles from the point labelled {restart['label']}{FIRST_RUN}"
         with progress(what, args.progress):
-            pipeline = field_pipeline(
-                field,
-                len(x0),
-                parameter,
-                lo,
-                hi,
-                phase=inputs["phase"],
-                options=ContinuationOptions(**inputs["steps"]),
-                store_key=field_store_key(inputs["path"], name),
-            )
+            pipeline = pipeline_of(inputs, field, len(x0))
             branch = restart_cycles(
                 pipeline,
                 inputs["params"],
