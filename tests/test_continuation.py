@@ -60,6 +60,28 @@ def test_fold_of_equilibria_located_as_a_point_and_bound_hit_exactly():
     assert np.all(np.isnan(np.asarray(raw.z[len(z) :])))  # NaN padding past the count
 
 
+def test_a_bound_nearer_than_the_smallest_step_is_reached():
+    """Steps fixed at 0.3 along the line x = λ, the bound 0.86 a step's 7% past the last tangent
+    point (λ = 0.849) and a zero of a test function (x = 0.855) between them: the zero is located
+    as a point, and the step after it, cut where it meets the bound, ends the branch there. (The
+    corrected point used to be judged against the uncut predictor, 0.2 beyond the bound: each
+    step was refused, and the branch ended "step size collapsed" short of its bound.)"""
+
+    def line(z, args):
+        return z[:1] - z[1:]
+
+    def level(z, tangent, monitor, args):
+        return z[:1] - 0.855
+
+    options = wr.ContinuationOptions(ds=0.3, ds_min=0.3, ds_max=0.3, max_points=20, lam_min=-1.0, lam_max=0.86)
+    raw = wr.continuation(line, jnp.zeros(2), jnp.array([1.0, 1.0]), None, options, tests=level)
+    z = np.asarray(raw.z[: int(raw.count)])
+    assert wr.Status(int(raw.status)) is wr.Status.PARAMETER_BOUND
+    assert z[-1] == pytest.approx([0.86, 0.86], abs=1e-12)
+    (located,) = np.nonzero(np.asarray(raw.special[: int(raw.count)]) == 0)[0]
+    assert z[located, 0] == pytest.approx(0.855, abs=1e-9) and located == len(z) - 2
+
+
 def test_zeros_of_two_tests_located_in_branch_order():
     _, z, special = run(fold_and_level_test)
     (fold,) = np.nonzero(special == 0)[0]

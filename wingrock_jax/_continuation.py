@@ -534,6 +534,10 @@ def continuation(
         past_min = (lam_pred < o.lam_min) & ~locating
         at_bound = past_max | past_min
         lam_bound = jnp.where(past_max, o.lam_max, o.lam_min)
+        # A step past a bound is taken to the bound: its predictor and its length are those of
+        # the tangent step cut where it meets the bound (a bound nearer than ds_min is reached).
+        reach = jnp.where(at_bound, (lam_bound - s.z[-1]) / (lam_pred - s.z[-1]), 1.0)
+        z_pred = jnp.where(at_bound, s.z + reach * (z_pred - s.z), z_pred)
         row = jnp.where(at_bound, e_lam, dual(s.t))
         value = jnp.where(at_bound, lam_bound, jnp.where(locating, dual(s.t) @ s.z + s_try, dual(s.t) @ z_pred))
         other_bound = jnp.asarray(False)
@@ -561,7 +565,7 @@ def continuation(
         t_unit = bordered_tangent(jac, dual(s.t), linear_solve)
         t_new = t_unit if weights is None else t_unit / norm(t_unit)
         turn_ok = ((t_new @ dual(s.t)) > cos_turn) | first
-        near_ok = (norm(w - z_pred) <= o.max_corrector_ratio * s.ds) | first
+        near_ok = (norm(w - z_pred) <= o.max_corrector_ratio * jnp.maximum(reach * s.ds, o.ds_min)) | first
         change_ok = jnp.max(jnp.abs(w - s.z) / (jnp.abs(s.z) + 1.0)) <= o.max_rel_change
         t_ok = jnp.all(jnp.isfinite(t_new))
         accept_step = converged & turn_ok & near_ok & change_ok & t_ok
