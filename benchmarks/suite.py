@@ -68,6 +68,7 @@ def timed_run(argv: list[str], profile: bool = False) -> dict:
     return {
         "wall_s": wall,
         "summary": lines[-1].strip("= ") if lines else "",
+        "failed": [line for line in proc.stdout.splitlines() if line.startswith(("FAILED ", "ERROR "))],
         "rc": proc.returncode,
         "load_before": load,
         "load_after": os.getloadavg()[0],
@@ -136,8 +137,12 @@ def main(argv=None) -> int:
             continue
         # run_argv[0] is "python"
         result = timed_run([sys.executable, *run_argv[1:]], profile=name == "whole")
+        for line in result["failed"]:  # pytest's short summary (-ra): which tests, and why
+            print(f"  {line}", flush=True)
+        notes += [f"{name}: {line}" for line in result["failed"]]
         if result["profile"]:
-            tables, notes = profile_tables(result["profile"])
+            tables, profile_notes = profile_tables(result["profile"])
+            notes += profile_notes
         goal = GOALS_S[name]
         met = result["rc"] == 0 and result["wall_s"] <= goal
         print(

@@ -423,6 +423,7 @@ def test_restart_from_a_saved_fold_in_a_fresh_process_is_the_restart_in_memory(s
     assert doc["restarted_from"] == {
         "file": f"{out}",
         "label": label,
+        "branch": "periodic",
         **{k: fold[k] for k in ("kind", "param", "period")},
     }
     (restarted,) = doc["periodic"]
@@ -486,3 +487,76 @@ def test_a_label_is_found_in_any_member_and_branch():
     }
     assert find_label(doc, 3) == (1, 0, {"label": 3, "kind": "fold"})
     assert find_label(doc, 1)[:2] == (0, 0) and find_label(doc, 4) is None
+
+
+FHN = ["user_fields.py:fitzhugh_nagumo", "--parameter", "I", "--range=-1:1", "--x0=-1.78,-0.89", "--max-points", "20"]
+
+
+@pytest.mark.slow
+def test_restart_from_a_saved_fold_of_the_equilibria_in_a_fresh_process_is_the_restart_in_memory(tmp_path, monkeypatch):
+    """FitzHugh–Nagumo's S-curve of equilibria, folds labelled 1 and 2 (before any cycle's special
+    point), at their closed forms. Restarted from label 2 by ``--from`` in a fresh process that
+    reads the saved document, and in Python (:func:`field_sweep`'s ``start``): the equilibria go
+    on from the fold the way they went, up the upper branch to the range's end, without finding
+    the fold they start from again, and the Hopf point on it and its cycles are those of the
+    restart in memory to 1e-12, the Hopf point at its closed form."""
+    import wingrock_jax as wr
+    from wingrock_jax.commands.continue_ import field_store_key
+
+    from .user_fields import fitzhugh_nagumo
+
+    monkeypatch.chdir(FIELDS.parent)
+    saved = tmp_path / "fhn.json"
+    assert main(["continue", *FHN, "--json", str(saved)]) == 0
+    doc = json.loads(saved.read_text())
+    schemas.validator("continue").validate(doc)
+    first, second = doc["equilibrium"]["folds"]
+    root = 1 / math.sqrt(2)
+    assert [first["label"], second["label"]] == [1, 2]
+    assert first["param"] == pytest.approx(root / 3, abs=1e-9) and second["param"] == pytest.approx(-root / 3, abs=1e-9)
+    assert second["x"] == pytest.approx([root, root / 2], abs=1e-8) and abs(second["tangent"][-1]) < 1e-6
+    cycle_labels = [sp["label"] for r in doc["periodic"] for sp in r["special_points"]]
+    assert cycle_labels == list(range(3, 3 + len(cycle_labels)))
+
+    pipeline = wr.field_pipeline(
+        fitzhugh_nagumo,
+        2,
+        "I",
+        -1.0,
+        1.0,
+        options=wr.cycle_options(-1.0, 1.0, **doc["inputs"]["steps"]),
+        store_key=field_store_key(str(FIELDS), "fitzhugh_nagumo"),
+    )
+    start = (second["x"] + [second["param"]], second["tangent"])
+    (in_memory,) = wr.field_sweep(pipeline, [{"I": -1.0}], np.zeros(2), start=start)
+    restarted = tmp_path / "restart.json"
+    child = subprocess.run(
+        wingrock_child("continue", "--from", f"{saved}:2", "--json", str(restarted)),
+        capture_output=True,
+        text=True,
+        env=child_env(),
+        timeout=600,
+    )
+    assert child.returncode == 0, child.stderr
+    again = json.loads(restarted.read_text())
+    schemas.validator("continue").validate(again)
+    assert again["restarted_from"] == {
+        "file": str(saved),
+        "label": 2,
+        "branch": "equilibrium",
+        "kind": "fold",
+        "param": second["param"],
+        "period": None,
+    }
+    equilibrium = again["equilibrium"]
+    assert equilibrium["termination"] == "parameter bound reached" and equilibrium["folds"] == []
+    assert equilibrium["count"] == in_memory.equilibrium["count"]
+    (hopf,) = again["hopf"]
+    (hopf_in_memory,) = in_memory.hopf
+    assert hopf["param"] == pytest.approx(-0.3 * math.sqrt(0.6), abs=1e-9)
+    assert hopf["frequency"] == pytest.approx(0.2, abs=1e-9)
+    assert hopf["param"] == pytest.approx(float(hopf_in_memory.lam), abs=1e-12)
+    (cycles,) = again["periodic"]
+    (branch,) = in_memory.branches
+    np.testing.assert_allclose([p["param"] for p in cycles["points"]], branch.lam, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([p["period"] for p in cycles["points"]], branch.period, rtol=0, atol=1e-12)

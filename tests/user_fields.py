@@ -66,3 +66,12 @@ def slow_fast(x, p):
     v, w, u = x
     a = p["a"]
     return jnp.stack([v - v**3 / 3 - w + 0.5 * u, p["eps"] * (v + a - 0.5 * w), -p["k"] * u + v + a])
+
+
+def fitzhugh_nagumo(x, p):
+    """FitzHugh–Nagumo, v' = v − v³/3 − w + I, w' = ε(v − b w), with ε = 0.2, b = 2: the
+    equilibria w = v/2 lie on the S-curve I = v³/3 − v/2, with folds at v = ∓1/√2,
+    I = ±1/(3√2), and Hopf points where the trace 1 − v² − εb vanishes, v = ±√0.6,
+    I = ∓0.3·√0.6, of frequency √(ε(1 − b(1 − v²))) = 0.2."""
+    v, w = x[0], x[1]
+    return jnp.stack([v - v**3 / 3.0 - w + p["I"], 0.2 * (v - 2.0 * w)])

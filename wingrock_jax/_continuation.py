@@ -145,6 +145,7 @@ LOCATE_NEWTON_ITER = 30  # Newton iterations allowed for each location step
 LOCATE_NEWTON_TOL = 1e-12  # the corrector's tolerance for them (and for a final solve)
 LOCATE_FALLBACK = 1e-8  # a bracket's best iterate within this fraction of its test's scale is located
 ORDINARY = -1  # RawBranch.special of a point that is no special point
+START_ZERO = 1e-6  # a sign change whose zero lies this fraction of the first step from the start is the start's
 
 
 def unlocated_code(test):
@@ -534,10 +535,12 @@ def continuation(
         past_min = (lam_pred < o.lam_min) & ~locating
         at_bound = past_max | past_min
         lam_bound = jnp.where(past_max, o.lam_max, o.lam_min)
-        # A step past a bound is taken to the bound: its predictor and its length are those of
-        # the tangent step cut where it meets the bound (a bound nearer than ds_min is reached).
+        # A step past a bound is corrected onto the bound. Its corrected point may lie near the
+        # predictor, or near the tangent step cut where it meets the bound, within that
+        # fraction of ds (so that a bound nearer than ds_min is reached: the uncut predictor
+        # can lie farther than ds_max / 2 beyond it).
         reach = jnp.where(at_bound, (lam_bound - s.z[-1]) / (lam_pred - s.z[-1]), 1.0)
-        z_pred = jnp.where(at_bound, s.z + reach * (z_pred - s.z), z_pred)
+        z_cut = jnp.where(at_bound, s.z + reach * (z_pred - s.z), z_pred)
         row = jnp.where(at_bound, e_lam, dual(s.t))
         value = jnp.where(at_bound, lam_bound, jnp.where(locating, dual(s.t) @ s.z + s_try, dual(s.t) @ z_pred))
         other_bound = jnp.asarray(False)
@@ -565,7 +568,9 @@ def continuation(
         t_unit = bordered_tangent(jac, dual(s.t), linear_solve)
         t_new = t_unit if weights is None else t_unit / norm(t_unit)
         turn_ok = ((t_new @ dual(s.t)) > cos_turn) | first
-        near_ok = (norm(w - z_pred) <= o.max_corrector_ratio * jnp.maximum(reach * s.ds, o.ds_min)) | first
+        near_ok = (norm(w - z_pred) <= o.max_corrector_ratio * s.ds) | first
+        near_cut = norm(w - z_cut) <= o.max_corrector_ratio * jnp.maximum(reach * s.ds, o.ds_min)
+        near_ok = near_ok | (at_bound & (reach > 0) & near_cut)  # the bound ahead, not behind
         change_ok = jnp.max(jnp.abs(w - s.z) / (jnp.abs(s.z) + 1.0)) <= o.max_rel_change
         t_ok = jnp.all(jnp.isfinite(t_new))
         accept_step = converged & turn_ok & near_ok & change_ok & t_ok
@@ -599,6 +604,10 @@ def continuation(
         signs_differ = jnp.sign(f_all) * jnp.sign(loc.f_prev) < 0
         opens = jnp.isfinite(f_all) & jnp.isfinite(loc.f_prev) & signs_differ & ~loc.suppress & ~just_located
         opens = opens & would_store & ~first
+        # A zero at the start itself (a restart from a located special point, whose test is
+        # zero there to round-off, of either sign) is no new bracket: the start is that point.
+        at_start = (s.count == 1) & (jnp.abs(loc.f_prev) <= START_ZERO * jnp.abs(loc.f_prev - f_all))
+        opens = opens & ~at_start
         opening = jnp.any(opens)
         theta = jnp.where(opens, loc.f_prev / (loc.f_prev - f_all), jnp.inf)
         new_test = jnp.argmin(theta) if n_tests else jnp.asarray(0)

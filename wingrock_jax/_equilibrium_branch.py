@@ -139,8 +139,9 @@ class EquilibriumBranch(eqx.Module):
     ``hopf_test`` (cap,)); ``hopf``: a :class:`~wingrock_jax.hopf.HopfPoint` with a leading slot
     axis (max_hopf,); ``hopf_ok`` (max_hopf,): located, converged and inside its bracket;
     ``n_hopf_brackets``: how many brackets there were (more than the slots: the rest are not
-    located); ``fold_z`` (max_folds, n + 1) located folds (x, λ); ``fold_ok`` (max_folds,);
-    ``n_fold_brackets``.
+    located); ``fold_z`` (max_folds, n + 1) located folds (x, λ); ``fold_tangent``
+    (max_folds, n + 1) the branch's unit tangent there, the way it went (to restart from a fold:
+    :func:`equilibrium_branch`'s ``start``); ``fold_ok`` (max_folds,); ``n_fold_brackets``.
     """
 
     raw: RawBranch
@@ -148,6 +149,7 @@ class EquilibriumBranch(eqx.Module):
     hopf_ok: jax.Array
     n_hopf_brackets: jax.Array
     fold_z: jax.Array
+    fold_tangent: jax.Array
     fold_ok: jax.Array
     n_fold_brackets: jax.Array
 
@@ -173,25 +175,35 @@ def equilibrium_branch(
     *,
     max_hopf: int = 2,
     max_folds: int = 2,
+    start=None,
 ) -> EquilibriumBranch:
     """Correct the equilibrium near ``x0`` at λ = ``options.lam_min``, continue it with λ
     increasing until it leaves [lam_min, lam_max] (or stops, with its reason), and locate its
-    Hopf points and folds (module docstring). Traceable: ``params`` and ``x0`` may be traced.
+    Hopf points and folds (module docstring); or, with ``start``, go on from a point of a branch
+    the way it went there. Traceable: ``params``, ``x0`` and ``start`` may be traced.
 
     **Arguments:** ``problem``; ``params`` (pytree, ``problem.parameter`` one of its scalar
     leaves); ``x0`` (n,) guess of the equilibrium at lam_min; ``options``
-    (:func:`equilibrium_options`); ``max_hopf``/``max_folds`` slots.
+    (:func:`equilibrium_options`); ``max_hopf``/``max_folds`` slots; ``start``: None, or
+    ``(z, tangent)``, (n + 1,) each: a point (x, λ) of an equilibrium branch and its tangent
+    there (a saved fold's ``fold_z`` and ``fold_tangent``, say, as AUTO-07p restarts from a
+    labelled point); the branch starts at ``z``, corrected on the hyperplane through it normal
+    to ``tangent`` (well posed at a fold), and its first step goes along ``tangent``. ``x0`` is
+    then not used. With ``start = ((x0, lam_min), e_λ)`` the branch is the one without it.
 
     **Returns:** an :class:`EquilibriumBranch`. A start that does not converge gives a branch
     with ``raw.count == 0`` and no special points.
     """
     n = problem.n
-    lam0 = jnp.asarray(options.lam_min, dtype=jnp.float64)
-    z0 = jnp.concatenate([jnp.asarray(x0, dtype=jnp.float64), lam0[None]])
-    direction = jnp.zeros(n + 1).at[n].set(1.0)
-    # Corrected apart (λ pinned at lam_min) rather than by the continuation's first pass, which
-    # rejects a corrected point farther than max_rel_change from its guess: a user's x0 may be far.
-    z0, ok, _, _, _ = newton_corrector(problem.residual, z0, direction, lam0, params, options.newton_tol, 40)
+    if start is None:
+        lam0 = jnp.asarray(options.lam_min, dtype=jnp.float64)
+        start = (jnp.concatenate([jnp.asarray(x0, dtype=jnp.float64), lam0[None]]), jnp.zeros(n + 1).at[n].set(1.0))
+    z0, direction = (jnp.asarray(v, dtype=jnp.float64) for v in start)
+    direction = direction / jnp.linalg.norm(direction)
+    # Corrected apart (on the hyperplane through the start normal to its direction: λ pinned at
+    # lam_min for a branch from x0) rather than by the continuation's first pass, which rejects
+    # a corrected point farther than max_rel_change from its guess: a user's x0 may be far.
+    z0, ok, _, _, _ = newton_corrector(problem.residual, z0, direction, direction @ z0, params, options.newton_tol, 40)
     z0 = jnp.where(ok, z0, jnp.nan)  # no equilibrium found: the branch ends at once (count 0)
     raw = continuation(
         problem.residual, z0, direction, params, options, monitor=EquilibriumMonitor(n), tests=EquilibriumTests()
@@ -201,7 +213,8 @@ def equilibrium_branch(
     folds, n_folds = first_located(raw, FOLD, max_folds)
     fold_ok = folds >= 0
     fold_z = jnp.where(fold_ok[:, None], raw.z[jnp.maximum(folds, 0)], jnp.nan)
-    return EquilibriumBranch(raw, hopf, (slots >= 0) & ok, n_hopf, fold_z, fold_ok, n_folds)
+    fold_tangent = jnp.where(fold_ok[:, None], raw.tangent[jnp.maximum(folds, 0)], jnp.nan)
+    return EquilibriumBranch(raw, hopf, (slots >= 0) & ok, n_hopf, fold_z, fold_tangent, fold_ok, n_folds)
 
 
 equilibrium_branch_jit = eqx.filter_jit(equilibrium_branch)

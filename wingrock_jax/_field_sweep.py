@@ -247,12 +247,16 @@ def _cycles(pipeline: FieldPipeline, cparams, z0, direction, weights, max_period
     return {"raw": raw, "special": located_points(problem, cparams, raw, pipeline.max_folds + pipeline.max_special)}
 
 
-def _equilibria_of(pipeline: FieldPipeline, params: dict, x0):
+def _equilibria_of(pipeline: FieldPipeline, params: dict, z0, direction):
     """The equilibrium branch of every member of the batch ``params`` (dict of (b,) arrays) from
-    ``x0`` (n,), with its Hopf points and folds: an :class:`EquilibriumBranch` of (b, ...) arrays."""
+    the start ``z0`` (n + 1,) along ``direction`` (n + 1,) (:func:`equilibrium_branch`'s
+    ``start``: one program for a branch from x0 and one restarted from a point), with its Hopf
+    points and folds: an :class:`EquilibriumBranch` of (b, ...) arrays."""
 
     def one(p):
-        return equilibrium_branch(pipeline.equilibria, p, x0, pipeline.eq_options, max_hopf=pipeline.max_hopf)
+        return equilibrium_branch(
+            pipeline.equilibria, p, None, pipeline.eq_options, max_hopf=pipeline.max_hopf, start=(z0, direction)
+        )
 
     return jax.vmap(one)(params)
 
@@ -267,11 +271,12 @@ def _cycles_of(pipeline: FieldPipeline, params: dict, hopf: HopfPoint, hopf_ok, 
     return jax.vmap(one)(params, hopf, hopf_ok)
 
 
-def _batch(pipeline: FieldPipeline, params: dict, x0, max_period):
-    """The equilibria, then the cycles, of the batch ``params`` (dict of (b,) arrays). Each
-    program gets the pipeline without the other's settings, so that its key holds only its own."""
+def _batch(pipeline: FieldPipeline, params: dict, z0, direction, max_period):
+    """The equilibria (from ``z0`` along ``direction``), then the cycles, of the batch ``params``
+    (dict of (b,) arrays). Each program gets the pipeline without the other's settings, so that
+    its key holds only its own."""
     equilibria = dataclasses.replace(pipeline, cycles=None, cycle_options=None)
-    eq = keyed_call("field-equilibria", pipeline.store_key, _equilibria_of, (equilibria, params, x0))
+    eq = keyed_call("field-equilibria", pipeline.store_key, _equilibria_of, (equilibria, params, z0, direction))
     cycles = dataclasses.replace(pipeline, equilibria=None, eq_options=None)
     return {
         "equilibria": eq,
@@ -315,9 +320,14 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> tuple[FieldRes
     eq = out["equilibria"]
     n = pipeline.equilibria.n
     eq_folds = [
-        {"param": float(eq.fold_z[i, n]), "x": [float(v) for v in eq.fold_z[i, :n]], "status": Status.CONVERGED.label}
+        {
+            "param": float(eq.fold_z[i, n]),
+            "x": [float(v) for v in eq.fold_z[i, :n]],
+            "status": Status.CONVERGED.label,
+            "tangent": [float(v) for v in eq.fold_tangent[i]],
+        }
         if bool(eq.fold_ok[i])
-        else {"param": None, "x": None, "status": "not located"}
+        else {"param": None, "x": None, "status": "not located", "tangent": None}
         for i in range(min(int(eq.n_fold_brackets), eq.fold_ok.shape[0]))
     ]
     equilibrium = {
@@ -371,7 +381,13 @@ def _branch(part: _Part):
 
 
 def field_sweep(
-    pipeline: FieldPipeline, params_batch: list[dict], x0, *, max_period: float = math.inf, refine: int = 2
+    pipeline: FieldPipeline,
+    params_batch: list[dict],
+    x0,
+    *,
+    max_period: float = math.inf,
+    refine: int = 2,
+    start=None,
 ) -> list[FieldResult]:
     """Run the pipeline for every parameter dict of ``params_batch``, vmapped (module docstring).
 
@@ -395,6 +411,10 @@ def field_sweep(
     - ``params_batch``: a list of dicts with the same keys, float values (the continued
       parameter's value is ignored: it runs over the range).
     - ``x0``: (n,) the guess of the equilibrium at the start of the range, shared.
+    - ``start``: None, or ``(z, tangent)``, (n + 1,) each: the equilibria go on from the point
+      z = (x, λ) of a branch along its tangent there, instead of from ``x0`` at the start of the
+      range (a restart from a saved fold: its record's ``x`` and ``param``, and ``tangent``;
+      ``x0`` then only gives the state's shape). The same program runs either way.
     - ``max_period``: stop a cycle branch once its period passes this, in the field's time unit
       (a runtime value: changing it does not recompile).
     - ``refine``: how many times, in [0, 4], a branch that lost accuracy may go on at twice the
@@ -403,11 +423,12 @@ def field_sweep(
 
     **Returns:** a list of :class:`FieldResult`, one per parameter set, in order.
 
-    **Raises:** ``ValueError`` unless ``refine`` is an integer in [0, 4].
+    **Raises:** ``ValueError`` unless ``refine`` is an integer in [0, 4], or for a ``start``
+    of the wrong shape, not finite, or with a zero tangent.
     """
     if not (isinstance(refine, int) and 0 <= refine <= 4):
         raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")
-    results, parts = _sweep_once(pipeline, params_batch, x0, max_period)
+    results, parts = _sweep_once(pipeline, params_batch, x0, max_period, start)
     _start_again(pipeline, results, parts, max_period)
     _refine(pipeline, results, parts, max_period, refine)
     return results
@@ -693,15 +714,32 @@ def check_batch(pipeline: FieldPipeline, params_batch: list[dict], x0) -> list[s
     return keys
 
 
-def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float) -> tuple[list, list]:
+def _start_of(pipeline: FieldPipeline, x0, start):
+    """The equilibria's start ``(z0, direction)``: ``(x0, lam_min)`` along e_λ, or ``start``
+    checked."""
+    n = pipeline.equilibria.n
+    if start is None:
+        z0 = np.append(np.asarray(x0, dtype=float), float(pipeline.eq_options.lam_min))
+        return z0, np.eye(n + 1)[n]
+    z0, direction = (np.asarray(v, dtype=float) for v in start)
+    for name, value in (("start's z", z0), ("start's tangent", direction)):
+        if value.shape != (n + 1,) or not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} must be {n + 1} finite numbers (x, λ), got {value.tolist()}")
+    if not np.any(direction):
+        raise ValueError("start's tangent must not be zero")
+    return z0, direction
+
+
+def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float, start=None):
     if not max_period > 0:
         raise ValueError(f"max_period must be > 0, got {max_period}")
     keys = check_batch(pipeline, params_batch, x0)
+    z0, direction = _start_of(pipeline, x0, start)
     size = len(params_batch)
     padded = 1 << (size - 1).bit_length()  # powers of two: few batch sizes, few compilations
     rows = list(params_batch) + [params_batch[-1]] * (padded - size)
     stacked = {k: jnp.asarray([float(p[k]) for p in rows], dtype=jnp.float64) for k in keys}
-    out = _batch(pipeline, stacked, jnp.asarray(x0, dtype=jnp.float64), jnp.asarray(float(max_period)))
+    out = _batch(pipeline, stacked, jnp.asarray(z0), jnp.asarray(direction), jnp.asarray(float(max_period)))
     out = jax.tree.map(np.asarray, out)
     members = [_member_result(pipeline, params_batch[i], jax.tree.map(lambda a: a[i], out)) for i in range(size)]
     return [r for r, _ in members], [p for _, p in members]

@@ -73,8 +73,9 @@ def register(subparsers) -> None:
         "--from",
         dest="from_",
         metavar="FILE.json:LABEL",
-        help="restart from the special point LABEL of a saved --json (its 'label'), as AUTO-07p's IRS: the "
-        "cycle branch goes on from there the way it went, with the saved run's field and parameters; "
+        help="restart from the special point LABEL of a saved --json (its 'label'), as AUTO-07p's IRS: "
+        "a cycle branch goes on from there the way it went; from a fold of the equilibria the run is "
+        "made again, its equilibria from the fold; with the saved run's field and parameters, and "
         "--range, --max-period and the step flags may be given anew",
     )
     parser.add_argument(
@@ -300,15 +301,25 @@ def _effective_steps(settings: dict) -> dict:
 
 
 def label_points(doc: dict) -> None:
-    """Number every special point of the document's cycle branches 1, 2, ... in the order of
-    the members, their branches and the branch (its ``label``, which ``--from FILE.json:LABEL``
-    names), as AUTO-07p labels its solutions."""
+    """Number the document's special points 1, 2, ... (their ``label``, which ``--from
+    FILE.json:LABEL`` names), as AUTO-07p labels its solutions: member by member, the located
+    folds of its equilibria (an unlocated one has the label None), then the special points of
+    each cycle branch in branch order."""
     label = 0
     for member in doc["members"]:
+        for fold in member["equilibrium"].get("folds", []):
+            fold["label"] = None if fold["param"] is None else label + 1
+            label += fold["param"] is not None
         for record in member["periodic"]:
             for sp in record["special_points"]:
                 label += 1
                 sp["label"] = label
+
+
+def restarted_from(restart: dict) -> dict:
+    """The document's ``restarted_from`` record of a ``--from`` restart
+    (:func:`~wingrock_jax.commands.continue_restart.restart_inputs`'s ``"restart"``)."""
+    return {"file": restart["file"], "label": restart["label"], "branch": restart["branch"], **restart["point"]}
 
 
 def load_field(path: str, func: str):
@@ -776,7 +787,8 @@ def pipeline_of(inputs: dict, field, n: int):
 
 def run(args) -> int:
     inputs = parse_inputs(args)
-    if "restart" in inputs:
+    restart = inputs.get("restart")
+    if restart is not None and restart["branch"] == "periodic":
         from .continue_restart import run_restart
 
         return run_restart(args, inputs)
@@ -793,7 +805,8 @@ def run(args) -> int:
         sets = f" for {len(members)} parameter sets" if len(members) > 1 else ""
         with progress(f"wingrock continue: equilibria, Hopf points and cycles{sets}{FIRST_RUN}", args.progress):
             pipeline = pipeline_of(inputs, field, len(x0))
-            results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"])
+            start = None if restart is None else (restart["z"], restart["tangent"])  # from a saved fold
+            results = field_sweep(pipeline, members, x0, max_period=inputs["max_period"], start=start)
             doc = document(results, parameter, bool(inputs["axes"]))
             if inputs["switch"] is None:
                 _by_multiple_shooting_where_lost(pipeline, results, doc["members"], inputs["max_period"])
@@ -806,6 +819,8 @@ def run(args) -> int:
     asked = inputs["switch"] is not None or math.isfinite(inputs["max_period"])
     why_none = summarise(doc, (lo, hi), asked)
     label_points(doc)
+    if restart is not None:
+        doc["restarted_from"] = restarted_from(restart)
     doc["inputs"] = saved_inputs(inputs, x0)
     write_json(doc, args.json)
     if args.csv:
@@ -850,6 +865,11 @@ def _print_table(results, parameter: str, swept: tuple, members: list[dict]) -> 
         table.add_column(escape(col), no_wrap=True)
     for r, member in list(zip(results, members))[:40]:
         label = ", ".join(f"{k}={r.params[k]:g}" for k in swept) or "-"
+        for fold in member["equilibrium"]["folds"]:  # the equilibria's (labelled, for a restart)
+            if fold["label"] is not None:
+                table.add_row(
+                    label, str(fold["label"]), "fold (equilibria)", f"{fold['param']:.9g}", "-", fold["status"]
+                )
         if not r.hopf:
             table.add_row(label, "", "-", "-", "-", f"no Hopf point ({r.equilibrium['termination']})")
         for j, (h, b) in enumerate(zip(r.hopf, r.branches)):

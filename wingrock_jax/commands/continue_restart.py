@@ -1,10 +1,14 @@
-"""``wingrock continue --from FILE.json:LABEL``: a saved run's cycle branch continued again from
-one of its labelled special points, as AUTO-07p restarts from a labelled solution (IRS).
+"""``wingrock continue --from FILE.json:LABEL``: a saved run continued again from one of its
+labelled special points, as AUTO-07p restarts from a labelled solution (IRS).
 
 The saved document's ``inputs`` name the field, its parameter and parameters, the phase
-condition and the steps; the labelled point's record holds its cycle (``x0``, ``period``,
-``param``) and the branch's ``tangent`` there. ``--range``, ``--max-period`` and the step flags
-may be given anew. The computation is :func:`~wingrock_jax.restart_cycles`.
+condition and the steps. A label of a cycle branch's special point holds its cycle (``x0``,
+``period``, ``param``) and the branch's ``tangent`` there: that branch goes on from it
+(:func:`~wingrock_jax.restart_cycles`). A label of a fold of the equilibria holds its ``x``,
+``param`` and ``tangent``: the whole run (equilibria, their Hopf points, the cycles from them)
+is made again with the equilibria going on from the fold the way they went
+(:func:`~wingrock_jax.field_sweep`'s ``start``). ``--range``, ``--max-period`` and the step
+flags may be given anew.
 """
 
 import contextlib
@@ -23,8 +27,12 @@ _SAVED_LISTS = (("--param", "param"), ("--sweep", "sweep"), ("--switch", "switch
 
 def find_label(doc: dict, label: int):
     """``(member index, periodic record index, special point record)`` of the special point
-    labelled ``label`` in a ``wingrock continue`` document, or None."""
+    labelled ``label`` in a ``wingrock continue`` document (the record index None for a fold of
+    the equilibria), or None."""
     for m, member in enumerate(doc.get("members", [])):
+        for fold in member.get("equilibrium", {}).get("folds", []):
+            if fold.get("label") == label:
+                return m, None, fold
         for j, record in enumerate(member.get("periodic", [])):
             for sp in record.get("special_points", []):
                 if sp.get("label") == label:
@@ -48,8 +56,10 @@ def restart_inputs(args) -> dict:
     """The inputs of a restart, checked before anything is loaded or computed (one-line
     ValueErrors naming the flag): :func:`~wingrock_jax.commands.continue_.parse_inputs`'s keys
     from the saved run, with ``--range``, ``--max-period`` and the step flags given anew over
-    the saved ones, and ``"restart"``: ``{"file", "label", "member", "record", "point", "hopf_x",
-    "z", "tangent", "origin", "doublings"}``."""
+    the saved ones, and ``"restart"``: for a cycle branch's point ``{"file", "label", "branch":
+    "periodic", "member", "record", "point", "hopf_x", "z", "tangent", "origin", "doublings",
+    "source"}``; for a fold of the equilibria ``{"file", "label", "branch": "equilibrium",
+    "member", "point", "z", "tangent"}``, z = (x, λ)."""
     from .continue_ import check_outputs, parse_range, step_options
 
     given = [flag for flag, key in _SAVED if getattr(args, key, None) is not None]
@@ -65,16 +75,17 @@ def restart_inputs(args) -> dict:
     doc = _read(path)
     found = find_label(doc, label)
     if found is None:
-        count = sum(len(r.get("special_points", [])) for mem in doc.get("members", []) for r in mem.get("periodic", []))
+        count = max((point["label"] for point in _labelled(doc)), default=0)
         labels = f"its labels are 1 to {count}" if count else "it has no labelled special point"
         raise ValueError(f"--from: {path!r} has no special point labelled {label}: {labels}")
     m, j, point = found
     saved = doc["inputs"]
-    member, record = doc["members"][m], doc["members"][m]["periodic"][j]
+    member = doc["members"][m]
+    record = None if j is None else member["periodic"][j]
     field_path, _, func = str(saved["field"]).rpartition(":")
     if not Path(field_path).is_file():
         raise ValueError(f"--from: the saved run's field file {field_path!r} is gone: restore it to restart")
-    if point.get("tangent") is None or not record.get("points"):
+    if point.get("tangent") is None or (record is not None and not record.get("points")):
         raise ValueError(f"--from: the point labelled {label} holds no tangent to go on along: compute it again")
     lo, hi = parse_range(args.range) if args.range is not None else tuple(saved["range"])
     max_period = math.inf if saved["max_period"] is None else float(saved["max_period"])
@@ -84,11 +95,7 @@ def restart_inputs(args) -> dict:
             raise ValueError(f"--max-period must be > 0, got {args.max_period!r}")
     steps = step_options(args, lo, hi, saved=saved["steps"])
     check_outputs(args)
-    hopf_x = [float(v) for v in member["hopf"][record["from_hopf"]]["x"]]
-    z = [x - h for x, h in zip(point["x0"], hopf_x)] + [float(point["period"]), float(point["param"])]
-    first = record["points"][0]
-    doublings = int(record.get("start", {}).get("doublings", 0)) + int(record.get("refinements", 0))
-    return {
+    inputs = {
         "path": field_path,
         "func": func,
         "parameter": saved["parameter"],
@@ -100,9 +107,22 @@ def restart_inputs(args) -> dict:
         "max_period": max_period,
         "switch": None,
         "steps": steps,
+    }
+    if record is None:  # a fold of the equilibria: the run again, its equilibria from the fold
+        z = [float(v) for v in point["x"]] + [float(point["param"])]
+        start = {"z": z, "tangent": [float(v) for v in point["tangent"]]}
+        where = {"file": path, "label": label, "branch": "equilibrium", "member": m}
+        return {**inputs, "restart": {**where, "point": {"kind": "fold", "param": z[-1], "period": None}, **start}}
+    hopf_x = [float(v) for v in member["hopf"][record["from_hopf"]]["x"]]
+    z = [x - h for x, h in zip(point["x0"], hopf_x)] + [float(point["period"]), float(point["param"])]
+    first = record["points"][0]
+    doublings = int(record.get("start", {}).get("doublings", 0)) + int(record.get("refinements", 0))
+    return {
+        **inputs,
         "restart": {
             "file": path,
             "label": label,
+            "branch": "periodic",
             "member": m,
             "record": j,
             "point": {k: point[k] for k in ("kind", "param", "period")},
@@ -114,6 +134,14 @@ def restart_inputs(args) -> dict:
             "source": doc,
         },
     }
+
+
+def _labelled(doc: dict):
+    """Every labelled special point record of a ``wingrock continue`` document."""
+    for member in doc.get("members", []):
+        yield from (f for f in member.get("equilibrium", {}).get("folds", []) if f.get("label") is not None)
+        for record in member.get("periodic", []):
+            yield from (sp for sp in record.get("special_points", []) if sp.get("label") is not None)
 
 
 def run_restart(args, inputs: dict) -> int:
@@ -128,6 +156,7 @@ def run_restart(args, inputs: dict) -> int:
         periodic_record,
         pipeline_of,
         probe_field,
+        restarted_from,
         saved_inputs,
         summarise,
     )
@@ -156,7 +185,7 @@ def run_restart(args, inputs: dict) -> int:
     doc = {"parameter": parameter, **member, "members": [member]}
     summarise(doc, (lo, hi), True)
     label_points(doc)
-    doc["restarted_from"] = {"file": restart["file"], "label": restart["label"], **restart["point"]}
+    doc["restarted_from"] = restarted_from(restart)
     doc["inputs"] = saved_inputs(inputs, x0)
     write_json(doc, args.json)
     if args.json != "-":
