@@ -495,7 +495,7 @@ FHN = ["user_fields.py:fitzhugh_nagumo", "--parameter", "I", "--range=-1:1", "--
 @pytest.mark.slow
 def test_restart_from_a_saved_fold_of_the_equilibria_in_a_fresh_process_is_the_restart_in_memory(tmp_path, monkeypatch):
     """FitzHugh–Nagumo's S-curve of equilibria, folds labelled 1 and 2 (before any cycle's special
-    point), at their closed forms. Restarted from label 2 by ``--from`` in a fresh process that
+    point) and both Hopf points, at their closed forms. Restarted from label 2 by ``--from`` in a fresh process that
     reads the saved document, and in Python (:func:`field_sweep`'s ``start``): the equilibria go
     on from the fold the way they went, up the upper branch to the range's end, without finding
     the fold they start from again, and the Hopf point on it and its cycles are those of the
@@ -515,6 +515,12 @@ def test_restart_from_a_saved_fold_of_the_equilibria_in_a_fresh_process_is_the_r
     assert [first["label"], second["label"]] == [1, 2]
     assert first["param"] == pytest.approx(root / 3, abs=1e-9) and second["param"] == pytest.approx(-root / 3, abs=1e-9)
     assert second["x"] == pytest.approx([root, root / 2], abs=1e-8) and abs(second["tangent"][-1]) < 1e-6
+    # both Hopf points, the upper one 0.0033 past the fold, where its pair of eigenvalues is born
+    # from two real ones already unstable (the real part of a complex pair, undefined before,
+    # bracketed none of it: the Hopf test is defined everywhere, _equilibrium_branch.hopf_test)
+    hopf_params = sorted(h["param"] for h in doc["hopf"])
+    assert hopf_params == pytest.approx([-0.3 * math.sqrt(0.6), 0.3 * math.sqrt(0.6)], abs=1e-9)
+    assert doc["hopf_not_located"] == 0
     cycle_labels = [sp["label"] for r in doc["periodic"] for sp in r["special_points"]]
     assert cycle_labels == list(range(3, 3 + len(cycle_labels)))
 

@@ -2,13 +2,14 @@
 
 The equilibria of ``dx/dt = f(x, params)`` form the solution curve of ``G(z) = f(x, params(λ))``,
 z = (x, λ) of shape (n + 1,), traced by the core's pseudo-arclength
-:func:`~wingrock_jax.continuation` from a start corrected by Newton with λ pinned.
+:func:`~wingrock_jax.continuation` from a start corrected by Newton with λ pinned (or from a point of a branch, ``start``).
 At every point the monitor stores the eigenvalues of ∂f/∂x and the Hopf test function
-(the largest real part of a complex eigenvalue pair). The continuation locates the zeros of two
+(Re ∏ (λ_i + λ_j) over the pairs of eigenvalues, :func:`hopf_test`). The continuation locates the zeros of two
 tests as points of the branch (:class:`EquilibriumTests`), all traceable (jit / vmap):
 
 - **Folds** (limit points): the λ-component of the tangent;
-- **Hopf points**: the Hopf test, a complex pair on both sides; each then refined by Newton on
+- **Hopf points**: the Hopf test, where the located zero has a complex pair (else it is a
+  neutral saddle, which is not reported); each then refined by Newton on
   the extended Hopf system (:func:`wingrock_jax.hopf.locate_hopf`) from the located equilibrium
   and its eigenvector, which also gives its frequency and first Lyapunov coefficient (and its
   derivative in the parameters).
@@ -23,6 +24,7 @@ from collections.abc import Callable
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._continuation import ContinuationOptions, RawBranch, continuation, newton_corrector, sign_changes
 from ._params_access import set_param
@@ -73,10 +75,21 @@ class EquilibriumProblem(eqx.Module):
 
 
 def hopf_test(eigenvalues):
-    """The largest real part of a complex eigenvalue, NaN without one (no bracket there)."""
-    is_complex = jnp.abs(jnp.imag(eigenvalues)) > COMPLEX_TOL
-    growth = jnp.max(jnp.where(is_complex, jnp.real(eigenvalues), -jnp.inf))
-    return jnp.where(jnp.any(is_complex), growth, jnp.nan)
+    """ψ = Re ∏_{i<j} (λ_i + λ_j), of the eigenvalues (n,) of ∂f/∂x.
+
+    It vanishes where two eigenvalues sum to zero: a complex pair on the imaginary axis (a Hopf
+    point), or a real pair ±r (a neutral saddle, told apart where it is located: it has no
+    complex pair, :func:`hopf_points`). Unlike the real part of a complex pair, it is defined
+    and continuous where there is none: a pair born from two real eigenvalues with its real
+    part already past zero, which crosses back within one step, still brackets its Hopf point.
+    The product is real, its factors coming in conjugate pairs, and linear in the critical
+    pair's real part near a Hopf point (unnormalised: a factor divided by the eigenvalues' size
+    saturates at ±1 far from the zero, and regula falsi then crawls across a wide bracket). For
+    a large system with large eigenvalues it may overflow to ±inf, which keeps its sign (the
+    location then bisects).
+    """
+    i, j = np.triu_indices(eigenvalues.shape[-1], 1)
+    return jnp.real(jnp.prod(eigenvalues[i] + eigenvalues[j]))
 
 
 class EquilibriumMonitor(eqx.Module):
@@ -105,6 +118,16 @@ def first_located(raw: RawBranch, test: int, size: int):
     and how many sign changes of it the branch had (located or not); traceable."""
     index = jnp.nonzero(raw.special == test, size=size, fill_value=-1)[0]
     return index, sign_changes(raw, test)
+
+
+def hopf_points(raw: RawBranch, size: int):
+    """The indices of the first ``size`` located zeros of the Hopf test that have a complex
+    eigenvalue pair (Hopf points; the others are neutral saddles), padded with −1, and how many
+    sign changes of the test the branch had, its located neutral saddles left out; traceable."""
+    paired = jnp.any(jnp.abs(jnp.imag(raw.monitor["eigenvalues"])) > COMPLEX_TOL, axis=-1)
+    located = raw.special == HOPF
+    index = jnp.nonzero(located & paired, size=size, fill_value=-1)[0]
+    return index, sign_changes(raw, HOPF) - jnp.sum(located & ~paired)
 
 
 def equilibrium_options(lam_min: float, lam_max: float, **overrides) -> ContinuationOptions:
@@ -208,7 +231,7 @@ def equilibrium_branch(
     raw = continuation(
         problem.residual, z0, direction, params, options, monitor=EquilibriumMonitor(n), tests=EquilibriumTests()
     )
-    slots, n_hopf = first_located(raw, HOPF, max_hopf)
+    slots, n_hopf = hopf_points(raw, max_hopf)
     hopf, ok = jax.vmap(lambda z: _hopf_at(problem, params, z))(raw.z[jnp.maximum(slots, 0)])
     folds, n_folds = first_located(raw, FOLD, max_folds)
     fold_ok = folds >= 0
