@@ -237,6 +237,14 @@ def test_field_sweep_names_a_missing_key_and_a_wrong_x0():
     wrong_n = field_pipeline(noisy_bautin, 3, "mu", -1.0, 0.5)
     with pytest.raises(ValueError, match=r"state's shape \(3,\)"):
         field_sweep(wrong_n, [{"mu": 0.0, "a": 1.0, "shell": 1.0}], np.zeros(3))
+    member = [{"mu": 0.0, "a": 1.0, "shell": 1.0}]
+    for start, why in (
+        (([0.0, 0.0], [0.0, 0.0, 1.0]), r"start's z must be 3 finite numbers \(x, λ\), got \[0.0, 0.0\]"),
+        (([0.0, 0.0, 0.1], [0.0, np.nan, 1.0]), r"start's tangent must be 3 finite numbers"),
+        (([0.0, 0.0, 0.1], [0.0, 0.0, 0.0]), r"start's tangent must not be zero"),
+    ):
+        with pytest.raises(ValueError, match=why):
+            field_sweep(pipeline, member, np.zeros(2), start=start)
 
 
 @pytest.mark.slow

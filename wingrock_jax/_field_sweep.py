@@ -250,8 +250,8 @@ def _cycles(pipeline: FieldPipeline, cparams, z0, direction, weights, max_period
 def _equilibria_of(pipeline: FieldPipeline, params: dict, z0, direction):
     """The equilibrium branch of every member of the batch ``params`` (dict of (b,) arrays) from
     the start ``z0`` (n + 1,) along ``direction`` (n + 1,) (:func:`equilibrium_branch`'s
-    ``start``: one program for a branch from x0 and one restarted from a point), with its Hopf
-    points and folds: an :class:`EquilibriumBranch` of (b, ...) arrays."""
+    ``start``, always given: a branch from x0 and one restarted from a point run the same
+    program), with its Hopf points and folds: an :class:`EquilibriumBranch` of (b, ...) arrays."""
 
     def one(p):
         return equilibrium_branch(
