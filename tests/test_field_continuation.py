@@ -369,6 +369,23 @@ def test_every_special_point_is_labelled_and_restartable(swept):
     assert inputs["max_period"] == MAX_PERIOD and inputs["steps"]["max_points"] == 300
 
 
+def _restarted_in_a_fresh_process(source: str, out: Path, *flags) -> dict:
+    """The document that ``wingrock continue --from SOURCE *flags --json OUT`` writes in a fresh
+    process (which reads the saved run from disk), after checking that it exits 0 and that the
+    document validates against its schema."""
+    child = subprocess.run(
+        wingrock_child("continue", "--from", source, *flags, "--json", str(out)),
+        capture_output=True,
+        text=True,
+        env=child_env(),
+        timeout=600,
+    )
+    assert child.returncode == 0, child.stderr
+    doc = json.loads(out.read_text())
+    schemas.validator("continue").validate(doc)
+    return doc
+
+
 @pytest.mark.slow
 def test_restart_from_a_saved_fold_in_a_fresh_process_is_the_restart_in_memory(swept, swept_files, tmp_path):
     """From the fold of the member a = 1, c = 0.5 over a wider range and to a longer period: in Python from the
@@ -407,19 +424,9 @@ def test_restart_from_a_saved_fold_in_a_fresh_process_is_the_restart_in_memory(s
         doublings=record["start"]["doublings"] + record["refinements"],
     )
     out, _ = swept_files
-    saved = tmp_path / "restart.json"
-    child = subprocess.run(
-        wingrock_child(
-            "continue", "--from", f"{out}:{label}", "--range=-1:1", "--max-period", "40", "--json", str(saved)
-        ),
-        capture_output=True,
-        text=True,
-        env=child_env(),
-        timeout=600,
+    doc = _restarted_in_a_fresh_process(
+        f"{out}:{label}", tmp_path / "restart.json", "--range=-1:1", "--max-period", "40"
     )
-    assert child.returncode == 0, child.stderr
-    doc = json.loads(saved.read_text())
-    schemas.validator("continue").validate(doc)
     assert doc["restarted_from"] == {
         "file": f"{out}",
         "label": label,
@@ -535,17 +542,7 @@ def test_restart_from_a_saved_fold_of_the_equilibria_in_a_fresh_process_is_the_r
     )
     start = (second["x"] + [second["param"]], second["tangent"])
     (in_memory,) = wr.field_sweep(pipeline, [{"I": -1.0}], np.zeros(2), start=start)
-    restarted = tmp_path / "restart.json"
-    child = subprocess.run(
-        wingrock_child("continue", "--from", f"{saved}:2", "--json", str(restarted)),
-        capture_output=True,
-        text=True,
-        env=child_env(),
-        timeout=600,
-    )
-    assert child.returncode == 0, child.stderr
-    again = json.loads(restarted.read_text())
-    schemas.validator("continue").validate(again)
+    again = _restarted_in_a_fresh_process(f"{saved}:2", tmp_path / "restart.json")
     assert again["restarted_from"] == {
         "file": str(saved),
         "label": 2,

@@ -190,6 +190,14 @@ def _hopf_at(problem: EquilibriumProblem, params, z):
     return hopf, hopf.converged & near & (hopf.frequency > 0) & finite
 
 
+def equilibrium_start(x0, lam_min):
+    """The start of a branch from the guess ``x0`` (n,) at λ = ``lam_min``: ``(z0, direction)``,
+    z0 = (x0, lam_min) and direction e_λ, (n + 1,) each (:func:`equilibrium_branch`'s ``start``)."""
+    n = jnp.shape(x0)[0]
+    z0 = jnp.concatenate([jnp.asarray(x0, dtype=jnp.float64), jnp.asarray(lam_min, dtype=jnp.float64)[None]])
+    return z0, jnp.zeros(n + 1).at[n].set(1.0)
+
+
 def equilibrium_branch(
     problem: EquilibriumProblem,
     params,
@@ -219,8 +227,7 @@ def equilibrium_branch(
     """
     n = problem.n
     if start is None:
-        lam0 = jnp.asarray(options.lam_min, dtype=jnp.float64)
-        start = (jnp.concatenate([jnp.asarray(x0, dtype=jnp.float64), lam0[None]]), jnp.zeros(n + 1).at[n].set(1.0))
+        start = equilibrium_start(x0, options.lam_min)
     z0, direction = (jnp.asarray(v, dtype=jnp.float64) for v in start)
     direction = direction / jnp.linalg.norm(direction)
     # Corrected apart (on the hyperplane through the start normal to its direction: λ pinned at
@@ -250,5 +257,6 @@ __all__ = [
     "equilibrium_branch",
     "equilibrium_branch_jit",
     "equilibrium_options",
+    "equilibrium_start",
     "hopf_test",
 ]

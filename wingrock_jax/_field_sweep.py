@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._continuation import ORDINARY, ContinuationOptions, RawBranch
-from ._equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options
+from ._equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options, equilibrium_start
 from .bifurcations import LocatedPoints
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
@@ -714,20 +714,24 @@ def check_batch(pipeline: FieldPipeline, params_batch: list[dict], x0) -> list[s
     return keys
 
 
+def _point_and_tangent(z, tangent, size: int, prefix: str = "", what: str = ""):
+    """``z`` and ``tangent`` as float arrays of shape (size,), checked: finite, the tangent not
+    zero (one-line ``ValueError`` s naming ``prefix + "z"`` or ``prefix + "tangent"``)."""
+    z, tangent = np.asarray(z, dtype=float), np.asarray(tangent, dtype=float)
+    for name, value in ((f"{prefix}z", z), (f"{prefix}tangent", tangent)):
+        if value.shape != (size,) or not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} must be {size} finite numbers{what}, got {value.tolist()}")
+    if not np.any(tangent):
+        raise ValueError(f"{prefix}tangent must not be zero")
+    return z, tangent
+
+
 def _start_of(pipeline: FieldPipeline, x0, start):
     """The equilibria's start ``(z0, direction)``: ``(x0, lam_min)`` along e_λ, or ``start``
     checked."""
-    n = pipeline.equilibria.n
     if start is None:
-        z0 = np.append(np.asarray(x0, dtype=float), float(pipeline.eq_options.lam_min))
-        return z0, np.eye(n + 1)[n]
-    z0, direction = (np.asarray(v, dtype=float) for v in start)
-    for name, value in (("start's z", z0), ("start's tangent", direction)):
-        if value.shape != (n + 1,) or not np.all(np.isfinite(value)):
-            raise ValueError(f"{name} must be {n + 1} finite numbers (x, λ), got {value.tolist()}")
-    if not np.any(direction):
-        raise ValueError("start's tangent must not be zero")
-    return z0, direction
+        return equilibrium_start(np.asarray(x0, dtype=float), float(pipeline.eq_options.lam_min))
+    return _point_and_tangent(*start, pipeline.equilibria.n + 1, "start's ", " (x, λ)")
 
 
 def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float, start=None):
@@ -800,14 +804,11 @@ def restart_cycles(
     **Raises:** ``ValueError`` for ``z``, ``tangent`` or ``origin`` of the wrong shape or not
     finite, or a zero tangent.
     """
-    n = pipeline.cycles.n
-    values = {"z": np.asarray(z, float), "tangent": np.asarray(tangent, float), "origin": np.asarray(origin, float)}
-    for name, value in values.items():
-        size = 2 if name == "origin" else n + 2
-        if value.shape != (size,) or not np.all(np.isfinite(value)):
-            raise ValueError(f"{name} must be {size} finite numbers, got {value.tolist()}")
-    if not np.any(values["tangent"]):
-        raise ValueError("tangent must not be zero")
+    z, tangent = _point_and_tangent(z, tangent, pipeline.cycles.n + 2)
+    origin = np.asarray(origin, float)
+    if origin.shape != (2,) or not np.all(np.isfinite(origin)):
+        raise ValueError(f"origin must be 2 finite numbers, got {origin.tolist()}")
+    values = {"z": z, "tangent": tangent, "origin": origin}
     if not (isinstance(refine, int) and 0 <= refine <= 4):
         raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")
     problem = _refined(pipeline.cycles, int(doublings))

@@ -25,19 +25,25 @@ _SAVED = (("FILE.py:FUNC", "field"), ("--parameter", "parameter"), ("--x0", "x0"
 _SAVED_LISTS = (("--param", "param"), ("--sweep", "sweep"), ("--switch", "switch"))
 
 
+def _labelled(doc: dict):
+    """``(member index, periodic record index, special point record)`` of every labelled special
+    point of a ``wingrock continue`` document, in label order (the record index None for a fold
+    of the equilibria)."""
+    for m, member in enumerate(doc.get("members", [])):
+        for fold in member.get("equilibrium", {}).get("folds", []):
+            if fold.get("label") is not None:
+                yield m, None, fold
+        for j, record in enumerate(member.get("periodic", [])):
+            for sp in record.get("special_points", []):
+                if sp.get("label") is not None:
+                    yield m, j, sp
+
+
 def find_label(doc: dict, label: int):
     """``(member index, periodic record index, special point record)`` of the special point
     labelled ``label`` in a ``wingrock continue`` document (the record index None for a fold of
     the equilibria), or None."""
-    for m, member in enumerate(doc.get("members", [])):
-        for fold in member.get("equilibrium", {}).get("folds", []):
-            if fold.get("label") == label:
-                return m, None, fold
-        for j, record in enumerate(member.get("periodic", [])):
-            for sp in record.get("special_points", []):
-                if sp.get("label") == label:
-                    return m, j, sp
-    return None
+    return next((found for found in _labelled(doc) if found[2]["label"] == label), None)
 
 
 def _read(path: str) -> dict:
@@ -75,7 +81,7 @@ def restart_inputs(args) -> dict:
     doc = _read(path)
     found = find_label(doc, label)
     if found is None:
-        count = max((point["label"] for point in _labelled(doc)), default=0)
+        count = max((point["label"] for *_, point in _labelled(doc)), default=0)
         labels = f"its labels are 1 to {count}" if count else "it has no labelled special point"
         raise ValueError(f"--from: {path!r} has no special point labelled {label}: {labels}")
     m, j, point = found
@@ -134,14 +140,6 @@ def restart_inputs(args) -> dict:
             "source": doc,
         },
     }
-
-
-def _labelled(doc: dict):
-    """Every labelled special point record of a ``wingrock continue`` document."""
-    for member in doc.get("members", []):
-        yield from (f for f in member.get("equilibrium", {}).get("folds", []) if f.get("label") is not None)
-        for record in member.get("periodic", []):
-            yield from (sp for sp in record.get("special_points", []) if sp.get("label") is not None)
 
 
 def run_restart(args, inputs: dict) -> int:
