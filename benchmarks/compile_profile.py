@@ -123,6 +123,9 @@ class CompileProfile:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] in (["-h"], ["--help"]):
+        print("usage: compile_profile.py --out FILE -- WINGROCK-ARGS...")
+        return 0
     if len(argv) < 3 or argv[0] != "--out" or argv[2] != "--":
         raise SystemExit("usage: compile_profile.py --out FILE -- WINGROCK-ARGS...")
     out, args = Path(argv[1]), argv[3:]

@@ -22,8 +22,8 @@ Augmented (6-state) wing-rock model (docs/model.md, Table 1 read literally).
 
 from __future__ import annotations
 
+import argparse
 import math
-import sys
 import time
 
 import numpy as np
@@ -264,8 +264,10 @@ def run_scipy_branch(omega=4.8, delta=0.2, eps=1.0, alpha_start_deg=14.3, alpha_
     }
 
 
-def main():
-    for omega in [float(a) for a in sys.argv[1:]] or [4.8]:
+def main(argv=None):
+    parser = argparse.ArgumentParser(description="The nominal wing-rock branch by SciPy shooting, as a baseline.")
+    parser.add_argument("omega", nargs="*", type=float, default=[4.8], help="oscillator ω [rad/s] (default 4.8)")
+    for omega in parser.parse_args(argv).omega:
         r = run_scipy_branch(omega)
         print(
             f"SciPy baseline (DOP853 rtol=atol={RTOL:g}, FD Jacobian, pseudo-arclength), "

@@ -202,7 +202,7 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--check",
         action="store_true",
-        help=f"compare the compile profile with the last record; exit 1 if a program grew by > {GROWTH:.0%}",
+        help=f"compare the compile profile with the last record; exit 1 if a program grew by > {GROWTH:.0%}%",
     )
     args = parser.parse_args(argv)
     record_name = "startup_quick" if args.quick else "startup"  # a quick run keeps the full record
