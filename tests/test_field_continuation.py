@@ -386,47 +386,90 @@ def _restarted_in_a_fresh_process(source: str, out: Path, *flags) -> dict:
     return doc
 
 
-@pytest.mark.slow
-def test_restart_from_a_saved_fold_in_a_fresh_process_is_the_restart_in_memory(swept, swept_files, tmp_path):
-    """From the fold of the member a = 1, c = 0.5 over a wider range and to a longer period: in Python from the
-    document in memory (:func:`wingrock_jax.restart_cycles`), and by ``--from FILE.json:LABEL``
-    in a fresh process that reads the document from disk. The two branches agree to 1e-12; the
-    branch goes on from the fold (μ = −a²/4) the way it went, on the large cycles
-    r² = (a + √(a² + 4μ))/2 of period 2π/(1 + b r²), to the new range's end."""
+_RESTART_IN_A_FRESH_PROCESS = """
+import json, sys
+import wingrock_jax as wr
+from wingrock_jax.commands.continue_ import field_store_key, load_field
+
+fields, source, out, steps = sys.argv[1:]
+pipeline = wr.field_pipeline(
+    load_field(fields, "moving_bautin"), 2, "mu", -1.0, 1.0,
+    options=wr.cycle_options(-1.0, 1.0, **json.loads(steps)),
+    store_key=field_store_key(fields, "moving_bautin"),
+)
+loaded = wr.Branch.load(source)
+wr.restart_cycles(pipeline, loaded, loaded.folds[0], max_period=40.0).save(out)
+"""
+
+
+def _pipeline(lam_max: float, steps: dict):
+    """The pipeline of the ``swept`` fixture's field and steps over [-1, lam_max] (the same
+    programs: the range and steps are runtime values)."""
     import wingrock_jax as wr
-    from wingrock_jax.commands.continue_ import field_store_key
+    from wingrock_jax.commands.continue_ import field_store_key, load_field
 
-    from .user_fields import moving_bautin
-
-    label, member, record = _fold_label(swept, 1.0, 0.5)
-    fold = record["special_points"][0]
-    inputs = swept["inputs"]
-    hopf_x = member["hopf"][record["from_hopf"]]["x"]
-    pipeline = wr.field_pipeline(
-        moving_bautin,
+    return wr.field_pipeline(
+        load_field(str(FIELDS), "moving_bautin"),
         2,
         "mu",
         -1.0,
-        1.0,
-        options=wr.cycle_options(-1.0, 1.0, **inputs["steps"]),
+        lam_max,
+        options=wr.cycle_options(-1.0, lam_max, **steps),
         store_key=field_store_key(str(FIELDS), "moving_bautin"),
     )
-    z = [x - h for x, h in zip(fold["x0"], hopf_x)] + [fold["period"], fold["param"]]
-    first = record["points"][0]
-    branch = wr.restart_cycles(
-        pipeline,
-        member["params"],
-        hopf_x,
-        z,
-        fold["tangent"],
-        (first["amplitude"], first["period"]),
-        max_period=40.0,  # the branch's period reaches 32.9 at μ = 1
-        doublings=record["start"]["doublings"] + record["refinements"],
+
+
+@pytest.mark.slow
+def test_restart_from_a_saved_fold_in_a_fresh_process_is_the_restart_in_memory(swept, swept_files, tmp_path):
+    """From the fold of the member a = 1, c = 0.5 over a wider range and to a longer period:
+    in memory from the ``field_sweep`` branch (:func:`wingrock_jax.restart_cycles`); in a fresh
+    process from that branch saved and loaded (``Branch.save``/``Branch.load``); and by
+    ``wingrock continue --from FILE.json:LABEL`` in a fresh process that reads the sweep's
+    document. The three branches agree to 1e-12; the branch goes on from the fold (μ = −a²/4)
+    the way it went, on the large cycles r² = (a + √(a² + 4μ))/2 of period 2π/(1 + b r²), to the
+    new range's end."""
+    import wingrock_jax as wr
+
+    label, member, record = _fold_label(swept, 1.0, 0.5)
+    inputs = swept["inputs"]
+    results = wr.field_sweep(
+        _pipeline(0.5, inputs["steps"]), [m["params"] for m in swept["members"]], inputs["x0"], max_period=MAX_PERIOD
     )
+    (branch,) = results[swept["members"].index(member)].branches
+    np.testing.assert_array_equal(branch.lam, [p["param"] for p in record["points"]])  # Python's sweep is the CLI's
+    assert branch.metadata["first_cycle"] == [record["first_cycle"]["amplitude"], record["first_cycle"]["period"]]
+    again = wr.restart_cycles(_pipeline(1.0, inputs["steps"]), branch, branch.folds[0], max_period=40.0)
+    assert (
+        again.metadata["first_cycle"] == branch.metadata["first_cycle"]
+    )  # a restart of it tests a return to the same cycle
+
+    branch.save(tmp_path / "cycles")
+    child = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            _RESTART_IN_A_FRESH_PROCESS,
+            str(FIELDS),
+            str(tmp_path / "cycles"),
+            str(tmp_path / "again"),
+        ]
+        + [json.dumps(inputs["steps"])],
+        capture_output=True,
+        text=True,
+        env=child_env(),
+        timeout=600,
+    )
+    assert child.returncode == 0, child.stderr
+    loaded = wr.Branch.load(tmp_path / "again")
+    for name in ("lam", "period", "x0", "peaks"):
+        np.testing.assert_allclose(getattr(loaded, name), getattr(again, name), rtol=0, atol=1e-12, err_msg=name)
+    assert loaded.termination == again.termination and loaded.metadata["first_cycle"] == again.metadata["first_cycle"]
+
     out, _ = swept_files
     doc = _restarted_in_a_fresh_process(
         f"{out}:{label}", tmp_path / "restart.json", "--range=-1:1", "--max-period", "40"
     )
+    fold = record["special_points"][0]
     assert doc["restarted_from"] == {
         "file": f"{out}",
         "label": label,
@@ -435,20 +478,38 @@ def test_restart_from_a_saved_fold_in_a_fresh_process_is_the_restart_in_memory(s
     }
     (restarted,) = doc["periodic"]
     assert restarted["termination"] == "parameter bound reached" and doc["complete"] is True
+    assert restarted["first_cycle"] == record["first_cycle"]
+    assert restarted["doublings"] == record["doublings"] + restarted["refinements"] == again.metadata["doublings"]
     points = restarted["points"]
-    assert len(points) == len(branch)
-    np.testing.assert_allclose([p["param"] for p in points], branch.lam, rtol=0, atol=1e-12)
-    np.testing.assert_allclose([p["period"] for p in points], branch.period, rtol=0, atol=1e-12)
-    np.testing.assert_allclose([p["amplitude"] for p in points], branch.peaks.max(axis=1), rtol=0, atol=1e-12)
-    mu = branch.lam
+    assert len(points) == len(again)
+    np.testing.assert_allclose([p["param"] for p in points], again.lam, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([p["period"] for p in points], again.period, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([p["amplitude"] for p in points], again.peaks.max(axis=1), rtol=0, atol=1e-12)
+    mu = again.lam
     assert mu[0] == pytest.approx(-0.25, abs=1e-9) and mu[-1] == pytest.approx(1.0, abs=1e-12)
     steps = np.diff(mu)
     assert steps[0] >= -1e-12 and np.all(
         steps[1:] > 0
     )  # on from the fold (its first step along it), onto the large cycles
     rho = (1.0 + np.sqrt(1.0 + 4.0 * mu)) / 2.0
-    np.testing.assert_allclose(branch.period, 2 * np.pi / (1.0 + B * rho), rtol=1e-8)
+    np.testing.assert_allclose(again.period, 2 * np.pi / (1.0 + B * rho), rtol=1e-8)
     assert doc["inputs"]["range"] == [-1.0, 1.0] and doc["inputs"]["params"] == member["params"]
+
+
+def test_a_restart_needs_a_branch_that_says_where_it_came_from():
+    """A branch without the metadata a restart reads (here: one of the wing-rock program) is
+    refused in one line naming what is missing, before anything is computed."""
+    import wingrock_jax as wr
+
+    branch = wr.Branch(*([np.zeros(1)] * 7), [], "done", ("x", "y"), metadata={"hopf_equilibrium": [0.0, 0.0]})
+    point = wr.SpecialPoint("fold", 0, 0.0, 1.0, np.zeros(2), np.zeros(2), "converged", z=np.zeros(4))
+    with pytest.raises(
+        ValueError, match="holds no 'params', 'first_cycle', 'doublings': restart a branch of field_sweep"
+    ):
+        wr.restart_cycles(None, branch, point)
+    branch.metadata.update(params={}, first_cycle=[1.0, 1.0], doublings=0)
+    with pytest.raises(ValueError, match=r"point \(fold at 0\) holds no z and tangent"):
+        wr.restart_cycles(None, branch, point)
 
 
 @pytest.mark.parametrize(

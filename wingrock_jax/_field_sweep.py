@@ -348,7 +348,9 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> tuple[FieldRes
             "hopf": hopf_metadata(point),
             "hopf_equilibrium": [float(v) for v in point.x],
             "parameter": pipeline.equilibria.parameter,
+            "params": {k: float(v) for k, v in params.items()},
             "start": {"doublings": 0, "amplitude": START_AMPLITUDE},
+            "doublings": 0,
             "refinements": 0,
             "refined_from": [],
         }
@@ -364,7 +366,8 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> tuple[FieldRes
 class _Part:
     """What a branch of cycles from a Hopf point was made from (concrete arrays): the cycles'
     ``problem`` (at the resolution reached), the continuation's ``raw`` (count 0: no start), its
-    ``located`` points' slots, the cycles' parameters and the branch's first metadata."""
+    ``located`` points' slots, the cycles' parameters and the branch's first metadata (with
+    ``"first_cycle"`` for a branch that began at a later point of another: :func:`_first_cycle`)."""
 
     problem: object
     raw: RawBranch
@@ -373,11 +376,23 @@ class _Part:
     meta: dict
 
 
+def _first_cycle(part: _Part) -> list:
+    """``[amplitude, period]`` of the first cycle of the branch ``part`` belongs to, the one its
+    test of a return to the Hopf point measures against (the amplitude: the peak Euclidean
+    distance from the Hopf equilibrium over the orbit, the continuation's monitor): its own first
+    point's, or ``meta["first_cycle"]`` for a branch restarted from a later point of another."""
+    if "first_cycle" in part.meta:
+        return [float(v) for v in part.meta["first_cycle"]]
+    return [float(part.raw.monitor["amplitude"][0]), float(part.raw.z[0, -2])]
+
+
 def _branch(part: _Part):
-    """The :class:`~wingrock_jax.branch.Branch` of ``part`` (None where no cycle started)."""
+    """The :class:`~wingrock_jax.branch.Branch` of ``part`` (None where no cycle started); its
+    metadata holds what a restart from one of its points needs (:func:`restart_cycles`)."""
     if int(part.raw.count) == 0:
         return None
-    return raw_to_branch(part.problem, part.cparams, part.raw, located=part.located, metadata=part.meta)
+    meta = {**part.meta, "first_cycle": _first_cycle(part)}
+    return raw_to_branch(part.problem, part.cparams, part.raw, located=part.located, metadata=meta)
 
 
 def field_sweep(
@@ -541,7 +556,11 @@ def _start_again(pipeline: FieldPipeline, results: list, parts: list, max_period
                     still.append((i, j))
                     continue
                 old = parts[i][j]
-                meta = {**old.meta, "start": {"doublings": doublings[i, j], "amplitude": amplitude}}
+                meta = {
+                    **old.meta,
+                    "start": {"doublings": doublings[i, j], "amplitude": amplitude},
+                    "doublings": doublings[i, j],
+                }
                 parts[i][j] = _Part(problem, cycles["raw"], cycles["special"], old.cparams, meta)
                 results[i].branches[j] = _branch(parts[i][j])
             pairs = still
@@ -589,7 +608,7 @@ def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_
             _stacked([raw.z[c] for raw, c in zip(raws, joins)]),
             _stacked([raw.tangent[c] for raw, c in zip(raws, joins)]),
             _stacked([raw.z[0] for raw in raws]),
-            _stacked([np.array([raw.monitor["amplitude"][0], raw.z[0, -2]]) for raw in raws]),
+            _stacked([np.array(_first_cycle(parts[i][j])) for i, j in pairs]),
             jnp.asarray(float(max_period)),
         )
         out = keyed_call("field-segments", pipeline.store_key, _segments, args)
@@ -603,6 +622,7 @@ def _go_on(pipeline: FieldPipeline, results: list, parts: list, lost: list, max_
             located = _joined_located(old.located, c, segment["special"], int(raw.count))
             meta = {
                 **old.meta,
+                "doublings": old.meta["doublings"] + 1,
                 "refinements": old.meta["refinements"] + 1,
                 "refined_from": [*old.meta["refined_from"], c],
             }
@@ -764,6 +784,64 @@ __all__ = [
 
 def restart_cycles(
     pipeline: FieldPipeline,
+    branch,
+    point,
+    *,
+    max_period: float = math.inf,
+    refine: int = 2,
+):
+    """The cycles of a branch continued again from one of its special points, the way it went
+    there, as AUTO-07p restarts from a labelled solution: typically with other settings (a wider
+    range, more points, other steps: ``pipeline``'s cycle options; another period bound).
+
+    ``branch`` may be the one in memory or one read back by :meth:`Branch.load
+    <wingrock_jax.branch.Branch.load>` in another process: its metadata holds what the restart
+    needs (the member's parameters, its Hopf equilibrium, its first cycle, its resolution), and
+    the two restarts are the same. The continuation is the one that carries a branch on at a
+    finer resolution (:func:`field_sweep`'s refinement): single shooting under the pipeline's
+    phase condition, at the resolution the branch ended at, the same special points located on
+    the way, and where it loses accuracy it goes on at twice the resolution, up to ``refine``
+    times. Its test of a return to the Hopf point measures against the first cycle of the
+    original branch.
+
+    **Arguments:**
+    - ``pipeline``: the :func:`field_pipeline` of the field (the range and steps may differ
+      from the original run's).
+    - ``branch``: a :class:`~wingrock_jax.branch.Branch` of cycles from :func:`field_sweep` or
+      from this function.
+    - ``point``: one of its ``special_points`` (its ``z`` and ``extra["tangent"]``).
+    - ``max_period``: a stop, in the field's time unit.
+    - ``refine``: how many more times it may double the resolution, in [0, 4].
+
+    **Returns:** the :class:`~wingrock_jax.branch.Branch` of cycles, its first point the restart
+    point corrected again; or None where that cycle does not converge.
+
+    **Raises:** ``ValueError`` for a branch whose metadata lacks what a restart needs (not one
+    of :func:`field_sweep`), or a point without ``z`` or tangent.
+    """
+    meta = branch.metadata
+    missing = [k for k in ("params", "hopf_equilibrium", "first_cycle", "doublings") if k not in meta]
+    if missing:
+        raise ValueError(
+            f"branch's metadata holds no {', '.join(map(repr, missing))}: restart a branch of field_sweep or restart_cycles"
+        )
+    if point.z is None or point.extra.get("tangent") is None:
+        raise ValueError(f"point ({point.kind} at {point.lam:g}) holds no z and tangent to go on from")
+    return restart_from_values(
+        pipeline,
+        meta["params"],
+        meta["hopf_equilibrium"],
+        point.z,
+        point.extra["tangent"],
+        meta["first_cycle"],
+        max_period=max_period,
+        doublings=int(meta["doublings"]),
+        refine=refine,
+    )
+
+
+def restart_from_values(
+    pipeline: FieldPipeline,
     params: dict,
     hopf_x,
     z,
@@ -774,32 +852,24 @@ def restart_cycles(
     doublings: int = 0,
     refine: int = 2,
 ):
-    """The cycles of a branch continued again from one of its cycles, as AUTO-07p restarts from a
-    labelled solution: typically a special point of a saved branch, with other settings (a wider
-    range, more points, other steps: ``pipeline``'s cycle options; another period bound).
-
-    The continuation is the one that carries a branch on at a finer resolution
-    (:func:`field_sweep`'s refinement): single shooting under the pipeline's phase condition,
-    the same step norm, and the same special points located on the way; where it loses
-    accuracy it goes on at twice the resolution, up to ``refine`` times, as there.
+    """:func:`restart_cycles` from the values it reads off a branch (``wingrock continue --from``
+    reads them off a saved document).
 
     **Arguments:**
-    - ``pipeline``: the :func:`field_pipeline` of the field.
+    - ``pipeline``, ``max_period``, ``refine``: as :func:`restart_cycles`.
     - ``params``: the member's parameters (a dict of floats; the continued one is ignored).
     - ``hopf_x``: (n,) the equilibrium at the Hopf point the branch was born at: its states are
       measured from it (as a :func:`field_sweep` branch's ``x0`` and ``peaks`` are).
     - ``z``: (n + 2,) the cycle (x0 − x_H, T, λ): a special point's ``z``.
     - ``tangent``: (n + 2,) the branch's tangent there (a special point's ``extra["tangent"]``):
       the first step goes along it, so that the branch goes on the way it went.
-    - ``origin``: (2,) the (amplitude, period) of the branch's first cycle, for its test of a
-      return to the Hopf point (amplitude: max_i |x_i − x_H,i| over the cycle).
-    - ``max_period``: a stop, in the field's time unit.
+    - ``origin``: (2,) the (amplitude, period) of the branch's first cycle from its Hopf point,
+      for its test of a return there (amplitude: the peak Euclidean distance from x_H over the
+      orbit; a branch's ``metadata["first_cycle"]``).
     - ``doublings``: the doublings of the pipeline's resolution to continue at (the branch's
-      ``metadata["refinements"]`` plus its ``["start"]["doublings"]``: the resolution it ended at).
-    - ``refine``: how many more times it may double the resolution, in [0, 4].
+      ``metadata["doublings"]``: the resolution it ended at).
 
-    **Returns:** the :class:`~wingrock_jax.branch.Branch` of cycles, its first point the restart
-    point corrected again; or None where that cycle does not converge.
+    **Returns:** as :func:`restart_cycles`; the branch's metadata carries ``first_cycle`` on.
 
     **Raises:** ``ValueError`` for ``z``, ``tangent`` or ``origin`` of the wrong shape or not
     finite, or a zero tangent.
@@ -827,6 +897,9 @@ def restart_cycles(
     meta = {
         "hopf_equilibrium": [float(v) for v in np.asarray(hopf_x)],
         "parameter": pipeline.cycles.parameter,
+        "params": {k: float(v) for k, v in params.items()},
+        "first_cycle": [float(v) for v in origin],
+        "doublings": int(doublings),
         "refinements": 0,
         "refined_from": [],
     }

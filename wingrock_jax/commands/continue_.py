@@ -616,6 +616,9 @@ def periodic_record(branch, i: int, hopf_x=None) -> dict:
             record["start"] = dict(meta["start"])
         record["refinements"] = int(meta["refinements"])
         record["refined_from"] = [int(k) for k in meta["refined_from"]]
+        record["doublings"] = int(meta["doublings"])
+        amplitude, period = meta["first_cycle"]
+        record["first_cycle"] = {"amplitude": amplitude, "period": period}
     return record
 
 

@@ -4,7 +4,7 @@ labelled special points, as AUTO-07p restarts from a labelled solution (IRS).
 The saved document's ``inputs`` name the field, its parameter and parameters, the phase
 condition and the steps. A label of a cycle branch's special point holds its cycle (``x0``,
 ``period``, ``param``) and the branch's ``tangent`` there: that branch goes on from it
-(:func:`~wingrock_jax.restart_cycles`). A label of a fold of the equilibria holds its ``x``,
+(:func:`~wingrock_jax._field_sweep.restart_from_values`). A label of a fold of the equilibria holds its ``x``,
 ``param`` and ``tangent``: the whole run (equilibria, their Hopf points, the cycles from them)
 is made again with the equilibria going on from the fold the way they went
 (:func:`~wingrock_jax.field_sweep`'s ``start``). ``--range``, ``--max-period`` and the step
@@ -121,8 +121,13 @@ def restart_inputs(args) -> dict:
         return {**inputs, "restart": {**where, "point": {"kind": "fold", "param": z[-1], "period": None}, **start}}
     hopf_x = [float(v) for v in member["hopf"][record["from_hopf"]]["x"]]
     z = [x - h for x, h in zip(point["x0"], hopf_x)] + [float(point["period"]), float(point["param"])]
-    first = record["points"][0]
-    doublings = int(record.get("start", {}).get("doublings", 0)) + int(record.get("refinements", 0))
+    if "first_cycle" in record:  # a branch of the batch, or a restart of one
+        origin = [float(record["first_cycle"]["amplitude"]), float(record["first_cycle"]["period"])]
+        doublings = int(record["doublings"])
+    else:  # a --switch branch (the shooting stages'), or a document written before records had it
+        first = record["points"][0]
+        origin = [float(first["amplitude"]), float(first["period"])]
+        doublings = int(record.get("start", {}).get("doublings", 0)) + int(record.get("refinements", 0))
     return {
         **inputs,
         "restart": {
@@ -135,7 +140,7 @@ def restart_inputs(args) -> dict:
             "hopf_x": hopf_x,
             "z": z,
             "tangent": [float(v) for v in point["tangent"]],
-            "origin": [float(first["amplitude"]), float(first["period"])],
+            "origin": origin,
             "doublings": doublings,
             "source": doc,
         },
@@ -146,7 +151,7 @@ def run_restart(args, inputs: dict) -> int:
     """Continue the saved branch from its labelled point, write the document (the same shape as
     ``wingrock continue``'s, one member, its one cycle branch the restarted one, the saved
     member's equilibria and Hopf points; ``restarted_from`` says from where) and print its table."""
-    from .._field_sweep import restart_cycles
+    from .._field_sweep import restart_from_values
     from ..console import FIRST_RUN, progress
     from .continue_ import (
         label_points,
@@ -167,7 +172,7 @@ def run_restart(args, inputs: dict) -> int:
         what = f"wingrock continue: cycles from the point labelled {restart['label']}{FIRST_RUN}"
         with progress(what, args.progress):
             pipeline = pipeline_of(inputs, field, len(x0))
-            branch = restart_cycles(
+            branch = restart_from_values(
                 pipeline,
                 inputs["params"],
                 restart["hopf_x"],
