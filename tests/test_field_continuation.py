@@ -507,6 +507,11 @@ def test_a_restart_needs_a_branch_that_says_where_it_came_from():
         ValueError, match="holds no 'params', 'first_cycle', 'doublings': restart a branch of field_sweep"
     ):
         wr.restart_cycles(None, branch, point)
+    result = wr.FieldResult(
+        {}, {"folds": [{"param": None, "x": None, "status": "not located", "tangent": None}]}, [], 0, []
+    )
+    with pytest.raises(ValueError, match=r"i must index a located fold of the equilibria, one of \[\], got 0"):
+        result.fold_start(0)
     branch.metadata.update(params={}, first_cycle=[1.0, 1.0], doublings=0)
     with pytest.raises(ValueError, match=r"point \(fold at 0\) holds no z and tangent"):
         wr.restart_cycles(None, branch, point)
@@ -560,6 +565,24 @@ def test_a_label_is_found_in_any_member_and_branch():
 FHN = ["user_fields.py:fitzhugh_nagumo", "--parameter", "I", "--range=-1:1", "--x0=-1.78,-0.89", "--max-points", "20"]
 
 
+_FOLD_RESTART_IN_A_FRESH_PROCESS = """
+import json, sys
+from pathlib import Path
+import wingrock_jax as wr
+from wingrock_jax.commands.continue_ import field_store_key, load_field
+
+fields, folder, inputs = sys.argv[1], Path(sys.argv[2]), json.loads(sys.argv[3])
+pipeline = wr.field_pipeline(
+    load_field(fields, "fitzhugh_nagumo"), 2, "I", -1.0, 1.0,
+    options=wr.cycle_options(-1.0, 1.0, **inputs["steps"]),
+    store_key=field_store_key(fields, "fitzhugh_nagumo"),
+)
+run = wr.FieldResult.load(folder / "run")
+(again,) = wr.field_sweep(pipeline, [run.params], inputs["x0"], start=run.fold_start(1))
+again.save(folder / "again")
+"""
+
+
 @pytest.mark.slow
 def test_restart_from_a_saved_fold_of_the_equilibria_in_a_fresh_process_is_the_restart_in_memory(tmp_path, monkeypatch):
     """FitzHugh–Nagumo's S-curve of equilibria, folds labelled 1 and 2 (before any cycle's special
@@ -603,6 +626,26 @@ def test_restart_from_a_saved_fold_of_the_equilibria_in_a_fresh_process_is_the_r
     )
     start = (second["x"] + [second["param"]], second["tangent"])
     (in_memory,) = wr.field_sweep(pipeline, [{"I": -1.0}], np.zeros(2), start=start)
+    # the run in Python, saved, loaded in a fresh process and restarted there from its fold
+    (run,) = wr.field_sweep(pipeline, [{"I": -1.0}], doc["inputs"]["x0"])
+    np.testing.assert_array_equal(run.fold_start(1)[0], start[0])  # Python's run is the CLI's
+    run.save(tmp_path / "run")
+    child = subprocess.run(
+        [sys.executable, "-c", _FOLD_RESTART_IN_A_FRESH_PROCESS, str(FIELDS), str(tmp_path), json.dumps(doc["inputs"])],
+        capture_output=True,
+        text=True,
+        env=child_env(),
+        timeout=600,
+    )
+    assert child.returncode == 0, child.stderr
+    loaded = wr.FieldResult.load(tmp_path / "again")
+    assert loaded.equilibrium == in_memory.equilibrium
+    (hopf_loaded,) = loaded.hopf
+    assert float(hopf_loaded.lam) == pytest.approx(float(in_memory.hopf[0].lam), abs=1e-12)
+    for name in ("lam", "period", "x0"):
+        np.testing.assert_allclose(
+            getattr(loaded.branches[0], name), getattr(in_memory.branches[0], name), rtol=0, atol=1e-12
+        )
     again = _restarted_in_a_fresh_process(f"{saved}:2", tmp_path / "restart.json")
     assert again["restarted_from"] == {
         "file": str(saved),

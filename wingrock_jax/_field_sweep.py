@@ -29,8 +29,10 @@ y_k(0) = 0 puts its section through the equilibrium the cycles surround.
 """
 
 import dataclasses
+import json
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 import equinox as eqx
 import jax
@@ -40,9 +42,11 @@ import numpy as np
 from ._continuation import ORDINARY, ContinuationOptions, RawBranch
 from ._equilibrium_branch import EquilibriumProblem, equilibrium_branch, equilibrium_options, equilibrium_start
 from .bifurcations import LocatedPoints
+from .branch import Branch
 from .hopf import HopfPoint
 from .integrators import FixedStepRK
 from .multiple_shooting import MAX_SEGMENT_GROWTH
+from .outputs import write_text
 from .periodic import (
     INTEGRATION_TOL,
     START_AMPLITUDE,
@@ -302,7 +306,11 @@ class FieldResult:
       and ``peaks`` relative to that Hopf equilibrium, ``metadata["hopf_equilibrium"]``;
       ``metadata["start"]`` ``{"doublings", "amplitude"}`` of the start that held,
       ``metadata["refinements"]`` and ``["refined_from"]`` the doublings of the resolution that
-      carried it on and the point where each took over (:func:`field_sweep`).
+      carried it on and the point where each took over (:func:`field_sweep`), and what a restart
+      from one of its points reads (:func:`restart_cycles`).
+
+    Saved with :meth:`save`, read back with :meth:`load`, and restarted from a fold of its
+    equilibria by :func:`field_sweep`'s ``start`` = :meth:`fold_start`.
     """
 
     params: dict
@@ -310,6 +318,76 @@ class FieldResult:
     hopf: list
     hopf_unlocated: int
     branches: list
+
+    def fold_start(self, i: int):
+        """The start of a restart from the ``i``-th located fold of the equilibria, the way the
+        branch went there: ``(z, tangent)``, (n + 1,) each, z = (x, λ) (:func:`field_sweep`'s
+        ``start``).
+
+        **Arguments:** ``i``: the fold's index in ``equilibrium["folds"]``.
+
+        **Returns:** ``(z, tangent)``, NumPy arrays.
+
+        **Raises:** ``ValueError`` where there is no such fold, or it was not located."""
+        folds = self.equilibrium["folds"]
+        if not (isinstance(i, int) and 0 <= i < len(folds)) or folds[i]["x"] is None:
+            located = [k for k, fold in enumerate(folds) if fold["x"] is not None]
+            raise ValueError(f"i must index a located fold of the equilibria, one of {located}, got {i!r}")
+        fold = folds[i]
+        return np.array([*fold["x"], fold["param"]], dtype=float), np.array(fold["tangent"], dtype=float)
+
+    def save(self, path) -> None:
+        """Write the result atomically: ``path`` with suffix ``.json`` (its parameters,
+        equilibria, Hopf points and counts) and each cycle branch by
+        :meth:`Branch.save <wingrock_jax.branch.Branch.save>` beside it, as ``STEM-cycles-J``
+        (``.npz`` and ``.json``), J its Hopf point's index.
+
+        **Arguments:** ``path``: the path (its suffix, if any, is replaced).
+
+        **Returns:** None."""
+        path = Path(path)
+        names = []
+        for j, branch in enumerate(self.branches):
+            names.append(None if branch is None else f"{path.stem}-cycles-{j}")
+            if branch is not None:
+                branch.save(path.with_name(names[-1]))
+        doc = {
+            "params": self.params,
+            "equilibrium": self.equilibrium,
+            "hopf": [_hopf_to_dict(h) for h in self.hopf],
+            "hopf_unlocated": int(self.hopf_unlocated),
+            "branches": names,
+        }
+        write_text(path.with_suffix(".json"), json.dumps(doc, indent=2))
+
+    @classmethod
+    def load(cls, path) -> "FieldResult":
+        """A result written by :meth:`save` (its branches without problem and parameters, as
+        :meth:`Branch.load <wingrock_jax.branch.Branch.load>`).
+
+        **Arguments:** ``path``: the path given to :meth:`save`.
+
+        **Returns:** the :class:`FieldResult`."""
+        path = Path(path)
+        doc = json.loads(path.with_suffix(".json").read_text())
+        branches = [None if name is None else Branch.load(path.with_name(name)) for name in doc["branches"]]
+        hopf = [_hopf_from_dict(h) for h in doc["hopf"]]
+        return cls(doc["params"], doc["equilibrium"], hopf, doc["hopf_unlocated"], branches)
+
+
+def _hopf_to_dict(hopf: HopfPoint) -> dict:
+    """A Hopf point as JSON-ready values (complex vectors as ``[real, imag]`` lists)."""
+    out = {}
+    for name in ("x", "lam", "frequency", "q", "p", "lyapunov", "crossing_speed", "result"):
+        value = np.asarray(getattr(hopf, name))
+        out[name] = [np.real(value).tolist(), np.imag(value).tolist()] if np.iscomplexobj(value) else value.tolist()
+    return out
+
+
+def _hopf_from_dict(d: dict) -> HopfPoint:
+    complex_vector = {k: np.asarray(d[k][0]) + 1j * np.asarray(d[k][1]) for k in ("q", "p")}
+    real = {k: np.asarray(d[k], dtype=float) for k in ("x", "lam", "frequency", "lyapunov", "crossing_speed")}
+    return HopfPoint(**real, **complex_vector, result=np.asarray(d["result"], dtype=np.int32))
 
 
 def _member_result(pipeline: FieldPipeline, params: dict, out) -> tuple[FieldResult, list]:
