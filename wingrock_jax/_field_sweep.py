@@ -924,7 +924,7 @@ def restart_from_values(
     hopf_x,
     z,
     tangent,
-    origin,
+    first_cycle,
     *,
     max_period: float = math.inf,
     doublings: int = 0,
@@ -941,7 +941,7 @@ def restart_from_values(
     - ``z``: (n + 2,) the cycle (x0 − x_H, T, λ): a special point's ``z``.
     - ``tangent``: (n + 2,) the branch's tangent there (a special point's ``extra["tangent"]``):
       the first step goes along it, so that the branch goes on the way it went.
-    - ``origin``: (2,) the (amplitude, period) of the branch's first cycle from its Hopf point,
+    - ``first_cycle``: (2,) the (amplitude, period) of the branch's first cycle from its Hopf point,
       for its test of a return there (amplitude: the peak Euclidean distance from x_H over the
       orbit; a branch's ``metadata["first_cycle"]``).
     - ``doublings``: the doublings of the pipeline's resolution to continue at (the branch's
@@ -949,14 +949,14 @@ def restart_from_values(
 
     **Returns:** as :func:`restart_cycles`; the branch's metadata carries ``first_cycle`` on.
 
-    **Raises:** ``ValueError`` for ``z``, ``tangent`` or ``origin`` of the wrong shape or not
+    **Raises:** ``ValueError`` for ``z``, ``tangent`` or ``first_cycle`` of the wrong shape or not
     finite, or a zero tangent.
     """
     z, tangent = _point_and_tangent(z, tangent, pipeline.cycles.n + 2)
-    origin = np.asarray(origin, float)
-    if origin.shape != (2,) or not np.all(np.isfinite(origin)):
-        raise ValueError(f"origin must be 2 finite numbers, got {origin.tolist()}")
-    values = {"z": z, "tangent": tangent, "origin": origin}
+    first_cycle = np.asarray(first_cycle, float)
+    if first_cycle.shape != (2,) or not np.all(np.isfinite(first_cycle)):
+        raise ValueError(f"first_cycle must be 2 finite numbers, got {first_cycle.tolist()}")
+    values = {"z": z, "tangent": tangent, "first_cycle": first_cycle}
     if not (isinstance(refine, int) and 0 <= refine <= 4):
         raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")
     problem = _refined(pipeline.cycles, int(doublings))
@@ -968,7 +968,7 @@ def restart_from_values(
         one["z"],
         one["tangent"],
         one["z"],
-        one["origin"],
+        one["first_cycle"],
         jnp.asarray(float(max_period)),
     )
     out = jax.tree.map(lambda a: np.asarray(a)[0], keyed_call("field-segments", pipeline.store_key, _segments, args))
@@ -976,7 +976,7 @@ def restart_from_values(
         "hopf_equilibrium": [float(v) for v in np.asarray(hopf_x)],
         "parameter": pipeline.cycles.parameter,
         "params": {k: float(v) for k, v in params.items()},
-        "first_cycle": [float(v) for v in origin],
+        "first_cycle": [float(v) for v in first_cycle],
         "doublings": int(doublings),
         "refinements": 0,
         "refined_from": [],

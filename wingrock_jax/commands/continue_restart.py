@@ -63,7 +63,7 @@ def restart_inputs(args) -> dict:
     ValueErrors naming the flag): :func:`~wingrock_jax.commands.continue_.parse_inputs`'s keys
     from the saved run, with ``--range``, ``--max-period`` and the step flags given anew over
     the saved ones, and ``"restart"``: for a cycle branch's point ``{"file", "label", "branch":
-    "periodic", "member", "record", "point", "hopf_x", "z", "tangent", "origin", "doublings",
+    "periodic", "member", "record", "point", "hopf_x", "z", "tangent", "first_cycle", "doublings",
     "source"}``; for a fold of the equilibria ``{"file", "label", "branch": "equilibrium",
     "member", "point", "z", "tangent"}``, z = (x, λ)."""
     from .continue_ import check_outputs, parse_range, step_options
@@ -122,11 +122,11 @@ def restart_inputs(args) -> dict:
     hopf_x = [float(v) for v in member["hopf"][record["from_hopf"]]["x"]]
     z = [x - h for x, h in zip(point["x0"], hopf_x)] + [float(point["period"]), float(point["param"])]
     if "first_cycle" in record:  # a branch of the batch, or a restart of one
-        origin = [float(record["first_cycle"]["amplitude"]), float(record["first_cycle"]["period"])]
+        first_cycle = [float(record["first_cycle"]["amplitude"]), float(record["first_cycle"]["period"])]
         doublings = int(record["doublings"])
     else:  # a --switch branch (the shooting stages'), or a document written before records had it
         first = record["points"][0]
-        origin = [float(first["amplitude"]), float(first["period"])]
+        first_cycle = [float(first["amplitude"]), float(first["period"])]
         doublings = int(record.get("start", {}).get("doublings", 0)) + int(record.get("refinements", 0))
     return {
         **inputs,
@@ -140,7 +140,7 @@ def restart_inputs(args) -> dict:
             "hopf_x": hopf_x,
             "z": z,
             "tangent": [float(v) for v in point["tangent"]],
-            "origin": origin,
+            "first_cycle": first_cycle,
             "doublings": doublings,
             "source": doc,
         },
@@ -178,7 +178,7 @@ def run_restart(args, inputs: dict) -> int:
                 restart["hopf_x"],
                 restart["z"],
                 restart["tangent"],
-                restart["origin"],
+                restart["first_cycle"],
                 max_period=inputs["max_period"],
                 doublings=restart["doublings"],
             )
