@@ -78,6 +78,29 @@ def test_csv_on_a_full_disk(monkeypatch, tmp_path):
     assert target.read_text() == whole and _names(tmp_path) == ["s.csv"]
 
 
+def test_branch_csv_on_a_full_disk(monkeypatch, tmp_path):
+    """``wingrock branch --csv``'s writer: whole or not at all, as every other output."""
+    import numpy as np
+
+    from wingrock_jax import Branch
+    from wingrock_jax.wingrock.records import write_branch_csv
+
+    n, k = 40, 4  # points, states of the lateral model
+    branch = Branch(
+        *(np.ones(n), np.ones(n), np.ones((n, k)), np.ones((n, k)), np.ones((n, k), complex)),
+        *(np.ones(n, bool), np.ones(n), [], "done", ("beta", "phi", "p", "r")),
+    )
+    target = tmp_path / "b.csv"
+    write_branch_csv(branch, target, "lateral")
+    whole = target.read_text()
+    assert whole.count("\n") == n + 1
+    fill_disk(monkeypatch, room=500)
+    with pytest.raises(OSError, match="No space left") as err:
+        write_branch_csv(branch, target, "lateral")
+    assert err.value.filename == str(target)
+    assert target.read_text() == whole and _names(tmp_path) == ["b.csv"]
+
+
 def test_figures_keep_their_format_and_are_atomic(monkeypatch, tmp_path):
     fig = Figure()
     fig.add_subplot().plot([0, 1], [1, 0])

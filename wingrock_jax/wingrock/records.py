@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from ..branch import Branch
+from ..outputs import atomic_file
 from ..records import hopf_point_record
 from ..records import point_record as common_point_record
 from ..records import special_point_record as common_special_point_record
@@ -149,11 +150,13 @@ def csv_columns(state_names, state_units) -> list[str]:
 def write_branch_csv(branch: Branch, path, model: str | None = None) -> None:
     """One row per branch point in user units (the columns of :func:`csv_columns`).
 
-    ``model``: the model whose state units apply (default ``branch.metadata["model"]``).
+    ``model``: the model whose state units apply (default ``branch.metadata["model"]``). Written
+    atomically (:func:`wingrock_jax.outputs.atomic_file`): an interrupted write leaves the file
+    as it was.
     """
     info = get_model(model or branch.metadata["model"])
     scale = np.array([_CSV_UNITS[u][1] for u in info.state_units])
-    with open(path, "w", newline="") as fh:
+    with atomic_file(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(csv_columns(info.state_names, info.state_units))
         for i in range(len(branch)):
