@@ -104,6 +104,77 @@ def test_branch_json_csv_contract(tmp_path, capsys, monkeypatch):
     assert 50.0 < float(rows[-1]["peak_roll_deg"]) < 90.0  # degrees at 16.5 deg (1.24 in radians)
 
 
+@pytest.mark.slow
+def test_branch_restarts_from_a_saved_fold_as_in_memory(nominal_branch, tmp_path, capsys):
+    """``wingrock branch --from FILE.json:1`` goes on from the first fold (13.89 deg) the way the
+    branch went, down to the second and up to the window's end, by the same stored program: its
+    one fold is the nominal branch's second, its last cycle the nominal's last, and it is the
+    restart in Python (``wing_rock_branch(start=...)``) from the branch in memory."""
+    from wingrock_jax.wingrock import wing_rock_branch
+
+    saved, again = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(["branch", "--json", str(saved)]) == 0
+    doc = json.loads(saved.read_text())
+    assert [sp["label"] for sp in doc["special_points"]] == [1, 2]
+    assert doc["inputs"]["omega"] == 4.8 and doc["inputs"]["steps"]["max_points"] == 400
+    assert main(["branch", "--from", f"{saved}:1", "--json", str(again)]) == 0
+    title = " ".join(capsys.readouterr().out.split())  # the table's title, wrapped to the terminal
+    assert "restarted from label 1 (fold at α = 13.890320010 deg)" in title
+    record = json.loads(again.read_text())
+    _check_branch_record(record)
+    first, second = nominal_branch.folds
+    assert record["restarted_from"] == {
+        "file": str(saved),
+        "label": 1,
+        "kind": "fold",
+        "alpha_deg": doc["special_points"][0]["alpha_deg"],
+        "period_s": doc["special_points"][0]["period_s"],
+    }
+    assert record["inputs"] == doc["inputs"] and record["first_cycle"] == doc["first_cycle"]
+    (fold,) = record["special_points"]  # the fold it starts from is not found again
+    assert fold["kind"] == "fold" and fold["alpha_deg"] == pytest.approx(second.lam, abs=1e-9)
+    assert fold["peak_roll_deg"] == pytest.approx(math.degrees(second.peaks[1]), abs=1e-7)
+    points = record["points"]
+    assert points[0]["alpha_deg"] == pytest.approx(first.lam, abs=1e-9) and points[1]["alpha_deg"] < first.lam
+    assert record["termination"] == "parameter bound reached" and points[-1]["alpha_deg"] == 16.5
+    assert points[-1]["peak_roll_deg"] == pytest.approx(math.degrees(nominal_branch.peaks[-1, 1]), abs=1e-7)
+    in_memory = wing_rock_branch(start=(first, nominal_branch.metadata["first_cycle"]))
+    np.testing.assert_allclose([p["alpha_deg"] for p in points], in_memory.lam, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(
+        [p["peak_roll_deg"] for p in points], np.degrees(in_memory.peaks[:, 1]), rtol=0, atol=1e-8
+    )
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        ([":3"], "has no special point labelled 3: its labels are 1 to 2"),
+        ([":1", "--omega", "4.5"], "--from restarts the saved run's model and parameters: drop --omega"),
+        ([":1", "--alpha-min", "13.95"], "must contain the start at 13.890320 deg"),
+        (["x"], "--from must be FILE.json:LABEL"),
+        ([":2"], "the point labelled 2 holds no x0 of the model's states (beta0_deg, roll0_deg,"),
+    ],
+)
+def test_a_bad_branch_restart_is_one_line_exit_2(argv, words, tmp_path, capsys):
+    """Refused before anything is computed (the saved document is written by hand)."""
+    saved = tmp_path / "a.json"
+    point = {"label": 1, "kind": "fold", "alpha_deg": 13.89032001, "period_s": 2.6, "status": "converged"}
+    names = ("beta0_deg", "roll0_deg", "p0_deg_s", "r0_deg_s", "tau10_deg", "tau20_deg_s")
+    point |= {"x0": dict.fromkeys(names, 1.0), "tangent": [0.0] * 7 + [1.0]}
+    doc = {
+        "special_points": [point, {**point, "label": 2, "x0": {}}],
+        "first_cycle": {"amplitude_deg": 0.1, "period_s": 2.7},
+    }
+    doc["inputs"] = {"model": "augmented", "omega": 4.8, "delta": 0.2, "eps": 1.0, "phase": "p"}
+    doc["inputs"] |= {"alpha_min_deg": 12.0, "alpha_max_deg": 16.5, "steps": {}}
+    saved.write_text(json.dumps(doc))
+    target, *rest = argv
+    source = target if not target.startswith(":") else f"{saved}{target}"
+    assert main(["branch", "--from", source, *rest]) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and err.count("\n") == 0
+
+
 def _check_branch_record(record: dict) -> None:
     """``branch --json`` validates against its schema, fails it with a special point's ``kind``
     renamed, and its common records say what its wing-rock views say."""

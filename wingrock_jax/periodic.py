@@ -134,9 +134,12 @@ def returned_to_hopf(z, monitor, past: Past, n: int, origin=None):
     point alone cannot say it: under the integral phase condition it slides along the orbit,
     and one of its components passes the equilibrium's on a large cycle. ``origin``: the
     (amplitude, period) of the branch's first cycle, for a continuation that goes on from a
-    later point of the branch (None: its own first point). Traceable."""
+    later point of the branch (None, or NaN in a program that may restart: its own first
+    point). Traceable."""
     amplitudes = past.monitor["amplitude"]
-    a0, t0 = (amplitudes[0], past.z[0, n]) if origin is None else (origin[0], origin[1])
+    a0, t0 = amplitudes[0], past.z[0, n]
+    if origin is not None:
+        a0, t0 = (jnp.where(jnp.isnan(origin[i]), own, origin[i]) for i, own in enumerate((a0, t0)))
 
     def near(amplitude, period):
         return (amplitude < RETURN_BAND * a0) & (jnp.abs(period - t0) < RETURN_PERIOD_TOL * t0)

@@ -2,6 +2,7 @@
 
 import math
 
+from ..wingrock.defaults import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..wingrock.ranges import check_alpha_window
 from .common import (
     WING_ROCK_STEPS,
@@ -18,6 +19,8 @@ from .common import (
 )
 
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
+# the saved flags' defaults, applied in run(): a restart takes them from the saved run
+DEFAULTS = {"model": "augmented", "omega": NOMINAL_OMEGA, "delta": NOMINAL_DELTA, "eps": NOMINAL_EPS, "phase": "p"}
 
 
 def register(subparsers) -> None:
@@ -34,9 +37,11 @@ def register(subparsers) -> None:
         ),
     )
     add_model_args(parser)
-    parser.add_argument("--alpha-min", default=12.0, help="lower α bound [deg] (default 12)")
-    parser.add_argument("--alpha-max", default=16.5, help="upper α bound [deg], below 20 (default 16.5)")
-    parser.add_argument("--phase", default="p", help="phase-condition state, zero at t=0 (default p; tau2 for Fig. 5)")
+    parser.add_argument("--alpha-min", help="lower α bound [deg] (default 12; with --from, the saved run's)")
+    parser.add_argument(
+        "--alpha-max", help="upper α bound [deg], below 20 (default 16.5; with --from, the saved run's)"
+    )
+    parser.add_argument("--phase", help="phase-condition state, zero at t=0 (default p; tau2 for Fig. 5)")
     add_json_arg(parser)
     parser.add_argument(
         "--csv",
@@ -48,8 +53,19 @@ def register(subparsers) -> None:
         "--no-sensitivity", action="store_true", help="skip the exact fold/Hopf sensitivities in --json"
     )
     add_step_args(parser, "the branch", WING_ROCK_STEPS)
+    parser.add_argument(
+        "--from",
+        dest="from_",
+        metavar="FILE.json:LABEL",
+        help="restart from the special point LABEL of a saved --json (its 'label'), as AUTO-07p's IRS: the "
+        "branch goes on from there the way it went, with the saved model, ω, δ, ε and --phase; the window "
+        "and the step flags default to the saved run's",
+    )
     add_progress_arg(parser)
-    parser.set_defaults(handler=run, compile_bound=True)  # see _jax_setup.favour_compile_time
+    # None: not given (a restart refuses them, a run from the Hopf point takes DEFAULTS)
+    parser.set_defaults(
+        handler=run, compile_bound=True, **dict.fromkeys(DEFAULTS)
+    )  # see _jax_setup.favour_compile_time
 
 
 def branch_record(branch, sensitivity: bool = True) -> dict:
@@ -71,6 +87,7 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
         special_point_record,
         special_record,
     )
+    from .branch_restart import x0_columns
 
     model = branch.metadata["model"]
     record = {
@@ -89,7 +106,18 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
     from ..wingrock.stability_loss import branch_first_loss
 
     record["first_loss"] = loss_record(branch_first_loss(branch))
-    record["special_points"] = [special_point_record(sp, model) for sp in branch.special_points]
+    columns = x0_columns(model)
+    record["special_points"] = [
+        {
+            **special_point_record(sp, model),
+            "label": k + 1,
+            "x0": dict(zip(columns, (math.degrees(float(v)) for v in sp.z[: len(columns)]))),
+            "tangent": [float(v) for v in sp.extra["tangent"]],
+        }
+        for k, sp in enumerate(branch.special_points)
+    ]
+    amplitude, period = branch.metadata["first_cycle"]
+    record["first_cycle"] = {"amplitude_deg": math.degrees(amplitude), "period_s": period}
     nontrivial = max_abs_multipliers(branch)
     record["points"] = [point_record(branch, i, nontrivial) for i in range(len(branch))]
     record["max_trivial_multiplier_error"] = finite(branch.trivial_multiplier_error.max()) if len(branch) else None
@@ -103,15 +131,33 @@ def run(args) -> int:
     from ..console import FIRST_RUN, console, progress
     from ..wingrock.branch_program import wing_rock_branch
     from ..wingrock.models import get_model
+    from .branch_restart import restart_inputs, restarted_from, saved_inputs
 
+    restart, start = None, None
+    if args.from_ is not None:
+        restart = restart_inputs(args)
+        saved = restart["inputs"]
+        for name in DEFAULTS:
+            setattr(args, name, saved[name])
+        args.alpha_min = saved["alpha_min_deg"] if args.alpha_min is None else args.alpha_min
+        args.alpha_max = saved["alpha_max_deg"] if args.alpha_max is None else args.alpha_max
+        start = (restart["point"], restart["first_cycle"])
+    for name, default in DEFAULTS.items():
+        setattr(args, name, default if getattr(args, name) is None else getattr(args, name))
+    args.alpha_min = 12.0 if args.alpha_min is None else args.alpha_min
+    args.alpha_max = 16.5 if args.alpha_max is None else args.alpha_max
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
-    options = wing_rock_options(args, lo, hi)
+    options = wing_rock_options(args, lo, hi, saved=None if restart is None else restart["inputs"]["steps"])
     check_output_args(args)
-    with progress(f"wingrock branch: continuing the cycles over α in [{lo:g}, {hi:g}] deg{FIRST_RUN}", args.progress):
-        branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase, options=options)
+    what = "continuing the cycles" if restart is None else f"continuing the cycles from label {restart['label']}"
+    with progress(f"wingrock branch: {what} over α in [{lo:g}, {hi:g}] deg{FIRST_RUN}", args.progress):
+        branch = wing_rock_branch(args.model, omega, delta, eps, lo, hi, phase=args.phase, options=options, start=start)
         record = branch_record(branch, sensitivity=bool(args.json) and not args.no_sensitivity)
+    record["inputs"] = saved_inputs(args.model, (omega, delta, eps), args.phase, (lo, hi), options)
+    if restart is not None:
+        record["restarted_from"] = restarted_from(restart)
     write_json(record, args.json)
     if args.csv:
         from ..wingrock.records import write_branch_csv
@@ -134,15 +180,16 @@ def run(args) -> int:
             f"l1 = {hopf['lyapunov_coefficient']:.6g} ({hopf['criticality']})"
         )
         table = Table(
-            title=f"Special points ({len(branch)} branch points; {record['termination']})",
+            title=f"Special points ({len(branch)} branch points; {record['termination']}){_from(record)}",
             box=box.SIMPLE_HEAD,
             padding=(0, 1),
             pad_edge=False,
         )
-        for col in ("type", "α [deg]", "period [s]", "peak roll [deg]", "peak β [deg]", "status"):
+        for col in ("label", "type", "α [deg]", "period [s]", "peak roll [deg]", "peak β [deg]", "status"):
             table.add_column(escape(col), no_wrap=True)
-        for sp in branch.special_points:
+        for k, sp in enumerate(branch.special_points):
             table.add_row(
+                str(k + 1),
                 sp.kind,
                 f"{sp.lam:.9f}",
                 f"{sp.period:.9f}",
@@ -152,3 +199,11 @@ def run(args) -> int:
             )
         out.print(table)
     return 0
+
+
+def _from(record: dict) -> str:
+    """ ", restarted from label N (fold at α = ... deg)" for a restart's table title, else ""."""
+    restart = record.get("restarted_from")
+    if restart is None:
+        return ""
+    return f", restarted from label {restart['label']} ({restart['kind']} at α = {restart['alpha_deg']:.9f} deg)"

@@ -137,15 +137,16 @@ def step_settings(args, defaults: dict) -> dict:
 WING_ROCK_STEPS = "defaults: 400 points, ds = 0.01, ds_min = 1e-7, ds_max = 0.1 (α in deg, in the norm of z)"
 
 
-def wing_rock_options(args, lo: float, hi: float):
+def wing_rock_options(args, lo: float, hi: float, saved: dict | None = None):
     """A wing-rock branch's continuation settings over the α window [lo, hi] deg:
-    :func:`~wingrock_jax.wingrock.problem.default_options` with the step flags
-    (:func:`step_settings`). Their floats are inputs of the stored branch program, so new ones
-    reuse it; a new ``--max-points`` builds another."""
+    :func:`~wingrock_jax.wingrock.problem.default_options`, then ``saved`` (a restart's saved
+    steps), then the step flags (:func:`step_settings`). Their floats are inputs of the stored
+    branch program, so new ones reuse it; a new ``--max-points`` builds another."""
     from ..wingrock.problem import default_options
 
     defaults = default_options(lo, hi)
-    settings = step_settings(args, {k: float(getattr(defaults, k)) for k in ("ds", "ds_min", "ds_max")})
+    base = {k: float(getattr(defaults, k)) for k in ("ds", "ds_min", "ds_max")}
+    settings = step_settings(args, {**base, **(saved or {})})
     return default_options(lo, hi, **settings)
 
 
@@ -183,6 +184,31 @@ def add_progress_arg(parser: argparse.ArgumentParser) -> None:
 
 def add_json_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE ('-' for standard output)")
+
+
+def parse_from(text: str) -> tuple[str, int]:
+    """``(path, label)`` of a ``--from FILE.json:LABEL`` value (one-line ``ValueError``)."""
+    path, sep, label = str(text).rpartition(":")
+    if not sep or not path or not label.strip().isdigit():
+        raise ValueError(f"--from must be FILE.json:LABEL, LABEL a special point's 'label' (an integer), got {text!r}")
+    return path, int(label)
+
+
+def read_saved(path: str, command: str) -> dict:
+    """The document of ``wingrock COMMAND --json`` saved at ``path``, for ``--from`` (one-line
+    ``ValueError`` where it cannot be read, is not JSON, or holds no ``inputs``)."""
+    import json
+    from pathlib import Path
+
+    try:
+        doc = json.loads(Path(path).read_text())
+    except OSError as err:
+        raise ValueError(f"--from: cannot read {path!r}: {err.strerror or err}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"--from: {path!r} is not a JSON file: {err}") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("inputs"), dict):
+        raise ValueError(f"--from: {path!r} holds no 'inputs': give a document written by wingrock {command} --json")
+    return doc
 
 
 def write_json(record: dict, target: str | None) -> None:

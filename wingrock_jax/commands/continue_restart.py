@@ -12,13 +12,12 @@ flags may be given anew.
 """
 
 import contextlib
-import json
 import math
 import sys
 from pathlib import Path
 
 from ..validation import as_number
-from .common import write_json
+from .common import parse_from, read_saved, write_json
 
 # flags that name the field and its parameters: a restart takes them from the saved run
 _SAVED = (("FILE.py:FUNC", "field"), ("--parameter", "parameter"), ("--x0", "x0"), ("--phase", "phase"))
@@ -46,18 +45,6 @@ def find_label(doc: dict, label: int):
     return next((found for found in _labelled(doc) if found[2]["label"] == label), None)
 
 
-def _read(path: str) -> dict:
-    try:
-        doc = json.loads(Path(path).read_text())
-    except OSError as err:
-        raise ValueError(f"--from: cannot read {path!r}: {err.strerror or err}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(f"--from: {path!r} is not a JSON file: {err}") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("inputs"), dict):
-        raise ValueError(f"--from: {path!r} holds no 'inputs': give a document written by wingrock continue --json")
-    return doc
-
-
 def restart_inputs(args) -> dict:
     """The inputs of a restart, checked before anything is loaded or computed (one-line
     ValueErrors naming the flag): :func:`~wingrock_jax.commands.continue_.parse_inputs`'s keys
@@ -72,13 +59,8 @@ def restart_inputs(args) -> dict:
     given += [flag for flag, key in _SAVED_LISTS if getattr(args, key, None)]
     if given:
         raise ValueError(f"--from restarts the saved run's field and parameters: drop {', '.join(given)}")
-    path, sep, text = str(args.from_).rpartition(":")
-    if not sep or not path or not text.strip().isdigit():
-        raise ValueError(
-            f"--from must be FILE.json:LABEL, LABEL a special point's 'label' (an integer), got {args.from_!r}"
-        )
-    label = int(text)
-    doc = _read(path)
+    path, label = parse_from(args.from_)
+    doc = read_saved(path, "continue")
     found = find_label(doc, label)
     if found is None:
         count = max((point["label"] for *_, point in _labelled(doc)), default=0)

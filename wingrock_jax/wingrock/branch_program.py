@@ -113,16 +113,34 @@ def hopf_newton(
     return hopf, hopf_parameter_derivatives(gradient, parameter)
 
 
+class Restart(eqx.Module):
+    """Where the branch starts (inputs of the program, so a restart loads the same program): NaN
+    everywhere for the small cycle next to the Hopf point; else a point of a branch and the
+    branch's unit tangent there, (n + 2,) each in the program's unknowns (x0 [rad, rad/s], T [s],
+    α [deg]), and ``first_cycle`` (2,), the (amplitude, period) of that branch's first cycle
+    from its Hopf point, which its test of a return to the Hopf point measures against."""
+
+    z: jax.Array
+    tangent: jax.Array
+    first_cycle: jax.Array
+
+    @classmethod
+    def from_hopf(cls, n: int) -> "Restart":
+        """No restart: the branch of an ``n``-state model starts next to its Hopf point."""
+        return cls(np.full(n + 2, np.nan), np.full(n + 2, np.nan), np.full(2, np.nan))
+
+
 class Config(eqx.Module):
     """The program's configuration. Its array leaves (the continuation options' float settings:
-    step sizes, α window, tolerances) are inputs of the program; the rest is static, and its
-    repr is part of the stored program's key, so a new α window or step size loads the same
-    stored program."""
+    step sizes, α window, tolerances; the :class:`Restart`) are inputs of the program; the rest
+    is static, and its repr is part of the stored program's key, so a new α window, step size or
+    start loads the same stored program."""
 
     problem: PeriodicOrbitProblem
     options: ContinuationOptions
     amplitude_index: int = eqx.field(static=True)
     max_folds: int = eqx.field(static=True)
+    restart: Restart
     derivative_leaves: tuple = eqx.field(static=True, default=OSCILLATOR)  # dλ/dθ of folds and Hopf
     part: str = eqx.field(static=True, default="branch")  # the whole branch, or "hopf": its Hopf point
 
@@ -188,11 +206,18 @@ def member(config: Config, params, guess: HopfGuess):
     problem, opts = config.problem, config.options
     hopf, hopf_derivatives, hopf_ok = _hopf(config, params, guess)
     z_guess, direction, index_ok = hopf_start(problem, params, hopf, config.amplitude_index)
+    restart = config.restart
+    restarted = jnp.all(jnp.isfinite(restart.z))  # from a point of a branch, the way it went there
+    z_guess = jnp.where(restarted, restart.z, z_guess)
+    direction = jnp.where(restarted, restart.tangent, direction)
+    index_ok = index_ok | restarted
     z_guess = jnp.where(hopf_ok & index_ok, z_guess, jnp.nan)  # a failed start ends that branch at once
     subcritical = hopf.lyapunov > 0
     alpha_h = hopf.lam / problem.parameter_scale
     upper = UpperCycle(subcritical, alpha_h)
-    raw = periodic_branch(problem, params, z_guess, direction, opts, config.amplitude_index, finish=upper)
+    raw = periodic_branch(
+        problem, params, z_guess, direction, opts, config.amplitude_index, origin=restart.first_cycle, finish=upper
+    )
     start_ok = hopf_ok & index_ok & (raw.count > 0)
 
     codes, index, z_fold, used = located_slots(raw, config.max_folds)
@@ -312,18 +337,20 @@ def check_guess(guess: HopfGuess, n: int) -> HopfGuess:
     return HopfGuess(x.astype(np.float64), lam.astype(np.float64), omega.astype(np.float64), q.astype(np.complex128))
 
 
-def configure(model: str, phase: str, n_steps: int, options: ContinuationOptions, max_folds: int):
-    """(Config, shared HopfGuess) of a model's program; ``ValueError`` when the α window of
-    ``options`` does not contain the Hopf point."""
+def configure(
+    model: str, phase: str, n_steps: int, options: ContinuationOptions, max_folds: int, hopf_in_window: bool = True
+):
+    """(Config, shared HopfGuess) of a model's program; with ``hopf_in_window``, ``ValueError``
+    when the α window of ``options`` does not contain the Hopf point."""
     problem = wing_rock_problem(model, phase, n_steps)
     guess = shared_guess(model)
     alpha_h = math.degrees(float(guess.lam))
-    if not options.lam_min < alpha_h < options.lam_max:
+    if hopf_in_window and not options.lam_min < alpha_h < options.lam_max:
         raise ValueError(
             f"alpha window [{options.lam_min:g}, {options.lam_max:g}] deg must contain the Hopf point at {alpha_h:.4f} deg"
         )
     j = amplitude_index(problem.phase_index, guess.q)
-    return Config(problem, options, j, int(max_folds)), guess
+    return Config(problem, options, j, int(max_folds), Restart.from_hopf(problem.n)), guess
 
 
 def branch_from_output(config: Config, params, out: dict, state_names, metadata: dict) -> Branch:
@@ -369,8 +396,11 @@ def wing_rock_branch(
     phase: str = "p",
     n_steps: int = N_STEPS,
     options: ContinuationOptions | None = None,
+    start: tuple | None = None,
 ) -> Branch:
-    """The periodic branch born at the Hopf point, continued in α within the window.
+    """The periodic branch born at the Hopf point, continued in α within the window; or, with
+    ``start``, that branch continued again from one of its points, the way it went there (as
+    AUTO-07p restarts from a labelled solution).
 
     **Arguments:**
     - ``model``: "augmented" (6 states) or "lateral" (4 states).
@@ -380,10 +410,18 @@ def wing_rock_branch(
     - ``n_steps``: the integrator's fixed steps per period.
     - ``options``: :class:`~wingrock_jax.ContinuationOptions` (default
       :func:`~wingrock_jax.wingrock.problem.default_options` of the window).
+    - ``start``: None, or ``(point, first_cycle)``: a special point of a branch of the same
+      model, parameters and phase condition (a :class:`~wingrock_jax.SpecialPoint` with ``z``,
+      (n + 2,) in the program's unknowns: x0 [rad, rad/s], T [s], α [deg], and
+      ``extra["tangent"]``, that branch's unit tangent there) and that branch's
+      ``metadata["first_cycle"]``. The window must contain the point. The same stored program
+      runs either way.
 
     **Returns:** a :class:`~wingrock_jax.branch.Branch` with ``lam`` = α [deg], periods [s],
     peaks [rad], Floquet multipliers, stability and its located folds, period doublings and
-    torus points (points of the branch); its metadata holds the Hopf record.
+    torus points (points of the branch); its metadata holds the Hopf record and
+    ``"first_cycle"``: the (amplitude, period) of the first cycle from the Hopf point
+    (amplitude: the orbit's peak Euclidean distance from the trivial state [rad, rad/s]).
 
     **Raises:** ``ValueError`` (one line) for bad input;
     :class:`~wingrock_jax.errors.SolverError` when the Hopf point or the first small cycle
@@ -393,7 +431,9 @@ def wing_rock_branch(
     info = get_model(model)
     params = wing_rock_params(14.3, omega, delta, eps)
     options = options or default_options(alpha_min_deg, alpha_max_deg)
-    config, guess = configure(model, phase, n_steps, options, MAX_FOLDS)
+    config, guess = configure(model, phase, n_steps, options, MAX_FOLDS, hopf_in_window=start is None)
+    if start is not None:
+        config = dataclasses.replace(config, restart=_restart(start, config.problem, alpha_min_deg, alpha_max_deg))
     out = jax.tree.map(np.asarray, run(config, False, (params, guess)))
     if int(out["outcome"]) != Status.CONVERGED:
         raise SolverError(
@@ -408,5 +448,37 @@ def wing_rock_branch(
         "n_steps": n_steps,
         "lam_name": "alpha_deg",
         "hopf_dlam_dparams": {k: float(d) for k, d in out["hopf_derivatives"].items()},
+        "first_cycle": _first_cycle(config.restart, out["raw"], info.dim),
     }
     return branch_from_output(config, params, out, info.state_names, meta)
+
+
+def _restart(start: tuple, problem: PeriodicOrbitProblem, alpha_min_deg: float, alpha_max_deg: float) -> Restart:
+    """The :class:`Restart` of ``wing_rock_branch``'s ``start``, checked (one-line ValueErrors)."""
+    from .._field_sweep import _point_and_tangent
+
+    point, first_cycle = start
+    if getattr(point, "z", None) is None or point.extra.get("tangent") is None:
+        raise ValueError("start's point must be a special point with z and extra['tangent'] (a located one)")
+    z, tangent = _point_and_tangent(point.z, point.extra["tangent"], problem.n + 2, "start's point ")
+    first_cycle = np.asarray(first_cycle, dtype=float)
+    if first_cycle.shape != (2,) or not np.all(np.isfinite(first_cycle)) or not np.all(first_cycle > 0):
+        raise ValueError(
+            f"start's first_cycle must be 2 positive numbers (amplitude, period), got {first_cycle.tolist()}"
+        )
+    alpha = float(z[-1])
+    if not alpha_min_deg < alpha < alpha_max_deg:
+        raise ValueError(
+            f"alpha window [{alpha_min_deg:g}, {alpha_max_deg:g}] deg must contain the start at {alpha:.6f} deg"
+        )
+    return Restart(z, tangent, first_cycle)
+
+
+def _first_cycle(restart: Restart, raw, n: int) -> list:
+    """``[amplitude, period]`` of the branch's first cycle from its Hopf point: the restart's, or
+    the branch's own first point's (NaN where it has none)."""
+    if np.all(np.isfinite(restart.first_cycle)):
+        return [float(v) for v in restart.first_cycle]
+    if int(raw.count) == 0:
+        return [math.nan, math.nan]
+    return [float(raw.monitor["amplitude"][0]), float(raw.z[0, n])]
