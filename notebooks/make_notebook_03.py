@@ -85,7 +85,7 @@ for sp in branch.folds:
 hopf = hopf_jacobian("augmented", params, OSCILLATOR)
 print("Hopf point:", {k: round(v, 9) for k, v in hopf["value"].items()})
 for q, row in hopf["jacobian"].items():
-    print(f"  d {q:>16} / d(omega, delta, eps) =", [round(row[k], 6) for k in OSCILLATOR])
+    print(f"  d {q:>20} / d(omega, delta, eps) =", [round(row[k], 6) for k in OSCILLATOR])
 """),
     md("""
 The Hopf point itself does not move with the oscillator (its Jacobian at the trivial state does

@@ -88,7 +88,7 @@ locus = wr.root_locus(lateral.vector_field, jnp.zeros(4), params, "alpha", np.ra
 hopf = wing_rock_hopf("lateral")
 alpha_h = hopf.alpha_deg
 print(f"Hopf point: alpha = {alpha_h:.6f} deg, omega = {hopf.frequency_rad_s:.6f} rad/s, "
-      f"l1 = {float(hopf.lyapunov):.4g} ({hopf.criticality})")
+      f"l1 = {float(hopf.lyapunov_coefficient):.4g} ({hopf.criticality})")
 """),
     code("""
 figures.root_locus_figure(alpha_deg, locus[:, -1], alpha_h, hopf.frequency_rad_s,
@@ -259,7 +259,7 @@ the first Lyapunov coefficient comes from nested forward-mode derivatives.
     code("""
 hopf = wr.find_hopf(bautin, jnp.zeros(2), params, "mu", -0.5, 0.5)
 print(f"Hopf at mu = {float(hopf.lam):.3e}, frequency {float(hopf.frequency):.12f}, "
-      f"l1 = {float(hopf.lyapunov):.4f} ({hopf.criticality})")
+      f"l1 = {float(hopf.lyapunov_coefficient):.4f} ({hopf.criticality})")
 """),
     md("""
 ## The periodic branch

@@ -35,7 +35,7 @@ SWEEP_RECORD = {
 
 
 def _stub_hopf(monkeypatch, lam_deg=13.461465877):
-    hopf = types.SimpleNamespace(alpha_deg=lam_deg, frequency_rad_s=2.313004027, lyapunov=-0.1042)
+    hopf = types.SimpleNamespace(alpha_deg=lam_deg, frequency_rad_s=2.313004027, lyapunov_coefficient=-0.1042)
     replace_everywhere(monkeypatch, "wingrock_jax.wingrock.problem", "wing_rock_hopf", lambda *a, **k: hopf)
 
 

@@ -44,7 +44,7 @@ def test_brusselator_moving_equilibrium_and_hopf(branches, k):
     assert float(br.hopf.lam[0]) == pytest.approx(1 + a * a, abs=1e-10)
     assert float(br.hopf.frequency[0]) == pytest.approx(a, rel=1e-10)  # period 2π/A
     np.testing.assert_allclose(br.hopf.x[0], [a, (1 + a * a) / a], atol=1e-10)
-    assert float(br.hopf.lyapunov[0]) < 0  # supercritical
+    assert float(br.hopf.lyapunov_coefficient[0]) < 0  # supercritical
     assert not br.fold_ok.any() and int(br.n_fold_brackets) == 0
 
 

@@ -20,7 +20,7 @@ def test_hopf_of_an_equilibrium_that_moves_with_the_parameter():
     assert float(hopf.lam) == pytest.approx(0.0, abs=1e-12)
     np.testing.assert_allclose(np.asarray(hopf.x), [1.0, 0.0], atol=1e-12)
     assert float(hopf.frequency) == pytest.approx(1.0, abs=1e-12)
-    assert float(hopf.lyapunov) == pytest.approx(-1.0, abs=1e-9)  # l1 = 2a
+    assert float(hopf.lyapunov_coefficient) == pytest.approx(-1.0, abs=1e-9)  # l1 = 2a
 
 
 def _spiral(x, p):

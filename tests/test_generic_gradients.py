@@ -93,9 +93,9 @@ def test_vmap_of_grad_of_the_located_fold(fold):
 def test_hopf_sensitivity_closed_form(hopf):
     s = hopf_sensitivity(h.zoo, PARAMS, "mu", hopf, ("a1", "omega"))
     assert s["value"]["lam"] == pytest.approx(0.0, abs=1e-12)
-    assert s["value"]["lyapunov"] == pytest.approx(2.0, rel=1e-9)
+    assert s["value"]["lyapunov_coefficient"] == pytest.approx(2.0, rel=1e-9)
     jac = s["jacobian"]
     assert jac["lam"]["a1"] == pytest.approx(0.0, abs=1e-10)  # the Hopf point stays at μ = 0
     assert jac["frequency"]["omega"] == pytest.approx(1.0, rel=1e-10)
-    assert jac["lyapunov"]["a1"] == pytest.approx(2.0, rel=1e-8)  # l1 = 2a1/ω
-    assert jac["lyapunov"]["omega"] == pytest.approx(-2.0, rel=1e-8)
+    assert jac["lyapunov_coefficient"]["a1"] == pytest.approx(2.0, rel=1e-8)  # l1 = 2a1/ω
+    assert jac["lyapunov_coefficient"]["omega"] == pytest.approx(-2.0, rel=1e-8)

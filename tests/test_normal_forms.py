@@ -39,7 +39,7 @@ def test_hopf_normal_form_radius_period_and_lyapunov(hopf_nf):
     assert abs(float(hopf.lam)) < 1e-12
     assert float(hopf.frequency) == pytest.approx(1.0, abs=1e-12)
     # Kuznetsov: l1 = Re(c1)/ω, and x + iy = √2·z for ⟨q, q⟩ = 1 gives c1 = 2·a1
-    assert float(hopf.lyapunov) == pytest.approx(-2.0, rel=1e-9)
+    assert float(hopf.lyapunov_coefficient) == pytest.approx(-2.0, rel=1e-9)
     assert hopf.criticality == "supercritical"
     assert br.termination == "parameter bound reached"
     assert br.lam[-1] == pytest.approx(1.0, abs=1e-12)  # ends exactly on the bound
@@ -55,7 +55,7 @@ def test_hopf_normal_form_radius_period_and_lyapunov(hopf_nf):
 def test_bautin_fold_of_cycles():
     hopf, br = zoo_branch(h.BAUTIN)
     assert hopf.criticality == "subcritical"
-    assert float(hopf.lyapunov) == pytest.approx(2.0, rel=1e-9)
+    assert float(hopf.lyapunov_coefficient) == pytest.approx(2.0, rel=1e-9)
     folds = br.folds
     assert len(folds) == 1 and folds[0].status == "converged"
     assert folds[0].lam == pytest.approx(-0.25, abs=1e-10)

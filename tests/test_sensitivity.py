@@ -73,13 +73,13 @@ def test_hopf_sensitivities_match_central_differences():
             e = jnp.zeros(size).at[i].set(H_HOPF).reshape(np.shape(getattr(params, leaf)))
             up = S.hopf_jacobian("augmented", _shifted(params, leaf, e), leaves, guess)["value"]
             down = S.hopf_jacobian("augmented", _shifted(params, leaf, -e), leaves, guess)["value"]
-            for quantity in ("alpha_deg", "frequency_rad_s", "lyapunov"):
+            for quantity in ("alpha_deg", "frequency_rad_s", "lyapunov_coefficient"):
                 fd = (up[quantity] - down[quantity]) / (2 * H_HOPF)
                 d = np.ravel(exact["jacobian"][quantity][leaf])[i]
                 assert abs(d - fd) <= REL * abs(fd) + 1e-11, (leaf, i, quantity, d, fd)
     # the aircraft data move the Hopf point; the oscillator moves only its criticality
     assert abs(exact["jacobian"]["alpha_deg"]["lp"][0]) > 1.0
-    assert exact["jacobian"]["lyapunov"]["omega"] > 0
+    assert exact["jacobian"]["lyapunov_coefficient"]["omega"] > 0
 
 
 @pytest.mark.slow
@@ -91,7 +91,7 @@ def test_vmap_of_grad_equals_loop_of_grads_hopf_l1():
     omegas = jnp.array([4.3, 4.6, 4.9, 5.2])
 
     def l1(w):
-        return hopf_point(info.vector_field, S.with_values(params, omega=w), guess, "alpha").lyapunov
+        return hopf_point(info.vector_field, S.with_values(params, omega=w), guess, "alpha").lyapunov_coefficient
 
     batched = jax.jit(jax.vmap(jax.grad(l1)))(omegas)
     looped = [float(l1_value_and_slope(info.vector_field, params, guess, "omega", w, "alpha")[1]) for w in omegas]

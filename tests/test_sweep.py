@@ -134,7 +134,7 @@ def test_failing_member_does_not_spoil_the_others(batch, records):
     assert int(batch.raw.count[3]) == 0
     # The same three members without the failing one (same bucket: no recompilation).
     alone = sw.sweep([4.8, 4.5, 4.2])
-    for key in ("upper_z", "hopf_alpha_deg", "lyapunov"):
+    for key in ("upper_z", "hopf_alpha_deg", "lyapunov_coefficient"):
         np.testing.assert_array_equal(alone.data[key], batch.data[key][:3])
     np.testing.assert_array_equal(alone.points.z, batch.points.z[:3])
     np.testing.assert_array_equal(alone.raw.z, batch.raw.z[:3])

@@ -46,7 +46,7 @@ def test_hopf_point_independent_of_oscillator(omega, delta, eps):
 
 @pytest.mark.slow
 def test_lyapunov_sign_gives_paper_criticality():
-    assert float(wing_rock_hopf("augmented", 4.8).lyapunov) < 0
+    assert float(wing_rock_hopf("augmented", 4.8).lyapunov_coefficient) < 0
     assert wing_rock_hopf("augmented", 4.5).criticality == "subcritical"
     assert wing_rock_hopf("lateral").criticality == "supercritical"
 

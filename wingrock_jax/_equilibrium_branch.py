@@ -186,7 +186,7 @@ def _hopf_at(problem: EquilibriumProblem, params, z):
     pick = jnp.argmin(jnp.where(jnp.imag(w) > COMPLEX_TOL, jnp.abs(jnp.real(w)), jnp.inf))
     hopf = locate_hopf(problem.vector_field, params, problem.parameter, z[:n], z[n], jnp.imag(w[pick]), v[:, pick])
     near = jnp.abs(hopf.lam - z[n]) <= 1e-6 * (1.0 + jnp.abs(z[n]))
-    finite = jnp.isfinite(hopf.lam) & jnp.isfinite(hopf.lyapunov)
+    finite = jnp.isfinite(hopf.lam) & jnp.isfinite(hopf.lyapunov_coefficient)
     return hopf, hopf.converged & near & (hopf.frequency > 0) & finite
 
 

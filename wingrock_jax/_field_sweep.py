@@ -378,7 +378,7 @@ class FieldResult:
 def _hopf_to_dict(hopf: HopfPoint) -> dict:
     """A Hopf point as JSON-ready values (complex vectors as ``[real, imag]`` lists)."""
     out = {}
-    for name in ("x", "lam", "frequency", "q", "p", "lyapunov", "crossing_speed", "result"):
+    for name in ("x", "lam", "frequency", "q", "p", "lyapunov_coefficient", "crossing_speed", "result"):
         value = np.asarray(getattr(hopf, name))
         out[name] = [np.real(value).tolist(), np.imag(value).tolist()] if np.iscomplexobj(value) else value.tolist()
     return out
@@ -386,7 +386,9 @@ def _hopf_to_dict(hopf: HopfPoint) -> dict:
 
 def _hopf_from_dict(d: dict) -> HopfPoint:
     complex_vector = {k: np.asarray(d[k][0]) + 1j * np.asarray(d[k][1]) for k in ("q", "p")}
-    real = {k: np.asarray(d[k], dtype=float) for k in ("x", "lam", "frequency", "lyapunov", "crossing_speed")}
+    real = {
+        k: np.asarray(d[k], dtype=float) for k in ("x", "lam", "frequency", "lyapunov_coefficient", "crossing_speed")
+    }
     return HopfPoint(**real, **complex_vector, result=np.asarray(d["result"], dtype=np.int32))
 
 

@@ -241,7 +241,7 @@ def l1_value_and_slope(vector_field, params, guess, second, value, parameter):
 
     def l1_of(v):
         h = hopf_point(vector_field, set_param(params, second, v), guess, parameter)
-        return h.lyapunov, h
+        return h.lyapunov_coefficient, h
 
     (l1, h), slope = jax.value_and_grad(l1_of, has_aux=True)(value)
     return l1, slope, h

@@ -41,7 +41,7 @@ class HopfPoint(eqx.Module):
     - ``frequency``: ω [rad per time unit of the field].
     - ``q``: (n,) complex critical eigenvector (A q = iω q), ⟨q, q⟩ = 1.
     - ``p``: (n,) complex adjoint eigenvector (Aᵀ p = −iω p), ⟨p, q⟩ = 1.
-    - ``lyapunov``: the first Lyapunov coefficient l1 (< 0 supercritical).
+    - ``lyapunov_coefficient``: the first Lyapunov coefficient l1 (< 0 supercritical).
     - ``crossing_speed``: d Re μ/dλ of the critical eigenvalue μ.
     - ``result``: int32 :class:`~wingrock_jax.results.Status` code of the Newton solve.
     """
@@ -51,7 +51,7 @@ class HopfPoint(eqx.Module):
     frequency: jax.Array
     q: jax.Array
     p: jax.Array
-    lyapunov: jax.Array
+    lyapunov_coefficient: jax.Array
     crossing_speed: jax.Array
     result: jax.Array
 
@@ -68,7 +68,7 @@ class HopfPoint(eqx.Module):
     @property
     def criticality(self) -> str:
         """``"supercritical"`` where l1 < 0, else ``"subcritical"``."""
-        return "supercritical" if float(self.lyapunov) < 0 else "subcritical"
+        return "supercritical" if float(self.lyapunov_coefficient) < 0 else "subcritical"
 
 
 def hopf_system(y, args):
@@ -320,7 +320,7 @@ def hopf_cycle_guess(hopf: HopfPoint, amplitude: float, phase_index: int):
     if shape[j] < 0:
         shape = -shape
     r = amplitude / np.abs(shape[j])
-    scale_free = float(hopf.lyapunov) * float(hopf.frequency)
+    scale_free = float(hopf.lyapunov_coefficient) * float(hopf.frequency)
     speed = float(hopf.crossing_speed)
     dlam = -(r**2) * scale_free / speed if speed != 0 else 0.0
     x0 = np.asarray(hopf.x) + r * shape

@@ -668,7 +668,7 @@ def hopf_start(problem: PeriodicOrbitProblem, params, hopf, amplitude_index: int
     r = amplitude / jnp.abs(shape[j])
     speed = hopf.crossing_speed
     safe_speed = jnp.where(speed != 0, speed, 1.0)
-    dlam = jnp.where(speed != 0, -(r**2) * hopf.lyapunov * hopf.frequency / safe_speed, 0.0)
+    dlam = jnp.where(speed != 0, -(r**2) * hopf.lyapunov_coefficient * hopf.frequency / safe_speed, 0.0)
     x0 = hopf.x + r * shape
     lam_h = hopf.lam / problem.parameter_scale
     lam_z = (hopf.lam + dlam) / problem.parameter_scale

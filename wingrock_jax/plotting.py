@@ -76,7 +76,7 @@ def hopf_metadata(hopf, parameter_scale: float = 1.0) -> dict:
         "lam": float(hopf.lam) / parameter_scale,
         "period_s": float(hopf.period),
         "frequency": float(hopf.frequency),
-        "lyapunov_coefficient": float(hopf.lyapunov),
+        "lyapunov_coefficient": float(hopf.lyapunov_coefficient),
         "criticality": hopf.criticality,
     }
 

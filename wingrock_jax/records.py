@@ -22,13 +22,13 @@ def finite(value) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def hopf_point_record(param, period, frequency, lyapunov, x=None) -> dict:
+def hopf_point_record(param, period, frequency, lyapunov_coefficient, x=None) -> dict:
     """A Hopf point at ``param`` whose cycles are born with ``period`` and angular ``frequency``
-    (2π/period), with first Lyapunov coefficient ``lyapunov`` (supercritical when negative);
+    (2π/period), with first Lyapunov coefficient ``lyapunov_coefficient`` (supercritical when negative);
     ``x`` (n,): the equilibrium there, when given.
 
     ``"status"`` is "converged", or says what failed, every quantity then None."""
-    values = [float(param), float(period), float(frequency), float(lyapunov)]
+    values = [float(param), float(period), float(frequency), float(lyapunov_coefficient)]
     if not all(math.isfinite(v) for v in values) or values[2] <= 0:
         record = dict.fromkeys(("param", "period", "frequency", "lyapunov_coefficient", "criticality"))
         return record | ({} if x is None else {"x": None}) | {"status": Status.HOPF_NOT_LOCATED.message}

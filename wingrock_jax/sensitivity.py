@@ -204,11 +204,11 @@ def hopf_values(vector_field, params, guess: HopfPoint, parameter: str) -> dict:
     - ``guess``: a located :class:`~wingrock_jax.hopf.HopfPoint`.
     - ``parameter``: the leaf the Hopf point lies in.
 
-    **Returns:** ``{"lam", "frequency", "lyapunov"}``: λ in the units of ``params``, the
+    **Returns:** ``{"lam", "frequency", "lyapunov_coefficient"}``: λ in the units of ``params``, the
     frequency in rad per time unit, the first Lyapunov coefficient.
     """
     h = hopf_point(vector_field, params, guess, parameter)
-    return {"lam": h.lam, "frequency": h.frequency, "lyapunov": h.lyapunov}
+    return {"lam": h.lam, "frequency": h.frequency, "lyapunov_coefficient": h.lyapunov_coefficient}
 
 
 @eqx.filter_jit
@@ -233,7 +233,7 @@ def hopf_sensitivity(
     - ``quantities``: ``(vector_field, params, guess, parameter) -> {name: value}``, a
       module-level function (it keys the compiled program), :func:`hopf_values` by default.
 
-    **Returns:** ``{"value": {"lam", "frequency", "lyapunov"}, "jacobian": {quantity: {leaf:
+    **Returns:** ``{"value": {"lam", "frequency", "lyapunov_coefficient"}, "jacobian": {quantity: {leaf:
     derivative}}}`` as Python floats and lists, per unit parameter.
     """
     value, jac = _hopf_jacobian(vector_field, params, guess, tuple(leaves), parameter, quantities)

@@ -571,7 +571,7 @@ def _probe(field, name, x0, params, path):
 def hopf_record(point) -> dict:
     """The JSON record of a located Hopf point (λ in the units of the parameter):
     :func:`wingrock_jax.records.hopf_point_record` with the equilibrium ``x`` there."""
-    return hopf_point_record(point.lam, point.period, point.frequency, point.lyapunov, x=point.x)
+    return hopf_point_record(point.lam, point.period, point.frequency, point.lyapunov_coefficient, x=point.x)
 
 
 def restartable_record(sp, hopf_x) -> dict:

@@ -82,7 +82,7 @@ class SweepResult:
     - ``config``: the run's problem, continuation options and fold slots.
     - ``omega``, ``delta``, ``eps``: (B,) the parameter sets [rad/s, 1/s, 1/(rad·s)].
     - ``data``: the batched outputs: ``hopf_alpha_deg``, ``hopf_frequency`` [rad/s],
-      ``lyapunov`` (B,); ``outcome`` (B,) a :class:`~wingrock_jax.results.Status` code
+      ``lyapunov_coefficient`` (B,); ``outcome`` (B,) a :class:`~wingrock_jax.results.Status` code
       (``CONVERGED``, ``HOPF_FAILED``, ``START_FAILED``); ``raw``: the batched
       :class:`~wingrock_jax.RawBranch` (``z`` (B, cap, n + 2) with λ = α [deg],
       ``tangent``, ``monitor``, ``count``, ``status``); ``points``: the batched
@@ -204,8 +204,10 @@ class SweepResult:
             z = slots.z[i, s]
             status = (Status.CONVERGED if bool(slots.ok[i, s]) else Status.GUESS).label
             folds.append({**cycle_record(z[n + 1], z[n], slots.peaks[i, s], self.model), "status": status})
-        subcritical = float(d["lyapunov"][i]) > 0
-        rec["hopf"] = hopf_record_from_values(d["hopf_alpha_deg"][i], d["hopf_frequency"][i], d["lyapunov"][i])
+        subcritical = float(d["lyapunov_coefficient"][i]) > 0
+        rec["hopf"] = hopf_record_from_values(
+            d["hopf_alpha_deg"][i], d["hopf_frequency"][i], d["lyapunov_coefficient"][i]
+        )
         rec["folds"] = folds
         rec["folds_dropped"] = max(int(d["n_fold_brackets"][i]) - self.max_folds, 0)
         jump = bool(d["has_jump"][i])

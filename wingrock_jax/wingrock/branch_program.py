@@ -195,7 +195,7 @@ def hopf_member(config: Config, params, guess: HopfGuess):
     return {
         "hopf_alpha_deg": hopf.lam / config.problem.parameter_scale,
         "hopf_frequency": hopf.frequency,
-        "lyapunov": hopf.lyapunov,
+        "lyapunov_coefficient": hopf.lyapunov_coefficient,
         "hopf_derivatives": hopf_derivatives,
         "outcome": jnp.where(ok, Status.CONVERGED, Status.HOPF_FAILED),
     }
@@ -212,7 +212,7 @@ def member(config: Config, params, guess: HopfGuess):
     direction = jnp.where(restarted, restart.tangent, direction)
     index_ok = index_ok | restarted
     z_guess = jnp.where(hopf_ok & index_ok, z_guess, jnp.nan)  # a failed start ends that branch at once
-    subcritical = hopf.lyapunov > 0
+    subcritical = hopf.lyapunov_coefficient > 0
     alpha_h = hopf.lam / problem.parameter_scale
     upper = UpperCycle(subcritical, alpha_h)
     raw = periodic_branch(
@@ -244,7 +244,7 @@ def member(config: Config, params, guess: HopfGuess):
     return {
         "hopf_alpha_deg": alpha_h,
         "hopf_frequency": hopf.frequency,
-        "lyapunov": hopf.lyapunov,
+        "lyapunov_coefficient": hopf.lyapunov_coefficient,
         "hopf_derivatives": hopf_derivatives,
         "outcome": outcome,
         "raw": raw,
@@ -382,7 +382,7 @@ def wing_rock_hopf_record(model: str = "augmented", omega: float = 4.8, delta: f
     config, guess = configure(model, "p", N_STEPS, default_options(), MAX_FOLDS)
     config = dataclasses.replace(config, part="hopf")
     out = jax.tree.map(np.asarray, run(config, False, (params, guess)))
-    return hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov"])
+    return hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov_coefficient"])
 
 
 def wing_rock_branch(
@@ -439,7 +439,7 @@ def wing_rock_branch(
         raise SolverError(
             f"{Status(int(out['outcome'])).message} (model {model}, omega {omega:g}, delta {delta:g}, eps {eps:g})"
         )
-    hopf = hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov"])
+    hopf = hopf_record_from_values(out["hopf_alpha_deg"], out["hopf_frequency"], out["lyapunov_coefficient"])
     meta = {
         "model": model,
         "params": {"omega": float(omega), "delta": float(delta), "eps": float(eps)},

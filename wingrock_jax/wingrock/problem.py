@@ -56,7 +56,7 @@ def wing_rock_problem(model: str = "augmented", phase: str = "p", n_steps: int =
 class WingRockHopf:
     """The Hopf point of a wing-rock model in user units.
 
-    ``alpha_deg`` [deg], ``frequency_rad_s``, ``period_s``, ``lyapunov`` (the first Lyapunov
+    ``alpha_deg`` [deg], ``frequency_rad_s``, ``period_s``, ``lyapunov_coefficient`` (the first Lyapunov
     coefficient l1), ``criticality`` and ``converged`` are the surface.
 
     **Attributes:**
@@ -83,9 +83,9 @@ class WingRockHopf:
         return 2.0 * math.pi / float(self.point.frequency)
 
     @property
-    def lyapunov(self) -> float:
+    def lyapunov_coefficient(self) -> float:
         """The first Lyapunov coefficient l1 (< 0 supercritical)."""
-        return float(self.point.lyapunov)
+        return float(self.point.lyapunov_coefficient)
 
     @property
     def criticality(self) -> str:
@@ -110,7 +110,7 @@ def wing_rock_hopf(model: str = "augmented", omega: float = 4.8, delta: float = 
     - ``eps``: coupling ε [1/(rad·s)], in [0, 100].
 
     **Returns:** a :class:`WingRockHopf`: read ``alpha_deg``, ``frequency_rad_s``,
-    ``lyapunov`` and ``criticality``.
+    ``lyapunov_coefficient`` and ``criticality``.
 
     **Raises:** ``ValueError`` (one line) for an unknown model or a parameter out of its range,
     or where no Hopf point lies in the scanned window.

@@ -32,10 +32,10 @@ def in_branch_units(branch: Branch) -> Branch:
 
 def hopf_record(hopf: WingRockHopf) -> dict:
     """The JSON record of a Hopf point."""
-    return hopf_record_from_values(hopf.alpha_deg, hopf.frequency_rad_s, hopf.lyapunov)
+    return hopf_record_from_values(hopf.alpha_deg, hopf.frequency_rad_s, hopf.lyapunov_coefficient)
 
 
-def hopf_record_from_values(alpha_deg, frequency, lyapunov) -> dict:
+def hopf_record_from_values(alpha_deg, frequency, lyapunov_coefficient) -> dict:
     """The JSON record of a Hopf point at α [deg] with frequency [rad/s] and first
     Lyapunov coefficient (supercritical when negative, as :class:`HopfPoint`): the common Hopf
     record (:func:`wingrock_jax.records.hopf_point_record`: ``param`` = α [deg], ``period`` [s],
@@ -45,7 +45,7 @@ def hopf_record_from_values(alpha_deg, frequency, lyapunov) -> dict:
     ``"status"`` is "converged", or says what failed; a failed quantity is None (never NaN)."""
     frequency = float(frequency)
     period = 2.0 * math.pi / frequency if frequency > 0 else math.nan
-    common = hopf_point_record(alpha_deg, period, frequency, lyapunov)
+    common = hopf_point_record(alpha_deg, period, frequency, lyapunov_coefficient)
     return {
         "alpha_deg": common["param"],
         "frequency_rad_s": common["frequency"],

@@ -39,7 +39,11 @@ def fold_quantities(problem: PeriodicOrbitProblem, params, z_guess, roll_index: 
 def hopf_quantities(vector_field, params, guess: HopfPoint, parameter: str = "alpha") -> dict:
     """α [deg], frequency [rad/s] and first Lyapunov coefficient l1 of the Hopf point."""
     v = hopf_values(vector_field, params, guess, parameter)
-    return {"alpha_deg": jnp.degrees(v["lam"]), "frequency_rad_s": v["frequency"], "lyapunov": v["lyapunov"]}
+    return {
+        "alpha_deg": jnp.degrees(v["lam"]),
+        "frequency_rad_s": v["frequency"],
+        "lyapunov_coefficient": v["lyapunov_coefficient"],
+    }
 
 
 def with_values(params, **values):
@@ -150,7 +154,7 @@ def hopf_jacobian(model: str = "augmented", params=None, leaves: tuple[str, ...]
     - ``guess``: a located :class:`~wingrock_jax.hopf.HopfPoint` for these params; ``None`` to
       locate it (:func:`~wingrock_jax.wingrock.problem.wing_rock_hopf`).
 
-    **Returns:** ``{"value": {"alpha_deg", "frequency_rad_s", "lyapunov"}, "jacobian":
+    **Returns:** ``{"value": {"alpha_deg", "frequency_rad_s", "lyapunov_coefficient"}, "jacobian":
     {quantity: {leaf: derivative}}}``, per unit parameter.
     """
     info = get_model(model)
@@ -167,20 +171,20 @@ def hopf_sensitivities(
 
     For the wing-rock models the trivial state's Jacobian does not involve the oscillator's
     ω, δ, ε (the coupling is quadratic), so the Hopf α and frequency have zero derivative
-    with respect to them; l1 (``"lyapunov"``) does not.
+    with respect to them; l1 (``"lyapunov_coefficient"``) does not.
 
     **Arguments:**
     - ``model``: ``"augmented"`` or ``"lateral"``.
     - ``params``: :class:`WingRockParams`; ``None`` for the nominal ω = 4.8, δ = 0.2, ε = 1.
     - ``leaves``: parameter names to differentiate by (default ω, δ, ε).
-    - ``quantity``: ``"alpha_deg"``, ``"frequency_rad_s"`` or ``"lyapunov"``.
+    - ``quantity``: ``"alpha_deg"``, ``"frequency_rad_s"`` or ``"lyapunov_coefficient"``.
 
     **Returns:** ``{leaf: derivative}``, per unit parameter.
 
     **Raises:** ``ValueError`` for another ``quantity``.
     """
-    if quantity not in ("alpha_deg", "frequency_rad_s", "lyapunov"):
-        raise ValueError(f"quantity must be one of alpha_deg, frequency_rad_s, lyapunov, got {quantity!r}")
+    if quantity not in ("alpha_deg", "frequency_rad_s", "lyapunov_coefficient"):
+        raise ValueError(f"quantity must be one of alpha_deg, frequency_rad_s, lyapunov_coefficient, got {quantity!r}")
     return hopf_jacobian(model, params, leaves)["jacobian"][quantity]
 
 
