@@ -200,7 +200,7 @@ def test_no_equilibrium_is_a_recorded_failure(swept, tmp_path, capsys):
     ]
     assert main(argv) == 1
     err = capsys.readouterr().err.strip()
-    assert err.startswith("wingrock continue: failed: no equilibrium converged") and "\n" not in err
+    assert err == "wingrock continue: failed: no equilibrium converged from x0 = [1e+06, 1e+06] at mu = -1"
     for m in json.loads(out.read_text())["members"]:
         assert m["hopf"] == [] and m["periodic"] == []
         assert m["equilibrium"]["termination"].startswith("no equilibrium converged")

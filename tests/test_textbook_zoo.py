@@ -19,8 +19,9 @@ EPSL = EPSU = 1e-10; ``python benchmarks/auto_zoo.py``):
 
 - Brusselator, A = 1: the equilibrium (A, B/A) moves with B; Hopf at B = 1 + A², period 2π/A
   (Strogatz, ex. 8.3.1); no special point of cycles up to B = 3 (AUTO-07p neither).
-- Sel'kov, a = 0.08: cycles around the nonzero equilibrium (b, b/(a + b²)); Hopf where
-  b² = (1 − 2a − sqrt(1 − 8a))/2 (Strogatz, sec. 7.3).
+- Sel'kov, a = 0.08: cycles around the nonzero equilibrium (b, b/(a + b²)), between its two
+  Hopf points b² = (1 − 2a ∓ sqrt(1 − 8a))/2, of period 2π/sqrt(a + b²) (Strogatz, sec. 7.3):
+  the branch from each ends at the other, where its orbit shrinks onto that equilibrium.
 - Rössler, b = 2, c = 4: the first period doubling of its cascade (AUTO-07p: a = 0.3348566224;
   Kuznetsov, Elements of Applied Bifurcation Theory, sec. 10.4).
 - Langford: a torus bifurcation of the cycle at λ = 2 (AUTO-07p: 2.0000000001; Kuznetsov,
@@ -43,7 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wingrock_jax import field_pipeline, field_sweep
+from wingrock_jax import Status, field_pipeline, field_sweep
 from wingrock_jax.periodic import MAX_INTEGRATION_ERROR
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -51,7 +52,7 @@ import auto_zoo  # noqa: E402  (the fields and their sources, shared with the AU
 
 SYSTEMS = {s.name: s for s in auto_zoo.SYSTEMS}
 # name: range of the continued parameter
-MEMBERS = {"brusselator": (1.5, 3.0), "selkov": (0.2, 0.6), "rossler": (0.05, 0.45), "langford": (1.0, 2.2)}
+MEMBERS = {"brusselator": (1.5, 3.0), "selkov": (0.2, 1.0), "rossler": (0.05, 0.45), "langford": (1.0, 2.2)}
 NAMES = tuple(MEMBERS)
 AUTO_ROSSLER_PD = 0.3348566224
 AUTO_LANGFORD_TR = 2.0000000001
@@ -159,10 +160,8 @@ def _param(name, lam):
 @pytest.mark.slow
 def test_hopf_points(results):
     a = 1.0
-    b_selkov = math.sqrt((1 - 2 * 0.08 - math.sqrt(1 - 8 * 0.08)) / 2)
     expected = {
         "brusselator": (1 + a**2, 2 * math.pi / a),
-        "selkov": (b_selkov, None),
         "langford": (AUTO_LANGFORD_HB, 8 * math.pi),
     }
     for name, (param, period) in expected.items():
@@ -189,11 +188,38 @@ def test_special_points_and_nothing_else(results):
     assert l_tr == pytest.approx(AUTO_LANGFORD_TR, abs=1e-7)
 
 
+def _selkov_hopf(sign: float):
+    """Sel'kov's Hopf point (a = 0.08): ``(b, period)``, the lower one for ``sign`` −1."""
+    a = 0.08
+    b = math.sqrt((1 - 2 * a + sign * math.sqrt(1 - 8 * a)) / 2)
+    return b, 2 * math.pi / math.sqrt(a + b**2)
+
+
+@pytest.mark.slow
+def test_selkov_cycles_run_from_one_hopf_point_to_the_other(results):
+    """Each branch ends where its orbit shrinks onto the other Hopf point's equilibrium, said so
+    (before, it went on through that point and back along its own cycles, reporting branch
+    points and folds that are none, until it ran out of points), accurate throughout."""
+    r = results["selkov"]
+    ends = [_selkov_hopf(-1.0), _selkov_hopf(+1.0)]
+    assert [_param("selkov", float(h.lam)) for h in r.hopf] == pytest.approx([b for b, _ in ends], abs=1e-9)
+    assert [float(h.period) for h in r.hopf] == pytest.approx([t for _, t in ends], rel=1e-9)
+    for branch, (b_other, period_other) in zip(r.branches, ends[::-1]):
+        assert Status.of(branch.termination) is Status.REACHED_HOPF
+        assert _param("selkov", branch.lam[-1]) == pytest.approx(b_other, abs=1e-3)
+        assert branch.period[-1] == pytest.approx(period_other, rel=1e-2)
+        assert branch.special_points == [] and branch.metadata["unconfirmed"] == []
+        assert branch.metadata["refinements"] == 0
+        assert max(branch.metadata["integration_error"]) < MAX_INTEGRATION_ERROR
+
+
 @pytest.mark.slow
 def test_branches_end_where_auto_says(results):
-    """Every branch reaches the end of its range, accurate throughout at the default resolution
-    (no refinement, so no second program)."""
+    """Every branch but Sel'kov's (above) reaches the end of its range, accurate throughout at
+    the default resolution (no refinement, so no second program)."""
     for name, r in results.items():
+        if name == "selkov":
+            continue
         (branch,) = r.branches
         assert branch.termination == "parameter bound reached", name
         assert _param(name, branch.lam[-1]) == pytest.approx(MEMBERS[name][1], abs=1e-12)

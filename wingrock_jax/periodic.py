@@ -75,7 +75,8 @@ def next_reference(z, args: CycleArgs) -> CycleArgs:
 class PeriodicMonitor(eqx.Module):
     """What the continuation stores at every accepted periodic orbit: Floquet multipliers, the
     test functions, peaks, the orbit's ``amplitude`` (its peak Euclidean distance from
-    ``args.centre``, the Hopf equilibrium, over the samples) and an estimate of the integration
+    ``args.centre``, the Hopf equilibrium, over the samples), its ``extent`` (its largest
+    peak-to-peak range of a state, wherever it lies) and an estimate of the integration
     error (the samples and the estimate from one integration at the refined resolution: the
     problem's ``trajectory_and_error``); with ``branch_points``, the branch-point test's vector
     (:func:`~wingrock_jax.branch_points.branch_point_vector`), so that the branch is tested for
@@ -96,6 +97,7 @@ class PeriodicMonitor(eqx.Module):
             "ns_test": torus_test(mu),
             "peaks": peak_abs(samples),
             "amplitude": jnp.max(jnp.linalg.norm(samples - args.centre, axis=1)),
+            "extent": jnp.max(jnp.max(samples, axis=0) - jnp.min(samples, axis=0)),
             "integration_error": error,
         } | ({"bp_vector": branch_point_vector(jac)} if self.branch_points else {})
 
@@ -122,6 +124,22 @@ class CycleTests(eqx.Module):
 
 RETURN_BAND = 2.0  # near the Hopf point: an orbit amplitude below this many times the start's
 RETURN_PERIOD_TOL = 0.1  # ... and a period within this fraction of the start's (2π/ω_H)
+SHRUNK = 0.05  # an orbit of less than this fraction of the branch's largest extent has shrunk onto a point
+
+
+def reached_another_hopf(monitor, past: Past):
+    """Whether a branch from a Hopf point has come to another one: its orbit has shrunk to
+    under :data:`SHRUNK` of the largest extent on the branch (so onto an equilibrium, a Hopf
+    point of the cycles' family), and that equilibrium is not its own (the orbit lies away from
+    the Hopf equilibrium it was born at: farther than twice its extent).
+
+    Without this stop the continuation passes through the other Hopf point, where the family
+    of cycles meets the equilibrium's, and goes back along the same cycles (their phase
+    shifted): it reports branch points and folds that are none, until it runs out of points.
+    Traceable."""
+    largest = jnp.maximum(jnp.nanmax(past.monitor["extent"]), monitor["extent"])
+    shrunk = monitor["extent"] < SHRUNK * largest
+    return shrunk & (monitor["amplitude"] > 2.0 * monitor["extent"])
 
 
 def returned_to_hopf(z, monitor, past: Past, n: int, origin=None):
@@ -156,7 +174,9 @@ class CycleStop(eqx.Module):
     way: its special points are "inaccurate" above INTEGRATION_TOL and TRIVIAL_TOL already);
     ``Status.PERIOD_BOUND`` once the period passes
     ``args.max_period``; ``Status.RETURNED`` when the orbit has shrunk back to its Hopf point
-    (:func:`returned_to_hopf`; ``from_hopf`` False: no such test, for a start from an orbit)."""
+    (:func:`returned_to_hopf`), ``Status.REACHED_HOPF`` when it has shrunk onto another
+    equilibrium (:func:`reached_another_hopf`; ``from_hopf`` False: neither test, for a start
+    from an orbit)."""
 
     from_hopf: bool = eqx.field(static=True, default=False)
     max_error: float = eqx.field(static=True, default=MAX_INTEGRATION_ERROR)
@@ -171,6 +191,7 @@ class CycleStop(eqx.Module):
         trivial_error = jnp.abs(monitor["multipliers"][0] - 1.0)
         code = jnp.where(trivial_error > self.max_trivial_error, Status.INACCURATE_MULTIPLIER, code)
         if self.from_hopf:
+            code = jnp.where(reached_another_hopf(monitor, past), Status.REACHED_HOPF, code)
             code = jnp.where(returned_to_hopf(z, monitor, past, n, self.origin), Status.RETURNED, code)
         return code.astype(jnp.int32)
 
@@ -432,7 +453,10 @@ def raw_to_branch(
     :class:`~wingrock_jax.branch.SpecialPoint` at its own index, with status "converged" (or
     "inaccurate", below). A sign change that the continuation could not locate, or a zero at
     the start point, is listed in ``metadata["unconfirmed"]`` (``kind``, ``index`` of the
-    segment's first point, the interpolated ``lam``, ``reason``), never reported as a point.
+    segment's first point, the interpolated ``lam``, ``reason``), never reported as a point;
+    but not one on the last segment of a branch that ended on a Hopf point (``Status.RETURNED``,
+    ``Status.REACHED_HOPF``), whose last step may pass through that point, where every test
+    changes sign.
     Each point's ``extra`` holds the accuracy estimates of its orbit and the orbits on either
     side: ``integration_error`` (step doubling, relative to 1 + max|x0|) and
     ``trivial_multiplier_error`` (|μ_trivial − 1|, at a fold for its double multiplier), and
@@ -467,7 +491,13 @@ def raw_to_branch(
     trivial_error = trivial_multiplier_error(mu, codes == KINDS.index("fold"))
     tests = CycleTests("bp_vector" in mon)(z, tangents, mon, None)
     specials, unconfirmed, fold_at = [], [], []
+    # A branch that ended on a Hopf point ended where its orbit shrank onto an equilibrium: its
+    # last step may have passed through that point, where every test changes sign (the family
+    # of cycles meets the equilibrium's there), so a sign change on the last segment is no bracket.
+    on_hopf = Status(int(raw.status)) in (Status.RETURNED, Status.REACHED_HOPF)
     for i in np.nonzero(codes != ORDINARY)[0]:
+        if on_hopf and codes[i] < 0 and i == count - 1:
+            continue
         test = int(codes[i]) if codes[i] >= 0 else -2 - int(codes[i])
         kind = KINDS[test]
         if kind == "fold":

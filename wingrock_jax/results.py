@@ -52,6 +52,8 @@ class Status(enum.IntEnum):
     NO_ATTRACTOR = 23
     # a Hopf point computed in one program whose result is not finite (a record's status)
     HOPF_NOT_LOCATED = 24
+    # a branch of cycles whose orbit shrank onto an equilibrium other than its own
+    REACHED_HOPF = 25
 
     @property
     def message(self) -> str:
@@ -125,6 +127,7 @@ _MESSAGES = {
     Status.NO_ATTRACTOR: "the simulation ended near the rest state, which is unstable here: no attractor found; "
     "try a larger perturbation",
     Status.HOPF_NOT_LOCATED: "failed: the Hopf point was not located (non-finite result)",
+    Status.REACHED_HOPF: "reached another Hopf point: the orbit shrank onto an equilibrium other than its own",
 }
 
 MESSAGES = tuple(Status(i).message for i in range(len(Status)))  # by code, for eqx.branched_error_if

@@ -837,8 +837,9 @@ def run(args) -> int:
         if inputs["switch"] is not None:
             _print_switched(doc["members"], parameter)
     if all(r.equilibrium["count"] == 0 for r in results):  # valid input, but nothing to continue
+        guess = ", ".join(f"{float(v):g}" for v in x0)
         print(
-            f"wingrock continue: failed: no equilibrium converged from x0 = {list(x0)} at {parameter} = {lo:g}",
+            f"wingrock continue: failed: no equilibrium converged from x0 = [{guess}] at {parameter} = {lo:g}",
             file=sys.stderr,
         )
         return 1
