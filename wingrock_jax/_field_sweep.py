@@ -63,6 +63,7 @@ from .program_store import keyed_call
 from .records import max_abs_multipliers
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
+from .validation import point_and_tangent
 
 # Key added to the cycles' parameter dict (traced, so one program serves every member and Hopf
 # point); the user's field never sees it.
@@ -814,24 +815,12 @@ def check_batch(pipeline: FieldPipeline, params_batch: list[dict], x0) -> list[s
     return keys
 
 
-def _point_and_tangent(z, tangent, size: int, prefix: str = "", what: str = ""):
-    """``z`` and ``tangent`` as float arrays of shape (size,), checked: finite, the tangent not
-    zero (one-line ``ValueError`` s naming ``prefix + "z"`` or ``prefix + "tangent"``)."""
-    z, tangent = np.asarray(z, dtype=float), np.asarray(tangent, dtype=float)
-    for name, value in ((f"{prefix}z", z), (f"{prefix}tangent", tangent)):
-        if value.shape != (size,) or not np.all(np.isfinite(value)):
-            raise ValueError(f"{name} must be {size} finite numbers{what}, got {value.tolist()}")
-    if not np.any(tangent):
-        raise ValueError(f"{prefix}tangent must not be zero")
-    return z, tangent
-
-
 def _start_of(pipeline: FieldPipeline, x0, start):
     """The equilibria's start ``(z0, direction)``: ``(x0, lam_min)`` along e_λ, or ``start``
     checked."""
     if start is None:
         return equilibrium_start(np.asarray(x0, dtype=float), float(pipeline.eq_options.lam_min))
-    return _point_and_tangent(*start, pipeline.equilibria.n + 1, "start's ", " (x, λ)")
+    return point_and_tangent(*start, pipeline.equilibria.n + 1, "start's ", " (x, λ)")
 
 
 def _sweep_once(pipeline: FieldPipeline, params_batch: list[dict], x0, max_period: float, start=None):
@@ -954,7 +943,7 @@ def restart_from_values(
     **Raises:** ``ValueError`` for ``z``, ``tangent`` or ``first_cycle`` of the wrong shape or not
     finite, or a zero tangent.
     """
-    z, tangent = _point_and_tangent(z, tangent, pipeline.cycles.n + 2)
+    z, tangent = point_and_tangent(z, tangent, pipeline.cycles.n + 2)
     first_cycle = np.asarray(first_cycle, float)
     if first_cycle.shape != (2,) or not np.all(np.isfinite(first_cycle)):
         raise ValueError(f"first_cycle must be 2 finite numbers, got {first_cycle.tolist()}")

@@ -4,7 +4,8 @@
 :func:`parse_list_or_range` and :func:`round_significant` read numbers and command-line lists
 (text is read as a number there: it comes from a command line). The Python API checks types as
 the CLI checks values: :func:`as_real` refuses text, complex numbers, booleans and arrays of the
-wrong shape, and :func:`positive_number` a bound that must be a positive finite number.
+wrong shape, :func:`positive_number` a bound that must be a positive finite number, and
+:func:`point_and_tangent` a restart's point and tangent.
 The physical ranges of a model's parameters belong with that model.
 """
 
@@ -100,6 +101,19 @@ def parse_list_or_range(option: str, text: str, max_count: int) -> list[float]:
         raise ValueError(f"{option} range START:STOP:N with N > 1 needs START != STOP, got {text!r}")
     step = (stop - start) / (count - 1) if count > 1 else 0.0
     return [round_significant(start + k * step) for k in range(count)]
+
+
+def point_and_tangent(z, tangent, size: int, prefix: str = "", what: str = ""):
+    """A restart's point and the branch's tangent there: ``z`` and ``tangent`` as float arrays of
+    shape (size,), checked: finite, the tangent not zero (one-line ``ValueError`` s naming
+    ``prefix + "z"`` or ``prefix + "tangent"``; ``what`` says what z holds)."""
+    z, tangent = np.asarray(z, dtype=float), np.asarray(tangent, dtype=float)
+    for name, value in ((f"{prefix}z", z), (f"{prefix}tangent", tangent)):
+        if value.shape != (size,) or not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} must be {size} finite numbers{what}, got {value.tolist()}")
+    if not np.any(tangent):
+        raise ValueError(f"{prefix}tangent must not be zero")
+    return z, tangent
 
 
 def round_significant(value, digits: int = 12) -> float:

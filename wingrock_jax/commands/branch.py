@@ -4,6 +4,7 @@ import math
 
 from ..wingrock.defaults import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..wingrock.ranges import check_alpha_window
+from .branch_restart import restart_inputs, restarted_from, saved_inputs, x0_columns
 from .common import (
     WING_ROCK_STEPS,
     add_json_arg,
@@ -87,7 +88,6 @@ def branch_record(branch, sensitivity: bool = True) -> dict:
         special_point_record,
         special_record,
     )
-    from .branch_restart import x0_columns
 
     model = branch.metadata["model"]
     record = {
@@ -131,7 +131,6 @@ def run(args) -> int:
     from ..console import FIRST_RUN, console, progress
     from ..wingrock.branch_program import wing_rock_branch
     from ..wingrock.models import get_model
-    from .branch_restart import restart_inputs, restarted_from, saved_inputs
 
     restart, start = None, None
     if args.from_ is not None:

@@ -64,6 +64,7 @@ from ..periodic import (
 from ..program_store import load_checked, package_digest, store_dir, store_entry, stored_call
 from ..results import Status
 from ..shooting import PeriodicOrbitProblem
+from ..validation import point_and_tangent
 from .defaults import OSCILLATOR
 from .jump import jump_alpha
 from .models import get_model, wing_rock_params
@@ -455,12 +456,10 @@ def wing_rock_branch(
 
 def _restart(start: tuple, problem: PeriodicOrbitProblem, alpha_min_deg: float, alpha_max_deg: float) -> Restart:
     """The :class:`Restart` of ``wing_rock_branch``'s ``start``, checked (one-line ValueErrors)."""
-    from .._field_sweep import _point_and_tangent
-
     point, first_cycle = start
     if getattr(point, "z", None) is None or point.extra.get("tangent") is None:
         raise ValueError("start's point must be a special point with z and extra['tangent'] (a located one)")
-    z, tangent = _point_and_tangent(point.z, point.extra["tangent"], problem.n + 2, "start's point ")
+    z, tangent = point_and_tangent(point.z, point.extra["tangent"], problem.n + 2, "start's point ")
     first_cycle = np.asarray(first_cycle, dtype=float)
     if first_cycle.shape != (2,) or not np.all(np.isfinite(first_cycle)) or not np.all(first_cycle > 0):
         raise ValueError(
