@@ -432,9 +432,8 @@ def test_restart_from_a_saved_fold_in_a_fresh_process_is_the_restart_in_memory(s
 
     label, member, record = _fold_label(swept, 1.0, 0.5)
     inputs = swept["inputs"]
-    results = wr.field_sweep(
-        _pipeline(0.5, inputs["steps"]), [m["params"] for m in swept["members"]], inputs["x0"], max_period=MAX_PERIOD
-    )
+    members = [{**m["params"], "mu": -1.0} for m in swept["members"]]  # as the CLI's: the same program
+    results = wr.field_sweep(_pipeline(0.5, inputs["steps"]), members, inputs["x0"], max_period=MAX_PERIOD)
     (branch,) = results[swept["members"].index(member)].branches
     np.testing.assert_array_equal(branch.lam, [p["param"] for p in record["points"]])  # Python's sweep is the CLI's
     assert branch.metadata["first_cycle"] == [record["first_cycle"]["amplitude"], record["first_cycle"]["period"]]
