@@ -613,6 +613,17 @@ def test_restart_from_a_saved_fold_of_the_equilibria_in_a_fresh_process_is_the_r
     assert doc["hopf_not_located"] == 0
     cycle_labels = [sp["label"] for r in doc["periodic"] for sp in r["special_points"]]
     assert cycle_labels == list(range(3, 3 + len(cycle_labels)))
+    # every point of the equilibria is one (f = 0), and their stability changes only across a
+    # fold or a Hopf point: on each segment where it changes, one of them lies in between
+    points = doc["equilibrium"]["points"]
+    assert len(points) == doc["equilibrium"]["count"] and points[-1]["param"] == 1.0
+    for p in points:
+        assert np.max(np.abs(fitzhugh_nagumo(np.array(p["x"]), {"I": p["param"]}))) < 1e-9
+    special = [f["param"] for f in doc["equilibrium"]["folds"]] + [h["param"] for h in doc["hopf"]]
+    changes = [(a["param"], b["param"]) for a, b in zip(points, points[1:]) if a["stable"] != b["stable"]]
+    assert len(changes) >= 2
+    for ends in changes:
+        assert any(min(ends) - 1e-9 <= s <= max(ends) + 1e-9 for s in special), ends
 
     pipeline = wr.field_pipeline(
         fitzhugh_nagumo,

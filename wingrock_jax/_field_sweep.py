@@ -297,8 +297,9 @@ class FieldResult:
 
     **Attributes:**
     - ``params``: its parameter dict (floats).
-    - ``equilibrium``: ``{"count", "termination", "folds": [{"param", "x", "status"}]}`` of its
-      equilibrium branch.
+    - ``equilibrium``: ``{"count", "termination", "folds": [{"param", "x", "status", "tangent"}],
+      "unlocated_folds", "points": [{"param", "x", "stable"}]}`` of its equilibrium branch, a
+      point stable where every eigenvalue of ∂f/∂x has a negative real part.
     - ``hopf``: the located Hopf points (:class:`~wingrock_jax.hopf.HopfPoint` of concrete
       arrays), in the order met with λ increasing.
     - ``hopf_unlocated``: the number of Hopf brackets beyond the slots or not located.
@@ -411,11 +412,17 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> tuple[FieldRes
         else {"param": None, "x": None, "status": "not located", "tangent": None}
         for i in range(min(int(eq.n_fold_brackets), eq.fold_ok.shape[0]))
     ]
+    count = int(eq.raw.count)
+    stable = np.all(np.real(np.asarray(eq.raw.monitor["eigenvalues"][:count])) < 0, axis=-1)
     equilibrium = {
-        "count": int(eq.raw.count),
-        "termination": Status(int(eq.raw.status)).ended(int(eq.raw.count)),
+        "count": count,
+        "termination": Status(int(eq.raw.status)).ended(count),
         "folds": eq_folds,
         "unlocated_folds": max(0, int(eq.n_fold_brackets) - len(eq_folds)),
+        "points": [
+            {"param": float(eq.raw.z[k, n]), "x": [float(v) for v in eq.raw.z[k, :n]], "stable": bool(stable[k])}
+            for k in range(count)
+        ],
     }
     if int(eq.raw.count) == 0:
         equilibrium["termination"] = Status.NO_EQUILIBRIUM.message
