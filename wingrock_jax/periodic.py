@@ -125,13 +125,16 @@ class CycleTests(eqx.Module):
 RETURN_BAND = 2.0  # near the Hopf point: an orbit amplitude below this many times the start's
 RETURN_PERIOD_TOL = 0.1  # ... and a period within this fraction of the start's (2π/ω_H)
 SHRUNK = 0.05  # an orbit of less than this fraction of the branch's largest extent has shrunk onto a point
+NEAR_ONE = 0.1  # ... with a nontrivial multiplier μ this near the unit circle (|ln|μ||), as next to a Hopf point
 
 
 def reached_another_hopf(monitor, past: Past):
     """Whether a branch from a Hopf point has come to another one: its orbit has shrunk to
     under :data:`SHRUNK` of the largest extent on the branch (so onto an equilibrium, a Hopf
-    point of the cycles' family), and that equilibrium is not its own (the orbit lies away from
-    the Hopf equilibrium it was born at: farther than twice its extent).
+    point of the cycles' family), with a nontrivial Floquet multiplier within :data:`NEAR_ONE`
+    of the unit circle (the radial one of a small cycle next to a Hopf point), and that
+    equilibrium is not its own (the orbit lies away from the Hopf equilibrium it was born at:
+    farther than twice its extent).
 
     Without this stop the continuation passes through the other Hopf point, where the family
     of cycles meets the equilibrium's, and goes back along the same cycles (their phase
@@ -139,7 +142,8 @@ def reached_another_hopf(monitor, past: Past):
     Traceable."""
     largest = jnp.maximum(jnp.nanmax(past.monitor["extent"]), monitor["extent"])
     shrunk = monitor["extent"] < SHRUNK * largest
-    return shrunk & (monitor["amplitude"] > 2.0 * monitor["extent"])
+    radial = jnp.min(jnp.abs(jnp.log(jnp.abs(monitor["multipliers"][1:]))))
+    return shrunk & (radial < NEAR_ONE) & (monitor["amplitude"] > 2.0 * monitor["extent"])
 
 
 def returned_to_hopf(z, monitor, past: Past, n: int, origin=None):
