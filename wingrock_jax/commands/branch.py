@@ -22,6 +22,18 @@ from .common import (
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
 # the saved flags' defaults, applied in run(): a restart takes them from the saved run
 DEFAULTS = {"model": "augmented", "omega": NOMINAL_OMEGA, "delta": NOMINAL_DELTA, "eps": NOMINAL_EPS, "phase": "p"}
+WINDOW = {"alpha_min": ("alpha_min_deg", 12.0), "alpha_max": ("alpha_max_deg", 16.5)}  # flag: (saved key, default)
+
+
+def _fill_defaults(args, saved: dict | None) -> None:
+    """Every flag of DEFAULTS and WINDOW not given: the saved run's (``saved``, its ``inputs``),
+    else its default. In place."""
+    for name, default in DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default if saved is None else saved[name])
+    for name, (key, default) in WINDOW.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default if saved is None else saved[key])
 
 
 def register(subparsers) -> None:
@@ -132,19 +144,9 @@ def run(args) -> int:
     from ..wingrock.branch_program import wing_rock_branch
     from ..wingrock.models import get_model
 
-    restart, start = None, None
-    if args.from_ is not None:
-        restart = restart_inputs(args)
-        saved = restart["inputs"]
-        for name in DEFAULTS:
-            setattr(args, name, saved[name])
-        args.alpha_min = saved["alpha_min_deg"] if args.alpha_min is None else args.alpha_min
-        args.alpha_max = saved["alpha_max_deg"] if args.alpha_max is None else args.alpha_max
-        start = (restart["point"], restart["first_cycle"])
-    for name, default in DEFAULTS.items():
-        setattr(args, name, default if getattr(args, name) is None else getattr(args, name))
-    args.alpha_min = 12.0 if args.alpha_min is None else args.alpha_min
-    args.alpha_max = 16.5 if args.alpha_max is None else args.alpha_max
+    restart = None if args.from_ is None else restart_inputs(args)
+    _fill_defaults(args, None if restart is None else restart["inputs"])
+    start = None if restart is None else (restart["point"], restart["first_cycle"])
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)
     lo, hi = check_alpha_window(args.alpha_min, args.alpha_max)
