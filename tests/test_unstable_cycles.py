@@ -454,7 +454,7 @@ def test_single_shooting_hands_over_where_it_runs_out_of_steps_on_an_ill_conditi
         assert not needs_multiple_shooting(_ended(status.message, within)), status
     for status in (Status.INACCURATE, Status.INACCURATE_MULTIPLIER):
         assert needs_multiple_shooting(_ended(status.message, within)), status
-    for status in (Status.PARAMETER_BOUND, Status.PERIOD_BOUND, Status.RETURNED):
+    for status in (Status.PARAMETER_BOUND, Status.PERIOD_BOUND, Status.RETURNED, Status.REACHED_HOPF):
         assert not needs_multiple_shooting(_ended(status.message, past)), status
     assert not needs_multiple_shooting(None)
 
@@ -529,3 +529,19 @@ def test_max_points_bounds_the_joined_branch_whatever_its_stages(unstable, monke
     assert [s["method"] for s in b.metadata["shooting"]] == ["single", "multiple"]
     np.testing.assert_array_equal(b.lam, whole.branch.lam[:budget])
     np.testing.assert_array_equal(b.period, whole.branch.period[:budget])
+
+
+def test_a_branch_that_reached_another_hopf_point_covered_its_family():
+    """``continue --json``'s ``incomplete``: a cycle branch that ended on another Hopf point is
+    complete (its family of cycles ends there), one that ran out of points is not."""
+    from wingrock_jax.commands.continue_ import incomplete_branches
+
+    point = {"param": 0.8, "period": 7.0}
+    ended = [Status.REACHED_HOPF.message, Status.MAX_POINTS.ended(300)]
+    member = {
+        "equilibrium": {"termination": Status.PARAMETER_BOUND.message},
+        "periodic": [{"termination": t, "points": [point]} for t in ended],
+    }
+    assert incomplete_branches([member]) == [
+        {"member": 0, "branch": "periodic", "index": 1, "param": 0.8, "termination": ended[1]}
+    ]

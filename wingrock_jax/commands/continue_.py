@@ -683,8 +683,10 @@ def write_points_csv(members: list[dict], path) -> None:
 
 def _ended_complete(termination: str) -> bool:
     """Whether a branch that ended so covered what it was asked to: its range, the period bound
-    (``--max-period``), or a return to its Hopf point."""
-    return Status.of(termination) in (Status.PARAMETER_BOUND, Status.PERIOD_BOUND, Status.RETURNED)
+    (``--max-period``), a return to its Hopf point, or another Hopf point reached (there its
+    family of cycles ends)."""
+    ends = (Status.PARAMETER_BOUND, Status.PERIOD_BOUND, Status.RETURNED, Status.REACHED_HOPF)
+    return Status.of(termination) in ends
 
 
 def incomplete_branches(members: list[dict]) -> list[dict]:
