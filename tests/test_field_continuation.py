@@ -369,18 +369,17 @@ def test_every_special_point_is_labelled_and_restartable(swept):
     assert inputs["max_period"] == MAX_PERIOD and inputs["steps"]["max_points"] == 300
 
 
+def _in_a_fresh_process(argv: list[str]) -> None:
+    """Run ``argv`` as a fresh process of this checkout (the suite's cache) and check it exits 0."""
+    child = subprocess.run(argv, capture_output=True, text=True, env=child_env(), timeout=600)
+    assert child.returncode == 0, child.stderr
+
+
 def _restarted_in_a_fresh_process(source: str, out: Path, *flags) -> dict:
     """The document that ``wingrock continue --from SOURCE *flags --json OUT`` writes in a fresh
     process (which reads the saved run from disk), after checking that it exits 0 and that the
     document validates against its schema."""
-    child = subprocess.run(
-        wingrock_child("continue", "--from", source, *flags, "--json", str(out)),
-        capture_output=True,
-        text=True,
-        env=child_env(),
-        timeout=600,
-    )
-    assert child.returncode == 0, child.stderr
+    _in_a_fresh_process(wingrock_child("continue", "--from", source, *flags, "--json", str(out)))
     doc = json.loads(out.read_text())
     schemas.validator("continue").validate(doc)
     return doc
@@ -443,22 +442,8 @@ def test_restart_from_a_saved_fold_in_a_fresh_process_is_the_restart_in_memory(s
     )  # a restart of it tests a return to the same cycle
 
     branch.save(tmp_path / "cycles")
-    child = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            _RESTART_IN_A_FRESH_PROCESS,
-            str(FIELDS),
-            str(tmp_path / "cycles"),
-            str(tmp_path / "again"),
-        ]
-        + [json.dumps(inputs["steps"])],
-        capture_output=True,
-        text=True,
-        env=child_env(),
-        timeout=600,
-    )
-    assert child.returncode == 0, child.stderr
+    script = [sys.executable, "-c", _RESTART_IN_A_FRESH_PROCESS, str(FIELDS)]
+    _in_a_fresh_process([*script, str(tmp_path / "cycles"), str(tmp_path / "again"), json.dumps(inputs["steps"])])
     loaded = wr.Branch.load(tmp_path / "again")
     for name in ("lam", "period", "x0", "peaks"):
         np.testing.assert_allclose(getattr(loaded, name), getattr(again, name), rtol=0, atol=1e-12, err_msg=name)
@@ -640,14 +625,8 @@ def test_restart_from_a_saved_fold_of_the_equilibria_in_a_fresh_process_is_the_r
     (run,) = wr.field_sweep(pipeline, [{"I": -1.0}], doc["inputs"]["x0"])
     np.testing.assert_array_equal(run.fold_start(1)[0], start[0])  # Python's run is the CLI's
     run.save(tmp_path / "run")
-    child = subprocess.run(
-        [sys.executable, "-c", _FOLD_RESTART_IN_A_FRESH_PROCESS, str(FIELDS), str(tmp_path), json.dumps(doc["inputs"])],
-        capture_output=True,
-        text=True,
-        env=child_env(),
-        timeout=600,
-    )
-    assert child.returncode == 0, child.stderr
+    script = [sys.executable, "-c", _FOLD_RESTART_IN_A_FRESH_PROCESS, str(FIELDS)]
+    _in_a_fresh_process([*script, str(tmp_path), json.dumps(doc["inputs"])])
     loaded = wr.FieldResult.load(tmp_path / "again")
     assert loaded.equilibrium == in_memory.equilibrium
     (hopf_loaded,) = loaded.hopf

@@ -53,6 +53,7 @@ from .periodic import (
     START_AMPLITUDES,
     TRIVIAL_TOL,
     cycle_weights,
+    first_cycle_of,
     hopf_start,
     located_points,
     periodic_branch,
@@ -63,7 +64,7 @@ from .program_store import keyed_call
 from .records import max_abs_multipliers
 from .results import Status
 from .shooting import PeriodicOrbitProblem, refined
-from .validation import point_and_tangent
+from .validation import first_cycle_values, point_and_tangent, point_start
 
 # Key added to the cycles' parameter dict (traced, so one program serves every member and Hopf
 # point); the user's field never sees it.
@@ -424,7 +425,7 @@ def _member_result(pipeline: FieldPipeline, params: dict, out) -> tuple[FieldRes
             for k in range(count)
         ],
     }
-    if int(eq.raw.count) == 0:
+    if count == 0:
         equilibrium["termination"] = Status.NO_EQUILIBRIUM.message
     hopf, branches, parts = [], [], []
     for slot in np.nonzero(np.asarray(eq.hopf_ok))[0]:
@@ -471,7 +472,7 @@ def _first_cycle(part: _Part) -> list:
     point's, or ``meta["first_cycle"]`` for a branch restarted from a later point of another."""
     if "first_cycle" in part.meta:
         return [float(v) for v in part.meta["first_cycle"]]
-    return [float(part.raw.monitor["amplitude"][0]), float(part.raw.z[0, -2])]
+    return first_cycle_of(part.raw)
 
 
 def _branch(part: _Part):
@@ -901,14 +902,13 @@ def restart_cycles(
         raise ValueError(
             f"branch's metadata holds no {', '.join(map(repr, missing))}: restart a branch of field_sweep or restart_cycles"
         )
-    if point.z is None or point.extra.get("tangent") is None:
-        raise ValueError(f"point ({point.kind} at {point.lam:g}) holds no z and tangent to go on from")
+    z, tangent = point_start(point)
     return restart_from_values(
         pipeline,
         meta["params"],
         meta["hopf_equilibrium"],
-        point.z,
-        point.extra["tangent"],
+        z,
+        tangent,
         meta["first_cycle"],
         max_period=max_period,
         doublings=int(meta["doublings"]),
@@ -951,9 +951,7 @@ def restart_from_values(
     finite, or a zero tangent.
     """
     z, tangent = point_and_tangent(z, tangent, pipeline.cycles.n + 2)
-    first_cycle = np.asarray(first_cycle, float)
-    if first_cycle.shape != (2,) or not np.all(np.isfinite(first_cycle)):
-        raise ValueError(f"first_cycle must be 2 finite numbers, got {first_cycle.tolist()}")
+    first_cycle = first_cycle_values(first_cycle)
     values = {"z": z, "tangent": tangent, "first_cycle": first_cycle}
     if not (isinstance(refine, int) and 0 <= refine <= 4):
         raise ValueError(f"refine must be an integer in [0, 4], got {refine!r}")

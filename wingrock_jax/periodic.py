@@ -4,6 +4,8 @@ The core, :func:`continue_periodic`, is a pure jitted function of (problem, para
 batch of branches is ``jax.vmap`` of it over ``params`` (see :mod:`wingrock_jax._field_sweep`).
 """
 
+import math
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -146,6 +148,16 @@ def reached_another_hopf(monitor, past: Past):
     return shrunk & (radial < NEAR_ONE) & (monitor["amplitude"] > 2.0 * monitor["extent"])
 
 
+def first_cycle_of(raw: RawBranch) -> list:
+    """``[amplitude, period]`` of a branch's first point (NaN where it has none): for a branch
+    from a Hopf point, the cycle its test of a return there measures against
+    (:func:`returned_to_hopf`; the amplitude is the monitor's, the orbit's peak Euclidean distance
+    from the Hopf equilibrium)."""
+    if int(raw.count) == 0:
+        return [math.nan, math.nan]
+    return [float(raw.monitor["amplitude"][0]), float(raw.z[0, -2])]
+
+
 def returned_to_hopf(z, monitor, past: Past, n: int, origin=None):
     """Whether a branch from a Hopf point has come back to it: the orbit itself has shrunk
     there, at z and at the previous point, after the branch had left.
@@ -160,8 +172,9 @@ def returned_to_hopf(z, monitor, past: Past, n: int, origin=None):
     point). Traceable."""
     amplitudes = past.monitor["amplitude"]
     a0, t0 = amplitudes[0], past.z[0, n]
-    if origin is not None:
-        a0, t0 = (jnp.where(jnp.isnan(origin[i]), own, origin[i]) for i, own in enumerate((a0, t0)))
+    if origin is not None:  # NaN: its own first point
+        a0 = jnp.where(jnp.isnan(origin[0]), a0, origin[0])
+        t0 = jnp.where(jnp.isnan(origin[1]), t0, origin[1])
 
     def near(amplitude, period):
         return (amplitude < RETURN_BAND * a0) & (jnp.abs(period - t0) < RETURN_PERIOD_TOL * t0)

@@ -5,7 +5,8 @@
 (text is read as a number there: it comes from a command line). The Python API checks types as
 the CLI checks values: :func:`as_real` refuses text, complex numbers, booleans and arrays of the
 wrong shape, :func:`positive_number` a bound that must be a positive finite number, and
-:func:`point_and_tangent` a restart's point and tangent.
+:func:`point_and_tangent`, :func:`point_start` and :func:`first_cycle_values` a restart's point,
+tangent and first cycle.
 The physical ranges of a model's parameters belong with that model.
 """
 
@@ -114,6 +115,25 @@ def point_and_tangent(z, tangent, size: int, prefix: str = "", what: str = ""):
     if not np.any(tangent):
         raise ValueError(f"{prefix}tangent must not be zero")
     return z, tangent
+
+
+def point_start(point, prefix: str = "") -> tuple:
+    """``(z, tangent)`` of a special point a restart goes on from (its ``z`` and
+    ``extra["tangent"]``, unchecked: :func:`point_and_tangent` checks them); a one-line
+    ``ValueError`` for a point without them (not a located one)."""
+    tangent = point.extra.get("tangent")
+    if point.z is None or tangent is None:
+        raise ValueError(f"{prefix}point ({point.kind} at {point.lam:g}) holds no z and tangent to go on from")
+    return point.z, tangent
+
+
+def first_cycle_values(value, name: str = "first_cycle") -> np.ndarray:
+    """A branch's first cycle from its Hopf point, (amplitude, period), as a float array (2,),
+    checked: both finite and positive (one-line ``ValueError`` naming ``name``)."""
+    value = np.asarray(value, dtype=float)
+    if value.shape != (2,) or not np.all(np.isfinite(value)) or not np.all(value > 0):
+        raise ValueError(f"{name} must be 2 finite positive numbers (amplitude, period), got {value.tolist()}")
+    return value
 
 
 def round_significant(value, digits: int = 12) -> float:

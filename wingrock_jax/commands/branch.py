@@ -2,9 +2,8 @@
 
 import math
 
-from ..wingrock.defaults import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
 from ..wingrock.ranges import check_alpha_window
-from .branch_restart import restart_inputs, restarted_from, saved_inputs, x0_columns
+from .branch_restart import SAVED, fill_defaults, restart_inputs, restarted_from, saved_inputs, x0_columns
 from .common import (
     WING_ROCK_STEPS,
     add_json_arg,
@@ -20,20 +19,6 @@ from .common import (
 )
 
 KINDS = {"fold": "folds", "torus": "torus", "period_doubling": "period_doubling"}
-# the saved flags' defaults, applied in run(): a restart takes them from the saved run
-DEFAULTS = {"model": "augmented", "omega": NOMINAL_OMEGA, "delta": NOMINAL_DELTA, "eps": NOMINAL_EPS, "phase": "p"}
-WINDOW = {"alpha_min": ("alpha_min_deg", 12.0), "alpha_max": ("alpha_max_deg", 16.5)}  # flag: (saved key, default)
-
-
-def _fill_defaults(args, saved: dict | None) -> None:
-    """Every flag of DEFAULTS and WINDOW not given: the saved run's (``saved``, its ``inputs``),
-    else its default. In place."""
-    for name, default in DEFAULTS.items():
-        if getattr(args, name) is None:
-            setattr(args, name, default if saved is None else saved[name])
-    for name, (key, default) in WINDOW.items():
-        if getattr(args, name) is None:
-            setattr(args, name, default if saved is None else saved[key])
 
 
 def register(subparsers) -> None:
@@ -75,10 +60,8 @@ def register(subparsers) -> None:
         "and the step flags default to the saved run's",
     )
     add_progress_arg(parser)
-    # None: not given (a restart refuses them, a run from the Hopf point takes DEFAULTS)
-    parser.set_defaults(
-        handler=run, compile_bound=True, **dict.fromkeys(DEFAULTS)
-    )  # see _jax_setup.favour_compile_time
+    # None: not given (a restart refuses them, a run from the Hopf point takes their defaults)
+    parser.set_defaults(handler=run, compile_bound=True, **dict.fromkeys(SAVED))  # see _jax_setup.favour_compile_time
 
 
 def branch_record(branch, sensitivity: bool = True) -> dict:
@@ -145,7 +128,7 @@ def run(args) -> int:
     from ..wingrock.models import get_model
 
     restart = None if args.from_ is None else restart_inputs(args)
-    _fill_defaults(args, None if restart is None else restart["inputs"])
+    fill_defaults(args, None if restart is None else restart["inputs"])
     start = None if restart is None else (restart["point"], restart["first_cycle"])
     get_model(args.model)
     omega, delta, eps = oscillator_values(args)

@@ -13,10 +13,12 @@ same stored program runs as for a branch from the Hopf point
 import math
 
 from ..branch import SpecialPoint
-from .common import parse_from, read_saved
+from ..wingrock.defaults import NOMINAL_DELTA, NOMINAL_EPS, NOMINAL_OMEGA
+from .common import parse_from, read_saved, saved_steps
 
-SAVED = ("model", "omega", "delta", "eps", "phase")  # flags a restart takes from the saved run
-STEP_KEYS = ("max_points", "ds", "ds_min", "ds_max", "newton_tol")
+# the flags a restart takes from the saved run (it refuses them given), with their defaults
+SAVED = {"model": "augmented", "omega": NOMINAL_OMEGA, "delta": NOMINAL_DELTA, "eps": NOMINAL_EPS, "phase": "p"}
+WINDOW = {"alpha_min": ("alpha_min_deg", 12.0), "alpha_max": ("alpha_max_deg", 16.5)}  # flag: (saved key, default)
 
 
 def x0_columns(model: str) -> list[str]:
@@ -40,8 +42,19 @@ def saved_inputs(model: str, oscillator: tuple, phase: str, window: tuple, optio
         "phase": phase,
         "alpha_min_deg": float(window[0]),
         "alpha_max_deg": float(window[1]),
-        "steps": {k: (int if k == "max_points" else float)(getattr(options, k)) for k in STEP_KEYS},
+        "steps": saved_steps(options),
     }
+
+
+def fill_defaults(args, saved: dict | None) -> None:
+    """Every flag of :data:`SAVED` and :data:`WINDOW` not given: the saved run's (``saved``, its
+    ``inputs``), else its default. In place."""
+    for name, default in SAVED.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default if saved is None else saved[name])
+    for name, (key, default) in WINDOW.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default if saved is None else saved[key])
 
 
 def restart_inputs(args) -> dict:

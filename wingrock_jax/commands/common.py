@@ -186,6 +186,15 @@ def add_json_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE ('-' for standard output)")
 
 
+STEP_KEYS = ("max_points", "ds", "ds_min", "ds_max", "newton_tol")  # the step settings a JSON's inputs keep
+
+
+def saved_steps(options) -> dict:
+    """The :data:`STEP_KEYS` values of ``options`` (a :class:`~wingrock_jax.ContinuationOptions`),
+    as a document's ``inputs`` keep them for a restart."""
+    return {k: int(getattr(options, k)) if k == "max_points" else float(getattr(options, k)) for k in STEP_KEYS}
+
+
 def parse_from(text: str) -> tuple[str, int]:
     """``(path, label)`` of a ``--from FILE.json:LABEL`` value (one-line ``ValueError``)."""
     path, sep, label = str(text).rpartition(":")

@@ -35,6 +35,7 @@ from .common import (
     add_step_args,
     command_help,
     max_points_note,
+    saved_steps,
     step_settings,
     write_json,
 )
@@ -159,12 +160,9 @@ def parse_range(text: str) -> tuple[float, float]:
     return lo, hi
 
 
-STEP_KEYS = ("max_points", "ds", "ds_min", "ds_max", "newton_tol")  # the step settings a JSON's inputs keep
-
-
 def step_options(args, lo: float, hi: float, saved: dict | None = None) -> dict:
     """The cycles' continuation settings (:func:`~wingrock_jax._field_sweep.cycle_settings` over
-    the range, then ``saved`` (a restart's saved steps, :data:`STEP_KEYS`), then the step flags:
+    the range, then ``saved`` (a restart's saved steps, :data:`~wingrock_jax.commands.common.STEP_KEYS`), then the step flags:
     :func:`~wingrock_jax.commands.common.step_settings`); a range narrower than the step limits
     allow is refused naming ``--range``."""
     from .._continuation import ContinuationOptions
@@ -278,7 +276,7 @@ def saved_inputs(inputs: dict, x0) -> dict:
     """The document's ``inputs``: what a restart (``--from``) needs to run the same field again,
     in the field's units: ``field`` (the file's absolute path and the function), ``parameter``,
     ``range``, ``params`` (the fixed ones), ``sweep``, ``x0`` (the equilibrium guess used),
-    ``phase``, ``max_period`` (null: none) and ``steps`` (:data:`STEP_KEYS`)."""
+    ``phase``, ``max_period`` (null: none) and ``steps`` (:data:`~wingrock_jax.commands.common.STEP_KEYS`)."""
     return {
         "field": f"{Path(inputs['path']).resolve()}:{inputs['func']}",
         "parameter": inputs["parameter"],
@@ -293,11 +291,11 @@ def saved_inputs(inputs: dict, x0) -> dict:
 
 
 def _effective_steps(settings: dict) -> dict:
-    """The :data:`STEP_KEYS` values of the cycles' options that ``settings`` make (its defaults included)."""
+    """The :data:`~wingrock_jax.commands.common.STEP_KEYS` values of the cycles' options that
+    ``settings`` make (its defaults included)."""
     from .._continuation import ContinuationOptions
 
-    options = ContinuationOptions(**settings)
-    return {k: int(getattr(options, k)) if k == "max_points" else float(getattr(options, k)) for k in STEP_KEYS}
+    return saved_steps(ContinuationOptions(**settings))
 
 
 def label_points(doc: dict) -> None:

@@ -53,6 +53,7 @@ from ..hopf import HopfPoint, lyapunov_coefficient, solve_hopf_system
 from ..parameter_derivatives import fold_parameter_derivatives, growth_rate_gradient, hopf_parameter_derivatives
 from ..periodic import (
     amplitude_index,
+    first_cycle_of,
     hopf_start,
     is_stable,
     located_jacobians,
@@ -64,7 +65,7 @@ from ..periodic import (
 from ..program_store import load_checked, package_digest, store_dir, store_entry, stored_call
 from ..results import Status
 from ..shooting import PeriodicOrbitProblem
-from ..validation import point_and_tangent
+from ..validation import first_cycle_values, point_and_tangent, point_start
 from .defaults import OSCILLATOR
 from .jump import jump_alpha
 from .models import get_model, wing_rock_params
@@ -449,7 +450,7 @@ def wing_rock_branch(
         "n_steps": n_steps,
         "lam_name": "alpha_deg",
         "hopf_dlam_dparams": {k: float(d) for k, d in out["hopf_derivatives"].items()},
-        "first_cycle": _first_cycle(config.restart, out["raw"], info.dim),
+        "first_cycle": _first_cycle(config.restart, out["raw"]),
     }
     return branch_from_output(config, params, out, info.state_names, meta)
 
@@ -457,14 +458,8 @@ def wing_rock_branch(
 def _restart(start: tuple, problem: PeriodicOrbitProblem, alpha_min_deg: float, alpha_max_deg: float) -> Restart:
     """The :class:`Restart` of ``wing_rock_branch``'s ``start``, checked (one-line ValueErrors)."""
     point, first_cycle = start
-    if getattr(point, "z", None) is None or point.extra.get("tangent") is None:
-        raise ValueError("start's point must be a special point with z and extra['tangent'] (a located one)")
-    z, tangent = point_and_tangent(point.z, point.extra["tangent"], problem.n + 2, "start's point ")
-    first_cycle = np.asarray(first_cycle, dtype=float)
-    if first_cycle.shape != (2,) or not np.all(np.isfinite(first_cycle)) or not np.all(first_cycle > 0):
-        raise ValueError(
-            f"start's first_cycle must be 2 positive numbers (amplitude, period), got {first_cycle.tolist()}"
-        )
+    z, tangent = point_and_tangent(*point_start(point, "start's "), problem.n + 2, "start's point ")
+    first_cycle = first_cycle_values(first_cycle, "start's first_cycle")
     alpha = float(z[-1])
     if not alpha_min_deg < alpha < alpha_max_deg:
         raise ValueError(
@@ -473,11 +468,9 @@ def _restart(start: tuple, problem: PeriodicOrbitProblem, alpha_min_deg: float, 
     return Restart(z, tangent, first_cycle)
 
 
-def _first_cycle(restart: Restart, raw, n: int) -> list:
+def _first_cycle(restart: Restart, raw) -> list:
     """``[amplitude, period]`` of the branch's first cycle from its Hopf point: the restart's, or
-    the branch's own first point's (NaN where it has none)."""
+    the branch's own first point's (:func:`~wingrock_jax.periodic.first_cycle_of`)."""
     if np.all(np.isfinite(restart.first_cycle)):
         return [float(v) for v in restart.first_cycle]
-    if int(raw.count) == 0:
-        return [math.nan, math.nan]
-    return [float(raw.monitor["amplitude"][0]), float(raw.z[0, n])]
+    return first_cycle_of(raw)
